@@ -1,0 +1,53 @@
+"""One exception hierarchy for everything a user can get wrong.
+
+Only the CLI prints these and chooses exit codes.  Library code raises them; it never prints and
+never uses ``assert`` for input validation.
+"""
+
+from __future__ import annotations
+
+
+class CncMotionError(Exception):
+    """Base class of every error cncmotion reports to a user."""
+
+    exit_code = 1
+
+
+class SourceError(CncMotionError):
+    """An error located in a text file: ``FILE:LINE:COL: error: WHAT; expected EXPECTED``."""
+
+    def __init__(self, filename: str, line: int, col: int, what: str, expected: str | None = None):
+        self.filename = filename
+        self.line = int(line)
+        self.col = int(col)
+        self.what = what
+        self.expected = expected
+        msg = f"{filename}:{self.line}:{self.col}: error: {what}"
+        if expected:
+            msg += f"; expected {expected}"
+        super().__init__(msg)
+
+
+class GCodeError(SourceError):
+    """The part program cannot be read as written."""
+
+
+class MachineError(CncMotionError):
+    """A machine definition is invalid: names the file, the key path, the value and what is allowed."""
+
+    def __init__(self, filename: str, key_path: str, message: str):
+        self.filename = filename
+        self.key_path = key_path
+        super().__init__(f"{filename}: {key_path}: {message}" if key_path else f"{filename}: {message}")
+
+
+class KinematicsError(CncMotionError):
+    """A pose cannot be reached: outside the joint limits, or no inverse-kinematics solution."""
+
+
+class MotionError(CncMotionError):
+    """The motion cannot be planned as asked (e.g. a limit that cannot be met, a bad interpolator option)."""
+
+
+class OutputError(CncMotionError):
+    """An output file cannot be written."""

@@ -1,0 +1,1 @@
+"""Vectorized geometry kernels: quaternions (``quat``) and dual quaternions (``dualquat``)."""

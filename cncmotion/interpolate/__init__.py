@@ -1,0 +1,1 @@
+"""Interpolators: key poses of a run -> ``Path`` (see ``base``)."""
