@@ -1,0 +1,551 @@
+"""Quaternion biarcs (dissertation ch. 3): a C1 piecewise line-symmetric motion through the key poses.
+
+Orientation.  The key quaternions q_i (signs made consistent) are points of the image space.  Each key
+interval [u_i, u_{i+1}] of length h is one biarc: two rational quadratic arcs in standard form
+(Eqs. 3.22-3.23) with control quaternions (Eqs. 3.28-3.31, alpha = beta)::
+
+    Q0 = q_i,  Q1 = Q0 + alpha T_i,  Q3 = Q4 - alpha T_{i+1},  Q4 = q_{i+1},  Q2 = (Q1 + Q3) / 2
+
+where T_i is the tangent dC/du at key i and alpha = Delta_1 / (2 w1) = Delta_2 / (2 w3) (Eqs. 3.26-3.27).
+With per-arc weights w1, w3 the interval is split so that alpha = beta holds:
+Delta_1 = h w1 / (w1 + w3), Delta_2 = h w3 / (w1 + w3), hence alpha = h / (2 (w1 + w3)).  Each arc is
+evaluated with its local parameter t = (u - u_arc) / Delta (Eq. 3.32).  A weight below 1 gives an
+elliptic arc, 1 a parabolic, above 1 a hyperbolic one.  Each arc lies in one hyperplane through the
+origin of R^4 (Eq. 3.6), so every piece is a line-symmetric motion.
+
+Continuity, stated exactly.  The homogeneous curve C(u) in R^4 (the rational arcs before any
+normalization) passes through every key (C(u_i) = q_i exactly) and is C1 everywhere: at the key and at
+the arc junction Q2 both one-sided derivatives are equal (dC/du = T_i at the keys).  The rotation it
+describes is the normalized curve q(u) = C(u) / |C(u)|, which is also C1 because the normalization is
+smooth away from 0 (|C| > 0 is checked).  At a key its derivative is the part of T_i orthogonal to q_i,
+dq/du = T_i - (q_i . T_i) q_i, so the normalized curve does not reproduce T_i itself unless T_i is
+orthogonal to q_i (the Eq. 3.4 tangents are; the chord tangents of Fig. 3.3 are not).  Second
+derivatives jump at keys and arc junctions (C1, not C2).  ``path(u, order)`` returns derivatives of the
+normalized curve (analytic, orders 1 and 2); ``path.homogeneous(u, order)`` those of C(u).
+
+Position.  The tool tip (TCP programs) follows the same biarc construction in R^3 in the same path
+parameter u (its own weight ``position_weight``, default 1: parabolic, i.e. piecewise polynomial
+quadratic), with tangents (p_{i+1} - p_{i-1}) / (u_{i+1} - u_{i-1}) (ends: the end chords) limited as
+described below, so position and orientation reach every key at the same u and stay in step.
+
+Parameterization.  ``parameterization: chord`` (default): knot spacing
+h_i = sqrt(|p_{i+1} - p_i|^2 + (L theta_i)^2) with theta_i the rotation angle between the keys (rad) and
+L = ``angle_scale_mm`` (mm per rad): u is close to tool-tip arc length in mm where the tip moves and
+to L times the turned angle where only the orientation changes, which keeps dp/du and dq/du near
+constant for the time law.  ``uniform``: h_i = 2 for every key interval, i.e. Delta = 1 per arc as the
+dissertation's example (Table 3.1, Figs. 3.4-3.8).  u is geometry only; the time law chooses u(t)
+(DESIGN.md trap 5).  Coincident consecutive keys (a zero-length block) are refused: they must not
+reach an interpolator.
+
+Tangents.  ``tangent: local`` (Fig. 3.3): direction of q_{i+1} - q_{i-1}, end tangents along the end
+chords.  ``tangent: angular_velocity`` (Eq. 3.4): T_i = omega_i q_i / 2 with omega_i (a pure
+quaternion, workpiece frame) along the rotation axis from q_{i-1} to q_{i+1} (ends: end chords), or
+given per key.  Magnitude (``tangent_magnitude``):
+
+* ``chord`` (default): the finite-difference estimate |q_{i+1} - q_{i-1}| / (u_{i+1} - u_{i-1})
+  (angular_velocity: the rotation angle over the same span) times ``tangent_scale``, then limited so
+  that no biarc can loop: |T_i| <= (w1 + w3) c / h for both adjacent intervals (c the chord length,
+  h the knot spacing), and T_i = 0 where it points backwards along an adjacent chord (a turn over 90
+  degrees: the motion stops at that key instead of looping).  With these limits the control points of
+  every biarc project monotonically onto its chord, so by the variation-diminishing property the curve
+  does too: no loops, no overshoot along the chord.  The same limiter shapes the position tangents.
+* ``constant``: |T_i| = ``angular_velocity_rad_s`` / 2 for every key, the dissertation's choice
+  (|dq/dt| = |omega| / 2 by Eq. 3.4; 0.2 rad/s gives the magnitude 0.1 used for Table 3.1).  "Per
+  second" is the dissertation's wording: here it is per unit of u.  No limiter (as the dissertation).
+
+Inverse kinematics (``ik``).  ``exact`` (default): the machine's ``kinematics.inverse`` (exact tool
+axis, ``Path.joints``).  ``projected``: the dissertation's Eqs. 3.12-3.13 for the positioning head of
+Eq. 3.7 (D = Rz(C) Rx(90 deg) Rz(A)), read in (w, x, y, z) order (DESIGN.md trap 1) with atan2 and
+unwrapping (trap 2).  The interpolated quaternion leaves the head's constraint manifold (Eq. 3.8), so
+the projected joints realize a tool axis that differs from the biarc's (trap 4; measure it with
+``cncmotion.compare.tool_axis_deviation_deg``).  The linear joints then put the tool tip on the
+interpolated tip path for the realized orientation (``kinematics.inverse_tcp``).
+
+Options (``build_biarc(keys, options)``; unknown keys raise ``MotionError`` naming the allowed ones):
+
+==========================  =========================================================  ============
+key                         meaning                                                    default
+==========================  =========================================================  ============
+``weight``                  weight w1 = w3 of every orientation arc (> 0)              1.0
+``weights``                 per key interval: list of n-1 weights, or n-1 pairs        (weight)
+                            [w1, w3]; overrides ``weight``
+``position_weight``         weight of every tool-tip arc (> 0)                         1.0
+``tangent``                 ``local`` (Fig. 3.3) or ``angular_velocity`` (Eq. 3.4)    local
+``tangent_magnitude``       ``chord`` (limited, loop-free) or ``constant``             chord
+``tangent_scale``           factor on the chord magnitudes (> 0)                       1.0
+``angular_velocity_rad_s``  ``constant``: |omega| per unit u, |T| = omega / 2;         0.2
+                            ``angular_velocity``: a number, or one [wx, wy, wz]
+                            per key (workpiece frame)
+``parameterization``        ``chord`` or ``uniform`` (Delta = 1 per arc)               chord
+``angle_scale_mm``          L of the chord metric, mm per rad (> 0)                    50.0
+``ik``                      ``exact`` or ``projected`` (thesis head only)              exact
+==========================  =========================================================  ============
+
+Table 3.1 of the dissertation is reproduced by ``{"weight": 0.5, "parameterization": "uniform",
+"tangent_magnitude": "constant", "angular_velocity_rad_s": 0.2}`` (and ``"weight": 2``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import KinematicsError, MotionError
+from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize
+from .base import KeyPoses, Path, PathPoint
+
+DEFAULT_OPTIONS = {
+    "weight": 1.0,
+    "weights": None,
+    "position_weight": 1.0,
+    "tangent": "local",
+    "tangent_magnitude": "chord",
+    "tangent_scale": 1.0,
+    "angular_velocity_rad_s": 0.2,
+    "parameterization": "chord",
+    "angle_scale_mm": 50.0,
+    "ik": "exact",
+}
+
+_CHOICES = {
+    "tangent": ("local", "angular_velocity"),
+    "tangent_magnitude": ("chord", "constant"),
+    "parameterization": ("chord", "uniform"),
+    "ik": ("exact", "projected"),
+}
+
+# A parameter this far outside [u_start, u_end] (relative to the length of the domain) is clamped onto
+# it (rounding in a time law); farther is an error.
+_DOMAIN_SLACK = 1e-9
+
+# Smallest |C(u)| accepted on the homogeneous orientation curve before normalizing.
+_MIN_HOMOGENEOUS_NORM = 1e-6
+
+
+# --------------------------------------------------------------------------------------------------
+# Rational quadratic splines (any dimension): the kernel under both the orientation and the position
+# --------------------------------------------------------------------------------------------------
+
+class RationalQuadraticSpline:
+    """Piecewise rational quadratic Bezier arcs in standard form (end weights 1, Eqs. 3.22-3.23).
+
+    breaks: (n_arcs + 1,) strictly increasing parameters of the arc ends.
+    ctrl:   (n_arcs, 3, dim) control points P0, P1, P2 of each arc.
+    weight: (n_arcs,) middle weight of each arc (> 0).
+    """
+
+    def __init__(self, breaks: np.ndarray, ctrl: np.ndarray, weight: np.ndarray):
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.ctrl = np.asarray(ctrl, dtype=float)
+        self.weight = np.asarray(weight, dtype=float)
+        self._p0 = np.ascontiguousarray(self.ctrl[:, 0])
+        self._wp1 = np.ascontiguousarray(self.ctrl[:, 1] * self.weight[:, None])
+        self._p2 = np.ascontiguousarray(self.ctrl[:, 2])
+        self._delta = np.diff(self.breaks)
+
+    @property
+    def dim(self) -> int:
+        return int(self.ctrl.shape[-1])
+
+    def locate(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Arc index and local parameter t in [0, 1] (Eq. 3.32) of flat parameters u (in the domain)."""
+        k = np.searchsorted(self.breaks, u, side="right") - 1
+        np.clip(k, 0, self.breaks.size - 2, out=k)
+        t = (u - self.breaks[k]) / self._delta[k]
+        return k, t
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        """C(u) or its derivative d^order C / du^order (order 0, 1, 2), shape u.shape + (dim,)."""
+        if order not in (0, 1, 2):
+            raise ValueError("order must be 0, 1 or 2")
+        u = np.asarray(u, dtype=float)
+        flat = u.reshape(-1)
+        k, t = self.locate(flat)
+        values = _rational_quadratic(self._p0[k], self._wp1[k], self._p2[k], self.weight[k], t, order)
+        if order:
+            values = values / (self._delta[k] ** order)[:, None]
+        return values.reshape(u.shape + (self.dim,))
+
+
+def _rational_quadratic(p0, wp1, p2, w, t, order):
+    """Rational quadratic arc (b0 P0 + b1 w P1 + b2 P2) / (b0 + b1 w + b2) and its t-derivatives."""
+    s = 1.0 - t
+    b0, b1, b2 = s * s, 2.0 * t * s, t * t
+    num = b0[:, None] * p0 + b1[:, None] * wp1 + b2[:, None] * p2
+    den = b0 + b1 * w + b2
+    c = num / den[:, None]
+    if order == 0:
+        return c
+    num1 = -2.0 * s[:, None] * p0 + (2.0 - 4.0 * t)[:, None] * wp1 + 2.0 * t[:, None] * p2
+    den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
+    c1 = (num1 - c * den1[:, None]) / den[:, None]
+    if order == 1:
+        return c1
+    num2 = 2.0 * p0 - 4.0 * wp1 + 2.0 * p2
+    den2 = 2.0 - 4.0 * w + 2.0
+    return (num2 - 2.0 * c1 * den1[:, None] - c * den2[:, None]) / den[:, None]
+
+
+def biarc_spline(points: np.ndarray, tangents: np.ndarray, knots: np.ndarray,
+                 w1: np.ndarray, w3: np.ndarray) -> RationalQuadraticSpline:
+    """Biarcs through ``points`` (n, dim) with derivatives ``tangents`` (n, dim) at ``knots`` (n,).
+
+    Key interval i gets the arcs (Q0, Q1, Q2) with weight w1[i] and (Q2, Q3, Q4) with weight w3[i],
+    Eqs. 3.28-3.31 with alpha = beta = h / (2 (w1 + w3)) and the interval split in the ratio w1 : w3.
+    """
+    h = np.diff(knots)
+    wsum = w1 + w3
+    alpha = (h / (2.0 * wsum))[:, None]
+    q0, q4 = points[:-1], points[1:]
+    q1 = q0 + alpha * tangents[:-1]
+    q3 = q4 - alpha * tangents[1:]
+    q2 = 0.5 * (q1 + q3)
+    n_seg = h.size
+    ctrl = np.empty((2 * n_seg, 3, points.shape[1]))
+    ctrl[0::2, 0], ctrl[0::2, 1], ctrl[0::2, 2] = q0, q1, q2
+    ctrl[1::2, 0], ctrl[1::2, 1], ctrl[1::2, 2] = q2, q3, q4
+    weight = np.empty(2 * n_seg)
+    weight[0::2], weight[1::2] = w1, w3
+    breaks = np.empty(2 * n_seg + 1)
+    breaks[0:-1:2] = knots[:-1]
+    breaks[1::2] = knots[:-1] + h * w1 / wsum
+    breaks[-1] = knots[-1]
+    # Keys exactly on the knots they were given (no rounding from the split arithmetic).
+    breaks[2:-1:2] = knots[1:-1]
+    return RationalQuadraticSpline(breaks, ctrl, weight)
+
+
+# --------------------------------------------------------------------------------------------------
+# Tangents
+# --------------------------------------------------------------------------------------------------
+
+def chord_directions(points: np.ndarray) -> np.ndarray:
+    """Fig. 3.3: p_{i+1} - p_{i-1} inside, the end chords at the two ends (not normalized), (n, dim)."""
+    d = np.empty_like(points)
+    d[1:-1] = points[2:] - points[:-2]
+    d[0] = points[1] - points[0]
+    d[-1] = points[-1] - points[-2]
+    return d
+
+
+def _spans(knots: np.ndarray) -> np.ndarray:
+    """Parameter span u_{i+1} - u_{i-1} of each chord direction of ``chord_directions``."""
+    return chord_directions(knots[:, None])[:, 0]
+
+
+def limit_tangents(tangents: np.ndarray, points: np.ndarray, knots: np.ndarray,
+                   weight_sum: np.ndarray) -> np.ndarray:
+    """Loop-free tangents: |T_i| <= (w1 + w3) c / h on both adjacent intervals, 0 if pointing backwards.
+
+    Then alpha (|T_i| + |T_{i+1}|) <= c and T . chord >= 0 at both ends of every interval, so the
+    control points Q0..Q4 of each biarc project monotonically onto its chord (and so does the curve).
+    """
+    chords = np.diff(points, axis=0)
+    c = np.linalg.norm(chords, axis=1)
+    h = np.diff(knots)
+    bound_seg = weight_sum * c / h
+    bound = np.empty(points.shape[0])
+    bound[0], bound[-1] = bound_seg[0], bound_seg[-1]
+    bound[1:-1] = np.minimum(bound_seg[:-1], bound_seg[1:])
+    mag = np.linalg.norm(tangents, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        factor = np.where(mag > bound, bound / np.where(mag > 0, mag, 1.0), 1.0)
+    out = tangents * factor[:, None]
+    backwards = np.zeros(points.shape[0], dtype=bool)
+    backwards[:-1] |= np.einsum("ij,ij->i", out[:-1], chords) < 0.0
+    backwards[1:] |= np.einsum("ij,ij->i", out[1:], chords) < 0.0
+    out[backwards] = 0.0
+    return out
+
+
+def local_tangents(points: np.ndarray, knots: np.ndarray, magnitude: str, scale: float,
+                   constant: float, weight_sum: np.ndarray) -> np.ndarray:
+    """Fig. 3.3 tangents of ``points`` (n, dim): chord-estimated and limited, or of constant length."""
+    d = chord_directions(points)
+    if magnitude == "constant":
+        norm = np.linalg.norm(d, axis=1, keepdims=True)
+        return np.where(norm > 0, d / np.where(norm > 0, norm, 1.0), 0.0) * constant
+    t = d / _spans(knots)[:, None] * scale
+    return limit_tangents(t, points, knots, weight_sum)
+
+
+def angular_velocity_tangents(quat: np.ndarray, knots: np.ndarray, magnitude: str, scale: float,
+                              omega, weight_sum: np.ndarray) -> np.ndarray:
+    """Eq. 3.4 tangents T_i = omega_i q_i / 2 (omega_i a pure quaternion in the workpiece frame).
+
+    ``omega`` is a number (|omega| for ``constant``; ignored for ``chord``, where |omega_i| is the
+    angle from q_{i-1} to q_{i+1} over their parameter span times ``scale``) with the axis of
+    q_{i+1} q_{i-1}^* (ends: the end chords), or an (n, 3) array of given angular velocities.
+    """
+    n = quat.shape[0]
+    omega_arr = np.asarray(omega, dtype=float)
+    if omega_arr.ndim == 2:
+        w = omega_arr
+    else:
+        before = np.concatenate(([0], np.arange(n - 2), [n - 2]))
+        after = np.concatenate(([1], np.arange(2, n), [n - 1]))
+        rotvec = qlog(qmul(quat[after], qconj(quat[before])))
+        angle = np.linalg.norm(rotvec, axis=1, keepdims=True)
+        axis = np.where(angle > 0, rotvec / np.where(angle > 0, angle, 1.0), 0.0)
+        if magnitude == "constant":
+            w = axis * float(omega_arr)
+        else:
+            w = rotvec / _spans(knots)[:, None] * scale
+    pure = np.concatenate((w, np.zeros((n, 1))), axis=1)
+    t = 0.5 * qmul(pure, quat)
+    if magnitude == "constant" or omega_arr.ndim == 2:
+        return t
+    return limit_tangents(t, quat, knots, weight_sum)
+
+
+# --------------------------------------------------------------------------------------------------
+# The path
+# --------------------------------------------------------------------------------------------------
+
+class BiarcPath(Path):
+    """C1 quaternion-biarc orientation and biarc tool-tip position over the same knots.
+
+    Attributes: ``knots`` (n,), ``orientation`` and ``position`` (``RationalQuadraticSpline``, the
+    homogeneous quaternion curve C(u) in R^4 and the tool-tip curve in mm), ``key_quat`` (n, 4),
+    ``key_tip_mm`` (n, 3), ``quat_tangents`` (n, 4) and ``tip_tangents`` (n, 3) (the T_i),
+    ``weights`` (n-1, 2) (w1, w3 per key interval), ``ik``, ``options`` (validated, defaults filled).
+    """
+
+    def __init__(self, knots, orientation: RationalQuadraticSpline, position: RationalQuadraticSpline,
+                 key_quat, key_tip_mm, quat_tangents, tip_tangents, weights, options: dict):
+        self.knots = np.asarray(knots, dtype=float)
+        self.orientation = orientation
+        self.position = position
+        self.key_quat = key_quat
+        self.key_tip_mm = key_tip_mm
+        self.quat_tangents = quat_tangents
+        self.tip_tangents = tip_tangents
+        self.weights = weights
+        self.options = options
+        self.ik = options["ik"]
+
+    @property
+    def control_quaternions(self) -> np.ndarray:
+        """(n-1, 5, 4): Q0, Q1, Q2, Q3, Q4 of every biarc (Fig. 3.2)."""
+        c = self.orientation.ctrl
+        return np.concatenate((c[0::2], c[1::2, 1:]), axis=1)
+
+    def _domain(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        lo, hi = self.knots[0], self.knots[-1]
+        slack = _DOMAIN_SLACK * (hi - lo)
+        if u.size and (np.min(u) < lo - slack or np.max(u) > hi + slack):
+            raise MotionError(f"biarc path evaluated at u outside [{lo:g}, {hi:g}] "
+                              f"(got {np.min(u):g} .. {np.max(u):g})")
+        return np.clip(u, lo, hi)
+
+    def homogeneous(self, u, order: int = 0) -> np.ndarray:
+        """The homogeneous quaternion curve C(u) (not normalized) or its derivatives, (..., 4)."""
+        return self.orientation(self._domain(u), order)
+
+    def __call__(self, u, order: int = 0) -> PathPoint:
+        u = self._domain(u)
+        tip = self.position(u, order)
+        c = self.orientation(u, 0)
+        r = np.linalg.norm(c, axis=-1, keepdims=True)
+        if r.size and np.min(r) < _MIN_HOMOGENEOUS_NORM:
+            raise MotionError("biarc orientation curve passes through 0 in the image space "
+                              "(tangents too long for the key spacing; use tangent_magnitude: chord)")
+        q = c / r
+        if order == 0:
+            return PathPoint(tip_mm=tip, quat=q)
+        c1 = self.orientation(u, 1)
+        r1 = np.sum(q * c1, axis=-1, keepdims=True)  # d|C|/du
+        q1 = (c1 - q * r1) / r
+        if order == 1:
+            return PathPoint(tip_mm=tip, quat=q1)
+        c2 = self.orientation(u, 2)
+        r2 = (np.sum(c1 * c1, axis=-1, keepdims=True) + np.sum(c * c2, axis=-1, keepdims=True)
+              - r1 * r1) / r
+        q2 = (c2 - 2.0 * q1 * r1 - q * r2) / r
+        return PathPoint(tip_mm=tip, quat=q2)
+
+    def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
+        """Joints realizing the path: exact tool axis (machine IK) or the dissertation's projection."""
+        if self.ik == "exact":
+            return super().joints(u, kinematics, seed_joints)
+        point = self(np.asarray(u, dtype=float))
+        return projected_joints(point.tip_mm, point.quat, kinematics, seed_joints)
+
+
+# --------------------------------------------------------------------------------------------------
+# The dissertation's inverse kinematics of the head (Eqs. 3.7, 3.12-3.13)
+# --------------------------------------------------------------------------------------------------
+
+def thesis_head_quat(a_rad, c_rad) -> np.ndarray:
+    """D(A, C) of Eq. 3.7 in scalar-last order: (x, y, z, w) = (D2, D3, D4, D1) sqrt(2)/2 (trap 1)."""
+    a = np.asarray(a_rad, dtype=float)
+    c = np.asarray(c_rad, dtype=float)
+    half_sum, half_diff = 0.5 * (c + a), 0.5 * (c - a)
+    k = np.sqrt(0.5)
+    return k * np.stack((np.cos(half_diff), np.sin(half_diff), np.sin(half_sum), np.cos(half_sum)), axis=-1)
+
+
+def projected_ac(quat: np.ndarray, seed_ac=(0.0, 0.0)) -> np.ndarray:
+    """A, C (rad, (m, 2)) of quaternions along a path by Eqs. 3.12-3.13 in the atan2 form (trap 2).
+
+    A = atan2(D4, D1) - atan2(D3, D2), C = atan2(D4, D1) + atan2(D3, D2) with (D1, D2, D3, D4) =
+    (w, x, y, z) (trap 1).  Exact on the constraint manifold (Eq. 3.8); off it a projection.  Both
+    series are unwrapped along the path and shifted by whole turns to start nearest ``seed_ac``.
+    """
+    q = np.asarray(quat, dtype=float).reshape(-1, 4)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    half_sum = np.arctan2(z, w)
+    half_diff = np.arctan2(y, x)
+    ac = np.stack((half_sum - half_diff, half_sum + half_diff), axis=1)
+    ac = np.unwrap(ac, axis=0)
+    if ac.shape[0]:
+        seed = np.asarray(seed_ac, dtype=float)
+        ac += 2.0 * np.pi * np.round((seed - ac[0]) / (2.0 * np.pi))
+    return ac
+
+
+def _rotary_ac_columns(kinematics) -> tuple[int, int]:
+    names = getattr(kinematics, "joint_names", None)
+    if names is None:
+        machine = getattr(kinematics, "machine", None)
+        names = getattr(machine, "joint_names", None)
+    if names is None:
+        raise MotionError("ik 'projected' needs the kinematics to name its joints (joint_names)")
+    lower = [str(n).lower() for n in names]
+    if "a" not in lower or "c" not in lower:
+        raise MotionError(f"ik 'projected' is for an A/C head; joints are {tuple(names)}")
+    return lower.index("a"), lower.index("c")
+
+
+def projected_joints(tip_mm: np.ndarray, quat: np.ndarray, kinematics, seed_joints: np.ndarray) -> np.ndarray:
+    """Joints of the dissertation's IK: A, C by Eqs. 3.12-3.13, linear joints by ``inverse_tcp``.
+
+    Only for a machine whose orientation is D(A, C) of Eq. 3.7 (checked on the seed pose and two
+    probes; otherwise ``MotionError``).
+    """
+    ia, ic = _rotary_ac_columns(kinematics)
+    seed = np.asarray(seed_joints, dtype=float)
+    probes = np.repeat(seed[None, :], 3, axis=0)
+    probes[1, ia] += 0.7
+    probes[1, ic] -= 1.1
+    probes[2, ia] -= 0.4
+    probes[2, ic] += 2.3
+    _, q_probe = kinematics.forward(probes)
+    expected = thesis_head_quat(probes[:, ia], probes[:, ic])
+    if np.max(qangle_between(q_probe, expected)) > 1e-9:
+        raise MotionError("ik 'projected' (Eqs. 3.12-3.13) needs the head of Eq. 3.7, "
+                          "D = Rz(C) Rx(90 deg) Rz(A); this machine's orientation differs")
+    ac = projected_ac(quat, (seed[ia], seed[ic]))
+    rotary_cols = [i for i in range(seed.size) if i in (ia, ic)]
+    rotary = np.empty((ac.shape[0], len(rotary_cols)))
+    for j, col in enumerate(rotary_cols):
+        rotary[:, j] = ac[:, 0] if col == ia else ac[:, 1]
+    try:
+        return kinematics.inverse_tcp(np.asarray(tip_mm, dtype=float).reshape(-1, 3), rotary)
+    except KinematicsError:
+        raise
+    except (TypeError, ValueError) as exc:  # pragma: no cover - interface mismatch is a bug to report
+        raise MotionError(f"ik 'projected': kinematics.inverse_tcp failed: {exc}") from exc
+
+
+# --------------------------------------------------------------------------------------------------
+# Options and construction
+# --------------------------------------------------------------------------------------------------
+
+def _positive(options: dict, key: str) -> float:
+    value = options[key]
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise MotionError(f"biarc option {key} must be a number > 0 (got {value!r})") from None
+    if not np.isfinite(v) or v <= 0.0:
+        raise MotionError(f"biarc option {key} must be a number > 0 (got {value!r})")
+    return v
+
+
+def validate_options(options: dict | None) -> dict:
+    """Options merged over ``DEFAULT_OPTIONS``; unknown keys and bad values raise ``MotionError``."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
+    if unknown:
+        raise MotionError(f"unknown biarc option {', '.join(unknown)}; allowed: {', '.join(DEFAULT_OPTIONS)}")
+    merged = {**DEFAULT_OPTIONS, **options}
+    for key, allowed in _CHOICES.items():
+        if merged[key] not in allowed:
+            raise MotionError(f"biarc option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    for key in ("weight", "position_weight", "tangent_scale", "angle_scale_mm"):
+        merged[key] = _positive(merged, key)
+    omega = merged["angular_velocity_rad_s"]
+    if np.ndim(omega) == 0:
+        merged["angular_velocity_rad_s"] = _positive(merged, "angular_velocity_rad_s")
+    return merged
+
+
+def _segment_weights(options: dict, n_seg: int) -> np.ndarray:
+    if options["weights"] is None:
+        return np.full((n_seg, 2), options["weight"])
+    try:
+        w = np.asarray(options["weights"], dtype=float)
+    except (TypeError, ValueError):
+        raise MotionError(f"biarc option weights must be numbers (got {options['weights']!r})") from None
+    if w.ndim == 1 and w.size == n_seg:
+        w = np.repeat(w[:, None], 2, axis=1)
+    if w.shape != (n_seg, 2):
+        raise MotionError(f"biarc option weights must list {n_seg} weights or {n_seg} pairs [w1, w3], "
+                          f"one per key interval (got shape {w.shape})")
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise MotionError("biarc option weights must all be > 0")
+    return w
+
+
+def biarc_knots(tip_mm: np.ndarray, quat: np.ndarray, parameterization: str, angle_scale_mm: float) -> np.ndarray:
+    """Knots u_i of the keys: chord length in the combined metric, or 2 per key interval (uniform)."""
+    n = tip_mm.shape[0]
+    dp = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
+    theta = qangle_between(quat[:-1], quat[1:])
+    combined = np.hypot(dp, angle_scale_mm * theta)
+    scale = max(float(np.max(np.abs(tip_mm))), angle_scale_mm, 1.0)
+    same = np.flatnonzero(combined <= 1e-12 * scale)
+    if same.size:
+        i = int(same[0])
+        raise MotionError(f"biarc keys {i} and {i + 1} are the same pose (a zero-length block); "
+                          "such blocks must be dropped before interpolation")
+    if parameterization == "uniform":
+        return 2.0 * np.arange(n, dtype=float)
+    return np.concatenate(([0.0], np.cumsum(combined)))
+
+
+def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
+    """Quaternion-biarc path through the key poses of one run (see the module docstring for options)."""
+    opts = validate_options(options)
+    n = keys.n
+    if n < 2:
+        raise MotionError(f"a biarc needs at least 2 key poses (got {n})")
+    tip = np.asarray(keys.tip_mm, dtype=float).reshape(n, 3)
+    quat = make_signs_consistent(qnormalize(np.asarray(keys.quat, dtype=float).reshape(n, 4)))
+    if not (np.all(np.isfinite(tip)) and np.all(np.isfinite(quat))):
+        raise MotionError("biarc key poses must be finite")
+    knots = biarc_knots(tip, quat, opts["parameterization"], opts["angle_scale_mm"])
+    weights = _segment_weights(opts, n - 1)
+    wsum = weights.sum(axis=1)
+
+    omega = opts["angular_velocity_rad_s"]
+    if opts["tangent"] == "angular_velocity":
+        omega_arr = np.asarray(omega, dtype=float)
+        if omega_arr.ndim == 2 and omega_arr.shape != (n, 3):
+            raise MotionError(f"biarc option angular_velocity_rad_s must be a number or {n} vectors "
+                              f"[wx, wy, wz] (got shape {omega_arr.shape})")
+        if omega_arr.ndim not in (0, 2) or not np.all(np.isfinite(omega_arr)):
+            raise MotionError("biarc option angular_velocity_rad_s must be a number or one vector per key")
+        qt = angular_velocity_tangents(quat, knots, opts["tangent_magnitude"], opts["tangent_scale"],
+                                       omega_arr, wsum)
+    else:
+        if np.ndim(omega) != 0:
+            raise MotionError("biarc option angular_velocity_rad_s must be a number with tangent: local")
+        qt = local_tangents(quat, knots, opts["tangent_magnitude"], opts["tangent_scale"], 0.5 * omega, wsum)
+    orientation = biarc_spline(quat, qt, knots, weights[:, 0], weights[:, 1])
+
+    pw = np.full(n - 1, opts["position_weight"])
+    tt = local_tangents(tip, knots, "chord", 1.0, 0.0, 2.0 * pw)
+    position = biarc_spline(tip, tt, knots, pw, pw)
+    return BiarcPath(knots, orientation, position, quat, tip, qt, tt, weights, opts)
