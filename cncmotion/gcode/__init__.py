@@ -1,1 +1,65 @@
-"""gcode"""
+"""G-code reader: RS274NGC / ISO 6983 part programs as CAM posts and LinuxCNC users write them.
+
+    parse_file(path) -> Program
+    parse_text(text: str | bytes, filename="<string>") -> Program
+
+Everything the reader does not understand is a :class:`~cncmotion.errors.GCodeError`
+``FILE:LINE:COL: error: WHAT; expected X``; nothing is skipped silently.  See ``program.Program`` for
+the columns, ``codes`` for the accepted and refused G/M codes, ``lexer`` for the tokenizer.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import GCodeError
+from .interpret import interpret
+from .lexer import MAX_LINE_BYTES, lex
+from .program import AXES, TCP_CODES, Program
+
+__all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES"]
+
+MAX_FILE_BYTES = 1 << 31
+"""Largest program read (2 GiB); the reader holds the file and a few bytes of work per byte."""
+
+_SIEMENS_SUFFIXES = (".mpf", ".spf")
+
+
+def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: bool = False) -> Program:
+    """Read a program from ``text`` (str, or bytes that must be UTF-8).
+
+    ``block_delete=True`` drops blocks that start with ``/`` (the operator's block-delete switch on);
+    by default they run, as rs274's default switch is off, and ``Program.block_delete`` marks them.
+    """
+    data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+    if len(data) > MAX_FILE_BYTES:
+        raise GCodeError(filename, 1, 1, f"program is {len(data)} bytes", f"at most {MAX_FILE_BYTES} bytes")
+    try:
+        words, flags, n_lines, _ = lex(data, filename)
+        program = interpret(words, filename, n_lines, flags.block_delete, [name for _, name in flags.program_names],
+                            block_delete)
+    except GCodeError as exc:
+        if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
+            raise GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
+                             " file is a Siemens Sinumerik program, not RS274NGC / ISO 6983 G-code)",
+                             exc.expected) from None
+        raise
+    if flags.block_delete and not block_delete and program.n_blocks:
+        import numpy as np
+        marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
+        program.block_delete[:] = marked
+    return program
+
+
+def parse_file(path: str | os.PathLike, *, block_delete: bool = False) -> Program:
+    """Read a program file (see :func:`parse_text`); the error messages name ``path``."""
+    name = os.fspath(path)
+    try:
+        size = os.path.getsize(name)
+        if size > MAX_FILE_BYTES:
+            raise GCodeError(name, 1, 1, f"program is {size} bytes", f"at most {MAX_FILE_BYTES} bytes")
+        with open(name, "rb") as f:
+            data = f.read()
+    except OSError as exc:
+        raise GCodeError(name, 0, 0, f"cannot read the program: {exc.strerror}", "a readable file") from None
+    return parse_text(data, name, block_delete=block_delete)

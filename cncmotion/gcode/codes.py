@@ -1,0 +1,104 @@
+"""Which G and M codes cncmotion reads, their modal groups, and why the others are refused.
+
+Accepted are the codes whose geometry cncmotion reproduces exactly, and codes that do not change
+geometry under LinuxCNC's defaults (zero work offsets, no tool-length offset).  Codes whose geometry
+depends on controller state cncmotion does not know (offsets, tool tables, home positions) or that it
+does not implement (cutter compensation, canned cycles, splines) are refused with the reason, never
+skipped.  G codes are keyed by ten times their number (G43.4 -> 434).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# modal groups (our numbering; two codes of one group in a block is an error, as in RS274NGC)
+G_NONMODAL, G_MOTION, G_PLANE, G_DISTANCE, G_ARC_DISTANCE, G_FEED_MODE, G_UNITS, G_CUTTER, \
+    G_TOOL_LENGTH, G_RETRACT, G_WORK, G_PATH, G_SPINDLE_MODE = range(1, 14)
+
+G_GROUP_NAMES = {
+    G_NONMODAL: "non-modal (G4, G92.1, G92.2)", G_MOTION: "motion (G0 G1 G2 G3 G80)",
+    G_PLANE: "plane (G17 G18 G19)", G_DISTANCE: "distance mode (G90 G91)",
+    G_ARC_DISTANCE: "arc distance mode (G90.1 G91.1)", G_FEED_MODE: "feed mode (G93 G94)",
+    G_UNITS: "units (G20 G21)", G_CUTTER: "cutter compensation (G40)",
+    G_TOOL_LENGTH: "tool length / TCP (G43.4 G43.5 G49)", G_RETRACT: "retract mode (G98 G99)",
+    G_WORK: "work coordinate system (G54)", G_PATH: "path control (G61 G61.1 G64)",
+    G_SPINDLE_MODE: "spindle mode (G97)",
+}
+
+G_ACCEPTED = {
+    0: G_MOTION, 10: G_MOTION, 20: G_MOTION, 30: G_MOTION, 800: G_MOTION,
+    40: G_NONMODAL, 921: G_NONMODAL, 922: G_NONMODAL,
+    170: G_PLANE, 180: G_PLANE, 190: G_PLANE,
+    200: G_UNITS, 210: G_UNITS,
+    400: G_CUTTER,
+    434: G_TOOL_LENGTH, 435: G_TOOL_LENGTH, 490: G_TOOL_LENGTH,
+    540: G_WORK,
+    610: G_PATH, 611: G_PATH, 640: G_PATH,
+    900: G_DISTANCE, 910: G_DISTANCE, 901: G_ARC_DISTANCE, 911: G_ARC_DISTANCE,
+    930: G_FEED_MODE, 940: G_FEED_MODE,
+    970: G_SPINDLE_MODE, 980: G_RETRACT, 990: G_RETRACT,
+}
+
+_OFFSETS = "it moves by offsets stored in the controller, which cncmotion does not know"
+G_REFUSED = {
+    **{k: "splines (G5, G5.1, G5.2, G5.3) are not implemented" for k in (50, 51, 52, 53)},
+    70: "lathe diameter mode G7 is not supported", 80: "lathe radius mode G8 is not supported",
+    100: f"G10 sets offsets and tool data; {_OFFSETS}",
+    171: "U V W planes are not supported", 181: "U V W planes are not supported",
+    191: "U V W planes are not supported",
+    280: f"G28 goes to a stored home position; {_OFFSETS}", 281: "G28.1 stores a position in the controller",
+    300: f"G30 goes to a stored position; {_OFFSETS}", 301: "G30.1 stores a position in the controller",
+    330: "spindle-synchronized motion (G33) is not implemented",
+    331: "rigid tapping (G33.1) is not implemented",
+    **{k: "probing (G38.x) is not implemented" for k in (382, 383, 384, 385)},
+    **{k: "cutter radius compensation (G41, G42) is not implemented" for k in (410, 411, 420, 421)},
+    430: "tool length offset G43 H is not implemented (cncmotion reads tool-tip programs: use G43.4 or "
+         "M428 TCP, or post with the offset applied)",
+    431: "dynamic tool length offset G43.1 is not implemented",
+    432: "additional tool length offset G43.2 is not implemented",
+    520: f"G52 local offsets are not supported; {_OFFSETS}",
+    530: "G53 machine-coordinate moves are not supported: the program is read in the workpiece frame",
+    **{k: f"work offsets other than G54 are not supported; {_OFFSETS}"
+       for k in (550, 560, 570, 580, 590, 591, 592, 593)},
+    **{k: "canned cycles (G73, G76, G81-G89) are not implemented"
+       for k in (730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890)},
+    920: f"G92 coordinate offsets are not supported; {_OFFSETS}",
+    923: f"G92.3 restores stored offsets; {_OFFSETS}",
+    950: "feed per revolution G95 is not supported (use G94 or G93)",
+    960: "constant surface speed G96 is not supported (use G97)",
+}
+
+G_MAX10 = 1000
+G_GROUP_LUT = np.zeros(G_MAX10, dtype=np.int8)  # 0 unknown, -1 refused, > 0 group
+for _k, _g in G_ACCEPTED.items():
+    G_GROUP_LUT[_k] = _g
+for _k in G_REFUSED:
+    G_GROUP_LUT[_k] = -1
+
+# M codes
+M_STOP, M_TOOL, M_SPINDLE, M_COOLANT, M_KINS = range(1, 6)
+M_GROUP_NAMES = {M_STOP: "stop (M0 M1 M2 M30 M60)", M_TOOL: "tool change (M6)",
+                 M_SPINDLE: "spindle (M3 M4 M5)", M_COOLANT: "coolant (M7 M8 M9)",
+                 M_KINS: "kinematics / TCP (M428 M429)"}
+M_ACCEPTED = {0: M_STOP, 1: M_STOP, 2: M_STOP, 30: M_STOP, 60: M_STOP, 6: M_TOOL,
+              3: M_SPINDLE, 4: M_SPINDLE, 5: M_SPINDLE, 7: M_COOLANT, 8: M_COOLANT, 9: M_COOLANT,
+              428: M_KINS, 429: M_KINS}
+M_REFUSED = {
+    19: "spindle orientation M19 is not supported",
+    **{k: "override switches (M48-M53) are not supported" for k in range(48, 54)},
+    61: "M61 (set the tool number without a change) is not supported",
+    **{k: "HAL I/O and waits (M62-M68) are not supported" for k in range(62, 69)},
+    **{k: "modal state save/restore (M70-M73) is not supported" for k in range(70, 74)},
+    98: "subprogram calls (M98/M99) are not supported", 99: "subprogram calls (M98/M99) are not supported",
+    **{k: "user-defined M codes (M100-M199) run external programs; not supported" for k in range(100, 200)},
+}
+M_MAX = 1000
+M_GROUP_LUT = np.zeros(M_MAX, dtype=np.int8)
+for _k, _g in M_ACCEPTED.items():
+    M_GROUP_LUT[_k] = _g
+for _k in M_REFUSED:
+    M_GROUP_LUT[_k] = -1
+
+
+def g_name(code10: int) -> str:
+    return f"G{code10 // 10}" + (f".{code10 % 10}" if code10 % 10 else "")

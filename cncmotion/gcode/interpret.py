@@ -1,0 +1,519 @@
+"""Words -> blocks: modal state, units, distance modes and arc centres, vectorized over blocks.
+
+The rules are LinuxCNC's rs274 (checked against ``rs274 -g``): the program starts at all zeros in G17
+G21 G90 G91.1 G94 G80 with no feed; a G93 or G94 word resets the feed (an F in the same block is
+applied after it); under G93 every G1/G2/G3 needs its own F; an F number is read in the units active
+at the move; arc centre and radius tolerances are those of LinuxCNC 2.9 (``interp_arc.cc``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import GCodeError
+from . import codes as C
+from .lexer import Words
+from .program import AXES, STOP_CODES, TCP_CODES, Program
+
+MM_PER_INCH = 25.4
+# LinuxCNC 2.9 arc tolerances (rs274ngc_interp.hh), in program units
+RADIUS_TOLERANCE = {21: 0.00005 * MM_PER_INCH, 20: 0.00005}
+SPIRAL_ABS_TOLERANCE = {21: 2 * 0.01 * math.sqrt(2), 20: 2 * 0.001 * math.sqrt(2)}
+SPIRAL_REL_TOLERANCE = 0.001
+TINY = 1e-12
+
+_L = {ch: ord(ch) - 65 for ch in "ABCFGHIJKMNPQRSTXYZ"}
+_AXIS_LETTERS = "XYZABC"
+_G, _M, _N = _L["G"], _L["M"], _L["N"]
+
+
+class _Blocks:
+    """Word arrays grouped into blocks (words of one source line), with error location helpers."""
+
+    def __init__(self, words: Words, filename: str):
+        self.w = words
+        self.filename = filename
+        self.faults: list[GCodeError] = []
+        n = len(words)
+        new = np.ones(n, dtype=bool)
+        if n:
+            new[1:] = words.line[1:] != words.line[:-1]
+        self.start = np.flatnonzero(new)
+        self.blk = np.cumsum(new) - 1
+        self.n = len(self.start)
+        self.line = words.line[self.start].astype(np.int32) + 1 if n else np.empty(0, np.int32)
+
+    def fail_word(self, k, what, expected=None):
+        self.faults.append(self.error_at_word(k, what, expected))
+
+    def fail(self, b, letters, what, expected=None):
+        self.faults.append(self.error(b, letters, what, expected))
+
+    def check(self):
+        """Raise the earliest (line, column) fault found so far: vectorized checks run over the whole
+        program, so the first one to fire need not be the first in the file."""
+        if self.faults:
+            raise min(self.faults, key=lambda e: (e.line, e.col))
+
+    def error_at_word(self, k, what, expected=None):
+        return GCodeError(self.filename, int(self.w.line[k]) + 1, int(self.w.col[k]), what, expected)
+
+    def col_of(self, b, letters):
+        """Column of the first word of block ``b`` whose letter is in ``letters`` (else the first word)."""
+        lo = self.start[b]
+        hi = self.start[b + 1] if b + 1 < self.n else len(self.w)
+        want = {ord(ch) - 65 for ch in letters}
+        for k in range(lo, hi):
+            if int(self.w.letter[k]) in want:
+                return int(self.w.col[k])
+        return int(self.w.col[lo])
+
+    def error(self, b, letters, what, expected=None):
+        return GCodeError(self.filename, int(self.line[b]), self.col_of(b, letters), what, expected)
+
+    def per_block(self, letter, fill=np.nan):
+        """Value of ``letter`` in each block (``fill`` where absent); duplicates were refused before."""
+        out = np.full(self.n, fill, dtype=np.float64)
+        m = self.w.letter == letter
+        out[self.blk[m]] = self.w.value[m]
+        return out
+
+
+def _ffill_index(present):
+    """For each row, the index of the last row <= it where ``present`` is True, or -1."""
+    idx = np.where(present, np.arange(len(present)), -1)
+    np.maximum.accumulate(idx, out=idx)
+    return idx
+
+
+def _modal(codes, initial):
+    """Forward-fill a per-block code array (-1 = not set in the block)."""
+    idx = _ffill_index(codes >= 0)
+    return np.where(idx >= 0, codes[np.maximum(idx, 0)], initial)
+
+
+def _check_unique(bl: _Blocks, key, counted, what_of):
+    """Refuse a block where two counted words share ``key`` (< 63).  ``what_of(k)`` names word k."""
+    if not len(bl.w):
+        return
+    bits = np.where(counted, np.left_shift(np.int64(1), key.astype(np.int64)), 0)
+    total = np.add.reduceat(bits, bl.start)
+    union = np.bitwise_or.reduceat(bits, bl.start)
+    bad = np.flatnonzero(total != union)
+    if len(bad):
+        b = int(bad[0])
+        lo = bl.start[b]
+        hi = bl.start[b + 1] if b + 1 < bl.n else len(bl.w)
+        seen = {}
+        for k in range(lo, hi):
+            if counted[k]:
+                kk = int(key[k])
+                if kk in seen:
+                    what, expected = what_of(seen[kk], k)
+                    bl.fail_word(k, what, expected)
+                seen[kk] = k
+
+
+def _letter_name(bl, k):
+    return chr(int(bl.w.letter[k]) + 65)
+
+
+def _word_text(bl, k):
+    v = float(bl.w.value[k])
+    return f"{_letter_name(bl, k)}{v:g}"
+
+
+def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, program_names,
+              block_delete: bool) -> Program:
+    letter = words.letter
+    # block delete switch on: drop the '/' lines
+    if block_delete and len(block_delete_lines):
+        keep = ~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32))
+        words = Words(letter[keep], words.value[keep], words.line[keep], words.col[keep])
+    # N: only first in the block, a non-negative integer; then dropped
+    bl = _Blocks(words, filename)
+    is_n = words.letter == _N
+    if is_n.any():
+        first = np.zeros(len(words), dtype=bool)
+        first[bl.start] = True
+        bad = np.flatnonzero(is_n & ~first)
+        if len(bad):
+            bl.fail_word(bad[0], "N word (line number) not at the start of the block",
+                                   "N only as the first word of a block")
+        v = words.value[is_n]
+        bad = np.flatnonzero((v < 0) | (v != np.rint(v)))
+        if len(bad):
+            bl.fail_word(np.flatnonzero(is_n)[bad[0]], f"N{v[bad[0]]:g} is not a whole number",
+                                   "N followed by digits")
+        bl.check()
+        keep = ~is_n
+        words = Words(words.letter[keep], words.value[keep], words.line[keep], words.col[keep])
+        bl = _Blocks(words, filename)
+    w = words
+    is_g = w.letter == _G
+    is_m = w.letter == _M
+
+    # a letter twice in a block (G and M words are checked by modal group below)
+    _check_unique(bl, w.letter, ~(is_g | is_m), lambda k0, k: (
+        f"{_letter_name(bl, k)} word appears twice in the block (first at column {int(w.col[k0])})",
+        f"one {_letter_name(bl, k)} word per block"))
+
+    # G codes: known, accepted, one per modal group
+    gk = np.flatnonzero(is_g)
+    gv = w.value[gk]
+    g10 = np.rint(gv * 10.0)
+    g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
+    g10 = np.where(g_bad, 0, g10).astype(np.int64)
+    g_group = np.where(g_bad, 0, C.G_GROUP_LUT[g10])
+    bad = np.flatnonzero(g_group <= 0)
+    if len(bad):
+        k = gk[bad[0]]
+        code = int(g10[bad[0]])
+        if g_group[bad[0]] < 0:
+            bl.fail_word(k, f"{C.g_name(code)} is not supported: {C.G_REFUSED[code]}",
+                         "a program without it")
+        else:
+            bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
+    group_of_word = np.zeros(len(w), dtype=np.int64)
+    group_of_word[gk] = g_group
+    _check_unique(bl, group_of_word, is_g, lambda k0, k: (
+        f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
+        f"{C.G_GROUP_NAMES[int(group_of_word[k])]}", "at most one G code of each modal group per block"))
+
+    # M codes: whole, known, one per group
+    mk = np.flatnonzero(is_m)
+    mv = w.value[mk]
+    m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
+    bad = np.flatnonzero(m_bad)
+    if len(bad):
+        bl.fail_word(mk[bad[0]], f"M{mv[bad[0]]:g} is not a known M code", "M followed by a whole number")
+    mcode = np.where(m_bad, 0, mv).astype(np.int64)
+    m_group = C.M_GROUP_LUT[mcode]
+    bad = np.flatnonzero(m_group <= 0)
+    if len(bad):
+        code = int(mcode[bad[0]])
+        if m_group[bad[0]] < 0:
+            bl.fail_word(mk[bad[0]], f"M{code} is not supported: {C.M_REFUSED[code]}",
+                         "a program without it")
+        else:
+            bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
+    group_of_word[:] = 0
+    group_of_word[mk] = m_group
+    _check_unique(bl, group_of_word, is_m, lambda k0, k: (
+        f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
+        f"{C.M_GROUP_NAMES[int(group_of_word[k])]}", "at most one M code of each group per block"))
+    bl.check()
+
+    # the program ends at the first M2 / M30 (LinuxCNC reads no further)
+    ends = np.flatnonzero(is_m & np.isin(w.value, (2.0, 30.0)))
+    if len(ends):
+        last_block = int(bl.blk[ends[0]])
+        cut = bl.start[last_block + 1] if last_block + 1 < bl.n else len(w)
+        if cut < len(w):
+            w = Words(w.letter[:cut], w.value[:cut], w.line[:cut], w.col[:cut])
+            bl = _Blocks(w, filename)
+            is_g, is_m = is_g[:cut], is_m[:cut]
+            sel = gk < cut
+            gk, g10, g_group = gk[sel], g10[sel], g_group[sel]
+            sel = mk < cut
+            mk, mcode, m_group = mk[sel], mcode[sel], m_group[sel]
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        return _build(bl, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names)
+
+
+def _group_codes(bl, gk, g10, g_group, group):
+    out = np.full(bl.n, -1, dtype=np.int64)
+    sel = g_group == group
+    out[bl.blk[gk[sel]]] = g10[sel]
+    return out
+
+
+def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names) -> Program:
+    w = bl.w
+    n = bl.n
+    gc = {g: _group_codes(bl, gk, g10, g_group, g) for g in C.G_GROUP_NAMES}
+    present = set(np.unique(w.letter).tolist())
+
+    def col(ch):
+        return bl.per_block(_L[ch]) if _L[ch] in present else np.full(n, np.nan)
+
+    units = _modal(gc[C.G_UNITS], 210) // 10
+    scale = np.where(units == 20, MM_PER_INCH, 1.0)
+    distance = _modal(gc[C.G_DISTANCE], 900)
+    arc_absolute = _modal(gc[C.G_ARC_DISTANCE], 911) == 901
+    plane = (_modal(gc[C.G_PLANE], 170) // 10).astype(np.int8)
+    feed_mode = (_modal(gc[C.G_FEED_MODE], 940) // 10).astype(np.int8)
+
+    # motion
+    explicit = gc[C.G_MOTION]
+    axis_vals = np.stack([col(ch) for ch in _AXIS_LETTERS], axis=1) if n else np.empty((0, 6))
+    has_axis = ~np.all(np.isnan(axis_vals), axis=1)
+    modal_motion = _modal(explicit, 800)
+    motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
+                      np.where(has_axis, modal_motion, -1))
+    bad = np.flatnonzero(has_axis & (motion == 800))
+    if len(bad):
+        b = int(bad[0])
+        if explicit[b] == 800:
+            bl.fail(b, "G", "axis words with G80 (G80 cancels the motion mode)",
+                           "G0, G1, G2 or G3 with axis words")
+        bl.fail(b, _AXIS_LETTERS, "axis words without a motion mode in effect",
+                       "G0, G1, G2 or G3 before (or in) the first block with axis words")
+    motion = np.where(motion == 800, -1, motion // 10).astype(np.int8)
+
+    # words that need a G code to use them
+    dwell_block = gc[C.G_NONMODAL] == 40
+    g64_block = gc[C.G_PATH] == 640
+    is_arc = motion >= 2
+    tcp_g = gc[C.G_TOOL_LENGTH]
+    rule = {"I": (is_arc, "I word with no G2 or G3 to use it"), "J": (is_arc, "J word with no G2 or G3 to use it"),
+            "K": (is_arc, "K word with no G2 or G3 to use it"), "R": (is_arc, "R word with no G2 or G3 to use it"),
+            "P": (is_arc | dwell_block | g64_block, "P word with no G2, G3, G4 or G64 to use it"),
+            "Q": (g64_block, "Q word with no G64 to use it"),
+            "H": ((tcp_g == 434) | (tcp_g == 435), "H word with no G43.4 or G43.5 to use it")}
+    vals = {}
+    for ch, (allowed, what) in rule.items():
+        v = col(ch)
+        bad = np.flatnonzero(~np.isnan(v) & ~allowed)
+        if len(bad):
+            bl.fail(int(bad[0]), ch, what, "the word only in a block that uses it")
+        vals[ch] = v
+
+    # F S T
+    f = col("F")
+    bad = np.flatnonzero(f < 0)
+    if len(bad):
+        bl.fail(int(bad[0]), "F", f"negative feed F{f[bad[0]]:g}", "F >= 0")
+    s = col("S")
+    bad = np.flatnonzero(s < 0)
+    if len(bad):
+        bl.fail(int(bad[0]), "S", f"negative spindle speed S{s[bad[0]]:g}", "S >= 0")
+    t = col("T")
+    bad = np.flatnonzero(~np.isnan(t) & ((t < 0) | (t != np.rint(t)) | (t > 2**31 - 1)))
+    if len(bad):
+        bl.fail(int(bad[0]), "T", f"T{t[bad[0]]:g} is not a tool number", "T followed by a whole number >= 0")
+
+    has_f = ~np.isnan(f)
+    mode_word = gc[C.G_FEED_MODE] >= 0
+    idx = _ffill_index(has_f | mode_word)
+    feed_number = np.where(idx >= 0, f[np.maximum(idx, 0)], np.nan)
+    feed = np.where(feed_mode == 93, f, feed_number * scale)
+    feeding = (motion >= 1)
+    bad = np.flatnonzero(feeding & (feed_mode == 93) & ~has_f)
+    if len(bad):
+        bl.fail(int(bad[0]), "G" + _AXIS_LETTERS, "G93 inverse-time feed motion without an F word",
+                       "an F word in every G1, G2, G3 block under G93")
+    bad = np.flatnonzero(feeding & ~(feed > 0))
+    if len(bad):
+        b = int(bad[0])
+        what = "feed motion with zero feed rate F0" if feed[b] == 0 else "feed motion with no feed rate"
+        if feed_mode[b] == 94 and np.isnan(feed[b]) and idx[b] >= 0 and mode_word[idx[b]]:
+            what += f" (the G93/G94 word on line {int(bl.line[idx[b]])} reset it)"
+        bl.fail(b, "G" + _AXIS_LETTERS, what, "an F word > 0 before or in this block")
+
+    # end points
+    vals_mm = axis_vals.copy()
+    vals_mm[:, :3] *= scale[:, None]
+    end = _resolve_ends(vals_mm, distance == 910)
+
+    # arcs
+    arc_center = np.full((n, 3), np.nan)
+    arc_turns = np.zeros(n, dtype=np.int32)
+    ia = np.flatnonzero(is_arc)
+    if len(ia):
+        _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns)
+
+    # dwell
+    dwell_s = np.zeros(n)
+    idw = np.flatnonzero(dwell_block)
+    if len(idw):
+        p = vals["P"][idw]
+        bad = np.flatnonzero(np.isnan(p) | (p < 0))
+        if len(bad):
+            b = int(idw[bad[0]])
+            bl.fail(b, "GP", "G4 dwell without a P word" if np.isnan(p[bad[0]]) else
+                           f"negative dwell P{p[bad[0]]:g}", "G4 P<seconds >= 0>")
+        bad = np.flatnonzero(motion[idw] >= 0)
+        if len(bad):
+            bl.fail(int(idw[bad[0]]), "G", "G4 dwell and a motion in one block",
+                           "G4 in a block of its own (LinuxCNC would dwell before the move)")
+        dwell_s[idw] = p
+
+    # path tolerance G64 P (mm)
+    path = gc[C.G_PATH]
+    tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
+    idx = _ffill_index(path >= 0)
+    path_tol = np.where(idx >= 0, tol_ev[np.maximum(idx, 0)], np.nan)
+
+    # M codes
+    mblk = bl.blk[mk].astype(np.int32)
+    stop = np.zeros(n, dtype=bool)
+    stop[mblk[np.isin(mcode, STOP_CODES)]] = True
+    tool_change = np.zeros(n, dtype=bool)
+    tool_change[mblk[mcode == 6]] = True
+    sp = np.full(n, -2, dtype=np.int64)
+    for code, d in ((3, 1), (4, -1), (5, 0)):
+        sp[mblk[mcode == code]] = d
+    sp_idx = _ffill_index(sp > -2)
+    spindle_dir = np.where(sp_idx >= 0, sp[np.maximum(sp_idx, 0)], 0).astype(np.int8)
+    idx = _ffill_index(~np.isnan(s))
+    spindle_rpm = np.where(idx >= 0, s[np.maximum(idx, 0)], np.nan)
+    idx = _ffill_index(~np.isnan(t))
+    tool = np.where(idx >= 0, np.nan_to_num(t[np.maximum(idx, 0)]), -1).astype(np.int32)
+
+    # TCP switches
+    tcp_code = np.zeros(n, dtype=np.int8)
+    for code10, name in ((434, "G43.4"), (435, "G43.5"), (490, "G49")):
+        tcp_code[tcp_g == code10] = TCP_CODES.index(name)
+    for code, name in ((428, "M428"), (429, "M429")):
+        rows = mblk[mcode == code]
+        clash = rows[tcp_code[rows] != 0]
+        if len(clash):
+            bl.fail(int(clash[0]), "M", f"two TCP switches in one block ({TCP_CODES[tcp_code[clash[0]]]} "
+                           f"and {name})", "one TCP switch per block")
+        tcp_code[rows] = TCP_CODES.index(name)
+
+    bl.check()
+    axes_used = tuple(ax for ax, ch in zip(AXES, _AXIS_LETTERS) if _L[ch] in present)
+    block_delete = np.zeros(n, dtype=bool)
+    extra = {"tcp_h": vals["H"], "path_q": vals["Q"] * scale}
+    return Program(
+        filename=bl.filename, line=bl.line, motion=motion, end=end, feed=feed, feed_mode=feed_mode,
+        plane=plane, arc_center=arc_center, arc_turns=arc_turns, dwell_s=dwell_s, stop=stop,
+        tool_change=tool_change, tcp_code=tcp_code, spindle_rpm=spindle_rpm, spindle_dir=spindle_dir,
+        tool=tool, path_tolerance_mm=path_tol, block_delete=block_delete, m_block=mblk,
+        m_code=mcode.astype(np.int16), axes_used=axes_used, program_names=tuple(program_names),
+        n_lines=n_lines, extra=extra)
+
+
+def _resolve_ends(vals, incremental):
+    """Absolute end points: carry each axis forward from 0; G91 words add to the previous value
+    (sequentially, as the interpreter does, so sums round the same way)."""
+    n = len(vals)
+    end = np.empty_like(vals)
+    for a in range(vals.shape[1]):
+        v = vals[:, a]
+        given = ~np.isnan(v)
+        inc = given & incremental
+        if inc.any():
+            rows = np.flatnonzero(given)
+            vv = v[rows].tolist()
+            ii = inc[rows].tolist()
+            cur = 0.0
+            out = np.empty(len(rows))
+            for j in range(len(rows)):
+                cur = cur + vv[j] if ii[j] else vv[j]
+                out[j] = cur
+            v = np.full(n, np.nan)
+            v[rows] = out
+            given = ~np.isnan(v)
+        idx = _ffill_index(given)
+        end[:, a] = np.where(idx >= 0, v[np.maximum(idx, 0)], 0.0)
+    return end
+
+
+_PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
+_OFFSET_LETTER = "IJK"
+
+
+def _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns):
+    """Centre, radius checks and turns of the G2/G3 blocks ``ia`` (LinuxCNC's arc_data_ijk / arc_data_r)."""
+    start = np.zeros((len(ia), 6))
+    prev = ia - 1
+    start[prev >= 0] = end[prev[prev >= 0]]
+    stop = end[ia]
+    pl = plane[ia]
+    axes = np.array([_PLANE_AXES[int(p)] for p in (17, 18, 19)])
+    sel = axes[(pl.astype(np.int64) - 17)]
+    a1, a2, an = sel[:, 0], sel[:, 1], sel[:, 2]
+    rows = np.arange(len(ia))
+    ijk = np.stack([vals["I"][ia], vals["J"][ia], vals["K"][ia]], axis=1)
+    r_word = vals["R"][ia]
+    off1, off2, offn = ijk[rows, a1], ijk[rows, a2], ijk[rows, an]
+    bad = np.flatnonzero(~np.isnan(offn))
+    if len(bad):
+        j = int(bad[0])
+        ch = _OFFSET_LETTER[an[j]]
+        bl.fail(int(ia[j]), ch, f"{ch} word given for an arc in the G{int(pl[j])} plane",
+                       f"{_OFFSET_LETTER[a1[j]]} and {_OFFSET_LETTER[a2[j]]} (or R) for a G{int(pl[j])} arc")
+    has_off = ~np.isnan(off1) | ~np.isnan(off2)
+    has_r = ~np.isnan(r_word)
+    bad = np.flatnonzero(has_off & has_r)
+    if len(bad):
+        bl.fail(int(ia[bad[0]]), "R", "arc with both R and I J K", "either R or I J K, not both")
+    bad = np.flatnonzero(~has_off & ~has_r)
+    if len(bad):
+        j = int(bad[0])
+        bl.fail(int(ia[j]), "G" + _AXIS_LETTERS, "G2/G3 arc without centre (I J K) or radius (R)",
+                       f"{_OFFSET_LETTER[a1[j]]}/{_OFFSET_LETTER[a2[j]]} offsets or R")
+    p = vals["P"][ia]
+    turns = np.where(np.isnan(p), 1.0, p)
+    bad = np.flatnonzero((turns != np.rint(turns)) | (turns < 1) | (turns > 1e6))
+    if len(bad):
+        bl.fail(int(ia[bad[0]]), "P", f"arc turns P{turns[bad[0]]:g} is not a whole number >= 1",
+                       "P1, P2, ... (full turns of the arc)")
+    sc = scale[ia]
+    u = units[ia]
+    rtol = np.where(u == 20, RADIUS_TOLERANCE[20] * MM_PER_INCH, RADIUS_TOLERANCE[21])
+    s1, s2 = start[rows, a1], start[rows, a2]
+    e1, e2 = stop[rows, a1], stop[rows, a2]
+    c1 = np.empty(len(ia))
+    c2 = np.empty(len(ia))
+    # I J K form
+    k = np.flatnonzero(has_off)
+    if len(k):
+        o1 = np.nan_to_num(off1[k]) * sc[k]
+        o2 = np.nan_to_num(off2[k]) * sc[k]
+        absolute = arc_absolute[ia[k]]
+        c1[k] = np.where(absolute, o1, s1[k] + o1)
+        c2[k] = np.where(absolute, o2, s2[k] + o2)
+        r1 = np.hypot(c1[k] - s1[k], c2[k] - s2[k])
+        r2 = np.hypot(c1[k] - e1[k], c2[k] - e2[k])
+        bad = np.flatnonzero((r1 < rtol[k]) | (r2 < rtol[k]))
+        if len(bad):
+            bl.fail(int(ia[k[bad[0]]]), "IJK", "zero-radius arc (centre on the start or end point)",
+                           "a centre away from the start and end points")
+        spiral = np.where(u[k] == 20, SPIRAL_ABS_TOLERANCE[20] * MM_PER_INCH, SPIRAL_ABS_TOLERANCE[21])
+        abs_err = np.abs(r1 - r2)
+        rel_err = abs_err / np.maximum(r1, r2)
+        bad = np.flatnonzero((abs_err > spiral * 100) | ((rel_err > SPIRAL_REL_TOLERANCE) & (abs_err > spiral)))
+        if len(bad):
+            j = bad[0]
+            bl.fail(int(ia[k[j]]), "IJK", f"radius to the end of the arc {r2[j]:.4f} mm differs from the "
+                           f"radius to the start {r1[j]:.4f} mm by {abs_err[j]:.4g} mm",
+                           f"equal radii (within {spiral[j]:.4g} mm or {SPIRAL_REL_TOLERANCE:.1%}, LinuxCNC's "
+                           "tolerance)")
+    # R form
+    k = np.flatnonzero(has_r)
+    if len(k):
+        radius = r_word[k] * sc[k]
+        same = (e1[k] == s1[k]) & (e2[k] == s2[k])
+        bad = np.flatnonzero(same)
+        if len(bad):
+            bl.fail(int(ia[k[bad[0]]]), "R", "R-form arc whose end point is its start point",
+                           "I J K to program a full circle")
+        abs_r = np.abs(radius)
+        mid1 = (e1[k] + s1[k]) / 2
+        mid2 = (e2[k] + s2[k]) / 2
+        half = np.hypot(mid1 - e1[k], mid2 - e2[k])
+        bad = np.flatnonzero((half - abs_r) > rtol[k])
+        if len(bad):
+            j = bad[0]
+            bl.fail(int(ia[k[j]]), "R", f"arc radius R{r_word[k[j]]:g} is too small to reach the end "
+                           f"point ({2 * half[j]:.4f} mm away)", f"|R| >= {half[j]:.4f} mm")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            half = np.where(half / abs_r > 1 - TINY, abs_r, half)
+        cw = motion[ia[k]] == 2
+        sign = np.where(cw == (radius > 0), -1.0, 1.0)
+        theta = np.arctan2(e2[k] - s2[k], e1[k] - s1[k]) + sign * (math.pi / 2)
+        offset = abs_r * np.cos(np.arcsin(half / abs_r))
+        c1[k] = mid1 + offset * np.cos(theta)
+        c2[k] = mid2 + offset * np.sin(theta)
+    center = np.empty((len(ia), 3))
+    center[rows, a1] = c1
+    center[rows, a2] = c2
+    center[rows, an] = start[rows, an]
+    arc_center[ia] = center
+    arc_turns[ia] = turns.astype(np.int32)

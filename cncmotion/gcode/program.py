@@ -1,0 +1,109 @@
+"""The parsed part program: one row per block, columnar numpy arrays (no Python object per block)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+AXES = ("x", "y", "z", "a", "b", "c")
+"""Columns of ``Program.end``: X Y Z in mm, A B C in degrees."""
+
+TCP_CODES = ("", "G43.4", "G43.5", "G49", "M428", "M429")
+"""``Program.tcp_code`` indexes this tuple; 0 = no TCP switch in the block."""
+
+STOP_CODES = (0, 1, 2, 30, 60)
+
+
+@dataclass(frozen=True, eq=False)
+class Program:
+    """A part program as read, one row per block that carries at least one word.
+
+    Per block (length ``n_blocks``):
+
+    * ``line`` int32: 1-based source line.
+    * ``motion`` int8: -1 none, 0/1/2/3 = G0/G1/G2/G3 executed by the block.  A block with axis words
+      and no G word runs the modal motion; a block with an explicit G0-G3 and no axis words is a
+      zero-length move (G2/G3: a full circle), exactly as LinuxCNC's interpreter runs it.
+    * ``end`` float64 (n, 6): absolute end point after the block, x y z (mm) a b c (deg), G20 converted,
+      G91 resolved, carried where unchanged; the program starts at all zeros (as rs274).  Rotary values
+      are kept as written (past +-360 too).
+    * ``feed`` float64: under G94 the F in effect in mm/min (NaN before any F; any G93/G94 word resets it,
+      as LinuxCNC does); under G93 the block's own F in 1/min (NaN in blocks without F).
+    * ``feed_mode`` int8: 94 or 93.  ``plane`` int8: 17, 18 or 19.
+    * ``arc_center`` float64 (n, 3): absolute x y z centre of G2/G3 blocks in mm (R form resolved; the
+      coordinate along the plane normal is the start point's), NaN elsewhere.
+    * ``arc_turns`` int32: P of G2/G3 (default 1), 0 in other blocks.
+    * ``dwell_s`` float64: G4 P in seconds, 0 elsewhere.
+    * ``stop`` bool: M0 M1 M2 M30 M60.  ``tool_change`` bool: M6.
+    * ``tcp_code`` int8: index into ``TCP_CODES``.
+    * ``spindle_rpm`` float64: S in effect (NaN before any S).  ``spindle_dir`` int8: +1 after M3, -1
+      after M4, 0 at the start and after M5.  ``tool`` int32: T selected (-1 before any T).
+    * ``path_tolerance_mm`` float64: G64 P in mm in effect (NaN under G61/G61.1, at the start and after
+      G64 without P).
+    * ``block_delete`` bool: the block starts with ``/`` (kept: rs274's default block-delete switch is
+      off; ``parse_text(..., block_delete=True)`` drops those blocks instead).
+
+    M-code events (length = number of M words, source order): ``m_block`` int32 row index, ``m_code``
+    int16 the M number.
+
+    Program-level: ``filename``, ``axes_used`` (lower-case letters of the axis words present, in order
+    x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file).
+    """
+
+    filename: str
+    line: np.ndarray
+    motion: np.ndarray
+    end: np.ndarray
+    feed: np.ndarray
+    feed_mode: np.ndarray
+    plane: np.ndarray
+    arc_center: np.ndarray
+    arc_turns: np.ndarray
+    dwell_s: np.ndarray
+    stop: np.ndarray
+    tool_change: np.ndarray
+    tcp_code: np.ndarray
+    spindle_rpm: np.ndarray
+    spindle_dir: np.ndarray
+    tool: np.ndarray
+    path_tolerance_mm: np.ndarray
+    block_delete: np.ndarray
+    m_block: np.ndarray
+    m_code: np.ndarray
+    axes_used: tuple = ()
+    program_names: tuple = ()
+    n_lines: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self.line)
+
+    def tcp_state(self, on_codes=("G43.4", "G43.5", "M428"), off_codes=("G49", "M429"),
+                  initial: bool = False) -> np.ndarray:
+        """bool (n,): tool-tip coordinates (TCP) in effect for each block, the switch of a block applying
+        to that block's own motion.  Codes are names from ``TCP_CODES``; a code in neither list leaves
+        the state unchanged."""
+        unknown = [c for c in (*on_codes, *off_codes) if c not in TCP_CODES[1:]]
+        if unknown:
+            raise ValueError(f"unknown TCP code(s) {unknown}; allowed: {TCP_CODES[1:]}")
+        lut = np.full(len(TCP_CODES), -1, dtype=np.int8)
+        for c in on_codes:
+            lut[TCP_CODES.index(c)] = 1
+        for c in off_codes:
+            lut[TCP_CODES.index(c)] = 0
+        event = lut[self.tcp_code]
+        where = np.where(event >= 0, np.arange(self.n_blocks), -1)
+        np.maximum.accumulate(where, out=where)
+        state = np.where(where >= 0, event[np.maximum(where, 0)] == 1, bool(initial))
+        return state
+
+    def m_codes_of_block(self, row: int) -> np.ndarray:
+        """The M numbers of one block (for reports; the arrays are the interface)."""
+        lo, hi = np.searchsorted(self.m_block, [row, row + 1])
+        return self.m_code[lo:hi]
+
+    def __repr__(self):
+        return (f"Program({self.filename!r}, {self.n_blocks} blocks, axes {''.join(self.axes_used)}, "
+                f"{self.n_lines} lines)")
