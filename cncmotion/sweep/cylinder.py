@@ -1,0 +1,425 @@
+"""Swept surface of a finite cylinder under a discrete one-parameter motion (dissertation ch. 4, Eqs. 2.38-2.43).
+
+The cylinder frame: axis along +z, bottom face centre at the origin, the cylinder is r^2 >= x^2 + y^2,
+0 <= z <= height.  The pose point of the key poses (tool tip, or Table 4.1's pivot) sits on the axis at
+z = ``ref`` (``Cylinder.ref``: 0 = bottom face, height / 2 = midpoint).
+
+At every position Q of a ``DiscreteMotion`` with screw line Q + tau D (``motion.py``):
+
+Cylindrical face (Eqs. 2.38-2.42, 4.8-4.12).  Each half of the cylinder is the rational quadratic family
+of tangent planes M(s) = (1-s)^2 M_0 + 2 s (1-s) M_1 + s^2 M_2 with M_0 = (1, 0, 0, -r),
+M_1 = (0, +-1, 0, 0), M_2 = (-1, 0, 0, -r) (Eq. 2.39 with the axis along z instead of x).  The ruling at s
+is the intersection of the de Casteljau planes M_0^1(s) = (1-s) M_0 + s M_1 and M_1^1(s) = (1-s) M_1 + s M_2;
+moved by [H(Q)] (``planes.plane_matrix``) it meets the ruling of the moving tangent plane, whose second
+plane is the polar matrix [K] = plane_matrix(Q, D) applied to M(s) (the derivative of the plane family
+along the line; the dissertation's [H_1*] = [H(Q)] - [K] with S = Q - D, the same intersection).  So the
+characteristic point is the wedge product (Eq. 2.42)
+
+    P(s) = [H] M_0^1(s)  ^  [H] M_1^1(s)  ^  [K] M(s),
+
+a quartic in s.  It is sampled by height in the cylinder frame (``face_characteristic``: a quartic
+equation in s per height), which keeps every sample on the finite cylinder (the dissertation's distance
+check) and samples the two branches evenly.
+
+Top and bottom faces: the face plane F and [K] F meet in the face's ruling line; it is part of the swept
+surface where it crosses the disc (distance from the centre <= r), sampled along that chord.
+
+Circular edges (Eq. 2.43): a point of an edge is a grazing point when (N_0 . V)(N_1 . V) <= 0, N_0 the
+face normal, N_1 the cylinder normal, V the point's velocity along the screw line (``planes.line_velocity``);
+the edge is sampled at ``n_edge`` angles and each sample tested (finer than the dissertation's one test per
+arc, and without having to find the arc ends first).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MotionError
+from ..geometry.dualquat import dq_from_pose, dq_mul, dq_normalize, dq_to_pose
+from ..geometry.quat import qto_matrix
+from .motion import DiscreteMotion
+from .planes import line_velocity, plane_matrix, transform_planes, wedge_point
+from .polyroots import unit_interval_roots
+
+FEATURES = ("cylinder", "top", "bottom", "top_edge", "bottom_edge")
+FEATURE_CODES = {name: i for i, name in enumerate(FEATURES)}
+# colours of the dissertation's Fig. 4.5 (yellow face, green top plane, red circular edge) + the bottom ones
+FEATURE_RGB = {
+    "cylinder": (230, 200, 40),
+    "top": (40, 170, 60),
+    "bottom": (40, 110, 200),
+    "top_edge": (210, 40, 40),
+    "bottom_edge": (150, 60, 170),
+}
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A finite cylindrical cutter: radius and height (mm), pose point on the axis at height ``ref`` from the bottom."""
+
+    radius: float
+    height: float
+    ref: float = 0.0
+
+    def __post_init__(self):
+        for name in ("radius", "height"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise MotionError(f"cylinder {name} must be a positive number (got {v!r})")
+        if not np.isfinite(self.ref):
+            raise MotionError(f"cylinder reference offset must be finite (got {self.ref!r})")
+
+    def frame_dq(self, tool_axis_local=(0.0, 0.0, 1.0)) -> np.ndarray:
+        """Dual quaternion (8,) of the cylinder frame in the tool frame of the key poses.
+
+        ``tool_axis_local`` is the tool direction (tip towards spindle) in the tool frame; the cylinder
+        axis is put along it and the pose point (the tool frame origin) at height ``ref`` on the axis.
+        Right-multiplying the key poses by it does not change the motion (the 4-point scheme is linear).
+        """
+        a = np.asarray(tool_axis_local, dtype=float)
+        a = a / np.linalg.norm(a)
+        z = np.array([0.0, 0.0, 1.0])
+        c = float(np.dot(z, a))
+        axis = np.cross(z, a)
+        sn = np.linalg.norm(axis)
+        if sn < 1e-12:
+            q = np.array([0.0, 0.0, 0.0, 1.0]) if c > 0 else np.array([1.0, 0.0, 0.0, 0.0])
+        else:
+            ang = np.arctan2(sn, c)
+            q = np.concatenate((axis / sn * np.sin(ang / 2), [np.cos(ang / 2)]))
+        return dq_from_pose(q, -self.ref * a)
+
+
+@dataclass
+class Feature:
+    """Samples of one contributing feature on a (position x sample) grid.
+
+    points: (m, n, 3) workpiece-frame points; valid: (m, n) which samples belong to the swept surface;
+    closed: the sample direction wraps around (angles); strips: the sample axis is this many equal strips
+    that are not connected to each other (the two branches of the characteristic curve); code: index in
+    ``FEATURES``.
+    """
+
+    name: str
+    points: np.ndarray
+    valid: np.ndarray
+    closed: bool
+    strips: int = 1
+
+    @property
+    def code(self) -> int:
+        return FEATURE_CODES[self.name]
+
+
+@dataclass
+class SweptSurface:
+    """The discrete swept surface: per feature, the points contributed at every position."""
+
+    motion: DiscreteMotion
+    cylinder: Cylinder
+    features: dict = field(default_factory=dict)
+
+    def point_set(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(points (N, 3), feature code (N,) uint8, position index (N,) int32) of all valid samples."""
+        pts, codes, pos = [], [], []
+        for f in self.features.values():
+            idx = np.nonzero(f.valid)
+            pts.append(f.points[idx])
+            codes.append(np.full(idx[0].shape, f.code, dtype=np.uint8))
+            pos.append(idx[0].astype(np.int32))
+        if not pts:
+            return np.zeros((0, 3)), np.zeros(0, np.uint8), np.zeros(0, np.int32)
+        return np.concatenate(pts), np.concatenate(codes), np.concatenate(pos)
+
+    def count(self) -> dict:
+        """Number of valid samples per feature."""
+        return {name: int(np.count_nonzero(f.valid)) for name, f in self.features.items()}
+
+
+def normal_angles(n_phi: int) -> np.ndarray:
+    """n_phi uniform angles of the cylinder normal in [0, 2 pi)."""
+    return np.linspace(0.0, 2.0 * np.pi, int(n_phi), endpoint=False)
+
+
+@dataclass(frozen=True)
+class PoseFrames:
+    """Unit pose of every position: dual quaternion q (m, 8), its rotation matrix rot (m, 3, 3) and translation t (m, 3)."""
+
+    q: np.ndarray
+    rot: np.ndarray
+    t: np.ndarray
+
+    @classmethod
+    def of(cls, q: np.ndarray) -> "PoseFrames":
+        qu = dq_normalize(q)
+        r, t = dq_to_pose(qu)
+        return cls(q=qu, rot=qto_matrix(r), t=t)
+
+    def to_local(self, x: np.ndarray) -> np.ndarray:
+        """World points (m, n, 3) -> cylinder frame."""
+        return np.einsum("mji,mnj->mni", self.rot, x - self.t[:, None, :])
+
+    def to_world(self, p: np.ndarray) -> np.ndarray:
+        """Cylinder-frame points (m, n, 3) -> world."""
+        return np.einsum("mij,mnj->mni", self.rot, p) + self.t[:, None, :]
+
+    def plane_to_local(self, planes: np.ndarray) -> np.ndarray:
+        """World planes (m, k, 4) -> the same planes in the cylinder frame."""
+        n_loc = np.einsum("mji,mkj->mki", self.rot, planes[..., :3])
+        d_loc = np.einsum("mkj,mj->mk", planes[..., :3], self.t) + planes[..., 3]
+        return np.concatenate((n_loc, d_loc[..., None]), axis=-1)
+
+
+def local_velocity(frames: PoseFrames, q: np.ndarray, d: np.ndarray, p_local: np.ndarray) -> np.ndarray:
+    """Velocity (m, n, 3), in the cylinder frame, of cylinder-frame points p_local (m, n, 3) along the lines q + tau d."""
+    omega, _, dt = line_velocity(q, d)
+    om_l = np.einsum("mji,mj->mi", frames.rot, omega)
+    dt_l = np.einsum("mji,mj->mi", frames.rot, dt)
+    return dt_l[:, None, :] + np.cross(om_l[:, None, :], p_local)
+
+
+def characteristic_coefficients(h: np.ndarray, k: np.ndarray, radius: float, lower: bool) -> np.ndarray:
+    """Coefficients (m, 5, 4), lowest power of s first, of the quartic P(s) of Eq. 2.42 on one half.
+
+    The wedge product is trilinear, so P(s) = sum over i + j + l = n of s^n [H]A_i ^ [H]B_j ^ [K]M_l with
+    A(s) = A_0 + s A_1, B(s) = B_0 + s B_1 and M(s) = M_0' + s M_1' + s^2 M_2' (12 wedge products: exact
+    coefficients, no fitting).
+    """
+    m0 = np.array([1.0, 0.0, 0.0, -radius])
+    m1 = np.array([0.0, -1.0 if lower else 1.0, 0.0, 0.0])
+    m2 = np.array([-1.0, 0.0, 0.0, -radius])
+    a = (m0, m1 - m0)
+    b = (m1, m2 - m1)
+    mt = (m0, 2.0 * (m1 - m0), m0 - 2.0 * m1 + m2)
+    ha = [transform_planes(h, x) for x in a]
+    hb = [transform_planes(h, x) for x in b]
+    km = [transform_planes(k, x) for x in mt]
+    coeffs = np.zeros((h.shape[0], 5, 4))
+    for i in range(2):
+        for j in range(2):
+            for l in range(3):
+                coeffs[:, i + j + l] += wedge_point(ha[i], hb[j], km[l])
+    return coeffs
+
+
+def _horner(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Evaluate point polynomials coeffs (m, d+1, 4) at s (m, ...) -> (m, ..., 4)."""
+    extra = s.ndim - 1
+    out = np.zeros(s.shape + (4,))
+    for n in range(coeffs.shape[1] - 1, -1, -1):
+        c = coeffs[:, n].reshape((coeffs.shape[0],) + (1,) * extra + (4,))
+        out = out * s[..., None] + c
+    return out
+
+
+def _characteristic_candidates(frames: PoseFrames, coeffs: list, cyl: Cylinder, z: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """Characteristic points at local heights z (m, L): candidates (m, L, 8, 3) world and their angles (m, L, 8).
+
+    For each half (coefficients from ``characteristic_coefficients``) the quartic
+    e . P(s)[:3] - (e . t + z) P_4(s) = 0 is solved for s in [0, 1]; roots whose point is at infinity,
+    off the height or off the radius (extraneous roots) are NaN.
+    """
+    e = frames.rot[:, :, 2]
+    et = np.einsum("mi,mi->m", e, frames.t)
+    tol = 1e-6 * max(cyl.height, cyl.radius)
+    cand_x, cand_phi = [], []
+    for pc in coeffs:
+        g = (np.einsum("mi,mni->mn", e, pc[..., :3])[:, None, :]
+             - (et[:, None, None] + z[:, :, None]) * pc[:, None, :, 3])  # (m, L, 5)
+        s = unit_interval_roots(g)  # (m, L, 4)
+        p = _horner(pc, np.where(np.isfinite(s), s, 0.0))  # (m, L, 4, 4)
+        w4 = p[..., 3]
+        size = np.max(np.abs(p), axis=-1)
+        ok = np.isfinite(s) & (np.abs(w4) > 1e-9 * np.where(size > 0, size, 1.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = p[..., :3] / np.where(ok, w4, 1.0)[..., None]
+        loc = np.einsum("mji,mzrj->mzri", frames.rot, x - frames.t[:, None, None, :])
+        ok &= np.abs(loc[..., 2] - z[:, :, None]) <= tol
+        ok &= np.abs(np.hypot(loc[..., 0], loc[..., 1]) - cyl.radius) <= tol
+        phi = np.mod(np.arctan2(loc[..., 1], loc[..., 0]), 2.0 * np.pi)
+        cand_x.append(np.where(ok[..., None], x, np.nan))
+        cand_phi.append(np.where(ok, phi, np.nan))
+    return np.concatenate(cand_x, axis=2), np.concatenate(cand_phi, axis=2)
+
+
+def face_characteristic(frames: PoseFrames, h: np.ndarray, k: np.ndarray, cyl: Cylinder, n_z: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Characteristic curve of the cylindrical face (Eq. 2.42): two branches of n_z points at every position.
+
+    N . V is linear along each ruling, so at every height the characteristic curve has exactly two points
+    (on opposite rulings): two branches, each a graph over the height z.  The curve is therefore sampled by
+    height, not by s (on a cutter moving across its axis the curve runs almost along two rulings, and
+    uniform s would put nearly all samples off the finite cylinder).  At height z the condition "P(s) lies
+    at local height z" is the quartic e . P(s)[:3] - (e . t + z) P_4(s) = 0 (e the axis, t the position),
+    solved by ``polyroots.unit_interval_roots`` on both halves.  A first pass at 2 n_z uniform heights
+    gives each branch's arc length; the n_z final samples are then placed at equal arc length (so a branch
+    that turns nearly horizontal is still finely sampled) and solved for again.  Branches are labelled by
+    continuity in z and across positions.
+
+    Returns (points (m, 2, n_z, 3) world, valid (m, 2, n_z), normal angle phi (m, 2, n_z)).
+    """
+    m = h.shape[0]
+    coeffs = [characteristic_coefficients(h, k, cyl.radius, lower) for lower in (False, True)]
+    n_dense = 2 * (int(n_z) - 1) + 1
+    z_dense = np.broadcast_to(np.linspace(0.0, cyl.height, n_dense), (m, n_dense))
+    cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_dense)
+    pts_d, valid_d, phi_d = _label_branches(cx, cphi, m, n_dense)
+    # equal arc length targets on each branch (only over fully valid branches; others keep uniform heights)
+    z_t = np.broadcast_to(np.linspace(0.0, cyl.height, int(n_z)), (m, 2, int(n_z))).copy()
+    phi_t = np.full((m, 2, int(n_z)), np.nan)
+    seg = np.linalg.norm(np.diff(pts_d, axis=2), axis=-1)
+    full = valid_d.all(axis=2)
+    cum = np.concatenate((np.zeros((m, 2, 1)), np.cumsum(np.where(np.isfinite(seg), seg, 0.0), axis=2)), axis=2)
+    phi_unwrapped = np.unwrap(np.where(valid_d, phi_d, 0.0), axis=2)
+    for j, br in zip(*np.nonzero(full)):
+        total = cum[j, br, -1]
+        if total <= 0:
+            continue
+        target = np.linspace(0.0, total, int(n_z))
+        z_t[j, br] = np.interp(target, cum[j, br], z_dense[j])
+        phi_t[j, br] = np.mod(np.interp(target, cum[j, br], phi_unwrapped[j, br]), 2.0 * np.pi)
+    z_t[..., 0], z_t[..., -1] = 0.0, cyl.height
+    pts = np.full((m, 2, int(n_z), 3), np.nan)
+    phis = np.full((m, 2, int(n_z)), np.nan)
+    for br in range(2):
+        cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_t[:, br])
+        # branches not valid over the whole height keep the uniform heights, i.e. every 2nd dense sample
+        target = np.where(np.isfinite(phi_t[:, br]), phi_t[:, br], phi_d[:, br, ::2])
+        dist = _circ(cphi, target[..., None])
+        pick = np.argmin(dist, axis=-1)
+        best = np.take_along_axis(dist, pick[..., None], axis=-1)[..., 0]
+        good = best < 0.5 * np.pi
+        pts[:, br] = np.where(good[..., None], np.take_along_axis(cx, pick[..., None, None], axis=2)[:, :, 0], np.nan)
+        phis[:, br] = np.where(good, np.take_along_axis(cphi, pick[..., None], axis=-1)[..., 0], np.nan)
+    valid = np.all(np.isfinite(pts), axis=-1)
+    return pts, valid, phis
+
+
+def _circ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def _label_branches(cx: np.ndarray, cphi: np.ndarray, m: int, n_z: int):
+    """Pick two branches out of the candidate points, continuous in z and across positions."""
+    pts = np.full((m, 2, n_z, 3), np.nan)
+    phis = np.full((m, 2, n_z), np.nan)
+    rows = np.arange(m)
+    ref = np.nanmin(np.where(np.isfinite(cphi), cphi, np.inf), axis=(1, 2))  # a start angle per position
+    ref = np.where(np.isfinite(ref), ref, 0.0)
+    for zi in range(n_z):
+        for br in range(2):
+            target = ref + br * np.pi
+            dist = _circ(cphi[:, zi, :], target[:, None])
+            pick = np.argmin(dist, axis=1)
+            good = np.isfinite(dist[rows, pick]) & (dist[rows, pick] < 0.5 * np.pi)
+            pts[:, br, zi] = np.where(good[:, None], cx[rows, zi, pick], np.nan)
+            phis[:, br, zi] = np.where(good, cphi[rows, zi, pick], np.nan)
+            if br == 0:
+                ref = np.where(good, phis[:, 0, zi], ref)
+    # the same branch at consecutive positions: compare mean angles (circular)
+    mean = np.angle(np.nanmean(np.exp(1j * np.where(np.isfinite(phis), phis, np.nan)), axis=2))
+    for j in range(1, m):
+        same = _circ(mean[j, 0], mean[j - 1, 0]) + _circ(mean[j, 1], mean[j - 1, 1])
+        swap = _circ(mean[j, 0], mean[j - 1, 1]) + _circ(mean[j, 1], mean[j - 1, 0])
+        if swap < same:
+            pts[j] = pts[j, ::-1].copy()
+            phis[j] = phis[j, ::-1].copy()
+            mean[j] = mean[j, ::-1].copy()
+    valid = np.all(np.isfinite(pts), axis=-1)
+    return pts, valid, phis
+
+
+def face_planes(cyl: Cylinder) -> dict:
+    """Top and bottom face planes in the cylinder frame, outward normals."""
+    return {"top": np.array([0.0, 0.0, 1.0, -cyl.height]), "bottom": np.array([0.0, 0.0, -1.0, 0.0])}
+
+
+def disc_rulings(frames: PoseFrames, k: np.ndarray, cyl: Cylinder, n_chord: int) -> dict:
+    """Ruling line of each face plane clipped to its disc, sampled at n_chord points: name -> (points, valid)."""
+    out = {}
+    tau = np.linspace(-1.0, 1.0, int(n_chord))
+    for name, plane in face_planes(cyl).items():
+        z_face = cyl.height if name == "top" else 0.0
+        moving = transform_planes(k, plane)  # (m, 4) world: the derivative plane [K] F
+        loc = frames.plane_to_local(moving[:, None, :])[:, 0, :]
+        nx, ny = loc[:, 0], loc[:, 1]
+        c = loc[:, 2] * z_face + loc[:, 3]
+        g2 = nx * nx + ny * ny
+        scale = np.linalg.norm(loc, axis=-1)
+        has_line = g2 > (1e-12 * np.where(scale > 0, scale, 1.0)) ** 2
+        g2s = np.where(has_line, g2, 1.0)
+        dist = np.abs(c) / np.sqrt(g2s)
+        crosses = has_line & (dist <= cyl.radius)
+        foot = -c[:, None] * np.stack((nx, ny), axis=-1) / g2s[:, None]
+        along = np.stack((-ny, nx), axis=-1) / np.sqrt(g2s)[:, None]
+        half = np.sqrt(np.clip(cyl.radius ** 2 - dist ** 2, 0.0, None))
+        xy = foot[:, None, :] + (half[:, None, None] * tau[None, :, None]) * along[:, None, :]
+        p_loc = np.concatenate((xy, np.full(xy.shape[:2] + (1,), z_face)), axis=-1)
+        pts = frames.to_world(p_loc)
+        valid = np.broadcast_to(crosses[:, None], pts.shape[:2]).copy()
+        out[name] = (np.where(valid[..., None], pts, np.nan), valid)
+    return out
+
+
+def edge_grazing(frames: PoseFrames, q: np.ndarray, d: np.ndarray, cyl: Cylinder, n_edge: int) -> dict:
+    """Grazing points of the top and bottom circular edges (Eq. 2.43): name -> (points, valid)."""
+    phi = normal_angles(n_edge)
+    n1 = np.stack((np.cos(phi), np.sin(phi), np.zeros_like(phi)), axis=-1)
+    out = {}
+    m = q.shape[0]
+    for name, z_e, n0z in (("top_edge", cyl.height, 1.0), ("bottom_edge", 0.0, -1.0)):
+        p_loc = np.broadcast_to(cyl.radius * n1 + np.array([0.0, 0.0, z_e]), (m, phi.size, 3))
+        v = local_velocity(frames, q, d, p_loc)
+        graze = (n0z * v[..., 2]) * np.einsum("mni,ni->mn", v, n1) <= 0.0
+        pts = frames.to_world(p_loc)
+        out[name] = (np.where(graze[..., None], pts, np.nan), graze)
+    return out
+
+
+def _unit_lines(motion: DiscreteMotion) -> tuple[np.ndarray, np.ndarray]:
+    scale = 1.0 / np.linalg.norm(motion.q[:, :4], axis=-1, keepdims=True)
+    return motion.q * scale, motion.d * scale
+
+
+def characteristic_at_heights(motion: DiscreteMotion, cyl: Cylinder, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Wedge-product characteristic points (Eq. 2.42) of every position at local heights z (m, L).
+
+    Returns candidates (m, L, 8, 3) world (NaN where none) and their normal angles (m, L, 8); in general
+    two per height.  Used by the envelope check to compare at its own heights.
+    """
+    q, d = _unit_lines(motion)
+    frames = PoseFrames.of(q)
+    h, k = plane_matrix(q), plane_matrix(q, d)
+    coeffs = [characteristic_coefficients(h, k, cyl.radius, lower) for lower in (False, True)]
+    return _characteristic_candidates(frames, coeffs, cyl, np.asarray(z, dtype=float))
+
+
+def sweep_cylinder(motion: DiscreteMotion, cyl: Cylinder, n_z: int = 41, n_chord: int = 25,
+                   n_edge: int = 360) -> SweptSurface:
+    """Swept surface of ``cyl`` under ``motion``: characteristic curves, face rulings and edge grazing points."""
+    if n_z < 2 or n_chord < 2 or n_edge < 8:
+        raise MotionError(f"sample counts must be n_z >= 2, n_chord >= 2, n_edge >= 8 (got {n_z}, {n_chord}, {n_edge})")
+    q, d = _unit_lines(motion)
+    frames = PoseFrames.of(q)
+    h = plane_matrix(q)
+    k = plane_matrix(q, d)
+    surf = SweptSurface(motion=motion, cylinder=cyl)
+    pts, valid, _ = face_characteristic(frames, h, k, cyl, n_z)
+    m = q.shape[0]
+    surf.features["cylinder"] = Feature("cylinder", pts.reshape(m, -1, 3), valid.reshape(m, -1), closed=False,
+                                        strips=2)
+    for name, (p, v) in disc_rulings(frames, k, cyl, n_chord).items():
+        surf.features[name] = Feature(name, p, v, closed=False)
+    for name, (p, v) in edge_grazing(frames, q, d, cyl, n_edge).items():
+        surf.features[name] = Feature(name, p, v, closed=True)
+    return surf
+
+
+def cylinder_keys(tip_mm: np.ndarray, quat: np.ndarray, cyl: Cylinder, tool_axis_local=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Key dual quaternions (n, 8) of the cylinder frame from key poses (pose point, orientation)."""
+    keys = dq_from_pose(np.asarray(quat, float), np.asarray(tip_mm, float))
+    return dq_mul(keys, cyl.frame_dq(tool_axis_local)[None, :])
