@@ -1,0 +1,566 @@
+"""Measures that hold one joint stream against another, as pure functions on arrays (plus the figures).
+
+Every stream is sampled at a fixed period: ``t_s`` (m,), ``joints`` (m, nj) in internal units (mm, rad).
+Derivatives are backward differences at the period, exactly what a controller that consumes one sample
+per servo tick sees: v_k = (x_k - x_{k-1}) / T, a = dv / T, j = da / T.  Figures and the table are in
+output units (mm, deg) and seconds.
+
+The measures (``stream_metrics``):
+
+* ``cycle_time_s``: motion time, from the last sample still at the start pose to the first sample already at
+  the final pose (a recorded stream's rest ticks at either end do not count).
+* per joint: max |v|, |a|, |j| and their ratios to the machine's limits.
+* junction jumps: per joint, the largest spread (max - min) of the sampled velocity (and acceleration)
+  within ``JUNCTION_WINDOW`` samples of a block change.  A velocity-continuous motion has velocity jumps
+  of the order a T; a corner passed without stopping, one of the order of the velocity.
+* tool-tip deviation (mm, max and RMS over the samples): distance of the realized tool tip from the
+  programmed polyline through the key tips (nearest point of the whole polyline).
+* tool-axis deviation (deg, max): angle of the realized tool axis from the programmed orientations'
+  great-circle path (the arcs between consecutive key tool axes; nearest point of the whole path).
+* feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
+  against the programmed F of the block being executed: max and mean of speed / F over the samples with a
+  programmed feed.
+
+The nearest-point searches use a k-d tree over points spread along the path (at most ``DENSE_POINTS``)
+and then the exact distance to the segments those points belong to and their neighbours.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .errors import CncMotionError, OutputError
+
+DEG = 180.0 / np.pi
+
+# Samples either side of a block change searched for the junction jumps.
+JUNCTION_WINDOW = 2
+
+# Upper bound of the points spread along a path for the nearest-point searches.
+DENSE_POINTS = 400_000
+
+# Nearest dense points examined per sample.
+NEAREST_K = 6
+
+# A joint counts as moving when it changes by more than this (internal units) between samples.
+REST_TOL = 1e-9
+
+
+# ------------------------------------------------------------------------------------------------
+# Joint-stream measures
+# ------------------------------------------------------------------------------------------------
+
+def backward_differences(values: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocity (m-1, nj), acceleration (m-2, nj) and jerk (m-3, nj) of a sampled stream."""
+    values = np.asarray(values, dtype=float)
+    v = np.diff(values, axis=0) / period_s
+    a = np.diff(v, axis=0) / period_s
+    j = np.diff(a, axis=0) / period_s
+    return v, a, j
+
+
+def motion_time_s(values: np.ndarray, period_s: float, tol: float = REST_TOL) -> float:
+    """Time from the last sample at the start pose to the first sample at the final pose."""
+    values = np.asarray(values, dtype=float)
+    if values.shape[0] < 2:
+        return 0.0
+    off_start = np.flatnonzero(np.any(np.abs(values - values[0]) > tol, axis=1))
+    off_end = np.flatnonzero(np.any(np.abs(values - values[-1]) > tol, axis=1))
+    if not off_start.size:
+        return 0.0
+    k0 = off_start[0] - 1
+    k1 = off_end[-1] + 1
+    return float((k1 - k0) * period_s)
+
+
+def _abs_max(x: np.ndarray, nj: int) -> np.ndarray:
+    return np.max(np.abs(x), axis=0) if x.shape[0] else np.zeros(nj)
+
+
+def joint_peaks(values: np.ndarray, period_s: float, vmax, amax, jmax) -> dict:
+    """Per joint max |v|, |a|, |j| (units of ``values`` per s, s^2, s^3) and their ratios to the limits."""
+    values = np.asarray(values, dtype=float)
+    nj = values.shape[1]
+    v, a, j = backward_differences(values, period_s)
+    out = {}
+    for name, d, limit in (("v", v, vmax), ("a", a, amax), ("j", j, jmax)):
+        peak = _abs_max(d, nj)
+        limit = np.broadcast_to(np.asarray(limit, dtype=float), (nj,))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(limit > 0, peak / limit, np.nan)
+        out[f"{name}_max"] = peak
+        out[f"{name}_ratio"] = ratio
+    return out
+
+
+def junction_samples(block: np.ndarray) -> np.ndarray:
+    """Sample indices k where block[k] differs from block[k - 1] (the first sample of a new block)."""
+    block = np.asarray(block)
+    return np.flatnonzero(block[1:] != block[:-1]) + 1
+
+
+def junction_jumps(values: np.ndarray, period_s: float, block: np.ndarray,
+                   window: int = JUNCTION_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Largest velocity and acceleration jumps (per joint) at block changes.
+
+    The jump at a block change is the spread (max - min) of the sampled velocity (acceleration) over the
+    samples within ``window`` of the change: a discontinuity at the junction shows in full even when it
+    falls between two samples, a continuous quantity adds only about 2 ``window`` T times its slope.
+    """
+    values = np.asarray(values, dtype=float)
+    nj = values.shape[1]
+    v, a, _ = backward_differences(values, period_s)
+    ks = junction_samples(block)
+    out = []
+    for d, lag in ((v, 1), (a, 2)):
+        # d[i] is centred between samples i and i + lag: the change at sample k sits near d[k - lag/2]
+        if not ks.size or not d.shape[0]:
+            out.append(np.zeros(nj))
+            continue
+        offsets = np.arange(-window, window + 1)
+        idx = np.clip(ks[:, None] - (lag + 1) // 2 + offsets[None, :], 0, d.shape[0] - 1)
+        near = d[idx]                                    # (n_junctions, 2 window + 1, nj)
+        out.append(np.max(np.max(near, axis=1) - np.min(near, axis=1), axis=0))
+    return out[0], out[1]
+
+
+# ------------------------------------------------------------------------------------------------
+# Geometric deviations
+# ------------------------------------------------------------------------------------------------
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean distance of points p (..., 3) from segments [a, b] (..., 3)."""
+    ab = b - a
+    den = np.sum(ab * ab, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(den > 0, np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Angle (rad) between unit vectors, accurate for small angles."""
+    return 2.0 * np.arctan2(np.linalg.norm(u - v, axis=-1), np.linalg.norm(u + v, axis=-1))
+
+
+def _arc_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (rad) of unit vectors p from the shorter great-circle arcs between unit a and b."""
+    n = np.cross(a, b)
+    nn = np.linalg.norm(n, axis=-1, keepdims=True)
+    end = np.minimum(_angle(p, a), _angle(p, b))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.where(nn > 1e-15, n / np.where(nn > 0, nn, 1.0), 0.0)
+    pn = np.sum(p * n, axis=-1)
+    foot = p - pn[..., None] * n
+    inside = (np.sum(np.cross(a, foot) * n, axis=-1) >= 0) & (np.sum(np.cross(foot, b) * n, axis=-1) >= 0)
+    inside &= nn[..., 0] > 1e-15
+    to_plane = np.arcsin(np.clip(np.abs(pn), 0.0, 1.0))
+    return np.where(inside, np.minimum(to_plane, end), end)
+
+
+def _dense_path(vertices: np.ndarray, spherical: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Points spread along each segment (at most ``DENSE_POINTS``) and the segment of each point."""
+    a, b = vertices[:-1], vertices[1:]
+    lengths = _angle(a, b) if spherical else np.linalg.norm(b - a, axis=1)
+    total = float(np.sum(lengths))
+    n_seg = a.shape[0]
+    budget = max(DENSE_POINTS - n_seg, n_seg)
+    spacing = total / budget if total > 0 else 1.0
+    pieces = np.maximum(1, np.ceil(lengths / spacing).astype(np.int64))
+    seg = np.repeat(np.arange(n_seg), pieces)
+    start = np.concatenate(([0], np.cumsum(pieces)[:-1]))
+    frac = (np.arange(seg.size) - start[seg]) / pieces[seg]
+    pts = a[seg] + frac[:, None] * (b[seg] - a[seg])
+    if spherical:
+        norm = np.linalg.norm(pts, axis=1, keepdims=True)
+        pts = pts / np.where(norm > 0, norm, 1.0)
+    pts = np.concatenate((pts, vertices[-1:]))
+    seg = np.concatenate((seg, [n_seg - 1]))
+    return pts, seg
+
+
+def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: bool = False,
+                          return_segment: bool = False):
+    """Distance of each sample from the polyline through ``vertices`` (mm; or rad on the unit sphere).
+
+    ``spherical``: samples and vertices are unit vectors and the path is the great-circle arcs between
+    consecutive vertices.  With ``return_segment`` also the index of the nearest segment of each sample.
+    """
+    from scipy.spatial import cKDTree
+
+    samples = np.asarray(samples, dtype=float)
+    vertices = np.asarray(vertices, dtype=float)
+    if vertices.shape[0] == 1:
+        d = _angle(samples, vertices[0]) if spherical else np.linalg.norm(samples - vertices[0], axis=1)
+        return (d, np.zeros(samples.shape[0], dtype=int)) if return_segment else d
+    pts, seg = _dense_path(vertices, spherical)
+    k = min(NEAREST_K, pts.shape[0])
+    _, idx = cKDTree(pts).query(samples, k=k)
+    idx = idx.reshape(samples.shape[0], k)
+    n_seg = vertices.shape[0] - 1
+    cand = seg[idx]
+    cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
+                          axis=1)
+    dist_fn = _arc_distance if spherical else _segment_distance
+    d = dist_fn(samples[:, None, :], vertices[cand], vertices[cand + 1])
+    best = np.argmin(d, axis=1)
+    rows = np.arange(samples.shape[0])
+    if return_segment:
+        return d[rows, best], cand[rows, best]
+    return d[rows, best]
+
+
+def tool_axis_deviation_deg(axis_a: np.ndarray, axis_b: np.ndarray) -> np.ndarray:
+    """Angle (deg) between two tool axes sample by sample (any non-zero lengths)."""
+    a = np.asarray(axis_a, dtype=float)
+    b = np.asarray(axis_b, dtype=float)
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return _angle(a, b) * DEG
+
+
+def realized_axis_deviation_deg(path_quat: np.ndarray, joints: np.ndarray, kinematics) -> np.ndarray:
+    """Angle (deg) between the interpolated orientation's tool axis and the one the joints realize.
+
+    Zero to rounding for an exact-axis inverse kinematics; for the dissertation's projection (Eqs.
+    3.12-3.13) the interpolated quaternion is off the head's constraint manifold (DESIGN.md trap 4).
+    """
+    _, realized = kinematics.forward(np.asarray(joints, dtype=float))
+    return tool_axis_deviation_deg(kinematics.tool_axis(path_quat), kinematics.tool_axis(realized))
+
+
+def feed_ratio(speed: np.ndarray, feed_ref: np.ndarray) -> tuple[float, float]:
+    """Max and mean of speed / F over the samples with a programmed F (finite, > 0); NaN if none."""
+    speed = np.asarray(speed, dtype=float)
+    feed_ref = np.asarray(feed_ref, dtype=float)
+    ok = np.isfinite(feed_ref) & (feed_ref > 0)
+    if not np.any(ok):
+        return float("nan"), float("nan")
+    r = speed[ok] / feed_ref[ok]
+    return float(np.max(r)), float(np.mean(r))
+
+
+def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s: float,
+                       rotary_only: np.ndarray) -> np.ndarray:
+    """Speed (m,) between samples k-1 and k, padded at k = 0: X Y Z mm/s, or rotary deg/s where
+    ``rotary_only`` (m,) (LinuxCNC's feed rule: F is along X Y Z if they move, else in deg/min)."""
+    xyz = np.linalg.norm(np.diff(program_xyz, axis=0), axis=1) / period_s
+    rot = np.linalg.norm(np.diff(rotary_deg, axis=0), axis=1) / period_s
+    speed = np.where(np.asarray(rotary_only)[1:], rot, xyz)
+    return np.concatenate((speed[:1], speed)) if speed.size else np.zeros(program_xyz.shape[0])
+
+
+def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, jmax,
+                   tip_mm: np.ndarray, tool_axis: np.ndarray, key_tip_mm: np.ndarray, key_axis: np.ndarray,
+                   block: np.ndarray | None = None, feed_speed: np.ndarray | None = None,
+                   feed_ref: np.ndarray | None = None) -> dict:
+    """All measures of one sampled stream (see the module docstring), values in output units (mm, deg).
+
+    joints (m, nj) internal units; rotary (nj,) bool; vmax/amax/jmax (nj,) internal units.  tip_mm and
+    tool_axis (m, 3) as the joints realize them (forward kinematics); key_tip_mm, key_axis (n, 3): the
+    programmed polyline and tool axes.  block (m,): block index per sample (junction jumps; None: the
+    nearest polyline segment stands in).  feed_speed, feed_ref (m,): program-axis speed and programmed F
+    in the same unit (mm/s or deg/s), NaN where no feed applies.
+    """
+    rotary = np.asarray(rotary, dtype=bool)
+    scale = np.where(rotary, DEG, 1.0)
+    out_values = np.asarray(joints, dtype=float) * scale
+    peaks = joint_peaks(out_values, period_s, np.asarray(vmax) * scale, np.asarray(amax) * scale,
+                        np.asarray(jmax) * scale)
+    tip_dev, segment = nearest_path_distance(tip_mm, key_tip_mm, return_segment=True)
+    axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG
+    jump_v, jump_a = junction_jumps(out_values, period_s, segment if block is None else block)
+    metrics = {
+        "samples": int(out_values.shape[0]),
+        "cycle_time_s": motion_time_s(out_values, period_s),
+        **{k: v.tolist() for k, v in peaks.items()},
+        "junction_v_jump": jump_v.tolist(),
+        "junction_a_jump": jump_a.tolist(),
+        "tip_dev_max_mm": float(np.max(tip_dev)) if tip_dev.size else 0.0,
+        "tip_dev_rms_mm": float(np.sqrt(np.mean(tip_dev ** 2))) if tip_dev.size else 0.0,
+        "axis_dev_max_deg": float(np.max(axis_dev)) if axis_dev.size else 0.0,
+    }
+    if feed_speed is not None and feed_ref is not None:
+        fmax, fmean = feed_ratio(feed_speed, feed_ref)
+        metrics["feed_max_ratio"] = fmax
+        metrics["feed_mean_ratio"] = fmean
+    return metrics
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# ------------------------------------------------------------------------------------------------
+# The table
+# ------------------------------------------------------------------------------------------------
+
+def _fmt(x) -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    x = float(x)
+    if x == 0:
+        return "0"
+    if abs(x) >= 1e5 or abs(x) < 1e-3:
+        return f"{x:.3e}"
+    return f"{x:.4g}"
+
+
+def metric_rows(joint_names, units) -> list[tuple[str, str, int | None]]:
+    """(label, metric key, joint index or None) of every table row, in order."""
+    rows = [("cycle time [s]", "cycle_time_s", None)]
+    for i, (name, unit) in enumerate(zip(joint_names, units)):
+        rows += [
+            (f"{name} max|v| [{unit}/s]", "v_max", i), (f"{name} v/vmax", "v_ratio", i),
+            (f"{name} max|a| [{unit}/s^2]", "a_max", i), (f"{name} a/amax", "a_ratio", i),
+            (f"{name} max|j| [{unit}/s^3]", "j_max", i), (f"{name} j/jmax", "j_ratio", i),
+            (f"{name} junction dv [{unit}/s]", "junction_v_jump", i),
+            (f"{name} junction da [{unit}/s^2]", "junction_a_jump", i),
+        ]
+    rows += [
+        ("tip deviation max [mm]", "tip_dev_max_mm", None),
+        ("tip deviation RMS [mm]", "tip_dev_rms_mm", None),
+        ("tool-axis deviation max [deg]", "axis_dev_max_deg", None),
+        ("feed max speed/F", "feed_max_ratio", None),
+        ("feed mean speed/F", "feed_mean_ratio", None),
+    ]
+    return rows
+
+
+def format_table(columns: dict[str, dict], joint_names, units) -> str:
+    """The comparison table: one row per measure, one column per stream (name -> ``stream_metrics``)."""
+    rows = metric_rows(joint_names, units)
+    names = list(columns)
+    cells = []
+    for label, key, idx in rows:
+        line = [label]
+        for name in names:
+            value = columns[name].get(key)
+            if idx is not None and value is not None:
+                value = value[idx]
+            line.append(_fmt(value))
+        cells.append(line)
+    header = ["measure"] + names
+    widths = [max(len(r[c]) for r in cells + [header]) for c in range(len(header))]
+    lines = ["  ".join(h.ljust(w) if c == 0 else h.rjust(w) for c, (h, w) in enumerate(zip(header, widths)))]
+    lines.append("  ".join("-" * w for w in widths))
+    for r in cells:
+        lines.append("  ".join(x.ljust(w) if c == 0 else x.rjust(w) for c, (x, w) in enumerate(zip(r, widths))))
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------------------------
+# Recorded streams (--against)
+# ------------------------------------------------------------------------------------------------
+
+def read_joint_stream(path: str, n_joints: int, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (m,) s and joint values (m, n_joints) in output units (mm, deg) of a recorded stream.
+
+    Accepted: ``halsampler`` text (``tick j0 .. j4`` rows, ``#`` header, as ``lcnc_run.sh`` writes),
+    ``halstreamer`` text (joint values only), CSV with a header row (``t,<joints>``), NPY / NPZ with the
+    CSV's columns.  A first column beyond ``n_joints`` is a tick count (integers, times ``period_s``) or
+    a time in seconds.
+    """
+    name = os.fspath(path)
+    try:
+        if name.endswith(".npy"):
+            data = np.load(name, allow_pickle=False)
+        elif name.endswith(".npz"):
+            with np.load(name, allow_pickle=False) as z:
+                data = z[z.files[0]] if "data" not in z.files else z["data"]
+        else:
+            data = _read_text_stream(name)
+    except OSError as exc:
+        raise CncMotionError(f"{name}: cannot read the recorded stream: {exc.strerror or exc}") from exc
+    except ValueError as exc:
+        raise CncMotionError(f"{name}: not a joint stream: {exc}") from exc
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[0] < 2:
+        raise CncMotionError(f"{name}: a joint stream needs at least 2 rows of numbers")
+    if data.shape[1] == n_joints:
+        values = data
+        t = np.arange(data.shape[0]) * period_s
+    elif data.shape[1] == n_joints + 1:
+        first, values = data[:, 0], data[:, 1:]
+        t = first * period_s if np.all(first == np.round(first)) and np.all(np.diff(first) == 1) else first
+    else:
+        raise CncMotionError(f"{name}: {data.shape[1]} columns; expected {n_joints} joint values per row, "
+                             f"optionally after a tick or time column")
+    if not np.all(np.isfinite(values)):
+        raise CncMotionError(f"{name}: the stream holds non-finite values")
+    return t - t[0], values
+
+
+def _read_text_stream(name: str) -> np.ndarray:
+    with open(name, encoding="utf-8", errors="replace") as f:
+        lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise ValueError("no data rows")
+    delimiter = "," if "," in lines[0] else None
+    first = lines[0].split(delimiter)
+    try:
+        [float(x) for x in first]
+    except ValueError:
+        lines = lines[1:]  # a header row (CSV)
+    return np.loadtxt(lines, delimiter=delimiter, ndmin=2)
+
+
+def resample(t_s: np.ndarray, values: np.ndarray, period_s: float) -> np.ndarray:
+    """Values linearly resampled at k * period_s from t_s[0] (for a stream recorded at another period)."""
+    t_s = np.asarray(t_s, dtype=float)
+    grid = t_s[0] + np.arange(int(np.floor((t_s[-1] - t_s[0]) / period_s + 1e-9)) + 1) * period_s
+    return np.stack([np.interp(grid, t_s, values[:, i]) for i in range(values.shape[1])], axis=1)
+
+
+# ------------------------------------------------------------------------------------------------
+# Figures (matplotlib, optional)
+# ------------------------------------------------------------------------------------------------
+
+PLOT_POINTS = 4000
+
+
+def _pyplot():
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise OutputError("--plot needs matplotlib (pip install 'cncmotion[plot]')") from exc
+    return plt
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``max_points`` points of (t, y) keeping each bin's min and max, in order (spikes survive)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = t.size
+    if n <= max_points:
+        return t, y
+    bins = max(1, max_points // 2)
+    size = -(-n // bins)
+    padded = np.concatenate((y, np.full(bins * size - n, y[-1])))
+    blocks = padded.reshape(bins, size)
+    base = np.arange(bins) * size
+    pair = np.stack((base + blocks.argmin(axis=1), base + blocks.argmax(axis=1)), axis=1)
+    idx = np.minimum(np.sort(pair, axis=1).ravel(), n - 1)
+    return t[idx], y[idx]
+
+
+def _save(fig, out_dir: str, stem: str) -> list[str]:
+    paths = []
+    for ext in ("png", "svg"):
+        p = os.path.join(out_dir, f"{stem}.{ext}")
+        fig.savefig(p, dpi=130 if ext == "png" else None, bbox_inches="tight")
+        paths.append(p)
+    return paths
+
+
+_STYLES = ("-", "--", "-.", ":")
+
+
+def plot_comparison(out_dir: str, streams: dict[str, tuple[np.ndarray, np.ndarray]], joint_names, units,
+                    rotary, *, key_t: dict[str, np.ndarray] | None = None, key_joints: np.ndarray | None = None,
+                    junction_t: float | None = None, title: str = "") -> list[str]:
+    """Write the comparison figures as PNG and SVG into ``out_dir``; returns the paths written.
+
+    streams: name -> (t_s (m,), joints (m, nj) in output units).  key_joints (n, nj) output units:
+    programmed key values (marked in the C-space plot).  key_t: name -> times at which each stream passes
+    the keys (marks in the displacement plot, optional).  junction_t: centre of the close-up (default: the
+    middle of the first stream).
+
+    Figures: ``joints`` (displacement against time, Fig. 3.5a), ``cspace`` (the two rotary joints against
+    each other, Fig. 3.5b), ``closeup`` (around a junction, Fig. 3.6), ``derivatives_<joint>`` (velocity,
+    acceleration and jerk against time).
+    """
+    plt = _pyplot()
+    if not os.path.isdir(out_dir):
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{out_dir}: cannot create the plot directory: {exc.strerror}") from exc
+    rotary = np.asarray(rotary, dtype=bool)
+    nj = len(joint_names)
+    names = list(streams)
+    written = []
+    suffix = f" - {title}" if title else ""
+
+    # Fig. 3.5a: joint displacement against time
+    moving = [i for i in range(nj) if any(np.ptp(v[:, i]) > 1e-9 for _, v in streams.values())] or list(range(nj))
+    fig, axes = plt.subplots(len(moving), 1, figsize=(9, 2.2 * len(moving) + 0.6), sharex=True, squeeze=False)
+    for row, i in enumerate(moving):
+        ax = axes[row, 0]
+        for s, name in enumerate(names):
+            t, v = streams[name]
+            ax.plot(*envelope(t, v[:, i]), _STYLES[s % len(_STYLES)], lw=1.2, label=name)
+            if key_t and name in key_t and key_joints is not None:
+                ax.plot(key_t[name], key_joints[:, i], "k.", ms=4)
+        ax.set_ylabel(f"{joint_names[i]} [{units[i]}]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title("Joint displacements" + suffix)
+    written += _save(fig, out_dir, "joints")
+    plt.close(fig)
+
+    # Fig. 3.5b: C-space of the two rotary joints
+    rot = np.flatnonzero(rotary)
+    if rot.size >= 2:
+        i, j = rot[0], rot[1]
+        fig, ax = plt.subplots(figsize=(6.5, 6))
+        for s, name in enumerate(names):
+            _, v = streams[name]
+            step = max(1, v.shape[0] // 20000)
+            ax.plot(v[::step, j], v[::step, i], _STYLES[s % len(_STYLES)], lw=1.2, label=name)
+        if key_joints is not None:
+            ax.plot(key_joints[:, j], key_joints[:, i], "ko", ms=3, label="keys")
+        ax.set_xlabel(f"{joint_names[j]} [{units[j]}]")
+        ax.set_ylabel(f"{joint_names[i]} [{units[i]}]")
+        ax.set_title("C-space" + suffix)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        written += _save(fig, out_dir, "cspace")
+        plt.close(fig)
+
+    # Fig. 3.6: close-up around a junction
+    t0, _ = streams[names[0]]
+    centre = float(junction_t) if junction_t is not None else float(t0[t0.size // 2])
+    span = max(0.04 * (t0[-1] - t0[0]), 20 * (t0[1] - t0[0]) if t0.size > 1 else 0.0)
+    show = [int(k) for k in (rot[:2] if rot.size else moving[:2])]
+    fig, axes = plt.subplots(len(show), 1, figsize=(8, 2.6 * len(show) + 0.6), sharex=True, squeeze=False)
+    for row, i in enumerate(show):
+        ax = axes[row, 0]
+        for s, name in enumerate(names):
+            t, v = streams[name]
+            sel = (t >= centre - span) & (t <= centre + span)
+            ax.plot(t[sel], v[sel, i], _STYLES[s % len(_STYLES)], lw=1.4, label=name)
+        ax.axvline(centre, color="0.6", lw=0.8)
+        ax.set_ylabel(f"{joint_names[i]} [{units[i]}]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].set_title(f"Close-up around t = {centre:.4g} s" + suffix)
+    axes[-1, 0].set_xlabel("t [s]")
+    written += _save(fig, out_dir, "closeup")
+    plt.close(fig)
+
+    # velocity, acceleration, jerk per joint
+    for i in moving:
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        for s, name in enumerate(names):
+            t, v = streams[name]
+            dt = t[1] - t[0] if t.size > 1 else 1.0
+            derivs = backward_differences(v[:, i:i + 1], dt)
+            for row, d in enumerate(derivs):
+                tt = t[row + 1:row + 1 + d.shape[0]]
+                axes[row].plot(*envelope(tt, d[:, 0]), _STYLES[s % len(_STYLES)], lw=1.0, label=name)
+        for row, (q, p) in enumerate((("v", "/s"), ("a", "/s^2"), ("j", "/s^3"))):
+            axes[row].set_ylabel(f"{q} [{units[i]}{p}]")
+            axes[row].grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"{joint_names[i]}: velocity, acceleration, jerk" + suffix)
+        axes[-1].set_xlabel("t [s]")
+        written += _save(fig, out_dir, f"derivatives_{joint_names[i]}")
+        plt.close(fig)
+    return written
