@@ -1,0 +1,638 @@
+"""Dual-quaternion 4-point subdivision motion (dissertation ch. 4, Eqs. 4.2-4.7; Appendix A).
+
+The key poses of a run become unit dual quaternions Q_i = dq_from_pose(q_i, tip_i) (signs made
+consistent first), and the 4-point interpolatory scheme (Eqs. 4.2-4.3, ``geometry.fourpoint``) refines
+them component-wise as points of R^8: every round keeps the old points and inserts
+
+    Q_{i+1/2} = (1/2 + w)(Q_i + Q_{i+1}) - w(Q_{i-1} + Q_{i+2})
+              = S_i + 2w (S_i - T_i),  S_i = (Q_i + Q_{i+1})/2,  T_i = (Q_{i-1} + Q_{i+2})/2     (4.4, 4.7)
+
+so each new pose lies on the line of the image space through the midpoint dual quaternions S_i and T_i:
+a screw motion (Fig. 4.2).  The limit motion over the path parameter u in [0, n-1] (key i at u = i,
+level-k point j at u = j 2^-k; ``knots`` = 0, 1, ..., n-1) is C1 for 0 < w < 1/8; w = 1/16 (default)
+reproduces cubics.  The homogeneous limit curve Q(u) is normalized only for output: tool tip
+t = 2 vec(S R*) / |R|^2 and orientation R / |R| for Q = (R, S).
+
+Options (``build_subdivision(keys, options)``; unknown keys raise ``MotionError`` naming the allowed):
+
+=================  ==========================================================================  ========
+key                meaning                                                                     default
+=================  ==========================================================================  ========
+``w``              shape parameter, 0 < w < 1/8                                                 1/16
+``ends``           ``tangent``: two ghost poses beyond each end, fixed at round 0, the inner    tangent
+                   one solving Eq. 4.5 for the end tangent, the outer one on the cubic through
+                   the end poses with that tangent; ``double``: the end pose entered twice at
+                   every round (``fourpoint.refine``'s default, the dissertation's "take the
+                   endpoints twice"; the discrete poses then equal ``fourpoint.subdivide``)
+``start_velocity`` ``tangent`` ends: [wx, wy, wz, vx, vy, vz] angular velocity (rad per unit u)    auto
+``end_velocity``   and tool-tip velocity (mm per unit u) at the first / last key, turned into a
+                   dual-quaternion tangent by Eq. 4.6, Q' = (1/2) V Q; auto (null): the tangent
+                   of the parabola through the three end poses (the chord for two keys)
+``position``       ``screw``: subdivide the dual quaternions (orientation and tip coupled, the     screw
+                   dissertation's motion); ``separate``: subdivide the tip positions (R^3) and the
+                   orientation quaternions (R^4) separately with the same scheme, so collinear
+                   programmed tips stay on their line (DESIGN.md trap 6, tool-tip programs)
+``tol_mm``         certified bound on the tool-tip distance to the limit motion, mm (> 0)       1e-3
+``tol_deg``        certified bound on the orientation angle to the limit motion, deg (> 0)      1e-3
+``max_level``      most refinement rounds per key interval before giving up (0..22)             18
+=================  ==========================================================================  ========
+
+With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
+the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its
+local subdivision matrix 1, 0.410, 0.152, -0.0625), so Q(u) - Q(0) behaves like u^1.29.  The motion is
+still C1, but the time law must not divide by |d tip/du| at the ends.  ``tangent`` ends have none of this.
+
+Evaluation at arbitrary u (the time law samples at the controller period).  Each key interval i is
+refined to its own level k_i, the least for which the certified bound below is within tol_mm and
+tol_deg.  Between consecutive level-k points the motion is the cubic Hermite interpolant, component-wise
+in R^8 (R^7 for ``separate``), of the points p_j and the exact limit tangents m_j at them: Eq. 4.5,
+m_j = 2^K/(1 - 4w) [(p_{j+1} - p_{j-1})/2 - w (p_{j+2} - p_{j-2})], applied at level K = k + 2, where
+every level-k vertex is regular (its 7-point neighbourhood refined by the interior rule; with
+``double`` ends the end vertex itself has tangent 0).  The Hermite curve passes through every level-k
+point (so through every key exactly) with the limit tangent there, so it is C1 everywhere, also
+where neighbouring key intervals use different levels; it is then normalized.  Derivatives (orders 1
+and 2) are analytic: the dual velocity (Appendix A, ``geometry.dualvel``) of the Hermite curve gives
+the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity v0 + omega x tip;
+order 2 from its derivative.  Second derivatives jump at the level-k points (the limit curve is not
+C2 either).
+
+Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
+level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
+polygon of those points and D the largest second difference |p_{j-1} - 2p_j + p_{j+1}| of them centred
+on [i - h, i + 1 + h] (h = 2^-(k+2)).  One round moves each new point off the midpoint of its old edge
+by w |D2_j + D2_{j+1}| <= 2w D and maps second differences to (1/2 - 2w) D2_j - w (D2_{j-1} + D2_{j+1})
+(old points) and 2w (D2_j + D2_{j+1}) (new points), so for 0 < w <= 1/8 they contract by at least 1/2
+per round (the ``double`` boundary rule too, reading the ghost as a point).  Summing the moves of all
+later rounds, |Q - L| <= 2w D (1 + 1/2 + 1/4 + ...) = 4w D on the interval.  On each level-(k+2)
+interval [x_j, x_{j+1}] the Hermite curve H differs from its own chord by h10(s) alpha + h11(s) beta
+(alpha, beta: its end slopes minus the chord), at most (4/27)(|alpha| + |beta|), and its chord from L
+by at most max(|H - Q|(x_j), |H - Q|(x_{j+1})), computed exactly.  So, for the real part R and the
+dual part S separately,
+
+    e = max_j [ max(|H - Q|(x_j), |H - Q|(x_{j+1})) + (4/27)(|alpha_j| + |beta_j|) ] + 4w D.
+
+With rho a lower bound of |R| of H on the interval (distance from 0 to its chords minus the Hermite
+term) and sigma an upper bound of its |S|:
+
+    orientation angle <= 2 arcsin(e_R / rho)
+    tool tip          <= 2 [e_S / (rho - e_R) + sigma e_R / ((rho - e_R) rho)]      (t = 2 vec(S R^-1))
+
+Because the scheme and the Hermite step are linear, they commute with a constant change of the fixed
+frame (left multiplication by a translation); each key interval is therefore refined in a frame with
+its origin at its first key's tip, which keeps sigma (and so the bound) independent of where the part
+sits on the table.  With ``separate`` the tip bound is e of the tip components directly.  The bound is
+rigorous up to rounding; measured errors against many more rounds are 2-6 times smaller.
+
+Trap 6.  The screw motion between poses moves the tip off the programmed straight line even where
+the tips are collinear; ``tip_deviation_from_polyline(path, keys)`` measures the tip's distance from
+each block's programmed segment (any ``Path``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import MotionError
+from ..geometry.dualquat import dq_from_pose
+from ..geometry.dualvel import dual_velocity, dual_velocity_derivative
+from ..geometry.fourpoint import W_DEFAULT, check_w, refine
+from ..geometry.quat import make_signs_consistent, qconj, qmul
+from .base import KeyPoses, Path, PathPoint
+
+DEFAULT_OPTIONS = {
+    "w": W_DEFAULT,
+    "ends": "tangent",
+    "start_velocity": None,
+    "end_velocity": None,
+    "position": "screw",
+    "tol_mm": 1e-3,
+    "tol_deg": 1e-3,
+    "max_level": 18,
+}
+_CHOICES = {"ends": ("tangent", "double"), "position": ("screw", "separate")}
+MAX_LEVEL_LIMIT = 22
+_MARGIN = 3            # level points kept beyond each end of a key interval (see _refine_windows)
+_BATCH_FLOATS = 4_000_000  # window floats refined at once (about 32 MB)
+_HERMITE_CHORD = 4.0 / 27.0  # max over s of s(1-s)^2 = max of s^2 (1-s)
+
+
+# ----------------------------------------------------------------------------------------- options
+
+def validate_options(options: dict | None) -> dict:
+    """Options merged over ``DEFAULT_OPTIONS``; unknown keys and bad values raise ``MotionError``."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
+    if unknown:
+        raise MotionError(f"unknown subdivision option {', '.join(unknown)}; allowed: {', '.join(DEFAULT_OPTIONS)}")
+    merged = {**DEFAULT_OPTIONS, **options}
+    try:
+        merged["w"] = check_w(merged["w"])
+    except (TypeError, ValueError):
+        raise MotionError(f"subdivision option w must be a number with 0 < w < 1/8 (got {merged['w']!r})") from None
+    for key, allowed in _CHOICES.items():
+        if merged[key] not in allowed:
+            raise MotionError(f"subdivision option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    for key in ("tol_mm", "tol_deg"):
+        try:
+            value = float(merged[key])
+        except (TypeError, ValueError):
+            raise MotionError(f"subdivision option {key} must be a number > 0 (got {merged[key]!r})") from None
+        if not (math.isfinite(value) and value > 0.0):
+            raise MotionError(f"subdivision option {key} must be a number > 0 (got {merged[key]!r})")
+        merged[key] = value
+    level = merged["max_level"]
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= MAX_LEVEL_LIMIT:
+        raise MotionError(f"subdivision option max_level must be an integer in 0..{MAX_LEVEL_LIMIT} (got {level!r})")
+    for key in ("start_velocity", "end_velocity"):
+        value = merged[key]
+        if value is None:
+            continue
+        if merged["ends"] != "tangent":
+            raise MotionError(f"subdivision option {key} needs ends: tangent (got ends: {merged['ends']})")
+        try:
+            vec = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            vec = None
+        if vec is None or vec.shape != (6,) or not np.all(np.isfinite(vec)):
+            raise MotionError(f"subdivision option {key} must be 6 numbers [wx, wy, wz, vx, vy, vz] "
+                              f"(rad and mm per unit u; got {value!r})")
+        merged[key] = vec
+    return merged
+
+
+# ------------------------------------------------------------------------------- key point polygon
+
+def key_points(keys: KeyPoses, position: str) -> np.ndarray:
+    """The points the scheme refines: (n, 8) dual quaternions (``screw``) or (n, 7) tip + quaternion."""
+    quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+    tip = np.asarray(keys.tip_mm, dtype=float)
+    if position == "screw":
+        return dq_from_pose(quat, tip)
+    return np.concatenate((tip, quat), axis=-1)
+
+
+def _tangent_from_velocity(point: np.ndarray, velocity: np.ndarray, position: str) -> np.ndarray:
+    """Component tangent dP/du at a key from [omega, tip velocity] (Eq. 4.6 for the dual quaternion)."""
+    omega, v_tip = velocity[:3], velocity[3:]
+    if position == "screw":
+        quat, tip = point[:4], 2.0 * qmul(point[4:], qconj(point[:4]))[:3]
+        v0 = v_tip - np.cross(omega, tip)          # velocity of the body point at the origin
+        w_real = np.append(omega, 0.0)
+        w_dual = np.append(v0, 0.0)
+        return np.concatenate((0.5 * qmul(w_real, quat),
+                               0.5 * (qmul(w_real, point[4:]) + qmul(w_dual, quat))))
+    return np.concatenate((v_tip, 0.5 * qmul(np.append(omega, 0.0), point[3:])))
+
+
+def _cubic_ghost(p0, p1, p2, tangent):
+    """c(-2) of the cubic with c(0) = p0, c'(0) = tangent, c(1) = p1, c(2) = p2 (u = key index)."""
+    a = p1 - p0 - tangent          # c2 + c3
+    b = p2 - p0 - 2.0 * tangent    # 4 c2 + 8 c3
+    c3 = (b - 4.0 * a) / 4.0
+    c2 = a - c3
+    return p0 - 2.0 * tangent + 4.0 * c2 - 8.0 * c3
+
+
+def _auto_tangent(p0, p1, p2):
+    """Tangent at p0 of the parabola through p0, p1, p2 at u = 0, 1, 2."""
+    return 0.5 * (-3.0 * p0 + 4.0 * p1 - p2)
+
+
+def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
+    """Ghosts (p_{-2}, p_{-1}, p_n, p_{n+1}) giving the end tangents t0, t1 (per unit u) by Eq. 4.5.
+
+    The outer ghosts lie on the cubic through the end poses with the end tangent (for two keys the
+    cubic Hermite curve of p0, p1, t0, t1); the inner ones then solve Eq. 4.5 at p_0 and p_{n-1}
+    exactly.  For w = 1/16 both lie on that cubic, so cubics are reproduced up to the ends.
+    """
+    n = p.shape[0]
+    if n >= 3:
+        g2s = _cubic_ghost(p[0], p[1], p[2], t0)
+        g2e = _cubic_ghost(p[-1], p[-2], p[-3], -t1)
+        g1s = p[1] - 2.0 * ((1.0 - 4.0 * w) * t0 + w * (p[2] - g2s))
+        g1e = p[-2] + 2.0 * ((1.0 - 4.0 * w) * t1 + w * (g2e - p[-3]))
+        return g2s, g1s, g1e, g2e
+    # two keys: Eq. 4.5 at p0 and p1 couple p_{-1} and p_2
+    p0, p1 = p[0], p[1]
+    d = p1 - p0
+    hermite = lambda t: (p0 + t0 * t + (3.0 * d - 2.0 * t0 - t1) * t * t  # noqa: E731
+                         + (t0 + t1 - 2.0 * d) * t * t * t)
+    g2s, g2e = hermite(-2.0), hermite(3.0)
+    k0 = (1.0 - 4.0 * w) * t0
+    k1 = (1.0 - 4.0 * w) * t1
+    # 1/2 (p1 - gm) - w (gp - g2s) = k0 ;  1/2 (gp - p0) - w (g2e - gm) = k1
+    gp = (k1 + 0.5 * p0 + w * g2e - w * p1 + 2.0 * w * k0 - 2.0 * w * w * g2s) / (0.5 - 2.0 * w * w)
+    gm = p1 - 2.0 * k0 - 2.0 * w * (gp - g2s)
+    return g2s, gm, gp, g2e
+
+
+def extended_polygon(points: np.ndarray, options: dict) -> np.ndarray:
+    """The key points with three points beyond each end (position -3 .. n+2), as the refinement needs.
+
+    ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_ghosts`` (regular points of the scheme
+    from round 0 on), -3 and n+2 copies (never reach [0, n-1]).  ``double``: copies of the end points,
+    rewritten with the end point at every round.
+    """
+    p = points
+    n = p.shape[0]
+    if options["ends"] == "double":
+        return np.concatenate((np.repeat(p[:1], 3, axis=0), p, np.repeat(p[-1:], 3, axis=0)), axis=0)
+    if options["start_velocity"] is not None:
+        t0 = _tangent_from_velocity(p[0], options["start_velocity"], options["position"])
+    else:
+        t0 = _auto_tangent(p[0], p[1], p[2]) if n >= 3 else p[1] - p[0]
+    if options["end_velocity"] is not None:
+        t1 = _tangent_from_velocity(p[-1], options["end_velocity"], options["position"])
+    else:
+        t1 = -_auto_tangent(p[-1], p[-2], p[-3]) if n >= 3 else p[1] - p[0]
+    g2s, g1s, g1e, g2e = _end_ghosts(p, t0, t1, options["w"])
+    return np.concatenate((g2s[None], g2s[None], g1s[None], p, g1e[None], g2e[None], g2e[None]), axis=0)
+
+
+# ---------------------------------------------------------------------------- window refinement
+
+def _refine_windows(win: np.ndarray, margin: int, level: int, start: np.ndarray, n: int, double: bool, w: float):
+    """One round on a batch of windows (m, length, C); returns (windows, margin) at level + 1.
+
+    Window r covers key interval start[r] plus ``margin`` level points beyond each end.  A round keeps
+    the old points; new points computed from a window's outermost points are wrong (the window does not
+    hold their neighbours), so the correct part shrinks by one old step per side; it is cut to at most
+    ``_MARGIN`` points beyond the interval (Eq. 4.5 and the second differences of the bound need two).
+    With ``double`` ends, points beyond a true end are reset to the end point (the ghost of that round).
+    """
+    new = np.swapaxes(refine(np.swapaxes(win, 0, 1), w), 0, 1)
+    valid = 2 * margin - 2
+    keep = min(valid, _MARGIN)
+    cut = 2 * margin - keep
+    if cut:
+        new = new[:, cut:new.shape[1] - cut]
+    level += 1
+    if double:
+        _reset_double_ghosts(new, keep, level, start, n)
+    return new, keep
+
+
+def _reset_double_ghosts(win: np.ndarray, margin: int, level: int, start: np.ndarray, n: int) -> None:
+    """Set window points beyond position 0 / n-1 to the end point (``double`` ends), in place."""
+    steps = 1 << level
+    length = win.shape[1]
+    # index of position 0 and of position n-1 in each window
+    zero = margin - start * steps
+    last = margin + (n - 1 - start) * steps
+    for r in np.nonzero(zero > 0)[0]:
+        z = int(zero[r])
+        win[r, :z] = win[r, z]
+    for r in np.nonzero(last < length - 1)[0]:
+        e = int(last[r])
+        win[r, e + 1:] = win[r, e]
+
+
+def _eq45_scaled(win: np.ndarray, lo: int, hi: int, w: float) -> np.ndarray:
+    """h m_j (Eq. 4.5 times the level step) at window indices lo..hi-1: shape (m, hi - lo, C)."""
+    return (0.5 * (win[:, lo + 1:hi + 1] - win[:, lo - 1:hi - 1])
+            - w * (win[:, lo + 2:hi + 2] - win[:, lo - 2:hi - 2])) / (1.0 - 4.0 * w)
+
+
+def _segment_distance_to_origin(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from 0 to the segments [a, b] (..., d)."""
+    d = b - a
+    dd = np.sum(d * d, axis=-1)
+    t = np.clip(-np.sum(a * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    return np.linalg.norm(a + t[..., None] * d, axis=-1)
+
+
+_QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
+_H_VALUE = np.stack((2 * _QUARTERS ** 3 - 3 * _QUARTERS ** 2 + 1, _QUARTERS ** 3 - 2 * _QUARTERS ** 2 + _QUARTERS,
+                     -2 * _QUARTERS ** 3 + 3 * _QUARTERS ** 2, _QUARTERS ** 3 - _QUARTERS ** 2))
+_H_SLOPE = np.stack((6 * _QUARTERS ** 2 - 6 * _QUARTERS, 3 * _QUARTERS ** 2 - 4 * _QUARTERS + 1,
+                     -6 * _QUARTERS ** 2 + 6 * _QUARTERS, 3 * _QUARTERS ** 2 - 2 * _QUARTERS))
+
+
+def _candidate(win, margin, level, start, n, double, w):
+    """Level (level - 2) points, scaled limit tangents and their Hermite curve at the level points.
+
+    Returns (values, tangents, hermite, slope): values / tangents (m, 2^k + 1, C) of the level-k points
+    of each window's key interval (k = level - 2) with h_k m_j; hermite (m, 2^level + 1, C) the Hermite
+    curve at the level points and slope its derivative per level step.  Tangents are Eq. 4.5 at the
+    finer level, where every level-k vertex but a ``double`` end (tangent 0) is regular.
+    """
+    steps = 1 << level
+    fine_tan = _eq45_scaled(win, margin, margin + steps + 1, w)
+    if double:
+        at_start = start == 0
+        at_end = start == n - 2
+        fine_tan[at_start, 0] = 0.0
+        fine_tan[at_end, -1] = 0.0
+    values = win[:, margin:margin + steps + 1:4]
+    tangents = 4.0 * fine_tan[:, ::4]
+    parts = (values[:, :-1], tangents[:, :-1], values[:, 1:], tangents[:, 1:])
+    hermite = sum(_H_VALUE[b][:, None] * parts[b][:, :, None] for b in range(4))   # (m, pieces, 4, C)
+    slope = sum(_H_SLOPE[b][:, None] * parts[b][:, :, None] for b in range(4)) * 0.25
+    m, pieces = values.shape[0], values.shape[1] - 1
+    hermite = np.concatenate((hermite.reshape(m, 4 * pieces, -1), values[:, -1:]), axis=1)
+    last_slope = 0.25 * tangents[:, -1:]
+    slope = np.concatenate((slope.reshape(m, 4 * pieces, -1), last_slope), axis=1)
+    return values, tangents, hermite, slope
+
+
+def _component_bounds(win, margin, level, w, hermite, slope, parts):
+    """Per window and component part: (e, rho_low, sigma_high) of the level-(level-2) Hermite curve.
+
+    The level points are exact points of the limit curve Q; on each level interval [x_j, x_{j+1}]
+    |Q - H| <= |Q - L| + max(|H - Q|(x_j), |H - Q|(x_{j+1})) + (4/27)(|alpha| + |beta|), where L is
+    the level polygon (|Q - L| <= 4w D, D the largest second difference near the interval) and
+    alpha, beta the differences of H's end slopes from its chord over the interval.
+    """
+    steps = 1 << level
+    exact = win[:, margin:margin + steps + 1]
+    out = []
+    for sl in parts:
+        c = win[:, margin - 2:margin + steps + 3, sl]
+        d2 = np.linalg.norm(c[:, :-2] - 2.0 * c[:, 1:-1] + c[:, 2:], axis=-1).max(axis=1)
+        h = hermite[..., sl]
+        chord = h[:, 1:] - h[:, :-1]
+        herm = _HERMITE_CHORD * (np.linalg.norm(slope[:, :-1, sl] - chord, axis=-1)
+                                 + np.linalg.norm(slope[:, 1:, sl] - chord, axis=-1))
+        at_points = np.linalg.norm(h - exact[..., sl], axis=-1)
+        e = (np.maximum(at_points[:, :-1], at_points[:, 1:]) + herm).max(axis=1) + 4.0 * w * d2
+        rho = (_segment_distance_to_origin(h[:, :-1], h[:, 1:]) - herm).min(axis=1)
+        norms = np.linalg.norm(h, axis=-1)
+        sigma = (np.maximum(norms[:, :-1], norms[:, 1:]) + herm).max(axis=1)
+        out.append((e, rho, sigma))
+    return out
+
+
+def _pose_bounds(bounds, position):
+    """Certified (tip mm, orientation deg) from the component bounds (module docstring)."""
+    if position == "screw":
+        (e_r, rho, _), (e_s, _, sigma) = bounds
+    else:
+        (e_p, _, _), (e_r, rho, _) = bounds
+    ok = rho > e_r
+    safe_rho = np.where(ok, rho, 1.0)
+    deg = np.where(ok, np.degrees(2.0 * np.arcsin(np.minimum(e_r / safe_rho, 1.0))), np.inf)
+    if position == "screw":
+        gap = np.where(ok, rho - e_r, 1.0)
+        mm = np.where(ok, 2.0 * (e_s / gap + sigma * e_r / (gap * safe_rho)), np.inf)
+    else:
+        mm = e_p
+    return mm, deg
+
+
+def _refine_spans(ext: np.ndarray, n: int, options: dict, frames: np.ndarray | None):
+    """Refine every key interval to its own level within tol; returns (level, values, tangents, mm, deg)."""
+    w = options["w"]
+    double = options["ends"] == "double"
+    position = options["position"]
+    parts = (slice(0, 4), slice(4, 8)) if position == "screw" else (slice(0, 3), slice(3, 7))
+    tol_mm, tol_deg, max_level = options["tol_mm"], options["tol_deg"], int(options["max_level"])
+    idx = np.arange(n - 1)
+    windows = np.stack([ext[i:i + 8] for i in idx])            # positions i-3 .. i+4
+    if frames is not None:
+        windows = _shift_frame(windows, -frames[:, None, :])
+    result = {}
+    stack = [(idx, windows, 3, 0)]
+    while stack:
+        spans, win, margin, level = stack.pop()
+        if level >= 2:
+            values, tangents, hermite, slope = _candidate(win, margin, level, spans, n, double, w)
+            bounds = _component_bounds(win, margin, level, w, hermite, slope, parts)
+            mm, deg = _pose_bounds(bounds, position)
+            done = (mm <= tol_mm) & (deg <= tol_deg)
+            for r in np.nonzero(done)[0]:
+                result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(), float(mm[r]), float(deg[r]))
+            todo = np.nonzero(~done)[0]
+            if todo.size == 0:
+                continue
+            if level - 2 >= max_level:
+                r = todo[np.argmax(mm[todo] / tol_mm + deg[todo] / tol_deg)]
+                raise MotionError(
+                    f"subdivision: key interval {int(spans[r])}..{int(spans[r]) + 1} is not within tol_mm={tol_mm:g}"
+                    f" / tol_deg={tol_deg:g} after max_level={max_level} rounds (bound {mm[r]:.3g} mm, "
+                    f"{deg[r]:.3g} deg); raise max_level or the tolerances")
+            spans, win = spans[todo], win[todo]
+        per_batch = max(1, _BATCH_FLOATS // (2 * win.shape[1] * win.shape[2]))
+        for lo in range(0, spans.size, per_batch):
+            part, part_margin = _refine_windows(win[lo:lo + per_batch], margin, level, spans[lo:lo + per_batch],
+                                                n, double, w)
+            stack.append((spans[lo:lo + per_batch], part, part_margin, level + 1))
+    return [result[i] for i in range(n - 1)]
+
+
+def _shift_frame(points: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Left-multiply homogeneous dual quaternions (..., 8) by the translation by ``offset`` (..., 3)."""
+    offset = np.asarray(offset, dtype=float)
+    pure = np.concatenate((offset, np.zeros(offset.shape[:-1] + (1,))), axis=-1)
+    out = np.array(points, dtype=float, copy=True)
+    out[..., 4:] = points[..., 4:] + 0.5 * qmul(pure, points[..., :4])
+    return out
+
+
+# -------------------------------------------------------------------------------------- the path
+
+class SubdivisionPath(Path):
+    """The C1 limit motion of the 4-point scheme, evaluated within the certified tolerance.
+
+    ``levels`` (n-1,) refinement rounds of each key interval, ``bound_mm`` / ``bound_deg`` (n-1,) the
+    certified distances to the limit motion (module docstring), ``options`` the validated options.
+    ``path(u, order)`` for order 0, 1, 2; ``path.dual_velocity(u)``; ``path.homogeneous(u, order)``
+    the world-frame homogeneous dual-quaternion curve (screw) or (R, (1/2) tip R) (separate).
+    """
+
+    def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None):
+        n = keys.n
+        self.knots = np.arange(n, dtype=float)
+        self.options = options
+        self.position = options["position"]
+        self.levels = np.array([s[0] for s in spans], dtype=np.int64)
+        self.bound_mm = np.array([s[3] for s in spans])
+        self.bound_deg = np.array([s[4] for s in spans])
+        counts = (1 << self.levels) + 1
+        self._offset = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
+        self._values = np.concatenate([s[1] for s in spans], axis=0)
+        self._tangents = np.concatenate([s[2] for s in spans], axis=0)
+        self._frames = frames
+        self._key_tip = np.array(keys.tip_mm, dtype=float)
+        self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+
+    @property
+    def n_points(self) -> int:
+        """Number of refined points stored (the sum over key intervals of 2^level + 1)."""
+        return int(self._values.shape[0])
+
+    def _locate(self, u):
+        u = np.asarray(u, dtype=float)
+        n_span = self.knots.size - 1
+        slack = 1e-9 * max(1.0, float(n_span))
+        if not np.all(np.isfinite(u)) or np.any(u < -slack) or np.any(u > n_span + slack):
+            bad = u[~(np.isfinite(u) & (u >= -slack) & (u <= n_span + slack))].ravel()[0]
+            raise MotionError(f"subdivision path evaluated at u = {bad!r} outside [0, {n_span}]")
+        u = np.clip(u, 0.0, float(n_span))
+        span = np.minimum(np.floor(u).astype(np.int64), n_span - 1)
+        level = self.levels[span]
+        steps = (1 << level).astype(float)
+        x = (u - span) * steps
+        j = np.minimum(np.floor(x).astype(np.int64), (1 << level) - 1)
+        return u, span, steps, j, x - j
+
+    def _hermite(self, u, order: int):
+        """Homogeneous curve in the interval's frame and its derivatives up to ``order`` (list)."""
+        u, span, steps, j, s = self._locate(u)
+        i0 = self._offset[span] + j
+        p0, p1 = self._values[i0], self._values[i0 + 1]
+        m0, m1 = self._tangents[i0], self._tangents[i0 + 1]
+        s = s[..., None]
+        s2 = s * s
+        out = [(2 * s2 * s - 3 * s2 + 1) * p0 + (s2 * s - 2 * s2 + s) * m0 + (-2 * s2 * s + 3 * s2) * p1
+               + (s2 * s - s2) * m1]
+        if order >= 1:
+            out.append(((6 * s2 - 6 * s) * (p0 - p1) + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1)
+                       * steps[..., None])
+        if order >= 2:
+            out.append(((12 * s - 6) * (p0 - p1) + (6 * s - 4) * m0 + (6 * s - 2) * m1) * (steps * steps)[..., None])
+        return u, span, out
+
+    def homogeneous(self, u, order: int = 0) -> np.ndarray:
+        """World-frame homogeneous dual quaternion (..., 8) of the motion at u, or its derivative."""
+        _check_order(order, 2)
+        u, span, q = self._hermite(u, order)
+        if self.position == "screw":
+            return _shift_frame(q[order], self._frames[span])
+        return _tip_dq(q, order)
+
+    def dual_velocity(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """(omega (..., 3) rad/u, v0 (..., 3) mm/u) at u, world frame (Appendix A; ``geometry.dualvel``).
+
+        v0 is the velocity of the body point at the workpiece origin; the tool tip moves at
+        v0 + omega x tip (= ``path(u, 1).tip_mm``).
+        """
+        u, span, q = self._hermite(u, 1)
+        if self.position == "screw":
+            omega, v0 = dual_velocity(q[0], q[1])
+            return omega, v0 - np.cross(omega, self._frames[span])
+        return dual_velocity(_tip_dq(q, 0), _tip_dq(q, 1))
+
+    def __call__(self, u, order: int = 0) -> PathPoint:
+        _check_order(order, 2)
+        u, span, q = self._hermite(u, order)
+        if self.position == "screw":
+            tip, quat = _screw_pose(q, order)
+            if order == 0:
+                tip = tip + self._frames[span]
+        else:
+            tip, quat = q[order][..., :3], _unit_derivatives(q, order)
+        if order == 0:
+            at_key = u == np.round(u)
+            if np.any(at_key):
+                k = np.round(u[at_key]).astype(np.int64)
+                tip[at_key] = self._key_tip[k]
+                quat[at_key] = self._key_quat[k]
+        return PathPoint(tip_mm=tip, quat=quat)
+
+
+def _check_order(order, highest):
+    if order not in range(highest + 1):
+        raise MotionError(f"subdivision path derivatives of order 0..{highest} only (got {order!r})")
+
+
+def _screw_pose(q, order):
+    """Tip (interval frame) and unit quaternion, or their derivatives, from the Hermite dual quaternion."""
+    real = q[0][..., :4]
+    norm2 = np.sum(real * real, axis=-1, keepdims=True)
+    unit = real / np.sqrt(norm2)
+    tip = 2.0 * qmul(q[0][..., 4:], qconj(real))[..., :3] / norm2
+    if order == 0:
+        return tip, unit
+    omega, v0 = dual_velocity(q[0], q[1])
+    tip1 = v0 + np.cross(omega, tip)
+    pure = np.concatenate((omega, np.zeros(omega.shape[:-1] + (1,))), axis=-1)
+    quat1 = 0.5 * qmul(pure, unit)
+    if order == 1:
+        return tip1, quat1
+    d_omega, d_v0 = dual_velocity_derivative(q[0], q[1], q[2])
+    d_pure = np.concatenate((d_omega, np.zeros(d_omega.shape[:-1] + (1,))), axis=-1)
+    tip2 = d_v0 + np.cross(d_omega, tip) + np.cross(omega, tip1)
+    quat2 = 0.5 * (qmul(d_pure, unit) + qmul(pure, quat1))
+    return tip2, quat2
+
+
+def _unit_derivatives(q, order):
+    """Derivative of order ``order`` of R/|R| for the quaternion part (components 3..6) of q."""
+    r = q[0][..., 3:7]
+    norm = np.linalg.norm(r, axis=-1, keepdims=True)
+    unit = r / norm
+    if order == 0:
+        return unit
+    r1 = q[1][..., 3:7]
+    n1 = np.sum(unit * r1, axis=-1, keepdims=True)
+    unit1 = (r1 - unit * n1) / norm
+    if order == 1:
+        return unit1
+    r2 = q[2][..., 3:7]
+    n2 = (np.sum(r1 * r1, axis=-1, keepdims=True) + np.sum(r * r2, axis=-1, keepdims=True) - n1 * n1) / norm
+    return (r2 - 2.0 * unit1 * n1 - unit * n2) / norm
+
+
+def _tip_dq(q, order):
+    """(R, (1/2) P R) or its derivative of the given order for a (tip P, quaternion R) curve."""
+    p = [c[..., :3] for c in q]
+    r = [c[..., 3:7] for c in q]
+    pure = [np.concatenate((c, np.zeros(c.shape[:-1] + (1,))), axis=-1) for c in p]
+    if order == 0:
+        dual = 0.5 * qmul(pure[0], r[0])
+    elif order == 1:
+        dual = 0.5 * (qmul(pure[1], r[0]) + qmul(pure[0], r[1]))
+    else:
+        dual = 0.5 * (qmul(pure[2], r[0]) + 2.0 * qmul(pure[1], r[1]) + qmul(pure[0], r[2]))
+    return np.concatenate((r[order], dual), axis=-1)
+
+
+# ------------------------------------------------------------------------------------ public API
+
+def build_subdivision(keys: KeyPoses, options: dict | None = None) -> SubdivisionPath:
+    """The 4-point subdivision motion through the key poses of one run (module docstring)."""
+    opts = validate_options(options)
+    n = keys.n
+    if n < 2:
+        raise MotionError(f"subdivision needs at least 2 key poses (got {n})")
+    tip = np.asarray(keys.tip_mm, dtype=float)
+    quat = np.asarray(keys.quat, dtype=float)
+    if tip.shape != (n, 3) or quat.shape != (n, 4):
+        raise MotionError(f"subdivision key poses must be tip_mm (n, 3) and quat (n, 4) (got {tip.shape}, {quat.shape})")
+    if not (np.all(np.isfinite(tip)) and np.all(np.isfinite(quat))):
+        raise MotionError("subdivision key poses must be finite")
+    if np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
+        raise MotionError("subdivision key quaternions must be unit")
+    points = key_points(keys, opts["position"])
+    ext = extended_polygon(points, opts)
+    frames = tip[:-1].copy() if opts["position"] == "screw" else None
+    spans = _refine_spans(ext, n, opts, frames)
+    return SubdivisionPath(keys, opts, spans, frames)
+
+
+def tip_deviation_from_polyline(path: Path, keys: KeyPoses, n: int = 32) -> tuple[float, float]:
+    """(max, rms) distance in mm of the path's tool tip from the programmed straight blocks.
+
+    On key interval i (u in [knots[i], knots[i+1]]) the tip is compared with the programmed segment
+    from keys.tip_mm[i] to keys.tip_mm[i+1]: the straight line a program's G1 block means (DESIGN.md
+    trap 6).  ``n`` samples per interval, uniform in u, both ends included; works for any ``Path``.
+    """
+    if int(n) < 2:
+        raise MotionError(f"tip_deviation_from_polyline needs n >= 2 samples per interval (got {n!r})")
+    knots = np.asarray(path.knots, dtype=float)
+    s = np.linspace(0.0, 1.0, int(n))
+    u = knots[:-1, None] + s[None, :] * np.diff(knots)[:, None]
+    tip = path(u.ravel()).tip_mm.reshape(u.shape + (3,))
+    key = np.asarray(keys.tip_mm, dtype=float)
+    a = key[:-1, None, :]
+    d = (key[1:] - key[:-1])[:, None, :]
+    dd = np.sum(d * d, axis=-1)
+    t = np.clip(np.sum((tip - a) * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    dist = np.linalg.norm(tip - (a + t[..., None] * d), axis=-1)
+    return float(dist.max()), float(np.sqrt(np.mean(dist * dist)))
+
+
+__all__ = ["DEFAULT_OPTIONS", "SubdivisionPath", "build_subdivision", "extended_polygon", "key_points",
+           "tip_deviation_from_polyline", "validate_options"]
