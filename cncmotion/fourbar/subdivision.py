@@ -36,6 +36,7 @@ from .linkage import FourBar, LinkageError, _check_branch
 from .planar import pq_normalize, pq_scale
 
 _TRACE_PER_GAP = 64
+_REFERENCE_SAMPLES = 4000
 
 PLACEMENTS = ("input-angle", "arc-length")
 MEASURES = ("slice", "nearest")
@@ -306,16 +307,34 @@ def deviation(linkage: FourBar, z: np.ndarray, *, measure: str = "slice",
 def _nearest_relative(linkage: FourBar, z: np.ndarray, reference: np.ndarray | None) -> np.ndarray:
     from scipy.spatial import cKDTree
 
-    ref = _default_reference(linkage) if reference is None else pq_normalize(reference)
-    ref = np.concatenate((ref, -ref), axis=0)  # Z and -Z are the same position
-    distance, index = cKDTree(ref).query(pq_normalize(z))
-    return distance / np.linalg.norm(ref[index], axis=1)
-
-
-def _default_reference(linkage: FourBar, samples: int = 50000) -> np.ndarray:
-    parts = []
+    unit = pq_normalize(z)
+    if reference is not None:
+        ref = pq_normalize(reference)
+        ref = np.concatenate((ref, -ref), axis=0)  # Z and -Z are the same position
+        distance, index = cKDTree(ref).query(unit)
+        return distance / np.linalg.norm(ref[index], axis=1)
+    # Dense samples of every branch of every input interval, then four rounds of local resampling in theta1
+    # around the nearest sample (each 1/32 of the previous step): sampling error ~1e-9 relative.
+    pieces = []
     for lo, hi in linkage.input_range():
-        theta = np.linspace(lo, hi, samples)
+        theta = np.linspace(lo, hi, _REFERENCE_SAMPLES)
         for branch in (1, -1):
-            parts.append(linkage.coupler(theta, branch))
-    return np.concatenate(parts, axis=0)
+            pieces.append((theta, np.full(theta.shape, branch), np.full(theta.shape, lo), np.full(theta.shape, hi)))
+    theta, branch, lo, hi = (np.concatenate(column) for column in zip(*pieces))
+    ref = _exact_by_branch(linkage, theta, branch)
+    ref = np.concatenate((ref, -ref), axis=0)
+    _, index = cKDTree(ref).query(unit)
+    index %= len(theta)
+    best_theta, best_branch, best_lo, best_hi = theta[index], branch[index], lo[index], hi[index]
+    step = (hi[index] - lo[index]) / (_REFERENCE_SAMPLES - 1)
+    offsets = np.linspace(-1.0, 1.0, 65)
+    for _ in range(4):
+        grid = np.clip(best_theta[:, None] + step[:, None] * offsets[None, :], best_lo[:, None], best_hi[:, None])
+        cand = _exact_by_branch(linkage, grid, np.broadcast_to(best_branch[:, None], grid.shape))
+        dist = np.minimum(np.linalg.norm(cand - unit[:, None, :], axis=2), np.linalg.norm(cand + unit[:, None, :], axis=2))
+        rel = dist / np.linalg.norm(cand, axis=2)
+        pick = np.argmin(rel, axis=1)
+        best_theta = grid[np.arange(len(grid)), pick]
+        best = rel[np.arange(len(grid)), pick]
+        step = step / 32.0
+    return best
