@@ -228,26 +228,23 @@ def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
     return g2s, gm, gp, g2e
 
 
-def extended_polygon(points: np.ndarray, options: dict) -> np.ndarray:
-    """The key points with three points beyond each end (position -3 .. n+2), as the refinement needs.
+def extended_polygon(points: np.ndarray, w: float, ends: str, start_tangent=None, end_tangent=None) -> np.ndarray:
+    """The points with three more beyond each end (positions -3 .. n+2), as the refinement needs.
 
-    ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_ghosts`` (regular points of the scheme
-    from round 0 on), -3 and n+2 copies (never reach [0, n-1]).  ``double``: copies of the end points,
-    rewritten with the end point at every round.
+    ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_end_ghosts`` for the end tangents
+    dP/du (default: the parabola through the three end points; the chord for two points), regular
+    points of the scheme from round 0 on; -3 and n+2 are copies that never reach [0, n-1].
+    ``double``: copies of the end points, rewritten with the end point at every round.
     """
-    p = points
+    p = np.asarray(points, dtype=float)
     n = p.shape[0]
-    if options["ends"] == "double":
+    if ends == "double":
         return np.concatenate((np.repeat(p[:1], 3, axis=0), p, np.repeat(p[-1:], 3, axis=0)), axis=0)
-    if options["start_velocity"] is not None:
-        t0 = _tangent_from_velocity(p[0], options["start_velocity"], options["position"])
-    else:
-        t0 = _auto_tangent(p[0], p[1], p[2]) if n >= 3 else p[1] - p[0]
-    if options["end_velocity"] is not None:
-        t1 = _tangent_from_velocity(p[-1], options["end_velocity"], options["position"])
-    else:
-        t1 = -_auto_tangent(p[-1], p[-2], p[-3]) if n >= 3 else p[1] - p[0]
-    g2s, g1s, g1e, g2e = _end_ghosts(p, t0, t1, options["w"])
+    if start_tangent is None:
+        start_tangent = _auto_tangent(p[0], p[1], p[2]) if n >= 3 else p[1] - p[0]
+    if end_tangent is None:
+        end_tangent = -_auto_tangent(p[-1], p[-2], p[-3]) if n >= 3 else p[1] - p[0]
+    g2s, g1s, g1e, g2e = _end_ghosts(p, np.asarray(start_tangent, float), np.asarray(end_tangent, float), w)
     return np.concatenate((g2s[None], g2s[None], g1s[None], p, g1e[None], g2e[None], g2e[None]), axis=0)
 
 
@@ -381,13 +378,12 @@ def _pose_bounds(bounds, position):
     return mm, deg
 
 
-def _refine_spans(ext: np.ndarray, n: int, options: dict, frames: np.ndarray | None):
-    """Refine every key interval to its own level within tol; returns (level, values, tangents, mm, deg)."""
-    w = options["w"]
-    double = options["ends"] == "double"
-    position = options["position"]
-    parts = (slice(0, 4), slice(4, 8)) if position == "screw" else (slice(0, 3), slice(3, 7))
-    tol_mm, tol_deg, max_level = options["tol_mm"], options["tol_deg"], int(options["max_level"])
+def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: int, frames, parts, accept):
+    """Refine every key interval to its own level; returns per interval (level, values, tangents, bounds).
+
+    ``parts`` are the component slices bounded separately, ``accept(bounds)`` maps their
+    (e, rho, sigma) triples to (done mask, error figures tuple) for a batch of intervals.
+    """
     idx = np.arange(n - 1)
     windows = np.stack([ext[i:i + 8] for i in idx])            # positions i-3 .. i+4
     if frames is not None:
@@ -398,20 +394,19 @@ def _refine_spans(ext: np.ndarray, n: int, options: dict, frames: np.ndarray | N
         spans, win, margin, level = stack.pop()
         if level >= 2:
             values, tangents, hermite, slope = _candidate(win, margin, level, spans, n, double, w)
-            bounds = _component_bounds(win, margin, level, w, hermite, slope, parts)
-            mm, deg = _pose_bounds(bounds, position)
-            done = (mm <= tol_mm) & (deg <= tol_deg)
+            done, figures = accept(_component_bounds(win, margin, level, w, hermite, slope, parts))
             for r in np.nonzero(done)[0]:
-                result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(), float(mm[r]), float(deg[r]))
+                result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(),
+                                         tuple(float(f[r]) for f in figures))
             todo = np.nonzero(~done)[0]
             if todo.size == 0:
                 continue
             if level - 2 >= max_level:
-                r = todo[np.argmax(mm[todo] / tol_mm + deg[todo] / tol_deg)]
-                raise MotionError(
-                    f"subdivision: key interval {int(spans[r])}..{int(spans[r]) + 1} is not within tol_mm={tol_mm:g}"
-                    f" / tol_deg={tol_deg:g} after max_level={max_level} rounds (bound {mm[r]:.3g} mm, "
-                    f"{deg[r]:.3g} deg); raise max_level or the tolerances")
+                r = int(todo[0])
+                shown = ", ".join(f"{f[r]:.3g}" for f in figures)
+                raise MotionError(f"subdivision: key interval {int(spans[r])}..{int(spans[r]) + 1} is not within the "
+                                  f"tolerance after max_level={max_level} rounds (bound {shown}); "
+                                  "raise max_level or the tolerances")
             spans, win = spans[todo], win[todo]
         per_batch = max(1, _BATCH_FLOATS // (2 * win.shape[1] * win.shape[2]))
         for lo in range(0, spans.size, per_batch):
@@ -432,42 +427,34 @@ def _shift_frame(points: np.ndarray, offset: np.ndarray) -> np.ndarray:
 
 # -------------------------------------------------------------------------------------- the path
 
-class SubdivisionPath(Path):
-    """The C1 limit motion of the 4-point scheme, evaluated within the certified tolerance.
+class HermiteCurve:
+    """C1 component curve through refined 4-point points: cubic Hermite pieces with limit tangents.
 
-    ``levels`` (n-1,) refinement rounds of each key interval, ``bound_mm`` / ``bound_deg`` (n-1,) the
-    certified distances to the limit motion (module docstring), ``options`` the validated options.
-    ``path(u, order)`` for order 0, 1, 2; ``path.dual_velocity(u)``; ``path.homogeneous(u, order)``
-    the world-frame homogeneous dual-quaternion curve (screw) or (R, (1/2) tip R) (separate).
+    Parameter u in [0, n-1] (point i at u = i); interval i holds its 2^levels[i] + 1 level points
+    ``values`` and their tangents times the level step.  ``curve(u, order)`` (order 0, 1, 2) returns
+    (..., C); ``curve.pieces(u, order)`` also the interval index of each u.
     """
 
-    def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None):
-        n = keys.n
-        self.knots = np.arange(n, dtype=float)
-        self.options = options
-        self.position = options["position"]
-        self.levels = np.array([s[0] for s in spans], dtype=np.int64)
-        self.bound_mm = np.array([s[3] for s in spans])
-        self.bound_deg = np.array([s[4] for s in spans])
+    def __init__(self, spans: list):
+        self.levels = np.array([sp[0] for sp in spans], dtype=np.int64)
         counts = (1 << self.levels) + 1
         self._offset = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
-        self._values = np.concatenate([s[1] for s in spans], axis=0)
-        self._tangents = np.concatenate([s[2] for s in spans], axis=0)
-        self._frames = frames
-        self._key_tip = np.array(keys.tip_mm, dtype=float)
-        self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+        self.values = np.concatenate([sp[1] for sp in spans], axis=0)
+        self.tangents = np.concatenate([sp[2] for sp in spans], axis=0)
+        self.n_intervals = len(spans)
 
-    @property
-    def n_points(self) -> int:
-        """Number of refined points stored (the sum over key intervals of 2^level + 1)."""
-        return int(self._values.shape[0])
+    def level_points(self, i: int) -> np.ndarray:
+        """The 2^levels[i] + 1 refined points of interval i (exact points of the limit curve)."""
+        o = self._offset[i]
+        return self.values[o:o + (1 << int(self.levels[i])) + 1]
 
     def _locate(self, u):
         u = np.asarray(u, dtype=float)
-        n_span = self.knots.size - 1
+        n_span = self.n_intervals
         slack = 1e-9 * max(1.0, float(n_span))
-        if not np.all(np.isfinite(u)) or np.any(u < -slack) or np.any(u > n_span + slack):
-            bad = u[~(np.isfinite(u) & (u >= -slack) & (u <= n_span + slack))].ravel()[0]
+        inside = np.isfinite(u) & (u >= -slack) & (u <= n_span + slack)
+        if not np.all(inside):
+            bad = u[~inside].ravel()[0]
             raise MotionError(f"subdivision path evaluated at u = {bad!r} outside [0, {n_span}]")
         u = np.clip(u, 0.0, float(n_span))
         span = np.minimum(np.floor(u).astype(np.int64), n_span - 1)
@@ -477,12 +464,12 @@ class SubdivisionPath(Path):
         j = np.minimum(np.floor(x).astype(np.int64), (1 << level) - 1)
         return u, span, steps, j, x - j
 
-    def _hermite(self, u, order: int):
-        """Homogeneous curve in the interval's frame and its derivatives up to ``order`` (list)."""
+    def pieces(self, u, order: int):
+        """(u clipped, interval index, [curve, d/du, ...] up to ``order``) at u."""
         u, span, steps, j, s = self._locate(u)
         i0 = self._offset[span] + j
-        p0, p1 = self._values[i0], self._values[i0 + 1]
-        m0, m1 = self._tangents[i0], self._tangents[i0 + 1]
+        p0, p1 = self.values[i0], self.values[i0 + 1]
+        m0, m1 = self.tangents[i0], self.tangents[i0 + 1]
         s = s[..., None]
         s2 = s * s
         out = [(2 * s2 * s - 3 * s2 + 1) * p0 + (s2 * s - 2 * s2 + s) * m0 + (-2 * s2 * s + 3 * s2) * p1
@@ -493,6 +480,42 @@ class SubdivisionPath(Path):
         if order >= 2:
             out.append(((12 * s - 6) * (p0 - p1) + (6 * s - 4) * m0 + (6 * s - 2) * m1) * (steps * steps)[..., None])
         return u, span, out
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        _check_order(order, 2)
+        return self.pieces(u, order)[2][order]
+
+
+class SubdivisionPath(Path):
+    """The C1 limit motion of the 4-point scheme, evaluated within the certified tolerance.
+
+    ``levels`` (n-1,) refinement rounds of each key interval, ``bound_mm`` / ``bound_deg`` (n-1,) the
+    certified distances to the limit motion (module docstring), ``options`` the validated options,
+    ``curve`` the component ``HermiteCurve`` (dual quaternions in each interval's frame, or tip and
+    quaternion).  ``path(u, order)`` for order 0, 1, 2; ``path.dual_velocity(u)``;
+    ``path.homogeneous(u, order)`` the world-frame homogeneous dual-quaternion curve (screw) or
+    (R, (1/2) tip R) (separate).
+    """
+
+    def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None):
+        self.knots = np.arange(keys.n, dtype=float)
+        self.options = options
+        self.position = options["position"]
+        self.curve = HermiteCurve(spans)
+        self.levels = self.curve.levels
+        self.bound_mm = np.array([sp[3][0] for sp in spans])
+        self.bound_deg = np.array([sp[3][1] for sp in spans])
+        self._frames = frames
+        self._key_tip = np.array(keys.tip_mm, dtype=float)
+        self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+
+    @property
+    def n_points(self) -> int:
+        """Number of refined points stored (the sum over key intervals of 2^level + 1)."""
+        return int(self.curve.values.shape[0])
+
+    def _hermite(self, u, order: int):
+        return self.curve.pieces(u, order)
 
     def homogeneous(self, u, order: int = 0) -> np.ndarray:
         """World-frame homogeneous dual quaternion (..., 8) of the motion at u, or its derivative."""
@@ -605,11 +628,56 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         raise MotionError("subdivision key poses must be finite")
     if np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
         raise MotionError("subdivision key quaternions must be unit")
-    points = key_points(keys, opts["position"])
-    ext = extended_polygon(points, opts)
-    frames = tip[:-1].copy() if opts["position"] == "screw" else None
-    spans = _refine_spans(ext, n, opts, frames)
+    position = opts["position"]
+    points = key_points(keys, position)
+    start_tangent = end_tangent = None
+    if opts["start_velocity"] is not None:
+        start_tangent = _tangent_from_velocity(points[0], opts["start_velocity"], position)
+    if opts["end_velocity"] is not None:
+        end_tangent = _tangent_from_velocity(points[-1], opts["end_velocity"], position)
+    ext = extended_polygon(points, opts["w"], opts["ends"], start_tangent, end_tangent)
+    frames = tip[:-1].copy() if position == "screw" else None
+    parts = (slice(0, 4), slice(4, 8)) if position == "screw" else (slice(0, 3), slice(3, 7))
+    tol_mm, tol_deg = opts["tol_mm"], opts["tol_deg"]
+
+    def accept(bounds):
+        mm, deg = _pose_bounds(bounds, position)
+        return (mm <= tol_mm) & (deg <= tol_deg), (mm, deg)
+
+    spans = _refine_spans(ext, n, opts["w"], opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept)
     return SubdivisionPath(keys, opts, spans, frames)
+
+
+def fourpoint_curve(points, w: float = W_DEFAULT, ends: str = "tangent", tol: float = 1e-9,
+                    start_tangent=None, end_tangent=None, max_level: int = 18) -> HermiteCurve:
+    """The 4-point limit curve of arbitrary points (n, C), evaluable at any u in [0, n-1] within ``tol``.
+
+    Component-wise, homogeneous, no normalization: the machinery of ``build_subdivision`` for any
+    point set (R^3 points, quaternions, dual quaternions, planar quaternions).  ``tol`` bounds the
+    Euclidean distance to the limit curve (the component bound e of the module docstring);
+    ``start_tangent`` / ``end_tangent`` are dP/du at the ends (``tangent`` ends only).
+    """
+    w = check_w(w)
+    if ends not in _CHOICES["ends"]:
+        raise MotionError(f"ends must be one of {', '.join(_CHOICES['ends'])} (got {ends!r})")
+    if ends == "double" and (start_tangent is not None or end_tangent is not None):
+        raise MotionError("end tangents need ends='tangent'")
+    if not (float(tol) > 0.0):
+        raise MotionError(f"tol must be > 0 (got {tol!r})")
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[0] < 2 or not np.all(np.isfinite(p)):
+        raise MotionError(f"fourpoint_curve needs finite points of shape (n >= 2, C) (got {p.shape})")
+    ext = extended_polygon(p, w, ends, start_tangent, end_tangent)
+
+    def accept(bounds):
+        e = bounds[0][0]
+        return e <= tol, (e,)
+
+    spans = _refine_spans(ext, p.shape[0], w, ends == "double", int(max_level), None, (slice(0, p.shape[1]),),
+                          accept)
+    curve = HermiteCurve(spans)
+    curve.bound = np.array([sp[3][0] for sp in spans])
+    return curve
 
 
 def tip_deviation_from_polyline(path: Path, keys: KeyPoses, n: int = 32) -> tuple[float, float]:
@@ -634,5 +702,5 @@ def tip_deviation_from_polyline(path: Path, keys: KeyPoses, n: int = 32) -> tupl
     return float(dist.max()), float(np.sqrt(np.mean(dist * dist)))
 
 
-__all__ = ["DEFAULT_OPTIONS", "SubdivisionPath", "build_subdivision", "extended_polygon", "key_points",
-           "tip_deviation_from_polyline", "validate_options"]
+__all__ = ["DEFAULT_OPTIONS", "HermiteCurve", "SubdivisionPath", "build_subdivision", "extended_polygon",
+           "fourpoint_curve", "key_points", "tip_deviation_from_polyline", "validate_options"]
