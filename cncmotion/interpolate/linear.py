@@ -1,0 +1,307 @@
+"""The classic controller's motion, the baseline every other interpolator is compared with.
+
+Each programmed block is interpolated on its own in *program axis space*, as LinuxCNC does:
+
+* G0 / G1: a straight line from the block's start to its end in all program axes at once.
+* G2 / G3: a circular (helical) arc in the selected plane (G17 XY, G18 ZX, G19 YZ), counter-clockwise (G3)
+  or clockwise (G2) seen from the plane normal's positive side, ``P`` full turns, the axis along the plane
+  normal and every rotary axis linear along it.  A start and end radius that differ (rounding in the
+  program) are blended linearly, so the end point is met exactly.
+
+Program axis space means joint space without tool-centre-point control (TCP) and "tool tip X Y Z plus the
+rotary joint angles" with TCP (the rotary joints move linearly, the linear joints keep the tip on the
+programmed line).  ``LinearPath.joints`` evaluates exactly that map; no inverse-kinematics branch is ever
+guessed.  Block i is the piece u in [i, i + 1] (knots 0, 1, ..., n_blocks); the path is only C0 at the knots.
+
+The program data comes in ``KeyPoses.extra`` (the pipeline fills it, see ``program_extra``).  Without it
+``build_linear`` builds the pose-space polyline: straight tip lines and slerp of the orientation between the
+keys (used by tests and by callers that only have poses).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import MotionError
+from ..geometry.quat import qconj, qexp, qlog, qmul
+from .base import KeyPoses, Path, PathPoint
+
+DEG = np.pi / 180.0
+
+# plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
+PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
+
+# Feed measures of a block (LinuxCNC's feed rule): length of the X Y Z motion, or the rotary motion in deg.
+MEASURE_XYZ = 0
+MEASURE_ROTARY = 1
+
+# Step (in u, a block is one unit) of the central differences used where the joint map is not linear
+# (TCP) and for the derivatives of ``__call__``; the truncation error is ~1e-8 relative.
+FD_STEP = 1e-4
+
+ALLOWED_OPTIONS = ()
+
+
+def program_extra(program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary, kinematics) -> dict:
+    """The ``KeyPoses.extra`` entries ``build_linear`` reads, checked and as arrays.
+
+    program_pts (n, 6) x y z mm, a b c deg: the run's start and every block end.  motion, arc_center (n-1, 3),
+    plane, arc_turns: of the n-1 blocks.  joint_columns (nj,): program column of each joint; rotary (nj,) bool.
+    """
+    return {
+        "program_pts": np.asarray(program_pts, dtype=float),
+        "motion": np.asarray(motion, dtype=np.int8),
+        "arc_center": np.asarray(arc_center, dtype=float),
+        "plane": np.asarray(plane, dtype=np.int16),
+        "arc_turns": np.asarray(arc_turns, dtype=np.int32),
+        "joint_columns": np.asarray(joint_columns, dtype=int),
+        "rotary": np.asarray(rotary, dtype=bool),
+        "kinematics": kinematics,
+    }
+
+
+def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
+    """The classic controller's path through one run's key poses (see the module docstring)."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(ALLOWED_OPTIONS))
+    if unknown:
+        raise MotionError(f"linear interpolator: unknown option(s) {', '.join(unknown)}; it takes none")
+    if keys.n < 2:
+        raise MotionError("linear interpolator: a run needs at least two key poses")
+    if "program_pts" in keys.extra:
+        return LinearPath(keys)
+    return PosePolyline(keys)
+
+
+class LinearPath(Path):
+    """Blocks as straight lines and arcs in program axis space; see the module docstring."""
+
+    constant_speed_pieces = False
+
+    def __init__(self, keys: KeyPoses):
+        ex = keys.extra
+        self.keys = keys
+        self.tcp = bool(keys.tcp)
+        self.points = ex["program_pts"]
+        n = self.points.shape[0]
+        self.knots = np.arange(n, dtype=float)
+        self.motion = ex["motion"]
+        self.kinematics = ex["kinematics"]
+        self.columns = ex["joint_columns"]
+        self.rotary = ex["rotary"]
+        self.scale = np.where(self.rotary, DEG, 1.0)
+        if self.motion.shape != (n - 1,):
+            raise MotionError(f"linear interpolator: {n} key poses need {n - 1} motion codes")
+        self._setup_arcs(ex["arc_center"], ex["plane"], ex["arc_turns"])
+        delta = np.diff(self.points, axis=0)
+        xyz_len = np.linalg.norm(delta[:, :3], axis=1)
+        xyz_len = np.where(self.is_arc, self.arc_length_xyz, xyz_len)
+        self.xyz_length = xyz_len
+        self.rotary_length_deg = np.linalg.norm(delta[:, 3:], axis=1)
+        if self.tcp:
+            self.rot_columns = self.columns[self.kinematics.rotary_index]
+
+    # -- geometry in program axis space ----------------------------------------------------------------
+    def _setup_arcs(self, center, plane, turns):
+        self.is_arc = np.isin(self.motion, (2, 3))
+        nb = self.motion.shape[0]
+        self.arc_i1 = np.zeros(nb, dtype=int)
+        self.arc_i2 = np.ones(nb, dtype=int)
+        self.arc_c = np.zeros((nb, 2))
+        self.arc_r0 = np.zeros(nb)
+        self.arc_dr = np.zeros(nb)
+        self.arc_th0 = np.zeros(nb)
+        self.arc_sweep = np.zeros(nb)
+        self.arc_length_xyz = np.zeros(nb)
+        idx = np.flatnonzero(self.is_arc)
+        if not idx.size:
+            return
+        pl = plane[idx]
+        bad = ~np.isin(pl, (17, 18, 19))
+        if bad.any():
+            raise MotionError(f"linear interpolator: arc block {int(idx[bad][0])} has no plane G17/G18/G19")
+        axes = np.array([PLANE_AXES[int(p)] for p in pl])
+        i1, i2, nrm = axes[:, 0], axes[:, 1], axes[:, 2]
+        rows = np.arange(idx.size)
+        start, end = self.points[idx], self.points[idx + 1]
+        c = center[idx]
+        c1, c2 = c[rows, i1], c[rows, i2]
+        s1, s2 = start[rows, i1] - c1, start[rows, i2] - c2
+        e1, e2 = end[rows, i1] - c1, end[rows, i2] - c2
+        r0, r1 = np.hypot(s1, s2), np.hypot(e1, e2)
+        if not (np.all(np.isfinite(c1)) and np.all(np.isfinite(c2))):
+            raise MotionError(f"linear interpolator: arc block {int(idx[0])} has no centre")
+        if np.any(r0 < 1e-9) or np.any(r1 < 1e-9):
+            raise MotionError("linear interpolator: an arc starts or ends at its centre (zero radius)")
+        th0, th1 = np.arctan2(s2, s1), np.arctan2(e2, e1)
+        ccw = self.motion[idx] == 3
+        extra_turns = 2.0 * np.pi * np.maximum(turns[idx] - 1, 0)
+        d_ccw = np.mod(th1 - th0, 2.0 * np.pi)
+        d_ccw = np.where(d_ccw < 1e-12, 2.0 * np.pi, d_ccw) + extra_turns
+        d_cw = np.mod(th0 - th1, 2.0 * np.pi)
+        d_cw = np.where(d_cw < 1e-12, 2.0 * np.pi, d_cw) + extra_turns
+        sweep = np.where(ccw, d_ccw, -d_cw)
+        self.arc_i1[idx], self.arc_i2[idx] = i1, i2
+        self.arc_c[idx] = np.stack((c1, c2), axis=1)
+        self.arc_r0[idx], self.arc_dr[idx] = r0, r1 - r0
+        self.arc_th0[idx], self.arc_sweep[idx] = th0, sweep
+        # XYZ length of the helix; with a radius blend it is the integral below (Gauss-Legendre, 8 nodes)
+        dn = end[rows, nrm] - start[rows, nrm]
+        gx, gw = np.polynomial.legendre.leggauss(8)
+        w = 0.5 * (gx + 1.0)
+        r = r0[:, None] + (r1 - r0)[:, None] * w[None]
+        speed = np.sqrt((r1 - r0)[:, None] ** 2 + (r * sweep[:, None]) ** 2 + dn[:, None] ** 2)
+        self.arc_length_xyz[idx] = 0.5 * speed @ gw
+
+    def piece_of(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """Block index and local parameter w in [0, 1] of parameters u (a knot belongs to the next block)."""
+        u = np.asarray(u, dtype=float)
+        piece = np.clip(np.floor(u).astype(np.int64), 0, len(self.motion) - 1)
+        return piece, u - piece
+
+    def program_axes(self, piece, w, order: int = 0) -> np.ndarray:
+        """Program coordinates (m, 6) (x y z mm, a b c deg) or their d^order/du^order on block ``piece``."""
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        start = self.points[piece]
+        delta = self.points[piece + 1] - start
+        if order == 0:
+            out = start + w[:, None] * delta
+        elif order == 1:
+            out = delta.copy()
+        elif order == 2:
+            out = np.zeros_like(delta)
+        else:
+            raise ValueError("order must be 0, 1 or 2")
+        arc = np.flatnonzero(self.is_arc[piece])
+        if arc.size:
+            b = piece[arc]
+            wa = w[arc]
+            th = self.arc_th0[b] + wa * self.arc_sweep[b]
+            d = self.arc_sweep[b]
+            r = self.arc_r0[b] + wa * self.arc_dr[b]
+            dr = self.arc_dr[b]
+            cos, sin = np.cos(th), np.sin(th)
+            if order == 0:
+                v1 = self.arc_c[b, 0] + r * cos
+                v2 = self.arc_c[b, 1] + r * sin
+            elif order == 1:
+                v1 = dr * cos - r * d * sin
+                v2 = dr * sin + r * d * cos
+            else:
+                v1 = -2.0 * dr * d * sin - r * d * d * cos
+                v2 = 2.0 * dr * d * cos - r * d * d * sin
+            out[arc, self.arc_i1[b]] = v1
+            out[arc, self.arc_i2[b]] = v2
+        return out
+
+    # -- program axes -> joints ----------------------------------------------------------------------
+    def _joints_from_program(self, p: np.ndarray) -> np.ndarray:
+        if self.tcp:
+            return self.kinematics.inverse_tcp(p[:, :3], p[:, self.rot_columns] * DEG)
+        return p[:, self.columns] * self.scale
+
+    def piece_joints(self, piece, w) -> np.ndarray:
+        return self._joints_from_program(self.program_axes(piece, w))
+
+    def joints(self, u, kinematics=None, seed_joints=None) -> np.ndarray:
+        """Joints (m, nj) of the program-axis interpolation at u (no inverse kinematics involved)."""
+        piece, w = self.piece_of(u)
+        return self.piece_joints(piece, w)
+
+    def piece_jets(self, piece, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joints J and dJ/du, d2J/du2 (each (m, nj)) on block ``piece`` at local w, one-sided at the ends.
+
+        Without TCP the joint map is linear, so the jets are exact; with TCP they are central differences
+        of step ``FD_STEP`` inside the block (one-sided within FD_STEP of its ends).
+        """
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        if not self.tcp:
+            return tuple(self.program_axes(piece, w, k)[:, self.columns] * self.scale for k in range(3))
+        h = FD_STEP
+        centre = np.clip(w, h, 1.0 - h)
+        offset = (w - centre) / h                        # -1 at w = 0, +1 at w = 1, 0 inside
+        f = [self.piece_joints(piece, centre + k * h) for k in (-1, 0, 1)]
+        d1 = (f[2] - f[0]) / (2 * h)
+        d2 = (f[2] - 2 * f[1] + f[0]) / (h * h)
+        # Taylor step from the stencil centre to w (|w - centre| <= h): J(w) exact, J' to O(h^2)
+        j0 = self.piece_joints(piece, w)
+        d1 = d1 + (offset * h)[:, None] * d2
+        return j0, d1, d2
+
+    def feed_speed(self, piece, w, measure) -> np.ndarray:
+        """|d(feed measure)/du| on block ``piece`` at w: X Y Z mm per unit u, or rotary deg per unit u."""
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        d = self.program_axes(piece, w, 1)
+        xyz = np.linalg.norm(d[:, :3], axis=1)
+        rot = np.linalg.norm(d[:, 3:], axis=1)
+        return np.where(np.asarray(measure).reshape(-1) == MEASURE_ROTARY, rot, xyz)
+
+    def measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per block: X Y Z path length (mm) and rotary motion length (deg), exact for lines and arcs."""
+        return self.xyz_length, self.rotary_length_deg
+
+    # -- poses ---------------------------------------------------------------------------------------
+    def _pose(self, u) -> tuple[np.ndarray, np.ndarray]:
+        piece, w = self.piece_of(u)
+        p = self.program_axes(piece, w)
+        tip, quat = self.kinematics.forward(self._joints_from_program(p))
+        if self.tcp:
+            tip = p[:, :3]
+        return tip, quat
+
+    def __call__(self, u, order: int = 0) -> PathPoint:
+        u = np.asarray(u, dtype=float)
+        shape = u.shape
+        flat = u.reshape(-1)
+        if order == 0:
+            tip, quat = self._pose(flat)
+        else:
+            tip, quat = _fd_pose(self._pose, flat, order, self.knots)
+        return PathPoint(tip.reshape(shape + (3,)), quat.reshape(shape + (4,)))
+
+
+class PosePolyline(Path):
+    """Straight tool-tip lines and constant-rate rotation (slerp) between consecutive key poses."""
+
+    def __init__(self, keys: KeyPoses):
+        self.keys = keys
+        self.tip = np.asarray(keys.tip_mm, dtype=float)
+        self.quat = np.asarray(keys.quat, dtype=float)
+        self.knots = np.arange(keys.n, dtype=float)
+        self._rel = qlog(qmul(qconj(self.quat[:-1]), self.quat[1:]))     # rotation vector of each step
+
+    def piece_of(self, u):
+        u = np.asarray(u, dtype=float)
+        piece = np.clip(np.floor(u).astype(np.int64), 0, self.keys.n - 2)
+        return piece, u - piece
+
+    def _pose(self, u):
+        piece, w = self.piece_of(u)
+        tip = self.tip[piece] + w[:, None] * (self.tip[piece + 1] - self.tip[piece])
+        quat = qmul(self.quat[piece], qexp(w[:, None] * self._rel[piece]))
+        return tip, quat
+
+    def __call__(self, u, order: int = 0) -> PathPoint:
+        u = np.asarray(u, dtype=float)
+        shape = u.shape
+        flat = u.reshape(-1)
+        tip, quat = self._pose(flat) if order == 0 else _fd_pose(self._pose, flat, order, self.knots)
+        return PathPoint(tip.reshape(shape + (3,)), quat.reshape(shape + (4,)))
+
+
+def _fd_pose(pose, u, order, knots):
+    """Derivative of order 1 or 2 of a piecewise-smooth pose map by differences inside each piece."""
+    if order not in (1, 2):
+        raise ValueError("order must be 0, 1 or 2")
+    h = FD_STEP
+    piece = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, len(knots) - 2)
+    lo, hi = knots[piece] + h, knots[piece + 1] - h
+    c = np.clip(u, lo, hi)
+    (t0, q0), (t1, q1), (t2, q2) = (pose(c + k * h) for k in (-1, 0, 1))
+    q0 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q0, q0)
+    q2 = np.where(np.sum(q2 * q1, axis=-1, keepdims=True) < 0, -q2, q2)
+    if order == 1:
+        return (t2 - t0) / (2 * h), (q2 - q0) / (2 * h)
+    return (t2 - 2 * t1 + t0) / h ** 2, (q2 - 2 * q1 + q0) / h ** 2

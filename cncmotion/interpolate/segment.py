@@ -1,0 +1,221 @@
+"""From a parsed program to motion blocks and runs: what moves, where the machine must rest, what is smoothed.
+
+``motion_blocks`` keeps the blocks that move (a G0-G3 whose end differs from its start, or a full-circle
+arc) as columnar arrays: start and end in program axes, the joints there, the feed measure of LinuxCNC's rule
+(X Y Z path length when any of X Y Z moves, else rotary degrees), and the events that force the machine to
+rest before the block: program start, dwell G4 (its seconds), stops M0 M1 M2 M30 M60 (after their block's
+motion), tool change M6, any other M-code, and a TCP switch.  After a TCP switch the block starts where the
+joints physically are, expressed in the new coordinates (what LinuxCNC's M428/M429 remaps do).
+
+``split_runs`` cuts the motion blocks into runs (one interpolated motion each) at those rests and at G0/feed
+changes, TCP switches, G93/G94 changes and corners sharper than ``corner_deg`` between the X Y Z tangents
+(program axis space).  With a smoothing interpolator, rapids and arcs stay with the linear interpolator:
+a rapid must stay the straight move its programmer checked for collisions, and an arc is already exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MotionError
+from .linear import DEG, MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_extra
+from .base import KeyPoses
+
+STOP_M_CODES = (0, 1, 2, 30, 60)
+ZERO_MOVE = 1e-9          # mm / deg: a block whose end is this close to its start does not move
+
+
+@dataclass(frozen=True, eq=False)
+class MotionBlocks:
+    """The blocks of a program that move, columnar (length nb), in program order."""
+
+    row: np.ndarray            # int64 program row (Program index) of each block
+    line: np.ndarray           # int32 source line
+    motion: np.ndarray         # int8 0..3
+    start: np.ndarray          # (nb, 6) program axes x y z mm a b c deg at the block start
+    end: np.ndarray            # (nb, 6) at the block end
+    arc_center: np.ndarray     # (nb, 3)
+    plane: np.ndarray          # int16
+    arc_turns: np.ndarray      # int32
+    tcp: np.ndarray            # bool
+    feed: np.ndarray           # F as programmed (mm/min, deg/min or 1/min under G93)
+    feed_mode: np.ndarray      # int8 93 / 94
+    measure: np.ndarray        # int8 MEASURE_XYZ / MEASURE_ROTARY
+    rest_before: np.ndarray    # bool: the machine rests before this block's motion
+    dwell_before_s: np.ndarray  # seconds held at rest before this block's motion
+    start_joints: np.ndarray   # (nb, nj) internal units
+    end_joints: np.ndarray     # (nb, nj)
+    dwell_after_s: float       # dwell after the last motion
+    initial_joints: np.ndarray  # (nj,) joints where the program starts
+
+    @property
+    def n(self) -> int:
+        return int(self.row.shape[0])
+
+
+def _program_to_joints(machine, pts: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+    return machine.program_to_joints(pts, tcp)
+
+
+def _joints_to_program(machine, joints: np.ndarray, tcp: bool, like: np.ndarray) -> np.ndarray:
+    """Program axes (6,) naming the joint vector ``joints`` in TCP or joint coordinates; unused axes from ``like``."""
+    pts = np.array(like, dtype=float, copy=True)
+    cols = machine.program_columns
+    pts[cols] = joints * machine.output_scale
+    if tcp:
+        tip, _ = machine.kinematics.forward(joints[None])
+        pts[:3] = tip[0]
+    return pts
+
+
+def motion_blocks(program, machine) -> MotionBlocks:
+    """The moving blocks of ``program`` on ``machine`` with their rests and feed measures (module docstring)."""
+    n = program.n_blocks
+    tcp_all = machine.tcp_state(program)
+    moving_code = program.motion >= 0
+    prev_end = np.vstack((np.zeros((1, 6)), program.end[:-1])) if n else np.zeros((0, 6))
+    moved = np.any(np.abs(program.end - prev_end) > ZERO_MOVE, axis=1)
+    is_arc = np.isin(program.motion, (2, 3))
+    rows = np.flatnonzero(moving_code & (moved | is_arc))
+    # events per program row: before the row's motion (dwell, M6, M-codes other than stops, TCP switch)
+    # and after it (stops)
+    m_rows = np.asarray(program.m_block, dtype=np.int64)
+    m_codes = np.asarray(program.m_code)
+    pre = (program.dwell_s > 0) | program.tool_change | (program.tcp_code != 0)
+    post = program.stop.copy()
+    if m_rows.size:
+        is_stop = np.isin(m_codes, STOP_M_CODES)
+        pre[m_rows[~is_stop]] = True
+        post[m_rows[is_stop]] = True
+    cum_pre = np.concatenate(([0], np.cumsum(pre)))       # cum_pre[r + 1] = events in rows 0..r
+    cum_post = np.concatenate(([0], np.cumsum(post)))
+    cum_dwell = np.concatenate(([0.0], np.cumsum(program.dwell_s)))
+    prev = np.concatenate(([-1], rows[:-1]))
+    events_pre = cum_pre[rows + 1] - cum_pre[prev + 1]      # rows prev+1 .. r
+    events_post = cum_post[rows] - cum_post[np.maximum(prev, 0)] * (prev >= 0)   # rows prev .. r-1
+    dwell_before = cum_dwell[rows + 1] - cum_dwell[prev + 1]
+    tcp = tcp_all[rows]
+    tcp_changed = np.concatenate(([False], tcp[1:] != tcp[:-1]))
+    rest_before = (events_pre > 0) | (events_post > 0) | tcp_changed
+    if rows.size:
+        rest_before[0] = True
+    dwell_after = float(cum_dwell[-1] - cum_dwell[rows[-1] + 1]) if rows.size else float(cum_dwell[-1])
+
+    end = program.end[rows]
+    start = prev_end[rows].copy()
+    initial_tcp = bool(tcp[0]) if rows.size else bool(machine.tcp_default)
+    initial_pts = start[:1] if rows.size else np.zeros((1, 6))
+    initial_joints = _program_to_joints(machine, initial_pts, np.array([initial_tcp]))[0]
+    end_joints = _program_to_joints(machine, end, tcp) if rows.size else np.zeros((0, machine.n_joints))
+    start_joints = np.vstack((initial_joints[None], end_joints[:-1])) if rows.size else end_joints.copy()
+    # a TCP switch keeps the joints where they are: re-express the start in the new coordinates
+    for b in np.flatnonzero(tcp_changed):
+        start[b] = _joints_to_program(machine, start_joints[b], bool(tcp[b]), start[b])
+
+    xyz_moves = np.any(np.abs(end[:, :3] - start[:, :3]) > ZERO_MOVE, axis=1) | np.isin(program.motion[rows], (2, 3))
+    measure = np.where(xyz_moves, MEASURE_XYZ, MEASURE_ROTARY).astype(np.int8)
+    feed = program.feed[rows].astype(float)
+    motion = program.motion[rows].astype(np.int8)
+    bad_feed = (motion != 0) & ~(np.isfinite(feed) & (feed > 0))
+    if bad_feed.any():
+        b = int(np.flatnonzero(bad_feed)[0])
+        what = "no feed rate F in effect" if not np.isfinite(feed[b]) else f"feed rate F{feed[b]:g} is not positive"
+        mode = "an F word in this block (G93 inverse time)" if program.feed_mode[rows[b]] == 93 else "F > 0 before it"
+        raise MotionError(f"{program.filename}:{int(program.line[rows[b]])}: {what} for this feed move; expected {mode}")
+    return MotionBlocks(
+        row=rows, line=program.line[rows].astype(np.int32), motion=motion, start=start, end=end,
+        arc_center=program.arc_center[rows], plane=program.plane[rows].astype(np.int16),
+        arc_turns=program.arc_turns[rows].astype(np.int32), tcp=tcp, feed=feed,
+        feed_mode=program.feed_mode[rows].astype(np.int8), measure=measure, rest_before=rest_before,
+        dwell_before_s=dwell_before, start_joints=start_joints, end_joints=end_joints, dwell_after_s=dwell_after,
+        initial_joints=initial_joints)
+
+
+def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
+    """Unit X Y Z (or, for rotary-only blocks, A B C) tangents (nb, 3) at the start and end of every block."""
+    nb = blocks.n
+    if nb == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    # one LinearPath over the blocks with straight connectors between them: pieces 0, 2, 4, ... are the blocks
+    pts = np.empty((2 * nb, 6))
+    pts[0::2], pts[1::2] = blocks.start, blocks.end
+    motion = np.ones(2 * nb - 1, dtype=np.int8)
+    motion[0::2] = blocks.motion
+    center = np.full((2 * nb - 1, 3), np.nan)
+    center[0::2] = blocks.arc_center
+    plane = np.full(2 * nb - 1, 17, dtype=np.int16)
+    plane[0::2] = blocks.plane
+    turns = np.ones(2 * nb - 1, dtype=np.int32)
+    turns[0::2] = blocks.arc_turns
+    extra = program_extra(pts, motion, center, plane, turns, np.arange(6), np.zeros(6, bool), None)
+    path = LinearPath(KeyPoses(pts[:, :3], np.tile([0.0, 0.0, 0.0, 1.0], (2 * nb, 1)), pts, False, extra))
+    piece = np.arange(nb) * 2
+    d0 = path.program_axes(piece, np.zeros(nb), 1)
+    d1 = path.program_axes(piece, np.ones(nb), 1)
+    rot = blocks.measure == MEASURE_ROTARY
+    t0 = np.where(rot[:, None], d0[:, 3:], d0[:, :3])
+    t1 = np.where(rot[:, None], d1[:, 3:], d1[:, :3])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t0 = t0 / np.linalg.norm(t0, axis=1, keepdims=True)
+        t1 = t1 / np.linalg.norm(t1, axis=1, keepdims=True)
+    return np.nan_to_num(t0), np.nan_to_num(t1)
+
+
+@dataclass(frozen=True)
+class Runs:
+    """Runs as half-open block ranges [first[i], stop[i]) and the interpolator each is given to."""
+
+    first: np.ndarray
+    stop: np.ndarray
+    interpolator: tuple[str, ...]
+
+    @property
+    def n(self) -> int:
+        return int(self.first.shape[0])
+
+
+def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str) -> Runs:
+    """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user."""
+    if not (0.0 < corner_deg <= 180.0):
+        raise MotionError(f"corner angle must be in (0, 180] degrees; got {corner_deg:g}")
+    nb = blocks.n
+    if nb == 0:
+        return Runs(np.zeros(0, np.int64), np.zeros(0, np.int64), ())
+    rapid = blocks.motion == 0
+    arc = np.isin(blocks.motion, (2, 3))
+    t0, t1 = block_tangents(blocks)
+    cos_turn = np.sum(t1[:-1] * t0[1:], axis=1)
+    corner = cos_turn < np.cos(np.radians(corner_deg)) - 1e-12
+    cut = np.zeros(nb, dtype=bool)
+    cut[0] = True
+    cut[1:] = (blocks.rest_before[1:] | (rapid[1:] != rapid[:-1]) | (blocks.tcp[1:] != blocks.tcp[:-1])
+               | (blocks.feed_mode[1:] != blocks.feed_mode[:-1]) | corner
+               | (blocks.measure[1:] != blocks.measure[:-1]))
+    smoothing = interpolator != "linear"
+    if smoothing:
+        cut[1:] |= arc[1:] != arc[:-1]
+    first = np.flatnonzero(cut)
+    stop = np.append(first[1:], nb)
+    names = tuple("linear" if (not smoothing or rapid[f] or arc[f]) else interpolator for f in first)
+    return Runs(first.astype(np.int64), stop.astype(np.int64), names)
+
+
+def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
+    """Key poses of blocks [first, stop): the start pose and every block end, with the program data."""
+    b = np.arange(first, stop)
+    pts = np.vstack((blocks.start[first][None], blocks.end[b]))
+    joints = np.vstack((blocks.start_joints[first][None], blocks.end_joints[b]))
+    tcp = bool(blocks.tcp[first])
+    tip, quat = machine.kinematics.forward(joints)
+    if tcp:
+        tip = pts[:, :3].copy()
+    from ..geometry.quat import make_signs_consistent
+    extra = program_extra(pts, blocks.motion[b], blocks.arc_center[b], blocks.plane[b], blocks.arc_turns[b],
+                          machine.program_columns, machine.rotary, machine.kinematics)
+    extra["blocks"] = (first, stop)
+    return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, extra)
+
+
+__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "DEG"]

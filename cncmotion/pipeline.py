@@ -1,0 +1,145 @@
+"""The whole conversion: part program + machine -> joint samples at the controller period.
+
+    blocks = motion_blocks(program, machine)                 # what moves, where it must rest (segment)
+    runs = split_runs(blocks, corner_deg, interpolator)      # stretches interpolated as one motion
+    paths = [build(run_keys(blocks, machine, run)) ...]      # linear | biarc | subdivision -> Path
+    law = plan_time_law(paths, blocks, machine)              # feed, limits, jerk, samples, measured check
+    joints -> Machine.check_limits, Trajectory               # rotary joints unwrapped, in range
+
+``plan_motion`` is that flow; everything else here is bookkeeping.  Consecutive runs given to the linear
+interpolator are built as one ``LinearPath`` (it is block-local, so that is the same motion).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import KinematicsError, MotionError
+from .interpolate import get_interpolator
+from .interpolate.segment import motion_blocks, run_keys, split_runs
+from .timelaw.measure import PathMeasure
+from .timelaw.plan import plan_time_law
+
+DEFAULT_CORNER_DEG = 30.0
+
+
+def plan_motion(program, machine, interpolator: str = "linear", options: dict | None = None, progress=None,
+                corner_deg: float | None = None) -> "Trajectory":
+    """Trajectory of ``program`` on ``machine`` with the named interpolator (see the module docstring).
+
+    ``options``: the interpolator's option dict (merged over the machine YAML's ``interpolation.<name>``).
+    ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
+    ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
+    """
+    build = get_interpolator(interpolator)
+    opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
+    corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
+    blocks = motion_blocks(program, machine)
+    if blocks.n == 0:
+        raise MotionError(f"{program.filename}: the program has no motion")
+    runs = split_runs(blocks, corner, interpolator)
+    measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
+    law = plan_time_law(measures, spans, blocks, machine, progress)
+    _check_positions(law.joints, law.block, blocks, machine, program)
+    return _trajectory(law, measures, blocks, machine, program, interpolator)
+
+
+def _build_paths(blocks, runs, machine, build, opts, progress):
+    """One Path per run (consecutive linear runs of one TCP state merged), with its feed measures."""
+    from .interpolate.linear import build_linear
+    spans = []
+    names = []
+    for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
+        if (spans and name == "linear" and names[-1] == "linear" and spans[-1][1] == f
+                and blocks.tcp[f] == blocks.tcp[spans[-1][0]] and not _tcp_switch(blocks, f)):
+            spans[-1] = (spans[-1][0], s)
+        else:
+            spans.append((f, s))
+            names.append(name)
+    measures = []
+    for i, ((f, s), name) in enumerate(zip(spans, names)):
+        keys = run_keys(blocks, machine, f, s)
+        path = build_linear(keys, {}) if name == "linear" else build(keys, opts)
+        if len(path.knots) != s - f + 1:
+            raise MotionError(f"interpolator {name!r} returned a path with {len(path.knots)} knots for "
+                              f"{s - f + 1} key poses")
+        measures.append(PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp))
+        if progress and (i % 256 == 0 or i == len(spans) - 1):
+            progress("interpolate", i + 1, len(spans))
+    return measures, spans
+
+
+def _tcp_switch(blocks, b) -> bool:
+    return b > 0 and bool(blocks.tcp[b] != blocks.tcp[b - 1])
+
+
+def _check_positions(joints, block, blocks, machine, program):
+    bad = machine.limit_violations(joints)
+    if not bad.any():
+        return
+    k, j = np.argwhere(bad)[0]
+    b = int(block[k])
+    line = int(blocks.line[b]) if b >= 0 else 0
+    try:
+        machine.check_limits(joints[k:k + 1], first_sample=int(k))
+    except KinematicsError as exc:
+        raise KinematicsError(f"{program.filename}:{line}: {exc}") from None
+    raise KinematicsError(f"{program.filename}:{line}: joint {machine.joint_names[j]} leaves its limits at sample {k}")
+
+
+@dataclass
+class Trajectory:
+    """Joint samples at the period and what they came from (CONTRACTS.md)."""
+
+    period_s: float
+    t_s: np.ndarray
+    joints: np.ndarray
+    tip_mm: np.ndarray
+    quat: np.ndarray
+    block: np.ndarray            # program row (Program index) executed at each sample
+    key_tip_mm: np.ndarray
+    key_quat: np.ndarray
+    key_joints: np.ndarray
+    machine: object
+    warnings: list = field(default_factory=list)
+    u: np.ndarray | None = None           # path parameter of each sample
+    path_index: np.ndarray | None = None  # which path (run) each sample is on
+    paths: list = field(default_factory=list)
+    line: np.ndarray | None = None        # source line of each sample's block
+    interpolator: str = "linear"
+    stats: dict = field(default_factory=dict)
+
+    def joints_out(self) -> np.ndarray:
+        """Joints (m, nj) in output units (mm, deg)."""
+        return self.machine.joints_to_output(self.joints)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1]) if self.t_s.size else 0.0
+
+
+def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajectory:
+    m = law.u.shape[0]
+    tip = np.empty((m, 3))
+    quat = np.empty((m, 4))
+    for p in np.unique(law.path):
+        sel = np.flatnonzero(law.path == p)
+        point = measures[p].path(law.u[sel])
+        tip[sel], quat[sel] = point.tip_mm, point.quat
+    key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
+    key_tip, key_quat = machine.kinematics.forward(key_joints)
+    tcp_keys = np.concatenate((blocks.tcp[:1], blocks.tcp))
+    key_pts = np.vstack((blocks.start[:1], blocks.end))
+    key_tip = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
+    rows = blocks.row[law.block].astype(np.int32)
+    return Trajectory(period_s=float(machine.period_s), t_s=np.arange(m) * float(machine.period_s),
+                      joints=law.joints, tip_mm=tip, quat=quat, block=rows, key_tip_mm=key_tip, key_quat=key_quat,
+                      key_joints=key_joints, machine=machine, warnings=list(law.warnings), u=law.u,
+                      path_index=law.path, paths=[pm.path for pm in measures], line=blocks.line[law.block],
+                      interpolator=interpolator, stats=dict(law.stats))

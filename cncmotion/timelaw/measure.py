@@ -1,0 +1,175 @@
+"""Feed measure along a path: its parametric speed, exact arc length and the inverse (Farouki Eq. 21).
+
+The feed of a block is a rate of its *feed measure* (LinuxCNC's rule): the X Y Z path length in mm when
+any of X Y Z moves (the tool tip under TCP, the X Y Z joints without), else the rotary motion in degrees.
+``PathMeasure`` wraps one ``Path`` together with the measure of each of its pieces and gives
+
+* ``speed(piece, u)``: sigma = |d measure / du| and d sigma / du,
+* ``jets(piece, u)``: joints J and dJ/du, d2J/du2 (one-sided at the piece ends, where a linear path has corners),
+* ``length(piece, u_a, u_b)``: the arc length of the measure by Gauss-Legendre quadrature (exact for lines,
+  arcs and every polynomial speed up to degree 15),
+* ``invert(piece, u_lo, u_hi, target)``: the u with length(piece, u_lo, u) = target, by Newton's method on
+  the exact arc length, safeguarded by bisection: the interpolation equation (21) of Farouki's survey solved
+  to machine precision for every reference point, instead of the drifting Taylor interpolator (22).
+
+A path may supply ``feed_speed(piece, w, measure)``, ``piece_jets(piece, w)`` (LinearPath does: exact and
+cheap); otherwise speeds come from ``path(u, order=1)`` (tool tip under TCP) or from central differences of
+``path.joints`` (joint measures), and the jets from central differences of ``path.joints``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
+
+RAD_TO_DEG = 180.0 / np.pi
+GAUSS_NODES = 8
+_GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
+FD_REL_STEP = 1e-5           # central-difference step, relative to the piece's parameter interval
+NEWTON_MAX_ITER = 30
+
+
+class PathMeasure:
+    """One path, the feed measure of each piece, and the kinematics used to turn it into joints."""
+
+    def __init__(self, path, measure: np.ndarray, kinematics, seed_joints: np.ndarray, tcp: bool):
+        self.path = path
+        self.knots = np.asarray(path.knots, dtype=float)
+        self.measure = np.asarray(measure, dtype=np.int8)
+        self.kinematics = kinematics
+        self.seed = np.asarray(seed_joints, dtype=float)
+        self.tcp = bool(tcp)
+        self.native = hasattr(path, "feed_speed") and hasattr(path, "piece_jets")
+        self.linear_index = np.asarray(kinematics.linear_index)
+        self.rotary_index = np.asarray(kinematics.rotary_index)
+
+    @property
+    def n_pieces(self) -> int:
+        return len(self.knots) - 1
+
+    def _w(self, piece, u):
+        lo = self.knots[piece]
+        return (u - lo) / (self.knots[piece + 1] - lo)
+
+    def _du_dw(self, piece):
+        return self.knots[piece + 1] - self.knots[piece]
+
+    # -- joints and their u-derivatives ------------------------------------------------------------
+    def joints(self, u) -> np.ndarray:
+        return self.path.joints(np.asarray(u, dtype=float), self.kinematics, self.seed)
+
+    def jets(self, piece, u):
+        """J, dJ/du, d2J/du2 (m, nj) at increasing u on the given pieces (u inside [knot, next knot])."""
+        piece = np.asarray(piece, dtype=np.int64)
+        u = np.asarray(u, dtype=float)
+        if self.native:
+            j0, j1, j2 = self.path.piece_jets(piece, self._w(piece, u))
+            k = self._du_dw(piece)[:, None]
+            return j0, j1 / k, j2 / (k * k)
+        h = FD_REL_STEP * self._du_dw(piece)
+        lo, hi = self.knots[piece] + h, self.knots[piece + 1] - h
+        c = np.clip(u, lo, hi)
+        stencil = np.stack((c - h, c, c + h), axis=1).reshape(-1)
+        f = self.joints(stencil).reshape(u.shape[0], 3, -1)
+        d1 = (f[:, 2] - f[:, 0]) / (2 * h)[:, None]
+        d2 = (f[:, 2] - 2 * f[:, 1] + f[:, 0]) / (h * h)[:, None]
+        off = (u - c)[:, None]
+        return f[:, 1] + off * d1 + 0.5 * off * off * d2, d1 + off * d2, d2
+
+    # -- the feed measure -------------------------------------------------------------------------
+    def speed(self, piece, u, with_derivative: bool = False):
+        """sigma(u) = |d measure/du| (m,) and, if asked, d sigma/du (m,)."""
+        piece = np.asarray(piece, dtype=np.int64)
+        u = np.asarray(u, dtype=float)
+        meas = self.measure[piece]
+        if self.native:
+            w = self._w(piece, u)
+            k = self._du_dw(piece)
+            sigma = self.path.feed_speed(piece, w, meas) / k
+            if not with_derivative:
+                return sigma
+            h = 1e-6
+            wc = np.clip(w, h, 1 - h)
+            ds = (self.path.feed_speed(piece, wc + h, meas) - self.path.feed_speed(piece, wc - h, meas)) / (2 * h)
+            return sigma, ds / (k * k)
+        sigma = np.empty(u.shape)
+        dsigma = np.zeros(u.shape)
+        tip_rows = np.flatnonzero((meas == MEASURE_XYZ) & self.tcp)
+        joint_rows = np.flatnonzero(~((meas == MEASURE_XYZ) & self.tcp))
+        if tip_rows.size:
+            d1 = self.path(u[tip_rows], 1).tip_mm
+            sigma[tip_rows] = np.linalg.norm(d1, axis=-1)
+            if with_derivative:
+                d2 = self.path(u[tip_rows], 2).tip_mm
+                dsigma[tip_rows] = np.sum(d1 * d2, axis=-1) / np.maximum(sigma[tip_rows], 1e-300)
+        if joint_rows.size:
+            _, j1, j2 = self.jets(piece[joint_rows], u[joint_rows])
+            rot = meas[joint_rows] == MEASURE_ROTARY
+            cols = np.where(rot[:, None], 0, 1)
+            lin1, rot1 = j1[:, self.linear_index], j1[:, self.rotary_index] * RAD_TO_DEG
+            lin2, rot2 = j2[:, self.linear_index], j2[:, self.rotary_index] * RAD_TO_DEG
+            s_lin, s_rot = np.linalg.norm(lin1, axis=1), np.linalg.norm(rot1, axis=1)
+            sigma[joint_rows] = np.where(rot, s_rot, s_lin)
+            if with_derivative:
+                ds_lin = np.sum(lin1 * lin2, axis=1) / np.maximum(s_lin, 1e-300)
+                ds_rot = np.sum(rot1 * rot2, axis=1) / np.maximum(s_rot, 1e-300)
+                dsigma[joint_rows] = np.where(rot, ds_rot, ds_lin)
+            del cols
+        return (sigma, dsigma) if with_derivative else sigma
+
+    def length(self, piece, u_a, u_b) -> np.ndarray:
+        """Measure length from u_a to u_b on the given pieces, Gauss-Legendre with GAUSS_NODES nodes."""
+        piece = np.asarray(piece, dtype=np.int64)
+        u_a = np.asarray(u_a, dtype=float)
+        u_b = np.asarray(u_b, dtype=float)
+        half = 0.5 * (u_b - u_a)
+        nodes = (0.5 * (u_a + u_b))[:, None] + half[:, None] * _GX[None]
+        sig = self.speed(np.repeat(piece, GAUSS_NODES), nodes.reshape(-1)).reshape(nodes.shape)
+        return half * (sig @ _GW)
+
+    def piece_lengths(self, panels: int = 4) -> np.ndarray:
+        """Measure length of every piece (exact for linear paths, composite quadrature otherwise)."""
+        if self.native and hasattr(self.path, "measure_lengths"):
+            xyz, rot = self.path.measure_lengths()
+            return np.where(self.measure == MEASURE_ROTARY, rot, xyz)
+        p = np.repeat(np.arange(self.n_pieces), panels)
+        frac = np.tile(np.arange(panels + 1) / panels, (self.n_pieces, 1))
+        edges = self.knots[:-1, None] + frac * np.diff(self.knots)[:, None]
+        a, b = edges[:, :-1].reshape(-1), edges[:, 1:].reshape(-1)
+        return self.length(p, a, b).reshape(self.n_pieces, panels).sum(axis=1)
+
+    def invert(self, piece, u_lo, u_hi, target) -> np.ndarray:
+        """u in [u_lo, u_hi] with length(piece, u_lo, u) = target (0 <= target <= length of the bracket).
+
+        Newton's method on the exact arc length (the speed is its derivative), started from the linear
+        interpolate of the bracket and kept inside it by bisection; converges to machine precision.
+        """
+        piece = np.asarray(piece, dtype=np.int64)
+        lo = np.asarray(u_lo, dtype=float).copy()
+        hi = np.asarray(u_hi, dtype=float).copy()
+        target = np.asarray(target, dtype=float)
+        total = self.length(piece, lo, hi)
+        frac = np.where(total > 0, np.clip(target / np.where(total > 0, total, 1.0), 0.0, 1.0), 0.0)
+        u = lo + frac * (hi - lo)
+        base = lo.copy()
+        tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(total), 1e-300)
+        active = np.flatnonzero((total > 0) & (frac > 0) & (frac < 1))
+        for _ in range(NEWTON_MAX_ITER):
+            if not active.size:
+                break
+            pa = piece[active]
+            f = self.length(pa, base[active], u[active]) - target[active]
+            done = np.abs(f) <= tol[active]
+            lo[active] = np.where(f < 0, u[active], lo[active])
+            hi[active] = np.where(f > 0, u[active], hi[active])
+            sig = self.speed(pa, u[active])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = u[active] - f / sig
+            bad = ~np.isfinite(step) | (step <= lo[active]) | (step >= hi[active])
+            step = np.where(bad, 0.5 * (lo[active] + hi[active]), step)
+            moved = np.abs(step - u[active])
+            u[active] = np.where(done, u[active], step)
+            keep = ~done & (moved > 2 * np.finfo(float).eps * np.maximum(np.abs(u[active]), 1.0))
+            active = active[keep]
+        return u

@@ -1,0 +1,422 @@
+"""The time law of a whole program: grid, chains, profile, sampling, and the measured check with re-planning.
+
+``plan_time_law`` takes the paths of a program (each with the motion blocks it covers) and returns, for every
+sample at the controller period, the path, the path parameter u and the joints.  What it guarantees, checked
+by finite differences on the emitted joints at the period (``check_stream``) and re-planned locally until
+it holds (see ``TOLERANCE``):
+
+* every joint's |v| <= vmax, |a| <= amax, |jerk| <= jmax, and the feed measure's rate <= the block's feed;
+* rest (zero velocity) at the program start and end, before and after dwells, stops, tool changes, M-codes,
+  TCP switches and at every corner whose joint velocity change would exceed ``CORNER_FRACTION`` of one
+  period's acceleration and jerk allowance (a C0 corner of linear blocks is therefore an exact stop);
+* at a rest, a sample lies exactly on the block end (the chain's last sample is its end pose); where the
+  motion passes a block end at speed (tangent blocks, smooth paths), the end lies on the path between two
+  samples, passed at the planned speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MotionError
+from ..interpolate.linear import MEASURE_ROTARY
+from .measure import PathMeasure
+from .profile import bounds, erode, passes, sample_filtered
+
+TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
+PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization)
+CORNER_FRACTION = 0.25      # a corner may change a joint's velocity by this share of min(amax T, jmax T^2)
+PASS_RATIO = 0.5            # a corner is passed when its speed is at least this share of the neighbours'
+DT_GRID_S = 0.004           # grid spacing in time at the programmed feed
+MIN_INTERVALS_CURVED = 8    # grid intervals per block where the joint map is curved
+MAX_INTERVALS = 4000
+REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
+REPLAN_GLOBAL = 12
+
+
+@dataclass
+class TimeLawResult:
+    """Samples of the whole program: path index, u, joints (m, nj); block (m,) motion-block index or -1."""
+
+    path: np.ndarray
+    u: np.ndarray
+    joints: np.ndarray
+    block: np.ndarray
+    s: np.ndarray
+    warnings: list = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Grid:
+    path: np.ndarray
+    piece: np.ndarray
+    block: np.ndarray
+    u: np.ndarray
+    s_block: np.ndarray       # measure from the block start
+    js: np.ndarray
+    jss: np.ndarray
+    joints: np.ndarray
+    limit: np.ndarray         # feed / joint-velocity limit on x = sdot^2
+    feed_x: np.ndarray        # feed^2 alone
+    first: np.ndarray         # (nb,) first grid index of each block
+    last: np.ndarray
+
+
+def _block_feeds(blocks, lengths: np.ndarray, machine) -> np.ndarray:
+    """Feed of each motion block in measure units per second (LinuxCNC's rule, G93 inverse time, rapids)."""
+    feed = np.where(blocks.feed_mode == 93, lengths * blocks.feed / 60.0, blocks.feed / 60.0)
+    rapid = np.where(blocks.measure == MEASURE_ROTARY, np.inf, machine.rapid_mm_s)
+    return np.where(blocks.motion == 0, rapid, feed)
+
+
+def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Grid:
+    vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
+    vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
+    parts = []
+    feeds = np.zeros(blocks.n)
+    for p, (pm, (b0, b1)) in enumerate(zip(measures, path_blocks)):
+        nb = b1 - b0
+        pieces = np.arange(nb)
+        lengths = pm.piece_lengths()
+        feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
+        curved = np.ones(nb, dtype=bool)
+        if pm.native and not pm.tcp:
+            curved = np.isin(blocks.motion[b0:b1], (2, 3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n_time = np.ceil(lengths / np.where(np.isfinite(feed), feed, machine.rapid_mm_s) / DT_GRID_S)
+        n_time = np.nan_to_num(n_time, nan=1.0, posinf=MAX_INTERVALS)
+        n_sub = np.clip(np.maximum(np.where(curved, MIN_INTERVALS_CURVED, 1), n_time), 1, MAX_INTERVALS).astype(np.int64)
+        piece = np.repeat(pieces, n_sub + 1)
+        first = np.concatenate(([0], np.cumsum(n_sub + 1)[:-1]))
+        j = np.arange(piece.shape[0]) - first[piece]
+        w = j / n_sub[piece]
+        k0, k1 = pm.knots[piece], pm.knots[piece + 1]
+        u = np.where(j == n_sub[piece], k1, k0 + w * (k1 - k0))
+        jets = pm.jets(piece, u)
+        sigma, dsigma = pm.speed(piece, u, with_derivative=True)
+        sigma = np.maximum(sigma, 1e-12)
+        seg = np.zeros(piece.shape[0])
+        inner = np.flatnonzero(j < n_sub[piece])
+        seg[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
+        seg[first] = 0.0
+        s_block = np.cumsum(seg)
+        s_block -= s_block[first][piece]
+        lengths = s_block[first + n_sub]          # the lengths the sampler will integrate
+        feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
+        feeds[b0:b1] = feed
+        js = jets[1] / sigma[:, None]
+        jss = (jets[2] - jets[1] * (dsigma / sigma)[:, None]) / (sigma * sigma)[:, None]
+        rapid = blocks.motion[b0:b1][piece] == 0
+        vl = np.where(rapid[:, None], vlim_rapid, vlim_feed)
+        with np.errstate(divide="ignore"):
+            joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
+        feed_x = np.minimum(feed[piece] * PLAN_MARGIN[0], 1e12) ** 2
+        parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss, jets[0],
+                      np.minimum(feed_x, joint_x), feed_x))
+    cols = [np.concatenate([q[i] for q in parts]) for i in range(10)]
+    block = cols[2]
+    starts = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
+    ends = np.append(starts[1:] - 1, block.shape[0] - 1)
+    feeds_out.append(feeds)
+    return _Grid(*cols, first=starts, last=ends)
+
+
+class _Slice:
+    """The block columns ``_block_feeds`` reads, for blocks [b0, b1)."""
+
+    def __init__(self, blocks, b0, b1):
+        self.feed_mode = blocks.feed_mode[b0:b1]
+        self.feed = blocks.feed[b0:b1]
+        self.measure = blocks.measure[b0:b1]
+        self.motion = blocks.motion[b0:b1]
+
+
+def _chains(grid: _Grid, blocks, machine):
+    """Rest flags per block (True = the chain starts at this block) and corner limits at passed junctions."""
+    nb = blocks.n
+    rest = blocks.rest_before.copy()
+    corner_x = np.full(nb, np.inf)            # limit at the junction before block b
+    if nb > 1:
+        left, right = grid.last[:-1], grid.first[1:]
+        djs = grid.js[right] - grid.js[left]
+        T = machine.period_s
+        eps = CORNER_FRACTION * np.minimum(machine.amax * T, machine.jmax * T * T)
+        with np.errstate(divide="ignore"):
+            vc = np.min(np.where(np.abs(djs) > 0, eps / np.abs(djs), np.inf), axis=1)
+        neighbours = np.minimum(grid.limit[left], grid.limit[right])
+        stop = (vc * vc < PASS_RATIO ** 2 * neighbours) | (blocks.measure[1:] != blocks.measure[:-1])
+        rest[1:] |= stop
+        corner_x[1:] = vc * vc
+    rest[0] = True
+    return rest, corner_x
+
+
+def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> TimeLawResult:
+    """Sample the whole program at the period within the machine's limits (module docstring)."""
+    T = float(machine.period_s)
+    nj = machine.n_joints
+    feeds_out = []
+    grid = _build_grid(measures, path_blocks, blocks, machine, feeds_out)
+    feeds = feeds_out[0]
+    if progress:
+        progress("grid", 1, 1)
+    G = grid.u.shape[0]
+    rest, corner_x = _chains(grid, blocks, machine)
+    chain_of_block = np.cumsum(rest) - 1
+    n_chains = int(chain_of_block[-1]) + 1
+    chain = chain_of_block[grid.block]
+    limit = grid.limit.copy()
+    junction = np.flatnonzero(~rest[1:]) + 1            # blocks entered at speed
+    limit[grid.first[junction]] = np.minimum(limit[grid.first[junction]], corner_x[junction])
+    limit[grid.last[junction - 1]] = np.minimum(limit[grid.last[junction - 1]], corner_x[junction])
+    # chain-relative s
+    block_len = grid.s_block[grid.last]
+    block_first_of_chain = np.flatnonzero(rest)
+    cum = np.concatenate(([0.0], np.cumsum(block_len)))
+    block_off = cum[:-1] - cum[block_first_of_chain][chain_of_block]
+    s = block_off[grid.block] + grid.s_block
+    chain_first = grid.first[block_first_of_chain]
+    chain_last = np.append(chain_first[1:] - 1, G - 1)
+    start = chain_first[chain]
+    end = chain_last[chain]
+    chain_len = s[chain_last]
+    chain_key_offset = np.concatenate(([0.0], np.cumsum(chain_len + 1.0)[:-1]))
+    s_key = chain_key_offset[chain] + s
+
+    amax, jmax, vmax = machine.amax * PLAN_MARGIN[1], machine.jmax * PLAN_MARGIN[2], machine.vmax
+    derate = np.ones(G)
+
+    # preliminary profile with the full budget: peak joint speeds choose each chain's FIR length
+    L0, ap0, am0 = bounds(grid.js, grid.jss, limit, np.broadcast_to(amax, (G, nj)))
+    x1 = passes(s, L0, ap0, am0, start, end)
+    peak = np.zeros((n_chains, nj))
+    np.maximum.at(peak, chain, np.sqrt(x1)[:, None] * np.abs(grid.js))
+    tj = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
+    taps = np.maximum(2, np.ceil(tj / T - 1e-9)).astype(np.int64)
+    budget_chain = np.minimum(amax[None], jmax[None] * (taps * T)[:, None] / 2.0)
+
+    def plan(derate_now):
+        budget = budget_chain[chain]
+        L, ap, am = bounds(grid.js, grid.jss, limit, budget)
+        L = L * derate_now ** 2
+        ap = ap * derate_now ** 2
+        am = am * derate_now ** 2
+        x2 = passes(s, L, ap, am, start, end)
+        v2 = np.sqrt(x2)
+        vn = np.maximum(v2, np.maximum(np.append(v2[1:], 0.0), np.insert(v2[:-1], 0, 0.0)))
+        reach = (taps * T)[chain] * vn * 1.1 + 1e-12
+        Le, ape, ame = erode(s_key, [L, ap, am], reach, start, end)
+        x = passes(s, Le, ape, ame, start, end)
+        return x
+
+    warnings = []
+    rounds = 0
+    while True:
+        x = plan(derate)
+        values, counts, duration = sample_filtered(s, x, chain_first, chain_last, taps, T)
+        samples = _locate(values, counts, s, chain_first, chain_last, grid, measures)
+        joints = _joints(samples, measures, grid, nj)
+        stream, owner, held_block = _assemble(joints, samples, counts, blocks, rest, T)
+        ratio = check_stream(stream.joints, T, vmax, machine.amax, machine.jmax)
+        feed_ratio = _feed_ratio(values, counts, samples, feeds, T)
+        if progress:
+            progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
+        worst = max(float(ratio.max(initial=0.0)), float(feed_ratio.max(initial=0.0)))
+        if worst <= 1.0 + TOLERANCE:
+            break
+        rounds += 1
+        if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
+            raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
+                              f"{rounds - 1} re-plans); please report this program")
+        bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
+        if rounds <= REPLAN_LOCAL:
+            vpeak = np.sqrt(np.maximum.reduceat(x, chain_first))
+            window = 2.0 * (taps * T)[bad_chain] * vpeak[bad_chain] + 4.0 * T * vpeak[bad_chain] + 1e-9
+            _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, window, start, end)
+        else:
+            mask = np.isin(chain, np.unique(bad_chain))
+            derate[mask] *= 0.7
+    if rounds:
+        warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
+    stats = {"chains": n_chains, "grid_points": G, "replans": rounds, "fir_taps_max": int(taps.max(initial=0))}
+    warnings += _feed_warnings(grid, samples, counts, blocks, feeds, T, machine, stream)
+    res = TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
+                        warnings=warnings, stats=stats)
+    return res
+
+
+@dataclass
+class _Samples:
+    chain: np.ndarray
+    path: np.ndarray
+    piece: np.ndarray
+    block: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+
+
+def _locate(values, counts, s, chain_first, chain_last, grid, measures) -> _Samples:
+    """Grid interval of every sample and its u by the interpolation equation (Newton on the arc length)."""
+    nc = counts.shape[0]
+    chain = np.repeat(np.arange(nc), counts)
+    offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
+    key_grid = offset[np.repeat(np.arange(nc), chain_last - chain_first + 1)] + s
+    i = np.searchsorted(key_grid, offset[chain] + values, side="right") - 1
+    i = np.clip(i, chain_first[chain], np.maximum(chain_last[chain] - 1, chain_first[chain]))
+    # an interval must lie in one block: at a junction's duplicate point step into the next block
+    cross = grid.block[np.minimum(i + 1, len(s) - 1)] != grid.block[i]
+    i = np.where(cross & (i > chain_first[chain]), i - 1, i)
+    path = grid.path[i]
+    piece = grid.piece[i]
+    u = np.empty(values.shape[0])
+    target = values - s[i]
+    for p in np.unique(path):
+        sel = np.flatnonzero(path == p)
+        pm = measures[p]
+        lo, hi = grid.u[i[sel]], grid.u[i[sel] + 1]
+        tgt = np.clip(target[sel], 0.0, None)
+        u[sel] = pm.invert(piece[sel], lo, hi, tgt)
+    return _Samples(chain=chain, path=path, piece=piece, block=grid.block[i], u=u, s=values)
+
+
+def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
+    joints = np.empty((samples.u.shape[0], nj))
+    for p in np.unique(samples.path):
+        sel = np.flatnonzero(samples.path == p)
+        pm = measures[p]
+        first_grid = np.flatnonzero(grid.path == p)[0]
+        seed = grid.joints[first_grid]
+        joints[sel] = pm.path.joints(samples.u[sel], pm.kinematics, seed)
+    return joints
+
+
+@dataclass
+class _Stream:
+    joints: np.ndarray
+    path: np.ndarray
+    u: np.ndarray
+    block: np.ndarray
+    s: np.ndarray
+
+
+def _assemble(joints, samples, counts, blocks, rest, T):
+    """Chains back to back (a chain's first sample is the previous one's last), dwells as held samples."""
+    nc = counts.shape[0]
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    keep = np.ones(joints.shape[0], dtype=bool)
+    keep[first[1:]] = False
+    chain_block = np.flatnonzero(rest)
+    dwell = blocks.dwell_before_s[chain_block]
+    holds = np.rint(dwell / T).astype(np.int64)
+    holds[0] = np.rint(blocks.dwell_before_s[0] / T).astype(np.int64)
+    tail = int(np.rint(blocks.dwell_after_s / T))
+    # index map: each kept sample, preceded by its chain's holds (copies of the chain's first sample)
+    rep = keep.astype(np.int64)
+    rep[first] += holds
+    rep[-1] += tail
+    idx = np.repeat(np.arange(joints.shape[0]), rep)
+    owner = idx
+    held_block = samples.block[idx]
+    st = _Stream(joints=joints[idx], path=samples.path[idx], u=samples.u[idx], block=held_block, s=samples.s[idx])
+    return st, owner, held_block
+
+
+def check_stream(joints: np.ndarray, period_s: float, vmax, amax, jmax) -> np.ndarray:
+    """Per sample the worst ratio of |v|, |a|, |j| (finite differences at the period) to the limits.
+
+    Returns (m,) ratios; the entry of sample k covers the differences that end at k.
+    """
+    m = joints.shape[0]
+    out = np.zeros(m)
+    if m < 2:
+        return out
+    d1 = np.diff(joints, axis=0) / period_s
+    out[1:] = np.max(np.abs(d1) / vmax, axis=1)
+    if m > 2:
+        d2 = np.diff(d1, axis=0) / period_s
+        out[2:] = np.maximum(out[2:], np.max(np.abs(d2) / amax, axis=1))
+    if m > 3:
+        d3 = np.diff(d2, axis=0) / period_s
+        out[3:] = np.maximum(out[3:], np.max(np.abs(d3) / jmax, axis=1))
+    return out
+
+
+def ratio_components(joints: np.ndarray, period_s: float, vmax, amax, jmax):
+    """Max |v|/vmax, |a|/amax, |j|/jmax over the stream, each (nj,)."""
+    d1 = np.diff(joints, axis=0) / period_s
+    d2 = np.diff(d1, axis=0) / period_s
+    d3 = np.diff(d2, axis=0) / period_s
+    mx = lambda d, lim: (np.max(np.abs(d), axis=0) / lim) if d.shape[0] else np.zeros(joints.shape[1])
+    return mx(d1, vmax), mx(d2, amax), mx(d3, jmax)
+
+
+def _feed_ratio(values, counts, samples, feeds, T):
+    """Per sample (before assembly) the measure rate over the block's feed."""
+    nc = counts.shape[0]
+    out = np.zeros(values.shape[0])
+    if values.shape[0] < 2:
+        return out
+    rate = np.abs(np.diff(values)) / T
+    same = samples.chain[1:] == samples.chain[:-1]
+    f = np.minimum(feeds[samples.block[1:]], feeds[samples.block[:-1]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(same & np.isfinite(f) & (f > 0), rate / np.maximum(f, 1e-300), 0.0)
+    out[1:] = r
+    del nc
+    return out
+
+
+def _violations(ratio, feed_ratio, stream, owner, values, counts):
+    """Chains, positions and slow-down factors of the samples beyond the tolerance."""
+    chain_of_sample = np.repeat(np.arange(counts.shape[0]), counts)
+    bad = np.flatnonzero(ratio > 1.0 + TOLERANCE)
+    src = owner[bad]
+    factor_joint = 0.97 / np.cbrt(ratio[bad])
+    badf = np.flatnonzero(feed_ratio > 1.0 + TOLERANCE)
+    src = np.concatenate((src, badf))
+    factor = np.concatenate((factor_joint, 0.99 / feed_ratio[badf]))
+    return chain_of_sample[src], values[src], factor
+
+
+def _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, window, start, end):
+    """Multiply the derate of grid points within ``window`` of each violation by its factor (once, the smallest)."""
+    key = chain_key_offset[bad_chain] + bad_s
+    lo = np.searchsorted(s_key, key - window, side="left")
+    hi = np.searchsorted(s_key, key + window, side="right")
+    order = np.lexsort((factor, lo))
+    lo, hi, factor = lo[order], hi[order], factor[order]
+    worst = np.ones(derate.shape[0])
+    for a, b, f in zip(lo.tolist(), hi.tolist(), factor.tolist()):
+        seg = worst[a:b]
+        np.minimum(seg, f, out=seg)
+    derate *= worst
+
+
+def _feed_warnings(grid, samples, counts, blocks, feeds, T, machine, stream) -> list:
+    """Blocks whose feed a joint velocity limit reduced, and G93 blocks too short to reach their feed."""
+    out = []
+    feed_x = grid.feed_x
+    limited = (grid.limit < feed_x * (1 - 1e-9)) & (blocks.motion[grid.block] != 0)
+    if limited.any():
+        b = np.unique(grid.block[limited])
+        js = np.abs(grid.js[limited])
+        j_lim = np.argmax(js / machine.vmax, axis=1)
+        names = ", ".join(sorted({machine.joint_names[k] for k in j_lim}))
+        lines = ", ".join(str(int(blocks.line[k])) for k in b[:5])
+        out.append(f"feed reduced below the programmed F by the velocity limit of joint(s) {names} in {b.size} "
+                   f"block(s) (lines {lines}{', ...' if b.size > 5 else ''})")
+    g93 = np.flatnonzero((blocks.feed_mode == 93) & (blocks.motion != 0))
+    if g93.size:
+        t_block = np.bincount(stream.block, minlength=blocks.n) * T
+        wanted = 60.0 / blocks.feed[g93]
+        slow = g93[t_block[g93] > wanted * 1.05 + 2 * T]
+        if slow.size:
+            lines = ", ".join(str(int(blocks.line[k])) for k in slow[:5])
+            extra = float(np.sum(t_block[slow] - 60.0 / blocks.feed[slow]))
+            out.append(f"{slow.size} of {g93.size} G93 block(s) take more than their 1/F (too short to reach "
+                       f"their feed within the acceleration and jerk limits, or limited by a joint): lines {lines}"
+                       f"{', ...' if slow.size > 5 else ''}; {extra:.3f} s longer in total")
+    return out
