@@ -227,8 +227,8 @@ def realized_axis_deviation_deg(path_quat: np.ndarray, joints: np.ndarray, kinem
     Zero to rounding for an exact-axis inverse kinematics; for the dissertation's projection (Eqs.
     3.12-3.13) the interpolated quaternion is off the head's constraint manifold (DESIGN.md trap 4).
     """
-    _, realized = kinematics.forward(np.asarray(joints, dtype=float))
-    return tool_axis_deviation_deg(kinematics.tool_axis(path_quat), kinematics.tool_axis(realized))
+    return np.degrees(kinematics.tool_axis_deviation(np.asarray(path_quat, dtype=float),
+                                                     np.asarray(joints, dtype=float)))
 
 
 def feed_ratio(speed: np.ndarray, feed_ref: np.ndarray) -> tuple[float, float]:

@@ -10,13 +10,7 @@ from hypothesis import strategies as st
 from cncmotion.errors import MotionError
 from cncmotion.geometry.quat import qmul, qnormalize, qrotate, wedge3
 from cncmotion.interpolate.base import KeyPoses
-from cncmotion.interpolate.biarc import (
-    DEFAULT_OPTIONS,
-    build_biarc,
-    projected_ac,
-    projected_joints,
-    thesis_head_quat,
-)
+from cncmotion.interpolate.biarc import DEFAULT_OPTIONS, build_biarc
 
 # Table 3.1: the ten key orientations CC1..CC10 (degrees).
 TABLE_3_1_A = np.array([0, 5.737, 18.2106, 35.4977, 45.4198, 46.9018, 54.8255, 60.8735, 73.8073, 83.3593])
@@ -37,6 +31,15 @@ def head_quat_by_products(a, c):
     rz_c = np.stack((zero, zero, np.sin(c / 2), np.cos(c / 2)), -1)
     rx90 = np.array([np.sin(np.pi / 4), 0.0, 0.0, np.cos(np.pi / 4)])
     return qmul(qmul(rz_c, rx90), rz_a)
+
+
+def projected_ac(quat, seed_ac=(0.0, 0.0)):
+    """Eqs. 3.12-3.13 with atan2, (D1, D2, D3, D4) = (w, x, y, z) (traps 1-2), unwrapped along the rows."""
+    q = np.asarray(quat, float).reshape(-1, 4)
+    half_sum = np.arctan2(q[:, 2], q[:, 3])
+    half_diff = np.arctan2(q[:, 1], q[:, 0])
+    ac = np.unwrap(np.stack((half_sum - half_diff, half_sum + half_diff), 1), axis=0)
+    return ac + 2 * np.pi * np.round((np.asarray(seed_ac) - ac[0]) / (2 * np.pi))
 
 
 def table_keys():
@@ -114,27 +117,6 @@ def test_evaluation_outside_the_domain_is_refused():
 # ------------------------------------------------------------------------------------------------
 # Table 3.1 (dissertation Sec. 3.5, Figs. 3.4-3.8, DESIGN.md trap 4)
 # ------------------------------------------------------------------------------------------------
-
-def test_eq_3_7_closed_form_is_the_product_of_the_three_rotations():
-    a = np.linspace(-3, 3, 13)
-    c = np.linspace(2, -5, 13)
-    assert np.allclose(thesis_head_quat(a, c), head_quat_by_products(a, c), atol=1e-15)
-    # trap 3: with the tool along the moving y axis, A = 0 is the vertical tool
-    axis = qrotate(thesis_head_quat(a, c), TOOL_Y)
-    expected = np.stack((-np.sin(a) * np.cos(c), -np.sin(a) * np.sin(c), np.cos(a)), -1)
-    assert np.allclose(axis, expected, atol=1e-15)
-
-
-def test_projected_ik_recovers_a_and_c_on_the_manifold_with_atan2():
-    a = np.array([1.2, -0.3, 0.0, 1.5])
-    c = np.array([2.0, -3.0, 0.1, 3.1])  # A = 1.2, C = 2.0 is trap 2's failure case of plain arctan
-    for i in range(a.size):
-        ac = projected_ac(thesis_head_quat(a[i], c[i])[None], seed_ac=(a[i] + 0.1, c[i] - 0.1))
-        assert np.allclose(ac[0], (a[i], c[i]), atol=1e-12)
-        # -q is the same rotation: same A and C
-        ac = projected_ac(-thesis_head_quat(a[i], c[i])[None], seed_ac=(a[i], c[i]))
-        assert np.allclose(ac[0], (a[i], c[i]), atol=1e-12)
-
 
 @pytest.mark.parametrize("weight, expected_deg", [(0.5, 0.507), (2.0, 0.170)])
 def test_table_3_1_projected_ik_tool_axis_deviation_trap_4(weight, expected_deg):
@@ -318,7 +300,7 @@ def test_derivative_at_a_key_is_the_tangent_homogeneous_and_its_projection_norma
     assert np.allclose(path(path.knots, 1).quat, projected, atol=1e-12)
     # the chord tangents of Fig. 3.3 are not orthogonal to q, so these differ
     assert np.max(np.abs(projected - t)) > 1e-6
-    assert np.allclose(path(path.knots, 1).tip_mm, path.tip_tangents, atol=1e-12)
+    assert np.allclose(path(path.knots, 1).tip_mm, path.position_tangents, atol=1e-12)
 
 
 def test_angular_velocity_tangents_follow_eq_3_4():
@@ -423,33 +405,92 @@ def test_chord_parameterization_is_tip_length_plus_scaled_angle():
 # Projected IK through the kinematics interface
 # ------------------------------------------------------------------------------------------------
 
-class _ThesisHead:
-    """Stand-in for the thesis head's kinematics: joints x y z a c, tip = linear joints (no pivot)."""
 
-    joint_names = ("x", "y", "z", "a", "c")
+@pytest.fixture(scope="module")
+def thesis_machine():
+    from cncmotion.machine import load_machine
 
-    def __init__(self, tilt=False):
-        self.tilt = tilt  # a different head (for the refusal test)
-
-    def forward(self, joints):
-        joints = np.asarray(joints, float)
-        q = head_quat_by_products(joints[..., 3], joints[..., 4])
-        if self.tilt:
-            q = qmul(q, np.array([0.0, np.sin(0.1), 0.0, np.cos(0.1)]))
-        return joints[..., :3], q
-
-    def inverse_tcp(self, tip_mm, rotary):
-        return np.concatenate((tip_mm, rotary), axis=-1)
+    return load_machine("thesis-ac-head")
 
 
-def test_projected_joints_use_eqs_3_12_3_13_and_inverse_tcp():
-    path = build_biarc(table_keys(), {**THESIS, "weight": 0.5, "ik": "projected"})
-    u = np.linspace(path.u_start, path.u_end, 301)
-    joints = path.joints(u, _ThesisHead(), np.zeros(5))
-    assert joints.shape == (301, 5)
-    assert np.allclose(joints[:, 3:], projected_ac(path(u).quat), atol=0)
-    assert np.allclose(joints[0, 3:], [0.0, 0.0], atol=1e-15)
-    keys_ac = np.radians(np.stack((TABLE_3_1_A, TABLE_3_1_C), 1))
-    assert np.allclose(path.joints(path.knots, _ThesisHead(), np.zeros(5))[:, 3:], keys_ac, atol=1e-13)
-    with pytest.raises(MotionError, match="Eq. 3.7"):
-        path.joints(u, _ThesisHead(tilt=True), np.zeros(5))
+def table_keys_on(machine, tcp=False):
+    """Table 3.1 as a joint program on the thesis head (X Y Z at 0) with the kinematics in ``extra``."""
+    kin = machine.kinematics
+    joints = np.zeros((10, machine.n_joints))
+    joints[:, machine.joint_names.index("a")] = np.radians(TABLE_3_1_A)
+    joints[:, machine.joint_names.index("c")] = np.radians(TABLE_3_1_C)
+    tip, quat = kin.forward(joints)
+    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, extra={"kinematics": kin})
+
+
+@pytest.mark.parametrize("weight, expected_deg", [(0.5, 0.507), (2.0, 0.170)])
+def test_table_3_1_on_the_thesis_machine_projected_and_exact_ik(thesis_machine, weight, expected_deg):
+    from cncmotion.compare import realized_axis_deviation_deg
+
+    kin = thesis_machine.kinematics
+    keys = table_keys_on(thesis_machine)
+    ia, ic = thesis_machine.joint_names.index("a"), thesis_machine.joint_names.index("c")
+    for ik in ("projected", "exact"):
+        path = build_biarc(keys, {**THESIS, "weight": weight, "ik": ik})
+        u = np.linspace(path.u_start, path.u_end, 9001)  # the keys at every 1000th sample
+        joints = path.joints(u, kin, keys.joints[0])
+        # Through the ten keys.  CC1 (A = 0) is the pole of the tool axis: there C does not change the
+        # tool axis, and the exact-axis IK ramps C to the direction the biarc leaves the pole in (a few
+        # deg), while the projection reads C from the whole quaternion (spin included) and keeps it.
+        first = 0 if ik == "projected" else 1
+        assert np.allclose(joints[::1000][first:], keys.joints[first:], atol=1e-9)
+        assert joints[0, ia] == pytest.approx(0.0, abs=1e-12)
+        assert np.max(np.abs(joints[:, kin.linear_index])) == 0.0      # joint program: X Y Z stay
+        deviation = realized_axis_deviation_deg(path.quat(u), joints, kin)
+        if ik == "projected":
+            assert deviation.max() == pytest.approx(expected_deg, abs=0.005)   # DESIGN.md trap 4
+            assert np.allclose(joints[:, [ia, ic]], projected_ac(path.quat(u)), atol=1e-12)
+        else:
+            # exact for the tool axis, except inside the 0.02 deg pole zone around CC1 (A = 0)
+            away = np.abs(joints[:, ia]) > np.radians(0.05)
+            assert deviation[away].max() < 1e-9
+            assert deviation.max() < 0.03
+        # C1 in A and C at every key and arc junction after the first (the pole at CC1 aside)
+        h = 1e-6
+        for uj in junction_params(path)[1:]:
+            j = path.joints(np.array([uj - 2 * h, uj - h, uj, uj + h, uj + 2 * h]), kin, joints[0])
+            left = (3 * j[2] - 4 * j[1] + j[0]) / (2 * h)
+            right = (-3 * j[2] + 4 * j[3] - j[4]) / (2 * h)
+            assert np.allclose(left[[ia, ic]], right[[ia, ic]], atol=1e-4), (ik, uj)
+
+
+def test_joint_program_tip_is_the_forward_kinematics_of_the_joints(thesis_machine):
+    kin = thesis_machine.kinematics
+    keys = table_keys_on(thesis_machine)
+    path = build_biarc(keys, {"weight": 0.7})
+    u = np.linspace(path.u_start, path.u_end, 501)
+    joints = path.joints(u, kin, keys.joints[0])
+    tip, _ = kin.forward(joints)
+    assert np.allclose(path(u).tip_mm, tip, atol=1e-9)
+    assert np.allclose(path(path.knots).tip_mm, keys.tip_mm, atol=1e-9)
+    # its derivative by differences inside the arcs, compared on points off the breaks
+    b = path.orientation.breaks
+    um = 0.5 * (b[1:] + b[:-1])
+    d = path(um, 1).tip_mm
+    hh = 1e-5
+    fd = (path(um + hh).tip_mm - path(um - hh).tip_mm) / (2 * hh)
+    assert np.allclose(d, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_projected_ik_is_refused_on_another_machine():
+    from cncmotion.machine import load_machine
+
+    machine = load_machine("xyzac-trt")
+    kin = machine.kinematics
+    joints = np.zeros((3, 5))
+    joints[:, 3] = np.radians([0, 10, 20])
+    joints[:, 0] = [0, 1, 2]
+    tip, quat = kin.forward(joints)
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": kin})
+    path = build_biarc(keys, {"ik": "projected"})
+    with pytest.raises(MotionError, match="3.12"):
+        path.joints(np.array([0.0, 1.0]), kin, joints[0])
+    # exact IK on a TCP program: the tip follows the position curve through the key tips
+    u = np.linspace(path.u_start, path.u_end, 51)
+    exact = build_biarc(keys, {}).joints(u, kin, joints[0])
+    assert np.allclose(kin.forward(exact)[0], build_biarc(keys, {})(u).tip_mm, atol=1e-9)

@@ -131,8 +131,10 @@ def test_tool_axis_deviation_and_realized_deviation():
         def forward(self, joints):
             return joints[:, :3], qfrom_axis_angle(np.array([1.0, 0, 0]), joints[:, 3])
 
-        def tool_axis(self, q):
-            return qrotate(q, np.array([0.0, 0, 1]))
+        def tool_axis_deviation(self, q, joints):
+            a = qrotate(q, np.array([0.0, 0, 1]))
+            b = qrotate(self.forward(joints)[1], np.array([0.0, 0, 1]))
+            return np.arccos(np.clip(np.sum(a * b, -1), -1, 1))
 
     joints = np.array([[0, 0, 0, 0.0], [0, 0, 0, 0.2]])
     path_q = qfrom_axis_angle(np.array([1.0, 0, 0]), np.array([0.0, 0.25]))

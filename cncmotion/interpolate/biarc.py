@@ -23,10 +23,13 @@ orthogonal to q_i (the Eq. 3.4 tangents are; the chord tangents of Fig. 3.3 are 
 derivatives jump at keys and arc junctions (C1, not C2).  ``path(u, order)`` returns derivatives of the
 normalized curve (analytic, orders 1 and 2); ``path.homogeneous(u, order)`` those of C(u).
 
-Position.  The tool tip (TCP programs) follows the same biarc construction in R^3 in the same path
-parameter u (its own weight ``position_weight``, default 1: parabolic, i.e. piecewise polynomial
-quadratic), with tangents (p_{i+1} - p_{i-1}) / (u_{i+1} - u_{i-1}) (ends: the end chords) limited as
-described below, so position and orientation reach every key at the same u and stay in step.
+Position.  The tool tip (TCP programs) or the linear joints (joint programs: program X Y Z are joint
+coordinates; needs the kinematics in ``keys.extra``, else the key tips are used) follow the same biarc
+construction in R^3 in the same path parameter u (own weight ``position_weight``, default 1: parabolic,
+i.e. piecewise polynomial quadratic), with tangents (p_{i+1} - p_{i-1}) / (u_{i+1} - u_{i-1}) (ends:
+the end chords) limited as described below, so position and orientation reach every key at the same u
+and stay in step.  A block that only turns the tool keeps its position still (zero chord, zero
+tangents at both of its keys).
 
 Parameterization.  ``parameterization: chord`` (default): knot spacing
 h_i = sqrt(|p_{i+1} - p_i|^2 + (L theta_i)^2) with theta_i the rotation angle between the keys (rad) and
@@ -54,12 +57,13 @@ given per key.  Magnitude (``tangent_magnitude``):
   second" is the dissertation's wording: here it is per unit of u.  No limiter (as the dissertation).
 
 Inverse kinematics (``ik``).  ``exact`` (default): the machine's ``kinematics.inverse`` (exact tool
-axis, ``Path.joints``).  ``projected``: the dissertation's Eqs. 3.12-3.13 for the positioning head of
-Eq. 3.7 (D = Rz(C) Rx(90 deg) Rz(A)), read in (w, x, y, z) order (DESIGN.md trap 1) with atan2 and
-unwrapping (trap 2).  The interpolated quaternion leaves the head's constraint manifold (Eq. 3.8), so
-the projected joints realize a tool axis that differs from the biarc's (trap 4; measure it with
-``cncmotion.compare.tool_axis_deviation_deg``).  The linear joints then put the tool tip on the
-interpolated tip path for the realized orientation (``kinematics.inverse_tcp``).
+axis).  ``projected``: the dissertation's Eqs. 3.12-3.13 for the positioning head of Eq. 3.7
+(D = Rz(C) Rx(90 deg) Rz(A), (w, x, y, z) reading, atan2 and unwrapping: DESIGN.md traps 1-2), the
+thesis head kinematics' ``inverse_projected``.  The interpolated quaternion leaves the head's
+constraint manifold (Eq. 3.8), so the projected joints realize a tool axis that differs from the
+biarc's (trap 4; ``cncmotion.compare.realized_axis_deviation_deg`` measures it).  In TCP programs the
+linear joints put the tool tip on the interpolated tip path for the realized angles; in joint programs
+they are the position curve either way.
 
 Options (``build_biarc(keys, options)``; unknown keys raise ``MotionError`` naming the allowed ones):
 
@@ -89,7 +93,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import KinematicsError, MotionError
+from ..errors import MotionError
 from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize
 from .base import KeyPoses, Path, PathPoint
 
@@ -119,6 +123,9 @@ _DOMAIN_SLACK = 1e-9
 
 # Smallest |C(u)| accepted on the homogeneous orientation curve before normalizing.
 _MIN_HOMOGENEOUS_NORM = 1e-6
+
+# Step of the central differences of the joint-program tip, as a fraction of the arc's parameter interval.
+_FD_STEP = 1e-4
 
 
 # --------------------------------------------------------------------------------------------------
@@ -302,26 +309,31 @@ def angular_velocity_tangents(quat: np.ndarray, knots: np.ndarray, magnitude: st
 # --------------------------------------------------------------------------------------------------
 
 class BiarcPath(Path):
-    """C1 quaternion-biarc orientation and biarc tool-tip position over the same knots.
+    """C1 quaternion-biarc orientation and a biarc position curve over the same knots.
 
-    Attributes: ``knots`` (n,), ``orientation`` and ``position`` (``RationalQuadraticSpline``, the
-    homogeneous quaternion curve C(u) in R^4 and the tool-tip curve in mm), ``key_quat`` (n, 4),
-    ``key_tip_mm`` (n, 3), ``quat_tangents`` (n, 4) and ``tip_tangents`` (n, 3) (the T_i),
+    Attributes: ``knots`` (n,), ``orientation`` (``RationalQuadraticSpline``: the homogeneous quaternion
+    curve C(u) in R^4), ``position`` (the tool-tip curve in mm for TCP programs; the linear-joint curve in
+    mm for joint programs), ``tcp``, ``key_quat`` (n, 4), ``key_position`` (n, 3) (the points
+    ``position`` passes), ``quat_tangents`` (n, 4) and ``position_tangents`` (n, 3) (the T_i),
     ``weights`` (n-1, 2) (w1, w3 per key interval), ``ik``, ``options`` (validated, defaults filled).
     """
 
     def __init__(self, knots, orientation: RationalQuadraticSpline, position: RationalQuadraticSpline,
-                 key_quat, key_tip_mm, quat_tangents, tip_tangents, weights, options: dict):
+                 key_quat, key_position, quat_tangents, position_tangents, weights, options: dict,
+                 tcp: bool = True, kinematics=None, key_joints=None):
         self.knots = np.asarray(knots, dtype=float)
         self.orientation = orientation
         self.position = position
         self.key_quat = key_quat
-        self.key_tip_mm = key_tip_mm
+        self.key_position = key_position
         self.quat_tangents = quat_tangents
-        self.tip_tangents = tip_tangents
+        self.position_tangents = position_tangents
         self.weights = weights
         self.options = options
         self.ik = options["ik"]
+        self.tcp = bool(tcp)
+        self.kinematics = kinematics
+        self.key_joints = key_joints
 
     @property
     def control_quaternions(self) -> np.ndarray:
@@ -342,9 +354,9 @@ class BiarcPath(Path):
         """The homogeneous quaternion curve C(u) (not normalized) or its derivatives, (..., 4)."""
         return self.orientation(self._domain(u), order)
 
-    def __call__(self, u, order: int = 0) -> PathPoint:
+    def quat(self, u, order: int = 0) -> np.ndarray:
+        """The unit orientation q(u) = C(u) / |C(u)| or its derivatives (analytic), (..., 4)."""
         u = self._domain(u)
-        tip = self.position(u, order)
         c = self.orientation(u, 0)
         r = np.linalg.norm(c, axis=-1, keepdims=True)
         if r.size and np.min(r) < _MIN_HOMOGENEOUS_NORM:
@@ -352,100 +364,83 @@ class BiarcPath(Path):
                               "(tangents too long for the key spacing; use tangent_magnitude: chord)")
         q = c / r
         if order == 0:
-            return PathPoint(tip_mm=tip, quat=q)
+            return q
         c1 = self.orientation(u, 1)
         r1 = np.sum(q * c1, axis=-1, keepdims=True)  # d|C|/du
         q1 = (c1 - q * r1) / r
         if order == 1:
-            return PathPoint(tip_mm=tip, quat=q1)
+            return q1
         c2 = self.orientation(u, 2)
         r2 = (np.sum(c1 * c1, axis=-1, keepdims=True) + np.sum(c * c2, axis=-1, keepdims=True)
               - r1 * r1) / r
-        q2 = (c2 - 2.0 * q1 * r1 - q * r2) / r
-        return PathPoint(tip_mm=tip, quat=q2)
+        return (c2 - 2.0 * q1 * r1 - q * r2) / r
+
+    def __call__(self, u, order: int = 0) -> PathPoint:
+        """Tool tip and unit orientation (or their u-derivatives).
+
+        TCP programs: the tip is the ``position`` curve (analytic derivatives).  Joint programs: the tip
+        the joints put in the workpiece frame, forward kinematics of ``joints`` seeded from the key
+        joints (derivatives by central differences inside each arc).
+        """
+        u = np.asarray(u, dtype=float)
+        q = self.quat(u, order)
+        if self.tcp or self.kinematics is None:
+            return PathPoint(tip_mm=self.position(self._domain(u), order), quat=q)
+        flat = self._domain(u).reshape(-1)
+        if order == 0:
+            tip = self._joint_program_tip(flat)
+        else:
+            tip = self._joint_program_tip_derivative(flat, order)
+        return PathPoint(tip_mm=tip.reshape(u.shape + (3,)), quat=q)
+
+    # -- joints ----------------------------------------------------------------------------------------
+    def _rotary_ik(self, tip, quat, kinematics, seed):
+        if self.ik == "exact":
+            return kinematics.inverse(tip, quat, seed)
+        inverse_projected = getattr(kinematics, "inverse_projected", None)
+        if inverse_projected is None:
+            raise MotionError("biarc option ik: projected is the dissertation's Eqs. 3.12-3.13 for the head of "
+                              "Eq. 3.7 (machine kinematics type thesis_head); this machine has no such inverse")
+        return inverse_projected(tip, quat, seed)
 
     def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
-        """Joints realizing the path: exact tool axis (machine IK) or the dissertation's projection."""
-        if self.ik == "exact":
-            return super().joints(u, kinematics, seed_joints)
-        point = self(np.asarray(u, dtype=float))
-        return projected_joints(point.tip_mm, point.quat, kinematics, seed_joints)
+        """Joint values (len(u), nj) at increasing u.
 
+        TCP programs: inverse kinematics of (tip, q) (``ik: exact``: exact tool axis; ``projected``:
+        Eqs. 3.12-3.13, the linear joints placing the tip for the projected angles).  Joint programs: the
+        linear joints are the ``position`` curve, the rotary joints the inverse kinematics of q.
+        """
+        u = self._domain(np.asarray(u, dtype=float).reshape(-1))
+        q = self.quat(u)
+        if self.tcp:
+            return self._rotary_ik(self.position(u), q, kinematics, seed_joints)
+        linear = self.position(u)
+        joints = self._rotary_ik(np.zeros((u.size, 3)), q, kinematics, seed_joints)
+        joints[:, kinematics.linear_index] = linear
+        return joints
 
-# --------------------------------------------------------------------------------------------------
-# The dissertation's inverse kinematics of the head (Eqs. 3.7, 3.12-3.13)
-# --------------------------------------------------------------------------------------------------
+    def _joint_program_tip(self, u: np.ndarray) -> np.ndarray:
+        """Workpiece-frame tip of the joints at u (any order): IK seeded per key interval from its start key."""
+        kin = self.kinematics
+        order = np.argsort(u, kind="stable")
+        us = u[order]
+        seg = np.clip(np.searchsorted(self.knots, us, side="right") - 1, 0, self.knots.size - 2)
+        tip = np.empty((u.size, 3))
+        bounds = np.flatnonzero(np.diff(seg)) + 1
+        for lo, hi in zip(np.concatenate(([0], bounds)), np.concatenate((bounds, [us.size]))):
+            joints = self.joints(us[lo:hi], kin, self.key_joints[seg[lo]])
+            tip[order[lo:hi]] = kin.forward(joints)[0]
+        return tip
 
-def thesis_head_quat(a_rad, c_rad) -> np.ndarray:
-    """D(A, C) of Eq. 3.7 in scalar-last order: (x, y, z, w) = (D2, D3, D4, D1) sqrt(2)/2 (trap 1)."""
-    a = np.asarray(a_rad, dtype=float)
-    c = np.asarray(c_rad, dtype=float)
-    half_sum, half_diff = 0.5 * (c + a), 0.5 * (c - a)
-    k = np.sqrt(0.5)
-    return k * np.stack((np.cos(half_diff), np.sin(half_diff), np.sin(half_sum), np.cos(half_sum)), axis=-1)
-
-
-def projected_ac(quat: np.ndarray, seed_ac=(0.0, 0.0)) -> np.ndarray:
-    """A, C (rad, (m, 2)) of quaternions along a path by Eqs. 3.12-3.13 in the atan2 form (trap 2).
-
-    A = atan2(D4, D1) - atan2(D3, D2), C = atan2(D4, D1) + atan2(D3, D2) with (D1, D2, D3, D4) =
-    (w, x, y, z) (trap 1).  Exact on the constraint manifold (Eq. 3.8); off it a projection.  Both
-    series are unwrapped along the path and shifted by whole turns to start nearest ``seed_ac``.
-    """
-    q = np.asarray(quat, dtype=float).reshape(-1, 4)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    half_sum = np.arctan2(z, w)
-    half_diff = np.arctan2(y, x)
-    ac = np.stack((half_sum - half_diff, half_sum + half_diff), axis=1)
-    ac = np.unwrap(ac, axis=0)
-    if ac.shape[0]:
-        seed = np.asarray(seed_ac, dtype=float)
-        ac += 2.0 * np.pi * np.round((seed - ac[0]) / (2.0 * np.pi))
-    return ac
-
-
-def _rotary_ac_columns(kinematics) -> tuple[int, int]:
-    names = getattr(kinematics, "joint_names", None)
-    if names is None:
-        machine = getattr(kinematics, "machine", None)
-        names = getattr(machine, "joint_names", None)
-    if names is None:
-        raise MotionError("ik 'projected' needs the kinematics to name its joints (joint_names)")
-    lower = [str(n).lower() for n in names]
-    if "a" not in lower or "c" not in lower:
-        raise MotionError(f"ik 'projected' is for an A/C head; joints are {tuple(names)}")
-    return lower.index("a"), lower.index("c")
-
-
-def projected_joints(tip_mm: np.ndarray, quat: np.ndarray, kinematics, seed_joints: np.ndarray) -> np.ndarray:
-    """Joints of the dissertation's IK: A, C by Eqs. 3.12-3.13, linear joints by ``inverse_tcp``.
-
-    Only for a machine whose orientation is D(A, C) of Eq. 3.7 (checked on the seed pose and two
-    probes; otherwise ``MotionError``).
-    """
-    ia, ic = _rotary_ac_columns(kinematics)
-    seed = np.asarray(seed_joints, dtype=float)
-    probes = np.repeat(seed[None, :], 3, axis=0)
-    probes[1, ia] += 0.7
-    probes[1, ic] -= 1.1
-    probes[2, ia] -= 0.4
-    probes[2, ic] += 2.3
-    _, q_probe = kinematics.forward(probes)
-    expected = thesis_head_quat(probes[:, ia], probes[:, ic])
-    if np.max(qangle_between(q_probe, expected)) > 1e-9:
-        raise MotionError("ik 'projected' (Eqs. 3.12-3.13) needs the head of Eq. 3.7, "
-                          "D = Rz(C) Rx(90 deg) Rz(A); this machine's orientation differs")
-    ac = projected_ac(quat, (seed[ia], seed[ic]))
-    rotary_cols = [i for i in range(seed.size) if i in (ia, ic)]
-    rotary = np.empty((ac.shape[0], len(rotary_cols)))
-    for j, col in enumerate(rotary_cols):
-        rotary[:, j] = ac[:, 0] if col == ia else ac[:, 1]
-    try:
-        return kinematics.inverse_tcp(np.asarray(tip_mm, dtype=float).reshape(-1, 3), rotary)
-    except KinematicsError:
-        raise
-    except (TypeError, ValueError) as exc:  # pragma: no cover - interface mismatch is a bug to report
-        raise MotionError(f"ik 'projected': kinematics.inverse_tcp failed: {exc}") from exc
+    def _joint_program_tip_derivative(self, u: np.ndarray, order: int) -> np.ndarray:
+        breaks = self.orientation.breaks
+        k = np.clip(np.searchsorted(breaks, u, side="right") - 1, 0, breaks.size - 2)
+        h = _FD_STEP * (breaks[k + 1] - breaks[k])
+        centre = np.clip(u, breaks[k] + h, breaks[k + 1] - h)
+        f = [self._joint_program_tip(centre + s * h) for s in (-1.0, 0.0, 1.0)]
+        if order == 1:
+            return (f[2] - f[0]) / (2.0 * h[:, None]) + (u - centre)[:, None] * (f[2] - 2 * f[1] + f[0]) / (h * h)[:, None]
+        return (f[2] - 2.0 * f[1] + f[0]) / (h * h)[:, None]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -498,13 +493,13 @@ def _segment_weights(options: dict, n_seg: int) -> np.ndarray:
     return w
 
 
-def biarc_knots(tip_mm: np.ndarray, quat: np.ndarray, parameterization: str, angle_scale_mm: float) -> np.ndarray:
+def biarc_knots(points_mm: np.ndarray, quat: np.ndarray, parameterization: str, angle_scale_mm: float) -> np.ndarray:
     """Knots u_i of the keys: chord length in the combined metric, or 2 per key interval (uniform)."""
-    n = tip_mm.shape[0]
-    dp = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
+    n = points_mm.shape[0]
+    dp = np.linalg.norm(np.diff(points_mm, axis=0), axis=1)
     theta = qangle_between(quat[:-1], quat[1:])
     combined = np.hypot(dp, angle_scale_mm * theta)
-    scale = max(float(np.max(np.abs(tip_mm))), angle_scale_mm, 1.0)
+    scale = max(float(np.max(np.abs(points_mm))), angle_scale_mm, 1.0)
     same = np.flatnonzero(combined <= 1e-12 * scale)
     if same.size:
         i = int(same[0])
@@ -521,11 +516,18 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
     n = keys.n
     if n < 2:
         raise MotionError(f"a biarc needs at least 2 key poses (got {n})")
-    tip = np.asarray(keys.tip_mm, dtype=float).reshape(n, 3)
+    kinematics = keys.extra.get("kinematics") if keys.extra else None
+    key_joints = np.asarray(keys.joints, dtype=float)
+    if keys.tcp or kinematics is None:
+        # tool tip in the workpiece frame (without kinematics: the pose-space path of the keys)
+        points = np.asarray(keys.tip_mm, dtype=float).reshape(n, 3)
+    else:
+        # joint program: the linear joints (program X Y Z) follow the position curve
+        points = key_joints[:, kinematics.linear_index]
     quat = make_signs_consistent(qnormalize(np.asarray(keys.quat, dtype=float).reshape(n, 4)))
-    if not (np.all(np.isfinite(tip)) and np.all(np.isfinite(quat))):
+    if not (np.all(np.isfinite(points)) and np.all(np.isfinite(quat))):
         raise MotionError("biarc key poses must be finite")
-    knots = biarc_knots(tip, quat, opts["parameterization"], opts["angle_scale_mm"])
+    knots = biarc_knots(points, quat, opts["parameterization"], opts["angle_scale_mm"])
     weights = _segment_weights(opts, n - 1)
     wsum = weights.sum(axis=1)
 
@@ -546,6 +548,7 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
     orientation = biarc_spline(quat, qt, knots, weights[:, 0], weights[:, 1])
 
     pw = np.full(n - 1, opts["position_weight"])
-    tt = local_tangents(tip, knots, "chord", 1.0, 0.0, 2.0 * pw)
-    position = biarc_spline(tip, tt, knots, pw, pw)
-    return BiarcPath(knots, orientation, position, quat, tip, qt, tt, weights, opts)
+    tt = local_tangents(points, knots, "chord", 1.0, 0.0, 2.0 * pw)
+    position = biarc_spline(points, tt, knots, pw, pw)
+    return BiarcPath(knots, orientation, position, quat, points, qt, tt, weights, opts, tcp=keys.tcp,
+                     kinematics=kinematics, key_joints=key_joints)
