@@ -196,28 +196,45 @@ def _write_plots(directory: Path, linkage: FourBar, keys, motion, report: dict) 
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_title(f"Linkage positions (black: keys, red: every {stride}. generated)\n{title}", fontsize=9)
+    shown = "all generated" if stride == 1 else f"one generated position in {stride}"
+    ax.set_title(f"Linkage positions (black: keys, red: {shown})\n{title}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     _save(fig, directory / "fourbar_positions", plt)
 
     fig = plt.figure(figsize=(7.0, 6.0))
     ax3 = fig.add_subplot(projection="3d")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        proj_exact = exact[:, :3] / exact[:, 3:4]
-        proj = motion.z[:, :3] / motion.z[:, 3:4]
+    proj_exact, proj, chart, chart_note = _projection(exact, motion.z)
     closing = [0] if motion.closed else []
     ax3.plot(*np.concatenate((proj_exact, proj_exact[closing]), axis=0).T, color="tab:blue", lw=1.2, label="exact")
     ax3.plot(*np.concatenate((proj, proj[closing]), axis=0).T, color="tab:red", lw=0.9, label="subdivision")
     key_proj = proj[motion.level == 0]
     ax3.scatter(*key_proj.T, color="black", s=14, label="keys")
-    ax3.set_xlabel("Z1/Z4 (mm)")
-    ax3.set_ylabel("Z2/Z4 (mm)")
-    ax3.set_zlabel("Z3/Z4")
-    dev = report["deviation_slice_pct"]
-    ax3.set_title(f"Planar quaternion curve projected to 3-D (max deviation {dev['max']:.2f} %)\n{title}",
-                  fontsize=9)
+    ax3.set_xlabel(f"Z1/{chart} (mm)")
+    ax3.set_ylabel(f"Z2/{chart} (mm)")
+    ax3.set_zlabel(f"Z3/{chart}" if chart == "Z4" else f"Z3'/{chart}")
+    ax3.set_title(f"Planar quaternion curve projected to 3-D; max deviation {report['deviation_slice_pct']['max']:.2f} % "
+                  f"(same Z3, Z4), {report['deviation_nearest_pct']['max']:.2f} % (nearest)\n{title}"
+                  + (f"\n{chart_note}" if chart_note else ""), fontsize=9)
     ax3.legend(fontsize=7)
     _save(fig, directory / "fourbar_image_curve", plt)
+
+
+def _projection(exact: np.ndarray, z: np.ndarray):
+    """Project planar quaternions to 3-D by dividing by Z4 (Figs. 6.4-6.10) where the exact curve keeps
+    |Z4| >= 0.2; a coupler turning through 180 deg has Z4 = 0, so then the (Z3, Z4) plane is first rotated
+    by the middle b of the curve's range of half-angles: Z4' = Z3 sin b + Z4 cos b, Z3' = Z3 cos b - Z4 sin b."""
+    unit = exact / np.hypot(exact[:, 2], exact[:, 3])[:, None]
+    if np.abs(unit[:, 3]).min() >= 0.2:
+        return exact[:, :3] / exact[:, 3:4], z[:, :3] / z[:, 3:4], "Z4", ""
+    half = np.unwrap(np.arctan2(unit[:, 2], unit[:, 3]))
+    b = 0.5 * float(half.min() + half.max())
+
+    def chart(q):
+        denominator = q[:, 2] * math.sin(b) + q[:, 3] * math.cos(b)
+        third = q[:, 2] * math.cos(b) - q[:, 3] * math.sin(b)
+        return np.stack((q[:, 0], q[:, 1], third), axis=1) / denominator[:, None]
+
+    return chart(exact), chart(z), "Z4'", f"Z4' = Z3 sin b + Z4 cos b, b = {math.degrees(b):.1f} deg"
 
 
 def _save(fig, stem: Path, plt) -> None:
