@@ -3,6 +3,8 @@ thesis head's Eq. 3.7, and LinuxCNC's trtfuncs.c formulas as the oracle of the t
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -389,3 +391,64 @@ def test_unreachable_tool_axis_is_an_error():
     tip, q = kin.forward(j)
     assert np.allclose(kin.inverse(tip, q, j[0] + 0.01), j, atol=1e-9)
     assert np.allclose(qrotate(q, [0, 0, 1]), kin.tool_axis(q))
+
+
+def test_pole_zone_at_the_ends_interpolates_from_seed_to_end_joints():
+    machine = load_machine("ac-head")
+    kin = machine.kinematics
+    # vertical tool throughout: every sample is at the pole
+    n = 50
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    tip = np.zeros((n, 3))
+    seed = np.zeros(5)
+    seed[kin.outer_joint] = np.radians(10.0)
+    end = np.zeros(5)
+    end[kin.outer_joint] = np.radians(370.0)
+    held = kin.inverse(tip, quat, seed)
+    assert np.allclose(held[:, kin.outer_joint], np.radians(10.0))
+    moved, info = kin.inverse(tip, quat, seed, end_joints=end, return_info=True)
+    c = moved[:, kin.outer_joint]
+    assert info.near_pole.all() and np.all(info.branch == -1)
+    assert np.isclose(c[-1], np.radians(370.0)) and np.allclose(np.diff(c), np.diff(c)[0])
+    assert np.max(info.axis_error_rad) < 1e-12 and np.allclose(moved[:, kin.inner_joint], 0.0)
+    # a path that starts away from the pole and ends on it: C runs from the last solved value to end_joints'
+    j = np.zeros((n, 5))
+    j[:, kin.inner_joint] = np.radians(np.linspace(20.0, 0.0, n))
+    j[:, kin.outer_joint] = np.radians(45.0)
+    tip, quat = kin.forward(j)
+    end[kin.outer_joint] = np.radians(50.0)
+    out = kin.inverse(tip, quat, j[0], end_joints=end)
+    c = np.degrees(out[:, kin.outer_joint])
+    assert np.isclose(c[0], 45.0) and np.isclose(c[-1], 50.0) and np.all(np.diff(c) >= -1e-12)
+    with pytest.raises(KinematicsError, match="end_joints"):
+        kin.inverse(tip, quat, j[0], end_joints=np.zeros(3))
+
+
+NCFILES = Path(__file__).resolve().parents[2] / "shared" / "ncfiles"
+
+
+def test_impeller_keys_come_back_as_programmed():
+    """Every tool-tip block of LinuxCNC's impeller demo: IK of FK of the programmed joints is the programmed
+    A and C (mod 360 where the program itself jumps C by a turn), the tip and tool axis exact."""
+    path = NCFILES / "linuxcnc_impeller-7bl-xyzac.ngc"
+    if not path.is_file():
+        pytest.skip("../shared/ncfiles not available")
+    gcode = pytest.importorskip("cncmotion.gcode")
+    program = gcode.parse_file(path)
+    machine = load_machine("xyzac-trt")
+    kin = machine.kinematics
+    tcp = machine.tcp_state(program)
+    rows = np.flatnonzero(tcp)
+    joints = machine.program_to_joints(program.end, tcp)[rows]
+    machine.check_limits(joints)
+    tip, quat = kin.forward(joints)
+    back, info = kin.inverse(tip, quat, joints[0], return_info=True)
+    ok = ~info.near_pole
+    assert ok.sum() > 4400
+    diff = back - joints
+    diff[:, kin.rotary_index] = np.angle(np.exp(1j * diff[:, kin.rotary_index]))
+    assert np.max(np.abs(diff[ok])) < 1e-9
+    tip2, quat2 = kin.forward(back)
+    assert np.allclose(tip2, tip, atol=1e-9)
+    assert np.max(info.axis_error_rad) < 1e-9          # at the pole (A = 0 exactly) any C is exact
+    assert np.max(np.abs(np.diff(back[:, kin.rotary_index], axis=0))) < np.pi

@@ -75,8 +75,7 @@ class InverseInfo:
                     one for it.
     axis_error_rad: angle between the requested tool axis and the tool axis of the returned joints
                     (zero to rounding outside the pole zone, at most about ``pole_rad`` inside).
-    branch:         which of the two solutions of Eq. (1) was followed (0 or 1) at each sample, labels
-                    made continuous along the batch.
+    branch:         which solution of ``axis_solutions`` (0 or 1) each sample took; -1 in the pole zone.
     """
 
     near_pole: np.ndarray
@@ -193,7 +192,7 @@ class Kinematics(abc.ABC):
         joints[..., self.linear_index] = self.linear_from_tip(np.broadcast_to(tip_mm, shape + (3,)), th_o, th_i)
         return joints
 
-    def inverse(self, tip_mm, quat, seed, *, return_info: bool = False):
+    def inverse(self, tip_mm, quat, seed, *, end_joints=None, return_info: bool = False):
         """Joints (n, nj) for tool tips (n, 3) and orientations (n, 4): exact tool axis, continuous branch.
 
         ``seed`` (nj,) is the joint vector of the sample before the first (rad for rotary joints).  The
@@ -201,7 +200,10 @@ class Kinematics(abc.ABC):
         limits where the seed is not a neighbour of either), then continuous from sample to sample; rotary
         angles are unwrapped from the seed (C may run far past 360 deg).  Within ``pole_rad`` of the pole the
         outer angle is interpolated between the neighbouring samples (never a jump) and the inner angle is the
-        best for it.  With ``return_info`` also returns an ``InverseInfo``.
+        best for it.  ``end_joints`` (nj,), if given, are the joints the batch must arrive at (e.g. the programmed
+        key at its end): where the last samples lie in the pole zone the outer angle is interpolated to
+        ``end_joints``' value (used as given) instead of held.  With ``return_info`` also returns an
+        ``InverseInfo``.
         """
         tip_mm = np.asarray(tip_mm, dtype=float)
         quat = np.asarray(quat, dtype=float)
@@ -214,7 +216,13 @@ class Kinematics(abc.ABC):
         if seed.shape != (self.n_joints,):
             raise KinematicsError(f"inverse needs a seed of {self.n_joints} joint values; got shape {seed.shape}")
         axis = self.tool_axis(quat)
-        th_o, th_i, info = self.rotary_from_axis(axis, seed[self.outer_joint], seed[self.inner_joint])
+        end_outer = None
+        if end_joints is not None:
+            end_joints = np.asarray(end_joints, dtype=float).reshape(-1)
+            if end_joints.shape != (self.n_joints,):
+                raise KinematicsError(f"end_joints must hold {self.n_joints} joint values; got shape {end_joints.shape}")
+            end_outer = end_joints[self.outer_joint]
+        th_o, th_i, info = self.rotary_from_axis(axis, seed[self.outer_joint], seed[self.inner_joint], end_outer)
         rotary = np.empty((tip_mm.shape[0], len(self.rotary_index)))
         pos = {j: i for i, j in enumerate(self.rotary_index)}
         rotary[:, pos[self.outer_joint]] = th_o
@@ -259,7 +267,7 @@ class Kinematics(abc.ABC):
         back = qrotate(rotation_quat(self.axis_outer, -theta_outer), axis)
         return angle_about(self.axis_inner, self.tool_zero, back)
 
-    def rotary_from_axis(self, axis: np.ndarray, seed_outer: float, seed_inner: float):
+    def rotary_from_axis(self, axis: np.ndarray, seed_outer: float, seed_inner: float, end_outer: float | None = None):
         """Outer and inner angles (n,), (n,) for tool axes (n, 3), following the branch rules of ``inverse``."""
         axis = np.asarray(axis, dtype=float)
         axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
@@ -268,9 +276,9 @@ class Kinematics(abc.ABC):
         near_pole = sin_pole < np.sin(self.pole_rad)
         valid = np.flatnonzero(~near_pole)
         seed = np.array([seed_outer, seed_inner])
-        th_o = np.empty(n)
-        th_i = np.empty(n)
-        branch = np.zeros(n, dtype=np.int8)
+        branch = np.full(n, -1, dtype=np.int8)
+        # anchors of the interpolation over pole samples: the seed stands before sample 0
+        idx, outer, inner = [np.array([-1])], [np.array([seed_outer])], [np.array([seed_inner])]
         if valid.size:
             c = cand[valid]                                            # (m, 2, 2)
             # continuous labels: swap the two solutions wherever that is closer to the previous sample
@@ -287,21 +295,23 @@ class Kinematics(abc.ABC):
             b = self._choose_branch(unwrapped, seed)
             chosen = unwrapped[:, b]
             branch[valid] = np.where(parity == 0, b, 1 - b)
-            # outer angle at pole samples: interpolated between neighbours (the seed stands before sample 0)
-            th_o = np.interp(np.arange(n), np.concatenate(([-1], valid)), np.concatenate(([seed_outer], chosen[:, 0])))
-            inner_ref = np.interp(np.arange(n), np.concatenate(([-1], valid)),
-                                  np.concatenate(([seed_inner], chosen[:, 1])))
-            th_i = inner_ref.copy()
+            idx.append(valid)
+            outer.append(chosen[:, 0])
+            inner.append(chosen[:, 1])
+        if end_outer is not None and near_pole[-1]:
+            idx.append(np.array([n - 1]))
+            outer.append(np.array([float(end_outer)]))
+            inner.append(inner[-1][-1:])
+        idx, outer, inner = np.concatenate(idx), np.concatenate(outer), np.concatenate(inner)
+        th_o = np.interp(np.arange(n), idx, outer)
+        inner_ref = np.interp(np.arange(n), idx, inner)
+        th_i = inner_ref.copy()
+        if valid.size:
             th_i[valid] = chosen[:, 1]
-        else:
-            th_o[:] = seed_outer
-            inner_ref = np.full(n, seed_inner)
-            th_i = inner_ref.copy()
         if near_pole.any():
             p = np.flatnonzero(near_pole)
             best = self.best_inner(axis[p], th_o[p])
             th_i[p] = inner_ref[p] + wrap_angle(best - inner_ref[p])
-            branch[p] = -1
         achieved = qrotate(self.orientation(th_o, th_i), self.tool_direction)
         err = vector_angle(achieved, axis)
         return th_o, th_i, InverseInfo(near_pole=near_pole, axis_error_rad=err, branch=branch)
