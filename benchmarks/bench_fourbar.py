@@ -149,9 +149,12 @@ def study() -> None:
                              for j, label in enumerate(labels))
             print(f"  {placement:12s} {text}")
         keys = key_positions(linkage, n)
-        by_rounds = "  ".join(f"R={rounds}: {deviation(linkage, constrained_subdivision(linkage, keys, w, rounds, min(cr, rounds)).z).max_pct:5.2f}/"
-                              f"{deviation(linkage, constrained_subdivision(linkage, keys, w, rounds, min(cr, rounds)).z, measure='nearest').max_pct:4.2f}"
-                              for rounds in (2, 3, 4, 5, 6))
+        parts = []
+        for rounds in (2, 3, 4, 5, 6):
+            z = constrained_subdivision(linkage, keys, w, rounds, min(cr, rounds)).z
+            parts.append(f"R={rounds}: {deviation(linkage, z).max_pct:5.2f}/"
+                         f"{deviation(linkage, z, measure='nearest').max_pct:4.2f}")
+        by_rounds = "  ".join(parts)
         print(f"  rounds (input-angle, phase 0), same Z3,Z4 / nearest: {by_rounds}")
 
     swapped = FourBar(200.0, 100.0, 300.0, 300.0)  # the 200 link (the rocker) as the input
@@ -172,7 +175,8 @@ def study() -> None:
             text.append(f"{placement}: same Z3,Z4 {deviation(linkage, z).max_pct:6.2f}  "
                         f"nearest {deviation(linkage, z, measure='nearest').max_pct:5.2f}")
         rng = ", ".join(f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]" for lo, hi in linkage.input_range())
-        print(f"  a1={lengths[0]} a2={lengths[1]} g={lengths[2]} h={lengths[3]} theta1 in {rng} deg: " + "   ".join(text))
+        print(f"  a1={lengths[0]} a2={lengths[1]} g={lengths[2]} h={lengths[3]} theta1 in {rng} deg: "
+              + "   ".join(text))
 
 
 if __name__ == "__main__":

@@ -82,7 +82,8 @@ def test_eq_6_9_is_the_product_eq_6_8_and_lies_on_both_manifolds_of_its_dyad():
     assert np.abs(DISSERTATION.constraint_residuals(y)[:, 1]).max() > 0.1
 
 
-@pytest.mark.parametrize("linkage", [DISSERTATION, NON_GRASHOF, FourBar(300, 300, 100, 250), FourBar(200, 300, 300, 100)])
+@pytest.mark.parametrize("linkage", [DISSERTATION, NON_GRASHOF, FourBar(300, 300, 100, 250),
+                                     FourBar(200, 300, 300, 100)])
 @pytest.mark.parametrize("branch", [1, -1])
 def test_exact_coupler_closes_the_loop(linkage, branch):
     lo, hi = linkage.input_range()[0]

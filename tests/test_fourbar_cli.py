@@ -46,7 +46,8 @@ def test_summary_json_and_csv(tmp_path):
     np.testing.assert_allclose([float(r["deviation_slice_pct"]) for r in rows], deviation(linkage, z).per_point,
                                rtol=1e-5, atol=1e-8)
     assert float(rows[0]["deviation_slice_pct"]) == 0.0 and rows[32]["round"] == "0"
-    np.testing.assert_allclose(np.hypot(float(rows[0]["input_pivot_x_mm"]) + 150, float(rows[0]["input_pivot_y_mm"])), 100)
+    first_pivot = (float(rows[0]["input_pivot_x_mm"]), float(rows[0]["input_pivot_y_mm"]))
+    assert np.hypot(first_pivot[0] + 150.0, first_pivot[1]) == pytest.approx(100.0)
 
 
 def test_timing_is_reported(tmp_path):

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..fileio import atomic_output
-from ..fourbar.linkage import FourBar, LinkageError
+from ..fourbar.linkage import FourBar
 from ..fourbar.planar import pq_scale, pq_to_pose
 from ..fourbar.subdivision import PLACEMENTS, constrained_subdivision, deviation, exact_curve, key_positions
 from ..fourbar.timing import compare_speed
@@ -212,7 +212,8 @@ def _write_plots(directory: Path, linkage: FourBar, keys, motion, report: dict) 
     ax3.set_xlabel(f"Z1/{chart} (mm)")
     ax3.set_ylabel(f"Z2/{chart} (mm)")
     ax3.set_zlabel(f"Z3/{chart}" if chart == "Z4" else f"Z3'/{chart}")
-    ax3.set_title(f"Planar quaternion curve projected to 3-D; max deviation {report['deviation_slice_pct']['max']:.2f} % "
+    ax3.set_title(f"Planar quaternion curve projected to 3-D; max deviation "
+                  f"{report['deviation_slice_pct']['max']:.2f} % "
                   f"(same Z3, Z4), {report['deviation_nearest_pct']['max']:.2f} % (nearest)\n{title}"
                   + (f"\n{chart_note}" if chart_note else ""), fontsize=9)
     ax3.legend(fontsize=7)

@@ -331,7 +331,8 @@ def _nearest_relative(linkage: FourBar, z: np.ndarray, reference: np.ndarray | N
     for _ in range(4):
         grid = np.clip(best_theta[:, None] + step[:, None] * offsets[None, :], best_lo[:, None], best_hi[:, None])
         cand = _exact_by_branch(linkage, grid, np.broadcast_to(best_branch[:, None], grid.shape))
-        dist = np.minimum(np.linalg.norm(cand - unit[:, None, :], axis=2), np.linalg.norm(cand + unit[:, None, :], axis=2))
+        dist = np.minimum(np.linalg.norm(cand - unit[:, None, :], axis=2),
+                          np.linalg.norm(cand + unit[:, None, :], axis=2))
         rel = dist / np.linalg.norm(cand, axis=2)
         pick = np.argmin(rel, axis=1)
         best_theta = grid[np.arange(len(grid)), pick]
