@@ -452,3 +452,30 @@ def test_impeller_keys_come_back_as_programmed():
     assert np.allclose(tip2, tip, atol=1e-9)
     assert np.max(info.axis_error_rad) < 1e-9          # at the pole (A = 0 exactly) any C is exact
     assert np.max(np.abs(np.diff(back[:, kin.rotary_index], axis=0))) < np.pi
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_joint_velocity_equals_finite_differences(name):
+    machine = load_machine(name)
+    kin = machine.kinematics
+    n = 2001
+    s = np.linspace(0.0, 1.0, n)
+    h = s[1] - s[0]
+    j = np.zeros((n, 5))
+    j[:, kin.linear_index] = np.stack((30 * np.sin(2 * s), 10 * s, 5 * np.cos(3 * s)), axis=-1)
+    j[:, kin.inner_joint] = np.radians(-40 + 30 * np.sin(2 * s))
+    j[:, kin.outer_joint] = np.radians(300 * s)
+    tip, q = kin.forward(j)
+    axis = kin.tool_axis(q)
+    rate = kin.joint_velocity(j, np.gradient(tip, h, axis=0), np.gradient(axis, h, axis=0))
+    fd = np.gradient(j, h, axis=0)
+    assert np.max(np.abs(rate - fd)[2:-2]) < 1e-3 * np.max(np.abs(fd))
+    # near the pole the outer (C) rate demanded by a given tool-axis speed grows like 1 / sin(angle to the pole)
+    jp = np.zeros((3, 5))
+    jp[:, kin.inner_joint] = np.radians([1.0, 0.1, 0.01])
+    _, qp = kin.forward(jp)
+    tp = kin.tool_axis(qp)
+    sideways = np.cross(kin.axis_outer, tp)
+    sideways /= np.linalg.norm(sideways, axis=-1, keepdims=True)
+    r = kin.joint_velocity(jp, np.zeros((3, 3)), sideways)[:, kin.outer_joint]
+    assert np.allclose(np.abs(r) * np.sin(np.radians([1.0, 0.1, 0.01])), 1.0, rtol=1e-6)
