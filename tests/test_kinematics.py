@@ -479,3 +479,17 @@ def test_joint_velocity_equals_finite_differences(name):
     sideways /= np.linalg.norm(sideways, axis=-1, keepdims=True)
     r = kin.joint_velocity(jp, np.zeros((3, 3)), sideways)[:, kin.outer_joint]
     assert np.allclose(np.abs(r) * np.sin(np.radians([1.0, 0.1, 0.01])), 1.0, rtol=1e-6)
+
+
+def test_inverse_input_errors_and_empty_batch():
+    kin = load_machine("xyzac-trt").kinematics
+    assert kin.inverse(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(5), end_joints=np.zeros(5)).shape == (0, 5)
+    assert kin.inverse(np.zeros(3), np.array([0, 0, 0, 1.0]), np.zeros(5)).shape == (5,)
+    with pytest.raises(KinematicsError, match="sample 1: .* is not a pose"):
+        kin.inverse(np.zeros((2, 3)), np.array([[0, 0, 0, 1.0], [0, 0, 0, 0]]), np.zeros(5))
+    with pytest.raises(KinematicsError, match="sample 0: .* is not a pose"):
+        kin.inverse(np.full((1, 3), np.nan), np.array([[0, 0, 0, 1.0]]), np.zeros(5))
+    with pytest.raises(KinematicsError, match="seed of 5"):
+        kin.inverse(np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]]), np.zeros(4))
+    with pytest.raises(KinematicsError, match="joint vectors of 5"):
+        kin.forward(np.zeros((3, 4)))

@@ -215,6 +215,12 @@ class Kinematics(abc.ABC):
             raise KinematicsError(f"inverse needs tips (n, 3) and quaternions (n, 4); got {tip_mm.shape}, {quat.shape}")
         if seed.shape != (self.n_joints,):
             raise KinematicsError(f"inverse needs a seed of {self.n_joints} joint values; got shape {seed.shape}")
+        norm2 = np.sum(quat * quat, axis=-1)
+        bad = np.flatnonzero(~(np.isfinite(norm2) & (norm2 > 1e-300)) | ~np.all(np.isfinite(tip_mm), axis=-1))
+        if bad.size:
+            i = int(bad[0])
+            raise KinematicsError(f"sample {i}: tip {tip_mm[i].tolist()} / orientation {quat[i].tolist()} is not a pose "
+                                  f"(zero or non-finite values)")
         axis = self.tool_axis(quat)
         end_outer = None
         if end_joints is not None:
@@ -272,6 +278,10 @@ class Kinematics(abc.ABC):
         axis = np.asarray(axis, dtype=float)
         axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
         n = axis.shape[0]
+        if n == 0:
+            empty = np.zeros(0)
+            return empty, empty.copy(), InverseInfo(near_pole=np.zeros(0, bool), axis_error_rad=empty.copy(),
+                                                    branch=np.zeros(0, np.int8))
         cand, sin_pole = self.axis_solutions(axis)
         near_pole = sin_pole < np.sin(self.pole_rad)
         valid = np.flatnonzero(~near_pole)
