@@ -58,11 +58,12 @@ def test_timing_is_reported(tmp_path):
 
 
 def test_non_grashof_is_open(tmp_path):
-    out = _run(["--a1", "250", "--a2", "400", "--keys", "8", "--placement", "arc-length", "--no-timing",
-                "--json", "-"])
-    assert "non-Grashof rocker-rocker" in out
-    assert "open curve (end points doubled): 225 positions" in out
-    report = json.loads(out[out.index("{"):])
+    result = CliRunner().invoke(fourbar, ["--a1", "250", "--a2", "400", "--keys", "8", "--placement",
+                                          "arc-length", "--no-timing", "--json", "-"], catch_exceptions=False)
+    assert result.exit_code == 0
+    assert "non-Grashof rocker-rocker" in result.stderr
+    assert "open curve (end points doubled): 225 positions" in result.stderr
+    report = json.loads(result.stdout)  # the summary went to stderr: stdout is pure JSON
     assert report["deviation_nearest_pct"]["max"] == pytest.approx(1.8719, rel=1e-3)
 
 

@@ -92,7 +92,8 @@ def fourbar(a1, a2, ground, coupler, n_keys, w, rounds, constrained_rounds, bran
         report["timing"] = {"positions": speed.positions, "subdivision_s": speed.subdivision_s,
                             "exact_s": speed.exact_s, "exact_over_subdivision": speed.ratio}
 
-    _print_summary(report)
+    # a data stream on stdout keeps stdout clean: the summary then goes to stderr
+    _print_summary(report, to_stderr="-" in (json_path, csv_path))
     if json_path is not None:
         with atomic_output(json_path) as f:
             json.dump(report, f, indent=2)
@@ -103,9 +104,11 @@ def fourbar(a1, a2, ground, coupler, n_keys, w, rounds, constrained_rounds, bran
         _write_plots(Path(plot_dir), linkage, keys, motion, report)
 
 
-def _print_summary(report: dict) -> None:
+def _print_summary(report: dict, to_stderr: bool = False) -> None:
     lk = report["linkage"]
-    echo = click.echo
+
+    def echo(text):
+        click.echo(text, err=to_stderr)
     echo(f"four-bar a1={lk['a1_mm']:g} a2={lk['a2_mm']:g} g={lk['g_mm']:g} h={lk['h_mm']:g} mm: "
          f"{report['classification']['description']}")
     ranges = ", ".join(f"[{lo:.3f}, {hi:.3f}]" for lo, hi in report["input_range_deg"])
