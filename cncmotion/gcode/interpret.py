@@ -36,14 +36,14 @@ class _Blocks:
         self.w = words
         self.filename = filename
         self.faults: list[GCodeError] = []
-        n = len(words)
-        new = np.ones(n, dtype=bool)
-        if n:
-            new[1:] = words.line[1:] != words.line[:-1]
-        self.start = np.flatnonzero(new)
-        self.blk = np.cumsum(new) - 1
-        self.n = len(self.start)
-        self.line = words.line[self.start].astype(np.int32) + 1 if n else np.empty(0, np.int32)
+        lines = np.flatnonzero(words.count > 0)
+        per_block = words.count[lines].astype(np.int64)
+        self.n = len(lines)
+        self.start = np.cumsum(per_block) - per_block
+        self.blk = np.repeat(np.arange(self.n, dtype=np.int32), per_block)
+        self.line = (lines + 1).astype(np.int32)
+        self._order = None
+        self._bounds = None
 
     def fail_word(self, k, what, expected=None):
         self.faults.append(self.error_at_word(k, what, expected))
@@ -58,26 +58,34 @@ class _Blocks:
             raise min(self.faults, key=lambda e: (e.line, e.col))
 
     def error_at_word(self, k, what, expected=None):
-        return GCodeError(self.filename, int(self.w.line[k]) + 1, int(self.w.col[k]), what, expected)
+        k = int(k)
+        return GCodeError(self.filename, int(self.line[self.blk[k]]), self.w.col(k), what, expected)
 
     def col_of(self, b, letters):
         """Column of the first word of block ``b`` whose letter is in ``letters`` (else the first word)."""
-        lo = self.start[b]
-        hi = self.start[b + 1] if b + 1 < self.n else len(self.w)
+        lo = int(self.start[b])
+        hi = int(self.start[b + 1]) if b + 1 < self.n else len(self.w)
         want = {ord(ch) - 65 for ch in letters}
         for k in range(lo, hi):
             if int(self.w.letter[k]) in want:
-                return int(self.w.col[k])
-        return int(self.w.col[lo])
+                return self.w.col(k)
+        return self.w.col(lo)
 
     def error(self, b, letters, what, expected=None):
         return GCodeError(self.filename, int(self.line[b]), self.col_of(b, letters), what, expected)
 
+    def words_of(self, letter):
+        """Indices (ascending) of the words with ``letter`` (one stable radix sort for all letters)."""
+        if self._order is None:
+            self._order = np.argsort(self.w.letter, kind="stable")
+            self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
+        return self._order[self._bounds[letter]:self._bounds[letter + 1]]
+
     def per_block(self, letter, fill=np.nan):
         """Value of ``letter`` in each block (``fill`` where absent); duplicates were refused before."""
         out = np.full(self.n, fill, dtype=np.float64)
-        m = self.w.letter == letter
-        out[self.blk[m]] = self.w.value[m]
+        k = self.words_of(letter)
+        out[self.blk[k]] = self.w.value[k]
         return out
 
 
@@ -94,26 +102,31 @@ def _modal(codes, initial):
     return np.where(idx >= 0, codes[np.maximum(idx, 0)], initial)
 
 
-def _check_unique(bl: _Blocks, key, counted, what_of):
-    """Refuse a block where two counted words share ``key`` (< 63).  ``what_of(k)`` names word k."""
-    if not len(bl.w):
+_BIT = (np.uint32(1) << np.arange(32, dtype=np.uint32)).astype(np.uint32)
+
+
+def _check_unique(bl: _Blocks, items, key, what_of):
+    """Refuse a block where two of the words ``items`` (sorted indices) share ``key`` (< 32, per item).
+    ``what_of(k0, k)`` describes the clash of words k0 and k."""
+    if not len(items):
         return
-    bits = np.where(counted, np.left_shift(np.int64(1), key.astype(np.int64)), 0)
-    total = np.add.reduceat(bits, bl.start)
-    union = np.bitwise_or.reduceat(bits, bl.start)
+    blk = bl.blk[items]
+    seg = np.flatnonzero(np.concatenate(([True], blk[1:] != blk[:-1])))
+    bits = _BIT[key]
+    total = np.add.reduceat(bits, seg)
+    union = np.bitwise_or.reduceat(bits, seg)
     bad = np.flatnonzero(total != union)
     if len(bad):
-        b = int(bad[0])
-        lo = bl.start[b]
-        hi = bl.start[b + 1] if b + 1 < bl.n else len(bl.w)
+        lo = seg[bad[0]]
+        hi = seg[bad[0] + 1] if bad[0] + 1 < len(seg) else len(items)
         seen = {}
-        for k in range(lo, hi):
-            if counted[k]:
-                kk = int(key[k])
-                if kk in seen:
-                    what, expected = what_of(seen[kk], k)
-                    bl.fail_word(k, what, expected)
-                seen[kk] = k
+        for j in range(lo, hi):
+            kk = int(key[j])
+            if kk in seen:
+                what, expected = what_of(int(items[seen[kk]]), int(items[j]))
+                bl.fail_word(int(items[j]), what, expected)
+                return
+            seen[kk] = j
 
 
 def _letter_name(bl, k):
@@ -130,38 +143,41 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     letter = words.letter
     # block delete switch on: drop the '/' lines
     if block_delete and len(block_delete_lines):
-        keep = ~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32))
-        words = Words(letter[keep], words.value[keep], words.line[keep], words.col[keep])
+        words = words.select(~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32)))
     # N: only first in the block, a non-negative integer; then dropped
     bl = _Blocks(words, filename)
-    is_n = words.letter == _N
-    if is_n.any():
-        first = np.zeros(len(words), dtype=bool)
-        first[bl.start] = True
-        bad = np.flatnonzero(is_n & ~first)
+    nk = bl.words_of(_N)
+    if len(nk):
+        bad = np.flatnonzero(nk != bl.start[bl.blk[nk]])
         if len(bad):
-            bl.fail_word(bad[0], "N word (line number) not at the start of the block",
-                                   "N only as the first word of a block")
-        v = words.value[is_n]
+            bl.fail_word(nk[bad[0]], "N word (line number) not at the start of the block",
+                         "N only as the first word of a block")
+        v = words.value[nk]
         bad = np.flatnonzero((v < 0) | (v != np.rint(v)))
         if len(bad):
-            bl.fail_word(np.flatnonzero(is_n)[bad[0]], f"N{v[bad[0]]:g} is not a whole number",
-                                   "N followed by digits")
+            bl.fail_word(nk[bad[0]], f"N{v[bad[0]]:g} is not a whole number", "N followed by digits")
         bl.check()
-        keep = ~is_n
-        words = Words(words.letter[keep], words.value[keep], words.line[keep], words.col[keep])
+        keep = np.ones(len(words), dtype=bool)
+        keep[nk] = False
+        words = words.select(keep)
         bl = _Blocks(words, filename)
     w = words
-    is_g = w.letter == _G
-    is_m = w.letter == _M
 
     # a letter twice in a block (G and M words are checked by modal group below)
-    _check_unique(bl, w.letter, ~(is_g | is_m), lambda k0, k: (
-        f"{_letter_name(bl, k)} word appears twice in the block (first at column {int(w.col[k0])})",
-        f"one {_letter_name(bl, k)} word per block"))
+    for lt in range(26):
+        if lt in (_G, _M):
+            continue
+        idx = bl.words_of(lt)
+        if len(idx) > 1:
+            b = bl.blk[idx]
+            dup = np.flatnonzero(b[1:] == b[:-1])
+            if len(dup):
+                k0, k = int(idx[dup[0]]), int(idx[dup[0] + 1])
+                bl.fail_word(k, f"{_letter_name(bl, k)} word appears twice in the block (first at column "
+                             f"{w.col(k0)})", f"one {_letter_name(bl, k)} word per block")
 
     # G codes: known, accepted, one per modal group
-    gk = np.flatnonzero(is_g)
+    gk = bl.words_of(_G)
     gv = w.value[gk]
     g10 = np.rint(gv * 10.0)
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
@@ -178,12 +194,12 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
     group_of_word = np.zeros(len(w), dtype=np.int64)
     group_of_word[gk] = g_group
-    _check_unique(bl, group_of_word, is_g, lambda k0, k: (
+    _check_unique(bl, gk, g_group.astype(np.int64), lambda k0, k: (
         f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
         f"{C.G_GROUP_NAMES[int(group_of_word[k])]}", "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
-    mk = np.flatnonzero(is_m)
+    mk = bl.words_of(_M)
     mv = w.value[mk]
     m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
     bad = np.flatnonzero(m_bad)
@@ -199,22 +215,20 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                          "a program without it")
         else:
             bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
-    group_of_word[:] = 0
     group_of_word[mk] = m_group
-    _check_unique(bl, group_of_word, is_m, lambda k0, k: (
+    _check_unique(bl, mk, m_group.astype(np.int64), lambda k0, k: (
         f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
         f"{C.M_GROUP_NAMES[int(group_of_word[k])]}", "at most one M code of each group per block"))
     bl.check()
 
     # the program ends at the first M2 / M30 (LinuxCNC reads no further)
-    ends = np.flatnonzero(is_m & np.isin(w.value, (2.0, 30.0)))
+    ends = mk[np.isin(mcode, (2, 30))]
     if len(ends):
         last_block = int(bl.blk[ends[0]])
         cut = bl.start[last_block + 1] if last_block + 1 < bl.n else len(w)
         if cut < len(w):
-            w = Words(w.letter[:cut], w.value[:cut], w.line[:cut], w.col[:cut])
+            w = w.select(np.arange(len(w)) < cut)
             bl = _Blocks(w, filename)
-            is_g, is_m = is_g[:cut], is_m[:cut]
             sel = gk < cut
             gk, g10, g_group = gk[sel], g10[sel], g_group[sel]
             sel = mk < cut
@@ -295,6 +309,7 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     if len(bad):
         bl.fail(int(bad[0]), "T", f"T{t[bad[0]]:g} is not a tool number", "T followed by a whole number >= 0")
 
+    bl.check()  # a bad F/S/T is reported before what it causes
     has_f = ~np.isnan(f)
     mode_word = gc[C.G_FEED_MODE] >= 0
     idx = _ffill_index(has_f | mode_word)

@@ -34,20 +34,6 @@ MAX_DIGITS = 15
 
 CHUNK_BYTES = 1 << 20
 
-# character classes of the fast path
-_NL, _LETTER, _DIGIT, _DOT, _SIGN, _BLANK, _OTHER = range(7)
-_CLASS = np.full(256, _OTHER, dtype=np.uint8)
-_CLASS[ord("\n")] = _NL
-for _c in b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz":
-    _CLASS[_c] = _LETTER
-for _c in b"0123456789":
-    _CLASS[_c] = _DIGIT
-_CLASS[ord(".")] = _DOT
-_CLASS[ord("+")] = _SIGN
-_CLASS[ord("-")] = _SIGN
-for _c in b" \t\r":
-    _CLASS[_c] = _BLANK
-_CLASS[ord("O")] = _CLASS[ord("o")] = _OTHER  # program names and o-words: slow path
 _POW10 = 10.0 ** np.arange(23)
 
 # letters that may start a word in a block; everything else is refused with a reason
@@ -61,9 +47,6 @@ _LETTER_HELP = {
     "L": "L words (G10, canned-cycle repeats) are not supported",
     "O": "an O word must start its line (a program name O1234 or O<name>)",
 }
-_VALID_LETTER = np.zeros(256, dtype=bool)
-for _c in WORD_LETTERS:
-    _VALID_LETTER[ord(_c)] = _VALID_LETTER[ord(_c.lower())] = True
 _EXPECTED_WORD = "a word letter A B C F G H I J K M N P Q R S T X Y Z, a comment or the end of the line"
 
 _SIEMENS = re.compile(
@@ -84,20 +67,60 @@ class LineFlags:
         self.percent: list[int] = []
 
 
+class Source:
+    """The program bytes and line table, kept to find columns when an error is reported."""
+
+    def __init__(self, filename, data, starts, ends):
+        self.filename = filename
+        self.data = data
+        self.starts = starts
+        self.ends = ends
+        self.slow_cols: dict = {}
+
+    def columns(self, line: int) -> list:
+        """1-based columns of the words of a 0-based line, by re-reading it strictly."""
+        if line in self.slow_cols:
+            return self.slow_cols[line]
+        words: list = []
+        _slow(self.data, self.starts, self.ends, line, self.filename, words, LineFlags())
+        return [w[3] for w in words]
+
+
 class Words:
-    """Columnar words in source order: ``letter`` (uint8, 0 = 'A'), ``value`` (float64), ``line``
-    (int32, 0-based), ``col`` (int32, 1-based character column of the letter)."""
+    """Columnar words in source order: ``letter`` (uint8, 0 = 'A'), ``value`` (float64), and
+    ``count`` (int32 per source line: how many words it holds).  ``line`` (0-based, per word) and
+    columns are derived on demand."""
 
-    __slots__ = ("letter", "value", "line", "col")
+    __slots__ = ("letter", "value", "count", "source", "_line")
 
-    def __init__(self, letter, value, line, col):
+    def __init__(self, letter, value, count, source):
         self.letter = letter
         self.value = value
-        self.line = line
-        self.col = col
+        self.count = count
+        self.source = source
+        self._line = None
 
     def __len__(self):
         return len(self.letter)
+
+    @property
+    def line(self):
+        if self._line is None:
+            self._line = np.repeat(np.arange(len(self.count), dtype=np.int32), self.count)
+        return self._line
+
+    def select(self, keep):
+        """Words where ``keep`` (bool per word) is True."""
+        count = np.bincount(self.line[keep], minlength=len(self.count)).astype(np.int32)
+        return Words(self.letter[keep], self.value[keep], count, self.source)
+
+    def col(self, k: int) -> int:
+        """1-based column of word ``k``."""
+        line = int(self.line[k])
+        first = int(np.searchsorted(self.line, line))
+        cols = self.source.columns(line)
+        j = k - first
+        return int(cols[j]) if j < len(cols) else 1
 
 
 def _error(filename, line, col, what, expected=None, text=None):
@@ -136,6 +159,12 @@ def _read_number(text, i, filename, lineno, letter, letter_col):
             digits += 1
         chars.append(text[i])
         i = skip(i + 1)
+    if digits == 0 and i < n and text[i] == "#":
+        raise _error(filename, lineno, i + 1, f"parameters ('#') are not supported (after {letter} at column "
+                     f"{letter_col})", "plain numbers after each word letter (expand parameters in the CAM post)")
+    if digits == 0 and i < n and text[i] == "[":
+        raise _error(filename, lineno, i + 1, f"expressions ('[ ]') are not supported (after {letter} at column "
+                     f"{letter_col})", "plain numbers after each word letter")
     if digits == 0:
         got = repr(text[i]) if i < n else "end of line"
         col = (i if i < n else n) + 1
@@ -286,81 +315,114 @@ def _line_table(buf):
     return starts, ends
 
 
-def _fast_chunk(buf, starts, ends, line0):
-    """Fast-path words of lines ``line0 ..`` whose bytes are ``buf[starts[0]:ends[-1]]`` (no special
-    lines inside: those were blanked).  Returns (letter, value, line, col, bad_line, long_words)."""
-    base = starts[0]
-    chunk = buf[base:ends[-1]]
-    cls = _CLASS[chunk]
-    keep = np.flatnonzero(cls != _BLANK)
-    c = cls[keep]
-    empty = np.empty(0, np.int64)
-    if len(c) == 0:
-        return (np.empty(0, np.uint8), np.empty(0), empty, empty, None, empty)
-    # faults: the position (in ``keep``) of every character that breaks the grammar
-    is_letter = c == _LETTER
-    num = (c == _DIGIT) | (c == _DOT)
-    prev = np.empty_like(c)
-    prev[0] = _NL
-    prev[1:] = c[:-1]
-    nxt = np.empty_like(c)
-    nxt[-1] = _NL
-    nxt[:-1] = c[1:]
-    fault = (c == _OTHER)
-    fault |= is_letter & ~_VALID_LETTER[chunk[keep]]
-    fault |= is_letter & ~((nxt == _DIGIT) | (nxt == _DOT) | (nxt == _SIGN))
-    fault |= (c == _SIGN) & ((prev != _LETTER) | ~((nxt == _DIGIT) | (nxt == _DOT)))
-    fault |= num & (prev == _NL)
-    wid = np.cumsum(is_letter) - 1  # word of each character (-1 before the first letter)
-    n_words = int(is_letter.sum())
-    digit = c == _DIGIT
-    dot = c == _DOT
-    dwid = wid[digit]
-    ndig = np.bincount(dwid, minlength=n_words)
-    ndot = np.bincount(wid[dot], minlength=n_words)
-    letter_k = np.flatnonzero(is_letter)
-    bad_word = (ndig == 0) | (ndot > 1)
-    if fault.any() or bad_word.any():
-        first = len(c)
-        if fault.any():
-            first = int(np.argmax(fault))
-        if bad_word.any():
-            first = min(first, int(letter_k[np.argmax(bad_word)]))
-        pos = base + keep[first]
-        bad_line = int(np.searchsorted(starts, pos, side="right") - 1) + line0
-        return None, None, None, None, bad_line, None
-    # values: integer of the digits (exact below 2**53) / 10**(digits after the point)
-    ddig = (chunk[keep[digit]] - 48).astype(np.float64)
-    first_digit = np.cumsum(ndig) - ndig
-    rank = np.arange(len(dwid)) - first_digit[dwid]
-    power = ndig[dwid] - 1 - rank
-    long_words = np.flatnonzero(ndig > MAX_DIGITS)
-    power = np.minimum(power, 22)
-    mant = np.bincount(dwid, weights=ddig * _POW10[power], minlength=n_words)
-    dot_k = np.full(n_words, len(c), dtype=np.int64)
-    dot_k[wid[dot]] = np.flatnonzero(dot)
-    after = np.flatnonzero(digit) > dot_k[dwid]
-    frac = np.bincount(dwid, weights=after, minlength=n_words).astype(np.int64)
+# --- fast path tables -------------------------------------------------------------------------------
+_FAST_LETTERS = "".join(sorted(WORD_LETTERS - {"O"}))  # O (program names, o-words) goes the slow way
+_FAST_CHARS = (_FAST_LETTERS + _FAST_LETTERS.lower() + "0123456789.+- \t\r\n").encode("ascii")
+_SPECIAL_LUT = bytes(0 if c in _FAST_CHARS else 1 for c in range(256))
+_UPPER = bytes.maketrans(b"abcdefghijklmnopqrstuvwxyz", b"ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+_DIGITS = b"0123456789"
+_LETTERS = bytes(range(65, 91))
+# validation classes: NL 0, letter 1, digit 2, dot 3, sign 4; a grammar fault is a bad adjacent pair
+_VCLASS = bytearray(b"\x07" * 256)
+_VCLASS[10] = 0
+for _c in range(65, 91):
+    _VCLASS[_c] = 1
+for _c in range(48, 58):
+    _VCLASS[_c] = 2
+_VCLASS[46] = 3
+_VCLASS[43] = _VCLASS[45] = 4
+_VCLASS = bytes(_VCLASS)
+_BAD_PAIRS = {(1, 0), (1, 1),            # letter without a number
+              (4, 4), (4, 1), (4, 0),    # sign without digits after it
+              (2, 4), (3, 4),            # sign inside a number
+              (0, 2), (0, 3), (0, 4)}    # number without a letter at the start of a line
+_GOOD_PAIRS = bytes(a * 8 + b for a in range(5) for b in range(5) if (a, b) not in _BAD_PAIRS)
+_GOOD_PAIR_LUT = np.zeros(64, dtype=bool)
+_GOOD_PAIR_LUT[list(_GOOD_PAIRS)] = True
+_U64 = np.uint64
+_M1, _M2, _M3 = _U64(0x0F0F0F0F0F0F0F0F), _U64(0x00FF00FF00FF00FF), _U64(0x0000FFFF0000FFFF)
+
+
+def _eight_digits(v):
+    """Integer value of 8 ASCII digits packed little-endian in a uint64 (zero bytes count as 0)."""
+    v = ((v & _M1) * _U64(2561)) >> _U64(8)
+    v = ((v & _M2) * _U64(6553601)) >> _U64(16)
+    return ((v & _M3) * _U64(42949672960001)) >> _U64(32)
+
+
+def _fast_chunk(t: bytes):
+    """Words of ``t``: upper-cased text of whole fast lines with blanks removed, ending in a newline.
+
+    Returns (letters uint8, values float64, words per line int32) or the offset in ``t`` of the first
+    grammar fault (an int)."""
+    k = np.frombuffer(b"\x00" + t.translate(_VCLASS), np.uint8)
+    pair = (k[:-1] << 3) | k[1:]
+    if pair.tobytes().translate(None, _GOOD_PAIRS):
+        return int(np.argmax(~_GOOD_PAIR_LUT[pair]))
+    no_digits = t.translate(None, _DIGITS)          # letters, signs, dots, newlines
+    two_dots = no_digits.find(b"..")
+    if two_dots >= 0:
+        return _offset_of_nth(t, b".", no_digits.count(b".", 0, two_dots + 1))
+    nd = np.frombuffer(no_digits + b"\n\n", np.uint8)
+    let_nd = np.flatnonzero(nd >= 65)
+    after = nd[let_nd + 1]
+    after2 = nd[let_nd + 2]
+    neg = after == 45
+    signed = neg | (after == 43)
+    has_dot = (after == 46) | (signed & (after2 == 46))
+    newlines = np.flatnonzero(nd == 10)[:-2]
+    counts = np.diff(np.searchsorted(let_nd, newlines), prepend=0).astype(np.int32)
+    # digits: 8 at a time from an unaligned little-endian uint64 view ending at each word's last digit
+    ld_bytes = t.translate(None, b".+-\n")          # letters and digits
+    ld = np.frombuffer(ld_bytes, np.uint8)
+    let = np.flatnonzero(ld >= 65)
+    last = np.empty(len(let), dtype=np.int64)
+    last[:-1] = let[1:] - 1
+    if len(let):
+        last[-1] = len(ld) - 1
+    n_dig = last - let
+    padded = b"00000000" + ld_bytes
+    window = np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
+    low = window[last + 1]
+    shift = (_U64(8) - np.minimum(n_dig, 8).astype(np.uint64)) * _U64(8)
+    mant = _eight_digits((low >> shift) << shift).astype(np.float64)
+    long = np.flatnonzero(n_dig > 8)
+    if len(long):
+        nd_long = n_dig[long]
+        high = window[last[long] + 1 - 8]
+        shift = (_U64(16) - np.minimum(nd_long, 16).astype(np.uint64)) * _U64(8)
+        mant[long] += _eight_digits((high >> shift) << shift).astype(np.float64) * 1e8
+    # digits after the point: from the text without signs and newlines
+    ldd = np.frombuffer(t.translate(None, b"+-\n"), np.uint8)
+    dots = np.flatnonzero(ldd == 46)
+    let_ldd = np.flatnonzero(ldd >= 65)
+    dotted = np.flatnonzero(has_dot)
+    nxt = np.empty(len(let_ldd) + 1, dtype=np.int64)
+    nxt[:-1] = let_ldd
+    nxt[-1] = len(ldd)
+    frac = np.zeros(len(let), dtype=np.int64)
+    frac[dotted] = nxt[dotted + 1] - dots - 1
     value = mant / _POW10[np.minimum(frac, 22)]
-    neg = chunk[keep[letter_k + 1]] == ord("-")
     value[neg] = -value[neg]
-    letter_pos = base + keep[letter_k]
-    letter = (chunk[keep[letter_k]] & 0xDF) - 65
-    line_local = np.searchsorted(starts, letter_pos, side="right") - 1
-    col = letter_pos - starts[line_local] + 1
-    if len(long_words):
-        # exactness beyond 15 digits: take strtod's answer for those few words
-        for w in long_words:
-            k = letter_k[w] + 1
-            end = letter_k[w + 1] if w + 1 < n_words else len(c)
-            while end > k and c[end - 1] == _NL:
-                end -= 1
-            text = bytes(chunk[keep[k:end]]).decode("ascii")
-            v = float(text)
-            if not math.isfinite(v):
-                return None, None, None, None, int(line_local[w]) + line0, None
-            value[w] = v
-    return letter.astype(np.uint8), value, line_local + line0, col, None, long_words
+    very_long = np.flatnonzero((n_dig > MAX_DIGITS) | (frac > 22))
+    for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
+        text = bytes(ldd[let_ldd[w] + 1:nxt[w + 1]]).decode("ascii")
+        value[w] = -float(text) if neg[w] else float(text)
+    if very_long.size and not np.isfinite(value[very_long]).all():
+        bad = very_long[~np.isfinite(value[very_long])][0]
+        return _offset_of_nth(t, None, int(bad))
+    return ld[let] - np.uint8(65), value, counts
+
+
+def _offset_of_nth(t, what, n):
+    """Offset in ``t`` of the n-th (1-based) ``what`` byte, or of the n-th (0-based) letter if None."""
+    if what is None:
+        letters = np.flatnonzero(np.frombuffer(t, np.uint8) >= 65)
+        return int(letters[n])
+    pos = -1
+    for _ in range(n):
+        pos = t.find(what, pos + 1)
+    return pos
 
 
 def lex(data: bytes, filename: str):
@@ -377,12 +439,12 @@ def lex(data: bytes, filename: str):
         k = int(too_long[0])
         raise GCodeError(filename, k + 1, MAX_LINE_BYTES + 1,
                          f"line is {int(lengths[k])} bytes long", f"at most {MAX_LINE_BYTES} bytes a line")
-    special_mask = _CLASS[buf] == _OTHER
-    special_pos = np.flatnonzero(special_mask)
-    del special_mask
-    special = np.unique(np.searchsorted(starts, special_pos, side="right") - 1) if len(special_pos) else \
-        np.empty(0, np.int64)
-    del special_pos
+    if data.translate(None, _FAST_CHARS):
+        special_pos = np.flatnonzero(np.frombuffer(data.translate(_SPECIAL_LUT), np.uint8))
+        special = np.unique(np.searchsorted(starts, special_pos, side="right") - 1)
+        del special_pos
+    else:
+        special = np.empty(0, np.int64)
     flags = LineFlags()
 
     # A program that opens with '%' ends at the next '%' line (LinuxCNC): find where to stop.
@@ -398,31 +460,43 @@ def lex(data: bytes, filename: str):
                                  "but has no closing '%' (the file may be truncated)",
                                  "a '%' line at the end of the program")
             end_line = int(pct[0])
-            n_lines_read = end_line + 1
-            special = special[special < n_lines_read]
-            starts, ends = starts[:n_lines_read], ends[:n_lines_read]
+            special = special[special <= end_line]
+            starts, ends = starts[:end_line + 1], ends[:end_line + 1]
     tape_marks = {opening, end_line}
+    n_read = len(starts)
 
     # fast path over chunks of whole lines, special lines blanked out
-    work = buf.copy() if len(special) else buf
-    for k in special:
-        work[starts[k]:ends[k]] = 32
-    parts = []
-    slow_words: list = []
+    if n_read == 0:
+        work = b""
+    else:
+        work = data[:ends[-1]]
+        if len(special):
+            work = bytearray(work)
+            for k in special:
+                work[starts[k]:ends[k]] = b" " * int(ends[k] - starts[k])
+            work = bytes(work)
+        work += b"\n"
+    letters, values, counts = [], [], []
     fast_bad = None
-    n_read = len(starts)
-    bounds = np.searchsorted(starts, np.arange(0, len(buf) + CHUNK_BYTES, CHUNK_BYTES))
-    bounds = np.unique(np.concatenate([bounds, [n_read]]))
-    bounds = bounds[bounds <= n_read]
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        if a == b:
-            continue
-        res = _fast_chunk(work, starts[a:b], ends[a:b], int(a))
-        if res[4] is not None:
-            fast_bad = res[4]
+    pos = 0
+    line0 = 0
+    size = len(work)
+    while pos < size:
+        nxt = work.find(b"\n", pos + CHUNK_BYTES)
+        nxt = size if nxt < 0 else nxt + 1
+        piece = work[pos:nxt]
+        res = _fast_chunk(piece.translate(_UPPER, b" \t\r"))
+        if isinstance(res, int):
+            compact = piece.translate(_UPPER, b" \t\r")
+            fast_bad = line0 + compact.count(b"\n", 0, res)
             break
-        parts.append(res[:4])
+        letters.append(res[0])
+        values.append(res[1])
+        counts.append(res[2])
+        line0 += len(res[2])
+        pos = nxt
     # slow path: special lines before the first fast fault, then the faulty line itself
+    slow_words: list = []
     for k in special:
         k = int(k)
         if fast_bad is not None and k > fast_bad:
@@ -435,7 +509,8 @@ def lex(data: bytes, filename: str):
     if fast_bad is not None:
         _slow(data, starts, ends, fast_bad, filename, [], flags)
         raise GCodeError(filename, fast_bad + 1, 1, "line cannot be read", _EXPECTED_WORD)  # pragma: no cover
-    return _merge(parts, slow_words), flags, n_lines, end_line
+    source = Source(filename, data, starts, ends)
+    return _merge(letters, values, counts, slow_words, n_read, source), flags, n_lines, end_line
 
 
 def _first_nonblank_line(buf, starts, ends):
@@ -462,25 +537,21 @@ def _slow(data, starts, ends, k, filename, words, flags):
     lex_line(text, k + 1, filename, words, flags, k)
 
 
-def _merge(parts, slow_words):
-    letters = [p[0] for p in parts]
-    values = [p[1] for p in parts]
-    lines = [p[2] for p in parts]
-    cols = [p[3] for p in parts]
+def _merge(letters, values, counts, slow_words, n_read, source):
+    letter = np.concatenate(letters) if letters else np.empty(0, np.uint8)
+    value = np.concatenate(values) if values else np.empty(0)
+    count = np.concatenate(counts) if counts else np.zeros(0, np.int32)
+    if len(count) < n_read:
+        count = np.concatenate([count, np.zeros(n_read - len(count), np.int32)])
+    count = count[:n_read]
     if slow_words:
-        sw = np.array([w[0] for w in slow_words], dtype=np.uint8)
-        letters.append(sw)
-        values.append(np.array([w[1] for w in slow_words], dtype=np.float64))
-        lines.append(np.array([w[2] for w in slow_words], dtype=np.int64))
-        cols.append(np.array([w[3] for w in slow_words], dtype=np.int64))
-    if not letters:
-        e = np.empty(0, np.int32)
-        return Words(np.empty(0, np.uint8), np.empty(0), e, e.copy())
-    letter = np.concatenate(letters)
-    value = np.concatenate(values)
-    line = np.concatenate(lines).astype(np.int32)
-    col = np.concatenate(cols).astype(np.int32)
-    if slow_words:
-        order = np.lexsort((col, line))
-        letter, value, line, col = letter[order], value[order], line[order], col[order]
-    return Words(letter, value, line, col)
+        sl = np.array([w[2] for w in slow_words], dtype=np.int64)
+        first = np.concatenate([[0], np.cumsum(count, dtype=np.int64)])
+        at = first[sl]
+        letter = np.insert(letter, at, np.array([w[0] for w in slow_words], dtype=np.uint8))
+        value = np.insert(value, at, np.array([w[1] for w in slow_words], dtype=np.float64))
+        np.add.at(count, sl, 1)
+        source.slow_cols = {}
+        for w in slow_words:
+            source.slow_cols.setdefault(w[2], []).append(w[3])
+    return Words(letter, value, count, source)
