@@ -493,3 +493,32 @@ def test_inverse_input_errors_and_empty_batch():
         kin.inverse(np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]]), np.zeros(4))
     with pytest.raises(KinematicsError, match="joint vectors of 5"):
         kin.forward(np.zeros((3, 4)))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_round_trip_at_edge_values(name):
+    """Angles exactly at limits, at 0, +-90, +-180 and whole turns, and exactly at the pole."""
+    machine = load_machine(name)
+    kin = machine.kinematics
+    lo, hi = machine.pos_min[kin.inner_joint], machine.pos_max[kin.inner_joint]
+    inner_vals = [v for v in (lo, hi, 0.0, np.pi / 2, -np.pi / 2, np.radians(1e-9)) if lo <= v <= hi]
+    outer_vals = [0.0, np.pi, -np.pi, np.pi / 2, 2 * np.pi, -4 * np.pi, np.radians(359.999999)]
+    rows = []
+    for a in inner_vals:
+        for c in outer_vals:
+            j = np.zeros(5)
+            j[kin.linear_index] = [12.5, -7.0, 3.25]
+            j[kin.inner_joint], j[kin.outer_joint] = a, c
+            rows.append(j)
+    joints = np.array(rows)
+    assert not machine.limit_violations(joints).any()
+    tip, quat = kin.forward(joints)
+    for i in range(len(joints)):
+        back, info = kin.inverse(tip[i], quat[i], joints[i], return_info=True)
+        if info.near_pole[0]:
+            # at the pole C is free: the seed's C is kept, the tool axis and tip are exact
+            assert np.isclose(back[kin.outer_joint], joints[i, kin.outer_joint])
+        assert np.allclose(back, joints[i], atol=1e-9), (i, back, joints[i])
+        tip2, q2 = kin.forward(back)
+        assert np.allclose(tip2, tip[i], atol=1e-9)
+        assert axis_angle_error(kin, quat[i], q2) < 1e-9

@@ -83,6 +83,8 @@ def load_machine(path_or_name) -> Machine:
     period_s, rapid_mm_s = _read_controller(top.section("controller"))
     interpolation = _read_interpolation(top.section("interpolation", {}))
     top.finish()
+    for arr in (spec.rotary, spec.pos_min, spec.pos_max, vmax, amax, jmax, rapid_vmax):
+        arr.setflags(write=False)       # shared by every stage: nobody edits a machine's limits in place
     return Machine(name=name, path=filename, description=description, joint_names=spec.names,
                    program_axes=spec.program_axes, rotary=spec.rotary, pos_min=spec.pos_min, pos_max=spec.pos_max,
                    vmax=vmax, amax=amax, jmax=jmax, rapid_vmax=rapid_vmax, period_s=period_s, rapid_mm_s=rapid_mm_s,
