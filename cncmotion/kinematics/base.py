@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import KinematicsError
-from ..geometry.quat import qfrom_axis_angle, qmul, qrotate
+from ..geometry.quat import qfrom_axis_angle, qrotate
 
 TWO_PI = 2.0 * np.pi
 
@@ -61,9 +61,6 @@ class JointSpec:
     rotary: np.ndarray
     pos_min: np.ndarray
     pos_max: np.ndarray
-
-    def index(self, name: str) -> int:
-        return self.names.index(name)
 
 
 @dataclass(frozen=True)
@@ -403,14 +400,3 @@ class Kinematics(abc.ABC):
                                   f"({' '.join(self.joint_names)}); got shape {joints.shape}")
         return joints
 
-    def describe(self) -> str:
-        """One line naming the type and the joints, for listings."""
-        return f"{self.type_name}: joints {' '.join(self.joint_names)}"
-
-
-def chain_quat(*factors: np.ndarray) -> np.ndarray:
-    """Hamilton product of the factors, left to right (each (..., 4), broadcast)."""
-    out = factors[0]
-    for f in factors[1:]:
-        out = qmul(out, f)
-    return out
