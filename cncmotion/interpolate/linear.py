@@ -76,8 +76,6 @@ def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
 class LinearPath(Path):
     """Blocks as straight lines and arcs in program axis space; see the module docstring."""
 
-    constant_speed_pieces = False
-
     def __init__(self, keys: KeyPoses):
         ex = keys.extra
         self.keys = keys
@@ -237,6 +235,12 @@ class LinearPath(Path):
         xyz = np.linalg.norm(d[:, :3], axis=1)
         rot = np.linalg.norm(d[:, 3:], axis=1)
         return np.where(np.asarray(measure).reshape(-1) == MEASURE_ROTARY, rot, xyz)
+
+    def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
+        """(nb,) mask of the blocks whose feed-measure speed is constant in u (straight lines) and that speed."""
+        line = ~self.is_arc
+        speed = np.where(np.asarray(measure) == MEASURE_ROTARY, self.rotary_length_deg, self.xyz_length)
+        return line, np.where(line, speed, 0.0)
 
     def measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
         """Per block: X Y Z path length (mm) and rotary motion length (deg), exact for lines and arcs."""

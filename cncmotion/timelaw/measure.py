@@ -118,15 +118,30 @@ class PathMeasure:
             del cols
         return (sigma, dsigma) if with_derivative else sigma
 
+    def constant_speed(self, piece) -> tuple[np.ndarray, np.ndarray]:
+        """Pieces whose speed is constant (straight lines of a linear path) and that speed (0 elsewhere)."""
+        piece = np.asarray(piece, dtype=np.int64)
+        if self.native and hasattr(self.path, "constant_speed_pieces"):
+            mask, speed = self.path.constant_speed_pieces(self.measure)
+            k = self._du_dw(piece)
+            return mask[piece], speed[piece] / k
+        return np.zeros(piece.shape, dtype=bool), np.zeros(piece.shape)
+
     def length(self, piece, u_a, u_b) -> np.ndarray:
-        """Measure length from u_a to u_b on the given pieces, Gauss-Legendre with GAUSS_NODES nodes."""
+        """Measure length from u_a to u_b on the given pieces: exact on straight pieces, else Gauss-Legendre
+        with GAUSS_NODES nodes."""
         piece = np.asarray(piece, dtype=np.int64)
         u_a = np.asarray(u_a, dtype=float)
         u_b = np.asarray(u_b, dtype=float)
-        half = 0.5 * (u_b - u_a)
-        nodes = (0.5 * (u_a + u_b))[:, None] + half[:, None] * _GX[None]
-        sig = self.speed(np.repeat(piece, GAUSS_NODES), nodes.reshape(-1)).reshape(nodes.shape)
-        return half * (sig @ _GW)
+        const, sig_c = self.constant_speed(piece)
+        out = sig_c * (u_b - u_a)
+        rows = np.flatnonzero(~const)
+        if rows.size:
+            half = 0.5 * (u_b[rows] - u_a[rows])
+            nodes = (0.5 * (u_a[rows] + u_b[rows]))[:, None] + half[:, None] * _GX[None]
+            sig = self.speed(np.repeat(piece[rows], GAUSS_NODES), nodes.reshape(-1)).reshape(nodes.shape)
+            out[rows] = half * (sig @ _GW)
+        return out
 
     def piece_lengths(self, panels: int = 4) -> np.ndarray:
         """Measure length of every piece (exact for linear paths, composite quadrature otherwise)."""
@@ -143,33 +158,44 @@ class PathMeasure:
         """u in [u_lo, u_hi] with length(piece, u_lo, u) = target (0 <= target <= length of the bracket).
 
         Newton's method on the exact arc length (the speed is its derivative), started from the linear
-        interpolate of the bracket and kept inside it by bisection; converges to machine precision.
+        interpolate of the bracket and kept inside it by bisection; converges to machine precision.  On a
+        straight piece the first Newton step is exact, and is taken in closed form.
         """
         piece = np.asarray(piece, dtype=np.int64)
         lo = np.asarray(u_lo, dtype=float).copy()
         hi = np.asarray(u_hi, dtype=float).copy()
         target = np.asarray(target, dtype=float)
-        total = self.length(piece, lo, hi)
-        frac = np.where(total > 0, np.clip(target / np.where(total > 0, total, 1.0), 0.0, 1.0), 0.0)
-        u = lo + frac * (hi - lo)
         base = lo.copy()
-        tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(total), 1e-300)
+        const, sig_c = self.constant_speed(piece)
+        u = np.empty(piece.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u_const = np.clip(lo + target / sig_c, lo, hi)
+        u[const] = np.where(sig_c[const] > 0, u_const[const], lo[const])
+        rows = np.flatnonzero(~const)
+        if not rows.size:
+            return u
+        total = self.length(piece[rows], lo[rows], hi[rows])
+        tr = target[rows]
+        frac = np.where(total > 0, np.clip(tr / np.where(total > 0, total, 1.0), 0.0, 1.0), 0.0)
+        ur = lo[rows] + frac * (hi[rows] - lo[rows])
+        lo_r, hi_r, base_r, pr = lo[rows], hi[rows], base[rows], piece[rows]
+        tol = 8.0 * np.finfo(float).eps * np.maximum(np.abs(total), 1e-300)
         active = np.flatnonzero((total > 0) & (frac > 0) & (frac < 1))
         for _ in range(NEWTON_MAX_ITER):
             if not active.size:
                 break
-            pa = piece[active]
-            f = self.length(pa, base[active], u[active]) - target[active]
-            done = np.abs(f) <= tol[active]
-            lo[active] = np.where(f < 0, u[active], lo[active])
-            hi[active] = np.where(f > 0, u[active], hi[active])
-            sig = self.speed(pa, u[active])
+            ua = ur[active]
+            f = self.length(pr[active], base_r[active], ua) - tr[active]
+            lo_r[active] = np.where(f < 0, ua, lo_r[active])
+            hi_r[active] = np.where(f > 0, ua, hi_r[active])
+            sig = self.speed(pr[active], ua)
             with np.errstate(divide="ignore", invalid="ignore"):
-                step = u[active] - f / sig
-            bad = ~np.isfinite(step) | (step <= lo[active]) | (step >= hi[active])
-            step = np.where(bad, 0.5 * (lo[active] + hi[active]), step)
-            moved = np.abs(step - u[active])
-            u[active] = np.where(done, u[active], step)
-            keep = ~done & (moved > 2 * np.finfo(float).eps * np.maximum(np.abs(u[active]), 1.0))
-            active = active[keep]
+                step = ua - f / sig
+            outside = ~np.isfinite(step) | (step < lo_r[active]) | (step > hi_r[active])
+            step = np.where(outside, 0.5 * (lo_r[active] + hi_r[active]), step)
+            small = np.abs(step - ua) <= 4.0 * np.finfo(float).eps * np.maximum(np.abs(ua), 1.0)
+            done = (np.abs(f) <= tol[active]) | small
+            ur[active] = np.where(np.abs(f) <= tol[active], ua, step)
+            active = active[~done]
+        u[rows] = ur
         return u
