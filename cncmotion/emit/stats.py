@@ -74,7 +74,8 @@ class JointStatsAccumulator:
         if not self._ready:
             self._setup(chunk.shape[1])
         if chunk.shape[1] != self._nj:
-            raise OutputError(f"chunk has {chunk.shape[1]} joints; expected {self._nj}")
+            named = f" ({len(self._names)} joint names)" if self._names is not None else ""
+            raise OutputError(f"joint values have {chunk.shape[1]} columns; expected {self._nj}{named}")
         if chunk.shape[0] == 0:
             return
         if not np.isfinite(chunk).all():
