@@ -64,7 +64,7 @@ def rs274_motions(calls):
             else:
                 vals = tuple(np.array(nums[:3]) * k) + tuple(nums[3:6])
                 kind = "T" if name == "STRAIGHT_TRAVERSE" else "F"
-            f = feed * (k if not inverse else 1.0)
+            f = feed * k  # under G93 rs274 prints F times the move length, in program units too
             out.append((kind, np.array(vals, dtype=float), f if kind != "T" else math.nan, inverse, inch))
     return out
 
