@@ -194,7 +194,8 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
     group_of_word = np.zeros(len(w), dtype=np.int64)
     group_of_word[gk] = g_group
-    _check_unique(bl, gk, g_group.astype(np.int64), lambda k0, k: (
+    known = g_group > 0  # unknown codes were refused above
+    _check_unique(bl, gk[known], g_group[known].astype(np.int64), lambda k0, k: (
         f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
         f"{C.G_GROUP_NAMES[int(group_of_word[k])]}", "at most one G code of each modal group per block"))
 
@@ -216,7 +217,8 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
     group_of_word[mk] = m_group
-    _check_unique(bl, mk, m_group.astype(np.int64), lambda k0, k: (
+    known = m_group > 0
+    _check_unique(bl, mk[known], m_group[known].astype(np.int64), lambda k0, k: (
         f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
         f"{C.M_GROUP_NAMES[int(group_of_word[k])]}", "at most one M code of each group per block"))
     bl.check()

@@ -381,6 +381,9 @@ def _fast_chunk(t: bytes):
     if len(let):
         last[-1] = len(ld) - 1
     n_dig = last - let
+    no_digit = np.flatnonzero(n_dig == 0)  # "X." or "X-." : a point but no digit
+    if len(no_digit):
+        return _offset_of_nth(t, None, int(no_digit[0]))
     padded = b"00000000" + ld_bytes
     window = np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
     low = window[last + 1]
@@ -487,8 +490,18 @@ def lex(data: bytes, filename: str):
         piece = work[pos:nxt]
         res = _fast_chunk(piece.translate(_UPPER, b" \t\r"))
         if isinstance(res, int):
+            # the strict path decides which line of this chunk is the first wrong one
             compact = piece.translate(_UPPER, b" \t\r")
             fast_bad = line0 + compact.count(b"\n", 0, res)
+            special_set = set(special.tolist())
+            for k in range(line0, line0 + piece.count(b"\n")):
+                if k in special_set:
+                    continue
+                try:
+                    _slow(data, starts, ends, k, filename, [], LineFlags())
+                except GCodeError:
+                    fast_bad = k
+                    break
             break
         letters.append(res[0])
         values.append(res[1])
