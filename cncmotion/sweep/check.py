@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import fourpoint
-from .cylinder import PoseFrames, SweptSurface, characteristic_at_heights
+from .cylinder import Feature, PoseFrames, SweptSurface, characteristic_at_heights
+from .motion import DiscreteMotion
 from .planes import line_velocity
 
 
@@ -120,18 +121,47 @@ def _polyline_segments(points: np.ndarray, strips: int) -> tuple[np.ndarray, np.
     return np.concatenate(a, axis=1), np.concatenate(b, axis=1)
 
 
-def envelope_check(surface: SweptSurface, n_phi: int = 1440, n_z: int = 37, n_lines: int = 40,
-                   n_line_samples: int = 720) -> CheckReport:
-    """Check ``surface`` against the envelope condition on a dense sampling of the cylinder (module docstring)."""
-    motion, cyl = surface.motion, surface.cylinder
-    frames = PoseFrames.of(motion.q)
+def envelope_check(surface: SweptSurface, n_phi: int = 720, n_z: int = 37, n_lines: int = 40,
+                   n_line_samples: int = 720, chunk: int = 256) -> CheckReport:
+    """Check ``surface`` against the envelope condition on a dense sampling of the cylinder (module docstring).
+
+    Positions are checked ``chunk`` at a time (bounded memory on long programs).
+    """
+    motion = surface.motion
     # the tangent of the subdivided (homogeneous) positions themselves: normalizing them first would change
     # the sequence Eq. 4.5 differentiates
     omega, _, dt, source = motion_velocity(motion.q, motion.rounds, motion.w)
+    rep = CheckReport(velocity_source=source)
+    acc: dict = {}
+    for a in range(0, motion.q.shape[0], chunk):
+        b = min(a + chunk, motion.q.shape[0])
+        sub_motion = DiscreteMotion(q=motion.q[a:b], d=motion.d[a:b], u=motion.u[a:b], rounds=motion.rounds,
+                                    w=motion.w, line=motion.line)
+        sub = SweptSurface(motion=sub_motion, cylinder=surface.cylinder, features={
+            name: Feature(f.name, f.points[a:b], f.valid[a:b], f.closed, f.strips)
+            for name, f in surface.features.items()})
+        _check_chunk(sub, omega[a:b], dt[a:b], acc, rep, n_phi, n_z, n_lines, n_line_samples)
+    for name, (dists, mism) in acc.items():
+        dist = np.concatenate(dists) if dists else np.zeros(0)
+        rep.max_distance[name] = float(np.max(dist)) if dist.size else 0.0
+        rep.mean_distance[name] = float(np.mean(dist)) if dist.size else 0.0
+        rep.n_points[name] = int(dist.size)
+        rep.mismatched_positions[name] = int(mism)
+    return rep
+
+
+def _check_chunk(surface: SweptSurface, omega, dt, acc: dict, rep: CheckReport, n_phi: int, n_z: int,
+                 n_lines: int, n_line_samples: int) -> None:
+    motion, cyl = surface.motion, surface.cylinder
+    frames = PoseFrames.of(motion.q)
     om_l, dt_l = _local_field(frames, omega, dt)
     m = motion.q.shape[0]
     r, height = cyl.radius, cyl.height
-    rep = CheckReport(velocity_source=source)
+
+    def _store(_rep, name, dist, check_has, surf_has):
+        dists, mism = acc.setdefault(name, ([], 0))
+        dists.append(dist)
+        acc[name] = (dists, mism + int(np.count_nonzero(check_has != surf_has)))
 
     def vel(p):  # p (m, ..., 3) local -> local velocity
         shape = (m,) + (1,) * (p.ndim - 2) + (3,)
@@ -232,11 +262,4 @@ def envelope_check(surface: SweptSurface, n_phi: int = 1440, n_z: int = 37, n_li
             dist[sel] = np.min(np.linalg.norm(p_w[sel][:, None, :] - pts[None], axis=-1), axis=1)
         _store(rep, name, dist, np.bincount(mi, minlength=m) > 0, feat.valid.any(axis=1))
         rep.resolution[name] = 2 * np.pi * r / n_edge
-    return rep
 
-
-def _store(rep: CheckReport, name: str, dist: np.ndarray, check_has: np.ndarray, surf_has: np.ndarray):
-    rep.max_distance[name] = float(np.max(dist)) if dist.size else 0.0
-    rep.mean_distance[name] = float(np.mean(dist)) if dist.size else 0.0
-    rep.n_points[name] = int(dist.size)
-    rep.mismatched_positions[name] = int(np.count_nonzero(check_has != surf_has))

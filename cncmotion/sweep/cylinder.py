@@ -321,7 +321,8 @@ def _label_branches(cx: np.ndarray, cphi: np.ndarray, m: int, n_z: int):
             if br == 0:
                 ref = np.where(good, phis[:, 0, zi], ref)
     # the same branch at consecutive positions: compare mean angles (circular)
-    mean = np.angle(np.nanmean(np.exp(1j * np.where(np.isfinite(phis), phis, np.nan)), axis=2))
+    unit = np.where(np.isfinite(phis), np.exp(1j * np.where(np.isfinite(phis), phis, 0.0)), 0.0)
+    mean = np.where(np.isfinite(phis).any(axis=2), np.angle(np.sum(unit, axis=2)), np.nan)
     for j in range(1, m):
         same = _circ(mean[j, 0], mean[j - 1, 0]) + _circ(mean[j, 1], mean[j - 1, 1])
         swap = _circ(mean[j, 0], mean[j - 1, 1]) + _circ(mean[j, 1], mean[j - 1, 0])
@@ -389,13 +390,55 @@ def characteristic_at_heights(motion: DiscreteMotion, cyl: Cylinder, z: np.ndarr
     """Wedge-product characteristic points (Eq. 2.42) of every position at local heights z (m, L).
 
     Returns candidates (m, L, 8, 3) world (NaN where none) and their normal angles (m, L, 8); in general
-    two per height.  Used by the envelope check to compare at its own heights.
+    two per height (on the two stationary rulings at positions where Eq. 2.42 degenerates,
+    ``stationary_rulings``).  Used by the envelope check to compare at its own heights.
     """
     q, d = _unit_lines(motion)
     frames = PoseFrames.of(q)
     h, k = plane_matrix(q), plane_matrix(q, d)
     coeffs = [characteristic_coefficients(h, k, cyl.radius, lower) for lower in (False, True)]
-    return _characteristic_candidates(frames, coeffs, cyl, np.asarray(z, dtype=float))
+    z = np.asarray(z, dtype=float)
+    cand, phi = _characteristic_candidates(frames, coeffs, cyl, z)
+    degenerate, r_pts, r_valid = stationary_rulings(frames, q, d, cyl, z)
+    if np.any(degenerate):  # the two stationary rulings, in the first two candidate slots
+        rp = np.moveaxis(np.where(r_valid[..., None], r_pts, np.nan), 1, 2)  # (m, L, 2, 3)
+        cand[degenerate] = np.nan
+        phi[degenerate] = np.nan
+        cand[degenerate, :, :2] = rp[degenerate]
+        loc = frames.to_local(rp.reshape(q.shape[0], -1, 3)).reshape(rp.shape)
+        phi[degenerate, :, :2] = np.mod(np.arctan2(loc[..., 1], loc[..., 0]), 2 * np.pi)[degenerate]
+    return cand, phi
+
+
+def stationary_rulings(frames: PoseFrames, q: np.ndarray, d: np.ndarray, cyl: Cylinder, z: np.ndarray,
+                       tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The degenerate case of Eq. 2.42: positions whose characteristic curve is two whole rulings.
+
+    In the cutter frame N . V = alpha(phi) + z beta(phi) with alpha = V0_x cos(phi) + V0_y sin(phi) (V0 the
+    velocity of the bottom centre) and beta = omega_y cos(phi) - omega_x sin(phi).  When the motion does not
+    tilt the axis (beta = 0: translation across the axis, rotation about a parallel axis; the everyday
+    three-axis case) each tangent plane is stationary along the ruling where alpha = 0, the moving plane's
+    ruling coincides with the cylinder's, and the wedge product of Eq. 2.42 vanishes there.  The
+    characteristic curve is then the two rulings alpha(phi) = 0, phi = atan2(V0_x, -V0_y) and phi + pi.
+
+    z: heights (m, L).  Returns (degenerate (m,) bool, points (m, 2, L, 3) world, valid (m, 2, L)); ``tol``
+    bounds H |omega_perp| relative to |V0_perp| + H |omega_perp|.
+    """
+    omega, _, dt = line_velocity(q, d)
+    om = np.einsum("mji,mj->mi", frames.rot, omega)
+    v0 = np.einsum("mji,mj->mi", frames.rot, dt)
+    tilt = cyl.height * np.hypot(om[:, 0], om[:, 1])
+    across = np.hypot(v0[:, 0], v0[:, 1])
+    degenerate = tilt <= tol * (across + tilt)
+    phi0 = np.arctan2(v0[:, 0], -v0[:, 1])
+    z = np.asarray(z, dtype=float)
+    phi = phi0[:, None] + np.array([0.0, np.pi])[None, :]
+    p = np.stack(np.broadcast_arrays(cyl.radius * np.cos(phi)[..., None], cyl.radius * np.sin(phi)[..., None],
+                                     z[:, None, :]), axis=-1)  # (m, 2, L, 3)
+    m = q.shape[0]
+    world = frames.to_world(p.reshape(m, -1, 3)).reshape(p.shape)
+    valid = np.broadcast_to((degenerate & (across > 0))[:, None, None], p.shape[:3])
+    return degenerate, world, valid
 
 
 def sweep_cylinder(motion: DiscreteMotion, cyl: Cylinder, n_z: int = 41, n_chord: int = 25,
@@ -409,6 +452,10 @@ def sweep_cylinder(motion: DiscreteMotion, cyl: Cylinder, n_z: int = 41, n_chord
     k = plane_matrix(q, d)
     surf = SweptSurface(motion=motion, cylinder=cyl)
     pts, valid, _ = face_characteristic(frames, h, k, cyl, n_z)
+    degenerate, r_pts, r_valid = stationary_rulings(frames, q, d, cyl,
+                                                    np.broadcast_to(np.linspace(0, cyl.height, n_z), (q.shape[0], n_z)))
+    pts = np.where(degenerate[:, None, None, None], r_pts, pts)
+    valid = np.where(degenerate[:, None, None], r_valid, valid)
     m = q.shape[0]
     surf.features["cylinder"] = Feature("cylinder", pts.reshape(m, -1, 3), valid.reshape(m, -1), closed=False,
                                         strips=2)
