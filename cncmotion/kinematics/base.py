@@ -41,6 +41,11 @@ TWO_PI = 2.0 * np.pi
 # the branch is then continuous with it, and no other branch may be taken at the first sample.
 CONTINUITY_RAD = 0.1
 
+# The two solutions of Eq. (1) are continuous functions of the tool axis wherever the discriminant r of
+# ``axis_solutions`` is positive, so their labels can only trade places between samples near r = 0 (the pole, or
+# the edge of the reachable cone).  Labels are compared between neighbouring samples only where r is below this.
+_SWAP_CHECK_R = 0.25
+
 # Tolerance on the reachability discriminant of Eq. (1): values this far below zero are rounding.
 _REACH_TOL = 1e-9
 
@@ -86,8 +91,9 @@ def vector_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(x: np.ndarray) -> np.ndarray:
-    """Angle difference mapped into [-pi, pi)."""
-    return (np.asarray(x, dtype=float) + np.pi) % TWO_PI - np.pi
+    """Angle difference mapped into [-pi, pi] (the nearest equivalent of x to 0)."""
+    x = np.asarray(x, dtype=float)
+    return x - TWO_PI * np.round(x / TWO_PI)
 
 
 def rotation_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -139,8 +145,17 @@ class Kinematics(abc.ABC):
         if abs(k) > 1.0 - 1e-9:
             raise KinematicsError("the two rotary axes are parallel: the tool axis cannot be oriented")
         self._k = k
-        self._w = np.cross(self.axis_outer, self.axis_inner)
+        w = np.cross(self.axis_outer, self.axis_inner)
+        self._wn = float(np.linalg.norm(w))
+        w_unit = w / self._wn
+        self._frame = np.stack((self.axis_outer, w_unit, np.cross(self.axis_outer, w_unit)))
         self._ve = float(self.axis_inner @ self.tool_zero)
+        # inner angle of an intersection point c (rotation of e into c about v): sin = c . (v x e),
+        # cos = c . (e - v (v . e)); with c = alpha u + beta v +- r (u x v) these are linear in alpha and r
+        v_x_e = np.cross(self.axis_inner, self.tool_zero)
+        e_perp = self.tool_zero - self._ve * self.axis_inner
+        self._inner_coeffs = (float(self.axis_outer @ v_x_e), float(w @ v_x_e),
+                              float(self.axis_outer @ e_perp), float(w @ e_perp))
         lim_lo = spec.pos_min[[self.outer_joint, self.inner_joint]]
         lim_hi = spec.pos_max[[self.outer_joint, self.inner_joint]]
         self._rot_lo, self._rot_hi = lim_lo, lim_hi
@@ -225,7 +240,8 @@ class Kinematics(abc.ABC):
             if end_joints.shape != (self.n_joints,):
                 raise KinematicsError(f"end_joints must hold {self.n_joints} joint values; got shape {end_joints.shape}")
             end_outer = end_joints[self.outer_joint]
-        th_o, th_i, info = self.rotary_from_axis(axis, seed[self.outer_joint], seed[self.inner_joint], end_outer)
+        th_o, th_i, info = self.rotary_from_axis(axis, seed[self.outer_joint], seed[self.inner_joint], end_outer,
+                                                 want_error=return_info)
         rotary = np.empty((tip_mm.shape[0], len(self.rotary_index)))
         pos = {j: i for i, j in enumerate(self.rotary_index)}
         rotary[:, pos[self.outer_joint]] = th_o
@@ -242,36 +258,49 @@ class Kinematics(abc.ABC):
 
         Raises ``KinematicsError`` naming the first sample whose tool axis this machine cannot reach.
         """
+        out, sin_pole, _ = self._solutions(axis)
+        return out, sin_pole
+
+    def _solutions(self, axis: np.ndarray):
+        """``axis_solutions`` and the discriminant r (n,) (the two solutions coincide where r = 0)."""
         t = np.asarray(axis, dtype=float)
         t = t / np.linalg.norm(t, axis=-1, keepdims=True)
-        u, v, e, k, w = self.axis_outer, self.axis_inner, self.tool_zero, self._k, self._w
-        ut = t @ u
+        # t in the orthonormal frame (u, w', x'), w' = u x v / |u x v|, x' = u x w'; then v = k u - |u x v| x'
+        ut, tw, tx = (t @ self._frame.T).T
+        k = self._k
         one_k2 = 1.0 - k * k
         alpha = (ut - k * self._ve) / one_k2
         beta = (self._ve - k * ut) / one_k2
-        r2 = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * k) / one_k2
+        # 1 - alpha^2 - beta^2 - 2 alpha beta k, with 1 = ut^2 + tw^2 + tx^2 so that no 1 - ut^2 cancels near the pole
+        sin2 = tw * tw + tx * tx
+        r2 = ((ut * ut - alpha * alpha - beta * beta - 2.0 * alpha * beta * k) + sin2) / one_k2
         bad = np.flatnonzero(~(r2 >= -_REACH_TOL))
         if bad.size:
             i = int(bad[0])
             raise KinematicsError(f"sample {i}: tool axis ({t[i, 0]:.6g}, {t[i, 1]:.6g}, {t[i, 2]:.6g}) cannot be "
                                   f"reached by the rotary axes of this machine")
         r = np.sqrt(np.maximum(r2, 0.0))
-        base = alpha[:, None] * u + beta[:, None] * v
+        # the two intersection points c = alpha u + beta v +- r (u x v) of the cones about u (through t) and
+        # about v (through e); every angle below is a dot product of c with fixed vectors or with t
+        # outer angle: rotation of c into t about u, from their components (w', x') across u:
+        # t -> (tw, tx), c -> |u x v| (+-r, -beta)
+        a1, a2, b1, b2 = self._inner_coeffs
         out = np.empty((t.shape[0], 2, 2))
         for s, sign in enumerate((1.0, -1.0)):
-            c = base + (sign * r)[:, None] * w
-            out[:, s, 1] = angle_about(v, e, c)
-            out[:, s, 0] = angle_about(u, c, t)
-        sin_pole = np.linalg.norm(np.cross(t, u), axis=-1)
-        return out, sin_pole
+            sr = sign * r
+            out[:, s, 1] = np.arctan2(alpha * a1 + sr * a2, alpha * b1 + sr * b2)
+            out[:, s, 0] = np.arctan2(beta * tw + sr * tx, sr * tw - beta * tx)
+        return out, np.sqrt(sin2), r
 
     def best_inner(self, axis: np.ndarray, theta_outer: np.ndarray) -> np.ndarray:
         """Inner angle (n,) bringing the tool axis closest to ``axis`` (n, 3) for given outer angles (n,)."""
         back = qrotate(rotation_quat(self.axis_outer, -theta_outer), axis)
         return angle_about(self.axis_inner, self.tool_zero, back)
 
-    def rotary_from_axis(self, axis: np.ndarray, seed_outer: float, seed_inner: float, end_outer: float | None = None):
-        """Outer and inner angles (n,), (n,) for tool axes (n, 3), following the branch rules of ``inverse``."""
+    def rotary_from_axis(self, axis: np.ndarray, seed_outer: float, seed_inner: float, end_outer: float | None = None,
+                         want_error: bool = True):
+        """Outer and inner angles (n,), (n,) and an ``InverseInfo`` for tool axes (n, 3), by the branch rules of
+        ``inverse``.  Without ``want_error`` the info's ``axis_error_rad`` is NaN outside the pole zone."""
         axis = np.asarray(axis, dtype=float)
         axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
         n = axis.shape[0]
@@ -279,7 +308,7 @@ class Kinematics(abc.ABC):
             empty = np.zeros(0)
             return empty, empty.copy(), InverseInfo(near_pole=np.zeros(0, bool), axis_error_rad=empty.copy(),
                                                     branch=np.zeros(0, np.int8))
-        cand, sin_pole = self.axis_solutions(axis)
+        cand, sin_pole, r = self._solutions(axis)
         near_pole = sin_pole < np.sin(self.pole_rad)
         valid = np.flatnonzero(~near_pole)
         seed = np.array([seed_outer, seed_inner])
@@ -289,9 +318,13 @@ class Kinematics(abc.ABC):
         if valid.size:
             c = cand[valid]                                            # (m, 2, 2)
             # continuous labels: swap the two solutions wherever that is closer to the previous sample
-            d = wrap_angle(c[1:, :, None, :] - c[:-1, None, :, :])    # (m-1, new, old, angle)
-            cost = np.sum(d * d, axis=-1)
-            swap = cost[:, 0, 1] + cost[:, 1, 0] < cost[:, 0, 0] + cost[:, 1, 1]
+            rv = r[valid]
+            check = np.flatnonzero(np.minimum(rv[1:], rv[:-1]) < _SWAP_CHECK_R)
+            swap = np.zeros(c.shape[0] - 1, dtype=bool)
+            if check.size:
+                d = wrap_angle(c[check + 1, :, None, :] - c[check, None, :, :])    # (., new, old, angle)
+                cost = np.sum(d * d, axis=-1)
+                swap[check] = cost[:, 0, 1] + cost[:, 1, 0] < cost[:, 0, 0] + cost[:, 1, 1]
             parity = np.concatenate(([0], np.cumsum(swap) % 2)).astype(int)
             rows = np.arange(c.shape[0])
             curves = np.stack((c[rows, parity], c[rows, 1 - parity]), axis=1)   # (m, branch, angle)
@@ -319,8 +352,11 @@ class Kinematics(abc.ABC):
             p = np.flatnonzero(near_pole)
             best = self.best_inner(axis[p], th_o[p])
             th_i[p] = inner_ref[p] + wrap_angle(best - inner_ref[p])
-        achieved = qrotate(self.orientation(th_o, th_i), self.tool_direction)
-        err = vector_angle(achieved, axis)
+        rows = np.arange(n) if want_error else np.flatnonzero(near_pole)
+        err = np.full(n, np.nan)
+        if rows.size:
+            achieved = qrotate(self.orientation(th_o[rows], th_i[rows]), self.tool_direction)
+            err[rows] = vector_angle(achieved, axis[rows])
         return th_o, th_i, InverseInfo(near_pole=near_pole, axis_error_rad=err, branch=branch)
 
     def _choose_branch(self, unwrapped: np.ndarray, seed: np.ndarray) -> int:
