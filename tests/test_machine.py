@@ -3,6 +3,7 @@ limits and rates, and the ``cncmotion machines`` command."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -244,3 +245,26 @@ def test_machines_command_lists_and_checks(tmp_path):
     assert f"{bad}: joints.a.vmax_deg_s: must be > 0 (got -5)" in r.stderr
     r = _run("check", "-q", str(MACHINES / "xyzac-trt.yaml"))
     assert r.returncode == 0 and r.stdout == ""
+
+
+def _keys(data, out):
+    if isinstance(data, dict):
+        for k, v in data.items():
+            out.add(k)
+            _keys(v, out)
+    elif isinstance(data, list):
+        for v in data:
+            _keys(v, out)
+    return out
+
+
+def test_readme_documents_every_key_the_shipped_machines_use():
+    readme = re.sub(r"```.*?```", "", (MACHINES / "README.md").read_text(), flags=re.S)
+    documented = set()
+    for cell in re.findall(r"`([^`]+)`", readme):
+        documented.update(re.findall(r"[a-z_0-9]+", cell))
+    for _, path in shipped_machines():
+        data = yaml.safe_load(path.read_text())
+        keys = _keys(data, set()) - set(data["joints"])       # joint names are the user's
+        missing = sorted(k for k in keys if k not in documented)
+        assert not missing, f"{path.name}: undocumented keys {missing}"
