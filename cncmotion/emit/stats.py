@@ -81,33 +81,34 @@ class JointStatsAccumulator:
         if not np.isfinite(chunk).all():
             k, j = np.argwhere(~np.isfinite(chunk))[0]
             raise OutputError(f"joint value {chunk[k, j]!r} at sample {self._count + k} is not finite")
-        self._pos_min = np.minimum(self._pos_min, chunk.min(axis=0))
-        self._pos_max = np.maximum(self._pos_max, chunk.max(axis=0))
-        ext = np.concatenate((self._carry, chunk))
-        first_global = self._count - self._carry.shape[0]     # global index of ext[0]
+        ext = np.concatenate((self._carry, chunk)).T.copy()   # (nj, samples): reductions run contiguous
+        self._pos_min = np.minimum(self._pos_min, ext.min(axis=1))
+        self._pos_max = np.maximum(self._pos_max, ext.max(axis=1))
+        first_global = self._count - self._carry.shape[0]     # global index of ext[:, 0]
         new_from = self._carry.shape[0]                        # ext index of the first new sample
+        rows = np.arange(self._nj)
         diff = ext
         for q, order in _ORDERS:
-            diff = np.diff(diff, axis=0)                       # diff[i] ends at ext index i + order
-            if diff.shape[0] == 0:
+            diff = np.diff(diff, axis=1)                       # diff[:, i] ends at ext index i + order
+            if diff.shape[1] == 0:
                 break
             # Differences ending at a new sample: ext index >= new_from, i.e. i >= new_from - order.
             start = max(0, new_from - order)
-            deriv = np.abs(diff[start:] / self.period_s ** order)
-            if deriv.shape[0] == 0:
+            deriv = np.abs(diff[:, start:] / self.period_s ** order)
+            if deriv.shape[1] == 0:
                 continue
-            local = np.argmax(deriv, axis=0)
-            peak = deriv[local, np.arange(self._nj)]
+            local = np.argmax(deriv, axis=1)
+            peak = deriv[rows, local]
             better = peak > self._max[q]
             self._max[q] = np.where(better, peak, self._max[q])
             self._argmax[q] = np.where(better, first_global + start + local + order, self._argmax[q])
             limit = self._limits[q]
             checked = np.isfinite(limit)
             if checked.any():
-                over = deriv > np.where(checked, limit * (1.0 + self.rtol), np.inf)
-                self._over[q] += over.sum(axis=0)
+                over = deriv > np.where(checked, limit * (1.0 + self.rtol), np.inf)[:, None]
+                self._over[q] += np.count_nonzero(over, axis=1)
         self._count += chunk.shape[0]
-        self._carry = ext[-3:].copy()
+        self._carry = ext[:, -3:].T.copy()
 
     def result(self) -> dict:
         """{joint name: {...}} with, for q in v, a, j: ``max_q`` (max |q|), ``argmax_q`` (sample index of
