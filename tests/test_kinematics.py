@@ -522,3 +522,52 @@ def test_round_trip_at_edge_values(name):
         tip2, q2 = kin.forward(back)
         assert np.allclose(tip2, tip[i], atol=1e-9)
         assert axis_angle_error(kin, quat[i], q2) < 1e-9
+
+
+def test_ac_head_closed_form():
+    """ISO A/C head: Q = Rz(C) Rx(A), tool axis (sin A sin C, -sin A cos C, cos A), tip 150 mm from the pivot."""
+    machine = load_machine("ac-head")
+    kin = machine.kinematics
+    rng = np.random.default_rng(RNG_SEED + 9)
+    j = random_joints(machine, 300, rng)
+    a, c = j[:, kin.inner_joint], j[:, kin.outer_joint]
+    axis = np.stack((np.sin(a) * np.sin(c), -np.sin(a) * np.cos(c), np.cos(a)), axis=-1)
+    tip, q = kin.forward(j)
+    assert np.allclose(kin.tool_axis(q), axis, atol=1e-14)
+    assert np.allclose(tip, j[:, kin.linear_index] - 150.0 * axis, atol=1e-12)
+    ref = (Rotation.from_rotvec(np.outer(c, [0, 0, 1])) * Rotation.from_rotvec(np.outer(a, [1, 0, 0]))).as_quat()
+    assert np.allclose(np.abs(np.sum(ref * q, axis=-1)), 1.0, atol=1e-12)
+
+
+def test_generic_head_type_is_linuxcnc_5axiskins(tmp_path):
+    """A ``type: head`` machine with C about Z carrying B about Y: LinuxCNC's 5axiskins forward map
+    (tip = joints - (pivot + tool) (sin B cos C, sin B sin C, cos B))."""
+    text = """
+joints:
+  x: {min_mm: -500, max_mm: 500, vmax_mm_s: 200, amax_mm_s2: 800, jmax_mm_s3: 8000}
+  y: {min_mm: -500, max_mm: 500, vmax_mm_s: 200, amax_mm_s2: 800, jmax_mm_s3: 8000}
+  z: {min_mm: -500, max_mm: 100, vmax_mm_s: 200, amax_mm_s2: 800, jmax_mm_s3: 8000}
+  b: {min_deg: -120, max_deg: 120, vmax_deg_s: 60, amax_deg_s2: 200, jmax_deg_s3: 2000}
+  c: {min_deg: -36000, max_deg: 36000, vmax_deg_s: 60, amax_deg_s2: 200, jmax_deg_s3: 2000}
+kinematics:
+  type: head
+  head_axes:
+    - {joint: c, direction: [0, 0, 1]}
+    - {joint: b, direction: [0, 1, 0]}
+  pivot_mm: 250
+  tool_length_mm: 12.5
+controller: {rapid_mm_s: 200}
+"""
+    path = tmp_path / "bc-head.yaml"
+    path.write_text(text)
+    machine = load_machine(path)
+    kin = machine.kinematics
+    rng = np.random.default_rng(RNG_SEED + 10)
+    j = random_joints(machine, 300, rng)
+    b, c = j[:, 3], j[:, 4]
+    reach = 250.0 + 12.5
+    expected = j[:, :3] - reach * np.stack((np.sin(b) * np.cos(c), np.sin(b) * np.sin(c), np.cos(b)), axis=-1)
+    tip, q = kin.forward(j)
+    assert np.allclose(tip, expected, atol=1e-12)
+    back = np.array([kin.inverse(tip[i], q[i], j[i] + 0.01) for i in range(len(j))])
+    assert np.allclose(back, j, atol=1e-9)

@@ -113,4 +113,4 @@ def build(cls, section, spec: JointSpec, kwargs: dict):
 
 def load_kinematics(section, spec: JointSpec) -> SpindleHead:
     """Build from the machine YAML's ``kinematics`` section (``type: head``: every axis stated)."""
-    return build(SpindleHead, section, spec, read_head(section, spec, "head"))
+    return build(SpindleHead, section, spec, read_head(section, spec, "head", default_tool=[0.0, 0.0, 1.0]))
