@@ -28,6 +28,7 @@ from .profile import bounds, erode, passes, sample_filtered
 TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
 PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization)
 CORNER_FRACTION = 0.25      # a corner may change a joint's velocity by this share of min(amax T, jmax T^2)
+CURVATURE_JERK_SHARE = 0.25  # share of jmax left to the path's curvature terms (J_sss v^3, jumps of J_ss)
 PASS_RATIO = 0.5            # a corner is passed when its speed is at least this share of the neighbours'
 DT_GRID_S = 0.004           # grid spacing in time at the programmed feed
 MIN_INTERVALS_CURVED = 8    # grid intervals per block where the joint map is curved
@@ -154,6 +155,36 @@ def _chains(grid: _Grid, blocks, machine):
     return rest, corner_x
 
 
+def _curvature_jerk_limit(grid: _Grid, machine, rest) -> np.ndarray:
+    """Limit on x from the jerk that the path's shape alone causes at speed: J_sss sdot^3 inside a block,
+    and the jump of J_ss x between two samples where blocks meet at speed (a C1 path's curvature jump)."""
+    G = grid.u.shape[0]
+    budget = CURVATURE_JERK_SHARE * machine.jmax * PLAN_MARGIN[2]
+    out = np.full(G, np.inf)
+    if G < 3:
+        return out
+    ds = np.diff(grid.s_block)
+    same = grid.block[1:] == grid.block[:-1]
+    span = np.zeros(G)
+    jsss = np.zeros_like(grid.jss)
+    inner = np.flatnonzero(same[:-1] & same[1:]) + 1
+    span[inner] = ds[inner - 1] + ds[inner]
+    ok = inner[span[inner] > 0]
+    jsss[ok] = (grid.jss[ok + 1] - grid.jss[ok - 1]) / span[ok][:, None]
+    with np.errstate(divide="ignore"):
+        out = np.min(np.where(np.abs(jsss) > 0, (budget / np.abs(jsss)) ** (2.0 / 3.0), np.inf), axis=1)
+    nb = grid.first.shape[0]
+    if nb > 1:
+        left, right = grid.last[:-1], grid.first[1:]
+        jump = np.abs(grid.jss[right] - grid.jss[left])
+        with np.errstate(divide="ignore"):
+            xj = np.min(np.where(jump > 0, budget * machine.period_s / jump, np.inf), axis=1)
+        xj = np.where(rest[1:], np.inf, xj)
+        out[left] = np.minimum(out[left], xj)
+        out[right] = np.minimum(out[right], xj)
+    return out
+
+
 def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> TimeLawResult:
     """Sample the whole program at the period within the machine's limits (module docstring)."""
     T = float(machine.period_s)
@@ -168,7 +199,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     chain_of_block = np.cumsum(rest) - 1
     n_chains = int(chain_of_block[-1]) + 1
     chain = chain_of_block[grid.block]
-    limit = grid.limit.copy()
+    limit = np.minimum(grid.limit, _curvature_jerk_limit(grid, machine, rest))
     junction = np.flatnonzero(~rest[1:]) + 1            # blocks entered at speed
     limit[grid.first[junction]] = np.minimum(limit[grid.first[junction]], corner_x[junction])
     limit[grid.last[junction - 1]] = np.minimum(limit[grid.last[junction - 1]], corner_x[junction])
@@ -196,7 +227,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     np.maximum.at(peak, chain, np.sqrt(x1)[:, None] * np.abs(grid.js))
     tj = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
     taps = np.maximum(2, np.ceil(tj / T - 1e-9)).astype(np.int64)
-    budget_chain = np.minimum(amax[None], jmax[None] * (taps * T)[:, None] / 2.0)
+    budget_chain = np.minimum(amax[None], (1.0 - CURVATURE_JERK_SHARE) * jmax[None] * (taps * T)[:, None] / 2.0)
 
     def plan(derate_now):
         budget = budget_chain[chain]
@@ -233,8 +264,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
                               f"{rounds - 1} re-plans); please report this program")
         bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
         if rounds <= REPLAN_LOCAL:
-            vpeak = np.sqrt(np.maximum.reduceat(x, chain_first))
-            window = 2.0 * (taps * T)[bad_chain] * vpeak[bad_chain] + 4.0 * T * vpeak[bad_chain] + 1e-9
+            v_here = _local_speed(values, counts, bad_s, bad_chain, T)
+            window = (1.5 * (taps * T)[bad_chain] + 4.0 * T) * v_here + 1e-9
             _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, window, start, end)
         else:
             mask = np.isin(chain, np.unique(bad_chain))
@@ -374,11 +405,23 @@ def _violations(ratio, feed_ratio, stream, owner, values, counts):
     chain_of_sample = np.repeat(np.arange(counts.shape[0]), counts)
     bad = np.flatnonzero(ratio > 1.0 + TOLERANCE)
     src = owner[bad]
-    factor_joint = 0.97 / np.cbrt(ratio[bad])
+    factor_joint = 0.97 / np.sqrt(ratio[bad])
     badf = np.flatnonzero(feed_ratio > 1.0 + TOLERANCE)
     src = np.concatenate((src, badf))
     factor = np.concatenate((factor_joint, 0.99 / feed_ratio[badf]))
     return chain_of_sample[src], values[src], factor
+
+
+def _local_speed(values, counts, bad_s, bad_chain, period_s):
+    """Largest measure rate (per second) of the samples within 50 periods of each violation, in its chain."""
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    rate = np.abs(np.diff(values, append=values[-1:])) / period_s
+    out = np.empty(bad_s.shape[0])
+    for i, (c, sv) in enumerate(zip(bad_chain.tolist(), bad_s.tolist())):
+        lo, hi = int(first[c]), int(first[c] + counts[c])
+        j = lo + int(np.searchsorted(values[lo:hi], sv))
+        out[i] = rate[max(lo, j - 50):min(hi, j + 50)].max(initial=0.0)
+    return out
 
 
 def _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, window, start, end):

@@ -1,0 +1,159 @@
+"""``cncmotion convert PROGRAM -m MACHINE -o OUT``: a part program -> a dense joint-reference stream.
+
+Parses the program, plans the motion (``cncmotion.pipeline.plan_motion``: run splitting, the chosen
+interpolator, the time law within the machine's limits, sampling at its period), checks the joint limits and
+writes the stream atomically (``cncmotion.emit.write_stream``); ``--report`` adds a JSON summary.  Nothing is
+written when anything fails.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import click
+
+from ..errors import CncMotionError
+from ..fileio import atomic_output
+from ..interpolate import INTERPOLATORS
+
+FORMATS = ("halstreamer", "csv", "npy", "npz")
+
+# CLI option -> (interpolator it belongs to, key of that interpolator's option dict)
+INTERPOLATOR_OPTIONS = {
+    "weight": ("biarc", "weight"),
+    "tangent": ("biarc", "tangent"),
+    "w": ("subdivision", "w"),
+}
+
+
+class Progress:
+    """A one-line progress display on stderr (only when stderr is a terminal and not --quiet)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self.last < 0.1 and done < total:
+            return
+        self.last = now
+        frac = done / total if total else 1.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{stage:<12} [{bar:<30}] {100 * frac:5.1f}%")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * 60 + "\r")
+            sys.stderr.flush()
+
+
+def interpolator_options(interpolator: str, given: dict) -> dict:
+    """The option dict for ``interpolator`` from the CLI values ``given`` (name -> value or None)."""
+    out = {}
+    for name, value in given.items():
+        if value is None:
+            continue
+        owner, key = INTERPOLATOR_OPTIONS[name]
+        if owner != interpolator:
+            raise click.UsageError(f"--{name} is an option of the {owner} interpolator; "
+                                   f"it cannot be used with --interpolator {interpolator}")
+        out[key] = value
+    return out
+
+
+def report_dict(traj, program_path: str, machine, fmt: str, output: str, options: dict, elapsed_s: float) -> dict:
+    """The --report JSON: samples, duration, per-joint max |v| |a| |j| and ratios to the limits, warnings."""
+    from ..emit.stats import joint_stats
+    scale = machine.output_scale
+    stats = joint_stats(traj.joints_out(), traj.period_s, machine.vmax * scale, machine.amax * scale,
+                        machine.jmax * scale, joint_names=machine.joint_names)
+    return {
+        "program": program_path,
+        "machine": machine.name,
+        "interpolator": traj.interpolator,
+        "options": options,
+        "format": fmt,
+        "output": output,
+        "period_s": traj.period_s,
+        "samples": traj.n_samples,
+        "duration_s": traj.duration_s,
+        "units": dict(zip(machine.joint_names, machine.output_units)),
+        "joints": stats,
+        "warnings": list(traj.warnings),
+        "time_law": traj.stats,
+        "elapsed_s": elapsed_s,
+    }
+
+
+@click.command("convert")
+@click.argument("program", type=click.Path(dir_okay=False))
+@click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
+@click.option("-i", "--interpolator", type=click.Choice(sorted(INTERPOLATORS)), default="linear", show_default=True,
+              help="How the programmed blocks are interpolated.")
+@click.option("-f", "--format", "fmt", type=click.Choice(FORMATS), default="halstreamer", show_default=True,
+              help="Output format.")
+@click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
+              help="Write a JSON summary (samples, duration, joint v/a/j maxima and ratios, warnings).")
+@click.option("--corner-deg", type=float, default=None,
+              help="Corner angle above which runs are split (default: the machine's interpolation.corner_deg).")
+@click.option("--weight", type=float, default=None, help="biarc: weight of every orientation arc (> 0).")
+@click.option("--tangent", type=str, default=None, help="biarc: tangent estimation (local | angular_velocity).")
+@click.option("--w", "w", type=float, default=None, help="subdivision: shape parameter, 0 < w < 1/8.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
+def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w, quiet):
+    """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
+    from ..emit import StreamMeta, write_stream
+    from ..gcode import parse_file
+    from ..machine import load_machine
+    from ..pipeline import plan_motion
+
+    options = interpolator_options(interpolator, {"weight": weight, "tangent": tangent, "w": w})
+    started = time.monotonic()
+    progress = Progress(enabled=not quiet and sys.stderr.isatty())
+    try:
+        machine = load_machine(machine_name)
+        prog = parse_file(program)
+        traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg)
+        meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,
+                          joint_names=machine.joint_names, units=machine.output_units,
+                          extra={"interpolator": interpolator, "options": options,
+                                 "duration_s": traj.duration_s})
+        total = traj.n_samples
+
+        def written(n):
+            progress("write", n, total)
+
+        write_stream(output, fmt, traj.t_s, traj.joints_out(), meta, progress=written)
+    finally:
+        progress.close()
+    if report_path:
+        rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
+        with atomic_output(report_path, "w") as f:
+            json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False, default=_json_default)
+            f.write("\n")
+    if not quiet:
+        for warning in traj.warnings:
+            click.echo(f"cncmotion: warning: {warning}", err=True)
+        click.echo(f"cncmotion: {traj.n_samples} samples, {traj.duration_s:.3f} s of motion at "
+                   f"{1000 * traj.period_s:g} ms ({interpolator})", err=True)
+
+
+def _json_default(obj):
+    import numpy as np
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+__all__ = ["convert", "report_dict", "interpolator_options", "CncMotionError"]
