@@ -258,7 +258,10 @@ def _hal_lock(busy_wait_s: float):
     if os.path.exists("/tmp/linuxcnc.lock"):
         raise HalBusyError("/tmp/linuxcnc.lock exists: a LinuxCNC session is running on this machine")
     path = os.path.join(tempfile.gettempdir(), LOCK_NAME)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:                      # open before create: O_CREAT on another user's file in /tmp can be refused
+        fd = os.open(path, os.O_RDONLY)                    # (flock works on a read-only descriptor)
+    except FileNotFoundError:
+        fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)
     try:
         deadline = time.monotonic() + busy_wait_s
         while True:

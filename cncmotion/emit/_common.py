@@ -9,8 +9,10 @@ a 10-digit rounding of a 1000 mm axis adds up to 5e-7 mm per sample, i.e. jerk n
 written with ``%r`` (Python's shortest exact repr, e.g. ``0.003``).
 
 Speed.  Rows are formatted a chunk at a time by one C-level ``%`` operation of a repeated row format on
-the flattened chunk, about 0.4-0.5 M lines/s of 5 joints on the project machine (np.savetxt is
-several times slower).
+the flattened chunk: 0.26-0.31 M lines/s of 5 joints on the project machine (2 cores under load;
+10 M lines, 950 MB, in 39 s; ``benchmarks/bench_emit.py``).  Two exact vectorized numpy formatters
+(long-double and double-double scaling to 17 digits, digits laid out in a fixed template and packed)
+were tried and were slower here than this path, so it stays the only one.
 """
 
 from __future__ import annotations
