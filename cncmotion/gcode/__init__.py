@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 from ..errors import GCodeError
 from .interpret import interpret
 from .lexer import MAX_LINE_BYTES, lex
@@ -19,8 +21,9 @@ from .program import AXES, TCP_CODES, Program
 
 __all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES"]
 
-MAX_FILE_BYTES = 1 << 31
-"""Largest program read (2 GiB); the reader holds the file and a few bytes of work per byte."""
+MAX_FILE_BYTES = 1 << 30
+"""Largest program read (1 GiB, about 17 M lines).  Peak memory is about 10 bytes per byte of program
+(the text, one work copy, per-word and per-block arrays); the Program kept is about 125 bytes a block."""
 
 _SIEMENS_SUFFIXES = (".mpf", ".spf")
 
@@ -45,7 +48,6 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
                              exc.expected) from None
         raise
     if flags.block_delete and not block_delete and program.n_blocks:
-        import numpy as np
         marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
         program.block_delete[:] = marked
     return program

@@ -77,7 +77,7 @@ class _Blocks:
     def words_of(self, letter):
         """Indices (ascending) of the words with ``letter`` (one stable radix sort for all letters)."""
         if self._order is None:
-            self._order = np.argsort(self.w.letter, kind="stable")
+            self._order = np.argsort(self.w.letter, kind="stable").astype(np.int32)
             self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
 
@@ -239,21 +239,38 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         return _build(bl, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names)
 
 
-def _group_codes(bl, gk, g10, g_group, group):
-    out = np.full(bl.n, -1, dtype=np.int64)
-    sel = g_group == group
-    out[bl.blk[gk[sel]]] = g10[sel]
-    return out
+class _GroupCodes(dict):
+    """Per-block code (ten times the G number, int16; -1 = none) of each modal group, built when first
+    asked for; groups absent from the program share one read-only array."""
+
+    def __init__(self, bl, gk, g10, g_group):
+        super().__init__()
+        self.args = (bl, gk, g10, g_group)
+        self.none = np.full(bl.n, -1, dtype=np.int16)
+        self.none.flags.writeable = False
+
+    def __missing__(self, group):
+        bl, gk, g10, g_group = self.args
+        sel = np.flatnonzero(g_group == group)
+        if len(sel) == 0:
+            out = self.none
+        else:
+            out = np.full(bl.n, -1, dtype=np.int16)
+            out[bl.blk[gk[sel]]] = g10[sel]
+        self[group] = out
+        return out
 
 
 def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names) -> Program:
     w = bl.w
     n = bl.n
-    gc = {g: _group_codes(bl, gk, g10, g_group, g) for g in C.G_GROUP_NAMES}
-    present = set(np.unique(w.letter).tolist())
+    gc = _GroupCodes(bl, gk, g10, g_group)
+    present = set(np.flatnonzero(np.bincount(w.letter, minlength=26)).tolist())
+    absent = np.full(n, np.nan)
+    absent.flags.writeable = False
 
     def col(ch):
-        return bl.per_block(_L[ch]) if _L[ch] in present else np.full(n, np.nan)
+        return bl.per_block(_L[ch]) if _L[ch] in present else absent
 
     units = _modal(gc[C.G_UNITS], 210) // 10
     scale = np.where(units == 20, MM_PER_INCH, 1.0)
@@ -264,7 +281,11 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
 
     # motion
     explicit = gc[C.G_MOTION]
-    axis_vals = np.stack([col(ch) for ch in _AXIS_LETTERS], axis=1) if n else np.empty((0, 6))
+    axis_vals = np.full((n, 6), np.nan)
+    for a, ch in enumerate(_AXIS_LETTERS):
+        if _L[ch] in present:
+            k = bl.words_of(_L[ch])
+            axis_vals[bl.blk[k], a] = w.value[k]
     has_axis = ~np.all(np.isnan(axis_vals), axis=1)
     modal_motion = _modal(explicit, 800)
     motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
@@ -331,9 +352,9 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
         bl.fail(b, "G" + _AXIS_LETTERS, what, "an F word > 0 before or in this block")
 
     # end points
-    vals_mm = axis_vals.copy()
-    vals_mm[:, :3] *= scale[:, None]
-    end = _resolve_ends(vals_mm, distance == 910)
+    if (units == 20).any():
+        axis_vals[:, :3] *= scale[:, None]  # in place: the words' values are no longer needed
+    end = _resolve_ends(axis_vals, distance == 910)
 
     # arcs
     arc_center = np.full((n, 3), np.nan)
@@ -395,7 +416,11 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     bl.check()
     axes_used = tuple(ax for ax, ch in zip(AXES, _AXIS_LETTERS) if _L[ch] in present)
     block_delete = np.zeros(n, dtype=bool)
-    extra = {"tcp_h": vals["H"], "path_q": vals["Q"] * scale}
+    extra = {}
+    if _L["H"] in present:
+        extra["tcp_h"] = vals["H"]
+    if _L["Q"] in present:
+        extra["path_q"] = vals["Q"] * scale
     return Program(
         filename=bl.filename, line=bl.line, motion=motion, end=end, feed=feed, feed_mode=feed_mode,
         plane=plane, arc_center=arc_center, arc_turns=arc_turns, dwell_s=dwell_s, stop=stop,
@@ -406,28 +431,27 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
 
 
 def _resolve_ends(vals, incremental):
-    """Absolute end points: carry each axis forward from 0; G91 words add to the previous value
-    (sequentially, as the interpreter does, so sums round the same way)."""
+    """Absolute end points: carry each axis forward from 0 (all axes at once); G91 words add to the
+    previous value, sequentially as the interpreter does, so sums round the same way."""
     n = len(vals)
-    end = np.empty_like(vals)
-    for a in range(vals.shape[1]):
-        v = vals[:, a]
-        given = ~np.isnan(v)
-        inc = given & incremental
-        if inc.any():
-            rows = np.flatnonzero(given)
-            vv = v[rows].tolist()
-            ii = inc[rows].tolist()
+    given = ~np.isnan(vals)
+    inc = given & incremental[:, None]
+    if inc.any():
+        vals = vals.copy()
+        for a in np.flatnonzero(inc.any(axis=0)):
+            rows = np.flatnonzero(given[:, a])
+            vv = vals[rows, a].tolist()
+            ii = inc[rows, a].tolist()
             cur = 0.0
             out = np.empty(len(rows))
             for j in range(len(rows)):
                 cur = cur + vv[j] if ii[j] else vv[j]
                 out[j] = cur
-            v = np.full(n, np.nan)
-            v[rows] = out
-            given = ~np.isnan(v)
-        idx = _ffill_index(given)
-        end[:, a] = np.where(idx >= 0, v[np.maximum(idx, 0)], 0.0)
+            vals[rows, a] = out
+    idx = np.where(given, np.arange(n)[:, None], -1)
+    np.maximum.accumulate(idx, axis=0, out=idx)
+    end = np.take_along_axis(vals, np.maximum(idx, 0), axis=0)
+    end[idx < 0] = 0.0
     return end
 
 

@@ -442,10 +442,11 @@ def lex(data: bytes, filename: str):
         k = int(too_long[0])
         raise GCodeError(filename, k + 1, MAX_LINE_BYTES + 1,
                          f"line is {int(lengths[k])} bytes long", f"at most {MAX_LINE_BYTES} bytes a line")
-    if data.translate(None, _FAST_CHARS):
-        special_pos = np.flatnonzero(np.frombuffer(data.translate(_SPECIAL_LUT), np.uint8))
-        special = np.unique(np.searchsorted(starts, special_pos, side="right") - 1)
-        del special_pos
+    if n_lines and data.translate(None, _FAST_CHARS):
+        # lines holding any character the fast path does not read (one byte of work per byte)
+        marks = np.frombuffer(data.translate(_SPECIAL_LUT), np.uint8)
+        special = np.flatnonzero(np.maximum.reduceat(marks, starts))
+        del marks
     else:
         special = np.empty(0, np.int64)
     flags = LineFlags()
@@ -471,13 +472,12 @@ def lex(data: bytes, filename: str):
     # fast path over chunks of whole lines, special lines blanked out
     if n_read == 0:
         work = b""
+    elif not len(special) and ends[-1] == len(data) - 1:
+        work = data  # ends with its newline: read in place
     else:
-        work = data[:ends[-1]]
-        if len(special):
-            work = bytearray(work)
-            for k in special:
-                work[starts[k]:ends[k]] = b" " * int(ends[k] - starts[k])
-            work = bytes(work)
+        work = bytearray(memoryview(data)[:ends[-1]])  # the one copy: special lines blanked
+        for k in special:
+            work[starts[k]:ends[k]] = b" " * int(ends[k] - starts[k])
         work += b"\n"
     letters, values, counts = [], [], []
     fast_bad = None

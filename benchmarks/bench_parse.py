@@ -1,0 +1,133 @@
+"""Parse throughput and peak memory of cncmotion's G-code reader beside LinuxCNC's ``rs274 -g``.
+
+    python benchmarks/bench_parse.py [--lines 1000000] [--repeat 3] [--keep DIR]
+
+Writes a 5-axis program (X Y Z A C on every G1, spaces between letter and value, G93 inverse time and
+G94 sections, a comment every 50 lines, C unwrapped past 360: the shape of a CAM post such as
+LinuxCNC's impeller demo) into a temporary directory, then runs each reader in a fresh child process
+and prints lines/s (wall and CPU time) and the child's peak resident memory (ru_maxrss).  ``rs274``'s
+output goes to /dev/null.  Figures, not assertions: the machine may be shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+import numpy as np
+
+
+def write_program(path, n_lines, seed=1):
+    rng = np.random.default_rng(seed)
+    n = (n_lines - 8) * 50 // 51  # G1 lines; one comment line every 50 of them
+    t = np.linspace(0, 400 * np.pi, n)
+    x = 30 * np.cos(t) + rng.normal(0, 0.01, n)
+    y = 30 * np.sin(t) + rng.normal(0, 0.01, n)
+    z = np.linspace(40, -2, n)
+    a = -45 + 30 * np.sin(t / 7)
+    c = np.degrees(t) * 0.25
+    feed = rng.integers(100, 400, n)
+    with open(path, "w") as f:
+        f.write("(cncmotion parse benchmark)\nG21 G90 G17 G40 G49 G54\n(no M428: rs274 has no remaps here)\nS600 M3\nG93\n")
+        f.write(f"G0 X{x[0]:8.3f} Y{y[0]:8.3f} Z{z[0]:8.3f} A{a[0]:8.3f} C{c[0]:8.3f}\n")
+        chunk = 100_000
+        for lo in range(1, n, chunk):
+            hi = min(n, lo + chunk)
+            rows = []
+            for k in range(lo, hi):
+                if k % 50 == 0:
+                    rows.append(f"( pass {k} )")
+                rows.append(f"G1 X{x[k]:8.3f} Y{y[k]:8.3f} Z{z[k]:8.3f} A{a[k]:8.3f} C{c[k]:9.3f} F{feed[k]}")
+            f.write("\n".join(rows) + "\n")
+        f.write("M5\n(end)\nM30\n")
+    with open(path, "rb") as f:
+        return sum(1 for _ in f)
+
+
+CHILD = textwrap.dedent("""
+    import json, resource, sys, time
+    import cncmotion.gcode as g
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0, c0 = time.perf_counter(), time.process_time()
+    prog = g.parse_file(sys.argv[1])
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(json.dumps({"wall": wall, "cpu": cpu, "blocks": prog.n_blocks,
+                      "rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "rss_import_kb": before}))
+""")
+
+CHILD_TRACEMALLOC = textwrap.dedent("""
+    import json, sys, tracemalloc
+    import cncmotion.gcode as g
+    tracemalloc.start()
+    prog = g.parse_file(sys.argv[1])
+    current, peak = tracemalloc.get_traced_memory()
+    print(json.dumps({"peak": peak, "kept": current}))
+""")
+
+RS274_CHILD = textwrap.dedent("""
+    import json, resource, subprocess, sys, time
+    t0 = time.perf_counter()
+    with open("/dev/null", "w") as out:
+        rc = subprocess.run([sys.argv[1], "-g", sys.argv[2]], stdin=subprocess.DEVNULL, stdout=out,
+                            stderr=subprocess.STDOUT).returncode
+    wall = time.perf_counter() - t0
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(json.dumps({"wall": wall, "cpu": ru.ru_utime + ru.ru_stime, "rss_kb": ru.ru_maxrss, "rc": rc}))
+""")
+
+
+def run_child(code, *args):
+    env = dict(os.environ)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--lines", type=int, default=1_000_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--keep", help="write the program here instead of a temporary directory")
+    args = ap.parse_args()
+    tmp = args.keep or tempfile.mkdtemp(prefix="cncmotion-bench-")
+    path = os.path.join(tmp, "bench-5axis.ngc")
+    t0 = time.perf_counter()
+    n_lines = write_program(path, args.lines)
+    size = os.path.getsize(path)
+    print(f"program: {path}: {n_lines} lines, {size / 1e6:.1f} MB (written in {time.perf_counter() - t0:.1f} s)")
+    print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
+
+    runs = [run_child(CHILD, path) for _ in range(args.repeat)]
+    best = min(runs, key=lambda r: r["wall"])
+    best_cpu = min(r["cpu"] for r in runs)
+    mem = run_child(CHILD_TRACEMALLOC, path)
+    print(f"cncmotion.gcode.parse_file: {best['blocks']} blocks; best of {args.repeat}: "
+          f"{n_lines / best['wall'] / 1e6:.2f} M lines/s wall ({best['wall']:.2f} s), "
+          f"{n_lines / best_cpu / 1e6:.2f} M lines/s CPU ({best_cpu:.2f} s)")
+    print(f"  peak RSS {best['rss_kb'] / 1024:.0f} MiB (Python + numpy after import: "
+          f"{best['rss_import_kb'] / 1024:.0f} MiB); tracemalloc peak {mem['peak'] / 2**20:.0f} MiB, "
+          f"Program kept {mem['kept'] / 2**20:.0f} MiB = {mem['kept'] / best['blocks']:.0f} bytes/block")
+
+    rs274 = shutil.which("rs274")
+    if rs274 is None:
+        print("rs274: not installed (Debian package linuxcnc-uspace); skipped")
+    else:
+        r = run_child(RS274_CHILD, rs274, path)
+        status = "" if r["rc"] == 0 else f" (exit status {r['rc']})"
+        print(f"LinuxCNC rs274 -g{status}: {n_lines / r['wall'] / 1e6:.2f} M lines/s wall ({r['wall']:.2f} s), "
+              f"{n_lines / r['cpu'] / 1e6:.2f} M lines/s CPU ({r['cpu']:.2f} s); peak RSS {r['rss_kb'] / 1024:.0f} MiB")
+    print(f"machine: load average {os.getloadavg()[0]:.2f} at the end")
+    if not args.keep:
+        shutil.rmtree(tmp)
+
+
+if __name__ == "__main__":
+    main()
