@@ -191,6 +191,9 @@ class LinearPath(Path):
                 v2 = 2.0 * dr * d * cos - r * d * d * sin
             out[arc, self.arc_i1[b]] = v1
             out[arc, self.arc_i2[b]] = v2
+        if order == 0:
+            # the programmed points themselves at the block ends, not their rounded reconstructions
+            out = np.where((w == 1.0)[:, None], self.points[piece + 1], np.where((w == 0.0)[:, None], start, out))
         return out
 
     # -- program axes -> joints ----------------------------------------------------------------------

@@ -26,7 +26,8 @@ from .measure import PathMeasure
 from .profile import bounds, erode, passes, sample_filtered
 
 TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
-PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization)
+PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization); the feed F
+                                    # itself is planned exactly (the sampler meets it without drift)
 CORNER_FRACTION = 0.25      # a corner may change a joint's velocity by this share of min(amax T, jmax T^2)
 CURVATURE_JERK_SHARE = 0.25  # share of jmax left to the path's curvature terms (J_sss v^3, jumps of J_ss)
 PASS_RATIO = 0.5            # a corner is passed when its speed is at least this share of the neighbours'
@@ -114,7 +115,7 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
         vl = np.where(rapid[:, None], vlim_rapid, vlim_feed)
         with np.errstate(divide="ignore"):
             joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
-        feed_x = np.minimum(feed[piece] * PLAN_MARGIN[0], 1e12) ** 2
+        feed_x = np.minimum(feed[piece], 1e12) ** 2
         parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss, jets[0],
                       np.minimum(feed_x, joint_x), feed_x))
     cols = [np.concatenate([q[i] for q in parts]) for i in range(10)]
@@ -310,6 +311,9 @@ def _locate(values, counts, s, chain_first, chain_last, grid, measures) -> _Samp
         lo, hi = grid.u[i[sel]], grid.u[i[sel] + 1]
         tgt = np.clip(target[sel], 0.0, None)
         u[sel] = pm.invert(piece[sel], lo, hi, tgt)
+    # samples on a grid point take its parameter exactly (the chain's last sample is the block end itself)
+    on_next = values >= s[i + 1]
+    u = np.where(on_next, grid.u[i + 1], np.where(values <= s[i], grid.u[i], u))
     return _Samples(chain=chain, path=path, piece=piece, block=grid.block[i], u=u, s=values)
 
 

@@ -1,0 +1,162 @@
+"""Time-law kernels: segmented scans, reachability passes, range minimum, the interpolation equation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cncmotion.interpolate.base import KeyPoses
+from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_extra
+from cncmotion.machine import load_machine
+from cncmotion.timelaw.measure import PathMeasure
+from cncmotion.timelaw.profile import passes, range_min, sample_filtered, seg_scan_min
+
+
+def _segments(rng, n):
+    cuts = np.sort(rng.choice(np.arange(1, n), size=min(5, n - 1), replace=False))
+    seg = np.zeros(n, dtype=np.int64)
+    seg[cuts] = 1
+    seg = np.cumsum(seg)
+    first = np.concatenate(([0], cuts))
+    last = np.append(cuts - 1, n - 1)
+    return first[seg], last[seg]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 200), st.integers(0, 2**31 - 1))
+def test_segmented_running_min_equals_loop(n, seed):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=n)
+    start, _ = _segments(rng, n)
+    want = np.array([v[start[i]:i + 1].min() for i in range(n)])
+    np.testing.assert_array_equal(seg_scan_min(v, start), want)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 300), st.integers(0, 2**31 - 1))
+def test_range_min_equals_brute_force(n, seed):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=n)
+    lo = rng.integers(0, n, size=n)
+    hi = np.minimum(lo + rng.integers(0, 40, size=n), n - 1)
+    want = np.array([v[a:b + 1].min() for a, b in zip(lo, hi)])
+    np.testing.assert_array_equal(range_min(v, lo, hi), want)
+
+
+def _passes_reference(s, L, ap, am, start, end):
+    n = len(s)
+    x = L.copy()
+    for i in range(n):
+        if start[i] == i or end[i] == i:
+            x[i] = 0.0
+    for i in range(n - 2, -1, -1):
+        if end[i] > i:
+            x[i] = min(x[i], x[i + 1] + 2 * (s[i + 1] - s[i]) * min(am[i], am[i + 1]))
+    for i in range(1, n):
+        if start[i] < i:
+            x[i] = min(x[i], x[i - 1] + 2 * (s[i] - s[i - 1]) * min(ap[i - 1], ap[i]))
+    return x
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(3, 150), st.integers(0, 2**31 - 1))
+def test_passes_equal_the_sequential_reachability_recursion(n, seed):
+    rng = np.random.default_rng(seed)
+    start, end = _segments(rng, n)
+    ds = rng.uniform(0, 1, n)
+    ds[rng.random(n) < 0.1] = 0.0                      # duplicate points at junctions
+    s = np.cumsum(ds)
+    s -= s[start]
+    L = rng.uniform(0, 10, n)
+    ap, am = rng.uniform(0.1, 5, n), rng.uniform(0.1, 5, n)
+    got = passes(s, L, ap, am, start, end)
+    want = _passes_reference(s, L, ap, am, start, end)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    # what the passes promise: within the limit, at rest at the ends, increments within the bounds
+    assert np.all(got <= L + 1e-12)
+    same = end[:-1] >= np.arange(1, n)
+    dx = np.diff(got)[same]
+    dss = np.diff(s)[same]
+    assert np.all(dx <= 2 * dss * np.minimum(ap[:-1], ap[1:])[same] + 1e-9)
+    assert np.all(-dx <= 2 * dss * np.minimum(am[:-1], am[1:])[same] + 1e-9)
+
+
+def test_fir_sampling_starts_and_ends_exactly_and_preserves_the_cruise():
+    # one chain: rest -> 10 mm/s cruise -> rest over 100 mm, constant acceleration 100 mm/s^2
+    s = np.linspace(0, 100, 2001)
+    x = np.minimum(np.minimum(2 * 100 * s, 2 * 100 * (100 - s)), 100.0)
+    vals, counts, duration = sample_filtered(s, x, np.array([0]), np.array([2000]), np.array([20]), 1e-3)
+    assert vals[0] == 0.0 and vals[-1] == 100.0
+    assert counts[0] == vals.shape[0]
+    v = np.diff(vals) / 1e-3
+    assert v.max() <= 10.0 + 1e-9 and v.min() >= -1e-12
+    np.testing.assert_allclose(v[len(v) // 2], 10.0, rtol=1e-12)
+    a = np.diff(v) / 1e-3
+    assert np.abs(a).max() <= 100.0 * (1 + 1e-6)
+    j = np.diff(a) / 1e-3
+    assert np.abs(j).max() <= 2 * 100.0 / 0.02 * (1 + 1e-6)          # (a+ + a-) / Tj
+    np.testing.assert_allclose((counts[0] - 1) * 1e-3, 10.0 + 0.1 + 0.019, atol=2e-3)   # L/v + v/a + (M-1) T
+
+
+def _arc_measure(machine):
+    pts = np.array([[10, 0, 0, 0, 0, 0], [0, 10, 4, 0, 0, 0], [-3, 10, 4, 0, 0, 0]], float)
+    joints = machine.program_to_joints(pts, False)
+    tip, quat = machine.kinematics.forward(joints)
+    extra = program_extra(pts, [3, 1], [[0, 0, 0], [np.nan] * 3], [17, 17], [1, 1], machine.program_columns,
+                          machine.rotary, machine.kinematics)
+    path = build_linear(KeyPoses(tip, quat, joints, False, extra), {})
+    return PathMeasure(path, np.array([MEASURE_XYZ, MEASURE_XYZ]), machine.kinematics, joints[0], False)
+
+
+def test_interpolation_equation_is_solved_to_machine_precision():
+    machine = load_machine("xyzac-trt")
+    pm = _arc_measure(machine)
+    helix = np.hypot(10 * np.pi / 2, 4)
+    np.testing.assert_allclose(pm.piece_lengths(), [helix, 3.0], rtol=1e-14)
+    np.testing.assert_allclose(pm.length(np.array([0]), np.array([0.0]), np.array([1.0])), [helix], rtol=1e-14)
+    rng = np.random.default_rng(7)
+    target = rng.uniform(0, helix, 1000)
+    piece = np.zeros(1000, dtype=np.int64)
+    u = pm.invert(piece, np.zeros(1000), np.ones(1000), target)
+    resid = pm.length(piece, np.zeros(1000), u) - target
+    assert np.abs(resid).max() <= 1e-12 * helix
+    # on the constant-speed helix the answer is known in closed form
+    np.testing.assert_allclose(u, target / helix, rtol=0, atol=1e-14)
+    # the line piece: closed form, exact
+    u2 = pm.invert(np.ones(5, dtype=np.int64), np.ones(5), np.full(5, 2.0), np.linspace(0, 3, 5))
+    np.testing.assert_allclose(u2, 1 + np.linspace(0, 1, 5), atol=1e-15)
+
+
+class _Cubic:
+    """A path with non-constant speed: the tip on y = x^3 / 30 over x in [0, 10] (u = x); no joints override."""
+
+    knots = np.array([0.0, 10.0])
+
+    def __call__(self, u, order=0):
+        from cncmotion.interpolate.base import PathPoint
+        u = np.asarray(u, float)
+        if order == 0:
+            tip = np.stack((u, u ** 3 / 30, 0 * u), axis=-1)
+        elif order == 1:
+            tip = np.stack((1 + 0 * u, u ** 2 / 10, 0 * u), axis=-1)
+        else:
+            tip = np.stack((0 * u, u / 5, 0 * u), axis=-1)
+        return PathPoint(tip, np.broadcast_to([0, 0, 0, 1.0], u.shape + (4,)))
+
+
+def test_newton_on_a_curved_path_with_quadrature_arc_length():
+    machine = load_machine("xyzac-trt")
+    pm = PathMeasure(_Cubic(), np.array([MEASURE_XYZ]), machine.kinematics, np.zeros(5), True)
+    from scipy.integrate import quad
+    total, _ = quad(lambda x: np.hypot(1, x * x / 10), 0, 10, epsabs=1e-12, epsrel=1e-12)
+    # 8-point Gauss-Legendre on four panels is exact to ~1e-10 on this smooth speed; finer panels converge
+    np.testing.assert_allclose(pm.piece_lengths(panels=64), [total], rtol=1e-13)
+    lo = np.linspace(0, 9.5, 20)
+    hi = lo + 0.5
+    seg = pm.length(np.zeros(20, np.int64), lo, hi)
+    target = seg * np.linspace(0.01, 0.99, 20)
+    u = pm.invert(np.zeros(20, np.int64), lo, hi, target)
+    resid = pm.length(np.zeros(20, np.int64), lo, u) - target
+    assert np.abs(resid).max() <= 1e-13
+    assert np.all((u > lo) & (u < hi))
