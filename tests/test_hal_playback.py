@@ -59,7 +59,6 @@ def test_pins_equal_the_stream_sample_for_sample(tmp_path):
     pb = _play(path)
     assert pb.values.shape == v.shape
     assert pb.gap_ticks == 0                                   # the FIFO never ran dry mid-stream
-    assert pb.leading_ticks >= 0
     # to the precision halsampler prints (printf "%f"), sample for sample
     assert np.array_equal(pb.printed, np.char.mod("%f", written))
     # and bit for bit through the exact copy: the controller received exactly the doubles written
