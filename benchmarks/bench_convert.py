@@ -1,0 +1,170 @@
+"""End-to-end conversion throughput and peak memory: program text -> joint stream file.
+
+    python benchmarks/bench_convert.py [--lines 1000000] [--interpolator linear] [--skip-impeller] [--keep DIR]
+
+Two programs, each converted in a fresh child process (``cncmotion convert ... --report``) so that peak
+resident memory (ru_maxrss) is the conversion's own:
+
+* a generated ``--lines``-line 3-axis raster finish on the xyzac-trt machine (G94, rows of collinear 0.05 mm
+  G1 segments, a step-over and a direction reversal at every row end, a helical arc entry every 100 rows,
+  rapids between sections): every block is interpolated and time-parameterized, corners are exact stops;
+* the LinuxCNC impeller demo (../shared/ncfiles/linuxcnc_impeller-7bl-xyzac.ngc, 4498 lines, G93, TCP on
+  xyzac-trt via M428): its cycle time is printed beside LinuxCNC 2.9's own (1163.0 s,
+  ../shared/lcnc/baselines/), with the max joint v/a/j ratios to the limits of both.
+
+Prints samples/s and blocks/s (wall), peak memory, cycle time and the worst ratios; no assertions.
+(``benchmarks/bench_parse.py``'s program is G93 at 100-400 1/min over a million 5-axis chords: about
+3e5 s of motion, 3e8 samples at 1 ms, more than a joint stream in memory should be; its generator is used
+here with ``--parse-program-lines`` lines instead, 3000 by default.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
+LCNC_BASELINE = ROOT.parent / "shared" / "lcnc" / "baselines" / "impeller_tcp.stats.json"
+LCNC_CYCLE_S = 1163.0
+
+
+def write_raster(path: Path, n_lines: int, seg_mm: float = 0.05, row_mm: float = 50.0, feed: float = 1080.0):
+    """A raster finish of about ``n_lines`` lines (see the module docstring); returns the line count."""
+    per_row = int(round(row_mm / seg_mm))
+    rows = max(1, (n_lines - 8) // (per_row + 1))
+    lines = ["(cncmotion convert benchmark: raster finish)", "G21 G90 G94 G17", "S8000 M3",
+             "G0 X0 Y0 Z5", f"G1 Z0 F{feed / 3:.0f}", f"F{feed:.0f}"]
+    x = 0.0
+    step = seg_mm
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+        count = len(lines)
+        for r in range(rows):
+            y = 0.2 * r
+            buf = []
+            direction = 1 if r % 2 == 0 else -1
+            for k in range(1, per_row + 1):
+                buf.append(f"X{(k * step if direction > 0 else row_mm - k * step):.3f}")
+            if r % 100 == 99:
+                buf.append(f"G2 X{row_mm if direction > 0 else 0:.3f} Y{y + 0.2:.3f} Z-0.1 I0 J0.1")
+                buf.append("G1 Z0")
+            else:
+                buf.append(f"Y{y + 0.2:.3f}")
+            f.write("\n".join(buf) + "\n")
+            count += len(buf)
+        f.write("G0 Z5\nM5\nM30\n")
+        count += 3
+    del x
+    return count
+
+
+CHILD = """
+import json, resource, sys, time
+from cncmotion.cli import main
+t0 = time.perf_counter()
+try:
+    main(sys.argv[1:])
+except SystemExit as e:
+    code = e.code
+else:
+    code = 0
+print(json.dumps({"wall": time.perf_counter() - t0, "rc": code,
+                  "rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+"""
+
+
+def convert(program: Path, machine: str, out: Path, interpolator: str, fmt: str = "npy"):
+    report = out.with_suffix(".json.report")
+    args = [sys.executable, "-c", CHILD, "convert", str(program), "-m", machine, "-i", interpolator, "-f", fmt,
+            "-o", str(out), "--report", str(report), "-q"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run(args, capture_output=True, text=True, env=env)
+    if proc.returncode != 0 or not proc.stdout.strip():
+        print(proc.stdout, proc.stderr, file=sys.stderr)
+        raise SystemExit(f"conversion of {program} failed")
+    child = json.loads(proc.stdout.strip().splitlines()[-1])
+    if child["rc"] not in (0, None):
+        print(proc.stderr, file=sys.stderr)
+        raise SystemExit(f"conversion of {program} failed: exit {child['rc']}")
+    rep = json.loads(report.read_text())
+    return child, rep
+
+
+def show(title: str, n_blocks: int, child: dict, rep: dict):
+    wall = child["wall"]
+    ratios = {q: max(j[f"ratio_{q}"] for j in rep["joints"].values()) for q in ("v", "a", "j")}
+    print(f"{title}")
+    print(f"  blocks {n_blocks}   samples {rep['samples']}   cycle time {rep['duration_s']:.3f} s")
+    print(f"  wall {wall:.2f} s   {rep['samples'] / wall:,.0f} samples/s   {n_blocks / wall:,.0f} blocks/s   "
+          f"peak RSS {child['rss_kb'] / 1024:.0f} MiB")
+    print(f"  max joint ratio to limits: v {ratios['v']:.4f}  a {ratios['a']:.4f}  j {ratios['j']:.4f}   "
+          f"time law {rep['time_law']}")
+    for w in rep["warnings"]:
+        print(f"  warning: {w[:160]}")
+    return ratios
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--lines", type=int, default=1_000_000)
+    ap.add_argument("--parse-program-lines", type=int, default=3000)
+    ap.add_argument("--interpolator", default="linear")
+    ap.add_argument("--skip-impeller", action="store_true")
+    ap.add_argument("--keep", default=None)
+    args = ap.parse_args()
+    machine = str(ROOT / "machines" / "xyzac-trt.yaml")
+    tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_convert_"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    sys.path.insert(0, str(ROOT))
+    from cncmotion.gcode import parse_file
+
+    raster = tmp / "raster.ngc"
+    t0 = time.perf_counter()
+    n_lines = write_raster(raster, args.lines)
+    print(f"generated {raster} ({n_lines} lines) in {time.perf_counter() - t0:.1f} s")
+    n_blocks = parse_file(raster).n_blocks
+    child, rep = convert(raster, machine, tmp / "raster.npy", args.interpolator)
+    show(f"raster finish, {n_lines} lines, {args.interpolator}, xyzac-trt", n_blocks, child, rep)
+
+    try:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from bench_parse import write_program
+    except ImportError:
+        write_program = None
+    if write_program is not None and args.parse_program_lines:
+        helix = tmp / "parse_bench.ngc"
+        write_program(helix, args.parse_program_lines)
+        n_blocks = parse_file(helix).n_blocks
+        child, rep = convert(helix, machine, tmp / "helix.npy", args.interpolator)
+        show(f"bench_parse 5-axis G93 program, {args.parse_program_lines} lines, joint coordinates", n_blocks,
+             child, rep)
+
+    if not args.skip_impeller:
+        if not IMPELLER.exists():
+            print(f"(impeller skipped: {IMPELLER} not found)")
+            return
+        n_blocks = parse_file(IMPELLER).n_blocks
+        child, rep = convert(IMPELLER, machine, tmp / "impeller.npy", args.interpolator)
+        show(f"impeller (TCP, G93), {args.interpolator}", n_blocks, child, rep)
+        lc = f"LinuxCNC 2.9: cycle time {LCNC_CYCLE_S:.1f} s"
+        if LCNC_BASELINE.exists():
+            base = json.loads(LCNC_BASELINE.read_text())
+            lc += f" (baseline file {LCNC_BASELINE.name}; joint v up to 1.83x and a up to 1.63x its INI limits)"
+            del base
+        print(f"  {lc}; cncmotion {rep['duration_s']:.1f} s = {rep['duration_s'] / LCNC_CYCLE_S:.3f} x")
+    if not args.keep:
+        for p in tmp.iterdir():
+            p.unlink()
+        tmp.rmdir()
+
+
+if __name__ == "__main__":
+    main()
