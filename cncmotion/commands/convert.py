@@ -138,22 +138,13 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     if report_path:
         rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
         with atomic_output(report_path, "w") as f:
-            json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False, default=_json_default)
+            json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
             f.write("\n")
     if not quiet:
         for warning in traj.warnings:
             click.echo(f"cncmotion: warning: {warning}", err=True)
         click.echo(f"cncmotion: {traj.n_samples} samples, {traj.duration_s:.3f} s of motion at "
                    f"{1000 * traj.period_s:g} ms ({interpolator})", err=True)
-
-
-def _json_default(obj):
-    import numpy as np
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
 __all__ = ["convert", "report_dict", "interpolator_options", "CncMotionError"]

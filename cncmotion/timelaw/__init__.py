@@ -1,1 +1,22 @@
-"""timelaw"""
+"""Time law: u(t) along any interpolated path at the programmed feed within every joint's limits.
+
+One time law serves linear, biarc and subdivision paths (``plan.plan_time_law``):
+
+* feed: F along the tool tip under TCP, along the X Y Z joints without (LinuxCNC's rule), rotary-only
+  blocks in deg/min, G93 inverse time (the block's feed is its length * F per minute), rapids at the
+  machine's rapid rate and per-joint rapid velocities; never exceeded (``measure``, ``profile``);
+* limits: |v| <= vmax, |a| <= amax, |jerk| <= jmax for every joint, measured on the emitted joints by
+  finite differences at the period and re-planned locally until they hold within ``plan.TOLERANCE``
+  (2e-3, i.e. ratios <= 1.002; planned with margins ``plan.PLAN_MARGIN``);
+* jerk-limited feed ramps: an FIR (moving-average) S-curve over Tj = M periods, with acceleration budgets
+  min(amax, jmax Tj / 2) (``profile``);
+* rests at program start/end, dwells (held samples), stops, tool changes, M-codes, TCP switches and corners
+  that cannot be passed within the limits (``plan.CORNER_FRACTION``);
+* sampling solves Farouki's interpolation equation (21) per reference point by Newton's method on the exact
+  arc length (``measure.PathMeasure.invert``), so the feed is met without a Taylor interpolator's drift.
+"""
+
+from .measure import PathMeasure
+from .plan import TOLERANCE, TimeLawResult, check_stream, plan_time_law, ratio_components
+
+__all__ = ["PathMeasure", "TOLERANCE", "TimeLawResult", "check_stream", "plan_time_law", "ratio_components"]
