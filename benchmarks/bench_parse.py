@@ -48,7 +48,16 @@ def write_program(path, n_lines, seed=1):
             f.write("\n".join(rows) + "\n")
         f.write("M5\n(end)\nM30\n")
     with open(path, "rb") as f:
-        return sum(1 for _ in f)
+        count = sum(1 for _ in f)
+    if count < n_lines:  # pad to the exact size with comment lines after the header
+        with open(path, "rb") as f:
+            text = f.read()
+        head, _, rest = text.partition(b"G93\n")
+        text = head + b"G93\n" + b"(pad)\n" * (n_lines - count) + rest
+        with open(path, "wb") as f:
+            f.write(text)
+        count = n_lines
+    return count
 
 
 CHILD = textwrap.dedent("""

@@ -321,6 +321,7 @@ _FAST_CHARS = (_FAST_LETTERS + _FAST_LETTERS.lower() + "0123456789.+- \t\r\n").e
 _SPECIAL_LUT = bytes(0 if c in _FAST_CHARS else 1 for c in range(256))
 _UPPER = bytes.maketrans(b"abcdefghijklmnopqrstuvwxyz", b"ABCDEFGHIJKLMNOPQRSTUVWXYZ")
 _DIGITS = b"0123456789"
+_NON_DIGITS = bytes(c for c in range(256) if not 48 <= c <= 57)
 _LETTERS = bytes(range(65, 91))
 # validation classes: NL 0, letter 1, digit 2, dot 3, sign 4; a grammar fault is a bad adjacent pair
 _VCLASS = bytearray(b"\x07" * 256)
@@ -354,37 +355,37 @@ def _fast_chunk(t: bytes):
     """Words of ``t``: upper-cased text of whole fast lines with blanks removed, ending in a newline.
 
     Returns (letters uint8, values float64, words per line int32) or the offset in ``t`` of the first
-    grammar fault (an int)."""
+    grammar fault (an int).  Every non-digit character is a token (letter, sign, point, newline); the
+    digits after each token are counted from the token positions, and the digits themselves are read
+    eight at a time from the digit-only text."""
     k = np.frombuffer(b"\x00" + t.translate(_VCLASS), np.uint8)
     pair = (k[:-1] << 3) | k[1:]
     if pair.tobytes().translate(None, _GOOD_PAIRS):
         return int(np.argmax(~_GOOD_PAIR_LUT[pair]))
-    no_digits = t.translate(None, _DIGITS)          # letters, signs, dots, newlines
-    two_dots = no_digits.find(b"..")
+    tokens = t.translate(None, _DIGITS)             # letters, signs, points, newlines, in order
+    two_dots = tokens.find(b"..")
     if two_dots >= 0:
-        return _offset_of_nth(t, b".", no_digits.count(b".", 0, two_dots + 1))
-    nd = np.frombuffer(no_digits + b"\n\n", np.uint8)
-    let_nd = np.flatnonzero(nd >= 65)
-    after = nd[let_nd + 1]
-    after2 = nd[let_nd + 2]
+        return _offset_of_nth(t, b".", tokens.count(b".", 0, two_dots + 1))
+    tok_pos = np.flatnonzero((np.frombuffer(t, np.uint8) - np.uint8(48)) > 9)
+    gap = np.zeros(len(tok_pos) + 2, dtype=np.int64)  # digits right after each token
+    gap[:len(tok_pos) - 1] = np.diff(tok_pos) - 1
+    kind = np.frombuffer(tokens + b"\n\n", np.uint8)
+    let_tok = np.flatnonzero(kind >= 65)
+    after = kind[let_tok + 1]
     neg = after == 45
     signed = neg | (after == 43)
-    has_dot = (after == 46) | (signed & (after2 == 46))
-    newlines = np.flatnonzero(nd == 10)[:-2]
-    counts = np.diff(np.searchsorted(let_nd, newlines), prepend=0).astype(np.int32)
-    # digits: 8 at a time from an unaligned little-endian uint64 view ending at each word's last digit
-    ld_bytes = t.translate(None, b".+-\n")          # letters and digits
-    ld = np.frombuffer(ld_bytes, np.uint8)
-    let = np.flatnonzero(ld >= 65)
-    last = np.empty(len(let), dtype=np.int64)
-    last[:-1] = let[1:] - 1
-    if len(let):
-        last[-1] = len(ld) - 1
-    n_dig = last - let
+    dot_tok = let_tok + 1 + signed
+    has_dot = kind[dot_tok] == 46
+    n_dig = gap[let_tok] + np.where(signed, gap[let_tok + 1], 0) + np.where(has_dot, gap[dot_tok], 0)
     no_digit = np.flatnonzero(n_dig == 0)  # "X." or "X-." : a point but no digit
     if len(no_digit):
-        return _offset_of_nth(t, None, int(no_digit[0]))
-    padded = b"00000000" + ld_bytes
+        return int(tok_pos[let_tok[no_digit[0]]])
+    newlines = np.flatnonzero(kind == 10)[:-2]
+    counts = np.diff(np.searchsorted(let_tok, newlines), prepend=0).astype(np.int32)
+    # digits: 8 at a time from an unaligned little-endian uint64 view ending at each word's last digit
+    digits = t.translate(None, _NON_DIGITS)
+    last = np.cumsum(n_dig) - 1
+    padded = b"00000000" + digits
     window = np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
     low = window[last + 1]
     shift = (_U64(8) - np.minimum(n_dig, 8).astype(np.uint64)) * _U64(8)
@@ -395,33 +396,21 @@ def _fast_chunk(t: bytes):
         high = window[last[long] + 1 - 8]
         shift = (_U64(16) - np.minimum(nd_long, 16).astype(np.uint64)) * _U64(8)
         mant[long] += _eight_digits((high >> shift) << shift).astype(np.float64) * 1e8
-    # digits after the point: from the text without signs and newlines
-    ldd = np.frombuffer(t.translate(None, b"+-\n"), np.uint8)
-    dots = np.flatnonzero(ldd == 46)
-    let_ldd = np.flatnonzero(ldd >= 65)
-    dotted = np.flatnonzero(has_dot)
-    nxt = np.empty(len(let_ldd) + 1, dtype=np.int64)
-    nxt[:-1] = let_ldd
-    nxt[-1] = len(ldd)
-    frac = np.zeros(len(let), dtype=np.int64)
-    frac[dotted] = nxt[dotted + 1] - dots - 1
+    frac = np.where(has_dot, gap[dot_tok], 0)
     value = mant / _POW10[np.minimum(frac, 22)]
-    value[neg] = -value[neg]
+    np.negative(value, out=value, where=neg)
     very_long = np.flatnonzero((n_dig > MAX_DIGITS) | (frac > 22))
     for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
-        text = bytes(ldd[let_ldd[w] + 1:nxt[w + 1]]).decode("ascii")
-        value[w] = -float(text) if neg[w] else float(text)
-    if very_long.size and not np.isfinite(value[very_long]).all():
-        bad = very_long[~np.isfinite(value[very_long])][0]
-        return _offset_of_nth(t, None, int(bad))
-    return ld[let] - np.uint8(65), value, counts
+        first = int(tok_pos[let_tok[w]]) + 1
+        end = int(tok_pos[let_tok[w] + 1 + signed[w] + has_dot[w]])
+        value[w] = float(t[first:end].decode("ascii"))
+        if not math.isfinite(value[w]):
+            return first - 1
+    return kind[let_tok] - np.uint8(65), value, counts
 
 
 def _offset_of_nth(t, what, n):
-    """Offset in ``t`` of the n-th (1-based) ``what`` byte, or of the n-th (0-based) letter if None."""
-    if what is None:
-        letters = np.flatnonzero(np.frombuffer(t, np.uint8) >= 65)
-        return int(letters[n])
+    """Offset in ``t`` of the n-th (1-based) occurrence of the byte ``what``."""
     pos = -1
     for _ in range(n):
         pos = t.find(what, pos + 1)
