@@ -109,7 +109,7 @@ def sweep(program, machine_name, direct, poses_file, grid_file, radius, height, 
         tip, quat, src = read_grid(grid_file)
         motion = subdivide_grid_motion(tip, quat, cyl, rounds, w, line=line)
         surface = sweep_cylinder_grid(motion, cyl, n_edge=9 * samples)
-        key_points = tip.reshape(-1, 3)
+        key_points = tip
         desc = (f"{src}: {tip.shape[0]} x {tip.shape[1]} key poses, {rounds} rounds -> "
                 f"{motion.q.shape[0]} x {motion.q.shape[1]} positions")
     else:

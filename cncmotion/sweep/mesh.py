@@ -11,7 +11,10 @@ Files, all written through ``fileio.atomic_output``:
   (int, index of the discrete position); face vertex_indices (uchar count, int indices), feature (uchar).
 * STL (binary): one facet per triangle (float32), the 16-bit attribute word holds the feature code.
 * OBJ: ``v x y z r g b`` (colour as 0..1, read by MeshLab and others), one group ``g <feature>`` per feature.
-* CSV points: position, u, feature, x, y, z of every valid sample.
+* CSV points: position, u, feature, x, y, z of every valid sample (i, j, feature, x, y, z on a grid).
+
+Two-parameter surfaces (``tensor.GridSweptSurface``) have a few points per grid position (roots in order,
+"slots"); each slot is meshed over the (i, j) grid of positions the same way.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..fileio import atomic_output
-from .cylinder import FEATURE_RGB, FEATURES, SweptSurface
+from .cylinder import FEATURE_RGB, FEATURES
 
 
 @dataclass(frozen=True)
@@ -79,24 +82,39 @@ def grid_triangles(points: np.ndarray, valid: np.ndarray, closed: bool = False, 
     return tris, vflat
 
 
-def build_mesh(surface: SweptSurface, max_edge_factor: float = 8.0) -> TriangleMesh:
-    """One triangle mesh of all features of ``surface``; vertices are the valid samples used by a triangle."""
+def _feature_grids(feat):
+    """(points (a, b, 3), valid (a, b), closed, strips) grids of a feature: one for a one-parameter ``Feature``
+    (positions x samples), one per root slot for a two-parameter ``GridFeature`` ((i, j) grid)."""
+    if feat.points.ndim == 3:
+        yield feat.points, feat.valid, feat.closed, feat.strips
+        return
+    for k in range(feat.points.shape[2]):
+        yield feat.points[:, :, k], feat.valid[:, :, k], False, 1
+
+
+def build_mesh(surface, max_edge_factor: float = 8.0) -> TriangleMesh:
+    """One triangle mesh of all features of ``surface``; vertices are the valid samples used by a triangle.
+
+    ``vertex_position`` is the discrete position of each vertex (flat index i * M_j + j on a grid).
+    """
     verts, faces, ffeat, vfeat, vpos = [], [], [], [], []
     offset = 0
     for feat in surface.features.values():
-        m, n = feat.valid.shape
-        tris, _ = grid_triangles(feat.points, feat.valid, feat.closed, feat.strips, max_edge_factor)
-        if tris.shape[0] == 0:
-            continue
-        used = np.unique(tris)
-        remap = np.full(m * n, -1, dtype=np.int64)
-        remap[used] = np.arange(used.size) + offset
-        verts.append(feat.points.reshape(-1, 3)[used])
-        faces.append(remap[tris])
-        ffeat.append(np.full(tris.shape[0], feat.code, dtype=np.uint8))
-        vfeat.append(np.full(used.size, feat.code, dtype=np.uint8))
-        vpos.append((used // n).astype(np.int64))
-        offset += used.size
+        for points, valid, closed, strips in _feature_grids(feat):
+            m, n = valid.shape
+            tris, _ = grid_triangles(points, valid, closed, strips, max_edge_factor)
+            if tris.shape[0] == 0:
+                continue
+            used = np.unique(tris)
+            remap = np.full(m * n, -1, dtype=np.int64)
+            remap[used] = np.arange(used.size) + offset
+            verts.append(points.reshape(-1, 3)[used])
+            faces.append(remap[tris])
+            ffeat.append(np.full(tris.shape[0], feat.code, dtype=np.uint8))
+            vfeat.append(np.full(used.size, feat.code, dtype=np.uint8))
+            # one-parameter: the row is the position; grid: the flat (i, j) index
+            vpos.append((used // n if feat.points.ndim == 3 else used).astype(np.int64))
+            offset += used.size
     if not verts:
         return TriangleMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.uint8),
                             np.zeros(0, np.uint8), np.zeros(0, np.int64))
@@ -166,13 +184,18 @@ def obj_text(mesh: TriangleMesh, comment: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def points_csv(surface: SweptSurface) -> str:
-    """CSV of every valid sample: position, u, feature, x, y, z."""
+def points_csv(surface) -> str:
+    """CSV of every valid sample: position, u, feature, x, y, z (one-parameter) or i, j, feature, x, y, z (grid)."""
     pts, codes, pos = surface.point_set()
-    u = surface.motion.u[pos] if pos.size else np.zeros(0)
-    out = ["position,u,feature,x,y,z"]
     names = np.array(FEATURES)[codes] if codes.size else np.zeros(0, dtype=str)
-    out += [f"{p},{uu:.10g},{n},{x:.10g},{y:.10g},{z:.10g}" for p, uu, n, (x, y, z) in zip(pos, u, names, pts)]
+    if hasattr(surface.motion, "u"):
+        u = surface.motion.u[pos] if pos.size else np.zeros(0)
+        out = ["position,u,feature,x,y,z"]
+        out += [f"{p},{uu:.10g},{n},{x:.10g},{y:.10g},{z:.10g}" for p, uu, n, (x, y, z) in zip(pos, u, names, pts)]
+    else:
+        mj = surface.motion.q.shape[1]
+        out = ["i,j,feature,x,y,z"]
+        out += [f"{p // mj},{p % mj},{n},{x:.10g},{y:.10g},{z:.10g}" for p, n, (x, y, z) in zip(pos, names, pts)]
     return "\n".join(out) + "\n"
 
 
@@ -191,7 +214,7 @@ def write_mesh(path: str, mesh: TriangleMesh, comment: str = "") -> None:
         f.write(data)
 
 
-def write_points(path: str, surface: SweptSurface) -> None:
+def write_points(path: str, surface) -> None:
     with atomic_output(path, "w") as f:
         f.write(points_csv(surface))
 
@@ -224,8 +247,16 @@ def plot_png(path: str, mesh: TriangleMesh, title: str = "", key_points: np.ndar
     ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none"))
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     if key_points is not None and len(key_points):
-        ax.plot(*np.asarray(key_points).T, "k.-", ms=5, lw=0.8, label="key pose points")
-        lo, hi = np.minimum(lo, np.min(key_points, axis=0)), np.maximum(hi, np.max(key_points, axis=0))
+        kp = np.asarray(key_points, dtype=float)
+        if kp.ndim == 3:  # a grid of key poses: its rows and columns
+            for row in kp:
+                ax.plot(*row.T, "k.-", ms=4, lw=0.6)
+            for col in np.swapaxes(kp, 0, 1):
+                ax.plot(*col.T, "k-", lw=0.6)
+        else:
+            ax.plot(*kp.T, "k.-", ms=5, lw=0.8)
+        flat = kp.reshape(-1, 3)
+        lo, hi = np.minimum(lo, flat.min(axis=0)), np.maximum(hi, flat.max(axis=0))
     mid, half = (lo + hi) / 2, max(np.max(hi - lo) / 2, 1e-9)
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
