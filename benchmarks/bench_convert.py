@@ -41,23 +41,23 @@ def write_raster(path: Path, n_lines: int, seg_mm: float = 0.05, row_mm: float =
     per_row = int(round(row_mm / seg_mm))
     rows = max(1, (n_lines - 8) // (per_row + 1))
     lines = ["(cncmotion convert benchmark: raster finish)", "G21 G90 G94 G17", "S8000 M3",
-             "G0 X0 Y0 Z5", f"G1 Z0 F{feed / 3:.0f}", f"F{feed:.0f}"]
+             "G0 X0 Y-50 Z5", f"G1 Z0 F{feed / 3:.0f}", f"F{feed:.0f}"]
     x = 0.0
     step = seg_mm
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
         count = len(lines)
         for r in range(rows):
-            y = 0.2 * r
+            y = -50.0 + 0.1 * r
             buf = []
             direction = 1 if r % 2 == 0 else -1
             for k in range(1, per_row + 1):
                 buf.append(f"X{(k * step if direction > 0 else row_mm - k * step):.3f}")
             if r % 100 == 99:
-                buf.append(f"G2 X{row_mm if direction > 0 else 0:.3f} Y{y + 0.2:.3f} Z-0.1 I0 J0.1")
+                buf.append(f"G2 X{row_mm if direction > 0 else 0:.3f} Y{y + 0.1:.3f} Z-0.1 I0 J0.05")
                 buf.append("G1 Z0")
             else:
-                buf.append(f"Y{y + 0.2:.3f}")
+                buf.append(f"Y{y + 0.1:.3f}")
             f.write("\n".join(buf) + "\n")
             count += len(buf)
         f.write("G0 Z5\nM5\nM30\n")

@@ -26,6 +26,7 @@ from ..interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
 RAD_TO_DEG = 180.0 / np.pi
 GAUSS_NODES = 8
 _GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
+SPEED_FLOOR = 1e-3          # least parametric speed, relative to the piece's mean (generic paths only)
 FD_REL_STEP = 1e-5           # central-difference step, relative to the piece's parameter interval
 NEWTON_MAX_ITER = 30
 
@@ -43,6 +44,11 @@ class PathMeasure:
         self.native = hasattr(path, "feed_speed") and hasattr(path, "piece_jets")
         self.linear_index = np.asarray(kinematics.linear_index)
         self.rotary_index = np.asarray(kinematics.rotary_index)
+        # a smooth path may nearly stall the feed measure (the tip stops while the joints still move); the
+        # speed is floored there at SPEED_FLOOR of the piece's mean so that s(u) stays a usable coordinate
+        self.floor = np.zeros(self.n_pieces)
+        if not self.native:
+            self.floor = SPEED_FLOOR * self.piece_lengths() / np.diff(self.knots)
 
     @property
     def n_pieces(self) -> int:
@@ -116,6 +122,10 @@ class PathMeasure:
                 ds_rot = np.sum(rot1 * rot2, axis=1) / np.maximum(s_rot, 1e-300)
                 dsigma[joint_rows] = np.where(rot, ds_rot, ds_lin)
             del cols
+        floor = self.floor[piece]
+        low = sigma < floor
+        sigma = np.where(low, floor, sigma)
+        dsigma = np.where(low, 0.0, dsigma)
         return (sigma, dsigma) if with_derivative else sigma
 
     def constant_speed(self, piece) -> tuple[np.ndarray, np.ndarray]:

@@ -36,6 +36,8 @@ MIN_INTERVALS_CURVED = 8    # grid intervals per block where the joint map is cu
 MAX_INTERVALS = 4000
 REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
 REPLAN_GLOBAL = 12
+JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
+MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
 
 
 @dataclass
@@ -253,6 +255,14 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         joints = _joints(samples, measures, grid, nj)
         stream, owner, held_block = _assemble(joints, samples, counts, blocks, rest, T)
         ratio = check_stream(stream.joints, T, vmax, machine.amax, machine.jmax)
+        _refuse_jumps(stream, blocks, machine, T)
+        if rounds == 0:
+            first_length = stream.joints.shape[0]
+        elif stream.joints.shape[0] > MAX_SLOWDOWN * first_length:
+            k = int(np.argmax(ratio))
+            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: the limits cannot be met by slowing down "
+                              f"(the stream grew {stream.joints.shape[0] / first_length:.0f}-fold while re-planning); "
+                              f"the interpolated joint path is probably not smooth there")
         feed_ratio = _feed_ratio(values, counts, samples, feeds, T)
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
@@ -357,6 +367,22 @@ def _assemble(joints, samples, counts, blocks, rest, T):
     held_block = samples.block[idx]
     st = _Stream(joints=joints[idx], path=samples.path[idx], u=samples.u[idx], block=held_block, s=samples.s[idx])
     return st, owner, held_block
+
+
+def _refuse_jumps(stream, blocks, machine, T):
+    """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump)."""
+    if stream.joints.shape[0] < 2:
+        return
+    step = np.abs(np.diff(stream.joints, axis=0)) / (machine.vmax * T)
+    bad = np.argwhere(step > JUMP_RATIO)
+    if not bad.size:
+        return
+    k, j = (int(v) for v in bad[0])
+    jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
+    unit = machine.output_units[j]
+    raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
+                      f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
+                      f"continuous there (an inverse-kinematics branch change or a pass through the pole)")
 
 
 def check_stream(joints: np.ndarray, period_s: float, vmax, amax, jmax) -> np.ndarray:
