@@ -192,12 +192,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                          "a program without it")
         else:
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
-    group_of_word = np.zeros(len(w), dtype=np.int64)
-    group_of_word[gk] = g_group
     known = g_group > 0  # unknown codes were refused above
     _check_unique(bl, gk[known], g_group[known].astype(np.int64), lambda k0, k: (
         f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
-        f"{C.G_GROUP_NAMES[int(group_of_word[k])]}", "at most one G code of each modal group per block"))
+        f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(gk, k)])]}", "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
     mk = bl.words_of(_M)
@@ -216,11 +214,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                          "a program without it")
         else:
             bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
-    group_of_word[mk] = m_group
     known = m_group > 0
     _check_unique(bl, mk[known], m_group[known].astype(np.int64), lambda k0, k: (
         f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
-        f"{C.M_GROUP_NAMES[int(group_of_word[k])]}", "at most one M code of each group per block"))
+        f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(mk, k)])]}", "at most one M code of each group per block"))
     bl.check()
 
     # the program ends at the first M2 / M30 (LinuxCNC reads no further)
@@ -448,7 +445,7 @@ def _resolve_ends(vals, incremental):
                 cur = cur + vv[j] if ii[j] else vv[j]
                 out[j] = cur
             vals[rows, a] = out
-    idx = np.where(given, np.arange(n)[:, None], -1)
+    idx = np.where(given, np.arange(n, dtype=np.int32)[:, None], np.int32(-1))
     np.maximum.accumulate(idx, axis=0, out=idx)
     end = np.take_along_axis(vals, np.maximum(idx, 0), axis=0)
     end[idx < 0] = 0.0
