@@ -11,12 +11,12 @@ from .base import JointSpec
 DEFAULT_POLE_DEG = 0.02
 
 
-def read_rotary_axis(section, spec: JointSpec, need_point: bool, default_joint: str | None = None):
+def read_rotary_axis(section, spec: JointSpec, need_point: bool):
     """One rotary axis entry ``{joint, direction, point_mm}`` -> (joint index, unit direction, point).
 
     ``point_mm`` (a point on the axis line at zero angles, machine frame) is read only where ``need_point``.
     """
-    name = section.string("joint") if default_joint is None else section.string("joint", default_joint)
+    name = section.string("joint")
     if name not in spec.names:
         raise section.error("joint", f"must name one of the joints {', '.join(spec.names)} (got '{name}')")
     index = spec.names.index(name)
