@@ -402,3 +402,32 @@ def test_two_keys_and_opposite_quaternion_signs():
         mid = path(0.5)
         assert angle_deg(mid.quat, qfrom_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(0.5))) < 1e-3
         assert np.dot(path(1.0).quat, mid.quat) > 0
+
+
+def test_refined_poses_are_the_path_at_their_parameters():
+    keys = random_keys(13)
+    path = build_subdivision(keys, {"ends": "double"})
+    u, dq = path.refined_poses()
+    assert u.shape[0] == dq.shape[0] == path.n_points - (keys.n - 2)
+    assert np.all(np.diff(u) > 0) and u[0] == 0.0 and u[-1] == keys.n - 1
+    quat, tip = dq_to_pose(dq)
+    point = path(u)
+    np.testing.assert_allclose(point.tip_mm, tip, atol=1e-9)
+    assert angle_deg(point.quat, quat).max() < 1e-9
+
+
+def test_fourpoint_curve_certifies_its_tolerance():
+    rng = np.random.default_rng(14)
+    pts = np.cumsum(rng.normal(size=(6, 3)), axis=0)
+    curve = fourpoint_curve(pts, 0.1, "tangent", 1e-4)
+    assert np.all(curve.bounds[:, 0] <= 1e-4)
+    ref = extended_polygon(pts, 0.1, "tangent")[1:-1]
+    rounds = int(curve.levels.max()) + 3
+    for _ in range(rounds):
+        ref = refine(ref, 0.1)
+    first = 2 << rounds
+    ref = ref[first:first + 5 * (1 << rounds) + 1]
+    u = np.arange(ref.shape[0]) / float(1 << rounds)
+    err = np.linalg.norm(curve(u) - ref, axis=-1)
+    span = np.minimum(np.floor(u).astype(int), 4)
+    assert np.all(err <= curve.bounds[span, 0] + 1e-12)

@@ -432,11 +432,14 @@ class HermiteCurve:
 
     Parameter u in [0, n-1] (point i at u = i); interval i holds its 2^levels[i] + 1 level points
     ``values`` and their tangents times the level step.  ``curve(u, order)`` (order 0, 1, 2) returns
-    (..., C); ``curve.pieces(u, order)`` also the interval index of each u.
+    (..., C); ``curve.pieces(u, order)`` also the interval index of each u.  ``bounds`` (n-1, k): the
+    certified error figures of each interval (``fourpoint_curve``: the component distance; the pose
+    path: mm, deg).
     """
 
     def __init__(self, spans: list):
         self.levels = np.array([sp[0] for sp in spans], dtype=np.int64)
+        self.bounds = np.array([sp[3] for sp in spans], dtype=float)
         counts = (1 << self.levels) + 1
         self._offset = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.int64)
         self.values = np.concatenate([sp[1] for sp in spans], axis=0)
@@ -503,8 +506,8 @@ class SubdivisionPath(Path):
         self.position = options["position"]
         self.curve = HermiteCurve(spans)
         self.levels = self.curve.levels
-        self.bound_mm = np.array([sp[3][0] for sp in spans])
-        self.bound_deg = np.array([sp[3][1] for sp in spans])
+        self.bound_mm = self.curve.bounds[:, 0]
+        self.bound_deg = self.curve.bounds[:, 1]
         self._frames = frames
         self._key_tip = np.array(keys.tip_mm, dtype=float)
         self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
@@ -516,6 +519,24 @@ class SubdivisionPath(Path):
 
     def _hermite(self, u, order: int):
         return self.curve.pieces(u, order)
+
+    def refined_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(u (N,), dq (N, 8)) of every refined point, keys included once, world frame, homogeneous.
+
+        The discrete motion of the subdivision itself (exact points of the limit motion), e.g. for a
+        swept-surface computation at the positions the scheme generated.
+        """
+        us, dqs = [], []
+        for i, level in enumerate(self.levels.tolist()):
+            pts = self.curve.level_points(i)
+            last = i == len(self.levels) - 1
+            pts = pts if last else pts[:-1]
+            us.append(i + np.arange(pts.shape[0]) / float(1 << level))
+            if self.position == "screw":
+                dqs.append(_shift_frame(pts, self._frames[i]))
+            else:
+                dqs.append(_tip_dq([pts], 0))
+        return np.concatenate(us), np.concatenate(dqs, axis=0)
 
     def homogeneous(self, u, order: int = 0) -> np.ndarray:
         """World-frame homogeneous dual quaternion (..., 8) of the motion at u, or its derivative."""
@@ -675,9 +696,7 @@ def fourpoint_curve(points, w: float = W_DEFAULT, ends: str = "tangent", tol: fl
 
     spans = _refine_spans(ext, p.shape[0], w, ends == "double", int(max_level), None, (slice(0, p.shape[1]),),
                           accept)
-    curve = HermiteCurve(spans)
-    curve.bound = np.array([sp[3][0] for sp in spans])
-    return curve
+    return HermiteCurve(spans)
 
 
 def tip_deviation_from_polyline(path: Path, keys: KeyPoses, n: int = 32) -> tuple[float, float]:
