@@ -48,7 +48,9 @@ class Program:
     int16 the M number.
 
     Program-level: ``filename``, ``axes_used`` (lower-case letters of the axis words present, in order
-    x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file).
+    x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
+    ``extra``: per-block arrays of rarely used words, present only when the program has them:
+    ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere), ``path_q`` (G64 Q in mm).
     """
 
     filename: str
