@@ -26,6 +26,7 @@ from ..interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
 RAD_TO_DEG = 180.0 / np.pi
 GAUSS_NODES = 8
 _GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
+_GX3, _GW3 = np.polynomial.legendre.leggauss(3)
 SPEED_FLOOR = 1e-3          # least parametric speed, relative to the piece's mean (generic paths only)
 FD_REL_STEP = 1e-5           # central-difference step, relative to the piece's parameter interval
 NEWTON_MAX_ITER = 30
@@ -153,6 +154,12 @@ class PathMeasure:
             out[rows] = half * (sig @ _GW)
         return out
 
+    def _short_length(self, piece, u_a, u_b) -> np.ndarray:
+        half = 0.5 * (u_b - u_a)
+        nodes = (0.5 * (u_a + u_b))[:, None] + half[:, None] * _GX3[None]
+        sig = self.speed(np.repeat(piece, 3), nodes.reshape(-1)).reshape(nodes.shape)
+        return half * (sig @ _GW3)
+
     def piece_lengths(self, panels: int = 4) -> np.ndarray:
         """Measure length of every piece (exact for linear paths, composite quadrature otherwise)."""
         if self.native and hasattr(self.path, "measure_lengths"):
@@ -191,11 +198,19 @@ class PathMeasure:
         lo_r, hi_r, base_r, pr = lo[rows], hi[rows], base[rows], piece[rows]
         tol = 8.0 * np.finfo(float).eps * np.maximum(np.abs(total), 1e-300)
         active = np.flatnonzero((total > 0) & (frac > 0) & (frac < 1))
-        for _ in range(NEWTON_MAX_ITER):
+        f_all = np.zeros(rows.size)
+        u_prev = base_r.copy()
+        for it in range(NEWTON_MAX_ITER):
             if not active.size:
                 break
             ua = ur[active]
-            f = self.length(pr[active], base_r[active], ua) - tr[active]
+            if it == 0:
+                f = self.length(pr[active], base_r[active], ua) - tr[active]
+            else:
+                # the step since the last iterate is short: 3-point Gauss-Legendre is exact there to rounding
+                f = f_all[active] + self._short_length(pr[active], u_prev[active], ua)
+            f_all[active] = f
+            u_prev[active] = ua
             lo_r[active] = np.where(f < 0, ua, lo_r[active])
             hi_r[active] = np.where(f > 0, ua, hi_r[active])
             sig = self.speed(pr[active], ua)
