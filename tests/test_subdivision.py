@@ -1,5 +1,7 @@
 """Dual-quaternion 4-point subdivision interpolator (ch. 4, Eqs. 4.2-4.7; App. A)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -431,3 +433,32 @@ def test_fourpoint_curve_certifies_its_tolerance():
     err = np.linalg.norm(curve(u) - ref, axis=-1)
     span = np.minimum(np.floor(u).astype(int), 4)
     assert np.all(err <= curve.bounds[span, 0] + 1e-12)
+
+
+NCFILES = Path(__file__).resolve().parents[2] / "shared" / "ncfiles"
+
+
+def test_real_impeller_program_runs():
+    """The longest smoothed run of a real 5-axis impeller program (TCP on the xyzac-trt table)."""
+    source = NCFILES / "linuxcnc_impeller-7bl-xyzac.ngc"
+    if not source.exists():
+        pytest.skip(f"{source} not present (../shared/ncfiles is beside the project only on the build host)")
+    from cncmotion.gcode import parse_file
+    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.machine import load_machine
+
+    machine = load_machine("xyzac-trt")
+    blocks = motion_blocks(parse_file(source), machine)
+    runs = split_runs(blocks, 30.0, "subdivision")
+    longest = int(np.argmax(np.where(np.asarray(runs.interpolator) == "subdivision", runs.stop - runs.first, -1)))
+    keys = run_keys(blocks, machine, int(runs.first[longest]), int(runs.stop[longest]))
+    assert keys.n > 100
+    for position in ("screw", "separate"):
+        path = build_subdivision(keys, {"position": position})
+        assert np.all(path.bound_mm <= 1e-3) and np.all(path.bound_deg <= 1e-3)
+        np.testing.assert_array_equal(path(path.knots).tip_mm, keys.tip_mm)
+        inner = path.knots[1:-1]
+        left, right = path(inner - 1e-9, 1), path(inner + 1e-9, 1)
+        np.testing.assert_allclose(left.tip_mm, right.tip_mm, atol=1e-5 * np.abs(left.tip_mm).max())
+        dmax, drms = tip_deviation_from_polyline(path, keys, n=8)
+        assert 0.0 < drms < dmax < 0.5     # 4-point smoothing through unevenly spaced CAM points: ~0.08 mm
