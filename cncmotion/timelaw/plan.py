@@ -158,34 +158,46 @@ def _chains(grid: _Grid, blocks, machine):
     return rest, corner_x
 
 
-def _curvature_jerk_limit(grid: _Grid, machine, rest) -> np.ndarray:
-    """Limit on x from the jerk that the path's shape alone causes at speed: J_sss sdot^3 inside a block,
-    and the jump of J_ss x between two samples where blocks meet at speed (a C1 path's curvature jump)."""
+def _shape_jerk(grid: _Grid, rest):
+    """What the path's shape alone demands of jerk: J_sss inside blocks (G, nj), and at the junctions passed at
+    speed the jump of J_ss (a C1 path's curvature jump), as (left index, right index, |jump| (k, nj))."""
     G = grid.u.shape[0]
-    budget = CURVATURE_JERK_SHARE * machine.jmax * PLAN_MARGIN[2]
-    out = np.full(G, np.inf)
-    if G < 3:
-        return out
-    ds = np.diff(grid.s_block)
-    same = grid.block[1:] == grid.block[:-1]
-    span = np.zeros(G)
     jsss = np.zeros_like(grid.jss)
-    inner = np.flatnonzero(same[:-1] & same[1:]) + 1
-    span[inner] = ds[inner - 1] + ds[inner]
-    ok = inner[span[inner] > 0]
-    jsss[ok] = (grid.jss[ok + 1] - grid.jss[ok - 1]) / span[ok][:, None]
+    if G >= 3:
+        ds = np.diff(grid.s_block)
+        same = grid.block[1:] == grid.block[:-1]
+        inner = np.flatnonzero(same[:-1] & same[1:]) + 1
+        span = ds[inner - 1] + ds[inner]
+        ok = inner[span > 0]
+        jsss[ok] = (grid.jss[ok + 1] - grid.jss[ok - 1]) / (ds[ok - 1] + ds[ok])[:, None]
+    passed = np.flatnonzero(~rest[1:])
+    left, right = grid.last[passed], grid.first[passed + 1]
+    jump = np.abs(grid.jss[right] - grid.jss[left])
+    return jsss, left, right, jump
+
+
+def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tuple[np.ndarray, np.ndarray]:
+    """Limit on x from the shape jerk, and each chain's share of jmax given to it (the rest goes to the feed
+    ramps): the share is what the shape needs at the feed and velocity limits, at least 2 % and at most
+    CURVATURE_JERK_SHARE; J_sss sdot^3 <= share jmax inside blocks, |jump J_ss| x / T <= share jmax at junctions."""
+    jp = machine.jmax * PLAN_MARGIN[2]
+    T = machine.period_s
+    jsss, left, right, jump = _shape_jerk(grid, rest)
+    L = np.minimum(grid.limit, 1e12)
+    usage = np.max(np.abs(jsss) / jp, axis=1) * L ** 1.5
+    if left.size:
+        ju = np.max(jump / jp, axis=1) / T
+        np.maximum.at(usage, left, ju * L[left])
+        np.maximum.at(usage, right, ju * L[right])
+    share_chain = np.clip(np.maximum.reduceat(usage, chain_first), 0.02, CURVATURE_JERK_SHARE)
+    budget = share_chain[chain][:, None] * jp
     with np.errstate(divide="ignore"):
         out = np.min(np.where(np.abs(jsss) > 0, (budget / np.abs(jsss)) ** (2.0 / 3.0), np.inf), axis=1)
-    nb = grid.first.shape[0]
-    if nb > 1:
-        left, right = grid.last[:-1], grid.first[1:]
-        jump = np.abs(grid.jss[right] - grid.jss[left])
-        with np.errstate(divide="ignore"):
-            xj = np.min(np.where(jump > 0, budget * machine.period_s / jump, np.inf), axis=1)
-        xj = np.where(rest[1:], np.inf, xj)
-        out[left] = np.minimum(out[left], xj)
-        out[right] = np.minimum(out[right], xj)
-    return out
+        if left.size:
+            xj = np.min(np.where(jump > 0, budget[left] * T / jump, np.inf), axis=1)
+            np.minimum.at(out, left, xj)
+            np.minimum.at(out, right, xj)
+    return out, share_chain
 
 
 def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> TimeLawResult:
@@ -202,10 +214,6 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     chain_of_block = np.cumsum(rest) - 1
     n_chains = int(chain_of_block[-1]) + 1
     chain = chain_of_block[grid.block]
-    limit = np.minimum(grid.limit, _curvature_jerk_limit(grid, machine, rest))
-    junction = np.flatnonzero(~rest[1:]) + 1            # blocks entered at speed
-    limit[grid.first[junction]] = np.minimum(limit[grid.first[junction]], corner_x[junction])
-    limit[grid.last[junction - 1]] = np.minimum(limit[grid.last[junction - 1]], corner_x[junction])
     # chain-relative s
     block_len = grid.s_block[grid.last]
     block_first_of_chain = np.flatnonzero(rest)
@@ -214,6 +222,11 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     s = block_off[grid.block] + grid.s_block
     chain_first = grid.first[block_first_of_chain]
     chain_last = np.append(chain_first[1:] - 1, G - 1)
+    shape_limit, jerk_share = _curvature_jerk_limit(grid, machine, rest, chain, chain_first)
+    limit = np.minimum(grid.limit, shape_limit)
+    junction = np.flatnonzero(~rest[1:]) + 1            # blocks entered at speed
+    limit[grid.first[junction]] = np.minimum(limit[grid.first[junction]], corner_x[junction])
+    limit[grid.last[junction - 1]] = np.minimum(limit[grid.last[junction - 1]], corner_x[junction])
     start = chain_first[chain]
     end = chain_last[chain]
     chain_len = s[chain_last]
@@ -230,7 +243,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     np.maximum.at(peak, chain, np.sqrt(x1)[:, None] * np.abs(grid.js))
     tj = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
     taps = np.maximum(2, np.ceil(tj / T - 1e-9)).astype(np.int64)
-    budget_chain = np.minimum(amax[None], (1.0 - CURVATURE_JERK_SHARE) * jmax[None] * (taps * T)[:, None] / 2.0)
+    budget_chain = np.minimum(amax[None], (1.0 - jerk_share)[:, None] * jmax[None] * (taps * T)[:, None] / 2.0)
 
     def plan(derate_now):
         budget = budget_chain[chain]
