@@ -261,6 +261,28 @@ def _local_velocities(frames, q, d):
     return np.einsum("mji,mj->mi", frames.rot, omega), np.einsum("mji,mj->mi", frames.rot, dt)
 
 
+def _bisect(fn, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray, iters: int = 50) -> np.ndarray:
+    """Roots of fn(rows, phi) in the sign-change brackets [lo, hi] (one per entry) by bisection."""
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        fm = fn(rows, mid)
+        left = np.signbit(fm) == np.signbit(f_lo)
+        lo, f_lo, hi = np.where(left, mid, lo), np.where(left, fm, f_lo), np.where(left, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def _slots(rows: np.ndarray, values: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scatter per-root values (k, 3) of positions ``rows`` (sorted) into (m, K, 3) slots and a (m, K) mask."""
+    counts = np.bincount(rows, minlength=m)
+    k = max(1, int(counts.max()) if counts.size else 1)
+    slot = np.arange(rows.size) - np.repeat(np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
+    out = np.full((m, k, 3), np.nan)
+    good = np.zeros((m, k), dtype=bool)
+    out[rows, slot] = values
+    good[rows, slot] = True
+    return out, good
+
+
 def edge_envelope_points(frames, q, du, dv, radius, z_e, n0z, n_edge, iters: int = 50):
     """Edge points where V_u x V_v is a normal of the edge: world points (m, K, 3) in angle order, valid (m, K).
 
@@ -287,27 +309,16 @@ def edge_envelope_points(frames, q, du, dv, radius, z_e, n0z, n_edge, iters: int
     n, _, t, _ = normal_tangent(all_rows, np.broadcast_to(phi, (m, phi.size)))
     f = np.sum(n * t, axis=-1)
     rows, cols = np.nonzero(np.signbit(f[:, :-1]) != np.signbit(f[:, 1:]))
-    lo, hi = phi[cols], phi[cols + 1]
-    f_lo = f[rows, cols]
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        nm, _, tm, _ = normal_tangent(rows, mid)
-        fm = np.sum(nm * tm, axis=-1)
-        left = np.signbit(fm) == np.signbit(f_lo)
-        lo, f_lo, hi = np.where(left, mid, lo), np.where(left, fm, f_lo), np.where(left, hi, mid)
-    root = 0.5 * (lo + hi)
+
+    def fn(rr, ph):
+        nm, _, tm, _ = normal_tangent(rr, ph)
+        return np.sum(nm * tm, axis=-1)
+
+    root = _bisect(fn, rows, phi[cols], phi[cols + 1], f[rows, cols], iters)
     n, n1, _, p = normal_tangent(rows, root)
     keep = ((n0z * n[:, 2]) * np.sum(n * n1, axis=-1) >= 0.0) & (np.linalg.norm(n, axis=-1) > 0)
     rows, p = rows[keep], p[keep]
-    counts = np.bincount(rows, minlength=m)
-    k = max(1, int(counts.max()) if counts.size else 1)
-    slot = np.arange(rows.size) - np.repeat(np.concatenate(([0], np.cumsum(counts)[:-1])), counts)
-    out = np.full((m, k, 3), np.nan)
-    good = np.zeros((m, k), dtype=bool)
-    world = np.einsum("kij,kj->ki", frames.rot[rows], p) + frames.t[rows]
-    out[rows, slot] = world
-    good[rows, slot] = True
-    return out, good
+    return _slots(rows, np.einsum("kij,kj->ki", frames.rot[rows], p) + frames.t[rows], m)
 
 
 # ------------------------------------------------------------------ the independent check
@@ -336,9 +347,13 @@ def envelope_check_grid(surface: GridSweptSurface, n_phi: int = 1440) -> GridChe
     u-characteristic height is z_u(phi) = -alpha_u / beta_u (and z_v likewise); envelope points are where
     the two coincide (sign changes of alpha_u beta_v - alpha_v beta_u over the rulings, refined by
     bisection) inside the finite cylinder.  Faces: the point of the face plane where V_u . N_0 and V_v . N_0
-    both vanish (two lines in the plane).  Edges: (V_u x V_v) . T on n_phi edge angles as in the swept surface
-    but sampled twice as densely.  Each check point's distance to the nearest swept-surface point of the same
-    feature and position is reported, and swept-surface points no check point comes near (1e-6 of the size).
+    both vanish (two lines in the plane).  Edges: at 2 n_phi edge angles, the angle in the edge's cone of
+    normals at which n . V_u = 0 and the one at which n . V_v = 0 (each defined where Eq. 2.44 holds);
+    envelope points are where the two coincide.  Each check point's distance to the nearest swept-surface point of the same
+    feature and position is reported, and swept-surface points no check point comes near (1e-6 of the size);
+    on the edges about 1 % are expected at n_phi = 720 (0.4 % at 1440): where V_u or V_v is nearly along the
+    edge tangent the cone angles turn by more than the check's jump guard between two samples, and the
+    crossing is skipped (their number falls as n_phi grows).
     """
     from ..geometry import dualvel
 
@@ -357,34 +372,31 @@ def envelope_check_grid(surface: GridSweptSurface, n_phi: int = 1440) -> GridChe
     size = max(r, height)
 
     # N . V = alpha(phi) + z beta(phi), alpha = v_x c + v_y s, beta = om_y c - om_x s (cutter frame)
-    def ab(phi):
+    def ab(rows, phi):
         c, s = np.cos(phi), np.sin(phi)
-        au = v_u[:, None, 0] * c + v_u[:, None, 1] * s
-        bu = om_u[:, None, 1] * c - om_u[:, None, 0] * s
-        av = v_v[:, None, 0] * c + v_v[:, None, 1] * s
-        bv = om_v[:, None, 1] * c - om_v[:, None, 0] * s
+        au = v_u[rows, 0] * c + v_u[rows, 1] * s
+        bu = om_u[rows, 1] * c - om_u[rows, 0] * s
+        av = v_v[rows, 0] * c + v_v[rows, 1] * s
+        bv = om_v[rows, 1] * c - om_v[rows, 0] * s
         return au, bu, av, bv
 
+    def g(rows, phi):
+        au, bu, av, bv = ab(rows, phi)
+        return au * bv - av * bu
+
+    m = q.shape[0]
     phi = np.linspace(0.0, 2 * np.pi, n_phi + 1)
-    grid = np.broadcast_to(phi, (q.shape[0], phi.size))
-    au, bu, av, bv = ab(grid)
-    g = au * bv - av * bu
-    change = np.signbit(g[:, :-1]) != np.signbit(g[:, 1:])
-    lo = np.where(change, grid[:, :-1], 0.0)
-    hi = np.where(change, grid[:, 1:], 0.0)
-    glo = _g(ab, lo)
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        gm = _g(ab, mid)
-        left = np.signbit(gm) == np.signbit(glo)
-        lo, glo, hi = np.where(left, mid, lo), np.where(left, gm, glo), np.where(left, hi, mid)
-    root = 0.5 * (lo + hi)
-    au, bu, av, bv = ab(root)
+    gg = g(np.arange(m)[:, None], phi[None, :])
+    rows, cols = np.nonzero(np.signbit(gg[:, :-1]) != np.signbit(gg[:, 1:]))
+    root = _bisect(g, rows, phi[cols], phi[cols + 1], gg[rows, cols])
+    au, bu, av, bv = ab(rows, root)
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.where(np.abs(bu) >= np.abs(bv), -au / bu, -av / bv)
-    keep = change & np.isfinite(z) & (z >= 0) & (z <= height)
-    p_loc = np.stack((r * np.cos(root), r * np.sin(root), np.where(keep, z, 0.0)), axis=-1)
-    _compare(rep, "cylinder", frames.to_world(p_loc), keep, surface.features["cylinder"], size)
+    keep = np.isfinite(z) & (z >= 0) & (z <= height)
+    rows, root, z = rows[keep], root[keep], z[keep]
+    p_loc, check_ok = _slots(rows, np.stack((r * np.cos(root), r * np.sin(root), z), axis=-1), m)
+    _compare(rep, "cylinder", frames.to_world(np.where(check_ok[..., None], p_loc, 0.0)), check_ok,
+             surface.features["cylinder"], size)
 
     for name, z_face in (("top", height), ("bottom", 0.0)):
         # V_z(x, y) = v_z + om_x y - om_y x at height z_face: two linear equations in (x, y)
@@ -400,15 +412,32 @@ def envelope_check_grid(surface: GridSweptSurface, n_phi: int = 1440) -> GridChe
         _compare(rep, name, frames.to_world(p_loc), ok[:, None], surface.features[name], size)
 
     for name, z_e, n0z in (("top_edge", height, 1.0), ("bottom_edge", 0.0, -1.0)):
-        x, good = edge_envelope_points(frames, q, motion.du.reshape(-1, 8), motion.dv.reshape(-1, 8), r, z_e, n0z,
-                                       2 * n_phi)
-        _compare(rep, name, x, good, surface.features[name], size)
+        # the cone of normals n(a) = cos(a) N1 + sin(a) N0, a in [0, pi/2]: n . V = 0 at
+        # a = atan(-(N1 . V) / (N0 . V)), defined where Eq. 2.44 holds; envelope where a_u = a_v
+        def cone_angle(rows, ph, om, v):
+            c, s = np.cos(ph), np.sin(ph)
+            p = np.stack((r * c, r * s, np.full(ph.shape, z_e)), axis=-1)
+            shape = rows.shape + (1,) * (ph.ndim - rows.ndim) + (3,)
+            vel = v[rows].reshape(shape) + np.cross(om[rows].reshape(shape), p)
+            a1 = vel[..., 0] * c + vel[..., 1] * s
+            a0 = n0z * vel[..., 2]
+            return np.where(a0 * a1 <= 0, np.arctan2(np.abs(a1), np.abs(a0)), np.nan)
+
+        def h(rows, ph):
+            return cone_angle(rows, ph, om_u, v_u) - cone_angle(rows, ph, om_v, v_v)
+
+        phe = np.linspace(0.0, 2 * np.pi, 2 * n_phi + 1)
+        hh = h(np.arange(m)[:, None], phe[None, :])
+        change = (np.signbit(hh[:, :-1]) != np.signbit(hh[:, 1:])) & np.isfinite(hh[:, :-1]) & np.isfinite(hh[:, 1:])
+        # a jump of the angles (not a crossing) shows as a large difference on both sides
+        change &= (np.abs(hh[:, :-1]) < 0.5) & (np.abs(hh[:, 1:]) < 0.5)
+        rows, cols = np.nonzero(change)
+        root = _bisect(h, rows, phe[cols], phe[cols + 1], hh[rows, cols])
+        p_loc, check_ok = _slots(rows, np.stack((r * np.cos(root), r * np.sin(root), np.full(root.shape, z_e)),
+                                                axis=-1), m)
+        _compare(rep, name, frames.to_world(np.where(check_ok[..., None], p_loc, 0.0)), check_ok,
+                 surface.features[name], size)
     return rep
-
-
-def _g(ab, phi):
-    au, bu, av, bv = ab(phi)
-    return au * bv - av * bu
 
 
 def _compare(rep: GridCheckReport, name: str, check_pts, check_ok, feat: GridFeature, size: float):
