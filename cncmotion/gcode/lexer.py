@@ -323,23 +323,6 @@ _UPPER = bytes.maketrans(b"abcdefghijklmnopqrstuvwxyz", b"ABCDEFGHIJKLMNOPQRSTUV
 _DIGITS = b"0123456789"
 _NON_DIGITS = bytes(c for c in range(256) if not 48 <= c <= 57)
 _LETTERS = bytes(range(65, 91))
-# validation classes: NL 0, letter 1, digit 2, dot 3, sign 4; a grammar fault is a bad adjacent pair
-_VCLASS = bytearray(b"\x07" * 256)
-_VCLASS[10] = 0
-for _c in range(65, 91):
-    _VCLASS[_c] = 1
-for _c in range(48, 58):
-    _VCLASS[_c] = 2
-_VCLASS[46] = 3
-_VCLASS[43] = _VCLASS[45] = 4
-_VCLASS = bytes(_VCLASS)
-_BAD_PAIRS = {(1, 0), (1, 1),            # letter without a number
-              (4, 4), (4, 1), (4, 0),    # sign without digits after it
-              (2, 4), (3, 4),            # sign inside a number
-              (0, 2), (0, 3), (0, 4)}    # number without a letter at the start of a line
-_GOOD_PAIRS = bytes(a * 8 + b for a in range(5) for b in range(5) if (a, b) not in _BAD_PAIRS)
-_GOOD_PAIR_LUT = np.zeros(64, dtype=bool)
-_GOOD_PAIR_LUT[list(_GOOD_PAIRS)] = True
 _U64 = np.uint64
 _M1, _M2, _M3 = _U64(0x0F0F0F0F0F0F0F0F), _U64(0x00FF00FF00FF00FF), _U64(0x0000FFFF0000FFFF)
 
@@ -358,18 +341,26 @@ def _fast_chunk(t: bytes):
     grammar fault (an int).  Every non-digit character is a token (letter, sign, point, newline); the
     digits after each token are counted from the token positions, and the digits themselves are read
     eight at a time from the digit-only text."""
-    k = np.frombuffer(b"\x00" + t.translate(_VCLASS), np.uint8)
-    pair = (k[:-1] << 3) | k[1:]
-    if pair.tobytes().translate(None, _GOOD_PAIRS):
-        return int(np.argmax(~_GOOD_PAIR_LUT[pair]))
     tokens = t.translate(None, _DIGITS)             # letters, signs, points, newlines, in order
-    two_dots = tokens.find(b"..")
-    if two_dots >= 0:
-        return _offset_of_nth(t, b".", tokens.count(b".", 0, two_dots + 1))
     tok_pos = np.flatnonzero((np.frombuffer(t, np.uint8) - np.uint8(48)) > 9)
-    gap = np.zeros(len(tok_pos) + 2, dtype=np.int64)  # digits right after each token
-    gap[:len(tok_pos) - 1] = np.diff(tok_pos) - 1
+    n_tok = len(tok_pos)
+    gap = np.zeros(n_tok + 2, dtype=np.int64)       # digits right after each token
+    gap[:n_tok - 1] = np.diff(tok_pos) - 1
     kind = np.frombuffer(tokens + b"\n\n", np.uint8)
+    # grammar, token by token (the chunk starts a line, ends with a newline)
+    cur, nxt = kind[:n_tok], kind[1:n_tok + 1]
+    bare = gap[:n_tok] == 0
+    letter, newline = cur >= 65, cur == 10
+    n_letter, n_newline, n_dot = nxt >= 65, nxt == 10, nxt == 46
+    n_sign = (nxt == 43) | (nxt == 45)
+    sign = (cur == 43) | (cur == 45)
+    fault = letter & bare & (n_letter | n_newline)  # letter without a number
+    fault |= sign & bare & ~n_dot                   # sign without digits
+    fault |= n_sign & ~(letter & bare)              # sign not right after its letter
+    fault |= newline & ~bare                        # digits at the start of a line
+    fault |= (newline | (cur == 46)) & n_dot        # point at the start of a line; two points in a word
+    if fault.any() or tok_pos[0] != 0 or kind[0] in (43, 45, 46):
+        return 0  # the strict path finds the line and says what is wrong
     let_tok = np.flatnonzero(kind >= 65)
     after = kind[let_tok + 1]
     neg = after == 45
@@ -407,14 +398,6 @@ def _fast_chunk(t: bytes):
         if not math.isfinite(value[w]):
             return first - 1
     return kind[let_tok] - np.uint8(65), value, counts
-
-
-def _offset_of_nth(t, what, n):
-    """Offset in ``t`` of the n-th (1-based) occurrence of the byte ``what``."""
-    pos = -1
-    for _ in range(n):
-        pos = t.find(what, pos + 1)
-    return pos
 
 
 def lex(data: bytes, filename: str):
