@@ -204,33 +204,30 @@ def characteristic_coefficients(h: np.ndarray, k: np.ndarray, radius: float, low
     return coeffs
 
 
-def _horner(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Evaluate point polynomials coeffs (m, d+1, 4) at s (m, ...) -> (m, ..., 4)."""
-    extra = s.ndim - 1
-    out = np.zeros(s.shape + (4,))
-    for n in range(coeffs.shape[1] - 1, -1, -1):
-        c = coeffs[:, n].reshape((coeffs.shape[0],) + (1,) * extra + (4,))
-        out = out * s[..., None] + c
-    return out
-
-
-def _characteristic_candidates(frames: PoseFrames, coeffs: list, cyl: Cylinder, z: np.ndarray
-                               ) -> tuple[np.ndarray, np.ndarray]:
+def _characteristic_candidates(frames: PoseFrames, coeffs: list, cyl: Cylinder, z: np.ndarray,
+                               upper: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Characteristic points at local heights z (m, L): candidates (m, L, 8, 3) world and their angles (m, L, 8).
 
     For each half (coefficients from ``characteristic_coefficients``) the quartic
     e . P(s)[:3] - (e . t + z) P_4(s) = 0 is solved for s in [0, 1]; roots whose point is at infinity,
-    off the height or off the radius (extraneous roots) are NaN.
+    off the height or off the radius (extraneous roots) are NaN.  With ``upper`` (m, L) bool only the
+    half it names is solved at each entry (the upper half, normals with y >= 0, where True; 4 candidates).
     """
     e = frames.rot[:, :, 2]
     et = np.einsum("mi,mi->m", e, frames.t)
     tol = 1e-6 * max(cyl.height, cyl.radius)
+    if upper is None:
+        per_entry = [np.broadcast_to(pc[:, None], (pc.shape[0], z.shape[1]) + pc.shape[1:]) for pc in coeffs]
+    else:
+        per_entry = [np.where(upper[..., None, None], coeffs[0][:, None], coeffs[1][:, None])]
     cand_x, cand_phi = [], []
-    for pc in coeffs:
-        g = (np.einsum("mi,mni->mn", e, pc[..., :3])[:, None, :]
-             - (et[:, None, None] + z[:, :, None]) * pc[:, None, :, 3])  # (m, L, 5)
+    for pc in per_entry:  # (m, L, 5, 4)
+        g = np.einsum("mi,mlni->mln", e, pc[..., :3]) - (et[:, None, None] + z[:, :, None]) * pc[..., 3]
         s = unit_interval_roots(g)  # (m, L, 4)
-        p = _horner(pc, np.where(np.isfinite(s), s, 0.0))  # (m, L, 4, 4)
+        s0 = np.where(np.isfinite(s), s, 0.0)
+        p = np.zeros(s.shape + (4,))
+        for n in range(pc.shape[2] - 1, -1, -1):  # Horner, (m, L, 4 roots, 4)
+            p = p * s0[..., None] + pc[:, :, None, n]
         w4 = p[..., 3]
         size = np.max(np.abs(p), axis=-1)
         ok = np.isfinite(s) & (np.abs(w4) > 1e-9 * np.where(size > 0, size, 1.0))
@@ -285,9 +282,11 @@ def face_characteristic(frames: PoseFrames, h: np.ndarray, k: np.ndarray, cyl: C
     pts = np.full((m, 2, int(n_z), 3), np.nan)
     phis = np.full((m, 2, int(n_z)), np.nan)
     for br in range(2):
-        cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_t[:, br])
         # branches not valid over the whole height keep the uniform heights, i.e. every 2nd dense sample
         target = np.where(np.isfinite(phi_t[:, br]), phi_t[:, br], phi_d[:, br, ::2])
+        # only the half holding the target angle (a ruling at 0 or pi ends both halves)
+        cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_t[:, br],
+                                              upper=~(np.isfinite(target) & (np.sin(target) < 0)))
         dist = _circ(cphi, target[..., None])
         pick = np.argmin(dist, axis=-1)
         best = np.take_along_axis(dist, pick[..., None], axis=-1)[..., 0]
