@@ -378,3 +378,35 @@ def test_real_program_through_a_machine(tmp_path, name, machine):
     rep = envelope_check(surf, n_phi=360, n_z=5, n_lines=6, n_line_samples=120)
     assert rep.max_distance["cylinder"] < 1e-6 * 20
     assert rep.mismatched_positions["cylinder"] == 0
+
+
+def test_plot_without_matplotlib_says_so(tmp_path, monkeypatch, table_surface):
+    import sys
+
+    from cncmotion.errors import OutputError
+    from cncmotion.sweep.mesh import plot_png
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    with pytest.raises(OutputError, match="needs matplotlib"):
+        plot_png(str(tmp_path / "x.png"), build_mesh(table_surface))
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_three_axis_motion_has_two_full_rulings():
+    """A vertical cutter moved across its axis (no tilt): Eq. 2.42 degenerates, the curve is two rulings."""
+    cyl = Cylinder(radius=3.0, height=20.0, ref=0.0)
+    tip = np.array([[0.0, 0, 0], [10, 0, 0], [20, 5, 0], [30, 15, 0]])
+    motion = subdivide_motion(cylinder_keys(tip, np.tile([0, 0, 0, 1.0], (4, 1)), cyl), rounds=3)
+    surf = sweep_cylinder(motion, cyl, n_z=5)
+    f = surf.features["cylinder"]
+    assert f.valid.all()
+    tangent = fourpoint.limit_tangent(motion.q, 3, 1 / 16)
+    omega, v0 = dualvel.dual_velocity(motion.q, tangent)
+    assert np.allclose(omega, 0.0, atol=1e-12)
+    # the rulings are where the horizontal normal is perpendicular to the (horizontal) velocity
+    centre = dq_transform_points(motion.q, np.zeros(3))
+    nrm = f.points - centre[:, None, :]
+    assert np.allclose(np.hypot(nrm[..., 0], nrm[..., 1]), 3.0, atol=1e-9)
+    assert np.max(np.abs(np.sum(nrm * v0[:, None, :], axis=-1))) < 1e-9 * np.max(np.linalg.norm(v0, axis=-1))
+    rep = envelope_check(surf, n_phi=360, n_z=5, n_lines=6, n_line_samples=120)
+    assert rep.max_distance["cylinder"] < 1e-9 and rep.mismatched_positions["cylinder"] == 0

@@ -19,7 +19,9 @@ characteristic point is the wedge product (Eq. 2.42)
 
 a quartic in s.  It is sampled by height in the cylinder frame (``face_characteristic``: a quartic
 equation in s per height), which keeps every sample on the finite cylinder (the dissertation's distance
-check) and samples the two branches evenly.
+check) and samples the two branches evenly.  Where the motion does not tilt the axis (translation across
+it, rotation about a parallel axis: the three-axis case) the wedge product vanishes on the two rulings that
+form the whole characteristic curve; ``stationary_rulings`` gives them.
 
 Top and bottom faces: the face plane F and [K] F meet in the face's ruling line; it is part of the swept
 surface where it crosses the disc (distance from the centre <= r), sampled along that chord.

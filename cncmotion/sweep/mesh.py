@@ -244,7 +244,8 @@ def plot_png(path: str, mesh: TriangleMesh, title: str = "", key_points: np.ndar
     colours = _rgb(codes) / 255.0 * shade[:, None]
     fig = plt.figure(figsize=(9, 7), dpi=110)
     ax = fig.add_subplot(projection="3d")
-    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none"))
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors=colours, linewidths=0.2,
+                                         antialiased=False))
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     if key_points is not None and len(key_points):
         kp = np.asarray(key_points, dtype=float)
@@ -257,11 +258,13 @@ def plot_png(path: str, mesh: TriangleMesh, title: str = "", key_points: np.ndar
             ax.plot(*kp.T, "k.-", ms=5, lw=0.8)
         flat = kp.reshape(-1, 3)
         lo, hi = np.minimum(lo, flat.min(axis=0)), np.maximum(hi, flat.max(axis=0))
-    mid, half = (lo + hi) / 2, max(np.max(hi - lo) / 2, 1e-9)
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] - half, mid[2] + half)
-    ax.set_box_aspect((1, 1, 1))
+    # true proportions in a box fitted to the data (thin directions widened to 1/8 of the longest)
+    span = np.maximum(hi - lo, max(np.max(hi - lo), 1e-9) / 8)
+    mid = (lo + hi) / 2
+    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
+    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
+    ax.set_zlim(mid[2] - span[2] / 2, mid[2] + span[2] / 2)
+    ax.set_box_aspect(tuple(span / span.max()))
     ax.view_init(elev=elev, azim=azim)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
