@@ -117,3 +117,28 @@ def test_hostile_sizes_are_bounded():
         with pytest.raises(GCodeError) as info:
             parse_text(text)
         assert info.value.line == 1
+
+
+@SETTINGS
+@given(st.lists(st.tuples(_FAST_LINE, st.integers(0, 40), st.sampled_from(["(c)", "( x ; y )", ";c", "(é)"])),
+                min_size=1, max_size=6))
+def test_comments_blanked_on_the_fast_path_read_as_the_strict_path(lines):
+    """A comment anywhere in a line: blanking it for the fast path must give what the strict path
+    reads (or the same error position), e.g. ``X1(c)0`` must not become ``X10``."""
+    from cncmotion.gcode import lexer
+
+    text = "\n".join(line[:cut] + comment + line[cut:] for line, cut, comment in lines) + "\n"
+    results = []
+    for blank in (True, False):
+        lexer.BLANK_COMMENTS = blank
+        try:
+            p = parse_text(text, "f.ngc")
+            results.append(("ok", p.end.tolist(), p.feed.tolist(), p.motion.tolist(), p.line.tolist()))
+        except GCodeError as e:
+            results.append(("error", e.line, e.col, e.what))
+        finally:
+            lexer.BLANK_COMMENTS = True
+    assert results[0] == results[1] or (results[0][0] == results[1][0] == "ok" and
+                                        np.array_equal(results[0][1], results[1][1], equal_nan=True) and
+                                        np.array_equal(results[0][2], results[1][2], equal_nan=True) and
+                                        results[0][3:] == results[1][3:])

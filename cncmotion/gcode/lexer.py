@@ -400,6 +400,47 @@ def _fast_chunk(t: bytes):
     return kind[let_tok] - np.uint8(65), value, counts
 
 
+BLANK_COMMENTS = True
+"""Lines whose only special characters are comments go the fast path with the comments blanked
+(tests turn this off to compare with the strict path)."""
+
+
+def _blank_comments(raw: bytes):
+    """``raw`` with its ``( )`` and ``;`` comments replaced by blanks, if what remains is fast-path text
+    and no comment sits inside a number (``X1(c)0``); else None (the strict path reads the line)."""
+    if b"(" not in raw and b";" not in raw:
+        return None
+    n = len(raw)
+    out = bytearray(raw)
+    i = 0
+    while True:
+        p = raw.find(b"(", i)
+        semi = raw.find(b";", i)
+        if semi >= 0 and (p < 0 or semi < p):
+            out[semi:] = b" " * (n - semi)
+            break
+        if p < 0:
+            break
+        q = raw.find(b")", p + 1)
+        if q < 0 or raw.find(b"(", p + 1, q) >= 0:
+            return None
+        out[p:q + 1] = b" " * (q + 1 - p)
+        j = q + 1
+        while j < n and raw[j] in b" \t\r":
+            j += 1
+        if j < n and raw[j] in b"0123456789.+-":
+            return None
+        i = q + 1
+    if bytes(out).translate(None, _FAST_CHARS):
+        return None
+    if not raw.isascii():
+        try:
+            raw.decode("utf-8")
+        except UnicodeDecodeError:
+            return None
+    return bytes(out)
+
+
 def lex(data: bytes, filename: str):
     """Tokenize a whole program.  Returns (Words, LineFlags, n_lines, end_line) where ``end_line`` is the
     0-based line of a closing ``%`` (text after it is not read) or None."""
@@ -448,8 +489,16 @@ def lex(data: bytes, filename: str):
         work = data  # ends with its newline: read in place
     else:
         work = bytearray(memoryview(data)[:ends[-1]])  # the one copy: special lines blanked
-        for k in special:
-            work[starts[k]:ends[k]] = b" " * int(ends[k] - starts[k])
+        slow_lines = []
+        for k in special.tolist():
+            a, b = int(starts[k]), int(ends[k])
+            cleaned = _blank_comments(data[a:b]) if BLANK_COMMENTS else None
+            if cleaned is None:
+                work[a:b] = b" " * (b - a)
+                slow_lines.append(k)
+            else:
+                work[a:b] = cleaned
+        special = np.asarray(slow_lines, dtype=np.int64)
         work += b"\n"
     letters, values, counts = [], [], []
     fast_bad = None
