@@ -41,12 +41,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dualquat import dq_conj, dq_mul, dq_transform_points
+from .dualquat import dq_transform_points
 from .quat import qmul
 
 __all__ = [
     "dual_velocity", "dual_velocity_derivative", "point_velocity", "body_point_velocity",
-    "screw_axis", "point_velocity_screw", "dq_derivative_from_dual_velocity",
+    "screw_axis", "point_velocity_screw", "dq_derivative_from_dual_velocity", "vec_mul_conj",
 ]
 
 
@@ -56,6 +56,21 @@ def _dual_divide(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> 
     d = d[..., None]
     real = a / c
     return real, b / c - real * (d / c)
+
+
+def vec_mul_conj(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Vector part of the quaternion product a b* (..., 3): b_w a_v - a_w b_v - a_v x b_v.
+
+    Its scalar part is the dot product a . b; together they are ``qmul(a, qconj(b))`` at a third of the cost.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    return b[..., 3:4] * a[..., :3] - a[..., 3:4] * b[..., :3] - np.cross(a[..., :3], b[..., :3])
+
+
+def _vec_dq_mul_conj(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vector parts (real, dual) of the dual-quaternion product p q* (conjugate of both parts)."""
+    return vec_mul_conj(p[..., :4], q[..., :4]), vec_mul_conj(p[..., :4], q[..., 4:]) + vec_mul_conj(p[..., 4:], q[..., :4])
 
 
 def dual_velocity(dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -68,11 +83,10 @@ def dual_velocity(dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarr
     dq = np.asarray(dq, dtype=float)
     ddq = np.asarray(ddq, dtype=float)
     r = dq[..., :4]
-    s = dq[..., 4:]
-    p = dq_mul(ddq, dq_conj(dq))            # Q' Q*
-    norm2 = np.sum(r * r, axis=-1)           # real part of Q Q*
-    norm2_dual = 2.0 * np.sum(r * s, axis=-1)  # dual part of Q Q*
-    return _dual_divide(2.0 * p[..., :3], 2.0 * p[..., 4:7], norm2, norm2_dual)
+    norm2 = np.sum(r * r, axis=-1)                   # real part of Q Q*
+    norm2_dual = 2.0 * np.sum(r * dq[..., 4:], axis=-1)  # dual part of Q Q*
+    vec_real, vec_dual = _vec_dq_mul_conj(ddq, dq)   # vec(Q' Q*)
+    return _dual_divide(2.0 * vec_real, 2.0 * vec_dual, norm2, norm2_dual)
 
 
 def dual_velocity_derivative(dq: np.ndarray, ddq: np.ndarray, dddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,17 +97,17 @@ def dual_velocity_derivative(dq: np.ndarray, ddq: np.ndarray, dddq: np.ndarray) 
     dq = np.asarray(dq, dtype=float)
     ddq = np.asarray(ddq, dtype=float)
     dddq = np.asarray(dddq, dtype=float)
-    r = dq[..., :4]
-    s = dq[..., 4:]
+    r, s = dq[..., :4], dq[..., 4:]
+    dr, ds = ddq[..., :4], ddq[..., 4:]
     norm2 = np.sum(r * r, axis=-1)
     norm2_dual = 2.0 * np.sum(r * s, axis=-1)
-    p1 = dq_mul(ddq, dq_conj(dq))            # Q' Q*
-    p2 = dq_mul(dddq, dq_conj(dq))           # Q'' Q*
-    omega, v0 = _dual_divide(2.0 * p1[..., :3], 2.0 * p1[..., 4:7], norm2, norm2_dual)
-    dn_real = 2.0 * p1[..., 3:4]             # (Q Q*)' = 2 scal(Q' Q*), real and dual parts
-    dn_dual = 2.0 * p1[..., 7:8]
-    num_real = 2.0 * p2[..., :3] - omega * dn_real
-    num_dual = 2.0 * p2[..., 4:7] - (v0 * dn_real + omega * dn_dual)
+    omega, v0 = _dual_divide(*(2.0 * v for v in _vec_dq_mul_conj(ddq, dq)), norm2, norm2_dual)
+    # (Q Q*)' = 2 scal(Q' Q*): real and dual parts
+    dn_real = 2.0 * np.sum(dr * r, axis=-1, keepdims=True)
+    dn_dual = 2.0 * (np.sum(dr * s, axis=-1, keepdims=True) + np.sum(ds * r, axis=-1, keepdims=True))
+    vec_real, vec_dual = _vec_dq_mul_conj(dddq, dq)  # vec(Q'' Q*)
+    num_real = 2.0 * vec_real - omega * dn_real
+    num_dual = 2.0 * vec_dual - (v0 * dn_real + omega * dn_dual)
     return _dual_divide(num_real, num_dual, norm2, norm2_dual)
 
 

@@ -96,9 +96,10 @@ import numpy as np
 
 from ..errors import MotionError
 from ..geometry.dualquat import dq_from_pose
-from ..geometry.dualvel import dual_velocity, dual_velocity_derivative
+from ..geometry.dualvel import (dq_derivative_from_dual_velocity, dual_velocity, dual_velocity_derivative,
+                                vec_mul_conj)
 from ..geometry.fourpoint import W_DEFAULT, check_w, refine
-from ..geometry.quat import make_signs_consistent, qconj, qmul
+from ..geometry.quat import make_signs_consistent, qmul
 from .base import KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
@@ -177,13 +178,9 @@ def _tangent_from_velocity(point: np.ndarray, velocity: np.ndarray, position: st
     """Component tangent dP/du at a key from [omega, tip velocity] (Eq. 4.6 for the dual quaternion)."""
     omega, v_tip = velocity[:3], velocity[3:]
     if position == "screw":
-        quat, tip = point[:4], 2.0 * qmul(point[4:], qconj(point[:4]))[:3]
-        v0 = v_tip - np.cross(omega, tip)          # velocity of the body point at the origin
-        w_real = np.append(omega, 0.0)
-        w_dual = np.append(v0, 0.0)
-        return np.concatenate((0.5 * qmul(w_real, quat),
-                               0.5 * (qmul(w_real, point[4:]) + qmul(w_dual, quat))))
-    return np.concatenate((v_tip, 0.5 * qmul(np.append(omega, 0.0), point[3:])))
+        tip = 2.0 * vec_mul_conj(point[4:], point[:4])
+        return dq_derivative_from_dual_velocity(point, omega, v_tip - np.cross(omega, tip))  # v0: body point at 0
+    return np.concatenate((v_tip, 0.5 * _omega_times(omega, point[3:])))
 
 
 def _cubic_ghost(p0, p1, p2, tangent):
@@ -445,6 +442,8 @@ class HermiteCurve:
         self.values = np.concatenate([sp[1] for sp in spans], axis=0)
         self.tangents = np.concatenate([sp[2] for sp in spans], axis=0)
         self.n_intervals = len(spans)
+        # one gather per evaluation: the two end points and scaled tangents of each Hermite piece
+        self._pairs = np.stack((self.values[:-1], self.tangents[:-1], self.values[1:], self.tangents[1:]), axis=1)
 
     def level_points(self, i: int) -> np.ndarray:
         """The 2^levels[i] + 1 refined points of interval i (exact points of the limit curve)."""
@@ -470,18 +469,17 @@ class HermiteCurve:
     def pieces(self, u, order: int):
         """(u clipped, interval index, [curve, d/du, ...] up to ``order``) at u."""
         u, span, steps, j, s = self._locate(u)
-        i0 = self._offset[span] + j
-        p0, p1 = self.values[i0], self.values[i0 + 1]
-        m0, m1 = self.tangents[i0], self.tangents[i0 + 1]
-        s = s[..., None]
+        block = self._pairs[self._offset[span] + j]          # (..., 4, C): p0, h m0, p1, h m1
         s2 = s * s
-        out = [(2 * s2 * s - 3 * s2 + 1) * p0 + (s2 * s - 2 * s2 + s) * m0 + (-2 * s2 * s + 3 * s2) * p1
-               + (s2 * s - s2) * m1]
+        s3 = s2 * s
+        basis = np.stack((2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2), axis=-1)
+        out = [np.einsum("...k,...kc->...c", basis, block)]
         if order >= 1:
-            out.append(((6 * s2 - 6 * s) * (p0 - p1) + (3 * s2 - 4 * s + 1) * m0 + (3 * s2 - 2 * s) * m1)
-                       * steps[..., None])
+            basis = np.stack((6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, 6 * s - 6 * s2, 3 * s2 - 2 * s), axis=-1)
+            out.append(np.einsum("...k,...kc->...c", basis * steps[..., None], block))
         if order >= 2:
-            out.append(((12 * s - 6) * (p0 - p1) + (6 * s - 4) * m0 + (6 * s - 2) * m1) * (steps * steps)[..., None])
+            basis = np.stack((12 * s - 6, 6 * s - 4, 6 - 12 * s, 6 * s - 2), axis=-1)
+            out.append(np.einsum("...k,...kc->...c", basis * (steps * steps)[..., None], block))
         return u, span, out
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
@@ -581,24 +579,28 @@ def _check_order(order, highest):
         raise MotionError(f"subdivision path derivatives of order 0..{highest} only (got {order!r})")
 
 
+def _omega_times(omega: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Quaternion product (omega, 0) q for angular velocities omega (..., 3)."""
+    return np.concatenate((q[..., 3:4] * omega + np.cross(omega, q[..., :3]),
+                           -np.sum(omega * q[..., :3], axis=-1, keepdims=True)), axis=-1)
+
+
 def _screw_pose(q, order):
     """Tip (interval frame) and unit quaternion, or their derivatives, from the Hermite dual quaternion."""
     real = q[0][..., :4]
     norm2 = np.sum(real * real, axis=-1, keepdims=True)
     unit = real / np.sqrt(norm2)
-    tip = 2.0 * qmul(q[0][..., 4:], qconj(real))[..., :3] / norm2
+    tip = 2.0 * vec_mul_conj(q[0][..., 4:], real) / norm2      # t = 2 vec(S R*) / |R|^2
     if order == 0:
         return tip, unit
     omega, v0 = dual_velocity(q[0], q[1])
     tip1 = v0 + np.cross(omega, tip)
-    pure = np.concatenate((omega, np.zeros(omega.shape[:-1] + (1,))), axis=-1)
-    quat1 = 0.5 * qmul(pure, unit)
+    quat1 = 0.5 * _omega_times(omega, unit)
     if order == 1:
         return tip1, quat1
     d_omega, d_v0 = dual_velocity_derivative(q[0], q[1], q[2])
-    d_pure = np.concatenate((d_omega, np.zeros(d_omega.shape[:-1] + (1,))), axis=-1)
     tip2 = d_v0 + np.cross(d_omega, tip) + np.cross(omega, tip1)
-    quat2 = 0.5 * (qmul(d_pure, unit) + qmul(pure, quat1))
+    quat2 = 0.5 * (_omega_times(d_omega, unit) + _omega_times(omega, quat1))
     return tip2, quat2
 
 
