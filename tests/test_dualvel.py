@@ -135,3 +135,11 @@ def test_frame_change_moves_v0_not_omega():
     b = dual_velocity(dq_mul(shift, curve(u)), dq_mul(shift, curve(u, 1)))
     np.testing.assert_allclose(b[0], a[0], atol=1e-12)
     np.testing.assert_allclose(b[1], a[1] + np.cross(a[0], c), atol=1e-10)
+
+
+def test_vec_mul_conj_is_the_vector_part_of_the_product():
+    from cncmotion.geometry.dualvel import vec_mul_conj
+
+    rng = np.random.default_rng(21)
+    a, b = rng.normal(size=(2, 10, 4))
+    np.testing.assert_allclose(vec_mul_conj(a, b), qmul(a, qconj(b))[:, :3], atol=1e-14)
