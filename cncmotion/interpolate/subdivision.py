@@ -375,11 +375,13 @@ def _pose_bounds(bounds, position):
     return mm, deg
 
 
-def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: int, frames, parts, accept):
+def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: int, frames, parts, accept,
+                  units=("",)):
     """Refine every key interval to its own level; returns per interval (level, values, tangents, bounds).
 
     ``parts`` are the component slices bounded separately, ``accept(bounds)`` maps their
-    (e, rho, sigma) triples to (done mask, error figures tuple) for a batch of intervals.
+    (e, rho, sigma) triples to (done mask, error figures tuple) for a batch of intervals; ``units``
+    label the figures in the error raised when ``max_level`` is not enough.
     """
     idx = np.arange(n - 1)
     windows = np.stack([ext[i:i + 8] for i in idx])            # positions i-3 .. i+4
@@ -400,7 +402,7 @@ def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: in
                 continue
             if level - 2 >= max_level:
                 r = int(todo[0])
-                shown = ", ".join(f"{f[r]:.3g}" for f in figures)
+                shown = ", ".join(f"{f[r]:.3g}{unit}" for f, unit in zip(figures, units))
                 raise MotionError(f"subdivision: key interval {int(spans[r])}..{int(spans[r]) + 1} is not within the "
                                   f"tolerance after max_level={max_level} rounds (bound {shown}); "
                                   "raise max_level or the tolerances")
@@ -667,7 +669,8 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         mm, deg = _pose_bounds(bounds, position)
         return (mm <= tol_mm) & (deg <= tol_deg), (mm, deg)
 
-    spans = _refine_spans(ext, n, opts["w"], opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept)
+    spans = _refine_spans(ext, n, opts["w"], opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept,
+                          (" mm", " deg"))
     return SubdivisionPath(keys, opts, spans, frames)
 
 
