@@ -445,10 +445,16 @@ def _resolve_ends(vals, incremental):
                 cur = cur + vv[j] if ii[j] else vv[j]
                 out[j] = cur
             vals[rows, a] = out
-    idx = np.where(given, np.arange(n, dtype=np.int32)[:, None], np.int32(-1))
-    np.maximum.accumulate(idx, axis=0, out=idx)
-    end = np.take_along_axis(vals, np.maximum(idx, 0), axis=0)
-    end[idx < 0] = 0.0
+    end = np.empty_like(vals)
+    rows = np.arange(n, dtype=np.int32)
+    for a in range(vals.shape[1]):
+        if given[:, a].all():
+            end[:, a] = vals[:, a]
+            continue
+        idx = np.where(given[:, a], rows, np.int32(-1))
+        np.maximum.accumulate(idx, out=idx)
+        column = vals[:, a]
+        end[:, a] = np.where(idx >= 0, column[np.maximum(idx, 0)], 0.0)
     return end
 
 

@@ -411,6 +411,15 @@ def _blank_comments(raw: bytes):
     if b"(" not in raw and b";" not in raw:
         return None
     n = len(raw)
+    stripped = raw.strip(b" \t\r")
+    if stripped[:1] == b"(" and stripped[-1:] == b")" and stripped.count(b"(") == 1 and \
+            stripped.count(b")") == 1:  # a comment alone on its line: the common case
+        if not raw.isascii():
+            try:
+                raw.decode("utf-8")
+            except UnicodeDecodeError:
+                return None
+        return b" " * n
     out = bytearray(raw)
     i = 0
     while True:
