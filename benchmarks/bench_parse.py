@@ -21,10 +21,10 @@ import tempfile
 import textwrap
 import time
 
-import numpy as np
-
 
 def write_program(path, n_lines, seed=1):
+    import numpy as np  # only in the writer child: the parent stays small, so children's ru_maxrss is theirs
+
     rng = np.random.default_rng(seed)
     n = (n_lines - 8) * 50 // 51  # G1 lines; one comment line every 50 of them
     t = np.linspace(0, 400 * np.pi, n)
@@ -105,11 +105,17 @@ def main():
     ap.add_argument("--lines", type=int, default=1_000_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--keep", help="write the program here instead of a temporary directory")
+    ap.add_argument("--write-only", metavar="PATH", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.write_only:
+        print(write_program(args.write_only, args.lines))
+        return
     tmp = args.keep or tempfile.mkdtemp(prefix="cncmotion-bench-")
     path = os.path.join(tmp, "bench-5axis.ngc")
     t0 = time.perf_counter()
-    n_lines = write_program(path, args.lines)
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--lines", str(args.lines),
+                          "--write-only", path], capture_output=True, text=True, check=True)
+    n_lines = int(out.stdout.split()[-1])
     size = os.path.getsize(path)
     print(f"program: {path}: {n_lines} lines, {size / 1e6:.1f} MB (written in {time.perf_counter() - t0:.1f} s)")
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
@@ -121,7 +127,7 @@ def main():
     print(f"cncmotion.gcode.parse_file: {best['blocks']} blocks; best of {args.repeat}: "
           f"{n_lines / best['wall'] / 1e6:.2f} M lines/s wall ({best['wall']:.2f} s), "
           f"{n_lines / best_cpu / 1e6:.2f} M lines/s CPU ({best_cpu:.2f} s)")
-    print(f"  peak RSS {best['rss_kb'] / 1024:.0f} MiB (Python + numpy after import: "
+    print(f"  peak RSS {best['rss_kb'] / 1024:.0f} MiB (after importing Python + numpy + cncmotion: "
           f"{best['rss_import_kb'] / 1024:.0f} MiB); tracemalloc peak {mem['peak'] / 2**20:.0f} MiB, "
           f"Program kept {mem['kept'] / 2**20:.0f} MiB = {mem['kept'] / best['blocks']:.0f} bytes/block")
 
