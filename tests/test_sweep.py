@@ -144,6 +144,27 @@ def test_each_new_position_lies_on_the_line_through_the_midpoints():
     assert np.allclose(motion.d[1::2], new - s, atol=1e-14)
 
 
+def test_midpoint_line_direction_is_the_second_derivative():
+    """For a cubic curve (reproduced by w = 1/16), Q_{i+1/2} - S_i = -(9/8) p''(i + 1/2) exactly."""
+    rng = np.random.default_rng(7)
+    coef = rng.normal(size=(4, 8))
+    u = np.arange(8.0)
+
+    def p(x, der=0):
+        c = np.polynomial.polynomial.polyder(coef, der) if der else coef
+        return np.polynomial.polynomial.polyval(x, c).T
+
+    pts = p(u)
+    motion = subdivide_motion(pts, rounds=1, line="midpoint")
+    mid = u[:-1] + 0.5
+    interior = slice(1, -1)  # gaps whose four neighbours are genuine (not the doubled ends)
+    assert np.allclose(motion.q[1::2][interior], p(mid)[interior], atol=1e-10)
+    assert np.allclose(motion.d[1::2][interior], -9 / 8 * p(mid, 2)[interior], atol=1e-10)
+    tangent = subdivide_motion(pts, rounds=1).d
+    # Eq. 4.5 gives p' where its five points are on the cubic (refined points 1 and 13 use the doubled ends)
+    assert np.allclose(tangent[4:-4], p(np.arange(15) / 2, 1)[4:-4], atol=1e-9)
+
+
 def test_bad_inputs_are_refused():
     keys = dq_from_pose(np.array([[0, 0, 0, 1.0]] * 3), np.zeros((3, 3)))
     with pytest.raises(MotionError, match="w must satisfy"):
@@ -255,18 +276,20 @@ def test_dissertation_midpoint_line_is_not_the_envelope():
     assert rep.max_distance["cylinder"] > 0.05
 
 
-def test_characteristic_at_heights_has_two_points_per_height(table_surface):
+def test_characteristic_at_heights_has_two_opposite_points_per_height(table_surface):
+    """N . V is linear along each ruling and first order in cos, sin: two characteristic points per height,
+    on opposite rulings (Eq. 2.42 "two characteristic curves which are diametrically opposite")."""
     z = np.tile(np.linspace(0.05, 0.95, 7), (table_surface.motion.n_positions, 1))
     cand, phi = characteristic_at_heights(table_surface.motion, TABLE_CYL, z)
-    n = np.sum(np.isfinite(phi), axis=-1)
-    # one point per half, plus the same point twice where it falls on a half's end ruling
-    assert np.all(n >= 2)
-    # the two points are on opposite rulings
-    phis = np.sort(np.where(np.isfinite(phi), phi, np.inf), axis=-1)[..., [0, -1]]
-    finite = np.where(np.isfinite(phi), phi, np.nan)
-    spread = np.nanmax(finite, axis=-1) - np.nanmin(finite, axis=-1)
-    assert np.all(np.isfinite(phis[..., 0]))
-    assert np.allclose(np.abs(np.cos(spread / 2)), 0.0, atol=1e-6) | np.all(spread > 0)
+    ok = np.isfinite(phi)
+    assert np.all(ok.sum(axis=-1) >= 2)
+    # distinct angles (a point on a half's end ruling is found by both halves)
+    first = np.nanmin(phi, axis=-1)
+    rel = np.mod(phi - first[..., None] + 1e-9, 2 * np.pi) - 1e-9
+    same = np.abs(rel) < 1e-7
+    opposite = np.abs(rel - np.pi) < 1e-7
+    assert np.all(same | opposite | ~ok)
+    assert np.all(np.any(opposite & ok, axis=-1))
 
 
 # ---------------------------------------------------------------- polynomial roots

@@ -13,8 +13,8 @@ multiple of D gives the same characteristic curve).  Two choices of line are off
     The dissertation's literal construction (Eq. 4.7): a position inserted in some round lies on the line
     through the lower and upper midpoint dual quaternions S_i = (Q_{i-1} + Q_{i+2}) / 2 and
     T_i = (Q_i + Q_{i+1}) / 2 of that round, and D = Q_{i+1/2} - S_i.  Beware: S_i and T_i straddle the
-    curve symmetrically, so Q - S_i is about (9/8) h^2 Q'' (the curve's second derivative), not its
-    tangent.  The "velocity" of that line is not the motion's velocity; for a uniform screw motion Q - S_i
+    curve symmetrically, so Q - S_i is -(9/8) h^2 Q'' + O(h^4) (h the spacing: the curve's second
+    derivative), not its tangent.  The "velocity" of that line is not the motion's velocity; for a uniform screw motion Q - S_i
     is a multiple of Q and the line degenerates.  Key poses (round 0) were inserted by no round; they get
     the tangent line.  Kept for comparison with the dissertation; ``tests/test_sweep.py`` measures how far
     it is from the envelope.
