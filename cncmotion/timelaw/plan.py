@@ -261,11 +261,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
 
     warnings = []
     rounds = 0
+    previous = None
+    changed = np.ones(n_chains, dtype=bool)
     while True:
         x = plan(derate)
         values, counts, duration = sample_filtered(s, x, chain_first, chain_last, taps, T)
-        samples = _locate(values, counts, s, chain_first, chain_last, grid, measures)
-        joints = _joints(samples, measures, grid, nj)
+        samples, joints = _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous, changed)
+        previous = (counts, samples, joints)
         stream, owner, held_block = _assemble(joints, samples, counts, blocks, rest, T)
         ratio = check_stream(stream.joints, T, vmax, machine.amax, machine.jmax)
         _refuse_jumps(stream, blocks, machine, T)
@@ -287,6 +289,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
             raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
                               f"{rounds - 1} re-plans); please report this program")
         bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
+        before = derate.copy()
         if rounds <= REPLAN_LOCAL:
             v_here = _local_speed(values, counts, bad_s, bad_chain, T)
             window = (1.5 * (taps * T)[bad_chain] + 4.0 * T) * v_here + 1e-9
@@ -294,6 +297,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         else:
             mask = np.isin(chain, np.unique(bad_chain))
             derate[mask] *= 0.7
+        changed = np.zeros(n_chains, dtype=bool)
+        changed[np.unique(chain[derate != before])] = True
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
     stats = {"chains": n_chains, "grid_points": G, "replans": rounds, "fir_taps_max": int(taps.max(initial=0))}
@@ -313,10 +318,10 @@ class _Samples:
     s: np.ndarray
 
 
-def _locate(values, counts, s, chain_first, chain_last, grid, measures) -> _Samples:
-    """Grid interval of every sample and its u by the interpolation equation (Newton on the arc length)."""
-    nc = counts.shape[0]
-    chain = np.repeat(np.arange(nc), counts)
+def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Samples:
+    """Grid interval of every sample (chain ids ``chain``) and its u by the interpolation equation (Newton
+    on the arc length)."""
+    nc = chain_first.shape[0]
     offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
     key_grid = offset[np.repeat(np.arange(nc), chain_last - chain_first + 1)] + s
     i = np.searchsorted(key_grid, offset[chain] + values, side="right") - 1
@@ -338,6 +343,39 @@ def _locate(values, counts, s, chain_first, chain_last, grid, measures) -> _Samp
     on_next = values >= s[i + 1]
     u = np.where(on_next, grid.u[i + 1], np.where(values <= s[i], grid.u[i], u))
     return _Samples(chain=chain, path=path, piece=piece, block=grid.block[i], u=u, s=values)
+
+
+def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous, changed):
+    """Samples and joints of every chain; chains not ``changed`` since ``previous`` are copied from it."""
+    nc = counts.shape[0]
+    chain = np.repeat(np.arange(nc), counts)
+    if previous is None:
+        samples = _locate(values, chain, s, chain_first, chain_last, grid, measures)
+        return samples, _joints(samples, measures, grid, nj)
+    p_counts, p_samples, p_joints = previous
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    p_first = np.concatenate(([0], np.cumsum(p_counts)[:-1]))
+    redo = changed[chain]
+    keep = np.flatnonzero(~redo)
+    src = p_first[chain[keep]] + (keep - first[chain[keep]])
+    new = np.flatnonzero(redo)
+    fresh = _locate(values[new], chain[new], s, chain_first, chain_last, grid, measures)
+    fields = {}
+    for name in ("path", "piece", "block", "u"):
+        arr = np.empty(values.shape[0], dtype=getattr(p_samples, name).dtype)
+        arr[keep] = getattr(p_samples, name)[src]
+        arr[new] = getattr(fresh, name)
+        fields[name] = arr
+    samples = _Samples(chain=chain, s=values, **fields)
+    # joints: whole paths are re-evaluated where any sample changed (inverse kinematics follows its branch
+    # from the path start); the other paths' joints are copied
+    joints = np.empty((values.shape[0], nj))
+    joints[keep] = p_joints[src]
+    touched = np.unique(np.concatenate((fresh.path, p_samples.path[np.isin(p_samples.chain, np.flatnonzero(changed))])))
+    redo_paths = np.isin(samples.path, touched)
+    sub = _Samples(**{k: getattr(samples, k)[redo_paths] for k in ("chain", "path", "piece", "block", "u", "s")})
+    joints[redo_paths] = _joints(sub, measures, grid, nj)
+    return samples, joints
 
 
 def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
