@@ -273,13 +273,12 @@ def face_characteristic(frames: PoseFrames, h: np.ndarray, k: np.ndarray, cyl: C
     full = valid_d.all(axis=2)
     cum = np.concatenate((np.zeros((m, 2, 1)), np.cumsum(np.where(np.isfinite(seg), seg, 0.0), axis=2)), axis=2)
     phi_unwrapped = np.unwrap(np.where(valid_d, phi_d, 0.0), axis=2)
-    for j, br in zip(*np.nonzero(full)):
-        total = cum[j, br, -1]
-        if total <= 0:
-            continue
-        target = np.linspace(0.0, total, int(n_z))
-        z_t[j, br] = np.interp(target, cum[j, br], z_dense[j])
-        phi_t[j, br] = np.mod(np.interp(target, cum[j, br], phi_unwrapped[j, br]), 2.0 * np.pi)
+    rows, brs = np.nonzero(full & (cum[..., -1] > 0))
+    if rows.size:
+        c = cum[rows, brs]  # (k, n_dense), non-decreasing
+        target = np.linspace(0.0, 1.0, int(n_z))[None, :] * c[:, -1:]
+        z_t[rows, brs] = _interp_rows(target, c, z_dense[rows])
+        phi_t[rows, brs] = np.mod(_interp_rows(target, c, phi_unwrapped[rows, brs]), 2.0 * np.pi)
     z_t[..., 0], z_t[..., -1] = 0.0, cyl.height
     pts = np.full((m, 2, int(n_z), 3), np.nan)
     phis = np.full((m, 2, int(n_z)), np.nan)
@@ -297,6 +296,18 @@ def face_characteristic(frames: PoseFrames, h: np.ndarray, k: np.ndarray, cyl: C
         phis[:, br] = np.where(good, np.take_along_axis(cphi, pick[..., None], axis=-1)[..., 0], np.nan)
     valid = np.all(np.isfinite(pts), axis=-1)
     return pts, valid, phis
+
+
+def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Row-wise ``np.interp``: x (k, n), xp (k, p) non-decreasing, fp (k, p) -> (k, n)."""
+    idx = np.clip(np.sum(xp[:, None, :] <= x[:, :, None], axis=-1) - 1, 0, xp.shape[1] - 2)
+    x0 = np.take_along_axis(xp, idx, axis=1)
+    x1 = np.take_along_axis(xp, idx + 1, axis=1)
+    f0 = np.take_along_axis(fp, idx, axis=1)
+    f1 = np.take_along_axis(fp, idx + 1, axis=1)
+    dx = x1 - x0
+    t = np.where(dx > 0, (x - x0) / np.where(dx > 0, dx, 1.0), 0.0)
+    return f0 + np.clip(t, 0.0, 1.0) * (f1 - f0)
 
 
 def _circ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -324,13 +335,12 @@ def _label_branches(cx: np.ndarray, cphi: np.ndarray, m: int, n_z: int):
     # the same branch at consecutive positions: compare mean angles (circular)
     unit = np.where(np.isfinite(phis), np.exp(1j * np.where(np.isfinite(phis), phis, 0.0)), 0.0)
     mean = np.where(np.isfinite(phis).any(axis=2), np.angle(np.sum(unit, axis=2)), np.nan)
-    for j in range(1, m):
-        same = _circ(mean[j, 0], mean[j - 1, 0]) + _circ(mean[j, 1], mean[j - 1, 1])
-        swap = _circ(mean[j, 0], mean[j - 1, 1]) + _circ(mean[j, 1], mean[j - 1, 0])
-        if swap < same:
-            pts[j] = pts[j, ::-1].copy()
-            phis[j] = phis[j, ::-1].copy()
-            mean[j] = mean[j, ::-1].copy()
+    # flip[j]: the labels of j are crossed relative to those of j - 1; swapping is then the running parity
+    same = _circ(mean[1:, 0], mean[:-1, 0]) + _circ(mean[1:, 1], mean[:-1, 1])
+    cross = _circ(mean[1:, 0], mean[:-1, 1]) + _circ(mean[1:, 1], mean[:-1, 0])
+    parity = np.concatenate(([0], np.cumsum(cross < same) % 2)).astype(bool)
+    pts = np.where(parity[:, None, None, None], pts[:, ::-1], pts)
+    phis = np.where(parity[:, None, None], phis[:, ::-1], phis)
     valid = np.all(np.isfinite(pts), axis=-1)
     return pts, valid, phis
 
