@@ -494,3 +494,44 @@ def test_projected_ik_is_refused_on_another_machine():
     u = np.linspace(path.u_start, path.u_end, 51)
     exact = build_biarc(keys, {}).joints(u, kin, joints[0])
     assert np.allclose(kin.forward(exact)[0], build_biarc(keys, {})(u).tip_mm, atol=1e-9)
+
+
+@pytest.mark.parametrize("machine_name, tcp", [("thesis-ac-head", False), ("thesis-ac-head", True),
+                                               ("xyzac-trt", True), ("xyzac-trt", False)])
+@pytest.mark.parametrize("ik", ["exact", "projected"])
+def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machine_name, tcp, ik):
+    """The time law's native hooks (piece_jets, feed_speed) agree with differences through the IK."""
+    from cncmotion.interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
+    from cncmotion.machine import load_machine
+
+    machine = load_machine(machine_name)
+    if ik == "projected" and machine_name != "thesis-ac-head":
+        pytest.skip("the projection is the thesis head's")
+    kin = machine.kinematics
+    rng = np.random.default_rng(8)
+    joints = np.zeros((7, machine.n_joints))
+    joints[:, kin.linear_index] = np.cumsum(rng.normal(size=(7, 3)), axis=0) * 4
+    joints[:, kin.rotary_index[0]] = np.radians(np.linspace(15, 40, 7)) * (1 if machine_name != "xyzac-trt" else -1)
+    joints[:, kin.rotary_index[1]] = np.radians(np.linspace(-10, 60, 7))
+    tip, quat = kin.forward(joints)
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, extra={"kinematics": kin})
+    path = build_biarc(keys, {"ik": ik, "weight": 0.8})
+    b = path.orientation.breaks
+    u = np.sort(np.concatenate([b[:-1] + f * np.diff(b) for f in (0.2, 0.5, 0.8)]))
+    j0, j1, j2 = path.joint_jets(u, kin, joints[0])
+    assert np.allclose(j0, path.joints(u, kin, joints[0]), atol=0)
+    h = 1e-5 * (path.u_end - path.u_start)
+    jp, jm = path.joints(u + h, kin, j0[0]), path.joints(u - h, kin, j0[0])
+    assert np.allclose(j1, (jp - jm) / (2 * h), rtol=1e-5, atol=1e-7)
+    assert np.allclose(j2, (jp - 2 * j0 + jm) / h ** 2, rtol=1e-3, atol=1e-5 * (1 + np.abs(j2).max()))
+    # the piece form: derivatives with respect to the local w of each key interval
+    piece = np.clip(np.searchsorted(path.knots, u, side="right") - 1, 0, keys.n - 2)
+    k = np.diff(path.knots)[piece]
+    w = (u - path.knots[piece]) / k
+    p0, p1, p2 = path.piece_jets(piece, w)
+    assert np.allclose(p1, j1 * k[:, None]) and np.allclose(p2, j2 * (k * k)[:, None])
+    xyz = path.feed_speed(piece, w, np.full(u.size, MEASURE_XYZ))
+    program_xyz = path(u, 1).tip_mm if tcp else j1[:, kin.linear_index]
+    assert np.allclose(xyz, np.linalg.norm(program_xyz, axis=1) * k)
+    rot = path.feed_speed(piece, w, np.full(u.size, MEASURE_ROTARY))
+    assert np.allclose(rot, np.degrees(np.linalg.norm(j1[:, kin.rotary_index], axis=1)) * k)

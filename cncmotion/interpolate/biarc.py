@@ -419,6 +419,78 @@ class BiarcPath(Path):
         joints[:, kinematics.linear_index] = linear
         return joints
 
+    # -- native feed measure and joint jets (used by the time law instead of differences through IK) ----
+    def _piece_u(self, piece, w):
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        k = self.knots[piece + 1] - self.knots[piece]
+        return piece, self._domain(self.knots[piece] + w * k), k
+
+    def feed_speed(self, piece, w, measure) -> np.ndarray:
+        """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = u_piece + w h).
+
+        X Y Z measure: the position curve (tool tip with TCP, linear joints without): analytic, no
+        inverse kinematics.  Rotary measure: |d(rotary joints)/dw| in deg, by ``joint_jets``.
+        """
+        from .linear import MEASURE_ROTARY
+
+        piece, u, k = self._piece_u(piece, w)
+        measure = np.broadcast_to(np.asarray(measure).reshape(-1), u.shape)
+        speed = np.linalg.norm(self.position(u, 1), axis=-1) * k
+        rot = np.flatnonzero(measure == MEASURE_ROTARY)
+        if rot.size:
+            kin = self.kinematics
+            _, d1, _ = self.joint_jets(u[rot], kin, self.key_joints[piece[rot[0]]], second=False)
+            speed[rot] = np.linalg.norm(d1[:, kin.rotary_index], axis=-1) * np.degrees(1.0) * k[rot]
+        return speed
+
+    def piece_jets(self, piece, w):
+        """Joints J and dJ/dw, d2J/dw2 (each (m, nj)) on key intervals ``piece`` at local w (see joint_jets)."""
+        piece, u, k = self._piece_u(piece, w)
+        if not u.size:
+            nj = self.key_joints.shape[1]
+            return np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, nj))
+        j0, j1, j2 = self.joint_jets(u, self.kinematics, self.key_joints[piece[0]])
+        return j0, j1 * k[:, None], j2 * (k * k)[:, None]
+
+    def joint_jets(self, u, kinematics, seed_joints, second: bool = True):
+        """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
+
+        The joints are ``joints(u)`` (one inverse-kinematics call, samples taken in increasing u and
+        continuous from ``seed_joints``).  Rotary rates: ``exact``: the tool axis t(u) of q(u) has
+        t' = omega x t and t'' = omega' x t + omega x t' (omega = 2 q' q*); the rotary rates solve
+        J theta' = t' and J theta'' = t'' - H(theta', theta') with J and the second directional derivative
+        H of the forward tool-axis map by central differences (forward kinematics only).  ``projected``:
+        the derivatives of Eqs. 3.12-3.13 (atan2) in closed form.  Linear joints: the position curve
+        (joint programs), or directional differences of ``inverse_tcp`` along (tip', theta') (TCP).
+        Without ``second`` the second derivatives are not computed (returned as NaN).
+        """
+        kin = kinematics
+        u = self._domain(np.asarray(u, dtype=float).reshape(-1))
+        order = np.argsort(u, kind="stable")
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
+        us = u[order]
+        joints = self.joints(us, kin, seed_joints)
+        q, q1, q2 = self.quat(us, 0), self.quat(us, 1), self.quat(us, 2)
+        ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
+        rot = joints[:, ri]
+        if self.ik == "projected":
+            rot1, rot2 = _projected_rates(q, q1, q2, kin)
+        else:
+            rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
+        d1 = np.empty_like(joints)
+        d2 = np.empty_like(joints)
+        d1[:, ri], d2[:, ri] = rot1, rot2
+        if self.tcp:
+            tip, tip1, tip2 = (self.position(us, k) for k in range(3))
+            lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2,
+                                           rot2, second)
+        else:
+            lin1, lin2 = self.position(us, 1), self.position(us, 2)
+        d1[:, li], d2[:, li] = lin1, lin2
+        return joints[inverse], d1[inverse], d2[inverse]
+
     def _joint_program_tip(self, u: np.ndarray) -> np.ndarray:
         """Workpiece-frame tip of the joints at u (any order): IK seeded per key interval from its start key."""
         kin = self.kinematics
@@ -552,3 +624,92 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
     position = biarc_spline(points, tt, knots, pw, pw)
     return BiarcPath(knots, orientation, position, quat, points, qt, tt, weights, opts, tcp=keys.tcp,
                      kinematics=kinematics, key_joints=key_joints)
+
+
+# --------------------------------------------------------------------------------------------------
+# Rates of the inverse kinematics along the path (forward maps only)
+# --------------------------------------------------------------------------------------------------
+
+_JAC_STEP = 1e-6          # rad, central differences of the forward tool-axis map
+_CURV_STEP = 1e-4         # rad along theta', second directional differences
+
+
+def _axis_of(kin, rot: np.ndarray) -> np.ndarray:
+    joints = np.zeros((rot.shape[0], kin.n_joints))
+    joints[:, kin.rotary_index] = rot
+    return kin.tool_axis(kin.forward(joints)[1])
+
+
+def _solve_tangent(jac: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
+    """Damped least-squares theta (m, 2) of jac (m, 3, 2) theta = rhs (m, 3).
+
+    At the pole the outer column of jac vanishes and the exact rate is unbounded; the inverse
+    kinematics interpolates the outer angle across its pole zone instead.  The damping (the square
+    of sin(pole_rad)) keeps the rates finite there, of the order of the interpolated ones; outside the
+    zone it changes them by less than a factor 2 near its edge and not at all farther away (the time
+    law's measured check catches the difference).
+    """
+    jtj = np.einsum("mki,mkj->mij", jac, jac) + damping * np.eye(2)
+    jtr = np.einsum("mki,mk->mi", jac, rhs)
+    return np.linalg.solve(jtj, jtr[..., None])[..., 0]
+
+
+def _exact_axis_rates(q, q1, q2, rot, kin, second=True):
+    """theta', theta'' of the exact-axis IK from q, q', q'' (unit curve) and theta = IK(q)."""
+    conj = q * np.array([-1.0, -1.0, -1.0, 1.0])
+    omega = 2.0 * qmul(q1, conj)[:, :3]
+    omega1 = 2.0 * qmul(q2, conj)[:, :3]
+    t = _axis_of(kin, rot)
+    t1 = np.cross(omega, t)
+    t2 = np.cross(omega1, t) + np.cross(omega, t1)
+    n_rot = rot.shape[1]
+    jac = np.empty((rot.shape[0], 3, n_rot))
+    for c in range(n_rot):
+        step = np.zeros(n_rot)
+        step[c] = _JAC_STEP
+        jac[:, :, c] = (_axis_of(kin, rot + step) - _axis_of(kin, rot - step)) / (2.0 * _JAC_STEP)
+    damping = max(np.sin(float(getattr(kin, "pole_rad", 0.0))) ** 2, 1e-14)
+    rot1 = _solve_tangent(jac, t1, damping)
+    if not second:
+        return rot1, np.full_like(rot1, np.nan)
+    norm1 = np.linalg.norm(rot1, axis=1, keepdims=True)
+    s = _CURV_STEP / np.maximum(norm1, 1e-12)
+    curv = (_axis_of(kin, rot + s * rot1) - 2.0 * t + _axis_of(kin, rot - s * rot1)) / (s * s)
+    rot2 = _solve_tangent(jac, t2 - curv, damping)
+    return rot1, rot2
+
+
+def _atan2_rates(y, x, y1, x1, y2, x2):
+    r2 = x * x + y * y
+    num = x * y1 - y * x1
+    d1 = num / r2
+    d2 = ((x * y2 - y * x2) * r2 - num * 2.0 * (x * x1 + y * y1)) / (r2 * r2)
+    return d1, d2
+
+
+def _projected_rates(q, q1, q2, kin):
+    """A', C', A'', C'' of Eqs. 3.12-3.13 (A = atan2(z, w) - atan2(y, x), C = atan2(z, w) + atan2(y, x))."""
+    s1, s2 = _atan2_rates(q[:, 2], q[:, 3], q1[:, 2], q1[:, 3], q2[:, 2], q2[:, 3])
+    d1, d2 = _atan2_rates(q[:, 1], q[:, 0], q1[:, 1], q1[:, 0], q2[:, 1], q2[:, 0])
+    ri = list(np.asarray(kin.rotary_index))
+    rot1 = np.empty((q.shape[0], len(ri)))
+    rot2 = np.empty_like(rot1)
+    a_col, c_col = ri.index(kin.inner_joint), ri.index(kin.outer_joint)
+    rot1[:, a_col], rot2[:, a_col] = s1 - d1, s2 - d2
+    rot1[:, c_col], rot2[:, c_col] = s1 + d1, s2 + d2
+    return rot1, rot2
+
+
+def _directional_jets(fn, x, y, x1, y1, x2, y2, second=True):
+    """First and second u-derivatives of fn(x(u), y(u)) from the jets of x and y, by directional differences."""
+    scale = np.maximum(np.linalg.norm(y1, axis=1) + np.linalg.norm(x1, axis=1) * 1e-2, 1e-12)
+    h = (_CURV_STEP / scale)[:, None]
+    plus, minus = fn(x + h * x1, y + h * y1), fn(x - h * x1, y - h * y1)
+    d1 = (plus - minus) / (2.0 * h)
+    if not second:
+        return d1, np.full_like(d1, np.nan)
+    mid = fn(x, y)
+    scale2 = np.maximum(np.linalg.norm(y2, axis=1) + np.linalg.norm(x2, axis=1) * 1e-2, 1e-12)
+    g = (_CURV_STEP / scale2)[:, None]
+    d2 = (plus - 2.0 * mid + minus) / (h * h) + (fn(x + g * x2, y + g * y2) - fn(x - g * x2, y - g * y2)) / (2.0 * g)
+    return d1, d2

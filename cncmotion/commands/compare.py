@@ -1,0 +1,227 @@
+"""``cncmotion compare PROGRAM -m MACHINE``: linear, biarc (and subdivision) side by side, one table.
+
+Every interpolator runs through ``cncmotion.pipeline.plan_motion`` with the same machine limits and time
+law; the measures are ``cncmotion.compare.stream_metrics`` on the joints each one emits (realized
+tool tip and tool axis by forward kinematics).  ``--against FILE`` adds a recorded joint stream of the
+same program (LinuxCNC's halsampler recording, or a halstreamer / CSV / NPY stream of ours) as one more
+column; it has no block index, so its junctions and feeds are those of the nearest programmed segment.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import click
+import numpy as np
+import yaml
+
+from ..compare import (
+    format_table,
+    junction_samples,
+    plot_comparison,
+    program_axis_speed,
+    read_joint_stream,
+    nearest_path_distance,
+    resample,
+    stream_metrics,
+)
+from ..errors import MotionError
+from ..fileio import atomic_output
+
+DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
+
+
+def available_interpolators(names=DEFAULT_INTERPOLATORS) -> list[str]:
+    """The default interpolators whose module exists (subdivision is optional)."""
+    from ..interpolate import INTERPOLATORS
+
+    out = []
+    for name in names:
+        module = INTERPOLATORS.get(name, "").split(":")[0]
+        if module and importlib.util.find_spec(module) is not None:
+            out.append(name)
+    return out
+
+
+def parse_option_words(words) -> dict[str, dict]:
+    """``INTERPOLATOR.KEY=VALUE`` words (values read as YAML scalars / lists) -> {interpolator: {key: value}}."""
+    out: dict[str, dict] = {}
+    for word in words:
+        name, sep, value = word.partition("=")
+        interp, dot, key = name.partition(".")
+        if not sep or not dot or not interp or not key:
+            raise click.BadParameter(f"{word!r}: expected INTERPOLATOR.KEY=VALUE, e.g. biarc.weight=2",
+                                     param_hint="-O/--option")
+        try:
+            out.setdefault(interp, {})[key] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise click.BadParameter(f"{word!r}: cannot read the value ({exc})", param_hint="-O/--option") from None
+    return out
+
+
+class ProgramReference:
+    """What every column is measured against: the programmed segments and their feeds (motion blocks)."""
+
+    def __init__(self, program, machine):
+        from ..interpolate.linear import MEASURE_ROTARY
+        from ..interpolate.segment import motion_blocks
+
+        self.blocks = blocks = motion_blocks(program, machine)
+        if blocks.n == 0:
+            raise MotionError(f"{program.filename}: the program has no motion")
+        kin = machine.kinematics
+        key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
+        key_tip, key_quat = kin.forward(key_joints)
+        tcp_keys = np.concatenate((blocks.tcp[:1], blocks.tcp))
+        key_pts = np.vstack((blocks.start[:1], blocks.end))
+        self.key_joints = key_joints
+        self.key_tip_mm = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
+        self.key_axis = kin.tool_axis(key_quat)
+        feed = np.where((blocks.motion == 0) | (blocks.feed_mode == 93), np.nan, blocks.feed / 60.0)
+        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93
+        self.rotary_only = blocks.measure == MEASURE_ROTARY
+        self.machine = machine
+
+    def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
+        """Motion-block index of program rows (a trajectory's ``block``)."""
+        idx = np.searchsorted(self.blocks.row, rows)
+        return np.clip(idx, 0, self.blocks.n - 1)
+
+    def metrics(self, joints: np.ndarray, period_s: float, block: np.ndarray | None) -> dict:
+        """``stream_metrics`` of joints (m, nj) internal units; ``block``: motion block per sample or None."""
+        machine = self.machine
+        kin = machine.kinematics
+        tip, quat = kin.forward(joints)
+        axis = kin.tool_axis(quat)
+        if block is None:
+            _, segment = nearest_path_distance(tip, self.key_tip_mm, return_segment=True)
+            block = segment
+        tcp = self.blocks.tcp[block]
+        program_xyz = np.where(tcp[:, None], tip, joints[:, kin.linear_index])
+        rotary_deg = np.degrees(joints[:, kin.rotary_index])
+        speed = program_axis_speed(program_xyz, rotary_deg, period_s, self.rotary_only[block])
+        # a sample's speed spans it and the previous one: the first sample of a block belongs to both
+        return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
+                              jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
+                              key_axis=self.key_axis, block=block, feed_speed=speed,
+                              feed_ref=self.feed_per_block[block])
+
+
+def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
+                    against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None):
+    """Plan every interpolator and measure it; returns (report dict, {name: trajectory or (t, joints)})."""
+    from ..pipeline import plan_motion
+
+    options = options or {}
+    unknown = sorted(set(options) - set(interpolators))
+    if unknown:
+        raise MotionError(f"options given for {', '.join(unknown)}, which is not compared "
+                          f"(comparing {', '.join(interpolators)})")
+    ref = ProgramReference(program, machine)
+    columns, streams = {}, {}
+    for name in interpolators:
+        kwargs = {} if corner_deg is None else {"corner_deg": corner_deg}
+        traj = plan_motion(program, machine, name, options.get(name), **kwargs)
+        columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block))
+        columns[name]["warnings"] = list(traj.warnings)
+        streams[name] = traj
+    if against:
+        period = float(machine.period_s)
+        t, values = read_joint_stream(against, machine.n_joints, against_period_s or period)
+        if t.size > 1 and abs((t[1] - t[0]) - period) > 1e-9 * period:
+            values = resample(t, values, period)
+            t = np.arange(values.shape[0]) * period
+        joints = machine.joints_from_output(values)
+        columns[against_name] = ref.metrics(joints, period, None)
+        streams[against_name] = (t, joints)
+    report = {
+        "program": program.filename,
+        "machine": machine.name,
+        "period_s": float(machine.period_s),
+        "joint_names": list(machine.joint_names),
+        "units": list(machine.output_units),
+        "interpolators": list(interpolators),
+        "options": options,
+        "corner_deg": corner_deg,
+        "columns": columns,
+    }
+    return report, streams
+
+
+def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
+    series, key_t = {}, {}
+    junction_t = None
+    for name, s in streams.items():
+        if isinstance(s, tuple):
+            t, joints = s
+        else:
+            t, joints = s.t_s, s.joints
+            ks = junction_samples(s.block)
+            key_t[name] = np.concatenate((t[:1], t[ks], t[-1:]))[: ref.key_joints.shape[0]]
+            if junction_t is None and ks.size:
+                junction_t = float(t[ks[ks.size // 2]])
+        series[name] = (t, machine.joints_to_output(joints))
+    keys_out = machine.joints_to_output(ref.key_joints)
+    key_t = {k: v for k, v in key_t.items() if v.size == keys_out.shape[0]}
+    return plot_comparison(plot_dir, series, report["joint_names"], report["units"], machine.rotary,
+                           key_t=key_t, key_joints=keys_out, junction_t=junction_t,
+                           title=f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
+
+
+@click.command("compare")
+@click.argument("program_path", metavar="PROGRAM", type=click.Path(dir_okay=False))
+@click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
+@click.option("-i", "--interpolator", "interpolators", multiple=True,
+              help="Interpolator to compare (repeat; default: linear, biarc and subdivision where installed).")
+@click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
+              help="Interpolator option, e.g. -O biarc.weight=2 -O biarc.tangent_magnitude=constant.")
+@click.option("--corner-deg", type=float, default=None,
+              help="Split runs at corners sharper than this (default: the machine's interpolation.corner_deg).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write the numbers as JSON ('-' for stdout).")
+@click.option("--against", "against_path", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="A recorded joint stream of the same program (halsampler text, halstreamer, CSV, NPY).")
+@click.option("--against-name", default="recorded", show_default=True, help="Column name of --against.")
+@click.option("--against-period-ms", type=float, default=None,
+              help="Sample period of --against when it has no time column (default: the machine's).")
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
+              help="Write PNG and SVG figures into this directory (needs matplotlib).")
+def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
+            against_name, against_period_ms, plot_dir):
+    """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
+    from ..gcode import parse_file
+    from ..machine import load_machine
+
+    program = parse_file(program_path)
+    machine = load_machine(machine_name)
+    names = list(interpolators) or available_interpolators()
+    options = parse_option_words(option_words)
+    period_s = against_period_ms / 1000.0 if against_period_ms else None
+    if against_name in names:
+        raise click.BadParameter(f"{against_name!r} is already an interpolator column", param_hint="--against-name")
+    report, streams = compare_program(program, machine, names, options, corner_deg, against_path, against_name,
+                                      period_s)
+    click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
+    click.echo(format_table(report["columns"], report["joint_names"], report["units"]), nl=False)
+    for name, col in report["columns"].items():
+        for w in col.get("warnings", []):
+            click.echo(f"warning ({name}): {w}", err=True)
+    if json_path:
+        with atomic_output(json_path) as f:
+            json.dump(report, f, indent=1, default=_json_default)
+            f.write("\n")
+    if plot_dir:
+        written = _plot(plot_dir, report, streams, ProgramReference(program, machine), machine)
+        click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+__all__ = ["compare", "compare_program", "ProgramReference", "available_interpolators", "parse_option_words"]
