@@ -204,7 +204,7 @@ def test_screw_about_a_diameter_of_the_bottom_face():
     phi = np.arctan2(loc[..., 1], loc[..., 0])
     expect = np.arctan2(h, loc[..., 2])
     assert np.allclose(np.abs(np.sin(phi - expect)), 0.0, atol=1e-9)
-    z = loc.reshape(4, 2, 9, 3)[..., 2]
+    z = loc.reshape(4, 2, -1, 3)[..., 2]
     assert np.allclose(z[..., 0], 0.0, atol=1e-12) and np.allclose(z[..., -1], 5.0, atol=1e-12)
     assert np.all(np.diff(z, axis=-1) > 0)  # each branch a graph over the height
     for name, z in (("top", 5.0), ("bottom", 0.0)):
@@ -231,7 +231,7 @@ def test_rotation_about_a_parallel_axis_gives_rulings_at_d_plus_minus_r():
     f = surf.features["cylinder"]
     assert f.valid.all()
     dist = np.linalg.norm(f.points[..., :2] - pivot[:2], axis=-1)
-    assert np.allclose(np.sort(dist.reshape(-1, 2 * 5), axis=1)[:, [0, -1]], [3.0, 5.0], atol=1e-9)
+    assert np.allclose(np.sort(dist, axis=1)[:, [0, -1]], [3.0, 5.0], atol=1e-9)
     # the faces move in their own planes: no ruling line, and every edge point grazes (N0 . V = 0)
     assert not surf.features["top"].valid.any() and not surf.features["bottom"].valid.any()
     assert surf.features["top_edge"].valid.all()
@@ -433,3 +433,28 @@ def test_three_axis_motion_has_two_full_rulings():
     assert np.max(np.abs(np.sum(nrm * v0[:, None, :], axis=-1))) < 1e-9 * np.max(np.linalg.norm(v0, axis=-1))
     rep = envelope_check(surf, n_phi=360, n_z=5, n_lines=6, n_line_samples=120)
     assert rep.max_distance["cylinder"] < 1e-9 and rep.mismatched_positions["cylinder"] == 0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
+def test_random_motions_pass_the_envelope_check(seed):
+    """Seeded random key poses (no tilt, small and large rotations; short and long cutters)."""
+    from cncmotion.geometry.quat import qexp
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 7))
+    scale = [0.0, 0.01, 0.3, 0.7][seed % 4]
+    q = qexp(np.cumsum(rng.normal(scale=scale, size=(n, 3)), axis=0))
+    tip = np.cumsum(rng.normal(scale=[0.2, 5.0, 20.0][seed % 3], size=(n, 3)), axis=0)
+    cyl = Cylinder(rng.uniform(0.5, 5), rng.uniform(1, 30), rng.uniform(-5, 10))
+    motion = subdivide_motion(cylinder_keys(tip, q, cyl), int(rng.integers(1, 4)))
+    surf = sweep_cylinder(motion, cyl, n_z=9, n_edge=72)
+    assert surf.features["cylinder"].valid.all()
+    rep = envelope_check(surf, n_phi=360, n_z=5, n_lines=6, n_line_samples=120)
+    size = max(cyl.radius, cyl.height)
+    assert rep.max_distance["cylinder"] < 1e-8 * size
+    assert rep.mismatched_positions["cylinder"] == 0
+    for name in ("top", "bottom"):
+        assert rep.max_distance[name] < 1e-9 * size
+    # a grazing arc shorter than the edge sampling can be seen by one method only; the rest agree
+    for name in ("top_edge", "bottom_edge"):
+        assert rep.mismatched_positions[name] <= 0.1 * motion.n_positions

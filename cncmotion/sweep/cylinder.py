@@ -17,9 +17,10 @@ characteristic point is the wedge product (Eq. 2.42)
 
     P(s) = [H] M_0^1(s)  ^  [H] M_1^1(s)  ^  [K] M(s),
 
-a quartic in s.  It is sampled by height in the cylinder frame (``face_characteristic``: a quartic
-equation in s per height), which keeps every sample on the finite cylinder (the dissertation's distance
-check) and samples the two branches evenly.  Where the motion does not tilt the axis (translation across
+a quartic in s.  On the finite cylinder it is two branches, each an arc of rulings from its point at
+z = 0 to its point at z = height (``face_characteristic``: end points by the quartic "P(s) at a given
+height", samples along the arc at uniform heights and uniform angles), which keeps every sample on the
+finite cylinder (the dissertation's distance check) and samples the branches evenly.  Where the motion does not tilt the axis (translation across
 it, rotation about a parallel axis: the three-axis case) the wedge product vanishes on the two rulings that
 form the whole characteristic curve; ``stationary_rulings`` gives them.
 
@@ -244,105 +245,114 @@ def _characteristic_candidates(frames: PoseFrames, coeffs: list, cyl: Cylinder, 
     return np.concatenate(cand_x, axis=2), np.concatenate(cand_phi, axis=2)
 
 
+def ruling_point(frames: PoseFrames, h: np.ndarray, k: np.ndarray, radius: float, phi: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The characteristic point of Eq. 2.42 on the ruling with normal angle phi (m, ...), for every position.
+
+    s = sin(phi'/2) / (sin(phi'/2) + cos(phi'/2)) on the half holding phi (phi' = phi, or 2 pi - phi on the
+    lower half).  Returns (world point (m, ..., 3), local height z (m, ...), finite (m, ...)).
+    """
+    phi = np.mod(np.asarray(phi, dtype=float), 2.0 * np.pi)
+    lower = phi > np.pi
+    half = np.where(lower, 2.0 * np.pi - phi, phi)
+    sn, cs = np.sin(half / 2.0), np.cos(half / 2.0)
+    sv = (sn / (sn + cs))[..., None]
+    m0 = np.array([1.0, 0.0, 0.0, -radius])
+    m2 = np.array([-1.0, 0.0, 0.0, -radius])
+    m1 = np.zeros(phi.shape + (4,))
+    m1[..., 1] = np.where(lower, -1.0, 1.0)
+    a = (1.0 - sv) * m0 + sv * m1
+    b = (1.0 - sv) * m1 + sv * m2
+    mt = (1.0 - sv) * a + sv * b
+    extra = (1,) * (phi.ndim - 1)
+    hh = h.reshape(h.shape[:1] + extra + (4, 4))
+    kk = k.reshape(k.shape[:1] + extra + (4, 4))
+    p = wedge_point(np.einsum("...ij,...j->...i", hh, a), np.einsum("...ij,...j->...i", hh, b),
+                    np.einsum("...ij,...j->...i", kk, mt))
+    size = np.max(np.abs(p), axis=-1)
+    finite = np.abs(p[..., 3]) > 1e-12 * np.where(size > 0, size, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = p[..., :3] / np.where(finite, p[..., 3], 1.0)[..., None]
+    t = frames.t.reshape(frames.t.shape[:1] + extra + (3,))
+    e = frames.rot[:, :, 2].reshape(frames.t.shape[:1] + extra + (3,))
+    z = np.sum(e * (x - t), axis=-1)
+    return x, np.where(finite, z, np.nan), finite
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+
+
 def face_characteristic(frames: PoseFrames, h: np.ndarray, k: np.ndarray, cyl: Cylinder, n_z: int
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Characteristic curve of the cylindrical face (Eq. 2.42): two branches of n_z points at every position.
+    """Characteristic curve of the cylindrical face (Eq. 2.42): two branches of 2 n_z - 1 points per position.
 
-    N . V is linear along each ruling, so at every height the characteristic curve has exactly two points
-    (on opposite rulings): two branches, each a graph over the height z.  The curve is therefore sampled by
-    height, not by s (on a cutter moving across its axis the curve runs almost along two rulings, and
-    uniform s would put nearly all samples off the finite cylinder).  At height z the condition "P(s) lies
-    at local height z" is the quartic e . P(s)[:3] - (e . t + z) P_4(s) = 0 (e the axis, t the position),
-    solved by ``polyroots.unit_interval_roots`` on both halves.  A first pass at 2 n_z uniform heights
-    gives each branch's arc length; the n_z final samples are then placed at equal arc length (so a branch
-    that turns nearly horizontal is still finely sampled) and solved for again.  Branches are labelled by
-    continuity in z and across positions.
+    In the cutter frame N . V = alpha(phi) + z beta(phi) with alpha, beta first-order trigonometric, so at
+    every height there are exactly two characteristic points, on opposite rulings, and the characteristic
+    height z(phi) = -alpha / beta is monotone along each branch, which turns by less than pi.  Each branch of
+    the finite cylinder is therefore the arc of rulings from its point at z = 0 to its point at z = height:
 
-    Returns (points (m, 2, n_z, 3) world, valid (m, 2, n_z), normal angle phi (m, 2, n_z)).
+    1. the four end points are the roots of the quartic "P(s) at local height 0 (height)" on both halves,
+       e . P(s)[:3] - (e . t + z) P_4(s) = 0 (``polyroots.unit_interval_roots``: companion matrix);
+    2. the end at z = 0 is paired with the end at z = height whose shorter arc has its middle ruling's
+       characteristic point inside the cylinder (the other arc's middle lies on neither branch);
+    3. along the arc, n_z points at uniform heights (bisection on the monotone z(phi), wedge products only)
+       and n_z - 1 points at uniform angles (the wedge of Eq. 2.42 on those rulings) are merged in order, so
+       that a branch running nearly along a ruling and one turning nearly horizontally are both sampled
+       finely; the second branch is the first turned by pi (same heights).
+
+    Returns (points (m, 2, 2 n_z - 1, 3) world, valid (m, 2, 2 n_z - 1), normal angle phi (same)).
     """
     m = h.shape[0]
+    n_z = int(n_z)
     coeffs = [characteristic_coefficients(h, k, cyl.radius, lower) for lower in (False, True)]
-    n_dense = 2 * (int(n_z) - 1) + 1
-    z_dense = np.broadcast_to(np.linspace(0.0, cyl.height, n_dense), (m, n_dense))
-    cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_dense)
-    pts_d, valid_d, phi_d = _label_branches(cx, cphi, m, n_dense)
-    # equal arc length targets on each branch (only over fully valid branches; others keep uniform heights)
-    z_t = np.broadcast_to(np.linspace(0.0, cyl.height, int(n_z)), (m, 2, int(n_z))).copy()
-    phi_t = np.full((m, 2, int(n_z)), np.nan)
-    seg = np.linalg.norm(np.diff(pts_d, axis=2), axis=-1)
-    full = valid_d.all(axis=2)
-    cum = np.concatenate((np.zeros((m, 2, 1)), np.cumsum(np.where(np.isfinite(seg), seg, 0.0), axis=2)), axis=2)
-    phi_unwrapped = np.unwrap(np.where(valid_d, phi_d, 0.0), axis=2)
-    rows, brs = np.nonzero(full & (cum[..., -1] > 0))
-    if rows.size:
-        c = cum[rows, brs]  # (k, n_dense), non-decreasing
-        target = np.linspace(0.0, 1.0, int(n_z))[None, :] * c[:, -1:]
-        z_t[rows, brs] = _interp_rows(target, c, z_dense[rows])
-        phi_t[rows, brs] = np.mod(_interp_rows(target, c, phi_unwrapped[rows, brs]), 2.0 * np.pi)
-    z_t[..., 0], z_t[..., -1] = 0.0, cyl.height
-    pts = np.full((m, 2, int(n_z), 3), np.nan)
-    phis = np.full((m, 2, int(n_z)), np.nan)
-    for br in range(2):
-        # branches not valid over the whole height keep the uniform heights, i.e. every 2nd dense sample
-        target = np.where(np.isfinite(phi_t[:, br]), phi_t[:, br], phi_d[:, br, ::2])
-        # only the half holding the target angle (a ruling at 0 or pi ends both halves)
-        cx, cphi = _characteristic_candidates(frames, coeffs, cyl, z_t[:, br],
-                                              upper=~(np.isfinite(target) & (np.sin(target) < 0)))
-        dist = _circ(cphi, target[..., None])
-        pick = np.argmin(dist, axis=-1)
-        best = np.take_along_axis(dist, pick[..., None], axis=-1)[..., 0]
-        good = best < 0.5 * np.pi
-        pts[:, br] = np.where(good[..., None], np.take_along_axis(cx, pick[..., None, None], axis=2)[:, :, 0], np.nan)
-        phis[:, br] = np.where(good, np.take_along_axis(cphi, pick[..., None], axis=-1)[..., 0], np.nan)
-    valid = np.all(np.isfinite(pts), axis=-1)
-    return pts, valid, phis
-
-
-def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """Row-wise ``np.interp``: x (k, n), xp (k, p) non-decreasing, fp (k, p) -> (k, n)."""
-    idx = np.clip(np.sum(xp[:, None, :] <= x[:, :, None], axis=-1) - 1, 0, xp.shape[1] - 2)
-    x0 = np.take_along_axis(xp, idx, axis=1)
-    x1 = np.take_along_axis(xp, idx + 1, axis=1)
-    f0 = np.take_along_axis(fp, idx, axis=1)
-    f1 = np.take_along_axis(fp, idx + 1, axis=1)
-    dx = x1 - x0
-    t = np.where(dx > 0, (x - x0) / np.where(dx > 0, dx, 1.0), 0.0)
-    return f0 + np.clip(t, 0.0, 1.0) * (f1 - f0)
-
-
-def _circ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = np.abs(np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi)
-    return np.where(np.isfinite(d), d, np.inf)
-
-
-def _label_branches(cx: np.ndarray, cphi: np.ndarray, m: int, n_z: int):
-    """Pick two branches out of the candidate points, continuous in z and across positions."""
-    pts = np.full((m, 2, n_z, 3), np.nan)
-    phis = np.full((m, 2, n_z), np.nan)
-    rows = np.arange(m)
-    ref = np.nanmin(np.where(np.isfinite(cphi), cphi, np.inf), axis=(1, 2))  # a start angle per position
-    ref = np.where(np.isfinite(ref), ref, 0.0)
-    for zi in range(n_z):
-        for br in range(2):
-            target = ref + br * np.pi
-            dist = _circ(cphi[:, zi, :], target[:, None])
-            pick = np.argmin(dist, axis=1)
-            good = np.isfinite(dist[rows, pick]) & (dist[rows, pick] < 0.5 * np.pi)
-            pts[:, br, zi] = np.where(good[:, None], cx[rows, zi, pick], np.nan)
-            phis[:, br, zi] = np.where(good, cphi[rows, zi, pick], np.nan)
-            if br == 0:
-                ref = np.where(good, phis[:, 0, zi], ref)
-    # the same branch at consecutive positions: compare mean angles (circular)
-    unit = np.where(np.isfinite(phis), np.exp(1j * np.where(np.isfinite(phis), phis, 0.0)), 0.0)
-    mean = np.where(np.isfinite(phis).any(axis=2), np.angle(np.sum(unit, axis=2)), np.nan)
-    # flip[j]: the labels of j are crossed relative to those of j - 1; swapping is then the running parity
+    ends = np.broadcast_to(np.array([0.0, cyl.height]), (m, 2))
+    _, cphi = _characteristic_candidates(frames, coeffs, cyl, ends)  # (m, 2, 8)
+    start = np.nanmin(np.where(np.isfinite(cphi[:, 0]), cphi[:, 0], np.inf), axis=1)
+    stop_a = np.nanmin(np.where(np.isfinite(cphi[:, 1]), cphi[:, 1], np.inf), axis=1)
+    ok = np.isfinite(start) & np.isfinite(stop_a)
+    start = np.where(ok, start, 0.0)
+    stop_a = np.where(ok, stop_a, 0.0)
+    # the two candidate partners (stop_a and stop_a + pi) by their shorter arcs
+    deltas = np.stack((_wrap(stop_a - start), _wrap(stop_a + np.pi - start)), axis=1)  # (m, 2)
+    _, z_mid, fin = ruling_point(frames, h, k, cyl.radius, start[:, None] + 0.5 * deltas)
+    inside = fin & (z_mid > 0) & (z_mid < cyl.height)
+    badness = np.where(inside, 0.0, np.abs(np.nan_to_num(z_mid, nan=np.inf) - 0.5 * cyl.height))
+    delta = np.take_along_axis(deltas, np.argmin(badness, axis=1)[:, None], axis=1)[:, 0]
+    # arc parameter t in [0, 1]: phi = start + t delta, z increasing in t
+    t_angle = np.arange(1, n_z) / n_z
+    z_targets = np.linspace(0.0, cyl.height, n_z)
+    lo = np.zeros((m, n_z))
+    hi = np.ones((m, n_z))
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        _, zm, _ = ruling_point(frames, h, k, cyl.radius, start[:, None] + mid * delta[:, None])
+        below = np.nan_to_num(zm, nan=0.0) < z_targets[None, :]
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    t_height = 0.5 * (lo + hi)
+    t_all = np.sort(np.concatenate((t_height, np.broadcast_to(t_angle, (m, n_z - 1))), axis=1), axis=1)
+    phi0 = start[:, None] + t_all * delta[:, None]
+    phis = np.mod(np.stack((phi0, phi0 + np.pi), axis=1), 2.0 * np.pi)  # (m, 2, 2 n_z - 1)
+    pts, z, fin = ruling_point(frames, h, k, cyl.radius, phis)
+    # the end points are quartic roots, only as exact as a root can be where z(phi) is steep (and the arc
+    # cannot be extended past them: the curve may run to infinity just beyond): accept them within 1e-4
+    tol = 1e-4 * max(cyl.height, cyl.radius)
+    valid = ok[:, None, None] & fin & (z >= -tol) & (z <= cyl.height + tol)
+    pts = np.where(valid[..., None], pts, np.nan)
+    # the same branch at consecutive positions: labels crossed relative to the previous position flip parity
+    mean = np.angle(np.exp(1j * phis).mean(axis=2))
     same = _circ(mean[1:, 0], mean[:-1, 0]) + _circ(mean[1:, 1], mean[:-1, 1])
     cross = _circ(mean[1:, 0], mean[:-1, 1]) + _circ(mean[1:, 1], mean[:-1, 0])
     parity = np.concatenate(([0], np.cumsum(cross < same) % 2)).astype(bool)
     pts = np.where(parity[:, None, None, None], pts[:, ::-1], pts)
     phis = np.where(parity[:, None, None], phis[:, ::-1], phis)
-    valid = np.all(np.isfinite(pts), axis=-1)
+    valid = np.where(parity[:, None, None], valid[:, ::-1], valid)
     return pts, valid, phis
+
+
+def _circ(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(np.mod(a - b + np.pi, 2.0 * np.pi) - np.pi)
+    return np.where(np.isfinite(d), d, np.inf)
 
 
 def face_planes(cyl: Cylinder) -> dict:
@@ -463,8 +473,9 @@ def sweep_cylinder(motion: DiscreteMotion, cyl: Cylinder, n_z: int = 41, n_chord
     k = plane_matrix(q, d)
     surf = SweptSurface(motion=motion, cylinder=cyl)
     pts, valid, _ = face_characteristic(frames, h, k, cyl, n_z)
-    degenerate, r_pts, r_valid = stationary_rulings(frames, q, d, cyl,
-                                                    np.broadcast_to(np.linspace(0, cyl.height, n_z), (q.shape[0], n_z)))
+    n_branch = pts.shape[2]
+    degenerate, r_pts, r_valid = stationary_rulings(
+        frames, q, d, cyl, np.broadcast_to(np.linspace(0, cyl.height, n_branch), (q.shape[0], n_branch)))
     pts = np.where(degenerate[:, None, None, None], r_pts, pts)
     valid = np.where(degenerate[:, None, None], r_valid, valid)
     m = q.shape[0]
