@@ -347,3 +347,28 @@ def test_large_program_makes_no_python_object_per_block():
     assert p.n_blocks == 50002
     # ~1.3 MB of text; arrays are tens of bytes per block, a Python object per block would be far more
     assert peak < 40 * len(text)
+
+
+def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
+    # the fast path reads whole lines in chunks and scans for special lines in steps: tiny chunks and
+    # steps (every line its own chunk, steps across comment lines) must read the same program and
+    # locate the same error
+    from cncmotion.gcode import lexer
+    lines = ["%", "(head)", "G21 G90 G94", "G1 X1.5 Y-2 Z.25 A0. C-399.81 F159 (c)", "g0x1y2", "",
+             "G2 X2 Y2 I.5 J0 F10", "/G1 X3", "S600 M3 ; spindle", "G1 X123456789.0123456 Y1", "G4 P0.5", "%"]
+    text = "\n".join(lines) + "\n"
+    bad = text.replace("g0x1y2", "g0x1y2.3.")
+    ref = parse_text(text)
+    with pytest.raises(GCodeError) as ref_err:
+        parse_text(bad)
+    for chunk, scan in ((1, 1), (7, 13), (40, 5)):
+        monkeypatch.setattr(lexer, "CHUNK_BYTES", chunk)
+        monkeypatch.setattr(lexer, "SCAN_BYTES", scan)
+        p = parse_text(text)
+        for name in ("end", "feed", "motion", "arc_center", "dwell_s", "m_code", "line", "block_delete"):
+            np.testing.assert_array_equal(getattr(p, name), getattr(ref, name))
+        with pytest.raises(GCodeError) as err:
+            parse_text(bad)
+        assert (err.value.line, err.value.col, err.value.what) == \
+            (ref_err.value.line, ref_err.value.col, ref_err.value.what)
+    assert (ref_err.value.line, ref_err.value.col) == (5, 9)  # the second point of "g0x1y2.3."

@@ -33,8 +33,7 @@ MAX_DIGITS = 15
 """Digits in a number that the fast path converts exactly; longer numbers go to the slow path."""
 
 CHUNK_BYTES = 1 << 20
-
-_POW10 = 10.0 ** np.arange(23)
+"""Bytes of whole lines the fast path reads at a time (its temporaries are a few times this)."""
 
 # letters that may start a word in a block; everything else is refused with a reason
 WORD_LETTERS = frozenset("ABCFGHIJKMNPQRSTXYZ")
@@ -301,18 +300,44 @@ def _program_name(text, i, lineno, filename, flags, index):
     flags.program_names.append((index, m.group(1)))
 
 
+SCAN_BYTES = 1 << 22
+"""Bytes per step of the whole-buffer scans (newlines, special characters): bounds their temporaries."""
+
+
 def _line_table(buf):
-    """0-based (start, end) byte offsets of every line (end excludes the newline)."""
-    nl = np.flatnonzero(buf == 10)
-    starts = np.empty(len(nl) + 1, dtype=np.int64)
+    """0-based (start, end) byte offsets (int32: programs are < 2 GiB) of every line (end excludes
+    the newline), scanned in steps of SCAN_BYTES so no byte-sized temporary spans the program."""
+    parts = [np.flatnonzero(buf[off:off + SCAN_BYTES] == 10).astype(np.int32) + np.int32(off)
+             for off in range(0, len(buf), SCAN_BYTES)]
+    nl = np.concatenate(parts) if parts else np.empty(0, np.int32)
+    starts = np.empty(len(nl) + 1, dtype=np.int32)
     starts[0] = 0
     starts[1:] = nl + 1
-    ends = np.empty(len(nl) + 1, dtype=np.int64)
+    ends = np.empty(len(nl) + 1, dtype=np.int32)
     ends[:-1] = nl
     ends[-1] = len(buf)
     if len(buf) and buf[-1] == 10:  # a final newline does not start another line
         starts, ends = starts[:-1], ends[:-1]
     return starts, ends
+
+
+def _special_lines(data, starts):
+    """0-based indices of the lines holding a byte the fast path does not read, in steps of about
+    SCAN_BYTES of whole lines (one translate per byte, plus a per-line maximum where any is found)."""
+    found = []
+    n = len(starts)
+    lo = 0
+    while lo < n:
+        hi = int(starts.searchsorted(starts[lo] + np.int32(SCAN_BYTES), side="right"))  # int32 key: no copy
+        hi = max(hi, lo + 1)
+        a = int(starts[lo])
+        b = int(starts[hi]) if hi < n else len(data)
+        seg = data[a:b]
+        if seg.translate(None, _FAST_CHARS):
+            marks = np.frombuffer(seg.translate(_SPECIAL_LUT), np.uint8)
+            found.append(np.flatnonzero(np.maximum.reduceat(marks, starts[lo:hi] - np.int32(a))) + lo)
+        lo = hi
+    return np.concatenate(found) if found else np.empty(0, np.int64)
 
 
 # --- fast path tables -------------------------------------------------------------------------------
@@ -322,9 +347,46 @@ _SPECIAL_LUT = bytes(0 if c in _FAST_CHARS else 1 for c in range(256))
 _UPPER = bytes.maketrans(b"abcdefghijklmnopqrstuvwxyz", b"ABCDEFGHIJKLMNOPQRSTUVWXYZ")
 _DIGITS = b"0123456789"
 _NON_DIGITS = bytes(c for c in range(256) if not 48 <= c <= 57)
-_LETTERS = bytes(range(65, 91))
+_NON_DIGIT_FLAG = bytes(0 if 48 <= c <= 57 else 1 for c in range(256))  # bytes -> bool: is a token
 _U64 = np.uint64
 _M1, _M2, _M3 = _U64(0x0F0F0F0F0F0F0F0F), _U64(0x00FF00FF00FF00FF), _U64(0x0000FFFF0000FFFF)
+_PAD = b"00000000\n"
+"""Each compact chunk starts with eight zero digits (so the 8-byte digit window of its first word
+stays inside the buffer) and a newline (so its first line starts like every other)."""
+
+# token classes: letter 0, newline 1, sign 2, point 3; a pair code is 8 * class + 2 * next class +
+# (no digits between the two tokens)
+_LETTER_T, _NEWLINE_T, _SIGN_T, _POINT_T = range(4)
+_CLASS = [_SIGN_T if c in b"+-" else _POINT_T if c == 46 else _NEWLINE_T if c == 10 else _LETTER_T
+          for c in range(256)]
+_CLASS8 = bytes(8 * k for k in _CLASS)
+_CLASS2 = bytes(2 * k for k in _CLASS)
+
+
+def _pair_fault(cur, nxt, bare):
+    """The grammar of a compact line ``([A-Z][+-]?(d+[.d*] | .d+))*`` on consecutive tokens."""
+    return ((cur == _LETTER_T and bare and nxt in (_LETTER_T, _NEWLINE_T))  # letter without a number
+            or (cur == _SIGN_T and bare and nxt != _POINT_T)               # sign without digits
+            or (nxt == _SIGN_T and not (cur == _LETTER_T and bare))        # sign not right after its letter
+            or (cur == _NEWLINE_T and not bare)                            # digits at the start of a line
+            or (cur in (_NEWLINE_T, _POINT_T) and nxt == _POINT_T))        # point at line start; two points
+
+
+_PAIR_OK = bytes(8 * c + 2 * n + b for c in range(4) for n in range(4) for b in (0, 1)
+                 if not _pair_fault(c, n, b))
+_PAIR_FAULT = np.ones(32, dtype=bool)
+_PAIR_FAULT[np.frombuffer(_PAIR_OK, np.uint8)] = False
+
+# the top n digit bytes of a little-endian 8-byte window (all of them for n >= 8), for n = digit count
+_MASK_TOP = np.array([0] + [(~((1 << (8 * (8 - n))) - 1)) & (2**64 - 1) for n in range(1, 8)] +
+                     [2**64 - 1] * (MAX_LINE_BYTES + 1 - 8), dtype=np.uint64)
+_POW10 = 10.0 ** np.arange(23)
+# divisor by (digits after the point) + (MAX_LINE_BYTES + 1) * negative: the sign goes with the
+# power of ten (x / -p == -(x / p) exactly); beyond 22 digits the value is re-read by float()
+_SIGNED_POW10 = np.ones(2 * (MAX_LINE_BYTES + 1))
+_SIGNED_POW10[:23] = _POW10
+_SIGNED_POW10[MAX_LINE_BYTES + 1:] = -_SIGNED_POW10[:MAX_LINE_BYTES + 1]
+_NEG_STRIDE = MAX_LINE_BYTES + 1
 
 
 def _eight_digits(v):
@@ -334,70 +396,61 @@ def _eight_digits(v):
     return ((v & _M3) * _U64(42949672960001)) >> _U64(32)
 
 
-def _fast_chunk(t: bytes):
-    """Words of ``t``: upper-cased text of whole fast lines with blanks removed, ending in a newline.
+def _fast_chunk(t):
+    """Words of ``t``: ``_PAD`` then the upper-cased text of whole fast lines with blanks removed, each
+    ending in a newline.
 
     Returns (letters uint8, values float64, words per line int32) or the offset in ``t`` of the first
-    grammar fault (an int).  Every non-digit character is a token (letter, sign, point, newline); the
-    digits after each token are counted from the token positions, and the digits themselves are read
-    eight at a time from the digit-only text."""
-    tokens = t.translate(None, _DIGITS)             # letters, signs, points, newlines, in order
-    tok_pos = np.flatnonzero((np.frombuffer(t, np.uint8) - np.uint8(48)) > 9)
-    n_tok = len(tok_pos)
-    gap = np.zeros(n_tok + 2, dtype=np.int64)       # digits right after each token
-    gap[:n_tok - 1] = np.diff(tok_pos) - 1
-    kind = np.frombuffer(tokens + b"\n\n", np.uint8)
-    # grammar, token by token (the chunk starts a line, ends with a newline)
-    cur, nxt = kind[:n_tok], kind[1:n_tok + 1]
-    bare = gap[:n_tok] == 0
-    letter, newline = cur >= 65, cur == 10
-    n_letter, n_newline, n_dot = nxt >= 65, nxt == 10, nxt == 46
-    n_sign = (nxt == 43) | (nxt == 45)
-    sign = (cur == 43) | (cur == 45)
-    fault = letter & bare & (n_letter | n_newline)  # letter without a number
-    fault |= sign & bare & ~n_dot                   # sign without digits
-    fault |= n_sign & ~(letter & bare)              # sign not right after its letter
-    fault |= newline & ~bare                        # digits at the start of a line
-    fault |= (newline | (cur == 46)) & n_dot        # point at the start of a line; two points in a word
-    if fault.any() or tok_pos[0] != 0 or kind[0] in (43, 45, 46):
-        return 0  # the strict path finds the line and says what is wrong
+    fault (an int; the strict path then says what is wrong).  Every non-digit character is a token
+    (letter, sign, point, newline); the grammar is checked on consecutive token pairs and the digits
+    between them, the digits of each word are counted from the token positions and read eight at a
+    time from the digit-only text."""
+    # digits before each token, minus 8 (the pad): the index just past the token's digits, counted
+    # in the digit-only text, is that of the 8-byte window ending at its last digit
+    before = np.flatnonzero(np.frombuffer(t.translate(_NON_DIGIT_FLAG), np.bool_))
+    n_tok = len(before)
+    np.subtract(before, np.arange(8, n_tok + 8), out=before)
+    tokens = t.translate(None, _DIGITS)
+    kind = np.frombuffer(tokens, np.uint8)
+    code = np.frombuffer(tokens.translate(_CLASS8), np.uint8)[:-1] + \
+        np.frombuffer(tokens.translate(_CLASS2), np.uint8)[1:]
+    code += before[1:] == before[:-1]
+    if code.tobytes().translate(None, _PAIR_OK):
+        bad = int(np.flatnonzero(_PAIR_FAULT[code])[0])
+        return int(before[bad]) + bad + 8
     let_tok = np.flatnonzero(kind >= 65)
-    after = kind[let_tok + 1]
+    after = kind.take(let_tok + 1)  # (take: faster than [] indexing)
     neg = after == 45
-    signed = neg | (after == 43)
-    dot_tok = let_tok + 1 + signed
-    has_dot = kind[dot_tok] == 46
-    n_dig = gap[let_tok] + np.where(signed, gap[let_tok + 1], 0) + np.where(has_dot, gap[dot_tok], 0)
-    no_digit = np.flatnonzero(n_dig == 0)  # "X." or "X-." : a point but no digit
-    if len(no_digit):
-        return int(tok_pos[let_tok[no_digit[0]]])
-    newlines = np.flatnonzero(kind == 10)[:-2]
-    counts = np.diff(np.searchsorted(let_tok, newlines), prepend=0).astype(np.int32)
-    # digits: 8 at a time from an unaligned little-endian uint64 view ending at each word's last digit
+    point_tok = let_tok + 1
+    point_tok += neg | (after == 43)
+    has_point = kind.take(point_tok) == 46
+    end_tok = point_tok + has_point                 # the next letter or newline
+    d_end = before.take(end_tok)
+    n_dig = d_end - before.take(let_tok)
+    if not n_dig.all():                             # "X." or "X-.": a point but no digit
+        w = int(np.flatnonzero(n_dig == 0)[0])
+        return int(before[let_tok[w]]) + int(let_tok[w]) + 8
+    frac = d_end - before.take(point_tok)                # 0 without a point (point_tok is then end_tok)
+    newlines = np.flatnonzero(kind == 10)
+    counts = np.diff(np.searchsorted(let_tok, newlines)).astype(np.int32)
     digits = t.translate(None, _NON_DIGITS)
-    last = np.cumsum(n_dig) - 1
-    padded = b"00000000" + digits
-    window = np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
-    low = window[last + 1]
-    shift = (_U64(8) - np.minimum(n_dig, 8).astype(np.uint64)) * _U64(8)
-    mant = _eight_digits((low >> shift) << shift).astype(np.float64)
+    window = np.ndarray((len(digits) - 7,), dtype="<u8", buffer=digits, strides=(1,))
+    mant = _eight_digits(window.take(d_end) & _MASK_TOP.take(n_dig)).astype(np.float64)
     long = np.flatnonzero(n_dig > 8)
     if len(long):
-        nd_long = n_dig[long]
-        high = window[last[long] + 1 - 8]
-        shift = (_U64(16) - np.minimum(nd_long, 16).astype(np.uint64)) * _U64(8)
-        mant[long] += _eight_digits((high >> shift) << shift).astype(np.float64) * 1e8
-    frac = np.where(has_dot, gap[dot_tok], 0)
-    value = mant / _POW10[np.minimum(frac, 22)]
-    np.negative(value, out=value, where=neg)
-    very_long = np.flatnonzero((n_dig > MAX_DIGITS) | (frac > 22))
+        high = window[d_end[long] - 8] & _MASK_TOP[n_dig[long] - 8]
+        mant[long] += _eight_digits(high).astype(np.float64) * 1e8
+    np.add(frac, _NEG_STRIDE, out=frac, where=neg)
+    value = np.divide(mant, _SIGNED_POW10.take(frac), out=mant)
+    very_long = np.flatnonzero(n_dig > MAX_DIGITS)  # (then also any with more than 22 after the point)
     for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
-        first = int(tok_pos[let_tok[w]]) + 1
-        end = int(tok_pos[let_tok[w] + 1 + signed[w] + has_dot[w]])
+        first = int(before[let_tok[w]]) + int(let_tok[w]) + 9
+        k = int(end_tok[w])
+        end = int(before[k]) + k + 8
         value[w] = float(t[first:end].decode("ascii"))
         if not math.isfinite(value[w]):
             return first - 1
-    return kind[let_tok] - np.uint8(65), value, counts
+    return kind.take(let_tok) - np.uint8(65), value, counts
 
 
 BLANK_COMMENTS = True
@@ -464,13 +517,8 @@ def lex(data: bytes, filename: str):
         k = int(too_long[0])
         raise GCodeError(filename, k + 1, MAX_LINE_BYTES + 1,
                          f"line is {int(lengths[k])} bytes long", f"at most {MAX_LINE_BYTES} bytes a line")
-    if n_lines and data.translate(None, _FAST_CHARS):
-        # lines holding any character the fast path does not read (one byte of work per byte)
-        marks = np.frombuffer(data.translate(_SPECIAL_LUT), np.uint8)
-        special = np.flatnonzero(np.maximum.reduceat(marks, starts))
-        del marks
-    else:
-        special = np.empty(0, np.int64)
+    del lengths
+    special = _special_lines(data, starts)
     flags = LineFlags()
 
     # A program that opens with '%' ends at the next '%' line (LinuxCNC): find where to stop.
@@ -491,41 +539,46 @@ def lex(data: bytes, filename: str):
     tape_marks = {opening, end_line}
     n_read = len(starts)
 
-    # fast path over chunks of whole lines, special lines blanked out
-    if n_read == 0:
-        work = b""
-    elif not len(special) and ends[-1] == len(data) - 1:
-        work = data  # ends with its newline: read in place
-    else:
-        work = bytearray(memoryview(data)[:ends[-1]])  # the one copy: special lines blanked
-        slow_lines = []
-        for k in special.tolist():
-            a, b = int(starts[k]), int(ends[k])
-            cleaned = _blank_comments(data[a:b]) if BLANK_COMMENTS else None
-            if cleaned is None:
-                work[a:b] = b" " * (b - a)
-                slow_lines.append(k)
-            else:
-                work[a:b] = cleaned
-        special = np.asarray(slow_lines, dtype=np.int64)
-        work += b"\n"
+    # special lines: comments blanked for the fast path where that reads the same, else the whole
+    # line is blanked and read by the strict path
+    cleaned = {}
+    slow_lines = []
+    for k in special.tolist():
+        a, b = int(starts[k]), int(ends[k])
+        text = _blank_comments(data[a:b]) if BLANK_COMMENTS else None
+        if text is None:
+            text = b" " * (b - a)
+            slow_lines.append(k)
+        cleaned[k] = text
+    special_at = special.tolist()
+    special = np.asarray(slow_lines, dtype=np.int64)
+
+    # fast path over chunks of whole lines
     letters, values, counts = [], [], []
     fast_bad = None
-    pos = 0
-    line0 = 0
-    size = len(work)
-    while pos < size:
-        nxt = work.find(b"\n", pos + CHUNK_BYTES)
-        nxt = size if nxt < 0 else nxt + 1
-        piece = work[pos:nxt]
+    view = memoryview(data)
+    lo = 0
+    s_next = 0  # next entry of special_at
+    while lo < n_read:
+        hi = int(starts.searchsorted(starts[lo] + np.int32(CHUNK_BYTES)))  # int32 key: no copy of starts
+        hi = min(max(hi, lo + 1), n_read)
+        a, b = int(starts[lo]), int(ends[hi - 1])
+        piece = bytearray(_PAD)
+        piece += view[a:b]
+        piece += b"\n"
+        while s_next < len(special_at) and special_at[s_next] < hi:
+            k = special_at[s_next]
+            at = int(starts[k]) - a + len(_PAD)
+            piece[at:at + len(cleaned[k])] = cleaned[k]
+            s_next += 1
         res = _fast_chunk(piece.translate(_UPPER, b" \t\r"))
         if isinstance(res, int):
             # the strict path decides which line of this chunk is the first wrong one
             compact = piece.translate(_UPPER, b" \t\r")
-            fast_bad = line0 + compact.count(b"\n", 0, res)
-            special_set = set(special.tolist())
-            for k in range(line0, line0 + piece.count(b"\n")):
-                if k in special_set:
+            fast_bad = lo + compact.count(b"\n", len(_PAD), res)
+            slow_set = set(slow_lines)
+            for k in range(lo, hi):
+                if k in slow_set:
                     continue
                 try:
                     _slow(data, starts, ends, k, filename, [], LineFlags())
@@ -536,8 +589,8 @@ def lex(data: bytes, filename: str):
         letters.append(res[0])
         values.append(res[1])
         counts.append(res[2])
-        line0 += len(res[2])
-        pos = nxt
+        lo = hi
+    del cleaned, view
     # slow path: special lines before the first fast fault, then the faulty line itself
     slow_words: list = []
     for k in special:
