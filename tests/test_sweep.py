@@ -213,11 +213,21 @@ def test_screw_about_a_diameter_of_the_bottom_face():
         loc = frames.to_local(f.points)
         assert np.allclose(loc[..., 1], 0.0, atol=1e-9) and np.allclose(loc[..., 2], z, atol=1e-9)
         assert np.allclose(np.abs(loc[:, [0, -1], 0]), 2.0, atol=1e-9)
-    ang = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    ang = np.linspace(0.0, 2 * np.pi, 100000, endpoint=False)
     for name, z_e, sign in (("top_edge", 5.0, 1.0), ("bottom_edge", 0.0, -1.0)):
-        expect = sign * 2.0 * np.sin(ang) * (h * np.cos(ang) - z_e * np.sin(ang)) <= 0
-        clear = np.abs(np.sin(ang) * (h * np.cos(ang) - z_e * np.sin(ang))) > 1e-9
-        assert np.array_equal(surf.features[name].valid[:, clear], np.broadcast_to(expect[clear], (4, clear.sum())))
+        def product(a):
+            return sign * 2.0 * np.sin(a) * (h * np.cos(a) - z_e * np.sin(a))
+
+        f = surf.features[name]
+        loc = frames.to_local(np.where(f.valid[..., None], f.points, 0.0))
+        a = np.arctan2(loc[..., 1], loc[..., 0])
+        assert np.allclose(loc[..., 2][f.valid], z_e, atol=1e-9)
+        assert np.max(product(a)[f.valid]) < 1e-9  # every sample grazes
+        # the arcs cover the whole grazing set: their total length is its measure
+        per = f.points.shape[1] // 2
+        ends = a.reshape(4, 2, per)[..., [0, -1]]
+        length = np.where(f.valid.reshape(4, 2, per)[..., 0], np.mod(ends[..., 1] - ends[..., 0], 2 * np.pi), 0.0)
+        assert np.allclose(length.sum(axis=1), 2 * np.pi * np.mean(product(ang) <= 0), atol=1e-3)
 
 
 def test_rotation_about_a_parallel_axis_gives_rulings_at_d_plus_minus_r():
@@ -234,7 +244,12 @@ def test_rotation_about_a_parallel_axis_gives_rulings_at_d_plus_minus_r():
     assert np.allclose(np.sort(dist, axis=1)[:, [0, -1]], [3.0, 5.0], atol=1e-9)
     # the faces move in their own planes: no ruling line, and every edge point grazes (N0 . V = 0)
     assert not surf.features["top"].valid.any() and not surf.features["bottom"].valid.any()
-    assert surf.features["top_edge"].valid.all()
+    edge = surf.features["top_edge"]
+    per = edge.points.shape[1] // 2
+    loc = PoseFrames.of(motion.q).to_local(np.where(edge.valid[..., None], edge.points, 0.0))
+    a = np.arctan2(loc[..., 1], loc[..., 0]).reshape(-1, 2, per)[..., [0, -1]]
+    length = np.where(edge.valid.reshape(-1, 2, per)[..., 0], np.mod(a[..., 1] - a[..., 0] - 1e-12, 2 * np.pi), 0.0)
+    assert np.allclose(length.sum(axis=1), 2 * np.pi, atol=1e-9)  # the arcs make up the whole edge
 
 
 # ---------------------------------------------------------------- the independent envelope check (Eq. 4.1)
@@ -263,7 +278,7 @@ def test_envelope_check_agrees_on_table_4_1(table_surface):
     for name in ("top", "bottom"):
         assert rep.n_points[name] > 0 and rep.max_distance[name] < 1e-10
     for name in ("top_edge", "bottom_edge"):
-        assert rep.max_distance[name] <= 0.5 * rep.resolution[name] + 1e-12
+        assert rep.max_distance[name] <= rep.resolution[name]
     assert all(v == 0 for v in rep.mismatched_positions.values())
 
 

@@ -9,7 +9,8 @@ products or polynomial roots of ``cylinder.py``:
   sign changes along each circle refined by bisection on N . V;
 * top and bottom faces: V_z on circles about the face centre, sign changes refined by bisection (a chord
   closer to the rim than the outermost circle, ``resolution``, is not seen);
-* circular edges: Eq. 2.43 on angles offset half a step from those of the swept surface.
+* circular edges: Eq. 2.43 tested on n_phi angles of each edge (the swept surface finds the arcs' ends in
+  closed form instead).
 
 ``envelope_check`` then measures the distance of every check point to the swept surface's samples of the
 same feature at the same position (to its polylines for the characteristic curve and the face chords), and
@@ -38,8 +39,8 @@ class CheckReport:
 
     max_distance / mean_distance: over all check points of the feature; n_points: check points found;
     mismatched_positions: positions where exactly one of the two methods has points of the feature;
-    resolution: edges: the sampling spacing that bounds their distance; faces: the rim band the check does not
-    sample.
+    resolution: edges: the chord error of the swept surface's arc polylines, which bounds their distance;
+    faces: the rim band the check does not sample.
     """
 
     max_distance: dict = field(default_factory=dict)
@@ -241,25 +242,22 @@ def _check_chunk(surface: SweptSurface, omega, dt, acc: dict, rep: CheckReport, 
         _store(rep, name, dist, np.bincount(mi, minlength=m) > 0, feat.valid.any(axis=1))
         rep.resolution[name] = r - rho[0]
 
-    # --- circular edges: Eq. 2.43 at angles offset half a step
+    # --- circular edges: Eq. 2.43 tested on n_phi angles; distance to the swept surface's arc polylines
     for name, z_e, n0z in (("top_edge", height, 1.0), ("bottom_edge", 0.0, -1.0)):
         feat = surface.features[name]
-        n_edge = feat.points.shape[1]
-        ph = (np.arange(n_edge) + 0.5) / n_edge * 2 * np.pi
+        ph = (np.arange(n_phi) + 0.5) / n_phi * 2 * np.pi
         n1 = np.stack((np.cos(ph), np.sin(ph), np.zeros_like(ph)), axis=-1)
         p_loc = r * n1 + np.array([0.0, 0.0, z_e])
         v = vel(np.broadcast_to(p_loc, (m,) + p_loc.shape))
         graze = (n0z * v[..., 2]) * np.sum(v * n1, axis=-1) <= 0.0
         mi, ei = np.nonzero(graze)
         p_w = np.einsum("cij,cj->ci", frames.rot[mi], p_loc[ei]) + frames.t[mi]
+        a, b = _polyline_segments(feat.points, feat.strips)
         dist = np.empty(mi.size)
         for j in np.unique(mi):
             sel = mi == j
-            pts = feat.points[j][feat.valid[j]]
-            if pts.shape[0] == 0:
-                dist[sel] = np.inf
-                continue
-            dist[sel] = np.min(np.linalg.norm(p_w[sel][:, None, :] - pts[None], axis=-1), axis=1)
+            dist[sel] = _segment_distance(p_w[sel][None], a[j:j + 1], b[j:j + 1])[0]
         _store(rep, name, dist, np.bincount(mi, minlength=m) > 0, feat.valid.any(axis=1))
-        rep.resolution[name] = 2 * np.pi * r / n_edge
-
+        # bound: chord error of the arc polylines, r (1 - cos(pi / samples per arc))
+        per_arc = feat.points.shape[1] // feat.strips
+        rep.resolution[name] = r * (1.0 - np.cos(np.pi / max(per_arc - 1, 1)))

@@ -28,9 +28,10 @@ Top and bottom faces: the face plane F and [K] F meet in the face's ruling line;
 surface where it crosses the disc (distance from the centre <= r), sampled along that chord.
 
 Circular edges (Eq. 2.43): a point of an edge is a grazing point when (N_0 . V)(N_1 . V) <= 0, N_0 the
-face normal, N_1 the cylinder normal, V the point's velocity along the screw line (``planes.line_velocity``);
-the edge is sampled at ``n_edge`` angles and each sample tested (finer than the dissertation's one test per
-arc, and without having to find the arc ends first).
+face normal, N_1 the cylinder normal, V the point's velocity along the screw line (``planes.line_velocity``).
+Both factors are first-order trigonometric in the edge angle, so the arcs' ends are found in closed form
+(``grazing_arcs``: at most two arcs, the dissertation's "four arcs" of which alternate ones graze) and each
+arc is sampled between its exact ends.
 """
 
 from __future__ import annotations
@@ -101,7 +102,9 @@ class Feature:
 
     points: (m, n, 3) workpiece-frame points; valid: (m, n) which samples belong to the swept surface;
     closed: the sample direction wraps around (angles); strips: the sample axis is this many equal strips
-    that are not connected to each other (the two branches of the characteristic curve); code: index in
+    that are not connected to each other (the two branches of the characteristic curve, the two grazing
+    arcs of an edge); joins: (m - 1, strips) bool or None, whether each strip continues from one position to
+    the next (False where an arc appears, vanishes or splits: the mesh does not bridge it); code: index in
     ``FEATURES``.
     """
 
@@ -110,6 +113,7 @@ class Feature:
     valid: np.ndarray
     closed: bool
     strips: int = 1
+    joins: np.ndarray | None = None
 
     @property
     def code(self) -> int:
@@ -139,11 +143,6 @@ class SweptSurface:
     def count(self) -> dict:
         """Number of valid samples per feature."""
         return {name: int(np.count_nonzero(f.valid)) for name, f in self.features.items()}
-
-
-def normal_angles(n_phi: int) -> np.ndarray:
-    """n_phi uniform angles of the cylinder normal in [0, 2 pi)."""
-    return np.linspace(0.0, 2.0 * np.pi, int(n_phi), endpoint=False)
 
 
 @dataclass(frozen=True)
@@ -387,18 +386,88 @@ def disc_rulings(frames: PoseFrames, k: np.ndarray, cyl: Cylinder, n_chord: int)
     return out
 
 
+def grazing_arcs(frames: PoseFrames, q: np.ndarray, d: np.ndarray, radius: float, z_e: float, n0z: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact grazing arcs of one circular edge (Eq. 2.43): (start angle, end angle) (m, 2), NaN where none.
+
+    In the cutter frame, on the edge point at angle phi, N1 . V = A1 cos + B1 sin (A1 = V0_x + z_e omega_y,
+    B1 = V0_y - z_e omega_x) and N0 . V = n0 (V0_z + r (omega_x sin - omega_y cos)): first-order trigonometric
+    functions whose roots are closed-form.  The product changes sign at each of these (at most four)
+    angles, so the grazing set (product <= 0) is at most two arcs; with no roots it is the whole edge or
+    none.  Arcs run counter-clockwise from start to end (end > start, end - start <= 2 pi).
+    """
+    omega, _, dt = line_velocity(q, d)
+    om = np.einsum("mji,mj->mi", frames.rot, omega)
+    v0 = np.einsum("mji,mj->mi", frames.rot, dt)
+    a1, b1 = v0[:, 0] + z_e * om[:, 1], v0[:, 1] - z_e * om[:, 0]
+    c0, a0, b0 = n0z * v0[:, 2], -n0z * radius * om[:, 1], n0z * radius * om[:, 0]
+    scale = np.abs(v0).sum(axis=1) + (radius + abs(z_e)) * np.abs(om).sum(axis=1)
+    scale = np.where(scale > 0, scale, 1.0)
+    r1 = np.hypot(a1, b1)
+    r0 = np.hypot(a0, b0)
+    th1 = np.arctan2(b1, a1)
+    th0 = np.arctan2(b0, a0)
+    roots = np.full((q.shape[0], 4), np.nan)
+    has1 = r1 > 1e-13 * scale
+    roots[:, 0] = np.where(has1, th1 + 0.5 * np.pi, np.nan)
+    roots[:, 1] = np.where(has1, th1 - 0.5 * np.pi, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = -c0 / r0
+    has0 = (r0 > 1e-13 * scale) & (np.abs(ratio) < 1.0)
+    acos = np.arccos(np.clip(ratio, -1.0, 1.0))
+    roots[:, 2] = np.where(has0, th0 + acos, np.nan)
+    roots[:, 3] = np.where(has0, th0 - acos, np.nan)
+    roots = np.sort(np.mod(roots, 2.0 * np.pi), axis=1)  # NaN last
+    k = np.sum(np.isfinite(roots), axis=1)
+
+    def product(phi):
+        c, sn = np.cos(phi), np.sin(phi)
+        return (a1[:, None] * c + b1[:, None] * sn) * (c0[:, None] + a0[:, None] * c + b0[:, None] * sn)
+
+    nxt = np.where(np.arange(4)[None, :] + 1 < k[:, None], np.roll(roots, -1, axis=1), roots[:, :1] + 2 * np.pi)
+    mids = 0.5 * (roots + nxt)
+    graze_int = np.isfinite(roots) & (product(np.where(np.isfinite(mids), mids, 0.0)) <= 0.0)
+    arcs = np.full((q.shape[0], 2, 2), np.nan)
+    for slot in range(2):  # the first two grazing intervals (alternating signs: at most two)
+        first = np.argmax(graze_int, axis=1)
+        has = graze_int[np.arange(q.shape[0]), first]
+        arcs[:, slot, 0] = np.where(has, roots[np.arange(q.shape[0]), first], np.nan)
+        arcs[:, slot, 1] = np.where(has, nxt[np.arange(q.shape[0]), first], np.nan)
+        graze_int[np.arange(q.shape[0]), first] = False
+    none_left = k == 0  # no boundary: the whole edge grazes or none of it
+    whole = none_left & (product(np.zeros((q.shape[0], 1)))[:, 0] <= 0.0)
+    arcs[whole, 0] = [0.0, 2.0 * np.pi]
+    arcs[none_left, 1] = np.nan
+    return arcs
+
+
 def edge_grazing(frames: PoseFrames, q: np.ndarray, d: np.ndarray, cyl: Cylinder, n_edge: int) -> dict:
-    """Grazing points of the top and bottom circular edges (Eq. 2.43): name -> (points, valid)."""
-    phi = normal_angles(n_edge)
-    n1 = np.stack((np.cos(phi), np.sin(phi), np.zeros_like(phi)), axis=-1)
+    """Grazing arcs of the top and bottom circular edges (Eq. 2.43), each sampled at n_edge // 2 points
+    between its exact end angles: name -> (points (m, 2 * (n_edge // 2), 3), valid, joins (m - 1, 2))."""
+    n = max(2, n_edge // 2)
+    t = np.linspace(0.0, 1.0, n)
     out = {}
-    m = q.shape[0]
     for name, z_e, n0z in (("top_edge", cyl.height, 1.0), ("bottom_edge", 0.0, -1.0)):
-        p_loc = np.broadcast_to(cyl.radius * n1 + np.array([0.0, 0.0, z_e]), (m, phi.size, 3))
-        v = local_velocity(frames, q, d, p_loc)
-        graze = (n0z * v[..., 2]) * np.einsum("mni,ni->mn", v, n1) <= 0.0
-        pts = frames.to_world(p_loc)
-        out[name] = (np.where(graze[..., None], pts, np.nan), graze)
+        arcs = grazing_arcs(frames, q, d, cyl.radius, z_e, n0z)  # (m, 2, 2)
+        # the same arc at consecutive positions: labels crossed relative to the previous position flip parity
+        mid = np.where(np.isfinite(arcs[..., 0]), 0.5 * (arcs[..., 0] + arcs[..., 1]), np.nan)
+        same = _circ(mid[1:, 0], mid[:-1, 0]) + _circ(mid[1:, 1], mid[:-1, 1])
+        cross = _circ(mid[1:, 0], mid[:-1, 1]) + _circ(mid[1:, 1], mid[:-1, 0])
+        both = np.isfinite(same) & np.isfinite(cross)
+        parity = np.concatenate(([0], np.cumsum(both & (cross < same)) % 2)).astype(bool)
+        arcs = np.where(parity[:, None, None], arcs[:, ::-1], arcs)
+        # an arc continues to the next position when its middle and its length move by less than 0.3 rad
+        mid = np.where(np.isfinite(arcs[..., 0]), 0.5 * (arcs[..., 0] + arcs[..., 1]), np.nan)
+        length = arcs[..., 1] - arcs[..., 0]
+        joins = ((_circ(mid[1:], mid[:-1]) < 0.3) & (np.abs(length[1:] - length[:-1]) < 0.3))
+        phi = arcs[..., :1] + t * (arcs[..., 1:] - arcs[..., :1])  # (m, 2, n)
+        valid = np.isfinite(phi)
+        phi0 = np.where(valid, phi, 0.0)
+        p_loc = np.stack((cyl.radius * np.cos(phi0), cyl.radius * np.sin(phi0), np.full(phi0.shape, z_e)), axis=-1)
+        m = q.shape[0]
+        pts = frames.to_world(p_loc.reshape(m, -1, 3))
+        valid = valid.reshape(m, -1)
+        out[name] = (np.where(valid[..., None], pts, np.nan), valid, joins)
     return out
 
 
@@ -483,8 +552,8 @@ def sweep_cylinder(motion: DiscreteMotion, cyl: Cylinder, n_z: int = 41, n_chord
                                         strips=2)
     for name, (p, v) in disc_rulings(frames, k, cyl, n_chord).items():
         surf.features[name] = Feature(name, p, v, closed=False)
-    for name, (p, v) in edge_grazing(frames, q, d, cyl, n_edge).items():
-        surf.features[name] = Feature(name, p, v, closed=True)
+    for name, (p, v, joins) in edge_grazing(frames, q, d, cyl, n_edge).items():
+        surf.features[name] = Feature(name, p, v, closed=False, strips=2, joins=joins)
     return surf
 
 

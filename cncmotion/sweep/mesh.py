@@ -44,11 +44,12 @@ class TriangleMesh:
 
 
 def grid_triangles(points: np.ndarray, valid: np.ndarray, closed: bool = False, strips: int = 1,
-                   max_edge_factor: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+                   max_edge_factor: float = 8.0, joins: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Triangles over a (m, n) grid of points (m, n, 3): (flat vertex indices into the grid (k, 3), used mask).
 
     Quads (i, j), (i, j+1), (i+1, j+1), (i+1, j) with four valid corners; ``closed`` joins the last sample to
-    the first; ``strips`` splits the sample axis into unconnected strips.
+    the first; ``strips`` splits the sample axis into unconnected strips; ``joins`` (m - 1, strips) bool, if
+    given, says which strips continue from row i to row i + 1 (False: a change of topology, not bridged).
     """
     m, n = valid.shape
     if m < 2 or n < 2:
@@ -69,6 +70,8 @@ def grid_triangles(points: np.ndarray, valid: np.ndarray, closed: bool = False, 
     c00, c01, c11, c10 = ii * n + ja, ii * n + jb, (ii + 1) * n + jb, (ii + 1) * n + ja
     vflat = valid.reshape(-1)
     ok = vflat[c00] & vflat[c01] & vflat[c11] & vflat[c10]
+    if joins is not None:
+        ok &= np.asarray(joins, dtype=bool)[ii, np.minimum(ja // per, strips - 1)]
     c00, c01, c11, c10 = c00[ok], c01[ok], c11[ok], c10[ok]
     pflat = points.reshape(-1, 3)
     if c00.size:
@@ -83,13 +86,13 @@ def grid_triangles(points: np.ndarray, valid: np.ndarray, closed: bool = False, 
 
 
 def _feature_grids(feat):
-    """(points (a, b, 3), valid (a, b), closed, strips) grids of a feature: one for a one-parameter ``Feature``
+    """(points (a, b, 3), valid (a, b), closed, strips, joins) grids of a feature: one for a one-parameter ``Feature``
     (positions x samples), one per root slot for a two-parameter ``GridFeature`` ((i, j) grid)."""
     if feat.points.ndim == 3:
-        yield feat.points, feat.valid, feat.closed, feat.strips
+        yield feat.points, feat.valid, feat.closed, feat.strips, getattr(feat, "joins", None)
         return
     for k in range(feat.points.shape[2]):
-        yield feat.points[:, :, k], feat.valid[:, :, k], False, 1
+        yield feat.points[:, :, k], feat.valid[:, :, k], False, 1, None
 
 
 def build_mesh(surface, max_edge_factor: float = 8.0) -> TriangleMesh:
@@ -100,9 +103,9 @@ def build_mesh(surface, max_edge_factor: float = 8.0) -> TriangleMesh:
     verts, faces, ffeat, vfeat, vpos = [], [], [], [], []
     offset = 0
     for feat in surface.features.values():
-        for points, valid, closed, strips in _feature_grids(feat):
+        for points, valid, closed, strips, joins in _feature_grids(feat):
             m, n = valid.shape
-            tris, _ = grid_triangles(points, valid, closed, strips, max_edge_factor)
+            tris, _ = grid_triangles(points, valid, closed, strips, max_edge_factor, joins)
             if tris.shape[0] == 0:
                 continue
             used = np.unique(tris)
