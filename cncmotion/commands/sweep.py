@@ -69,7 +69,8 @@ def _key_poses_from_program(program_path: str, machine_name: str | None, direct:
               help="Screw line at each position: the motion's tangent (Eq. 4.5), or the dissertation's "
                    "midpoint line S_i-Q (Eq. 4.7; not the motion's velocity, see cncmotion.sweep.motion).")
 @click.option("--samples", type=int, default=41, show_default=True,
-              help="Samples per branch of a characteristic curve (the circular edges get 9x this).")
+              help="Heights per branch of a characteristic curve (and one fewer uniform angles between); "
+                   "each grazing arc of an edge gets 4.5x this many samples.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Triangle mesh to write: .ply (coloured, labelled), .stl or .obj.")
 @click.option("--stl", "stl_file", type=click.Path(dir_okay=False), help="Also write a binary STL.")
