@@ -164,32 +164,39 @@ class RationalQuadraticSpline:
         """C(u) or its derivative d^order C / du^order (order 0, 1, 2), shape u.shape + (dim,)."""
         if order not in (0, 1, 2):
             raise ValueError("order must be 0, 1 or 2")
+        return self.jets(u, order)[order]
+
+    def jets(self, u, max_order: int = 2) -> list[np.ndarray]:
+        """[C(u), C'(u), ...] up to ``max_order`` (<= 2), each u.shape + (dim,), located once."""
         u = np.asarray(u, dtype=float)
         flat = u.reshape(-1)
         k, t = self.locate(flat)
-        values = _rational_quadratic(self._p0[k], self._wp1[k], self._p2[k], self.weight[k], t, order)
-        if order:
-            values = values / (self._delta[k] ** order)[:, None]
-        return values.reshape(u.shape + (self.dim,))
+        values = _rational_quadratic(self._p0[k], self._wp1[k], self._p2[k], self.weight[k], t, max_order)
+        out = []
+        for order, v in enumerate(values):
+            if order:
+                v = v / (self._delta[k] ** order)[:, None]
+            out.append(v.reshape(u.shape + (self.dim,)))
+        return out
 
 
-def _rational_quadratic(p0, wp1, p2, w, t, order):
-    """Rational quadratic arc (b0 P0 + b1 w P1 + b2 P2) / (b0 + b1 w + b2) and its t-derivatives."""
+def _rational_quadratic(p0, wp1, p2, w, t, max_order):
+    """[C, dC/dt, d2C/dt2] (up to ``max_order``) of rational quadratic arcs (b0 P0 + b1 w P1 + b2 P2) / W."""
     s = 1.0 - t
     b0, b1, b2 = s * s, 2.0 * t * s, t * t
     num = b0[:, None] * p0 + b1[:, None] * wp1 + b2[:, None] * p2
     den = b0 + b1 * w + b2
     c = num / den[:, None]
-    if order == 0:
-        return c
+    if max_order == 0:
+        return [c]
     num1 = -2.0 * s[:, None] * p0 + (2.0 - 4.0 * t)[:, None] * wp1 + 2.0 * t[:, None] * p2
     den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
     c1 = (num1 - c * den1[:, None]) / den[:, None]
-    if order == 1:
-        return c1
+    if max_order == 1:
+        return [c, c1]
     num2 = 2.0 * p0 - 4.0 * wp1 + 2.0 * p2
     den2 = 2.0 - 4.0 * w + 2.0
-    return (num2 - 2.0 * c1 * den1[:, None] - c * den2[:, None]) / den[:, None]
+    return [c, c1, (num2 - 2.0 * c1 * den1[:, None] - c * den2[:, None]) / den[:, None]]
 
 
 def biarc_spline(points: np.ndarray, tangents: np.ndarray, knots: np.ndarray,
@@ -356,24 +363,29 @@ class BiarcPath(Path):
 
     def quat(self, u, order: int = 0) -> np.ndarray:
         """The unit orientation q(u) = C(u) / |C(u)| or its derivatives (analytic), (..., 4)."""
+        return self.quat_jets(u, order)[order]
+
+    def quat_jets(self, u, max_order: int = 2) -> list[np.ndarray]:
+        """[q, q', q''] of the normalized orientation up to ``max_order``."""
         u = self._domain(u)
-        c = self.orientation(u, 0)
+        cs = self.orientation.jets(u, max_order)
+        c = cs[0]
         r = np.linalg.norm(c, axis=-1, keepdims=True)
         if r.size and np.min(r) < _MIN_HOMOGENEOUS_NORM:
             raise MotionError("biarc orientation curve passes through 0 in the image space "
                               "(tangents too long for the key spacing; use tangent_magnitude: chord)")
         q = c / r
-        if order == 0:
-            return q
-        c1 = self.orientation(u, 1)
+        if max_order == 0:
+            return [q]
+        c1 = cs[1]
         r1 = np.sum(q * c1, axis=-1, keepdims=True)  # d|C|/du
         q1 = (c1 - q * r1) / r
-        if order == 1:
-            return q1
-        c2 = self.orientation(u, 2)
+        if max_order == 1:
+            return [q, q1]
+        c2 = cs[2]
         r2 = (np.sum(c1 * c1, axis=-1, keepdims=True) + np.sum(c * c2, axis=-1, keepdims=True)
               - r1 * r1) / r
-        return (c2 - 2.0 * q1 * r1 - q * r2) / r
+        return [q, q1, (c2 - 2.0 * q1 * r1 - q * r2) / r]
 
     def __call__(self, u, order: int = 0) -> PathPoint:
         """Tool tip and unit orientation (or their u-derivatives).
@@ -472,7 +484,7 @@ class BiarcPath(Path):
         inverse[order] = np.arange(order.size)
         us = u[order]
         joints = self.joints(us, kin, seed_joints)
-        q, q1, q2 = self.quat(us, 0), self.quat(us, 1), self.quat(us, 2)
+        q, q1, q2 = self.quat_jets(us, 2)
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
         if self.ik == "projected":
@@ -483,11 +495,11 @@ class BiarcPath(Path):
         d2 = np.empty_like(joints)
         d1[:, ri], d2[:, ri] = rot1, rot2
         if self.tcp:
-            tip, tip1, tip2 = (self.position(us, k) for k in range(3))
+            tip, tip1, tip2 = self.position.jets(us, 2)
             lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2,
                                            rot2, second)
         else:
-            lin1, lin2 = self.position(us, 1), self.position(us, 2)
+            _, lin1, lin2 = self.position.jets(us, 2)
         d1[:, li], d2[:, li] = lin1, lin2
         return joints[inverse], d1[inverse], d2[inverse]
 
