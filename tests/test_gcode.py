@@ -372,3 +372,26 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
         assert (err.value.line, err.value.col, err.value.what) == \
             (ref_err.value.line, ref_err.value.col, ref_err.value.what)
     assert (ref_err.value.line, ref_err.value.col) == (5, 9)  # the second point of "g0x1y2.3."
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_incremental_words_sum_one_by_one_as_the_interpreter(seed):
+    # G91 words add to the previous end point one at a time (the rounding of each sum matters); runs
+    # of every length between absolute words, long (vectorized by accumulate) and short (lockstep)
+    rng = np.random.default_rng(seed)
+    lines, ref, cur, mode = ["G1 F100"], [], {"X": 0.0, "Y": 0.0}, 90
+    for run in rng.integers(1, 80, 40):
+        for k in range(int(run)):
+            if k == 0:
+                mode = int(rng.choice([90, 91]))
+            words = [f"G{mode}"] if k == 0 else []
+            for ax in "XY":
+                if ax == "X" or rng.random() < 0.8:  # every line is a block (X), Y in some
+                    words.append(f"{ax}{float(rng.choice([-0.0, 0.1, -0.3, 1e-7, 123.456, -0.7])):.7f}")
+                    v = float(words[-1][1:])
+                    cur[ax] = cur[ax] + v if mode == 91 else v
+            lines.append(" ".join(words))
+            ref.append([cur["X"], cur["Y"]])
+    p = parse_text("\n".join(lines) + "\n")
+    got = p.end[1:, :2]
+    assert got.tobytes() == np.array(ref).tobytes()  # bit for bit, signs of zeros included

@@ -81,6 +81,11 @@ class _Blocks:
             self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
 
+    def letters_present(self):
+        """The set of letter numbers (0 = 'A') of the words."""
+        self.words_of(0)
+        return set(np.flatnonzero(np.diff(self._bounds)).tolist())
+
     def per_block(self, letter, fill=np.nan):
         """Value of ``letter`` in each block (``fill`` where absent); duplicates were refused before."""
         out = np.full(self.n, fill, dtype=np.float64)
@@ -89,17 +94,17 @@ class _Blocks:
         return out
 
 
-def _ffill_index(present):
-    """For each row, the index of the last row <= it where ``present`` is True, or -1."""
-    idx = np.where(present, np.arange(len(present)), -1)
-    np.maximum.accumulate(idx, out=idx)
-    return idx
+def _carry(rows, values, n, initial):
+    """Per block (``n``): ``values[j]`` from block ``rows[j]`` (strictly ascending) until the next row
+    given, ``initial`` before the first; one pass (np.repeat), the dtype of ``values``."""
+    runs = np.diff(rows, prepend=0, append=n)
+    return np.repeat(np.concatenate((np.array([initial], dtype=values.dtype), values)), runs)
 
 
 def _modal(codes, initial):
     """Forward-fill a per-block code array (-1 = not set in the block)."""
-    idx = _ffill_index(codes >= 0)
-    return np.where(idx >= 0, codes[np.maximum(idx, 0)], initial)
+    rows = np.flatnonzero(codes >= 0)
+    return _carry(rows, codes[rows], len(codes), initial)
 
 
 _BIT = (np.uint32(1) << np.arange(32, dtype=np.uint32)).astype(np.uint32)
@@ -262,7 +267,7 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     w = bl.w
     n = bl.n
     gc = _GroupCodes(bl, gk, g10, g_group)
-    present = set(np.flatnonzero(np.bincount(w.letter, minlength=26)).tolist())
+    present = bl.letters_present()
     absent = np.full(n, np.nan)
     absent.flags.writeable = False
 
@@ -278,12 +283,16 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
 
     # motion
     explicit = gc[C.G_MOTION]
-    axis_vals = np.full((n, 6), np.nan)
-    for a, ch in enumerate(_AXIS_LETTERS):
+    axis_rows, axis_words = [], []  # per axis: the blocks (ascending) that give it, and the values
+    has_axis = np.zeros(n, dtype=bool)
+    for ch in _AXIS_LETTERS:
+        rows = values = None
         if _L[ch] in present:
             k = bl.words_of(_L[ch])
-            axis_vals[bl.blk[k], a] = w.value[k]
-    has_axis = ~np.all(np.isnan(axis_vals), axis=1)
+            rows, values = bl.blk[k], w.value[k]
+            has_axis[rows] = True
+        axis_rows.append(rows)
+        axis_words.append(values)
     modal_motion = _modal(explicit, 800)
     motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
                       np.where(has_axis, modal_motion, -1))
@@ -332,8 +341,8 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     bl.check()  # a bad F/S/T is reported before what it causes
     has_f = ~np.isnan(f)
     mode_word = gc[C.G_FEED_MODE] >= 0
-    idx = _ffill_index(has_f | mode_word)
-    feed_number = np.where(idx >= 0, f[np.maximum(idx, 0)], np.nan)
+    feed_rows = np.flatnonzero(has_f | mode_word)  # the F in effect is the last F; a G93/G94 word resets it
+    feed_number = _carry(feed_rows, f[feed_rows], n, np.nan)
     feed = np.where(feed_mode == 93, f, feed_number * scale)
     feeding = (motion >= 1)
     bad = np.flatnonzero(feeding & (feed_mode == 93) & ~has_f)
@@ -344,14 +353,14 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     if len(bad):
         b = int(bad[0])
         what = "feed motion with zero feed rate F0" if feed[b] == 0 else "feed motion with no feed rate"
-        if feed_mode[b] == 94 and np.isnan(feed[b]) and idx[b] >= 0 and mode_word[idx[b]]:
-            what += f" (the G93/G94 word on line {int(bl.line[idx[b]])} reset it)"
+        j = int(np.searchsorted(feed_rows, b, side="right")) - 1
+        last = int(feed_rows[j]) if j >= 0 else -1
+        if feed_mode[b] == 94 and np.isnan(feed[b]) and last >= 0 and mode_word[last]:
+            what += f" (the G93/G94 word on line {int(bl.line[last])} reset it)"
         bl.fail(b, "G" + _AXIS_LETTERS, what, "an F word > 0 before or in this block")
 
     # end points
-    if (units == 20).any():
-        axis_vals[:, :3] *= scale[:, None]  # in place: the words' values are no longer needed
-    end = _resolve_ends(axis_vals, distance == 910)
+    end = _resolve_ends(axis_rows, axis_words, n, distance == 910, scale if (units == 20).any() else None)
 
     # arcs
     arc_center = np.full((n, 3), np.nan)
@@ -379,8 +388,8 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     # path tolerance G64 P (mm)
     path = gc[C.G_PATH]
     tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
-    idx = _ffill_index(path >= 0)
-    path_tol = np.where(idx >= 0, tol_ev[np.maximum(idx, 0)], np.nan)
+    rows = np.flatnonzero(path >= 0)
+    path_tol = _carry(rows, tol_ev[rows], n, np.nan)
 
     # M codes
     mblk = bl.blk[mk].astype(np.int32)
@@ -391,12 +400,12 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     sp = np.full(n, -2, dtype=np.int64)
     for code, d in ((3, 1), (4, -1), (5, 0)):
         sp[mblk[mcode == code]] = d
-    sp_idx = _ffill_index(sp > -2)
-    spindle_dir = np.where(sp_idx >= 0, sp[np.maximum(sp_idx, 0)], 0).astype(np.int8)
-    idx = _ffill_index(~np.isnan(s))
-    spindle_rpm = np.where(idx >= 0, s[np.maximum(idx, 0)], np.nan)
-    idx = _ffill_index(~np.isnan(t))
-    tool = np.where(idx >= 0, np.nan_to_num(t[np.maximum(idx, 0)]), -1).astype(np.int32)
+    rows = np.flatnonzero(sp > -2)
+    spindle_dir = _carry(rows, sp[rows], n, 0).astype(np.int8)
+    rows = np.flatnonzero(~np.isnan(s))
+    spindle_rpm = _carry(rows, s[rows], n, np.nan)
+    rows = np.flatnonzero(~np.isnan(t))
+    tool = _carry(rows, t[rows], n, -1.0).astype(np.int32)
 
     # TCP switches
     tcp_code = np.zeros(n, dtype=np.int8)
@@ -427,35 +436,45 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
         n_lines=n_lines, extra=extra)
 
 
-def _resolve_ends(vals, incremental):
-    """Absolute end points: carry each axis forward from 0 (all axes at once); G91 words add to the
-    previous value, sequentially as the interpreter does, so sums round the same way."""
-    n = len(vals)
-    given = ~np.isnan(vals)
-    inc = given & incremental[:, None]
-    if inc.any():
-        vals = vals.copy()
-        for a in np.flatnonzero(inc.any(axis=0)):
-            rows = np.flatnonzero(given[:, a])
-            vv = vals[rows, a].tolist()
-            ii = inc[rows, a].tolist()
-            cur = 0.0
-            out = np.empty(len(rows))
-            for j in range(len(rows)):
-                cur = cur + vv[j] if ii[j] else vv[j]
-                out[j] = cur
-            vals[rows, a] = out
-    end = np.empty_like(vals)
-    rows = np.arange(n, dtype=np.int32)
-    for a in range(vals.shape[1]):
-        if given[:, a].all():
-            end[:, a] = vals[:, a]
+def _resolve_ends(axis_rows, axis_words, n, incremental, scale=None):
+    """Absolute end points (n, 6): each axis carried forward from 0 from the blocks that give it
+    (``axis_rows[a]`` ascending, values ``axis_words[a]``, None for an axis not in the program); X Y Z
+    times ``scale`` (mm per program unit) if given; G91 words add to the previous value."""
+    end = np.empty((n, 6))
+    for a, (rows, values) in enumerate(zip(axis_rows, axis_words)):
+        if rows is None:
+            end[:, a] = 0.0
             continue
-        idx = np.where(given[:, a], rows, np.int32(-1))
-        np.maximum.accumulate(idx, out=idx)
-        column = vals[:, a]
-        end[:, a] = np.where(idx >= 0, column[np.maximum(idx, 0)], 0.0)
+        if scale is not None and a < 3:
+            values = values * scale[rows]
+        inc = incremental[rows]
+        if inc.any():
+            values = _accumulate_incremental(values, inc)
+        end[:, a] = values if len(rows) == n else _carry(rows, values, n, 0.0)
     return end
+
+
+def _accumulate_incremental(values, inc, long_run=32):
+    """``cur = cur + v if inc else v`` over the words of one axis from ``cur = 0``, summed one by one
+    as the interpreter does (so sums round the same way), vectorized: a run from an absolute word (or
+    the start) to the next is either summed by np.add.accumulate (sequential) or, if short, in
+    lockstep with the other short runs (one numpy step per word of the longest short run)."""
+    out = values.copy()
+    if inc[0]:
+        out[0] = 0.0 + out[0]  # (turns -0.0 into 0.0, as the interpreter's 0.0 + v)
+    starts = np.flatnonzero(~inc)
+    if inc[0]:
+        starts = np.concatenate(([0], starts))
+    length = np.diff(starts, append=len(out))
+    long = length > long_run
+    for lo, hi in zip(starts[long].tolist(), (starts + length)[long].tolist()):
+        np.add.accumulate(out[lo:hi], out=out[lo:hi])
+    pos, length = starts[~long], length[~long]
+    for _ in range(1, int(length.max()) if len(length) else 0):
+        keep = length > 1
+        pos, length = pos[keep] + 1, length[keep] - 1
+        out[pos] += out[pos - 1]
+    return out
 
 
 _PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
