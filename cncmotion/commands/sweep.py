@@ -88,6 +88,10 @@ def sweep(program, machine_name, direct, poses_file, grid_file, radius, height, 
     at every position the characteristic curve of the cylindrical face (wedge products of moved planes),
     the rulings of the top and bottom planes clipped to their discs and the grazing points of the circular
     edges are computed and written as a triangle mesh labelled by feature.
+
+    From a program the key poses are the end poses of its motion blocks (G0-G3; arcs by their end points),
+    repeated poses dropped, all as one motion (no run splitting); the start position before the first
+    move is not a key pose.
     """
     from ..sweep.cylinder import FEATURES, Cylinder
     from ..sweep.mesh import build_mesh, plot_png, write_mesh, write_points
