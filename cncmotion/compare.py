@@ -469,10 +469,11 @@ def plot_comparison(out_dir: str, streams: dict[str, tuple[np.ndarray, np.ndarra
     streams: name -> (t_s (m,), joints (m, nj) in output units).  key_joints (n, nj) output units:
     programmed key values (marked in the C-space plot).  key_t: name -> times at which each stream passes
     the keys (marks in the displacement plot, optional).  junction_t: centre of the close-up (default: the
-    middle of the first stream).
+    middle of the first stream; used where there is no C-space close-up).
 
     Figures: ``joints`` (displacement against time, Fig. 3.5a), ``cspace`` (the two rotary joints against
-    each other, Fig. 3.5b), ``closeup`` (around a junction, Fig. 3.6), ``derivatives_<joint>`` (velocity,
+    each other, Fig. 3.5b), ``closeup`` (C-space around the middle key, Fig. 3.6; without two rotary joints
+    or keys, the moving joints against time around ``junction_t``), ``derivatives_<joint>`` (velocity,
     acceleration and jerk against time).
     """
     plt = _pyplot()
@@ -524,24 +525,45 @@ def plot_comparison(out_dir: str, streams: dict[str, tuple[np.ndarray, np.ndarra
         written += _save(fig, out_dir, "cspace")
         plt.close(fig)
 
-    # Fig. 3.6: close-up around a junction
-    t0, _ = streams[names[0]]
-    centre = float(junction_t) if junction_t is not None else float(t0[t0.size // 2])
-    span = max(0.04 * (t0[-1] - t0[0]), 20 * (t0[1] - t0[0]) if t0.size > 1 else 0.0)
-    show = [int(k) for k in (rot[:2] if rot.size else moving[:2])]
-    fig, axes = plt.subplots(len(show), 1, figsize=(8, 2.6 * len(show) + 0.6), sharex=True, squeeze=False)
-    for row, i in enumerate(show):
-        ax = axes[row, 0]
+    # Fig. 3.6: close-up around a junction, in C-space where the streams' timings differ
+    if rot.size >= 2 and key_joints is not None and key_joints.shape[0] >= 3:
+        i, j = rot[0], rot[1]
+        k = key_joints.shape[0] // 2
+        centre = key_joints[k, [j, i]]
+        reach = max(np.max(np.abs(key_joints[k + d, [j, i]] - centre)) for d in (-1, 1))
+        half = max(0.35 * reach, 1e-6)
+        fig, ax = plt.subplots(figsize=(6.5, 6))
         for s, name in enumerate(names):
-            t, v = streams[name]
-            sel = (t >= centre - span) & (t <= centre + span)
-            ax.plot(t[sel], v[sel, i], _STYLES[s % len(_STYLES)], lw=1.4, label=name)
-        ax.axvline(centre, color="0.6", lw=0.8)
+            _, v = streams[name]
+            sel = (np.abs(v[:, j] - centre[0]) <= half) & (np.abs(v[:, i] - centre[1]) <= half)
+            ax.plot(np.where(sel, v[:, j], np.nan), np.where(sel, v[:, i], np.nan), _STYLES[s % len(_STYLES)],
+                    lw=1.6, label=name)
+        ax.plot(key_joints[:, j], key_joints[:, i], "ko", ms=4, label="keys")
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_xlabel(f"{joint_names[j]} [{units[j]}]")
         ax.set_ylabel(f"{joint_names[i]} [{units[i]}]")
+        ax.set_title(f"Close-up around key {k} (C-space)" + suffix)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    axes[0, 0].set_title(f"Close-up around t = {centre:.4g} s" + suffix)
-    axes[-1, 0].set_xlabel("t [s]")
+        ax.legend(fontsize=8)
+    else:
+        t0, _ = streams[names[0]]
+        centre_t = float(junction_t) if junction_t is not None else float(t0[t0.size // 2])
+        span = max(0.04 * (t0[-1] - t0[0]), 20 * (t0[1] - t0[0]) if t0.size > 1 else 0.0)
+        show = [int(c) for c in moving[:2]]
+        fig, axes = plt.subplots(len(show), 1, figsize=(8, 2.6 * len(show) + 0.6), sharex=True, squeeze=False)
+        for row, c in enumerate(show):
+            ax = axes[row, 0]
+            for s, name in enumerate(names):
+                t, v = streams[name]
+                sel = (t >= centre_t - span) & (t <= centre_t + span)
+                ax.plot(t[sel], v[sel, c], _STYLES[s % len(_STYLES)], lw=1.4, label=name)
+            ax.axvline(centre_t, color="0.6", lw=0.8)
+            ax.set_ylabel(f"{joint_names[c]} [{units[c]}]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8)
+        axes[0, 0].set_title(f"Close-up around t = {centre_t:.4g} s" + suffix)
+        axes[-1, 0].set_xlabel("t [s]")
     written += _save(fig, out_dir, "closeup")
     plt.close(fig)
 

@@ -86,7 +86,17 @@ key                         meaning                                             
 ==========================  =========================================================  ============
 
 Table 3.1 of the dissertation is reproduced by ``{"weight": 0.5, "parameterization": "uniform",
-"tangent_magnitude": "constant", "angular_velocity_rad_s": 0.2}`` (and ``"weight": 2``).
+"tangent_magnitude": "constant", "angular_velocity_rad_s": 0.2}`` (and ``"weight": 2``); with
+``"ik": "projected"`` the tool axis of the joints then differs from the biarc's by up to 0.507 deg
+(weight 0.5) and 0.170 deg (weight 2), DESIGN.md trap 4.  Beware that with weight 0.5 there
+alpha (|T_i| + |T_{i+1}|) = 0.2 exceeds every key chord of Table 3.1 (0.07 .. 0.15), so every biarc
+doubles back along its chord around its junction Q2 (kinks in the C-space plot, and a time law must
+nearly stop there); the default ``chord`` tangents cannot do that.
+
+For joint programs on the thesis head, ``ik: projected`` also has no trouble at the pole (A = 0, where
+the tool axis does not fix C): it reads C from the whole quaternion.  The exact-axis IK must there
+turn C to the direction in which the interpolated tool axis leaves the pole, which the program's C
+need not match.
 """
 
 from __future__ import annotations
