@@ -332,9 +332,9 @@ def _special_lines(data, starts):
         hi = max(hi, lo + 1)
         a = int(starts[lo])
         b = int(starts[hi]) if hi < n else len(data)
-        seg = data[a:b]
-        if seg.translate(None, _FAST_CHARS):
-            marks = np.frombuffer(seg.translate(_SPECIAL_LUT), np.uint8)
+        marks = data[a:b].translate(_SPECIAL_LUT)  # (a translate without deletion is the fast one)
+        if 1 in marks:
+            marks = np.frombuffer(marks, np.uint8)
             found.append(np.flatnonzero(np.maximum.reduceat(marks, starts[lo:hi] - np.int32(a))) + lo)
         lo = hi
     return np.concatenate(found) if found else np.empty(0, np.int64)
@@ -409,9 +409,9 @@ def _fast_chunk(t):
     # in the digit-only text, is that of the 8-byte window ending at its last digit
     before = np.flatnonzero(np.frombuffer(t.translate(_NON_DIGIT_FLAG), np.bool_))
     n_tok = len(before)
+    kind = np.frombuffer(t, np.uint8).take(before)  # the tokens (cheaper than deleting the digits)
+    tokens = kind.tobytes()
     np.subtract(before, np.arange(8, n_tok + 8), out=before)
-    tokens = t.translate(None, _DIGITS)
-    kind = np.frombuffer(tokens, np.uint8)
     code = np.frombuffer(tokens.translate(_CLASS8), np.uint8)[:-1] + \
         np.frombuffer(tokens.translate(_CLASS2), np.uint8)[1:]
     code += before[1:] == before[:-1]
