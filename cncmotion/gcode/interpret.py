@@ -81,6 +81,11 @@ class _Blocks:
             self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
 
+    def release_words(self):
+        """Let the word values, the block of each word and the letter order go (errors found later
+        still name columns: they need only the letters and the source)."""
+        self.w.value = self.blk = self._order = None
+
     def letters_present(self):
         """The set of letter numbers (0 = 'A') of the words."""
         self.words_of(0)
@@ -264,35 +269,32 @@ class _GroupCodes(dict):
 
 
 def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names) -> Program:
-    w = bl.w
     n = bl.n
     gc = _GroupCodes(bl, gk, g10, g_group)
     present = bl.letters_present()
     absent = np.full(n, np.nan)
     absent.flags.writeable = False
 
-    def col(ch):
-        return bl.per_block(_L[ch]) if _L[ch] in present else absent
-
+    # everything taken from the words first, then the word arrays are let go (peak memory)
+    words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
+    mblk = bl.blk[mk].astype(np.int32)
+    for group in C.G_GROUP_NAMES:
+        gc[group]  # noqa: B018 (builds the group's per-block codes while the words are here)
     units = _modal(gc[C.G_UNITS], 210) // 10
     scale = np.where(units == 20, MM_PER_INCH, 1.0)
     distance = _modal(gc[C.G_DISTANCE], 900)
+    end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
+    bl.release_words()
+
+    def col(ch):
+        return words_of_block[ch]
+
     arc_absolute = _modal(gc[C.G_ARC_DISTANCE], 911) == 901
     plane = (_modal(gc[C.G_PLANE], 170) // 10).astype(np.int8)
     feed_mode = (_modal(gc[C.G_FEED_MODE], 940) // 10).astype(np.int8)
 
     # motion
     explicit = gc[C.G_MOTION]
-    axis_rows, axis_words = [], []  # per axis: the blocks (ascending) that give it, and the values
-    has_axis = np.zeros(n, dtype=bool)
-    for ch in _AXIS_LETTERS:
-        rows = values = None
-        if _L[ch] in present:
-            k = bl.words_of(_L[ch])
-            rows, values = bl.blk[k], w.value[k]
-            has_axis[rows] = True
-        axis_rows.append(rows)
-        axis_words.append(values)
     modal_motion = _modal(explicit, 800)
     motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
                       np.where(has_axis, modal_motion, -1))
@@ -360,7 +362,6 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
         bl.fail(b, "G" + _AXIS_LETTERS, what, "an F word > 0 before or in this block")
 
     # end points
-    end = _resolve_ends(axis_rows, axis_words, n, distance == 910, scale if (units == 20).any() else None)
 
     # arcs
     arc_center = np.full((n, 3), np.nan)
@@ -392,7 +393,6 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     path_tol = _carry(rows, tol_ev[rows], n, np.nan)
 
     # M codes
-    mblk = bl.blk[mk].astype(np.int32)
     stop = np.zeros(n, dtype=bool)
     stop[mblk[np.isin(mcode, STOP_CODES)]] = True
     tool_change = np.zeros(n, dtype=bool)
@@ -436,22 +436,27 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
         n_lines=n_lines, extra=extra)
 
 
-def _resolve_ends(axis_rows, axis_words, n, incremental, scale=None):
-    """Absolute end points (n, 6): each axis carried forward from 0 from the blocks that give it
-    (``axis_rows[a]`` ascending, values ``axis_words[a]``, None for an axis not in the program); X Y Z
-    times ``scale`` (mm per program unit) if given; G91 words add to the previous value."""
+def _resolve_ends(bl, present, incremental, scale=None):
+    """Absolute end points (n, 6) and has_axis (bool (n,), the block has an axis word): each axis
+    carried forward from 0 from the blocks that give it; X Y Z times ``scale`` (mm per program unit)
+    if given; G91 words add to the previous value."""
+    n = bl.n
     end = np.empty((n, 6))
-    for a, (rows, values) in enumerate(zip(axis_rows, axis_words)):
-        if rows is None:
+    has_axis = np.zeros(n, dtype=bool)
+    for a, ch in enumerate(_AXIS_LETTERS):
+        if _L[ch] not in present:
             end[:, a] = 0.0
             continue
+        k = bl.words_of(_L[ch])
+        rows, values = bl.blk.take(k), bl.w.value.take(k)
+        has_axis[rows] = True
         if scale is not None and a < 3:
             values = values * scale[rows]
         inc = incremental[rows]
         if inc.any():
             values = _accumulate_incremental(values, inc)
         end[:, a] = values if len(rows) == n else _carry(rows, values, n, 0.0)
-    return end
+    return end, has_axis
 
 
 def _accumulate_incremental(values, inc, long_run=32):

@@ -32,7 +32,7 @@ MAX_LINE_BYTES = 4096
 MAX_DIGITS = 15
 """Digits in a number that the fast path converts exactly; longer numbers go to the slow path."""
 
-CHUNK_BYTES = 1 << 20
+CHUNK_BYTES = 1 << 18
 """Bytes of whole lines the fast path reads at a time (its temporaries are a few times this)."""
 
 # letters that may start a word in a block; everything else is refused with a reason
