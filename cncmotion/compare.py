@@ -17,6 +17,8 @@ The measures (``stream_metrics``):
   programmed polyline through the key tips (nearest point of the whole polyline).
 * tool-axis deviation (deg, max): angle of the realized tool axis from the programmed orientations'
   great-circle path (the arcs between consecutive key tool axes; nearest point of the whole path).
+* (``cncmotion compare`` adds, for its own streams, the largest angle between the interpolated
+  orientation's tool axis and the one the joints realize: ``realized_axis_deviation_deg``.)
 * feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
   against the programmed F of the block being executed: max and mean of speed / F over the samples with a
   programmed feed.
@@ -324,6 +326,7 @@ def metric_rows(joint_names, units) -> list[tuple[str, str, int | None]]:
         ("tip deviation max [mm]", "tip_dev_max_mm", None),
         ("tip deviation RMS [mm]", "tip_dev_rms_mm", None),
         ("tool-axis deviation max [deg]", "axis_dev_max_deg", None),
+        ("IK tool-axis vs path max [deg]", "ik_axis_dev_max_deg", None),
         ("feed max speed/F", "feed_max_ratio", None),
         ("feed mean speed/F", "feed_mean_ratio", None),
     ]

@@ -59,6 +59,8 @@ def test_both_interpolators_stay_within_the_limits_and_near_the_program(report):
     # acceleration spikes; the C1 biarc passes them with smaller ones
     assert sum(bi["junction_a_jump"]) < sum(lin["junction_a_jump"])
     assert bi["cycle_time_s"] != lin["cycle_time_s"]
+    # exact-axis IK: the joints realize the interpolated tool axis (the linear path's pose is the joints')
+    assert bi["ik_axis_dev_max_deg"] < 1e-6 and lin["ik_axis_dev_max_deg"] < 1e-6
 
 
 def test_against_a_recorded_stream_adds_a_column(program, tmp_path):

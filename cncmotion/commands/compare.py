@@ -21,8 +21,9 @@ from ..compare import (
     junction_samples,
     plot_comparison,
     program_axis_speed,
-    read_joint_stream,
     nearest_path_distance,
+    read_joint_stream,
+    realized_axis_deviation_deg,
     resample,
     stream_metrics,
 )
@@ -124,6 +125,9 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         kwargs = {} if corner_deg is None else {"corner_deg": corner_deg}
         traj = plan_motion(program, machine, name, options.get(name), **kwargs)
         columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block))
+        # the interpolated orientation against the one the joints realize (the IK's projection, trap 4)
+        ik_dev = realized_axis_deviation_deg(traj.quat, traj.joints, machine.kinematics)
+        columns[name]["ik_axis_dev_max_deg"] = float(np.max(ik_dev)) if ik_dev.size else 0.0
         columns[name]["warnings"] = list(traj.warnings)
         streams[name] = traj
     if against:
