@@ -186,8 +186,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                 bl.fail_word(k, f"{_letter_name(bl, k)} word appears twice in the block (first at column "
                              f"{w.col(k0)})", f"one {_letter_name(bl, k)} word per block")
 
+    del nk, idx  # views into the letter order, which _build releases
+
     # G codes: known, accepted, one per modal group
-    gk = bl.words_of(_G)
+    gk = bl.words_of(_G).copy()  # (a copy: a view would keep the whole letter order alive)
     gv = w.value[gk]
     g10 = np.rint(gv * 10.0)
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
@@ -208,7 +210,7 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(gk, k)])]}", "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
-    mk = bl.words_of(_M)
+    mk = bl.words_of(_M).copy()
     mv = w.value[mk]
     m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
     bad = np.flatnonzero(m_bad)
@@ -275,15 +277,16 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     absent = np.full(n, np.nan)
     absent.flags.writeable = False
 
-    # everything taken from the words first, then the word arrays are let go (peak memory)
-    words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
-    mblk = bl.blk[mk].astype(np.int32)
-    for group in C.G_GROUP_NAMES:
-        gc[group]  # noqa: B018 (builds the group's per-block codes while the words are here)
+    # everything taken from the words first (the end points, the largest, first of all), then the
+    # word arrays are let go (peak memory)
     units = _modal(gc[C.G_UNITS], 210) // 10
     scale = np.where(units == 20, MM_PER_INCH, 1.0)
     distance = _modal(gc[C.G_DISTANCE], 900)
     end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
+    words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
+    mblk = bl.blk[mk].astype(np.int32)
+    for group in C.G_GROUP_NAMES:
+        gc[group]  # noqa: B018 (builds the group's per-block codes while the words are here)
     bl.release_words()
 
     def col(ch):
@@ -346,6 +349,7 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     feed_rows = np.flatnonzero(has_f | mode_word)  # the F in effect is the last F; a G93/G94 word resets it
     feed_number = _carry(feed_rows, f[feed_rows], n, np.nan)
     feed = np.where(feed_mode == 93, f, feed_number * scale)
+    del feed_number
     feeding = (motion >= 1)
     bad = np.flatnonzero(feeding & (feed_mode == 93) & ~has_f)
     if len(bad):
@@ -391,13 +395,14 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
     rows = np.flatnonzero(path >= 0)
     path_tol = _carry(rows, tol_ev[rows], n, np.nan)
+    del tol_ev
 
     # M codes
     stop = np.zeros(n, dtype=bool)
     stop[mblk[np.isin(mcode, STOP_CODES)]] = True
     tool_change = np.zeros(n, dtype=bool)
     tool_change[mblk[mcode == 6]] = True
-    sp = np.full(n, -2, dtype=np.int64)
+    sp = np.full(n, -2, dtype=np.int8)
     for code, d in ((3, 1), (4, -1), (5, 0)):
         sp[mblk[mcode == code]] = d
     rows = np.flatnonzero(sp > -2)
