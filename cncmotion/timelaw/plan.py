@@ -16,6 +16,7 @@ it holds (see ``TOLERANCE``):
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +25,8 @@ from ..errors import MotionError
 from ..interpolate.linear import MEASURE_ROTARY
 from .measure import PathMeasure
 from .profile import bounds, erode, passes, sample_filtered
+
+log = logging.getLogger("cncmotion.timelaw")
 
 TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
 PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization); the feed F
@@ -159,44 +162,48 @@ def _chains(grid: _Grid, blocks, machine):
 
 
 def _shape_jerk(grid: _Grid, rest):
-    """What the path's shape alone demands of jerk: J_sss inside blocks (G, nj), and at the junctions passed at
-    speed the jump of J_ss (a C1 path's curvature jump), as (left index, right index, |jump| (k, nj))."""
+    """Changes of J_ss between consecutive grid points that the motion passes at speed: (first index of each
+    pair, their distance ds (0 at a junction), |change of J_ss| (k, nj))."""
     G = grid.u.shape[0]
-    jsss = np.zeros_like(grid.jss)
-    if G >= 3:
-        ds = np.diff(grid.s_block)
-        same = grid.block[1:] == grid.block[:-1]
-        inner = np.flatnonzero(same[:-1] & same[1:]) + 1
-        span = ds[inner - 1] + ds[inner]
-        ok = inner[span > 0]
-        jsss[ok] = (grid.jss[ok + 1] - grid.jss[ok - 1]) / (ds[ok - 1] + ds[ok])[:, None]
-    passed = np.flatnonzero(~rest[1:])
-    left, right = grid.last[passed], grid.first[passed + 1]
-    jump = np.abs(grid.jss[right] - grid.jss[left])
-    return jsss, left, right, jump
+    i = np.arange(G - 1)
+    same_block = grid.block[1:] == grid.block[:-1]
+    passed_junction = np.zeros(G - 1, dtype=bool)
+    j = np.flatnonzero(~same_block)
+    passed_junction[j] = ~rest[grid.block[j + 1]]
+    pair = i[same_block | passed_junction]
+    ds = np.where(same_block[pair], grid.s_block[pair + 1] - grid.s_block[pair], 0.0)
+    return pair, ds, np.abs(grid.jss[pair + 1] - grid.jss[pair])
 
 
 def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tuple[np.ndarray, np.ndarray]:
-    """Limit on x from the shape jerk, and each chain's share of jmax given to it (the rest goes to the feed
-    ramps): the share is what the shape needs at the feed and velocity limits, at least 2 % and at most
-    CURVATURE_JERK_SHARE; J_sss sdot^3 <= share jmax inside blocks, |jump J_ss| x / T <= share jmax at junctions."""
+    """Limit on x from the jerk the path's shape alone causes, and each chain's share of jmax given to it.
+
+    Between two grid points J_ss changes by D; passed at speed v the joint acceleration J_ss v^2 changes by
+    D v^2 within max(T, ds / v), a jerk of D min(v^2 / T, v^3 / ds): a curvature jump of a C1 path (ds -> 0,
+    or inside an interval) and a smooth change (J_sss v^3) alike.  The share of jmax is what the shape needs at
+    the feed and velocity limits, at least 2 % and at most CURVATURE_JERK_SHARE; the rest goes to the ramps.
+    """
+    G = grid.u.shape[0]
     jp = machine.jmax * PLAN_MARGIN[2]
     T = machine.period_s
-    jsss, left, right, jump = _shape_jerk(grid, rest)
-    L = np.minimum(grid.limit, 1e12)
-    usage = np.max(np.abs(jsss) / jp, axis=1) * L ** 1.5
-    if left.size:
-        ju = np.max(jump / jp, axis=1) / T
-        np.maximum.at(usage, left, ju * L[left])
-        np.maximum.at(usage, right, ju * L[right])
+    out = np.full(G, np.inf)
+    pair, ds, d = _shape_jerk(grid, rest)
+    if not pair.size:
+        return out, np.full(chain_first.shape[0], 0.02)
+    rel = np.max(d / jp, axis=1)                       # 1 / (jmax-normalized) per pair
+    L = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        usage_pair = rel * np.minimum(L / T, np.where(ds > 0, L ** 1.5 / ds, np.inf))
+    usage = np.zeros(G)
+    np.maximum.at(usage, pair, np.nan_to_num(usage_pair, nan=0.0))
     share_chain = np.clip(np.maximum.reduceat(usage, chain_first), 0.02, CURVATURE_JERK_SHARE)
-    budget = share_chain[chain][:, None] * jp
-    with np.errstate(divide="ignore"):
-        out = np.min(np.where(np.abs(jsss) > 0, (budget / np.abs(jsss)) ** (2.0 / 3.0), np.inf), axis=1)
-        if left.size:
-            xj = np.min(np.where(jump > 0, budget[left] * T / jump, np.inf), axis=1)
-            np.minimum.at(out, left, xj)
-            np.minimum.at(out, right, xj)
+    share = share_chain[chain[pair]]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cap_jump = np.where(rel > 0, share * T / rel, np.inf)
+        cap_smooth = np.where((rel > 0) & (ds > 0), (share * ds / np.where(rel > 0, rel, 1.0)) ** (2.0 / 3.0), 0.0)
+    cap = np.maximum(cap_jump, cap_smooth)
+    np.minimum.at(out, pair, cap)
+    np.minimum.at(out, pair + 1, cap)
     return out, share_chain
 
 
@@ -248,6 +255,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     def plan(derate_now):
         budget = budget_chain[chain]
         L, ap, am = bounds(grid.js, grid.jss, limit, budget)
+        # the cross term 3 J_ss sdot sddot of the joint jerk: path acceleration where the joints curve
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross = np.min(np.where(np.abs(grid.jss) > 0, (jerk_share[chain] * 1.0)[:, None] * jmax /
+                                    (3.0 * np.abs(grid.jss) * np.sqrt(np.maximum(L, 1e-300))[:, None]), np.inf),
+                           axis=1)
+        ap = np.minimum(ap, cross)
+        am = np.minimum(am, cross)
         L = L * derate_now ** 2
         ap = ap * derate_now ** 2
         am = am * derate_now ** 2
@@ -282,6 +296,12 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
         worst = max(float(ratio.max(initial=0.0)), float(feed_ratio.max(initial=0.0)))
+        if log.isEnabledFor(logging.DEBUG):
+            k = int(np.argmax(ratio)) if ratio.size else 0
+            log.debug("round %d: %d samples, worst joint ratio %.4f at sample %d (line %d), feed ratio %.4f, "
+                      "%d samples over", rounds, stream.joints.shape[0], float(ratio.max(initial=0.0)), k,
+                      int(blocks.line[stream.block[k]]) if ratio.size else 0, float(feed_ratio.max(initial=0.0)),
+                      int(np.sum(ratio > 1 + TOLERANCE)))
         if worst <= 1.0 + TOLERANCE:
             break
         rounds += 1
