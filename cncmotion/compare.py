@@ -23,8 +23,9 @@ The measures (``stream_metrics``):
   against the programmed F of the block being executed: max and mean of speed / F over the samples with a
   programmed feed.
 
-The nearest-point searches use a k-d tree over points spread along the path (at most ``DENSE_POINTS``)
-and then the exact distance to the segments those points belong to and their neighbours.
+The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
+longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
+exact distance to the segments those points belong to and their neighbours.
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ DENSE_POINTS = 400_000
 
 # Nearest dense points examined per sample.
 NEAREST_K = 6
+
+# Up to this many segments every sample is measured against every segment (exact, no tree).
+BRUTE_FORCE_SEGMENTS = 64
 
 # A joint counts as moving when it changes by more than this (internal units) between samples.
 REST_TOL = 1e-9
@@ -197,15 +201,25 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
     if vertices.shape[0] == 1:
         d = _angle(samples, vertices[0]) if spherical else np.linalg.norm(samples - vertices[0], axis=1)
         return (d, np.zeros(samples.shape[0], dtype=int)) if return_segment else d
+    n_seg = vertices.shape[0] - 1
+    dist_fn = _arc_distance if spherical else _segment_distance
+    if n_seg <= BRUTE_FORCE_SEGMENTS:
+        # few segments: every sample against every segment, exact, in chunks of bounded memory
+        best_d = np.empty(samples.shape[0])
+        best_s = np.empty(samples.shape[0], dtype=np.int64)
+        chunk = max(1, 2_000_000 // n_seg)
+        for lo in range(0, samples.shape[0], chunk):
+            d = dist_fn(samples[lo:lo + chunk, None, :], vertices[None, :-1], vertices[None, 1:])
+            best_s[lo:lo + chunk] = np.argmin(d, axis=1)
+            best_d[lo:lo + chunk] = d[np.arange(d.shape[0]), best_s[lo:lo + chunk]]
+        return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
     k = min(NEAREST_K, pts.shape[0])
     _, idx = cKDTree(pts).query(samples, k=k)
     idx = idx.reshape(samples.shape[0], k)
-    n_seg = vertices.shape[0] - 1
     cand = seg[idx]
     cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
                           axis=1)
-    dist_fn = _arc_distance if spherical else _segment_distance
     d = dist_fn(samples[:, None, :], vertices[cand], vertices[cand + 1])
     best = np.argmin(d, axis=1)
     rows = np.arange(samples.shape[0])

@@ -81,7 +81,16 @@ def _brute_polyline(p, v):
     return np.min(np.linalg.norm(p[:, None, :] - foot, axis=2), axis=1)
 
 
-def test_polyline_distance_matches_brute_force_and_a_known_offset():
+@pytest.fixture(params=["all segments", "k-d tree"])
+def search(request, monkeypatch):
+    """Run a nearest-point test both ways: exact over every segment, and through the k-d tree."""
+    import cncmotion.compare as cmp
+
+    monkeypatch.setattr(cmp, "BRUTE_FORCE_SEGMENTS", 10_000 if request.param == "all segments" else 0)
+    return request.param
+
+
+def test_polyline_distance_matches_brute_force_and_a_known_offset(search):
     rng = np.random.default_rng(1)
     v = np.cumsum(rng.normal(size=(60, 3)) * [5, 5, 1], axis=0)
     # points along the path pushed off by up to 0.5 mm, plus far points
@@ -96,7 +105,7 @@ def test_polyline_distance_matches_brute_force_and_a_known_offset():
     assert np.allclose(nearest_path_distance(pts, line), [0.25, 0.5, 5.0, 5.0])
 
 
-def test_great_circle_distance_of_tilted_axes():
+def test_great_circle_distance_of_tilted_axes(search):
     # key axes along the equator from x to y; a sample tilted up by delta from the arc's middle
     keys = np.array([[1.0, 0, 0], [np.sqrt(0.5), np.sqrt(0.5), 0], [0, 1, 0]])
     delta = np.radians(0.37)
