@@ -535,3 +535,27 @@ def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machin
     assert np.allclose(xyz, np.linalg.norm(program_xyz, axis=1) * k)
     rot = path.feed_speed(piece, w, np.full(u.size, MEASURE_ROTARY))
     assert np.allclose(rot, np.degrees(np.linalg.norm(j1[:, kin.rotary_index], axis=1)) * k)
+
+
+def test_joint_tangents_lie_on_the_head_manifold_eq_3_8_and_leave_the_pole_along_c(thesis_machine):
+    """tangent: joints puts every key tangent in the tangent space of D1^2 - D2^2 - D3^2 + D4^2 = 0."""
+    kin = thesis_machine.kinematics
+    keys = table_keys_on(thesis_machine)
+    q_form = np.diag([1.0, -1.0, -1.0, 1.0])                    # Eq. 3.10 in (w, x, y, z)
+
+    def off_manifold(path):
+        wxyz = [3, 0, 1, 2]
+        q, t = path.key_quat[:, wxyz], path.quat_tangents[:, wxyz]
+        return np.abs(np.einsum("ij,jk,ik->i", q, q_form, t)).max()
+
+    local = build_biarc(keys, {})
+    on = build_biarc(keys, {"tangent": "joints"})
+    assert off_manifold(on) < 1e-9 < 1e-5 < off_manifold(local)
+    # keys exact and C1 as ever
+    assert np.allclose(on(on.knots).quat, keys.quat, atol=1e-14)
+    # exact-axis IK: C leaves CC1 (A = 0, the pole) along the programmed C = 0 instead of swinging
+    u = np.linspace(on.u_start, on.u_end, 20001)
+    c = {name: np.degrees(p.joints(u, kin, keys.joints[0])[:, 4]) for name, p in (("local", local), ("on", on))}
+    rate = {k: np.max(np.abs(np.diff(v) / np.diff(u))) for k, v in c.items()}
+    assert rate["on"] < 5.0 < 50.0 < rate["local"]          # deg per unit u
+    assert abs(c["on"][0]) < 0.01

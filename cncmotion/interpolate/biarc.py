@@ -43,7 +43,10 @@ reach an interpolator.
 Tangents.  ``tangent: local`` (Fig. 3.3): direction of q_{i+1} - q_{i-1}, end tangents along the end
 chords.  ``tangent: angular_velocity`` (Eq. 3.4): T_i = omega_i q_i / 2 with omega_i (a pure
 quaternion, workpiece frame) along the rotation axis from q_{i-1} to q_{i+1} (ends: end chords), or
-given per key.  Magnitude (``tangent_magnitude``):
+given per key.  ``tangent: joints``: the image under the machine's forward kinematics of the Fig. 3.3
+estimate of the rotary joints' rate (``joint_tangents``): tangent to the head's constraint manifold
+(Eq. 3.8) at every key, so a key at the pole is left along the programmed C.  Magnitude
+(``tangent_magnitude``):
 
 * ``chord`` (default): the finite-difference estimate |q_{i+1} - q_{i-1}| / (u_{i+1} - u_{i-1})
   (angular_velocity: the rotation angle over the same span) times ``tangent_scale``, then limited so
@@ -74,7 +77,8 @@ key                         meaning                                             
 ``weights``                 per key interval: list of n-1 weights, or n-1 pairs        (weight)
                             [w1, w3]; overrides ``weight``
 ``position_weight``         weight of every tool-tip arc (> 0)                         1.0
-``tangent``                 ``local`` (Fig. 3.3) or ``angular_velocity`` (Eq. 3.4)    local
+``tangent``                 ``local`` (Fig. 3.3), ``angular_velocity`` (Eq. 3.4)      local
+                            or ``joints`` (on the machine's manifold)
 ``tangent_magnitude``       ``chord`` (limited, loop-free) or ``constant``             chord
 ``tangent_scale``           factor on the chord magnitudes (> 0)                       1.0
 ``angular_velocity_rad_s``  ``constant``: |omega| per unit u, |T| = omega / 2;         0.2
@@ -121,7 +125,7 @@ DEFAULT_OPTIONS = {
 }
 
 _CHOICES = {
-    "tangent": ("local", "angular_velocity"),
+    "tangent": ("local", "angular_velocity", "joints"),
     "tangent_magnitude": ("chord", "constant"),
     "parameterization": ("chord", "uniform"),
     "ik": ("exact", "projected"),
@@ -319,6 +323,33 @@ def angular_velocity_tangents(quat: np.ndarray, knots: np.ndarray, magnitude: st
     if magnitude == "constant" or omega_arr.ndim == 2:
         return t
     return limit_tangents(t, quat, knots, weight_sum)
+
+
+def joint_tangents(quat: np.ndarray, joints: np.ndarray, knots: np.ndarray, kinematics, magnitude: str,
+                   scale: float, constant: float | None, weight_sum: np.ndarray) -> np.ndarray:
+    """Tangents on the machine's orientation manifold: T_i = dq/dtheta theta'_i.
+
+    theta'_i is the Fig. 3.3 estimate of the rotary joints' rate, (theta_{i+1} - theta_{i-1}) /
+    (u_{i+1} - u_{i-1}) (ends: end chords); dq/dtheta theta'_i is the directional derivative of the forward
+    kinematics' orientation (central differences), signed like the key quaternion.  The biarc is then
+    tangent to the constraint manifold (Eq. 3.8 for the thesis head) at every key, and leaves a key at
+    the pole (tool along the C axis) along the programmed C.  ``constant``: scaled to that length.
+    """
+    ri = np.asarray(kinematics.rotary_index)
+    rate = chord_directions(joints[:, ri]) / _spans(knots)[:, None]
+    step = 1e-6 / np.maximum(np.linalg.norm(rate, axis=1, keepdims=True), 1e-300)
+    plus, minus = joints.copy(), joints.copy()
+    plus[:, ri] += step * rate
+    minus[:, ri] -= step * rate
+    q_plus = kinematics.forward(plus)[1]
+    q_minus = kinematics.forward(minus)[1]
+    sign = np.where(np.sum(kinematics.forward(joints)[1] * quat, axis=1, keepdims=True) < 0, -1.0, 1.0)
+    t = sign * (q_plus - q_minus) / (2.0 * step)
+    t = np.where(np.linalg.norm(rate, axis=1, keepdims=True) > 0, t, 0.0)
+    if magnitude == "constant":
+        norm = np.linalg.norm(t, axis=1, keepdims=True)
+        return np.where(norm > 0, t / np.where(norm > 0, norm, 1.0), 0.0) * constant
+    return limit_tangents(t * scale, quat, knots, weight_sum)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -635,6 +666,11 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
             raise MotionError("biarc option angular_velocity_rad_s must be a number or one vector per key")
         qt = angular_velocity_tangents(quat, knots, opts["tangent_magnitude"], opts["tangent_scale"],
                                        omega_arr, wsum)
+    elif opts["tangent"] == "joints":
+        if kinematics is None:
+            raise MotionError("biarc option tangent: joints needs the machine kinematics (KeyPoses.extra)")
+        qt = joint_tangents(quat, key_joints, knots, kinematics, opts["tangent_magnitude"], opts["tangent_scale"],
+                            0.5 * float(omega) if np.ndim(omega) == 0 else None, wsum)
     else:
         if np.ndim(omega) != 0:
             raise MotionError("biarc option angular_velocity_rad_s must be a number with tangent: local")
