@@ -95,7 +95,7 @@ class _Blocks:
         """Value of ``letter`` in each block (``fill`` where absent); duplicates were refused before."""
         out = np.full(self.n, fill, dtype=np.float64)
         k = self.words_of(letter)
-        out[self.blk[k]] = self.w.value[k]
+        out[self.blk.take(k)] = self.w.value.take(k)  # (take: faster than [] gathers)
         return out
 
 
@@ -120,7 +120,7 @@ def _check_unique(bl: _Blocks, items, key, what_of):
     ``what_of(k0, k)`` describes the clash of words k0 and k."""
     if not len(items):
         return
-    blk = bl.blk[items]
+    blk = bl.blk.take(items)
     seg = np.flatnonzero(np.concatenate(([True], blk[1:] != blk[:-1])))
     bits = _BIT[key]
     total = np.add.reduceat(bits, seg)
@@ -179,7 +179,7 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
             continue
         idx = bl.words_of(lt)
         if len(idx) > 1:
-            b = bl.blk[idx]
+            b = bl.blk.take(idx)
             dup = np.flatnonzero(b[1:] == b[:-1])
             if len(dup):
                 k0, k = int(idx[dup[0]]), int(idx[dup[0] + 1])
@@ -190,11 +190,11 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
 
     # G codes: known, accepted, one per modal group
     gk = bl.words_of(_G).copy()  # (a copy: a view would keep the whole letter order alive)
-    gv = w.value[gk]
+    gv = w.value.take(gk)
     g10 = np.rint(gv * 10.0)
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
     g10 = np.where(g_bad, 0, g10).astype(np.int64)
-    g_group = np.where(g_bad, 0, C.G_GROUP_LUT[g10])
+    g_group = np.where(g_bad, 0, C.G_GROUP_LUT.take(g10))
     bad = np.flatnonzero(g_group <= 0)
     if len(bad):
         k = gk[bad[0]]
@@ -211,7 +211,7 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
 
     # M codes: whole, known, one per group
     mk = bl.words_of(_M).copy()
-    mv = w.value[mk]
+    mv = w.value.take(mk)
     m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
     bad = np.flatnonzero(m_bad)
     if len(bad):
@@ -265,7 +265,7 @@ class _GroupCodes(dict):
             out = self.none
         else:
             out = np.full(bl.n, -1, dtype=np.int16)
-            out[bl.blk[gk[sel]]] = g10[sel]
+            out[bl.blk.take(gk.take(sel))] = g10.take(sel)
         self[group] = out
         return out
 

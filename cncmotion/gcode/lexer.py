@@ -386,7 +386,10 @@ _POW10 = 10.0 ** np.arange(23)
 _SIGNED_POW10 = np.ones(2 * (MAX_LINE_BYTES + 1))
 _SIGNED_POW10[:23] = _POW10
 _SIGNED_POW10[MAX_LINE_BYTES + 1:] = -_SIGNED_POW10[:MAX_LINE_BYTES + 1]
-_NEG_STRIDE = MAX_LINE_BYTES + 1
+_IS_SIGN = np.zeros(256, dtype=np.int64)
+_IS_SIGN[[ord('+'), ord('-')]] = 1
+_NEG_OFFSET = np.zeros(256, dtype=np.int64)
+_NEG_OFFSET[ord('-')] = MAX_LINE_BYTES + 1  # by the token after the letter
 
 
 def _eight_digits(v):
@@ -409,7 +412,7 @@ def _fast_chunk(t):
     # in the digit-only text, is that of the 8-byte window ending at its last digit
     before = np.flatnonzero(np.frombuffer(t.translate(_NON_DIGIT_FLAG), np.bool_))
     n_tok = len(before)
-    kind = np.frombuffer(t, np.uint8).take(before)  # the tokens (cheaper than deleting the digits)
+    kind = np.frombuffer(t, np.uint8).take(before, mode="clip")  # the tokens (cheaper than deleting the digits)
     tokens = kind.tobytes()
     np.subtract(before, np.arange(8, n_tok + 8), out=before)
     code = np.frombuffer(tokens.translate(_CLASS8), np.uint8)[:-1] + \
@@ -419,29 +422,28 @@ def _fast_chunk(t):
         bad = int(np.flatnonzero(_PAIR_FAULT[code])[0])
         return int(before[bad]) + bad + 8
     let_tok = np.flatnonzero(kind >= 65)
-    after = kind.take(let_tok + 1)  # (take: faster than [] indexing)
-    neg = after == 45
+    after = kind.take(let_tok + 1, mode="clip")  # (take, clip: the fastest gathers; indices valid by construction)
     point_tok = let_tok + 1
-    point_tok += neg | (after == 43)
-    has_point = kind.take(point_tok) == 46
+    point_tok += _IS_SIGN.take(after, mode="clip")
+    has_point = kind.take(point_tok, mode="clip") == 46
     end_tok = point_tok + has_point                 # the next letter or newline
-    d_end = before.take(end_tok)
-    n_dig = d_end - before.take(let_tok)
+    d_end = before.take(end_tok, mode="clip")
+    n_dig = d_end - before.take(let_tok, mode="clip")
     if not n_dig.all():                             # "X." or "X-.": a point but no digit
         w = int(np.flatnonzero(n_dig == 0)[0])
         return int(before[let_tok[w]]) + int(let_tok[w]) + 8
-    frac = d_end - before.take(point_tok)                # 0 without a point (point_tok is then end_tok)
+    frac = d_end - before.take(point_tok, mode="clip")                # 0 without a point (point_tok is then end_tok)
     newlines = np.flatnonzero(kind == 10)
     counts = np.diff(np.searchsorted(let_tok, newlines)).astype(np.int32)
     digits = t.translate(None, _NON_DIGITS)
     window = np.ndarray((len(digits) - 7,), dtype="<u8", buffer=digits, strides=(1,))
-    mant = _eight_digits(window.take(d_end) & _MASK_TOP.take(n_dig)).astype(np.float64)
+    mant = _eight_digits(window.take(d_end, mode="clip") & _MASK_TOP.take(n_dig, mode="clip")).astype(np.float64)
     long = np.flatnonzero(n_dig > 8)
     if len(long):
         high = window[d_end[long] - 8] & _MASK_TOP[n_dig[long] - 8]
         mant[long] += _eight_digits(high).astype(np.float64) * 1e8
-    np.add(frac, _NEG_STRIDE, out=frac, where=neg)
-    value = np.divide(mant, _SIGNED_POW10.take(frac), out=mant)
+    frac += _NEG_OFFSET.take(after, mode="clip")
+    value = np.divide(mant, _SIGNED_POW10.take(frac, mode="clip"), out=mant)
     very_long = np.flatnonzero(n_dig > MAX_DIGITS)  # (then also any with more than 22 after the point)
     for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
         first = int(before[let_tok[w]]) + int(let_tok[w]) + 9
@@ -450,7 +452,7 @@ def _fast_chunk(t):
         value[w] = float(t[first:end].decode("ascii"))
         if not math.isfinite(value[w]):
             return first - 1
-    return kind.take(let_tok) - np.uint8(65), value, counts
+    return kind.take(let_tok, mode="clip") - np.uint8(65), value, counts
 
 
 BLANK_COMMENTS = True
