@@ -367,6 +367,11 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
         p = parse_text(text)
         for name in ("end", "feed", "motion", "arc_center", "dwell_s", "m_code", "line", "block_delete"):
             np.testing.assert_array_equal(getattr(p, name), getattr(ref, name))
+        fast_only = "\n".join(line for line in lines if line[:1] not in "%/") + "\n"  # no strict-path words
+        words = lexer.lex(fast_only.encode(), "f.ngc")[0]
+        order, bounds = words.letter_order  # built chunk by chunk: the stable sort by letter
+        np.testing.assert_array_equal(order, np.argsort(words.letter, kind="stable"))
+        np.testing.assert_array_equal(bounds[1:], np.cumsum(np.bincount(words.letter, minlength=26)))
         with pytest.raises(GCodeError) as err:
             parse_text(bad)
         assert (err.value.line, err.value.col, err.value.what) == \

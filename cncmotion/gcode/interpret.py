@@ -77,8 +77,12 @@ class _Blocks:
     def words_of(self, letter):
         """Indices (ascending) of the words with ``letter`` (one stable radix sort for all letters)."""
         if self._order is None:
-            self._order = np.argsort(self.w.letter, kind="stable").astype(np.int32)
-            self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
+            if self.w.letter_order is not None:
+                self._order, self._bounds = self.w.letter_order
+                self.w.letter_order = None  # (released with the block's words)
+            else:
+                self._order = np.argsort(self.w.letter, kind="stable").astype(np.int32)
+                self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
 
     def release_words(self):

@@ -90,14 +90,17 @@ class Words:
     ``count`` (int32 per source line: how many words it holds).  ``line`` (0-based, per word) and
     columns are derived on demand."""
 
-    __slots__ = ("letter", "value", "count", "source", "_line")
+    __slots__ = ("letter", "value", "count", "source", "_line", "letter_order")
 
-    def __init__(self, letter, value, count, source):
+    def __init__(self, letter, value, count, source, letter_order=None):
         self.letter = letter
         self.value = value
         self.count = count
         self.source = source
         self._line = None
+        self.letter_order = letter_order
+        """None, or (order int32, bounds): the word indices sorted by letter (stable), those of letter
+        L in order[bounds[L]:bounds[L + 1]] (the lexer builds it chunk by chunk, in cache)."""
 
     def __len__(self):
         return len(self.letter)
@@ -556,7 +559,7 @@ def lex(data: bytes, filename: str):
     special = np.asarray(slow_lines, dtype=np.int64)
 
     # fast path over chunks of whole lines
-    letters, values, counts = [], [], []
+    letters, values, counts, orders = [], [], [], []
     fast_bad = None
     view = memoryview(data)
     lo = 0
@@ -591,6 +594,7 @@ def lex(data: bytes, filename: str):
         letters.append(res[0])
         values.append(res[1])
         counts.append(res[2])
+        orders.append(np.argsort(res[0], kind="stable").astype(np.int32))
         lo = hi
     del cleaned, view
     # slow path: special lines before the first fast fault, then the faulty line itself
@@ -608,7 +612,7 @@ def lex(data: bytes, filename: str):
         _slow(data, starts, ends, fast_bad, filename, [], flags)
         raise GCodeError(filename, fast_bad + 1, 1, "line cannot be read", _EXPECTED_WORD)  # pragma: no cover
     source = Source(filename, data, starts, ends)
-    return _merge(letters, values, counts, slow_words, n_read, source), flags, n_lines, end_line
+    return _merge(letters, values, counts, orders, slow_words, n_read, source), flags, n_lines, end_line
 
 
 def _first_nonblank_line(buf, starts, ends):
@@ -635,7 +639,26 @@ def _slow(data, starts, ends, k, filename, words, flags):
     lex_line(text, k + 1, filename, words, flags, k)
 
 
-def _merge(letters, values, counts, slow_words, n_read, source):
+def _letter_order(letters, orders):
+    """(order, bounds) of the concatenated chunks from each chunk's stable letter order."""
+    per_chunk = np.array([np.bincount(c, minlength=26) for c in letters], dtype=np.int64).reshape(-1, 26)
+    bounds = np.concatenate(([0], np.cumsum(per_chunk.sum(axis=0))))
+    order = np.empty(int(bounds[-1]), dtype=np.int32)
+    at = bounds[:-1].copy()
+    offset = 0
+    for c, (chunk_order, chunk_counts) in enumerate(zip(orders, per_chunk.tolist())):
+        lo = 0
+        for letter in np.flatnonzero(per_chunk[c]).tolist():
+            hi = lo + chunk_counts[letter]
+            order[at[letter]:at[letter] + chunk_counts[letter]] = chunk_order[lo:hi] + np.int32(offset)
+            at[letter] += chunk_counts[letter]
+            lo = hi
+        offset += len(chunk_order)
+    return order, bounds
+
+
+def _merge(letters, values, counts, orders, slow_words, n_read, source):
+    letter_order = _letter_order(letters, orders) if not slow_words else None
     letter = np.concatenate(letters) if letters else np.empty(0, np.uint8)
     value = np.concatenate(values) if values else np.empty(0)
     count = np.concatenate(counts) if counts else np.zeros(0, np.int32)
@@ -652,4 +675,4 @@ def _merge(letters, values, counts, slow_words, n_read, source):
         source.slow_cols = {}
         for w in slow_words:
             source.slow_cols.setdefault(w[2], []).append(w[3])
-    return Words(letter, value, count, source)
+    return Words(letter, value, count, source, letter_order)
