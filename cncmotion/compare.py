@@ -13,10 +13,11 @@ The measures (``stream_metrics``):
 * junction jumps: per joint, the largest spread (max - min) of the sampled velocity (and acceleration)
   within ``JUNCTION_WINDOW`` samples of a block change.  A velocity-continuous motion has velocity jumps
   of the order a T; a corner passed without stopping, one of the order of the velocity.
-* tool-tip deviation (mm, max and RMS over the samples): distance of the realized tool tip from the
-  programmed polyline through the key tips (nearest point of the whole polyline).
-* tool-axis deviation (deg, max): angle of the realized tool axis from the programmed orientations'
-  great-circle path (the arcs between consecutive key tool axes; nearest point of the whole path).
+* tool-tip deviation (mm, max and RMS over the samples of feed moves): distance of the realized tool tip
+  from the programmed polyline through the key tips (nearest point of the whole polyline).
+* tool-axis deviation (deg, max over the samples of feed moves): angle of the realized tool axis from
+  the programmed orientations' great-circle path (the arcs between consecutive key tool axes; nearest
+  point of the whole path).  Rapids (G0) do not cut and are left out of both.
 * (``cncmotion compare`` adds, for its own streams, the largest angle between the interpolated
   orientation's tool axis and the one the joints realize: ``realized_axis_deviation_deg``.)
 * feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
@@ -271,14 +272,15 @@ def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s
 def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, jmax,
                    tip_mm: np.ndarray, tool_axis: np.ndarray, key_tip_mm: np.ndarray, key_axis: np.ndarray,
                    block: np.ndarray | None = None, feed_speed: np.ndarray | None = None,
-                   feed_ref: np.ndarray | None = None) -> dict:
+                   feed_ref: np.ndarray | None = None, feed_move: np.ndarray | None = None) -> dict:
     """All measures of one sampled stream (see the module docstring), values in output units (mm, deg).
 
     joints (m, nj) internal units; rotary (nj,) bool; vmax/amax/jmax (nj,) internal units.  tip_mm and
     tool_axis (m, 3) as the joints realize them (forward kinematics); key_tip_mm, key_axis (n, 3): the
     programmed polyline and tool axes.  block (m,): block index per sample (junction jumps; None: the
     nearest polyline segment stands in).  feed_speed, feed_ref (m,): program-axis speed and programmed F
-    in the same unit (mm/s or deg/s), NaN where no feed applies.
+    in the same unit (mm/s or deg/s), NaN where no feed applies.  feed_move (m,) bool: the samples the
+    deviations are taken over (feed moves; rapids do not cut), default all.
     """
     rotary = np.asarray(rotary, dtype=bool)
     scale = np.where(rotary, DEG, 1.0)
@@ -287,6 +289,8 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
                         np.asarray(jmax) * scale)
     tip_dev, segment = nearest_path_distance(tip_mm, key_tip_mm, return_segment=True)
     axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG
+    if feed_move is not None and np.any(feed_move):
+        tip_dev, axis_dev = tip_dev[feed_move], axis_dev[feed_move]
     jump_v, jump_a = junction_jumps(out_values, period_s, segment if block is None else block)
     metrics = {
         "samples": int(out_values.shape[0]),

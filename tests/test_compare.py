@@ -179,6 +179,14 @@ def test_stream_metrics_on_a_known_stream_and_the_table(tmp_path):
     assert m["axis_dev_max_deg"] == pytest.approx(0.0, abs=1e-9)
     assert m["feed_max_ratio"] == pytest.approx(1.0)
     json.dumps(m)  # every value is plain JSON
+    # deviations over the feed moves only: a rapid far off the path does not count
+    tip_off = tip.copy()
+    tip_off[:100] += [0, 5.0, 0]
+    rapid = np.arange(t.size) < 100
+    kw = dict(rotary=[False] * 3 + [True] * 2, vmax=[20] * 5, amax=[100] * 5, jmax=[1e4] * 5, tool_axis=axis,
+              key_tip_mm=np.array([[0.0, 0, 0], [10, 0, 0]]), key_axis=np.array([[0.0, 0, 1]] * 2))
+    assert stream_metrics(joints, T, tip_mm=tip_off, **kw)["tip_dev_max_mm"] == pytest.approx(5.1)
+    assert stream_metrics(joints, T, tip_mm=tip_off, feed_move=~rapid, **kw)["tip_dev_max_mm"] == pytest.approx(0.1)
     table = format_table({"linear": m, "biarc": m}, ["x", "y", "z", "a", "c"], ["mm"] * 3 + ["deg"] * 2)
     lines = table.splitlines()
     assert lines[0].split() == ["measure", "linear", "biarc"]

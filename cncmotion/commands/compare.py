@@ -80,7 +80,7 @@ class ProgramReference:
         self.key_tip_mm = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
         self.key_axis = kin.tool_axis(key_quat)
         feed = np.where((blocks.motion == 0) | (blocks.feed_mode == 93), np.nan, blocks.feed / 60.0)
-        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93
+        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 (inverse time)
         self.rotary_only = blocks.measure == MEASURE_ROTARY
         self.machine = machine
 
@@ -106,7 +106,7 @@ class ProgramReference:
         return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
                               jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
                               key_axis=self.key_axis, block=block, feed_speed=speed,
-                              feed_ref=self.feed_per_block[block])
+                              feed_ref=self.feed_per_block[block], feed_move=self.blocks.motion[block] != 0)
 
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
