@@ -18,6 +18,7 @@ object is made per fast line.
 
 from __future__ import annotations
 
+import bisect
 import math
 import re
 
@@ -546,16 +547,16 @@ def lex(data: bytes, filename: str):
 
     # special lines: comments blanked for the fast path where that reads the same, else the whole
     # line is blanked and read by the strict path
-    cleaned = {}
+    special_at = special.tolist()
+    special_start = starts[special].tolist()
+    cleaned = []  # the fast-path text of each special line
     slow_lines = []
-    for k in special.tolist():
-        a, b = int(starts[k]), int(ends[k])
+    for k, a, b in zip(special_at, special_start, ends[special].tolist()):
         text = _blank_comments(data[a:b]) if BLANK_COMMENTS else None
         if text is None:
             text = b" " * (b - a)
             slow_lines.append(k)
-        cleaned[k] = text
-    special_at = special.tolist()
+        cleaned.append(text)
     special = np.asarray(slow_lines, dtype=np.int64)
 
     # fast path over chunks of whole lines
@@ -571,11 +572,11 @@ def lex(data: bytes, filename: str):
         piece = bytearray(_PAD)
         piece += view[a:b]
         piece += b"\n"
-        while s_next < len(special_at) and special_at[s_next] < hi:
-            k = special_at[s_next]
-            at = int(starts[k]) - a + len(_PAD)
-            piece[at:at + len(cleaned[k])] = cleaned[k]
-            s_next += 1
+        s_end = bisect.bisect_left(special_at, hi, s_next)
+        for at, text in zip(special_start[s_next:s_end], cleaned[s_next:s_end]):
+            at += len(_PAD) - a
+            piece[at:at + len(text)] = text
+        s_next = s_end
         res = _fast_chunk(piece.translate(_UPPER, b" \t\r"))
         if isinstance(res, int):
             # the strict path decides which line of this chunk is the first wrong one
