@@ -2,18 +2,21 @@
 
 Two paths that accept exactly the same language:
 
-* the **fast path** works on the whole byte buffer at once with numpy, in chunks of whole lines.  It
-  handles every line made only of letters, digits, ``. + -``, blanks and CR (the bulk of any CAM
-  program).  Like LinuxCNC's rs274 it removes blanks first, so ``X 1 0.5`` is ``X10.5``.  A number is
-  ``[+-]?(digits[.digits] | .digits)``; its value is the integer of its digits divided by a power of
-  ten, which is correctly rounded (the same double as ``strtod``) for up to 15 digits.
+* the **fast path** reads chunks of whole lines (CHUNK_BYTES) with numpy.  It handles every line made
+  only of letters, digits, ``. + -``, blanks and CR (the bulk of any CAM program), and lines whose
+  ``( )`` / ``;`` comments can be blanked without changing a word.  Like LinuxCNC's rs274 it removes
+  blanks first, so ``X 1 0.5`` is ``X10.5``.  Every non-digit byte is a token; the grammar
+  ``[A-Z][+-]?(digits[.digits] | .digits)`` is checked on consecutive token pairs (one lookup-table
+  code per pair).  A number's value is the integer of its digits (read eight at a time from the
+  digit-only text) divided by a power of ten, which is correctly rounded (the same double as
+  ``strtod``) for up to 15 digits; longer numbers are converted by ``float``.
 * the **strict slow path** (:func:`lex_line`) reads one line character by character.  It takes every
-  line the fast path does not (comments, ``%``, ``/``, ``O`` names, non-ASCII text in comments, numbers
-  with more than 15 digits) and re-reads any line the fast path found wrong, to raise a
+  line the fast path does not (comments that cannot be blanked, ``%``, ``/``, ``O`` names) and
+  re-reads the lines of a chunk the fast path found wrong, to raise a
   :class:`~cncmotion.errors.GCodeError` that names the line, the column and what was expected.
 
-Memory is bounded by the chunk size (about 1 MiB of text at a time) plus the word arrays; no Python
-object is made per fast line.
+Working memory beyond the program text and the word arrays is bounded by the chunk size (and by
+SCAN_BYTES for the whole-program scans); no Python object is made per fast line.
 """
 
 from __future__ import annotations
