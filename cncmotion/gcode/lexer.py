@@ -563,7 +563,7 @@ def lex(data: bytes, filename: str):
     special = np.asarray(slow_lines, dtype=np.int64)
 
     # fast path over chunks of whole lines
-    letters, values, counts, orders = [], [], [], []
+    out = _WordBuffer(n_read, int(ends[-1]) + 1 if n_read else 0)
     fast_bad = None
     view = memoryview(data)
     lo = 0
@@ -595,10 +595,7 @@ def lex(data: bytes, filename: str):
                     fast_bad = k
                     break
             break
-        letters.append(res[0])
-        values.append(res[1])
-        counts.append(res[2])
-        orders.append(np.argsort(res[0], kind="stable").astype(np.int32))
+        out.add(lo, hi, b + 1, *res)
         lo = hi
     del cleaned, view
     # slow path: special lines before the first fast fault, then the faulty line itself
@@ -616,7 +613,7 @@ def lex(data: bytes, filename: str):
         _slow(data, starts, ends, fast_bad, filename, [], flags)
         raise GCodeError(filename, fast_bad + 1, 1, "line cannot be read", _EXPECTED_WORD)  # pragma: no cover
     source = Source(filename, data, starts, ends)
-    return _merge(letters, values, counts, orders, slow_words, n_read, source), flags, n_lines, end_line
+    return _merge(out, slow_words, source), flags, n_lines, end_line
 
 
 def _first_nonblank_line(buf, starts, ends):
@@ -643,32 +640,56 @@ def _slow(data, starts, ends, k, filename, words, flags):
     lex_line(text, k + 1, filename, words, flags, k)
 
 
-def _letter_order(letters, orders):
-    """(order, bounds) of the concatenated chunks from each chunk's stable letter order."""
-    per_chunk = np.array([np.bincount(c, minlength=26) for c in letters], dtype=np.int64).reshape(-1, 26)
-    bounds = np.concatenate(([0], np.cumsum(per_chunk.sum(axis=0))))
-    order = np.empty(int(bounds[-1]), dtype=np.int32)
-    at = bounds[:-1].copy()
-    offset = 0
-    for c, (chunk_order, chunk_counts) in enumerate(zip(orders, per_chunk.tolist())):
-        lo = 0
-        for letter in np.flatnonzero(per_chunk[c]).tolist():
-            hi = lo + chunk_counts[letter]
-            order[at[letter]:at[letter] + chunk_counts[letter]] = chunk_order[lo:hi] + np.int32(offset)
-            at[letter] += chunk_counts[letter]
-            lo = hi
-        offset += len(chunk_order)
-    return order, bounds
+class _WordBuffer:
+    """The fast path's words, written chunk after chunk into arrays sized from the words per byte
+    seen so far (one allocation for the program, not one per chunk plus a concatenation: fewer
+    fresh pages to fault in)."""
+
+    def __init__(self, n_lines, n_bytes):
+        self.n_bytes = n_bytes
+        self.letter = np.empty(0, np.uint8)
+        self.value = np.empty(0)
+        self.count = np.zeros(n_lines, np.int32)
+        self.n = 0
+        self.chunk_starts = [0]
+
+    def add(self, line_lo, line_hi, bytes_done, letter, value, count):
+        m = self.n + len(letter)
+        if m > len(self.letter):
+            size = max(m, int(len(self.letter) * 1.25),
+                       int(m * 1.05 * self.n_bytes / max(bytes_done, 1)) + 4096)
+            self.letter = np.concatenate((self.letter[:self.n], np.empty(size - self.n, np.uint8)))
+            self.value = np.concatenate((self.value[:self.n], np.empty(size - self.n)))
+        self.letter[self.n:m] = letter
+        self.value[self.n:m] = value
+        self.count[line_lo:line_hi] = count
+        self.n = m
+        self.chunk_starts.append(m)
+
+    def letter_order(self):
+        """(order int32, bounds): word indices sorted by letter (stable), those of letter L in
+        order[bounds[L]:bounds[L + 1]]; sorted chunk by chunk (small sorts, in cache)."""
+        letter = self.letter[:self.n]
+        bounds = np.concatenate(([0], np.cumsum(np.bincount(letter, minlength=26))))
+        order = np.empty(self.n, dtype=np.int32)
+        at = bounds[:-1].tolist()
+        for lo, hi in zip(self.chunk_starts[:-1], self.chunk_starts[1:]):
+            chunk = letter[lo:hi]
+            chunk_order = np.argsort(chunk, kind="stable").astype(np.int32)
+            chunk_order += np.int32(lo)
+            chunk_counts = np.bincount(chunk, minlength=26).tolist()
+            first = 0
+            for lt in np.flatnonzero(chunk_counts).tolist():
+                k = chunk_counts[lt]
+                order[at[lt]:at[lt] + k] = chunk_order[first:first + k]
+                at[lt] += k
+                first += k
+        return order, bounds
 
 
-def _merge(letters, values, counts, orders, slow_words, n_read, source):
-    letter_order = _letter_order(letters, orders) if not slow_words else None
-    letter = np.concatenate(letters) if letters else np.empty(0, np.uint8)
-    value = np.concatenate(values) if values else np.empty(0)
-    count = np.concatenate(counts) if counts else np.zeros(0, np.int32)
-    if len(count) < n_read:
-        count = np.concatenate([count, np.zeros(n_read - len(count), np.int32)])
-    count = count[:n_read]
+def _merge(out, slow_words, source):
+    letter, value, count = out.letter[:out.n], out.value[:out.n], out.count
+    letter_order = out.letter_order() if not slow_words else None
     if slow_words:
         sl = np.array([w[2] for w in slow_words], dtype=np.int64)
         first = np.concatenate([[0], np.cumsum(count, dtype=np.int64)])
