@@ -400,3 +400,16 @@ def test_incremental_words_sum_one_by_one_as_the_interpreter(seed):
     p = parse_text("\n".join(lines) + "\n")
     got = p.end[1:, :2]
     assert got.tobytes() == np.array(ref).tobytes()  # bit for bit, signs of zeros included
+
+
+def test_word_buffer_grows_when_the_program_gets_denser(monkeypatch):
+    # the fast path sizes its word arrays from the words per byte seen so far: a long comment header
+    # then dense motion lines makes it grow several times; the words must not change
+    from cncmotion.gcode import lexer
+    text = "(a comment line, no words)\n" * 2000 + "G1 F100\n" + "X1.5 Y-2 Z3 A4 C5.25 F6\n" * 3000
+    ref = parse_text(text)
+    monkeypatch.setattr(lexer, "CHUNK_BYTES", 512)
+    p = parse_text(text)
+    assert p.n_blocks == 3001 and p.end[-1].tolist() == [1.5, -2.0, 3.0, 4.0, 0.0, 5.25]
+    for name in ("end", "feed", "motion", "line"):
+        np.testing.assert_array_equal(getattr(p, name), getattr(ref, name))
