@@ -5,7 +5,8 @@
 Writes a 5-axis program (X Y Z A C on every G1, spaces between letter and value, G93 inverse time and
 G94 sections, a comment every 50 lines, C unwrapped past 360: the shape of a CAM post such as
 LinuxCNC's impeller demo) into a temporary directory, then runs each reader in a fresh child process
-and prints lines/s (wall and CPU time) and the child's peak resident memory (ru_maxrss).  ``rs274``'s
+and prints lines/s (wall and CPU time; the CPU time split into user and system time, the system time
+being mostly page faults of fresh memory) and the child's peak resident memory (ru_maxrss).  ``rs274``'s
 output goes to /dev/null.  Figures, not assertions: the machine may be shared.
 """
 
@@ -63,12 +64,14 @@ def write_program(path, n_lines, seed=1):
 CHILD = textwrap.dedent("""
     import json, resource, sys, time
     import cncmotion.gcode as g
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
     t0, c0 = time.perf_counter(), time.process_time()
     prog = g.parse_file(sys.argv[1])
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(json.dumps({"wall": wall, "cpu": cpu, "blocks": prog.n_blocks,
-                      "rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "rss_import_kb": before}))
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"wall": wall, "cpu": cpu, "blocks": prog.n_blocks, "rss_kb": r1.ru_maxrss,
+                      "rss_import_kb": r0.ru_maxrss, "user": r1.ru_utime - r0.ru_utime,
+                      "sys": r1.ru_stime - r0.ru_stime, "faults": r1.ru_minflt - r0.ru_minflt}))
 """)
 
 CHILD_TRACEMALLOC = textwrap.dedent("""
@@ -122,11 +125,12 @@ def main():
 
     runs = [run_child(CHILD, path) for _ in range(args.repeat)]
     best = min(runs, key=lambda r: r["wall"])
-    best_cpu = min(r["cpu"] for r in runs)
+    best_cpu = min(runs, key=lambda r: r["cpu"])
     mem = run_child(CHILD_TRACEMALLOC, path)
     print(f"cncmotion.gcode.parse_file: {best['blocks']} blocks; best of {args.repeat}: "
           f"{n_lines / best['wall'] / 1e6:.2f} M lines/s wall ({best['wall']:.2f} s), "
-          f"{n_lines / best_cpu / 1e6:.2f} M lines/s CPU ({best_cpu:.2f} s)")
+          f"{n_lines / best_cpu['cpu'] / 1e6:.2f} M lines/s CPU ({best_cpu['cpu']:.2f} s = user "
+          f"{best_cpu['user']:.2f} + system {best_cpu['sys']:.2f}, {best_cpu['faults'] / 1e3:.0f} k page faults)")
     print(f"  peak RSS {best['rss_kb'] / 1024:.0f} MiB (after importing Python + numpy + cncmotion: "
           f"{best['rss_import_kb'] / 1024:.0f} MiB); tracemalloc peak {mem['peak'] / 2**20:.0f} MiB, "
           f"Program kept {mem['kept'] / 2**20:.0f} MiB = {mem['kept'] / best['blocks']:.0f} bytes/block")
