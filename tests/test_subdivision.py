@@ -462,3 +462,21 @@ def test_real_impeller_program_runs():
         np.testing.assert_allclose(left.tip_mm, right.tip_mm, atol=1e-5 * np.abs(left.tip_mm).max())
         dmax, drms = tip_deviation_from_polyline(path, keys, n=8)
         assert 0.0 < drms < dmax < 0.5     # 4-point smoothing through unevenly spaced CAM points: ~0.08 mm
+
+
+def test_large_batches_are_evaluated_in_chunks(monkeypatch):
+    from cncmotion.interpolate import subdivision
+
+    keys = random_keys(15)
+    path = build_subdivision(keys, {})
+    u = np.linspace(0.0, keys.n - 1.0, 1001).reshape(7, 143)
+    whole = path(u, 1)
+    omega, v0 = path.dual_velocity(u)
+    monkeypatch.setattr(subdivision, "_CHUNK", 100)
+    chunked = path(u, 1)
+    assert chunked.tip_mm.shape == (7, 143, 3)
+    np.testing.assert_array_equal(chunked.tip_mm, whole.tip_mm)
+    np.testing.assert_array_equal(chunked.quat, whole.quat)
+    np.testing.assert_array_equal(path.dual_velocity(u)[1], v0)
+    np.testing.assert_array_equal(path.homogeneous(u).shape, (7, 143, 8))
+    np.testing.assert_array_equal(path(u).tip_mm[0, 0], keys.tip_mm[0])

@@ -541,6 +541,9 @@ class SubdivisionPath(Path):
     def homogeneous(self, u, order: int = 0) -> np.ndarray:
         """World-frame homogeneous dual quaternion (..., 8) of the motion at u, or its derivative."""
         _check_order(order, 2)
+        return _in_chunks(lambda part: (self._homogeneous(part, order),), u)[0]
+
+    def _homogeneous(self, u, order):
         u, span, q = self._hermite(u, order)
         if self.position == "screw":
             return _shift_frame(q[order], self._frames[span])
@@ -552,6 +555,9 @@ class SubdivisionPath(Path):
         v0 is the velocity of the body point at the workpiece origin; the tool tip moves at
         v0 + omega x tip (= ``path(u, 1).tip_mm``).
         """
+        return _in_chunks(self._dual_velocity, u)
+
+    def _dual_velocity(self, u):
         u, span, q = self._hermite(u, 1)
         if self.position == "screw":
             omega, v0 = dual_velocity(q[0], q[1])
@@ -560,6 +566,10 @@ class SubdivisionPath(Path):
 
     def __call__(self, u, order: int = 0) -> PathPoint:
         _check_order(order, 2)
+        tip, quat = _in_chunks(lambda part: self._pose(part, order), u)
+        return PathPoint(tip_mm=tip, quat=quat)
+
+    def _pose(self, u, order):
         u, span, q = self._hermite(u, order)
         if self.position == "screw":
             tip, quat = _screw_pose(q, order)
@@ -573,7 +583,20 @@ class SubdivisionPath(Path):
                 k = np.round(u[at_key]).astype(np.int64)
                 tip[at_key] = self._key_tip[k]
                 quat[at_key] = self._key_quat[k]
-        return PathPoint(tip_mm=tip, quat=quat)
+        return tip, quat
+
+
+_CHUNK = 1 << 16   # parameters evaluated at once: bounds the temporaries (about 1 kB each) for huge u arrays
+
+
+def _in_chunks(evaluate, u):
+    """evaluate(u) -> tuple of (..., k) arrays, applied to at most _CHUNK parameters at a time."""
+    u = np.asarray(u, dtype=float)
+    if u.size <= _CHUNK:
+        return evaluate(u)
+    flat = u.reshape(-1)
+    parts = [evaluate(flat[i:i + _CHUNK]) for i in range(0, flat.size, _CHUNK)]
+    return tuple(np.concatenate(arrays, axis=0).reshape(u.shape + arrays[0].shape[1:]) for arrays in zip(*parts))
 
 
 def _check_order(order, highest):
