@@ -44,17 +44,20 @@ still C1, but the time law must not divide by |d tip/du| at the ends.  ``tangent
 
 Evaluation at arbitrary u (the time law samples at the controller period).  Each key interval i is
 refined to its own level k_i, the least for which the certified bound below is within tol_mm and
-tol_deg.  Between consecutive level-k points the motion is the cubic Hermite interpolant, component-wise
-in R^8 (R^7 for ``separate``), of the points p_j and the exact limit tangents m_j at them: Eq. 4.5,
+tol_deg.  Between consecutive level-k points the motion is the quintic Hermite interpolant,
+component-wise in R^8 (R^7 for ``separate``), of the points p_j, the exact limit tangents m_j and
+second-derivative values a_j at them.  m_j is Eq. 4.5,
 m_j = 2^K/(1 - 4w) [(p_{j+1} - p_{j-1})/2 - w (p_{j+2} - p_{j-2})], applied at level K = k + 2, where
 every level-k vertex is regular (its 7-point neighbourhood refined by the interior rule; with
-``double`` ends the end vertex itself has tangent 0).  The Hermite curve passes through every level-k
-point (so through every key exactly) with the limit tangent there, so it is C1 everywhere, also
-where neighbouring key intervals use different levels; it is then normalized.  Derivatives (orders 1
-and 2) are analytic: the dual velocity (Appendix A, ``geometry.dualvel``) of the Hermite curve gives
-the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity v0 + omega x tip;
-order 2 from its derivative.  Second derivatives jump at the level-k points (the limit curve is not
-C2 either).
+``double`` ends the end vertex itself has tangent 0).  a_j is the level-K second difference times
+4^K (the limit has no second derivative in general: for w = 1/16 it is C^(2-)); at the keys it is
+taken at level 2 for both neighbouring intervals, so one value serves every level.  The curve passes
+through every level-k point (so through every key exactly), with the limit tangent there and the same
+second derivative on both sides: it is C2 everywhere, also where neighbouring key intervals use
+different levels (the time law's jerk sees no curvature jumps); it is then normalized.  Derivatives
+(orders 1 and 2) are analytic: the dual velocity (Appendix A, ``geometry.dualvel``) of the Hermite
+curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
+v0 + omega x tip; order 2 from its derivative.
 
 Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
 level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
@@ -64,12 +67,12 @@ by w |D2_j + D2_{j+1}| <= 2w D and maps second differences to (1/2 - 2w) D2_j - 
 (old points) and 2w (D2_j + D2_{j+1}) (new points), so for 0 < w <= 1/8 they contract by at least 1/2
 per round (the ``double`` boundary rule too, reading the ghost as a point).  Summing the moves of all
 later rounds, |Q - L| <= 2w D (1 + 1/2 + 1/4 + ...) = 4w D on the interval.  On each level-(k+2)
-interval [x_j, x_{j+1}] the Hermite curve H differs from its own chord by h10(s) alpha + h11(s) beta
-(alpha, beta: its end slopes minus the chord), at most (4/27)(|alpha| + |beta|), and its chord from L
-by at most max(|H - Q|(x_j), |H - Q|(x_{j+1})), computed exactly.  So, for the real part R and the
-dual part S separately,
+interval [x_j, x_{j+1}] the Hermite curve H differs from its own chord by at most max|H''| / 8 (per
+interval length squared), bounded by the largest Bernstein coefficient B_j of H'' there (convex hull),
+and its chord from L by at most max(|H - Q|(x_j), |H - Q|(x_{j+1})), computed exactly.  So, for the
+real part R and the dual part S separately,
 
-    e = max_j [ max(|H - Q|(x_j), |H - Q|(x_{j+1})) + (4/27)(|alpha_j| + |beta_j|) ] + 4w D.
+    e = max_j [ max(|H - Q|(x_j), |H - Q|(x_{j+1})) + B_j / 8 ] + 4w D.
 
 With rho a lower bound of |R| of H on the interval (distance from 0 to its chords minus the Hermite
 term) and sigma an upper bound of its |S|:
@@ -81,7 +84,7 @@ Because the scheme and the Hermite step are linear, they commute with a constant
 frame (left multiplication by a translation); each key interval is therefore refined in a frame with
 its origin at its first key's tip, which keeps sigma (and so the bound) independent of where the part
 sits on the table.  With ``separate`` the tip bound is e of the tip components directly.  The bound is
-rigorous up to rounding; measured errors against many more rounds are 2-6 times smaller.
+rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller.
 
 Trap 6.  The screw motion between poses moves the tip off the programmed straight line even where
 the tips are collinear; ``tip_deviation_from_polyline(path, keys)`` measures the tip's distance from
@@ -116,7 +119,6 @@ _CHOICES = {"ends": ("tangent", "double"), "position": ("screw", "separate")}
 MAX_LEVEL_LIMIT = 22
 _MARGIN = 3            # level points kept beyond each end of a key interval (see _refine_windows)
 _BATCH_FLOATS = 4_000_000  # window floats refined at once (about 32 MB)
-_HERMITE_CHORD = 4.0 / 27.0  # max over s of s(1-s)^2 = max of s^2 (1-s)
 
 
 # ----------------------------------------------------------------------------------------- options
@@ -297,47 +299,88 @@ def _segment_distance_to_origin(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a + t[..., None] * d, axis=-1)
 
 
+# Quintic Hermite basis on s in [0, 1], data order (p0, h m0, h^2 a0, p1, h m1, h^2 a1); rows = basis
+# functions, columns = coefficients of s^0 .. s^5.
+_QUINTIC = np.array([
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+])
+
+
+def _quintic_basis(s: np.ndarray, order: int) -> np.ndarray:
+    """The six basis functions (..., 6) differentiated ``order`` times with respect to s, at s."""
+    coef = _QUINTIC
+    for _ in range(order):
+        coef = coef[:, 1:] * np.arange(1, coef.shape[1])
+    powers = np.asarray(s, dtype=float)[..., None] ** np.arange(coef.shape[1])
+    return powers @ coef.T
+
+
 _QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
-_H_VALUE = np.stack((2 * _QUARTERS ** 3 - 3 * _QUARTERS ** 2 + 1, _QUARTERS ** 3 - 2 * _QUARTERS ** 2 + _QUARTERS,
-                     -2 * _QUARTERS ** 3 + 3 * _QUARTERS ** 2, _QUARTERS ** 3 - _QUARTERS ** 2))
-_H_SLOPE = np.stack((6 * _QUARTERS ** 2 - 6 * _QUARTERS, 3 * _QUARTERS ** 2 - 4 * _QUARTERS + 1,
-                     -6 * _QUARTERS ** 2 + 6 * _QUARTERS, 3 * _QUARTERS ** 2 - 2 * _QUARTERS))
+_B_QUARTER = [_quintic_basis(_QUARTERS, d) for d in range(4)]   # (4 points, 6 basis) for d = 0..3
+_B_END = [_quintic_basis(np.array(1.0), d) for d in range(4)]    # (6,)
 
 
-def _candidate(win, margin, level, start, n, double, w):
-    """Level (level - 2) points, scaled limit tangents and their Hermite curve at the level points.
+def _candidate(win, margin, level, start, n, double, w, key_accels=None):
+    """Level (level - 2) points with limit tangents and second derivatives, and their Hermite curve.
 
-    Returns (values, tangents, hermite, slope): values / tangents (m, 2^k + 1, C) of the level-k points
-    of each window's key interval (k = level - 2) with h_k m_j; hermite (m, 2^level + 1, C) the Hermite
-    curve at the level points and slope its derivative per level step.  Tangents are Eq. 4.5 at the
-    finer level, where every level-k vertex but a ``double`` end (tangent 0) is regular.
+    Returns (values, tangents, accels, hermite, bend): values (m, 2^k + 1, C) of the level-k points of
+    each window's key interval (k = level - 2), tangents h m_j and accels h^2 a_j at them; hermite
+    (m, 2^level + 1, C) the quintic Hermite curve at the level points; bend (m, 2^level, 4, C) the
+    Bernstein coefficients of its second derivative over each level interval (per level step squared).
+    Tangents are Eq. 4.5 at the finer level, where every level-k vertex but a ``double`` end (tangent 0)
+    is regular; second derivatives are the finer level's second differences (one-sided at a ``double``
+    end, where the limit's is unbounded).  Both ends of a piece use the same values, so the curve is C2.
     """
     steps = 1 << level
     fine_tan = _eq45_scaled(win, margin, margin + steps + 1, w)
+    fine_d2 = (win[:, margin - 1:margin + steps] - 2.0 * win[:, margin:margin + steps + 1]
+               + win[:, margin + 1:margin + steps + 2])
     if double:
         at_start = start == 0
         at_end = start == n - 2
         fine_tan[at_start, 0] = 0.0
         fine_tan[at_end, -1] = 0.0
+        lo, hi = margin, margin + steps
+        fine_d2[at_start, 0] = win[at_start, lo] - 2.0 * win[at_start, lo + 1] + win[at_start, lo + 2]
+        fine_d2[at_end, -1] = win[at_end, hi] - 2.0 * win[at_end, hi - 1] + win[at_end, hi - 2]
     values = win[:, margin:margin + steps + 1:4]
     tangents = 4.0 * fine_tan[:, ::4]
-    parts = (values[:, :-1], tangents[:, :-1], values[:, 1:], tangents[:, 1:])
-    hermite = sum(_H_VALUE[b][:, None] * parts[b][:, :, None] for b in range(4))   # (m, pieces, 4, C)
-    slope = sum(_H_SLOPE[b][:, None] * parts[b][:, :, None] for b in range(4)) * 0.25
+    accels = 16.0 * fine_d2[:, ::4]
+    if key_accels is None:
+        # level 2: record d2P/du^2 at the two keys (level-2 second differences / h^2), the same data for
+        # both intervals of a key, so every level uses one value there and the curve is C2 at the keys
+        key_accels = np.stack((accels[:, 0], accels[:, -1]), axis=1)
+    else:
+        scale = 0.25 ** (level - 2)                # h_k^2 of the candidate level k = level - 2
+        accels[:, 0] = key_accels[:, 0] * scale
+        accels[:, -1] = key_accels[:, 1] * scale
+    block = np.stack((values[:, :-1], tangents[:, :-1], accels[:, :-1], values[:, 1:], tangents[:, 1:],
+                      accels[:, 1:]), axis=2)                                    # (m, pieces, 6, C)
     m, pieces = values.shape[0], values.shape[1] - 1
-    hermite = np.concatenate((hermite.reshape(m, 4 * pieces, -1), values[:, -1:]), axis=1)
-    last_slope = 0.25 * tangents[:, -1:]
-    slope = np.concatenate((slope.reshape(m, 4 * pieces, -1), last_slope), axis=1)
-    return values, tangents, hermite, slope
+    at = [np.einsum("qb,mpbc->mpqc", _B_QUARTER[d], block).reshape(m, 4 * pieces, -1) for d in range(4)]
+    ends = [np.einsum("b,mbc->mc", _B_END[d], block[:, -1])[:, None] for d in range(4)]
+    hermite = np.concatenate((at[0], ends[0]), axis=1)
+    # per level interval, sigma in [0, 1] with s = (j + sigma) / 4: f = second sigma-derivative of H
+    # (the s-derivative over 16), df its sigma-derivative (the third s-derivative over 64)
+    f = np.concatenate((at[2], ends[2]), axis=1) / 16.0
+    df = np.concatenate((at[3], ends[3]), axis=1) / 64.0
+    bend = np.stack((f[:, :-1], f[:, :-1] + df[:, :-1] / 3.0, f[:, 1:] - df[:, 1:] / 3.0, f[:, 1:]), axis=2)
+    return values, tangents, accels, hermite, bend, key_accels
 
 
-def _component_bounds(win, margin, level, w, hermite, slope, parts):
+def _component_bounds(win, margin, level, w, hermite, bend, parts):
     """Per window and component part: (e, rho_low, sigma_high) of the level-(level-2) Hermite curve.
 
     The level points are exact points of the limit curve Q; on each level interval [x_j, x_{j+1}]
-    |Q - H| <= |Q - L| + max(|H - Q|(x_j), |H - Q|(x_{j+1})) + (4/27)(|alpha| + |beta|), where L is
-    the level polygon (|Q - L| <= 4w D, D the largest second difference near the interval) and
-    alpha, beta the differences of H's end slopes from its chord over the interval.
+    |Q - H| <= |Q - L| + max(|H - Q|(x_j), |H - Q|(x_{j+1})) + |H - chord of H|, where L is the level
+    polygon (|Q - L| <= 4w D, D the largest second difference near the interval) and
+    |H - chord| <= max |H_sigma sigma| / 8 <= max_i |b_i| / 8 over the Bernstein coefficients b_i of
+    the second derivative of H on the interval (convex hull).
     """
     steps = 1 << level
     exact = win[:, margin:margin + steps + 1]
@@ -346,9 +389,7 @@ def _component_bounds(win, margin, level, w, hermite, slope, parts):
         c = win[:, margin - 2:margin + steps + 3, sl]
         d2 = np.linalg.norm(c[:, :-2] - 2.0 * c[:, 1:-1] + c[:, 2:], axis=-1).max(axis=1)
         h = hermite[..., sl]
-        chord = h[:, 1:] - h[:, :-1]
-        herm = _HERMITE_CHORD * (np.linalg.norm(slope[:, :-1, sl] - chord, axis=-1)
-                                 + np.linalg.norm(slope[:, 1:, sl] - chord, axis=-1))
+        herm = np.linalg.norm(bend[..., sl], axis=-1).max(axis=-1) / 8.0       # per level interval
         at_points = np.linalg.norm(h - exact[..., sl], axis=-1)
         e = (np.maximum(at_points[:, :-1], at_points[:, 1:]) + herm).max(axis=1) + 4.0 * w * d2
         rho = (_segment_distance_to_origin(h[:, :-1], h[:, 1:]) - herm).min(axis=1)
@@ -388,15 +429,16 @@ def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: in
     if frames is not None:
         windows = _shift_frame(windows, -frames[:, None, :])
     result = {}
-    stack = [(idx, windows, 3, 0)]
+    stack = [(idx, windows, 3, 0, None)]
     while stack:
-        spans, win, margin, level = stack.pop()
+        spans, win, margin, level, key_acc = stack.pop()
         if level >= 2:
-            values, tangents, hermite, slope = _candidate(win, margin, level, spans, n, double, w)
-            done, figures = accept(_component_bounds(win, margin, level, w, hermite, slope, parts))
+            values, tangents, accels, hermite, bend, key_acc = _candidate(win, margin, level, spans, n, double, w,
+                                                                          key_acc)
+            done, figures = accept(_component_bounds(win, margin, level, w, hermite, bend, parts))
             for r in np.nonzero(done)[0]:
                 result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(),
-                                         tuple(float(f[r]) for f in figures))
+                                         tuple(float(f[r]) for f in figures), accels[r].copy())
             todo = np.nonzero(~done)[0]
             if todo.size == 0:
                 continue
@@ -406,12 +448,13 @@ def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: in
                 raise MotionError(f"subdivision: key interval {int(spans[r])}..{int(spans[r]) + 1} is not within the "
                                   f"tolerance after max_level={max_level} rounds (bound {shown}); "
                                   "raise max_level or the tolerances")
-            spans, win = spans[todo], win[todo]
+            spans, win, key_acc = spans[todo], win[todo], key_acc[todo]
         per_batch = max(1, _BATCH_FLOATS // (2 * win.shape[1] * win.shape[2]))
         for lo in range(0, spans.size, per_batch):
             part, part_margin = _refine_windows(win[lo:lo + per_batch], margin, level, spans[lo:lo + per_batch],
                                                 n, double, w)
-            stack.append((spans[lo:lo + per_batch], part, part_margin, level + 1))
+            stack.append((spans[lo:lo + per_batch], part, part_margin, level + 1,
+                          None if key_acc is None else key_acc[lo:lo + per_batch]))
     return [result[i] for i in range(n - 1)]
 
 
@@ -427,7 +470,7 @@ def _shift_frame(points: np.ndarray, offset: np.ndarray) -> np.ndarray:
 # -------------------------------------------------------------------------------------- the path
 
 class HermiteCurve:
-    """C1 component curve through refined 4-point points: cubic Hermite pieces with limit tangents.
+    """C2 component curve through refined 4-point points: quintic Hermite pieces with limit tangents.
 
     Parameter u in [0, n-1] (point i at u = i); interval i holds its 2^levels[i] + 1 level points
     ``values`` and their tangents times the level step.  ``curve(u, order)`` (order 0, 1, 2) returns
@@ -445,7 +488,9 @@ class HermiteCurve:
         self.tangents = np.concatenate([sp[2] for sp in spans], axis=0)
         self.n_intervals = len(spans)
         # one gather per evaluation: the two end points and scaled tangents of each Hermite piece
-        self._pairs = np.stack((self.values[:-1], self.tangents[:-1], self.values[1:], self.tangents[1:]), axis=1)
+        self.accels = np.concatenate([sp[4] for sp in spans], axis=0)
+        self._pairs = np.stack((self.values[:-1], self.tangents[:-1], self.accels[:-1],
+                                self.values[1:], self.tangents[1:], self.accels[1:]), axis=1)
 
     def level_points(self, i: int) -> np.ndarray:
         """The 2^levels[i] + 1 refined points of interval i (exact points of the limit curve)."""
@@ -471,17 +516,12 @@ class HermiteCurve:
     def pieces(self, u, order: int):
         """(u clipped, interval index, [curve, d/du, ...] up to ``order``) at u."""
         u, span, steps, j, s = self._locate(u)
-        block = self._pairs[self._offset[span] + j]          # (..., 4, C): p0, h m0, p1, h m1
-        s2 = s * s
-        s3 = s2 * s
-        basis = np.stack((2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2), axis=-1)
-        out = [np.einsum("...k,...kc->...c", basis, block)]
+        block = self._pairs[self._offset[span] + j]          # (..., 6, C): p0, h m0, h^2 a0, p1, h m1, h^2 a1
+        out = [np.einsum("...k,...kc->...c", _quintic_basis(s, 0), block)]
         if order >= 1:
-            basis = np.stack((6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, 6 * s - 6 * s2, 3 * s2 - 2 * s), axis=-1)
-            out.append(np.einsum("...k,...kc->...c", basis * steps[..., None], block))
+            out.append(np.einsum("...k,...kc->...c", _quintic_basis(s, 1) * steps[..., None], block))
         if order >= 2:
-            basis = np.stack((12 * s - 6, 6 * s - 4, 6 - 12 * s, 6 * s - 2), axis=-1)
-            out.append(np.einsum("...k,...kc->...c", basis * (steps * steps)[..., None], block))
+            out.append(np.einsum("...k,...kc->...c", _quintic_basis(s, 2) * (steps * steps)[..., None], block))
         return u, span, out
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
@@ -490,7 +530,7 @@ class HermiteCurve:
 
 
 class SubdivisionPath(Path):
-    """The C1 limit motion of the 4-point scheme, evaluated within the certified tolerance.
+    """The C1 limit motion of the 4-point scheme, evaluated C2 within the certified tolerance.
 
     ``levels`` (n-1,) refinement rounds of each key interval, ``bound_mm`` / ``bound_deg`` (n-1,) the
     certified distances to the limit motion (module docstring), ``options`` the validated options,
