@@ -480,3 +480,18 @@ def test_large_batches_are_evaluated_in_chunks(monkeypatch):
     np.testing.assert_array_equal(path.dual_velocity(u)[1], v0)
     np.testing.assert_array_equal(path.homogeneous(u).shape, (7, 143, 8))
     np.testing.assert_array_equal(path(u).tip_mm[0, 0], keys.tip_mm[0])
+
+
+@pytest.mark.parametrize("position", ["screw", "separate"])
+def test_second_derivative_continuous_at_refined_points_and_keys(position):
+    """C2 evaluation: the jerk-limited time law sees no curvature jumps (levels differ between keys)."""
+    tip = np.cumsum(np.array([[0, 0, 0], [1, 0, 0], [9, 1, 0], [0.5, 0.2, 0.1], [6, -2, 1], [1, 1, 1], [2, 0, 0]],
+                             float), axis=0)
+    quat = qfrom_axis_angle(qnormalize(np.array([[0.2, 0.1, 1.0]] * 7)), np.array([0, .05, .6, .62, .1, .2, .3]))
+    path = build_subdivision(_keys(tip, quat), {"position": position})
+    assert len(set(path.levels.tolist())) > 1
+    v = _vertices(path)
+    left, right = path(v - 1e-10, 2), path(v + 1e-10, 2)
+    scale = np.abs(path(np.linspace(0, 6, 601), 2).tip_mm).max()
+    np.testing.assert_allclose(left.tip_mm, right.tip_mm, atol=1e-5 * scale)
+    np.testing.assert_allclose(left.quat, right.quat, atol=1e-5 * max(1.0, np.abs(left.quat).max()))

@@ -473,7 +473,8 @@ class HermiteCurve:
     """C2 component curve through refined 4-point points: quintic Hermite pieces with limit tangents.
 
     Parameter u in [0, n-1] (point i at u = i); interval i holds its 2^levels[i] + 1 level points
-    ``values`` and their tangents times the level step.  ``curve(u, order)`` (order 0, 1, 2) returns
+    ``values``, their tangents times the level step and second derivatives times its square.
+    ``curve(u, order)`` (order 0, 1, 2) returns
     (..., C); ``curve.pieces(u, order)`` also the interval index of each u.  ``bounds`` (n-1, k): the
     certified error figures of each interval (``fourpoint_curve``: the component distance; the pose
     path: mm, deg).
