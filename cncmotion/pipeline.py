@@ -19,7 +19,7 @@ import numpy as np
 from .errors import KinematicsError, MotionError
 from .interpolate import get_interpolator
 from .interpolate.segment import motion_blocks, run_keys, split_runs
-from .timelaw.measure import PathMeasure
+from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
 
 DEFAULT_CORNER_DEG = 30.0
@@ -130,8 +130,7 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
     quat = np.empty((m, 4))
     for p in np.unique(law.path):
         sel = np.flatnonzero(law.path == p)
-        point = measures[p].path(law.u[sel])
-        tip[sel], quat[sel] = point.tip_mm, point.quat
+        tip[sel], quat[sel] = call_chunked(measures[p].path, law.u[sel])
     key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
     key_tip, key_quat = machine.kinematics.forward(key_joints)
     tcp_keys = np.concatenate((blocks.tcp[:1], blocks.tcp))

@@ -30,6 +30,35 @@ _GX3, _GW3 = np.polynomial.legendre.leggauss(3)
 SPEED_FLOOR = 1e-3          # least parametric speed, relative to the piece's mean (generic paths only)
 FD_REL_STEP = 1e-5           # central-difference step, relative to the piece's parameter interval
 NEWTON_MAX_ITER = 30
+CHUNK = 32768               # parameters evaluated at once on a path without its own fast methods (memory bound)
+
+
+def joints_chunked(path, u, kinematics, seed) -> np.ndarray:
+    """``path.joints`` over increasing u in chunks, each seeded by the last joints of the one before."""
+    u = np.asarray(u, dtype=float)
+    seed = np.asarray(seed, dtype=float)
+    if u.shape[0] <= CHUNK:
+        return path.joints(u, kinematics, seed)
+    out = []
+    for a in range(0, u.shape[0], CHUNK):
+        j = path.joints(u[a:a + CHUNK], kinematics, seed)
+        seed = j[-1]
+        out.append(j)
+    return np.concatenate(out)
+
+
+def call_chunked(path, u, order: int = 0):
+    """``path(u, order)`` in chunks: (tip_mm (m, 3), quat (m, 4))."""
+    u = np.asarray(u, dtype=float)
+    if u.shape[0] <= CHUNK:
+        p = path(u, order)
+        return p.tip_mm, p.quat
+    tips, quats = [], []
+    for a in range(0, u.shape[0], CHUNK):
+        p = path(u[a:a + CHUNK], order)
+        tips.append(p.tip_mm)
+        quats.append(p.quat)
+    return np.concatenate(tips), np.concatenate(quats)
 
 
 class PathMeasure:
@@ -64,7 +93,7 @@ class PathMeasure:
 
     # -- joints and their u-derivatives ------------------------------------------------------------
     def joints(self, u) -> np.ndarray:
-        return self.path.joints(np.asarray(u, dtype=float), self.kinematics, self.seed)
+        return joints_chunked(self.path, u, self.kinematics, self.seed)
 
     def jets(self, piece, u):
         """J, dJ/du, d2J/du2 (m, nj) at increasing u on the given pieces (u inside [knot, next knot])."""
@@ -105,10 +134,10 @@ class PathMeasure:
         tip_rows = np.flatnonzero((meas == MEASURE_XYZ) & self.tcp)
         joint_rows = np.flatnonzero(~((meas == MEASURE_XYZ) & self.tcp))
         if tip_rows.size:
-            d1 = self.path(u[tip_rows], 1).tip_mm
+            d1 = call_chunked(self.path, u[tip_rows], 1)[0]
             sigma[tip_rows] = np.linalg.norm(d1, axis=-1)
             if with_derivative:
-                d2 = self.path(u[tip_rows], 2).tip_mm
+                d2 = call_chunked(self.path, u[tip_rows], 2)[0]
                 dsigma[tip_rows] = np.sum(d1 * d2, axis=-1) / np.maximum(sigma[tip_rows], 1e-300)
         if joint_rows.size:
             _, j1, j2 = self.jets(piece[joint_rows], u[joint_rows])

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import MotionError
 from ..interpolate.linear import MEASURE_ROTARY
-from .measure import PathMeasure
+from .measure import PathMeasure, joints_chunked
 from .profile import bounds, erode, passes, sample_filtered
 
 log = logging.getLogger("cncmotion.timelaw")
@@ -40,6 +40,7 @@ MAX_INTERVALS = 4000
 REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
 REPLAN_GLOBAL = 12
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
+STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain on the worst ratio mean a step in the path
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
 
 
@@ -276,6 +277,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     warnings = []
     rounds = 0
     previous = None
+    history = []
     changed = np.ones(n_chains, dtype=bool)
     while True:
         x = plan(derate)
@@ -304,6 +306,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
                       int(np.sum(ratio > 1 + TOLERANCE)))
         if worst <= 1.0 + TOLERANCE:
             break
+        history.append(worst)
+        if len(history) > STALL_ROUNDS and worst > 0.99 * min(history[-STALL_ROUNDS - 1:-1]):
+            k = int(np.argmax(ratio))
+            j = int(np.argmax(np.abs(np.diff(stream.joints[max(k - 3, 0):k + 1], n=min(3, k), axis=0)).max(axis=0)))
+            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
+                              f"limits by a factor {worst:.3g} at sample {k} however slowly the path is run: the "
+                              f"interpolated joint path has a step or kink there (not smooth enough to follow)")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
             raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
@@ -405,7 +414,7 @@ def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
         pm = measures[p]
         first_grid = np.flatnonzero(grid.path == p)[0]
         seed = grid.joints[first_grid]
-        joints[sel] = pm.path.joints(samples.u[sel], pm.kinematics, seed)
+        joints[sel] = joints_chunked(pm.path, samples.u[sel], pm.kinematics, seed)
     return joints
 
 
