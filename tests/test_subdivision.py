@@ -33,6 +33,11 @@ TABLE_4_1 = np.array([
 ])
 
 
+def scheme(keys, options=None):
+    """The dissertation's scheme on the keys themselves (no grading: u = key index)."""
+    return build_subdivision(keys, {"grade": 0, **(options or {})})
+
+
 def _keys(tip, quat):
     return KeyPoses(tip_mm=np.asarray(tip, float), quat=np.asarray(quat, float), joints=np.zeros((len(tip), 5)))
 
@@ -121,7 +126,7 @@ def test_new_pose_lies_on_the_screw_motion_through_the_midpoints():
 def test_table_4_1_four_rounds_give_135_in_between_poses():
     """Ten positions, w = 1/16, four rounds: 145 poses, 135 of them new (the dissertation's count)."""
     keys = table_keys()
-    path = build_subdivision(keys, {"ends": "double", "tol_mm": 1e-4, "tol_deg": 1e-4})
+    path = scheme(keys, {"ends": "double", "tol_mm": 1e-4, "tol_deg": 1e-4})
     ref = subdivide(key_points(keys, "screw"), 4, W)
     assert ref.shape[0] == 145 and ref.shape[0] - keys.n == 135
     quat, tip = dq_to_pose(ref)
@@ -137,7 +142,7 @@ def test_table_4_1_four_rounds_give_135_in_between_poses():
 @pytest.mark.parametrize("ends,position", MODES)
 def test_path_passes_exactly_through_keys(ends, position):
     keys = random_keys(1)
-    path = build_subdivision(keys, {"ends": ends, "position": position})
+    path = scheme(keys, {"ends": ends, "position": position})
     point = path(path.knots)
     np.testing.assert_array_equal(point.tip_mm, keys.tip_mm)
     np.testing.assert_array_equal(point.quat, keys.quat)
@@ -181,7 +186,7 @@ def test_cubic_tip_path_reproduced_through_end_velocities():
     q = np.tile(qfrom_axis_angle(np.array([0.0, 0.6, 0.8]), np.array(0.4)), (n, 1))
     keys = _keys(tip(np.arange(n)), q)
     for position in ("screw", "separate"):
-        path = build_subdivision(keys, {"position": position, "start_velocity": [0, 0, 0, *vel(0.0)],
+        path = scheme(keys, {"position": position, "start_velocity": [0, 0, 0, *vel(0.0)],
                                         "end_velocity": [0, 0, 0, *vel(n - 1.0)]})
         u = np.linspace(0, n - 1, 157)
         np.testing.assert_allclose(path(u).tip_mm, tip(u), atol=1e-7)
@@ -192,7 +197,7 @@ def test_end_velocity_option_sets_the_end_dual_velocity():
     keys = random_keys(2)
     start = np.array([0.1, -0.2, 0.3, 5.0, -1.0, 2.0])
     end = np.array([-0.3, 0.0, 0.2, 1.0, 4.0, -3.0])
-    path = build_subdivision(keys, {"start_velocity": start, "end_velocity": end.tolist()})
+    path = scheme(keys, {"start_velocity": start, "end_velocity": end.tolist()})
     for u, want in ((0.0, start), (keys.n - 1.0, end)):
         omega, v0 = path.dual_velocity(u)
         np.testing.assert_allclose(omega, want[:3], atol=1e-9)
@@ -207,7 +212,7 @@ def test_end_velocity_option_sets_the_end_dual_velocity():
 def test_certified_bound_holds_against_a_much_finer_subdivision(ends, position, tol):
     keys = random_keys(3)
     options = {"ends": ends, "position": position, "tol_mm": tol, "tol_deg": tol}
-    path = build_subdivision(keys, options)
+    path = scheme(keys, options)
     assert np.all(path.bound_mm <= tol) and np.all(path.bound_deg <= tol)
     u, tip, quat = reference_limit(keys, options, int(path.levels.max()) + 3)
     point = path(u)
@@ -222,8 +227,8 @@ def test_certified_bound_holds_against_a_much_finer_subdivision(ends, position, 
 
 def test_tolerance_drives_the_refinement_level():
     keys = random_keys(4)
-    coarse = build_subdivision(keys, {"tol_mm": 1e-1, "tol_deg": 1e-1})
-    fine = build_subdivision(keys, {"tol_mm": 1e-5, "tol_deg": 1e-5})
+    coarse = scheme(keys, {"tol_mm": 1e-1, "tol_deg": 1e-1})
+    fine = scheme(keys, {"tol_mm": 1e-5, "tol_deg": 1e-5})
     assert np.all(fine.levels >= coarse.levels) and fine.levels.sum() > coarse.levels.sum()
     u = np.linspace(0, keys.n - 1, 211)
     a, b = coarse(u), fine(u)
@@ -232,8 +237,8 @@ def test_tolerance_drives_the_refinement_level():
 
 
 def test_bound_independent_of_where_the_part_sits():
-    near = build_subdivision(random_keys(6, offset=(0.0, 0.0, 0.0)), {})
-    far = build_subdivision(random_keys(6, offset=(2000.0, -1500.0, 800.0)), {})
+    near = scheme(random_keys(6, offset=(0.0, 0.0, 0.0)), {})
+    far = scheme(random_keys(6, offset=(2000.0, -1500.0, 800.0)), {})
     np.testing.assert_array_equal(near.levels, far.levels)
 
 
@@ -250,7 +255,7 @@ def test_c1_across_refined_points_and_keys(ends, position):
                              float), axis=0)
     quat = qfrom_axis_angle(qnormalize(np.array([[0.2, 0.1, 1.0]] * 7)), np.array([0, .05, .6, .62, .1, .2, .3]))
     keys = _keys(tip, quat)
-    path = build_subdivision(keys, {"ends": ends, "position": position, "tol_mm": 1e-3, "tol_deg": 1e-3})
+    path = scheme(keys, {"ends": ends, "position": position, "tol_mm": 1e-3, "tol_deg": 1e-3})
     assert len(set(path.levels.tolist())) > 1           # neighbouring intervals at different levels
     v = _vertices(path)
     eps = 1e-9
@@ -271,7 +276,7 @@ def test_c1_across_refined_points_and_keys(ends, position):
 @pytest.mark.parametrize("ends,position", MODES)
 def test_derivatives_match_finite_differences(ends, position):
     keys = random_keys(9)
-    path = build_subdivision(keys, {"ends": ends, "position": position})
+    path = scheme(keys, {"ends": ends, "position": position})
     u = np.linspace(0.013, keys.n - 1.017, 173)   # away from refined points (second derivatives jump there)
     v = _vertices(path)
     u = u[np.min(np.abs(u[:, None] - v[None, :]), axis=1) > 1e-4]
@@ -285,8 +290,8 @@ def test_derivatives_match_finite_differences(ends, position):
 
 def test_double_ends_stop_and_tangent_ends_do_not():
     keys = random_keys(10)
-    double = build_subdivision(keys, {"ends": "double"})
-    tangent = build_subdivision(keys, {"ends": "tangent"})
+    double = scheme(keys, {"ends": "double"})
+    tangent = scheme(keys, {"ends": "tangent"})
     for u in (0.0, keys.n - 1.0):
         np.testing.assert_array_equal(double(u, 1).tip_mm, 0.0)
         assert np.linalg.norm(tangent(u, 1).tip_mm) > 1.0
@@ -297,7 +302,7 @@ def test_double_ends_stop_and_tangent_ends_do_not():
 @pytest.mark.parametrize("position", ["screw", "separate"])
 def test_dual_velocity_is_the_motion_of_body_points(position):
     keys = random_keys(11)
-    path = build_subdivision(keys, {"position": position})
+    path = scheme(keys, {"position": position})
     u = np.linspace(0.05, keys.n - 1.05, 41)
     body = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 50.0], [10.0, -20.0, 5.0]])
     omega, v0 = path.dual_velocity(u)
@@ -325,8 +330,8 @@ def test_screw_coupling_leaves_the_line_separate_does_not():
     tip = np.stack([np.linspace(0, 50, n), np.zeros(n), np.full(n, 20.0)], axis=-1)
     quat = qfrom_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians([0.0, 0.0, 30.0, 30.0, 0.0, 0.0]))
     keys = _keys(tip, quat)
-    screw_max, screw_rms = tip_deviation_from_polyline(build_subdivision(keys, {"position": "screw"}), keys)
-    sep_max, sep_rms = tip_deviation_from_polyline(build_subdivision(keys, {"position": "separate"}), keys)
+    screw_max, screw_rms = tip_deviation_from_polyline(scheme(keys, {"position": "screw"}), keys)
+    sep_max, sep_rms = tip_deviation_from_polyline(scheme(keys, {"position": "separate"}), keys)
     assert sep_max < 1e-9 and sep_rms <= sep_max
     assert screw_max > 0.1 and 0 < screw_rms < screw_max
 
@@ -337,7 +342,7 @@ def test_constant_orientation_on_a_line_is_the_line_in_both_modes():
     quat = np.tile(qfrom_axis_angle(np.array([1.0, 0.0, 0.0]), np.array(0.3)), (n, 1))
     keys = _keys(tip, quat)
     for position in ("screw", "separate"):
-        assert tip_deviation_from_polyline(build_subdivision(keys, {"position": position}), keys)[0] < 1e-9
+        assert tip_deviation_from_polyline(scheme(keys, {"position": position}), keys)[0] < 1e-9
 
 
 def test_tip_deviation_known_value():
@@ -359,7 +364,7 @@ def test_tip_deviation_known_value():
 
 def test_batch_equals_loop_and_shapes():
     keys = random_keys(12)
-    path = build_subdivision(keys, {})
+    path = scheme(keys, {})
     u = np.array([[0.1, 2.5], [3.75, 6.9]])
     batch = path(u, 1)
     assert batch.tip_mm.shape == (2, 2, 3) and batch.quat.shape == (2, 2, 4)
@@ -378,29 +383,29 @@ def test_batch_equals_loop_and_shapes():
 ])
 def test_bad_options_are_refused(options, message):
     with pytest.raises(MotionError, match=message.replace("(", r"\(")):
-        build_subdivision(random_keys(0), options)
+        scheme(random_keys(0), options)
 
 
 def test_bad_evaluation_is_refused():
-    path = build_subdivision(random_keys(0, n=4), {})
+    path = scheme(random_keys(0, n=4), {})
     with pytest.raises(MotionError, match="outside"):
         path(3.5)
     with pytest.raises(MotionError, match="order"):
         path(1.0, 3)
     with pytest.raises(MotionError, match="at least 2"):
-        build_subdivision(_keys([[0, 0, 0]], [[0, 0, 0, 1.0]]), {})
+        scheme(_keys([[0, 0, 0]], [[0, 0, 0, 1.0]]), {})
 
 
 def test_unreachable_tolerance_names_the_interval():
     with pytest.raises(MotionError, match="key interval .* max_level=2"):
-        build_subdivision(random_keys(0), {"tol_mm": 1e-9, "max_level": 2})
+        scheme(random_keys(0), {"tol_mm": 1e-9, "max_level": 2})
 
 
 def test_two_keys_and_opposite_quaternion_signs():
     q = qfrom_axis_angle(np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0]))
     keys = _keys([[0, 0, 0], [10, 0, 0]], q * np.array([[1.0], [-1.0]]))   # second key given with w < 0
     for ends in ("tangent", "double"):
-        path = build_subdivision(keys, {"ends": ends})
+        path = scheme(keys, {"ends": ends})
         mid = path(0.5)
         assert angle_deg(mid.quat, qfrom_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(0.5))) < 1e-3
         assert np.dot(path(1.0).quat, mid.quat) > 0
@@ -408,7 +413,7 @@ def test_two_keys_and_opposite_quaternion_signs():
 
 def test_refined_poses_are_the_path_at_their_parameters():
     keys = random_keys(13)
-    path = build_subdivision(keys, {"ends": "double"})
+    path = scheme(keys, {"ends": "double"})
     u, dq = path.refined_poses()
     assert u.shape[0] == dq.shape[0] == path.n_points - (keys.n - 2)
     assert np.all(np.diff(u) > 0) and u[0] == 0.0 and u[-1] == keys.n - 1
@@ -468,7 +473,7 @@ def test_large_batches_are_evaluated_in_chunks(monkeypatch):
     from cncmotion.interpolate import subdivision
 
     keys = random_keys(15)
-    path = build_subdivision(keys, {})
+    path = scheme(keys, {})
     u = np.linspace(0.0, keys.n - 1.0, 1001).reshape(7, 143)
     whole = path(u, 1)
     omega, v0 = path.dual_velocity(u)
@@ -488,10 +493,85 @@ def test_second_derivative_continuous_at_refined_points_and_keys(position):
     tip = np.cumsum(np.array([[0, 0, 0], [1, 0, 0], [9, 1, 0], [0.5, 0.2, 0.1], [6, -2, 1], [1, 1, 1], [2, 0, 0]],
                              float), axis=0)
     quat = qfrom_axis_angle(qnormalize(np.array([[0.2, 0.1, 1.0]] * 7)), np.array([0, .05, .6, .62, .1, .2, .3]))
-    path = build_subdivision(_keys(tip, quat), {"position": position})
+    path = scheme(_keys(tip, quat), {"position": position})
     assert len(set(path.levels.tolist())) > 1
     v = _vertices(path)
     left, right = path(v - 1e-10, 2), path(v + 1e-10, 2)
     scale = np.abs(path(np.linspace(0, 6, 601), 2).tip_mm).max()
     np.testing.assert_allclose(left.tip_mm, right.tip_mm, atol=1e-5 * scale)
     np.testing.assert_allclose(left.quat, right.quat, atol=1e-5 * max(1.0, np.abs(left.quat).max()))
+
+
+# ------------------------------------------------------------------------ uneven blocks (grading)
+
+def _long_then_short_keys():
+    """A 2.57 mm block followed by 0.21 mm blocks, turning slowly (the impeller's lines 52-53)."""
+    step = np.array([1.0, 0.5, -0.45])
+    lengths = [1.0, 1.0, 2.57, 0.21, 0.19, 0.17, 0.16, 0.15]
+    tip = np.vstack(([0.0, 0.0, 0.0], np.cumsum([l * step / np.linalg.norm(step) for l in lengths], axis=0)))
+    tip[:, 1] += 0.02 * np.arange(tip.shape[0]) ** 2          # a gentle curve, not a line
+    quat = qfrom_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(np.linspace(0.0, 8.0, tip.shape[0])))
+    return _keys(tip, quat)
+
+
+def _along_chord_speed(path, keys, n=400):
+    """Per key interval, the least tip velocity along the programmed chord, per chord length and unit w."""
+    knots = path.knots
+    w = (np.arange(n) + 0.5) / n
+    u = knots[:-1, None] + w[None] * np.diff(knots)[:, None]
+    d = path(u.ravel(), 1).tip_mm.reshape(u.shape + (3,)) * np.diff(knots)[:, None, None]
+    chord = np.diff(np.asarray(keys.tip_mm), axis=0)
+    return np.min(np.einsum("inc,ic->in", d, chord), axis=1) / np.sum(chord * chord, axis=1)
+
+
+def test_uniform_scheme_runs_back_after_a_long_block_and_grading_does_not():
+    keys = _long_then_short_keys()
+    plain = scheme(keys)
+    assert _along_chord_speed(plain, keys).min() < 0.0          # the tip overshoots and runs back
+    for position in ("screw", "separate"):
+        path = build_subdivision(keys, {"position": position})
+        assert path.knots[0] == 0.0 and path.knots.shape == (keys.n,) and np.all(np.diff(path.knots) >= 1)
+        np.testing.assert_allclose(path(path.knots).tip_mm, keys.tip_mm, atol=1e-12)
+        assert angle_deg(path(path.knots).quat, keys.quat).max() < 1e-9
+        assert _along_chord_speed(path, keys).min() > 0.3
+        assert tip_deviation_from_polyline(path, keys)[0] < 0.5 * tip_deviation_from_polyline(plain, keys)[0]
+        parts = np.diff(path.knots)
+        length = np.linalg.norm(np.diff(keys.tip_mm, axis=0), axis=1) / parts
+        assert np.all(np.maximum(length[1:] / length[:-1], length[:-1] / length[1:]) <= 2.0 + 1e-9)
+
+
+def test_grade_option_is_checked():
+    for bad in (0.5, -1, "x", True, float("nan")):
+        with pytest.raises(MotionError, match="grade"):
+            build_subdivision(random_keys(0), {"grade": bad})
+    keys = _long_then_short_keys()
+    assert build_subdivision(keys, {"grade": 1.2}).knots[-1] > build_subdivision(keys, {"grade": 3}).knots[-1]
+
+
+def test_impeller_line_52_plans_without_a_joint_step(tmp_path):
+    """Regression: on the impeller's first 60 lines the uniform scheme looped back at the end of line 53
+    (after the 2.57 mm line 52), the tip stalled while A and C turned, and the time law stopped with a
+    z step at line 52 however slowly it ran.  Graded, it plans within the limits."""
+    source = NCFILES / "linuxcnc_impeller-7bl-xyzac.ngc"
+    if not source.exists():
+        pytest.skip(f"{source} not present (../shared/ncfiles is beside the project only on the build host)")
+    from cncmotion.gcode import parse_text
+    from cncmotion.machine import load_machine
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.timelaw.plan import TOLERANCE, check_stream
+
+    text = "".join(source.read_text().splitlines(keepends=True)[:60]) + "M2\n"
+    machine = load_machine("xyzac-trt")
+    traj = plan_motion(parse_text(text, "impeller60.ngc"), machine, "subdivision")
+    ratio = check_stream(traj.joints, traj.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert ratio.max() <= 1.0 + TOLERANCE
+    assert 52 in set(traj.line.tolist()) and 53 in set(traj.line.tolist())
+    assert traj.duration_s < 60.0          # the ungraded first plan took ~2000 s for 80 lines
+    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    blocks = motion_blocks(parse_text(text, "impeller60.ngc"), machine)
+    runs = split_runs(blocks, 30.0, "subdivision")
+    b53 = int(np.flatnonzero(blocks.line == 53)[0])
+    r = int(np.flatnonzero((runs.first <= b53) & (runs.stop > b53))[0])
+    keys = run_keys(blocks, machine, int(runs.first[r]), int(runs.stop[r]))
+    assert _along_chord_speed(scheme(keys), keys).min() < 0.0      # what went wrong
+    assert _along_chord_speed(build_subdivision(keys), keys).min() > 0.3

@@ -35,7 +35,24 @@ key                meaning                                                      
 ``tol_mm``         certified bound on the tool-tip distance to the limit motion, mm (> 0)       1e-3
 ``tol_deg``        certified bound on the orientation angle to the limit motion, deg (> 0)      1e-3
 ``max_level``      most refinement rounds per key interval before giving up (0..22)             18
+``grade``          largest ratio of neighbouring key-interval lengths the scheme is given       2
+                   (>= 1, or 0: off): longer blocks are split by programmed intermediate poses
+                   (see "Uneven blocks" below)
 =================  ==========================================================================  ========
+
+Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
+one (the impeller: 2.57 mm, then 0.21 mm) carries the long block's speed into the short one: the tip
+overshoots the short block's end, stops and runs back (a loop of 0.035 mm there; the tip speed
+|d tip/du| nearly vanishes while the rotary axes still turn, so the feed measure stops being a
+coordinate and the joints jump per sample whatever the feed).  Before refining, each block is
+therefore split into n_i equal parts, the least counts for which neighbouring parts differ in length
+by at most the factor ``grade`` (length: tip chord, or ``GRADE_MM_PER_RAD`` times the orientation
+angle where that is longer).  The inserted poses are the programmed straight block: tips on the
+chord and, where the keys carry the machine's kinematics (``keys.extra["kinematics"]``), the
+orientation of the linearly interpolated joints (what the program's axes mean), else the slerp of
+the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
+each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
+``grade: 0`` is the dissertation's scheme on the keys alone.
 
 With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
 the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its
@@ -114,9 +131,12 @@ DEFAULT_OPTIONS = {
     "tol_mm": 1e-3,
     "tol_deg": 1e-3,
     "max_level": 18,
+    "grade": 2.0,
 }
 _CHOICES = {"ends": ("tangent", "double"), "position": ("screw", "separate")}
 MAX_LEVEL_LIMIT = 22
+GRADE_MM_PER_RAD = 10.0   # orientation angle counted as tip length in grading (a 10 mm lever)
+MAX_PARTS = 256           # most parts one block is split into by grading
 _MARGIN = 3            # level points kept beyond each end of a key interval (see _refine_windows)
 _BATCH_FLOATS = 4_000_000  # window floats refined at once (about 32 MB)
 
@@ -145,6 +165,14 @@ def validate_options(options: dict | None) -> dict:
         if not (math.isfinite(value) and value > 0.0):
             raise MotionError(f"subdivision option {key} must be a number > 0 (got {merged[key]!r})")
         merged[key] = value
+    grade = merged["grade"]
+    try:
+        grade = float(grade)
+    except (TypeError, ValueError):
+        grade = float("nan")
+    if not (grade == 0.0 or (math.isfinite(grade) and grade >= 1.0)) or isinstance(merged["grade"], bool):
+        raise MotionError(f"subdivision option grade must be 0 (off) or a number >= 1 (got {merged['grade']!r})")
+    merged["grade"] = grade
     level = merged["max_level"]
     if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= MAX_LEVEL_LIMIT:
         raise MotionError(f"subdivision option max_level must be an integer in 0..{MAX_LEVEL_LIMIT} (got {level!r})")
@@ -163,6 +191,70 @@ def validate_options(options: dict | None) -> dict:
                               f"(rad and mm per unit u; got {value!r})")
         merged[key] = vec
     return merged
+
+
+# ----------------------------------------------------------------------------------- grading
+
+def grade_counts(keys: KeyPoses, grade: float) -> np.ndarray:
+    """(n-1,) parts per block so that neighbouring parts differ in length by at most ``grade`` (module docstring)."""
+    n = keys.n
+    counts = np.ones(n - 1, dtype=np.int64)
+    if grade == 0.0 or n < 3:
+        return counts
+    tip = np.asarray(keys.tip_mm, dtype=float)
+    quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+    chord = np.linalg.norm(np.diff(tip, axis=0), axis=1)
+    dot = np.clip(np.abs(np.sum(quat[1:] * quat[:-1], axis=1)), 0.0, 1.0)
+    length = np.maximum(chord, GRADE_MM_PER_RAD * 2.0 * np.arccos(dot))
+    scale = max(float(length.max()), 1e-300)
+    real = length > 1e-9 * scale          # blocks that do not move at all impose nothing on their neighbours
+    for _ in range(4 * MAX_PARTS):
+        part = np.where(real, length / counts, np.inf)
+        neighbour = np.minimum(np.append(np.inf, part[:-1]), np.append(part[1:], np.inf))
+        need = np.where(real & np.isfinite(neighbour), np.ceil(length / (grade * neighbour) - 1e-9), 1.0)
+        new = np.clip(np.maximum(counts, need.astype(np.int64)), 1, MAX_PARTS)
+        if np.array_equal(new, counts):
+            break
+        counts = new
+    return counts
+
+
+def graded_keys(keys: KeyPoses, counts: np.ndarray) -> KeyPoses:
+    """The key poses with each block i split into counts[i] equal parts of the programmed straight block."""
+    n = keys.n
+    blk = np.repeat(np.arange(n - 1), counts)
+    t = (np.arange(blk.size) - np.repeat(np.cumsum(counts) - counts, counts)) / np.repeat(counts, counts)
+    tip0 = np.asarray(keys.tip_mm, dtype=float)
+    quat0 = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+    tip = tip0[blk] + t[:, None] * (tip0[blk + 1] - tip0[blk])
+    joints0 = np.asarray(keys.joints, dtype=float)
+    kin = (keys.extra or {}).get("kinematics")
+    if kin is not None and joints0.shape[0] == n:
+        joints = joints0[blk] + t[:, None] * (joints0[blk + 1] - joints0[blk])
+        ftip, quat = kin.forward(joints)
+        if not keys.tcp:
+            tip = ftip
+        quat = np.where(np.sum(quat * quat0[blk], axis=1, keepdims=True) < 0, -quat, quat)
+    else:
+        joints = np.zeros((blk.size,) + joints0.shape[1:])
+        quat = _slerp(quat0[blk], quat0[blk + 1], t)
+    tip = np.vstack((tip, tip0[-1:]))
+    quat = np.vstack((quat, quat0[-1:]))
+    joints = np.vstack((joints, joints0[-1:] if joints0.shape[0] == n else np.zeros((1,) + joints.shape[1:])))
+    first = np.concatenate(([0], np.cumsum(counts)))
+    tip[first], quat[first] = tip0, quat0      # the keys themselves exactly
+    return KeyPoses(tip, quat, joints, keys.tcp, {**(keys.extra or {})})
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    dot = np.clip(np.sum(q0 * q1, axis=1), -1.0, 1.0)
+    theta = np.arccos(dot)
+    small = theta < 1e-9
+    sin = np.where(small, 1.0, np.sin(theta))
+    a = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / sin)
+    b = np.where(small, t, np.sin(t * theta) / sin)
+    q = a[:, None] * q0 + b[:, None] * q1
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 # ------------------------------------------------------------------------------- key point polygon
@@ -541,8 +633,9 @@ class SubdivisionPath(Path):
     (R, (1/2) tip R) (separate).
     """
 
-    def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None):
-        self.knots = np.arange(keys.n, dtype=float)
+    def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None,
+                 knots: np.ndarray | None = None):
+        self.knots = np.arange(keys.n, dtype=float) if knots is None else np.asarray(knots, dtype=float)
         self.options = options
         self.position = options["position"]
         self.curve = HermiteCurve(spans)
@@ -717,6 +810,12 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         raise MotionError("subdivision key poses must be finite")
     if np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
         raise MotionError("subdivision key quaternions must be unit")
+    counts = grade_counts(keys, opts["grade"])
+    knots = np.concatenate(([0.0], np.cumsum(counts))).astype(float)
+    if np.any(counts > 1):
+        keys = graded_keys(keys, counts)
+        n = keys.n
+        tip = np.asarray(keys.tip_mm, dtype=float)
     position = opts["position"]
     points = key_points(keys, position)
     start_tangent = end_tangent = None
@@ -735,7 +834,7 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
 
     spans = _refine_spans(ext, n, opts["w"], opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept,
                           (" mm", " deg"))
-    return SubdivisionPath(keys, opts, spans, frames)
+    return SubdivisionPath(keys, opts, spans, frames, knots)
 
 
 def fourpoint_curve(points, w: float = W_DEFAULT, ends: str = "tangent", tol: float = 1e-9,
