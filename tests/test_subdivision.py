@@ -575,3 +575,51 @@ def test_impeller_line_52_plans_without_a_joint_step(tmp_path):
     keys = run_keys(blocks, machine, int(runs.first[r]), int(runs.stop[r]))
     assert _along_chord_speed(scheme(keys), keys).min() < 0.0      # what went wrong
     assert _along_chord_speed(build_subdivision(keys), keys).min() > 0.3
+
+
+def _machine_run_keys():
+    """Key poses of a small tool-tip (M428, G93) program on the xyzac-trt table, one smoothed run."""
+    from cncmotion.gcode import parse_text
+    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.machine import load_machine
+
+    t = np.linspace(0.0, 1.0, 10)
+    lines = ["M428", "G93", "G0 X10 Y-20 Z30 A-60 C-30"]
+    lines += [f"G1 X{10 - 12 * s:.4f} Y{-20 - 6 * s - 3 * s * s:.4f} Z{30 - 8 * s:.4f} A{-60 + 9 * s * s:.4f} "
+              f"C{-30 - 25 * s:.4f} F300" for s in t[1:]]
+    text = "\n".join(lines + ["M2", ""])
+    machine = load_machine("xyzac-trt")
+    blocks = motion_blocks(parse_text(text, "tcp.ngc"), machine)
+    runs = split_runs(blocks, 30.0, "subdivision")
+    r = int(np.argmax(runs.stop - runs.first))
+    return machine, blocks, run_keys(blocks, machine, int(runs.first[r]), int(runs.stop[r])), int(runs.first[r])
+
+
+def test_native_time_law_hooks_agree_with_differences_through_the_inverse_kinematics():
+    from cncmotion.timelaw.measure import PathMeasure
+
+    machine, blocks, keys, first = _machine_run_keys()
+    assert keys.tcp and keys.n >= 8
+    path = build_subdivision(keys, {})
+    measure = blocks.measure[first:first + keys.n - 1]
+    fast = PathMeasure(path, measure, machine.kinematics, keys.joints[0], keys.tcp)
+    assert fast.native
+    slow = PathMeasure(path, measure, machine.kinematics, keys.joints[0], keys.tcp)
+    slow.native, slow.floor = False, np.zeros(slow.n_pieces)
+    rng = np.random.default_rng(7)
+    piece = np.sort(rng.integers(0, fast.n_pieces, 200))
+    u = np.sort(fast.knots[piece] + rng.uniform(0.02, 0.98, 200) * np.diff(fast.knots)[piece])
+    piece = np.clip(np.searchsorted(fast.knots, u, side="right") - 1, 0, fast.n_pieces - 1)
+    a = fast.jets(piece, u)
+    # central differences of the joints with a step where rounding in the IK does not dominate d2
+    h = 1e-3
+    f = [path.joints(u + c * h, machine.kinematics, keys.joints[0]) for c in (-1.0, 0.0, 1.0)]
+    np.testing.assert_allclose(a[0], f[1], atol=1e-12)
+    for k, fd, rel in ((1, (f[2] - f[0]) / (2 * h), 1e-6), (2, (f[2] - 2 * f[1] + f[0]) / (h * h), 1e-3)):
+        scale = np.abs(fd).max(axis=0) + 1e-9
+        assert np.all(np.abs(a[k] - fd).max(axis=0) <= rel * scale), k
+    np.testing.assert_allclose(fast.speed(piece, u), slow.speed(piece, u), rtol=1e-12)
+    np.testing.assert_allclose(fast.piece_lengths(), slow.piece_lengths(), rtol=1e-9)
+    # without the machine's kinematics the path has no hooks (the time law's generic route)
+    plain = build_subdivision(KeyPoses(keys.tip_mm, keys.quat, keys.joints, keys.tcp), {})
+    assert not hasattr(plain, "feed_speed") and not hasattr(plain, "piece_jets")

@@ -645,6 +645,15 @@ class SubdivisionPath(Path):
         self._frames = frames
         self._key_tip = np.array(keys.tip_mm, dtype=float)
         self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+        self.tcp = bool(keys.tcp)
+        self.kinematics = (keys.extra or {}).get("kinematics")
+        self.key_joints = np.asarray(keys.joints, dtype=float)[np.round(self.knots).astype(np.int64)] \
+            if self.kinematics is not None else None
+        if self.kinematics is not None:
+            # the time law's fast route (timelaw.measure.PathMeasure): analytic feed speed and joint jets
+            # instead of central differences through the inverse kinematics; only with the machine's kinematics
+            self.feed_speed = self._feed_speed
+            self.piece_jets = self._piece_jets
 
     @property
     def n_points(self) -> int:
@@ -718,6 +727,82 @@ class SubdivisionPath(Path):
                 tip[at_key] = self._key_tip[k]
                 quat[at_key] = self._key_quat[k]
         return tip, quat
+
+
+    # -- native feed measure and joint jets (the time law's hooks; set in __init__ when keys carry kinematics) --
+    def _piece_u(self, piece, w):
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        w = np.asarray(w, dtype=float).reshape(-1)
+        k = self.knots[piece + 1] - self.knots[piece]
+        u = np.clip(self.knots[piece] + w * k, self.knots[0], self.knots[-1])
+        return piece, u, k
+
+    def _feed_speed(self, piece, w, measure) -> np.ndarray:
+        """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = knot + w (next knot - knot)).
+
+        X Y Z measure with TCP: |d tip/du| of the path, analytic.  Otherwise (the linear joints' X Y Z
+        length, or the rotary joints in deg): the first joint rates of ``joint_jets``.
+        """
+        from .linear import MEASURE_ROTARY, MEASURE_XYZ
+
+        piece, u, k = self._piece_u(piece, w)
+        measure = np.broadcast_to(np.asarray(measure).reshape(-1), u.shape)
+        speed = np.empty(u.shape)
+        tip_rows = np.flatnonzero((measure == MEASURE_XYZ) & self.tcp)
+        if tip_rows.size:
+            speed[tip_rows] = np.linalg.norm(self._call(u[tip_rows], 1)[0], axis=-1)
+        other = np.flatnonzero(~((measure == MEASURE_XYZ) & self.tcp))
+        if other.size:
+            kin = self.kinematics
+            _, d1, _ = self.joint_jets(u[other], self.key_joints[piece[other[0]]], second=False)
+            rot = measure[other] == MEASURE_ROTARY
+            speed[other] = np.where(rot, np.linalg.norm(d1[:, kin.rotary_index], axis=-1) * np.degrees(1.0),
+                                    np.linalg.norm(d1[:, kin.linear_index], axis=-1))
+        return speed * k
+
+    def _piece_jets(self, piece, w):
+        """Joints J and dJ/dw, d2J/dw2 (each (m, nj)) on key intervals ``piece`` at local w (see joint_jets)."""
+        piece, u, k = self._piece_u(piece, w)
+        if not u.size:
+            nj = self.key_joints.shape[1]
+            return np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, nj))
+        j0, j1, j2 = self.joint_jets(u, self.key_joints[piece[0]])
+        return j0, j1 * k[:, None], j2 * (k * k)[:, None]
+
+    def _call(self, u, order):
+        return _in_chunks(lambda part: self._pose(part, order), u)
+
+    def joint_jets(self, u, seed_joints, second: bool = True):
+        """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
+
+        The joints are ``joints(u)`` (exact-axis inverse kinematics, u taken in increasing order and
+        continuous from ``seed_joints``); the rotary rates solve J theta' = t', J theta'' = t'' - H(theta',
+        theta') for the tool axis t(u) of the path's orientation (``biarc._exact_axis_rates``: forward
+        kinematics only); the linear joints are directional differences of ``inverse_tcp`` along
+        (tip', theta') (``biarc._directional_jets``).  Without ``second`` the second derivatives are NaN.
+        """
+        from .biarc import _directional_jets, _exact_axis_rates
+
+        kin = self.kinematics
+        u = np.asarray(u, dtype=float).reshape(-1)
+        order = np.argsort(u, kind="stable")
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
+        us = u[order]
+        joints = self.joints(us, kin, seed_joints)
+        tip, q = self._call(us, 0)
+        tip1, q1 = self._call(us, 1)
+        tip2, q2 = self._call(us, 2) if second else (np.zeros_like(tip), np.zeros_like(q))
+        ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
+        rot = joints[:, ri]
+        rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
+        lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2, rot2,
+                                       second)
+        d1 = np.empty_like(joints)
+        d2 = np.empty_like(joints)
+        d1[:, ri], d2[:, ri] = rot1, rot2
+        d1[:, li], d2[:, li] = lin1, lin2
+        return joints[inverse], d1[inverse], d2[inverse]
 
 
 _CHUNK = 1 << 16   # parameters evaluated at once: bounds the temporaries (about 1 kB each) for huge u arrays
