@@ -623,3 +623,16 @@ def test_native_time_law_hooks_agree_with_differences_through_the_inverse_kinema
     # without the machine's kinematics the path has no hooks (the time law's generic route)
     plain = build_subdivision(KeyPoses(keys.tip_mm, keys.quat, keys.joints, keys.tcp), {})
     assert not hasattr(plain, "feed_speed") and not hasattr(plain, "piece_jets")
+
+
+def test_auto_position_is_separate_for_tool_tip_keys_and_screw_otherwise():
+    n = 6
+    tip = np.stack([np.linspace(0, 50, n), np.zeros(n), np.full(n, 20.0)], axis=-1)
+    quat = qfrom_axis_angle(np.array([0.0, 1.0, 0.0]), np.radians([0.0, 0.0, 30.0, 30.0, 0.0, 0.0]))
+    tcp = KeyPoses(tip, quat, np.zeros((n, 5)), True)
+    joint = KeyPoses(tip, quat, np.zeros((n, 5)), False)
+    assert build_subdivision(tcp, {}).options["position"] == "separate"
+    assert build_subdivision(joint, {}).options["position"] == "screw"
+    assert tip_deviation_from_polyline(build_subdivision(tcp, {}), tcp)[0] < 1e-9
+    assert tip_deviation_from_polyline(build_subdivision(joint, {}), joint)[0] > 0.1
+    assert build_subdivision(tcp, {"position": "screw"}).options["position"] == "screw"

@@ -28,10 +28,11 @@ key                meaning                                                      
 ``end_velocity``   and tool-tip velocity (mm per unit u) at the first / last key, turned into a
                    dual-quaternion tangent by Eq. 4.6, Q' = (1/2) V Q; auto (null): the tangent
                    of the parabola through the three end poses (the chord for two keys)
-``position``       ``screw``: subdivide the dual quaternions (orientation and tip coupled, the     screw
+``position``       ``screw``: subdivide the dual quaternions (orientation and tip coupled, the     auto
                    dissertation's motion); ``separate``: subdivide the tip positions (R^3) and the
                    orientation quaternions (R^4) separately with the same scheme, so collinear
-                   programmed tips stay on their line (DESIGN.md trap 6, tool-tip programs)
+                   programmed tips stay on their line (DESIGN.md trap 6); ``auto``: ``separate``
+                   for tool-tip (TCP) keys, whose tips are what the program says, ``screw`` else
 ``tol_mm``         certified bound on the tool-tip distance to the limit motion, mm (> 0)       1e-3
 ``tol_deg``        certified bound on the orientation angle to the limit motion, deg (> 0)      1e-3
 ``max_level``      most refinement rounds per key interval before giving up (0..22)             18
@@ -53,6 +54,14 @@ orientation of the linearly interpolated joints (what the program's axes mean), 
 the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
 each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
 ``grade: 0`` is the dissertation's scheme on the keys alone.
+
+Measured on the impeller (linuxcnc_impeller-7bl-xyzac.ngc, xyzac-trt, its six longest runs of 484
+keys; ``tip_deviation_from_polyline``, 16 samples per block): largest tip distance from the
+programmed blocks 0.083 mm ungraded (screw and separate alike), 0.0096 mm graded screw, 0.0099 mm
+graded separate (about 30 % more key intervals).  There the rotation per block is small, so the
+screw coupling of trap 6 hardly shows; ``auto`` still chooses ``separate`` for TCP keys because it
+keeps collinear programmed tips on their line whatever the tool turns (30 deg within a straight
+50 mm pass: screw 0.1 mm off the line or more, separate 0).
 
 With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
 the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its
@@ -127,13 +136,13 @@ DEFAULT_OPTIONS = {
     "ends": "tangent",
     "start_velocity": None,
     "end_velocity": None,
-    "position": "screw",
+    "position": "auto",
     "tol_mm": 1e-3,
     "tol_deg": 1e-3,
     "max_level": 18,
     "grade": 2.0,
 }
-_CHOICES = {"ends": ("tangent", "double"), "position": ("screw", "separate")}
+_CHOICES = {"ends": ("tangent", "double"), "position": ("auto", "screw", "separate")}
 MAX_LEVEL_LIMIT = 22
 GRADE_MM_PER_RAD = 10.0   # orientation angle counted as tip length in grading (a 10 mm lever)
 MAX_PARTS = 256           # most parts one block is split into by grading
@@ -901,6 +910,8 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         keys = graded_keys(keys, counts)
         n = keys.n
         tip = np.asarray(keys.tip_mm, dtype=float)
+    if opts["position"] == "auto":
+        opts["position"] = "separate" if keys.tcp else "screw"
     position = opts["position"]
     points = key_points(keys, position)
     start_tangent = end_tangent = None
