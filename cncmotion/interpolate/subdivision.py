@@ -58,7 +58,7 @@ each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds a
 Measured on the impeller (linuxcnc_impeller-7bl-xyzac.ngc, xyzac-trt, its six longest runs of 484
 keys; ``tip_deviation_from_polyline``, 16 samples per block): largest tip distance from the
 programmed blocks 0.083 mm ungraded (screw and separate alike), 0.0096 mm graded screw, 0.0099 mm
-graded separate (about 30 % more key intervals).  There the rotation per block is small, so the
+graded separate (grading splits 483 blocks into about 634 parts).  There the rotation per block is small, so the
 screw coupling of trap 6 hardly shows; ``auto`` still chooses ``separate`` for TCP keys because it
 keeps collinear programmed tips on their line whatever the tool turns (30 deg within a straight
 50 mm pass: screw 0.1 mm off the line or more, separate 0).
