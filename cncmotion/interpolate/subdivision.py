@@ -8,8 +8,9 @@ them component-wise as points of R^8: every round keeps the old points and inser
               = S_i + 2w (S_i - T_i),  S_i = (Q_i + Q_{i+1})/2,  T_i = (Q_{i-1} + Q_{i+2})/2     (4.4, 4.7)
 
 so each new pose lies on the line of the image space through the midpoint dual quaternions S_i and T_i:
-a screw motion (Fig. 4.2).  The limit motion over the path parameter u in [0, n-1] (key i at u = i,
-level-k point j at u = j 2^-k; ``knots`` = 0, 1, ..., n-1) is C1 for 0 < w < 1/8; w = 1/16 (default)
+a screw motion (Fig. 4.2).  The limit motion over the path parameter u in [0, N-1] (point i of the
+polygon at u = i, level-k point j at u = j 2^-k; the polygon is the n keys, N = n, ``knots`` = 0, 1,
+..., n-1, unless grading inserts poses into long blocks, see "Uneven blocks") is C1 for 0 < w < 1/8; w = 1/16 (default)
 reproduces cubics.  The homogeneous limit curve Q(u) is normalized only for output: tool tip
 t = 2 vec(S R*) / |R|^2 and orientation R / |R| for Q = (R, S).
 
