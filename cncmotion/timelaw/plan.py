@@ -40,7 +40,7 @@ MAX_INTERVALS = 4000
 REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
 REPLAN_GLOBAL = 12
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
-STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain on the worst ratio mean a step in the path
+STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
 
 
@@ -277,7 +277,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     warnings = []
     rounds = 0
     previous = None
-    history = []
+    history = {}
     changed = np.ones(n_chains, dtype=bool)
     while True:
         x = plan(derate)
@@ -306,12 +306,12 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
                       int(np.sum(ratio > 1 + TOLERANCE)))
         if worst <= 1.0 + TOLERANCE:
             break
-        history.append(worst)
-        if len(history) > STALL_ROUNDS and worst > 0.99 * min(history[-STALL_ROUNDS - 1:-1]):
-            k = int(np.argmax(ratio))
+        stalled = _stalled_block(history, ratio, stream.block)
+        if stalled is not None:
+            k = stalled
             j = int(np.argmax(np.abs(np.diff(stream.joints[max(k - 3, 0):k + 1], n=min(3, k), axis=0)).max(axis=0)))
             raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
-                              f"limits by a factor {worst:.3g} at sample {k} however slowly the path is run: the "
+                              f"limits by a factor {ratio[k]:.3g} at sample {k} however slowly the path is run: the "
                               f"interpolated joint path has a step or kink there (not smooth enough to follow)")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
@@ -447,6 +447,34 @@ def _assemble(joints, samples, counts, blocks, rest, T):
     held_block = samples.block[idx]
     st = _Stream(joints=joints[idx], path=samples.path[idx], u=samples.u[idx], block=held_block, s=samples.s[idx])
     return st, owner, held_block
+
+
+def _stalled_block(history: dict, ratio: np.ndarray, block: np.ndarray):
+    """Sample index of the worst violation in a block that re-planning no longer improves, else None.
+
+    ``history`` maps a block to the worst ratio over its samples beyond ``TOLERANCE`` in each of the
+    consecutive rounds it has exceeded (updated here; a block within the limits drops out).  A block is
+    stalled when it has exceeded for more than ``STALL_ROUNDS`` rounds and its ratio is not 1 % below the
+    least of the ``STALL_ROUNDS`` rounds before.  Per block, because slowing one place down does not
+    change the others: the stream's overall worst ratio may move from line to line as each is fixed.
+    """
+    bad = np.flatnonzero(ratio > 1.0 + TOLERANCE)
+    blocks, inverse = np.unique(block[bad], return_inverse=True)
+    worst = np.zeros(blocks.shape[0])
+    np.maximum.at(worst, inverse, ratio[bad])
+    now = dict(zip(blocks.tolist(), worst.tolist()))
+    for b in list(history):
+        if b not in now:
+            del history[b]
+    for b, r in now.items():
+        history.setdefault(b, []).append(r)
+    stalled = [b for b, h in history.items()
+               if len(h) > STALL_ROUNDS and h[-1] > 0.99 * min(h[-STALL_ROUNDS - 1:-1])]
+    if not stalled:
+        return None
+    b = max(stalled, key=lambda b: history[b][-1])
+    rows = bad[block[bad] == b]
+    return int(rows[np.argmax(ratio[rows])])
 
 
 def _refuse_jumps(stream, blocks, machine, T):
