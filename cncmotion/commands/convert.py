@@ -13,6 +13,7 @@ import sys
 import time
 
 import click
+import numpy as np
 
 from ..errors import CncMotionError
 from ..fileio import atomic_output
@@ -88,8 +89,50 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
         "units": dict(zip(machine.joint_names, machine.output_units)),
         "joints": stats,
         "warnings": list(traj.warnings),
+        "tool_velocity": tool_velocity_summary(traj),
         "time_law": traj.stats,
         "elapsed_s": elapsed_s,
+    }
+
+
+def tool_velocity_summary(traj) -> dict | None:
+    """Angular and tool-tip velocity of the tool at the samples, from the path's dual velocity (App. A).
+
+    Only paths that provide ``dual_velocity(u)`` (the subdivision motion) contribute; ``None`` when none does.
+    The path gives omega and v0 per unit u; the time law's du/dt (central differences of the samples' u
+    within one path) turns them into rad/s and mm/s.  ``tip_check_mm_s`` is the largest difference between the
+    tip speed so obtained and the finite-difference speed of the sampled tips: a check of both.
+    """
+    if traj.u is None or traj.path_index is None or not traj.paths:
+        return None
+    rows = [i for i, path in enumerate(traj.paths) if hasattr(path, "dual_velocity")]
+    if not rows:
+        return None
+    u, index, period = traj.u, traj.path_index, traj.period_s
+    same = (index[2:] == index[1:-1]) & (index[:-2] == index[1:-1])
+    inner = np.flatnonzero(same) + 1
+    inner = inner[np.isin(index[inner], rows)]
+    if inner.size == 0:
+        return None
+    du_dt = (u[inner + 1] - u[inner - 1]) / (2.0 * period)
+    omega = np.empty((inner.size, 3))
+    v0 = np.empty((inner.size, 3))
+    for i in rows:
+        sel = index[inner] == i
+        if np.any(sel):
+            omega[sel], v0[sel] = traj.paths[i].dual_velocity(u[inner[sel]])
+    omega *= du_dt[:, None]
+    tip_velocity = v0 * du_dt[:, None] + np.cross(omega, traj.tip_mm[inner])
+    tip_speed = np.linalg.norm(tip_velocity, axis=1)
+    fd_speed = np.linalg.norm(traj.tip_mm[inner + 1] - traj.tip_mm[inner - 1], axis=1) / (2.0 * period)
+    angular = np.degrees(np.linalg.norm(omega, axis=1))
+    return {
+        "samples": int(inner.size),
+        "max_angular_deg_s": float(angular.max()),
+        "rms_angular_deg_s": float(np.sqrt(np.mean(angular ** 2))),
+        "max_tip_mm_s": float(tip_speed.max()),
+        "rms_tip_mm_s": float(np.sqrt(np.mean(tip_speed ** 2))),
+        "tip_check_mm_s": float(np.max(np.abs(tip_speed - fd_speed))),
     }
 
 
