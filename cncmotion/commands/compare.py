@@ -79,9 +79,16 @@ class ProgramReference:
         self.key_joints = key_joints
         self.key_tip_mm = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
         self.key_axis = kin.tool_axis(key_quat)
-        feed = np.where((blocks.motion == 0) | (blocks.feed_mode == 93), np.nan, blocks.feed / 60.0)
-        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 (inverse time)
         self.rotary_only = blocks.measure == MEASURE_ROTARY
+        # G93 (inverse time): the block takes 1/F minutes, so its feed is its length times F per minute
+        # (LinuxCNC's feed measure: X Y Z length, or the rotary length of a rotary-only block).  Arcs under G93
+        # are left out (their length is not the chord's).
+        delta = blocks.end - blocks.start
+        length = np.where(self.rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
+        inverse_time = blocks.feed_mode == 93
+        per_min = np.where(inverse_time, length * blocks.feed, blocks.feed)
+        feed = np.where((blocks.motion == 0) | (inverse_time & (blocks.motion >= 2)), np.nan, per_min / 60.0)
+        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 arcs
         self.machine = machine
 
     def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
