@@ -369,8 +369,13 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
             np.testing.assert_array_equal(getattr(p, name), getattr(ref, name))
         fast_only = "\n".join(line for line in lines if line[:1] not in "%/") + "\n"  # no strict-path words
         words = lexer.lex(fast_only.encode(), "f.ngc")[0]
-        order, bounds = words.letter_order  # built chunk by chunk: the stable sort by letter
-        np.testing.assert_array_equal(order, np.argsort(words.letter, kind="stable"))
+        bounds, block, value = words.letter_order  # built chunk by chunk: the stable sort by letter
+        order = np.argsort(words.letter, kind="stable")
+        nonempty = np.flatnonzero(words.count > 0)
+        block_of_line = np.full(len(words.count), -1)
+        block_of_line[nonempty] = np.arange(len(nonempty))
+        np.testing.assert_array_equal(block, block_of_line[words.line[order]])
+        np.testing.assert_array_equal(value, words.value[order])
         np.testing.assert_array_equal(bounds[1:], np.cumsum(np.bincount(words.letter, minlength=26)))
         with pytest.raises(GCodeError) as err:
             parse_text(bad)

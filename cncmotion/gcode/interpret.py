@@ -40,10 +40,21 @@ class _Blocks:
         per_block = words.count[lines].astype(np.int64)
         self.n = len(lines)
         self.start = np.cumsum(per_block) - per_block
-        self.blk = np.repeat(np.arange(self.n, dtype=np.int32), per_block)
+        self._blk = None
         self.line = (lines + 1).astype(np.int32)
         self._order = None
         self._bounds = None
+        self._sorted_blk = None
+        self._sorted_value = None
+
+    @property
+    def blk(self):
+        """int32 per word: its block (built when first asked for: the lexer's letter-sorted arrays
+        already give the blocks of each letter's words)."""
+        if self._blk is None:
+            per_block = np.diff(self.start, append=len(self.w))
+            self._blk = np.repeat(np.arange(self.n, dtype=np.int32), per_block)
+        return self._blk
 
     def fail_word(self, k, what, expected=None):
         self.faults.append(self.error_at_word(k, what, expected))
@@ -74,32 +85,57 @@ class _Blocks:
     def error(self, b, letters, what, expected=None):
         return GCodeError(self.filename, int(self.line[b]), self.col_of(b, letters), what, expected)
 
-    def words_of(self, letter):
-        """Indices (ascending) of the words with ``letter`` (one stable radix sort for all letters)."""
-        if self._order is None:
+    def _sort(self):
+        """The words grouped by letter: the lexer's letter-sorted blocks and values (then the word
+        indices of a letter are found when asked for), else one stable radix sort of all letters."""
+        if self._bounds is None:
             if self.w.letter_order is not None:
-                self._order, self._bounds = self.w.letter_order
+                self._bounds, self._sorted_blk, self._sorted_value = self.w.letter_order
                 self.w.letter_order = None  # (released with the block's words)
+                self._order = {}
             else:
                 self._order = np.argsort(self.w.letter, kind="stable").astype(np.int32)
                 self._bounds = np.concatenate(([0], np.cumsum(np.bincount(self.w.letter, minlength=26))))
+
+    def n_words_of(self, letter):
+        """How many words have ``letter``."""
+        self._sort()
+        return int(self._bounds[letter + 1] - self._bounds[letter])
+
+    def words_of(self, letter):
+        """Indices (ascending) of the words with ``letter``."""
+        self._sort()
+        if isinstance(self._order, dict):
+            if letter not in self._order:
+                self._order[letter] = np.flatnonzero(self.w.letter == letter)
+            return self._order[letter]
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
+
+    def blocks_and_values(self, letter):
+        """(block int32, value float64) of the words with ``letter``, in ascending word order: slices
+        of the lexer's letter-sorted arrays where it made them, else gathered."""
+        self._sort()
+        if self._sorted_blk is not None:
+            lo, hi = self._bounds[letter], self._bounds[letter + 1]
+            return self._sorted_blk[lo:hi], self._sorted_value[lo:hi]
+        k = self.words_of(letter)
+        return self.blk.take(k), self.w.value.take(k)  # (take: faster than [] gathers)
 
     def release_words(self):
         """Let the word values, the block of each word and the letter order go (errors found later
         still name columns: they need only the letters and the source)."""
-        self.w.value = self.blk = self._order = None
+        self.w.value = self._blk = self._order = self._bounds = self._sorted_blk = self._sorted_value = None
 
     def letters_present(self):
         """The set of letter numbers (0 = 'A') of the words."""
-        self.words_of(0)
+        self._sort()
         return set(np.flatnonzero(np.diff(self._bounds)).tolist())
 
     def per_block(self, letter, fill=np.nan):
         """Value of ``letter`` in each block (``fill`` where absent); duplicates were refused before."""
         out = np.full(self.n, fill, dtype=np.float64)
-        k = self.words_of(letter)
-        out[self.blk.take(k)] = self.w.value.take(k)  # (take: faster than [] gathers)
+        rows, values = self.blocks_and_values(letter)
+        out[rows] = values
         return out
 
 
@@ -119,12 +155,11 @@ def _modal(codes, initial):
 _BIT = (np.uint32(1) << np.arange(32, dtype=np.uint32)).astype(np.uint32)
 
 
-def _check_unique(bl: _Blocks, items, key, what_of):
-    """Refuse a block where two of the words ``items`` (sorted indices) share ``key`` (< 32, per item).
-    ``what_of(k0, k)`` describes the clash of words k0 and k."""
+def _check_unique(bl: _Blocks, items, blk, key, what_of):
+    """Refuse a block where two of the words ``items`` (sorted indices, in blocks ``blk``) share ``key``
+    (< 32, per item).  ``what_of(k0, k)`` describes the clash of words k0 and k."""
     if not len(items):
         return
-    blk = bl.blk.take(items)
     seg = np.flatnonzero(np.concatenate(([True], blk[1:] != blk[:-1])))
     bits = _BIT[key]
     total = np.add.reduceat(bits, seg)
@@ -162,7 +197,7 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     bl = _Blocks(words, filename)
     nk = bl.words_of(_N)
     if len(nk):
-        bad = np.flatnonzero(nk != bl.start[bl.blk[nk]])
+        bad = np.flatnonzero(nk != bl.start[bl.blocks_and_values(_N)[0]])
         if len(bad):
             bl.fail_word(nk[bad[0]], "N word (line number) not at the start of the block",
                          "N only as the first word of a block")
@@ -181,20 +216,20 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     for lt in range(26):
         if lt in (_G, _M):
             continue
-        idx = bl.words_of(lt)
-        if len(idx) > 1:
-            b = bl.blk.take(idx)
+        if bl.n_words_of(lt) > 1:
+            b = bl.blocks_and_values(lt)[0]
             dup = np.flatnonzero(b[1:] == b[:-1])
             if len(dup):
+                idx = bl.words_of(lt)
                 k0, k = int(idx[dup[0]]), int(idx[dup[0] + 1])
                 bl.fail_word(k, f"{_letter_name(bl, k)} word appears twice in the block (first at column "
                              f"{w.col(k0)})", f"one {_letter_name(bl, k)} word per block")
 
-    del nk, idx  # views into the letter order, which _build releases
+    del nk  # (may be a view into the letter order, which _build releases)
 
     # G codes: known, accepted, one per modal group
-    gk = bl.words_of(_G).copy()  # (a copy: a view would keep the whole letter order alive)
-    gv = w.value.take(gk)
+    gk = bl.words_of(_G).copy()  # (copies: views would keep the whole letter order alive)
+    gblk, gv = (a.copy() for a in bl.blocks_and_values(_G))
     g10 = np.rint(gv * 10.0)
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
     g10 = np.where(g_bad, 0, g10).astype(np.int64)
@@ -209,13 +244,13 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
     known = g_group > 0  # unknown codes were refused above
-    _check_unique(bl, gk[known], g_group[known].astype(np.int64), lambda k0, k: (
+    _check_unique(bl, gk[known], gblk[known], g_group[known].astype(np.int64), lambda k0, k: (
         f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
         f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(gk, k)])]}", "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
     mk = bl.words_of(_M).copy()
-    mv = w.value.take(mk)
+    mblk, mv = (a.copy() for a in bl.blocks_and_values(_M))
     m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
     bad = np.flatnonzero(m_bad)
     if len(bad):
@@ -231,52 +266,54 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
     known = m_group > 0
-    _check_unique(bl, mk[known], m_group[known].astype(np.int64), lambda k0, k: (
+    _check_unique(bl, mk[known], mblk[known], m_group[known].astype(np.int64), lambda k0, k: (
         f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
         f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(mk, k)])]}", "at most one M code of each group per block"))
     bl.check()
 
     # the program ends at the first M2 / M30 (LinuxCNC reads no further)
-    ends = mk[np.isin(mcode, (2, 30))]
+    ends = np.flatnonzero(np.isin(mcode, (2, 30)))
     if len(ends):
-        last_block = int(bl.blk[ends[0]])
+        last_block = int(mblk[ends[0]])
         cut = bl.start[last_block + 1] if last_block + 1 < bl.n else len(w)
         if cut < len(w):
             w = w.select(np.arange(len(w)) < cut)
             bl = _Blocks(w, filename)
-            sel = gk < cut
-            gk, g10, g_group = gk[sel], g10[sel], g_group[sel]
+            sel = gk < cut  # (the blocks before the cut keep their numbers)
+            gk, gblk, g10, g_group = gk[sel], gblk[sel], g10[sel], g_group[sel]
             sel = mk < cut
-            mk, mcode, m_group = mk[sel], mcode[sel], m_group[sel]
+            mk, mblk, mcode, m_group = mk[sel], mblk[sel], mcode[sel], m_group[sel]
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        return _build(bl, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names)
+        return _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names)
 
 
 class _GroupCodes(dict):
     """Per-block code (ten times the G number, int16; -1 = none) of each modal group, built when first
     asked for; groups absent from the program share one read-only array."""
 
-    def __init__(self, bl, gk, g10, g_group):
+    def __init__(self, bl, gblk, g10, g_group):
         super().__init__()
-        self.args = (bl, gk, g10, g_group)
+        self.args = (bl, gblk, g10, g_group)
         self.none = np.full(bl.n, -1, dtype=np.int16)
         self.none.flags.writeable = False
 
     def __missing__(self, group):
-        bl, gk, g10, g_group = self.args
+        bl, gblk, g10, g_group = self.args
         sel = np.flatnonzero(g_group == group)
         if len(sel) == 0:
             out = self.none
         else:
             out = np.full(bl.n, -1, dtype=np.int16)
-            out[bl.blk.take(gk.take(sel))] = g10.take(sel)
+            out[gblk.take(sel)] = g10.take(sel)
         self[group] = out
         return out
 
 
-def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_names) -> Program:
+def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names) -> Program:
+    """The Program from the blocks, the G words' blocks ``gblk``, codes ``g10`` (ten times the
+    number) and groups, and the M words' blocks ``mblk``, codes and groups (in source order)."""
     n = bl.n
-    gc = _GroupCodes(bl, gk, g10, g_group)
+    gc = _GroupCodes(bl, gblk, g10, g_group)
     present = bl.letters_present()
     absent = np.full(n, np.nan)
     absent.flags.writeable = False
@@ -288,7 +325,7 @@ def _build(bl: _Blocks, gk, g10, g_group, mk, mcode, m_group, n_lines, program_n
     distance = _modal(gc[C.G_DISTANCE], 900)
     end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
     words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
-    mblk = bl.blk[mk].astype(np.int32)
+    mblk = mblk.astype(np.int32)
     for group in C.G_GROUP_NAMES:
         gc[group]  # noqa: B018 (builds the group's per-block codes while the words are here)
     bl.release_words()
@@ -456,8 +493,7 @@ def _resolve_ends(bl, present, incremental, scale=None):
         if _L[ch] not in present:
             end[:, a] = 0.0
             continue
-        k = bl.words_of(_L[ch])
-        rows, values = bl.blk.take(k), bl.w.value.take(k)
+        rows, values = bl.blocks_and_values(_L[ch])
         has_axis[rows] = True
         if scale is not None and a < 3:
             values = values * scale[rows]

@@ -103,8 +103,9 @@ class Words:
         self.source = source
         self._line = None
         self.letter_order = letter_order
-        """None, or (order int32, bounds): the word indices sorted by letter (stable), those of letter
-        L in order[bounds[L]:bounds[L + 1]] (the lexer builds it chunk by chunk, in cache)."""
+        """None, or (bounds, block int32, value float64): the block (index among the lines with
+        words) and value of each word, the words sorted by letter (stable), those of letter L in
+        [bounds[L]:bounds[L + 1]] (the lexer builds it chunk by chunk, in cache)."""
 
     def __len__(self):
         return len(self.letter)
@@ -652,6 +653,7 @@ class _WordBuffer:
         self.count = np.zeros(n_lines, np.int32)
         self.n = 0
         self.chunk_starts = [0]
+        self.chunk_lines = [0]
 
     def add(self, line_lo, line_hi, bytes_done, letter, value, count):
         m = self.n + len(letter)
@@ -665,26 +667,39 @@ class _WordBuffer:
         self.count[line_lo:line_hi] = count
         self.n = m
         self.chunk_starts.append(m)
+        self.chunk_lines.append(line_hi)
 
     def letter_order(self):
-        """(order int32, bounds): word indices sorted by letter (stable), those of letter L in
-        order[bounds[L]:bounds[L + 1]]; sorted chunk by chunk (small sorts, in cache)."""
-        letter = self.letter[:self.n]
+        """(bounds, block int32, value float64): the block (0-based index among the lines holding
+        words) and value of each word, the words sorted by letter (stable), those of letter L in
+        [bounds[L]:bounds[L + 1]].  Sorted and gathered chunk by
+        chunk (small sorts and gathers, in cache), so the interpreter reads each letter's blocks and
+        values sequentially instead of gathering them across the whole program."""
+        letter, value = self.letter[:self.n], self.value[:self.n]
         bounds = np.concatenate(([0], np.cumsum(np.bincount(letter, minlength=26))))
-        order = np.empty(self.n, dtype=np.int32)
+        block = np.empty(self.n, dtype=np.int32)
+        sorted_value = np.empty(self.n)
         at = bounds[:-1].tolist()
-        for lo, hi in zip(self.chunk_starts[:-1], self.chunk_starts[1:]):
+        first_block = 0
+        chunks = zip(self.chunk_starts[:-1], self.chunk_starts[1:], self.chunk_lines[:-1], self.chunk_lines[1:])
+        for lo, hi, line_lo, line_hi in chunks:
             chunk = letter[lo:hi]
             chunk_order = np.argsort(chunk, kind="stable").astype(np.int32)
-            chunk_order += np.int32(lo)
+            per_line = self.count[line_lo:line_hi]
+            per_block = per_line[per_line > 0]
+            chunk_block = np.repeat(np.arange(first_block, first_block + len(per_block), dtype=np.int32),
+                                    per_block).take(chunk_order)
+            first_block += len(per_block)
+            chunk_value = value[lo:hi].take(chunk_order)
             chunk_counts = np.bincount(chunk, minlength=26).tolist()
             first = 0
             for lt in np.flatnonzero(chunk_counts).tolist():
                 k = chunk_counts[lt]
-                order[at[lt]:at[lt] + k] = chunk_order[first:first + k]
+                block[at[lt]:at[lt] + k] = chunk_block[first:first + k]
+                sorted_value[at[lt]:at[lt] + k] = chunk_value[first:first + k]
                 at[lt] += k
                 first += k
-        return order, bounds
+        return bounds, block, sorted_value
 
 
 def _merge(out, slow_words, source):
