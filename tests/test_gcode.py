@@ -375,6 +375,11 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
         block_of_line = np.full(len(words.count), -1)
         block_of_line[nonempty] = np.arange(len(nonempty))
         np.testing.assert_array_equal(block, block_of_line[words.line[order]])
+        strict = []  # the strict path's words, line by line
+        for i, line in enumerate(fast_only.splitlines()):
+            lexer.lex_line(line, i + 1, "f.ngc", strict, lexer.LineFlags(), i)
+        np.testing.assert_array_equal(words.letter, [w[0] for w in strict])
+        np.testing.assert_array_equal(words.value, [w[1] for w in strict])  # (rebuilt from the grouped values)
         np.testing.assert_array_equal(value, words.value[order])
         np.testing.assert_array_equal(bounds[1:], np.cumsum(np.bincount(words.letter, minlength=26)))
         with pytest.raises(GCodeError) as err:

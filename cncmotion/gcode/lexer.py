@@ -94,11 +94,15 @@ class Words:
     ``count`` (int32 per source line: how many words it holds).  ``line`` (0-based, per word) and
     columns are derived on demand."""
 
-    __slots__ = ("letter", "value", "count", "source", "_line", "letter_order")
+    __slots__ = ("letter", "_value", "count", "source", "_line", "letter_order", "_grouped")
 
     def __init__(self, letter, value, count, source, letter_order=None):
+        """``value`` may be None when ``letter_order`` is given: it is then rebuilt from the
+        letter-grouped values if asked for (the interpreter reads those; the source-order array is
+        let go before the Program's arrays are made)."""
         self.letter = letter
-        self.value = value
+        self._value = value
+        self._grouped = None if value is not None else (letter_order[0], letter_order[2])
         self.count = count
         self.source = source
         self._line = None
@@ -109,6 +113,21 @@ class Words:
 
     def __len__(self):
         return len(self.letter)
+
+    @property
+    def value(self):
+        """float64 per word, in source order."""
+        if self._value is None and self._grouped is not None:
+            value = np.empty(len(self.letter))
+            value[np.argsort(self.letter, kind="stable")] = self._grouped[1]
+            self._value = value
+        return self._value
+
+    @value.setter
+    def value(self, value):
+        self._value = value
+        if value is None:
+            self._grouped = None
 
     @property
     def line(self):
@@ -715,4 +734,4 @@ def _merge(out, slow_words, source):
         source.slow_cols = {}
         for w in slow_words:
             source.slow_cols.setdefault(w[2], []).append(w[3])
-    return Words(letter, value, count, source, letter_order)
+    return Words(letter, None if letter_order is not None else value, count, source, letter_order)
