@@ -50,34 +50,46 @@ def read_pose_csv(text: str, filename: str = "<string>") -> np.ndarray:
     Header names are case-insensitive; ``a``/``c``, ``theta_a``/``theta_c``, ``thetaa``/``thetac`` and
     ``A``/``C`` with a ``_deg`` suffix are accepted.  Other columns are errors (a typo is caught).
     """
-    reader = csv.reader(io.StringIO(text))
+    rows = [[values[c] for c in POSE_COLUMNS] for _, values in csv_records(text, filename, "pose")]
+    if len(rows) < 2:
+        raise SourceError(filename, 1, 1, "fewer than 2 poses", "a header line and at least 2 pose rows")
+    return np.array(rows)
+
+
+def csv_records(text: str, filename: str, kind: str, index_columns: tuple[str, ...] = ()):
+    """Yield (line number, {column: finite float}) for every data row of a pose CSV.
+
+    The first non-blank, non-``#`` line is the header: ``index_columns`` (taken as written, lower case) and
+    the pose columns (aliases as ``read_pose_csv``); every one of them must be present.  ``kind`` names the
+    file in messages ("pose", "grid").  Every error is a ``SourceError`` at the offending line and column.
+    """
+    required = tuple(index_columns) + POSE_COLUMNS
     header = None
-    rows = []
-    for line_no, row in enumerate(reader, start=1):
+    for line_no, row in enumerate(csv.reader(io.StringIO(text)), start=1):
         if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
             continue
         if header is None:
-            header = [_column_name(c, filename, line_no, col) for col, c in enumerate(row, start=1)]
-            missing = [c for c in POSE_COLUMNS if c not in header]
+            header = []
+            for col, cell in enumerate(row, start=1):
+                key = cell.strip().lower()
+                header.append(key if key in index_columns else _column_name(cell, filename, line_no, col))
+            missing = [c for c in required if c not in header]
             if missing:
-                raise SourceError(filename, line_no, 1, f"pose CSV header lacks {', '.join(missing)}",
-                                  "columns " + ", ".join(POSE_COLUMNS))
+                raise SourceError(filename, line_no, 1, f"{kind} CSV header lacks {', '.join(missing)}",
+                                  "columns " + ", ".join(required))
             continue
         if len(row) != len(header):
             raise SourceError(filename, line_no, 1, f"{len(row)} fields", f"{len(header)} fields as in the header")
-        values = []
-        for col, cell in enumerate(row, start=1):
+        values = {}
+        for col, (key, cell) in enumerate(zip(header, row), start=1):
             try:
                 v = float(cell)
             except ValueError:
                 raise SourceError(filename, line_no, col, f"not a number: {cell.strip()!r}", "a number") from None
             if not np.isfinite(v):
                 raise SourceError(filename, line_no, col, f"not a finite number: {cell.strip()!r}", "a finite number")
-            values.append(v)
-        rows.append([values[header.index(c)] for c in POSE_COLUMNS])
-    if header is None or len(rows) < 2:
-        raise SourceError(filename, 1, 1, "fewer than 2 poses", "a header line and at least 2 pose rows")
-    return np.array(rows)
+            values[key] = v
+        yield line_no, values
 
 
 _ALIASES = {"x": "x", "y": "y", "z": "z", "a": "theta_a", "c": "theta_c", "theta_a": "theta_a",

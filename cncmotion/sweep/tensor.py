@@ -32,8 +32,6 @@ one normal n perpendicular to both: n is parallel to V_u x V_v, must be perpendi
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from dataclasses import dataclass, field
 
@@ -45,7 +43,7 @@ from ..geometry.dualquat import dq_make_signs_consistent
 from .cylinder import FEATURE_CODES, Cylinder, PoseFrames, cylinder_keys
 from .planes import line_velocity, plane_matrix, transform_planes, wedge_point
 from .polyroots import unit_interval_roots
-from .poses import POSE_COLUMNS, ac_quaternion, _column_name
+from .poses import POSE_COLUMNS, ac_quaternion, csv_records
 
 
 # ------------------------------------------------------------------ the tensor-product scheme (Eq. 5.2)
@@ -494,31 +492,8 @@ def _grid_from_yaml(text: str, filename: str) -> np.ndarray:
 
 
 def _grid_from_csv(text: str, filename: str) -> np.ndarray:
-    reader = csv.reader(io.StringIO(text))
-    header, entries = None, {}
-    for line_no, row in enumerate(reader, start=1):
-        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        if header is None:
-            header = []
-            for col, cell in enumerate(row, start=1):
-                key = cell.strip().lower()
-                header.append(key if key in ("i", "j") else _column_name(cell, filename, line_no, col))
-            missing = [c for c in ("i", "j") + POSE_COLUMNS if c not in header]
-            if missing:
-                raise SourceError(filename, line_no, 1, f"grid CSV header lacks {', '.join(missing)}",
-                                  "columns i, j, " + ", ".join(POSE_COLUMNS))
-            continue
-        if len(row) != len(header):
-            raise SourceError(filename, line_no, 1, f"{len(row)} fields", f"{len(header)} fields as in the header")
-        vals = {}
-        for col, (key, cell) in enumerate(zip(header, row), start=1):
-            try:
-                vals[key] = float(cell)
-            except ValueError:
-                raise SourceError(filename, line_no, col, f"not a number: {cell.strip()!r}", "a number") from None
-            if not np.isfinite(vals[key]):
-                raise SourceError(filename, line_no, col, "not a finite number", "a finite number")
+    entries = {}
+    for line_no, vals in csv_records(text, filename, "grid", index_columns=("i", "j")):
         i, j = vals["i"], vals["j"]
         if i != int(i) or j != int(j) or i < 0 or j < 0:
             raise SourceError(filename, line_no, 1, f"grid index ({i:g}, {j:g})", "non-negative integers i, j")
