@@ -472,6 +472,13 @@ class BiarcPath(Path):
         joints[:, kinematics.linear_index] = linear
         return joints
 
+    def curvature_breaks(self) -> np.ndarray:
+        """Parameters inside the key intervals where the path is only C1: the common end Q2 of the two arcs
+        of every biarc, of the orientation and of the position curve (sorted, unique).  The time law puts
+        a curvature jump there, as at a key (the second derivatives jump; the first do not)."""
+        inner = np.concatenate((self.orientation.breaks[1:-1:2], self.position.breaks[1:-1:2]))
+        return np.unique(inner)
+
     # -- native feed measure and joint jets (used by the time law instead of differences through IK) ----
     def _piece_u(self, piece, w):
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)

@@ -12,8 +12,10 @@ One time law serves linear, biarc and subdivision paths (``plan.plan_time_law``)
   min(amax, jmax Tj / 2) (``profile``);
 * rests at program start/end, dwells (held samples), stops, tool changes, M-codes, TCP switches and corners
   that cannot be passed within the limits (``plan.CORNER_FRACTION``);
-* sampling solves Farouki's interpolation equation (21) per reference point by Newton's method on the exact
-  arc length (``measure.PathMeasure.invert``), so the feed is met without a Taylor interpolator's drift.
+* sampling solves Farouki's interpolation equation (21) per reference point on the exact arc length, so the
+  feed is met without a Taylor interpolator's drift: by a quintic Hermite inverse u(s) on each grid interval,
+  certified against the exact arc length when the grid is built (``plan.hermite_inverse``, within
+  ``plan.HERMITE_TOL_ABS``), else by Newton's method (``measure.PathMeasure.invert``).
 """
 
 from .measure import PathMeasure

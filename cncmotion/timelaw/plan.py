@@ -42,6 +42,10 @@ REPLAN_GLOBAL = 12
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
+KINK_JERK_SHARE = 0.9       # share of jmax a curvature break's one-period jerk spike may take at steady speed
+KINK_SIDE = 1e-5            # one-sided jets at a curvature break this share of the piece's span away
+HERMITE_TOL_ABS = 1e-9      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
+HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its checked points, else Newton is used
 
 
 @dataclass
@@ -69,8 +73,13 @@ class _Grid:
     joints: np.ndarray
     limit: np.ndarray         # feed / joint-velocity limit on x = sdot^2
     feed_x: np.ndarray        # feed^2 alone
+    sigma: np.ndarray         # d s / d u (the feed measure's parametric speed)
+    dsigma: np.ndarray        # d^2 s / d u^2
     first: np.ndarray         # (nb,) first grid index of each block
     last: np.ndarray
+    hermite: np.ndarray = None  # (G,) interval [i, i + 1] inverted by the quintic Hermite u(s) (certified)
+    kink: np.ndarray = None     # (k,) grid intervals holding a curvature break of the path inside a piece
+    kink_jss: np.ndarray = None  # (k, nj) |jump of J_ss| at each of them
 
 
 def _block_feeds(blocks, lengths: np.ndarray, machine) -> np.ndarray:
@@ -84,6 +93,8 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
     vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
     vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
     parts = []
+    kinks = []
+    offset = 0
     feeds = np.zeros(blocks.n)
     for p, (pm, (b0, b1)) in enumerate(zip(measures, path_blocks)):
         nb = b1 - b0
@@ -122,14 +133,83 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
         with np.errstate(divide="ignore"):
             joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
         feed_x = np.minimum(feed[piece], 1e12) ** 2
+        hermite = np.zeros(piece.shape[0], dtype=bool)
+        hermite[inner] = _hermite_certified(pm, piece[inner], u[inner], u[inner + 1], s_block[inner],
+                                            s_block[inner + 1], sigma[inner], sigma[inner + 1], dsigma[inner],
+                                            dsigma[inner + 1])
+        kink, kink_jss = _curvature_breaks(pm, u, offset)
+        offset += piece.shape[0]
+        kinks.append((kink, kink_jss))
         parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss, jets[0],
-                      np.minimum(feed_x, joint_x), feed_x))
-    cols = [np.concatenate([q[i] for q in parts]) for i in range(10)]
+                      np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite))
+    cols = [np.concatenate([q[i] for q in parts]) for i in range(13)]
     block = cols[2]
     starts = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
     ends = np.append(starts[1:] - 1, block.shape[0] - 1)
     feeds_out.append(feeds)
-    return _Grid(*cols, first=starts, last=ends)
+    return _Grid(*cols[:12], first=starts, last=ends, hermite=cols[12],
+                 kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]))
+
+
+def _curvature_breaks(pm, u, offset):
+    """Grid intervals (global indices) of one path's curvature breaks inside pieces and the jump of J_ss
+    there: the joint jets one-sidedly at KINK_SIDE of the piece's parameter span before and after."""
+    nj = pm.kinematics.n_joints
+    breaks = getattr(pm.path, "curvature_breaks", None)
+    if breaks is None:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, nj))
+    ub = np.asarray(breaks(), dtype=float)
+    ub = ub[(ub > pm.knots[0]) & (ub < pm.knots[-1])]
+    if not ub.size:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, nj))
+    piece = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pm.n_pieces - 1)
+    i = np.clip(np.searchsorted(u, ub, side="right") - 1, 0, max(u.shape[0] - 2, 0))
+    eps = KINK_SIDE * (pm.knots[piece + 1] - pm.knots[piece])
+    both = np.concatenate((piece, piece))
+    at = np.concatenate((np.maximum(ub - eps, pm.knots[piece]), np.minimum(ub + eps, pm.knots[piece + 1])))
+    _, j1, j2 = pm.jets(both, at)
+    sigma, dsigma = pm.speed(both, at, with_derivative=True)
+    sigma = np.maximum(sigma, 1e-12)
+    jss = (j2 - j1 * (dsigma / sigma)[:, None]) / (sigma * sigma)[:, None]
+    n = ub.shape[0]
+    return i + offset, np.abs(jss[n:] - jss[:n])
+
+
+def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
+    """u at the fraction z in [0, 1] of a grid interval's measure, by the quintic Hermite interpolant of the
+    inverse map u(s): it matches u, du/ds = 1/sigma and d2u/ds2 = -sigma'/sigma^3 at both ends (h = the
+    interval's measure length).  The result is clipped to [u0, u1]."""
+    d0, d1 = h / sigma0, h / sigma1
+    dd0, dd1 = -h * h * dsigma0 / sigma0 ** 3, -h * h * dsigma1 / sigma1 ** 3
+    # the polynomial in the power basis of z, from the Hermite data (a0 = u0, a1 = d0, a2 = dd0 / 2)
+    du = u1 - u0
+    a3 = 10.0 * du - 6.0 * d0 - 4.0 * d1 - 1.5 * dd0 + 0.5 * dd1
+    a4 = -15.0 * du + 8.0 * d0 + 7.0 * d1 + 1.5 * dd0 - dd1
+    a5 = 6.0 * du - 3.0 * d0 - 3.0 * d1 - 0.5 * dd0 + 0.5 * dd1
+    u = u0 + z * (d0 + z * (0.5 * dd0 + z * (a3 + z * (a4 + z * a5))))
+    return np.minimum(np.maximum(u, np.minimum(u0, u1)), np.maximum(u0, u1))
+
+
+def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1) -> np.ndarray:
+    """Intervals whose Hermite inverse is within HERMITE_TOL of the exact arc length.
+
+    The interpolation error of a quintic Hermite is largest near the middle of the interval (it goes as
+    z^3 (1 - z)^3); the check evaluates the exact measure (Gauss-Legendre) at the interpolated u of the
+    interval's midpoint and at its quarter points.  Where it fails (or the data are not finite, or the
+    parametric speed nearly vanishes) samples are found by Newton's method on the exact arc length."""
+    h = s1 - s0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ok = (h > 0) & (sigma0 > 0) & (sigma1 > 0) & np.isfinite(dsigma0) & np.isfinite(dsigma1)
+        rows = np.flatnonzero(ok)
+        tol = HERMITE_TOL_ABS + HERMITE_TOL_REL * np.abs(s1[rows])
+        for z in (0.5, 0.25, 0.75):
+            ur = hermite_inverse(z, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
+                                 dsigma1[rows])
+            err = pm.length(piece[rows], u0[rows], ur) - z * h[rows]
+            good = np.abs(err) <= tol
+            ok[rows[~good]] = False
+            rows, tol = rows[good], tol[good]
+    return ok
 
 
 class _Slice:
@@ -189,6 +269,15 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
     T = machine.period_s
     out = np.full(G, np.inf)
     pair, ds, d = _shape_jerk(grid, rest)
+    if grid.kink is not None and grid.kink.size:
+        # a curvature break inside a piece: a jump of J_ss at one place, whose jerk spike (one period) may
+        # take KINK_JERK_SHARE of jmax where the speed is steady; the measured check re-plans the rare
+        # break that falls on a feed ramp
+        rel_k = np.max(grid.kink_jss / jp, axis=1)
+        with np.errstate(divide="ignore"):
+            cap_k = np.where(rel_k > 0, KINK_JERK_SHARE * T / rel_k, np.inf)
+        np.minimum.at(out, grid.kink, cap_k)
+        np.minimum.at(out, grid.kink + 1, cap_k)
     if not pair.size:
         return out, np.full(chain_first.shape[0], 0.02)
     rel = np.max(d / jp, axis=1)                       # 1 / (jmax-normalized) per pair
@@ -348,8 +437,9 @@ class _Samples:
 
 
 def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Samples:
-    """Grid interval of every sample (chain ids ``chain``) and its u by the interpolation equation (Newton
-    on the arc length)."""
+    """Grid interval of every sample (chain ids ``chain``) and its u by the interpolation equation: the
+    interval's certified Hermite inverse u(s), or Newton's method on the exact arc length where the interval
+    is not certified (``_hermite_certified``)."""
     nc = chain_first.shape[0]
     offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
     key_grid = offset[np.repeat(np.arange(nc), chain_last - chain_first + 1)] + s
@@ -360,10 +450,15 @@ def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Sampl
     i = np.where(cross & (i > chain_first[chain]), i - 1, i)
     path = grid.path[i]
     piece = grid.piece[i]
-    u = np.empty(values.shape[0])
+    h = s[i + 1] - s[i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.clip((values - s[i]) / h, 0.0, 1.0)
+    u = hermite_inverse(z, grid.u[i], grid.u[i + 1], h, grid.sigma[i], grid.sigma[i + 1], grid.dsigma[i],
+                        grid.dsigma[i + 1])
+    newton = np.flatnonzero(~grid.hermite[i])
     target = values - s[i]
-    for p in np.unique(path):
-        sel = np.flatnonzero(path == p)
+    for p in np.unique(path[newton]):
+        sel = newton[path[newton] == p]
         pm = measures[p]
         lo, hi = grid.u[i[sel]], grid.u[i[sel] + 1]
         tgt = np.clip(target[sel], 0.0, None)
