@@ -5,8 +5,9 @@
 Writes a 5-axis program (X Y Z A C on every G1, spaces between letter and value, G93 inverse time and
 G94 sections, a comment every 50 lines, C unwrapped past 360: the shape of a CAM post such as
 LinuxCNC's impeller demo) into a temporary directory, then runs each reader in a fresh child process
-and prints lines/s (wall and CPU time; the CPU time split into user and system time, the system time
-being mostly page faults of fresh memory) and the child's peak resident memory (ru_maxrss).  ``rs274``'s
+and prints lines/s (best and median of the repeats; wall and CPU time, the CPU time split into user
+and system time, the system time being mostly page faults of fresh memory) and the child's peak
+resident memory (ru_maxrss, the largest of the repeats).  ``rs274``'s
 output goes to /dev/null.  Figures, not assertions: the machine may be shared.
 """
 
@@ -16,6 +17,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -127,12 +129,16 @@ def main():
     best = min(runs, key=lambda r: r["wall"])
     best_cpu = min(runs, key=lambda r: r["cpu"])
     mem = run_child(CHILD_TRACEMALLOC, path)
+    median_wall = statistics.median(r["wall"] for r in runs)
+    median_cpu = statistics.median(r["cpu"] for r in runs)
     print(f"cncmotion.gcode.parse_file: {best['blocks']} blocks; best of {args.repeat}: "
           f"{n_lines / best['wall'] / 1e6:.2f} M lines/s wall ({best['wall']:.2f} s), "
           f"{n_lines / best_cpu['cpu'] / 1e6:.2f} M lines/s CPU ({best_cpu['cpu']:.2f} s = user "
           f"{best_cpu['user']:.2f} + system {best_cpu['sys']:.2f}, {best_cpu['faults'] / 1e3:.0f} k page faults)")
-    print(f"  peak RSS {best['rss_kb'] / 1024:.0f} MiB (after importing Python + numpy + cncmotion: "
-          f"{best['rss_import_kb'] / 1024:.0f} MiB); tracemalloc peak {mem['peak'] / 2**20:.0f} MiB, "
+    print(f"  median of {args.repeat}: {n_lines / median_wall / 1e6:.2f} M lines/s wall ({median_wall:.2f} s), "
+          f"{n_lines / median_cpu / 1e6:.2f} M lines/s CPU ({median_cpu:.2f} s)")
+    print(f"  peak RSS {max(r['rss_kb'] for r in runs) / 1024:.0f} MiB (after importing Python + numpy + "
+          f"cncmotion: {best['rss_import_kb'] / 1024:.0f} MiB); tracemalloc peak {mem['peak'] / 2**20:.0f} MiB, "
           f"Program kept {mem['kept'] / 2**20:.0f} MiB = {mem['kept'] / best['blocks']:.0f} bytes/block")
 
     rs274 = shutil.which("rs274")

@@ -367,21 +367,20 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
         p = parse_text(text)
         for name in ("end", "feed", "motion", "arc_center", "dwell_s", "m_code", "line", "block_delete"):
             np.testing.assert_array_equal(getattr(p, name), getattr(ref, name))
-        fast_only = "\n".join(line for line in lines if line[:1] not in "%/") + "\n"  # no strict-path words
-        words = lexer.lex(fast_only.encode(), "f.ngc")[0]
-        bounds, block, value = words.letter_order  # built chunk by chunk: the stable sort by letter
+        words = lexer.lex(text.encode(), "f.ngc")[0]  # (the strict path's words put in at their place)
         order = np.argsort(words.letter, kind="stable")
         nonempty = np.flatnonzero(words.count > 0)
         block_of_line = np.full(len(words.count), -1)
         block_of_line[nonempty] = np.arange(len(nonempty))
-        np.testing.assert_array_equal(block, block_of_line[words.line[order]])
+        grouped = [g for g in words.groups if g is not None]  # built chunk by chunk: the stable sort by letter
+        np.testing.assert_array_equal(np.concatenate([g[0] for g in grouped]), block_of_line[words.line[order]])
+        assert [lt for lt, g in enumerate(words.groups) if g is not None] == sorted(set(words.letter.tolist()))
         strict = []  # the strict path's words, line by line
-        for i, line in enumerate(fast_only.splitlines()):
+        for i, line in enumerate(text.splitlines()):
             lexer.lex_line(line, i + 1, "f.ngc", strict, lexer.LineFlags(), i)
         np.testing.assert_array_equal(words.letter, [w[0] for w in strict])
         np.testing.assert_array_equal(words.value, [w[1] for w in strict])  # (rebuilt from the grouped values)
-        np.testing.assert_array_equal(value, words.value[order])
-        np.testing.assert_array_equal(bounds[1:], np.cumsum(np.bincount(words.letter, minlength=26)))
+        np.testing.assert_array_equal(np.concatenate([g[1] for g in grouped]), words.value[order])
         with pytest.raises(GCodeError) as err:
             parse_text(bad)
         assert (err.value.line, err.value.col, err.value.what) == \

@@ -44,8 +44,7 @@ class _Blocks:
         self.line = (lines + 1).astype(np.int32)
         self._order = None
         self._bounds = None
-        self._sorted_blk = None
-        self._sorted_value = None
+        self._groups = None
 
     @property
     def blk(self):
@@ -86,12 +85,13 @@ class _Blocks:
         return GCodeError(self.filename, int(self.line[b]), self.col_of(b, letters), what, expected)
 
     def _sort(self):
-        """The words grouped by letter: the lexer's letter-sorted blocks and values (then the word
-        indices of a letter are found when asked for), else one stable radix sort of all letters."""
+        """The words grouped by letter: the lexer's per-letter blocks and values (then the word indices
+        of a letter are found when asked for), else one stable radix sort of all letters."""
         if self._bounds is None:
-            if self.w.letter_order is not None:
-                self._bounds, self._sorted_blk, self._sorted_value = self.w.letter_order
-                self.w.letter_order = None  # (released with the block's words)
+            if self.w.groups is not None:
+                self._groups = self.w.groups
+                sizes = [0 if g is None else len(g[1]) for g in self._groups]
+                self._bounds = np.concatenate(([0], np.cumsum(sizes)))
                 self._order = {}
             else:
                 self._order = np.argsort(self.w.letter, kind="stable").astype(np.int32)
@@ -112,19 +112,19 @@ class _Blocks:
         return self._order[self._bounds[letter]:self._bounds[letter + 1]]
 
     def blocks_and_values(self, letter):
-        """(block int32, value float64) of the words with ``letter``, in ascending word order: slices
-        of the lexer's letter-sorted arrays where it made them, else gathered."""
+        """(block int32, value float64) of the words with ``letter``, in ascending word order: the
+        lexer's arrays where it made them, else gathered."""
         self._sort()
-        if self._sorted_blk is not None:
-            lo, hi = self._bounds[letter], self._bounds[letter + 1]
-            return self._sorted_blk[lo:hi], self._sorted_value[lo:hi]
+        if self._groups is not None:
+            group = self._groups[letter]
+            return group if group is not None else (np.empty(0, np.int32), np.empty(0))
         k = self.words_of(letter)
         return self.blk.take(k), self.w.value.take(k)  # (take: faster than [] gathers)
 
     def release_words(self):
         """Let the word values, the block of each word and the letter order go (errors found later
         still name columns: they need only the letters and the source)."""
-        self.w.value = self._blk = self._order = self._bounds = self._sorted_blk = self._sorted_value = None
+        self.w.value = self._blk = self._order = self._bounds = self._groups = None
 
     def letters_present(self):
         """The set of letter numbers (0 = 'A') of the words."""

@@ -4,24 +4,26 @@ Two paths that accept exactly the same language:
 
 * the **fast path** reads chunks of whole lines (CHUNK_BYTES) with numpy.  It handles every line made
   only of letters, digits, ``. + -``, blanks and CR (the bulk of any CAM program), and lines whose
-  ``( )`` / ``;`` comments can be blanked without changing a word.  Like LinuxCNC's rs274 it removes
+  ``( )`` / ``;`` comments can be dropped without changing a word.  Like LinuxCNC's rs274 it removes
   blanks first, so ``X 1 0.5`` is ``X10.5``.  Every non-digit byte is a token; the grammar
   ``[A-Z][+-]?(digits[.digits] | .digits)`` is checked on consecutive token pairs (one lookup-table
-  code per pair).  A number's value is the integer of its digits (read eight at a time from the
-  digit-only text) divided by a power of ten, which is correctly rounded (the same double as
-  ``strtod``) for up to 15 digits; longer numbers are converted by ``float``.
-* the **strict slow path** (:func:`lex_line`) reads one line character by character.  It takes every
-  line the fast path does not (comments that cannot be blanked, ``%``, ``/``, ``O`` names) and
-  re-reads the lines of a chunk the fast path found wrong, to raise a
-  :class:`~cncmotion.errors.GCodeError` that names the line, the column and what was expected.
+  code per pair; any byte outside the grammar fails it).  A number's value is the integer of its
+  digits (read eight at a time from the digit-only text) divided by a power of ten, which is
+  correctly rounded (the same double as ``strtod``) for up to 15 digits; longer numbers are converted
+  by ``float``.
+* a chunk the fast path does not take whole (a line it does not read, a non-ASCII byte, a fault) is
+  read **carefully**: the lines holding other bytes are found, their comments blanked where that
+  reads the same, and the rest (comments that cannot be blanked, ``%``, ``/``, ``O`` names) go to
+  the **strict slow path** (:func:`lex_line`), which reads one line character by character.  If the
+  chunk still fails, its lines are re-read strictly to raise a :class:`~cncmotion.errors.GCodeError`
+  that names the first wrong line, the column and what was expected.
 
 Working memory beyond the program text and the word arrays is bounded by the chunk size (and by
-SCAN_BYTES for the whole-program scans); no Python object is made per fast line.
+SCAN_BYTES for the line table); no Python object is made per fast line.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 import re
 
@@ -90,26 +92,24 @@ class Source:
 
 
 class Words:
-    """Columnar words in source order: ``letter`` (uint8, 0 = 'A'), ``value`` (float64), and
-    ``count`` (int32 per source line: how many words it holds).  ``line`` (0-based, per word) and
-    columns are derived on demand."""
+    """Columnar words: ``letter`` (uint8 per word in source order, 0 = 'A'), ``count`` (int32 per
+    source line: how many words it holds) and, from the lexer, ``groups``: per letter (0-25) None or
+    (block int32, value float64) of its words in source order, ``block`` being the index of the word's
+    line among the lines with words.  ``value`` (float64 per word, source order) and ``line``
+    (0-based, per word) are derived on demand, the columns by re-reading a line strictly."""
 
-    __slots__ = ("letter", "_value", "count", "source", "_line", "letter_order", "_grouped")
+    __slots__ = ("letter", "_value", "count", "source", "_line", "groups")
 
-    def __init__(self, letter, value, count, source, letter_order=None):
-        """``value`` may be None when ``letter_order`` is given: it is then rebuilt from the
-        letter-grouped values if asked for (the interpreter reads those; the source-order array is
-        let go before the Program's arrays are made)."""
+    def __init__(self, letter, value, count, source, groups=None):
+        """``value`` may be None when ``groups`` is given: it is then rebuilt from the grouped values if
+        asked for (the interpreter reads those; no source-order value array is made on the fast
+        path)."""
         self.letter = letter
         self._value = value
-        self._grouped = None if value is not None else (letter_order[0], letter_order[2])
         self.count = count
         self.source = source
         self._line = None
-        self.letter_order = letter_order
-        """None, or (bounds, block int32, value float64): the block (index among the lines with
-        words) and value of each word, the words sorted by letter (stable), those of letter L in
-        [bounds[L]:bounds[L + 1]] (the lexer builds it chunk by chunk, in cache)."""
+        self.groups = groups
 
     def __len__(self):
         return len(self.letter)
@@ -117,17 +117,23 @@ class Words:
     @property
     def value(self):
         """float64 per word, in source order."""
-        if self._value is None and self._grouped is not None:
+        if self._value is None and self.groups is not None:
             value = np.empty(len(self.letter))
-            value[np.argsort(self.letter, kind="stable")] = self._grouped[1]
+            order = np.argsort(self.letter, kind="stable")
+            at = 0
+            for group in self.groups:
+                if group is not None:
+                    value[order[at:at + len(group[1])]] = group[1]
+                    at += len(group[1])
             self._value = value
         return self._value
 
     @value.setter
     def value(self, value):
+        """Setting None lets the values (and the groups) go."""
         self._value = value
         if value is None:
-            self._grouped = None
+            self.groups = None
 
     @property
     def line(self):
@@ -348,23 +354,15 @@ def _line_table(buf):
     return starts, ends
 
 
-def _special_lines(data, starts):
-    """0-based indices of the lines holding a byte the fast path does not read, in steps of about
-    SCAN_BYTES of whole lines (one translate per byte, plus a per-line maximum where any is found)."""
-    found = []
-    n = len(starts)
-    lo = 0
-    while lo < n:
-        hi = int(starts.searchsorted(starts[lo] + np.int32(SCAN_BYTES), side="right"))  # int32 key: no copy
-        hi = max(hi, lo + 1)
-        a = int(starts[lo])
-        b = int(starts[hi]) if hi < n else len(data)
-        marks = data[a:b].translate(_SPECIAL_LUT)  # (a translate without deletion is the fast one)
-        if 1 in marks:
-            marks = np.frombuffer(marks, np.uint8)
-            found.append(np.flatnonzero(np.maximum.reduceat(marks, starts[lo:hi] - np.int32(a))) + lo)
-        lo = hi
-    return np.concatenate(found) if found else np.empty(0, np.int64)
+def _special_lines(data, starts, ends, lo, hi):
+    """0-based indices of the lines ``lo``..``hi - 1`` that hold a byte the fast path does not read (one
+    translate, plus a per-line maximum where any is found)."""
+    a = int(starts[lo])
+    marks = data[a:int(ends[hi - 1])].translate(_SPECIAL_LUT)  # (a translate without deletion is the fast one)
+    if 1 not in marks:
+        return []
+    marks = np.frombuffer(marks + b"\0", np.uint8)  # (the zero: an empty last line starts at the end)
+    return (np.flatnonzero(np.maximum.reduceat(marks, starts[lo:hi] - np.int32(a))) + lo).tolist()
 
 
 # --- fast path tables -------------------------------------------------------------------------------
@@ -381,27 +379,29 @@ _PAD = b"00000000\n"
 """Each compact chunk starts with eight zero digits (so the 8-byte digit window of its first word
 stays inside the buffer) and a newline (so its first line starts like every other)."""
 
-# token classes: letter 0, newline 1, sign 2, point 3; a pair code is 8 * class + 2 * next class +
-# (no digits between the two tokens)
-_LETTER_T, _NEWLINE_T, _SIGN_T, _POINT_T = range(4)
-_CLASS = [_SIGN_T if c in b"+-" else _POINT_T if c == 46 else _NEWLINE_T if c == 10 else _LETTER_T
-          for c in range(256)]
-_CLASS8 = bytes(8 * k for k in _CLASS)
+# token classes: letter 0, newline 1, sign 2, point 3, any other non-digit byte 4 (a byte the fast path
+# does not read: '(' of a comment it could not drop, '%', 'O', a lower-case letter left by mistake, ...);
+# a pair code is 16 * class + 2 * next class + (no digits between the two tokens)
+_LETTER_T, _NEWLINE_T, _SIGN_T, _POINT_T, _OTHER_T = range(5)
+_CLASS = [_SIGN_T if c in b"+-" else _POINT_T if c == 46 else _NEWLINE_T if c == 10 else
+          _LETTER_T if chr(c) in _FAST_LETTERS else _OTHER_T for c in range(256)]
+_CLASS16 = bytes(16 * k for k in _CLASS)
 _CLASS2 = bytes(2 * k for k in _CLASS)
 
 
 def _pair_fault(cur, nxt, bare):
     """The grammar of a compact line ``([A-Z][+-]?(d+[.d*] | .d+))*`` on consecutive tokens."""
-    return ((cur == _LETTER_T and bare and nxt in (_LETTER_T, _NEWLINE_T))  # letter without a number
+    return (_OTHER_T in (cur, nxt)                                         # a byte outside the grammar
+            or (cur == _LETTER_T and bare and nxt in (_LETTER_T, _NEWLINE_T))  # letter without a number
             or (cur == _SIGN_T and bare and nxt != _POINT_T)               # sign without digits
             or (nxt == _SIGN_T and not (cur == _LETTER_T and bare))        # sign not right after its letter
             or (cur == _NEWLINE_T and not bare)                            # digits at the start of a line
             or (cur in (_NEWLINE_T, _POINT_T) and nxt == _POINT_T))        # point at line start; two points
 
 
-_PAIR_OK = bytes(8 * c + 2 * n + b for c in range(4) for n in range(4) for b in (0, 1)
+_PAIR_OK = bytes(16 * c + 2 * n + b for c in range(5) for n in range(5) for b in (0, 1)
                  if not _pair_fault(c, n, b))
-_PAIR_FAULT = np.ones(32, dtype=bool)
+_PAIR_FAULT = np.ones(256, dtype=bool)
 _PAIR_FAULT[np.frombuffer(_PAIR_OK, np.uint8)] = False
 
 # the top n digit bytes of a little-endian 8-byte window (all of them for n >= 8), for n = digit count
@@ -442,7 +442,7 @@ def _fast_chunk(t):
     kind = np.frombuffer(t, np.uint8).take(before, mode="clip")  # the tokens (cheaper than deleting the digits)
     tokens = kind.tobytes()
     np.subtract(before, np.arange(8, n_tok + 8), out=before)
-    code = np.frombuffer(tokens.translate(_CLASS8), np.uint8)[:-1] + \
+    code = np.frombuffer(tokens.translate(_CLASS16), np.uint8)[:-1] + \
         np.frombuffer(tokens.translate(_CLASS2), np.uint8)[1:]
     code += before[1:] == before[:-1]
     if code.tobytes().translate(None, _PAIR_OK):
@@ -532,6 +532,55 @@ def _blank_comments(raw: bytes):
     return bytes(out)
 
 
+_NUMBER_BYTES = frozenset(b"0123456789.+-")
+
+
+def _drop_comments(t: bytes):
+    """``t`` (compact fast-path text: blanks removed, upper case, ASCII) without its ``( )`` and ``;``
+    comments, or None where a line needs the strict path: a comment not closed on its line, nested,
+    or followed by a number (``X1(c)0`` must not become ``X10``).  This is :func:`_blank_comments`
+    on the compact text (the blanks it would leave are removed anyway); a ``)`` or other byte left
+    over makes the fast path fail, and then the chunk is read as before."""
+    n = len(t)
+    parts = []
+    i = 0  # text before i is done
+    p = t.find(b"(")
+    semi = t.find(b";")
+    while p >= 0 or semi >= 0:
+        if semi >= 0 and (p < 0 or semi < p):  # the rest of the line is a comment
+            e = t.find(b"\n", semi)
+            parts.append(t[i:semi])
+            i = e if e >= 0 else n
+            if 0 <= p < i:
+                p = t.find(b"(", i)
+            semi = t.find(b";", i)
+            continue
+        q = t.find(b")", p + 1)
+        if q < 0 or 0 <= t.find(b"\n", p + 1, q) or 0 <= t.find(b"(", p + 1, q):
+            return None
+        if q + 1 < n and t[q + 1] in _NUMBER_BYTES:
+            return None
+        parts.append(t[i:p])
+        i = q + 1
+        p = t.find(b"(", i)
+        if 0 <= semi < i:
+            semi = t.find(b";", i)
+    parts.append(t[i:])
+    return b"".join(parts)
+
+
+def _fast_text(raw):
+    """The compact text ``_fast_chunk`` reads for the whole lines ``raw`` (bytes-like, without the last
+    newline): upper case, blanks removed, comments dropped; None if it has a non-ASCII byte (the
+    careful path checks that it is UTF-8 inside comments)."""
+    t = b"".join((_PAD, raw, b"\n")).translate(_UPPER, b" \t\r")
+    if not t.isascii():
+        return None
+    if BLANK_COMMENTS and (b"(" in t or b";" in t):
+        return _drop_comments(t)
+    return t
+
+
 def lex(data: bytes, filename: str):
     """Tokenize a whole program.  Returns (Words, LineFlags, n_lines, end_line) where ``end_line`` is the
     0-based line of a closing ``%`` (text after it is not read) or None."""
@@ -539,6 +588,7 @@ def lex(data: bytes, filename: str):
         data = data[3:]
     buf = np.frombuffer(data, dtype=np.uint8)
     starts, ends = _line_table(buf)
+    del buf
     n_lines = len(starts)
     lengths = ends - starts
     too_long = np.flatnonzero(lengths > MAX_LINE_BYTES)
@@ -547,106 +597,63 @@ def lex(data: bytes, filename: str):
         raise GCodeError(filename, k + 1, MAX_LINE_BYTES + 1,
                          f"line is {int(lengths[k])} bytes long", f"at most {MAX_LINE_BYTES} bytes a line")
     del lengths
-    special = _special_lines(data, starts)
-    flags = LineFlags()
-
     # A program that opens with '%' ends at the next '%' line (LinuxCNC): find where to stop.
-    end_line = None
-    opening = None
-    if len(special):
-        first = _first_nonblank_line(buf, starts, ends)
-        if first is not None and _is_percent_line(buf, starts[first], ends[first]):
-            opening = first
-            pct = [k for k in special if k > opening and _is_percent_line(buf, starts[k], ends[k])]
-            if not pct:
-                raise GCodeError(filename, n_lines, 1, f"the program opens with '%' on line {opening + 1} "
-                                 "but has no closing '%' (the file may be truncated)",
-                                 "a '%' line at the end of the program")
-            end_line = int(pct[0])
-            special = special[special <= end_line]
-            starts, ends = starts[:end_line + 1], ends[:end_line + 1]
-    tape_marks = {opening, end_line}
+    opening, end_line = _tape_marks(data, starts, ends, filename)
+    if end_line is not None:
+        starts, ends = starts[:end_line + 1], ends[:end_line + 1]
     n_read = len(starts)
+    flags = LineFlags()
+    careful = _CarefulReader(data, starts, ends, filename, flags, {opening, end_line})
 
-    # special lines: comments blanked for the fast path where that reads the same, else the whole
-    # line is blanked and read by the strict path
-    special_at = special.tolist()
-    special_start = starts[special].tolist()
-    cleaned = []  # the fast-path text of each special line
-    slow_lines = []
-    for k, a, b in zip(special_at, special_start, ends[special].tolist()):
-        text = _blank_comments(data[a:b]) if BLANK_COMMENTS else None
-        if text is None:
-            text = b" " * (b - a)
-            slow_lines.append(k)
-        cleaned.append(text)
-    special = np.asarray(slow_lines, dtype=np.int64)
-
-    # fast path over chunks of whole lines
+    # chunks of whole lines: the fast path, else (a line it does not read, or a fault) the careful one
     out = _WordBuffer(n_read, int(ends[-1]) + 1 if n_read else 0)
-    fast_bad = None
     view = memoryview(data)
     lo = 0
-    s_next = 0  # next entry of special_at
     while lo < n_read:
         hi = int(starts.searchsorted(starts[lo] + np.int32(CHUNK_BYTES)))  # int32 key: no copy of starts
         hi = min(max(hi, lo + 1), n_read)
-        a, b = int(starts[lo]), int(ends[hi - 1])
-        piece = bytearray(_PAD)
-        piece += view[a:b]
-        piece += b"\n"
-        s_end = bisect.bisect_left(special_at, hi, s_next)
-        for at, text in zip(special_start[s_next:s_end], cleaned[s_next:s_end]):
-            at += len(_PAD) - a
-            piece[at:at + len(text)] = text
-        s_next = s_end
-        res = _fast_chunk(piece.translate(_UPPER, b" \t\r"))
-        if isinstance(res, int):
-            # the strict path decides which line of this chunk is the first wrong one
-            compact = piece.translate(_UPPER, b" \t\r")
-            fast_bad = lo + compact.count(b"\n", len(_PAD), res)
-            slow_set = set(slow_lines)
-            for k in range(lo, hi):
-                if k in slow_set:
-                    continue
-                try:
-                    _slow(data, starts, ends, k, filename, [], LineFlags())
-                except GCodeError:
-                    fast_bad = k
-                    break
-            break
+        b = int(ends[hi - 1])
+        text = _fast_text(view[int(starts[lo]):b])
+        res = _fast_chunk(text) if text is not None else None
+        if not isinstance(res, tuple):
+            res = careful.chunk(lo, hi)
         out.add(lo, hi, b + 1, *res)
         lo = hi
-    del cleaned, view
-    # slow path: special lines before the first fast fault, then the faulty line itself
-    slow_words: list = []
-    for k in special:
-        k = int(k)
-        if fast_bad is not None and k > fast_bad:
-            break
-        _slow(data, starts, ends, k, filename, slow_words, flags)
-        if flags.percent and flags.percent[-1] == k and k not in tape_marks:
-            col = bytes(buf[starts[k]:ends[k]]).index(b"%") + 1
-            raise GCodeError(filename, k + 1, col, "'%' tape mark in the middle of the program",
-                             "'%' only on the first line and on the line that ends the program")
-    if fast_bad is not None:
-        _slow(data, starts, ends, fast_bad, filename, [], flags)
-        raise GCodeError(filename, fast_bad + 1, 1, "line cannot be read", _EXPECTED_WORD)  # pragma: no cover
+    del view
     source = Source(filename, data, starts, ends)
-    return _merge(out, slow_words, source), flags, n_lines, end_line
+    source.slow_cols = careful.slow_cols
+    return out.words(source), flags, n_lines, end_line
 
 
-def _first_nonblank_line(buf, starts, ends):
-    for k in range(len(starts)):
-        seg = bytes(buf[starts[k]:ends[k]]).strip()
-        if seg:
-            return k
-    return None
+_LEADING_BLANKS = re.compile(rb"\s*")
 
 
-def _is_percent_line(buf, a, b):
-    seg = bytes(buf[a:b]).strip()
-    return seg[:1] == b"%"
+def _tape_marks(data, starts, ends, filename):
+    """(opening, closing): 0-based lines of the '%' that opens the program (its first non-blank line)
+    and of the next '%' line, which ends it; (None, None) if the program does not open with '%'."""
+    first = _LEADING_BLANKS.match(data).end()  # (the blanks of bytes.strip)
+    if first >= len(data) or data[first] != ord("%"):
+        return None, None
+
+    def line_of(offset):
+        return int(starts.searchsorted(np.int32(offset), side="right")) - 1
+
+    opening = line_of(first)
+    at = int(ends[opening])
+    while True:
+        at = data.find(b"%", at)
+        if at < 0:
+            raise GCodeError(filename, len(starts), 1, f"the program opens with '%' on line {opening + 1} "
+                             "but has no closing '%' (the file may be truncated)",
+                             "a '%' line at the end of the program")
+        k = line_of(at)
+        if _is_percent_line(data, int(starts[k]), int(ends[k])):
+            return opening, k
+        at = int(ends[k])
+
+
+def _is_percent_line(data, a, b):
+    return data[a:b].strip()[:1] == b"%"
 
 
 def _slow(data, starts, ends, k, filename, words, flags):
@@ -660,78 +667,125 @@ def _slow(data, starts, ends, k, filename, words, flags):
     lex_line(text, k + 1, filename, words, flags, k)
 
 
+class _CarefulReader:
+    """Chunks the fast path did not take whole: each line holding a byte it does not read has its
+    comments blanked where that reads the same (:func:`_blank_comments`), else is blanked and read by
+    the strict path, whose words are put in at their place; a chunk that still fails is read line by
+    line strictly, to raise the error of its first wrong line."""
+
+    def __init__(self, data, starts, ends, filename, flags, tape_marks):
+        self.data, self.starts, self.ends, self.filename = data, starts, ends, filename
+        self.flags = flags
+        self.tape_marks = tape_marks
+        self.slow_cols: dict = {}
+
+    def chunk(self, lo, hi):
+        """(letters, values, words per line) of the lines ``lo``..``hi - 1``, as ``_fast_chunk``."""
+        data, starts, ends = self.data, self.starts, self.ends
+        a = int(starts[lo])
+        piece = bytearray(_PAD)
+        piece += data[a:int(ends[hi - 1])]
+        piece += b"\n"
+        slow_lines = []
+        for k in _special_lines(data, starts, ends, lo, hi):
+            s, e = int(starts[k]), int(ends[k])
+            text = _blank_comments(data[s:e]) if BLANK_COMMENTS else None
+            if text is None:
+                text = b" " * (e - s)
+                slow_lines.append(k)
+            s += len(_PAD) - a
+            piece[s:s + len(text)] = text
+        t = bytes(piece.translate(_UPPER, b" \t\r"))
+        res = _fast_chunk(t)
+        if isinstance(res, int):
+            self._raise_first_error(lo, hi, set(slow_lines), lo + t.count(b"\n", len(_PAD), res))
+        words: list = []
+        for k in slow_lines:
+            self._strict(k, words, self.flags)
+        return self._put_in(res, words, lo) if words else res
+
+    def _strict(self, k, words, flags):
+        _slow(self.data, self.starts, self.ends, k, self.filename, words, flags)
+        if flags.percent and flags.percent[-1] == k and k not in self.tape_marks:
+            col = self.data[self.starts[k]:self.ends[k]].index(b"%") + 1
+            raise GCodeError(self.filename, k + 1, col, "'%' tape mark in the middle of the program",
+                             "'%' only on the first line and on the line that ends the program")
+
+    def _raise_first_error(self, lo, hi, slow_lines, fault_line):
+        for k in range(lo, hi):
+            if k in slow_lines:
+                self._strict(k, [], LineFlags())
+            else:
+                _slow(self.data, self.starts, self.ends, k, self.filename, [], LineFlags())
+        raise GCodeError(self.filename, fault_line + 1, 1, "line cannot be read", _EXPECTED_WORD)  # pragma: no cover
+
+    def _put_in(self, res, words, lo):
+        """The strict path's ``words`` (letter, value, line, column) put into the chunk's arrays."""
+        letter, value, count = res
+        line = np.array([w[2] for w in words], dtype=np.int64) - lo
+        at = np.concatenate(([0], np.cumsum(count, dtype=np.int64)))[line]
+        letter = np.insert(letter, at, np.array([w[0] for w in words], dtype=np.uint8))
+        value = np.insert(value, at, np.array([w[1] for w in words], dtype=np.float64))
+        count = count.copy()
+        np.add.at(count, line, 1)
+        for w in words:
+            self.slow_cols.setdefault(w[2], []).append(w[3])
+        return letter, value, count
+
+
+def _grown(a, n, size):
+    """A new array of ``size`` elements of ``a``'s dtype starting with ``a[:n]``."""
+    out = np.empty(size, dtype=a.dtype)
+    out[:n] = a[:n]
+    return out
+
+
 class _WordBuffer:
-    """The fast path's words, written chunk after chunk into arrays sized from the words per byte
-    seen so far (one allocation for the program, not one per chunk plus a concatenation: fewer
-    fresh pages to fault in)."""
+    """The words, written chunk after chunk: the letters in source order, and each letter's blocks and
+    values (the chunk's words sorted by letter in cache, then copied to the end of their letter's
+    arrays), in arrays sized from the words per byte seen so far (one allocation per array for the
+    program, not one per chunk plus a concatenation: fewer fresh pages to fault in)."""
 
     def __init__(self, n_lines, n_bytes):
         self.n_bytes = n_bytes
         self.letter = np.empty(0, np.uint8)
-        self.value = np.empty(0)
         self.count = np.zeros(n_lines, np.int32)
         self.n = 0
-        self.chunk_starts = [0]
-        self.chunk_lines = [0]
+        self.n_blocks = 0
+        self.block = [np.empty(0, np.int32) for _ in range(26)]
+        self.value = [np.empty(0) for _ in range(26)]
+        self.filled = [0] * 26
+
+    def _size(self, now, needed, bytes_done):
+        return max(needed, int(now * 1.25), int(needed * 1.05 * self.n_bytes / max(bytes_done, 1)) + 4096)
 
     def add(self, line_lo, line_hi, bytes_done, letter, value, count):
         m = self.n + len(letter)
         if m > len(self.letter):
-            size = max(m, int(len(self.letter) * 1.25),
-                       int(m * 1.05 * self.n_bytes / max(bytes_done, 1)) + 4096)
-            self.letter = np.concatenate((self.letter[:self.n], np.empty(size - self.n, np.uint8)))
-            self.value = np.concatenate((self.value[:self.n], np.empty(size - self.n)))
+            self.letter = _grown(self.letter, self.n, self._size(len(self.letter), m, bytes_done))
         self.letter[self.n:m] = letter
-        self.value[self.n:m] = value
-        self.count[line_lo:line_hi] = count
         self.n = m
-        self.chunk_starts.append(m)
-        self.chunk_lines.append(line_hi)
+        self.count[line_lo:line_hi] = count
+        per_block = count[count > 0]
+        first_block = self.n_blocks
+        self.n_blocks += len(per_block)
+        order = np.argsort(letter, kind="stable")
+        block = np.repeat(np.arange(first_block, self.n_blocks, dtype=np.int32), per_block).take(order)
+        value = value.take(order)
+        first = 0
+        for lt, k in enumerate(np.bincount(letter, minlength=26).tolist()):
+            if not k:
+                continue
+            at = self.filled[lt]
+            if at + k > len(self.block[lt]):
+                size = self._size(len(self.block[lt]), at + k, bytes_done)
+                self.block[lt] = _grown(self.block[lt], at, size)
+                self.value[lt] = _grown(self.value[lt], at, size)
+            self.block[lt][at:at + k] = block[first:first + k]
+            self.value[lt][at:at + k] = value[first:first + k]
+            self.filled[lt] = at + k
+            first += k
 
-    def letter_order(self):
-        """(bounds, block int32, value float64): the block (0-based index among the lines holding
-        words) and value of each word, the words sorted by letter (stable), those of letter L in
-        [bounds[L]:bounds[L + 1]].  Sorted and gathered chunk by
-        chunk (small sorts and gathers, in cache), so the interpreter reads each letter's blocks and
-        values sequentially instead of gathering them across the whole program."""
-        letter, value = self.letter[:self.n], self.value[:self.n]
-        bounds = np.concatenate(([0], np.cumsum(np.bincount(letter, minlength=26))))
-        block = np.empty(self.n, dtype=np.int32)
-        sorted_value = np.empty(self.n)
-        at = bounds[:-1].tolist()
-        first_block = 0
-        chunks = zip(self.chunk_starts[:-1], self.chunk_starts[1:], self.chunk_lines[:-1], self.chunk_lines[1:])
-        for lo, hi, line_lo, line_hi in chunks:
-            chunk = letter[lo:hi]
-            chunk_order = np.argsort(chunk, kind="stable").astype(np.int32)
-            per_line = self.count[line_lo:line_hi]
-            per_block = per_line[per_line > 0]
-            chunk_block = np.repeat(np.arange(first_block, first_block + len(per_block), dtype=np.int32),
-                                    per_block).take(chunk_order)
-            first_block += len(per_block)
-            chunk_value = value[lo:hi].take(chunk_order)
-            chunk_counts = np.bincount(chunk, minlength=26).tolist()
-            first = 0
-            for lt in np.flatnonzero(chunk_counts).tolist():
-                k = chunk_counts[lt]
-                block[at[lt]:at[lt] + k] = chunk_block[first:first + k]
-                sorted_value[at[lt]:at[lt] + k] = chunk_value[first:first + k]
-                at[lt] += k
-                first += k
-        return bounds, block, sorted_value
-
-
-def _merge(out, slow_words, source):
-    letter, value, count = out.letter[:out.n], out.value[:out.n], out.count
-    letter_order = out.letter_order() if not slow_words else None
-    if slow_words:
-        sl = np.array([w[2] for w in slow_words], dtype=np.int64)
-        first = np.concatenate([[0], np.cumsum(count, dtype=np.int64)])
-        at = first[sl]
-        letter = np.insert(letter, at, np.array([w[0] for w in slow_words], dtype=np.uint8))
-        value = np.insert(value, at, np.array([w[1] for w in slow_words], dtype=np.float64))
-        np.add.at(count, sl, 1)
-        source.slow_cols = {}
-        for w in slow_words:
-            source.slow_cols.setdefault(w[2], []).append(w[3])
-    return Words(letter, None if letter_order is not None else value, count, source, letter_order)
+    def words(self, source):
+        groups = [(b[:k], v[:k]) if k else None for b, v, k in zip(self.block, self.value, self.filled)]
+        return Words(self.letter[:self.n], None, self.count, source, groups)
