@@ -91,8 +91,8 @@ _FAST_LINE = st.lists(st.sampled_from(list("GXYZACFSTMPIJKR0123456789.+- ")), ma
 @SETTINGS
 @given(st.lists(_FAST_LINE, min_size=1, max_size=6))
 def test_fast_and_strict_paths_agree(lines):
-    """The same lines with and without a trailing comment (which sends them down the strict path)
-    give the same program or the same error position."""
+    """The same lines with and without a trailing comment (which the fast path drops) give the same
+    program or the same error position."""
     plain = "\n".join(lines) + "\n"
     commented = "\n".join(line + "(c)" for line in lines) + "\n"
     results = []
@@ -120,11 +120,13 @@ def test_hostile_sizes_are_bounded():
 
 
 @SETTINGS
-@given(st.lists(st.tuples(_FAST_LINE, st.integers(0, 40), st.sampled_from(["(c)", "( x ; y )", ";c", "(é)"])),
+@given(st.lists(st.tuples(_FAST_LINE, st.integers(0, 40), st.sampled_from(["(c)", "( x ; y )", ";c", "(é)", "(", ")", "(a(b)c)", "(x);y", ";(x", "(x)(y)",
+                                                                   "\t( t )\r", "()", "(%)"])),
                 min_size=1, max_size=6))
 def test_comments_blanked_on_the_fast_path_read_as_the_strict_path(lines):
-    """A comment anywhere in a line: blanking it for the fast path must give what the strict path
-    reads (or the same error position), e.g. ``X1(c)0`` must not become ``X10``."""
+    """A comment anywhere in a line: dropping it on the fast path must give what the strict path
+    reads (or the same error position), e.g. ``X1(c)0`` must not become ``X10``; an unclosed, nested or
+    stray parenthesis must give the strict path's error."""
     from cncmotion.gcode import lexer
 
     text = "\n".join(line[:cut] + comment + line[cut:] for line, cut, comment in lines) + "\n"
