@@ -167,6 +167,33 @@ def _arc_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(inside, np.minimum(to_plane, end), end)
 
 
+def _rank_segments(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances (m, n) of points p (m, 3) from segments [a, b] (n, 3) by matrix products."""
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    pa = p @ ab.T - np.einsum("ij,ij->i", a, ab)[None]               # (p - a) . ab
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.clip(np.where(den > 0, pa / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+    pp = np.einsum("ij,ij->i", p, p)[:, None]
+    aa = np.einsum("ij,ij->i", a, a)[None]
+    # |p - a - t ab|^2 = |p - a|^2 - 2 t (p - a).ab + t^2 |ab|^2
+    return pp - 2.0 * (p @ a.T) + aa - 2.0 * t * pa + t * t * den[None]
+
+
+def _rank_arcs(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A monotone stand-in (m, n) for the angle of unit p (m, 3) from the great-circle arcs [a, b] (n, 3)."""
+    n = np.cross(a, b)
+    nn = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = np.where(nn > 1e-15, n / np.where(nn > 0, nn, 1.0), 0.0)
+    pn = np.abs(p @ n.T)
+    # inside the arc's wedge: p . (n x a) >= 0 and p . (b x n) >= 0 (foot of p between a and b)
+    inside = (p @ np.cross(n, a).T >= 0) & (p @ np.cross(b, n).T >= 0) & (nn[:, 0] > 1e-15)[None]
+    # outside: the nearer end, 1 - cos of its angle; inside: 1 - cos of the angle to the plane
+    end = 1.0 - np.maximum(p @ a.T, p @ b.T)
+    plane = 1.0 - np.sqrt(np.maximum(1.0 - pn * pn, 0.0))
+    return np.where(inside, np.minimum(plane, end), end)
+
+
 def _dense_path(vertices: np.ndarray, spherical: bool) -> tuple[np.ndarray, np.ndarray]:
     """Points spread along each segment (at most ``DENSE_POINTS``) and the segment of each point."""
     a, b = vertices[:-1], vertices[1:]
@@ -205,14 +232,25 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
     n_seg = vertices.shape[0] - 1
     dist_fn = _arc_distance if spherical else _segment_distance
     if n_seg <= BRUTE_FORCE_SEGMENTS:
-        # few segments: every sample against every segment, exact, in chunks of bounded memory
+        # few segments: every sample against every segment, in chunks of bounded memory; candidates ranked
+        # by a matrix-product form of the distance (rounding ~1e-8 near zero), the best two then measured
+        # exactly
         best_d = np.empty(samples.shape[0])
         best_s = np.empty(samples.shape[0], dtype=np.int64)
         chunk = max(1, 2_000_000 // n_seg)
+        rank = _rank_arcs if spherical else _rank_segments
+        a, b = vertices[:-1], vertices[1:]
         for lo in range(0, samples.shape[0], chunk):
-            d = dist_fn(samples[lo:lo + chunk, None, :], vertices[None, :-1], vertices[None, 1:])
-            best_s[lo:lo + chunk] = np.argmin(d, axis=1)
-            best_d[lo:lo + chunk] = d[np.arange(d.shape[0]), best_s[lo:lo + chunk]]
+            p = samples[lo:lo + chunk]
+            approx = rank(p, a, b)
+            k = min(2, n_seg)
+            cand = np.argpartition(approx, k - 1, axis=1)[:, :k] if n_seg > k else np.broadcast_to(
+                np.arange(n_seg), (p.shape[0], n_seg))
+            d = dist_fn(p[:, None, :], a[cand], b[cand])
+            pick = np.argmin(d, axis=1)
+            rows = np.arange(p.shape[0])
+            best_s[lo:lo + chunk] = cand[rows, pick]
+            best_d[lo:lo + chunk] = d[rows, pick]
         return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
     k = min(NEAREST_K, pts.shape[0])

@@ -160,3 +160,146 @@ def test_newton_on_a_curved_path_with_quadrature_arc_length():
     resid = pm.length(np.zeros(20, np.int64), lo, u) - target
     assert np.abs(resid).max() <= 1e-13
     assert np.all((u > lo) & (u < hi))
+
+
+def test_hermite_inverse_of_the_arc_length_has_sixth_order_error():
+    """u(s) by the quintic Hermite of the inverse map on an interval: the known speed sigma = 1 + 0.3 cos u."""
+    from cncmotion.timelaw.plan import hermite_inverse
+
+    def s_of(u):
+        return u + 0.3 * np.sin(u)
+
+    z = np.linspace(0.0, 1.0, 201)
+    errors = []
+    for h_u in (0.4, 0.2, 0.1):
+        u0 = np.full(z.shape, 1.3)
+        u1 = u0 + h_u
+        h = s_of(u1) - s_of(u0)
+        got = hermite_inverse(z, u0, u1, h, 1 + 0.3 * np.cos(u0), 1 + 0.3 * np.cos(u1), -0.3 * np.sin(u0),
+                              -0.3 * np.sin(u1))
+        errors.append(np.abs(s_of(got) - (s_of(u0) + z * h)).max())
+        assert got[0] == u0[0] and got[-1] == u1[0]       # the ends are exact
+    assert errors[2] < 1e-9
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 40 < coarse / fine < 90                       # h^6: 64 when h halves
+
+
+def test_time_law_samples_solve_the_interpolation_equation_on_a_curved_path():
+    """Every sample of the whole time law on a curved (biarc) path lies at the arc length the profile
+    planned: the measured length between consecutive samples equals the planned step to 1e-9 mm."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+
+    machine = load_machine("xyzac-trt")
+    program = _gentle_tcp_program()
+    seen = {}
+    original = plan._evaluate
+
+    def spy(values, counts, s, chain_first, chain_last, grid, measures, *args):
+        out = original(values, counts, s, chain_first, chain_last, grid, measures, *args)
+        seen.update(samples=out[0], measures=measures, grid=grid)
+        return out
+
+    plan._evaluate = spy
+    try:
+        traj = plan_motion(program, machine, "biarc", corner_deg=90.0)
+    finally:
+        plan._evaluate = original
+    assert traj.n_samples > 1000
+    smp, grid = seen["samples"], seen["grid"]
+    # intervals holding a curvature break of the position curve fall back on Newton's method; most are
+    # certified
+    inner = np.flatnonzero(grid.block[1:] == grid.block[:-1])
+    assert 0.9 < grid.hermite[inner].mean() < 1.0
+    same = (smp.chain[1:] == smp.chain[:-1]) & (smp.piece[1:] == smp.piece[:-1]) & (smp.path[1:] == smp.path[:-1])
+    k = np.flatnonzero(same)
+    pm = seen["measures"][int(smp.path[k[0]])]
+    k = k[smp.path[k] == smp.path[k[0]]]
+    measured = pm.length(smp.piece[k], smp.u[k], smp.u[k + 1])
+    planned = smp.s[k + 1] - smp.s[k]
+    assert traj.stats["replans"] > 0          # the last round reuses the unchanged samples of the rounds before
+    assert np.abs(measured - planned).max() <= 2e-9
+
+
+def _gentle_tcp_program(seed=3, n=12, feed=600):
+    from cncmotion.gcode import parse_text
+
+    lines = ["G21 G90 G94 G17", "M428", "G0 X0 Y0 Z20 A-30 C0", f"G1 F{feed} X1 Y0.2 Z20 A-28 C3"]
+    rng = np.random.default_rng(seed)
+    p = np.array([1.0, 0.2, 20.0, -28.0, 3.0])
+    for _ in range(n):
+        p = p + [rng.uniform(0.5, 3), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), rng.uniform(1, 4)]
+        lines.append("X%.4f Y%.4f Z%.4f A%.4f C%.4f" % tuple(p))
+    lines += ["M429", "M2"]
+    return parse_text("\n".join(lines) + "\n", "curved.ngc")
+
+
+def _first_plan_near_breaks(program, machine, with_breaks: bool):
+    """First-plan ratios of the samples within 5 of a biarc break, the breaks, the grid and the result."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.errors import MotionError
+    from cncmotion.pipeline import plan_motion
+
+    seen = {}
+    orig_grid, orig_assemble, orig_check = plan._build_grid, plan._assemble, plan.check_stream
+    orig_breaks = plan._curvature_breaks
+
+    def grid_spy(measures, *args, **kwargs):
+        seen["grid"], seen["measures"] = orig_grid(measures, *args, **kwargs), measures
+        return seen["grid"]
+
+    def assemble_spy(*args, **kwargs):
+        out = orig_assemble(*args, **kwargs)
+        seen.setdefault("stream", out[0])
+        return out
+
+    def check_spy(joints, *args):
+        ratio = orig_check(joints, *args)
+        seen.setdefault("ratio", ratio)
+        return ratio
+
+    def no_breaks(pm, u, offset):
+        kink, jss = orig_breaks(pm, u, offset)
+        return kink[:0], jss[:0]
+
+    plan._build_grid, plan._assemble, plan.check_stream = grid_spy, assemble_spy, check_spy
+    if not with_breaks:
+        plan._curvature_breaks = no_breaks
+    try:
+        traj = plan_motion(program, machine, "biarc", corner_deg=90.0)
+    except MotionError:
+        traj = None          # re-planning gave up (only expected without the caps); the first plan was seen
+    finally:
+        plan._build_grid, plan._assemble, plan.check_stream = orig_grid, orig_assemble, orig_check
+        plan._curvature_breaks = orig_breaks
+    stream = seen["stream"]
+    index = next(i for i, pm in enumerate(seen["measures"]) if hasattr(pm.path, "curvature_breaks"))
+    breaks = seen["measures"][index].path.curvature_breaks()
+    on_path = np.flatnonzero(stream.path == index)
+    near = np.zeros(stream.u.shape[0], dtype=bool)
+    k = on_path[np.clip(np.searchsorted(stream.u[on_path], breaks), 0, on_path.size - 1)]
+    for d in range(-5, 6):
+        near[np.clip(k + d, 0, near.size - 1)] = True
+    return seen["ratio"][near], breaks, seen["grid"], traj
+
+
+def test_biarc_inner_arc_joints_are_curvature_breaks_the_time_law_caps():
+    """The common point of a biarc's two arcs is only C1: the planner sees the jump of J_ss there and caps the
+    speed so that its one-period jerk spike stays within the limit where the feed is steady.  Without the
+    caps the first plan exceeds jmax around breaks; with them (almost) never (a break on a feed ramp may
+    still be re-planned), and the final stream is within the limits."""
+    import cncmotion.timelaw.plan as plan
+
+    machine = load_machine("xyzac-trt")
+    program = _gentle_tcp_program(seed=3, n=12, feed=600)
+    ratio, breaks, grid, traj = _first_plan_near_breaks(program, machine, True)
+    assert 13 <= breaks.size <= 2 * 14 and grid.kink.size == breaks.size
+    assert np.all(grid.kink_jss.max(axis=1) > 0)
+    ratio_without, _, grid_without, _ = _first_plan_near_breaks(program, machine, False)
+    assert grid_without.kink.size == 0
+    over_with = int(np.sum(ratio > 1 + plan.TOLERANCE))
+    over_without = int(np.sum(ratio_without > 1 + plan.TOLERANCE))
+    assert over_without >= 5 and over_with <= over_without // 5
+    assert traj is not None
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE

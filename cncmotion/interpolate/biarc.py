@@ -500,8 +500,13 @@ class BiarcPath(Path):
         rot = np.flatnonzero(measure == MEASURE_ROTARY)
         if rot.size:
             kin = self.kinematics
-            _, d1, _ = self.joint_jets(u[rot], kin, self.key_joints[piece[rot[0]]], second=False)
-            speed[rot] = np.linalg.norm(d1[:, kin.rotary_index], axis=-1) * np.degrees(1.0) * k[rot]
+            if self.ik == "projected":
+                # Eqs. 3.12-3.13 in closed form: the rates need no inverse kinematics
+                q, q1 = self.quat_jets(u[rot], 1)
+                rot1 = _projected_rates(q, q1, np.zeros_like(q1), kin)[0]
+            else:
+                rot1 = self.joint_jets(u[rot], kin, self.key_joints[piece[rot[0]]], second=False)[1][:, kin.rotary_index]
+            speed[rot] = np.linalg.norm(rot1, axis=-1) * np.degrees(1.0) * k[rot]
         return speed
 
     def piece_jets(self, piece, w):

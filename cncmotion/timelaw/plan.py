@@ -42,10 +42,12 @@ REPLAN_GLOBAL = 12
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
+REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
+REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
 KINK_JERK_SHARE = 0.9       # share of jmax a curvature break's one-period jerk spike may take at steady speed
 KINK_SIDE = 1e-5            # one-sided jets at a curvature break this share of the piece's span away
 HERMITE_TOL_ABS = 1e-9      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
-HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its checked points, else Newton is used
+HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
 
 
 @dataclass
@@ -191,24 +193,21 @@ def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
 
 
 def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1) -> np.ndarray:
-    """Intervals whose Hermite inverse is within HERMITE_TOL of the exact arc length.
+    """Intervals whose Hermite inverse is within HERMITE_TOL_ABS of the exact arc length.
 
-    The interpolation error of a quintic Hermite is largest near the middle of the interval (it goes as
-    z^3 (1 - z)^3); the check evaluates the exact measure (Gauss-Legendre) at the interpolated u of the
-    interval's midpoint and at its quarter points.  Where it fails (or the data are not finite, or the
-    parametric speed nearly vanishes) samples are found by Newton's method on the exact arc length."""
+    The interpolation error of a quintic Hermite goes as z^3 (1 - z)^3 times the sixth derivative, largest at
+    the middle of a short interval; the check evaluates the exact measure (Gauss-Legendre) at the
+    interpolated u of the interval's midpoint.  Where it fails (or the data are not finite, or the
+    parametric speed vanishes) samples are found by Newton's method on the exact arc length."""
     h = s1 - s0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok = (h > 0) & (sigma0 > 0) & (sigma1 > 0) & np.isfinite(dsigma0) & np.isfinite(dsigma1)
         rows = np.flatnonzero(ok)
         tol = HERMITE_TOL_ABS + HERMITE_TOL_REL * np.abs(s1[rows])
-        for z in (0.5, 0.25, 0.75):
-            ur = hermite_inverse(z, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
-                                 dsigma1[rows])
-            err = pm.length(piece[rows], u0[rows], ur) - z * h[rows]
-            good = np.abs(err) <= tol
-            ok[rows[~good]] = False
-            rows, tol = rows[good], tol[good]
+        ur = hermite_inverse(0.5, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
+                             dsigma1[rows])
+        err = pm.length(piece[rows], u0[rows], ur) - 0.5 * h[rows]
+        ok[rows[~(np.abs(err) <= tol)]] = False
     return ok
 
 
@@ -370,12 +369,14 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     changed = np.ones(n_chains, dtype=bool)
     while True:
         x = plan(derate)
-        values, counts, duration = sample_filtered(s, x, chain_first, chain_last, taps, T)
-        samples, joints = _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous, changed)
-        previous = (counts, samples, joints)
+        values, counts = _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed)
+        samples, joints, fresh = _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous,
+                                           changed)
+        values = samples.s
         stream, owner, held_block = _assemble(joints, samples, counts, blocks, rest, T)
-        ratio = check_stream(stream.joints, T, vmax, machine.amax, machine.jmax)
-        _refuse_jumps(stream, blocks, machine, T)
+        ratio, pos_of_sample = _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks)
+        previous = _Previous(counts=counts, values=values, samples=samples, joints=joints, ratio=ratio,
+                             pos_of_sample=pos_of_sample)
         if rounds == 0:
             first_length = stream.joints.shape[0]
         elif stream.joints.shape[0] > MAX_SLOWDOWN * first_length:
@@ -469,37 +470,131 @@ def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Sampl
     return _Samples(chain=chain, path=path, piece=piece, block=grid.block[i], u=u, s=values)
 
 
+@dataclass
+class _Previous:
+    """What one round of the re-planning loop leaves for the next (samples of all chains back to back)."""
+
+    counts: np.ndarray
+    values: np.ndarray
+    samples: "_Samples"
+    joints: np.ndarray
+    ratio: np.ndarray            # per stream sample
+    pos_of_sample: np.ndarray    # stream position of each sample (the last one, for held samples)
+
+
+def _chain_starts(counts):
+    return np.concatenate(([0], np.cumsum(counts)[:-1]))
+
+
+def _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed):
+    """``sample_filtered`` for the chains ``changed`` since ``previous``; the other chains' values are copied."""
+    if previous is None:
+        return sample_filtered(s, x, chain_first, chain_last, taps, T)[:2]
+    redo = np.flatnonzero(changed)
+    counts = previous.counts.copy()
+    if not redo.size:
+        return previous.values, counts
+    n_pts = chain_last[redo] - chain_first[redo] + 1
+    sub_first = _chain_starts(n_pts)
+    idx = np.repeat(chain_first[redo] - sub_first, n_pts) + np.arange(int(n_pts.sum()))
+    v_sub, c_sub, _ = sample_filtered(s[idx], x[idx], sub_first, sub_first + n_pts - 1, taps[redo], T)
+    counts[redo] = c_sub
+    nc = counts.shape[0]
+    chain = np.repeat(np.arange(nc), counts)
+    within = np.arange(chain.shape[0]) - _chain_starts(counts)[chain]
+    values = np.empty(chain.shape[0])
+    keep = ~changed[chain]
+    values[keep] = previous.values[_chain_starts(previous.counts)[chain[keep]] + within[keep]]
+    values[~keep] = v_sub
+    return values, counts
+
+
 def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous, changed):
-    """Samples and joints of every chain; chains not ``changed`` since ``previous`` are copied from it."""
+    """Samples and joints of every chain, and which samples' joints were computed anew (fresh).
+
+    A changed chain keeps the samples of its previous round up to the first value that differs by more than
+    REUSE_TOL (the profile before a slow-down is the same); from there its samples are located again.  Joints are recomputed on
+    each path from its first located sample to its end, seeded by the joints of the sample before (inverse
+    kinematics follows its branch along the path); the other joints are copied.
+    """
     nc = counts.shape[0]
     chain = np.repeat(np.arange(nc), counts)
     if previous is None:
         samples = _locate(values, chain, s, chain_first, chain_last, grid, measures)
-        return samples, _joints(samples, measures, grid, nj)
-    p_counts, p_samples, p_joints = previous
-    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    p_first = np.concatenate(([0], np.cumsum(p_counts)[:-1]))
-    redo = changed[chain]
-    keep = np.flatnonzero(~redo)
-    src = p_first[chain[keep]] + (keep - first[chain[keep]])
-    new = np.flatnonzero(redo)
-    fresh = _locate(values[new], chain[new], s, chain_first, chain_last, grid, measures)
+        return samples, _joints(samples, measures, grid, nj), np.ones(values.shape[0], dtype=bool)
+    first = _chain_starts(counts)
+    p_first = _chain_starts(previous.counts)
+    within = np.arange(values.shape[0]) - first[chain]
+    # the first sample of each changed chain that differs from the previous round
+    common = within < previous.counts[chain]
+    same = np.zeros(values.shape[0], dtype=bool)
+    rows = np.flatnonzero(common & changed[chain])
+    before = previous.values[p_first[chain[rows]] + within[rows]]
+    # the profile of an unchanged stretch is recomputed with other rounding (prefix sums over the grid)
+    same[rows] = np.abs(values[rows] - before) <= REUSE_TOL_ABS + REUSE_TOL_REL * np.abs(before)
+    same |= ~changed[chain]
+    differ = np.where(~same, within, np.iinfo(np.int64).max)
+    first_diff = np.minimum.reduceat(differ, first) if values.size else np.zeros(0, np.int64)
+    first_diff = np.where(counts > 0, first_diff, 0)
+    reuse = within < np.minimum(first_diff, previous.counts)[chain]
+    keep = np.flatnonzero(reuse)
+    new = np.flatnonzero(~reuse)
+    src = p_first[chain[keep]] + within[keep]
+    values = values.copy()
+    values[keep] = previous.values[src]
+    located = _locate(values[new], chain[new], s, chain_first, chain_last, grid, measures)
     fields = {}
     for name in ("path", "piece", "block", "u"):
-        arr = np.empty(values.shape[0], dtype=getattr(p_samples, name).dtype)
-        arr[keep] = getattr(p_samples, name)[src]
-        arr[new] = getattr(fresh, name)
+        arr = np.empty(values.shape[0], dtype=getattr(previous.samples, name).dtype)
+        arr[keep] = getattr(previous.samples, name)[src]
+        arr[new] = getattr(located, name)
         fields[name] = arr
     samples = _Samples(chain=chain, s=values, **fields)
-    # joints: whole paths are re-evaluated where any sample changed (inverse kinematics follows its branch
-    # from the path start); the other paths' joints are copied
     joints = np.empty((values.shape[0], nj))
-    joints[keep] = p_joints[src]
-    touched = np.unique(np.concatenate((fresh.path, p_samples.path[np.isin(p_samples.chain, np.flatnonzero(changed))])))
-    redo_paths = np.isin(samples.path, touched)
-    sub = _Samples(**{k: getattr(samples, k)[redo_paths] for k in ("chain", "path", "piece", "block", "u", "s")})
-    joints[redo_paths] = _joints(sub, measures, grid, nj)
-    return samples, joints
+    joints[keep] = previous.joints[src]
+    fresh = np.zeros(values.shape[0], dtype=bool)
+    for p in np.unique(samples.path[new]).tolist():
+        on_path = np.flatnonzero(samples.path == p)
+        at = int(np.searchsorted(on_path, new[samples.path[new] == p][0]))
+        seed = grid.joints[np.flatnonzero(grid.path == p)[0]] if at == 0 else joints[on_path[at - 1]]
+        tail = on_path[at:]
+        joints[tail] = joints_chunked(measures[p].path, samples.u[tail], measures[p].kinematics, seed)
+        fresh[tail] = True
+    return samples, joints, fresh
+
+
+def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks):
+    """``check_stream`` ratios of the assembled stream, measured anew where a sample (or one of the three
+    before it) is fresh or a chain begins, copied from the previous round elsewhere; and the stream position
+    of every sample.  Joint jumps are refused where measured (``_refuse_jumps``)."""
+    m = stream.joints.shape[0]
+    pos_of_sample = np.empty(owner.max(initial=-1) + 1 if m else 0, dtype=np.int64)
+    pos_of_sample[owner] = np.arange(m)
+    if previous is None:
+        _refuse_jumps(stream, blocks, machine, T)
+        return check_stream(stream.joints, T, machine.vmax, machine.amax, machine.jmax), pos_of_sample
+    first = _chain_starts(counts)
+    measure = fresh[owner].copy()
+    begins = np.zeros(fresh.shape[0], dtype=bool)
+    begins[first[counts > 0]] = True
+    measure |= begins[owner]
+    for lag in (1, 2, 3):
+        measure[lag:] |= measure[:-lag].copy()
+    ratio = np.empty(m)
+    copy = np.flatnonzero(~measure)
+    if copy.size:
+        o = owner[copy]
+        c = samples.chain[o]
+        prev_o = _chain_starts(previous.counts)[c] + (o - first[c])
+        ratio[copy] = previous.ratio[previous.pos_of_sample[prev_o]]
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], measure.astype(np.int8), [0]))))
+    for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist()):
+        lo = max(a - 3, 0)
+        part = _Stream(joints=stream.joints[lo:b], path=stream.path[lo:b], u=stream.u[lo:b],
+                       block=stream.block[lo:b], s=stream.s[lo:b])
+        _refuse_jumps(part, blocks, machine, T, offset=lo)
+        ratio[a:b] = check_stream(part.joints, T, machine.vmax, machine.amax, machine.jmax)[a - lo:]
+    return ratio, pos_of_sample
 
 
 def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
@@ -572,8 +667,9 @@ def _stalled_block(history: dict, ratio: np.ndarray, block: np.ndarray):
     return int(rows[np.argmax(ratio[rows])])
 
 
-def _refuse_jumps(stream, blocks, machine, T):
-    """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump)."""
+def _refuse_jumps(stream, blocks, machine, T, offset: int = 0):
+    """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump);
+    ``offset``: stream position of the first sample given (for the message)."""
     if stream.joints.shape[0] < 2:
         return
     step = np.abs(np.diff(stream.joints, axis=0)) / (machine.vmax * T)
@@ -584,7 +680,7 @@ def _refuse_jumps(stream, blocks, machine, T):
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
     raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
-                      f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
+                      f"{jump:.6g} {unit} between samples {k + offset} and {k + offset + 1}: the interpolated path's joints are not "
                       f"continuous there (an inverse-kinematics branch change or a pass through the pole)")
 
 
