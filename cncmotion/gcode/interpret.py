@@ -36,15 +36,22 @@ class _Blocks:
         self.w = words
         self.filename = filename
         self.faults: list[GCodeError] = []
-        lines = np.flatnonzero(words.count > 0)
-        per_block = words.count[lines].astype(np.int64)
-        self.n = len(lines)
-        self.start = np.cumsum(per_block) - per_block
+        self.line = np.flatnonzero(words.count > 0).astype(np.int32)
+        self.line += 1
+        self.n = len(self.line)
+        self._start = None
         self._blk = None
-        self.line = (lines + 1).astype(np.int32)
         self._order = None
         self._bounds = None
         self._groups = None
+
+    @property
+    def start(self):
+        """int64 per block: the index of its first word (built when first asked for)."""
+        if self._start is None:
+            per_block = self.w.count[self.line - 1].astype(np.int64)
+            self._start = np.cumsum(per_block) - per_block
+        return self._start
 
     @property
     def blk(self):
@@ -142,8 +149,7 @@ class _Blocks:
 def _carry(rows, values, n, initial):
     """Per block (``n``): ``values[j]`` from block ``rows[j]`` (strictly ascending) until the next row
     given, ``initial`` before the first; one pass (np.repeat), the dtype of ``values``."""
-    runs = np.diff(rows, prepend=0, append=n)
-    return np.repeat(np.concatenate((np.array([initial], dtype=values.dtype), values)), runs)
+    return _carry_runs(np.diff(rows, prepend=0, append=n), values, initial)
 
 
 def _modal(codes, initial):
@@ -155,17 +161,24 @@ def _modal(codes, initial):
 _BIT = (np.uint32(1) << np.arange(32, dtype=np.uint32)).astype(np.uint32)
 
 
-def _check_unique(bl: _Blocks, items, blk, key, what_of):
-    """Refuse a block where two of the words ``items`` (sorted indices, in blocks ``blk``) share ``key``
-    (< 32, per item).  ``what_of(k0, k)`` describes the clash of words k0 and k."""
-    if not len(items):
+def _check_unique(bl: _Blocks, items_of, blk, key, what_of):
+    """Refuse a block where two words (in blocks ``blk``, ascending) share ``key`` (< 32, per word).
+    ``items_of()`` gives the words' indices (found only for an error); ``what_of(k0, k)`` describes the
+    clash of words k0 and k."""
+    multi = np.flatnonzero(blk[1:] == blk[:-1])  # only blocks with two or more of these words can clash
+    if not len(multi):
         return
+    keep = np.zeros(len(blk), dtype=bool)
+    keep[multi] = True
+    keep[multi + 1] = True
+    blk, key = blk[keep], key[keep]
     seg = np.flatnonzero(np.concatenate(([True], blk[1:] != blk[:-1])))
     bits = _BIT[key]
     total = np.add.reduceat(bits, seg)
     union = np.bitwise_or.reduceat(bits, seg)
     bad = np.flatnonzero(total != union)
     if len(bad):
+        items = items_of()[keep]
         lo = seg[bad[0]]
         hi = seg[bad[0] + 1] if bad[0] + 1 < len(seg) else len(items)
         seen = {}
@@ -195,8 +208,8 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         words = words.select(~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32)))
     # N: only first in the block, a non-negative integer; then dropped
     bl = _Blocks(words, filename)
-    nk = bl.words_of(_N)
-    if len(nk):
+    if bl.n_words_of(_N):
+        nk = bl.words_of(_N)
         bad = np.flatnonzero(nk != bl.start[bl.blocks_and_values(_N)[0]])
         if len(bad):
             bl.fail_word(nk[bad[0]], "N word (line number) not at the start of the block",
@@ -225,18 +238,15 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                 bl.fail_word(k, f"{_letter_name(bl, k)} word appears twice in the block (first at column "
                              f"{w.col(k0)})", f"one {_letter_name(bl, k)} word per block")
 
-    del nk  # (may be a view into the letter order, which _build releases)
-
-    # G codes: known, accepted, one per modal group
-    gk = bl.words_of(_G).copy()  # (copies: views would keep the whole letter order alive)
-    gblk, gv = (a.copy() for a in bl.blocks_and_values(_G))
+    # G codes: known, accepted, one per modal group (the words' indices are found only for an error)
+    gblk, gv = bl.blocks_and_values(_G)
     g10 = np.rint(gv * 10.0)
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
     g10 = np.where(g_bad, 0, g10).astype(np.int64)
     g_group = np.where(g_bad, 0, C.G_GROUP_LUT.take(g10))
     bad = np.flatnonzero(g_group <= 0)
     if len(bad):
-        k = gk[bad[0]]
+        k = bl.words_of(_G)[bad[0]]
         code = int(g10[bad[0]])
         if g_group[bad[0]] < 0:
             bl.fail_word(k, f"{C.g_name(code)} is not supported: {C.G_REFUSED[code]}",
@@ -244,31 +254,36 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
     known = g_group > 0  # unknown codes were refused above
-    _check_unique(bl, gk[known], gblk[known], g_group[known].astype(np.int64), lambda k0, k: (
-        f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
-        f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(gk, k)])]}", "at most one G code of each modal group per block"))
+    g_bl = bl
+    _check_unique(bl, lambda: g_bl.words_of(_G)[known], gblk[known], g_group[known].astype(np.int64),
+                  lambda k0, k: (
+                      f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
+                      f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(g_bl.words_of(_G), k)])]}",
+                      "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
-    mk = bl.words_of(_M).copy()
-    mblk, mv = (a.copy() for a in bl.blocks_and_values(_M))
+    mblk, mv = bl.blocks_and_values(_M)
     m_bad = (mv != np.rint(mv)) | (mv < 0) | (mv >= C.M_MAX)
     bad = np.flatnonzero(m_bad)
     if len(bad):
-        bl.fail_word(mk[bad[0]], f"M{mv[bad[0]]:g} is not a known M code", "M followed by a whole number")
+        bl.fail_word(bl.words_of(_M)[bad[0]], f"M{mv[bad[0]]:g} is not a known M code",
+                     "M followed by a whole number")
     mcode = np.where(m_bad, 0, mv).astype(np.int64)
     m_group = C.M_GROUP_LUT[mcode]
     bad = np.flatnonzero(m_group <= 0)
     if len(bad):
         code = int(mcode[bad[0]])
         if m_group[bad[0]] < 0:
-            bl.fail_word(mk[bad[0]], f"M{code} is not supported: {C.M_REFUSED[code]}",
+            bl.fail_word(bl.words_of(_M)[bad[0]], f"M{code} is not supported: {C.M_REFUSED[code]}",
                          "a program without it")
         else:
-            bl.fail_word(mk[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
+            bl.fail_word(bl.words_of(_M)[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
     known = m_group > 0
-    _check_unique(bl, mk[known], mblk[known], m_group[known].astype(np.int64), lambda k0, k: (
-        f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
-        f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(mk, k)])]}", "at most one M code of each group per block"))
+    _check_unique(bl, lambda: g_bl.words_of(_M)[known], mblk[known], m_group[known].astype(np.int64),
+                  lambda k0, k: (
+                      f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
+                      f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(g_bl.words_of(_M), k)])]}",
+                      "at most one M code of each group per block"))
     bl.check()
 
     # the program ends at the first M2 / M30 (LinuxCNC reads no further)
@@ -279,10 +294,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         if cut < len(w):
             w = w.select(np.arange(len(w)) < cut)
             bl = _Blocks(w, filename)
-            sel = gk < cut  # (the blocks before the cut keep their numbers)
-            gk, gblk, g10, g_group = gk[sel], gblk[sel], g10[sel], g_group[sel]
-            sel = mk < cut
-            mk, mblk, mcode, m_group = mk[sel], mblk[sel], mcode[sel], m_group[sel]
+            sel = gblk <= last_block  # (the blocks before the cut keep their numbers)
+            gblk, g10, g_group = gblk[sel], g10[sel], g_group[sel]
+            sel = mblk <= last_block
+            mblk, mcode, m_group = mblk[sel], mcode[sel], m_group[sel]
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         return _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names)
 
@@ -485,23 +500,66 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
 def _resolve_ends(bl, present, incremental, scale=None):
     """Absolute end points (n, 6) and has_axis (bool (n,), the block has an axis word): each axis
     carried forward from 0 from the blocks that give it; X Y Z times ``scale`` (mm per program unit)
-    if given; G91 words add to the previous value."""
+    if given; G91 words add to the previous value.  Axes given in the same blocks (the usual 5-axis
+    line) share one plan of the carry."""
     n = bl.n
     end = np.empty((n, 6))
     has_axis = np.zeros(n, dtype=bool)
+    any_incremental = bool(incremental.any())
+    rows_before = plan = None
     for a, ch in enumerate(_AXIS_LETTERS):
         if _L[ch] not in present:
             end[:, a] = 0.0
             continue
         rows, values = bl.blocks_and_values(_L[ch])
-        has_axis[rows] = True
+        if rows_before is None or not np.array_equal(rows, rows_before):
+            has_axis[rows] = True
+            rows_before, plan = rows, _carry_plan(rows, n)
         if scale is not None and a < 3:
             values = values * scale[rows]
-        inc = incremental[rows]
-        if inc.any():
-            values = _accumulate_incremental(values, inc)
-        end[:, a] = values if len(rows) == n else _carry(rows, values, n, 0.0)
+        if any_incremental:
+            inc = incremental[rows]
+            if inc.any():
+                values = _accumulate_incremental(values, inc)
+        _carry_into(end[:, a], plan, values, 0.0)
     return end, has_axis
+
+
+_FEW_RUNS = 64
+
+
+def _carry_plan(rows, n):
+    """How :func:`_carry_into` carries values given in the blocks ``rows`` (strictly ascending) over
+    ``n`` blocks: as slices if the rows form few runs of consecutive blocks, else by np.repeat."""
+    if not len(rows):
+        return []
+    breaks = np.flatnonzero(rows[1:] - rows[:-1] != 1) + 1
+    if len(breaks) >= _FEW_RUNS:
+        return np.diff(rows, prepend=0, append=n)
+    lo = [0] + breaks.tolist()
+    hi = breaks.tolist() + [len(rows)]
+    first = rows[lo].tolist()
+    last = (rows[np.array(hi) - 1] + 1).tolist()
+    return [(int(j0), int(j1), r0, r1, r_next) for j0, j1, r0, r1, r_next in
+            zip(lo, hi, first, last, first[1:] + [n])]
+
+
+def _carry_into(out, plan, values, initial):
+    """``out[b]`` = the value of the last row <= b (``initial`` before the first), as :func:`_carry`."""
+    if isinstance(plan, np.ndarray):
+        out[:] = _carry_runs(plan, values, initial)
+        return
+    if not plan:
+        out[:] = initial
+        return
+    out[:plan[0][2]] = initial
+    for j0, j1, r0, r1, r_next in plan:
+        out[r0:r1] = values[j0:j1]
+        out[r1:r_next] = values[j1 - 1]
+
+
+def _carry_runs(runs, values, initial):
+    return np.repeat(np.concatenate((np.array([initial], dtype=values.dtype), values)), runs)
 
 
 def _accumulate_incremental(values, inc, long_run=32):
