@@ -58,20 +58,30 @@ def qrotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v (..., 3) by q (..., 4): q v q^-1.  q need not be unit (homogeneous)."""
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
-    n2 = np.sum(q * q, axis=-1, keepdims=True)
-    u = q[..., :3]
-    w = q[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return (v * (w * w - np.sum(u * u, axis=-1, keepdims=True)) + 2.0 * u * np.sum(u * v, axis=-1, keepdims=True)
-            + w * t) / n2
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    vx, vy, vz = np.moveaxis(v, -1, 0)
+    # (v (w^2 - |u|^2) + 2 u (u . v) + 2 w (u x v)) / |q|^2, u = (x, y, z), component by component
+    uu = x * x + y * y + z * z
+    inv = 1.0 / (uu + w * w)
+    a = (w * w - uu) * inv
+    uv2 = 2.0 * (x * vx + y * vy + z * vz) * inv
+    w2 = 2.0 * w * inv
+    out = np.empty(np.broadcast_shapes(x.shape, vx.shape) + (3,))
+    out[..., 0] = a * vx + uv2 * x + w2 * (y * vz - z * vy)
+    out[..., 1] = a * vy + uv2 * y + w2 * (z * vx - x * vz)
+    out[..., 2] = a * vz + uv2 * z + w2 * (x * vy - y * vx)
+    return out
 
 
 def qfrom_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Unit quaternion of a rotation by ``angle`` (rad) about the unit vector ``axis`` (Eq. 3.1)."""
     axis = np.asarray(axis, dtype=float)
     angle = np.asarray(angle, dtype=float)
-    half = 0.5 * angle[..., None]
-    return np.concatenate((axis * np.sin(half), np.cos(half)), axis=-1)
+    half = 0.5 * angle
+    out = np.empty(np.broadcast_shapes(axis.shape[:-1], angle.shape) + (4,))
+    out[..., :3] = axis * np.sin(half)[..., None]
+    out[..., 3] = np.cos(half)
+    return out
 
 
 def qto_matrix(q: np.ndarray) -> np.ndarray:

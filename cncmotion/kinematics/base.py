@@ -99,7 +99,7 @@ def wrap_angle(x: np.ndarray) -> np.ndarray:
 def rotation_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Unit quaternion (..., 4) of rotations by ``angle`` (...) about one fixed unit ``axis`` (3,)."""
     angle = np.asarray(angle, dtype=float)
-    return qfrom_axis_angle(np.broadcast_to(np.asarray(axis, float), angle.shape + (3,)), angle)
+    return qfrom_axis_angle(np.asarray(axis, float), angle)
 
 
 def angle_about(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

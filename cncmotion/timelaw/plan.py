@@ -42,6 +42,7 @@ REPLAN_GLOBAL = 12
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
+CHECK_CHUNK = 65536         # stream samples measured at once (the differences stay in cache)
 REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
 REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
 KINK_JERK_SHARE = 0.9       # share of jmax a curvature break's one-period jerk spike may take at steady speed
@@ -571,8 +572,9 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, bl
     pos_of_sample = np.empty(owner.max(initial=-1) + 1 if m else 0, dtype=np.int64)
     pos_of_sample[owner] = np.arange(m)
     if previous is None:
-        _refuse_jumps(stream, blocks, machine, T)
-        return check_stream(stream.joints, T, machine.vmax, machine.amax, machine.jmax), pos_of_sample
+        ratio = check_stream(stream.joints, T, machine.vmax, machine.amax, machine.jmax)
+        _refuse_jumps_if(ratio, stream, blocks, machine, T)
+        return ratio, pos_of_sample
     first = _chain_starts(counts)
     measure = fresh[owner].copy()
     begins = np.zeros(fresh.shape[0], dtype=bool)
@@ -590,11 +592,15 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, bl
     edges = np.flatnonzero(np.diff(np.concatenate(([0], measure.astype(np.int8), [0]))))
     for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist()):
         lo = max(a - 3, 0)
-        part = _Stream(joints=stream.joints[lo:b], path=stream.path[lo:b], u=stream.u[lo:b],
-                       block=stream.block[lo:b], s=stream.s[lo:b])
-        _refuse_jumps(part, blocks, machine, T, offset=lo)
-        ratio[a:b] = check_stream(part.joints, T, machine.vmax, machine.amax, machine.jmax)[a - lo:]
+        ratio[a:b] = check_stream(stream.joints[lo:b], T, machine.vmax, machine.amax, machine.jmax)[a - lo:]
+    _refuse_jumps_if(ratio, stream, blocks, machine, T)
     return ratio, pos_of_sample
+
+
+def _refuse_jumps_if(ratio, stream, blocks, machine, T):
+    # a jump of JUMP_RATIO x vmax T is a velocity ratio beyond JUMP_RATIO: only then look for it
+    if ratio.size and ratio.max() > JUMP_RATIO:
+        _refuse_jumps(stream, blocks, machine, T)
 
 
 def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
@@ -667,9 +673,8 @@ def _stalled_block(history: dict, ratio: np.ndarray, block: np.ndarray):
     return int(rows[np.argmax(ratio[rows])])
 
 
-def _refuse_jumps(stream, blocks, machine, T, offset: int = 0):
-    """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump);
-    ``offset``: stream position of the first sample given (for the message)."""
+def _refuse_jumps(stream, blocks, machine, T):
+    """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump)."""
     if stream.joints.shape[0] < 2:
         return
     step = np.abs(np.diff(stream.joints, axis=0)) / (machine.vmax * T)
@@ -680,7 +685,7 @@ def _refuse_jumps(stream, blocks, machine, T, offset: int = 0):
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
     raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
-                      f"{jump:.6g} {unit} between samples {k + offset} and {k + offset + 1}: the interpolated path's joints are not "
+                      f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
                       f"continuous there (an inverse-kinematics branch change or a pass through the pole)")
 
 
@@ -693,14 +698,24 @@ def check_stream(joints: np.ndarray, period_s: float, vmax, amax, jmax) -> np.nd
     out = np.zeros(m)
     if m < 2:
         return out
-    d1 = np.diff(joints, axis=0) / period_s
-    out[1:] = np.max(np.abs(d1) / vmax, axis=1)
-    if m > 2:
-        d2 = np.diff(d1, axis=0) / period_s
-        out[2:] = np.maximum(out[2:], np.max(np.abs(d2) / amax, axis=1))
-    if m > 3:
-        d3 = np.diff(d2, axis=0) / period_s
-        out[3:] = np.maximum(out[3:], np.max(np.abs(d3) / jmax, axis=1))
+    T = float(period_s)
+    scales = [1.0 / (np.asarray(lim, dtype=float) * T ** order) for order, lim in ((1, vmax), (2, amax), (3, jmax))]
+    nj = joints.shape[1]
+    for a in range(0, m, CHECK_CHUNK):
+        lo = max(a - 3, 0)
+        cols = np.ascontiguousarray(joints[lo:a + CHECK_CHUNK].T)        # (nj, n): differences in cache
+        d = cols
+        for order in range(3):
+            d = d[:, 1:] - d[:, :-1]
+            if not d.shape[1]:
+                break
+            worst = np.abs(d[0]) * scales[order][0]
+            for j in range(1, nj):
+                np.maximum(worst, np.abs(d[j]) * scales[order][j], out=worst)
+            first = lo + order + 1                     # stream index of worst[0]
+            skip = max(a - first, 0) if a else 0       # rows before a were written by the chunk before
+            seg = out[first + skip:first + worst.shape[0]]
+            np.maximum(seg, worst[skip:], out=seg)
     return out
 
 
