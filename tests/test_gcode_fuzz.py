@@ -119,10 +119,12 @@ def test_hostile_sizes_are_bounded():
         assert info.value.line == 1
 
 
+_COMMENTS = st.sampled_from(["(c)", "( x ; y )", ";c", "(é)", "(", ")", "(a(b)c)", "(x);y", ";(x", "(x)(y)",
+                             "\t( t )\r", "()", "(%)"])
+
+
 @SETTINGS
-@given(st.lists(st.tuples(_FAST_LINE, st.integers(0, 40), st.sampled_from(["(c)", "( x ; y )", ";c", "(é)", "(", ")", "(a(b)c)", "(x);y", ";(x", "(x)(y)",
-                                                                   "\t( t )\r", "()", "(%)"])),
-                min_size=1, max_size=6))
+@given(st.lists(st.tuples(_FAST_LINE, st.integers(0, 40), _COMMENTS), min_size=1, max_size=6))
 def test_comments_blanked_on_the_fast_path_read_as_the_strict_path(lines):
     """A comment anywhere in a line: dropping it on the fast path must give what the strict path
     reads (or the same error position), e.g. ``X1(c)0`` must not become ``X10``; an unclosed, nested or

@@ -420,38 +420,51 @@ _NEG_OFFSET[ord('-')] = MAX_LINE_BYTES + 1  # by the token after the letter
 
 
 def _eight_digits(v):
-    """Integer value of 8 ASCII digits packed little-endian in a uint64 (zero bytes count as 0)."""
-    v = ((v & _M1) * _U64(2561)) >> _U64(8)
-    v = ((v & _M2) * _U64(6553601)) >> _U64(16)
-    return ((v & _M3) * _U64(42949672960001)) >> _U64(32)
+    """Integer value of 8 ASCII digits packed little-endian in a uint64 (zero bytes count as 0), in
+    place."""
+    v &= _M1
+    v *= _U64(2561)
+    v >>= _U64(8)
+    v &= _M2
+    v *= _U64(6553601)
+    v >>= _U64(16)
+    v &= _M3
+    v *= _U64(42949672960001)
+    v >>= _U64(32)
+    return v
 
 
-def _fast_chunk(t):
+def _fast_chunk(t, counting=None):
     """Words of ``t``: ``_PAD`` then the upper-cased text of whole fast lines with blanks removed, each
     ending in a newline.
 
     Returns (letters uint8, values float64, words per line int32) or the offset in ``t`` of the first
-    fault (an int; the strict path then says what is wrong).  Every non-digit character is a token
-    (letter, sign, point, newline); the grammar is checked on consecutive token pairs and the digits
-    between them, the digits of each word are counted from the token positions and read eight at a
-    time from the digit-only text."""
+    fault (an int; the strict path then says what is wrong).  ``counting``: ``np.arange(8, m)`` for
+    some m (kept between chunks), if it is long enough.  Every non-digit character is a token
+    (letter, sign, point, newline, or a byte outside the grammar); the grammar is checked on
+    consecutive token pairs and the digits between them, the digits of each word are counted from
+    the token positions and read eight at a time from the digit-only text."""
     # digits before each token, minus 8 (the pad): the index just past the token's digits, counted
     # in the digit-only text, is that of the 8-byte window ending at its last digit
     before = np.flatnonzero(np.frombuffer(t.translate(_NON_DIGIT_FLAG), np.bool_))
     n_tok = len(before)
     kind = np.frombuffer(t, np.uint8).take(before, mode="clip")  # the tokens (cheaper than deleting the digits)
     tokens = kind.tobytes()
-    np.subtract(before, np.arange(8, n_tok + 8), out=before)
+    if counting is None or len(counting) < n_tok:
+        counting = np.arange(8, n_tok + 8)
+    before -= counting[:n_tok]
     code = np.frombuffer(tokens.translate(_CLASS16), np.uint8)[:-1] + \
         np.frombuffer(tokens.translate(_CLASS2), np.uint8)[1:]
     code += before[1:] == before[:-1]
     if code.tobytes().translate(None, _PAIR_OK):
         bad = int(np.flatnonzero(_PAIR_FAULT[code])[0])
         return int(before[bad]) + bad + 8
-    let_tok = np.flatnonzero(kind >= 65)
+    is_letter = kind >= 65
+    let_tok = np.flatnonzero(is_letter)
     after = kind.take(let_tok + 1, mode="clip")  # (take, clip: the fastest gathers; indices valid by construction)
-    point_tok = let_tok + 1
-    point_tok += _IS_SIGN.take(after, mode="clip")
+    point_tok = _IS_SIGN.take(after, mode="clip")
+    point_tok += let_tok
+    point_tok += 1
     has_point = kind.take(point_tok, mode="clip") == 46
     end_tok = point_tok + has_point                 # the next letter or newline
     d_end = before.take(end_tok, mode="clip")
@@ -459,17 +472,19 @@ def _fast_chunk(t):
     if not n_dig.all():                             # "X." or "X-.": a point but no digit
         w = int(np.flatnonzero(n_dig == 0)[0])
         return int(before[let_tok[w]]) + int(let_tok[w]) + 8
-    frac = d_end - before.take(point_tok, mode="clip")                # 0 without a point (point_tok is then end_tok)
-    newlines = np.flatnonzero(kind == 10)
-    counts = np.diff(np.searchsorted(let_tok, newlines)).astype(np.int32)
+    frac = before.take(point_tok, mode="clip")
+    np.subtract(d_end, frac, out=frac)              # 0 without a point (point_tok is then end_tok)
+    frac += _NEG_OFFSET.take(after, mode="clip")
+    counts = np.add.reduceat(is_letter, np.flatnonzero(kind == 10)[:-1], dtype=np.int32)
     digits = t.translate(None, _NON_DIGITS)
     window = np.ndarray((len(digits) - 7,), dtype="<u8", buffer=digits, strides=(1,))
-    mant = _eight_digits(window.take(d_end, mode="clip") & _MASK_TOP.take(n_dig, mode="clip")).astype(np.float64)
+    mant = window.take(d_end, mode="clip")
+    mant &= _MASK_TOP.take(n_dig, mode="clip")
+    mant = _eight_digits(mant).astype(np.float64)
     long = np.flatnonzero(n_dig > 8)
     if len(long):
         high = window[d_end[long] - 8] & _MASK_TOP[n_dig[long] - 8]
         mant[long] += _eight_digits(high).astype(np.float64) * 1e8
-    frac += _NEG_OFFSET.take(after, mode="clip")
     value = np.divide(mant, _SIGNED_POW10.take(frac, mode="clip"), out=mant)
     very_long = np.flatnonzero(n_dig > MAX_DIGITS)  # (then also any with more than 22 after the point)
     for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
@@ -479,7 +494,9 @@ def _fast_chunk(t):
         value[w] = float(t[first:end].decode("ascii"))
         if not math.isfinite(value[w]):
             return first - 1
-    return kind.take(let_tok, mode="clip") - np.uint8(65), value, counts
+    letter = kind.take(let_tok, mode="clip")
+    letter -= np.uint8(65)
+    return letter, value, counts
 
 
 BLANK_COMMENTS = True
@@ -607,6 +624,7 @@ def lex(data: bytes, filename: str):
 
     # chunks of whole lines: the fast path, else (a line it does not read, or a fault) the careful one
     out = _WordBuffer(n_read, int(ends[-1]) + 1 if n_read else 0)
+    counting = np.arange(8, min(len(data), CHUNK_BYTES + MAX_LINE_BYTES) + 16)  # (_fast_chunk's)
     view = memoryview(data)
     lo = 0
     while lo < n_read:
@@ -614,7 +632,7 @@ def lex(data: bytes, filename: str):
         hi = min(max(hi, lo + 1), n_read)
         b = int(ends[hi - 1])
         text = _fast_text(view[int(starts[lo]):b])
-        res = _fast_chunk(text) if text is not None else None
+        res = _fast_chunk(text, counting) if text is not None else None
         if not isinstance(res, tuple):
             res = careful.chunk(lo, hi)
         out.add(lo, hi, b + 1, *res)
