@@ -370,11 +370,10 @@ _FAST_LETTERS = "".join(sorted(WORD_LETTERS - {"O"}))  # O (program names, o-wor
 _FAST_CHARS = (_FAST_LETTERS + _FAST_LETTERS.lower() + "0123456789.+- \t\r\n").encode("ascii")
 _SPECIAL_LUT = bytes(0 if c in _FAST_CHARS else 1 for c in range(256))
 _UPPER = bytes.maketrans(b"abcdefghijklmnopqrstuvwxyz", b"ABCDEFGHIJKLMNOPQRSTUVWXYZ")
-_DIGITS = b"0123456789"
 _NON_DIGITS = bytes(c for c in range(256) if not 48 <= c <= 57)
-_NON_DIGIT_FLAG = bytes(0 if 48 <= c <= 57 else 1 for c in range(256))  # bytes -> bool: is a token
+_DIGIT_VALUE = bytes(c - 48 if 48 <= c <= 57 else 0 for c in range(256))  # (the digits kept: 0-9)
 _U64 = np.uint64
-_M1, _M2, _M3 = _U64(0x0F0F0F0F0F0F0F0F), _U64(0x00FF00FF00FF00FF), _U64(0x0000FFFF0000FFFF)
+_M2, _M3 = _U64(0x00FF00FF00FF00FF), _U64(0x0000FFFF0000FFFF)
 _PAD = b"00000000\n"
 """Each compact chunk starts with eight zero digits (so the 8-byte digit window of its first word
 stays inside the buffer) and a newline (so its first line starts like every other)."""
@@ -386,7 +385,6 @@ _LETTER_T, _NEWLINE_T, _SIGN_T, _POINT_T, _OTHER_T = range(5)
 _CLASS = [_SIGN_T if c in b"+-" else _POINT_T if c == 46 else _NEWLINE_T if c == 10 else
           _LETTER_T if chr(c) in _FAST_LETTERS else _OTHER_T for c in range(256)]
 _CLASS16 = bytes(16 * k for k in _CLASS)
-_CLASS2 = bytes(2 * k for k in _CLASS)
 
 
 def _pair_fault(cur, nxt, bare):
@@ -420,9 +418,8 @@ _NEG_OFFSET[ord('-')] = MAX_LINE_BYTES + 1  # by the token after the letter
 
 
 def _eight_digits(v):
-    """Integer value of 8 ASCII digits packed little-endian in a uint64 (zero bytes count as 0), in
-    place."""
-    v &= _M1
+    """Integer value of 8 digit values (0-9) packed little-endian in a uint64, the first digit in the
+    lowest byte, computed in place."""
     v *= _U64(2561)
     v >>= _U64(8)
     v &= _M2
@@ -446,15 +443,15 @@ def _fast_chunk(t, counting=None):
     the token positions and read eight at a time from the digit-only text."""
     # digits before each token, minus 8 (the pad): the index just past the token's digits, counted
     # in the digit-only text, is that of the 8-byte window ending at its last digit
-    before = np.flatnonzero(np.frombuffer(t.translate(_NON_DIGIT_FLAG), np.bool_))
+    text = np.frombuffer(t, np.uint8)
+    before = np.flatnonzero((text - np.uint8(48)) > np.uint8(9))  # (bytes below '0' wrap around)
     n_tok = len(before)
-    kind = np.frombuffer(t, np.uint8).take(before, mode="clip")  # the tokens (cheaper than deleting the digits)
-    tokens = kind.tobytes()
+    kind = text.take(before, mode="clip")  # the tokens (cheaper than deleting the digits)
     if counting is None or len(counting) < n_tok:
         counting = np.arange(8, n_tok + 8)
     before -= counting[:n_tok]
-    code = np.frombuffer(tokens.translate(_CLASS16), np.uint8)[:-1] + \
-        np.frombuffer(tokens.translate(_CLASS2), np.uint8)[1:]
+    code = np.frombuffer(kind.tobytes().translate(_CLASS16), np.uint8)
+    code = code[:-1] + (code[1:] >> np.uint8(3))  # 16 * class + 2 * next class
     code += before[1:] == before[:-1]
     if code.tobytes().translate(None, _PAIR_OK):
         bad = int(np.flatnonzero(_PAIR_FAULT[code])[0])
@@ -476,7 +473,7 @@ def _fast_chunk(t, counting=None):
     np.subtract(d_end, frac, out=frac)              # 0 without a point (point_tok is then end_tok)
     frac += _NEG_OFFSET.take(after, mode="clip")
     counts = np.add.reduceat(is_letter, np.flatnonzero(kind == 10)[:-1], dtype=np.int32)
-    digits = t.translate(None, _NON_DIGITS)
+    digits = t.translate(_DIGIT_VALUE, _NON_DIGITS)
     window = np.ndarray((len(digits) - 7,), dtype="<u8", buffer=digits, strides=(1,))
     mant = window.take(d_end, mode="clip")
     mant &= _MASK_TOP.take(n_dig, mode="clip")
