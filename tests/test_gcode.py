@@ -388,6 +388,49 @@ def test_chunk_boundaries_do_not_change_the_words(monkeypatch):
     assert (ref_err.value.line, ref_err.value.col) == (5, 9)  # the second point of "g0x1y2.3."
 
 
+def test_chunks_of_lines_with_one_letter_pattern_group_as_any_other(monkeypatch):
+    # a chunk whose blocks all hold the same letters in the same order (the usual 5-axis line) is
+    # grouped by columns instead of by a sort: the words of each letter, their blocks and the Program
+    # must be those of the strict path whatever the chunks (pattern changes, comment lines between,
+    # a letter twice in the pattern, a block of another order)
+    from cncmotion.gcode import lexer
+    rng = np.random.default_rng(7)
+    lines = ["G21 G90 G94", "G1 F100"]
+    for k in range(300):
+        x, y, z, c = rng.normal(0, 50, 4).round(4)
+        if k % 37 == 5:
+            lines.append(f"( comment {k} )")
+        if k % 97 == 50:
+            lines.append(f"Y{y} X{x}")  # another order
+        elif k % 89 == 20:
+            lines.append(f"G1 G91 X{x}" if k % 2 else f"G1 G90 X{x}")  # G twice in the block
+        elif k < 150:
+            lines.append(f"G1 X{x} Y{y} Z {z} C{c} F{k + 1}")
+        else:
+            lines.append(f"X{x} Y{y} Z{z}")
+    text = "\n".join(lines) + "\n"
+    strict = []
+    for i, line in enumerate(lines):
+        lexer.lex_line(line, i + 1, "f.ngc", strict, lexer.LineFlags(), i)
+    nonempty = sorted({w[2] for w in strict})
+    block_of_line = {line: b for b, line in enumerate(nonempty)}
+    ref = parse_text(text)
+    for chunk in (1, 40, 300, 5000, lexer.CHUNK_BYTES):
+        monkeypatch.setattr(lexer, "CHUNK_BYTES", chunk)
+        words = lexer.lex(text.encode(), "f.ngc")[0]
+        for lt in range(26):
+            mine = [(w[1], block_of_line[w[2]]) for w in strict if w[0] == lt]
+            group = words.groups[lt]
+            if not mine:
+                assert group is None
+                continue
+            np.testing.assert_array_equal(group[1], [v for v, _ in mine])
+            np.testing.assert_array_equal(group[0], [b for _, b in mine])
+        p = parse_text(text)
+        for name in ("end", "feed", "motion", "line", "m_code"):
+            assert getattr(p, name).tobytes() == getattr(ref, name).tobytes()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_incremental_words_sum_one_by_one_as_the_interpreter(seed):
     # G91 words add to the previous end point one at a time (the rounding of each sum matters); runs

@@ -748,6 +748,20 @@ class _CarefulReader:
         return letter, value, count
 
 
+def _common_pattern(letter, per_block):
+    """The letters (a list) that every block holds in the same order, each once, if the words
+    ``letter`` of the blocks with ``per_block`` words are so (the usual 5-axis CAM line); else None."""
+    if not len(per_block):
+        return None
+    width = int(per_block[0])
+    if not (per_block == width).all():
+        return None
+    pattern = letter[:width].tolist()
+    if len(set(pattern)) < width or not (letter.reshape(-1, width) == letter[:width]).all():
+        return None
+    return pattern
+
+
 def _grown(a, n, size):
     """A new array of ``size`` elements of ``a``'s dtype starting with ``a[:n]``."""
     out = np.empty(size, dtype=a.dtype)
@@ -784,22 +798,31 @@ class _WordBuffer:
         per_block = count[count > 0]
         first_block = self.n_blocks
         self.n_blocks += len(per_block)
+        pattern = _common_pattern(letter, per_block)
+        if pattern is not None:  # every block of the chunk has these letters, in this order
+            blocks = np.arange(first_block, self.n_blocks, dtype=np.int32)
+            for j, lt in enumerate(pattern):
+                self._append(lt, blocks, value[j::len(pattern)], bytes_done)
+            return
         order = np.argsort(letter, kind="stable")
         block = np.repeat(np.arange(first_block, self.n_blocks, dtype=np.int32), per_block).take(order)
         value = value.take(order)
         first = 0
         for lt, k in enumerate(np.bincount(letter, minlength=26).tolist()):
-            if not k:
-                continue
-            at = self.filled[lt]
-            if at + k > len(self.block[lt]):
-                size = self._size(len(self.block[lt]), at + k, bytes_done)
-                self.block[lt] = _grown(self.block[lt], at, size)
-                self.value[lt] = _grown(self.value[lt], at, size)
-            self.block[lt][at:at + k] = block[first:first + k]
-            self.value[lt][at:at + k] = value[first:first + k]
-            self.filled[lt] = at + k
-            first += k
+            if k:
+                self._append(lt, block[first:first + k], value[first:first + k], bytes_done)
+                first += k
+
+    def _append(self, lt, block, value, bytes_done):
+        at = self.filled[lt]
+        k = len(block)
+        if at + k > len(self.block[lt]):
+            size = self._size(len(self.block[lt]), at + k, bytes_done)
+            self.block[lt] = _grown(self.block[lt], at, size)
+            self.value[lt] = _grown(self.value[lt], at, size)
+        self.block[lt][at:at + k] = block
+        self.value[lt][at:at + k] = value
+        self.filled[lt] = at + k
 
     def words(self, source):
         groups = [(b[:k], v[:k]) if k else None for b, v, k in zip(self.block, self.value, self.filled)]
