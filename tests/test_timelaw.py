@@ -217,7 +217,6 @@ def test_time_law_samples_solve_the_interpolation_equation_on_a_curved_path():
     k = k[smp.path[k] == smp.path[k[0]]]
     measured = pm.length(smp.piece[k], smp.u[k], smp.u[k + 1])
     planned = smp.s[k + 1] - smp.s[k]
-    assert traj.stats["replans"] > 0          # the last round reuses the unchanged samples of the rounds before
     assert np.abs(measured - planned).max() <= 2e-9
 
 
@@ -303,3 +302,50 @@ def test_biarc_inner_arc_joints_are_curvature_breaks_the_time_law_caps():
     assert traj is not None
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+
+
+def test_arc_length_is_exact_across_a_biarc_joint():
+    """The speed of a biarc is only continuous where its two arcs meet: the measure splits its quadrature
+    there, so a length across the joint equals scipy's adaptive quadrature told of the break."""
+    from scipy.integrate import quad
+
+    from cncmotion.interpolate.biarc import build_biarc
+
+    machine = load_machine("xyzac-trt")
+    rng = np.random.default_rng(11)
+    n = 8
+    joints = np.zeros((n, 5))
+    joints[:, 0] = np.cumsum(rng.uniform(1, 3, n))
+    joints[:, 1] = rng.uniform(-1, 1, n)
+    joints[:, 2] = 20 + rng.uniform(-0.3, 0.3, n)
+    joints[:, 3] = np.radians(-30 + rng.uniform(-3, 3, n))
+    joints[:, 4] = np.radians(np.cumsum(rng.uniform(1, 4, n)))
+    tip, quat = machine.kinematics.forward(joints)
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": machine.kinematics})
+    path = build_biarc(keys, {})
+    pm = PathMeasure(path, np.full(n - 1, MEASURE_XYZ), machine.kinematics, joints[0], True)
+    breaks = path.curvature_breaks()
+    assert pm.breaks.size == breaks.size > 0
+    piece = np.clip(np.searchsorted(path.knots, breaks, side="right") - 1, 0, n - 2)
+    a = np.maximum(breaks - 0.4 * (breaks - path.knots[piece]), path.knots[piece])
+    b = np.minimum(breaks + 0.3 * (path.knots[piece + 1] - breaks), path.knots[piece + 1])
+    got = pm.length(piece, a, b)
+    speed = lambda u: float(np.linalg.norm(path(np.array([u]), 1).tip_mm[0]))
+    ref = np.array([quad(speed, lo, hi, points=[br], epsabs=1e-14, epsrel=1e-13)[0] for lo, hi, br in zip(a, b, breaks)])
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(pm.length(piece, b, a), -ref, rtol=1e-12, atol=1e-13)    # either direction
+
+
+@pytest.mark.parametrize("seed", [2, 3, 6])
+def test_biarc_over_random_tcp_blocks_is_planned_within_the_limits(seed):
+    """Short TCP blocks with small turns of A and C, smoothed across every corner (corner_deg 90) at F1500:
+    the biarc motion is planned, every joint within its limits (before the quadrature split at the arc
+    joints, Newton's u jumped there by ~1e-7 mm and the re-planning gave up on most such programs)."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+
+    machine = load_machine("xyzac-trt")
+    traj = plan_motion(_gentle_tcp_program(seed=seed, n=20, feed=1500), machine, "biarc", corner_deg=90.0)
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+    np.testing.assert_allclose(traj.joints[-1], traj.key_joints[-1], rtol=0, atol=1e-12)

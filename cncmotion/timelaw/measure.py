@@ -7,7 +7,8 @@ any of X Y Z moves (the tool tip under TCP, the X Y Z joints without), else the 
 * ``speed(piece, u)``: sigma = |d measure / du| and d sigma / du,
 * ``jets(piece, u)``: joints J and dJ/du, d2J/du2 (one-sided at the piece ends, where a linear path has corners),
 * ``length(piece, u_a, u_b)``: the arc length of the measure by Gauss-Legendre quadrature (exact for lines,
-  arcs and every polynomial speed up to degree 15),
+  arcs and every polynomial speed up to degree 15), split at the path's ``curvature_breaks`` (where the
+  speed is only continuous, a quadrature rule spanning one loses its order),
 * ``invert(piece, u_lo, u_hi, target)``: the u with length(piece, u_lo, u) = target, by Newton's method on
   the exact arc length, safeguarded by bisection: the interpolation equation (21) of Farouki's survey solved
   to machine precision for every reference point, instead of the drifting Taylor interpolator (22).
@@ -72,6 +73,9 @@ class PathMeasure:
         self.seed = np.asarray(seed_joints, dtype=float)
         self.tcp = bool(tcp)
         self.native = hasattr(path, "feed_speed") and hasattr(path, "piece_jets")
+        # parameters where the speed is only continuous (a biarc's arc joints): quadrature never spans one
+        breaks = getattr(path, "curvature_breaks", None)
+        self.breaks = np.sort(np.asarray(breaks(), dtype=float)) if breaks is not None else np.zeros(0)
         self.linear_index = np.asarray(kinematics.linear_index)
         self.rotary_index = np.asarray(kinematics.rotary_index)
         # a smooth path may nearly stall the feed measure (the tip stops while the joints still move); the
@@ -169,25 +173,46 @@ class PathMeasure:
 
     def length(self, piece, u_a, u_b) -> np.ndarray:
         """Measure length from u_a to u_b on the given pieces: exact on straight pieces, else Gauss-Legendre
-        with GAUSS_NODES nodes."""
+        with GAUSS_NODES nodes on each stretch between the path's curvature breaks."""
+        return self._integrate(piece, u_a, u_b, _GX, _GW)
+
+    def _short_length(self, piece, u_a, u_b) -> np.ndarray:
+        return self._integrate(piece, u_a, u_b, _GX3, _GW3)
+
+    def _integrate(self, piece, u_a, u_b, gx, gw) -> np.ndarray:
         piece = np.asarray(piece, dtype=np.int64)
         u_a = np.asarray(u_a, dtype=float)
         u_b = np.asarray(u_b, dtype=float)
         const, sig_c = self.constant_speed(piece)
         out = sig_c * (u_b - u_a)
         rows = np.flatnonzero(~const)
-        if rows.size:
-            half = 0.5 * (u_b[rows] - u_a[rows])
-            nodes = (0.5 * (u_a[rows] + u_b[rows]))[:, None] + half[:, None] * _GX[None]
-            sig = self.speed(np.repeat(piece[rows], GAUSS_NODES), nodes.reshape(-1)).reshape(nodes.shape)
-            out[rows] = half * (sig @ _GW)
+        if not rows.size:
+            return out
+        a, b, pr = u_a[rows], u_b[rows], piece[rows]
+        if self.breaks.size:
+            # split [a, b] at the breaks strictly inside it (either order of a and b)
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            first = np.searchsorted(self.breaks, lo, side="right")
+            n_in = np.searchsorted(self.breaks, hi, side="left") - first
+            if n_in.max(initial=0) > 0:
+                parts = n_in + 1
+                owner = np.repeat(np.arange(rows.size), parts)
+                k = np.arange(owner.size) - np.repeat(np.cumsum(parts) - parts, parts)
+                left = np.where(k == 0, lo[owner], self.breaks[np.minimum(first[owner] + k - 1, self.breaks.size - 1)])
+                right = np.where(k == parts[owner] - 1, hi[owner],
+                                 self.breaks[np.minimum(first[owner] + k, self.breaks.size - 1)])
+                pieces = self._quadrature(pr[owner], left, right, gx, gw)
+                total = np.bincount(owner, weights=pieces, minlength=rows.size)
+                out[rows] = np.where(b >= a, total, -total)
+                return out
+        out[rows] = self._quadrature(pr, a, b, gx, gw)
         return out
 
-    def _short_length(self, piece, u_a, u_b) -> np.ndarray:
-        half = 0.5 * (u_b - u_a)
-        nodes = (0.5 * (u_a + u_b))[:, None] + half[:, None] * _GX3[None]
-        sig = self.speed(np.repeat(piece, 3), nodes.reshape(-1)).reshape(nodes.shape)
-        return half * (sig @ _GW3)
+    def _quadrature(self, piece, a, b, gx, gw) -> np.ndarray:
+        half = 0.5 * (b - a)
+        nodes = (0.5 * (a + b))[:, None] + half[:, None] * gx[None]
+        sig = self.speed(np.repeat(piece, gx.size), nodes.reshape(-1)).reshape(nodes.shape)
+        return half * (sig @ gw)
 
     def piece_lengths(self, panels: int = 4) -> np.ndarray:
         """Measure length of every piece (exact for linear paths, composite quadrature otherwise)."""
