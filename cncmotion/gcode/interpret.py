@@ -148,14 +148,10 @@ class _Blocks:
 
 def _carry(rows, values, n, initial):
     """Per block (``n``): ``values[j]`` from block ``rows[j]`` (strictly ascending) until the next row
-    given, ``initial`` before the first; one pass (np.repeat), the dtype of ``values``."""
-    return _carry_runs(np.diff(rows, prepend=0, append=n), values, initial)
-
-
-def _modal(codes, initial):
-    """Forward-fill a per-block code array (-1 = not set in the block)."""
-    rows = np.flatnonzero(codes >= 0)
-    return _carry(rows, codes[rows], len(codes), initial)
+    given, ``initial`` before the first; the dtype of ``values``."""
+    out = np.empty(n, dtype=values.dtype)
+    _carry_into(out, _carry_plan(rows, n), values, initial)
+    return out
 
 
 _BIT = (np.uint32(1) << np.arange(32, dtype=np.uint32)).astype(np.uint32)
@@ -323,6 +319,13 @@ class _GroupCodes(dict):
         self[group] = out
         return out
 
+    def modal(self, group, initial):
+        """The code of ``group`` in effect in each block (``initial`` before the first), carried from
+        the group's G words (no per-block codes made)."""
+        bl, gblk, g10, g_group = self.args
+        sel = np.flatnonzero(g_group == group)
+        return _carry(gblk.take(sel), g10.take(sel).astype(np.int16), bl.n, initial)
+
 
 def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names) -> Program:
     """The Program from the blocks, the G words' blocks ``gblk``, codes ``g10`` (ten times the
@@ -335,26 +338,24 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
 
     # everything taken from the words first (the end points, the largest, first of all), then the
     # word arrays are let go (peak memory)
-    units = _modal(gc[C.G_UNITS], 210) // 10
+    units = gc.modal(C.G_UNITS, 210) // 10
     scale = np.where(units == 20, MM_PER_INCH, 1.0)
-    distance = _modal(gc[C.G_DISTANCE], 900)
+    distance = gc.modal(C.G_DISTANCE, 900)
     end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
     words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
     mblk = mblk.astype(np.int32)
-    for group in C.G_GROUP_NAMES:
-        gc[group]  # noqa: B018 (builds the group's per-block codes while the words are here)
     bl.release_words()
 
     def col(ch):
         return words_of_block[ch]
 
-    arc_absolute = _modal(gc[C.G_ARC_DISTANCE], 911) == 901
-    plane = (_modal(gc[C.G_PLANE], 170) // 10).astype(np.int8)
-    feed_mode = (_modal(gc[C.G_FEED_MODE], 940) // 10).astype(np.int8)
+    arc_absolute = gc.modal(C.G_ARC_DISTANCE, 911) == 901
+    plane = (gc.modal(C.G_PLANE, 170) // 10).astype(np.int8)
+    feed_mode = (gc.modal(C.G_FEED_MODE, 940) // 10).astype(np.int8)
 
     # motion
     explicit = gc[C.G_MOTION]
-    modal_motion = _modal(explicit, 800)
+    modal_motion = gc.modal(C.G_MOTION, 800)
     motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
                       np.where(has_axis, modal_motion, -1))
     bad = np.flatnonzero(has_axis & (motion == 800))
