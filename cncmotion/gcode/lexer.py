@@ -585,11 +585,14 @@ def _drop_comments(t: bytes):
 
 def _fast_text(raw):
     """The compact text ``_fast_chunk`` reads for the whole lines ``raw`` (bytes-like, without the last
-    newline): upper case, blanks removed, comments dropped; None if it has a non-ASCII byte (the
-    careful path checks that it is UTF-8 inside comments)."""
+    newline): upper case, blanks removed, comments dropped; None if ``raw`` is not UTF-8 (the careful
+    path finds the line).  A non-ASCII character left outside a comment fails the fast path."""
     t = b"".join((_PAD, raw, b"\n")).translate(_UPPER, b" \t\r")
     if not t.isascii():
-        return None
+        try:
+            str(raw, "utf-8")
+        except UnicodeDecodeError:
+            return None
     if BLANK_COMMENTS and (b"(" in t or b";" in t):
         return _drop_comments(t)
     return t
