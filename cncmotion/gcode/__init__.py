@@ -22,7 +22,7 @@ from .program import AXES, TCP_CODES, Program
 __all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES"]
 
 MAX_FILE_BYTES = 1 << 30
-"""Largest program read (1 GiB, about 17 M lines).  Peak memory is about 6 bytes per byte of program
+"""Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
 (the text, per-word and per-block arrays, the Program); the Program kept is about 125 bytes a block."""
 
 _SIEMENS_SUFFIXES = (".mpf", ".spf")

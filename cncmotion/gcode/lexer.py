@@ -478,12 +478,14 @@ def _fast_chunk(t, counting=None):
     mant = window.take(d_end, mode="clip")
     mant &= _MASK_TOP.take(n_dig, mode="clip")
     mant = _eight_digits(mant).astype(np.float64)
-    long = np.flatnonzero(n_dig > 8)
+    most_digits = int(n_dig.max()) if len(n_dig) else 0
+    long = np.flatnonzero(n_dig > 8) if most_digits > 8 else ()
     if len(long):
         high = window[d_end[long] - 8] & _MASK_TOP[n_dig[long] - 8]
         mant[long] += _eight_digits(high).astype(np.float64) * 1e8
     value = np.divide(mant, _SIGNED_POW10.take(frac, mode="clip"), out=mant)
-    very_long = np.flatnonzero(n_dig > MAX_DIGITS)  # (then also any with more than 22 after the point)
+    # (these include any number with more than 22 digits after the point)
+    very_long = np.flatnonzero(n_dig > MAX_DIGITS) if most_digits > MAX_DIGITS else ()
     for w in very_long:  # beyond exact integer arithmetic: take strtod's answer for those few words
         first = int(before[let_tok[w]]) + int(let_tok[w]) + 9
         k = int(end_tok[w])
