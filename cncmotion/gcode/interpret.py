@@ -381,7 +381,7 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     vals = {}
     for ch, (allowed, what) in rule.items():
         v = col(ch)
-        bad = np.flatnonzero(~np.isnan(v) & ~allowed)
+        bad = np.flatnonzero(~np.isnan(v) & ~allowed) if _L[ch] in present else ()
         if len(bad):
             bl.fail(int(bad[0]), ch, what, "the word only in a block that uses it")
         vals[ch] = v
@@ -392,11 +392,11 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     if len(bad):
         bl.fail(int(bad[0]), "F", f"negative feed F{f[bad[0]]:g}", "F >= 0")
     s = col("S")
-    bad = np.flatnonzero(s < 0)
+    bad = np.flatnonzero(s < 0) if _L["S"] in present else ()
     if len(bad):
         bl.fail(int(bad[0]), "S", f"negative spindle speed S{s[bad[0]]:g}", "S >= 0")
     t = col("T")
-    bad = np.flatnonzero(~np.isnan(t) & ((t < 0) | (t != np.rint(t)) | (t > 2**31 - 1)))
+    bad = np.flatnonzero(~np.isnan(t) & ((t < 0) | (t != np.rint(t)) | (t > 2**31 - 1))) if _L["T"] in present else ()
     if len(bad):
         bl.fail(int(bad[0]), "T", f"T{t[bad[0]]:g} is not a tool number", "T followed by a whole number >= 0")
 
@@ -464,10 +464,10 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
         sp[mblk[mcode == code]] = d
     rows = np.flatnonzero(sp > -2)
     spindle_dir = _carry(rows, sp[rows], n, 0).astype(np.int8)
-    rows = np.flatnonzero(~np.isnan(s))
-    spindle_rpm = _carry(rows, s[rows], n, np.nan)
-    rows = np.flatnonzero(~np.isnan(t))
-    tool = _carry(rows, t[rows], n, -1.0).astype(np.int32)
+    rows = np.flatnonzero(~np.isnan(s)) if _L["S"] in present else ()
+    spindle_rpm = _carry(rows, s[rows], n, np.nan) if len(rows) else np.full(n, np.nan)
+    rows = np.flatnonzero(~np.isnan(t)) if _L["T"] in present else ()
+    tool = _carry(rows, t[rows], n, -1.0).astype(np.int32) if len(rows) else np.full(n, -1, dtype=np.int32)
 
     # TCP switches
     tcp_code = np.zeros(n, dtype=np.int8)
