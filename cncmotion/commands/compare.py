@@ -80,15 +80,13 @@ class ProgramReference:
         self.key_tip_mm = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
         self.key_axis = kin.tool_axis(key_quat)
         self.rotary_only = blocks.measure == MEASURE_ROTARY
-        # G93 (inverse time): the block takes 1/F minutes, so its feed is its length times F per minute
-        # (LinuxCNC's feed measure: X Y Z length, or the rotary length of a rotary-only block).  Arcs under G93
-        # are left out (their length is not the chord's).
-        delta = blocks.end - blocks.start
-        length = np.where(self.rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
-        inverse_time = blocks.feed_mode == 93
-        per_min = np.where(inverse_time, length * blocks.feed, blocks.feed)
-        feed = np.where((blocks.motion == 0) | (inverse_time & (blocks.motion >= 2)), np.nan, per_min / 60.0)
-        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 arcs
+        # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
+        # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
+        # feed is the length that path gives the block times F per minute (``metrics``: a smoothed path is
+        # not the chord).
+        self.inverse_time = (blocks.feed_mode == 93) & (blocks.motion != 0)
+        feed = np.where(blocks.motion == 0, np.nan, blocks.feed / 60.0)
+        self.feed_per_block = feed                       # mm/s or deg/s (G94); F/60 per second (G93); NaN: rapids
         self.machine = machine
 
     def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
@@ -110,10 +108,14 @@ class ProgramReference:
         rotary_deg = np.degrees(joints[:, kin.rotary_index])
         speed = program_axis_speed(program_xyz, rotary_deg, period_s, self.rotary_only[block])
         # a sample's speed spans it and the previous one: the first sample of a block belongs to both
+        feed = self.feed_per_block.copy()
+        if self.inverse_time.any():
+            realized = np.bincount(block[1:], weights=np.nan_to_num(speed[1:]) * period_s, minlength=feed.shape[0])
+            feed = np.where(self.inverse_time, realized * feed, feed)
         return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
                               jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
                               key_axis=self.key_axis, block=block, feed_speed=speed,
-                              feed_ref=self.feed_per_block[block], feed_move=self.blocks.motion[block] != 0)
+                              feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0)
 
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
