@@ -250,11 +250,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(k, f"unknown G code G{float(w.value[k]):g}", "a G code of RS274NGC / ISO 6983")
     known = g_group > 0  # unknown codes were refused above
-    g_bl = bl
-    _check_unique(bl, lambda: g_bl.words_of(_G)[known], gblk[known], g_group[known].astype(np.int64),
+    _check_unique(bl, lambda: bl.words_of(_G)[known], gblk[known], g_group[known].astype(np.int64),
                   lambda k0, k: (
                       f"G{float(w.value[k]):g} and G{float(w.value[k0]):g} are both in modal group "
-                      f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(g_bl.words_of(_G), k)])]}",
+                      f"{C.G_GROUP_NAMES[int(g_group[np.searchsorted(bl.words_of(_G), k)])]}",
                       "at most one G code of each modal group per block"))
 
     # M codes: whole, known, one per group
@@ -275,10 +274,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
         else:
             bl.fail_word(bl.words_of(_M)[bad[0]], f"unknown M code M{code}", "an M code of RS274NGC / LinuxCNC")
     known = m_group > 0
-    _check_unique(bl, lambda: g_bl.words_of(_M)[known], mblk[known], m_group[known].astype(np.int64),
+    _check_unique(bl, lambda: bl.words_of(_M)[known], mblk[known], m_group[known].astype(np.int64),
                   lambda k0, k: (
                       f"M{float(w.value[k]):g} and M{float(w.value[k0]):g} are both in modal group "
-                      f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(g_bl.words_of(_M), k)])]}",
+                      f"{C.M_GROUP_NAMES[int(m_group[np.searchsorted(bl.words_of(_M), k)])]}",
                       "at most one M code of each group per block"))
     bl.check()
 
@@ -541,12 +540,11 @@ def _carry_plan(rows, n):
     hi = breaks.tolist() + [len(rows)]
     first = rows[lo].tolist()
     last = (rows[np.array(hi) - 1] + 1).tolist()
-    return [(int(j0), int(j1), r0, r1, r_next) for j0, j1, r0, r1, r_next in
-            zip(lo, hi, first, last, first[1:] + [n])]
+    return list(zip(lo, hi, first, last, first[1:] + [n]))  # (words j0:j1 give blocks r0:r1, held to r_next)
 
 
 def _carry_into(out, plan, values, initial):
-    """``out[b]`` = the value of the last row <= b (``initial`` before the first), as :func:`_carry`."""
+    """``out[b]`` = the value given in the last of the plan's rows <= b (``initial`` before the first)."""
     if isinstance(plan, np.ndarray):
         out[:] = _carry_runs(plan, values, initial)
         return

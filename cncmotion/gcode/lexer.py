@@ -379,7 +379,7 @@ _PAD = b"00000000\n"
 stays inside the buffer) and a newline (so its first line starts like every other)."""
 
 # token classes: letter 0, newline 1, sign 2, point 3, any other non-digit byte 4 (a byte the fast path
-# does not read: '(' of a comment it could not drop, '%', 'O', a lower-case letter left by mistake, ...);
+# does not read: '(' of a comment it could not drop, '%', '/', 'O' or another letter that starts no word, ...);
 # a pair code is 16 * class + 2 * next class + (no digits between the two tokens)
 _LETTER_T, _NEWLINE_T, _SIGN_T, _POINT_T, _OTHER_T = range(5)
 _CLASS = [_SIGN_T if c in b"+-" else _POINT_T if c == 46 else _NEWLINE_T if c == 10 else
@@ -552,11 +552,11 @@ _NUMBER_BYTES = frozenset(b"0123456789.+-")
 
 
 def _drop_comments(t: bytes):
-    """``t`` (compact fast-path text: blanks removed, upper case, ASCII) without its ``( )`` and ``;``
-    comments, or None where a line needs the strict path: a comment not closed on its line, nested,
-    or followed by a number (``X1(c)0`` must not become ``X10``).  This is :func:`_blank_comments`
-    on the compact text (the blanks it would leave are removed anyway); a ``)`` or other byte left
-    over makes the fast path fail, and then the chunk is read as before."""
+    """``t`` (compact fast-path text: blanks removed, upper case, UTF-8) without its ``( )`` and ``;``
+    comments, or None (the chunk is then read carefully) where a comment is not closed on its line,
+    is nested, or is followed by a number (``X1(c)0`` must not become ``X10``).  This is
+    :func:`_blank_comments` on the compact text (the blanks it would leave are removed anyway); a
+    ``)`` or another byte left over fails the fast path, and the chunk is read carefully too."""
     n = len(t)
     parts = []
     i = 0  # text before i is done
