@@ -219,6 +219,10 @@ def test_arc_errors():
     ("o100 sub\n", 1, 1, "o-word subroutines"),
     ("G0 X1\nO<s> call\n", 2, 1, "o-word subroutines"),
     ("G0 X1 N10\n", 1, 7, "N word (line number) not at the start"),
+    ("N10 G0 X1 X2\n", 1, 11, "X word appears twice in the block (first at column 8)"),  # (columns after N)
+    ("N10 G1 G0 X1\n", 1, 8, "modal group motion"),
+    ("N5 M3 M4\n", 1, 7, "modal group spindle"),
+    ("/N10 G0 X1 X2\n", 1, 12, "X word appears twice in the block (first at column 9)"),
     ("N1.5 G0 X1\n", 1, 1, "not a whole number"),
     ("X1\n", 1, 1, "axis words without a motion mode"),
     ("G80 X1\n", 1, 1, "G80 cancels the motion mode"),

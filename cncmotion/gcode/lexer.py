@@ -98,7 +98,7 @@ class Words:
     line among the lines with words.  ``value`` (float64 per word, source order) and ``line``
     (0-based, per word) are derived on demand, the columns by re-reading a line strictly."""
 
-    __slots__ = ("letter", "_value", "count", "source", "_line", "groups")
+    __slots__ = ("letter", "_value", "count", "source", "_line", "groups", "_place")
 
     def __init__(self, letter, value, count, source, groups=None):
         """``value`` may be None when ``groups`` is given: it is then rebuilt from the grouped values if
@@ -110,6 +110,7 @@ class Words:
         self.source = source
         self._line = None
         self.groups = groups
+        self._place = None
 
     def __len__(self):
         return len(self.letter)
@@ -142,16 +143,26 @@ class Words:
         return self._line
 
     def select(self, keep):
-        """Words where ``keep`` (bool per word) is True."""
+        """Words where ``keep`` (bool per word) is True (their columns are still found: each word
+        keeps its place among the words the lexer read on its line)."""
         count = np.bincount(self.line[keep], minlength=len(self.count)).astype(np.int32)
-        return Words(self.letter[keep], self.value[keep], count, self.source)
+        out = Words(self.letter[keep], self.value[keep], count, self.source)
+        out._place = self._places()[keep]
+        return out
+
+    def _places(self):
+        """int16 per word: its index among the words the lexer read on its line (a line of at most
+        MAX_LINE_BYTES holds fewer than 2**15 words)."""
+        if self._place is None:
+            first_of_line = np.cumsum(self.count, dtype=np.int64) - self.count
+            self._place = (np.arange(len(self.letter)) - first_of_line[self.line]).astype(np.int16)
+        return self._place
 
     def col(self, k: int) -> int:
         """1-based column of word ``k``."""
         line = int(self.line[k])
-        first = int(np.searchsorted(self.line, line))
         cols = self.source.columns(line)
-        j = k - first
+        j = int(self._places()[k]) if self._place is not None else k - int(np.searchsorted(self.line, line))
         return int(cols[j]) if j < len(cols) else 1
 
 
