@@ -223,6 +223,7 @@ def test_arc_errors():
     ("N10 G1 G0 X1\n", 1, 8, "modal group motion"),
     ("N5 M3 M4\n", 1, 7, "modal group spindle"),
     ("/N10 G0 X1 X2\n", 1, 12, "X word appears twice in the block (first at column 9)"),
+    ("G1 F1\n/G0 X5\nN7 G1 X1 K1\nM2\nX9\n", 3, 10, "K word with no G2 or G3"),  # (N dropped, then the cut)
     ("N1.5 G0 X1\n", 1, 1, "not a whole number"),
     ("X1\n", 1, 1, "axis words without a motion mode"),
     ("G80 X1\n", 1, 1, "G80 cancels the motion mode"),

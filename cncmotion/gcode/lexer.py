@@ -98,7 +98,7 @@ class Words:
     line among the lines with words.  ``value`` (float64 per word, source order) and ``line``
     (0-based, per word) are derived on demand, the columns by re-reading a line strictly."""
 
-    __slots__ = ("letter", "_value", "count", "source", "_line", "groups", "_place")
+    __slots__ = ("letter", "_value", "count", "source", "_line", "groups", "_origin")
 
     def __init__(self, letter, value, count, source, groups=None):
         """``value`` may be None when ``groups`` is given: it is then rebuilt from the grouped values if
@@ -110,7 +110,7 @@ class Words:
         self.source = source
         self._line = None
         self.groups = groups
-        self._place = None
+        self._origin = None  # (keep, the words selected from) after select
 
     def __len__(self):
         return len(self.letter)
@@ -144,25 +144,25 @@ class Words:
 
     def select(self, keep):
         """Words where ``keep`` (bool per word) is True (their columns are still found: each word
-        keeps its place among the words the lexer read on its line)."""
+        knows its place among the words the lexer read on its line)."""
         count = np.bincount(self.line[keep], minlength=len(self.count)).astype(np.int32)
         out = Words(self.letter[keep], self.value[keep], count, self.source)
-        out._place = self._places()[keep]
+        parent = Words(self.letter, None, self.count, self.source)  # (no values kept)
+        parent._origin = self._origin
+        out._origin = (keep, parent)
         return out
 
-    def _places(self):
-        """int16 per word: its index among the words the lexer read on its line (a line of at most
-        MAX_LINE_BYTES holds fewer than 2**15 words)."""
-        if self._place is None:
-            first_of_line = np.cumsum(self.count, dtype=np.int64) - self.count
-            self._place = (np.arange(len(self.letter)) - first_of_line[self.line]).astype(np.int16)
-        return self._place
+    def _place_in_line(self, k):
+        """Index of word ``k`` among the words the lexer read on its line."""
+        if self._origin is not None:
+            keep, parent = self._origin
+            return parent._place_in_line(int(np.flatnonzero(keep)[k]))
+        return k - int(np.searchsorted(self.line, self.line[k]))
 
     def col(self, k: int) -> int:
         """1-based column of word ``k``."""
-        line = int(self.line[k])
-        cols = self.source.columns(line)
-        j = int(self._places()[k]) if self._place is not None else k - int(np.searchsorted(self.line, line))
+        cols = self.source.columns(int(self.line[k]))
+        j = self._place_in_line(int(k))
         return int(cols[j]) if j < len(cols) else 1
 
 
