@@ -436,6 +436,24 @@ def test_chunks_of_lines_with_one_letter_pattern_group_as_any_other(monkeypatch)
             assert getattr(p, name).tobytes() == getattr(ref, name).tobytes()
 
 
+@pytest.mark.parametrize("n_alone", [False, True])
+def test_n_numbers_read_as_the_same_program_without_them(n_alone):
+    # N words are checked and dropped: with every block keeping a word the lexer's letter groups are
+    # kept as they are; a line holding only an N word (a block that goes) takes the general path
+    rng = np.random.default_rng(3)
+    lines = ["G21 G90 G94", "G1 F200"] + [f"G1 X{x:.3f} Y{y:.3f} C{c:.2f}" for x, y, c in rng.normal(0, 40, (400, 3))]
+    lines += ["M5", "M30"]
+    plain = "\n".join(lines) + "\n"
+    numbered = "\n".join(f"N{10 * (k + 1)} {line}" for k, line in enumerate(lines))
+    if n_alone:
+        numbered = numbered.replace("N100 ", "N100\nN101 ")
+    ref, p = parse_text(plain), parse_text(numbered + "\n")
+    shift = np.where(ref.line >= 10, 1, 0) if n_alone else 0
+    np.testing.assert_array_equal(p.line, ref.line + shift)
+    for name in ("end", "feed", "motion", "feed_mode", "m_code", "m_block"):
+        assert getattr(p, name).tobytes() == getattr(ref, name).tobytes()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_incremental_words_sum_one_by_one_as_the_interpreter(seed):
     # G91 words add to the previous end point one at a time (the rounding of each sum matters); runs

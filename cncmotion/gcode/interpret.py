@@ -206,18 +206,18 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     bl = _Blocks(words, filename)
     if bl.n_words_of(_N):
         nk = bl.words_of(_N)
-        bad = np.flatnonzero(nk != bl.start[bl.blocks_and_values(_N)[0]])
+        n_rows, v = bl.blocks_and_values(_N)
+        bad = np.flatnonzero(nk != bl.start[n_rows])
         if len(bad):
             bl.fail_word(nk[bad[0]], "N word (line number) not at the start of the block",
                          "N only as the first word of a block")
-        v = words.value[nk]
         bad = np.flatnonzero((v < 0) | (v != np.rint(v)))
         if len(bad):
             bl.fail_word(nk[bad[0]], f"N{v[bad[0]]:g} is not a whole number", "N followed by digits")
-        bl.check()
+        bl.check()  # (so one N a block, its first word)
         keep = np.ones(len(words), dtype=bool)
         keep[nk] = False
-        words = words.select(keep)
+        words = words.without_letter(_N, keep, bl.line[n_rows] - 1)
         bl = _Blocks(words, filename)
     w = words
 

@@ -146,7 +146,22 @@ class Words:
         """Words where ``keep`` (bool per word) is True (their columns are still found: each word
         knows its place among the words the lexer read on its line)."""
         count = np.bincount(self.line[keep], minlength=len(self.count)).astype(np.int32)
-        out = Words(self.letter[keep], self.value[keep], count, self.source)
+        return self._kept(keep, self.value[keep], count, None)
+
+    def without_letter(self, letter, keep, lines):
+        """These words but those of ``letter`` (``keep`` False for them), which are on ``lines``, one
+        a line.  If every such line keeps a word, no block goes, so the groups stay valid and are
+        kept (no source-order values made); else as :meth:`select`."""
+        if self.groups is None or not (self.count[lines] > 1).all():
+            return self.select(keep)
+        count = self.count.copy()
+        count[lines] -= 1
+        groups = list(self.groups)
+        groups[letter] = None
+        return self._kept(keep, None, count, groups)
+
+    def _kept(self, keep, value, count, groups):
+        out = Words(self.letter[keep], value, count, self.source, groups)
         parent = Words(self.letter, None, self.count, self.source)  # (no values kept)
         parent._origin = self._origin
         out._origin = (keep, parent)
