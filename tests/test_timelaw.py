@@ -304,6 +304,19 @@ def test_biarc_inner_arc_joints_are_curvature_breaks_the_time_law_caps():
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
 
 
+def _random_tcp_keys(machine, seed, n):
+    """n key poses of short TCP moves with small tilt and turn steps on ``machine`` (xyzac-trt)."""
+    rng = np.random.default_rng(seed)
+    joints = np.zeros((n, 5))
+    joints[:, 0] = np.cumsum(rng.uniform(1, 3, n))
+    joints[:, 1] = rng.uniform(-1, 1, n)
+    joints[:, 2] = 20 + rng.uniform(-0.3, 0.3, n)
+    joints[:, 3] = np.radians(-30 + rng.uniform(-3, 3, n))
+    joints[:, 4] = np.radians(np.cumsum(rng.uniform(1, 4, n)))
+    tip, quat = machine.kinematics.forward(joints)
+    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": machine.kinematics})
+
+
 def test_arc_length_is_exact_across_a_biarc_joint():
     """The speed of a biarc is only continuous where its two arcs meet: the measure splits its quadrature
     there, so a length across the joint equals scipy's adaptive quadrature told of the break."""
@@ -312,18 +325,10 @@ def test_arc_length_is_exact_across_a_biarc_joint():
     from cncmotion.interpolate.biarc import build_biarc
 
     machine = load_machine("xyzac-trt")
-    rng = np.random.default_rng(11)
     n = 8
-    joints = np.zeros((n, 5))
-    joints[:, 0] = np.cumsum(rng.uniform(1, 3, n))
-    joints[:, 1] = rng.uniform(-1, 1, n)
-    joints[:, 2] = 20 + rng.uniform(-0.3, 0.3, n)
-    joints[:, 3] = np.radians(-30 + rng.uniform(-3, 3, n))
-    joints[:, 4] = np.radians(np.cumsum(rng.uniform(1, 4, n)))
-    tip, quat = machine.kinematics.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": machine.kinematics})
+    keys = _random_tcp_keys(machine, 11, n)
     path = build_biarc(keys, {})
-    pm = PathMeasure(path, np.full(n - 1, MEASURE_XYZ), machine.kinematics, joints[0], True)
+    pm = PathMeasure(path, np.full(n - 1, MEASURE_XYZ), machine.kinematics, keys.joints[0], True)
     breaks = path.curvature_breaks()
     assert pm.breaks.size == breaks.size > 0
     piece = np.clip(np.searchsorted(path.knots, breaks, side="right") - 1, 0, n - 2)
@@ -349,3 +354,84 @@ def test_biarc_over_random_tcp_blocks_is_planned_within_the_limits(seed):
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
     np.testing.assert_allclose(traj.joints[-1], traj.key_joints[-1], rtol=0, atol=1e-12)
+
+
+_ROTARY_WORDS = {"xyzac-trt": ("A", "C", "M428", "M429", -30), "xyzbc-trt": ("B", "C", "M428", "M429", -30),
+                 "ac-head": ("A", "C", "G43.4 H0", "G49", 30), "thesis-ac-head": ("A", "C", "G43.4 H0", "G49", 30)}
+
+
+def _short_block_program(machine_name, seed, tcp, feed, n=20):
+    """Short random blocks (0.3-3 mm in X, small Y, Z, tilt and turn steps) as CAM writes for finishing."""
+    from cncmotion.gcode import parse_text
+
+    r1, r2, on, off, tilt = _ROTARY_WORDS[machine_name]
+    rng = np.random.default_rng(seed)
+    lines = ["G21 G90 G94 G17", f"G0 X0 Y0 Z20 {r1}{tilt} {r2}0"] + ([on] if tcp else []) + [f"G1 F{feed}"]
+    p = np.array([0, 0, 20.0, tilt, 0.0])
+    for _ in range(n):
+        p = p + [rng.uniform(0.3, 3), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), rng.uniform(-1, 4)]
+        lines.append("X%.4f Y%.4f Z%.4f %s%.4f %s%.4f" % (p[0], p[1], p[2], r1, p[3], r2, p[4]))
+    lines += ([off] if tcp else []) + ["M2"]
+    return parse_text("\n".join(lines) + "\n", f"{machine_name}-{seed}.ngc")
+
+
+@pytest.mark.parametrize("machine_name, seed, tcp, interpolator", [
+    ("xyzac-trt", 3, False, "subdivision"),       # quadrature across the subdivision's quintic spans
+    ("ac-head", 3, False, "subdivision"),
+    ("ac-head", 1, True, "biarc"),                # the second derivatives at a key read from the wrong arc
+    ("thesis-ac-head", 3, False, "biarc"),
+])
+def test_short_random_blocks_at_f2000_are_planned_within_the_limits(machine_name, seed, tcp, interpolator):
+    """Programs on which re-planning once gave up ('however slowly the path is run'): each was a jump of
+    the sampled u at a grid point (quadrature across a span break) or a curvature jump at a key the planner
+    did not see (both sides of a key evaluated on the next arc)."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+
+    machine = load_machine(machine_name)
+    traj = plan_motion(_short_block_program(machine_name, seed, tcp, 2000), machine, interpolator, corner_deg=30.0)
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+
+
+def test_biarc_piece_end_jets_are_the_pieces_own():
+    """At a key the biarc is C1 only: piece p's jets at w = 1 are the left limits (piece p's last arc), piece
+    p + 1's at w = 0 the right ones; the second derivatives differ, the first agree."""
+    from cncmotion.interpolate.biarc import build_biarc
+
+    machine = load_machine("xyzac-trt")
+    n = 6
+    path = build_biarc(_random_tcp_keys(machine, 4, n), {})
+    p = np.arange(n - 2)
+    end = path.piece_jets(p, np.ones(n - 2))
+    near_end = path.piece_jets(p, np.full(n - 2, 1 - 1e-7))
+    start_next = path.piece_jets(p + 1, np.zeros(n - 2))
+    np.testing.assert_allclose(end[0], start_next[0], atol=1e-9)
+    h = np.diff(path.knots)
+    np.testing.assert_allclose(end[1] / h[p, None], start_next[1] / h[p + 1, None], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(end[2], near_end[2], rtol=1e-4, atol=1e-9)
+    jump = np.abs(end[2] / h[p, None] ** 2 - start_next[2] / h[p + 1, None] ** 2).max(axis=1)
+    assert np.all(jump > 1e-3 * np.abs(end[2] / h[p, None] ** 2).max(axis=1))
+
+
+def test_arc_length_is_exact_across_subdivision_spans():
+    """A subdivision path is C2 where its quintic spans meet (its third derivative jumps): the measure's
+    quadrature is split there, and a length across several spans equals scipy's adaptive quadrature."""
+    from scipy.integrate import quad
+
+    from cncmotion.interpolate.subdivision import build_subdivision
+
+    machine = load_machine("xyzac-trt")
+    n = 6
+    keys = _random_tcp_keys(machine, 12, n)
+    path = build_subdivision(keys, {})
+    pm = PathMeasure(path, np.full(len(path.knots) - 1, MEASURE_XYZ), machine.kinematics, keys.joints[0], True)
+    breaks = path.quadrature_breaks()
+    assert pm.breaks.size == breaks.size > 2 * (n - 1)
+    piece = np.array([0, 1, 2])
+    a = path.knots[piece] + 0.13 * np.diff(path.knots)[piece]
+    b = path.knots[piece] + 0.91 * np.diff(path.knots)[piece]
+    speed = lambda u: float(np.linalg.norm(path(np.array([u]), 1).tip_mm[0]))
+    ref = [quad(speed, lo, hi, points=breaks[(breaks > lo) & (breaks < hi)], epsabs=1e-14, epsrel=1e-13, limit=200)[0]
+           for lo, hi in zip(a, b)]
+    np.testing.assert_allclose(pm.length(piece, a, b), ref, rtol=1e-12, atol=1e-13)

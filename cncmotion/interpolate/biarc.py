@@ -481,10 +481,15 @@ class BiarcPath(Path):
 
     # -- native feed measure and joint jets (used by the time law instead of differences through IK) ----
     def _piece_u(self, piece, w):
+        """u of local w on key interval ``piece``; the interval's end is taken one ulp inside it, so that the
+        arc evaluated there is the interval's own (the curve is only C1 at a key: its second derivatives
+        from the two sides differ, and the time law reads each side's)."""
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)
         w = np.asarray(w, dtype=float).reshape(-1)
         k = self.knots[piece + 1] - self.knots[piece]
-        return piece, self._domain(self.knots[piece] + w * k), k
+        u = self._domain(self.knots[piece] + w * k)
+        end = self.knots[piece + 1]
+        return piece, np.where(u >= end, np.nextafter(end, -np.inf), u), k
 
     def feed_speed(self, piece, w, measure) -> np.ndarray:
         """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = u_piece + w h).

@@ -739,6 +739,17 @@ class SubdivisionPath(Path):
         return tip, quat
 
 
+    def quadrature_breaks(self) -> np.ndarray:
+        """Parameters inside the key intervals where the evaluation changes quintic span (the refined points,
+        and the points grading put between keys): the motion is C2 there but its third derivative jumps,
+        so the feed measure's quadrature is split there (``timelaw.measure.PathMeasure``)."""
+        counts = 1 << self.levels.astype(np.int64)
+        interval = np.repeat(np.arange(self.levels.size), counts)
+        j = np.arange(interval.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        u = interval + j / counts[interval]
+        keep = (u > self.knots[0]) & (u < self.knots[-1]) & ~np.isin(u, self.knots)
+        return u[keep]
+
     # -- native feed measure and joint jets (the time law's hooks; set in __init__ when keys carry kinematics) --
     def _piece_u(self, piece, w):
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)

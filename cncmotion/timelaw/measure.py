@@ -7,8 +7,8 @@ any of X Y Z moves (the tool tip under TCP, the X Y Z joints without), else the 
 * ``speed(piece, u)``: sigma = |d measure / du| and d sigma / du,
 * ``jets(piece, u)``: joints J and dJ/du, d2J/du2 (one-sided at the piece ends, where a linear path has corners),
 * ``length(piece, u_a, u_b)``: the arc length of the measure by Gauss-Legendre quadrature (exact for lines,
-  arcs and every polynomial speed up to degree 15), split at the path's ``curvature_breaks`` (where the
-  speed is only continuous, a quadrature rule spanning one loses its order),
+  arcs and every polynomial speed up to degree 15), split at the path's ``quadrature_breaks`` or
+  ``curvature_breaks`` (where the speed loses smoothness, a quadrature rule spanning one loses its order),
 * ``invert(piece, u_lo, u_hi, target)``: the u with length(piece, u_lo, u) = target, by Newton's method on
   the exact arc length, safeguarded by bisection: the interpolation equation (21) of Farouki's survey solved
   to machine precision for every reference point, instead of the drifting Taylor interpolator (22).
@@ -73,8 +73,9 @@ class PathMeasure:
         self.seed = np.asarray(seed_joints, dtype=float)
         self.tcp = bool(tcp)
         self.native = hasattr(path, "feed_speed") and hasattr(path, "piece_jets")
-        # parameters where the speed is only continuous (a biarc's arc joints): quadrature never spans one
-        breaks = getattr(path, "curvature_breaks", None)
+        # parameters where the speed loses smoothness (a biarc's arc joints, a subdivision path's spans): a
+        # quadrature never spans one (its error would jump the sampled u at grid points)
+        breaks = getattr(path, "quadrature_breaks", None) or getattr(path, "curvature_breaks", None)
         self.breaks = np.sort(np.asarray(breaks(), dtype=float)) if breaks is not None else np.zeros(0)
         self.linear_index = np.asarray(kinematics.linear_index)
         self.rotary_index = np.asarray(kinematics.rotary_index)

@@ -49,6 +49,7 @@ KINK_JERK_SHARE = 0.9       # share of jmax a curvature break's one-period jerk 
 KINK_SIDE = 1e-5            # one-sided jets at a curvature break this share of the piece's span away
 HERMITE_TOL_ABS = 1e-9      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
 HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
+HERMITE_JERK_SHARE = 1e-3   # ... nor move a joint by more than this share of jmax T^3 (steep joints per mm)
 
 
 @dataclass
@@ -111,22 +112,17 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
             n_time = np.ceil(lengths / np.where(np.isfinite(feed), feed, machine.rapid_mm_s) / DT_GRID_S)
         n_time = np.nan_to_num(n_time, nan=1.0, posinf=MAX_INTERVALS)
         n_sub = np.clip(np.maximum(np.where(curved, MIN_INTERVALS_CURVED, 1), n_time), 1, MAX_INTERVALS).astype(np.int64)
-        piece = np.repeat(pieces, n_sub + 1)
-        first = np.concatenate(([0], np.cumsum(n_sub + 1)[:-1]))
-        j = np.arange(piece.shape[0]) - first[piece]
-        w = j / n_sub[piece]
-        k0, k1 = pm.knots[piece], pm.knots[piece + 1]
-        u = np.where(j == n_sub[piece], k1, k0 + w * (k1 - k0))
+        piece, u, first, last = _grid_parameters(pm, n_sub)
         jets = pm.jets(piece, u)
         sigma, dsigma = pm.speed(piece, u, with_derivative=True)
         sigma = np.maximum(sigma, 1e-12)
         seg = np.zeros(piece.shape[0])
-        inner = np.flatnonzero(j < n_sub[piece])
+        inner = np.flatnonzero(piece[1:] == piece[:-1])
         seg[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
         seg[first] = 0.0
         s_block = np.cumsum(seg)
         s_block -= s_block[first][piece]
-        lengths = s_block[first + n_sub]          # the lengths the sampler will integrate
+        lengths = s_block[last]                   # the lengths the sampler will integrate
         feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
         feeds[b0:b1] = feed
         js = jets[1] / sigma[:, None]
@@ -137,9 +133,14 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
             joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
         feed_x = np.minimum(feed[piece], 1e12) ** 2
         hermite = np.zeros(piece.shape[0], dtype=bool)
+        # a miss of ds moves joint j by |J_s| ds: keep that a small share of one period's jerk allowance
+        allowance = HERMITE_JERK_SHARE * machine.jmax * machine.period_s ** 3
+        steep = np.maximum(np.abs(js[inner]), np.abs(js[inner + 1]))
+        with np.errstate(divide="ignore"):
+            joint_tol = np.min(np.where(steep > 0, allowance / steep, np.inf), axis=1)
         hermite[inner] = _hermite_certified(pm, piece[inner], u[inner], u[inner + 1], s_block[inner],
                                             s_block[inner + 1], sigma[inner], sigma[inner + 1], dsigma[inner],
-                                            dsigma[inner + 1])
+                                            dsigma[inner + 1], joint_tol)
         kink, kink_jss = _curvature_breaks(pm, u, offset)
         offset += piece.shape[0]
         kinks.append((kink, kink_jss))
@@ -152,6 +153,35 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
     feeds_out.append(feeds)
     return _Grid(*cols[:12], first=starts, last=ends, hermite=cols[12],
                  kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]))
+
+
+def _grid_parameters(pm, n_sub):
+    """Grid of one path: (piece, u) of n_sub[p] equal parameter steps on every piece p (both ends included,
+    the end exactly its knot), with the path's ``quadrature_breaks`` added as points (a subdivision path's
+    quintic spans: no grid interval then spans a break, so the Hermite inverse and the quadrature see a
+    smooth speed), and the first and last grid index of every piece."""
+    pieces = np.arange(n_sub.shape[0])
+    piece = np.repeat(pieces, n_sub + 1)
+    start = np.concatenate(([0], np.cumsum(n_sub + 1)[:-1]))
+    j = np.arange(piece.shape[0]) - start[piece]
+    k0, k1 = pm.knots[piece], pm.knots[piece + 1]
+    u = np.where(j == n_sub[piece], k1, k0 + (j / n_sub[piece]) * (k1 - k0))
+    extra = getattr(pm.path, "quadrature_breaks", None)
+    if extra is not None:
+        ub = np.asarray(extra(), dtype=float)
+        ub = ub[(ub > pm.knots[0]) & (ub < pm.knots[-1])]
+        if ub.size:
+            pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pieces.shape[0] - 1)
+            piece = np.concatenate((piece, pb))
+            u = np.concatenate((u, ub))
+            order = np.lexsort((u, piece))
+            piece, u = piece[order], u[order]
+            keep = np.ones(u.shape[0], dtype=bool)
+            keep[1:] = (piece[1:] != piece[:-1]) | (u[1:] != u[:-1])      # a break on a uniform point: once
+            piece, u = piece[keep], u[keep]
+    first = np.flatnonzero(np.concatenate(([True], piece[1:] != piece[:-1])))
+    last = np.append(first[1:] - 1, piece.shape[0] - 1)
+    return piece, u, first, last
 
 
 def _curvature_breaks(pm, u, offset):
@@ -193,8 +223,9 @@ def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
     return np.minimum(np.maximum(u, np.minimum(u0, u1)), np.maximum(u0, u1))
 
 
-def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1) -> np.ndarray:
-    """Intervals whose Hermite inverse is within HERMITE_TOL_ABS of the exact arc length.
+def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1, joint_tol) -> np.ndarray:
+    """Intervals whose Hermite inverse is within HERMITE_TOL_ABS of the exact arc length, and within
+    ``joint_tol`` (the miss that would move a joint by HERMITE_JERK_SHARE of a period's jerk allowance).
 
     The interpolation error of a quintic Hermite goes as z^3 (1 - z)^3 times the sixth derivative, largest at
     the middle of a short interval; the check evaluates the exact measure (Gauss-Legendre) at the
@@ -204,7 +235,7 @@ def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigm
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok = (h > 0) & (sigma0 > 0) & (sigma1 > 0) & np.isfinite(dsigma0) & np.isfinite(dsigma1)
         rows = np.flatnonzero(ok)
-        tol = HERMITE_TOL_ABS + HERMITE_TOL_REL * np.abs(s1[rows])
+        tol = np.minimum(HERMITE_TOL_ABS + HERMITE_TOL_REL * np.abs(s1[rows]), joint_tol[rows])
         ur = hermite_inverse(0.5, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
                              dsigma1[rows])
         err = pm.length(piece[rows], u0[rows], ur) - 0.5 * h[rows]
@@ -400,7 +431,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         stalled = _stalled_block(history, ratio, stream.block)
         if stalled is not None:
             k = stalled
-            j = int(np.argmax(np.abs(np.diff(stream.joints[max(k - 3, 0):k + 1], n=min(3, k), axis=0)).max(axis=0)))
+            j = _worst_joint(stream.joints, k, T, machine)
             raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
                               f"limits by a factor {ratio[k]:.3g} at sample {k} however slowly the path is run: the "
                               f"interpolated joint path has a step or kink there (not smooth enough to follow)")
@@ -595,6 +626,16 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, bl
         ratio[a:b] = check_stream(stream.joints[lo:b], T, machine.vmax, machine.amax, machine.jmax)[a - lo:]
     _refuse_jumps_if(ratio, stream, blocks, machine, T)
     return ratio, pos_of_sample
+
+
+def _worst_joint(joints, k, T, machine) -> int:
+    """The joint whose |v|, |a| or |j| ending at sample k is the largest share of its limit."""
+    window = joints[max(k - 3, 0):k + 1]
+    worst = np.zeros(joints.shape[1])
+    for order, lim in ((1, machine.vmax), (2, machine.amax), (3, machine.jmax)):
+        if window.shape[0] > order:
+            worst = np.maximum(worst, np.abs(np.diff(window, n=order, axis=0)[-1]) / (lim * T ** order))
+    return int(np.argmax(worst))
 
 
 def _refuse_jumps_if(ratio, stream, blocks, machine, T):
