@@ -199,3 +199,17 @@ def test_smooth_interpolators_share_the_time_law(machine, name):
     assert_within_limits(traj, machine)
     assert_rest_at_ends(traj)
     np.testing.assert_allclose(traj.joints[-1], final_joints(prog, machine), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["linear", "biarc", "subdivision"])
+def test_a_program_beyond_the_tilt_range_is_refused_for_the_range(machine, name):
+    """LinuxCNC's abc_tangent diagnostic turns A to 400 deg; xyzac-trt tilts A to 50 deg at most.  Every
+    interpolator refuses it for A's range at line 7 (not for the inverse kinematics' wrap far beyond it)."""
+    path = NCFILES / "linuxcnc_tp-abc_tangent.ngc"
+    if not path.exists():
+        pytest.skip("../shared/ncfiles is not beside this checkout")
+    from cncmotion.errors import KinematicsError
+    from cncmotion.gcode import parse_file
+
+    with pytest.raises(KinematicsError, match=r"(line |ngc:)7: .*joint a = 50\.0\d* deg is above its maximum 50 deg"):
+        plan_motion(parse_file(path), machine, interpolator=name)
