@@ -292,8 +292,10 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
 
     Between two grid points J_ss changes by D; passed at speed v the joint acceleration J_ss v^2 changes by
     D v^2 within max(T, ds / v), a jerk of D min(v^2 / T, v^3 / ds): a curvature jump of a C1 path (ds -> 0,
-    or inside an interval) and a smooth change (J_sss v^3) alike.  The share of jmax is what the shape needs at
-    the feed and velocity limits, at least 2 % and at most CURVATURE_JERK_SHARE; the rest goes to the ramps.
+    or inside an interval) and a smooth change (J_sss v^3) alike.  The share of jmax is what the smooth changes
+    need at the feed and velocity limits, at least 2 % and at most CURVATURE_JERK_SHARE; the rest goes to the
+    ramps.  A jump at one place (a passed junction, a break inside a piece) is a one-period spike: it may take
+    KINK_JERK_SHARE of jmax where the speed is steady, and the measured check re-plans the rare one on a ramp.
     """
     G = grid.u.shape[0]
     jp = machine.jmax * PLAN_MARGIN[2]
@@ -313,6 +315,16 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
         return out, np.full(chain_first.shape[0], 0.02)
     rel = np.max(d / jp, axis=1)                       # 1 / (jmax-normalized) per pair
     L = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
+    jump = ds <= 0
+    if jump.any():
+        # a curvature jump at a passed junction is the same one-period spike as at a break inside a piece
+        with np.errstate(divide="ignore"):
+            cap_j = np.where(rel[jump] > 0, KINK_JERK_SHARE * T / rel[jump], np.inf)
+        np.minimum.at(out, pair[jump], cap_j)
+        np.minimum.at(out, pair[jump] + 1, cap_j)
+        pair, ds, rel, L = pair[~jump], ds[~jump], rel[~jump], L[~jump]
+        if not pair.size:
+            return out, np.full(chain_first.shape[0], 0.02)
     with np.errstate(divide="ignore", invalid="ignore"):
         usage_pair = rel * np.minimum(L / T, np.where(ds > 0, L ** 1.5 / ds, np.inf))
     usage = np.zeros(G)
