@@ -1,8 +1,7 @@
 """Robustness and speed over short random blocks on every shipped machine (prints figures; asserts nothing).
 
-Programs of N short G1 blocks as a CAM post writes for finishing (X steps 0.3-3 mm, small Y and Z steps, tilt
-steps of +-2 deg and turns of -1..4 deg, from a tilt of 30 deg away from the pole), with TCP on and off, are
-planned by every interpolator at two feeds.  For each (machine, TCP, interpolator) the script prints how many
+Programs of N short G1 blocks as a CAM post writes for finishing (``cncmotion.synthetic``), with TCP on and off,
+are planned by every interpolator at two feeds.  For each (machine, TCP, interpolator) the script prints how many
 programs were planned within the limits (the measured check), how many were refused and why, and the samples
 per CPU second.  A refusal is the time law giving up (its message names the line); it never writes a stream.
 
@@ -15,29 +14,13 @@ import argparse
 import collections
 import time
 
-import numpy as np
-
 from cncmotion.errors import CncMotionError
-from cncmotion.gcode import parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
+from cncmotion.synthetic import short_block_program
 from cncmotion.timelaw.plan import TOLERANCE, ratio_components
 
-# rotary words, TCP on/off codes and the starting tilt of each shipped machine
-MACHINES = {"xyzac-trt": ("A", "C", "M428", "M429", -30), "xyzbc-trt": ("B", "C", "M428", "M429", -30),
-            "ac-head": ("A", "C", "G43.4 H0", "G49", 30), "thesis-ac-head": ("A", "C", "G43.4 H0", "G49", 30)}
-
-
-def random_program(machine_name: str, seed: int, tcp: bool, feed: float, n_blocks: int):
-    r1, r2, on, off, tilt = MACHINES[machine_name]
-    rng = np.random.default_rng(seed)
-    lines = ["G21 G90 G94 G17", f"G0 X0 Y0 Z20 {r1}{tilt} {r2}0"] + ([on] if tcp else []) + [f"G1 F{feed:g}"]
-    p = np.array([0, 0, 20.0, tilt, 0.0])
-    for _ in range(n_blocks):
-        p = p + [rng.uniform(0.3, 3), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), rng.uniform(-1, 4)]
-        lines.append("X%.4f Y%.4f Z%.4f %s%.4f %s%.4f" % (p[0], p[1], p[2], r1, p[3], r2, p[4]))
-    lines += ([off] if tcp else []) + ["M2"]
-    return parse_text("\n".join(lines) + "\n", f"{machine_name}-{seed}-{'tcp' if tcp else 'joints'}-F{feed:g}.ngc")
+MACHINES = ("xyzac-trt", "xyzbc-trt", "ac-head", "thesis-ac-head")
 
 
 def main():
@@ -60,7 +43,7 @@ def main():
                 notes = []
                 for seed in range(args.seeds):
                     for feed in feeds:
-                        program = random_program(name, seed, tcp, feed, args.blocks)
+                        program = short_block_program(machine, seed, tcp=tcp, feed=feed, n_blocks=args.blocks)
                         t = time.process_time()
                         try:
                             traj = plan_motion(program, machine, interpolator, corner_deg=args.corner_deg)

@@ -356,25 +356,6 @@ def test_biarc_over_random_tcp_blocks_is_planned_within_the_limits(seed):
     np.testing.assert_allclose(traj.joints[-1], traj.key_joints[-1], rtol=0, atol=1e-12)
 
 
-_ROTARY_WORDS = {"xyzac-trt": ("A", "C", "M428", "M429", -30), "xyzbc-trt": ("B", "C", "M428", "M429", -30),
-                 "ac-head": ("A", "C", "G43.4 H0", "G49", 30), "thesis-ac-head": ("A", "C", "G43.4 H0", "G49", 30)}
-
-
-def _short_block_program(machine_name, seed, tcp, feed, n=20):
-    """Short random blocks (0.3-3 mm in X, small Y, Z, tilt and turn steps) as CAM writes for finishing."""
-    from cncmotion.gcode import parse_text
-
-    r1, r2, on, off, tilt = _ROTARY_WORDS[machine_name]
-    rng = np.random.default_rng(seed)
-    lines = ["G21 G90 G94 G17", f"G0 X0 Y0 Z20 {r1}{tilt} {r2}0"] + ([on] if tcp else []) + [f"G1 F{feed}"]
-    p = np.array([0, 0, 20.0, tilt, 0.0])
-    for _ in range(n):
-        p = p + [rng.uniform(0.3, 3), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), rng.uniform(-1, 4)]
-        lines.append("X%.4f Y%.4f Z%.4f %s%.4f %s%.4f" % (p[0], p[1], p[2], r1, p[3], r2, p[4]))
-    lines += ([off] if tcp else []) + ["M2"]
-    return parse_text("\n".join(lines) + "\n", f"{machine_name}-{seed}.ngc")
-
-
 @pytest.mark.parametrize("machine_name, seed, tcp, interpolator", [
     ("xyzac-trt", 3, False, "subdivision"),       # quadrature across the subdivision's quintic spans
     ("ac-head", 3, False, "subdivision"),
@@ -388,8 +369,10 @@ def test_short_random_blocks_at_f2000_are_planned_within_the_limits(machine_name
     import cncmotion.timelaw.plan as plan
     from cncmotion.pipeline import plan_motion
 
+    from cncmotion.synthetic import short_block_program
+
     machine = load_machine(machine_name)
-    traj = plan_motion(_short_block_program(machine_name, seed, tcp, 2000), machine, interpolator, corner_deg=30.0)
+    traj = plan_motion(short_block_program(machine, seed, tcp=tcp, feed=2000), machine, interpolator, corner_deg=30.0)
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
 
