@@ -22,8 +22,8 @@ The measures (``stream_metrics``):
   orientation's tool axis and the one the joints realize: ``realized_axis_deviation_deg``.)
 * feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
   against the programmed F of the block being executed: max and mean of speed / F over the samples with a
-  programmed feed.  Under G93 (inverse time) the block's feed is the length the measured path gives it times
-  F per minute, so the ratio says how the block's time compares with 1/F.
+  programmed feed.  Under G93 (inverse time) the block's feed is its length times F per minute: the length
+  the time law gave the block on cncmotion's own (possibly smoothed) path, the chord's for a recorded stream.
 
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the

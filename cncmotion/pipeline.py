@@ -110,6 +110,8 @@ class Trajectory:
     line: np.ndarray | None = None        # source line of each sample's block
     interpolator: str = "linear"
     stats: dict = field(default_factory=dict)
+    block_feed: np.ndarray | None = None  # feed the time law planned per motion block (mm/s or deg/s; under G93
+                                          # the block's own path length times F per minute)
 
     def joints_out(self) -> np.ndarray:
         """Joints (m, nj) in output units (mm, deg)."""
@@ -141,4 +143,4 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
                       joints=law.joints, tip_mm=tip, quat=quat, block=rows, key_tip_mm=key_tip, key_quat=key_quat,
                       key_joints=key_joints, machine=machine, warnings=list(law.warnings), u=law.u,
                       path_index=law.path, paths=[pm.path for pm in measures], line=blocks.line[law.block],
-                      interpolator=interpolator, stats=dict(law.stats))
+                      interpolator=interpolator, stats=dict(law.stats), block_feed=law.block_feed)

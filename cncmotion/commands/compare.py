@@ -82,11 +82,15 @@ class ProgramReference:
         self.rotary_only = blocks.measure == MEASURE_ROTARY
         # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
         # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
-        # feed is the length that path gives the block times F per minute (``metrics``: a smoothed path is
-        # not the chord).
+        # feed is the length that path gives the block times F per minute: the chord's for a recorded stream
+        # (a controller running the program's lines), the smoothed path's own for cncmotion's (``metrics``).
+        # G93 arcs are left out of the chord reference (their length is not the chord's).
+        delta = blocks.end - blocks.start
+        length = np.where(self.rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
         self.inverse_time = (blocks.feed_mode == 93) & (blocks.motion != 0)
-        feed = np.where(blocks.motion == 0, np.nan, blocks.feed / 60.0)
-        self.feed_per_block = feed                       # mm/s or deg/s (G94); F/60 per second (G93); NaN: rapids
+        per_min = np.where(self.inverse_time, length * blocks.feed, blocks.feed)
+        feed = np.where((blocks.motion == 0) | (self.inverse_time & (blocks.motion >= 2)), np.nan, per_min / 60.0)
+        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 arcs
         self.machine = machine
 
     def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
@@ -94,8 +98,11 @@ class ProgramReference:
         idx = np.searchsorted(self.blocks.row, rows)
         return np.clip(idx, 0, self.blocks.n - 1)
 
-    def metrics(self, joints: np.ndarray, period_s: float, block: np.ndarray | None) -> dict:
-        """``stream_metrics`` of joints (m, nj) internal units; ``block``: motion block per sample or None."""
+    def metrics(self, joints: np.ndarray, period_s: float, block: np.ndarray | None,
+                planned_feed: np.ndarray | None = None) -> dict:
+        """``stream_metrics`` of joints (m, nj) internal units; ``block``: motion block per sample or None;
+        ``planned_feed``: the time law's feed per motion block (a cncmotion trajectory's ``block_feed``), the
+        reference of its G93 blocks."""
         machine = self.machine
         kin = machine.kinematics
         tip, quat = kin.forward(joints)
@@ -108,10 +115,9 @@ class ProgramReference:
         rotary_deg = np.degrees(joints[:, kin.rotary_index])
         speed = program_axis_speed(program_xyz, rotary_deg, period_s, self.rotary_only[block])
         # a sample's speed spans it and the previous one: the first sample of a block belongs to both
-        feed = self.feed_per_block.copy()
-        if self.inverse_time.any():
-            realized = np.bincount(block[1:], weights=np.nan_to_num(speed[1:]) * period_s, minlength=feed.shape[0])
-            feed = np.where(self.inverse_time, realized * feed, feed)
+        feed = self.feed_per_block
+        if planned_feed is not None and self.inverse_time.any():
+            feed = np.where(self.inverse_time & np.isfinite(planned_feed), planned_feed, feed)
         return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
                               jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
                               key_axis=self.key_axis, block=block, feed_speed=speed,
@@ -133,7 +139,7 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     for name in interpolators:
         kwargs = {} if corner_deg is None else {"corner_deg": corner_deg}
         traj = plan_motion(program, machine, name, options.get(name), **kwargs)
-        columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block))
+        columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block), traj.block_feed)
         # the interpolated orientation against the one the joints realize (the IK's projection, trap 4)
         ik_dev = realized_axis_deviation_deg(traj.quat, traj.joints, machine.kinematics)
         columns[name]["ik_axis_dev_max_deg"] = float(np.max(ik_dev)) if ik_dev.size else 0.0

@@ -63,6 +63,8 @@ class TimeLawResult:
     s: np.ndarray
     warnings: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    block_feed: np.ndarray | None = None    # (n motion blocks,) planned feed, measure units/s (G93: its own
+                                            # path length / (1/F)); inf for rotary rapids
 
 
 @dataclass
@@ -467,7 +469,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     stats = {"chains": n_chains, "grid_points": G, "replans": rounds, "fir_taps_max": int(taps.max(initial=0))}
     warnings += _feed_warnings(grid, samples, counts, blocks, feeds, T, machine, stream)
     res = TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
-                        warnings=warnings, stats=stats)
+                        warnings=warnings, stats=stats, block_feed=feeds)
     return res
 
 
