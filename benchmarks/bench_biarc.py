@@ -4,7 +4,8 @@
   through the shared time law and measuring them (target: well under 0.2 s);
 * biarc path build and evaluation throughput on the Table 3.1 keys and on a 20 000-key tool-tip run;
 * with ``--impeller``: biarc conversion of the impeller program at 1 ms on xyzac-trt, samples per CPU second
-  once parsed (target: at least 1e6 samples/s).  Takes minutes.
+  once parsed (target: at least 1e6 samples/s), then a second run's CPU time by stage (grid, profile
+  sampling, u(s), inverse kinematics, ...).
 
 Usage: ``python benchmarks/bench_biarc.py [--impeller]``
 """
@@ -90,7 +91,44 @@ def main():
         prog = parse_file(IMPELLER)
         dt, traj = cpu(lambda: plan_motion(prog, trt, "biarc"))
         print(f"impeller biarc conversion: {traj.n_samples} samples, cycle time {traj.duration_s:.1f} s, "
-              f"{dt:.1f} s CPU = {traj.n_samples / dt:.3g} samples/s (target >= 1e6)")
+              f"{dt:.1f} s CPU = {traj.n_samples / dt:.3g} samples/s (target >= 1e6); time law {traj.stats}")
+        stages = _stage_times(lambda: plan_motion(prog, trt, "biarc"))
+        print("  CPU by stage (a second run): " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+
+
+def _stage_times(run) -> dict:
+    """CPU seconds of the conversion's stages, by wrapping them for one run (the wrappers are removed after)."""
+    import cncmotion.pipeline as pipeline
+    import cncmotion.timelaw.plan as plan
+
+    spent = {}
+    targets = [(pipeline, "_build_paths", "interpolate"), (plan, "_build_grid", "grid"),
+               (plan, "_sample_changed", "profile sampling"), (plan, "_locate", "u(s)"),
+               (plan, "_joints", "inverse kinematics"), (plan, "_check_fresh", "stream check"),
+               (pipeline, "_trajectory", "tip and orientation")]
+    saved = [(mod, name, getattr(mod, name)) for mod, name, _ in targets]
+
+    def wrap(fn, label):
+        def timed(*a, **k):
+            t = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.process_time() - t
+        return timed
+
+    for (mod, name, label), (_, _, fn) in zip(targets, saved):
+        setattr(mod, name, wrap(fn, label))
+    try:
+        t = time.process_time()
+        run()
+        total = time.process_time() - t
+    finally:
+        for mod, name, fn in saved:
+            setattr(mod, name, fn)
+    spent["other"] = total - sum(spent.values())
+    spent["total"] = total
+    return spent
 
 
 if __name__ == "__main__":
