@@ -559,3 +559,33 @@ def test_joint_tangents_lie_on_the_head_manifold_eq_3_8_and_leave_the_pole_along
     rate = {k: np.max(np.abs(np.diff(v) / np.diff(u))) for k, v in c.items()}
     assert rate["on"] < 5.0 < 50.0 < rate["local"]          # deg per unit u
     assert abs(c["on"][0]) < 0.01
+
+
+@pytest.mark.parametrize("name", ["xyzac-trt", "xyzbc-trt", "ac-head", "thesis-ac-head"])
+def test_tool_axis_jacobian_and_curvature_in_closed_form_equal_differences(name):
+    """The exact-IK rates solve J theta' = t' with J and H(theta', theta') of the forward tool-axis map in
+    closed form (Eq. (1) of the kinematics); they equal central differences of forward kinematics."""
+    from cncmotion.interpolate.biarc import _axis_derivatives
+    from cncmotion.machine import load_machine
+
+    kin = load_machine(name).kinematics
+    rng = np.random.default_rng(5)
+    rot = rng.uniform(-1.5, 1.5, (400, 2))
+    rates = rng.normal(size=(400, 2))
+    joints = np.zeros((400, kin.n_joints))
+
+    def axis(r):
+        j = joints.copy()
+        j[:, kin.rotary_index] = r
+        return kin.tool_axis(kin.forward(j)[1])
+
+    t, jac, second = _axis_derivatives(kin, rot)
+    np.testing.assert_allclose(t, axis(rot), atol=1e-15)
+    h = 1e-6
+    for c in range(2):
+        step = np.zeros(2)
+        step[c] = h
+        np.testing.assert_allclose(jac[:, :, c], (axis(rot + step) - axis(rot - step)) / (2 * h), atol=1e-9)
+    s = 1e-4
+    fd = (axis(rot + s * rates) - 2 * axis(rot) + axis(rot - s * rates)) / (s * s)
+    np.testing.assert_allclose(second(rates), fd, atol=1e-6)

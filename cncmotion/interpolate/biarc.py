@@ -108,7 +108,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MotionError
-from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize
+from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize, qrotate
+from ..kinematics.base import rotation_quat
 from .base import KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
@@ -705,14 +706,37 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
 # Rates of the inverse kinematics along the path (forward maps only)
 # --------------------------------------------------------------------------------------------------
 
-_JAC_STEP = 1e-6          # rad, central differences of the forward tool-axis map
-_CURV_STEP = 1e-4         # rad along theta', second directional differences
+_CURV_STEP = 1e-4         # rad along theta', second directional differences (linear joints under TCP)
 
 
 def _axis_of(kin, rot: np.ndarray) -> np.ndarray:
-    joints = np.zeros((rot.shape[0], kin.n_joints))
-    joints[:, kin.rotary_index] = rot
-    return kin.tool_axis(kin.forward(joints)[1])
+    """Unit tool axes (m, 3) at rotary angles rot (m, 2) in the kinematics' rotary joint order."""
+    ri = list(kin.rotary_index)
+    return kin.tool_axis(kin.orientation(rot[:, ri.index(kin.outer_joint)], rot[:, ri.index(kin.inner_joint)]))
+
+
+def _axis_derivatives(kin, rot: np.ndarray):
+    """Tool axis t (m, 3), its Jacobian (m, 3, 2) in the rotary joint order, and a function giving the second
+    directional derivative H(r, r) (m, 3) for rates r (m, 2): all in closed form from Eq. (1) of the
+    kinematics, t = R(u, theta_outer) R(v, theta_inner) e (u = ``axis_outer``, v = ``axis_inner``,
+    e = ``tool_zero``): dt/dtheta_outer = u x t, dt/dtheta_inner = R_o (v x w) with w = R_i e."""
+    ri = list(kin.rotary_index)
+    o, i = ri.index(kin.outer_joint), ri.index(kin.inner_joint)
+    u, v = kin.axis_outer, kin.axis_inner
+    q_o = rotation_quat(u, rot[:, o])
+    w = qrotate(rotation_quat(v, rot[:, i]), kin.tool_zero)
+    t = qrotate(q_o, w)
+    col_o = np.cross(u, t)
+    col_i = qrotate(q_o, np.cross(v, w))
+    jac = np.empty((rot.shape[0], 3, 2))
+    jac[:, :, o], jac[:, :, i] = col_o, col_i
+    inner_curv = qrotate(q_o, np.cross(v, np.cross(v, w)))
+
+    def second(r):
+        ro, rin = r[:, o:o + 1], r[:, i:i + 1]
+        return ro * ro * np.cross(u, col_o) + 2.0 * ro * rin * np.cross(u, col_i) + rin * rin * inner_curv
+
+    return t, jac, second
 
 
 def _solve_tangent(jac: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
@@ -734,23 +758,14 @@ def _exact_axis_rates(q, q1, q2, rot, kin, second=True):
     conj = q * np.array([-1.0, -1.0, -1.0, 1.0])
     omega = 2.0 * qmul(q1, conj)[:, :3]
     omega1 = 2.0 * qmul(q2, conj)[:, :3]
-    t = _axis_of(kin, rot)
+    t, jac, curvature = _axis_derivatives(kin, rot)
     t1 = np.cross(omega, t)
     t2 = np.cross(omega1, t) + np.cross(omega, t1)
-    n_rot = rot.shape[1]
-    jac = np.empty((rot.shape[0], 3, n_rot))
-    for c in range(n_rot):
-        step = np.zeros(n_rot)
-        step[c] = _JAC_STEP
-        jac[:, :, c] = (_axis_of(kin, rot + step) - _axis_of(kin, rot - step)) / (2.0 * _JAC_STEP)
     damping = max(np.sin(float(getattr(kin, "pole_rad", 0.0))) ** 2, 1e-14)
     rot1 = _solve_tangent(jac, t1, damping)
     if not second:
         return rot1, np.full_like(rot1, np.nan)
-    norm1 = np.linalg.norm(rot1, axis=1, keepdims=True)
-    s = _CURV_STEP / np.maximum(norm1, 1e-12)
-    curv = (_axis_of(kin, rot + s * rot1) - 2.0 * t + _axis_of(kin, rot - s * rot1)) / (s * s)
-    rot2 = _solve_tangent(jac, t2 - curv, damping)
+    rot2 = _solve_tangent(jac, t2 - curvature(rot1), damping)
     return rot1, rot2
 
 
