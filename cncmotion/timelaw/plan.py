@@ -47,7 +47,7 @@ REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this
 REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
 KINK_JERK_SHARE = 0.9       # share of jmax a curvature break's one-period jerk spike may take at steady speed
 KINK_SIDE = 1e-5            # one-sided jets at a curvature break this share of the piece's span away
-HERMITE_TOL_ABS = 1e-9      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
+HERMITE_TOL_ABS = 1e-7      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
 HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
 HERMITE_JERK_SHARE = 1e-3   # ... nor move a joint by more than this share of jmax T^3 (steep joints per mm)
 
