@@ -96,8 +96,6 @@ class Trajectory:
     period_s: float
     t_s: np.ndarray
     joints: np.ndarray
-    tip_mm: np.ndarray
-    quat: np.ndarray
     block: np.ndarray            # program row (Program index) executed at each sample
     key_tip_mm: np.ndarray
     key_quat: np.ndarray
@@ -112,6 +110,29 @@ class Trajectory:
     stats: dict = field(default_factory=dict)
     block_feed: np.ndarray | None = None  # feed the time law planned per motion block (mm/s or deg/s; under G93
                                           # the block's own path length times F per minute)
+    _poses: tuple | None = field(default=None, repr=False)
+
+    @property
+    def tip_mm(self) -> np.ndarray:
+        """The path's tool tip (m, 3) at each sample (mm, workpiece frame); evaluated on first use."""
+        return self._path_poses()[0]
+
+    @property
+    def quat(self) -> np.ndarray:
+        """The path's orientation (m, 4) at each sample (the interpolated one; the joints realize it exactly
+        up to ``compare``'s 'IK tool-axis vs path'); evaluated on first use."""
+        return self._path_poses()[1]
+
+    def _path_poses(self):
+        if self._poses is None:
+            m = self.u.shape[0]
+            tip = np.empty((m, 3))
+            quat = np.empty((m, 4))
+            for p in np.unique(self.path_index).tolist():
+                sel = np.flatnonzero(self.path_index == p)
+                tip[sel], quat[sel] = call_chunked(self.paths[p], self.u[sel])
+            self._poses = (tip, quat)
+        return self._poses
 
     def joints_out(self) -> np.ndarray:
         """Joints (m, nj) in output units (mm, deg)."""
@@ -128,11 +149,6 @@ class Trajectory:
 
 def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajectory:
     m = law.u.shape[0]
-    tip = np.empty((m, 3))
-    quat = np.empty((m, 4))
-    for p in np.unique(law.path):
-        sel = np.flatnonzero(law.path == p)
-        tip[sel], quat[sel] = call_chunked(measures[p].path, law.u[sel])
     key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
     key_tip, key_quat = machine.kinematics.forward(key_joints)
     tcp_keys = np.concatenate((blocks.tcp[:1], blocks.tcp))
@@ -140,7 +156,7 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
     key_tip = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
     rows = blocks.row[law.block].astype(np.int32)
     return Trajectory(period_s=float(machine.period_s), t_s=np.arange(m) * float(machine.period_s),
-                      joints=law.joints, tip_mm=tip, quat=quat, block=rows, key_tip_mm=key_tip, key_quat=key_quat,
+                      joints=law.joints, block=rows, key_tip_mm=key_tip, key_quat=key_quat,
                       key_joints=key_joints, machine=machine, warnings=list(law.warnings), u=law.u,
                       path_index=law.path, paths=[pm.path for pm in measures], line=blocks.line[law.block],
                       interpolator=interpolator, stats=dict(law.stats), block_feed=law.block_feed)
