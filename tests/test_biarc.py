@@ -589,3 +589,19 @@ def test_tool_axis_jacobian_and_curvature_in_closed_form_equal_differences(name)
     s = 1e-4
     fd = (axis(rot + s * rates) - 2 * axis(rot) + axis(rot - s * rates)) / (s * s)
     np.testing.assert_allclose(second(rates), fd, atol=1e-6)
+
+
+def test_rational_quadratic_speed_equals_the_norm_of_the_derivative():
+    """``RationalQuadraticSpline.speed`` (the feed measure's integrand) is |C'(u)| without forming C."""
+    from cncmotion.interpolate.biarc import biarc_spline
+
+    rng = np.random.default_rng(8)
+    n = 40
+    knots = np.cumsum(rng.uniform(0.5, 2.0, n))
+    points = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+    tangents = rng.normal(size=(n, 3))
+    spline = biarc_spline(points, tangents, knots, rng.uniform(0.3, 3.0, n - 1), rng.uniform(0.3, 3.0, n - 1))
+    u = np.concatenate((rng.uniform(knots[0], knots[-1], 5000), knots, spline.breaks))
+    want = np.linalg.norm(spline(u, 1), axis=-1)
+    np.testing.assert_allclose(spline.speed(u), want, rtol=1e-11, atol=1e-12 * want.max())
+    assert spline.speed(u[:5000].reshape(50, 100)).shape == (50, 100)

@@ -195,6 +195,24 @@ class RationalQuadraticSpline:
         return out
 
 
+    def speed(self, u) -> np.ndarray:
+        """|C'(u)| (u.shape): the quotient rule's numerator num' W - num W' over W^2 without forming C."""
+        u = np.asarray(u, dtype=float)
+        k, t = self.locate(u.reshape(-1))
+        s = 1.0 - t
+        w = self.weight[k]
+        den = s * s + 2.0 * t * s * w + t * t
+        den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
+        p0, wp1, p2 = self._p0[k], self._wp1[k], self._p2[k]
+        # num' W - num W' = p0 (-2 s W - s^2 W') + wp1 ((2 - 4t) W - 2ts W') + p2 (2t W - t^2 W')
+        c0 = -2.0 * s * den - s * s * den1
+        c1 = (2.0 - 4.0 * t) * den - 2.0 * t * s * den1
+        c2 = 2.0 * t * den - t * t * den1
+        v = c0[:, None] * p0 + c1[:, None] * wp1 + c2[:, None] * p2
+        out = np.sqrt(np.einsum("ij,ij->i", v, v)) / (den * den * self._delta[k])
+        return out.reshape(u.shape)
+
+
 def _rational_quadratic(p0, wp1, p2, w, t, max_order):
     """[C, dC/dt, d2C/dt2] (up to ``max_order``) of rational quadratic arcs (b0 P0 + b1 w P1 + b2 P2) / W."""
     s = 1.0 - t
@@ -502,7 +520,7 @@ class BiarcPath(Path):
 
         piece, u, k = self._piece_u(piece, w)
         measure = np.broadcast_to(np.asarray(measure).reshape(-1), u.shape)
-        speed = np.linalg.norm(self.position(u, 1), axis=-1) * k
+        speed = self.position.speed(u) * k
         rot = np.flatnonzero(measure == MEASURE_ROTARY)
         if rot.size:
             kin = self.kinematics
