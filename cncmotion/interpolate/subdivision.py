@@ -731,7 +731,7 @@ class SubdivisionPath(Path):
         else:
             tip, quat = q[order][..., :3], _unit_derivatives(q, order)
         if order == 0:
-            at_key = u == np.round(u)
+            at_key = u == np.rint(u)
             if np.any(at_key):
                 k = np.round(u[at_key]).astype(np.int64)
                 tip[at_key] = self._key_tip[k]

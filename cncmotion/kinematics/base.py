@@ -93,7 +93,7 @@ def vector_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def wrap_angle(x: np.ndarray) -> np.ndarray:
     """Angle difference mapped into [-pi, pi] (the nearest equivalent of x to 0)."""
     x = np.asarray(x, dtype=float)
-    return x - TWO_PI * np.round(x / TWO_PI)
+    return x - TWO_PI * np.rint(x / TWO_PI)
 
 
 def rotation_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -326,8 +326,11 @@ class Kinematics(abc.ABC):
                 cost = np.sum(d * d, axis=-1)
                 swap[check] = cost[:, 0, 1] + cost[:, 1, 0] < cost[:, 0, 0] + cost[:, 1, 1]
             parity = np.concatenate(([0], np.cumsum(swap) % 2)).astype(int)
-            rows = np.arange(c.shape[0])
-            curves = np.stack((c[rows, parity], c[rows, 1 - parity]), axis=1)   # (m, branch, angle)
+            if swap.any():
+                rows = np.arange(c.shape[0])
+                curves = np.stack((c[rows, parity], c[rows, 1 - parity]), axis=1)   # (m, branch, angle)
+            else:
+                curves = c
             # unwrap each branch, anchored at the seed
             first = seed + wrap_angle(curves[0] - seed)                # (branch, angle)
             steps = wrap_angle(np.diff(curves, axis=0))
