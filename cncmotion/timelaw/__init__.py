@@ -14,8 +14,12 @@ One time law serves linear, biarc and subdivision paths (``plan.plan_time_law``)
   that cannot be passed within the limits (``plan.CORNER_FRACTION``);
 * sampling solves Farouki's interpolation equation (21) per reference point on the exact arc length, so the
   feed is met without a Taylor interpolator's drift: by a quintic Hermite inverse u(s) on each grid interval,
-  certified against the exact arc length when the grid is built (``plan.hermite_inverse``, within
-  ``plan.HERMITE_TOL_ABS``), else by Newton's method (``measure.PathMeasure.invert``).
+  certified against the exact arc length when the grid is built (``plan.hermite_inverse``: its miss may move
+  no joint by more than ``plan.HERMITE_JERK_SHARE`` of jmax T^3, nor exceed ``plan.HERMITE_TOL_ABS``), else
+  by Newton's method (``measure.PathMeasure.invert``); the quadrature splits where the path's speed loses
+  smoothness (a biarc's arc joints, a subdivision path's spans);
+* curvature jumps of C1 paths (a biarc's keys and arc joints) are planned as one-period jerk spikes
+  (``plan.KINK_JERK_SHARE``).
 """
 
 from .measure import PathMeasure
