@@ -48,6 +48,7 @@ DENSE_POINTS = 400_000
 
 # Nearest dense points examined per sample.
 NEAREST_K = 6
+NEAREST_CHUNK = 131072   # samples searched at once (bounds the candidate arrays)
 
 # Up to this many segments every sample is measured against every segment (exact, no tree).
 BRUTE_FORCE_SEGMENTS = 64
@@ -255,17 +256,23 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
     k = min(NEAREST_K, pts.shape[0])
-    _, idx = cKDTree(pts).query(samples, k=k)
-    idx = idx.reshape(samples.shape[0], k)
-    cand = seg[idx]
-    cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
-                          axis=1)
-    d = dist_fn(samples[:, None, :], vertices[cand], vertices[cand + 1])
-    best = np.argmin(d, axis=1)
-    rows = np.arange(samples.shape[0])
-    if return_segment:
-        return d[rows, best], cand[rows, best]
-    return d[rows, best]
+    tree = cKDTree(pts)
+    best_d = np.empty(samples.shape[0])
+    best_s = np.empty(samples.shape[0], dtype=np.int64)
+    # samples in chunks: the candidates' coordinates are (chunk, k + 2, 3) arrays, a few hundred MB at once
+    # for a million samples otherwise
+    for lo in range(0, samples.shape[0], NEAREST_CHUNK):
+        part = samples[lo:lo + NEAREST_CHUNK]
+        _, idx = tree.query(part, k=k)
+        cand = seg[idx.reshape(part.shape[0], k)]
+        cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
+                              axis=1)
+        d = dist_fn(part[:, None, :], vertices[cand], vertices[cand + 1])
+        best = np.argmin(d, axis=1)
+        rows = np.arange(part.shape[0])
+        best_d[lo:lo + part.shape[0]] = d[rows, best]
+        best_s[lo:lo + part.shape[0]] = cand[rows, best]
+    return (best_d, best_s) if return_segment else best_d
 
 
 def tool_axis_deviation_deg(axis_a: np.ndarray, axis_b: np.ndarray) -> np.ndarray:
