@@ -631,6 +631,12 @@ class HermiteCurve:
         _check_order(order, 2)
         return self.pieces(u, order)[2][order]
 
+    def first_derivative(self, u, columns: slice) -> np.ndarray:
+        """d/du of the given component columns only (..., n_columns), without the curve itself."""
+        u, span, steps, j, s = self._locate(u)
+        block = self._pairs[self._offset[span] + j][..., columns]
+        return np.einsum("...k,...kc->...c", _quintic_basis(s, 1) * steps[..., None], block)
+
 
 class SubdivisionPath(Path):
     """The C1 limit motion of the 4-point scheme, evaluated C2 within the certified tolerance.
@@ -771,7 +777,12 @@ class SubdivisionPath(Path):
         speed = np.empty(u.shape)
         tip_rows = np.flatnonzero((measure == MEASURE_XYZ) & self.tcp)
         if tip_rows.size:
-            speed[tip_rows] = np.linalg.norm(self._call(u[tip_rows], 1)[0], axis=-1)
+            if self.position == "separate":
+                # the tip is the curve's first three components: only their derivative is needed
+                tip1 = _in_chunks(lambda part: (self.curve.first_derivative(part, slice(0, 3)),), u[tip_rows])[0]
+            else:
+                tip1 = self._call(u[tip_rows], 1)[0]
+            speed[tip_rows] = np.linalg.norm(tip1, axis=-1)
         other = np.flatnonzero(~((measure == MEASURE_XYZ) & self.tcp))
         if other.size:
             kin = self.kinematics
