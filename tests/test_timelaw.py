@@ -418,3 +418,32 @@ def test_arc_length_is_exact_across_subdivision_spans():
     ref = [quad(speed, lo, hi, points=breaks[(breaks > lo) & (breaks < hi)], epsabs=1e-14, epsrel=1e-13, limit=200)[0]
            for lo, hi in zip(a, b)]
     np.testing.assert_allclose(pm.length(piece, a, b), ref, rtol=1e-12, atol=1e-13)
+
+
+def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
+    """After re-planning (rounds that keep the unchanged part of each chain and recompute from the first
+    sample that moved), every sample's joints are the inverse kinematics of the path at that sample's u, and
+    every chain's samples run forward along the path: the spliced stream is one consistent motion."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+
+    machine = load_machine("xyzac-trt")
+    original = plan._curvature_breaks
+
+    def no_breaks(pm, u, offset):            # without the break caps the first plan exceeds jmax: re-plans
+        kink, jss = original(pm, u, offset)
+        return kink[:0], jss[:0]
+
+    plan._curvature_breaks = no_breaks
+    try:
+        traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", corner_deg=90.0)
+    finally:
+        plan._curvature_breaks = original
+    assert traj.stats["replans"] > 0
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+    for p in np.unique(traj.path_index).tolist():
+        sel = np.flatnonzero(traj.path_index == p)
+        assert np.all(np.diff(traj.u[sel]) >= 0)
+        again = traj.paths[p].joints(traj.u[sel], machine.kinematics, traj.joints[sel[0]])
+        np.testing.assert_allclose(traj.joints[sel], again, rtol=0, atol=1e-9)
