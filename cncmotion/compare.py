@@ -398,13 +398,17 @@ def metric_rows(joint_names, units) -> list[tuple[str, str, int | None]]:
 
 
 def format_table(columns: dict[str, dict], joint_names, units) -> str:
-    """The comparison table: one row per measure, one column per stream (name -> ``stream_metrics``)."""
+    """The comparison table: one row per measure, one column per stream (name -> ``stream_metrics``, or
+    ``{"refused": message}`` for an interpolator that could not plan the program)."""
     rows = metric_rows(joint_names, units)
     names = list(columns)
     cells = []
-    for label, key, idx in rows:
+    for row, (label, key, idx) in enumerate(rows):
         line = [label]
         for name in names:
+            if columns[name].get("refused"):
+                line.append("refused" if row == 0 else "-")     # the reason follows the table
+                continue
             value = columns[name].get(key)
             if idx is not None and value is not None:
                 value = value[idx]

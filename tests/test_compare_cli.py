@@ -106,3 +106,31 @@ def test_plots(program, tmp_path):
     for stem in ("joints", "cspace", "closeup", "derivatives_a", "derivatives_c"):
         assert (tmp_path / "figs" / f"{stem}.png").stat().st_size > 1000
         assert (tmp_path / "figs" / f"{stem}.svg").exists()
+
+
+def test_an_interpolator_that_cannot_plan_the_program_is_a_refused_column(program, tmp_path, monkeypatch):
+    """One interpolator refusing the program (here forced) leaves the others' comparison standing: its
+    column reads 'refused', the reason follows the table, the JSON holds it, and the exit code is 0; when
+    every interpolator refuses, compare fails with the first reason."""
+    import cncmotion.pipeline as pipeline
+    from cncmotion.errors import MotionError
+
+    real = pipeline.plan_motion
+
+    def plan_motion(program, machine, interpolator="linear", *args, **kwargs):
+        if interpolator == "biarc":
+            raise MotionError("line 3: forced refusal for the test")
+        return real(program, machine, interpolator, *args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "plan_motion", plan_motion)
+    out = tmp_path / "cmp.json"
+    r = CliRunner().invoke(cli, ["compare", str(program), "-m", "thesis-ac-head", "-i", "linear", "-i", "biarc",
+                                 "--json", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "refused" in r.output.splitlines()[3]          # the cycle-time row
+    assert "refused (biarc): line 3: forced refusal for the test" in r.output
+    rep = json.loads(out.read_text())
+    assert rep["columns"]["biarc"]["refused"] == "line 3: forced refusal for the test"
+    assert rep["columns"]["linear"]["cycle_time_s"] > 0
+    r = CliRunner().invoke(cli, ["compare", str(program), "-m", "thesis-ac-head", "-i", "biarc"])
+    assert r.exit_code != 0 and isinstance(r.exception, MotionError) and "forced refusal" in str(r.exception)

@@ -27,7 +27,7 @@ from ..compare import (
     resample,
     stream_metrics,
 )
-from ..errors import MotionError
+from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
@@ -126,7 +126,12 @@ class ProgramReference:
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
                     against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None):
-    """Plan every interpolator and measure it; returns (report dict, {name: trajectory or (t, joints)})."""
+    """Plan every interpolator and measure it; returns (report dict, {name: trajectory or (t, joints)}).
+
+    An interpolator whose motion cannot be planned (a ``CncMotionError``: the time law gave up, a joint
+    leaves its range, ...) gets a column ``{"refused": message}`` and no stream: the comparison is still
+    made of the others.  If every column is refused, the first error is raised.
+    """
     from ..pipeline import plan_motion
 
     options = options or {}
@@ -136,9 +141,15 @@ def compare_program(program, machine, interpolators, options: dict | None = None
                           f"(comparing {', '.join(interpolators)})")
     ref = ProgramReference(program, machine)
     columns, streams = {}, {}
+    first_error = None
     for name in interpolators:
         kwargs = {} if corner_deg is None else {"corner_deg": corner_deg}
-        traj = plan_motion(program, machine, name, options.get(name), **kwargs)
+        try:
+            traj = plan_motion(program, machine, name, options.get(name), **kwargs)
+        except CncMotionError as exc:
+            columns[name] = {"refused": str(exc), "warnings": []}
+            first_error = first_error or exc
+            continue
         columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block), traj.block_feed)
         # the interpolated orientation against the one the joints realize (the IK's projection, trap 4)
         ik_dev = realized_axis_deviation_deg(traj.quat, traj.joints, machine.kinematics)
@@ -154,6 +165,8 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         joints = machine.joints_from_output(values)
         columns[against_name] = ref.metrics(joints, period, None)
         streams[against_name] = (t, joints)
+    if not streams and first_error is not None:
+        raise first_error
     report = {
         "program": program.filename,
         "machine": machine.name,
@@ -226,6 +239,8 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     for name, col in report["columns"].items():
         for w in col.get("warnings", []):
             click.echo(f"warning ({name}): {w}", err=True)
+        if col.get("refused"):
+            click.echo(f"refused ({name}): {col['refused']}", err=True)
     if json_path:
         with atomic_output(json_path) as f:
             json.dump(report, f, indent=1, default=_json_default)
