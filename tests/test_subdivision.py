@@ -379,7 +379,7 @@ def test_batch_equals_loop_and_shapes():
     ({"w": "x"}, "w"), ({"ends": "open"}, "ends"), ({"position": "both"}, "position"),
     ({"tol_mm": 0}, "tol_mm"), ({"tol_deg": float("nan")}, "tol_deg"), ({"max_level": 99}, "max_level"),
     ({"ends": "double", "start_velocity": [0] * 6}, "ends: tangent"), ({"start_velocity": [1, 2]}, "6 numbers"),
-    ({"weight": 1}, "allowed: w, ends"),
+    ({"weight": 1}, "allowed: w, ends"), ({"ik": "nearest"}, "ik must be one of exact, projected"),
 ])
 def test_bad_options_are_refused(options, message):
     with pytest.raises(MotionError, match=message.replace("(", r"\(")):
@@ -636,3 +636,33 @@ def test_auto_position_is_separate_for_tool_tip_keys_and_screw_otherwise():
     assert tip_deviation_from_polyline(build_subdivision(tcp, {}), tcp)[0] < 1e-9
     assert tip_deviation_from_polyline(build_subdivision(joint, {}), joint)[0] > 0.1
     assert build_subdivision(tcp, {"position": "screw"}).options["position"] == "screw"
+
+
+def test_projected_ik_plans_table_3_1_from_the_pole():
+    """Table 3.1 starts at the pole of the thesis head (A = 0), where the exact-axis inverse kinematics is
+    singular; with the dissertation's projection (ik: projected, Eqs. 3.12-3.13) the subdivision motion is
+    planned within every limit from that first key, passes at its speed, and ends on the last key."""
+    from pathlib import Path as FilePath
+
+    from cncmotion.gcode import parse_file
+    from cncmotion.machine import load_machine
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.timelaw.plan import TOLERANCE, ratio_components
+
+    machine = load_machine("thesis-ac-head")
+    program = parse_file(FilePath(__file__).resolve().parents[1] / "programs" / "thesis-table-3-1.ngc")
+    traj = plan_motion(program, machine, "subdivision", {"ik": "projected"}, corner_deg=90.0)
+    v, a, j = ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + TOLERANCE
+    last = np.radians([83.3593, -86.7452])                       # CC10: A, C
+    np.testing.assert_allclose(traj.joints[-1, [3, 4]], last, atol=1e-9)
+    assert 13.0 < traj.duration_s < 15.0                          # the biarc takes 13.3 s, linear 13.9 s
+
+
+def test_projected_ik_needs_the_thesis_head():
+    from cncmotion.machine import load_machine
+
+    machine = load_machine("xyzac-trt")
+    path = scheme(random_keys(0, n=4), {"ik": "projected"})
+    with pytest.raises(MotionError, match="thesis_head"):
+        path.joints(np.linspace(0, 3, 5), machine.kinematics, np.zeros(5))

@@ -40,6 +40,9 @@ key                meaning                                                      
 ``grade``          largest ratio of neighbouring key-interval lengths the scheme is given       2
                    (>= 1, or 0: off): longer blocks are split by programmed intermediate poses
                    (see "Uneven blocks" below)
+``ik``             ``exact``: the machine's inverse kinematics, exact for the tool axis;          exact
+                   ``projected``: the dissertation's Eqs. 3.12-3.13 (thesis head only), which
+                   read C from the whole quaternion and so stay defined at the pole A = 0
 =================  ==========================================================================  ========
 
 Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
@@ -142,8 +145,9 @@ DEFAULT_OPTIONS = {
     "tol_deg": 1e-3,
     "max_level": 18,
     "grade": 2.0,
+    "ik": "exact",
 }
-_CHOICES = {"ends": ("tangent", "double"), "position": ("auto", "screw", "separate")}
+_CHOICES = {"ends": ("tangent", "double"), "position": ("auto", "screw", "separate"), "ik": ("exact", "projected")}
 MAX_LEVEL_LIMIT = 22
 GRADE_MM_PER_RAD = 10.0   # orientation angle counted as tip length in grading (a 10 mm lever)
 MAX_PARTS = 256           # most parts one block is split into by grading
@@ -654,6 +658,7 @@ class SubdivisionPath(Path):
         self.knots = np.arange(keys.n, dtype=float) if knots is None else np.asarray(knots, dtype=float)
         self.options = options
         self.position = options["position"]
+        self.ik = options.get("ik", "exact")
         self.curve = HermiteCurve(spans)
         self.levels = self.curve.levels
         self.bound_mm = self.curve.bounds[:, 0]
@@ -675,6 +680,17 @@ class SubdivisionPath(Path):
     def n_points(self) -> int:
         """Number of refined points stored (the sum over key intervals of 2^level + 1)."""
         return int(self.curve.values.shape[0])
+
+    def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
+        """Joints at increasing u by the inverse kinematics the ``ik`` option names (``Path.joints``)."""
+        if self.ik == "exact":
+            return super().joints(u, kinematics, seed_joints)
+        inverse_projected = getattr(kinematics, "inverse_projected", None)
+        if inverse_projected is None:
+            raise MotionError("subdivision option ik: projected is the dissertation's Eqs. 3.12-3.13 for the head "
+                              "of Eq. 3.7 (machine kinematics type thesis_head); this machine has no such inverse")
+        point = self(np.asarray(u, dtype=float))
+        return inverse_projected(point.tip_mm, point.quat, seed_joints)
 
     def _hermite(self, u, order: int):
         return self.curve.pieces(u, order)
@@ -813,7 +829,7 @@ class SubdivisionPath(Path):
         kinematics only); the linear joints are directional differences of ``inverse_tcp`` along
         (tip', theta') (``biarc._directional_jets``).  Without ``second`` the second derivatives are NaN.
         """
-        from .biarc import _directional_jets, _exact_axis_rates
+        from .biarc import _directional_jets, _exact_axis_rates, _projected_rates
 
         kin = self.kinematics
         u = np.asarray(u, dtype=float).reshape(-1)
@@ -827,7 +843,10 @@ class SubdivisionPath(Path):
         tip2, q2 = self._call(us, 2) if second else (np.zeros_like(tip), np.zeros_like(q))
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
-        rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
+        if self.ik == "projected":
+            rot1, rot2 = _projected_rates(q, q1, q2, kin)
+        else:
+            rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
         lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2, rot2,
                                        second)
         d1 = np.empty_like(joints)
