@@ -467,13 +467,7 @@ class BiarcPath(Path):
 
     # -- joints ----------------------------------------------------------------------------------------
     def _rotary_ik(self, tip, quat, kinematics, seed):
-        if self.ik == "exact":
-            return kinematics.inverse(tip, quat, seed)
-        inverse_projected = getattr(kinematics, "inverse_projected", None)
-        if inverse_projected is None:
-            raise MotionError("biarc option ik: projected is the dissertation's Eqs. 3.12-3.13 for the head of "
-                              "Eq. 3.7 (machine kinematics type thesis_head); this machine has no such inverse")
-        return inverse_projected(tip, quat, seed)
+        return inverse_by_option(self.ik, kinematics, tip, quat, seed, "biarc")
 
     def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
         """Joint values (len(u), nj) at increasing u.
@@ -549,7 +543,7 @@ class BiarcPath(Path):
         continuous from ``seed_joints``).  Rotary rates: ``exact``: the tool axis t(u) of q(u) has
         t' = omega x t and t'' = omega' x t + omega x t' (omega = 2 q' q*); the rotary rates solve
         J theta' = t' and J theta'' = t'' - H(theta', theta') with J and the second directional derivative
-        H of the forward tool-axis map by central differences (forward kinematics only).  ``projected``:
+        H of the forward tool-axis map in closed form (``_axis_derivatives``).  ``projected``:
         the derivatives of Eqs. 3.12-3.13 (atan2) in closed form.  Linear joints: the position curve
         (joint programs), or directional differences of ``inverse_tcp`` along (tip', theta') (TCP).
         Without ``second`` the second derivatives are not computed (returned as NaN).
@@ -564,10 +558,7 @@ class BiarcPath(Path):
         q, q1, q2 = self.quat_jets(us, 2)
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
-        if self.ik == "projected":
-            rot1, rot2 = _projected_rates(q, q1, q2, kin)
-        else:
-            rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
+        rot1, rot2 = rotary_rates_by_option(self.ik, q, q1, q2, rot, kin, second)
         d1 = np.empty_like(joints)
         d2 = np.empty_like(joints)
         d1[:, ri], d2[:, ri] = rot1, rot2
@@ -785,6 +776,26 @@ def _exact_axis_rates(q, q1, q2, rot, kin, second=True):
         return rot1, np.full_like(rot1, np.nan)
     rot2 = _solve_tangent(jac, t2 - curvature(rot1), damping)
     return rot1, rot2
+
+
+def inverse_by_option(ik: str, kinematics, tip, quat, seed, interpolator: str) -> np.ndarray:
+    """Joints for tool tips and orientations by the inverse kinematics an interpolator's ``ik`` option names:
+    ``exact`` (the machine's, exact tool axis) or ``projected`` (Eqs. 3.12-3.13, thesis head only)."""
+    if ik == "exact":
+        return kinematics.inverse(tip, quat, seed)
+    inverse_projected = getattr(kinematics, "inverse_projected", None)
+    if inverse_projected is None:
+        raise MotionError(f"{interpolator} option ik: projected is the dissertation's Eqs. 3.12-3.13 for the head "
+                          f"of Eq. 3.7 (machine kinematics type thesis_head); this machine has no such inverse")
+    return inverse_projected(tip, quat, seed)
+
+
+def rotary_rates_by_option(ik: str, q, q1, q2, rot, kinematics, second: bool = True):
+    """theta', theta'' of the rotary joints along a unit orientation curve (q, q', q'') for the ``ik`` option:
+    ``projected`` in closed form from Eqs. 3.12-3.13, ``exact`` from the tool axis (``_exact_axis_rates``)."""
+    if ik == "projected":
+        return _projected_rates(q, q1, q2, kinematics)
+    return _exact_axis_rates(q, q1, q2, rot, kinematics, second)
 
 
 def _atan2_rates(y, x, y1, x1, y2, x2):

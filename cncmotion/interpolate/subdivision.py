@@ -683,14 +683,10 @@ class SubdivisionPath(Path):
 
     def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
         """Joints at increasing u by the inverse kinematics the ``ik`` option names (``Path.joints``)."""
-        if self.ik == "exact":
-            return super().joints(u, kinematics, seed_joints)
-        inverse_projected = getattr(kinematics, "inverse_projected", None)
-        if inverse_projected is None:
-            raise MotionError("subdivision option ik: projected is the dissertation's Eqs. 3.12-3.13 for the head "
-                              "of Eq. 3.7 (machine kinematics type thesis_head); this machine has no such inverse")
+        from .biarc import inverse_by_option
+
         point = self(np.asarray(u, dtype=float))
-        return inverse_projected(point.tip_mm, point.quat, seed_joints)
+        return inverse_by_option(self.ik, kinematics, point.tip_mm, point.quat, seed_joints, "subdivision")
 
     def _hermite(self, u, order: int):
         return self.curve.pieces(u, order)
@@ -823,13 +819,14 @@ class SubdivisionPath(Path):
     def joint_jets(self, u, seed_joints, second: bool = True):
         """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
 
-        The joints are ``joints(u)`` (exact-axis inverse kinematics, u taken in increasing order and
-        continuous from ``seed_joints``); the rotary rates solve J theta' = t', J theta'' = t'' - H(theta',
-        theta') for the tool axis t(u) of the path's orientation (``biarc._exact_axis_rates``: forward
-        kinematics only); the linear joints are directional differences of ``inverse_tcp`` along
+        The joints are ``joints(u)`` (the ``ik`` option's inverse kinematics, u taken in increasing order and
+        continuous from ``seed_joints``); the rotary rates are ``biarc.rotary_rates_by_option`` (exact: J theta'
+        = t', J theta'' = t'' - H(theta', theta') for the tool axis t(u) of the path's orientation, J and H in
+        closed form; projected: Eqs. 3.12-3.13 differentiated); the linear joints are directional differences
+        of ``inverse_tcp`` along
         (tip', theta') (``biarc._directional_jets``).  Without ``second`` the second derivatives are NaN.
         """
-        from .biarc import _directional_jets, _exact_axis_rates, _projected_rates
+        from .biarc import _directional_jets, rotary_rates_by_option
 
         kin = self.kinematics
         u = np.asarray(u, dtype=float).reshape(-1)
@@ -843,10 +840,7 @@ class SubdivisionPath(Path):
         tip2, q2 = self._call(us, 2) if second else (np.zeros_like(tip), np.zeros_like(q))
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
-        if self.ik == "projected":
-            rot1, rot2 = _projected_rates(q, q1, q2, kin)
-        else:
-            rot1, rot2 = _exact_axis_rates(q, q1, q2, rot, kin, second)
+        rot1, rot2 = rotary_rates_by_option(self.ik, q, q1, q2, rot, kin, second)
         lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2, rot2,
                                        second)
         d1 = np.empty_like(joints)
