@@ -305,28 +305,23 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
     out = np.full(G, np.inf)
     pair, ds, d = _shape_jerk(grid, rest)
     if grid.kink is not None and grid.kink.size:
-        # a curvature break inside a piece: a jump of J_ss at one place, whose jerk spike (one period) may
-        # take KINK_JERK_SHARE of jmax where the speed is steady; the measured check re-plans the rare
-        # break that falls on a feed ramp
-        rel_k = np.max(grid.kink_jss / jp, axis=1)
-        with np.errstate(divide="ignore"):
-            cap_k = np.where(rel_k > 0, KINK_JERK_SHARE * T / rel_k, np.inf)
-        np.minimum.at(out, grid.kink, cap_k)
-        np.minimum.at(out, grid.kink + 1, cap_k)
-    if not pair.size:
-        return out, np.full(chain_first.shape[0], 0.02)
+        # a curvature break inside a piece is a jump at one place (ds = 0), as at a passed junction
+        pair = np.concatenate((pair, grid.kink))
+        ds = np.concatenate((ds, np.zeros(grid.kink.shape[0])))
+        d = np.concatenate((d, grid.kink_jss))
     rel = np.max(d / jp, axis=1)                       # 1 / (jmax-normalized) per pair
-    L = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
     jump = ds <= 0
     if jump.any():
-        # a curvature jump at a passed junction is the same one-period spike as at a break inside a piece
+        # a one-period spike: KINK_JERK_SHARE of jmax at steady speed; the measured check re-plans the rare
+        # one that falls on a feed ramp
         with np.errstate(divide="ignore"):
             cap_j = np.where(rel[jump] > 0, KINK_JERK_SHARE * T / rel[jump], np.inf)
         np.minimum.at(out, pair[jump], cap_j)
         np.minimum.at(out, pair[jump] + 1, cap_j)
-        pair, ds, rel, L = pair[~jump], ds[~jump], rel[~jump], L[~jump]
-        if not pair.size:
-            return out, np.full(chain_first.shape[0], 0.02)
+        pair, ds, rel = pair[~jump], ds[~jump], rel[~jump]
+    if not pair.size:
+        return out, np.full(chain_first.shape[0], 0.02)
+    L = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
     with np.errstate(divide="ignore", invalid="ignore"):
         usage_pair = rel * np.minimum(L / T, np.where(ds > 0, L ** 1.5 / ds, np.inf))
     usage = np.zeros(G)
