@@ -42,7 +42,14 @@ class MachineError(CncMotionError):
 
 
 class KinematicsError(CncMotionError):
-    """A pose cannot be reached: outside the joint limits, or no inverse-kinematics solution."""
+    """A pose cannot be reached: outside the joint limits, or no inverse-kinematics solution.
+
+    ``sample``: index of the offending sample where the raiser knows it (``Machine.check_limits``), else None.
+    """
+
+    def __init__(self, message: str, sample: int | None = None):
+        super().__init__(message)
+        self.sample = sample
 
 
 class MotionError(CncMotionError):

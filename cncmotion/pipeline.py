@@ -76,17 +76,12 @@ def _tcp_switch(blocks, b) -> bool:
 
 
 def _check_positions(joints, block, blocks, machine, program):
-    bad = machine.limit_violations(joints)
-    if not bad.any():
-        return
-    k, j = np.argwhere(bad)[0]
-    b = int(block[k])
-    line = int(blocks.line[b]) if b >= 0 else 0
     try:
-        machine.check_limits(joints[k:k + 1], first_sample=int(k))
+        machine.check_limits(joints)
     except KinematicsError as exc:
-        raise KinematicsError(f"{program.filename}:{line}: {exc}") from None
-    raise KinematicsError(f"{program.filename}:{line}: joint {machine.joint_names[j]} leaves its limits at sample {k}")
+        b = int(block[exc.sample])
+        line = int(blocks.line[b]) if b >= 0 else 0
+        raise KinematicsError(f"{program.filename}:{line}: {exc}", sample=exc.sample) from None
 
 
 @dataclass

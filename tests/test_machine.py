@@ -194,8 +194,9 @@ def test_check_limits_names_joint_value_limit_and_sample():
         m.check_limits(j)
     j[7, 3] = 0
     j[2, 1] = -100.5
-    with pytest.raises(KinematicsError, match=r"sample 12: joint y = -100.5 mm is below its minimum -100 mm"):
+    with pytest.raises(KinematicsError, match=r"sample 12: joint y = -100.5 mm is below its minimum -100 mm") as exc:
         m.check_limits(j, first_sample=10)
+    assert exc.value.sample == 12
     j[2, 1] = np.nan
     with pytest.raises(KinematicsError, match="joint y is nan"):
         m.check_limits(j)

@@ -103,7 +103,8 @@ class Machine:
         """Raise ``KinematicsError`` at the first sample whose joints leave the position limits.
 
         The message names the joint, its value and the limit in output units (mm, deg) and the sample index
-        (``first_sample`` is added, for callers checking a slice of a longer stream).
+        (``first_sample`` is added, for callers checking a slice of a longer stream); the error's ``sample``
+        is that index.
         """
         joints = np.atleast_2d(np.asarray(joints, dtype=float))
         bad = self.limit_violations(joints, tol)
@@ -120,7 +121,7 @@ class Machine:
         else:
             what = f"= {value:.6g} {unit} is above its maximum {hi:.6g} {unit}"
         raise KinematicsError(f"machine {self.name}: sample {int(row) + first_sample}: joint "
-                              f"{self.joint_names[col]} {what}")
+                              f"{self.joint_names[col]} {what}", sample=int(row) + first_sample)
 
     # -- rates ------------------------------------------------------------------------------------
     def joint_rates(self, joints, period_s: float | None = None) -> np.ndarray:

@@ -734,13 +734,10 @@ def _refuse_jumps(stream, blocks, machine, T):
     k, j = (int(v) for v in bad[0])
     # a path that leaves a joint's range before it jumps is refused for the range, as a linear one would be
     # (the jump is often where the inverse kinematics wraps far outside it)
-    out = np.argwhere(machine.limit_violations(stream.joints[:k + 2]))
-    if out.size:
-        first = int(out[0, 0])
-        try:
-            machine.check_limits(stream.joints[first:first + 1], first_sample=first)
-        except KinematicsError as exc:
-            raise KinematicsError(f"line {int(blocks.line[stream.block[first]])}: {exc}") from None
+    try:
+        machine.check_limits(stream.joints[:k + 2])
+    except KinematicsError as exc:
+        raise KinematicsError(f"line {int(blocks.line[stream.block[exc.sample]])}: {exc}", sample=exc.sample) from None
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
     raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
