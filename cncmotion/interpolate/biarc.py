@@ -109,7 +109,6 @@ import numpy as np
 
 from ..errors import MotionError
 from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize, qrotate
-from ..kinematics.base import rotation_quat
 from .base import KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
@@ -727,16 +726,12 @@ def _axis_of(kin, rot: np.ndarray) -> np.ndarray:
 def _axis_derivatives(kin, rot: np.ndarray):
     """Tool axis t (m, 3), its Jacobian (m, 3, 2) in the rotary joint order, and a function giving the second
     directional derivative H(r, r) (m, 3) for rates r (m, 2): all in closed form from Eq. (1) of the
-    kinematics, t = R(u, theta_outer) R(v, theta_inner) e (u = ``axis_outer``, v = ``axis_inner``,
-    e = ``tool_zero``): dt/dtheta_outer = u x t, dt/dtheta_inner = R_o (v x w) with w = R_i e."""
+    kinematics, t = R(u, theta_outer) R(v, theta_inner) e (``Kinematics.tool_axis_jacobian``), and
+    H(r, r) = r_o^2 u x (u x t) + 2 r_o r_i u x R_o (v x w) + r_i^2 R_o (v x (v x w))."""
     ri = list(kin.rotary_index)
     o, i = ri.index(kin.outer_joint), ri.index(kin.inner_joint)
     u, v = kin.axis_outer, kin.axis_inner
-    q_o = rotation_quat(u, rot[:, o])
-    w = qrotate(rotation_quat(v, rot[:, i]), kin.tool_zero)
-    t = qrotate(q_o, w)
-    col_o = np.cross(u, t)
-    col_i = qrotate(q_o, np.cross(v, w))
+    q_o, w, t, col_o, col_i = kin.tool_axis_jacobian(rot[:, o], rot[:, i])
     jac = np.empty((rot.shape[0], 3, 2))
     jac[:, :, o], jac[:, :, i] = col_o, col_i
     inner_curv = qrotate(q_o, np.cross(v, np.cross(v, w)))

@@ -376,6 +376,15 @@ class Kinematics(abc.ABC):
         return int(min(range(2), key=lambda b: keys[b]))
 
     # -- rates -----------------------------------------------------------------------------------------
+    def tool_axis_jacobian(self, theta_outer, theta_inner):
+        """The tool axis of Eq. (1), t = R(u, theta_outer) R(v, theta_inner) e, and its partial derivatives in
+        closed form: (q_o = R(u, theta_outer) as a quaternion, w = R(v, theta_inner) e, t, dt/dtheta_outer =
+        u x t, dt/dtheta_inner = R_o (v x w)), each (..., 4) or (..., 3)."""
+        q_o = rotation_quat(self.axis_outer, theta_outer)
+        w = qrotate(rotation_quat(self.axis_inner, theta_inner), self.tool_zero)
+        t = qrotate(q_o, w)
+        return q_o, w, t, np.cross(self.axis_outer, t), qrotate(q_o, np.cross(self.axis_inner, w))
+
     def joint_velocity(self, joints, tip_rate, axis_rate) -> np.ndarray:
         """Joint rates (n, nj) that move the tool tip at ``tip_rate`` (n, 3) and its axis at ``axis_rate`` (n, 3).
 
@@ -390,11 +399,7 @@ class Kinematics(abc.ABC):
         axis_rate = np.atleast_2d(np.asarray(axis_rate, dtype=float))
         th_o = joints[:, self.outer_joint]
         th_i = joints[:, self.inner_joint]
-        q_o = rotation_quat(self.axis_outer, th_o)
-        inner_axis = qrotate(rotation_quat(self.axis_inner, th_i), self.tool_zero)     # R(v, theta_i) e
-        t = qrotate(q_o, inner_axis)
-        col_o = np.cross(self.axis_outer, t)
-        col_i = qrotate(q_o, np.cross(self.axis_inner, inner_axis))
+        _, _, t, col_o, col_i = self.tool_axis_jacobian(th_o, th_i)
         jac = np.stack((col_o, col_i), axis=-1)                                         # (n, 3, 2)
         jtj = np.einsum("nki,nkj->nij", jac, jac)
         jtr = np.einsum("nki,nk->ni", jac, axis_rate)
