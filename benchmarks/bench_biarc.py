@@ -104,7 +104,7 @@ def _stage_times(run) -> dict:
     spent = {}
     targets = [(pipeline, "_build_paths", "interpolate"), (plan, "_build_grid", "grid"),
                (plan, "_sample_changed", "profile sampling"), (plan, "_locate", "u(s)"),
-               (plan, "_joints", "inverse kinematics"), (plan, "_check_fresh", "stream check"),
+               (plan, "_path_joints", "inverse kinematics"), (plan, "_check_fresh", "stream check"),
                (pipeline, "_trajectory", "tip and orientation")]
     saved = [(mod, name, getattr(mod, name)) for mod, name, _ in targets]
 

@@ -83,9 +83,9 @@ class _Grid:
     dsigma: np.ndarray        # d^2 s / d u^2
     first: np.ndarray         # (nb,) first grid index of each block
     last: np.ndarray
-    hermite: np.ndarray = None  # (G,) interval [i, i + 1] inverted by the quintic Hermite u(s) (certified)
-    kink: np.ndarray = None     # (k,) grid intervals holding a curvature break of the path inside a piece
-    kink_jss: np.ndarray = None  # (k, nj) |jump of J_ss| at each of them
+    hermite: np.ndarray       # (G,) interval [i, i + 1] inverted by the quintic Hermite u(s) (certified)
+    kink: np.ndarray          # (k,) grid intervals holding a curvature break of the path inside a piece
+    kink_jss: np.ndarray      # (k, nj) |jump of J_ss| at each of them
 
 
 def _block_feeds(blocks, lengths: np.ndarray, machine) -> np.ndarray:
@@ -304,7 +304,7 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
     T = machine.period_s
     out = np.full(G, np.inf)
     pair, ds, d = _shape_jerk(grid, rest)
-    if grid.kink is not None and grid.kink.size:
+    if grid.kink.size:
         # a curvature break inside a piece is a jump at one place (ds = 0), as at a passed junction
         pair = np.concatenate((pair, grid.kink))
         ds = np.concatenate((ds, np.zeros(grid.kink.shape[0])))
@@ -554,15 +554,16 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
     """Samples and joints of every chain, and which samples' joints were computed anew (fresh).
 
     A changed chain keeps the samples of its previous round up to the first value that differs by more than
-    REUSE_TOL (the profile before a slow-down is the same); from there its samples are located again.  Joints are recomputed on
-    each path from its first located sample to its end, seeded by the joints of the sample before (inverse
-    kinematics follows its branch along the path); the other joints are copied.
+    REUSE_TOL (the profile before a slow-down is the same); from there its samples are located again.
+    Joints are recomputed on each path from its first located sample to its end (``_path_joints``); the
+    other joints are copied.
     """
     nc = counts.shape[0]
     chain = np.repeat(np.arange(nc), counts)
     if previous is None:
         samples = _locate(values, chain, s, chain_first, chain_last, grid, measures)
-        return samples, _joints(samples, measures, grid, nj), np.ones(values.shape[0], dtype=bool)
+        joints = np.empty((values.shape[0], nj))
+        return samples, joints, _path_joints(samples, np.arange(values.shape[0]), joints, measures, grid)
     first = _chain_starts(counts)
     p_first = _chain_starts(previous.counts)
     within = np.arange(values.shape[0]) - first[chain]
@@ -593,7 +594,14 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
     samples = _Samples(chain=chain, s=values, **fields)
     joints = np.empty((values.shape[0], nj))
     joints[keep] = previous.joints[src]
-    fresh = np.zeros(values.shape[0], dtype=bool)
+    return samples, joints, _path_joints(samples, new, joints, measures, grid)
+
+
+def _path_joints(samples: _Samples, new, joints, measures, grid) -> np.ndarray:
+    """Fill ``joints`` on every path holding a sample of ``new``, from its first such sample to the path's
+    end, seeded by the joints of the sample before it (or the path's first grid joints): the inverse
+    kinematics follows its branch along the path.  Returns which samples were computed (bool)."""
+    fresh = np.zeros(samples.u.shape[0], dtype=bool)
     for p in np.unique(samples.path[new]).tolist():
         on_path = np.flatnonzero(samples.path == p)
         at = int(np.searchsorted(on_path, new[samples.path[new] == p][0]))
@@ -601,7 +609,7 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
         tail = on_path[at:]
         joints[tail] = joints_chunked(measures[p].path, samples.u[tail], measures[p].kinematics, seed)
         fresh[tail] = True
-    return samples, joints, fresh
+    return fresh
 
 
 def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks):
@@ -651,17 +659,6 @@ def _refuse_jumps_if(ratio, stream, blocks, machine, T):
     # a jump of JUMP_RATIO x vmax T is a velocity ratio beyond JUMP_RATIO: only then look for it
     if ratio.size and ratio.max() > JUMP_RATIO:
         _refuse_jumps(stream, blocks, machine, T)
-
-
-def _joints(samples: _Samples, measures, grid, nj) -> np.ndarray:
-    joints = np.empty((samples.u.shape[0], nj))
-    for p in np.unique(samples.path):
-        sel = np.flatnonzero(samples.path == p)
-        pm = measures[p]
-        first_grid = np.flatnonzero(grid.path == p)[0]
-        seed = grid.joints[first_grid]
-        joints[sel] = joints_chunked(pm.path, samples.u[sel], pm.kinematics, seed)
-    return joints
 
 
 @dataclass
