@@ -248,11 +248,7 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
             k = min(2, n_seg)
             cand = np.argpartition(approx, k - 1, axis=1)[:, :k] if n_seg > k else np.broadcast_to(
                 np.arange(n_seg), (p.shape[0], n_seg))
-            d = dist_fn(p[:, None, :], a[cand], b[cand])
-            pick = np.argmin(d, axis=1)
-            rows = np.arange(p.shape[0])
-            best_s[lo:lo + chunk] = cand[rows, pick]
-            best_d[lo:lo + chunk] = d[rows, pick]
+            best_d[lo:lo + chunk], best_s[lo:lo + chunk] = _nearest_candidate(dist_fn, p, a, b, cand)
         return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
     k = min(NEAREST_K, pts.shape[0])
@@ -267,12 +263,18 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         cand = seg[idx.reshape(part.shape[0], k)]
         cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
                               axis=1)
-        d = dist_fn(part[:, None, :], vertices[cand], vertices[cand + 1])
-        best = np.argmin(d, axis=1)
-        rows = np.arange(part.shape[0])
-        best_d[lo:lo + part.shape[0]] = d[rows, best]
-        best_s[lo:lo + part.shape[0]] = cand[rows, best]
+        best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _nearest_candidate(
+            dist_fn, part, vertices[:-1], vertices[1:], cand)
     return (best_d, best_s) if return_segment else best_d
+
+
+def _nearest_candidate(dist_fn, p: np.ndarray, a: np.ndarray, b: np.ndarray, cand: np.ndarray):
+    """Exact distance of each point p (m, 3) from the nearest of its candidate segments cand (m, k) of
+    [a, b] (n, 3), and that segment's index."""
+    d = dist_fn(p[:, None, :], a[cand], b[cand])
+    pick = np.argmin(d, axis=1)
+    rows = np.arange(p.shape[0])
+    return d[rows, pick], cand[rows, pick]
 
 
 def tool_axis_deviation_deg(axis_a: np.ndarray, axis_b: np.ndarray) -> np.ndarray:

@@ -174,7 +174,7 @@ class PathMeasure:
 
     def length(self, piece, u_a, u_b) -> np.ndarray:
         """Measure length from u_a to u_b on the given pieces: exact on straight pieces, else Gauss-Legendre
-        with GAUSS_NODES nodes on each stretch between the path's curvature breaks."""
+        with GAUSS_NODES nodes on each stretch between the path's breaks (``self.breaks``)."""
         return self._integrate(piece, u_a, u_b, _GX, _GW)
 
     def _short_length(self, piece, u_a, u_b) -> np.ndarray:
