@@ -598,17 +598,24 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
 
 
 def _path_joints(samples: _Samples, new, joints, measures, grid) -> np.ndarray:
-    """Fill ``joints`` on every path holding a sample of ``new``, from its first such sample to the path's
-    end, seeded by the joints of the sample before it (or the path's first grid joints): the inverse
-    kinematics follows its branch along the path.  Returns which samples were computed (bool)."""
+    """Fill ``joints`` on every path holding a sample of ``new`` (sorted), from its first such sample to the
+    path's end, seeded by the joints of the sample before it (or the path's first grid joints): the inverse
+    kinematics follows its branch along the path.  Returns which samples were computed (bool).
+
+    Samples lie in path order (chains in program order, each in increasing s), so each path's samples, and
+    its grid points, are one index range."""
     fresh = np.zeros(samples.u.shape[0], dtype=bool)
-    for p in np.unique(samples.path[new]).tolist():
-        on_path = np.flatnonzero(samples.path == p)
-        at = int(np.searchsorted(on_path, new[samples.path[new] == p][0]))
-        seed = grid.joints[np.flatnonzero(grid.path == p)[0]] if at == 0 else joints[on_path[at - 1]]
-        tail = on_path[at:]
-        joints[tail] = joints_chunked(measures[p].path, samples.u[tail], measures[p].kinematics, seed)
-        fresh[tail] = True
+    if not new.size:
+        return fresh
+    paths = np.unique(samples.path[new])
+    begin = np.searchsorted(samples.path, paths, side="left")
+    end = np.searchsorted(samples.path, paths, side="right")
+    first_new = new[np.searchsorted(samples.path[new], paths, side="left")]
+    grid_first = np.searchsorted(grid.path, paths, side="left")
+    for p, a, f, b, g in zip(paths.tolist(), begin.tolist(), first_new.tolist(), end.tolist(), grid_first.tolist()):
+        seed = grid.joints[g] if f == a else joints[f - 1]
+        joints[f:b] = joints_chunked(measures[p].path, samples.u[f:b], measures[p].kinematics, seed)
+        fresh[f:b] = True
     return fresh
 
 
