@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import KinematicsError, MotionError
 from ..interpolate.linear import MEASURE_ROTARY
+from ..jit import kernel
 from .measure import PathMeasure, joints_chunked
 from .profile import bounds, erode, passes, sample_filtered
 
@@ -210,10 +211,8 @@ def _curvature_breaks(pm, u, offset):
     return i + offset, np.abs(jss[n:] - jss[:n])
 
 
-def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
-    """u at the fraction z in [0, 1] of a grid interval's measure, by the quintic Hermite interpolant of the
-    inverse map u(s): it matches u, du/ds = 1/sigma and d2u/ds2 = -sigma'/sigma^3 at both ends (h = the
-    interval's measure length).  The result is clipped to [u0, u1]."""
+@kernel
+def _hermite_u(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
     d0, d1 = h / sigma0, h / sigma1
     dd0, dd1 = -h * h * dsigma0 / sigma0 ** 3, -h * h * dsigma1 / sigma1 ** 3
     # the polynomial in the power basis of z, from the Hermite data (a0 = u0, a1 = d0, a2 = dd0 / 2)
@@ -222,7 +221,24 @@ def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
     a4 = -15.0 * du + 8.0 * d0 + 7.0 * d1 + 1.5 * dd0 - dd1
     a5 = 6.0 * du - 3.0 * d0 - 3.0 * d1 - 0.5 * dd0 + 0.5 * dd1
     u = u0 + z * (d0 + z * (0.5 * dd0 + z * (a3 + z * (a4 + z * a5))))
-    return np.minimum(np.maximum(u, np.minimum(u0, u1)), np.maximum(u0, u1))
+    return min(max(u, min(u0, u1)), max(u0, u1))
+
+
+@kernel
+def _hermite_loop(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
+    out = np.empty(z.shape[0])
+    for k in range(z.shape[0]):
+        out[k] = _hermite_u(z[k], u0[k], u1[k], h[k], sigma0[k], sigma1[k], dsigma0[k], dsigma1[k])
+    return out
+
+
+def hermite_inverse(z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1):
+    """u at the fraction z in [0, 1] of a grid interval's measure, by the quintic Hermite interpolant of the
+    inverse map u(s): it matches u, du/ds = 1/sigma and d2u/ds2 = -sigma'/sigma^3 at both ends (h = the
+    interval's measure length).  The result is clipped to [u0, u1].  Arguments broadcast (1-D result)."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float).reshape(-1) for a in
+                                 (z, u0, u1, h, sigma0, sigma1, dsigma0, dsigma1)))
+    return _hermite_loop(*(np.ascontiguousarray(a) for a in args))
 
 
 def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1, joint_tol) -> np.ndarray:
@@ -482,33 +498,53 @@ def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Sampl
     """Grid interval of every sample (chain ids ``chain``) and its u by the interpolation equation: the
     interval's certified Hermite inverse u(s), or Newton's method on the exact arc length where the interval
     is not certified (``_hermite_certified``)."""
-    nc = chain_first.shape[0]
-    offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
-    key_grid = offset[np.repeat(np.arange(nc), chain_last - chain_first + 1)] + s
-    i = np.searchsorted(key_grid, offset[chain] + values, side="right") - 1
-    i = np.clip(i, chain_first[chain], np.maximum(chain_last[chain] - 1, chain_first[chain]))
-    # an interval must lie in one block: at a junction's duplicate point step into the next block
-    cross = grid.block[np.minimum(i + 1, len(s) - 1)] != grid.block[i]
-    i = np.where(cross & (i > chain_first[chain]), i - 1, i)
-    path = grid.path[i]
-    piece = grid.piece[i]
-    h = s[i + 1] - s[i]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.clip((values - s[i]) / h, 0.0, 1.0)
-    u = hermite_inverse(z, grid.u[i], grid.u[i + 1], h, grid.sigma[i], grid.sigma[i + 1], grid.dsigma[i],
-                        grid.dsigma[i + 1])
+    i, u = _hermite_locate(values, chain.astype(np.int64), s, chain_first, chain_last, grid.block, grid.u,
+                           grid.sigma, grid.dsigma)
     newton = np.flatnonzero(~grid.hermite[i])
-    target = values - s[i]
-    for p in np.unique(path[newton]):
-        sel = newton[path[newton] == p]
-        pm = measures[p]
-        lo, hi = grid.u[i[sel]], grid.u[i[sel] + 1]
-        tgt = np.clip(target[sel], 0.0, None)
-        u[sel] = pm.invert(piece[sel], lo, hi, tgt)
-    # samples on a grid point take its parameter exactly (the chain's last sample is the block end itself)
-    on_next = values >= s[i + 1]
-    u = np.where(on_next, grid.u[i + 1], np.where(values <= s[i], grid.u[i], u))
-    return _Samples(chain=chain, path=path, piece=piece, block=grid.block[i], u=u, s=values)
+    if newton.size:
+        path, piece = grid.path[i[newton]], grid.piece[i[newton]]
+        target = np.clip(values[newton] - s[i[newton]], 0.0, None)
+        inner = (values[newton] > s[i[newton]]) & (values[newton] < s[i[newton] + 1])
+        for p in np.unique(path[inner]).tolist():
+            sel = np.flatnonzero(inner & (path == p))
+            k = i[newton[sel]]
+            u[newton[sel]] = measures[p].invert(piece[sel], grid.u[k], grid.u[k + 1], target[sel])
+    return _Samples(chain=chain, path=grid.path[i], piece=grid.piece[i], block=grid.block[i], u=u, s=values)
+
+
+@kernel
+def _hermite_locate(values, chain, s, chain_first, chain_last, block, gu, sigma, dsigma):
+    """(interval i, u) of every sample: i the last grid point of its chain at or before it (an interval in one
+    block: at a junction's duplicate point the one before), u its Hermite inverse, or the grid point's own u
+    for a sample on one (the chain's last sample is the block end itself)."""
+    n = values.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    u = np.empty(n)
+    for k in range(n):
+        c = chain[k]
+        lo, last = chain_first[c], chain_last[c]
+        hi = max(last - 1, lo)
+        v = values[k]
+        # largest i in [lo, hi] with s[i] <= v (lo when none)
+        a, b = lo, hi
+        while a < b:
+            m = (a + b + 1) // 2
+            if s[m] <= v:
+                a = m
+            else:
+                b = m - 1
+        i = a
+        if i > lo and block[min(i + 1, s.shape[0] - 1)] != block[i]:
+            i -= 1
+        idx[k] = i
+        if v >= s[i + 1]:
+            u[k] = gu[i + 1]
+        elif v <= s[i]:
+            u[k] = gu[i]
+        else:
+            h = s[i + 1] - s[i]
+            u[k] = _hermite_u((v - s[i]) / h, gu[i], gu[i + 1], h, sigma[i], sigma[i + 1], dsigma[i], dsigma[i + 1])
+    return idx, u
 
 
 @dataclass
