@@ -825,18 +825,21 @@ def ratio_components(joints: np.ndarray, period_s: float, vmax, amax, jmax):
 
 
 def _feed_ratio(values, counts, samples, feeds, T):
-    """Per sample (before assembly) the measure rate over the block's feed."""
-    nc = counts.shape[0]
+    """Per sample (before assembly) the measure rate over the block's feed (the lesser of the two blocks a
+    step joins; 0 at a chain's first sample and where the feed is not finite and positive)."""
+    return _feed_ratio_loop(values, samples.chain.astype(np.int64), samples.block.astype(np.int64),
+                            np.asarray(feeds, dtype=float), float(T))
+
+
+@kernel
+def _feed_ratio_loop(values, chain, block, feeds, T):
     out = np.zeros(values.shape[0])
-    if values.shape[0] < 2:
-        return out
-    rate = np.abs(np.diff(values)) / T
-    same = samples.chain[1:] == samples.chain[:-1]
-    f = np.minimum(feeds[samples.block[1:]], feeds[samples.block[:-1]])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(same & np.isfinite(f) & (f > 0), rate / np.maximum(f, 1e-300), 0.0)
-    out[1:] = r
-    del nc
+    for k in range(1, values.shape[0]):
+        if chain[k] != chain[k - 1]:
+            continue
+        f = min(feeds[block[k]], feeds[block[k - 1]])
+        if np.isfinite(f) and f > 0:
+            out[k] = (abs(values[k] - values[k - 1]) / T) / max(f, 1e-300)
     return out
 
 
