@@ -3,9 +3,10 @@
 * ``cncmotion compare`` on the Table 3.1 program (plots excluded): CPU time of planning linear and biarc
   through the shared time law and measuring them (target: well under 0.2 s);
 * biarc path build and evaluation throughput on the Table 3.1 keys and on a 20 000-key tool-tip run;
-* with ``--impeller``: biarc conversion of the impeller program at 1 ms on xyzac-trt, samples per CPU second
-  once parsed (target: at least 1e6 samples/s), then a second run's CPU time by stage (grid, profile
-  sampling, u(s), inverse kinematics, ...).
+* with ``--impeller``: biarc conversion of the impeller program at 1 ms on xyzac-trt, samples per second of
+  CPU and of wall time once parsed (best of two runs after a first; target: at least 1e6 samples/s), the first
+  run's time, the compiled kernels' cold compile time (a fresh numba cache), then one more run's CPU time by
+  stage (grid, profile sampling, u(s), inverse kinematics, ...).
 
 Usage: ``python benchmarks/bench_biarc.py [--impeller]``
 """
@@ -89,11 +90,39 @@ def main():
             print(f"impeller: {IMPELLER} not found, skipped")
             return
         prog = parse_file(IMPELLER)
-        dt, traj = cpu(lambda: plan_motion(prog, trt, "biarc"))
-        print(f"impeller biarc conversion: {traj.n_samples} samples, cycle time {traj.duration_s:.1f} s, "
-              f"{dt:.1f} s CPU = {traj.n_samples / dt:.3g} samples/s (target >= 1e6); time law {traj.stats}")
+        print(f"compiled kernels, cold (a fresh numba cache, once per installation): {_cold_kernel_s():.1f} s CPU")
+        runs = []
+        for _ in range(3):
+            wall = time.perf_counter()
+            dt, traj = cpu(lambda: plan_motion(prog, trt, "biarc"))
+            runs.append((dt, time.perf_counter() - wall))
+        (first, first_wall), (best, best_wall) = runs[0], min(runs[1:])
+        n = traj.n_samples
+        print(f"impeller biarc conversion: {n} samples, cycle time {traj.duration_s:.1f} s; time law {traj.stats}")
+        print(f"  once parsed: {best:.2f} s CPU = {n / best:.3g} samples/s, {best_wall:.2f} s wall = "
+              f"{n / best_wall:.3g} samples/s (best of 2; target >= 1e6)")
+        print(f"  first run in the process (kernels loaded from the cache): {first:.2f} s CPU, {first_wall:.2f} s wall")
         stages = _stage_times(lambda: plan_motion(prog, trt, "biarc"))
-        print("  CPU by stage (a second run): " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+        print("  CPU by stage (one more run): " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+
+
+def _cold_kernel_s() -> float:
+    """CPU seconds a fresh process spends on a small biarc conversion with an empty numba cache (so every
+    kernel the conversion uses is compiled) minus the same with the cache filled."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    code = ("import time; t = time.process_time(); from cncmotion.gcode import parse_file; "
+            "from cncmotion.machine import load_machine; from cncmotion.pipeline import plan_motion; "
+            f"plan_motion(parse_file({str(ROOT / 'programs' / 'square-ac.ngc')!r}), load_machine('xyzac-trt'), 'biarc'); "
+            "print(time.process_time() - t)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        times = [float(subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True,
+                                      text=True).stdout) for _ in range(2)]
+    return times[0] - times[1]
 
 
 def _stage_times(run) -> dict:
