@@ -8,68 +8,177 @@ A *chain* is a stretch of path between two rests; the grid holds all chains back
    1 - beta of every joint's acceleration budget A' is left for the path acceleration), and constant
    path-acceleration bounds a+ and a- valid for every x in [0, L] (the constraint is linear in x).
 2. ``passes``: backward then forward reachability passes with constant sddot per grid interval (TOPP-RA's
-   discretization, with the one-dimensional LP solved by the bounds above), segmented prefix scans.
+   discretization, with the one-dimensional LP solved by the bounds above): x_i = min(x_i, x_i+1 + 2 ds a-)
+   from each chain's end back, then x_i = min(x_i, x_i-1 + 2 ds a+) from its start on, one rounding a step
+   (so x <= L exactly).
 3. Jerk: the profile is converted to time and filtered by a moving average of M samples (Tj = M * period,
    an FIR "S-curve" filter).  The average of accelerations within [a-, a+] changes by at most (a+ + a-)/Tj
    per second, so with budgets A' = min(A, J Tj / 2) every joint's tangential jerk stays within J.  Because
    the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, the limits are first
-   *eroded* (minimum over +-D, D = Tj times the local speed): the filtered profile then keeps every limit
-   of the points it averages over, and overshoot of the feed is impossible by construction.
+   *eroded* (minimum over +-D, D = Tj times the local speed; ``range_min``, a sparse table built one level
+   at a time): the filtered profile then keeps every limit of the points it averages over, and overshoot of
+   the feed is impossible by construction.
 4. ``sample_filtered``: samples the (exact, piecewise quadratic) unfiltered s(t) at the period and
-   averages; the first sample of a chain is its start and the last its end, exactly.
+   averages; the first sample of a chain is its start and the last its end, exactly, and every sample lies
+   in [start, end].  Per chain: the grid times (running sum of the interval times), the samples j T by
+   walking the grid intervals forward, then the moving average as a running window sum (add the newest
+   sample, subtract the one M back; the sequence held at its start before and at its end after).
+
+The sums that run along a chain (the grid times, the FIR's window) are double-double sums (TwoSum: a float64
+pair carrying about 106 bits) restarted at every chain, so a long chain loses no digits and chains do not
+interfere; each sum is rounded once to float64 (the FIR's then divided by M).  Measured against exact
+integer arithmetic the filtered samples are within 1 ulp (the former longdouble prefix sums over the whole
+grid were off by up to 7e-12 mm, 7e-13 of a chain's length, on the impeller program).
+
+Every stage is a compiled loop (``cncmotion.jit.kernel``) over the grid or the samples; the wrappers convert
+the arguments to contiguous float64 and int64 arrays so that each kernel compiles once.  Minima propagate
+NaN as ``np.minimum`` does.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from ..jit import kernel
 
 BETA = 0.8                  # share of the acceleration budget that path curvature may take
 X_FLOOR = 1e-10             # (measure/s)^2: interior points never plan a standstill (it would take forever)
+A_CAP = 1e12                # (measure/s^2): path acceleration bounds are capped here (no joint limits them)
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _i64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+@kernel
+def _min(a, b):
+    """min(a, b), NaN if either is (``np.minimum``)."""
+    return a if (a < b or a != a) else b
+
+
+@kernel
+def _max(a, b):
+    """max(a, b), NaN if either is (``np.maximum``)."""
+    return a if (a > b or a != a) else b
+
+
+@kernel
+def _two_sum(a, b):
+    """(a + b rounded, its rounding error exactly): Knuth's TwoSum; the error is 0 once the sum is not finite."""
+    s = a + b
+    if not math.isfinite(s):
+        return s, 0.0
+    bp = s - a
+    return s, (a - (s - bp)) + (b - bp)
+
+
+@kernel
+def _dd_add(hi, lo, x):
+    """The double-double (hi, lo) plus x, renormalized."""
+    s, e = _two_sum(hi, x)
+    return _two_sum(s, lo + e)
+
+
+@kernel
+def _run_end(start, i):
+    """j such that [i, j) is the run of points from i on that share i's segment start (start[i] <= i: the
+    callers take [start[i], i) in too where a run does not begin at its segment's start)."""
+    j = i + 1
+    while j < start.shape[0] and start[j] == start[i]:
+        j += 1
+    return j
 
 
 def seg_scan_min(v: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Inclusive running minimum within segments (start[i] = first index of i's segment), Hillis-Steele."""
-    out = np.array(v, dtype=float, copy=True)
-    n = out.shape[0]
-    if n == 0:
-        return out
-    idx = np.arange(n)
-    reach = idx - start
-    shift = 1
-    longest = int(reach.max()) + 1
-    while shift < longest:
-        prev = np.full(n, np.inf)
-        prev[shift:] = out[:-shift]
-        out = np.where(reach >= shift, np.minimum(out, prev), out)
-        shift <<= 1
+    """Inclusive running minimum within segments: out[i] = min(v[start[i] .. i]) (start[i] = first index of
+    i's segment)."""
+    return _seg_scan_min_loop(_f64(v), _i64(start))
+
+
+@kernel
+def _seg_scan_min_loop(v, start):
+    n = v.shape[0]
+    out = np.empty(n)
+    i = 0
+    while i < n:
+        a, j = start[i], _run_end(start, i)
+        m = v[min(a, i)]
+        for k in range(min(a, i), j):
+            m = _min(m, v[k])
+            if k >= i:
+                out[k] = m
+        i = j
     return out
 
 
 def seg_cumsum_before(c: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """sum_{k < i, k in i's segment} c[k] (exclusive, extended precision so chains do not interfere)."""
-    tot = np.concatenate(([0.0], np.cumsum(c, dtype=np.longdouble)))
-    return (tot[np.arange(c.shape[0])] - tot[start]).astype(float)
+    """sum_{k < i, k in i's segment} c[k] (exclusive; a double-double sum restarted at every segment, so long
+    segments lose no digits and segments do not interfere)."""
+    return _seg_cumsum_before_loop(_f64(c), _i64(start))
+
+
+@kernel
+def _seg_cumsum_before_loop(c, start):
+    n = c.shape[0]
+    out = np.empty(n)
+    i = 0
+    while i < n:
+        a, j = start[i], _run_end(start, i)
+        hi, lo = 0.0, 0.0
+        for k in range(a, i):
+            hi, lo = _dd_add(hi, lo, c[k])
+        _cumsum_before_into(c, i, j, hi, lo, out)
+        i = j
+    return out
+
+
+@kernel
+def _cumsum_before_into(c, i0, i1, hi, lo, out):
+    """out[i] = (hi, lo) + sum of c[i0 .. i) for i in [i0, i1), a double-double running sum rounded once."""
+    for i in range(i0, i1):
+        out[i] = hi + lo
+        hi, lo = _dd_add(hi, lo, c[i])
 
 
 def bounds(js: np.ndarray, jss: np.ndarray, limit_x: np.ndarray, budget: np.ndarray):
     """Velocity cap x <= L and path acceleration bounds (a+, a- magnitudes) per point.
 
     js, jss (G, nj) joint derivatives in s; limit_x (G,) feed/velocity/corner limit; budget (G, nj) joint
-    acceleration allowed.  Returns (L, a_plus, a_minus).
+    acceleration allowed.  Returns (L, a_plus, a_minus); a+ and a- are at most A_CAP.
     """
-    abs_ss = np.abs(jss)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        centripetal = np.where(abs_ss > 0, BETA * budget / abs_ss, np.inf).min(axis=1)
-    L = np.minimum(limit_x, centripetal)
-    g = np.sign(js) * jss
-    abs_s = np.abs(js)
-    num_plus = budget - np.maximum(0.0, g * L[:, None])
-    num_minus = budget - np.maximum(0.0, -g * L[:, None])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a_plus = np.where(abs_s > 1e-300, num_plus / abs_s, np.inf).min(axis=1)
-        a_minus = np.where(abs_s > 1e-300, num_minus / abs_s, np.inf).min(axis=1)
-    big = 1e12
-    return L, np.minimum(a_plus, big), np.minimum(a_minus, big)
+    return _bounds_loop(_f64(js), _f64(jss), _f64(limit_x), _f64(np.broadcast_to(budget, np.shape(js))))
+
+
+@kernel
+def _bounds_loop(js, jss, limit_x, budget):
+    n, nj = js.shape
+    L = np.empty(n)
+    a_plus = np.empty(n)
+    a_minus = np.empty(n)
+    for i in range(n):
+        centripetal = np.inf
+        for j in range(nj):
+            abs_ss = abs(jss[i, j])
+            centripetal = _min(centripetal, BETA * budget[i, j] / abs_ss if abs_ss > 0 else np.inf)
+        li = _min(limit_x[i], centripetal)
+        ap = np.inf
+        am = np.inf
+        for j in range(nj):
+            abs_s = abs(js[i, j])
+            if abs_s > 1e-300:
+                g = np.sign(js[i, j]) * jss[i, j]
+                ap = _min(ap, (budget[i, j] - _max(0.0, g * li)) / abs_s)
+                am = _min(am, (budget[i, j] - _max(0.0, -g * li)) / abs_s)
+        L[i] = li
+        a_plus[i] = _min(ap, A_CAP)
+        a_minus[i] = _min(am, A_CAP)
+    return L, a_plus, a_minus
 
 
 def passes(s: np.ndarray, L: np.ndarray, a_plus: np.ndarray, a_minus: np.ndarray, start: np.ndarray,
@@ -78,72 +187,143 @@ def passes(s: np.ndarray, L: np.ndarray, a_plus: np.ndarray, a_minus: np.ndarray
 
     Interval k (points k, k+1 of one chain) uses constant sddot within [-min(a-_k, a-_k+1), min(a+_k, a+_k+1)].
     """
+    return _passes_loop(_f64(s), _f64(L), _f64(a_plus), _f64(a_minus), _i64(start), _i64(end))
+
+
+@kernel
+def _passes_loop(s, L, a_plus, a_minus, start, end):
     n = s.shape[0]
-    ds = np.zeros(n)
-    same = np.arange(n - 1) + 1 <= end[:-1]
-    ds[:-1] = np.where(same, np.diff(s), 0.0)
-    ap = np.minimum(a_plus, np.append(a_plus[1:], np.inf))
-    am = np.minimum(a_minus, np.append(a_minus[1:], np.inf))
-    c_up = 2.0 * ds * ap          # interval k: x[k+1] <= x[k] + c_up[k]
-    c_down = 2.0 * ds * am        # interval k: x[k] <= x[k+1] + c_down[k]
-    x = np.array(L, dtype=float, copy=True)
-    x[start == np.arange(n)] = 0.0
-    x[end == np.arange(n)] = 0.0
-    # backward: x_i = min_{j >= i} (L_j + E_j) - E_i, E_i = sum_{k < i} c_down[k] (chain-local)
-    E = seg_cumsum_before(c_down, start)
-    rev_start = (n - 1 - end)[::-1]
-    back = seg_scan_min((x + E)[::-1], rev_start)[::-1] - E
-    # forward on the backward result: x_i = C_i + min_{j <= i} (B_j - C_j)
-    C = seg_cumsum_before(c_up, start)
-    fwd = C + seg_scan_min(back - C, start)
-    return np.maximum(np.minimum(fwd, back), 0.0)
+    x = L.copy()
+    for i in range(n):
+        if start[i] == i or end[i] == i:
+            x[i] = 0.0
+    for i in range(n - 2, -1, -1):              # backward: stop at rest at the chain's end
+        if end[i] > i:
+            c_down = 2.0 * (s[i + 1] - s[i]) * _min(a_minus[i], a_minus[i + 1])
+            x[i] = _min(x[i], x[i + 1] + c_down)
+    for i in range(1, n):                       # forward: start from rest
+        if start[i] < i:
+            c_up = 2.0 * (s[i] - s[i - 1]) * _min(a_plus[i - 1], a_plus[i])
+            x[i] = _min(x[i], x[i - 1] + c_up)
+    for i in range(n):
+        x[i] = _max(x[i], 0.0)
+    return x
 
 
 def range_min(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """min(v[lo[i] .. hi[i]]) for every i (inclusive bounds), sparse table built one level at a time."""
+    """min(v[lo[i] .. hi[i]]) for every i (inclusive bounds), sparse table built one level at a time: at level
+    l the table holds the minima over 2^l points, and a range of length in [2^l, 2^(l+1)) is the minimum of
+    two overlapping table entries."""
+    return _range_min_loop(_f64(v), _i64(lo), _i64(hi))
+
+
+@kernel
+def _range_min_loop(v, lo, hi):
     n = v.shape[0]
-    length = np.maximum(hi - lo + 1, 1)
-    level_of = np.floor(np.log2(length)).astype(np.int64)
     out = np.empty(n)
-    table = np.array(v, dtype=float, copy=True)
-    level = 0
-    top = int(level_of.max()) if n else 0
-    while True:
-        sel = np.flatnonzero(level_of == level)
-        if sel.size:
-            out[sel] = np.minimum(table[lo[sel]], table[hi[sel] - (1 << level) + 1])
-        if level >= top:
-            break
-        step = 1 << level
-        nxt = table.copy()
-        nxt[:-step] = np.minimum(table[:-step], table[step:])
-        table = nxt
-        level += 1
+    level_of = np.zeros(n, dtype=np.int64)
+    top = 0
+    for i in range(n):
+        length = max(hi[i] - lo[i] + 1, 1)
+        level = 0
+        while (2 << level) <= length:
+            level += 1
+        level_of[i] = level
+        top = max(top, level)
+    table = v.copy()
+    for level in range(top + 1):
+        width = 1 << level
+        for i in range(n):
+            if level_of[i] == level:
+                out[i] = _min(table[lo[i]], table[hi[i] - width + 1])
+        if level < top:
+            for i in range(n - width):          # in place: table[i + width] is still the level's
+                table[i] = _min(table[i], table[i + width])
     return out
 
 
 def erode(s_key: np.ndarray, values: list[np.ndarray], reach: np.ndarray, start: np.ndarray, end: np.ndarray):
-    """Each array of ``values`` replaced by its minimum over points within +-reach (s) in the same chain."""
-    lo = np.searchsorted(s_key, s_key - reach, side="left")
-    hi = np.searchsorted(s_key, s_key + reach, side="right") - 1
-    lo = np.clip(lo, start, end)
-    hi = np.clip(hi, start, end)
+    """Each array of ``values`` replaced by its minimum over points within +-reach (s) in the same chain.
+
+    s_key (G,) increasing over the whole grid (chain offsets plus s); the range of point i is the points of
+    [start[i], end[i]] whose key is within [s_key[i] - reach[i], s_key[i] + reach[i]] (at least i itself).
+    """
+    lo, hi = _erode_ranges(_f64(s_key), _f64(reach), _i64(start), _i64(end))
     return [range_min(v, lo, hi) for v in values]
+
+
+@kernel
+def _erode_ranges(s_key, reach, start, end):
+    """lo[i], hi[i]: ``np.searchsorted`` of s_key -+ reach (left, right - 1) clipped to [start, end], each
+    found by galloping from i within its chain (the ranges are short and near i)."""
+    n = s_key.shape[0]
+    lo = np.empty(n, dtype=np.int64)
+    hi = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        a, b = start[i], end[i]
+        lo[i] = min(_gallop(s_key, s_key[i] - reach[i], a, b, i, False), b)
+        hi[i] = max(_gallop(s_key, s_key[i] + reach[i], a, b, i, True) - 1, a)
+    return lo, hi
+
+
+@kernel
+def _before(key, q, j, right):
+    return key[j] <= q if right else key[j] < q
+
+
+@kernel
+def _gallop(key, q, a, b, g, right):
+    """Insertion point of q in the sorted key[a .. b] (a position in [a, b + 1]), side left (first key >= q) or
+    right (first key > q), as ``np.searchsorted`` (a NaN q goes after every key), by an exponential search
+    from g in [a, b] and then bisection."""
+    if q != q:
+        return b + 1
+    step = 1
+    if _before(key, q, g, right):
+        lo, hi = g + 1, b + 1
+        while g + step <= b:
+            if not _before(key, q, g + step, right):
+                hi = g + step
+                break
+            lo = g + step + 1
+            step *= 2
+    else:
+        lo, hi = a, g
+        while g - step >= a:
+            if _before(key, q, g - step, right):
+                lo = g - step + 1
+                break
+            hi = g - step
+            step *= 2
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _before(key, q, mid, right):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 def interval_times(s: np.ndarray, x: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Duration of each grid interval at constant sddot (0 for zero-length or cross-chain intervals)."""
-    n = s.shape[0]
-    dt = np.zeros(n)
-    if n < 2:
-        return dt
-    v = np.sqrt(np.maximum(x, 0.0))
-    same = np.arange(n - 1) + 1 <= end[:-1]
-    ds = np.where(same, np.diff(s), 0.0)
-    vsum = v[:-1] + v[1:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dt[:-1] = np.where(ds > 0, 2.0 * ds / np.maximum(vsum, np.sqrt(X_FLOOR)), 0.0)
+    s = _f64(s)
+    dt = np.zeros(s.shape[0])
+    _interval_times_into(s, _f64(x), _i64(end), 0, s.shape[0], dt)
     return dt
+
+
+@kernel
+def _interval_times_into(s, x, end, i0, i1, dt):
+    """dt[i] for i in [i0, i1): 2 ds / (v_i + v_i+1) (the sum at least sqrt(X_FLOOR)), 0 where ds <= 0 or the
+    interval leaves i's chain (end[i] <= i)."""
+    floor_v = math.sqrt(X_FLOOR)
+    for i in range(i0, i1):
+        dt[i] = 0.0
+        if end[i] > i:
+            ds = s[i + 1] - s[i]
+            if ds > 0:
+                vsum = math.sqrt(_max(x[i], 0.0)) + math.sqrt(_max(x[i + 1], 0.0))
+                dt[i] = 2.0 * ds / _max(vsum, floor_v)
 
 
 def sample_filtered(s: np.ndarray, x: np.ndarray, chain_first: np.ndarray, chain_last: np.ndarray,
@@ -151,51 +331,68 @@ def sample_filtered(s: np.ndarray, x: np.ndarray, chain_first: np.ndarray, chain
     """Filtered measure positions at the period for every chain.
 
     s, x: grid (chain-relative s, planned x); chain_first/last (nc,) grid index ranges; taps (nc,) FIR length M.
-    Returns (values (K,), counts (nc,)) with the samples of all chains back to back, chain c's first value its
-    start s and its last its end s exactly; the last sample is the first at which the chain is at rest.
+    Returns (values (K,), counts (nc,), duration (nc,)) with the samples of all chains back to back, chain c's
+    first value its start s and its last its end s exactly, every value within [start s, end s]; the last
+    sample is the first at which the chain is at rest.  duration is each chain's unfiltered time.
     """
+    return _sample_filtered_loop(_f64(s), _f64(x), _i64(chain_first), _i64(chain_last), _i64(taps),
+                                 float(period_s))
+
+
+@kernel
+def _sample_filtered_loop(s, x, chain_first, chain_last, taps, period_s):
     n = s.shape[0]
-    chain_of = np.repeat(np.arange(chain_first.shape[0]), chain_last - chain_first + 1)
-    end = chain_last[chain_of]
-    dt = interval_times(s, x, end)
-    t_grid = seg_cumsum_before(dt, chain_first[chain_of])
-    duration = t_grid[chain_last]
-    n_raw = np.ceil(duration / period_s - 1e-9).astype(np.int64) + 1           # samples of unfiltered s
-    gap = duration + 1.0
-    offset = np.concatenate(([0.0], np.cumsum(gap)[:-1]))
-    key_grid = offset[chain_of] + t_grid
-    raw_chain = np.repeat(np.arange(n_raw.shape[0]), n_raw)
-    raw_start = np.concatenate(([0], np.cumsum(n_raw)[:-1]))
-    j = np.arange(raw_chain.shape[0]) - raw_start[raw_chain]
-    t = j * period_s
-    k = np.searchsorted(key_grid, offset[raw_chain] + t, side="right") - 1
-    k = np.clip(k, chain_first[raw_chain], np.maximum(chain_last[raw_chain] - 1, chain_first[raw_chain]))
-    v = np.sqrt(np.maximum(x, 0.0))
-    ds = np.diff(s, append=s[-1] if n else 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        acc = np.where(ds > 0, (np.append(x[1:], 0.0) - x) / (2.0 * np.where(ds > 0, ds, 1.0)), 0.0)
-    tau = np.clip(t - t_grid[k], 0.0, dt[k])
-    raw = s[k] + v[k] * tau + 0.5 * acc[k] * tau * tau
-    s_end = s[chain_last]
-    raw = np.where(t >= duration[raw_chain], s_end[raw_chain], np.minimum(raw, s_end[raw_chain]))
-    raw = np.maximum(raw, s[chain_first][raw_chain])
-    rel = raw - s[chain_first][raw_chain]
-    # moving average of M samples, the sequence held at its start before and at its end after
-    prefix = np.concatenate(([0.0], np.cumsum(rel, dtype=np.longdouble)))
-    counts = n_raw + taps - 1
-    out_chain = np.repeat(np.arange(counts.shape[0]), counts)
-    out_start = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    kk = np.arange(out_chain.shape[0]) - out_start[out_chain]
-    m = taps[out_chain]
-    nr = n_raw[out_chain]
-    base = raw_start[out_chain]
-    a = np.maximum(kk - m + 1, 0)
-    b = np.minimum(kk, nr - 1)
-    r_end = (s_end - s[chain_first])[out_chain]
-    total = prefix[base + b + 1] - prefix[base + a] + np.maximum(kk - nr + 1, 0) * np.longdouble(1) * r_end
-    values = (total / m).astype(float) + s[chain_first][out_chain]
-    last = out_start + counts - 1
-    values[out_start] = s[chain_first]
-    values[last] = s_end
-    values = np.minimum(np.maximum(values, s[chain_first][out_chain]), s_end[out_chain])
+    nc = chain_first.shape[0]
+    # grid times: the unfiltered profile's time at every grid point, from its chain's start
+    dt = np.zeros(n)
+    t_grid = np.zeros(n)
+    end = np.empty(n, dtype=np.int64)
+    duration = np.empty(nc)
+    n_raw = np.empty(nc, dtype=np.int64)
+    counts = np.empty(nc, dtype=np.int64)
+    for c in range(nc):
+        f, last = chain_first[c], chain_last[c]
+        end[f:last + 1] = last
+        _interval_times_into(s, x, end, f, last + 1, dt)
+        _cumsum_before_into(dt, f, last + 1, 0.0, 0.0, t_grid)
+        duration[c] = t_grid[last]
+        n_raw[c] = np.int64(np.ceil(duration[c] / period_s - 1e-9)) + 1       # samples of unfiltered s
+        counts[c] = n_raw[c] + taps[c] - 1
+    values = np.empty(counts.sum())
+    raw = np.empty(n_raw.max() if nc else 0)
+    pos = 0
+    for c in range(nc):
+        f, last = chain_first[c], chain_last[c]
+        s0, s1 = s[f], s[last]
+        nr, m = n_raw[c], taps[c]
+        # the unfiltered s(t) at t = j T: grid interval k holding t, then the quadratic of constant sddot
+        k = f
+        k_max = max(last - 1, f)
+        for j in range(nr):
+            t = j * period_s
+            while k < k_max and t_grid[k + 1] <= t:
+                k += 1
+            if t >= duration[c]:
+                r = s1
+            else:
+                tau = _min(_max(t - t_grid[k], 0.0), dt[k])
+                acc = 0.0
+                if k + 1 < n:
+                    ds = s[k + 1] - s[k]
+                    if ds > 0:
+                        acc = (x[k + 1] - x[k]) / (2.0 * ds)
+                r = _min(s[k] + math.sqrt(_max(x[k], 0.0)) * tau + 0.5 * acc * tau * tau, s1)
+            raw[j] = _max(r, s0) - s0
+        # moving average of M samples, the sequence held at its start (0) before and at its end after
+        r_end = s1 - s0
+        hi = 0.0
+        lo = 0.0
+        for q in range(nr + m - 1):
+            hi, lo = _dd_add(hi, lo, raw[q] if q < nr else r_end)
+            if q >= m:
+                hi, lo = _dd_add(hi, lo, -raw[q - m])
+            values[pos + q] = _min(_max((hi + lo) / m + s0, s0), s1)
+        values[pos] = s0
+        values[pos + nr + m - 2] = s1
+        pos += nr + m - 1
     return values, counts, duration
