@@ -1,7 +1,7 @@
 """The compiled profile kernels (``cncmotion.timelaw.profile``) against the numpy formulas they replaced (the
 ORACLE_* functions below, kept here and not in the package) and against exact integer arithmetic.
 
-Minima (bounds, range_min, erode, seg_scan_min) and per-interval formulas (interval_times) must equal the
+Minima (bounds, range_min, erode) and per-interval formulas (interval_times) must equal the
 oracle bit for bit, NaN included.  The sums are computed differently: the oracle took differences of
 longdouble prefix sums over the whole grid, the kernels run double-double sums restarted at each chain, and
 the reachability passes run the sequential recursion instead of prefix sums and scans.  There the kernels
@@ -18,8 +18,7 @@ from hypothesis import given, settings, strategies as st
 from test_timelaw import _passes_reference
 
 from cncmotion.timelaw import profile
-from cncmotion.timelaw.profile import (bounds, erode, interval_times, passes, range_min, sample_filtered,
-                                       seg_cumsum_before, seg_scan_min)
+from cncmotion.timelaw.profile import bounds, erode, interval_times, passes, range_min, sample_filtered
 
 EPS = np.finfo(float).eps
 
@@ -296,15 +295,10 @@ def test_bounds_equal_the_oracle_bit_for_bit(n, nj, seed):
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 300), st.integers(1, 6), st.integers(0, 2**31 - 1))
-def test_seg_scan_min_and_interval_times_equal_the_oracle(n, n_chains, seed):
+def test_interval_times_equal_the_oracle(n, n_chains, seed):
     rng = np.random.default_rng(seed)
     s, x, first, last, start, end = _profile_grid(rng, n, n_chains)
     x[rng.random(n) < 0.05] = -1e-9                       # slightly negative planned x: clipped to 0
-    v = rng.normal(size=n)
-    v[rng.random(n) < 0.03] = np.nan
-    np.testing.assert_array_equal(seg_scan_min(v, start), ORACLE_seg_scan_min(v, start))
-    rev = (n - 1 - end)[::-1]
-    np.testing.assert_array_equal(seg_scan_min(v[::-1], rev), ORACLE_seg_scan_min(v[::-1], rev))
     np.testing.assert_array_equal(interval_times(s, x, end), ORACLE_interval_times(s, x, end))
 
 
@@ -336,22 +330,6 @@ def test_erode_equals_the_oracle_bit_for_bit(n, n_chains, seed):
 
 
 # ------------------------------------------------------------------------------------------------- sums
-
-@settings(max_examples=30, deadline=None)
-@given(st.integers(1, 500), st.integers(1, 6), st.integers(0, 2**31 - 1))
-def test_seg_cumsum_before_is_correctly_rounded_and_agrees_with_the_oracle(n, n_chains, seed):
-    rng = np.random.default_rng(seed)
-    first, last, start, _ = _chains(rng, n, n_chains)
-    c = rng.normal(size=n) * 10.0 ** rng.integers(-8, 8, size=n)
-    got = seg_cumsum_before(c, start)
-    exact = _exact_cumsum_before(c, first, last)
-    assert np.all(_ulps(got, exact) <= 1.0)               # one rounding of a sum carried to ~106 bits
-    want = ORACLE_seg_cumsum_before(c, start)
-    # the oracle's rounding: longdouble prefix sums over the whole array, differenced, then to float64
-    scale = np.max(np.abs(np.cumsum(c))) + np.max(np.abs(c))
-    assert np.all(np.abs(got - want) <= 8 * np.finfo(np.longdouble).eps * n * scale + EPS * np.abs(want))
-    assert np.all(got[first] == 0.0)
-
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(2, 300), st.integers(1, 6), st.integers(0, 2**31 - 1))
@@ -404,7 +382,8 @@ def test_sample_filtered_keeps_its_guarantees_on_random_chains(n, n_chains, max_
     got, counts, duration = sample_filtered(s, x, first, last, taps, period)
     want, w_counts, w_duration = ORACLE_sample_filtered(s, x, first, last, taps, period)
     np.testing.assert_array_equal(counts, w_counts)
-    assert np.all(np.abs(duration - w_duration) <= 4 * np.finfo(np.longdouble).eps * np.sum(duration))
+    # both round a sum carried past float64 once: a few float64 ulps of each chain's duration apart at most
+    np.testing.assert_allclose(duration, w_duration, rtol=4 * EPS, atol=0.0)
     c_first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     chain = np.repeat(np.arange(counts.shape[0]), counts)
     s0, s1 = s[first][chain], s[last][chain]
@@ -427,5 +406,4 @@ def test_empty_inputs():
     assert values.shape == counts.shape == duration.shape == (0,)
     assert passes(e, e, e, e, ei, ei).shape == (0,)
     assert range_min(e, ei, ei).shape == (0,)
-    assert seg_cumsum_before(e, ei).shape == seg_scan_min(e, ei).shape == (0,)
     assert all(b.shape == (0,) for b in bounds(np.zeros((0, 5)), np.zeros((0, 5)), e, np.ones(5)))

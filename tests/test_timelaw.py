@@ -10,7 +10,7 @@ from cncmotion.interpolate.base import KeyPoses
 from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_extra
 from cncmotion.machine import load_machine
 from cncmotion.timelaw.measure import PathMeasure
-from cncmotion.timelaw.profile import passes, range_min, sample_filtered, seg_scan_min
+from cncmotion.timelaw.profile import passes, range_min, sample_filtered
 
 
 def _segments(rng, n):
@@ -21,16 +21,6 @@ def _segments(rng, n):
     first = np.concatenate(([0], cuts))
     last = np.append(cuts - 1, n - 1)
     return first[seg], last[seg]
-
-
-@settings(max_examples=40, deadline=None)
-@given(st.integers(2, 200), st.integers(0, 2**31 - 1))
-def test_segmented_running_min_equals_loop(n, seed):
-    rng = np.random.default_rng(seed)
-    v = rng.normal(size=n)
-    start, _ = _segments(rng, n)
-    want = np.array([v[start[i]:i + 1].min() for i in range(n)])
-    np.testing.assert_array_equal(seg_scan_min(v, start), want)
 
 
 @settings(max_examples=40, deadline=None)

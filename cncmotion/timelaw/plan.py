@@ -608,7 +608,8 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
     same = np.zeros(values.shape[0], dtype=bool)
     rows = np.flatnonzero(common & changed[chain])
     before = previous.values[p_first[chain[rows]] + within[rows]]
-    # the profile of an unchanged stretch is recomputed with other rounding (prefix sums over the grid)
+    # an unchanged stretch of a re-planned chain is sampled again to the same values; the tolerance only keeps
+    # one whose profile moved by rounding
     same[rows] = np.abs(values[rows] - before) <= REUSE_TOL_ABS + REUSE_TOL_REL * np.abs(before)
     same |= ~changed[chain]
     differ = np.where(~same, within, np.iinfo(np.int64).max)

@@ -86,59 +86,6 @@ def _dd_add(hi, lo, x):
 
 
 @kernel
-def _run_end(start, i):
-    """j such that [i, j) is the run of points from i on that share i's segment start (start[i] <= i: the
-    callers take [start[i], i) in too where a run does not begin at its segment's start)."""
-    j = i + 1
-    while j < start.shape[0] and start[j] == start[i]:
-        j += 1
-    return j
-
-
-def seg_scan_min(v: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Inclusive running minimum within segments: out[i] = min(v[start[i] .. i]) (start[i] = first index of
-    i's segment)."""
-    return _seg_scan_min_loop(_f64(v), _i64(start))
-
-
-@kernel
-def _seg_scan_min_loop(v, start):
-    n = v.shape[0]
-    out = np.empty(n)
-    i = 0
-    while i < n:
-        a, j = start[i], _run_end(start, i)
-        m = v[min(a, i)]
-        for k in range(min(a, i), j):
-            m = _min(m, v[k])
-            if k >= i:
-                out[k] = m
-        i = j
-    return out
-
-
-def seg_cumsum_before(c: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """sum_{k < i, k in i's segment} c[k] (exclusive; a double-double sum restarted at every segment, so long
-    segments lose no digits and segments do not interfere)."""
-    return _seg_cumsum_before_loop(_f64(c), _i64(start))
-
-
-@kernel
-def _seg_cumsum_before_loop(c, start):
-    n = c.shape[0]
-    out = np.empty(n)
-    i = 0
-    while i < n:
-        a, j = start[i], _run_end(start, i)
-        hi, lo = 0.0, 0.0
-        for k in range(a, i):
-            hi, lo = _dd_add(hi, lo, c[k])
-        _cumsum_before_into(c, i, j, hi, lo, out)
-        i = j
-    return out
-
-
-@kernel
 def _cumsum_before_into(c, i0, i1, hi, lo, out):
     """out[i] = (hi, lo) + sum of c[i0 .. i) for i in [i0, i1), a double-double running sum rounded once."""
     for i in range(i0, i1):
