@@ -68,6 +68,16 @@ biarc's (trap 4; ``cncmotion.compare.realized_axis_deviation_deg`` measures it).
 linear joints put the tool tip on the interpolated tip path for the realized angles; in joint programs
 they are the position curve either way.
 
+Evaluation.  The arcs' values and u-derivatives, the position curve's speed |C'(u)| (the feed measure's
+integrand, ~20 evaluations per grid point of the time law) and the normalized orientation's jets run as
+compiled loops over the parameters (``cncmotion.jit``): each u takes the arc of the u before it or the next
+one (a walk where u increases), else a binary search over the breaks, and the arc is evaluated there in one
+pass with no temporaries.  The time law's hooks (``feed_speed``, ``piece_jets``) form u = u_i + w h and take
+the end of a key interval one ulp inside it in one compiled pass too; the exact-axis rates (omega, t', t'',
+H and the two damped 2x2 solves) are one compiled pass per sample, and the linear joints' directional
+differences call ``inverse_tcp`` once on their whole stencil.  The numpy formulas these replace are the
+oracle of ``tests/test_jit_biarc.py``; results agree to rounding.
+
 Options (``build_biarc(keys, options)``; unknown keys raise ``MotionError`` naming the allowed ones):
 
 ==========================  =========================================================  ============
@@ -105,10 +115,12 @@ need not match.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..errors import MotionError
 from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize, qrotate
+from ..jit import KERNEL_OPTIONS, kernel
 from .base import KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
@@ -146,22 +158,34 @@ _FD_STEP = 1e-4
 # Rational quadratic splines (any dimension): the kernel under both the orientation and the position
 # --------------------------------------------------------------------------------------------------
 
+def inline_kernel(fn):
+    """A helper of the kernels below, compiled into each kernel that calls it (numba's ``inline="always"``,
+    else the ``kernel`` options): LLVM does not inline a call between compiled functions that pass arrays,
+    and such a call costs about as much as the arithmetic of a sample."""
+    return numba.njit(inline="always", **KERNEL_OPTIONS)(fn)
+
+
 class RationalQuadraticSpline:
     """Piecewise rational quadratic Bezier arcs in standard form (end weights 1, Eqs. 3.22-3.23).
 
     breaks: (n_arcs + 1,) strictly increasing parameters of the arc ends.
     ctrl:   (n_arcs, 3, dim) control points P0, P1, P2 of each arc.
     weight: (n_arcs,) middle weight of each arc (> 0).
+
+    Evaluation is one compiled pass over the parameters (``_spline_jets``, ``_spline_speed``): each u finds
+    its arc (``_arc_index``: the arc of the previous u or the next one, else a binary search; the arc k with
+    breaks[k] <= u < breaks[k + 1], the first arc below the domain and the last from its end on, as
+    ``searchsorted(breaks, u, side="right") - 1`` clipped) and the arc's value and derivatives are formed
+    there without temporaries.
     """
 
     def __init__(self, breaks: np.ndarray, ctrl: np.ndarray, weight: np.ndarray):
-        self.breaks = np.asarray(breaks, dtype=float)
+        self.breaks = np.ascontiguousarray(breaks, dtype=float)
         self.ctrl = np.asarray(ctrl, dtype=float)
-        self.weight = np.asarray(weight, dtype=float)
+        self.weight = np.ascontiguousarray(weight, dtype=float)
         self._p0 = np.ascontiguousarray(self.ctrl[:, 0])
         self._wp1 = np.ascontiguousarray(self.ctrl[:, 1] * self.weight[:, None])
         self._p2 = np.ascontiguousarray(self.ctrl[:, 2])
-        self._delta = np.diff(self.breaks)
 
     @property
     def dim(self) -> int:
@@ -169,9 +193,10 @@ class RationalQuadraticSpline:
 
     def locate(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Arc index and local parameter t in [0, 1] (Eq. 3.32) of flat parameters u (in the domain)."""
-        k = np.searchsorted(self.breaks, u, side="right") - 1
-        np.clip(k, 0, self.breaks.size - 2, out=k)
-        t = (u - self.breaks[k]) / self._delta[k]
+        u = _flat(u)
+        k = np.empty(u.size, dtype=np.int64)
+        t = np.empty(u.size)
+        _locate(self.breaks, u, k, t)
         return k, t
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
@@ -183,52 +208,159 @@ class RationalQuadraticSpline:
     def jets(self, u, max_order: int = 2) -> list[np.ndarray]:
         """[C(u), C'(u), ...] up to ``max_order`` (<= 2), each u.shape + (dim,), located once."""
         u = np.asarray(u, dtype=float)
-        flat = u.reshape(-1)
-        k, t = self.locate(flat)
-        values = _rational_quadratic(self._p0[k], self._wp1[k], self._p2[k], self.weight[k], t, max_order)
-        out = []
-        for order, v in enumerate(values):
-            if order:
-                v = v / (self._delta[k] ** order)[:, None]
-            out.append(v.reshape(u.shape + (self.dim,)))
-        return out
+        out = np.empty((min(max_order, 2) + 1, u.size, self.dim))
+        _spline_jets(self.breaks, self._p0, self._wp1, self._p2, self.weight, _flat(u), out)
+        return [v.reshape(u.shape + (self.dim,)) for v in out]
 
+    def unit_jets(self, u, max_order: int = 2) -> tuple[list[np.ndarray], float]:
+        """[C/|C|, (C/|C|)', (C/|C|)''] up to ``max_order`` (flat u, each (m, dim)) and the least |C| (nan if
+        some |C| is nan, inf for no u): the derivatives of the normalized curve by the quotient rule,
+        |C|' = q . C', |C|'' = (|C'|^2 + C . C'' - |C|'^2) / |C|, q' = (C' - q |C|') / |C| and
+        q'' = (C'' - 2 q' |C|' - q |C|'') / |C|, in the same pass as C."""
+        u = _flat(u)
+        out = np.empty((min(max_order, 2) + 1, u.size, self.dim))
+        least = _unit_jets(self.breaks, self._p0, self._wp1, self._p2, self.weight, u, out)
+        return list(out), least
 
     def speed(self, u) -> np.ndarray:
         """|C'(u)| (u.shape): the quotient rule's numerator num' W - num W' over W^2 without forming C."""
         u = np.asarray(u, dtype=float)
-        k, t = self.locate(u.reshape(-1))
-        s = 1.0 - t
-        w = self.weight[k]
-        den = s * s + 2.0 * t * s * w + t * t
-        den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
-        p0, wp1, p2 = self._p0[k], self._wp1[k], self._p2[k]
-        # num' W - num W' = p0 (-2 s W - s^2 W') + wp1 ((2 - 4t) W - 2ts W') + p2 (2t W - t^2 W')
-        c0 = -2.0 * s * den - s * s * den1
-        c1 = (2.0 - 4.0 * t) * den - 2.0 * t * s * den1
-        c2 = 2.0 * t * den - t * t * den1
-        v = c0[:, None] * p0 + c1[:, None] * wp1 + c2[:, None] * p2
-        out = np.sqrt(np.einsum("ij,ij->i", v, v)) / (den * den * self._delta[k])
+        out = np.empty(u.size)
+        _spline_speed(self.breaks, self._p0, self._wp1, self._p2, self.weight, _flat(u), out)
         return out.reshape(u.shape)
 
 
-def _rational_quadratic(p0, wp1, p2, w, t, max_order):
-    """[C, dC/dt, d2C/dt2] (up to ``max_order``) of rational quadratic arcs (b0 P0 + b1 w P1 + b2 P2) / W."""
+def _flat(u) -> np.ndarray:
+    """Parameters as the contiguous float64 vector every kernel takes (one compiled signature)."""
+    return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
+
+
+@inline_kernel
+def _arc_index(breaks, x, hint):
+    """searchsorted(breaks, x, side="right") - 1 clipped to the arcs (nan: the last arc), trying first the arc
+    ``hint`` and the one after it (increasing parameters walk the arcs in order)."""
+    last = breaks.size - 2
+    if breaks[hint] <= x and x < breaks[hint + 1]:
+        return hint
+    if hint < last and breaks[hint + 1] <= x and x < breaks[hint + 2]:
+        return hint + 1
+    if not x >= breaks[1]:
+        return last if x != x else 0
+    if x >= breaks[last]:
+        return last
+    lo, hi = 1, last                      # breaks[lo] <= x < breaks[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if breaks[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@kernel
+def _locate(breaks, u, k, t):
+    j = 0
+    for n in range(u.size):
+        j = _arc_index(breaks, u[n], j)
+        k[n] = j
+        t[n] = (u[n] - breaks[j]) / (breaks[j + 1] - breaks[j])
+
+
+@inline_kernel
+def _arc_jets(breaks, p0, wp1, p2, weight, x, j, out, n):
+    """out[o, n] = d^o C / du^o (o < out.shape[0]) at x on arc j: C = (b0 P0 + b1 w P1 + b2 P2) / W with
+    b0, b1, b2 = s^2, 2 t s, t^2 (s = 1 - t), W = b0 + b1 w + b2, its t-derivatives by the quotient rule
+    (C' = (num' - C W') / W, C'' = (num'' - 2 C' W' - C W'') / W) and du = delta dt."""
+    orders = out.shape[0]
+    delta = breaks[j + 1] - breaks[j]
+    t = (x - breaks[j]) / delta
     s = 1.0 - t
     b0, b1, b2 = s * s, 2.0 * t * s, t * t
-    num = b0[:, None] * p0 + b1[:, None] * wp1 + b2[:, None] * p2
+    w = weight[j]
     den = b0 + b1 * w + b2
-    c = num / den[:, None]
-    if max_order == 0:
-        return [c]
-    num1 = -2.0 * s[:, None] * p0 + (2.0 - 4.0 * t)[:, None] * wp1 + 2.0 * t[:, None] * p2
-    den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
-    c1 = (num1 - c * den1[:, None]) / den[:, None]
-    if max_order == 1:
-        return [c, c1]
-    num2 = 2.0 * p0 - 4.0 * wp1 + 2.0 * p2
+    e0, e1, e2 = -2.0 * s, 2.0 - 4.0 * t, 2.0 * t
+    den1 = e0 + e1 * w + e2
     den2 = 2.0 - 4.0 * w + 2.0
-    return [c, c1, (num2 - 2.0 * c1 * den1[:, None] - c * den2[:, None]) / den[:, None]]
+    for d in range(p0.shape[1]):
+        a, b, c = p0[j, d], wp1[j, d], p2[j, d]
+        v = (b0 * a + b1 * b + b2 * c) / den
+        out[0, n, d] = v
+        if orders > 1:
+            v1 = (e0 * a + e1 * b + e2 * c - v * den1) / den
+            out[1, n, d] = v1 / delta
+            if orders > 2:
+                out[2, n, d] = (2.0 * a - 4.0 * b + 2.0 * c - 2.0 * v1 * den1 - v * den2) / den / (delta * delta)
+
+
+@kernel
+def _spline_jets(breaks, p0, wp1, p2, weight, u, out):
+    j = 0
+    for n in range(u.size):
+        j = _arc_index(breaks, u[n], j)
+        _arc_jets(breaks, p0, wp1, p2, weight, u[n], j, out, n)
+
+
+@kernel
+def _unit_jets(breaks, p0, wp1, p2, weight, u, out):
+    orders = out.shape[0]
+    dim = p0.shape[1]
+    least = np.inf
+    j = 0
+    for n in range(u.size):
+        j = _arc_index(breaks, u[n], j)
+        _arc_jets(breaks, p0, wp1, p2, weight, u[n], j, out, n)
+        r = 0.0
+        for d in range(dim):
+            r += out[0, n, d] * out[0, n, d]
+        r = np.sqrt(r)
+        if r < least or r != r:
+            least = r
+        if orders == 1:
+            for d in range(dim):
+                out[0, n, d] = out[0, n, d] / r
+            continue
+        r1 = 0.0                                    # d|C|/du = q . C'
+        s11 = 0.0
+        s02 = 0.0
+        for d in range(dim):
+            r1 += out[0, n, d] / r * out[1, n, d]
+            if orders > 2:
+                s11 += out[1, n, d] * out[1, n, d]
+                s02 += out[0, n, d] * out[2, n, d]
+        r2 = (s11 + s02 - r1 * r1) / r
+        for d in range(dim):
+            q = out[0, n, d] / r
+            q1 = (out[1, n, d] - q * r1) / r
+            out[0, n, d] = q
+            out[1, n, d] = q1
+            if orders > 2:
+                out[2, n, d] = (out[2, n, d] - 2.0 * q1 * r1 - q * r2) / r
+    return least
+
+
+@kernel
+def _spline_speed(breaks, p0, wp1, p2, weight, u, out):
+    """|C'(u)| = |num' W - num W'| / (W^2 delta) with num' W - num W' = p0 (-2 s W - s^2 W')
+    + wp1 ((2 - 4t) W - 2ts W') + p2 (2t W - t^2 W')."""
+    j = 0
+    for n in range(u.size):
+        x = u[n]
+        j = _arc_index(breaks, x, j)
+        delta = breaks[j + 1] - breaks[j]
+        t = (x - breaks[j]) / delta
+        s = 1.0 - t
+        w = weight[j]
+        den = s * s + 2.0 * t * s * w + t * t
+        den1 = -2.0 * s + (2.0 - 4.0 * t) * w + 2.0 * t
+        c0 = -2.0 * s * den - s * s * den1
+        c1 = (2.0 - 4.0 * t) * den - 2.0 * t * s * den1
+        c2 = 2.0 * t * den - t * t * den1
+        acc = 0.0
+        for d in range(p0.shape[1]):
+            v = c0 * p0[j, d] + c1 * wp1[j, d] + c2 * p2[j, d]
+            acc += v * v
+        out[n] = np.sqrt(acc) / (den * den * delta)
 
 
 def biarc_spline(points: np.ndarray, tangents: np.ndarray, knots: np.ndarray,
@@ -400,6 +532,7 @@ class BiarcPath(Path):
         self.tcp = bool(tcp)
         self.kinematics = kinematics
         self.key_joints = key_joints
+        self._inside_end = np.nextafter(self.knots[1:], -np.inf)    # one ulp inside each key interval
 
     @property
     def control_quaternions(self) -> np.ndarray:
@@ -408,13 +541,19 @@ class BiarcPath(Path):
         return np.concatenate((c[0::2], c[1::2, 1:]), axis=1)
 
     def _domain(self, u) -> np.ndarray:
-        u = np.asarray(u, dtype=float)
+        """u clipped onto [u_start, u_end] (same shape); farther outside than the slack is a ``MotionError``."""
+        shape = np.shape(u)
+        u = _flat(u)
+        out = np.empty_like(u)
+        self._check_domain(*_clip_domain(u, self.knots[0], self.knots[-1], out))
+        return out.reshape(shape)
+
+    def _check_domain(self, u_min: float, u_max: float) -> None:
+        """Refuse parameters (least u_min, largest u_max: nan if any u is) farther outside than the slack."""
         lo, hi = self.knots[0], self.knots[-1]
         slack = _DOMAIN_SLACK * (hi - lo)
-        if u.size and (np.min(u) < lo - slack or np.max(u) > hi + slack):
-            raise MotionError(f"biarc path evaluated at u outside [{lo:g}, {hi:g}] "
-                              f"(got {np.min(u):g} .. {np.max(u):g})")
-        return np.clip(u, lo, hi)
+        if u_min < lo - slack or u_max > hi + slack:
+            raise MotionError(f"biarc path evaluated at u outside [{lo:g}, {hi:g}] (got {u_min:g} .. {u_max:g})")
 
     def homogeneous(self, u, order: int = 0) -> np.ndarray:
         """The homogeneous quaternion curve C(u) (not normalized) or its derivatives, (..., 4)."""
@@ -425,26 +564,18 @@ class BiarcPath(Path):
         return self.quat_jets(u, order)[order]
 
     def quat_jets(self, u, max_order: int = 2) -> list[np.ndarray]:
-        """[q, q', q''] of the normalized orientation up to ``max_order``."""
-        u = self._domain(u)
-        cs = self.orientation.jets(u, max_order)
-        c = cs[0]
-        r = np.linalg.norm(c, axis=-1, keepdims=True)
-        if r.size and np.min(r) < _MIN_HOMOGENEOUS_NORM:
+        """[q, q', q''] of the normalized orientation up to ``max_order``, each u.shape + (4,)
+        (``RationalQuadraticSpline.unit_jets``); |C| below ``_MIN_HOMOGENEOUS_NORM`` is a ``MotionError``."""
+        shape = np.shape(u)
+        return [v.reshape(shape + (4,)) for v in self._unit_jets(self._domain(u), max_order)]
+
+    def _unit_jets(self, u: np.ndarray, max_order: int) -> list[np.ndarray]:
+        """``quat_jets`` of flat parameters already in the domain, each (m, 4)."""
+        jets, least = self.orientation.unit_jets(u, max_order)
+        if least < _MIN_HOMOGENEOUS_NORM:
             raise MotionError("biarc orientation curve passes through 0 in the image space "
                               "(tangents too long for the key spacing; use tangent_magnitude: chord)")
-        q = c / r
-        if max_order == 0:
-            return [q]
-        c1 = cs[1]
-        r1 = np.sum(q * c1, axis=-1, keepdims=True)  # d|C|/du
-        q1 = (c1 - q * r1) / r
-        if max_order == 1:
-            return [q, q1]
-        c2 = cs[2]
-        r2 = (np.sum(c1 * c1, axis=-1, keepdims=True) + np.sum(c * c2, axis=-1, keepdims=True)
-              - r1 * r1) / r
-        return [q, q1, (c2 - 2.0 * q1 * r1 - q * r2) / r]
+        return jets
 
     def __call__(self, u, order: int = 0) -> PathPoint:
         """Tool tip and unit orientation (or their u-derivatives).
@@ -475,13 +606,15 @@ class BiarcPath(Path):
         Eqs. 3.12-3.13, the linear joints placing the tip for the projected angles).  Joint programs: the
         linear joints are the ``position`` curve, the rotary joints the inverse kinematics of q.
         """
-        u = self._domain(np.asarray(u, dtype=float).reshape(-1))
-        q = self.quat(u)
+        u = self._domain(_flat(u))
+        return self._joints_of(self.position(u), self._unit_jets(u, 0)[0], kinematics, seed_joints)
+
+    def _joints_of(self, position, q, kinematics, seed_joints) -> np.ndarray:
+        """``joints`` from the position curve's and the orientation's values at the parameters."""
         if self.tcp:
-            return self._rotary_ik(self.position(u), q, kinematics, seed_joints)
-        linear = self.position(u)
-        joints = self._rotary_ik(np.zeros((u.size, 3)), q, kinematics, seed_joints)
-        joints[:, kinematics.linear_index] = linear
+            return self._rotary_ik(position, q, kinematics, seed_joints)
+        joints = self._rotary_ik(np.zeros((q.shape[0], 3)), q, kinematics, seed_joints)
+        joints[:, kinematics.linear_index] = position
         return joints
 
     def curvature_breaks(self) -> np.ndarray:
@@ -496,12 +629,16 @@ class BiarcPath(Path):
         """u of local w on key interval ``piece``; the interval's end is taken one ulp inside it, so that the
         arc evaluated there is the interval's own (the curve is only C1 at a key: its second derivatives
         from the two sides differ, and the time law reads each side's)."""
-        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
-        w = np.asarray(w, dtype=float).reshape(-1)
-        k = self.knots[piece + 1] - self.knots[piece]
-        u = self._domain(self.knots[piece] + w * k)
-        end = self.knots[piece + 1]
-        return piece, np.where(u >= end, np.nextafter(end, -np.inf), u), k
+        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+        w = _flat(w)
+        if piece.size != w.size:
+            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+        u, k = np.empty(w.size), np.empty(w.size)
+        bad, u_min, u_max = _piece_parameters(self.knots, self._inside_end, piece, w, u, k)
+        if bad >= 0:
+            raise IndexError(f"key interval {piece[bad]} of a biarc path with {self.knots.size - 1} intervals")
+        self._check_domain(u_min, u_max)
+        return piece, u, k
 
     def feed_speed(self, piece, w, measure) -> np.ndarray:
         """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = u_piece + w h).
@@ -548,13 +685,12 @@ class BiarcPath(Path):
         Without ``second`` the second derivatives are not computed (returned as NaN).
         """
         kin = kinematics
-        u = self._domain(np.asarray(u, dtype=float).reshape(-1))
-        order = np.argsort(u, kind="stable")
-        inverse = np.empty_like(order)
-        inverse[order] = np.arange(order.size)
-        us = u[order]
-        joints = self.joints(us, kin, seed_joints)
-        q, q1, q2 = self.quat_jets(us, 2)
+        u = self._domain(_flat(u))
+        order = None if np.all(u[1:] >= u[:-1]) else np.argsort(u, kind="stable")   # (nan: not increasing)
+        us = u if order is None else u[order]
+        q, q1, q2 = self._unit_jets(us, 2)
+        tip, tip1, tip2 = self.position.jets(us, 2)
+        joints = self._joints_of(tip, q, kin, seed_joints)
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
         rot1, rot2 = rotary_rates_by_option(self.ik, q, q1, q2, rot, kin, second)
@@ -562,12 +698,15 @@ class BiarcPath(Path):
         d2 = np.empty_like(joints)
         d1[:, ri], d2[:, ri] = rot1, rot2
         if self.tcp:
-            tip, tip1, tip2 = self.position.jets(us, 2)
             lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2,
                                            rot2, second)
         else:
-            _, lin1, lin2 = self.position.jets(us, 2)
+            lin1, lin2 = tip1, tip2
         d1[:, li], d2[:, li] = lin1, lin2
+        if order is None:
+            return joints, d1, d2
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
         return joints[inverse], d1[inverse], d2[inverse]
 
     def _joint_program_tip(self, u: np.ndarray) -> np.ndarray:
@@ -592,6 +731,50 @@ class BiarcPath(Path):
         if order == 1:
             return (f[2] - f[0]) / (2.0 * h[:, None]) + (u - centre)[:, None] * (f[2] - 2 * f[1] + f[0]) / (h * h)[:, None]
         return (f[2] - 2.0 * f[1] + f[0]) / (h * h)[:, None]
+
+
+@inline_kernel
+def _clip(x, lo, hi):
+    """np.clip(x, lo, hi) for one value (nan stays nan)."""
+    if x != x:
+        return x
+    x = x if x >= lo else lo
+    return x if x <= hi else hi
+
+
+@inline_kernel
+def _widen(x, u_min, u_max):
+    """(u_min, u_max) widened to x, as np.min and np.max (nan once any value is nan)."""
+    return (x if x < u_min or x != x else u_min), (x if x > u_max or x != x else u_max)
+
+
+@kernel
+def _clip_domain(u, lo, hi, out):
+    """out = clip(u, lo, hi); returns (min u, max u) as np.min and np.max give them."""
+    u_min, u_max = np.inf, -np.inf
+    for n in range(u.size):
+        u_min, u_max = _widen(u[n], u_min, u_max)
+        out[n] = _clip(u[n], lo, hi)
+    return u_min, u_max
+
+
+@kernel
+def _piece_parameters(knots, inside_end, piece, w, u, k):
+    """u = knots[p] + w k (k = knots[p + 1] - knots[p]) clipped onto the domain, and taken one ulp inside its
+    interval (``inside_end[p]``) at or past the interval's end; returns (the first row whose interval p is not
+    one of the path's, else -1; min and max of u before clipping, as ``_clip_domain``)."""
+    lo, hi = knots[0], knots[-1]
+    u_min, u_max = np.inf, -np.inf
+    for n in range(u.size):
+        p = piece[n]
+        if p < 0 or p >= knots.size - 1:
+            return n, u_min, u_max
+        k[n] = knots[p + 1] - knots[p]
+        x = knots[p] + w[n] * k[n]
+        u_min, u_max = _widen(x, u_min, u_max)
+        x = _clip(x, lo, hi)
+        u[n] = inside_end[p] if x >= knots[p + 1] else x
+    return -1, u_min, u_max
 
 
 # --------------------------------------------------------------------------------------------------
@@ -726,51 +909,125 @@ def _axis_of(kin, rot: np.ndarray) -> np.ndarray:
 def _axis_derivatives(kin, rot: np.ndarray):
     """Tool axis t (m, 3), its Jacobian (m, 3, 2) in the rotary joint order, and a function giving the second
     directional derivative H(r, r) (m, 3) for rates r (m, 2): all in closed form from Eq. (1) of the
-    kinematics, t = R(u, theta_outer) R(v, theta_inner) e (``Kinematics.tool_axis_jacobian``), and
-    H(r, r) = r_o^2 u x (u x t) + 2 r_o r_i u x R_o (v x w) + r_i^2 R_o (v x (v x w))."""
-    ri = list(kin.rotary_index)
-    o, i = ri.index(kin.outer_joint), ri.index(kin.inner_joint)
-    u, v = kin.axis_outer, kin.axis_inner
-    q_o, w, t, col_o, col_i = kin.tool_axis_jacobian(rot[:, o], rot[:, i])
-    jac = np.empty((rot.shape[0], 3, 2))
-    jac[:, :, o], jac[:, :, i] = col_o, col_i
-    inner_curv = qrotate(q_o, np.cross(v, np.cross(v, w)))
+    kinematics, t = R(u, theta_outer) R(v, theta_inner) e (``Kinematics.tool_axis_jacobian``: the columns
+    u x t and R_o (v x w) = v_o x t, v_o = R_o v the inner axis turned by the outer joint), and
+    H(r, r) = r_o^2 u x (u x t) + 2 r_o r_i u x (v_o x t) + r_i^2 v_o x (v_o x t) (``_axis_second``, which the
+    kernel of ``_exact_axis_rates`` evaluates sample by sample)."""
+    t, jac, v_o = _axis_frame(kin, rot)
+    o, i = _outer_inner(kin)
 
     def second(r):
-        ro, rin = r[:, o:o + 1], r[:, i:i + 1]
-        return ro * ro * np.cross(u, col_o) + 2.0 * ro * rin * np.cross(u, col_i) + rin * rin * inner_curv
+        out = np.empty((t.shape[0], 3))
+        _second_rows(kin.axis_outer, jac, v_o, np.ascontiguousarray(r, dtype=float), o, i, out)
+        return out
 
     return t, jac, second
 
 
-def _solve_tangent(jac: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
-    """Damped least-squares theta (m, 2) of jac (m, 3, 2) theta = rhs (m, 3).
+def _outer_inner(kin) -> tuple[int, int]:
+    """Columns of the outer and the inner joint in the rotary joint order."""
+    ri = list(kin.rotary_index)
+    return ri.index(kin.outer_joint), ri.index(kin.inner_joint)
 
-    At the pole the outer column of jac vanishes and the exact rate is unbounded; the inverse
+
+def _axis_frame(kin, rot: np.ndarray):
+    """t (m, 3), the Jacobian (m, 3, 2) and v_o = R_o v (m, 3) at rotary angles rot (m, 2), for the kernels."""
+    o, i = _outer_inner(kin)
+    q_o, _, t, col_o, col_i = kin.tool_axis_jacobian(rot[:, o], rot[:, i])
+    jac = np.empty((rot.shape[0], 3, 2))
+    jac[:, :, o], jac[:, :, i] = col_o, col_i
+    v_o = qrotate(q_o, kin.axis_inner)
+    return np.ascontiguousarray(t, dtype=float), jac, v_o
+
+
+def _exact_axis_rates(q, q1, q2, rot, kin, second=True):
+    """theta', theta'' of the exact-axis IK from q, q', q'' (unit curve) and theta = IK(q): the tool axis
+    t has t' = omega x t and t'' = omega' x t + omega x t' (omega = 2 q' q*, omega' = 2 q'' q*, the
+    vector parts), and J theta' = t', J theta'' = t'' - H(theta', theta') (``_axis_derivatives``) are solved
+    in the damped least squares sense (``_damped_solve``), in one compiled pass (``_axis_rates``).  Without
+    ``second`` theta'' is nan."""
+    t, jac, v_o = _axis_frame(kin, rot)
+    o, i = _outer_inner(kin)
+    damping = max(np.sin(float(getattr(kin, "pole_rad", 0.0))) ** 2, 1e-14)
+    m = t.shape[0]
+    rot1, rot2 = np.empty((m, 2)), np.empty((m, 2))
+    _axis_rates(*(np.ascontiguousarray(a, dtype=float) for a in (q, q1, q2)), t, jac, kin.axis_outer, v_o, o, i,
+                damping, bool(second), rot1, rot2)
+    return rot1, rot2
+
+
+@inline_kernel
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@inline_kernel
+def _axis_second(u, jac, v_o, n, o, i, ro, ri):
+    """H(r, r) of ``_axis_derivatives`` at row n for the rates (ro, ri) of the outer and the inner joint."""
+    co0, co1, co2 = jac[n, 0, o], jac[n, 1, o], jac[n, 2, o]
+    ci0, ci1, ci2 = jac[n, 0, i], jac[n, 1, i], jac[n, 2, i]
+    a0, a1, a2 = _cross(u[0], u[1], u[2], co0, co1, co2)
+    b0, b1, b2 = _cross(u[0], u[1], u[2], ci0, ci1, ci2)
+    c0, c1, c2 = _cross(v_o[n, 0], v_o[n, 1], v_o[n, 2], ci0, ci1, ci2)
+    hoo, hoi, hii = ro * ro, 2.0 * ro * ri, ri * ri
+    return hoo * a0 + hoi * b0 + hii * c0, hoo * a1 + hoi * b1 + hii * c1, hoo * a2 + hoi * b2 + hii * c2
+
+
+@kernel
+def _second_rows(u, jac, v_o, r, o, i, out):
+    for n in range(out.shape[0]):
+        out[n, 0], out[n, 1], out[n, 2] = _axis_second(u, jac, v_o, n, o, i, r[n, o], r[n, i])
+
+
+@inline_kernel
+def _damped_solve(jac, n, r0, r1, r2, damping):
+    """Damped least-squares theta of J theta = r for the 3x2 J = jac[n]: (J^T J + damping I) theta = J^T r,
+    the 2x2 normal equations by Gaussian elimination with partial pivoting (as LAPACK's gesv).
+
+    At the pole the outer column of J vanishes and the exact rate is unbounded; the inverse
     kinematics interpolates the outer angle across its pole zone instead.  The damping (the square
     of sin(pole_rad)) keeps the rates finite there, of the order of the interpolated ones; outside the
     zone it changes them by less than a factor 2 near its edge and not at all farther away (the time
     law's measured check catches the difference).
     """
-    jtj = np.einsum("mki,mkj->mij", jac, jac) + damping * np.eye(2)
-    jtr = np.einsum("mki,mk->mi", jac, rhs)
-    return np.linalg.solve(jtj, jtr[..., None])[..., 0]
+    a00 = jac[n, 0, 0] * jac[n, 0, 0] + jac[n, 1, 0] * jac[n, 1, 0] + jac[n, 2, 0] * jac[n, 2, 0] + damping
+    a01 = jac[n, 0, 0] * jac[n, 0, 1] + jac[n, 1, 0] * jac[n, 1, 1] + jac[n, 2, 0] * jac[n, 2, 1]
+    a11 = jac[n, 0, 1] * jac[n, 0, 1] + jac[n, 1, 1] * jac[n, 1, 1] + jac[n, 2, 1] * jac[n, 2, 1] + damping
+    b0 = jac[n, 0, 0] * r0 + jac[n, 1, 0] * r1 + jac[n, 2, 0] * r2
+    b1 = jac[n, 0, 1] * r0 + jac[n, 1, 1] * r1 + jac[n, 2, 1] * r2
+    if abs(a01) > abs(a00):             # pivot on the second row: [a01 a11; a00 a01] x = [b1; b0]
+        f = a00 / a01
+        x1 = (b0 - f * b1) / (a01 - f * a11)
+        return (b1 - a11 * x1) / a01, x1
+    f = a01 / a00
+    x1 = (b1 - f * b0) / (a11 - f * a01)
+    return (b0 - a01 * x1) / a00, x1
 
 
-def _exact_axis_rates(q, q1, q2, rot, kin, second=True):
-    """theta', theta'' of the exact-axis IK from q, q', q'' (unit curve) and theta = IK(q)."""
-    conj = q * np.array([-1.0, -1.0, -1.0, 1.0])
-    omega = 2.0 * qmul(q1, conj)[:, :3]
-    omega1 = 2.0 * qmul(q2, conj)[:, :3]
-    t, jac, curvature = _axis_derivatives(kin, rot)
-    t1 = np.cross(omega, t)
-    t2 = np.cross(omega1, t) + np.cross(omega, t1)
-    damping = max(np.sin(float(getattr(kin, "pole_rad", 0.0))) ** 2, 1e-14)
-    rot1 = _solve_tangent(jac, t1, damping)
-    if not second:
-        return rot1, np.full_like(rot1, np.nan)
-    rot2 = _solve_tangent(jac, t2 - curvature(rot1), damping)
-    return rot1, rot2
+@inline_kernel
+def _omega(q, p, n):
+    """Vector part of 2 p q* at row n (q* = (-x, -y, -z, w)): the angular velocity of q for p = q'."""
+    cx, cy, cz, cw = -q[n, 0], -q[n, 1], -q[n, 2], q[n, 3]
+    px, py, pz, pw = p[n, 0], p[n, 1], p[n, 2], p[n, 3]
+    return (2.0 * (pw * cx + px * cw + py * cz - pz * cy), 2.0 * (pw * cy - px * cz + py * cw + pz * cx),
+            2.0 * (pw * cz + px * cy - py * cx + pz * cw))
+
+
+@kernel
+def _axis_rates(q, q1, q2, t, jac, u, v_o, o, i, damping, second, rot1, rot2):
+    for n in range(q.shape[0]):
+        wx, wy, wz = _omega(q, q1, n)
+        tx, ty, tz = t[n, 0], t[n, 1], t[n, 2]
+        t1x, t1y, t1z = _cross(wx, wy, wz, tx, ty, tz)
+        rot1[n, 0], rot1[n, 1] = _damped_solve(jac, n, t1x, t1y, t1z, damping)
+        if not second:
+            rot2[n, 0], rot2[n, 1] = np.nan, np.nan
+            continue
+        vx, vy, vz = _omega(q, q2, n)
+        a0, a1, a2 = _cross(vx, vy, vz, tx, ty, tz)
+        b0, b1, b2 = _cross(wx, wy, wz, t1x, t1y, t1z)
+        h0, h1, h2 = _axis_second(u, jac, v_o, n, o, i, rot1[n, o], rot1[n, i])
+        rot2[n, 0], rot2[n, 1] = _damped_solve(jac, n, a0 + b0 - h0, a1 + b1 - h1, a2 + b2 - h2, damping)
 
 
 def inverse_by_option(ik: str, kinematics, tip, quat, seed, interpolator: str) -> np.ndarray:
@@ -815,15 +1072,71 @@ def _projected_rates(q, q1, q2, kin):
 
 
 def _directional_jets(fn, x, y, x1, y1, x2, y2, second=True):
-    """First and second u-derivatives of fn(x(u), y(u)) from the jets of x and y, by directional differences."""
-    scale = np.maximum(np.linalg.norm(y1, axis=1) + np.linalg.norm(x1, axis=1) * 1e-2, 1e-12)
-    h = (_CURV_STEP / scale)[:, None]
-    plus, minus = fn(x + h * x1, y + h * y1), fn(x - h * x1, y - h * y1)
-    d1 = (plus - minus) / (2.0 * h)
-    if not second:
-        return d1, np.full_like(d1, np.nan)
-    mid = fn(x, y)
-    scale2 = np.maximum(np.linalg.norm(y2, axis=1) + np.linalg.norm(x2, axis=1) * 1e-2, 1e-12)
-    g = (_CURV_STEP / scale2)[:, None]
-    d2 = (plus - 2.0 * mid + minus) / (h * h) + (fn(x + g * x2, y + g * y2) - fn(x - g * x2, y - g * y2)) / (2.0 * g)
+    """First and second u-derivatives of fn(x(u), y(u)) from the jets of x and y, by directional differences:
+    with h = _CURV_STEP / max(|y'| + 0.01 |x'|, 1e-12) (g the same of x'', y''), d1 = (f(+h) - f(-h)) / 2h and
+    d2 = (f(+h) - 2 f(0) + f(-h)) / h^2 + (f(+g) - f(-g)) / 2g, f(+-h) = fn(x +- h x', y +- h y').  fn works
+    row by row and is called once on all the stencil's rows stacked (``_stencil``, ``_stencil_jets``); without
+    ``second`` only the two of d1 (d2 is nan)."""
+    x, y, x1, y1, x2, y2 = (np.ascontiguousarray(a, dtype=float) for a in (x, y, x1, y1, x2, y2))
+    m = x.shape[0]
+    rows = 5 if second else 2
+    xs, ys = np.empty((rows * m, x.shape[1])), np.empty((rows * m, y.shape[1]))
+    h, g = np.empty(m), np.empty(m)
+    _stencil(x, y, x1, y1, x2, y2, xs, ys, h, g)
+    f = np.ascontiguousarray(fn(xs, ys), dtype=float)
+    d1, d2 = np.empty((m, f.shape[1])), np.empty((m, f.shape[1]))
+    _stencil_jets(f, h, g, d1, d2)
     return d1, d2
+
+
+@inline_kernel
+def _step(a, b, n):
+    """_CURV_STEP / max(|a[n]| + 0.01 |b[n]|, 1e-12) (nan stays nan, as np.maximum)."""
+    sa, sb = 0.0, 0.0
+    for d in range(a.shape[1]):
+        sa += a[n, d] * a[n, d]
+    for d in range(b.shape[1]):
+        sb += b[n, d] * b[n, d]
+    scale = np.sqrt(sa) + np.sqrt(sb) * 1e-2
+    if scale < 1e-12:
+        scale = 1e-12
+    return _CURV_STEP / scale
+
+
+@kernel
+def _stencil(x, y, x1, y1, x2, y2, xs, ys, h, g):
+    """Rows of fn's arguments: +h, -h (and with five blocks of rows: 0, +g, -g) along (x', y') and (x'', y'')."""
+    m = x.shape[0]
+    second = xs.shape[0] > 2 * m
+    for n in range(m):
+        h[n] = _step(y1, x1, n)
+        g[n] = _step(y2, x2, n) if second else np.nan
+        _stencil_rows(x, x1, x2, n, h[n], g[n], second, xs)
+        _stencil_rows(y, y1, y2, n, h[n], g[n], second, ys)
+
+
+@inline_kernel
+def _stencil_rows(a, a1, a2, n, h, g, second, rows):
+    m = a.shape[0]
+    for d in range(a.shape[1]):
+        rows[n, d] = a[n, d] + h * a1[n, d]
+        rows[m + n, d] = a[n, d] - h * a1[n, d]
+        if second:
+            rows[2 * m + n, d] = a[n, d]
+            rows[3 * m + n, d] = a[n, d] + g * a2[n, d]
+            rows[4 * m + n, d] = a[n, d] - g * a2[n, d]
+
+
+@kernel
+def _stencil_jets(f, h, g, d1, d2):
+    m = h.size
+    second = f.shape[0] > 2 * m
+    for n in range(m):
+        for c in range(f.shape[1]):
+            plus, minus = f[n, c], f[m + n, c]
+            d1[n, c] = (plus - minus) / (2.0 * h[n])
+            if second:
+                d2[n, c] = ((plus - 2.0 * f[2 * m + n, c] + minus) / (h[n] * h[n])
+                            + (f[3 * m + n, c] - f[4 * m + n, c]) / (2.0 * g[n]))
+            else:
+                d2[n, c] = np.nan
