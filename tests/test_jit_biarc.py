@@ -383,9 +383,10 @@ def test_directional_jets_equal_the_oracle():
     path, kin, joints = tcp_path(10)
     rng = np.random.default_rng(11)
     m = 2000
-    x, x1, x2 = rng.normal(size=(3, m, 3)) * [[50.0], [5.0], [1.0]][0]
+    x, x1, x2 = rng.normal(size=(3, m, 3)) * np.array([50.0, 5.0, 1.0])[:, None, None]
     y, y1, y2 = rng.normal(size=(3, m, 2))
-    y1[:5], x1[:5] = 0.0, 0.0                                     # the 1e-12 floor of the step
+    y1[:5], x1[:5] = 1e-14 * y1[:5], 0.0                          # the 1e-12 floor of the step
+    y2[5:10], x2[5:10] = 0.0, 0.0
     li = np.asarray(kin.linear_index)
 
     def fn(a, b):
