@@ -542,11 +542,10 @@ class BiarcPath(Path):
 
     def _domain(self, u) -> np.ndarray:
         """u clipped onto [u_start, u_end] (same shape); farther outside than the slack is a ``MotionError``."""
-        shape = np.shape(u)
-        u = _flat(u)
-        out = np.empty_like(u)
-        self._check_domain(*_clip_domain(u, self.knots[0], self.knots[-1], out))
-        return out.reshape(shape)
+        u = np.asarray(u, dtype=float)
+        if u.size:
+            self._check_domain(np.min(u), np.max(u))
+        return np.clip(u, self.knots[0], self.knots[-1])
 
     def _check_domain(self, u_min: float, u_max: float) -> None:
         """Refuse parameters (least u_min, largest u_max: nan if any u is) farther outside than the slack."""
@@ -749,20 +748,10 @@ def _widen(x, u_min, u_max):
 
 
 @kernel
-def _clip_domain(u, lo, hi, out):
-    """out = clip(u, lo, hi); returns (min u, max u) as np.min and np.max give them."""
-    u_min, u_max = np.inf, -np.inf
-    for n in range(u.size):
-        u_min, u_max = _widen(u[n], u_min, u_max)
-        out[n] = _clip(u[n], lo, hi)
-    return u_min, u_max
-
-
-@kernel
 def _piece_parameters(knots, inside_end, piece, w, u, k):
     """u = knots[p] + w k (k = knots[p + 1] - knots[p]) clipped onto the domain, and taken one ulp inside its
     interval (``inside_end[p]``) at or past the interval's end; returns (the first row whose interval p is not
-    one of the path's, else -1; min and max of u before clipping, as ``_clip_domain``)."""
+    one of the path's, else -1; min and max of u before clipping, as np.min and np.max)."""
     lo, hi = knots[0], knots[-1]
     u_min, u_max = np.inf, -np.inf
     for n in range(u.size):
