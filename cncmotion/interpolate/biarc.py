@@ -519,7 +519,7 @@ class BiarcPath(Path):
     def __init__(self, knots, orientation: RationalQuadraticSpline, position: RationalQuadraticSpline,
                  key_quat, key_position, quat_tangents, position_tangents, weights, options: dict,
                  tcp: bool = True, kinematics=None, key_joints=None):
-        self.knots = np.asarray(knots, dtype=float)
+        self.knots = np.ascontiguousarray(knots, dtype=float)
         self.orientation = orientation
         self.position = position
         self.key_quat = key_quat
@@ -627,7 +627,8 @@ class BiarcPath(Path):
     def _piece_u(self, piece, w):
         """u of local w on key interval ``piece``; the interval's end is taken one ulp inside it, so that the
         arc evaluated there is the interval's own (the curve is only C1 at a key: its second derivatives
-        from the two sides differ, and the time law reads each side's)."""
+        from the two sides differ, and the time law reads each side's).  One compiled pass
+        (``_piece_parameters``); an interval the path does not have is an ``IndexError``."""
         piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
         w = _flat(w)
         if piece.size != w.size:
