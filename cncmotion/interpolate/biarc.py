@@ -74,7 +74,7 @@ compiled loops over the parameters (``cncmotion.jit``): each u takes the arc of 
 one (a walk where u increases), else a binary search over the breaks, and the arc is evaluated there in one
 pass with no temporaries.  The time law's hooks (``feed_speed``, ``piece_jets``) form u = u_i + w h and take
 the end of a key interval one ulp inside it in one compiled pass too; the exact-axis rates (omega, t', t'',
-H and the two damped 2x2 solves) are one compiled pass per sample, and the linear joints' directional
+H and the two damped 2x2 solves) are one compiled pass over the samples, and the linear joints' directional
 differences call ``inverse_tcp`` once on their whole stencil.  The numpy formulas these replace are the
 oracle of ``tests/test_jit_biarc.py``; results agree to rounding.
 
