@@ -27,3 +27,10 @@ KERNEL_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmat
 def kernel(fn):
     """``numba.njit`` with ``KERNEL_OPTIONS``, compiled lazily for the argument types of each call."""
     return numba.njit(**KERNEL_OPTIONS)(fn)
+
+
+def inline_kernel(fn):
+    """A helper of other kernels, compiled into each kernel that calls it (numba's ``inline="always"``, else the
+    ``kernel`` options): LLVM does not inline a call between compiled functions that pass arrays, and such a
+    call costs about as much as the arithmetic of a sample."""
+    return numba.njit(inline="always", **KERNEL_OPTIONS)(fn)

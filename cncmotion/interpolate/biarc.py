@@ -115,12 +115,11 @@ need not match.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from ..errors import MotionError
 from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize, qrotate
-from ..jit import KERNEL_OPTIONS, kernel
+from ..jit import inline_kernel, kernel
 from .base import KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
@@ -157,13 +156,6 @@ _FD_STEP = 1e-4
 # --------------------------------------------------------------------------------------------------
 # Rational quadratic splines (any dimension): the kernel under both the orientation and the position
 # --------------------------------------------------------------------------------------------------
-
-def inline_kernel(fn):
-    """A helper of the kernels below, compiled into each kernel that calls it (numba's ``inline="always"``,
-    else the ``kernel`` options): LLVM does not inline a call between compiled functions that pass arrays,
-    and such a call costs about as much as the arithmetic of a sample."""
-    return numba.njit(inline="always", **KERNEL_OPTIONS)(fn)
-
 
 class RationalQuadraticSpline:
     """Piecewise rational quadratic Bezier arcs in standard form (end weights 1, Eqs. 3.22-3.23).
@@ -888,12 +880,6 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
 # --------------------------------------------------------------------------------------------------
 
 _CURV_STEP = 1e-4         # rad along theta', second directional differences (linear joints under TCP)
-
-
-def _axis_of(kin, rot: np.ndarray) -> np.ndarray:
-    """Unit tool axes (m, 3) at rotary angles rot (m, 2) in the kinematics' rotary joint order."""
-    ri = list(kin.rotary_index)
-    return kin.tool_axis(kin.orientation(rot[:, ri.index(kin.outer_joint)], rot[:, ri.index(kin.inner_joint)]))
 
 
 def _axis_derivatives(kin, rot: np.ndarray):
