@@ -5,13 +5,52 @@ scipy's Rotation order.  Products are Hamilton's (i^2 = j^2 = k^2 = ijk = -1, Eq
 vector is p' = q p q* (Eq. 3.3).  Functions accept non-unit (homogeneous) quaternions where the
 rotation is meant (a quaternion and any non-zero multiple are the same rotation, Eq. 2.4) and say so.
 Batches broadcast over leading axes.
+
+``qmul1``, ``qrotate1`` and ``qaxis_angle1`` are the same formulas for ONE quaternion given as four floats
+(vectors as three), for the per-sample loops of compiled kernels (``cncmotion.jit``); they return tuples.
+They compute term for term what ``qmul``, ``qrotate`` and ``qfrom_axis_angle`` compute per element, so a
+kernel built on them agrees with the array form to rounding of the sine and cosine only.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..jit import kernel
+
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+@kernel
+def qmul1(px, py, pz, pw, qx, qy, qz, qw):
+    """``qmul`` of one pair: the Hamilton product p q as (x, y, z, w)."""
+    return (pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+            pw * qw - px * qx - py * qy - pz * qz)
+
+
+@kernel
+def qrotate1(x, y, z, w, vx, vy, vz):
+    """``qrotate`` of one vector by one (not necessarily unit) quaternion: (x', y', z')."""
+    uu = x * x + y * y + z * z
+    inv = 1.0 / (uu + w * w)
+    a = (w * w - uu) * inv
+    uv2 = 2.0 * (x * vx + y * vy + z * vz) * inv
+    w2 = 2.0 * w * inv
+    return (a * vx + uv2 * x + w2 * (y * vz - z * vy),
+            a * vy + uv2 * y + w2 * (z * vx - x * vz),
+            a * vz + uv2 * z + w2 * (x * vy - y * vx))
+
+
+@kernel
+def qaxis_angle1(ax, ay, az, angle):
+    """``qfrom_axis_angle`` of one angle (rad) about the unit vector (ax, ay, az): (x, y, z, w)."""
+    half = 0.5 * angle
+    s = math.sin(half)
+    return ax * s, ay * s, az * s, math.cos(half)
 
 
 def qmul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
