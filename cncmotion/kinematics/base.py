@@ -23,17 +23,40 @@ Frames and conventions (stated once here and in ``machines/README.md``):
 Inverse kinematics is exact for the tool axis.  The spin of the tool about its own axis is not
 controllable on a five-axis machine and is free for a round cutter: ``inverse`` ignores it, so
 ``forward(inverse(tip, q))`` reproduces the tip and the tool axis of q, not q itself.
+
+Compiled form (``cncmotion.jit``).  ``inverse`` is two sequential compiled loops over the samples:
+
+* ``_rotary_kernel``, one for every kinematics (each reduces to Eq. (1) with its own u, v, e): per sample the
+  tool axis q e q* (``geometry.quat.qrotate1``), Eq. (1)'s terms (``_eq1_setup``) and its solutions
+  (``_eq1_solution``), the label swap test against the previous non-pole sample where r is small, and the
+  running sums of wrapped steps that unwrap the branches from the seed.  Where the first non-pole sample
+  decides the branch (exactly one branch is continuous with the seed: the usual case, a batch seeded by the
+  sample before it) only that branch is unwrapped and written at once, and a sample's other solution is
+  computed only where the swap test needs it; otherwise both branches are kept and ``_choose_branch`` picks
+  one after the pass (limits over the whole batch, then distance).  Pole-zone samples, if any, are filled
+  after that (``_fill_pole_zone``: the outer angle interpolated between the samples around the zone exactly
+  as ``np.interp`` does, the inner angle the best for it by ``_best_inner``); the axis error where asked.
+* the linear joints and the copy of the rotary ones (``inverse_tcp``), one small kernel per machine family
+  (``trt``: the tip carried back through both tables; ``head``: the pivot point above the tip), called by
+  ``Kinematics._tcp_into``.
+
+Kernels take C-contiguous float64 rows (``_rows``) and the constants of Eq. (1) as one vector
+(``Kinematics._eq1``).  The formulas are term for term those of the whole-array numpy code they replaced (kept
+in ``tests/test_jit_kinematics.py`` as the oracle): same branch, unwrapping, pole zone and errors, values equal
+to rounding (measured on the impeller and the shipped machines: 2e-15 rad, 1.3e-13 mm).
 """
 
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import KinematicsError
-from ..geometry.quat import qfrom_axis_angle, qrotate
+from ..geometry.quat import qaxis_angle1, qfrom_axis_angle, qrotate, qrotate1
+from ..jit import kernel
 
 TWO_PI = 2.0 * np.pi
 
@@ -102,18 +125,335 @@ def rotation_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return qfrom_axis_angle(np.asarray(axis, float), angle)
 
 
-def angle_about(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle of the rotation about unit ``axis`` that takes the projection of ``a`` onto b's (subproblem 1).
+def _rows(a: np.ndarray, shape) -> np.ndarray:
+    """``a`` (..., k) broadcast to ``shape + (k,)`` (``shape`` None: as it is) as C-contiguous, writeable float64
+    rows (m, k): what the kernels take (one compiled specialization), copied only where it is not already."""
+    if shape is not None and a.shape[:-1] != shape:
+        a = np.broadcast_to(a, shape + a.shape[-1:])
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if not a.flags.writeable:
+        a = a.copy()
+    return a.reshape(-1, a.shape[-1])
 
-    ``a`` and ``b`` are (..., 3); the components along the axis are removed first.  Where either
-    projection vanishes the angle is 0 (the caller handles that case).
+
+# -- compiled kernels ----------------------------------------------------------------------------------
+# Layout of Kinematics._eq1, the constants of Eq. (1) as one float64 vector: the frame (u, w', x') by rows,
+# u, v, e, the tool direction, k = u . v, v . e, the inner-angle coefficients (a1, a2, b1, b2),
+# sin(pole_rad), the rotary limits (outer, inner) widened by 1e-12 below and above.
+_G_FRAME, _G_U, _G_V, _G_E, _G_TOOL, _G_K, _G_VE, _G_COEF, _G_SIN_POLE, _G_LO, _G_HI = (
+    0, 9, 12, 15, 18, 21, 22, 23, 27, 28, 30)
+
+_NO_TIP = np.zeros((0, 3))
+_POSE_ERROR, _REACH_ERROR = 1, 2           # _rotary_kernel's status besides 0
+_ERR_NONE, _ERR_POLE, _ERR_ALL = 0, 1, 2   # where _rotary_kernel computes the axis error
+
+
+@kernel
+def _wrap(x):
+    """``wrap_angle`` of one angle."""
+    return x - TWO_PI * np.rint(x / TWO_PI)
+
+
+@kernel
+def _unit(x, y, z):
+    """(x, y, z) / |(x, y, z)|."""
+    norm = math.sqrt(x * x + y * y + z * z)
+    return x / norm, y / norm, z / norm
+
+
+@kernel
+def _eq1_setup(t0, t1, t2, g):
+    """Eq. (1) for one unit tool axis t (Paden-Kahan subproblem 2), from the constants ``g`` (layout ``_G_*``):
+    (alpha, beta, tw, tx, sin of the angle to the pole, r^2, r); r^2 below -_REACH_TOL: not reachable.
+
+    t in the orthonormal frame (u, w', x'), w' = u x v / |u x v|, x' = u x w', is (ut, tw, tx); then
+    v = k u - |u x v| x'.  The cones about u (through t) and about v (through e) meet at the two points
+    c = alpha u + beta v +- r (u x v) (they coincide where r = 0); ``_eq1_solution`` gives the angles of one.
     """
-    axis = np.asarray(axis, dtype=float)
-    a_p = a - np.sum(a * axis, axis=-1, keepdims=True) * axis
-    b_p = b - np.sum(b * axis, axis=-1, keepdims=True) * axis
-    sin_part = np.sum(axis * np.cross(a_p, b_p), axis=-1)
-    cos_part = np.sum(a_p * b_p, axis=-1)
-    return np.arctan2(sin_part, cos_part)
+    ut = t0 * g[_G_FRAME] + t1 * g[_G_FRAME + 1] + t2 * g[_G_FRAME + 2]
+    tw = t0 * g[_G_FRAME + 3] + t1 * g[_G_FRAME + 4] + t2 * g[_G_FRAME + 5]
+    tx = t0 * g[_G_FRAME + 6] + t1 * g[_G_FRAME + 7] + t2 * g[_G_FRAME + 8]
+    k = g[_G_K]
+    ve = g[_G_VE]
+    one_k2 = 1.0 - k * k
+    alpha = (ut - k * ve) / one_k2
+    beta = (ve - k * ut) / one_k2
+    # 1 - alpha^2 - beta^2 - 2 alpha beta k, with 1 = ut^2 + tw^2 + tx^2 so that no 1 - ut^2 cancels near the pole
+    sin2 = tw * tw + tx * tx
+    r2 = ((ut * ut - alpha * alpha - beta * beta - 2.0 * alpha * beta * k) + sin2) / one_k2
+    r = math.sqrt(r2) if r2 > 0.0 else 0.0
+    return alpha, beta, tw, tx, math.sqrt(sin2), r2, r
+
+
+@kernel
+def _eq1_solution(alpha, beta, tw, tx, sr, g):
+    """(outer, inner) angles, wrapped, of the intersection point c with signed root sr (+r: solution 0, -r:
+    solution 1) of ``_eq1_setup``.  Outer: the rotation of c into t about u, from their components (w', x')
+    across u, t -> (tw, tx), c -> |u x v| (sr, -beta).  Inner: the rotation of e into c about v,
+    sin = c . (v x e), cos = c . (e - v (v . e)), linear in alpha and sr (coefficients a1, a2, b1, b2)."""
+    inner = math.atan2(alpha * g[_G_COEF] + sr * g[_G_COEF + 1], alpha * g[_G_COEF + 2] + sr * g[_G_COEF + 3])
+    outer = math.atan2(beta * tw + sr * tx, sr * tw - beta * tx)
+    return outer, inner
+
+
+@kernel
+def _solutions_kernel(axis, g, out, sin_pole):
+    """``Kinematics.axis_solutions`` into out (n, 2, 2) and sin_pole (n,); returns the first unreachable sample
+    or -1."""
+    for i in range(axis.shape[0]):
+        t0, t1, t2 = _unit(axis[i, 0], axis[i, 1], axis[i, 2])
+        alpha, beta, tw, tx, sp, r2, r = _eq1_setup(t0, t1, t2, g)
+        if not r2 >= -_REACH_TOL:
+            return i
+        out[i, 0, 0], out[i, 0, 1] = _eq1_solution(alpha, beta, tw, tx, r, g)
+        out[i, 1, 0], out[i, 1, 1] = _eq1_solution(alpha, beta, tw, tx, -r, g)
+        sin_pole[i] = sp
+    return -1
+
+
+@kernel
+def _axis_of(source, i, g):
+    """The tool axis of sample i, normalized once (``rotary_from_axis``' axis): from the quaternion
+    (q e_tool q*) where ``source`` holds quaternions (n, 4), else the given axis (n, 3)."""
+    if source.shape[1] == 4:
+        x, y, z = qrotate1(source[i, 0], source[i, 1], source[i, 2], source[i, 3],
+                           g[_G_TOOL], g[_G_TOOL + 1], g[_G_TOOL + 2])
+    else:
+        x, y, z = source[i, 0], source[i, 1], source[i, 2]
+    return _unit(x, y, z)
+
+
+@kernel
+def _eq1_axis(g, theta_outer, theta_inner):
+    """The tool axis of Eq. (1), R(u, theta_outer) R(v, theta_inner) e."""
+    qx, qy, qz, qw = qaxis_angle1(g[_G_V], g[_G_V + 1], g[_G_V + 2], theta_inner)
+    x, y, z = qrotate1(qx, qy, qz, qw, g[_G_E], g[_G_E + 1], g[_G_E + 2])
+    qx, qy, qz, qw = qaxis_angle1(g[_G_U], g[_G_U + 1], g[_G_U + 2], theta_outer)
+    return qrotate1(qx, qy, qz, qw, x, y, z)
+
+
+@kernel
+def _axis_error(g, theta_outer, theta_inner, a0, a1, a2):
+    """Angle (rad) between the tool axis of the angles and the unit axis a: atan2(|t x a|, t . a)."""
+    t0, t1, t2 = _eq1_axis(g, theta_outer, theta_inner)
+    c0, c1, c2 = t1 * a2 - t2 * a1, t2 * a0 - t0 * a2, t0 * a1 - t1 * a0
+    return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), t0 * a0 + t1 * a1 + t2 * a2)
+
+
+@kernel
+def _best_inner(g, a0, a1, a2, theta_outer):
+    """Inner angle bringing the tool axis closest to the unit axis a for a given outer angle: the rotation about
+    v taking the projection of e onto that of R(u, -theta_outer) a (subproblem 1; 0 where one vanishes)."""
+    qx, qy, qz, qw = qaxis_angle1(g[_G_U], g[_G_U + 1], g[_G_U + 2], -theta_outer)
+    b0, b1, b2 = qrotate1(qx, qy, qz, qw, a0, a1, a2)
+    v0, v1, v2 = g[_G_V], g[_G_V + 1], g[_G_V + 2]
+    e0, e1, e2 = g[_G_E], g[_G_E + 1], g[_G_E + 2]
+    s = e0 * v0 + e1 * v1 + e2 * v2
+    e0, e1, e2 = e0 - s * v0, e1 - s * v1, e2 - s * v2
+    s = b0 * v0 + b1 * v1 + b2 * v2
+    b0, b1, b2 = b0 - s * v0, b1 - s * v1, b2 - s * v2
+    sin_part = v0 * (e1 * b2 - e2 * b1) + v1 * (e2 * b0 - e0 * b2) + v2 * (e0 * b1 - e1 * b0)
+    return math.atan2(sin_part, e0 * b0 + e1 * b1 + e2 * b2)
+
+
+@kernel
+def _interp(x, xa, fa, xb, fb):
+    """``np.interp`` at x strictly between the anchors (xa, fa) and (xb, fb), as numpy computes it."""
+    slope = (fb - fa) / (xb - xa)
+    out = slope * (x - xa) + fa
+    if math.isnan(out):
+        out = slope * (x - xb) + fb
+        if math.isnan(out) and fa == fb:
+            out = fa
+    return out
+
+
+@kernel
+def _choose_branch(f, seed_o, seed_i, within0, within1):
+    """Branch continuous with the seed; where the seed neighbours neither (or both), one within limits, then
+    the nearer.  ``f`` holds the first unwrapped sample of both branches (outer_0, inner_0, outer_1, inner_1)."""
+    cont0 = abs(f[0] - seed_o) <= CONTINUITY_RAD and abs(f[1] - seed_i) <= CONTINUITY_RAD
+    cont1 = abs(f[2] - seed_o) <= CONTINUITY_RAD and abs(f[3] - seed_i) <= CONTINUITY_RAD
+    cost0 = (f[0] - seed_o) ** 2 + (f[1] - seed_i) ** 2
+    cost1 = (f[2] - seed_o) ** 2 + (f[3] - seed_i) ** 2
+    if cont0 != cont1:
+        flag0, flag1 = not cont0, not cont1
+    else:
+        flag0, flag1 = not within0, not within1
+    # min over (flag, cost) keys, the first on ties
+    return 1 if flag1 < flag0 or (flag1 == flag0 and cost1 < cost0) else 0
+
+
+@kernel
+def _rotary_kernel(source, tip, g, seed_o, seed_i, end_o, has_end, err_mode, rot, po, pi, near, branch, err):
+    """The rotary joints of ``Kinematics.inverse`` for the samples of ``source`` (module docstring).
+
+    source: quaternions (n, 4) or tool axes (n, 3); tip: (n, 3) tips checked as poses with quaternions, or
+    (0, 3).  Writes rot[:, po] (outer), rot[:, pi] (inner), near (pole zone), branch (-1 in the pole zone)
+    and, by ``err_mode``, err.  Returns (status, sample): (0, -1), (_POSE_ERROR, i) for the first sample that
+    is not a pose, else (_REACH_ERROR, i) for the first unreachable tool axis.
+
+    Where the first non-pole sample decides the branch (exactly one is continuous with the seed), only that
+    branch is unwrapped, and a sample's other solution is computed only where the label test needs it.
+    """
+    n = source.shape[0]
+    quats = source.shape[1] == 4
+    check_tip = quats and tip.shape[0] == n
+    both_unwrapped = np.empty((n, 4))     # undecided: both branches (outer_0, inner_0, outer_1, inner_1)
+    seed = (seed_o, seed_i, seed_o, seed_i)
+    first = np.empty(4)                  # first non-pole sample, unwrapped, both branches
+    cum = np.zeros(4)                    # running sums of the wrapped steps
+    raw = np.empty(4)                    # this sample's solutions by label (0: +r, 1: -r)
+    cur = np.empty(4)                    # ... by branch
+    prev = np.empty(4)                   # the previous non-pole sample's, by branch
+    raw_prev = np.empty(4)               # ... by label, where computed (have_prev: bit per label)
+    have_prev = 0
+    pa = pb = ptw = ptx = r_prev = 0.0   # ... and its Eq. (1) terms, to compute a missing label
+    unreachable = -1
+    n_pole = 0
+    m = 0
+    parity = 0
+    decided = False
+    b = 0
+    within0 = True
+    within1 = True
+    for i in range(n):
+        if quats:
+            x, y, z, w = source[i, 0], source[i, 1], source[i, 2], source[i, 3]
+            norm2 = x * x + y * y + z * z + w * w
+            if not (math.isfinite(norm2) and norm2 > 1e-300):
+                return _POSE_ERROR, i
+            if check_tip and not (math.isfinite(tip[i, 0]) and math.isfinite(tip[i, 1]) and math.isfinite(tip[i, 2])):
+                return _POSE_ERROR, i
+        if unreachable >= 0:
+            continue
+        a0, a1, a2 = _axis_of(source, i, g)
+        t0, t1, t2 = _unit(a0, a1, a2)
+        alpha, beta, tw, tx, sin_pole, r2, r = _eq1_setup(t0, t1, t2, g)
+        if not r2 >= -_REACH_TOL:
+            unreachable = i
+            continue
+        if sin_pole < g[_G_SIN_POLE]:
+            near[i] = True
+            n_pole += 1
+            continue
+        check = m > 0 and min(r, r_prev) < _SWAP_CHECK_R
+        if m == 0 or check or not decided:
+            raw[0], raw[1] = _eq1_solution(alpha, beta, tw, tx, r, g)
+            raw[2], raw[3] = _eq1_solution(alpha, beta, tw, tx, -r, g)
+            have = 3
+        else:
+            label = b ^ parity
+            raw[2 * label], raw[2 * label + 1] = _eq1_solution(alpha, beta, tw, tx, r if label == 0 else -r, g)
+            have = 1 << label
+        if check:
+            # continuous labels: swap the two solutions where that is closer to the previous sample (r small)
+            for label in range(2):
+                if not have_prev & (1 << label):
+                    sr = r_prev if label == 0 else -r_prev
+                    raw_prev[2 * label], raw_prev[2 * label + 1] = _eq1_solution(pa, pb, ptw, ptx, sr, g)
+            c00 = _wrap(raw[0] - raw_prev[0]) ** 2 + _wrap(raw[1] - raw_prev[1]) ** 2
+            c01 = _wrap(raw[0] - raw_prev[2]) ** 2 + _wrap(raw[1] - raw_prev[3]) ** 2
+            c10 = _wrap(raw[2] - raw_prev[0]) ** 2 + _wrap(raw[3] - raw_prev[1]) ** 2
+            c11 = _wrap(raw[2] - raw_prev[2]) ** 2 + _wrap(raw[3] - raw_prev[3]) ** 2
+            if c01 + c10 < c00 + c11:
+                parity = 1 - parity
+        for c in range(4):
+            raw_prev[c] = raw[c]
+            cur[c] = raw[(c + 2 * parity) % 4]
+        have_prev, pa, pb, ptw, ptx, r_prev = have, alpha, beta, tw, tx, r
+        if m == 0:
+            for c in range(4):
+                first[c] = seed[c] + _wrap(cur[c] - seed[c])
+            cont0 = abs(first[0] - seed_o) <= CONTINUITY_RAD and abs(first[1] - seed_i) <= CONTINUITY_RAD
+            cont1 = abs(first[2] - seed_o) <= CONTINUITY_RAD and abs(first[3] - seed_i) <= CONTINUITY_RAD
+            decided = cont0 != cont1
+            b = 0 if cont0 else 1
+        # unwrap (the chosen branch, or both while undecided), anchored at the seed: first + the sum of steps
+        lo = 2 * b if decided else 0
+        hi = lo + 2 if decided else 4
+        for c in range(lo, hi):
+            if m > 0:
+                cum[c] += _wrap(cur[c] - prev[c])
+            prev[c] = cur[c]
+        if decided:
+            rot[i, po] = first[lo] + cum[lo]
+            rot[i, pi] = first[lo + 1] + cum[lo + 1]
+            branch[i] = b if parity == 0 else 1 - b
+        else:
+            for c in range(4):
+                value = first[c] + cum[c]
+                both_unwrapped[i, c] = value
+                inside = g[_G_LO + c % 2] <= value <= g[_G_HI + c % 2]
+                if c < 2:
+                    within0 = within0 and inside
+                else:
+                    within1 = within1 and inside
+            branch[i] = parity
+        m += 1
+    if unreachable >= 0:
+        return _REACH_ERROR, unreachable
+    if m > 0 and not decided:
+        b = _choose_branch(first, seed_o, seed_i, within0, within1)
+        for i in range(n):
+            if not near[i]:
+                rot[i, po] = both_unwrapped[i, 2 * b]
+                rot[i, pi] = both_unwrapped[i, 2 * b + 1]
+                branch[i] = b if branch[i] == 0 else 1 - b
+    if err_mode == _ERR_ALL:
+        for i in range(n):
+            if not near[i]:
+                a0, a1, a2 = _axis_of(source, i, g)
+                err[i] = _axis_error(g, rot[i, po], rot[i, pi], a0, a1, a2)
+    if n_pole > 0:
+        _fill_pole_zone(source, g, end_o, has_end, err_mode, rot, po, pi, near, err, seed_o, seed_i)
+    return 0, -1
+
+
+@kernel
+def _fill_pole_zone(source, g, end_o, has_end, err_mode, rot, po, pi, near, err, seed_o, seed_i):
+    """The pole samples of ``_rotary_kernel``: the outer angle interpolated between the anchors as ``np.interp``
+    does (the samples outside the zone; the seed stands before sample 0, and the end's outer angle, if given,
+    at the last sample of a batch that ends in the zone, else the last anchor is held), the inner angle the
+    best for it (``_best_inner``), unwrapped about the interpolated inner angle."""
+    n = source.shape[0]
+    xa, fa_o, fa_i = -1.0, seed_o, seed_i
+    i = 0
+    while i < n:
+        if not near[i]:
+            xa, fa_o, fa_i = float(i), rot[i, po], rot[i, pi]
+            i += 1
+            continue
+        j = i
+        while j < n and near[j]:
+            j += 1
+        if j < n:
+            xb, fb_o, fb_i = float(j), rot[j, po], rot[j, pi]
+        elif has_end:
+            xb, fb_o, fb_i = float(n - 1), end_o, fa_i
+        else:                            # nothing after the zone: the last anchor is held
+            xb, fb_o, fb_i = xa, fa_o, fa_i
+        for k in range(i, j):
+            x = float(k)
+            if x < xb:
+                th_o = _interp(x, xa, fa_o, xb, fb_o)
+                ref_i = _interp(x, xa, fa_i, xb, fb_i)
+            else:
+                th_o, ref_i = fb_o, fb_i
+            a0, a1, a2 = _axis_of(source, k, g)
+            th_i = ref_i + _wrap(_best_inner(g, a0, a1, a2, th_o) - ref_i)
+            rot[k, po] = th_o
+            rot[k, pi] = th_i
+            if err_mode != _ERR_NONE:
+                err[k] = _axis_error(g, th_o, th_i, a0, a1, a2)
+        i = j
+
+
+def _unreachable(axis, sample: int) -> KinematicsError:
+    """The error for a tool axis (3,) that Eq. (1) cannot reach (printed normalized)."""
+    t = axis / np.linalg.norm(axis)
+    return KinematicsError(f"sample {sample}: tool axis ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g}) cannot be reached by "
+                           f"the rotary axes of this machine")
 
 
 class Kinematics(abc.ABC):
@@ -121,7 +461,9 @@ class Kinematics(abc.ABC):
 
     Subclasses set, in ``__init__``, the joint indices ``outer_joint`` and ``inner_joint``, the unit vectors
     ``axis_outer`` (u), ``axis_inner`` (v) and ``tool_zero`` (e) of Eq. (1), ``tool_direction`` (tool frame),
-    ``pole_rad``, and implement the three vectorized maps below.  Angles of the maps are in rad.
+    ``pole_rad``, and implement the two vectorized maps below (``orientation``, ``tip_from_joints``) and
+    ``_tcp_into`` (the compiled linear joints of a tip, behind ``inverse_tcp`` and ``linear_from_tip``).  Angles
+    of the maps are in rad.
     """
 
     type_name: str = ""
@@ -158,7 +500,15 @@ class Kinematics(abc.ABC):
                               float(self.axis_outer @ e_perp), float(w @ e_perp))
         lim_lo = spec.pos_min[[self.outer_joint, self.inner_joint]]
         lim_hi = spec.pos_max[[self.outer_joint, self.inner_joint]]
-        self._rot_lo, self._rot_hi = lim_lo, lim_hi
+        # what the compiled kernels read: rotary_index / linear_index as int64, the columns of the outer and
+        # inner angles among the rotary joints, and every constant of Eq. (1) in one vector (layout _G_*)
+        self._ri = np.asarray(self.rotary_index, dtype=np.int64)
+        self._li = np.asarray(self.linear_index, dtype=np.int64)
+        self._po = int(np.flatnonzero(self.rotary_index == self.outer_joint)[0])
+        self._pi = int(np.flatnonzero(self.rotary_index == self.inner_joint)[0])
+        self._eq1 = np.concatenate((self._frame.reshape(-1), self.axis_outer, self.axis_inner, self.tool_zero,
+                                    self.tool_direction, [k, self._ve], self._inner_coeffs,
+                                    [np.sin(self.pole_rad)], lim_lo - 1e-12, lim_hi + 1e-12))
 
     # -- maps each kinematics implements ------------------------------------------------------------
     @abc.abstractmethod
@@ -170,8 +520,19 @@ class Kinematics(abc.ABC):
         """Tool tip (..., 3) in the workpiece frame from linear joints (..., 3) in x y z order."""
 
     @abc.abstractmethod
-    def linear_from_tip(self, tip: np.ndarray, theta_outer: np.ndarray, theta_inner: np.ndarray) -> np.ndarray:
+    def _tcp_into(self, tip: np.ndarray, rotary: np.ndarray, joints: np.ndarray) -> None:
+        """Fill ``joints`` (m, nj) from tool tips (m, 3) and rotary angles (m, 2) in rotary joint order, all
+        C-contiguous float64: the rotary joints copied, the linear joints placing the tool tip (a compiled
+        kernel of the machine family; ``inverse_tcp`` and ``linear_from_tip`` validate and broadcast)."""
+
+    def linear_from_tip(self, tip, theta_outer, theta_inner) -> np.ndarray:
         """Linear joints (..., 3) in x y z order that put the tool tip at ``tip`` (workpiece frame)."""
+        theta_outer = np.asarray(theta_outer, dtype=float)
+        theta_inner = np.asarray(theta_inner, dtype=float)
+        rotary = np.empty(np.broadcast_shapes(theta_outer.shape, theta_inner.shape) + (2,))
+        rotary[..., self._po] = theta_outer
+        rotary[..., self._pi] = theta_inner
+        return self.inverse_tcp(tip, rotary)[..., self.linear_index]
 
     # -- the interface of CONTRACTS.md ---------------------------------------------------------------
     def forward(self, joints) -> tuple[np.ndarray, np.ndarray]:
@@ -193,15 +554,12 @@ class Kinematics(abc.ABC):
         """
         tip_mm = np.asarray(tip_mm, dtype=float)
         rotary = np.asarray(rotary, dtype=float)
-        if tip_mm.shape[-1] != 3 or rotary.shape[-1] != len(self.rotary_index):
+        if tip_mm.shape[-1:] != (3,) or rotary.shape[-1:] != (len(self.rotary_index),):
             raise KinematicsError(f"inverse_tcp needs tips (..., 3) and rotary angles (..., {len(self.rotary_index)}); "
                                   f"got {tip_mm.shape} and {rotary.shape}")
         shape = np.broadcast_shapes(tip_mm.shape[:-1], rotary.shape[:-1])
         joints = np.empty(shape + (self.n_joints,))
-        joints[..., self.rotary_index] = np.broadcast_to(rotary, shape + rotary.shape[-1:])
-        th_o = joints[..., self.outer_joint]
-        th_i = joints[..., self.inner_joint]
-        joints[..., self.linear_index] = self.linear_from_tip(np.broadcast_to(tip_mm, shape + (3,)), th_o, th_i)
+        self._tcp_into(_rows(tip_mm, shape), _rows(rotary, shape), joints.reshape(-1, self.n_joints))
         return joints
 
     def inverse(self, tip_mm, quat, seed, *, end_joints=None, return_info: bool = False):
@@ -227,26 +585,17 @@ class Kinematics(abc.ABC):
             raise KinematicsError(f"inverse needs tips (n, 3) and quaternions (n, 4); got {tip_mm.shape}, {quat.shape}")
         if seed.shape != (self.n_joints,):
             raise KinematicsError(f"inverse needs a seed of {self.n_joints} joint values; got shape {seed.shape}")
-        norm2 = np.sum(quat * quat, axis=-1)
-        bad = np.flatnonzero(~(np.isfinite(norm2) & (norm2 > 1e-300)) | ~np.all(np.isfinite(tip_mm), axis=-1))
-        if bad.size:
-            i = int(bad[0])
-            raise KinematicsError(f"sample {i}: tip {tip_mm[i].tolist()} / orientation {quat[i].tolist()} is not a pose "
-                                  f"(zero or non-finite values)")
-        axis = self.tool_axis(quat)
         end_outer = None
         if end_joints is not None:
             end_joints = np.asarray(end_joints, dtype=float).reshape(-1)
             if end_joints.shape != (self.n_joints,):
                 raise KinematicsError(f"end_joints must hold {self.n_joints} joint values; got shape {end_joints.shape}")
             end_outer = end_joints[self.outer_joint]
-        th_o, th_i, info = self.rotary_from_axis(axis, seed[self.outer_joint], seed[self.inner_joint], end_outer,
-                                                 want_error=return_info)
-        rotary = np.empty((tip_mm.shape[0], len(self.rotary_index)))
-        pos = {j: i for i, j in enumerate(self.rotary_index)}
-        rotary[:, pos[self.outer_joint]] = th_o
-        rotary[:, pos[self.inner_joint]] = th_i
-        joints = self.inverse_tcp(tip_mm, rotary)
+        tip_mm = _rows(tip_mm, None)
+        rotary, info = self._rotary(_rows(quat, None), tip_mm, seed[self.outer_joint], seed[self.inner_joint],
+                                    end_outer, _ERR_ALL if return_info else _ERR_NONE)
+        joints = np.empty((tip_mm.shape[0], self.n_joints))
+        self._tcp_into(tip_mm, rotary, joints)
         if single:
             joints = joints[0]
         return (joints, info) if return_info else joints
@@ -258,122 +607,45 @@ class Kinematics(abc.ABC):
 
         Raises ``KinematicsError`` naming the first sample whose tool axis this machine cannot reach.
         """
-        out, sin_pole, _ = self._solutions(axis)
+        axis = _rows(np.atleast_2d(np.asarray(axis, dtype=float)), None)
+        out = np.empty((axis.shape[0], 2, 2))
+        sin_pole = np.empty(axis.shape[0])
+        bad = _solutions_kernel(axis, self._eq1, out, sin_pole)
+        if bad >= 0:
+            raise _unreachable(axis[bad], bad)
         return out, sin_pole
-
-    def _solutions(self, axis: np.ndarray):
-        """``axis_solutions`` and the discriminant r (n,) (the two solutions coincide where r = 0)."""
-        t = np.asarray(axis, dtype=float)
-        t = t / np.linalg.norm(t, axis=-1, keepdims=True)
-        # t in the orthonormal frame (u, w', x'), w' = u x v / |u x v|, x' = u x w'; then v = k u - |u x v| x'
-        ut, tw, tx = (t @ self._frame.T).T
-        k = self._k
-        one_k2 = 1.0 - k * k
-        alpha = (ut - k * self._ve) / one_k2
-        beta = (self._ve - k * ut) / one_k2
-        # 1 - alpha^2 - beta^2 - 2 alpha beta k, with 1 = ut^2 + tw^2 + tx^2 so that no 1 - ut^2 cancels near the pole
-        sin2 = tw * tw + tx * tx
-        r2 = ((ut * ut - alpha * alpha - beta * beta - 2.0 * alpha * beta * k) + sin2) / one_k2
-        bad = np.flatnonzero(~(r2 >= -_REACH_TOL))
-        if bad.size:
-            i = int(bad[0])
-            raise KinematicsError(f"sample {i}: tool axis ({t[i, 0]:.6g}, {t[i, 1]:.6g}, {t[i, 2]:.6g}) cannot be "
-                                  f"reached by the rotary axes of this machine")
-        r = np.sqrt(np.maximum(r2, 0.0))
-        # the two intersection points c = alpha u + beta v +- r (u x v) of the cones about u (through t) and
-        # about v (through e); every angle below is a dot product of c with fixed vectors or with t
-        # outer angle: rotation of c into t about u, from their components (w', x') across u:
-        # t -> (tw, tx), c -> |u x v| (+-r, -beta)
-        a1, a2, b1, b2 = self._inner_coeffs
-        out = np.empty((t.shape[0], 2, 2))
-        for s, sign in enumerate((1.0, -1.0)):
-            sr = sign * r
-            out[:, s, 1] = np.arctan2(alpha * a1 + sr * a2, alpha * b1 + sr * b2)
-            out[:, s, 0] = np.arctan2(beta * tw + sr * tx, sr * tw - beta * tx)
-        return out, np.sqrt(sin2), r
-
-    def best_inner(self, axis: np.ndarray, theta_outer: np.ndarray) -> np.ndarray:
-        """Inner angle (n,) bringing the tool axis closest to ``axis`` (n, 3) for given outer angles (n,)."""
-        back = qrotate(rotation_quat(self.axis_outer, -theta_outer), axis)
-        return angle_about(self.axis_inner, self.tool_zero, back)
 
     def rotary_from_axis(self, axis: np.ndarray, seed_outer: float, seed_inner: float, end_outer: float | None = None,
                          want_error: bool = True):
         """Outer and inner angles (n,), (n,) and an ``InverseInfo`` for tool axes (n, 3), by the branch rules of
         ``inverse``.  Without ``want_error`` the info's ``axis_error_rad`` is NaN outside the pole zone."""
-        axis = np.asarray(axis, dtype=float)
-        axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-        n = axis.shape[0]
-        if n == 0:
-            empty = np.zeros(0)
-            return empty, empty.copy(), InverseInfo(near_pole=np.zeros(0, bool), axis_error_rad=empty.copy(),
-                                                    branch=np.zeros(0, np.int8))
-        cand, sin_pole, r = self._solutions(axis)
-        near_pole = sin_pole < np.sin(self.pole_rad)
-        valid = np.flatnonzero(~near_pole)
-        seed = np.array([seed_outer, seed_inner])
-        branch = np.full(n, -1, dtype=np.int8)
-        # anchors of the interpolation over pole samples: the seed stands before sample 0
-        idx, outer, inner = [np.array([-1])], [np.array([seed_outer])], [np.array([seed_inner])]
-        if valid.size:
-            c = cand[valid]                                            # (m, 2, 2)
-            # continuous labels: swap the two solutions wherever that is closer to the previous sample
-            rv = r[valid]
-            check = np.flatnonzero(np.minimum(rv[1:], rv[:-1]) < _SWAP_CHECK_R)
-            swap = np.zeros(c.shape[0] - 1, dtype=bool)
-            if check.size:
-                d = wrap_angle(c[check + 1, :, None, :] - c[check, None, :, :])    # (., new, old, angle)
-                cost = np.sum(d * d, axis=-1)
-                swap[check] = cost[:, 0, 1] + cost[:, 1, 0] < cost[:, 0, 0] + cost[:, 1, 1]
-            parity = np.concatenate(([0], np.cumsum(swap) % 2)).astype(int)
-            if swap.any():
-                rows = np.arange(c.shape[0])
-                curves = np.stack((c[rows, parity], c[rows, 1 - parity]), axis=1)   # (m, branch, angle)
-            else:
-                curves = c
-            # unwrap each branch, anchored at the seed
-            first = seed + wrap_angle(curves[0] - seed)                # (branch, angle)
-            steps = wrap_angle(np.diff(curves, axis=0))
-            unwrapped = first[None] + np.concatenate((np.zeros((1, 2, 2)), np.cumsum(steps, axis=0)), axis=0)
-            b = self._choose_branch(unwrapped, seed)
-            chosen = unwrapped[:, b]
-            branch[valid] = np.where(parity == 0, b, 1 - b)
-            idx.append(valid)
-            outer.append(chosen[:, 0])
-            inner.append(chosen[:, 1])
-        if end_outer is not None and near_pole[-1]:
-            idx.append(np.array([n - 1]))
-            outer.append(np.array([float(end_outer)]))
-            inner.append(inner[-1][-1:])
-        idx, outer, inner = np.concatenate(idx), np.concatenate(outer), np.concatenate(inner)
-        th_o = np.interp(np.arange(n), idx, outer)
-        inner_ref = np.interp(np.arange(n), idx, inner)
-        th_i = inner_ref.copy()
-        if valid.size:
-            th_i[valid] = chosen[:, 1]
-        if near_pole.any():
-            p = np.flatnonzero(near_pole)
-            best = self.best_inner(axis[p], th_o[p])
-            th_i[p] = inner_ref[p] + wrap_angle(best - inner_ref[p])
-        rows = np.arange(n) if want_error else np.flatnonzero(near_pole)
-        err = np.full(n, np.nan)
-        if rows.size:
-            achieved = qrotate(self.orientation(th_o[rows], th_i[rows]), self.tool_direction)
-            err[rows] = vector_angle(achieved, axis[rows])
-        return th_o, th_i, InverseInfo(near_pole=near_pole, axis_error_rad=err, branch=branch)
+        axis = _rows(np.atleast_2d(np.asarray(axis, dtype=float)), None)
+        rotary, info = self._rotary(axis, _NO_TIP, seed_outer, seed_inner, end_outer,
+                                    _ERR_ALL if want_error else _ERR_POLE)
+        return rotary[:, self._po].copy(), rotary[:, self._pi].copy(), info
 
-    def _choose_branch(self, unwrapped: np.ndarray, seed: np.ndarray) -> int:
-        """Branch continuous with the seed; where the seed neighbours neither, one within limits, then nearest."""
-        dist = np.max(np.abs(unwrapped[0] - seed[None]), axis=-1)          # (branch,)
-        continuous = dist <= CONTINUITY_RAD
-        within = np.all((unwrapped >= self._rot_lo - 1e-12) & (unwrapped <= self._rot_hi + 1e-12), axis=(0, 2))
-        cost = np.sum((unwrapped[0] - seed[None]) ** 2, axis=-1)
-        if continuous.any() and not continuous.all():
-            keys = [(not continuous[b], cost[b]) for b in range(2)]
-        else:
-            # both neighbour the seed (near the pole) or neither does (a fresh start): limits, then distance
-            keys = [(not within[b], cost[b]) for b in range(2)]
-        return int(min(range(2), key=lambda b: keys[b]))
+    def _rotary(self, source, tip, seed_outer, seed_inner, end_outer, err_mode):
+        """Rotary joints (n, 2) in rotary joint order and the ``InverseInfo`` (None for ``_ERR_NONE``) from
+        quaternions (n, 4) (with tips (n, 3) checked as poses) or tool axes (n, 3) (tips ``_NO_TIP``), by
+        ``_rotary_kernel``; every array C-contiguous float64."""
+        n = source.shape[0]
+        rotary = np.empty((n, 2))
+        near_pole = np.zeros(n, dtype=bool)
+        branch = np.full(n, -1, dtype=np.int8)
+        err = np.full(n if err_mode != _ERR_NONE else 0, np.nan)
+        has_end = end_outer is not None
+        status, i = _rotary_kernel(source, tip, self._eq1, float(seed_outer), float(seed_inner),
+                                   float(end_outer) if has_end else 0.0, has_end, err_mode,
+                                   rotary, self._po, self._pi, near_pole, branch, err)
+        if status == _POSE_ERROR:
+            raise KinematicsError(f"sample {i}: tip {tip[i].tolist()} / orientation {source[i].tolist()} is not a "
+                                  f"pose (zero or non-finite values)")
+        if status == _REACH_ERROR:
+            axis = source[i] if source.shape[1] == 3 else self.tool_axis(source[i])
+            raise _unreachable(axis / np.linalg.norm(axis), i)
+        if err_mode == _ERR_NONE:
+            return rotary, None
+        return rotary, InverseInfo(near_pole=near_pole, axis_error_rad=err, branch=branch)
 
     # -- rates -----------------------------------------------------------------------------------------
     def tool_axis_jacobian(self, theta_outer, theta_inner):

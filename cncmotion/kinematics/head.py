@@ -8,7 +8,9 @@ frame is
 
 with d1 in the ram frame and d2 in the frame after F (right-hand positive).  The rotary axes meet at the
 pivot point, which the linear joints position; the tool tip lies ``pivot_mm + tool_length_mm`` from it,
-against the tool direction:  tip = P - (pivot_mm + tool_length_mm) Q tool_direction.
+against the tool direction:  tip = P - (pivot_mm + tool_length_mm) Q tool_direction.  The linear joints of a
+tip (``inverse_tcp``) are P = tip + (pivot_mm + tool_length_mm) Q tool_direction, one compiled loop over the
+samples (``_tcp_kernel``, Q multiplied out as above, for every head type).
 
 In the terms of ``base`` Eq. (1): u = d1, v = F d2, e = F tool_direction.
 
@@ -30,9 +32,27 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import KinematicsError
-from ..geometry.quat import qmul, qrotate
+from ..geometry.quat import qaxis_angle1, qmul, qmul1, qrotate, qrotate1
+from ..jit import kernel
 from .base import JointSpec, Kinematics, rotation_quat
 from .common import check_five_axis, read_fixed_rotation, read_pole, read_rotary_axis
+
+
+@kernel
+def _tcp_kernel(tip, rotary, ri, li, po, pi, par, joints):
+    """``SpindleHead._tcp_into``: joints (m, nj) from tips (m, 3) and rotary angles (m, 2) (outer at column po,
+    inner at pi; joint columns ri, li).  par: d1, d2, F (x, y, z, w), tool_direction, pivot_mm + tool_length_mm."""
+    for i in range(tip.shape[0]):
+        ax, ay, az, aw = qaxis_angle1(par[0], par[1], par[2], rotary[i, po])
+        ax, ay, az, aw = qmul1(ax, ay, az, aw, par[6], par[7], par[8], par[9])
+        bx, by, bz, bw = qaxis_angle1(par[3], par[4], par[5], rotary[i, pi])
+        qx, qy, qz, qw = qmul1(ax, ay, az, aw, bx, by, bz, bw)
+        tx, ty, tz = qrotate1(qx, qy, qz, qw, par[10], par[11], par[12])
+        joints[i, li[0]] = tip[i, 0] + par[13] * tx
+        joints[i, li[1]] = tip[i, 1] + par[13] * ty
+        joints[i, li[2]] = tip[i, 2] + par[13] * tz
+        joints[i, ri[0]] = rotary[i, 0]
+        joints[i, ri[1]] = rotary[i, 1]
 
 
 class SpindleHead(Kinematics):
@@ -52,6 +72,8 @@ class SpindleHead(Kinematics):
         super().__init__(spec, outer_joint=first_joint, inner_joint=second_joint, axis_outer=self.first_dir,
                          axis_inner=qrotate(self.fixed_rotation, self.second_dir),
                          tool_zero=qrotate(self.fixed_rotation, tool), tool_direction=tool, pole_rad=pole_rad)
+        self._tcp_par = np.concatenate((self.first_dir, self.second_dir, self.fixed_rotation, self.tool_direction,
+                                        [self.reach_mm]))
 
     @property
     def reach_mm(self) -> float:
@@ -67,9 +89,8 @@ class SpindleHead(Kinematics):
         axis = qrotate(self.orientation(theta_outer, theta_inner), self.tool_direction)
         return np.asarray(linear, dtype=float) - self.reach_mm * axis
 
-    def linear_from_tip(self, tip, theta_outer, theta_inner):
-        axis = qrotate(self.orientation(theta_outer, theta_inner), self.tool_direction)
-        return np.asarray(tip, dtype=float) + self.reach_mm * axis
+    def _tcp_into(self, tip, rotary, joints):
+        _tcp_kernel(tip, rotary, self._ri, self._li, self._po, self._pi, self._tcp_par, joints)
 
 
 def read_head(section, spec: JointSpec, type_name: str, default_axes=None, default_tool=None):

@@ -14,7 +14,9 @@ workpiece point w that sits there are related by
 which, for d1 = X, d2 = Z, p2 = (xr, yr, zr) and p1 = p2 + (0, y_offset, z_offset), is term for term the
 ``xyzacKinematicsForward`` of LinuxCNC's ``trtfuncs.c`` (and, for d1 = Y, p1 = p2 + (x_offset, 0, z_offset), its
 ``xyzbcKinematicsForward``), with LinuxCNC's world point minus the tool offset along Z: the tool tip that a
-program names under G43 with that tool's length.
+program names under G43 with that tool's length.  The linear joints of a tip (``inverse_tcp``) invert it,
+m = p1 + R(d1, theta1) (R(d2, theta2) (w - p2) - (p1 - p2)) (plus the tool length along the tool direction),
+one compiled loop over the samples (``_tcp_kernel``).
 
 YAML (``kinematics:`` section)::
 
@@ -31,10 +33,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.quat import qconj, qmul, qrotate
-from .base import JointSpec, Kinematics, rotation_quat
 from ..errors import KinematicsError
+from ..geometry.quat import qaxis_angle1, qmul, qrotate, qrotate1
+from ..jit import kernel
+from .base import JointSpec, Kinematics, rotation_quat
 from .common import check_five_axis, read_pole, read_rotary_axis
+
+
+@kernel
+def _tcp_kernel(tip, rotary, ri, li, po, pi, par, joints):
+    """``TableRotaryTilting._tcp_into``: joints (m, nj) from tips (m, 3) and rotary angles (m, 2) (outer at
+    column po, inner at pi; joint columns ri, li).  par: u, v (the axes of Eq. (1), R(d2, -theta2) = R(u,
+    theta_outer), R(d1, -theta1) = R(v, theta_inner)), p1, p2, p1 - p2, tool_length * tool_direction."""
+    for i in range(tip.shape[0]):
+        # invert w = p2 + R2 (p1 - p2 + R1 (m - p1)):  m = p1 + R1^-1 (R2^-1 (w - p2) - (p1 - p2))
+        qx, qy, qz, qw = qaxis_angle1(par[0], par[1], par[2], rotary[i, po])
+        bx, by, bz = qrotate1(-qx, -qy, -qz, qw, tip[i, 0] - par[9], tip[i, 1] - par[10], tip[i, 2] - par[11])
+        qx, qy, qz, qw = qaxis_angle1(par[3], par[4], par[5], rotary[i, pi])
+        mx, my, mz = qrotate1(-qx, -qy, -qz, qw, bx - par[12], by - par[13], bz - par[14])
+        joints[i, li[0]] = par[6] + mx + par[15]
+        joints[i, li[1]] = par[7] + my + par[16]
+        joints[i, li[2]] = par[8] + mz + par[17]
+        joints[i, ri[0]] = rotary[i, 0]
+        joints[i, ri[1]] = rotary[i, 1]
 
 
 class TableRotaryTilting(Kinematics):
@@ -54,6 +75,9 @@ class TableRotaryTilting(Kinematics):
         # u = -d2 (outer = the rotary table), v = -d1 (inner = the tilt), e = tool.
         super().__init__(spec, outer_joint=second_joint, inner_joint=first_joint, axis_outer=-self.second_dir,
                          axis_inner=-self.first_dir, tool_zero=tool, tool_direction=tool, pole_rad=pole_rad)
+        self._tcp_par = np.concatenate((self.axis_outer, self.axis_inner, self.first_point, self.second_point,
+                                        self.first_point - self.second_point,
+                                        self.tool_length_mm * self.tool_direction))
 
     def _rotations(self, theta_outer, theta_inner):
         q_second = rotation_quat(self.axis_outer, theta_outer)   # R(d2, -theta2)
@@ -70,12 +94,8 @@ class TableRotaryTilting(Kinematics):
         inner = self.first_point - self.second_point + qrotate(q_first, tip_machine - self.first_point)
         return self.second_point + qrotate(q_second, inner)
 
-    def linear_from_tip(self, tip, theta_outer, theta_inner):
-        q_second, q_first = self._rotations(theta_outer, theta_inner)
-        # invert w = p2 + R2 (p1 - p2 + R1 (m - p1)):  m = p1 + R1^-1 (R2^-1 (w - p2) - (p1 - p2))
-        back = qrotate(qconj(q_second), np.asarray(tip, float) - self.second_point)
-        m = self.first_point + qrotate(qconj(q_first), back - (self.first_point - self.second_point))
-        return m + self.tool_length_mm * self.tool_direction
+    def _tcp_into(self, tip, rotary, joints):
+        _tcp_kernel(tip, rotary, self._ri, self._li, self._po, self._pi, self._tcp_par, joints)
 
 
 def load_kinematics(section, spec: JointSpec) -> TableRotaryTilting:
