@@ -332,8 +332,7 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
         # one that falls on a feed ramp
         with np.errstate(divide="ignore"):
             cap_j = np.where(rel[jump] > 0, KINK_JERK_SHARE * T / rel[jump], np.inf)
-        np.minimum.at(out, pair[jump], cap_j)
-        np.minimum.at(out, pair[jump] + 1, cap_j)
+        _scatter_min_pairs(out, pair[jump], cap_j)
         pair, ds, rel = pair[~jump], ds[~jump], rel[~jump]
     if not pair.size:
         return out, np.full(chain_first.shape[0], 0.02)
@@ -341,16 +340,33 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
     with np.errstate(divide="ignore", invalid="ignore"):
         usage_pair = rel * np.minimum(L / T, np.where(ds > 0, L ** 1.5 / ds, np.inf))
     usage = np.zeros(G)
-    np.maximum.at(usage, pair, np.nan_to_num(usage_pair, nan=0.0))
+    _scatter_max(usage, pair, np.nan_to_num(usage_pair, nan=0.0))
     share_chain = np.clip(np.maximum.reduceat(usage, chain_first), 0.02, CURVATURE_JERK_SHARE)
     share = share_chain[chain[pair]]
     with np.errstate(divide="ignore", invalid="ignore"):
         cap_jump = np.where(rel > 0, share * T / rel, np.inf)
         cap_smooth = np.where((rel > 0) & (ds > 0), (share * ds / np.where(rel > 0, rel, 1.0)) ** (2.0 / 3.0), 0.0)
     cap = np.maximum(cap_jump, cap_smooth)
-    np.minimum.at(out, pair, cap)
-    np.minimum.at(out, pair + 1, cap)
+    _scatter_min_pairs(out, pair, cap)
     return out, share_chain
+
+
+@kernel
+def _scatter_min_pairs(out, pair, value):
+    """out[i] = min(out[i], value[k]) for i = pair[k] and pair[k] + 1 (NaN propagating, as np.minimum.at)."""
+    for k in range(pair.shape[0]):
+        v = value[k]
+        for i in (pair[k], pair[k] + 1):
+            if v < out[i] or v != v:
+                out[i] = v
+
+
+@kernel
+def _scatter_max(out, index, value):
+    """out[index[k]] = max(out[index[k]], value[k]) (NaN-free values)."""
+    for k in range(index.shape[0]):
+        if value[k] > out[index[k]]:
+            out[index[k]] = value[k]
 
 
 def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> TimeLawResult:
@@ -392,8 +408,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     # preliminary profile with the full budget: peak joint speeds choose each chain's FIR length
     L0, ap0, am0 = bounds(grid.js, grid.jss, limit, np.broadcast_to(amax, (G, nj)))
     x1 = passes(s, L0, ap0, am0, start, end)
-    peak = np.zeros((n_chains, nj))
-    np.maximum.at(peak, chain, np.sqrt(x1)[:, None] * np.abs(grid.js))
+    peak = np.maximum.reduceat(np.sqrt(x1)[:, None] * np.abs(grid.js), chain_first, axis=0)
     tj = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
     taps = np.maximum(2, np.ceil(tj / T - 1e-9)).astype(np.int64)
     budget_chain = np.minimum(amax[None], (1.0 - jerk_share)[:, None] * jmax[None] * (taps * T)[:, None] / 2.0)
