@@ -7,7 +7,9 @@ chains of whole-array numpy operations: one pass over the data, no temporaries, 
 
 * ``cache=True``: a kernel is compiled on its first call and the machine code kept on disk (in the package's
   ``__pycache__`` where writable, else numba's user cache directory, or ``NUMBA_CACHE_DIR``), so an
-  installation pays each compile once; ``benchmarks/bench_biarc.py`` prints the cold and warm figures.
+  installation pays each compile once; ``benchmarks/bench_biarc.py`` prints the cold and warm figures.  Where
+  no cache directory is writable (a read-only installation run by a user without a home), kernels are
+  compiled in every process instead, with one warning naming ``NUMBA_CACHE_DIR``.
 * ``fastmath`` stays off and ``error_model="numpy"``: IEEE arithmetic in the order the source gives, division
   by zero giving inf or nan as numpy does (the callers test for them), so a kernel's result is the same on
   every run (byte-identical streams) and agrees with the numpy formula it replaces to rounding; the tests
@@ -19,18 +21,40 @@ numba is imported when the first module holding a kernel is (the time law's), no
 
 from __future__ import annotations
 
+import logging
+
 import numba
+
+log = logging.getLogger("cncmotion.jit")
 
 KERNEL_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
 
+_warned_uncached = False
+
+
+def _njit(fn, **options):
+    global _warned_uncached
+    try:
+        return numba.njit(**options)(fn)
+    except RuntimeError as exc:
+        # numba raises this at decoration when no cache locator can write (or the source has no file)
+        if "cannot cache" not in str(exc):
+            raise
+        if not _warned_uncached:
+            log.warning("no writable directory for numba's kernel cache (%s); compiled kernels are compiled in "
+                        "every process: set NUMBA_CACHE_DIR to a writable directory", exc)
+            _warned_uncached = True
+        return numba.njit(**{**options, "cache": False})(fn)
+
+
 def kernel(fn):
     """``numba.njit`` with ``KERNEL_OPTIONS``, compiled lazily for the argument types of each call."""
-    return numba.njit(**KERNEL_OPTIONS)(fn)
+    return _njit(fn, **KERNEL_OPTIONS)
 
 
 def inline_kernel(fn):
     """A helper of other kernels, compiled into each kernel that calls it (numba's ``inline="always"``, else the
     ``kernel`` options): LLVM does not inline a call between compiled functions that pass arrays, and such a
     call costs about as much as the arithmetic of a sample."""
-    return numba.njit(inline="always", **KERNEL_OPTIONS)(fn)
+    return _njit(fn, inline="always", **KERNEL_OPTIONS)

@@ -1,0 +1,41 @@
+"""cncmotion.jit: the kernel decorator's options and its fallback where numba cannot cache."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from cncmotion import jit
+
+
+def _compile_from_source(decorator):
+    """A kernel whose source has no file: numba finds no cache locator for it, as for a read-only install."""
+    namespace = {"np": np}
+    exec("def total(x):\n    s = 0.0\n    for v in x:\n        s += v\n    return s\n", namespace)
+    return decorator(namespace["total"])
+
+
+def test_kernel_without_a_cache_directory_compiles_uncached_and_warns_once(caplog, monkeypatch):
+    monkeypatch.setattr(jit, "_warned_uncached", False)
+    with caplog.at_level(logging.WARNING, logger="cncmotion.jit"):
+        first = _compile_from_source(jit.kernel)
+        second = _compile_from_source(jit.inline_kernel)
+    assert first(np.arange(5.0)) == 10.0
+    assert second(np.arange(4.0)) == 6.0
+    warnings = [r for r in caplog.records if "NUMBA_CACHE_DIR" in r.getMessage()]
+    assert len(warnings) == 1
+
+
+def test_kernels_are_cached_and_ieee():
+    assert jit.KERNEL_OPTIONS["cache"] is True
+    assert jit.KERNEL_OPTIONS["fastmath"] is False
+    assert jit.KERNEL_OPTIONS["error_model"] == "numpy"
+
+    @jit.kernel
+    def ratio(a, b):
+        return a / b
+
+    # numpy's error model: division by zero gives inf / nan, not ZeroDivisionError
+    assert ratio(1.0, 0.0) == np.inf
+    assert np.isnan(ratio(0.0, 0.0))
