@@ -40,6 +40,10 @@ Compiled form (``cncmotion.jit``).  ``inverse`` is two sequential compiled loops
   (``trt``: the tip carried back through both tables; ``head``: the pivot point above the tip), called by
   ``Kinematics._tcp_into``.
 
+``near_pole`` is the pole-zone test of ``_rotary_kernel`` alone (``_near_pole_kernel``), for a caller that
+computes a path's joints in batches: it keeps each zone inside one batch (``timelaw.measure.joints_chunked``),
+since the outer angle there is interpolated between the samples around the zone.
+
 Kernels take C-contiguous float64 rows (``_rows``) and the constants of Eq. (1) as one vector
 (``Kinematics._eq1``).  The formulas are term for term those of the whole-array numpy code they replaced (kept
 in ``tests/test_jit_kinematics.py`` as the oracle): same branch, unwrapping, pole zone and errors, values equal
@@ -221,6 +225,17 @@ def _axis_of(source, i, g):
     else:
         x, y, z = source[i, 0], source[i, 1], source[i, 2]
     return _unit(x, y, z)
+
+
+@kernel
+def _near_pole_kernel(source, g, out):
+    """``Kinematics.near_pole`` into out (n,): the pole-zone test of ``_rotary_kernel`` for each sample of
+    ``source`` (quaternions (n, 4) or tool axes (n, 3))."""
+    for i in range(source.shape[0]):
+        a0, a1, a2 = _axis_of(source, i, g)
+        t0, t1, t2 = _unit(a0, a1, a2)
+        sin_pole = _eq1_setup(t0, t1, t2, g)[4]
+        out[i] = sin_pole < g[_G_SIN_POLE]
 
 
 @kernel
@@ -696,6 +711,15 @@ class Kinematics(abc.ABC):
         return out
 
     # -- helpers -------------------------------------------------------------------------------------
+    def near_pole(self, quat) -> np.ndarray:
+        """(n,) bool: the orientations (n, 4) (or unit tool axes (n, 3)) that ``inverse`` treats as in the pole
+        zone (its ``InverseInfo.near_pole``, by the same test), so that a caller splitting a path into batches
+        can keep a zone in one batch: its outer angle is interpolated between the samples around it."""
+        source = _rows(np.atleast_2d(np.asarray(quat, dtype=float)), None)
+        out = np.zeros(source.shape[0], dtype=bool)
+        _near_pole_kernel(source, self._eq1, out)
+        return out
+
     def pole_angle(self, quat) -> np.ndarray:
         """Angle (rad, in [0, pi/2]) between the tool axis of orientations (..., 4) and the outer (C) axis line:
         0 is the singular orientation."""

@@ -35,17 +35,57 @@ CHUNK = 32768               # parameters evaluated at once on a path without its
 
 
 def joints_chunked(path, u, kinematics, seed) -> np.ndarray:
-    """``path.joints`` over increasing u in chunks, each seeded by the last joints of the one before."""
+    """``path.joints`` over increasing u in chunks, each seeded by the last joints of the one before.
+
+    A chunk never ends inside the pole zone (``Kinematics.near_pole``; the zone may be longer than a chunk
+    where the time law crawls past the pole): it is doubled until its last sample lies outside, so that the
+    inverse kinematics interpolates the zone's outer angle between the samples around it, as one call over u
+    would.  Cut inside, the first chunk would hold the angle to its end and the next turn it within the rest
+    of the zone: a step in its rate that no slow-down removes.
+    """
     u = np.asarray(u, dtype=float)
     seed = np.asarray(seed, dtype=float)
-    if u.shape[0] <= CHUNK:
+    n = u.shape[0]
+    if n <= CHUNK:
         return path.joints(u, kinematics, seed)
     out = []
-    for a in range(0, u.shape[0], CHUNK):
-        j = path.joints(u[a:a + CHUNK], kinematics, seed)
+    a = 0
+    while a < n:
+        b = min(n, a + CHUNK)
+        while b < n and in_pole_zone(path, u[b - 1:b], kinematics)[0]:
+            b = min(n, a + 2 * (b - a))
+        j = path.joints(u[a:b], kinematics, seed)
         seed = j[-1]
         out.append(j)
+        a = b
     return np.concatenate(out)
+
+
+def in_pole_zone(path, u, kinematics) -> np.ndarray:
+    """(m,) bool: the parameters u (m,) where the inverse kinematics puts the path's orientation in the pole
+    zone (False everywhere for a kinematics without one)."""
+    near_pole = getattr(kinematics, "near_pole", None)
+    if near_pole is None or not getattr(kinematics, "pole_rad", 0.0) > 0.0:
+        return np.zeros(np.shape(u), dtype=bool)
+    orientation = getattr(path, "quat", None)
+    quat = orientation(u) if callable(orientation) else path(u).quat
+    return near_pole(quat)
+
+
+def pole_zone_start(path, u, kinematics, f: int, first: int = 0) -> int:
+    """The index from which joints over u must be computed anew to include sample f: f itself, or where the
+    pole zone holding sample f - 1 begins (not before ``first``), so that a restart never takes a seed the
+    zone's interpolation put between two anchors (its kept samples lead to the old anchor, the new ones
+    would lead from there to the new: a kink)."""
+    step = 1
+    while f > first and in_pole_zone(path, u[f - 1:f], kinematics)[0]:
+        lo = max(first, f - step)
+        near = in_pole_zone(path, u[lo:f], kinematics)
+        outside = np.flatnonzero(~near)
+        if outside.size:
+            return lo + int(outside[-1]) + 1
+        f, step = lo, 2 * step
+    return f
 
 
 def call_chunked(path, u, order: int = 0):
