@@ -13,14 +13,52 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cncmotion.gcode import parse_text
 from cncmotion.interpolate.base import KeyPoses
 from cncmotion.interpolate.biarc import build_biarc
 from cncmotion.machine import load_machine, shipped_machines
+from cncmotion.pipeline import plan_motion
 from cncmotion.timelaw import measure
+from cncmotion.timelaw.plan import TOLERANCE, ratio_components
+
+# A joint program on the thesis head: a rapid to A = 20 (linear, no IK), then a feed move through A = 0 with
+# C almost still (the smooth orientation passes about 1.6 deg from the pole, outside its 0.02 deg zone: the
+# exact IK turns C by about 180 deg), then a corner in the tip path (Y turns back): a second run.
+SEAM_PROGRAM = """G21 G90 G94
+G0 X0 Y0 Z0 A20 C0
+G1 F600 Y10 A-20 C6
+Y0 A-25 C6
+M2
+"""
+
 
 @pytest.fixture(scope="module")
 def thesis():
     return load_machine("thesis-ac-head")
+
+
+@pytest.mark.parametrize("interpolator", ["biarc", "subdivision"])
+def test_a_run_after_a_pass_near_the_pole_continues_its_branch(thesis, interpolator):
+    traj = plan_motion(parse_text(SEAM_PROGRAM, "seam.ngc"), thesis, interpolator)
+    ia, ic = thesis.joint_names.index("a"), thesis.joint_names.index("c")
+    runs = np.unique(traj.path_index)
+    assert runs.size == 3                                         # the rapid and two feed runs
+    # within every limit: no jump at the seam between the two feed runs (it was -40 deg of A)
+    v, a, j = ratio_components(traj.joints, thesis.period_s, thesis.vmax, thesis.amax, thesis.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + TOLERANCE
+    seam = int(np.flatnonzero(traj.path_index == runs[2])[0])
+    assert np.abs(traj.joints[seam] - traj.joints[seam - 1]).max() < 1e-4       # at rest after the corner
+    # the first feed run turned C by about 180 deg around the pole and arrived on the other branch of the
+    # programmed key (A = -20, C = 6): A = +20, C = 186 (or -174); the second run stays on it to its end
+    key = np.degrees(traj.joints[seam - 1, [ia, ic]])
+    assert key[0] == pytest.approx(20.0, abs=1e-6)
+    assert np.cos(np.radians(key[1] - 186.0)) == pytest.approx(1.0, abs=1e-12)
+    assert np.degrees(traj.joints[-1, ia]) == pytest.approx(25.0, abs=1e-6)
+    # exact IK: the joints realize the interpolated tool axis everywhere (the path stays out of the pole zone)
+    kin = thesis.kinematics
+    feed = traj.path_index != runs[0]                              # the rapid starts at the pole (A = 0)
+    assert np.all(kin.pole_angle(traj.quat[feed]) > kin.pole_rad)
+    assert kin.tool_axis_deviation(traj.quat[feed], traj.joints[feed]).max() < 1e-9
 
 
 def pole_start_path(machine):
@@ -95,3 +133,48 @@ def test_near_pole_is_the_inverse_kinematics_pole_zone(name):
     assert info.near_pole.any() and not info.near_pole.all()
     np.testing.assert_array_equal(kin.near_pole(quat), info.near_pole)
     np.testing.assert_array_equal(kin.near_pole(kin.tool_axis(quat)), info.near_pole)
+
+
+def test_a_path_whose_predecessor_now_ends_elsewhere_is_computed_again(thesis):
+    """Re-planning recomputes a path from its first new sample; the paths after it, though none of their
+    samples moved, must follow if the joints it now ends on differ (here: the old seed, the programmed key)."""
+    from cncmotion.interpolate import get_interpolator
+    from cncmotion.interpolate.segment import motion_blocks, split_runs
+    from cncmotion.pipeline import _build_paths
+    from cncmotion.timelaw.plan import _path_joints, _Samples
+
+    blocks = motion_blocks(parse_text(SEAM_PROGRAM, "seam.ngc"), thesis)
+    runs = split_runs(blocks, 30.0, "biarc")
+    measures, _ = _build_paths(blocks, runs, thesis, get_interpolator("biarc"), {}, None)
+    us = [np.linspace(pm.knots[0], pm.knots[-1], 3001) for pm in measures]
+    path = np.concatenate([np.full(u.size, p) for p, u in enumerate(us)])
+    u = np.concatenate(us)
+    samples = _Samples(chain=path, path=path, piece=np.zeros(u.size, np.int64), block=path, u=u, s=u)
+    # every path computed from its own programmed start (what the old code did)
+    joints = np.concatenate([measure.joints_chunked(pm.path, x, pm.kinematics, pm.seed) for pm, x in zip(measures, us)])
+    last = np.cumsum([x.size for x in us]) - 1
+    assert np.abs(joints[last[1] + 1] - joints[last[1]]).max() > 1.0          # the jump of A at the seam
+    # a new round changes samples of the first feed run only
+    new = np.arange(last[0] + 1 + 100, last[1] + 1)
+    fresh = _path_joints(samples, new, joints, measures)
+    assert not fresh[:new[0]].any() and fresh[new[0]:].all()
+    assert np.abs(joints[last[1] + 1] - joints[last[1]]).max() < 1e-9
+    assert np.degrees(joints[last[1], thesis.joint_names.index("a")]) == pytest.approx(20.0, abs=1e-6)
+
+
+PROGRAMS = __import__("pathlib").Path(__file__).resolve().parents[1] / "programs"
+
+
+def test_table_3_1_from_the_pole_plans_with_the_exact_ik_by_subdivision(thesis):
+    """CC1 is the pole (A = 0): C turns from the programmed 0 to the direction the motion leaves the pole in
+    while the axis is in the zone, which the time law crawls through (a zone of some 10^4 samples: it spans
+    chunks and re-planning restarts, which once cut it: 'joint c exceeds its limits ... at sample 3')."""
+    from cncmotion.gcode import parse_file
+
+    traj = plan_motion(parse_file(PROGRAMS / "thesis-table-3-1.ngc"), thesis, "subdivision")
+    v, a, j = ratio_components(traj.joints, thesis.period_s, thesis.vmax, thesis.amax, thesis.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + TOLERANCE
+    ia, ic = thesis.joint_names.index("a"), thesis.joint_names.index("c")
+    # the machine's start, not the grid's interpolated C (one zone step from it, as the seed stands before it)
+    assert np.abs(traj.joints[0, [ia, ic]]).max() < 1e-5
+    np.testing.assert_allclose(traj.joints[-1, [ia, ic]], np.radians([83.3593, -86.7452]), atol=1e-9)

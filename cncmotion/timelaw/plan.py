@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import KinematicsError, MotionError
 from ..interpolate.linear import MEASURE_ROTARY
 from ..jit import kernel
-from .measure import PathMeasure, joints_chunked
+from .measure import PathMeasure, joints_chunked, pole_zone_start
 from .profile import bounds, erode, passes, sample_filtered
 
 log = logging.getLogger("cncmotion.timelaw")
@@ -40,6 +40,7 @@ MIN_INTERVALS_CURVED = 8    # grid intervals per block where the joint map is cu
 MAX_INTERVALS = 4000
 REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
 REPLAN_GLOBAL = 12
+SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
@@ -614,7 +615,7 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
     if previous is None:
         samples = _locate(values, chain, s, chain_first, chain_last, grid, measures)
         joints = np.empty((values.shape[0], nj))
-        return samples, joints, _path_joints(samples, np.arange(values.shape[0]), joints, measures, grid)
+        return samples, joints, _path_joints(samples, np.arange(values.shape[0]), joints, measures)
     first = _chain_starts(counts)
     p_first = _chain_starts(previous.counts)
     within = np.arange(values.shape[0]) - first[chain]
@@ -646,27 +647,41 @@ def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, pr
     samples = _Samples(chain=chain, s=values, **fields)
     joints = np.empty((values.shape[0], nj))
     joints[keep] = previous.joints[src]
-    return samples, joints, _path_joints(samples, new, joints, measures, grid)
+    return samples, joints, _path_joints(samples, new, joints, measures)
 
 
-def _path_joints(samples: _Samples, new, joints, measures, grid) -> np.ndarray:
+def _path_joints(samples: _Samples, new, joints, measures) -> np.ndarray:
     """Fill ``joints`` on every path holding a sample of ``new`` (sorted), from its first such sample to the
-    path's end, seeded by the joints of the sample before it (or the path's first grid joints): the inverse
-    kinematics follows its branch along the path.  Returns which samples were computed (bool).
+    path's end, seeded by the joints of the sample before it: the inverse kinematics follows its branch along
+    the path and on into the next.  Returns which samples were computed (bool).
 
-    Samples lie in path order (chains in program order, each in increasing s), so each path's samples, and
-    its grid points, are one index range."""
-    fresh = np.zeros(samples.u.shape[0], dtype=bool)
+    A path's first sample continues the previous path's last (the same key pose): a path that passed near the
+    pole may have arrived on the other branch of the inverse kinematics than the programmed joints (C + 180
+    deg and A negated on an A/C head), and the next path must go on from there, not jump back.  So a later
+    path whose first kept sample no longer continues the sample before it (to ``SEAM_TOL``) is computed again
+    too, and the first path starts from its measure's seed (the programmed start, where the machine is).  A
+    restart inside a pole zone goes back to where the zone begins (``pole_zone_start``).
+
+    Samples lie in path order (chains in program order, each in increasing s), so each path's samples are one
+    index range."""
+    m = samples.u.shape[0]
+    fresh = np.zeros(m, dtype=bool)
     if not new.size:
         return fresh
-    paths = np.unique(samples.path[new])
-    begin = np.searchsorted(samples.path, paths, side="left")
-    end = np.searchsorted(samples.path, paths, side="right")
-    first_new = new[np.searchsorted(samples.path[new], paths, side="left")]
-    grid_first = np.searchsorted(grid.path, paths, side="left")
-    for p, a, f, b, g in zip(paths.tolist(), begin.tolist(), first_new.tolist(), end.tolist(), grid_first.tolist()):
-        seed = grid.joints[g] if f == a else joints[f - 1]
-        joints[f:b] = joints_chunked(measures[p].path, samples.u[f:b], measures[p].kinematics, seed)
+    begin = np.flatnonzero(np.concatenate(([True], samples.path[1:] != samples.path[:-1])))
+    end = np.append(begin[1:], m)
+    first_new = new[np.minimum(np.searchsorted(new, begin), new.size - 1)]
+    start = int(np.searchsorted(end, new[0], side="right"))
+    for a, b, f in zip(begin[start:].tolist(), end[start:].tolist(), first_new[start:].tolist()):
+        if not a <= f < b:
+            # no new sample: computed again only where the path before it now ends elsewhere
+            if not (a > 0 and fresh[a - 1] and np.max(np.abs(joints[a] - joints[a - 1])) > SEAM_TOL):
+                continue
+            f = a
+        pm = measures[int(samples.path[a])]
+        f = pole_zone_start(pm.path, samples.u, pm.kinematics, f, a)
+        seed = joints[f - 1] if f > 0 else pm.seed
+        joints[f:b] = joints_chunked(pm.path, samples.u[f:b], pm.kinematics, seed)
         fresh[f:b] = True
     return fresh
 
