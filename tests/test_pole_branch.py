@@ -178,3 +178,38 @@ def test_table_3_1_from_the_pole_plans_with_the_exact_ik_by_subdivision(thesis):
     # the machine's start, not the grid's interpolated C (one zone step from it, as the seed stands before it)
     assert np.abs(traj.joints[0, [ia, ic]]).max() < 1e-5
     np.testing.assert_allclose(traj.joints[-1, [ia, ic]], np.radians([83.3593, -86.7452]), atol=1e-9)
+
+
+def test_table_4_1_exact_ik_refusal_says_it_is_the_pole_and_what_avoids_it(thesis):
+    """The Table 4.1 jump is gone (the run after line 14 continues the branch the near-pole pass of line 9
+    arrived on); what remains with the exact IK is the start at the pole (A = 0 before line 8), where C is
+    interpolated in the zone with a kink at its edge that no slow-down removes.  The refusal names the pole
+    and the ways round it, and the projection plans the program."""
+    from cncmotion.errors import MotionError
+    from cncmotion.gcode import parse_file
+
+    program = parse_file(PROGRAMS / "thesis-table-4-1.ngc")
+    with pytest.raises(MotionError, match=r"line 8: joint c .* from the pole of joint c .*linear interpolator, "
+                                          r"or ik: projected") as exc:
+        plan_motion(program, thesis, "biarc")
+    assert "jumps" not in str(exc.value)
+    traj = plan_motion(program, thesis, "biarc", {"ik": "projected"})
+    v, a, j = ratio_components(traj.joints, thesis.period_s, thesis.vmax, thesis.amax, thesis.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + TOLERANCE
+    ia, ic = thesis.joint_names.index("a"), thesis.joint_names.index("c")
+    np.testing.assert_allclose(traj.joints[-1, [ia, ic]], np.radians([22.7803, 0.0098]), atol=1e-9)
+
+
+def test_pole_note_only_near_the_pole():
+    from cncmotion.timelaw.plan import _pole_note
+
+    for name, projected in (("thesis-ac-head", True), ("xyzac-trt", False)):
+        machine = load_machine(name)
+        kin = machine.kinematics
+        cand, _ = kin.axis_solutions(kin.axis_outer[None])
+        joints = np.zeros((2, machine.n_joints))
+        joints[:, kin.inner_joint] = cand[0, 0, 1] + np.radians([0.5, 2.0])
+        note = _pole_note(machine, joints)
+        assert f"0.5 deg from the pole of joint {machine.joint_names[kin.outer_joint]}" in note
+        assert ("ik: projected" in note) == projected
+        assert _pole_note(machine, joints[1:]) == ""

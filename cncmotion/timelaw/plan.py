@@ -40,6 +40,7 @@ MIN_INTERVALS_CURVED = 8    # grid intervals per block where the joint map is cu
 MAX_INTERVALS = 4000
 REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
 REPLAN_GLOBAL = 12
+POLE_NOTE_DEG = 1.0         # a refusal where the tool axis is this near the pole of the outer rotary axis says so
 SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
@@ -456,7 +457,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
             k = int(np.argmax(ratio))
             raise MotionError(f"line {int(blocks.line[stream.block[k]])}: the limits cannot be met by slowing down "
                               f"(the stream grew {stream.joints.shape[0] / first_length:.0f}-fold while re-planning); "
-                              f"the interpolated joint path is probably not smooth there")
+                              f"the interpolated joint path is probably not smooth there"
+                              f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
         feed_ratio = _feed_ratio(values, counts, samples, feeds, T)
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
@@ -475,7 +477,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
             j = _worst_joint(stream.joints, k, T, machine)
             raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
                               f"limits by a factor {ratio[k]:.3g} at sample {k} however slowly the path is run: the "
-                              f"interpolated joint path has a step or kink there (not smooth enough to follow)")
+                              f"interpolated joint path has a step or kink there (not smooth enough to follow)"
+                              f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
             raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
@@ -811,9 +814,29 @@ def _refuse_jumps(stream, blocks, machine, T):
         raise KinematicsError(f"line {int(blocks.line[stream.block[exc.sample]])}: {exc}", sample=exc.sample) from None
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
+    note = _pole_note(machine, stream.joints[k:k + 2])
     raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
                       f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
-                      f"continuous there (an inverse-kinematics branch change or a pass through the pole)")
+                      f"continuous there{note or ' (an inverse-kinematics branch change or a pass through the pole)'}")
+
+
+def _pole_note(machine, joints) -> str:
+    """What a refusal at the samples ``joints`` (k, nj) adds where their tool axis comes within
+    ``POLE_NOTE_DEG`` of the pole of the outer rotary axis, else '': how near, why that is hard for the exact
+    inverse kinematics, and what avoids it."""
+    kin = machine.kinematics
+    if not joints.shape[0]:
+        return ""
+    angle = float(np.degrees(np.min(kin.pole_angle(kin.forward(joints)[1]))))
+    if not angle < POLE_NOTE_DEG:
+        return ""
+    outer = machine.joint_names[kin.outer_joint]
+    projected = (", or ik: projected on this head (the option of biarc and subdivision, e.g. interpolation: "
+                 "{biarc: {ik: projected}} in the machine YAML)"
+                 if hasattr(kin, "inverse_projected") else "")
+    return (f"; the tool axis is {angle:.2g} deg from the pole of joint {outer} there, where the exact inverse "
+            f"kinematics turns {outer} by up to 180 deg (interpolates it within {np.degrees(kin.pole_rad):.2g} deg): "
+            f"the linear interpolator{projected} avoids that")
 
 
 def check_stream(joints: np.ndarray, period_s: float, vmax, amax, jmax) -> np.ndarray:
