@@ -469,20 +469,18 @@ def test_real_impeller_program_runs():
         assert 0.0 < drms < dmax < 0.5     # 4-point smoothing through unevenly spaced CAM points: ~0.08 mm
 
 
-def test_large_batches_are_evaluated_in_chunks(monkeypatch):
-    from cncmotion.interpolate import subdivision
-
+def test_batches_keep_their_shape_and_equal_the_flat_evaluation():
     keys = random_keys(15)
     path = scheme(keys, {})
     u = np.linspace(0.0, keys.n - 1.0, 1001).reshape(7, 143)
     whole = path(u, 1)
+    flat = path(u.reshape(-1), 1)
+    assert whole.tip_mm.shape == (7, 143, 3)
+    np.testing.assert_array_equal(whole.tip_mm.reshape(-1, 3), flat.tip_mm)
+    np.testing.assert_array_equal(whole.quat.reshape(-1, 4), flat.quat)
     omega, v0 = path.dual_velocity(u)
-    monkeypatch.setattr(subdivision, "_CHUNK", 100)
-    chunked = path(u, 1)
-    assert chunked.tip_mm.shape == (7, 143, 3)
-    np.testing.assert_array_equal(chunked.tip_mm, whole.tip_mm)
-    np.testing.assert_array_equal(chunked.quat, whole.quat)
-    np.testing.assert_array_equal(path.dual_velocity(u)[1], v0)
+    assert omega.shape == v0.shape == (7, 143, 3)
+    np.testing.assert_array_equal(v0.reshape(-1, 3), path.dual_velocity(u.reshape(-1))[1])
     np.testing.assert_array_equal(path.homogeneous(u).shape, (7, 143, 8))
     np.testing.assert_array_equal(path(u).tip_mm[0, 0], keys.tip_mm[0])
 

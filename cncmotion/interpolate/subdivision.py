@@ -89,6 +89,15 @@ different levels (the time law's jerk sees no curvature jumps); it is then norma
 curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
 v0 + omega x tip; order 2 from its derivative.
 
+These evaluations run as compiled loops over the parameters (``cncmotion.jit``): per u one pass locates the
+quintic piece (key interval, then level interval: two floors), forms the six basis functions and their
+u-derivatives by Horner's rule, the curve's jets against the piece's data row and from them the pose and its
+derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2 in
+one pass), with no temporaries.  The time law's tool-tip feed speed of a ``separate`` path is one pass from
+(key interval, local w) to |d tip/dw| over the tip components only.  The joint jets then call the machine's
+inverse kinematics and ``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy
+formulas these replace are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
+
 Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
 level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
 polygon of those points and D the largest second difference |p_{j-1} - 2p_j + p_{j+1}| of them centred
@@ -129,11 +138,13 @@ import numpy as np
 
 from ..errors import MotionError
 from ..geometry.dualquat import dq_from_pose
-from ..geometry.dualvel import (dq_derivative_from_dual_velocity, dual_velocity, dual_velocity_derivative,
-                                vec_mul_conj)
+from ..geometry.dualvel import dq_derivative_from_dual_velocity, vec_mul_conj
 from ..geometry.fourpoint import W_DEFAULT, check_w, refine
-from ..geometry.quat import make_signs_consistent, qmul
+from ..geometry.quat import make_signs_consistent, qmul, qmul1
+from ..jit import inline_kernel, kernel
 from .base import KeyPoses, Path, PathPoint
+from .biarc import _cross, _directional_jets, inverse_by_option, rotary_rates_by_option
+from .linear import MEASURE_ROTARY, MEASURE_XYZ
 
 DEFAULT_OPTIONS = {
     "w": W_DEFAULT,
@@ -288,7 +299,7 @@ def _tangent_from_velocity(point: np.ndarray, velocity: np.ndarray, position: st
     if position == "screw":
         tip = 2.0 * vec_mul_conj(point[4:], point[:4])
         return dq_derivative_from_dual_velocity(point, omega, v_tip - np.cross(omega, tip))  # v0: body point at 0
-    return np.concatenate((v_tip, 0.5 * _omega_times(omega, point[3:])))
+    return np.concatenate((v_tip, 0.5 * qmul(np.append(omega, 0.0), point[3:])))
 
 
 def _cubic_ghost(p0, p1, p2, tangent):
@@ -417,13 +428,25 @@ _QUINTIC = np.array([
 ])
 
 
-def _quintic_basis(s: np.ndarray, order: int) -> np.ndarray:
-    """The six basis functions (..., 6) differentiated ``order`` times with respect to s, at s."""
+def _basis_coefficients(order: int) -> np.ndarray:
+    """Coefficients (6 basis, 6 - order powers) of s^0, s^1, ... of the basis differentiated ``order`` times."""
     coef = _QUINTIC
     for _ in range(order):
         coef = coef[:, 1:] * np.arange(1, coef.shape[1])
+    return coef
+
+
+def _quintic_basis(s: np.ndarray, order: int) -> np.ndarray:
+    """The six basis functions (..., 6) differentiated ``order`` times with respect to s, at s."""
+    coef = _basis_coefficients(order)
     powers = np.asarray(s, dtype=float)[..., None] ** np.arange(coef.shape[1])
     return powers @ coef.T
+
+
+# The same for the evaluation kernels: (order 0..2, basis, power 0..5) zero-padded, read by Horner's rule.
+_QUINTIC_JETS = np.zeros((3, 6, 6))
+for _order in range(3):
+    _QUINTIC_JETS[_order, :, :6 - _order] = _basis_coefficients(_order)
 
 
 _QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
@@ -583,7 +606,7 @@ class HermiteCurve:
     ``curve(u, order)`` (order 0, 1, 2) returns
     (..., C); ``curve.pieces(u, order)`` also the interval index of each u.  ``bounds`` (n-1, k): the
     certified error figures of each interval (``fourpoint_curve``: the component distance; the pose
-    path: mm, deg).
+    path: mm, deg).  Evaluation is one compiled pass over the parameters (``_curve_kernel``).
     """
 
     def __init__(self, spans: list):
@@ -594,52 +617,35 @@ class HermiteCurve:
         self.values = np.concatenate([sp[1] for sp in spans], axis=0)
         self.tangents = np.concatenate([sp[2] for sp in spans], axis=0)
         self.n_intervals = len(spans)
-        # one gather per evaluation: the two end points and scaled tangents of each Hermite piece
         self.accels = np.concatenate([sp[4] for sp in spans], axis=0)
-        self._pairs = np.stack((self.values[:-1], self.tangents[:-1], self.accels[:-1],
-                                self.values[1:], self.tangents[1:], self.accels[1:]), axis=1)
+        # the data of each quintic piece in one row: its two end points, scaled tangents and accelerations
+        self._pairs = np.ascontiguousarray(np.stack((self.values[:-1], self.tangents[:-1], self.accels[:-1],
+                                                     self.values[1:], self.tangents[1:], self.accels[1:]), axis=1))
 
     def level_points(self, i: int) -> np.ndarray:
         """The 2^levels[i] + 1 refined points of interval i (exact points of the limit curve)."""
         o = self._offset[i]
         return self.values[o:o + (1 << int(self.levels[i])) + 1]
 
-    def _locate(self, u):
-        u = np.asarray(u, dtype=float)
-        n_span = self.n_intervals
-        slack = 1e-9 * max(1.0, float(n_span))
-        inside = np.isfinite(u) & (u >= -slack) & (u <= n_span + slack)
-        if not np.all(inside):
-            bad = u[~inside].ravel()[0]
-            raise MotionError(f"subdivision path evaluated at u = {bad!r} outside [0, {n_span}]")
-        u = np.clip(u, 0.0, float(n_span))
-        span = np.minimum(np.floor(u).astype(np.int64), n_span - 1)
-        level = self.levels[span]
-        steps = (1 << level).astype(float)
-        x = (u - span) * steps
-        j = np.minimum(np.floor(x).astype(np.int64), (1 << level) - 1)
-        return u, span, steps, j, x - j
-
     def pieces(self, u, order: int):
-        """(u clipped, interval index, [curve, d/du, ...] up to ``order``) at u."""
-        u, span, steps, j, s = self._locate(u)
-        block = self._pairs[self._offset[span] + j]          # (..., 6, C): p0, h m0, h^2 a0, p1, h m1, h^2 a1
-        out = [np.einsum("...k,...kc->...c", _quintic_basis(s, 0), block)]
-        if order >= 1:
-            out.append(np.einsum("...k,...kc->...c", _quintic_basis(s, 1) * steps[..., None], block))
-        if order >= 2:
-            out.append(np.einsum("...k,...kc->...c", _quintic_basis(s, 2) * (steps * steps)[..., None], block))
-        return u, span, out
+        """(u clipped, interval index, [curve, d/du, ...] up to ``order``) at u (each of u's shape)."""
+        u = np.asarray(u, dtype=float)
+        flat = _flat(u)
+        clipped, span = np.empty(flat.size), np.empty(flat.size, dtype=np.int64)
+        out = np.empty((order + 1, flat.size, self._pairs.shape[2]))
+        self._check(flat, _curve_kernel(self.levels, self._offset, self._pairs, flat, clipped, span,
+                                        out))
+        return (clipped.reshape(u.shape), span.reshape(u.shape),
+                [v.reshape(u.shape + (self._pairs.shape[2],)) for v in out])
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         _check_order(order, 2)
         return self.pieces(u, order)[2][order]
 
-    def first_derivative(self, u, columns: slice) -> np.ndarray:
-        """d/du of the given component columns only (..., n_columns), without the curve itself."""
-        u, span, steps, j, s = self._locate(u)
-        block = self._pairs[self._offset[span] + j][..., columns]
-        return np.einsum("...k,...kc->...c", _quintic_basis(s, 1) * steps[..., None], block)
+    def _check(self, u, bad: int) -> None:
+        """Raise for the kernels' first parameter outside [0, n-1] (``bad``; -1: none)."""
+        if bad >= 0:
+            raise MotionError(f"subdivision path evaluated at u = {float(u[bad])!r} outside [0, {self.n_intervals}]")
 
 
 class SubdivisionPath(Path):
@@ -655,7 +661,7 @@ class SubdivisionPath(Path):
 
     def __init__(self, keys: KeyPoses, options: dict, spans: list, frames: np.ndarray | None,
                  knots: np.ndarray | None = None):
-        self.knots = np.arange(keys.n, dtype=float) if knots is None else np.asarray(knots, dtype=float)
+        self.knots = np.ascontiguousarray(np.arange(keys.n) if knots is None else knots, dtype=float)
         self.options = options
         self.position = options["position"]
         self.ik = options.get("ik", "exact")
@@ -664,8 +670,10 @@ class SubdivisionPath(Path):
         self.bound_mm = self.curve.bounds[:, 0]
         self.bound_deg = self.curve.bounds[:, 1]
         self._frames = frames
-        self._key_tip = np.array(keys.tip_mm, dtype=float)
-        self._key_quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+        self._screw = self.position == "screw"
+        self._frame_rows = np.ascontiguousarray(frames if self._screw else np.zeros((0, 3)), dtype=float)
+        self._key_tip = np.ascontiguousarray(keys.tip_mm, dtype=float)
+        self._key_quat = np.ascontiguousarray(make_signs_consistent(np.asarray(keys.quat, dtype=float)))
         self.tcp = bool(keys.tcp)
         self.kinematics = (keys.extra or {}).get("kinematics")
         self.key_joints = np.asarray(keys.joints, dtype=float)[np.round(self.knots).astype(np.int64)] \
@@ -683,13 +691,8 @@ class SubdivisionPath(Path):
 
     def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
         """Joints at increasing u by the inverse kinematics the ``ik`` option names (``Path.joints``)."""
-        from .biarc import inverse_by_option
-
-        point = self(np.asarray(u, dtype=float))
-        return inverse_by_option(self.ik, kinematics, point.tip_mm, point.quat, seed_joints, "subdivision")
-
-    def _hermite(self, u, order: int):
-        return self.curve.pieces(u, order)
+        tip, quat = self._pose_jets(_flat(u), 0)
+        return inverse_by_option(self.ik, kinematics, tip[0], quat[0], seed_joints, "subdivision")
 
     def refined_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(u (N,), dq (N, 8)) of every refined point, keys included once, world frame, homogeneous.
@@ -703,59 +706,49 @@ class SubdivisionPath(Path):
             last = i == len(self.levels) - 1
             pts = pts if last else pts[:-1]
             us.append(i + np.arange(pts.shape[0]) / float(1 << level))
-            if self.position == "screw":
+            if self._screw:
                 dqs.append(_shift_frame(pts, self._frames[i]))
             else:
-                dqs.append(_tip_dq([pts], 0))
+                dqs.append(_tip_dq(pts[None], 0))
         return np.concatenate(us), np.concatenate(dqs, axis=0)
 
     def homogeneous(self, u, order: int = 0) -> np.ndarray:
         """World-frame homogeneous dual quaternion (..., 8) of the motion at u, or its derivative."""
         _check_order(order, 2)
-        return _in_chunks(lambda part: (self._homogeneous(part, order),), u)[0]
-
-    def _homogeneous(self, u, order):
-        u, span, q = self._hermite(u, order)
-        if self.position == "screw":
+        _, span, q = self.curve.pieces(u, order)
+        if self._screw:
             return _shift_frame(q[order], self._frames[span])
-        return _tip_dq(q, order)
+        return _tip_dq(np.stack(q), order)
 
     def dual_velocity(self, u) -> tuple[np.ndarray, np.ndarray]:
         """(omega (..., 3) rad/u, v0 (..., 3) mm/u) at u, world frame (Appendix A; ``geometry.dualvel``).
 
         v0 is the velocity of the body point at the workpiece origin; the tool tip moves at
-        v0 + omega x tip (= ``path(u, 1).tip_mm``).
+        v0 + omega x tip (= ``path(u, 1).tip_mm``).  One compiled pass (``_dual_velocity_kernel``).
         """
-        return _in_chunks(self._dual_velocity, u)
-
-    def _dual_velocity(self, u):
-        u, span, q = self._hermite(u, 1)
-        if self.position == "screw":
-            omega, v0 = dual_velocity(q[0], q[1])
-            return omega, v0 - np.cross(omega, self._frames[span])
-        return dual_velocity(_tip_dq(q, 0), _tip_dq(q, 1))
+        u = np.asarray(u, dtype=float)
+        flat = _flat(u)
+        omega, v0 = np.empty((flat.size, 3)), np.empty((flat.size, 3))
+        c = self.curve
+        c._check(flat, _dual_velocity_kernel(c.levels, c._offset, c._pairs, self._screw,
+                                             self._frame_rows, flat, omega, v0))
+        return omega.reshape(u.shape + (3,)), v0.reshape(u.shape + (3,))
 
     def __call__(self, u, order: int = 0) -> PathPoint:
         _check_order(order, 2)
-        tip, quat = _in_chunks(lambda part: self._pose(part, order), u)
-        return PathPoint(tip_mm=tip, quat=quat)
+        u = np.asarray(u, dtype=float)
+        tip, quat = self._pose_jets(_flat(u), order)
+        return PathPoint(tip_mm=tip[order].reshape(u.shape + (3,)), quat=quat[order].reshape(u.shape + (4,)))
 
-    def _pose(self, u, order):
-        u, span, q = self._hermite(u, order)
-        if self.position == "screw":
-            tip, quat = _screw_pose(q, order)
-            if order == 0:
-                tip = tip + self._frames[span]
-        else:
-            tip, quat = q[order][..., :3], _unit_derivatives(q, order)
-        if order == 0:
-            at_key = u == np.rint(u)
-            if np.any(at_key):
-                k = np.round(u[at_key]).astype(np.int64)
-                tip[at_key] = self._key_tip[k]
-                quat[at_key] = self._key_quat[k]
+    def _pose_jets(self, u: np.ndarray, max_order: int) -> tuple[np.ndarray, np.ndarray]:
+        """Tip (max_order + 1, m, 3) and unit quaternion (max_order + 1, m, 4) and their u-derivatives at flat u,
+        world frame, in one compiled pass (``_pose_kernel``); at a graded key (integer u) the order-0 pose is the
+        key's exactly."""
+        tip, quat = np.empty((max_order + 1, u.size, 3)), np.empty((max_order + 1, u.size, 4))
+        c = self.curve
+        c._check(u, _pose_kernel(c.levels, c._offset, c._pairs, self._screw, self._frame_rows,
+                                 self._key_tip, self._key_quat, u, tip, quat))
         return tip, quat
-
 
     def quadrature_breaks(self) -> np.ndarray:
         """Parameters inside the key intervals where the evaluation changes quintic span (the refined points,
@@ -770,32 +763,47 @@ class SubdivisionPath(Path):
 
     # -- native feed measure and joint jets (the time law's hooks; set in __init__ when keys carry kinematics) --
     def _piece_u(self, piece, w):
-        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
-        w = np.asarray(w, dtype=float).reshape(-1)
-        k = self.knots[piece + 1] - self.knots[piece]
-        u = np.clip(self.knots[piece] + w * k, self.knots[0], self.knots[-1])
+        """(piece, u, k) of local w on key intervals ``piece``: u = knot + w k clipped onto the path, k = next
+        knot - knot, in one compiled pass (``_piece_kernel``); an interval the path does not have is an
+        ``IndexError``."""
+        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+        w = _flat(w)
+        if piece.size != w.size:
+            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+        u, k = np.empty(w.size), np.empty(w.size)
+        self._check_piece(piece, _piece_kernel(self.knots, piece, w, u, k))
         return piece, u, k
+
+    def _check_piece(self, piece, bad: int) -> None:
+        if bad >= 0:
+            raise IndexError(f"key interval {piece[bad]} of a subdivision path with {self.knots.size - 1} intervals")
 
     def _feed_speed(self, piece, w, measure) -> np.ndarray:
         """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = knot + w (next knot - knot)).
 
-        X Y Z measure with TCP: |d tip/du| of the path, analytic.  Otherwise (the linear joints' X Y Z
-        length, or the rotary joints in deg): the first joint rates of ``joint_jets``.
+        X Y Z measure with TCP: |d tip/du| of the path, analytic (``separate``: the curve's first three
+        components, one compiled pass from (piece, w), ``_tip_speed_kernel``).  Otherwise (the linear joints'
+        X Y Z length, or the rotary joints in deg): the first joint rates of ``joint_jets``.
         """
-        from .linear import MEASURE_ROTARY, MEASURE_XYZ
-
+        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+        w = _flat(w)
+        if piece.size != w.size:
+            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+        measure = np.broadcast_to(np.asarray(measure).reshape(-1), w.shape)
+        tip = (measure == MEASURE_XYZ) & self.tcp
+        if not self._screw and tip.all():
+            speed = np.empty(w.size)
+            c = self.curve
+            if _tip_speed_kernel(c.levels, c._offset, c._pairs, self.knots, piece, w, speed) < 0:
+                return speed
+            # a bad interval or parameter: the general route below names it
         piece, u, k = self._piece_u(piece, w)
-        measure = np.broadcast_to(np.asarray(measure).reshape(-1), u.shape)
         speed = np.empty(u.shape)
-        tip_rows = np.flatnonzero((measure == MEASURE_XYZ) & self.tcp)
+        tip_rows = np.flatnonzero(tip)
         if tip_rows.size:
-            if self.position == "separate":
-                # the tip is the curve's first three components: only their derivative is needed
-                tip1 = _in_chunks(lambda part: (self.curve.first_derivative(part, slice(0, 3)),), u[tip_rows])[0]
-            else:
-                tip1 = self._call(u[tip_rows], 1)[0]
+            tip1 = self._pose_jets(u[tip_rows], 1)[0][1]
             speed[tip_rows] = np.linalg.norm(tip1, axis=-1)
-        other = np.flatnonzero(~((measure == MEASURE_XYZ) & self.tcp))
+        other = np.flatnonzero(~tip)
         if other.size:
             kin = self.kinematics
             _, d1, _ = self.joint_jets(u[other], self.key_joints[piece[other[0]]], second=False)
@@ -813,9 +821,6 @@ class SubdivisionPath(Path):
         j0, j1, j2 = self.joint_jets(u, self.key_joints[piece[0]])
         return j0, j1 * k[:, None], j2 * (k * k)[:, None]
 
-    def _call(self, u, order):
-        return _in_chunks(lambda part: self._pose(part, order), u)
-
     def joint_jets(self, u, seed_joints, second: bool = True):
         """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
 
@@ -823,44 +828,35 @@ class SubdivisionPath(Path):
         continuous from ``seed_joints``); the rotary rates are ``biarc.rotary_rates_by_option`` (exact: J theta'
         = t', J theta'' = t'' - H(theta', theta') for the tool axis t(u) of the path's orientation, J and H in
         closed form; projected: Eqs. 3.12-3.13 differentiated); the linear joints are directional differences
-        of ``inverse_tcp`` along
-        (tip', theta') (``biarc._directional_jets``).  Without ``second`` the second derivatives are NaN.
+        of ``inverse_tcp`` along (tip', theta') (``biarc._directional_jets``).  The pose and its derivatives
+        come from one pass of ``_pose_kernel``.  Without ``second`` the second derivatives are NaN.
         """
-        from .biarc import _directional_jets, rotary_rates_by_option
-
         kin = self.kinematics
-        u = np.asarray(u, dtype=float).reshape(-1)
-        order = np.argsort(u, kind="stable")
-        inverse = np.empty_like(order)
-        inverse[order] = np.arange(order.size)
-        us = u[order]
-        joints = self.joints(us, kin, seed_joints)
-        tip, q = self._call(us, 0)
-        tip1, q1 = self._call(us, 1)
-        tip2, q2 = self._call(us, 2) if second else (np.zeros_like(tip), np.zeros_like(q))
+        u = _flat(u)
+        order = None if np.all(u[1:] >= u[:-1]) else np.argsort(u, kind="stable")   # (nan: not increasing)
+        us = u if order is None else u[order]
+        tip, q = self._pose_jets(us, 2 if second else 1)
+        tip2, q2 = (tip[2], q[2]) if second else (np.zeros_like(tip[0]), np.zeros_like(q[0]))
+        joints = inverse_by_option(self.ik, kin, tip[0], q[0], seed_joints, "subdivision")
         ri, li = np.asarray(kin.rotary_index), np.asarray(kin.linear_index)
         rot = joints[:, ri]
-        rot1, rot2 = rotary_rates_by_option(self.ik, q, q1, q2, rot, kin, second)
-        lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip, rot, tip1, rot1, tip2, rot2,
-                                       second)
+        rot1, rot2 = rotary_rates_by_option(self.ik, q[0], q[1], q2, rot, kin, second)
+        lin1, lin2 = _directional_jets(lambda a, b: kin.inverse_tcp(a, b)[:, li], tip[0], rot, tip[1], rot1, tip2,
+                                       rot2, second)
         d1 = np.empty_like(joints)
         d2 = np.empty_like(joints)
         d1[:, ri], d2[:, ri] = rot1, rot2
         d1[:, li], d2[:, li] = lin1, lin2
+        if order is None:
+            return joints, d1, d2
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(order.size)
         return joints[inverse], d1[inverse], d2[inverse]
 
 
-_CHUNK = 1 << 16   # parameters evaluated at once: bounds the temporaries (about 1 kB each) for huge u arrays
-
-
-def _in_chunks(evaluate, u):
-    """evaluate(u) -> tuple of (..., k) arrays, applied to at most _CHUNK parameters at a time."""
-    u = np.asarray(u, dtype=float)
-    if u.size <= _CHUNK:
-        return evaluate(u)
-    flat = u.reshape(-1)
-    parts = [evaluate(flat[i:i + _CHUNK]) for i in range(0, flat.size, _CHUNK)]
-    return tuple(np.concatenate(arrays, axis=0).reshape(u.shape + arrays[0].shape[1:]) for arrays in zip(*parts))
+def _flat(u) -> np.ndarray:
+    """Parameters as the contiguous float64 vector every kernel takes (one compiled signature)."""
+    return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
 
 
 def _check_order(order, highest):
@@ -868,60 +864,336 @@ def _check_order(order, highest):
         raise MotionError(f"subdivision path derivatives of order 0..{highest} only (got {order!r})")
 
 
-def _omega_times(omega: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Quaternion product (omega, 0) q for angular velocities omega (..., 3)."""
-    return np.concatenate((q[..., 3:4] * omega + np.cross(omega, q[..., :3]),
-                           -np.sum(omega * q[..., :3], axis=-1, keepdims=True)), axis=-1)
+def _tip_dq(q: np.ndarray, order: int) -> np.ndarray:
+    """(R, (1/2) P R) or its derivative of the given order (m, 8) for a (tip P, quaternion R) curve with the
+    jets q (>= order + 1, m, 7) (``_tip_dq_at``, one compiled pass)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    out = np.empty(q.shape[1:-1] + (8,))
+    _tip_dq_rows(q.reshape(q.shape[0], -1, q.shape[-1]), order, out.reshape(-1, 8))
+    return out
 
 
-def _screw_pose(q, order):
-    """Tip (interval frame) and unit quaternion, or their derivatives, from the Hermite dual quaternion."""
-    real = q[0][..., :4]
-    norm2 = np.sum(real * real, axis=-1, keepdims=True)
-    unit = real / np.sqrt(norm2)
-    tip = 2.0 * vec_mul_conj(q[0][..., 4:], real) / norm2      # t = 2 vec(S R*) / |R|^2
-    if order == 0:
-        return tip, unit
-    omega, v0 = dual_velocity(q[0], q[1])
-    tip1 = v0 + np.cross(omega, tip)
-    quat1 = 0.5 * _omega_times(omega, unit)
-    if order == 1:
-        return tip1, quat1
-    d_omega, d_v0 = dual_velocity_derivative(q[0], q[1], q[2])
-    tip2 = d_v0 + np.cross(d_omega, tip) + np.cross(omega, tip1)
-    quat2 = 0.5 * (_omega_times(d_omega, unit) + _omega_times(omega, quat1))
-    return tip2, quat2
+# ------------------------------------------------------------------------------- compiled evaluation
+# Per parameter: locate the quintic piece (``_locate``), form the curve's jets there (``_jets_at``: the basis of
+# ``_QUINTIC_JETS`` by Horner's rule against the piece's six data rows), then the pose and its derivatives from
+# them (``_separate_pose_at``, ``_screw_pose_at``, ``_dual_velocity_at``, ``_tip_dq_at``), in one pass without
+# temporaries.  The formulas are term for term the numpy ones they replaced (tests/test_jit_subdivision.py).
+
+@inline_kernel
+def _slack(levels):
+    """How far outside [0, n intervals] a parameter may lie (rounding in a time law) and be clipped onto it."""
+    return 1e-9 * max(1.0, float(levels.size))
 
 
-def _unit_derivatives(q, order):
-    """Derivative of order ``order`` of R/|R| for the quaternion part (components 3..6) of q."""
-    r = q[0][..., 3:7]
-    norm = np.linalg.norm(r, axis=-1, keepdims=True)
-    unit = r / norm
-    if order == 0:
-        return unit
-    r1 = q[1][..., 3:7]
-    n1 = np.sum(unit * r1, axis=-1, keepdims=True)
-    unit1 = (r1 - unit * n1) / norm
-    if order == 1:
-        return unit1
-    r2 = q[2][..., 3:7]
-    n2 = (np.sum(r1 * r1, axis=-1, keepdims=True) + np.sum(r * r2, axis=-1, keepdims=True) - n1 * n1) / norm
-    return (r2 - 2.0 * unit1 * n1 - unit * n2) / norm
+@inline_kernel
+def _locate(levels, offset, x, slack):
+    """(row of x's quintic piece in the pairs, local s in [0, 1], the level's 2^k as a float, key interval, x clipped
+    onto [0, n intervals]); row -1 where x is farther outside than ``slack`` (or nan).  The last interval holds
+    x = n, the last piece of an interval its end."""
+    hi = float(levels.size)
+    if not (x >= -slack and x <= hi + slack):
+        return -1, 0.0, 0.0, 0, x
+    x = min(max(x, 0.0), hi)
+    span = int(x)
+    if span > levels.size - 1:
+        span = levels.size - 1
+    count = 1 << levels[span]
+    y = (x - span) * float(count)
+    j = int(y)
+    if j > count - 1:
+        j = count - 1
+    return offset[span] + j, y - j, float(count), span, x
 
 
-def _tip_dq(q, order):
-    """(R, (1/2) P R) or its derivative of the given order for a (tip P, quaternion R) curve."""
-    p = [c[..., :3] for c in q]
-    r = [c[..., 3:7] for c in q]
-    pure = [np.concatenate((c, np.zeros(c.shape[:-1] + (1,))), axis=-1) for c in p]
-    if order == 0:
-        dual = 0.5 * qmul(pure[0], r[0])
-    elif order == 1:
-        dual = 0.5 * (qmul(pure[1], r[0]) + qmul(pure[0], r[1]))
-    else:
-        dual = 0.5 * (qmul(pure[2], r[0]) + 2.0 * qmul(pure[1], r[1]) + qmul(pure[0], r[2]))
-    return np.concatenate((r[order], dual), axis=-1)
+@inline_kernel
+def _horner(order, b, s):
+    """The order-th s-derivative of basis function b at s, from ``_QUINTIC_JETS`` (a constant of the compiled code)."""
+    c = _QUINTIC_JETS
+    return ((((c[order, b, 5] * s + c[order, b, 4]) * s + c[order, b, 3]) * s + c[order, b, 2]) * s
+            + c[order, b, 1]) * s + c[order, b, 0]
+
+
+@inline_kernel
+def _basis_at(order, s, scale):
+    """The six basis functions' order-th s-derivatives at s, times scale."""
+    return (_horner(order, 0, s) * scale, _horner(order, 1, s) * scale, _horner(order, 2, s) * scale,
+            _horner(order, 3, s) * scale, _horner(order, 4, s) * scale, _horner(order, 5, s) * scale)
+
+
+@inline_kernel
+def _jets_at(pairs, row, s, steps, out, n):
+    """out[o, n, c] = d^o/du^o of component c of the quintic piece ``row`` at local s (o < out.shape[0])."""
+    scale = 1.0
+    for o in range(out.shape[0]):
+        b0, b1, b2, b3, b4, b5 = _basis_at(o, s, scale)
+        for c in range(pairs.shape[2]):
+            out[o, n, c] = (b0 * pairs[row, 0, c] + b1 * pairs[row, 1, c] + b2 * pairs[row, 2, c]
+                            + b3 * pairs[row, 3, c] + b4 * pairs[row, 4, c] + b5 * pairs[row, 5, c])
+        scale *= steps
+
+
+@inline_kernel
+def _curve_at(levels, offset, pairs, x, slack, out, n):
+    """The curve's jets at x into out[:, n] (``_locate``, ``_jets_at``); returns (key interval, x clipped), the
+    interval -1 where x lies outside the domain."""
+    row, s, steps, span, x = _locate(levels, offset, x, slack)
+    if row < 0:
+        return -1, x
+    _jets_at(pairs, row, s, steps, out, n)
+    return span, x
+
+
+@kernel
+def _curve_kernel(levels, offset, pairs, u, clipped, span, out):
+    """``HermiteCurve.pieces``: u clipped, its key interval and the curve's jets out (orders, m, C); returns the
+    first u outside the domain (or -1)."""
+    slack = _slack(levels)
+    for n in range(u.size):
+        span[n], clipped[n] = _curve_at(levels, offset, pairs, u[n], slack, out, n)
+        if span[n] < 0:
+            return n
+    return -1
+
+
+@inline_kernel
+def _vec_mul_conj(ax, ay, az, aw, bx, by, bz, bw):
+    """``dualvel.vec_mul_conj`` of one pair: b_w a_v - a_w b_v - a_v x b_v."""
+    cx, cy, cz = _cross(ax, ay, az, bx, by, bz)
+    return bw * ax - aw * bx - cx, bw * ay - aw * by - cy, bw * az - aw * bz - cz
+
+
+@inline_kernel
+def _omega_times(wx, wy, wz, q, o, n):
+    """The quaternion (omega, 0) q for the quaternion q[o, n, :4]: (q_w omega + omega x q_v, -omega . q_v)."""
+    x, y, z, w = q[o, n, 0], q[o, n, 1], q[o, n, 2], q[o, n, 3]
+    cx, cy, cz = _cross(wx, wy, wz, x, y, z)
+    return w * wx + cx, w * wy + cy, w * wz + cz, -(wx * x + wy * y + wz * z)
+
+
+@inline_kernel
+def _dot4(a, o, i, b, p, j):
+    """a[o, 0, i:i+4] . b[p, 0, j:j+4]."""
+    return a[o, 0, i] * b[p, 0, j] + a[o, 0, i + 1] * b[p, 0, j + 1] + a[o, 0, i + 2] * b[p, 0, j + 2] \
+        + a[o, 0, i + 3] * b[p, 0, j + 3]
+
+
+@inline_kernel
+def _vmc(q, o, i, p, j):
+    """``_vec_mul_conj`` of q[o, 0, i:i+4] and q[p, 0, j:j+4]."""
+    return _vec_mul_conj(q[o, 0, i], q[o, 0, i + 1], q[o, 0, i + 2], q[o, 0, i + 3],
+                         q[p, 0, j], q[p, 0, j + 1], q[p, 0, j + 2], q[p, 0, j + 3])
+
+
+@inline_kernel
+def _dual_velocity_at(q, o):
+    """``dualvel.dual_velocity`` (o = 1) or ``dual_velocity_derivative`` (o = 2) of the homogeneous dual-quaternion
+    jets q (>= o + 1, 1, 8) = (R, S), (R', S'), ...: V = 2 vec(Q' Q*) / (Q Q*), V' = (2 vec(Q'' Q*) - V (Q Q*)') /
+    (Q Q*), divided by the dual number Q Q* = |R|^2 + eps 2 R . S as (a + eps b) / (c + eps d) = a / c +
+    eps (b / c - (a / c) (d / c)).  Returns the six components of omega (or omega') and v0 (or v0')."""
+    norm2 = _dot4(q, 0, 0, q, 0, 0)
+    dual = 2.0 * _dot4(q, 0, 0, q, 0, 4)
+    r0, r1, r2 = _vmc(q, 1, 0, 0, 0)
+    a0, a1, a2 = _vmc(q, 1, 0, 0, 4)
+    b0, b1, b2 = _vmc(q, 1, 4, 0, 0)
+    wx, wy, wz = 2.0 * r0 / norm2, 2.0 * r1 / norm2, 2.0 * r2 / norm2
+    f = dual / norm2
+    vx, vy, vz = 2.0 * (a0 + b0) / norm2 - wx * f, 2.0 * (a1 + b1) / norm2 - wy * f, 2.0 * (a2 + b2) / norm2 - wz * f
+    if o == 1:
+        return wx, wy, wz, vx, vy, vz
+    dn = 2.0 * _dot4(q, 1, 0, q, 0, 0)
+    dd = 2.0 * (_dot4(q, 1, 0, q, 0, 4) + _dot4(q, 1, 4, q, 0, 0))
+    r0, r1, r2 = _vmc(q, 2, 0, 0, 0)
+    a0, a1, a2 = _vmc(q, 2, 0, 0, 4)
+    b0, b1, b2 = _vmc(q, 2, 4, 0, 0)
+    n0, n1, n2 = 2.0 * r0 - wx * dn, 2.0 * r1 - wy * dn, 2.0 * r2 - wz * dn
+    m0 = 2.0 * (a0 + b0) - (vx * dn + wx * dd)
+    m1 = 2.0 * (a1 + b1) - (vy * dn + wy * dd)
+    m2 = 2.0 * (a2 + b2) - (vz * dn + wz * dd)
+    ux, uy, uz = n0 / norm2, n1 / norm2, n2 / norm2
+    return ux, uy, uz, m0 / norm2 - ux * f, m1 / norm2 - uy * f, m2 / norm2 - uz * f
+
+
+@inline_kernel
+def _screw_pose_at(q, tip, quat, n):
+    """Tip (interval frame) and unit quaternion and their derivatives (orders < tip.shape[0]) at sample n from the
+    Hermite dual-quaternion jets q (orders, 1, 8): t = 2 vec(S R*) / |R|^2, the tip velocity v0 + omega x t and
+    the quaternion rate (1/2) omega q from the dual velocity, order 2 from its derivative."""
+    orders = tip.shape[0]
+    norm2 = _dot4(q, 0, 0, q, 0, 0)
+    norm = math.sqrt(norm2)
+    for d in range(4):
+        quat[0, n, d] = q[0, 0, d] / norm
+    t0, t1, t2 = _vmc(q, 0, 4, 0, 0)
+    t0, t1, t2 = 2.0 * t0 / norm2, 2.0 * t1 / norm2, 2.0 * t2 / norm2
+    tip[0, n, 0], tip[0, n, 1], tip[0, n, 2] = t0, t1, t2
+    if orders == 1:
+        return
+    wx, wy, wz, vx, vy, vz = _dual_velocity_at(q, 1)
+    c0, c1, c2 = _cross(wx, wy, wz, t0, t1, t2)
+    tip[1, n, 0], tip[1, n, 1], tip[1, n, 2] = vx + c0, vy + c1, vz + c2
+    x, y, z, w = _omega_times(wx, wy, wz, quat, 0, n)
+    quat[1, n, 0], quat[1, n, 1], quat[1, n, 2], quat[1, n, 3] = 0.5 * x, 0.5 * y, 0.5 * z, 0.5 * w
+    if orders == 2:
+        return
+    ux, uy, uz, ax, ay, az = _dual_velocity_at(q, 2)
+    c0, c1, c2 = _cross(ux, uy, uz, t0, t1, t2)
+    e0, e1, e2 = _cross(wx, wy, wz, tip[1, n, 0], tip[1, n, 1], tip[1, n, 2])
+    tip[2, n, 0], tip[2, n, 1], tip[2, n, 2] = ax + c0 + e0, ay + c1 + e1, az + c2 + e2
+    x, y, z, w = _omega_times(ux, uy, uz, quat, 0, n)
+    x1, y1, z1, w1 = _omega_times(wx, wy, wz, quat, 1, n)
+    quat[2, n, 0], quat[2, n, 1], quat[2, n, 2], quat[2, n, 3] = \
+        0.5 * (x + x1), 0.5 * (y + y1), 0.5 * (z + z1), 0.5 * (w + w1)
+
+
+@inline_kernel
+def _separate_pose_at(q, tip, quat, n):
+    """Tip and unit quaternion R / |R| and their derivatives (orders < tip.shape[0]) at sample n from the jets q
+    (orders, 1, 7) of (tip, R): |R|' = q . R', |R|'' = (|R'|^2 + R . R'' - |R|'^2) / |R| and the quotient rule."""
+    orders = tip.shape[0]
+    for o in range(orders):
+        for d in range(3):
+            tip[o, n, d] = q[o, 0, d]
+    norm = math.sqrt(_dot4(q, 0, 3, q, 0, 3))
+    for d in range(4):
+        quat[0, n, d] = q[0, 0, 3 + d] / norm
+    if orders == 1:
+        return
+    n1 = 0.0
+    for d in range(4):
+        n1 += quat[0, n, d] * q[1, 0, 3 + d]
+    for d in range(4):
+        quat[1, n, d] = (q[1, 0, 3 + d] - quat[0, n, d] * n1) / norm
+    if orders == 2:
+        return
+    n2 = (_dot4(q, 1, 3, q, 1, 3) + _dot4(q, 0, 3, q, 2, 3) - n1 * n1) / norm
+    for d in range(4):
+        quat[2, n, d] = (q[2, 0, 3 + d] - 2.0 * quat[1, n, d] * n1 - quat[0, n, d] * n2) / norm
+
+
+@kernel
+def _pose_kernel(levels, offset, pairs, screw, frames, key_tip, key_quat, u, tip, quat):
+    """``SubdivisionPath._pose_jets``: tip (orders, m, 3) and quat (orders, m, 4) at u; returns the first u outside
+    the domain (or -1)."""
+    slack = _slack(levels)
+    q = np.empty((tip.shape[0], 1, pairs.shape[2]))
+    for n in range(u.size):
+        span, x = _curve_at(levels, offset, pairs, u[n], slack, q, 0)
+        if span < 0:
+            return n
+        if screw:
+            _screw_pose_at(q, tip, quat, n)
+            for d in range(3):
+                tip[0, n, d] += frames[span, d]
+        else:
+            _separate_pose_at(q, tip, quat, n)
+        if x == math.floor(x):                    # a graded key: its pose exactly
+            k = int(x)
+            for d in range(3):
+                tip[0, n, d] = key_tip[k, d]
+            for d in range(4):
+                quat[0, n, d] = key_quat[k, d]
+    return -1
+
+
+@inline_kernel
+def _tip_dq_at(q, o, out, n):
+    """out[n] = the order-o derivative of (R, (1/2) P R) from the jets q (> o, 1, 7) of (tip P, quaternion R):
+    (1/2) P R, (1/2) (P' R + P R'), (1/2) (P'' R + 2 P' R' + P R'') (``geometry.quat.qmul1``)."""
+    for d in range(4):
+        out[n, d] = q[o, 0, 3 + d]
+    x, y, z, w = qmul1(q[o, 0, 0], q[o, 0, 1], q[o, 0, 2], 0.0, q[0, 0, 3], q[0, 0, 4], q[0, 0, 5], q[0, 0, 6])
+    if o == 1:
+        a, b, c, d = qmul1(q[0, 0, 0], q[0, 0, 1], q[0, 0, 2], 0.0, q[1, 0, 3], q[1, 0, 4], q[1, 0, 5], q[1, 0, 6])
+        x, y, z, w = x + a, y + b, z + c, w + d
+    elif o == 2:
+        a, b, c, d = qmul1(q[1, 0, 0], q[1, 0, 1], q[1, 0, 2], 0.0, q[1, 0, 3], q[1, 0, 4], q[1, 0, 5], q[1, 0, 6])
+        e, f, g, h = qmul1(q[0, 0, 0], q[0, 0, 1], q[0, 0, 2], 0.0, q[2, 0, 3], q[2, 0, 4], q[2, 0, 5], q[2, 0, 6])
+        x, y, z, w = x + 2.0 * a + e, y + 2.0 * b + f, z + 2.0 * c + g, w + 2.0 * d + h
+    out[n, 4], out[n, 5], out[n, 6], out[n, 7] = 0.5 * x, 0.5 * y, 0.5 * z, 0.5 * w
+
+
+@kernel
+def _tip_dq_rows(q, o, out):
+    """``_tip_dq`` of every row of the jets q (> o, m, 7) into out (m, 8)."""
+    one = np.empty((o + 1, 1, q.shape[2]))
+    for n in range(q.shape[1]):
+        for p in range(o + 1):
+            for c in range(q.shape[2]):
+                one[p, 0, c] = q[p, n, c]
+        _tip_dq_at(one, o, out, n)
+
+
+@kernel
+def _dual_velocity_kernel(levels, offset, pairs, screw, frames, u, omega, v0):
+    """``SubdivisionPath.dual_velocity``: omega and v0 (m, 3) at u, world frame (screw: v0 of the interval frame
+    moved to the workpiece origin, v0 - omega x frame); returns the first u outside the domain (or -1)."""
+    slack = _slack(levels)
+    q = np.empty((2, 1, pairs.shape[2]))
+    dq = np.empty((2, 1, 8))
+    for n in range(u.size):
+        span, _ = _curve_at(levels, offset, pairs, u[n], slack, q, 0)
+        if span < 0:
+            return n
+        if screw:
+            wx, wy, wz, vx, vy, vz = _dual_velocity_at(q, 1)
+            c0, c1, c2 = _cross(wx, wy, wz, frames[span, 0], frames[span, 1], frames[span, 2])
+            vx, vy, vz = vx - c0, vy - c1, vz - c2
+        else:
+            _tip_dq_at(q, 0, dq[0], 0)
+            _tip_dq_at(q, 1, dq[1], 0)
+            wx, wy, wz, vx, vy, vz = _dual_velocity_at(dq, 1)
+        omega[n, 0], omega[n, 1], omega[n, 2] = wx, wy, wz
+        v0[n, 0], v0[n, 1], v0[n, 2] = vx, vy, vz
+    return -1
+
+
+@inline_kernel
+def _piece_parameter(knots, p, w, lo, hi):
+    """(u, k) of local w on key interval p: u = knots[p] + w k clipped onto [lo, hi] (the first and the last knot;
+    nan stays nan), k = knots[p + 1] - knots[p]."""
+    k = knots[p + 1] - knots[p]
+    x = knots[p] + w * k
+    if x < lo:
+        x = lo
+    elif x > hi:
+        x = hi
+    return x, k
+
+
+@kernel
+def _piece_kernel(knots, piece, w, u, k):
+    """``SubdivisionPath._piece_u``; returns the first row whose interval the path does not have (or -1)."""
+    lo, hi = knots[0], knots[knots.size - 1]
+    for n in range(u.size):
+        p = piece[n]
+        if p < 0 or p >= knots.size - 1:
+            return n
+        u[n], k[n] = _piece_parameter(knots, p, w[n], lo, hi)
+    return -1
+
+
+@kernel
+def _tip_speed_kernel(levels, offset, pairs, knots, piece, w, out):
+    """|d tip/dw| = |d tip/du| k of a ``separate`` path (tip = the curve's first three components) at local w on
+    key intervals ``piece``; returns the first row whose interval the path lacks or whose u is outside it (or -1)."""
+    slack = _slack(levels)
+    first, last = knots[0], knots[knots.size - 1]
+    for n in range(out.size):
+        p = piece[n]
+        if p < 0 or p >= knots.size - 1:
+            return n
+        x, k = _piece_parameter(knots, p, w[n], first, last)
+        row, s, steps, span, x = _locate(levels, offset, x, slack)
+        if row < 0:
+            return n
+        b0, b1, b2, b3, b4, b5 = _basis_at(1, s, steps)
+        acc = 0.0
+        for c in range(3):
+            v = (b0 * pairs[row, 0, c] + b1 * pairs[row, 1, c] + b2 * pairs[row, 2, c] + b3 * pairs[row, 3, c]
+                 + b4 * pairs[row, 4, c] + b5 * pairs[row, 5, c])
+            acc += v * v
+        out[n] = math.sqrt(acc) * k
+    return -1
 
 
 # ------------------------------------------------------------------------------------ public API
