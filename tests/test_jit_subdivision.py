@@ -197,6 +197,75 @@ def oracle_feed_speed(path, piece, w, measure):
     return speed * k
 
 
+def oracle_eq45_scaled(win, lo, hi, w):
+    return (0.5 * (win[:, lo + 1:hi + 1] - win[:, lo - 1:hi - 1])
+            - w * (win[:, lo + 2:hi + 2] - win[:, lo - 2:hi - 2])) / (1.0 - 4.0 * w)
+
+
+def oracle_segment_distance_to_origin(a, b):
+    d = b - a
+    dd = np.sum(d * d, axis=-1)
+    t = np.clip(-np.sum(a * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    return np.linalg.norm(a + t[..., None] * d, axis=-1)
+
+
+_QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
+_B_QUARTER = [S._quintic_basis(_QUARTERS, d) for d in range(4)]
+_B_END = [S._quintic_basis(np.array(1.0), d) for d in range(4)]
+
+
+def oracle_candidate(win, margin, level, start, n, double, w, key_accels=None):
+    steps = 1 << level
+    fine_tan = oracle_eq45_scaled(win, margin, margin + steps + 1, w)
+    fine_d2 = (win[:, margin - 1:margin + steps] - 2.0 * win[:, margin:margin + steps + 1]
+               + win[:, margin + 1:margin + steps + 2])
+    if double:
+        at_start = start == 0
+        at_end = start == n - 2
+        fine_tan[at_start, 0] = 0.0
+        fine_tan[at_end, -1] = 0.0
+        lo, hi = margin, margin + steps
+        fine_d2[at_start, 0] = win[at_start, lo] - 2.0 * win[at_start, lo + 1] + win[at_start, lo + 2]
+        fine_d2[at_end, -1] = win[at_end, hi] - 2.0 * win[at_end, hi - 1] + win[at_end, hi - 2]
+    values = win[:, margin:margin + steps + 1:4]
+    tangents = 4.0 * fine_tan[:, ::4]
+    accels = 16.0 * fine_d2[:, ::4]
+    if key_accels is None:
+        key_accels = np.stack((accels[:, 0], accels[:, -1]), axis=1)
+    else:
+        scale = 0.25 ** (level - 2)
+        accels[:, 0] = key_accels[:, 0] * scale
+        accels[:, -1] = key_accels[:, 1] * scale
+    block = np.stack((values[:, :-1], tangents[:, :-1], accels[:, :-1], values[:, 1:], tangents[:, 1:],
+                      accels[:, 1:]), axis=2)
+    m, pieces = values.shape[0], values.shape[1] - 1
+    at = [np.einsum("qb,mpbc->mpqc", _B_QUARTER[d], block).reshape(m, 4 * pieces, -1) for d in range(4)]
+    ends = [np.einsum("b,mbc->mc", _B_END[d], block[:, -1])[:, None] for d in range(4)]
+    hermite = np.concatenate((at[0], ends[0]), axis=1)
+    f = np.concatenate((at[2], ends[2]), axis=1) / 16.0
+    df = np.concatenate((at[3], ends[3]), axis=1) / 64.0
+    bend = np.stack((f[:, :-1], f[:, :-1] + df[:, :-1] / 3.0, f[:, 1:] - df[:, 1:] / 3.0, f[:, 1:]), axis=2)
+    return values, tangents, accels, hermite, bend, key_accels
+
+
+def oracle_component_bounds(win, margin, level, w, hermite, bend, parts):
+    steps = 1 << level
+    exact = win[:, margin:margin + steps + 1]
+    out = []
+    for sl in parts:
+        c = win[:, margin - 2:margin + steps + 3, sl]
+        d2 = np.linalg.norm(c[:, :-2] - 2.0 * c[:, 1:-1] + c[:, 2:], axis=-1).max(axis=1)
+        h = hermite[..., sl]
+        herm = np.linalg.norm(bend[..., sl], axis=-1).max(axis=-1) / 8.0
+        at_points = np.linalg.norm(h - exact[..., sl], axis=-1)
+        e = (np.maximum(at_points[:, :-1], at_points[:, 1:]) + herm).max(axis=1) + 4.0 * w * d2
+        rho = (oracle_segment_distance_to_origin(h[:, :-1], h[:, 1:]) - herm).min(axis=1)
+        norms = np.linalg.norm(h, axis=-1)
+        sigma = (np.maximum(norms[:, :-1], norms[:, 1:]) + herm).max(axis=1)
+        out.append((e, rho, sigma))
+    return out
+
+
 # --------------------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------------------
@@ -453,3 +522,67 @@ def test_bad_pieces_and_parameters_are_refused():
         path.piece_jets([n_int], [0.5])
     assert path.feed_speed(np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int8)).shape == (0,)
     assert [a.shape for a in path.piece_jets(np.zeros(0, np.int64), np.zeros(0))] == [(0, 5)] * 3
+
+
+# --------------------------------------------------------------------------------------------------
+# the refinement's candidate data and bounds
+# --------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("ends", ["tangent", "double"])
+@pytest.mark.parametrize("position", ["screw", "separate"])
+def test_candidate_and_bounds_equal_the_oracle(ends, position):
+    """Windows as _refine_spans refines them, levels 2..6: the candidate level's points, tangents and second
+    derivatives, the key accelerations and the (e, rho, sigma) of every component part, as the oracle's."""
+    for seed, n in ((10, 2), (11, 3), (12, 9)):
+        keys = random_keys(seed, n=n)
+        w = S.W_DEFAULT
+        points = S.key_points(keys, position)
+        ext = S.extended_polygon(points, w, ends)
+        win = np.stack([ext[i:i + 8] for i in range(n - 1)])
+        if position == "screw":
+            win = S._shift_frame(win, -np.asarray(keys.tip_mm)[:-1, None, :])
+            parts = (slice(0, 4), slice(4, 8))
+        else:
+            parts = (slice(0, 3), slice(3, 7))
+        start = np.arange(n - 1)
+        margin, level, key_ours, key_oracle = 3, 0, None, None
+        while level < 6:
+            win, margin = S._refine_windows(win, margin, level, start, n, ends == "double", w)
+            level += 1
+            if level < 2:
+                continue
+            values, tangents, accels, bounds, key_ours = S._candidate(win, margin, level, start, n, ends == "double",
+                                                                      w, key_ours, parts)
+            ov, ot, oa, hermite, bend, key_oracle = oracle_candidate(win, margin, level, start, n, ends == "double",
+                                                                     w, key_oracle)
+            for got, want in ((values, ov), (tangents, ot), (accels, oa), (key_ours, key_oracle)):
+                np.testing.assert_array_equal(got, want)
+            want = oracle_component_bounds(win, margin, level, w, hermite, bend, parts)
+            for k, triple in enumerate(want):
+                for i, b in enumerate(triple):
+                    np.testing.assert_allclose(bounds[:, k, i], b, rtol=1e-13, atol=1e-300)
+
+
+def test_builds_equal_the_oracle_s():
+    """Whole builds through the oracle's candidate and bounds: the same levels, data and certified bounds."""
+    def oracle_build(keys, options):
+        saved = S._candidate
+
+        def numpy_candidate(win, margin, level, start, n, double, w, key_accels, parts):
+            v, t, a, hermite, bend, key = oracle_candidate(win, margin, level, start, n, double, w, key_accels)
+            b = oracle_component_bounds(win, margin, level, w, hermite, bend, parts)
+            return v, t, a, np.stack([np.stack(triple, axis=-1) for triple in b], axis=1), key
+
+        S._candidate = numpy_candidate
+        try:
+            return S.build_subdivision(keys, options)
+        finally:
+            S._candidate = saved
+
+    for options in MODES[:4] + [{"position": "screw"}, {}]:
+        keys = random_keys(13, n=10)
+        ours, theirs = S.build_subdivision(keys, options), oracle_build(keys, options)
+        np.testing.assert_array_equal(ours.levels, theirs.levels)
+        for name in ("values", "tangents", "accels"):
+            np.testing.assert_array_equal(getattr(ours.curve, name), getattr(theirs.curve, name))
+        np.testing.assert_allclose(ours.curve.bounds, theirs.curve.bounds, rtol=1e-13)

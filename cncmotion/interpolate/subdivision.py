@@ -123,7 +123,9 @@ Because the scheme and the Hermite step are linear, they commute with a constant
 frame (left multiplication by a translation); each key interval is therefore refined in a frame with
 its origin at its first key's tip, which keeps sigma (and so the bound) independent of where the part
 sits on the table.  With ``separate`` the tip bound is e of the tip components directly.  The bound is
-rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller.
+rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller.  The rounds
+themselves are ``geometry.fourpoint.refine`` on a batch of windows; the candidate level's data, the Hermite
+curve at the level points and the bound are one compiled pass over the windows (``_candidate_kernel``).
 
 Trap 6.  The screw motion between poses moves the tip off the programmed straight line even where
 the tips are collinear; ``tip_deviation_from_polyline(path, keys)`` measures the tip's distance from
@@ -402,20 +404,6 @@ def _reset_double_ghosts(win: np.ndarray, margin: int, level: int, start: np.nda
         win[r, e + 1:] = win[r, e]
 
 
-def _eq45_scaled(win: np.ndarray, lo: int, hi: int, w: float) -> np.ndarray:
-    """h m_j (Eq. 4.5 times the level step) at window indices lo..hi-1: shape (m, hi - lo, C)."""
-    return (0.5 * (win[:, lo + 1:hi + 1] - win[:, lo - 1:hi - 1])
-            - w * (win[:, lo + 2:hi + 2] - win[:, lo - 2:hi - 2])) / (1.0 - 4.0 * w)
-
-
-def _segment_distance_to_origin(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from 0 to the segments [a, b] (..., d)."""
-    d = b - a
-    dd = np.sum(d * d, axis=-1)
-    t = np.clip(-np.sum(a * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
-    return np.linalg.norm(a + t[..., None] * d, axis=-1)
-
-
 # Quintic Hermite basis on s in [0, 1], data order (p0, h m0, h^2 a0, p1, h m1, h^2 a1); rows = basis
 # functions, columns = coefficients of s^0 .. s^5.
 _QUINTIC = np.array([
@@ -449,83 +437,174 @@ for _order in range(3):
     _QUINTIC_JETS[_order, :, :6 - _order] = _basis_coefficients(_order)
 
 
-_QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
-_B_QUARTER = [_quintic_basis(_QUARTERS, d) for d in range(4)]   # (4 points, 6 basis) for d = 0..3
-_B_END = [_quintic_basis(np.array(1.0), d) for d in range(4)]    # (6,)
+# The basis and its s-derivatives (orders 0..3) at the level points of one piece, s = 0, 1/4, 1/2, 3/4 and 1:
+# (4 orders, 5 points, 6 basis functions), what ``_candidate_kernel`` forms the Hermite curve with.
+_B_LEVEL = np.stack([_quintic_basis(np.array([0.0, 0.25, 0.5, 0.75, 1.0]), d) for d in range(4)])
 
 
-def _candidate(win, margin, level, start, n, double, w, key_accels=None):
-    """Level (level - 2) points with limit tangents and second derivatives, and their Hermite curve.
+def _candidate(win, margin, level, start, n, double, w, key_accels, parts):
+    """Level (level - 2) points with limit tangents and second derivatives, and the bounds of their Hermite curve.
 
-    Returns (values, tangents, accels, hermite, bend): values (m, 2^k + 1, C) of the level-k points of
-    each window's key interval (k = level - 2), tangents h m_j and accels h^2 a_j at them; hermite
-    (m, 2^level + 1, C) the quintic Hermite curve at the level points; bend (m, 2^level, 4, C) the
-    Bernstein coefficients of its second derivative over each level interval (per level step squared).
-    Tangents are Eq. 4.5 at the finer level, where every level-k vertex but a ``double`` end (tangent 0)
-    is regular; second derivatives are the finer level's second differences (one-sided at a ``double``
-    end, where the limit's is unbounded).  Both ends of a piece use the same values, so the curve is C2.
+    Returns (values, tangents, accels, bounds, key_accels): values (m, 2^k + 1, C) of the level-k points of
+    each window's key interval (k = level - 2), tangents h m_j and accels h^2 a_j at them, bounds (m, parts, 3)
+    the (e, rho, sigma) of each component part, key_accels (m, 2, C).  Tangents are Eq. 4.5 at the finer level,
+    where every level-k vertex but a ``double`` end (tangent 0) is regular; second derivatives are the finer
+    level's second differences (one-sided at a ``double`` end, where the limit's is unbounded).  At level 2 the
+    second derivatives d2P/du^2 at the two keys are recorded (``key_accels``: the level-2 second differences /
+    h^2), the same data for both intervals of a key, and every later level uses them, so the curve is C2 at
+    the keys.  One compiled pass over the windows (``_candidate_kernel``).
     """
+    win = np.ascontiguousarray(win, dtype=float)
+    m, _, dim = win.shape
+    points = (1 << (level - 2)) + 1
+    values, tangents, accels = (np.empty((m, points, dim)) for _ in range(3))
+    first = key_accels is None
+    key_accels = np.empty((m, 2, dim)) if first else np.ascontiguousarray(key_accels)
+    bounds = np.empty((m, len(parts), 3))
+    lo = np.array([sl.start for sl in parts], dtype=np.int64)
+    hi = np.array([sl.stop for sl in parts], dtype=np.int64)
+    _candidate_kernel(win, margin, level, w, double, np.ascontiguousarray(start, dtype=np.int64), n, first,
+                      key_accels, lo, hi, values, tangents, accels, bounds)
+    return values, tangents, accels, bounds, key_accels
+
+
+@inline_kernel
+def _max_nan(a, b):
+    """np.maximum of two floats (nan if either is)."""
+    return a if (a > b or a != a) else b
+
+
+@inline_kernel
+def _min_nan(a, b):
+    """np.minimum of two floats (nan if either is)."""
+    return a if (a < b or a != a) else b
+
+
+@inline_kernel
+def _distance(a, i, b, j, lo, hi):
+    """|a[i, lo:hi] - b[j, lo:hi]|."""
+    acc = 0.0
+    for c in range(lo, hi):
+        d = a[i, c] - b[j, c]
+        acc += d * d
+    return math.sqrt(acc)
+
+
+@inline_kernel
+def _length(a, i, lo, hi):
+    """|a[i, lo:hi]|."""
+    acc = 0.0
+    for c in range(lo, hi):
+        acc += a[i, c] * a[i, c]
+    return math.sqrt(acc)
+
+
+@kernel
+def _candidate_kernel(win, margin, level, w, double, start, n, first, key_accels, part_lo, part_hi, values, tangents,
+                      accels, bounds):
+    """``_candidate`` for every window r: its level-k data, the Hermite curve H at the level points, then per
+    component part [lo, hi) the bound of the module docstring: on each level interval j the Bernstein
+    coefficients (f_j, f_j + g_j / 3, f_(j+1) - g_(j+1) / 3, f_(j+1)) of the second derivative of H in the level
+    step (f = H'' / 16, g = H''' / 64), herm_j their largest norm / 8, and
+    e = max_j [max(|H - Q|(x_j), |H - Q|(x_(j+1))) + herm_j] + 4 w D (D the largest second difference of Q
+    about the interval), rho = min_j [dist(0, chord_j) - herm_j], sigma = max_j [max(|H|(x_j), |H|(x_(j+1)))
+    + herm_j] (maxima and minima nan-propagating, as numpy's)."""
+    m, _, dim = win.shape
     steps = 1 << level
-    fine_tan = _eq45_scaled(win, margin, margin + steps + 1, w)
-    fine_d2 = (win[:, margin - 1:margin + steps] - 2.0 * win[:, margin:margin + steps + 1]
-               + win[:, margin + 1:margin + steps + 2])
-    if double:
-        at_start = start == 0
-        at_end = start == n - 2
-        fine_tan[at_start, 0] = 0.0
-        fine_tan[at_end, -1] = 0.0
-        lo, hi = margin, margin + steps
-        fine_d2[at_start, 0] = win[at_start, lo] - 2.0 * win[at_start, lo + 1] + win[at_start, lo + 2]
-        fine_d2[at_end, -1] = win[at_end, hi] - 2.0 * win[at_end, hi - 1] + win[at_end, hi - 2]
-    values = win[:, margin:margin + steps + 1:4]
-    tangents = 4.0 * fine_tan[:, ::4]
-    accels = 16.0 * fine_d2[:, ::4]
-    if key_accels is None:
-        # level 2: record d2P/du^2 at the two keys (level-2 second differences / h^2), the same data for
-        # both intervals of a key, so every level uses one value there and the curve is C2 at the keys
-        key_accels = np.stack((accels[:, 0], accels[:, -1]), axis=1)
-    else:
-        scale = 0.25 ** (level - 2)                # h_k^2 of the candidate level k = level - 2
-        accels[:, 0] = key_accels[:, 0] * scale
-        accels[:, -1] = key_accels[:, 1] * scale
-    block = np.stack((values[:, :-1], tangents[:, :-1], accels[:, :-1], values[:, 1:], tangents[:, 1:],
-                      accels[:, 1:]), axis=2)                                    # (m, pieces, 6, C)
-    m, pieces = values.shape[0], values.shape[1] - 1
-    at = [np.einsum("qb,mpbc->mpqc", _B_QUARTER[d], block).reshape(m, 4 * pieces, -1) for d in range(4)]
-    ends = [np.einsum("b,mbc->mc", _B_END[d], block[:, -1])[:, None] for d in range(4)]
-    hermite = np.concatenate((at[0], ends[0]), axis=1)
-    # per level interval, sigma in [0, 1] with s = (j + sigma) / 4: f = second sigma-derivative of H
-    # (the s-derivative over 16), df its sigma-derivative (the third s-derivative over 64)
-    f = np.concatenate((at[2], ends[2]), axis=1) / 16.0
-    df = np.concatenate((at[3], ends[3]), axis=1) / 64.0
-    bend = np.stack((f[:, :-1], f[:, :-1] + df[:, :-1] / 3.0, f[:, 1:] - df[:, 1:] / 3.0, f[:, 1:]), axis=2)
-    return values, tangents, accels, hermite, bend, key_accels
-
-
-def _component_bounds(win, margin, level, w, hermite, bend, parts):
-    """Per window and component part: (e, rho_low, sigma_high) of the level-(level-2) Hermite curve.
-
-    The level points are exact points of the limit curve Q; on each level interval [x_j, x_{j+1}]
-    |Q - H| <= |Q - L| + max(|H - Q|(x_j), |H - Q|(x_{j+1})) + |H - chord of H|, where L is the level
-    polygon (|Q - L| <= 4w D, D the largest second difference near the interval) and
-    |H - chord| <= max |H_sigma sigma| / 8 <= max_i |b_i| / 8 over the Bernstein coefficients b_i of
-    the second derivative of H on the interval (convex hull).
-    """
-    steps = 1 << level
-    exact = win[:, margin:margin + steps + 1]
-    out = []
-    for sl in parts:
-        c = win[:, margin - 2:margin + steps + 3, sl]
-        d2 = np.linalg.norm(c[:, :-2] - 2.0 * c[:, 1:-1] + c[:, 2:], axis=-1).max(axis=1)
-        h = hermite[..., sl]
-        herm = np.linalg.norm(bend[..., sl], axis=-1).max(axis=-1) / 8.0       # per level interval
-        at_points = np.linalg.norm(h - exact[..., sl], axis=-1)
-        e = (np.maximum(at_points[:, :-1], at_points[:, 1:]) + herm).max(axis=1) + 4.0 * w * d2
-        rho = (_segment_distance_to_origin(h[:, :-1], h[:, 1:]) - herm).min(axis=1)
-        norms = np.linalg.norm(h, axis=-1)
-        sigma = (np.maximum(norms[:, :-1], norms[:, 1:]) + herm).max(axis=1)
-        out.append((e, rho, sigma))
-    return out
+    points = values.shape[1]
+    c45 = 1.0 - 4.0 * w
+    scale = 0.25 ** (level - 2)
+    h = np.empty((steps + 1, dim))
+    f = np.empty((steps + 1, dim))
+    g = np.empty((steps + 1, dim))
+    block = np.empty((6, dim))
+    for r in range(m):
+        at_start = double and start[r] == 0
+        at_end = double and start[r] == n - 2
+        for i in range(points):
+            j = margin + 4 * i
+            for c in range(dim):
+                values[r, i, c] = win[r, j, c]
+                tan = (0.5 * (win[r, j + 1, c] - win[r, j - 1, c]) - w * (win[r, j + 2, c] - win[r, j - 2, c])) / c45
+                d2 = win[r, j - 1, c] - 2.0 * win[r, j, c] + win[r, j + 1, c]
+                if i == 0 and at_start:
+                    tan = 0.0
+                    d2 = win[r, j, c] - 2.0 * win[r, j + 1, c] + win[r, j + 2, c]
+                if i == points - 1 and at_end:
+                    tan = 0.0
+                    d2 = win[r, j, c] - 2.0 * win[r, j - 1, c] + win[r, j - 2, c]
+                tangents[r, i, c] = 4.0 * tan
+                accels[r, i, c] = 16.0 * d2
+        for c in range(dim):
+            if first:
+                key_accels[r, 0, c] = accels[r, 0, c]
+                key_accels[r, 1, c] = accels[r, points - 1, c]
+            else:
+                accels[r, 0, c] = key_accels[r, 0, c] * scale
+                accels[r, points - 1, c] = key_accels[r, 1, c] * scale
+        for p in range(points - 1):
+            for c in range(dim):
+                block[0, c], block[1, c], block[2, c] = values[r, p, c], tangents[r, p, c], accels[r, p, c]
+                block[3, c], block[4, c], block[5, c] = values[r, p + 1, c], tangents[r, p + 1, c], accels[r, p + 1, c]
+            for q in range(5 if p == points - 2 else 4):
+                j = 4 * p + q
+                for c in range(dim):
+                    v0, v2, v3 = 0.0, 0.0, 0.0
+                    for b in range(6):
+                        v0 += _B_LEVEL[0, q, b] * block[b, c]
+                        v2 += _B_LEVEL[2, q, b] * block[b, c]
+                        v3 += _B_LEVEL[3, q, b] * block[b, c]
+                    h[j, c], f[j, c], g[j, c] = v0, v2 / 16.0, v3 / 64.0
+        exact = win[r]
+        for k in range(part_lo.size):
+            lo, hi = part_lo[k], part_hi[k]
+            d_max = -np.inf
+            for j in range(margin - 1, margin + steps + 2):
+                acc = 0.0
+                for c in range(lo, hi):
+                    d = exact[j - 1, c] - 2.0 * exact[j, c] + exact[j + 1, c]
+                    acc += d * d
+                d_max = _max_nan(d_max, math.sqrt(acc))
+            e, rho, sigma = -np.inf, np.inf, -np.inf
+            at_prev, norm_prev = _distance(h, 0, exact, margin, lo, hi), _length(h, 0, lo, hi)
+            for j in range(steps):
+                herm = -np.inf
+                for i in range(4):
+                    acc = 0.0
+                    for c in range(lo, hi):
+                        if i == 0:
+                            b = f[j, c]
+                        elif i == 1:
+                            b = f[j, c] + g[j, c] / 3.0
+                        elif i == 2:
+                            b = f[j + 1, c] - g[j + 1, c] / 3.0
+                        else:
+                            b = f[j + 1, c]
+                        acc += b * b
+                    herm = _max_nan(herm, math.sqrt(acc))
+                herm = herm / 8.0
+                at, norm = _distance(h, j + 1, exact, margin + j + 1, lo, hi), _length(h, j + 1, lo, hi)
+                e = _max_nan(e, _max_nan(at_prev, at) + herm)
+                sigma = _max_nan(sigma, _max_nan(norm_prev, norm) + herm)
+                dd, ad = 0.0, 0.0                                 # distance from 0 to the chord [H_j, H_(j+1)]
+                for c in range(lo, hi):
+                    d = h[j + 1, c] - h[j, c]
+                    dd += d * d
+                    ad += h[j, c] * d
+                t = -ad / (dd if dd > 0.0 else 1.0)
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+                acc = 0.0
+                for c in range(lo, hi):
+                    x = h[j, c] + t * (h[j + 1, c] - h[j, c])
+                    acc += x * x
+                rho = _min_nan(rho, math.sqrt(acc) - herm)
+                at_prev, norm_prev = at, norm
+            bounds[r, k, 0] = e + 4.0 * w * d_max
+            bounds[r, k, 1] = rho
+            bounds[r, k, 2] = sigma
 
 
 def _pose_bounds(bounds, position):
@@ -562,9 +641,9 @@ def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: in
     while stack:
         spans, win, margin, level, key_acc = stack.pop()
         if level >= 2:
-            values, tangents, accels, hermite, bend, key_acc = _candidate(win, margin, level, spans, n, double, w,
-                                                                          key_acc)
-            done, figures = accept(_component_bounds(win, margin, level, w, hermite, bend, parts))
+            values, tangents, accels, bounds, key_acc = _candidate(win, margin, level, spans, n, double, w, key_acc,
+                                                                   parts)
+            done, figures = accept([tuple(bounds[:, k, i] for i in range(3)) for k in range(len(parts))])
             for r in np.nonzero(done)[0]:
                 result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(),
                                          tuple(float(f[r]) for f in figures), accels[r].copy())
