@@ -89,14 +89,17 @@ different levels (the time law's jerk sees no curvature jumps); it is then norma
 curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
 v0 + omega x tip; order 2 from its derivative.
 
-These evaluations run as compiled loops over the parameters (``cncmotion.jit``): per u one pass locates the
-quintic piece (key interval, then level interval: two floors), forms the six basis functions and their
-u-derivatives by Horner's rule, the curve's jets against the piece's data row and from them the pose and its
-derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2 in
-one pass), with no temporaries.  The time law's tool-tip feed speed of a ``separate`` path is one pass from
-(key interval, local w) to |d tip/dw| over the tip components only.  The joint jets then call the machine's
-inverse kinematics and ``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy
-formulas these replace are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
+These evaluations run as compiled loops over the parameters (``cncmotion.jit``).  Each quintic piece is stored
+once in the power basis of s, its coefficients formed from p0, the scaled tangents and second derivatives and
+the small difference p1 - p0 (not from the positions themselves); a row of Taylor data after the last piece
+holds the path's end.  Per u one pass locates the piece (key interval, then level interval: two floors),
+evaluates the quintic and its first two derivatives by one Horner recurrence and forms from them the pose and
+its derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2
+in one pass), with no temporaries.  At a level point (s = 0) and at the end the jets are the stored data
+exactly.  The time law's tool-tip feed speed of a ``separate`` path is one pass from (key interval, local w) to
+|d tip/dw| over the tip components only.  The joint jets then call the machine's inverse kinematics and
+``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy formulas these replace
+are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
 
 Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
 level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
