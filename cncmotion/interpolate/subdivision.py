@@ -1060,7 +1060,7 @@ def _vmc(q, o, i, p, j):
                          q[p, 0, j], q[p, 0, j + 1], q[p, 0, j + 2], q[p, 0, j + 3])
 
 
-@inline_kernel
+@kernel
 def _dual_velocity_at(q, o):
     """``dualvel.dual_velocity`` (o = 1) or ``dual_velocity_derivative`` (o = 2) of the homogeneous dual-quaternion
     jets q (>= o + 1, 1, 8) = (R, S), (R', S'), ...: V = 2 vec(Q' Q*) / (Q Q*), V' = (2 vec(Q'' Q*) - V (Q Q*)') /
@@ -1089,7 +1089,7 @@ def _dual_velocity_at(q, o):
     return ux, uy, uz, m0 / norm2 - ux * f, m1 / norm2 - uy * f, m2 / norm2 - uz * f
 
 
-@inline_kernel
+@kernel
 def _screw_pose_at(q, tip, quat, n):
     """Tip (interval frame) and unit quaternion and their derivatives (orders < tip.shape[0]) at sample n from the
     Hermite dual-quaternion jets q (orders, 1, 8): t = 2 vec(S R*) / |R|^2, the tip velocity v0 + omega x t and
@@ -1121,7 +1121,7 @@ def _screw_pose_at(q, tip, quat, n):
         0.5 * (x + x1), 0.5 * (y + y1), 0.5 * (z + z1), 0.5 * (w + w1)
 
 
-@inline_kernel
+@kernel
 def _separate_pose_at(q, tip, quat, n):
     """Tip and unit quaternion R / |R| and their derivatives (orders < tip.shape[0]) at sample n from the jets q
     (orders, 1, 7) of (tip, R): |R|' = q . R', |R|'' = (|R'|^2 + R . R'' - |R|'^2) / |R| and the quotient rule."""
