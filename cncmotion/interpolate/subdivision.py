@@ -730,7 +730,7 @@ class HermiteCurve:
         return self.pieces(u, order)[2][order]
 
     def _check(self, u, bad: int) -> None:
-        """Raise for the kernels' first parameter outside [0, n-1] (``bad``; -1: none)."""
+        """Raise for the kernels' first parameter outside [0, n intervals] (``bad``; -1: none)."""
         if bad >= 0:
             raise MotionError(f"subdivision path evaluated at u = {float(u[bad])!r} outside [0, {self.n_intervals}]")
 
@@ -853,10 +853,7 @@ class SubdivisionPath(Path):
         """(piece, u, k) of local w on key intervals ``piece``: u = knot + w k clipped onto the path, k = next
         knot - knot, in one compiled pass (``_piece_kernel``); an interval the path does not have is an
         ``IndexError``."""
-        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
-        w = _flat(w)
-        if piece.size != w.size:
-            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+        piece, w = _pieces(piece, w)
         u, k = np.empty(w.size), np.empty(w.size)
         self._check_piece(piece, _piece_kernel(self.knots, piece, w, u, k))
         return piece, u, k
@@ -872,10 +869,7 @@ class SubdivisionPath(Path):
         components, one compiled pass from (piece, w), ``_tip_speed_kernel``).  Otherwise (the linear joints'
         X Y Z length, or the rotary joints in deg): the first joint rates of ``joint_jets``.
         """
-        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
-        w = _flat(w)
-        if piece.size != w.size:
-            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+        piece, w = _pieces(piece, w)
         measure = np.broadcast_to(np.asarray(measure).reshape(-1), w.shape)
         tip = (measure == MEASURE_XYZ) & self.tcp
         if not self._screw and tip.all():
@@ -944,6 +938,15 @@ class SubdivisionPath(Path):
 def _flat(u) -> np.ndarray:
     """Parameters as the contiguous float64 vector every kernel takes (one compiled signature)."""
     return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
+
+
+def _pieces(piece, w) -> tuple[np.ndarray, np.ndarray]:
+    """Key intervals (int64) and local parameters (float64) as contiguous vectors of one length (broadcast)."""
+    piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+    w = _flat(w)
+    if piece.size != w.size:
+        piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
+    return piece, w
 
 
 def _check_order(order, highest):
