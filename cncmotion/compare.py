@@ -27,16 +27,19 @@ The measures (``stream_metrics``):
 
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
-exact distance to the segments those points belong to and their neighbours.
+exact distance to the segments those points belong to and their neighbours; the exact distances of every
+sample's candidates are one compiled loop (``_nearest_candidate``).
 """
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
 from .errors import CncMotionError, OutputError
+from .jit import kernel
 
 DEG = 180.0 / np.pi
 
@@ -139,34 +142,62 @@ def junction_jumps(values: np.ndarray, period_s: float, block: np.ndarray,
 # Geometric deviations
 # ------------------------------------------------------------------------------------------------
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distance of points p (..., 3) from segments [a, b] (..., 3)."""
-    ab = b - a
-    den = np.sum(ab * ab, axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(den > 0, np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
-
-
 def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Angle (rad) between unit vectors, accurate for small angles."""
     return 2.0 * np.arctan2(np.linalg.norm(u - v, axis=-1), np.linalg.norm(u + v, axis=-1))
 
 
-def _arc_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (rad) of unit vectors p from the shorter great-circle arcs between unit a and b."""
-    n = np.cross(a, b)
-    nn = np.linalg.norm(n, axis=-1, keepdims=True)
-    end = np.minimum(_angle(p, a), _angle(p, b))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        n = np.where(nn > 1e-15, n / np.where(nn > 0, nn, 1.0), 0.0)
-    pn = np.sum(p * n, axis=-1)
-    foot = p - pn[..., None] * n
-    inside = (np.sum(np.cross(a, foot) * n, axis=-1) >= 0) & (np.sum(np.cross(foot, b) * n, axis=-1) >= 0)
-    inside &= nn[..., 0] > 1e-15
-    to_plane = np.arcsin(np.clip(np.abs(pn), 0.0, 1.0))
-    return np.where(inside, np.minimum(to_plane, end), end)
+@kernel
+def _segment_distance1(p, a, b):
+    """Euclidean distance of point p (3,) from the segment [a, b]."""
+    ab0, ab1, ab2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    pa0, pa1, pa2 = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    den = ab0 * ab0 + ab1 * ab1 + ab2 * ab2
+    t = (pa0 * ab0 + pa1 * ab1 + pa2 * ab2) / den if den > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    d0, d1, d2 = pa0 - t * ab0, pa1 - t * ab1, pa2 - t * ab2
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
+@kernel
+def _angle1(u0, u1, u2, v0, v1, v2):
+    d0, d1, d2 = u0 - v0, u1 - v1, u2 - v2
+    s0, s1, s2 = u0 + v0, u1 + v1, u2 + v2
+    return 2.0 * math.atan2(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), math.sqrt(s0 * s0 + s1 * s1 + s2 * s2))
+
+
+@kernel
+def _arc_distance1(p, a, b):
+    """Angle (rad) of unit vector p (3,) from the shorter great-circle arc between unit a and b: the angle to
+    the arc's plane where p's foot lies between a and b, else the angle to the nearer end."""
+    end = min(_angle1(p[0], p[1], p[2], a[0], a[1], a[2]), _angle1(p[0], p[1], p[2], b[0], b[1], b[2]))
+    n0, n1, n2 = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+    nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    if not nn > 1e-15:
+        return end
+    n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+    pn = p[0] * n0 + p[1] * n1 + p[2] * n2
+    f0, f1, f2 = p[0] - pn * n0, p[1] - pn * n1, p[2] - pn * n2
+    # foot between a and b: (a x foot) . n >= 0 and (foot x b) . n >= 0
+    after_a = (a[1] * f2 - a[2] * f1) * n0 + (a[2] * f0 - a[0] * f2) * n1 + (a[0] * f1 - a[1] * f0) * n2
+    before_b = (f1 * b[2] - f2 * b[1]) * n0 + (f2 * b[0] - f0 * b[2]) * n1 + (f0 * b[1] - f1 * b[0]) * n2
+    if after_a >= 0 and before_b >= 0:
+        return min(math.asin(min(abs(pn), 1.0)), end)
+    return end
+
+
+@kernel
+def _nearest_candidate_loop(p, a, b, cand, spherical):
+    m, k = cand.shape
+    best_d = np.empty(m)
+    best_s = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        for j in range(k):
+            c = cand[i, j]
+            d = _arc_distance1(p[i], a[c], b[c]) if spherical else _segment_distance1(p[i], a[c], b[c])
+            if j == 0 or d < best_d[i]:
+                best_d[i], best_s[i] = d, c
+    return best_d, best_s
 
 
 def _rank_segments(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -232,7 +263,6 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         d = _angle(samples, vertices[0]) if spherical else np.linalg.norm(samples - vertices[0], axis=1)
         return (d, np.zeros(samples.shape[0], dtype=int)) if return_segment else d
     n_seg = vertices.shape[0] - 1
-    dist_fn = _arc_distance if spherical else _segment_distance
     if n_seg <= BRUTE_FORCE_SEGMENTS:
         # few segments: every sample against every segment, in chunks of bounded memory; candidates ranked
         # by a matrix-product form of the distance (rounding ~1e-8 near zero), the best two then measured
@@ -248,7 +278,7 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
             k = min(2, n_seg)
             cand = np.argpartition(approx, k - 1, axis=1)[:, :k] if n_seg > k else np.broadcast_to(
                 np.arange(n_seg), (p.shape[0], n_seg))
-            best_d[lo:lo + chunk], best_s[lo:lo + chunk] = _nearest_candidate(dist_fn, p, a, b, cand)
+            best_d[lo:lo + chunk], best_s[lo:lo + chunk] = _nearest_candidate(p, a, b, cand, spherical)
         return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
     k = min(NEAREST_K, pts.shape[0])
@@ -264,17 +294,16 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
                               axis=1)
         best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _nearest_candidate(
-            dist_fn, part, vertices[:-1], vertices[1:], cand)
+            part, vertices[:-1], vertices[1:], cand, spherical)
     return (best_d, best_s) if return_segment else best_d
 
 
-def _nearest_candidate(dist_fn, p: np.ndarray, a: np.ndarray, b: np.ndarray, cand: np.ndarray):
+def _nearest_candidate(p: np.ndarray, a: np.ndarray, b: np.ndarray, cand: np.ndarray, spherical: bool):
     """Exact distance of each point p (m, 3) from the nearest of its candidate segments cand (m, k) of
-    [a, b] (n, 3), and that segment's index."""
-    d = dist_fn(p[:, None, :], a[cand], b[cand])
-    pick = np.argmin(d, axis=1)
-    rows = np.arange(p.shape[0])
-    return d[rows, pick], cand[rows, pick]
+    [a, b] (n, 3) (great-circle arcs of unit vectors where ``spherical``; the first of equal ones), and that
+    segment's index: one compiled pass over the candidates."""
+    f64 = lambda x: np.ascontiguousarray(x, dtype=np.float64)
+    return _nearest_candidate_loop(f64(p), f64(a), f64(b), np.ascontiguousarray(cand, dtype=np.int64), bool(spherical))
 
 
 def tool_axis_deviation_deg(axis_a: np.ndarray, axis_b: np.ndarray) -> np.ndarray:
