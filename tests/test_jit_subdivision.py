@@ -50,15 +50,9 @@ def oracle_locate(curve, u):
     return u, span, steps, j, x - j
 
 
-def oracle_pairs(curve):
-    """The data of each quintic piece in one row: its two end points, scaled tangents and accelerations."""
-    return np.stack((curve.values[:-1], curve.tangents[:-1], curve.accels[:-1], curve.values[1:], curve.tangents[1:],
-                     curve.accels[1:]), axis=1)
-
-
 def oracle_pieces(curve, u, order):
     u, span, steps, j, s = oracle_locate(curve, u)
-    block = oracle_pairs(curve)[curve._offset[span] + j]
+    block = curve._pairs[curve._offset[span] + j]
     out = [np.einsum("...k,...kc->...c", S._quintic_basis(s, 0), block)]
     if order >= 1:
         out.append(np.einsum("...k,...kc->...c", S._quintic_basis(s, 1) * steps[..., None], block))
@@ -281,7 +275,7 @@ def rounding(path_or_curve, order, part="all"):
     level step^order, plus the interval frames for a screw path's tip) in units of a few thousand ulps.  ``part``:
     ``quat`` (from the quaternion components only), ``tip`` or ``all``."""
     curve = getattr(path_or_curve, "curve", path_or_curve)
-    pairs = oracle_pairs(curve)
+    pairs = curve._pairs
     screw = getattr(path_or_curve, "position", None) == "screw"
     if part == "quat":
         pairs = pairs[..., :4] if screw else pairs[..., 3:7]
@@ -375,25 +369,6 @@ def test_keys_are_the_key_poses_exactly(position):
     np.testing.assert_array_equal(point.tip_mm, tip)
     np.testing.assert_array_equal(point.quat, quat)
     np.testing.assert_array_equal(path(path.knots).tip_mm, keys.tip_mm)
-
-
-@pytest.mark.parametrize("ends", ["tangent", "double"])
-def test_jets_at_level_points_are_the_stored_data_exactly(ends):
-    """At every level point (s = 0 of its piece) and at the path's end the curve's value, first and second
-    derivative are the refined point, its limit tangent and second derivative times the level step^order, bit
-    for bit, as the oracle's basis gives them (a double end's tangent is exactly 0)."""
-    path = S.build_subdivision(random_keys(14), {"ends": ends})
-    curve = path.curve
-    u = np.concatenate([i + np.arange((1 << int(k)) + 1) / float(1 << int(k)) for i, k in enumerate(curve.levels)])
-    steps = np.concatenate([np.full((1 << int(k)) + 1, float(1 << int(k))) for k in curve.levels])[:, None]
-    inner = np.ones(u.size, dtype=bool)
-    inner[np.cumsum((1 << curve.levels) + 1)[:-1] - 1] = False      # an interval's end is the next one's start
-    got = curve.pieces(u[inner], 2)[2]
-    for order, data in enumerate((curve.values, curve.tangents * steps, curve.accels * steps ** 2)):
-        np.testing.assert_array_equal(got[order], data[inner])
-        np.testing.assert_array_equal(got[order], oracle_pieces(curve, u[inner], 2)[2][order])
-    if ends == "double":
-        np.testing.assert_array_equal(path(np.array([0.0, path.u_end]), 1).tip_mm, 0.0)
 
 
 def test_refined_poses_equal_the_oracle():

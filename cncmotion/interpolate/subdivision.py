@@ -89,17 +89,14 @@ different levels (the time law's jerk sees no curvature jumps); it is then norma
 curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
 v0 + omega x tip; order 2 from its derivative.
 
-These evaluations run as compiled loops over the parameters (``cncmotion.jit``).  Each quintic piece is stored
-once in the power basis of s, its coefficients formed from p0, the scaled tangents and second derivatives and
-the small difference p1 - p0 (not from the positions themselves); a row of Taylor data after the last piece
-holds the path's end.  Per u one pass locates the piece (key interval, then level interval: two floors),
-evaluates the quintic and its first two derivatives by one Horner recurrence and forms from them the pose and
-its derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2
-in one pass), with no temporaries.  At a level point (s = 0) and at the end the jets are the stored data
-exactly.  The time law's tool-tip feed speed of a ``separate`` path is one pass from (key interval, local w) to
-|d tip/dw| over the tip components only.  The joint jets then call the machine's inverse kinematics and
-``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy formulas these replace
-are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
+These evaluations run as compiled loops over the parameters (``cncmotion.jit``): per u one pass locates the
+quintic piece (key interval, then level interval: two floors), forms the six basis functions and their
+u-derivatives by Horner's rule, the curve's jets against the piece's data row and from them the pose and its
+derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2 in
+one pass), with no temporaries.  The time law's tool-tip feed speed of a ``separate`` path is one pass from
+(key interval, local w) to |d tip/dw| over the tip components only.  The joint jets then call the machine's
+inverse kinematics and ``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy
+formulas these replace are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
 
 Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
 level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
@@ -434,11 +431,10 @@ def _quintic_basis(s: np.ndarray, order: int) -> np.ndarray:
     return powers @ coef.T
 
 
-# The quintic of one piece in the power basis of s from the data (p0, h m0, h^2 a0, p1 - p0, h m1, h^2 a1):
-# _QUINTIC with p0's row replaced by what it and p1's add up to (the basis sums to 1), so the coefficients of
-# s^1 .. s^5 are formed from the small difference p1 - p0 and not from the positions themselves.
-_POWER = _QUINTIC.copy()
-_POWER[0] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+# The same for the evaluation kernels: (order 0..2, basis, power 0..5) zero-padded, read by Horner's rule.
+_QUINTIC_JETS = np.zeros((3, 6, 6))
+for _order in range(3):
+    _QUINTIC_JETS[_order, :, :6 - _order] = _basis_coefficients(_order)
 
 
 # The basis and its s-derivatives (orders 0..3) at the level points of one piece, s = 0, 1/4, 1/2, 3/4 and 1:
@@ -701,14 +697,9 @@ class HermiteCurve:
         self.tangents = np.concatenate([sp[2] for sp in spans], axis=0)
         self.n_intervals = len(spans)
         self.accels = np.concatenate([sp[4] for sp in spans], axis=0)
-        # each quintic piece's coefficients of s^0 .. s^5 (piece, power, component), what the kernels evaluate by
-        # Horner's rule; the row after an interval's last piece starts at that interval's end point (s = 0 gives
-        # its value, tangent and second derivative exactly), and one more row does so for the path's end
-        data = np.stack((self.values[:-1], self.tangents[:-1], self.accels[:-1], self.values[1:] - self.values[:-1],
-                         self.tangents[1:], self.accels[1:]), axis=1)
-        end = np.zeros((1, 6, self.values.shape[1]))
-        end[0, 0], end[0, 1], end[0, 2] = self.values[-1], self.tangents[-1], 0.5 * self.accels[-1]
-        self._coef = np.ascontiguousarray(np.concatenate((np.einsum("bp,nbc->npc", _POWER, data), end)))
+        # the data of each quintic piece in one row: its two end points, scaled tangents and accelerations
+        self._pairs = np.ascontiguousarray(np.stack((self.values[:-1], self.tangents[:-1], self.accels[:-1],
+                                                     self.values[1:], self.tangents[1:], self.accels[1:]), axis=1))
 
     def level_points(self, i: int) -> np.ndarray:
         """The 2^levels[i] + 1 refined points of interval i (exact points of the limit curve)."""
@@ -720,17 +711,18 @@ class HermiteCurve:
         u = np.asarray(u, dtype=float)
         flat = _flat(u)
         clipped, span = np.empty(flat.size), np.empty(flat.size, dtype=np.int64)
-        out = np.empty((order + 1, flat.size, self._coef.shape[2]))
-        self._check(flat, _curve_kernel(self.levels, self._offset, self._coef, flat, clipped, span, out))
+        out = np.empty((order + 1, flat.size, self._pairs.shape[2]))
+        self._check(flat, _curve_kernel(self.levels, self._offset, self._pairs, flat, clipped, span,
+                                        out))
         return (clipped.reshape(u.shape), span.reshape(u.shape),
-                [v.reshape(u.shape + (self._coef.shape[2],)) for v in out])
+                [v.reshape(u.shape + (self._pairs.shape[2],)) for v in out])
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         _check_order(order, 2)
         return self.pieces(u, order)[2][order]
 
     def _check(self, u, bad: int) -> None:
-        """Raise for the kernels' first parameter outside [0, n intervals] (``bad``; -1: none)."""
+        """Raise for the kernels' first parameter outside [0, n-1] (``bad``; -1: none)."""
         if bad >= 0:
             raise MotionError(f"subdivision path evaluated at u = {float(u[bad])!r} outside [0, {self.n_intervals}]")
 
@@ -817,7 +809,7 @@ class SubdivisionPath(Path):
         flat = _flat(u)
         omega, v0 = np.empty((flat.size, 3)), np.empty((flat.size, 3))
         c = self.curve
-        c._check(flat, _dual_velocity_kernel(c.levels, c._offset, c._coef, self._screw,
+        c._check(flat, _dual_velocity_kernel(c.levels, c._offset, c._pairs, self._screw,
                                              self._frame_rows, flat, omega, v0))
         return omega.reshape(u.shape + (3,)), v0.reshape(u.shape + (3,))
 
@@ -833,7 +825,7 @@ class SubdivisionPath(Path):
         key's exactly."""
         tip, quat = np.empty((max_order + 1, u.size, 3)), np.empty((max_order + 1, u.size, 4))
         c = self.curve
-        c._check(u, _pose_kernel(c.levels, c._offset, c._coef, self._screw, self._frame_rows,
+        c._check(u, _pose_kernel(c.levels, c._offset, c._pairs, self._screw, self._frame_rows,
                                  self._key_tip, self._key_quat, u, tip, quat))
         return tip, quat
 
@@ -853,7 +845,10 @@ class SubdivisionPath(Path):
         """(piece, u, k) of local w on key intervals ``piece``: u = knot + w k clipped onto the path, k = next
         knot - knot, in one compiled pass (``_piece_kernel``); an interval the path does not have is an
         ``IndexError``."""
-        piece, w = _pieces(piece, w)
+        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+        w = _flat(w)
+        if piece.size != w.size:
+            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
         u, k = np.empty(w.size), np.empty(w.size)
         self._check_piece(piece, _piece_kernel(self.knots, piece, w, u, k))
         return piece, u, k
@@ -869,13 +864,16 @@ class SubdivisionPath(Path):
         components, one compiled pass from (piece, w), ``_tip_speed_kernel``).  Otherwise (the linear joints'
         X Y Z length, or the rotary joints in deg): the first joint rates of ``joint_jets``.
         """
-        piece, w = _pieces(piece, w)
+        piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
+        w = _flat(w)
+        if piece.size != w.size:
+            piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
         measure = np.broadcast_to(np.asarray(measure).reshape(-1), w.shape)
         tip = (measure == MEASURE_XYZ) & self.tcp
         if not self._screw and tip.all():
             speed = np.empty(w.size)
             c = self.curve
-            if _tip_speed_kernel(c.levels, c._offset, c._coef, self.knots, piece, w, speed) < 0:
+            if _tip_speed_kernel(c.levels, c._offset, c._pairs, self.knots, piece, w, speed) < 0:
                 return speed
             # a bad interval or parameter: the general route below names it
         piece, u, k = self._piece_u(piece, w)
@@ -940,15 +938,6 @@ def _flat(u) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
 
 
-def _pieces(piece, w) -> tuple[np.ndarray, np.ndarray]:
-    """Key intervals (int64) and local parameters (float64) as contiguous vectors of one length (broadcast)."""
-    piece = np.ascontiguousarray(np.asarray(piece).reshape(-1), dtype=np.int64)
-    w = _flat(w)
-    if piece.size != w.size:
-        piece, w = (np.ascontiguousarray(a) for a in np.broadcast_arrays(piece, w))
-    return piece, w
-
-
 def _check_order(order, highest):
     if order not in range(highest + 1):
         raise MotionError(f"subdivision path derivatives of order 0..{highest} only (got {order!r})")
@@ -964,10 +953,10 @@ def _tip_dq(q: np.ndarray, order: int) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------- compiled evaluation
-# Per parameter: locate the quintic piece (``_locate``), form the curve's jets there (``_jets_at``: the piece's
-# power-basis quintic and its derivatives by Horner's rule), then the pose and its derivatives from them
-# (``_separate_pose_at``, ``_screw_pose_at``, ``_dual_velocity_at``, ``_tip_dq_at``: term for term the numpy
-# formulas they replaced), in one pass without temporaries (tests/test_jit_subdivision.py holds the oracle).
+# Per parameter: locate the quintic piece (``_locate``), form the curve's jets there (``_jets_at``: the basis of
+# ``_QUINTIC_JETS`` by Horner's rule against the piece's six data rows), then the pose and its derivatives from
+# them (``_separate_pose_at``, ``_screw_pose_at``, ``_dual_velocity_at``, ``_tip_dq_at``), in one pass without
+# temporaries.  The formulas are term for term the numpy ones they replaced (tests/test_jit_subdivision.py).
 
 @inline_kernel
 def _slack(levels):
@@ -977,9 +966,9 @@ def _slack(levels):
 
 @inline_kernel
 def _locate(levels, offset, x, slack):
-    """(row of x's quintic piece in the coefficients, local s in [0, 1), the level's 2^k as a float, key interval,
-    x clipped onto [0, n intervals]); row -1 where x is farther outside than ``slack`` (or nan).  The last
-    interval holds x = n, at s = 0 of the row after its last piece (the path's end point)."""
+    """(row of x's quintic piece in the pairs, local s in [0, 1], the level's 2^k as a float, key interval, x clipped
+    onto [0, n intervals]); row -1 where x is farther outside than ``slack`` (or nan).  The last interval holds
+    x = n, the last piece of an interval its end."""
     hi = float(levels.size)
     if not (x >= -slack and x <= hi + slack):
         return -1, 0.0, 0.0, 0, x
@@ -990,45 +979,56 @@ def _locate(levels, offset, x, slack):
     count = 1 << levels[span]
     y = (x - span) * float(count)
     j = int(y)
+    if j > count - 1:
+        j = count - 1
     return offset[span] + j, y - j, float(count), span, x
 
 
 @inline_kernel
-def _jets_at(coef, row, s, steps, out, n):
-    """out[o, n, c] = d^o/du^o of component c of the quintic piece ``row`` at local s (o < out.shape[0] <= 3): the
-    polynomial and its first two s-derivatives in one Horner pass (times steps^o for u = level step s)."""
-    orders = out.shape[0]
-    for c in range(coef.shape[2]):
-        v, d1, d2 = coef[row, 5, c], 0.0, 0.0
-        for p in range(4, -1, -1):
-            d2 = d2 * s + d1
-            d1 = d1 * s + v
-            v = v * s + coef[row, p, c]
-        out[0, n, c] = v
-        if orders > 1:
-            out[1, n, c] = d1 * steps
-            if orders > 2:
-                out[2, n, c] = 2.0 * d2 * (steps * steps)
+def _horner(order, b, s):
+    """The order-th s-derivative of basis function b at s, from ``_QUINTIC_JETS`` (a constant of the compiled code)."""
+    c = _QUINTIC_JETS
+    return ((((c[order, b, 5] * s + c[order, b, 4]) * s + c[order, b, 3]) * s + c[order, b, 2]) * s
+            + c[order, b, 1]) * s + c[order, b, 0]
 
 
 @inline_kernel
-def _curve_at(levels, offset, coef, x, slack, out, n):
+def _basis_at(order, s, scale):
+    """The six basis functions' order-th s-derivatives at s, times scale."""
+    return (_horner(order, 0, s) * scale, _horner(order, 1, s) * scale, _horner(order, 2, s) * scale,
+            _horner(order, 3, s) * scale, _horner(order, 4, s) * scale, _horner(order, 5, s) * scale)
+
+
+@inline_kernel
+def _jets_at(pairs, row, s, steps, out, n):
+    """out[o, n, c] = d^o/du^o of component c of the quintic piece ``row`` at local s (o < out.shape[0])."""
+    scale = 1.0
+    for o in range(out.shape[0]):
+        b0, b1, b2, b3, b4, b5 = _basis_at(o, s, scale)
+        for c in range(pairs.shape[2]):
+            out[o, n, c] = (b0 * pairs[row, 0, c] + b1 * pairs[row, 1, c] + b2 * pairs[row, 2, c]
+                            + b3 * pairs[row, 3, c] + b4 * pairs[row, 4, c] + b5 * pairs[row, 5, c])
+        scale *= steps
+
+
+@inline_kernel
+def _curve_at(levels, offset, pairs, x, slack, out, n):
     """The curve's jets at x into out[:, n] (``_locate``, ``_jets_at``); returns (key interval, x clipped), the
     interval -1 where x lies outside the domain."""
     row, s, steps, span, x = _locate(levels, offset, x, slack)
     if row < 0:
         return -1, x
-    _jets_at(coef, row, s, steps, out, n)
+    _jets_at(pairs, row, s, steps, out, n)
     return span, x
 
 
 @kernel
-def _curve_kernel(levels, offset, coef, u, clipped, span, out):
+def _curve_kernel(levels, offset, pairs, u, clipped, span, out):
     """``HermiteCurve.pieces``: u clipped, its key interval and the curve's jets out (orders, m, C); returns the
     first u outside the domain (or -1)."""
     slack = _slack(levels)
     for n in range(u.size):
-        span[n], clipped[n] = _curve_at(levels, offset, coef, u[n], slack, out, n)
+        span[n], clipped[n] = _curve_at(levels, offset, pairs, u[n], slack, out, n)
         if span[n] < 0:
             return n
     return -1
@@ -1063,7 +1063,7 @@ def _vmc(q, o, i, p, j):
                          q[p, 0, j], q[p, 0, j + 1], q[p, 0, j + 2], q[p, 0, j + 3])
 
 
-@kernel
+@inline_kernel
 def _dual_velocity_at(q, o):
     """``dualvel.dual_velocity`` (o = 1) or ``dual_velocity_derivative`` (o = 2) of the homogeneous dual-quaternion
     jets q (>= o + 1, 1, 8) = (R, S), (R', S'), ...: V = 2 vec(Q' Q*) / (Q Q*), V' = (2 vec(Q'' Q*) - V (Q Q*)') /
@@ -1092,7 +1092,7 @@ def _dual_velocity_at(q, o):
     return ux, uy, uz, m0 / norm2 - ux * f, m1 / norm2 - uy * f, m2 / norm2 - uz * f
 
 
-@kernel
+@inline_kernel
 def _screw_pose_at(q, tip, quat, n):
     """Tip (interval frame) and unit quaternion and their derivatives (orders < tip.shape[0]) at sample n from the
     Hermite dual-quaternion jets q (orders, 1, 8): t = 2 vec(S R*) / |R|^2, the tip velocity v0 + omega x t and
@@ -1124,7 +1124,7 @@ def _screw_pose_at(q, tip, quat, n):
         0.5 * (x + x1), 0.5 * (y + y1), 0.5 * (z + z1), 0.5 * (w + w1)
 
 
-@kernel
+@inline_kernel
 def _separate_pose_at(q, tip, quat, n):
     """Tip and unit quaternion R / |R| and their derivatives (orders < tip.shape[0]) at sample n from the jets q
     (orders, 1, 7) of (tip, R): |R|' = q . R', |R|'' = (|R'|^2 + R . R'' - |R|'^2) / |R| and the quotient rule."""
@@ -1150,13 +1150,13 @@ def _separate_pose_at(q, tip, quat, n):
 
 
 @kernel
-def _pose_kernel(levels, offset, coef, screw, frames, key_tip, key_quat, u, tip, quat):
+def _pose_kernel(levels, offset, pairs, screw, frames, key_tip, key_quat, u, tip, quat):
     """``SubdivisionPath._pose_jets``: tip (orders, m, 3) and quat (orders, m, 4) at u; returns the first u outside
     the domain (or -1)."""
     slack = _slack(levels)
-    q = np.empty((tip.shape[0], 1, coef.shape[2]))
+    q = np.empty((tip.shape[0], 1, pairs.shape[2]))
     for n in range(u.size):
-        span, x = _curve_at(levels, offset, coef, u[n], slack, q, 0)
+        span, x = _curve_at(levels, offset, pairs, u[n], slack, q, 0)
         if span < 0:
             return n
         if screw:
@@ -1203,14 +1203,14 @@ def _tip_dq_rows(q, o, out):
 
 
 @kernel
-def _dual_velocity_kernel(levels, offset, coef, screw, frames, u, omega, v0):
+def _dual_velocity_kernel(levels, offset, pairs, screw, frames, u, omega, v0):
     """``SubdivisionPath.dual_velocity``: omega and v0 (m, 3) at u, world frame (screw: v0 of the interval frame
     moved to the workpiece origin, v0 - omega x frame); returns the first u outside the domain (or -1)."""
     slack = _slack(levels)
-    q = np.empty((2, 1, coef.shape[2]))
+    q = np.empty((2, 1, pairs.shape[2]))
     dq = np.empty((2, 1, 8))
     for n in range(u.size):
-        span, _ = _curve_at(levels, offset, coef, u[n], slack, q, 0)
+        span, _ = _curve_at(levels, offset, pairs, u[n], slack, q, 0)
         if span < 0:
             return n
         if screw:
@@ -1252,7 +1252,7 @@ def _piece_kernel(knots, piece, w, u, k):
 
 
 @kernel
-def _tip_speed_kernel(levels, offset, coef, knots, piece, w, out):
+def _tip_speed_kernel(levels, offset, pairs, knots, piece, w, out):
     """|d tip/dw| = |d tip/du| k of a ``separate`` path (tip = the curve's first three components) at local w on
     key intervals ``piece``; returns the first row whose interval the path lacks or whose u is outside it (or -1)."""
     slack = _slack(levels)
@@ -1265,13 +1265,12 @@ def _tip_speed_kernel(levels, offset, coef, knots, piece, w, out):
         row, s, steps, span, x = _locate(levels, offset, x, slack)
         if row < 0:
             return n
+        b0, b1, b2, b3, b4, b5 = _basis_at(1, s, steps)
         acc = 0.0
         for c in range(3):
-            d1 = 5.0 * coef[row, 5, c]
-            for q in range(4, 0, -1):
-                d1 = d1 * s + q * coef[row, q, c]
-            d1 *= steps
-            acc += d1 * d1
+            v = (b0 * pairs[row, 0, c] + b1 * pairs[row, 1, c] + b2 * pairs[row, 2, c] + b3 * pairs[row, 3, c]
+                 + b4 * pairs[row, 4, c] + b5 * pairs[row, 5, c])
+            acc += v * v
         out[n] = math.sqrt(acc) * k
     return -1
 
