@@ -521,3 +521,30 @@ def test_thesis_head_linear_joints_follow_eq37():
     got = kin.inverse_tcp(tip, rot)
     tip_back = kin.tip_from_joints(got[:, kin.linear_index], got[:, kin.outer_joint], got[:, kin.inner_joint])
     assert np.max(np.abs(tip_back - tip)) < 1e-11
+
+
+def ORACLE_tool_axis_jacobian(kin, theta_outer, theta_inner):
+    q_o = rotation_quat(kin.axis_outer, theta_outer)
+    w = qrotate(rotation_quat(kin.axis_inner, theta_inner), kin.tool_zero)
+    t = qrotate(q_o, w)
+    return q_o, w, t, np.cross(kin.axis_outer, t), qrotate(q_o, np.cross(kin.axis_inner, w))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_tool_axis_jacobian_matches_oracle_and_differences(name):
+    kin = load_machine(name).kinematics
+    rng = np.random.default_rng(7)
+    th_o, th_i = rng.uniform(-7.0, 7.0, (40, 3)), rng.uniform(-7.0, 7.0, (40, 3))
+    got = kin.tool_axis_jacobian(th_o, th_i)
+    for g, w in zip(got, ORACLE_tool_axis_jacobian(kin, th_o, th_i)):
+        assert g.shape == w.shape
+        np.testing.assert_array_equal(g, w)
+    # the columns are the partial derivatives of t (central differences), and scalars broadcast
+    h = 1e-6
+    t_plus_o = kin.tool_axis_jacobian(th_o + h, th_i)[2]
+    t_minus_o = kin.tool_axis_jacobian(th_o - h, th_i)[2]
+    t_plus_i = kin.tool_axis_jacobian(th_o, th_i + h)[2]
+    t_minus_i = kin.tool_axis_jacobian(th_o, th_i - h)[2]
+    np.testing.assert_allclose((t_plus_o - t_minus_o) / (2 * h), got[3], atol=1e-9)
+    np.testing.assert_allclose((t_plus_i - t_minus_i) / (2 * h), got[4], atol=1e-9)
+    assert [c.shape for c in kin.tool_axis_jacobian(0.3, np.zeros(2))] == [(2, 4), (2, 3), (2, 3), (2, 3), (2, 3)]

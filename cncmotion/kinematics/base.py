@@ -239,6 +239,23 @@ def _near_pole_kernel(source, g, out):
 
 
 @kernel
+def _tool_axis_jacobian_kernel(theta_outer, theta_inner, u, v, e, out):
+    """``Kinematics.tool_axis_jacobian`` row by row into out (n, 16): q_o, w, t, u x t, R_o (v x w)."""
+    for k in range(theta_outer.shape[0]):
+        ox, oy, oz, ow = qaxis_angle1(u[0], u[1], u[2], theta_outer[k])
+        ix, iy, iz, iw = qaxis_angle1(v[0], v[1], v[2], theta_inner[k])
+        w0, w1, w2 = qrotate1(ix, iy, iz, iw, e[0], e[1], e[2])
+        t0, t1, t2 = qrotate1(ox, oy, oz, ow, w0, w1, w2)
+        c0, c1, c2 = qrotate1(ox, oy, oz, ow, v[1] * w2 - v[2] * w1, v[2] * w0 - v[0] * w2, v[0] * w1 - v[1] * w0)
+        row = out[k]
+        row[0], row[1], row[2], row[3] = ox, oy, oz, ow
+        row[4], row[5], row[6] = w0, w1, w2
+        row[7], row[8], row[9] = t0, t1, t2
+        row[10], row[11], row[12] = u[1] * t2 - u[2] * t1, u[2] * t0 - u[0] * t2, u[0] * t1 - u[1] * t0
+        row[13], row[14], row[15] = c0, c1, c2
+
+
+@kernel
 def _eq1_axis(g, theta_outer, theta_inner):
     """The tool axis of Eq. (1), R(u, theta_outer) R(v, theta_inner) e."""
     qx, qy, qz, qw = qaxis_angle1(g[_G_V], g[_G_V + 1], g[_G_V + 2], theta_inner)
@@ -667,10 +684,13 @@ class Kinematics(abc.ABC):
         """The tool axis of Eq. (1), t = R(u, theta_outer) R(v, theta_inner) e, and its partial derivatives in
         closed form: (q_o = R(u, theta_outer) as a quaternion, w = R(v, theta_inner) e, t, dt/dtheta_outer =
         u x t, dt/dtheta_inner = R_o (v x w)), each (..., 4) or (..., 3)."""
-        q_o = rotation_quat(self.axis_outer, theta_outer)
-        w = qrotate(rotation_quat(self.axis_inner, theta_inner), self.tool_zero)
-        t = qrotate(q_o, w)
-        return q_o, w, t, np.cross(self.axis_outer, t), qrotate(q_o, np.cross(self.axis_inner, w))
+        th_o, th_i = np.broadcast_arrays(np.asarray(theta_outer, dtype=float), np.asarray(theta_inner, dtype=float))
+        shape = th_o.shape
+        out = np.empty((th_o.size, 16))
+        _tool_axis_jacobian_kernel(np.ascontiguousarray(th_o).reshape(-1), np.ascontiguousarray(th_i).reshape(-1),
+                                   self.axis_outer, self.axis_inner, self.tool_zero, out)
+        cols = [out[:, a:b].reshape(shape + (b - a,)) for a, b in ((0, 4), (4, 7), (7, 10), (10, 13), (13, 16))]
+        return tuple(cols)
 
     def joint_velocity(self, joints, tip_rate, axis_rate) -> np.ndarray:
         """Joint rates (n, nj) that move the tool tip at ``tip_rate`` (n, 3) and its axis at ``axis_rate`` (n, 3).
