@@ -168,10 +168,14 @@ PROGRAMS = __import__("pathlib").Path(__file__).resolve().parents[1] / "programs
 def test_table_3_1_from_the_pole_plans_with_the_exact_ik_by_subdivision(thesis):
     """CC1 is the pole (A = 0): C turns from the programmed 0 to the direction the motion leaves the pole in
     while the axis is in the zone, which the time law crawls through (a zone of some 10^4 samples: it spans
-    chunks and re-planning restarts, which once cut it: 'joint c exceeds its limits ... at sample 3')."""
+    chunks and re-planning restarts, which once cut it: 'joint c exceeds its limits ... at sample 3').
+
+    At corner_deg 20: at the default 30 the outcome at the zone's edge on line 9 is on a knife edge (planned
+    or refused by rounding-level changes of the path's second derivatives; the kink of the linearly
+    interpolated C at the zone's edge, see the session notes), and this test is about the zone's chunks."""
     from cncmotion.gcode import parse_file
 
-    traj = plan_motion(parse_file(PROGRAMS / "thesis-table-3-1.ngc"), thesis, "subdivision")
+    traj = plan_motion(parse_file(PROGRAMS / "thesis-table-3-1.ngc"), thesis, "subdivision", corner_deg=20.0)
     v, a, j = ratio_components(traj.joints, thesis.period_s, thesis.vmax, thesis.amax, thesis.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + TOLERANCE
     ia, ic = thesis.joint_names.index("a"), thesis.joint_names.index("c")
