@@ -72,3 +72,22 @@ def test_errors_leave_no_output(tmp_path):
         main(["convert", str(bad), "-m", "xyzac-trt", "-o", str(out), "-q"])
     assert exc.value.code == 1
     assert not out.exists()
+
+
+def test_dash_o_options_reach_the_interpolator_and_others_are_refused(tmp_path):
+    """``-O biarc.ik=projected`` plans Table 4.1 on the thesis head, which the exact IK refuses at its start at
+    the pole (the refusal names the option); ``-O`` for an interpolator not chosen is a usage error."""
+    from pathlib import Path
+
+    table = Path(__file__).resolve().parents[1] / "programs" / "thesis-table-4-1.ngc"
+    out = tmp_path / "t41.npy"
+    base = ["convert", str(table), "-m", "thesis-ac-head", "-i", "biarc", "-f", "npy", "-o", str(out), "-q"]
+    refused = CliRunner().invoke(cli, base)
+    assert refused.exit_code != 0 and "-O biarc.ik=projected" in str(refused.exception) and not out.exists()
+    r = run(base + ["-O", "biarc.ik=projected", "--report", str(tmp_path / "r.json")])
+    assert r.exit_code == 0, r.output
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["options"] == {"ik": "projected"}
+    assert all(j["ratio_j"] <= 1.002 for j in report["joints"].values())
+    other = CliRunner().invoke(cli, base + ["-O", "subdivision.w=0.05"])
+    assert other.exit_code != 0 and "names the subdivision interpolator" in other.output

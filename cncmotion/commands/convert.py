@@ -70,6 +70,19 @@ def interpolator_options(interpolator: str, given: dict) -> dict:
     return out
 
 
+def option_words_for(interpolator: str, words) -> dict:
+    """The ``-O INTERP.KEY=VALUE`` words of the chosen interpolator as its option dict; a word naming another
+    interpolator is refused (it would silently do nothing)."""
+    from .compare import parse_option_words
+
+    parsed = parse_option_words(words)
+    for name in parsed:
+        if name != interpolator:
+            raise click.UsageError(f"-O {name}.KEY=VALUE names the {name} interpolator; this conversion uses "
+                                   f"--interpolator {interpolator}")
+    return parsed.get(interpolator, {})
+
+
 def report_dict(traj, program_path: str, machine, fmt: str, output: str, options: dict, elapsed_s: float) -> dict:
     """The --report JSON: samples, duration, per-joint max |v| |a| |j| and ratios to the limits, warnings."""
     from ..emit.stats import joint_stats
@@ -151,8 +164,12 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("--weight", type=float, default=None, help="biarc: weight of every orientation arc (> 0).")
 @click.option("--tangent", type=str, default=None, help="biarc: tangent estimation (local | angular_velocity).")
 @click.option("--w", "w", type=float, default=None, help="subdivision: shape parameter, 0 < w < 1/8.")
+@click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
+              help="Option of the chosen interpolator, as compare's -O (e.g. -O biarc.ik=projected); applied after "
+                   "--weight, --tangent and --w.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
-def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w, quiet):
+def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
+            option_words, quiet):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
     from ..emit import StreamMeta, write_stream
     from ..gcode import parse_file
@@ -160,6 +177,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     from ..pipeline import plan_motion
 
     options = interpolator_options(interpolator, {"weight": weight, "tangent": tangent, "w": w})
+    options.update(option_words_for(interpolator, option_words))
     started = time.monotonic()
     progress = Progress(enabled=not quiet and sys.stderr.isatty())
     try:
@@ -190,4 +208,4 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
                    f"{1000 * traj.period_s:g} ms ({interpolator})", err=True)
 
 
-__all__ = ["convert", "report_dict", "interpolator_options", "CncMotionError"]
+__all__ = ["convert", "report_dict", "interpolator_options", "option_words_for", "CncMotionError"]

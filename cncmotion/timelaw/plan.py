@@ -831,8 +831,8 @@ def _pole_note(machine, joints) -> str:
     if not angle < POLE_NOTE_DEG:
         return ""
     outer = machine.joint_names[kin.outer_joint]
-    projected = (", or ik: projected on this head (the option of biarc and subdivision, e.g. interpolation: "
-                 "{biarc: {ik: projected}} in the machine YAML)"
+    projected = (", or ik: projected on this head (the option of biarc and subdivision: -O biarc.ik=projected "
+                 "or -O subdivision.ik=projected, or interpolation: {biarc: {ik: projected}} in the machine YAML)"
                  if hasattr(kin, "inverse_projected") else "")
     return (f"; the tool axis is {angle:.2g} deg from the pole of joint {outer} there, where the exact inverse "
             f"kinematics turns {outer} by up to 180 deg (interpolates it within {np.degrees(kin.pole_rad):.2g} deg): "
