@@ -79,7 +79,6 @@ class _Grid:
     s_block: np.ndarray       # measure from the block start
     js: np.ndarray
     jss: np.ndarray
-    joints: np.ndarray
     limit: np.ndarray         # feed / joint-velocity limit on x = sdot^2
     feed_x: np.ndarray        # feed^2 alone
     sigma: np.ndarray         # d s / d u (the feed measure's parametric speed)
@@ -149,14 +148,14 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
         kink, kink_jss = _curvature_breaks(pm, u, offset)
         offset += piece.shape[0]
         kinks.append((kink, kink_jss))
-        parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss, jets[0],
+        parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
                       np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite))
-    cols = [np.concatenate([q[i] for q in parts]) for i in range(13)]
+    cols = [np.concatenate([q[i] for q in parts]) for i in range(12)]
     block = cols[2]
     starts = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
     ends = np.append(starts[1:] - 1, block.shape[0] - 1)
     feeds_out.append(feeds)
-    return _Grid(*cols[:12], first=starts, last=ends, hermite=cols[12],
+    return _Grid(*cols[:11], first=starts, last=ends, hermite=cols[11],
                  kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]))
 
 
@@ -459,7 +458,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
                               f"(the stream grew {stream.joints.shape[0] / first_length:.0f}-fold while re-planning); "
                               f"the interpolated joint path is probably not smooth there"
                               f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
-        feed_ratio = _feed_ratio(values, counts, samples, feeds, T)
+        feed_ratio = _feed_ratio(values, samples, feeds, T)
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
         worst = max(float(ratio.max(initial=0.0)), float(feed_ratio.max(initial=0.0)))
@@ -878,7 +877,7 @@ def ratio_components(joints: np.ndarray, period_s: float, vmax, amax, jmax):
     return mx(d1, vmax), mx(d2, amax), mx(d3, jmax)
 
 
-def _feed_ratio(values, counts, samples, feeds, T):
+def _feed_ratio(values, samples, feeds, T):
     """Per sample (before assembly) the measure rate over the block's feed (the lesser of the two blocks a
     step joins; 0 at a chain's first sample and where the feed is not finite and positive)."""
     return _feed_ratio_loop(values, samples.chain.astype(np.int64), samples.block.astype(np.int64),
