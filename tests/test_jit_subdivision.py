@@ -118,7 +118,7 @@ def oracle_pose(path, u, order):
     if path.position == "screw":
         tip, quat = oracle_screw_pose(q, order)
         if order == 0:
-            tip = tip + path._frames[span]
+            tip = tip + path._frame_rows[span]
     else:
         tip, quat = q[order][..., :3], oracle_unit_derivatives(q, order)
     if order == 0:
@@ -133,7 +133,7 @@ def oracle_pose(path, u, order):
 def oracle_homogeneous(path, u, order):
     u, span, q = oracle_pieces(path.curve, u, order)
     if path.position == "screw":
-        return S._shift_frame(q[order], path._frames[span])
+        return S._shift_frame(q[order], path._frame_rows[span])
     return oracle_tip_dq(q, order)
 
 
@@ -141,7 +141,7 @@ def oracle_dual_velocity(path, u):
     u, span, q = oracle_pieces(path.curve, u, 1)
     if path.position == "screw":
         omega, v0 = dual_velocity(q[0], q[1])
-        return omega, v0 - np.cross(omega, path._frames[span])
+        return omega, v0 - np.cross(omega, path._frame_rows[span])
     return dual_velocity(oracle_tip_dq(q, 0), oracle_tip_dq(q, 1))
 
 
@@ -281,8 +281,9 @@ def rounding(path_or_curve, order, part="all"):
         pairs = pairs[..., :4] if screw else pairs[..., 3:7]
     elif part == "tip" and not screw:
         pairs = pairs[..., :3]
-    frames = getattr(path_or_curve, "_frames", None)
-    scale = np.abs(pairs).max() + (np.abs(frames).max() if frames is not None and part != "quat" else 0.0) + 1.0
+    frames = getattr(path_or_curve, "_frame_rows", None)        # screw paths' frames; empty otherwise
+    scale = np.abs(pairs).max() + (np.abs(frames).max() if frames is not None and frames.size and part != "quat"
+                                   else 0.0) + 1.0
     return 2e3 * EPS * float(1 << int(curve.levels.max())) ** order * scale
 
 
@@ -379,7 +380,7 @@ def test_refined_poses_equal_the_oracle():
         for i, level in enumerate(path.levels.tolist()):
             pts = path.curve.level_points(i)
             pts = pts if i == len(path.levels) - 1 else pts[:-1]
-            want.append(S._shift_frame(pts, path._frames[i]) if position == "screw" else oracle_tip_dq([pts], 0))
+            want.append(S._shift_frame(pts, path._frame_rows[i]) if position == "screw" else oracle_tip_dq([pts], 0))
         np.testing.assert_array_equal(dq, np.concatenate(want))
         assert u.shape == (dq.shape[0],)
 

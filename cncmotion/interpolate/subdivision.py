@@ -145,7 +145,7 @@ from ..geometry.fourpoint import W_DEFAULT, check_w, refine
 from ..geometry.quat import make_signs_consistent, qmul, qmul1
 from ..jit import inline_kernel, kernel
 from .base import KeyPoses, Path, PathPoint
-from .biarc import _cross, _directional_jets, inverse_by_option, rotary_rates_by_option
+from .biarc import _cross, _directional_jets, _flat, inverse_by_option, rotary_rates_by_option
 from .linear import MEASURE_ROTARY, MEASURE_XYZ
 
 DEFAULT_OPTIONS = {
@@ -743,13 +743,13 @@ class SubdivisionPath(Path):
         self.knots = np.ascontiguousarray(np.arange(keys.n) if knots is None else knots, dtype=float)
         self.options = options
         self.position = options["position"]
-        self.ik = options.get("ik", "exact")
+        self.ik = options["ik"]
         self.curve = HermiteCurve(spans)
         self.levels = self.curve.levels
         self.bound_mm = self.curve.bounds[:, 0]
         self.bound_deg = self.curve.bounds[:, 1]
-        self._frames = frames
         self._screw = self.position == "screw"
+        # screw: the frame each span's dual quaternions were refined in (``_shift_frame``); none otherwise
         self._frame_rows = np.ascontiguousarray(frames if self._screw else np.zeros((0, 3)), dtype=float)
         self._key_tip = np.ascontiguousarray(keys.tip_mm, dtype=float)
         self._key_quat = np.ascontiguousarray(make_signs_consistent(np.asarray(keys.quat, dtype=float)))
@@ -786,7 +786,7 @@ class SubdivisionPath(Path):
             pts = pts if last else pts[:-1]
             us.append(i + np.arange(pts.shape[0]) / float(1 << level))
             if self._screw:
-                dqs.append(_shift_frame(pts, self._frames[i]))
+                dqs.append(_shift_frame(pts, self._frame_rows[i]))
             else:
                 dqs.append(_tip_dq(pts[None], 0))
         return np.concatenate(us), np.concatenate(dqs, axis=0)
@@ -796,7 +796,7 @@ class SubdivisionPath(Path):
         _check_order(order, 2)
         _, span, q = self.curve.pieces(u, order)
         if self._screw:
-            return _shift_frame(q[order], self._frames[span])
+            return _shift_frame(q[order], self._frame_rows[span])
         return _tip_dq(np.stack(q), order)
 
     def dual_velocity(self, u) -> tuple[np.ndarray, np.ndarray]:
@@ -931,11 +931,6 @@ class SubdivisionPath(Path):
         inverse = np.empty_like(order)
         inverse[order] = np.arange(order.size)
         return joints[inverse], d1[inverse], d2[inverse]
-
-
-def _flat(u) -> np.ndarray:
-    """Parameters as the contiguous float64 vector every kernel takes (one compiled signature)."""
-    return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
 
 
 def _check_order(order, highest):
