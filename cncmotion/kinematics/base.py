@@ -518,18 +518,16 @@ class Kinematics(abc.ABC):
         k = float(self.axis_outer @ self.axis_inner)
         if abs(k) > 1.0 - 1e-9:
             raise KinematicsError("the two rotary axes are parallel: the tool axis cannot be oriented")
-        self._k = k
         w = np.cross(self.axis_outer, self.axis_inner)
-        self._wn = float(np.linalg.norm(w))
-        w_unit = w / self._wn
-        self._frame = np.stack((self.axis_outer, w_unit, np.cross(self.axis_outer, w_unit)))
-        self._ve = float(self.axis_inner @ self.tool_zero)
+        w_unit = w / float(np.linalg.norm(w))
+        frame = np.stack((self.axis_outer, w_unit, np.cross(self.axis_outer, w_unit)))
+        ve = float(self.axis_inner @ self.tool_zero)
         # inner angle of an intersection point c (rotation of e into c about v): sin = c . (v x e),
         # cos = c . (e - v (v . e)); with c = alpha u + beta v +- r (u x v) these are linear in alpha and r
         v_x_e = np.cross(self.axis_inner, self.tool_zero)
-        e_perp = self.tool_zero - self._ve * self.axis_inner
-        self._inner_coeffs = (float(self.axis_outer @ v_x_e), float(w @ v_x_e),
-                              float(self.axis_outer @ e_perp), float(w @ e_perp))
+        e_perp = self.tool_zero - ve * self.axis_inner
+        inner_coeffs = (float(self.axis_outer @ v_x_e), float(w @ v_x_e),
+                        float(self.axis_outer @ e_perp), float(w @ e_perp))
         lim_lo = spec.pos_min[[self.outer_joint, self.inner_joint]]
         lim_hi = spec.pos_max[[self.outer_joint, self.inner_joint]]
         # what the compiled kernels read: rotary_index / linear_index as int64, the columns of the outer and
@@ -538,8 +536,8 @@ class Kinematics(abc.ABC):
         self._li = np.asarray(self.linear_index, dtype=np.int64)
         self._po = int(np.flatnonzero(self.rotary_index == self.outer_joint)[0])
         self._pi = int(np.flatnonzero(self.rotary_index == self.inner_joint)[0])
-        self._eq1 = np.concatenate((self._frame.reshape(-1), self.axis_outer, self.axis_inner, self.tool_zero,
-                                    self.tool_direction, [k, self._ve], self._inner_coeffs,
+        self._eq1 = np.concatenate((frame.reshape(-1), self.axis_outer, self.axis_inner, self.tool_zero,
+                                    self.tool_direction, [k, ve], inner_coeffs,
                                     [np.sin(self.pole_rad)], lim_lo - 1e-12, lim_hi + 1e-12))
 
     # -- maps each kinematics implements ------------------------------------------------------------

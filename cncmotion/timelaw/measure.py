@@ -78,10 +78,10 @@ def pole_zone_start(path, u, kinematics, f: int, first: int = 0) -> int:
     zone's interpolation put between two anchors (its kept samples lead to the old anchor, the new ones
     would lead from there to the new: a kink)."""
     step = 1
-    while f > first and in_pole_zone(path, u[f - 1:f], kinematics)[0]:
+    while f > first:
+        # the samples [lo, f) in doubling steps back from f: the last one outside the zone ends the search
         lo = max(first, f - step)
-        near = in_pole_zone(path, u[lo:f], kinematics)
-        outside = np.flatnonzero(~near)
+        outside = np.flatnonzero(~in_pole_zone(path, u[lo:f], kinematics))
         if outside.size:
             return lo + int(outside[-1]) + 1
         f, step = lo, 2 * step
