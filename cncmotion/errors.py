@@ -56,5 +56,13 @@ class MotionError(CncMotionError):
     """The motion cannot be planned as asked (e.g. a limit that cannot be met, a bad interpolator option)."""
 
 
+class ResourceLimitError(MotionError):
+    """The work a program asks for would pass a resource limit (samples, grid points, memory, hours of motion).
+
+    Raised before the memory is allocated, naming the program's line and the limit's option; the limits'
+    defaults and the options that override them are documented in the README.
+    """
+
+
 class OutputError(CncMotionError):
     """An output file cannot be written."""
