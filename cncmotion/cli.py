@@ -1,14 +1,24 @@
-"""Command line: ``cncmotion COMMAND ...``.  Only this module prints errors and chooses exit codes."""
+"""Command line: ``cncmotion COMMAND ...``.  Only this module prints errors and chooses exit codes.
+
+Every failure ends in one message line on stderr and an exit status of the table in ``cncmotion.errors``
+(and the README's "Exit codes"); no traceback reaches a user unless ``cncmotion --debug COMMAND ...`` asks for
+it.  Every command runs inside one ``fileio.output_transaction``: the files it writes are renamed into place
+together when it succeeds and removed when it fails or a SIGINT, SIGTERM or SIGHUP stops it.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
+import signal
 import sys
+import traceback
 
 import click
 
-from . import __version__
-from .errors import CncMotionError
+from . import __version__, fileio
+from .errors import (EXIT_INTERNAL, EXIT_IO, EXIT_USAGE, CncMotionError, Interrupted, PipeClosed, one_line)
 
 # command name -> (module, attribute, one-line help).  Commands are imported only when run, so that
 # ``cncmotion --help`` and a single command stay fast.
@@ -20,6 +30,11 @@ COMMANDS = {
     "sweep": ("cncmotion.commands.sweep", "sweep", "Swept surface of a cylindrical cutter under the subdivided motion."),
     "fourbar": ("cncmotion.commands.fourbar", "fourbar", "Planar four-bar coupler motion by constrained subdivision."),
 }
+
+HANDLED_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+MAX_INTERNAL_TEXT = 200          # characters of an internal exception's text in its message line
+
+_debug = False
 
 
 class LazyGroup(click.Group):
@@ -37,32 +52,100 @@ class LazyGroup(click.Group):
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
+    def invoke(self, ctx):
+        """Run the command inside one output transaction; a closed stdout becomes PipeClosed (click itself
+        would turn it into a silent exit 1)."""
+        fileio.reset_signal_state()
+        try:
+            with fileio.output_transaction():
+                return super().invoke(ctx)
+        except BrokenPipeError:
+            raise PipeClosed() from None
+
+
+def _set_debug(ctx, param, value):
+    global _debug
+    _debug = bool(value)
+
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="cncmotion")
+@click.option("--debug", is_flag=True, is_eager=True, expose_value=False, callback=_set_debug,
+              help="On an error, print the Python traceback before the message.")
 def cli():
     """cncmotion: 5-axis NC programs to dense joint-reference streams, with C1 quaternion motion."""
 
 
 def main(argv=None):
-    """Console entry point: runs the CLI and turns cncmotion errors into a message and exit status."""
+    """Console entry point: runs the CLI, turns every failure into one message line and its exit status."""
+    global _debug
+    _debug = False
+    previous = {s: signal.signal(s, _on_signal) for s in HANDLED_SIGNALS}
     try:
-        cli.main(args=argv, prog_name="cncmotion", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("cncmotion: interrupted", err=True)
-        sys.exit(130)
+        code = run(argv)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    sys.exit(code)
+
+
+def run(argv=None) -> int:
+    """The CLI's exit status for ``argv``; prints the message of a failure (see the module docstring)."""
+    try:
+        code = cli.main(args=argv, prog_name="cncmotion", standalone_mode=False)
+        sys.stdout.flush()
+        return code if isinstance(code, int) else 0
+    except PipeClosed as exc:
+        _silence_stdout()
+        return exc.exit_code
+    except BrokenPipeError:                  # the final flush, or click's own output (--help | head -1)
+        _silence_stdout()
+        return PipeClosed.exit_code
+    except Interrupted as exc:
+        return _fail(f"cncmotion: error: interrupted by {exc}; no output file was written or changed",
+                     exc.exit_code)
+    except click.exceptions.Abort:           # Ctrl-C before the handlers were installed
+        return _fail("cncmotion: error: interrupted; no output file was written or changed", 128 + signal.SIGINT)
+    except click.UsageError as exc:
+        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        return _fail(f"cncmotion: error: {one_line(exc.format_message())}{where}", EXIT_USAGE)
     except click.ClickException as exc:
-        exc.show()
-        sys.exit(exc.exit_code)
+        return _fail(f"cncmotion: error: {one_line(exc.format_message())}", exc.exit_code)
     except CncMotionError as exc:
-        click.echo(f"cncmotion: {exc}", err=True)
-        sys.exit(exc.exit_code)
-    except KeyboardInterrupt:
-        click.echo("cncmotion: interrupted", err=True)
-        sys.exit(130)
-    except BrokenPipeError:
-        sys.exit(141)
-    sys.exit(0)
+        return _fail(exc.user_message(), exc.exit_code)
+    except OSError as exc:
+        name = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"cncmotion: error: {name}{exc.strerror or exc}", EXIT_IO)
+    except MemoryError:
+        return _fail("cncmotion: error: internal error: out of memory (a resource bound was not checked before "
+                     "the work started); rerun with --debug to see where, and please report it", EXIT_INTERNAL)
+    except Exception as exc:                 # noqa: BLE001: the last line of defence against a traceback
+        text = one_line(str(exc))
+        if len(text) > MAX_INTERNAL_TEXT:
+            text = text[:MAX_INTERNAL_TEXT] + "..."
+        return _fail(f"cncmotion: error: internal error ({type(exc).__name__}: {text}); rerun with --debug to "
+                     "see the traceback, and please report it", EXIT_INTERNAL)
+
+
+def _fail(message: str, code: int) -> int:
+    with contextlib.suppress(OSError, ValueError):
+        if _debug:
+            traceback.print_exc()
+        sys.stderr.write(message + "\n")
+        sys.stderr.flush()
+    return code
+
+
+def _on_signal(signum, frame):
+    fileio.on_signal(signum)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush of a closed pipe prints nothing."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -12,11 +12,13 @@ interpolator are built as one ``LinearPath`` (it is block-local, so that is the 
 
 from __future__ import annotations
 
+import contextlib
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import KinematicsError, MotionError
+from .errors import KinematicsError, MotionError, PlanningError
 from .interpolate import get_interpolator
 from .interpolate.segment import motion_blocks, run_keys, split_runs
 from .timelaw.measure import PathMeasure, call_chunked
@@ -25,6 +27,29 @@ from .timelaw.plan import plan_time_law
 DEFAULT_CORNER_DEG = 30.0
 
 
+@contextlib.contextmanager
+def located_in(filename: str):
+    """A planner error raised inside names ``filename`` and its line: ``FILE:LINE:COL: error: WHAT``."""
+    try:
+        yield
+    except PlanningError as exc:
+        exc.locate(filename)
+        raise
+
+
+def _located(plan):
+    @functools.wraps(plan)
+    def plan_located(program, *args, **kwargs):
+        with located_in(program.filename):
+            return plan(program, *args, **kwargs)
+    return plan_located
+
+
+def no_motion_error(program) -> MotionError:
+    return MotionError("the program has no motion", line=1, expected="a block that moves an axis (G0 G1 G2 G3)")
+
+
+@_located
 def plan_motion(program, machine, interpolator: str = "linear", options: dict | None = None, progress=None,
                 corner_deg: float | None = None) -> "Trajectory":
     """Trajectory of ``program`` on ``machine`` with the named interpolator (see the module docstring).
@@ -32,13 +57,14 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     ``options``: the interpolator's option dict (merged over the machine YAML's ``interpolation.<name>``).
     ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
+    A refusal is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
     """
     build = get_interpolator(interpolator)
     opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
-        raise MotionError(f"{program.filename}: the program has no motion")
+        raise no_motion_error(program)
     runs = split_runs(blocks, corner, interpolator)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
     law = plan_time_law(measures, spans, blocks, machine, progress)
@@ -81,7 +107,7 @@ def _check_positions(joints, block, blocks, machine, program):
     except KinematicsError as exc:
         b = int(block[exc.sample])
         line = int(blocks.line[b]) if b >= 0 else 0
-        raise KinematicsError(f"{program.filename}:{line}: {exc}", sample=exc.sample) from None
+        raise KinematicsError(str(exc), sample=exc.sample, line=line, expected=exc.expected) from None
 
 
 @dataclass

@@ -70,7 +70,7 @@ def test_errors_leave_no_output(tmp_path):
     from cncmotion.cli import main
     with pytest.raises(SystemExit) as exc:
         main(["convert", str(bad), "-m", "xyzac-trt", "-o", str(out), "-q"])
-    assert exc.value.code == 1
+    assert exc.value.code == 3          # EXIT_CANNOT_PLAN: a joint range cannot be kept
     assert not out.exists()
 
 

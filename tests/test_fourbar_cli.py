@@ -80,7 +80,7 @@ def test_missing_matplotlib_is_a_clear_error(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(SystemExit) as exc:
         main(["fourbar", "--no-timing", "--plot", str(tmp_path)])
-    assert exc.value.code == 1
+    assert exc.value.code == 4          # EXIT_IO: an output (the plots) cannot be written
     assert "--plot needs matplotlib" in capsys.readouterr().err
 
 

@@ -211,5 +211,5 @@ def test_a_program_beyond_the_tilt_range_is_refused_for_the_range(machine, name)
     from cncmotion.errors import KinematicsError
     from cncmotion.gcode import parse_file
 
-    with pytest.raises(KinematicsError, match=r"(line |ngc:)7: .*joint a = 50\.0\d* deg is above its maximum 50 deg"):
+    with pytest.raises(KinematicsError, match=r"ngc:7:1: error: .*joint a = 50\.0\d* deg is above its maximum 50 deg"):
         plan_motion(parse_file(path), machine, interpolator=name)

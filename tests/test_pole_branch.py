@@ -193,7 +193,7 @@ def test_table_4_1_exact_ik_refusal_says_it_is_the_pole_and_what_avoids_it(thesi
     from cncmotion.gcode import parse_file
 
     program = parse_file(PROGRAMS / "thesis-table-4-1.ngc")
-    with pytest.raises(MotionError, match=r"line 8: joint c .* from the pole of joint c .*linear interpolator, "
+    with pytest.raises(MotionError, match=r"ngc:8:1: error: joint c .* from the pole of joint c .*linear interpolator, "
                                           r"or ik: projected") as exc:
         plan_motion(program, thesis, "biarc")
     assert "jumps" not in str(exc.value)

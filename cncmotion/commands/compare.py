@@ -67,10 +67,11 @@ class ProgramReference:
     def __init__(self, program, machine):
         from ..interpolate.linear import MEASURE_ROTARY
         from ..interpolate.segment import motion_blocks
+        from ..pipeline import no_motion_error
 
         self.blocks = blocks = motion_blocks(program, machine)
         if blocks.n == 0:
-            raise MotionError(f"{program.filename}: the program has no motion")
+            raise no_motion_error(program)
         kin = machine.kinematics
         key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
         key_tip, key_quat = kin.forward(key_joints)
@@ -132,14 +133,15 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     leaves its range, ...) gets a column ``{"refused": message}`` and no stream: the comparison is still
     made of the others.  If every column is refused, the first error is raised.
     """
-    from ..pipeline import plan_motion
+    from ..pipeline import located_in, plan_motion
 
     options = options or {}
     unknown = sorted(set(options) - set(interpolators))
     if unknown:
         raise MotionError(f"options given for {', '.join(unknown)}, which is not compared "
                           f"(comparing {', '.join(interpolators)})")
-    ref = ProgramReference(program, machine)
+    with located_in(program.filename):
+        ref = ProgramReference(program, machine)
     columns, streams = {}, {}
     first_error = None
     for name in interpolators:

@@ -16,7 +16,7 @@ import click
 import numpy as np
 
 from ..errors import CncMotionError
-from ..fileio import atomic_output
+from ..fileio import atomic_output, check_outputs, commit_outputs
 from ..interpolate import INTERPOLATORS
 
 FORMATS = ("halstreamer", "csv", "npy", "npz")
@@ -171,11 +171,13 @@ def tool_velocity_summary(traj) -> dict | None:
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
             option_words, quiet):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
-    from ..emit import StreamMeta, write_stream
+    from ..emit import StreamMeta, sidecar_of, write_stream
     from ..gcode import parse_file
     from ..machine import load_machine
     from ..pipeline import plan_motion
 
+    check_outputs({"-o": output, "the sidecar of -o": sidecar_of(output, fmt), "--report": report_path},
+                  inputs=[program, machine_name])
     options = interpolator_options(interpolator, {"weight": weight, "tangent": tangent, "w": w})
     options.update(option_words_for(interpolator, option_words))
     started = time.monotonic()
@@ -201,6 +203,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
         with atomic_output(report_path, "w") as f:
             json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
             f.write("\n")
+    commit_outputs()                    # the stream, its sidecar and the report appear together, or none
     if not quiet:
         for warning in traj.warnings:
             click.echo(f"cncmotion: warning: {warning}", err=True)

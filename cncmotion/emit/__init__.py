@@ -16,9 +16,10 @@ Formats (details in each module):
 - ``npy`` / ``npz`` (``numpyfile.py``): float64 array (samples, 1 + joints), column 0 = t; ``npy``
   with the sidecar ``PATH.json``, ``npz`` with the metadata inside.
 
-Every write is atomic (``cncmotion.fileio.atomic_output``: temporary file, renamed when complete):
-all input checks (shapes, NaN/inf, uniform time, halstreamer limits) run before anything is opened,
-and an error or Ctrl-C while writing leaves no partial file and any existing target untouched.
+Every write is atomic (``cncmotion.fileio.atomic_output``: temporary file, renamed when complete; a stream
+and its sidecar at one commit point): all input checks (shapes, NaN/inf, uniform time, halstreamer limits)
+run before anything is opened, and an error or a signal while writing leaves no partial file and any
+existing target untouched.
 Output is deterministic: equal inputs give byte-identical files (no timestamps anywhere).
 """
 
@@ -33,10 +34,18 @@ import numpy as np
 from ..errors import OutputError
 from ..fileio import atomic_output
 from . import csvfile, halstreamer, numpyfile
-from ._common import DEFAULT_CHUNK_LINES, FORMATS, check_inputs, read_sidecar, value_format, write_with_sidecar
+from ._common import (DEFAULT_CHUNK_LINES, FORMATS, check_inputs, read_sidecar, sidecar_path, value_format,
+                      write_with_sidecar)
 from .meta import StreamFormatError, StreamMeta
 
-__all__ = ["FORMATS", "Stream", "StreamFormatError", "StreamMeta", "read_stream", "write_stream"]
+__all__ = ["FORMATS", "Stream", "StreamFormatError", "StreamMeta", "read_stream", "sidecar_of", "write_stream"]
+
+
+def sidecar_of(path, fmt: str) -> str | None:
+    """The metadata sidecar ``write_stream(path, fmt)`` writes beside the stream (csv, npy), else None."""
+    if fmt in ("csv", "npy") and os.fspath(path) != "-":
+        return sidecar_path(path)
+    return None
 
 
 def write_stream(path, fmt: str, t_s, values, meta: StreamMeta, *, precision: int | None = None,

@@ -121,7 +121,8 @@ class Machine:
         else:
             what = f"= {value:.6g} {unit} is above its maximum {hi:.6g} {unit}"
         raise KinematicsError(f"machine {self.name}: sample {int(row) + first_sample}: joint "
-                              f"{self.joint_names[col]} {what}", sample=int(row) + first_sample)
+                              f"{self.joint_names[col]} {what}", sample=int(row) + first_sample,
+                              expected=f"{self.joint_names[col]} within [{lo:.6g}, {hi:.6g}] {unit}")
 
     # -- rates ------------------------------------------------------------------------------------
     def joint_rates(self, joints, period_s: float | None = None) -> np.ndarray:

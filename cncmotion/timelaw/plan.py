@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import KinematicsError, MotionError
+from ..errors import KinematicsError, LimitError
 from ..interpolate.linear import MEASURE_ROTARY
 from ..jit import kernel
 from .measure import PathMeasure, joints_chunked, pole_zone_start
@@ -454,7 +454,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
             first_length = stream.joints.shape[0]
         elif stream.joints.shape[0] > MAX_SLOWDOWN * first_length:
             k = int(np.argmax(ratio))
-            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: the limits cannot be met by slowing down "
+            raise LimitError(f"line {int(blocks.line[stream.block[k]])}: the limits cannot be met by slowing down "
                               f"(the stream grew {stream.joints.shape[0] / first_length:.0f}-fold while re-planning); "
                               f"the interpolated joint path is probably not smooth there"
                               f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
@@ -474,13 +474,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         if stalled is not None:
             k = stalled
             j = _worst_joint(stream.joints, k, T, machine)
-            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
+            raise LimitError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
                               f"limits by a factor {ratio[k]:.3g} at sample {k} however slowly the path is run: the "
                               f"interpolated joint path has a step or kink there (not smooth enough to follow)"
                               f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
-            raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
+            raise LimitError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
                               f"{rounds - 1} re-plans); please report this program")
         bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
         before = derate.copy()
@@ -814,7 +814,7 @@ def _refuse_jumps(stream, blocks, machine, T):
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
     note = _pole_note(machine, stream.joints[k:k + 2])
-    raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
+    raise LimitError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
                       f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
                       f"continuous there{note or ' (an inverse-kinematics branch change or a pass through the pole)'}")
 
