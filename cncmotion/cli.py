@@ -35,6 +35,7 @@ HANDLED_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signa
 MAX_INTERNAL_TEXT = 200          # characters of an internal exception's text in its message line
 
 _debug = False
+_NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())
 
 
 class LazyGroup(click.Group):
@@ -77,15 +78,24 @@ def cli():
 
 
 def main(argv=None):
-    """Console entry point: runs the CLI, turns every failure into one message line and its exit status."""
+    """Console entry point: runs the CLI, turns every failure into one message line and its exit status.
+
+    SIGINT, SIGTERM and SIGHUP are handled as ``fileio.on_signal`` says (temporaries removed, exit 128 + N);
+    once the command has ended, later signals are ignored, so that the exit status and message stay those of
+    what happened.  Called with ``argv`` (tests, embedding), the previous handlers are restored on return.
+    """
     global _debug
     _debug = False
     previous = {s: signal.signal(s, _on_signal) for s in HANDLED_SIGNALS}
     try:
         code = run(argv)
+    except Interrupted as exc:               # a signal inside the reporting of another failure
+        code = exc.exit_code
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        fileio.ignore_signals()
+        if argv is not None:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     sys.exit(code)
 
 
@@ -94,43 +104,54 @@ def run(argv=None) -> int:
     try:
         code = cli.main(args=argv, prog_name="cncmotion", standalone_mode=False)
         sys.stdout.flush()
-        return code if isinstance(code, int) else 0
-    except PipeClosed as exc:
-        _silence_stdout()
-        return exc.exit_code
-    except BrokenPipeError:                  # the final flush, or click's own output (--help | head -1)
+    except BaseException as exc:             # noqa: BLE001: every failure gets its one line, none a traceback
+        fileio.ignore_signals()
+        return report(exc)
+    fileio.ignore_signals()
+    return code if isinstance(code, int) else 0
+
+
+def report(exc: BaseException) -> int:
+    """Print the one message line of ``exc`` (after its traceback with --debug) and return its exit status."""
+    if _debug and not isinstance(exc, (PipeClosed, BrokenPipeError, SystemExit)):
+        with contextlib.suppress(OSError, ValueError):
+            traceback.print_exception(exc)
+    if isinstance(exc, (PipeClosed, BrokenPipeError)):    # BrokenPipeError: the final flush, or --help | head
         _silence_stdout()
         return PipeClosed.exit_code
-    except Interrupted as exc:
+    if isinstance(exc, SystemExit):
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    if isinstance(exc, Interrupted):
         return _fail(f"cncmotion: error: interrupted by {exc}; no output file was written or changed",
                      exc.exit_code)
-    except click.exceptions.Abort:           # Ctrl-C before the handlers were installed
+    if isinstance(exc, (click.exceptions.Abort, KeyboardInterrupt)):    # Ctrl-C before the handlers were set
         return _fail("cncmotion: error: interrupted; no output file was written or changed", 128 + signal.SIGINT)
-    except click.UsageError as exc:
+    if isinstance(exc, _NO_ARGS_IS_HELP):                 # `cncmotion` alone: the help, as click prints it
+        with contextlib.suppress(OSError, ValueError):
+            exc.show()
+        return EXIT_USAGE
+    if isinstance(exc, click.UsageError):
         where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
         return _fail(f"cncmotion: error: {one_line(exc.format_message())}{where}", EXIT_USAGE)
-    except click.ClickException as exc:
+    if isinstance(exc, click.ClickException):
         return _fail(f"cncmotion: error: {one_line(exc.format_message())}", exc.exit_code)
-    except CncMotionError as exc:
+    if isinstance(exc, CncMotionError):
         return _fail(exc.user_message(), exc.exit_code)
-    except OSError as exc:
+    if isinstance(exc, OSError):
         name = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"cncmotion: error: {name}{exc.strerror or exc}", EXIT_IO)
-    except MemoryError:
+    if isinstance(exc, MemoryError):
         return _fail("cncmotion: error: internal error: out of memory (a resource bound was not checked before "
                      "the work started); rerun with --debug to see where, and please report it", EXIT_INTERNAL)
-    except Exception as exc:                 # noqa: BLE001: the last line of defence against a traceback
-        text = one_line(str(exc))
-        if len(text) > MAX_INTERNAL_TEXT:
-            text = text[:MAX_INTERNAL_TEXT] + "..."
-        return _fail(f"cncmotion: error: internal error ({type(exc).__name__}: {text}); rerun with --debug to "
-                     "see the traceback, and please report it", EXIT_INTERNAL)
+    text = one_line(str(exc))
+    if len(text) > MAX_INTERNAL_TEXT:
+        text = text[:MAX_INTERNAL_TEXT] + "..."
+    return _fail(f"cncmotion: error: internal error ({type(exc).__name__}: {text}); rerun with --debug to "
+                 "see the traceback, and please report it", EXIT_INTERNAL)
 
 
 def _fail(message: str, code: int) -> int:
     with contextlib.suppress(OSError, ValueError):
-        if _debug:
-            traceback.print_exc()
         sys.stderr.write(message + "\n")
         sys.stderr.flush()
     return code

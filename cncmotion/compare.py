@@ -39,6 +39,7 @@ import os
 import numpy as np
 
 from .errors import CncMotionError, OutputError
+from .fileio import atomic_output
 from .jit import kernel
 
 DEG = 180.0 / np.pi
@@ -555,7 +556,8 @@ def _save(fig, out_dir: str, stem: str) -> list[str]:
     paths = []
     for ext in ("png", "svg"):
         p = os.path.join(out_dir, f"{stem}.{ext}")
-        fig.savefig(p, dpi=130 if ext == "png" else None, bbox_inches="tight")
+        with atomic_output(p, "wb") as f:
+            fig.savefig(f, format=ext, dpi=130 if ext == "png" else None, bbox_inches="tight")
         paths.append(p)
     return paths
 

@@ -39,7 +39,7 @@ from .errors import Interrupted, OutputError
 _defer_depth = 0
 _pending: list[int] = []
 _complete = False       # the outermost transaction has renamed its files: nothing left to interrupt
-_stopping = False       # an Interrupted was raised: later signals must not cut the clean-up short
+_stopping = False       # an Interrupted was raised, or the command ended: later signals are ignored
 
 
 def on_signal(signum: int) -> None:
@@ -74,6 +74,12 @@ def _signals_deferred(deliver: bool = True) -> Iterator[None]:
             _pending.clear()
             if deliver and not _complete and not _stopping:
                 _interrupt(signum)
+
+
+def ignore_signals() -> None:
+    """The command has ended: later signals change nothing (the CLI calls it before it reports and exits)."""
+    global _stopping
+    _stopping = True
 
 
 def reset_signal_state() -> None:
@@ -250,7 +256,7 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, encoding: str | N
     name = os.fspath(path)
     target = resolve_target(name)
     if os.path.exists(target) and not os.path.isfile(target):
-        with _wrap_write_errors(name), _open(target, binary, encoding, newline) as f:
+        with _wrap_write_errors(name, atomic=False), _open(target, binary, encoding, newline) as f:
             yield f
         return
     with output_transaction() as transaction:
@@ -267,13 +273,14 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, encoding: str | N
 
 
 @contextlib.contextmanager
-def _wrap_write_errors(name: str) -> Iterator[None]:
+def _wrap_write_errors(name: str, atomic: bool = True) -> Iterator[None]:
     try:
         yield
     except OSError as exc:
         if isinstance(exc, BrokenPipeError):
             raise OutputError(f"{name}: cannot write: its reader closed it") from None
-        raise OutputError(f"{name}: cannot write: {exc.strerror or exc}; nothing was written") from None
+        untouched = "; the file was not changed" if atomic else ""
+        raise OutputError(f"{name}: cannot write: {exc.strerror or exc}{untouched}") from None
 
 
 def _fdopen(fd: int, binary: bool, encoding, newline) -> IO:

@@ -7,7 +7,7 @@ import math
 
 import click
 
-from ..fileio import atomic_output
+from ..fileio import atomic_output, check_outputs
 from ..gcode import TCP_CODES, parse_file
 
 _MOTION = {-1: "", 0: "G0", 1: "G1", 2: "G2", 3: "G3"}
@@ -79,6 +79,7 @@ def blocks(program, fmt, output, block_delete):
     JSON: {"program": FILE, "axes": [...], "columns": [...], "blocks": [{column: value, ...}, ...]} with
     null for an empty value.  On an error nothing is written and the exit status is 1.
     """
+    check_outputs({"-o": output}, inputs=[program])
     prog = parse_file(program, block_delete=block_delete)
     cols = block_columns(prog)
     names = [c[0] for c in cols]

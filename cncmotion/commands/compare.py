@@ -28,7 +28,7 @@ from ..compare import (
     stream_metrics,
 )
 from ..errors import CncMotionError, MotionError
-from ..fileio import atomic_output
+from ..fileio import atomic_output, check_outputs
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
@@ -227,6 +227,7 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     from ..gcode import parse_file
     from ..machine import load_machine
 
+    check_outputs({"--json": json_path}, inputs=[program_path, machine_name, against_path])
     program = parse_file(program_path)
     machine = load_machine(machine_name)
     names = list(interpolators) or available_interpolators()

@@ -11,7 +11,7 @@ import click
 import numpy as np
 
 from ..errors import OutputError
-from ..fileio import atomic_output
+from ..fileio import atomic_output, check_outputs
 from ..fourbar.linkage import FourBar
 from ..fourbar.planar import pq_scale, pq_to_pose
 from ..fourbar.subdivision import PLACEMENTS, constrained_subdivision, deviation, exact_curve, key_positions
@@ -59,6 +59,7 @@ def fourbar(a1, a2, ground, coupler, n_keys, w, rounds, constrained_rounds, bran
     4-point rounds.  Deviation: distance to the exact planar quaternion with the same Z3, Z4 over its
     magnitude (dissertation 6.3), and to the nearest exact point.
     """
+    check_outputs({"--json": json_path, "-o": csv_path})
     linkage = FourBar(a1, a2, ground, coupler)
     classification = linkage.classify()
     keys = key_positions(linkage, n_keys, int(branch), placement=placement, phase=math.radians(phase_deg),

@@ -8,6 +8,7 @@ import click
 import numpy as np
 
 from ..errors import CncMotionError, MotionError
+from ..fileio import check_outputs
 
 
 def _key_poses_from_program(program_path: str, machine_name: str | None, direct: bool):
@@ -95,6 +96,9 @@ def sweep(program, machine_name, direct, poses_file, grid_file, radius, height, 
     """
     from ..sweep.cylinder import FEATURES, Cylinder
     from ..sweep.mesh import build_mesh, plot_png, write_mesh, write_points
+
+    check_outputs({"-o": output, "--stl": stl_file, "--obj": obj_file, "--points": points_file, "--plot": plot_file},
+                  inputs=[program, machine_name, poses_file, grid_file])
 
     sources = sum(bool(x) for x in (program, poses_file, grid_file))
     if sources != 1:
