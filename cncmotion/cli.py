@@ -81,8 +81,9 @@ def main(argv=None):
     """Console entry point: runs the CLI, turns every failure into one message line and its exit status.
 
     SIGINT, SIGTERM and SIGHUP are handled as ``fileio.on_signal`` says (temporaries removed, exit 128 + N);
-    once the command has ended, later signals are ignored, so that the exit status and message stay those of
-    what happened.  Called with ``argv`` (tests, embedding), the previous handlers are restored on return.
+    once the command has ended, later signals are ignored (from the console: SIG_IGN until the process exits),
+    so that the exit status and message stay those of what happened.  Called with ``argv`` (tests,
+    embedding), the previous handlers are restored on return.
     """
     global _debug
     _debug = False
@@ -96,6 +97,11 @@ def main(argv=None):
         if argv is not None:
             for s, handler in previous.items():
                 signal.signal(s, handler)
+        else:
+            # the interpreter's shutdown puts the default handlers back (not SIG_IGN): a signal then would kill
+            # the process, and its status would claim an interruption of a finished command
+            for s in HANDLED_SIGNALS:
+                signal.signal(s, signal.SIG_IGN)
     sys.exit(code)
 
 
@@ -113,6 +119,7 @@ def run(argv=None) -> int:
 
 def report(exc: BaseException) -> int:
     """Print the one message line of ``exc`` (after its traceback with --debug) and return its exit status."""
+    exc = _signal_inside(exc) or exc
     if _debug and not isinstance(exc, (PipeClosed, BrokenPipeError, SystemExit)):
         with contextlib.suppress(OSError, ValueError):
             traceback.print_exception(exc)
@@ -148,6 +155,18 @@ def report(exc: BaseException) -> int:
         text = text[:MAX_INTERNAL_TEXT] + "..."
     return _fail(f"cncmotion: error: internal error ({type(exc).__name__}: {text}); rerun with --debug to "
                  "see the traceback, and please report it", EXIT_INTERNAL)
+
+
+def _signal_inside(exc: BaseException) -> BaseException | None:
+    """The Interrupted or PipeClosed that ``exc`` wraps, if any: a signal handled while a compiled kernel runs
+    comes back as "SystemError: ... returned a result with an exception set", caused by the Interrupted."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (Interrupted, PipeClosed)):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _fail(message: str, code: int) -> int:
