@@ -45,7 +45,7 @@ def _located(plan):
     return plan_located
 
 
-def no_motion_error(program) -> MotionError:
+def no_motion_error() -> MotionError:
     return MotionError("the program has no motion", line=1, expected="a block that moves an axis (G0 G1 G2 G3)")
 
 
@@ -57,14 +57,14 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     ``options``: the interpolator's option dict (merged over the machine YAML's ``interpolation.<name>``).
     ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
-    A refusal is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
+    A refusal whose line is known is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
     """
     build = get_interpolator(interpolator)
     opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
-        raise no_motion_error(program)
+        raise no_motion_error()
     runs = split_runs(blocks, corner, interpolator)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
     law = plan_time_law(measures, spans, blocks, machine, progress)

@@ -77,7 +77,8 @@ def blocks(program, fmt, output, block_delete):
     spindle_rpm, spindle_dir (1 M3, -1 M4, 0 off), tool, tool_change, stop, block_delete, m_codes.
 
     JSON: {"program": FILE, "axes": [...], "columns": [...], "blocks": [{column: value, ...}, ...]} with
-    null for an empty value.  On an error nothing is written and the exit status is 1.
+    null for an empty value.  On an error nothing is written (exit status 1 for a program error, 4 when -o
+    cannot be written).
     """
     check_outputs({"-o": output}, inputs=[program])
     prog = parse_file(program, block_delete=block_delete)

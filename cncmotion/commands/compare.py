@@ -71,7 +71,7 @@ class ProgramReference:
 
         self.blocks = blocks = motion_blocks(program, machine)
         if blocks.n == 0:
-            raise no_motion_error(program)
+            raise no_motion_error()
         kin = machine.kinematics
         key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
         key_tip, key_quat = kin.forward(key_joints)

@@ -622,8 +622,9 @@ def _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_cent
     turns = np.where(np.isnan(p), 1.0, p)
     bad = np.flatnonzero((turns != np.rint(turns)) | (turns < 1) | (turns > 1e6))
     if len(bad):
-        bl.fail(int(ia[bad[0]]), "P", f"arc turns P{turns[bad[0]]:g} " + ("are more than a million turns" if turns[bad[0]]
-                       > 1e6 else "is not a whole number >= 1"), "P1, P2, ... up to P1000000 (full turns of the arc)")
+        bl.fail(int(ia[bad[0]]), "P", f"arc turns P{turns[bad[0]]:g} "
+                + ("are more than a million turns" if turns[bad[0]] > 1e6 else "is not a whole number >= 1"),
+                "P1, P2, ... up to P1000000 (full turns of the arc)")
     sc = scale[ia]
     u = units[ia]
     rtol = np.where(u == 20, RADIUS_TOLERANCE[20] * MM_PER_INCH, RADIUS_TOLERANCE[21])
