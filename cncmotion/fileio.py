@@ -117,7 +117,7 @@ def check_outputs(outputs: Mapping[str, str | os.PathLike | None], inputs: Itera
 
     ``outputs``: option label -> path (None: not asked for; ``-``: standard output).  ``inputs``: the files
     the command reads (paths; None and names that are no file are ignored).  Refused: every case of
-    ``resolve_target``, an output that is one of the inputs, two outputs naming the same file.
+    ``resolve_target``, an output that is one of the inputs, two outputs naming the same file (or both ``-``).
     """
     real_inputs = {}
     for item in inputs:
@@ -125,7 +125,12 @@ def check_outputs(outputs: Mapping[str, str | os.PathLike | None], inputs: Itera
             real_inputs[os.path.realpath(os.fspath(item))] = os.fspath(item)
     seen: dict[str, str] = {}
     for label, path in outputs.items():
-        if path is None or os.fspath(path) == "-":
+        if path is None:
+            continue
+        if os.fspath(path) == "-":
+            if "-" in seen:
+                raise OutputError(f"{label} and {seen['-']} both write to standard output; expected at most one '-'")
+            seen["-"] = label
             continue
         real = resolve_target(path)
         if real in real_inputs:

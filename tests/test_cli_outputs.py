@@ -95,7 +95,7 @@ def test_a_symlink_target_is_followed(part, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("case", ["program", "directory", "missing-directory", "report-missing-directory",
-                                  "report-is-output", "report-is-sidecar", "program-via-symlink"])
+                                  "report-is-output", "report-is-sidecar", "program-via-symlink", "two-stdouts"])
 def test_refusals_come_before_any_work(part, tmp_path, capsys, no_planning, case):
     out = tmp_path / "o.csv"
     args = {
@@ -106,6 +106,7 @@ def test_refusals_come_before_any_work(part, tmp_path, capsys, no_planning, case
         "report-is-output": convert(part, out, "--report", out),
         "report-is-sidecar": convert(part, out, "-f", "csv", "--report", str(out) + ".json"),
         "program-via-symlink": convert(part, tmp_path / "alias.ngc"),
+        "two-stdouts": convert(part, "-", "--report", "-"),
     }[case]
     if case == "program-via-symlink":
         (tmp_path / "alias.ngc").symlink_to(part.name)
@@ -113,7 +114,8 @@ def test_refusals_come_before_any_work(part, tmp_path, capsys, no_planning, case
     assert code == 4
     expected = {"program": "-o names the input", "directory": "is a directory", "missing-directory": "does not exist",
                 "report-missing-directory": "does not exist", "report-is-output": "name the same file",
-                "report-is-sidecar": "name the same file", "program-via-symlink": "-o names the input"}[case]
+                "report-is-sidecar": "name the same file", "program-via-symlink": "-o names the input",
+                "two-stdouts": "both write to standard output"}[case]
     assert err.startswith("cncmotion: error: ") and expected in err
     assert part.read_text() == PROGRAM
     assert not out.exists() and leftovers(tmp_path) == []
