@@ -458,56 +458,22 @@ def format_table(columns: dict[str, dict], joint_names, units) -> str:
 # Recorded streams (--against)
 # ------------------------------------------------------------------------------------------------
 
-def read_joint_stream(path: str, n_joints: int, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Times (m,) s and joint values (m, n_joints) in output units (mm, deg) of a recorded stream.
+def read_joint_stream(path: str, n_joints: int, period_s: float,
+                      joint_names=None, units=None) -> tuple[np.ndarray, np.ndarray]:
+    """Times (m,) s from 0 and joint values (m, n_joints) in output units (mm, deg) of a recorded stream.
 
-    Accepted: ``halsampler`` text (``tick j0 .. j4`` rows, ``#`` header, as ``lcnc_run.sh`` writes),
-    ``halstreamer`` text (joint values only), CSV with a header row (``t,<joints>``), NPY / NPZ with the
-    CSV's columns.  A first column beyond ``n_joints`` is a tick count (integers, times ``period_s``) or
-    a time in seconds.
+    Read by ``cncmotion.emit.readers`` (any format cncmotion writes, LinuxCNC's recordings, halsampler text,
+    CSV with or without header, NPY / NPZ); ``period_s`` is the period of a file that gives none (no
+    metadata, no time column).  A stream whose metadata names other joints or units than ``joint_names`` /
+    ``units`` is refused.
     """
-    name = os.fspath(path)
-    try:
-        if name.endswith(".npy"):
-            data = np.load(name, allow_pickle=False)
-        elif name.endswith(".npz"):
-            with np.load(name, allow_pickle=False) as z:
-                data = z[z.files[0]] if "data" not in z.files else z["data"]
-        else:
-            data = _read_text_stream(name)
-    except OSError as exc:
-        raise CncMotionError(f"{name}: cannot read the recorded stream: {exc.strerror or exc}") from exc
-    except ValueError as exc:
-        raise CncMotionError(f"{name}: not a joint stream: {exc}") from exc
-    data = np.asarray(data, dtype=float)
-    if data.ndim != 2 or data.shape[0] < 2:
-        raise CncMotionError(f"{name}: a joint stream needs at least 2 rows of numbers")
-    if data.shape[1] == n_joints:
-        values = data
-        t = np.arange(data.shape[0]) * period_s
-    elif data.shape[1] == n_joints + 1:
-        first, values = data[:, 0], data[:, 1:]
-        t = first * period_s if np.all(first == np.round(first)) and np.all(np.diff(first) == 1) else first
-    else:
-        raise CncMotionError(f"{name}: {data.shape[1]} columns; expected {n_joints} joint values per row, "
-                             f"optionally after a tick or time column")
-    if not np.all(np.isfinite(values)):
-        raise CncMotionError(f"{name}: the stream holds non-finite values")
-    return t - t[0], values
+    from .emit.readers import read_joint_stream as read_any
 
-
-def _read_text_stream(name: str) -> np.ndarray:
-    with open(name, encoding="utf-8", errors="replace") as f:
-        lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise ValueError("no data rows")
-    delimiter = "," if "," in lines[0] else None
-    first = lines[0].split(delimiter)
-    try:
-        [float(x) for x in first]
-    except ValueError:
-        lines = lines[1:]  # a header row (CSV)
-    return np.loadtxt(lines, delimiter=delimiter, ndmin=2)
+    values, layout, _ = read_any(path, n_joints=n_joints, joint_names=joint_names, default_period_s=period_s)
+    layout.require_joints(joint_names, units)
+    if values.shape[0] < 2:
+        raise CncMotionError(f"{path}: a joint stream needs at least 2 samples (has {values.shape[0]})")
+    return np.arange(values.shape[0]) * layout.period_s, values
 
 
 def resample(t_s: np.ndarray, values: np.ndarray, period_s: float) -> np.ndarray:

@@ -158,7 +158,8 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         streams[name] = traj
     if against:
         period = float(machine.period_s)
-        t, values = read_joint_stream(against, machine.n_joints, against_period_s or period)
+        t, values = read_joint_stream(against, machine.n_joints, against_period_s or period, machine.joint_names,
+                                      machine.output_units)
         if t.size > 1 and abs((t[1] - t[0]) - period) > 1e-9 * period:
             values = resample(t, values, period)
             t = np.arange(values.shape[0]) * period

@@ -64,6 +64,8 @@ class JointStatsAccumulator:
         self._over = {q: np.zeros(nj, dtype=np.int64) for q, _ in _ORDERS}
         self._pos_min = np.full(nj, np.inf)
         self._pos_max = np.full(nj, -np.inf)
+        self._argpos_min = np.full(nj, -1, dtype=np.int64)
+        self._argpos_max = np.full(nj, -1, dtype=np.int64)
         self._carry = np.zeros((0, nj))
         self._ready = True
 
@@ -82,8 +84,7 @@ class JointStatsAccumulator:
             k, j = np.argwhere(~np.isfinite(chunk))[0]
             raise OutputError(f"joint value {chunk[k, j]!r} at sample {self._count + k} is not finite")
         ext = np.concatenate((self._carry, chunk)).T.copy()   # (nj, samples): reductions run contiguous
-        self._pos_min = np.minimum(self._pos_min, ext.min(axis=1))
-        self._pos_max = np.maximum(self._pos_max, ext.max(axis=1))
+        self._update_positions(ext[:, self._carry.shape[0]:])
         first_global = self._count - self._carry.shape[0]     # global index of ext[:, 0]
         new_from = self._carry.shape[0]                        # ext index of the first new sample
         rows = np.arange(self._nj)
@@ -110,10 +111,22 @@ class JointStatsAccumulator:
         self._count += chunk.shape[0]
         self._carry = ext[:, -3:].T.copy()
 
+    def _update_positions(self, new: np.ndarray) -> None:
+        """Extremes of the new samples (nj, k) and the index of their first occurrence."""
+        rows = np.arange(self._nj)
+        low, high = np.argmin(new, axis=1), np.argmax(new, axis=1)
+        low_value, high_value = new[rows, low], new[rows, high]
+        lower, higher = low_value < self._pos_min, high_value > self._pos_max
+        self._argpos_min = np.where(lower, self._count + low, self._argpos_min)
+        self._argpos_max = np.where(higher, self._count + high, self._argpos_max)
+        self._pos_min = np.where(lower, low_value, self._pos_min)
+        self._pos_max = np.where(higher, high_value, self._pos_max)
+
     def result(self) -> dict:
         """{joint name: {...}} with, for q in v, a, j: ``max_q`` (max |q|), ``argmax_q`` (sample index of
         its first occurrence, None if the stream is too short), ``limit_q``, ``ratio_q`` = max/limit and
-        ``over_q`` (samples over limit * (1 + rtol)); plus ``pos_min``, ``pos_max``, ``samples``, ``rtol``.
+        ``over_q`` (samples over limit * (1 + rtol)); plus ``pos_min``, ``pos_max`` and the sample indices of their
+        first occurrence ``argpos_min``, ``argpos_max``, ``samples``, ``rtol``.
         Plain Python numbers (JSON-serializable); limits not checked give None."""
         if not self._ready:
             raise OutputError("no joint values given: the number of joints is unknown")
@@ -122,7 +135,9 @@ class JointStatsAccumulator:
         for i, name in enumerate(names):
             d = {"samples": int(self._count), "rtol": self.rtol,
                  "pos_min": float(self._pos_min[i]) if self._count else None,
-                 "pos_max": float(self._pos_max[i]) if self._count else None}
+                 "pos_max": float(self._pos_max[i]) if self._count else None,
+                 "argpos_min": int(self._argpos_min[i]) if self._count else None,
+                 "argpos_max": int(self._argpos_max[i]) if self._count else None}
             for q, _ in _ORDERS:
                 limit = self._limits[q][i]
                 index = int(self._argmax[q][i])

@@ -1,0 +1,656 @@
+"""Read a joint stream, whoever wrote it, a chunk at a time: ``open_joint_stream(path, ...)``.
+
+What it reads (the kind is found from the content, never from the file name):
+
+* ``halstreamer``: cncmotion's halstreamer text (``# cncmotion-meta:`` header: period, joint names, units,
+  declared sample count, all checked).
+* ``csv``: cncmotion's CSV (``t,<joints>`` header row; the ``PATH.json`` sidecar, when present, must describe
+  the file) and any other comma-separated table, with or without a header row.
+* ``npy`` / ``npz``: cncmotion's arrays (column 0 = t; metadata in the sidecar or inside the npz) and any
+  other 2-D numeric array (an npz without ``data`` must hold exactly one array).
+* ``lcnc``: what ``../shared/lcnc/lcnc_run.sh`` records of LinuxCNC (``OUT.txt``: ``tick j0 .. j4``, and
+  ``OUT.txt.full.txt`` with world positions and state columns after the joints): the ``# tick j0 ...``
+  comment names the columns, ``servo period 1 ms`` in the header gives the period.
+* ``halsampler``: ``halsampler -t`` text, a leading sample counter then the pins; ``text``: any other
+  whitespace-separated numbers (halstreamer input written by another program, ``halsampler`` without
+  ``-t``), ``#`` lines being comments.
+
+Columns.  A first column named ``t``/``time``/``t_s``/``time_s`` holds seconds, one named
+``tick``/``sample``/``tag`` a sample counter.  Without names, when the file has one column more than the
+joints (or ``columns`` leaves column 1 out), column 1 is a counter if it starts as consecutive integers,
+else seconds.  The joint columns are then the remaining ones; where there are more, the columns named like
+the machine's joints or ``j0 .. j{n-1}``; or ``columns`` (``"2-6"``, ``"2,3,4,5,6"``, ``"j0,j1,j2,j3,j4"``;
+numbers count from 1 as ``cut`` does) chooses them.  A counter must count up by 1 (a gap is lost samples)
+and seconds must step by the period within ``STEP_TOL`` of it: the derivatives at the period mean nothing
+otherwise.
+
+Period.  ``period_s`` (the user's) wins; else the file's metadata (cncmotion's header, sidecar or npz, the
+LinuxCNC header); else the time column (its mean step over the first chunk, rounded to 9 digits when that
+moves it by less than 1e-6 of itself); else ``default_period_s`` (the machine's); ``layout.period_source``
+says which.  An explicit period that a time column contradicts is an error; one that differs from the
+metadata is used with a warning.
+
+Memory.  Text is read ``CHUNK_BYTES`` at a time and parsed by numpy (``np.loadtxt`` on the chunk: no
+Python object per sample); arrays ``chunk_rows`` rows at a time from their ``.npy`` member.  Only the
+chunk in hand is held, so a stream of any length is checked in bounded memory.
+
+Errors.  Bad text raises ``StreamTextError``: ``FILE:LINE:COL: error: WHAT; expected WHAT`` (a field that
+is not a finite number, a row of the wrong width, a ``#`` inside a data row, halsampler's ``overrun``
+marker, a counter gap, a time off the period, a line over ``MAX_LINE_BYTES``); other problems raise
+``StreamFormatError`` naming the file (and the sample, for arrays).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import re
+import zipfile
+from dataclasses import dataclass, field
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from ..errors import SourceError
+from ._common import read_sidecar
+from .halstreamer import META_PREFIX
+from .meta import StreamFormatError, StreamMeta
+
+CHUNK_BYTES = 1 << 23           # text read at a time (about 90 k lines of 5 joints at %.17g)
+CHUNK_ROWS = 65536              # array rows read at a time
+MAX_LINE_BYTES = 1 << 20        # a longer line is refused (hostile input must not exhaust memory)
+MAX_HEADER_LINES = 10000        # comment lines before the first data row
+STEP_TOL = 0.01                 # a time column's step may differ from the period by this fraction
+TIME_NAMES = ("t", "time", "t_s", "time_s")
+TICK_NAMES = ("tick", "ticks", "sample", "tag")
+
+_FIELD = re.compile(rb"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+# What the fast path cannot take row for line: a comment, a blank line, halsampler's overrun marker.
+_IRREGULAR = re.compile(rb"#|(?:\A|\n)[ \t\r]*\n|overrun")
+_LCNC_PERIOD = re.compile(r"servo period ([0-9.]+) ms")
+
+
+class StreamTextError(SourceError, StreamFormatError):
+    """A stream's text is not what it should be: ``FILE:LINE:COL: error: WHAT; expected WHAT``."""
+
+
+@dataclass(frozen=True)
+class StreamLayout:
+    """What was found in a stream file (or told): where the joints and the time are, and the period.
+
+    kind:           ``halstreamer`` | ``csv`` | ``npy`` | ``npz`` | ``lcnc`` | ``halsampler`` | ``text``.
+    written_by_cncmotion: the file carries cncmotion's metadata.
+    column_names:   names of the file's columns where it has them (header row, ``#`` line, metadata).
+    joint_columns:  0-based columns holding the joints, in joint order.
+    joint_names:    the joints' names where the file gives them (else None).
+    units:          the joints' units where the file gives them (else None).
+    time_column / time_kind: 0-based column and ``"tick"`` or ``"seconds"``, or None.
+    period_s / period_source: the sample period and where it came from (``period_ms option``,
+                    ``metadata``, ``time column``, ``default``).
+    """
+
+    path: str
+    kind: str
+    written_by_cncmotion: bool
+    n_columns: int
+    column_names: tuple[str, ...] | None
+    joint_columns: tuple[int, ...]
+    joint_names: tuple[str, ...] | None
+    units: tuple[str, ...] | None
+    time_column: int | None
+    time_kind: str | None
+    period_s: float
+    period_source: str
+    meta: StreamMeta | None = None
+    declared_samples: int | None = None
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_columns)
+
+    def require_joints(self, joint_names=None, units=None) -> None:
+        """Refuse a stream whose metadata names other joints or units than these (None: not checked)."""
+        if self.meta is None:
+            return
+        if joint_names is not None and tuple(self.meta.joint_names) != tuple(joint_names):
+            raise StreamFormatError(f"{self.path}: the stream's joints are {' '.join(self.meta.joint_names)}; "
+                                    f"expected {' '.join(joint_names)}")
+        if units is not None and tuple(self.meta.units) != tuple(units):
+            raise StreamFormatError(f"{self.path}: the stream's units are {' '.join(self.meta.units)}; "
+                                    f"expected {' '.join(units)}")
+
+
+@dataclass
+class _Head:
+    """What the first look at a file gives, before the period and the columns are settled."""
+
+    kind: str
+    cncmotion: bool
+    n_columns: int
+    names: tuple[str, ...] | None = None
+    meta: StreamMeta | None = None
+    declared: int | None = None
+    period_s: float | None = None
+    warnings: list = field(default_factory=list)
+
+
+class JointStream:
+    """One stream file opened for reading: ``layout``, then ``chunks()`` once, in order.
+
+    ``chunks()`` yields the joint values (k, n_joints) float64 in the file's units, consecutive, the
+    first holding sample 0.  ``samples`` counts what has been yielded; ``t0_s`` is the time column's
+    first value (0 without one); ``warnings`` collects what the reader noticed and the user should know;
+    ``line_of_sample(k)`` is the source line of sample k in a text file (None for arrays).
+    """
+
+    def __init__(self, path, *, n_joints: int | None = None, joint_names: Sequence[str] | None = None,
+                 columns: str | None = None, period_s: float | None = None,
+                 default_period_s: float | None = None, chunk_bytes: int = CHUNK_BYTES,
+                 chunk_rows: int = CHUNK_ROWS):
+        self.path = os.fspath(path)
+        self.warnings: list[str] = []
+        self.samples = 0
+        self.t0_s = 0.0
+        self._chunk_bytes = int(chunk_bytes)
+        self._chunk_rows = int(chunk_rows)
+        self._line_map: list[tuple[int, int, np.ndarray | None]] = []   # (first sample, first line, lines)
+        self._used = False
+        for what, p in (("period_s", period_s), ("default_period_s", default_period_s)):
+            if p is not None and not (math.isfinite(p) and p > 0):
+                raise StreamFormatError(f"{self.path}: {what} must be > 0 and finite (got {p!r})")
+        try:
+            self._size = os.path.getsize(self.path)
+            with open(self.path, "rb") as f:
+                magic = f.read(6)
+        except OSError as exc:
+            raise StreamFormatError(f"{self.path}: cannot read the stream: {exc.strerror or exc}") from None
+        if magic.startswith(b"\x93NUMPY"):
+            self._binary = "npy"
+            head = self._open_npy_head()
+        elif magic.startswith(b"PK\x03\x04"):
+            self._binary = "npz"
+            head = self._open_npz_head()
+        else:
+            self._binary = None
+            head = self._open_text_head()
+        self.warnings += head.warnings
+        self._n_cols = head.n_columns
+        self._source = self._binary_rows() if self._binary else self._text_rows()
+        first = next(self._source, None)            # the first chunk settles a counter's kind and the period
+        self._pending = first
+        self.layout = self._settle(head, first, n_joints, joint_names, columns, period_s, default_period_s)
+
+    # -- public ------------------------------------------------------------------------------------
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        if self._used:
+            raise StreamFormatError(f"{self.path}: the stream was already read (open it again)")
+        self._used = True
+        lay = self.layout
+        last_time = None
+        item = self._pending
+        self._pending = None
+        while item is not None:
+            rows, first_line, lines = item
+            if rows.shape[0]:
+                if lay.time_column is not None:
+                    last_time = self._check_time(rows[:, lay.time_column], last_time, first_line, lines)
+                if first_line is not None:
+                    self._line_map.append((self.samples, first_line, lines))
+                values = np.ascontiguousarray(rows[:, list(lay.joint_columns)], dtype=np.float64)
+                self.samples += values.shape[0]
+                yield values
+            item = next(self._source, None)
+        if lay.declared_samples is not None and lay.declared_samples != self.samples:
+            raise StreamFormatError(f"{self.path}: the header declares {lay.declared_samples} samples but the "
+                                    f"file has {self.samples}: truncated or edited")
+
+    def read_all(self) -> np.ndarray:
+        """Every sample, (samples, n_joints): for callers that need the whole stream in memory."""
+        parts = list(self.chunks())
+        return np.concatenate(parts) if parts else np.zeros((0, self.layout.n_joints))
+
+    def line_of_sample(self, k: int) -> int | None:
+        if self._binary or k is None:
+            return None
+        for first_sample, first_line, lines in reversed(self._line_map):
+            if k >= first_sample:
+                return int(lines[k - first_sample]) if lines is not None else first_line + (k - first_sample)
+        return None
+
+    def where(self, k: int | None) -> str:
+        """``line N`` of a text file or ``sample K`` of an array, for messages."""
+        line = self.line_of_sample(k) if k is not None else None
+        return f"{self.path}:{line}" if line is not None else f"{self.path}: sample {k}"
+
+    # -- text --------------------------------------------------------------------------------------
+
+    def _open_text_head(self) -> _Head:
+        comments: list[str] = []
+        line_no = 0
+        with open(self.path, "rb") as f:
+            while True:
+                raw = f.readline(MAX_LINE_BYTES + 1)
+                if not raw:
+                    raise StreamFormatError(f"{self.path}: no data rows (only {line_no} comment or blank lines)")
+                line_no += 1
+                self._check_line_length(raw, line_no)
+                if raw.startswith(b"#"):
+                    if len(comments) >= MAX_HEADER_LINES:
+                        raise StreamTextError(self.path, line_no, 1, f"more than {MAX_HEADER_LINES} comment lines "
+                                              "before the first data row", "data rows of numbers")
+                    comments.append(raw.decode("utf-8", "replace").rstrip("\r\n"))
+                    continue
+                if not raw.strip():
+                    continue
+                first_row, first_row_line = raw, line_no
+                offset_after = f.tell()
+                break
+        text = first_row.decode("utf-8", "replace").strip()
+        self._delimiter = b"," if b"," in first_row else None
+        fields = [s.strip() for s in (text.split(",") if self._delimiter else text.split())]
+        header_row = any(not _FIELD.match(s.encode()) for s in fields)
+        if header_row:
+            bad = [s for s in fields if not s or not re.match(r"[A-Za-z_][A-Za-z0-9_.()\[\]/-]*\Z", s)]
+            if bad or len(set(fields)) != len(fields):
+                col = 1 + text.find(bad[0]) if bad and bad[0] else 1
+                raise StreamTextError(self.path, first_row_line, col,
+                                      f"first row {text[:60]!r} is neither numbers nor a header of distinct names",
+                                      "a header row of column names or a row of numbers")
+            names = tuple(fields)
+            self._data_offset, self._data_line = offset_after, first_row_line + 1
+        else:
+            names = None
+            self._data_offset, self._data_line = offset_after - len(first_row), first_row_line
+        head = _Head(kind="csv" if self._delimiter else "text", cncmotion=False, n_columns=len(fields), names=names)
+        meta_lines = [c for c in comments if c.startswith(META_PREFIX)]
+        if meta_lines:
+            head.meta = StreamMeta.from_json(meta_lines[-1][len(META_PREFIX):], self.path)
+            head.kind, head.cncmotion = "halstreamer", True
+            for c in comments:
+                if c.startswith("# samples: "):
+                    try:
+                        head.declared = int(c[len("# samples: "):])
+                    except ValueError:
+                        raise StreamFormatError(f"{self.path}: header line {c!r}: expected an integer") from None
+        elif comments and comments[0].startswith("# LinuxCNC"):
+            head.kind = "lcnc"
+            m = _LCNC_PERIOD.search(comments[0])
+            if m:
+                head.period_s = float(m.group(1)) / 1000.0
+        elif names and names[0] == "t" and self._delimiter:
+            sidecar = read_sidecar(self.path, "csv")
+            if sidecar is not None:
+                head.meta, head.cncmotion = sidecar, True
+        if names is None and comments:
+            # a '#' line just before the data with one word per column names them (lcnc_run.sh writes one)
+            words = comments[-1].lstrip("#").split("(")[0].split()
+            if len(words) == head.n_columns and len(set(words)) == len(words):
+                head.names = tuple(words)
+        if head.meta is not None:
+            width = head.n_columns - (1 if head.kind == "csv" else 0)
+            if width != head.meta.n_joints:
+                raise StreamTextError(self.path, self._data_line, 1,
+                                      f"{head.n_columns} values a row but the metadata names {head.meta.n_joints} "
+                                      f"joints ({' '.join(head.meta.joint_names)})",
+                                      f"{head.meta.n_joints} joint values a row")
+            if head.kind == "csv" and names[1:] != head.meta.joint_names:
+                raise StreamFormatError(f"{self.path}: header joints {','.join(names[1:])} differ from the "
+                                        f"sidecar's {','.join(head.meta.joint_names)}")
+        return head
+
+    def _check_line_length(self, raw: bytes, line_no: int) -> None:
+        if len(raw) > MAX_LINE_BYTES:
+            raise StreamTextError(self.path, line_no, MAX_LINE_BYTES + 1, f"line longer than {MAX_LINE_BYTES} bytes",
+                                  "lines of a few numbers")
+
+    def _text_rows(self):
+        """Yield (rows (k, n_columns), first line number, line numbers or None) per chunk of text."""
+        carry = b""
+        line_no = self._data_line
+        with open(self.path, "rb") as f:
+            f.seek(self._data_offset)
+            while True:
+                block = f.read(self._chunk_bytes)
+                buf = carry + block
+                if not buf:
+                    return
+                if block:
+                    cut = buf.rfind(b"\n") + 1
+                    if cut == 0:
+                        if len(buf) > MAX_LINE_BYTES:
+                            self._check_line_length(buf, line_no)
+                        carry = buf
+                        continue
+                    buf, carry = buf[:cut], buf[cut:]
+                else:
+                    carry = b""
+                    if not buf.endswith(b"\n"):
+                        self.warnings.append(f"{self.path}: the last line has no newline (halstreamer would drop it)")
+                n_lines = buf.count(b"\n") + (0 if buf.endswith(b"\n") else 1)
+                rows, lines = self._parse_block(buf, line_no)
+                yield rows, line_no, lines
+                line_no += n_lines
+
+    def _parse_block(self, buf: bytes, first_line: int) -> tuple[np.ndarray, np.ndarray | None]:
+        lines = None
+        data = buf
+        if _IRREGULAR.search(buf):
+            kept, numbers = [], []
+            for i, raw in enumerate(buf.split(b"\n")):
+                if raw.startswith(b"#") or not raw.strip():
+                    continue
+                if raw.strip() == b"overrun":
+                    raise StreamTextError(self.path, first_line + i, 1, "halsampler's 'overrun' marker: samples "
+                                          "were lost here", "a recording without overruns (record again)")
+                kept.append(raw)
+                numbers.append(first_line + i)
+            data = b"\n".join(kept) + b"\n"
+            lines = np.array(numbers, dtype=np.int64)
+            if not kept:
+                return np.zeros((0, self._n_cols)), lines
+        try:
+            rows = np.loadtxt(io.BytesIO(data), dtype=np.float64, delimiter=self._delimiter, comments=None, ndmin=2)
+        except ValueError:
+            raise self._diagnose(data, first_line, lines) from None
+        if rows.shape[1] != self._n_cols or not np.isfinite(rows).all():
+            raise self._diagnose(data, first_line, lines)
+        return rows, lines
+
+    def _diagnose(self, data: bytes, first_line: int, lines: np.ndarray | None) -> StreamTextError:
+        """The first bad field of a chunk numpy refused, with its line and column (slow; error path only)."""
+        n = self._n_cols
+        sep = "commas" if self._delimiter else "spaces"
+        for i, raw in enumerate(data.split(b"\n")):
+            if not raw.strip():
+                continue
+            line_no = int(lines[i]) if lines is not None else first_line + i
+            text = raw.rstrip(b"\r")
+            spans = _field_spans(text, self._delimiter)
+            for start, field_bytes in spans:
+                if field_bytes.startswith(b"#"):
+                    return StreamTextError(self.path, line_no, start + 1, "'#' inside a data row (halstreamer "
+                                           "would skip the whole line)", "comment lines to start with '#'")
+                if not _FIELD.match(field_bytes) or not math.isfinite(float(field_bytes)):
+                    shown = field_bytes.decode("utf-8", "replace")[:40]
+                    return StreamTextError(self.path, line_no, start + 1, f"{shown!r} is not a finite number",
+                                           "a decimal number such as -12.5 or 3e-05")
+            if len(spans) != n:
+                col = spans[n][0] + 1 if len(spans) > n else len(text) + 1
+                return StreamTextError(self.path, line_no, col, f"{len(spans)} values in this row",
+                                       f"{n} numbers separated by {sep}, as in the first row")
+        return StreamTextError(self.path, first_line, 1, "numpy could not read this chunk",
+                               f"{n} numbers a row separated by {sep}")
+
+    # -- arrays ------------------------------------------------------------------------------------
+
+    def _open_npy_head(self) -> _Head:
+        shape, _, _ = _npy_header_of_file(self.path)
+        head = _Head(kind="npy", cncmotion=False, n_columns=shape[1])
+        sidecar = read_sidecar(self.path, "npy")
+        if sidecar is not None:
+            head.meta, head.cncmotion = sidecar, True
+        self._rows_total = shape[0]
+        return self._check_array_meta(head)
+
+    def _open_npz_head(self) -> _Head:
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                members = [n[:-4] for n in zf.namelist() if n.endswith(".npy")]
+                if "data" in members:
+                    self._member = "data.npy"
+                elif len(members) == 1:
+                    self._member = members[0] + ".npy"
+                else:
+                    raise StreamFormatError(f"{self.path}: an npz stream holds 'data' (or one array); found "
+                                            f"{', '.join(members) or 'none'}")
+                with zf.open(self._member) as m:
+                    shape, _, _ = _npy_header(m, self.path)
+                meta = None
+                if "meta" in members and self._member == "data.npy":
+                    with zf.open("meta.npy") as m:
+                        arr = np.lib.format.read_array(m, allow_pickle=False)
+                    meta = StreamMeta.from_json(str(arr[()]), self.path)
+        except (zipfile.BadZipFile, OSError, ValueError) as exc:
+            raise StreamFormatError(f"{self.path}: not a readable npz file: {exc}") from None
+        head = _Head(kind="npz", cncmotion=meta is not None, n_columns=shape[1], meta=meta)
+        self._rows_total = shape[0]
+        return self._check_array_meta(head)
+
+    def _check_array_meta(self, head: _Head) -> _Head:
+        if head.meta is not None:
+            if head.n_columns != head.meta.n_joints + 1:
+                raise StreamFormatError(f"{self.path}: {head.n_columns - 1} joint columns but the metadata names "
+                                        f"{head.meta.n_joints} joints")
+            head.names = ("t",) + head.meta.joint_names
+        return head
+
+    def _binary_rows(self):
+        """Yield (rows, None, None) ``chunk_rows`` at a time from the .npy data (file or npz member)."""
+        if self._binary == "npy":
+            with open(self.path, "rb") as f:
+                yield from self._npy_chunks(f)
+        else:
+            with zipfile.ZipFile(self.path) as zf, zf.open(self._member) as f:
+                yield from self._npy_chunks(f)
+
+    def _npy_chunks(self, f):
+        shape, dtype, fortran = _npy_header(f, self.path)
+        m, c = shape
+        if fortran:                                  # column-major: no row chunks; read it whole
+            data = np.frombuffer(f.read(), dtype=dtype, count=m * c).reshape((m, c), order="F")
+            yield from self._checked_rows(np.asarray(data, dtype=np.float64), 0)
+            return
+        done = 0
+        while done < m:
+            k = min(self._chunk_rows, m - done)
+            raw = f.read(k * c * dtype.itemsize)
+            if len(raw) != k * c * dtype.itemsize:
+                raise StreamFormatError(f"{self.path}: the array data ends after {done} of {m} rows: truncated")
+            rows = np.frombuffer(raw, dtype=dtype).reshape(k, c).astype(np.float64)
+            yield from self._checked_rows(rows, done)
+            done += k
+
+    def _checked_rows(self, rows: np.ndarray, first: int):
+        bad = ~np.isfinite(rows)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise StreamFormatError(f"{self.path}: sample {first + int(k)}, column {int(j) + 1}: "
+                                    f"{rows[k, j]!r} is not a finite number")
+        yield rows, None, None
+
+    # -- columns, time and period ------------------------------------------------------------------
+
+    def _settle(self, head: _Head, first, n_joints, joint_names, columns, period_s, default_period_s) -> StreamLayout:
+        rows = first[0] if first is not None else np.zeros((0, head.n_columns))
+        if rows.shape[1] != head.n_columns:       # only arrays can get here; text rows are checked per chunk
+            raise StreamFormatError(f"{self.path}: {rows.shape[1]} columns; expected {head.n_columns}")
+        names = head.names
+        meta = head.meta
+        time_col, time_kind = None, None
+        if meta is not None:
+            joint_cols = tuple(range(head.n_columns - meta.n_joints, head.n_columns))
+            if head.kind != "halstreamer":
+                time_col, time_kind = 0, "seconds"
+            if columns:
+                raise StreamFormatError(f"{self.path}: a stream cncmotion wrote names its joints "
+                                        f"({' '.join(meta.joint_names)}); --columns is for other files")
+        else:
+            chosen = _parse_columns(columns, names, head.n_columns, self.path) if columns else None
+            if names is not None and names[0].lower() in TIME_NAMES + TICK_NAMES and (chosen is None or 0 not in chosen):
+                time_col, time_kind = 0, ("seconds" if names[0].lower() in TIME_NAMES else "tick")
+            elif names is None and (chosen is not None and 0 not in chosen or chosen is None and n_joints is not None
+                                    and head.n_columns == n_joints + 1):
+                time_kind = _counter_or_seconds(rows[:, 0])
+                time_col = 0 if time_kind else None
+            if chosen is not None:
+                joint_cols = chosen
+            else:
+                rest = tuple(i for i in range(head.n_columns) if i != time_col)
+                joint_cols = rest
+                if n_joints is not None and len(rest) != n_joints:
+                    joint_cols = _named_joint_columns(names, joint_names, n_joints)
+                    if joint_cols is None:
+                        raise StreamFormatError(
+                            f"{self.path}: {head.n_columns} columns; expected {n_joints} joint values a row, "
+                            "optionally after a tick or time column (choose the joint columns with --columns, "
+                            f"e.g. --columns 2-{n_joints + 1})")
+            if time_kind == "tick" and head.kind == "text":
+                head.kind = "halsampler"
+        if n_joints is not None and len(joint_cols) != n_joints:
+            raise StreamFormatError(f"{self.path}: {len(joint_cols)} joint columns; the machine has {n_joints} joints")
+        # the period
+        file_period, file_source = None, None
+        if meta is not None:
+            file_period, file_source = meta.period_s, "metadata"
+        elif head.period_s is not None:
+            file_period, file_source = head.period_s, "metadata"
+        elif time_kind == "seconds" and rows.shape[0] >= 2:
+            file_period, file_source = _mean_step(rows[:, 0]), "time column"
+        if period_s is not None:
+            period, source = float(period_s), "period_ms option"
+            if file_source == "metadata" and not math.isclose(file_period, period, rel_tol=1e-9):
+                self.warnings.append(f"{self.path}: the file's metadata gives a period of {file_period * 1000:g} ms; "
+                                     f"using {period * 1000:g} ms as asked")
+        elif file_period is not None:
+            period, source = file_period, file_source
+        elif default_period_s is not None:
+            period, source = float(default_period_s), "default"
+        else:
+            raise StreamFormatError(f"{self.path}: the file gives no sample period; give it (--period-ms)")
+        self._period = period
+        if time_col is not None and rows.shape[0]:
+            self.t0_s = float(rows[0, time_col]) * (period if time_kind == "tick" else 1.0)
+        units = meta.units if meta is not None else None
+        jnames = meta.joint_names if meta is not None else (tuple(names[i] for i in joint_cols) if names else None)
+        return StreamLayout(path=self.path, kind=head.kind, written_by_cncmotion=head.cncmotion,
+                            n_columns=head.n_columns, column_names=names, joint_columns=tuple(joint_cols),
+                            joint_names=jnames, units=units, time_column=time_col, time_kind=time_kind,
+                            period_s=period, period_source=source, meta=meta, declared_samples=head.declared)
+
+    def _check_time(self, col: np.ndarray, last: float | None, first_line, lines) -> float:
+        ext = col if last is None else np.concatenate(([last], col))
+        steps = np.diff(ext)
+        if self.layout.time_kind == "tick":
+            bad = np.flatnonzero(steps != 1.0)
+        else:
+            bad = np.flatnonzero(np.abs(steps - self._period) > STEP_TOL * self._period)
+        if bad.size:
+            i = int(bad[0]) + (0 if last is None else -1) + 1           # row of the chunk that breaks the step
+            k = self.samples + i
+            line = (int(lines[i]) if lines is not None else first_line + i) if first_line is not None else None
+            prev, here = ext[bad[0]], ext[bad[0] + 1]
+            if self.layout.time_kind == "tick":
+                what = f"sample counter {here:.15g} follows {prev:.15g}"
+                expected = f"{prev + 1:.15g} (consecutive samples; {here - prev - 1:.15g} lost?)"
+            else:
+                what = f"time {here!r} s follows {prev!r} s (a step of {(here - prev) * 1000:.6g} ms)"
+                expected = f"a step of {self._period * 1000:g} ms (the period, within {STEP_TOL:.0%})"
+            if line is None:
+                raise StreamFormatError(f"{self.path}: sample {k}: {what}; expected {expected}")
+            raise StreamTextError(self.path, line, 1, what, expected)
+        return float(col[-1])
+
+
+def open_joint_stream(path, **kwargs) -> JointStream:
+    """Open ``path`` for reading (see ``JointStream`` and the module docstring for the keywords)."""
+    return JointStream(path, **kwargs)
+
+
+def read_joint_stream(path, **kwargs) -> tuple[np.ndarray, StreamLayout, JointStream]:
+    """Every sample of ``path`` (samples, n_joints) in the file's units, its layout and the reader."""
+    stream = JointStream(path, **kwargs)
+    values = stream.read_all()
+    return values, stream.layout, stream
+
+
+# -- helpers ----------------------------------------------------------------------------------------
+
+def _field_spans(text: bytes, delimiter: bytes | None) -> list[tuple[int, bytes]]:
+    """(0-based start, field) of every field of one line."""
+    if delimiter is None:
+        return [(m.start(), m.group()) for m in re.finditer(rb"\S+", text)]
+    out, start = [], 0
+    for part in text.split(delimiter):
+        stripped = part.strip()
+        out.append((start + (part.find(stripped) if stripped else 0), stripped))
+        start += len(part) + 1
+    return out
+
+
+def _counter_or_seconds(col: np.ndarray) -> str | None:
+    """A first column without a name: ``tick`` when it starts as consecutive integers, ``seconds`` when it
+    rises, else None (not a time column)."""
+    if col.size and np.all(col == np.round(col)) and (col.size == 1 or np.all(np.diff(col) == 1.0)):
+        return "tick"
+    if col.size > 1 and np.all(np.diff(col) > 0):
+        return "seconds"
+    return None
+
+
+def _mean_step(col: np.ndarray) -> float:
+    step = (float(col[-1]) - float(col[0])) / (col.size - 1)
+    nice = float(f"{step:.9g}")
+    return nice if abs(nice - step) <= 1e-6 * abs(step) else step
+
+
+def _named_joint_columns(names, joint_names, n_joints: int):
+    """Columns named like the machine's joints, or j0 .. j{n-1} (LinuxCNC's recordings); None if neither."""
+    if names is None:
+        return None
+    for wanted in (tuple(joint_names) if joint_names else None, tuple(f"j{i}" for i in range(n_joints))):
+        if wanted and all(w in names for w in wanted):
+            return tuple(names.index(w) for w in wanted)
+    return None
+
+
+def _parse_columns(spec: str, names, n_columns: int, path: str) -> tuple[int, ...]:
+    """``--columns``: 1-based numbers and ranges (``2-6``) or column names, comma-separated, in joint order."""
+    out = []
+    for part in spec.split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if m:
+            lo = int(m.group(1))
+            hi = int(m.group(2) or lo)
+            if lo < 1 or hi < lo:
+                raise StreamFormatError(f"--columns {spec}: {part!r} is not a column or a rising range of columns")
+            out += list(range(lo - 1, hi))
+        elif names is not None and part in names:
+            out.append(names.index(part))
+        else:
+            known = f" (the file names {' '.join(names)})" if names else " (the file has no column names)"
+            raise StreamFormatError(f"--columns {spec}: {part!r} is not a column number, range or name{known}")
+    if any(c >= n_columns for c in out):
+        raise StreamFormatError(f"{path}: --columns {spec} asks for column {max(out) + 1}; the file has {n_columns}")
+    if len(set(out)) != len(out):
+        raise StreamFormatError(f"--columns {spec}: a column is named twice")
+    return tuple(out)
+
+
+def _npy_header_of_file(path: str):
+    try:
+        with open(path, "rb") as f:
+            return _npy_header(f, path)
+    except OSError as exc:
+        raise StreamFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def _npy_header(f, path: str):
+    """(shape (m, c), dtype, fortran_order) of the .npy data at ``f``, which is left at the data."""
+    try:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+        else:
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+    except ValueError as exc:
+        raise StreamFormatError(f"{path}: not a readable .npy array: {exc}") from None
+    if dtype.kind not in "fiu" or dtype.fields is not None or len(shape) != 2 or shape[1] < 1:
+        raise StreamFormatError(f"{path}: a stream array is 2-D numbers (samples, columns); got {dtype} {shape}")
+    return shape, dtype, fortran
+
+
+__all__ = ["JointStream", "StreamLayout", "StreamTextError", "open_joint_stream", "read_joint_stream",
+           "CHUNK_BYTES", "STEP_TOL"]
