@@ -19,13 +19,13 @@ Columns.  A first column named ``t``/``time``/``t_s``/``time_s`` holds seconds, 
 ``tick``/``sample``/``tag`` a sample counter.  Without names, when the file has one column more than the
 joints (or ``columns`` leaves column 1 out), column 1 is a counter if it starts as consecutive integers,
 else seconds.  The joint columns are then the remaining ones; where there are more, the columns named like
-the machine's joints or ``j0 .. j{n-1}``; or ``columns`` (``"2-6"``, ``"2,3,4,5,6"``, ``"j0,j1,j2,j3,j4"``;
+``j0 .. j{n-1}`` (LinuxCNC's joints: its x y z a c are world positions) or else like the machine's joints; or ``columns`` (``"2-6"``, ``"2,3,4,5,6"``, ``"j0,j1,j2,j3,j4"``;
 numbers count from 1 as ``cut`` does) chooses them.  A counter must count up by 1 (a gap is lost samples)
 and seconds must step by the period within ``STEP_TOL`` of it: the derivatives at the period mean nothing
 otherwise.
 
 Period.  ``period_s`` (the user's) wins; else the file's metadata (cncmotion's header, sidecar or npz, the
-LinuxCNC header); else the time column (its mean step over the first chunk, rounded to 9 digits when that
+LinuxCNC header); else the time column (its median step over the first chunk, rounded to 9 digits when that
 moves it by less than 1e-6 of itself); else ``default_period_s`` (the machine's); ``layout.period_source``
 says which.  An explicit period that a time column contradicts is an error; one that differs from the
 metadata is used with a warning.
@@ -507,7 +507,7 @@ class JointStream:
         elif head.period_s is not None:
             file_period, file_source = head.period_s, "metadata"
         elif time_kind == "seconds" and rows.shape[0] >= 2:
-            file_period, file_source = _mean_step(rows[:, 0]), "time column"
+            file_period, file_source = _typical_step(rows[:, 0]), "time column"
         if period_s is not None:
             period, source = float(period_s), "period_ms option"
             if file_source == "metadata" and not math.isclose(file_period, period, rel_tol=1e-9):
@@ -540,7 +540,7 @@ class JointStream:
             i = int(bad[0]) + (0 if last is None else -1) + 1           # row of the chunk that breaks the step
             k = self.samples + i
             line = (int(lines[i]) if lines is not None else first_line + i) if first_line is not None else None
-            prev, here = ext[bad[0]], ext[bad[0] + 1]
+            prev, here = float(ext[bad[0]]), float(ext[bad[0] + 1])
             if self.layout.time_kind == "tick":
                 what = f"sample counter {here:.15g} follows {prev:.15g}"
                 expected = f"{prev + 1:.15g} (consecutive samples; {here - prev - 1:.15g} lost?)"
@@ -580,26 +580,29 @@ def _field_spans(text: bytes, delimiter: bytes | None) -> list[tuple[int, bytes]
 
 
 def _counter_or_seconds(col: np.ndarray) -> str | None:
-    """A first column without a name: ``tick`` when it starts as consecutive integers, ``seconds`` when it
-    rises, else None (not a time column)."""
-    if col.size and np.all(col == np.round(col)) and (col.size == 1 or np.all(np.diff(col) == 1.0)):
+    """A first column without a name: ``tick`` when it holds integers that mostly step by 1 (a gap is then
+    reported where it is), ``seconds`` when it rises, else None (not a time column)."""
+    if col.size and np.all(col == np.round(col)) and (col.size == 1 or np.median(np.diff(col)) == 1.0):
         return "tick"
     if col.size > 1 and np.all(np.diff(col) > 0):
         return "seconds"
     return None
 
 
-def _mean_step(col: np.ndarray) -> float:
-    step = (float(col[-1]) - float(col[0])) / (col.size - 1)
+def _typical_step(col: np.ndarray) -> float:
+    """The period a time column shows: the median step of the first chunk, rounded to 9 digits where that
+    moves it by less than 1e-6 of itself (text times are often rounded)."""
+    step = float(np.median(np.diff(col)))
     nice = float(f"{step:.9g}")
     return nice if abs(nice - step) <= 1e-6 * abs(step) else step
 
 
 def _named_joint_columns(names, joint_names, n_joints: int):
-    """Columns named like the machine's joints, or j0 .. j{n-1} (LinuxCNC's recordings); None if neither."""
+    """Columns j0 .. j{n-1} (LinuxCNC's recordings, whose x y z a c columns are world positions), else the
+    columns named like the machine's joints; None if neither."""
     if names is None:
         return None
-    for wanted in (tuple(joint_names) if joint_names else None, tuple(f"j{i}" for i in range(n_joints))):
+    for wanted in (tuple(f"j{i}" for i in range(n_joints)), tuple(joint_names) if joint_names else None):
         if wanted and all(w in names for w in wanted):
             return tuple(names.index(w) for w in wanted)
     return None
