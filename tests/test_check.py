@@ -8,6 +8,7 @@ layouts, bad text named by line and column, and chunked reading equal to whole r
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -293,3 +294,33 @@ def test_read_stream_and_the_reader_agree_on_every_cncmotion_format(tmp_path):
         path = _write(tmp_path, v, f"r.{fmt}", fmt)
         s = open_joint_stream(path, n_joints=5, chunk_bytes=4096, chunk_rows=333)
         assert np.array_equal(s.read_all(), read_stream(path).values) and s.layout.joint_names == JOINTS
+
+
+@pytest.mark.lcnc
+@pytest.mark.skipif(shutil.which("halrun") is None, reason="LinuxCNC halrun not installed")
+def test_halsampler_text_of_a_real_hal_run(tmp_path, check_json):
+    """A stream played through LinuxCNC's HAL (streamer -> sampler, ``halsampler -t``, 1.5 s of real time) and
+    checked from halsampler's own text: the counter column, the pins' 6 decimals, the break where it was put."""
+    from cncmotion.hal import HalBusyError, run_hal_playback
+
+    t = np.arange(1500) * T
+    v = np.column_stack([3 * np.sin(2 * np.pi * t / 1.5), 0 * t, 1 + 0 * t, -10 + 0 * t, 20 * t])
+    v[700:, 1] = 0.03                         # 30 mm/s for one period: 1.5 x vmax at sample 700
+    path = _write(tmp_path, v)
+    try:
+        pb = run_hal_playback(path, 5, exact=False, tagged=True)
+    except HalBusyError as exc:
+        pytest.skip(str(exc))
+    rec = tmp_path / "sampled.txt"
+    rec.write_text("\n".join(pb.sampler_lines) + "\n")     # counter, 5 pins, the streamer's underruns
+    assert len(pb.sampler_lines[0].split()) == 7
+    r, rep = check_json(tmp_path, rec, "xyzac-trt", "--columns", "2-6")
+    assert r.exit_code == 3, r.output
+    assert rep["kind"] == "halsampler" and rep["time_column"] == "tick" and rep["samples"] == 1500
+    y = rep["joints"]["y"]["v"]
+    assert (y["sample"], y["line"]) == (700, 701) and y["ratio"] == pytest.approx(1.5, rel=1e-9)
+    r0, exact = check_json(tmp_path, path, "xyzac-trt")
+    for q, tol in (("v", 2e-6 / T), ("a", 4e-6 / T ** 2)):   # 6 decimals of halsampler's %f
+        assert rep["joints"]["x"][q]["peak"] == pytest.approx(exact["joints"]["x"][q]["peak"], abs=tol)
+    assert [(b["joint"], b["quantity"], b["sample"]) for b in rep["broken"]] == [("y", "v", 700), ("y", "a", 700),
+                                                                                 ("y", "j", 701)]
