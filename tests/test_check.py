@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,6 +167,27 @@ def test_a_linuxcnc_recording_is_read_by_its_column_names(tmp_path, full, check_
     from cncmotion.compare import read_joint_stream
     tt, vv = read_joint_stream(str(path), 5, 0.5)
     assert np.allclose(tt, t) and np.allclose(vv, v, atol=1e-9)
+
+
+LCNC_EXCERPT = Path(__file__).parent / "data" / "lcnc_impeller_head_excerpt.txt"
+
+
+def test_a_real_linuxcnc_recording_breaks_the_limits_the_baseline_names(tmp_path, check_json):
+    """LinuxCNC 2.9's own joints on the impeller's first blocks (lcnc_run.sh, excerpt of 200 ticks): check finds
+    the peaks ../shared/lcnc/baselines/impeller_tcp.stats.txt gives for the whole program, Y v 36.539 mm/s
+    (1.83 x vmax) and Z a 489.69 mm/s^2 (1.63 x amax), at the ticks where they are."""
+    r, rep = check_json(tmp_path, LCNC_EXCERPT, "xyzac-trt")
+    assert r.exit_code == 3
+    assert rep["kind"] == "lcnc" and rep["period_s"] == T and rep["samples"] == 200
+    y, z = rep["joints"]["y"]["v"], rep["joints"]["z"]["a"]
+    assert y["peak"] == pytest.approx(36.539472, abs=1e-6) and y["ratio"] == pytest.approx(1.827, abs=1e-3)
+    assert z["peak"] == pytest.approx(489.686, abs=1e-6) and z["ratio"] == pytest.approx(1.632, abs=1e-3)
+    ticks = np.loadtxt(LCNC_EXCERPT, usecols=0)
+    assert (ticks[y["sample"]], ticks[z["sample"]]) == (2396, 2400)
+    assert LCNC_EXCERPT.read_text().splitlines()[y["line"] - 1].startswith("2396 ")
+    broken = {(b["joint"], b["quantity"]) for b in rep["broken"]}
+    assert {("y", "v"), ("z", "a")} <= broken and ("x", "v") not in broken
+    assert y["t_s"] == pytest.approx(2.396) and z["t_s"] == pytest.approx(2.4)      # the time of the tick column
 
 
 def test_halsampler_text_with_a_counter_and_generic_csv(tmp_path, check_json):

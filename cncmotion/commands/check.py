@@ -4,8 +4,8 @@ The stream is read a chunk at a time (``cncmotion.emit.readers``: every format c
 recordings, halsampler text, generic CSV / text / arrays) and measured as the controller plays it, one sample
 per period: each joint's position range against [min, max], and its peak |v|, |a|, |jerk| by backward
 finite differences at the period (``cncmotion.emit.stats``, the same measure as ``convert --report``)
-against vmax, amax, jmax, with the sample where the peak is, its time (sample index times the period) and,
-in text files, its line.  A limit is broken when a ratio exceeds 1 + ``--rtol`` (default: the time law's
+against vmax, amax, jmax, with the sample where the peak is (index from 0), its time (the file's time
+column's first value, else 0, plus the index times the period) and, in text files, its line.  A limit is broken when a ratio exceeds 1 + ``--rtol`` (default: the time law's
 own tolerance, ``timelaw.TOLERANCE``) or a position leaves its range by more than ``POSITION_TOL``.
 
 Exit status: 0 within every limit, 3 (``EXIT_LIMIT_BROKEN``) when a limit is broken (the table and
@@ -112,10 +112,11 @@ def check_stream(path, machine, *, period_s: float | None = None, columns: str |
 
 
 def _where(stream, k, period_s) -> dict:
-    """Sample index, its time and (text files) its line."""
+    """Sample index (from 0, the file's first sample), its time (the time column's first value, 0 without one,
+    plus k periods) and, in text files, its line."""
     if k is None:
         return {"sample": None, "t_s": None, "line": None}
-    return {"sample": int(k), "t_s": k * period_s, "line": stream.line_of_sample(k)}
+    return {"sample": int(k), "t_s": stream.t0_s + k * period_s, "line": stream.line_of_sample(k)}
 
 
 def _num(x) -> str:
