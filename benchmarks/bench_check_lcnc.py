@@ -108,33 +108,44 @@ def report(path: Path, baseline: dict | None) -> None:
               f"max|a| {'equal' if same else 'differ from'} the baseline's (within 1e-6)")
 
 
-def memory(n: int) -> None:
+def write_synthetic(m: int, path: Path) -> None:
+    """A halstreamer stream of m samples of smooth motion within xyzac-trt's limits."""
     import numpy as np
 
     from cncmotion.emit import StreamMeta, write_stream
 
+    t = np.arange(m) * 1e-3
+    values = np.column_stack([10 * np.sin(0.5 * t + k) for k in range(5)])
+    write_stream(path, "halstreamer", None, values,
+                 StreamMeta(MACHINE, "synthetic", 1e-3, ("x", "y", "z", "a", "c"), ("mm",) * 3 + ("deg",) * 2))
+
+
+def memory(n: int) -> None:
+    """check's wall time and peak RSS on n/10 and n samples.  The files are written by a child process: Linux
+    counts the RSS a process had before exec in its child's ru_maxrss, so this process stays small."""
     with tempfile.TemporaryDirectory() as tmp:
         for m in (n // 10, n):
-            t = np.arange(m) * 1e-3
-            values = np.column_stack([10 * np.sin(0.5 * t + k) + 20 * k for k in range(5)])
             path = Path(tmp) / f"s{m}.txt"
-            write_stream(path, "halstreamer", None, values,
-                         StreamMeta(MACHINE, "synthetic", 1e-3, ("x", "y", "z", "a", "c"), ("mm",) * 3 + ("deg",) * 2))
-            del values, t
+            subprocess.run([sys.executable, __file__, "--write-synthetic", str(m), str(path)], check=True)
             code, wall, rss, message = run_check(path, Path(tmp) / "c.json")
             size = path.stat().st_size / 1e6
             print(f"check of {m} samples ({size:.0f} MB halstreamer text): exit {code}, {wall:.1f} s wall, "
-                  f"{m / wall / 1e6:.2f} M samples/s, peak RSS {rss:.0f} MB" + (f" ({message})" if code else ""))
+                  f"{m / wall / 1e6:.2f} M samples/s (start-up included), peak RSS {rss:.0f} MB"
+                  + (f" ({message})" if code else ""), flush=True)
             path.unlink()
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--recorded", type=Path, help="check this recording (lcnc_run.sh's OUT.txt) instead of recording")
+    parser.add_argument("--recorded", type=Path, help="check this recording (lcnc_run.sh's OUT.txt); no new run")
     parser.add_argument("--smoke", action="store_true", help=f"record only the impeller's first {SMOKE_LINES} lines")
-    parser.add_argument("--out", type=Path, default=None, help="where to keep the recording (default: a temporary folder)")
+    parser.add_argument("--out", type=Path, default=None, help="keep the recording here (default: a temporary folder)")
     parser.add_argument("--memory", type=int, default=None, metavar="N", help="check's memory on N/10 and N samples")
+    parser.add_argument("--write-synthetic", nargs=2, metavar=("N", "PATH"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.write_synthetic:
+        write_synthetic(int(args.write_synthetic[0]), Path(args.write_synthetic[1]))
+        return
     if args.memory:
         memory(args.memory)
         return

@@ -201,7 +201,7 @@ def test_halsampler_text_with_a_counter_and_generic_csv(tmp_path, check_json):
     r, rep = check_json(tmp_path, hs, "xyzac-trt", "--period-ms", "0.5")
     assert rep["period_source"] == "period_ms option" and rep["joints"]["x"]["v"]["peak"] == pytest.approx(4.0)
     csv = tmp_path / "g.csv"                 # a header with a time column and an extra column; no sidecar
-    csv.write_text("time,c,a,z,y,x,spindle\n" + "".join(
+    csv.write_text("time,c,a,z,y,x,spindle [rpm]\n" + "".join(
         f"{k * 0.004:.6f},{row[4]},{row[3]},{row[2]},{row[1]},{row[0]},1000\n" for k, row in enumerate(v)))
     s = open_joint_stream(csv, n_joints=5, joint_names=JOINTS, default_period_s=T)
     assert s.layout.period_s == 0.004 and s.layout.period_source == "time column"
@@ -262,6 +262,7 @@ ROW = "1 2 3 4 5\n"
     ("t,x,y,z,a,c\n0.000,1,2,3,4,5\n0.001,1,2,3,4,5\n0.002,1,2,3,4,5\n0.004,1,2,3,4,5\n", 5, 1,
      "time 0.004 s follows 0.002 s (a step of 2 ms); expected a step of 1 ms"),
     ("x,y,z,,c\n", 1, 1, "neither numbers nor a header"),
+    ("1 2 x 4 5\n" + ROW, 1, 5, "'x' is not a finite number"),           # a first row is a header only without numbers
 ])
 def test_bad_text_is_named_by_line_and_column(tmp_path, text, line, col, what, run):
     path = tmp_path / "bad.txt"
@@ -346,3 +347,13 @@ def test_halsampler_text_of_a_real_hal_run(tmp_path, check_json):
         assert rep["joints"]["x"][q]["peak"] == pytest.approx(exact["joints"]["x"][q]["peak"], abs=tol)
     assert [(b["joint"], b["quantity"], b["sample"]) for b in rep["broken"]] == [("y", "v", 700), ("y", "a", 700),
                                                                                  ("y", "j", 701)]
+
+
+@pytest.mark.parametrize("sep", [" ", ","])
+def test_blank_lines_are_skipped_and_lines_still_counted(tmp_path, sep):
+    rows = [sep.join(str(k + j) for j in range(5)) for k in range(6)]
+    path = tmp_path / "blank.txt"
+    path.write_text(rows[0] + "\n\n" + rows[1] + "\n  \t\n" + "\n".join(rows[2:]) + "\n")
+    s = open_joint_stream(path, n_joints=5, default_period_s=T)
+    assert s.read_all()[:, 0].tolist() == [0, 1, 2, 3, 4, 5]
+    assert [s.line_of_sample(k) for k in range(6)] == [1, 3, 5, 6, 7, 8]

@@ -5,8 +5,9 @@ recordings, halsampler text, generic CSV / text / arrays) and measured as the co
 per period: each joint's position range against [min, max], and its peak |v|, |a|, |jerk| by backward
 finite differences at the period (``cncmotion.emit.stats``, the same measure as ``convert --report``)
 against vmax, amax, jmax, with the sample where the peak is (index from 0), its time (the file's time
-column's first value, else 0, plus the index times the period) and, in text files, its line.  A limit is broken when a ratio exceeds 1 + ``--rtol`` (default: the time law's
-own tolerance, ``timelaw.TOLERANCE``) or a position leaves its range by more than ``POSITION_TOL``.
+column's first value, else 0, plus the index times the period) and, in text files, its line.  A limit is
+broken when a ratio exceeds 1 + ``--rtol`` (default: the time law's own tolerance, ``timelaw.TOLERANCE``)
+or a position leaves its range by more than ``POSITION_TOL``.
 
 Exit status: 0 within every limit, 3 (``EXIT_LIMIT_BROKEN``) when a limit is broken (the table and
 ``--json`` are written first), 1 when the stream or the machine cannot be read.

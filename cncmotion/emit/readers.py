@@ -17,12 +17,13 @@ What it reads (the kind is found from the content, never from the file name):
 
 Columns.  A first column named ``t``/``time``/``t_s``/``time_s`` holds seconds, one named
 ``tick``/``sample``/``tag`` a sample counter.  Without names, when the file has one column more than the
-joints (or ``columns`` leaves column 1 out), column 1 is a counter if it starts as consecutive integers,
-else seconds.  The joint columns are then the remaining ones; where there are more, the columns named like
-``j0 .. j{n-1}`` (LinuxCNC's joints: its x y z a c are world positions) or else like the machine's joints; or ``columns`` (``"2-6"``, ``"2,3,4,5,6"``, ``"j0,j1,j2,j3,j4"``;
-numbers count from 1 as ``cut`` does) chooses them.  A counter must count up by 1 (a gap is lost samples)
-and seconds must step by the period within ``STEP_TOL`` of it: the derivatives at the period mean nothing
-otherwise.
+joints (or ``columns`` leaves column 1 out), column 1 is a counter if it holds integers whose median step
+is 1, seconds if it rises, else not a time column.  The joint columns are the others; where there are more,
+the columns named ``j0 .. j{n-1}`` (LinuxCNC's joints: its ``x y z a c`` columns are world positions), else
+those named like the machine's joints; or ``columns`` chooses them (``"2-6"``, ``"2,3,4,5,6"``,
+``"j0,j1,j2,j3,j4"``; numbers count from 1 as ``cut`` does).  A counter must count up by 1 (a gap is lost
+samples) and seconds must step by the period within ``STEP_TOL`` of it: derivatives at the period mean
+nothing otherwise.
 
 Period.  ``period_s`` (the user's) wins; else the file's metadata (cncmotion's header, sidecar or npz, the
 LinuxCNC header); else the time column (its median step over the first chunk, rounded to 9 digits when that
@@ -66,8 +67,6 @@ TIME_NAMES = ("t", "time", "t_s", "time_s")
 TICK_NAMES = ("tick", "ticks", "sample", "tag")
 
 _FIELD = re.compile(rb"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
-# What the fast path cannot take row for line: a comment, a blank line, halsampler's overrun marker.
-_IRREGULAR = re.compile(rb"#|(?:\A|\n)[ \t\r]*\n|overrun")
 _LCNC_PERIOD = re.compile(r"servo period ([0-9.]+) ms")
 
 
@@ -160,7 +159,6 @@ class JointStream:
             if p is not None and not (math.isfinite(p) and p > 0):
                 raise StreamFormatError(f"{self.path}: {what} must be > 0 and finite (got {p!r})")
         try:
-            self._size = os.path.getsize(self.path)
             with open(self.path, "rb") as f:
                 magic = f.read(6)
         except OSError as exc:
@@ -219,11 +217,6 @@ class JointStream:
                 return int(lines[k - first_sample]) if lines is not None else first_line + (k - first_sample)
         return None
 
-    def where(self, k: int | None) -> str:
-        """``line N`` of a text file or ``sample K`` of an array, for messages."""
-        line = self.line_of_sample(k) if k is not None else None
-        return f"{self.path}:{line}" if line is not None else f"{self.path}: sample {k}"
-
     # -- text --------------------------------------------------------------------------------------
 
     def _open_text_head(self) -> _Head:
@@ -250,12 +243,12 @@ class JointStream:
         text = first_row.decode("utf-8", "replace").strip()
         self._delimiter = b"," if b"," in first_row else None
         fields = [s.strip() for s in (text.split(",") if self._delimiter else text.split())]
-        header_row = any(not _FIELD.match(s.encode()) for s in fields)
-        if header_row:
-            bad = [s for s in fields if not s or not re.match(r"[A-Za-z_][A-Za-z0-9_.()\[\]/-]*\Z", s)]
-            if bad or len(set(fields)) != len(fields):
-                col = 1 + text.find(bad[0]) if bad and bad[0] else 1
-                raise StreamTextError(self.path, first_row_line, col,
+        numeric = [bool(_FIELD.match(s.encode())) for s in fields]
+        if any(numeric) and not all(numeric):          # a data row with a bad field (a header holds no number)
+            raise self._diagnose(first_row, first_row_line, None, len(fields))
+        if not any(numeric):
+            if not all(fields) or len(set(fields)) != len(fields):
+                raise StreamTextError(self.path, first_row_line, 1,
                                       f"first row {text[:60]!r} is neither numbers nor a header of distinct names",
                                       "a header row of column names or a row of numbers")
             names = tuple(fields)
@@ -334,33 +327,46 @@ class JointStream:
                 line_no += n_lines
 
     def _parse_block(self, buf: bytes, first_line: int) -> tuple[np.ndarray, np.ndarray | None]:
-        lines = None
-        data = buf
-        if _IRREGULAR.search(buf):
-            kept, numbers = [], []
-            for i, raw in enumerate(buf.split(b"\n")):
-                if raw.startswith(b"#") or not raw.strip():
-                    continue
-                if raw.strip() == b"overrun":
-                    raise StreamTextError(self.path, first_line + i, 1, "halsampler's 'overrun' marker: samples "
-                                          "were lost here", "a recording without overruns (record again)")
-                kept.append(raw)
-                numbers.append(first_line + i)
-            data = b"\n".join(kept) + b"\n"
-            lines = np.array(numbers, dtype=np.int64)
-            if not kept:
-                return np.zeros((0, self._n_cols)), lines
+        """Rows of one chunk of whole lines.  Fast path: numpy parses the chunk as it is, each row one line.
+        A comment, halsampler's ``overrun``, a blank line (numpy skips it: fewer rows than lines) or any
+        failure sends the chunk through the slow path, which drops comments and blank lines line by line,
+        keeps each row's line number and names the first bad field."""
+        if b"#" not in buf and b"overrun" not in buf:
+            try:
+                rows = np.loadtxt(io.BytesIO(buf), dtype=np.float64, delimiter=self._delimiter, comments=None,
+                                  ndmin=2)
+            except ValueError:                  # a bad field, or a blank line in a CSV: the slow path tells
+                rows = None
+            if (rows is not None and rows.shape == (buf.count(b"\n") + (0 if buf.endswith(b"\n") else 1), self._n_cols)
+                    and np.isfinite(rows).all()):
+                return rows, None
+        kept, numbers = [], []
+        for i, raw in enumerate(buf.split(b"\n")):
+            if raw.startswith(b"#") or not raw.strip():
+                continue
+            if raw.strip() == b"overrun":
+                raise StreamTextError(self.path, first_line + i, 1, "halsampler's 'overrun' marker: samples "
+                                      "were lost here", "a recording without overruns (record again)")
+            kept.append(raw)
+            numbers.append(first_line + i)
+        lines = np.array(numbers, dtype=np.int64)
+        if not kept:
+            return np.zeros((0, self._n_cols)), lines
+        return self._loadtxt(b"\n".join(kept) + b"\n", first_line, lines), lines
+
+    def _loadtxt(self, data: bytes, first_line: int, lines: np.ndarray | None) -> np.ndarray:
         try:
             rows = np.loadtxt(io.BytesIO(data), dtype=np.float64, delimiter=self._delimiter, comments=None, ndmin=2)
         except ValueError:
             raise self._diagnose(data, first_line, lines) from None
         if rows.shape[1] != self._n_cols or not np.isfinite(rows).all():
             raise self._diagnose(data, first_line, lines)
-        return rows, lines
+        return rows
 
-    def _diagnose(self, data: bytes, first_line: int, lines: np.ndarray | None) -> StreamTextError:
+    def _diagnose(self, data: bytes, first_line: int, lines: np.ndarray | None,
+                  n_columns: int | None = None) -> StreamTextError:
         """The first bad field of a chunk numpy refused, with its line and column (slow; error path only)."""
-        n = self._n_cols
+        n = self._n_cols if n_columns is None else n_columns
         sep = "commas" if self._delimiter else "spaces"
         for i, raw in enumerate(data.split(b"\n")):
             if not raw.strip():
@@ -478,7 +484,8 @@ class JointStream:
                                         f"({' '.join(meta.joint_names)}); --columns is for other files")
         else:
             chosen = _parse_columns(columns, names, head.n_columns, self.path) if columns else None
-            if names is not None and names[0].lower() in TIME_NAMES + TICK_NAMES and (chosen is None or 0 not in chosen):
+            named_time = names is not None and names[0].lower() in TIME_NAMES + TICK_NAMES
+            if named_time and (chosen is None or 0 not in chosen):
                 time_col, time_kind = 0, ("seconds" if names[0].lower() in TIME_NAMES else "tick")
             elif names is None and (chosen is not None and 0 not in chosen or chosen is None and n_joints is not None
                                     and head.n_columns == n_joints + 1):
