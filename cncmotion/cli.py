@@ -17,7 +17,7 @@ COMMANDS = {
     "convert": ("cncmotion.commands.convert", "convert", "Convert a part program into a dense joint-reference stream."),
     "machines": ("cncmotion.commands.machines", "machines", "List the shipped machines, or check a machine YAML."),
     "compare": ("cncmotion.commands.compare", "compare", "Compare linear, biarc and subdivision joint trajectories."),
-    "check": ("cncmotion.commands.check", "check", "Check a joint stream (any controller's) against a machine's limits."),
+    "check": ("cncmotion.commands.check", "check", "Check any joint stream against a machine's limits."),
     "sweep": ("cncmotion.commands.sweep", "sweep", "Swept surface of a cylindrical cutter under the subdivided motion."),
     "fourbar": ("cncmotion.commands.fourbar", "fourbar", "Planar four-bar coupler motion by constrained subdivision."),
 }

@@ -72,16 +72,17 @@ def check_stream(path, machine, *, period_s: float | None = None, columns: str |
                "limit_min": float(lo[i]) if np.isfinite(lo[i]) else None,
                "limit_max": float(hi[i]) if np.isfinite(hi[i]) else None,
                "outside": int(outside[i])}
-        margin_low = s["pos_min"] - lo[i]
-        margin_high = hi[i] - s["pos_max"]
-        worst = s["argpos_min"] if margin_low < margin_high else s["argpos_max"]
-        pos.update(_where(stream, worst, lay.period_s))
-        pos["margin"] = float(min(margin_low, margin_high)) if np.isfinite(min(margin_low, margin_high)) else None
+        margin_low, margin_high = s["pos_min"] - lo[i], hi[i] - s["pos_max"]
+        low_side = margin_low < margin_high              # the extreme nearer its limit (or further past it)
+        margin = min(margin_low, margin_high)
+        pos.update(worst=s["pos_min"] if low_side else s["pos_max"],
+                   worst_limit=pos["limit_min"] if low_side else pos["limit_max"],
+                   margin=float(margin) if np.isfinite(margin) else None,
+                   **_where(stream, s["argpos_min"] if low_side else s["argpos_max"], lay.period_s))
         entry = {"unit": unit, "position": pos}
         if pos["outside"]:
-            broken.append({"joint": name, "quantity": "position", "value": s["pos_min"] if worst == s["argpos_min"]
-                           else s["pos_max"], "limit": pos["limit_min"] if worst == s["argpos_min"]
-                           else pos["limit_max"], "ratio": None, **_where(stream, worst, lay.period_s)})
+            broken.append({"joint": name, "quantity": "position", "value": pos["worst"], "limit": pos["worst_limit"],
+                           "ratio": None, "sample": pos["sample"], "t_s": pos["t_s"], "line": pos["line"]})
         for q, suffix in _QUANTITIES:
             item = {"peak": s[f"max_{q}"], "unit": unit + suffix, "limit": s[f"limit_{q}"],
                     "ratio": s[f"ratio_{q}"], "over": s[f"over_{q}"], **_where(stream, s[f"argmax_{q}"], lay.period_s)}

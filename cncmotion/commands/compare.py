@@ -3,8 +3,9 @@
 Every interpolator runs through ``cncmotion.pipeline.plan_motion`` with the same machine limits and time
 law; the measures are ``cncmotion.compare.stream_metrics`` on the joints each one emits (realized
 tool tip and tool axis by forward kinematics).  ``--against FILE`` adds a recorded joint stream of the
-same program (LinuxCNC's halsampler recording, or a halstreamer / CSV / NPY stream of ours) as one more
-column; it has no block index, so its junctions and feeds are those of the nearest programmed segment.
+same program (read by ``cncmotion.emit.readers``, as ``cncmotion check`` reads it: LinuxCNC's recordings,
+halsampler text, a stream of ours in any format, CSV, NPY/NPZ) as one more column; it has no block index,
+so its junctions and feeds are those of the nearest programmed segment.
 """
 
 from __future__ import annotations
@@ -214,7 +215,7 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
               help="Also write the numbers as JSON ('-' for stdout).")
 @click.option("--against", "against_path", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="A recorded joint stream of the same program (halsampler text, halstreamer, CSV, NPY).")
+              help="A recorded joint stream of the same program (any stream `cncmotion check` reads).")
 @click.option("--against-name", default="recorded", show_default=True, help="Column name of --against.")
 @click.option("--against-period-ms", type=float, default=None,
               help="Sample period of --against when it has no time column (default: the machine's).")
