@@ -11,6 +11,17 @@ or a position leaves its range by more than ``POSITION_TOL``.
 
 Exit status: 0 within every limit, 3 (``EXIT_LIMIT_BROKEN``) when a limit is broken (the table and
 ``--json`` are written first), 1 when the stream or the machine cannot be read.
+
+The report (``check_stream``, ``--json``): ``stream``, ``kind``, ``written_by_cncmotion``, ``machine``,
+``samples``, ``period_s`` and ``period_source``, ``duration_s``, ``columns`` (the joint columns, from 1),
+``column_names``, ``time_column`` (``tick``, ``seconds`` or None), ``units`` and ``units_from`` (``stream``
+metadata or the ``machine``), ``rtol``, ``warnings``, ``within_limits``, ``broken`` (one entry per broken
+limit: ``joint``, ``quantity`` (``position``, ``v``, ``a``, ``j``), ``value``, ``limit``, ``ratio``, ``sample``,
+``t_s``, ``line``) and ``joints``: per joint ``unit``, ``position`` (``min``, ``max``, ``limit_min``,
+``limit_max``, ``outside`` (samples out of range), ``worst`` and ``worst_limit`` (the extreme nearer its
+limit), ``margin`` (its distance inside, negative outside), ``sample``, ``t_s``, ``line``) and for ``v``,
+``a``, ``j``: ``peak``, ``unit``, ``limit``, ``ratio``, ``over`` (samples over limit * (1 + rtol)),
+``sample``, ``t_s``, ``line`` of the first sample at the peak.
 """
 
 from __future__ import annotations
