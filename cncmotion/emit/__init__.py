@@ -84,15 +84,11 @@ class Stream:
 
 def detect_format(path) -> str:
     """Format of a stream file from its first bytes (not its name)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(16)
-    except OSError as exc:
-        raise StreamFormatError(f"{path}: cannot read: {exc.strerror}") from None
-    if head.startswith(b"\x93NUMPY"):
-        return "npy"
-    if head.startswith(b"PK\x03\x04"):
-        return "npz"
+    from .streamsources import array_kind, first_bytes
+
+    head = first_bytes(path)
+    if array_kind(head):
+        return array_kind(head)
     if head.startswith(b"#"):
         return "halstreamer"
     if head.startswith(b"t,"):
