@@ -357,3 +357,24 @@ def test_blank_lines_are_skipped_and_lines_still_counted(tmp_path, sep):
     s = open_joint_stream(path, n_joints=5, default_period_s=T)
     assert s.read_all()[:, 0].tolist() == [0, 1, 2, 3, 4, 5]
     assert [s.line_of_sample(k) for k in range(6)] == [1, 3, 5, 6, 7, 8]
+
+
+def test_chunked_reading_gives_the_statistics_of_the_whole_stream(tmp_path):
+    """What check computes a chunk at a time (reader chunks of ~40 rows into the accumulator) equals
+    joint_stats on the whole array: peaks, their samples, counts over the limits, position extremes."""
+    from cncmotion.emit.stats import JointStatsAccumulator, joint_stats
+
+    rng = np.random.default_rng(11)
+    v = np.cumsum(np.cumsum(rng.normal(size=(4000, 5)) * 1e-4, axis=0), axis=0)
+    v[2345, 2] += 0.05                                    # a spike that lands inside some chunk
+    limits = dict(vmax=[20] * 5, amax=[300] * 5, jmax=[3000] * 5)
+    for fmt in ("halstreamer", "npy"):
+        path = _write(tmp_path, v, f"c.{fmt}", fmt)
+        s = open_joint_stream(path, n_joints=5, chunk_bytes=2000, chunk_rows=37)
+        acc = JointStatsAccumulator(T, **limits, joint_names=JOINTS)
+        sizes = []
+        for chunk in s.chunks():
+            acc.update(chunk)
+            sizes.append(chunk.shape[0])
+        assert len(sizes) > 50 and sum(sizes) == 4000
+        assert acc.result() == joint_stats(v, T, **limits, joint_names=JOINTS)
