@@ -142,7 +142,7 @@ def test_yaml_syntax_duplicates_and_non_mappings(tmp_path):
     assert "invalid YAML" in _error(tmp_path, "joints: [1, 2\n")
     assert "(top level): must be a mapping" in _error(tmp_path, "- 1\n- 2\n")
     # no arbitrary object construction (safe loading)
-    assert "invalid YAML" in _error(tmp_path, "name: !!python/object/apply:os.system ['true']\n")
+    assert "name: tags are not allowed" in _error(tmp_path, "name: !!python/object/apply:os.system ['true']\n")
 
 
 def test_missing_file_and_unknown_name():

@@ -60,12 +60,18 @@ def program_extra(program_pts, motion, arc_center, plane, arc_turns, joint_colum
     }
 
 
-def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
-    """The classic controller's path through one run's key poses (see the module docstring)."""
+def validate_options(options: dict | None) -> dict:
+    """The options as given; the linear interpolator takes none, so any key raises ``MotionError``."""
     options = dict(options or {})
     unknown = sorted(set(options) - set(ALLOWED_OPTIONS))
     if unknown:
         raise MotionError(f"linear interpolator: unknown option(s) {', '.join(unknown)}; it takes none")
+    return options
+
+
+def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
+    """The classic controller's path through one run's key poses (see the module docstring)."""
+    validate_options(options)
     if keys.n < 2:
         raise MotionError("linear interpolator: a run needs at least two key poses")
     if "program_pts" in keys.extra:

@@ -23,6 +23,10 @@ from ..errors import MotionError
 from .linear import DEG, MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_extra
 from .base import KeyPoses
 
+# corner_deg (machine YAML interpolation.corner_deg, --corner-deg) must satisfy low < corner_deg <= high:
+# at 0 every junction that turns at all would be a stop.  The machine loader checks the same range.
+CORNER_DEG_RANGE = (0.0, 180.0)
+
 STOP_M_CODES = (0, 1, 2, 30, 60)
 ZERO_MOVE = 1e-9          # mm / deg: a block whose end is this close to its start does not move
 
@@ -178,8 +182,9 @@ class Runs:
 
 def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str) -> Runs:
     """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user."""
-    if not (0.0 < corner_deg <= 180.0):
-        raise MotionError(f"corner angle must be in (0, 180] degrees; got {corner_deg:g}")
+    low, high = CORNER_DEG_RANGE
+    if not (low < corner_deg <= high):
+        raise MotionError(f"corner angle must be in ({low:g}, {high:g}] degrees; got {corner_deg:g}")
     nb = blocks.n
     if nb == 0:
         return Runs(np.zeros(0, np.int64), np.zeros(0, np.int64), ())

@@ -1,5 +1,11 @@
 """Loading machine YAMLs: by path or by the name of a shipped machine (``load_machine("xyzac-trt")``).
 
+``load_machine`` checks everything a conversion would check of the machine, so that ``machines check`` and
+``convert`` accept and refuse the same files: the bounded YAML reading and the typed getters of ``schema``,
+every range (``interpolation.corner_deg`` in the run splitter's own range), and every
+``interpolation.<name>`` mapping through that interpolator's own ``validate_options``
+(``_check_interpolator_options``, the one place that calls them).
+
 Shipped machines are looked up in two places, first match wins:
 
 1. ``machines/`` at the root of a source checkout (beside the ``cncmotion`` package, recognized by the
@@ -11,6 +17,7 @@ Every key is documented in ``machines/README.md``.
 
 from __future__ import annotations
 
+import importlib
 import math
 from pathlib import Path
 
@@ -20,11 +27,10 @@ from ..errors import MachineError
 from ..kinematics import load_kinematics
 from ..kinematics.base import JointSpec
 from .machine import PROGRAM_COLUMNS, Machine
-from .schema import Section, read_yaml
+from .schema import MAX_TEXT_CHARS, Section, cut, read_yaml
 
 # Program codes that switch tool-centre-point control, as the parser reports them (CONTRACTS.md TCP_CODES).
 KNOWN_TCP_CODES = ("G43.4", "G43.5", "G49", "M428", "M429")
-INTERPOLATOR_SECTIONS = ("linear", "biarc", "subdivision")
 DEFAULT_CORNER_DEG = 30.0
 DEFAULT_PERIOD_MS = 1.0
 
@@ -74,9 +80,7 @@ def load_machine(path_or_name) -> Machine:
     filename = str(path)
     top = Section(filename, read_yaml(path))
     name = top.string("name", path.stem)
-    description = top.raw("description", "") or ""
-    if not isinstance(description, str):
-        raise top.error("description", f"must be text (got {description!r})")
+    description = top.string("description", "", max_length=MAX_TEXT_CHARS, allow_empty=True)
     spec, vmax, amax, jmax, rapid_vmax = _read_joints(top.section("joints"), filename)
     kinematics = load_kinematics(top.section("kinematics"), spec)
     tcp_default, on_codes, off_codes = _read_program(top.section("program", {}))
@@ -163,18 +167,56 @@ def _read_controller(sec: Section):
 
 
 def _read_interpolation(sec: Section) -> dict:
-    out = {"corner_deg": sec.number("corner_deg", DEFAULT_CORNER_DEG, min_value=0.0, max_value=180.0)}
-    for name in _interpolator_names():
-        out[name] = sec.mapping(name, {})
+    from ..interpolate import INTERPOLATORS
+    from ..interpolate.segment import CORNER_DEG_RANGE
+    low, high = CORNER_DEG_RANGE
+    out = {"corner_deg": sec.number("corner_deg", DEFAULT_CORNER_DEG, min_value=low, min_inclusive=False,
+                                    max_value=high)}
+    for name in INTERPOLATORS:
+        options = sec.mapping(name, {})
+        _check_interpolator_options(sec, name, options)
+        out[name] = options         # as written: convert merges -O options over it and validates the whole
     sec.finish()
     return out
 
 
-def _interpolator_names() -> tuple[str, ...]:
-    """Interpolators whose option sections a machine may carry: the registry's, else the three of CONTRACTS.md."""
-    try:
-        from ..interpolate import INTERPOLATORS  # owned by the pipeline engineer
-        names = tuple(INTERPOLATORS)
-    except ImportError:
-        names = ()
-    return tuple(dict.fromkeys(INTERPOLATOR_SECTIONS + names))
+def _check_interpolator_options(sec: Section, name: str, options: dict) -> None:
+    """Validate ``interpolation.<name>`` with the interpolator's own ``validate_options`` (called only here).
+
+    The whole mapping is validated first; where it fails, the first key that fails on its own (the others at
+    their defaults) is named in the key path, else the mapping.  The interpolator's message is kept, with the
+    value after its last ``got`` cut as values are (``schema.cut``).
+    """
+    from ..errors import MotionError
+    from ..interpolate import INTERPOLATORS
+    validate = getattr(importlib.import_module(INTERPOLATORS[name].split(":")[0]), "validate_options")
+
+    def failure(opts: dict) -> str | None:
+        try:
+            validate(opts)
+        except MotionError as exc:
+            return str(exc)
+        except (TypeError, ValueError, OverflowError) as exc:   # a validator's own gap (e.g. a ragged list)
+            return f"{name} option value is not valid ({type(exc).__name__}: {cut(str(exc), 80)})"
+        return None
+
+    message = failure(options)
+    if message is None:
+        return
+    for key, value in options.items():
+        alone = failure({key: value})
+        if alone is not None:
+            raise Section(sec.filename, options, sec.key_path(name)).error(key, _cut_got(alone))
+    raise sec.error(name, _cut_got(message))
+
+
+def _cut_got(message: str) -> str:
+    """An interpolator's message on one line, with the value after its last ``got `` cut (``schema.cut``)."""
+    message = " ".join(message.split())
+    at = message.rfind("got ")
+    if at < 0:
+        return message
+    value = message[at + 4:]
+    closing = ")" if value.endswith(")") else ""
+    value = value[: len(value) - len(closing)]
+    return f"{message[:at + 4]}{cut(value)}{closing}"

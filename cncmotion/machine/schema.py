@@ -1,17 +1,39 @@
-"""Reading a machine YAML strictly: every key is read through a ``Section``, and keys nobody read are errors.
+"""Reading a machine YAML strictly and within bounds: every key is read through a ``Section``, keys nobody read
+are errors, and no file, however hostile, costs more than a bounded amount of time and memory.
 
 A ``Section`` wraps one mapping of the file together with its key path (``kinematics.table_axes[0]``).
 Each getter validates type and range and raises ``MachineError(file, key_path, message)`` where the message
-names the value and what is allowed; ``finish()`` raises for the keys that were never asked for, so a typo
-(``vmax_deg_sec``) is caught instead of silently falling back to a default (as Klipper's ``configfile``).
+names the value (cut to ``SHOWN_CHARS`` characters, see ``shown``) and what is allowed; ``finish()`` raises
+for the keys that were never asked for, so a typo (``vmax_deg_sec``) is caught instead of silently falling
+back to a default (as Klipper's ``configfile``).
 
-The YAML is read with a ``yaml.SafeLoader`` subclass that only adds a duplicate-key check (PyYAML keeps the
-last of two equal keys without a word); no tags beyond the safe ones are constructed.
+Bounds of ``read_yaml`` (every refusal is a ``MachineError`` naming the key path):
+
+- at most ``MAX_FILE_BYTES`` are read (a larger file, or a device that never ends, is refused unread);
+- at most ``MAX_DEPTH`` levels of nesting and ``MAX_NODES`` values (scalars, lists, mappings) in all;
+- keys are plain scalars of at most ``MAX_KEY_CHARS`` characters, no value is longer than
+  ``MAX_SCALAR_CHARS``, an integer must convert to a float (no 400-digit integers reach ``float()``);
+- **no anchors, aliases or tags.**  Aliases are refused rather than counted as they are expanded: with them
+  refused the values the loader builds are exactly the nodes of the file, so the node bound above bounds
+  the work and memory of everything after it (``repr`` of a value in a message included) and a billion-laughs
+  file fails at its first ``&``; every value has one key path, so an error never names a second place that
+  shares a bad value; and a machine file (a few dozen keys, written by hand) loses nothing real: the one use
+  of anchors, joints sharing limits, is five short lines written out.  Tags (``!!python/object``,
+  ``!!binary``, ``!!set``, even ``!!str``) are refused for the same reason: a machine file holds text,
+  numbers, true/false, null, lists and mappings, nothing else.
+- scalars resolve as YAML 1.1's plain types only: null, true/false (also yes/no/on/off), integers and floats;
+  YAML 1.2 floats without a dot or exponent sign (``1e5``, ``2.5e-3``) are floats too.  Dates, ``<<`` merge
+  keys and ``=`` stay text, so a key or value never becomes an object nobody asked for.
+
+The loader is PyYAML's safe loader (over libyaml's parser where installed) with a mixin that checks these bounds as it composes the node tree (before any
+value is constructed) and also refuses duplicate keys (PyYAML keeps the last of two equal keys without a
+word).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -21,58 +43,216 @@ from ..errors import MachineError
 
 _MISSING = object()
 
-# Guard against hostile files: a machine definition is a few kilobytes.
-MAX_FILE_BYTES = 1_000_000
+# Guards against hostile files: a machine definition is a few kilobytes and about a hundred values.
+MAX_FILE_BYTES = 65_536
+MAX_DEPTH = 12           # levels of nesting below the top-level mapping (the shipped files use 5)
+MAX_NODES = 4_096        # scalars, lists and mappings in the whole file (the shipped files hold about 150)
+MAX_KEY_CHARS = 64
+MAX_SCALAR_CHARS = 1_000
+SHOWN_CHARS = 40         # a value printed in an error is cut to this many characters
+MAX_NAME_CHARS = 64      # names and codes read by ``Section.string``
+MAX_TEXT_CHARS = 200     # free text (``description``)
+MAX_MAGNITUDE = 1e9      # every number, in the unit of its key
+MIN_POSITIVE = 1e-9      # smallest value of a key that must be > 0, in its unit
+
+_PLAIN_TAGS = {"tag:yaml.org,2002:" + t for t in ("null", "bool", "int", "float")}
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+_YAML12_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
-class _StrictSafeLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys."""
+def cut(text: str, limit: int = SHOWN_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, with an ellipsis and the full length: ``'aaaa... (5000 chars)``."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} chars)"
 
 
-def _construct_mapping(loader: _StrictSafeLoader, node: yaml.MappingNode, deep: bool = False):
-    loader.flatten_mapping(node)
-    seen: dict = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
+def shown(value: Any, limit: int = SHOWN_CHARS) -> str:
+    """A value as an error prints it: ``repr`` (one line, strings quoted), cut by ``cut``."""
+    return cut(repr(value), limit)
+
+
+def _key_segment(key_text: str) -> str:
+    """A key as it reads in a key path: as written when printable, else quoted; cut like a value."""
+    return cut(key_text if key_text.isprintable() and key_text else repr(key_text))
+
+
+class _Bounds:
+    """The bounds of the module docstring, mixed into a YAML loader before its Composer and SafeConstructor.
+
+    Checked as each node is composed (before any value is built): aliases, anchors, tags, non-scalar keys,
+    key and value lengths, node count and depth.  Also: plain scalars resolve only to null, bool, int and
+    float (and YAML 1.2 floats), integers must fit a float, and duplicate keys are refused.
+    """
+
+    yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag in _PLAIN_TAGS]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+    def _start(self, filename: str) -> None:
+        self.filename = filename
+        self._paths: list[str] = []     # key path of every node being composed, outermost first
+        self._nodes = 0
+
+    @property
+    def current_path(self) -> str:
+        return self._paths[-1] if self._paths else ""
+
+    def _refuse(self, path: str, what: str, got: str, mark) -> MachineError:
+        return MachineError(self.filename, path or "(top level)",
+                            f"{what} (got {cut(got)} at line {mark.line + 1}, column {mark.column + 1})")
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        parent_path = self.current_path
+        is_key = isinstance(parent, yaml.MappingNode) and index is None
+        if parent is None:
+            path = ""
+        elif isinstance(parent, yaml.SequenceNode):
+            path = f"{parent_path}[{index}]"
+        elif is_key:
+            path = parent_path
+        else:
+            segment = _key_segment(index.value)
+            path = f"{parent_path}.{segment}" if parent_path else segment
+        mark = event.start_mark
+        if isinstance(event, yaml.AliasEvent):
+            raise self._refuse(path, "aliases are not allowed in a machine file; write the value out",
+                               f"*{event.anchor}", mark)
+        if event.anchor is not None:
+            raise self._refuse(path, "anchors are not allowed in a machine file; write the values out",
+                               f"&{event.anchor}", mark)
+        if event.tag not in (None, "!"):
+            written = "!!" + event.tag[len("tag:yaml.org,2002:"):] if event.tag.startswith("tag:yaml.org,2002:") \
+                else event.tag
+            raise self._refuse(path, "tags are not allowed in a machine file", written, mark)
+        if is_key and not isinstance(event, yaml.ScalarEvent):
+            raise self._refuse(path, "keys must be plain names, not lists or mappings",
+                               "[" if isinstance(event, yaml.SequenceStartEvent) else "{", mark)
+        if isinstance(event, yaml.ScalarEvent):
+            limit = MAX_KEY_CHARS if is_key else MAX_SCALAR_CHARS
+            if len(event.value) > limit:
+                what = "key" if is_key else "value"
+                raise self._refuse(path, f"a {what} may have at most {limit} characters", repr(event.value), mark)
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise self._refuse(path, f"a machine file may hold at most {MAX_NODES} values",
+                               f"value {self._nodes}", mark)
+        if len(self._paths) > MAX_DEPTH:
+            raise self._refuse(path, f"nested deeper than {MAX_DEPTH} levels", f"level {len(self._paths)}", mark)
+        self._paths.append(path)
         try:
-            hash(key)
-        except TypeError:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"unhashable key {key!r}", key_node.start_mark) from None
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                f"while constructing a mapping", node.start_mark,
-                f"duplicate key {key!r} (first at line {seen[key] + 1})", key_node.start_mark)
-        seen[key] = key_node.start_mark.line
-    return loader.construct_mapping(node, deep=deep)
+            node = super().compose_node(parent, index)
+        except yaml.YAMLError as exc:
+            if not hasattr(exc, "key_path"):
+                exc.key_path = path     # the innermost value being read names the place
+            raise
+        finally:
+            self._paths.pop()
+        node.key_path = path
+        return node
+
+    def resolve(self, kind, value, implicit):
+        tag = super().resolve(kind, value, implicit)
+        if kind is yaml.ScalarNode and implicit[0] and tag == self.DEFAULT_SCALAR_TAG \
+                and _YAML12_FLOAT.match(value):
+            return _FLOAT_TAG
+        return tag
+
+    def construct_yaml_int(self, node):
+        try:
+            value = super().construct_yaml_int(node)
+            float(value)
+        except (ValueError, OverflowError, yaml.YAMLError):
+            raise self._refuse(node.key_path, "not a number a float can hold", node.value,
+                               node.start_mark) from None
+        return value
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                segment = _key_segment(key_node.value)
+                path = f"{node.key_path}.{segment}" if node.key_path else segment
+                raise self._refuse(path, f"duplicate key '{segment}', first at line {seen[key] + 1}",
+                                   "a second", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
 
 
-_StrictSafeLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Bounds.yaml_constructors = {**yaml.SafeLoader.yaml_constructors, "tag:yaml.org,2002:int": _Bounds.construct_yaml_int}
+
+
+class _BoundedPyLoader(_Bounds, yaml.SafeLoader):
+    """The bounds over PyYAML's pure-Python scanner and parser (where libyaml is not installed)."""
+
+    def __init__(self, text: str, filename: str):
+        self._start(filename)
+        yaml.SafeLoader.__init__(self, text)
+
+
+if getattr(yaml, "__with_libyaml__", False):
+    class _BoundedCLoader(_Bounds, yaml.composer.Composer, yaml.cyaml.CParser, yaml.constructor.SafeConstructor,
+                          yaml.resolver.Resolver):
+        """The bounds over libyaml's scanner and parser, composed in Python (so every node passes the checks).
+
+        Preferred: PyYAML's Python scanner spends quadratic time on runs of ``[`` or ``{`` (about 30 s for
+        5000 of them) before the depth bound is reached, libyaml milliseconds.
+        """
+
+        def __init__(self, text: str, filename: str):
+            self._start(filename)
+            yaml.cyaml.CParser.__init__(self, text)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+    _BoundedLoader = _BoundedCLoader
+else:   # pragma: no cover - PyYAML wheels ship libyaml
+    _BoundedLoader = _BoundedPyLoader
+
+
+def _read_bounded(path: Path, filename: str) -> str:
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise MachineError(filename, "", f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise MachineError(filename, "", f"file is over {MAX_FILE_BYTES} bytes; a machine file is a few kilobytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MachineError(filename, "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 def read_yaml(path: Path) -> Any:
-    """Parse a YAML file safely; syntax errors and duplicate keys become ``MachineError``."""
+    """Parse a machine file within the module's bounds; every failure is a ``MachineError``."""
     filename = str(path)
+    text = _read_bounded(Path(path), filename)
+    loader = None
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise MachineError(filename, "", f"file is {size} bytes; a machine file may have at most {MAX_FILE_BYTES}")
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise MachineError(filename, "", f"cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise MachineError(filename, "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        return yaml.load(text, Loader=_StrictSafeLoader)  # noqa: S506 - SafeLoader subclass
+        loader = _BoundedLoader(text, filename)     # checks every character is printable first
+        return loader.get_single_data()
+    except yaml.reader.ReaderError as exc:
+        char = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise MachineError(filename, "", f"invalid YAML: character #x{char:04x} at position {exc.position}: "
+                                         f"{_one_line(exc.reason)}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
-        raise MachineError(filename, "", f"invalid YAML: {where}{problem}") from None
-
-
-def _describe(value: Any) -> str:
-    return repr(value) if not isinstance(value, str) else f"'{value}'"
+        raise MachineError(filename, getattr(exc, "key_path", ""),
+                           f"invalid YAML: {where}{cut(_one_line(problem), 120)}") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
 
 
 class Section:
@@ -85,10 +265,10 @@ class Section:
             data = {}
         if not isinstance(data, dict):
             raise MachineError(filename, path or "(top level)",
-                               f"must be a mapping of keys to values (got {type(data).__name__} {_describe(data)})")
+                               f"must be a mapping of keys to values (got {type(data).__name__} {shown(data)})")
         for key in data:
             if not isinstance(key, str):
-                raise MachineError(filename, path or "(top level)", f"keys must be strings (got {_describe(key)})")
+                raise MachineError(filename, path or "(top level)", f"keys must be strings (got {shown(key)})")
         self.data = data
         self._used: set[str] = set()
 
@@ -96,7 +276,8 @@ class Section:
     def key_path(self, key: str | int) -> str:
         if isinstance(key, int):
             return f"{self.path}[{key}]"
-        return f"{self.path}.{key}" if self.path else key
+        segment = _key_segment(key)
+        return f"{self.path}.{segment}" if self.path else segment
 
     def error(self, key: str | int | None, message: str) -> MachineError:
         return MachineError(self.filename, self.key_path(key) if key is not None else self.path, message)
@@ -130,58 +311,66 @@ class Section:
         """A list of mappings (e.g. the rotary axes of a chain)."""
         value = self.raw(key)
         if not isinstance(value, list):
-            raise self.error(key, f"must be a list of mappings (got {_describe(value)})")
+            raise self.error(key, f"must be a list of mappings (got {shown(value)})")
         return [Section(self.filename, item, f"{self.key_path(key)}[{i}]") for i, item in enumerate(value)]
 
-    def string(self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None) -> str:
+    def string(self, key: str, default: Any = _MISSING, choices: Iterable[str] | None = None, *,
+               max_length: int = MAX_NAME_CHARS, allow_empty: bool = False) -> str:
+        """Printable text on one line of at most ``max_length`` characters (a name or code unless told)."""
         value = self.raw(key, default)
-        if not isinstance(value, str) or not value:
-            raise self.error(key, f"must be a non-empty string (got {_describe(value)})")
+        if not _is_text(value, max_length, allow_empty):
+            raise self.error(key, f"must be {_text_kind(max_length, allow_empty)} (got {shown(value)})")
         if choices is not None:
             choices = tuple(choices)
             if value not in choices:
-                raise self.error(key, f"must be one of {', '.join(choices)} (got {_describe(value)})")
+                raise self.error(key, f"must be one of {', '.join(choices)} (got {shown(value)})")
         return value
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
-            raise self.error(key, f"must be true or false (got {_describe(value)})")
+            raise self.error(key, f"must be true or false (got {shown(value)})")
         return value
 
     def number(self, key: str, default: Any = _MISSING, *, min_value: float | None = None,
                min_inclusive: bool = True, max_value: float | None = None, allow_none: bool = False) -> float | None:
-        """A finite real number, optionally bounded; ``allow_none`` lets ``null`` mean 'not set'."""
+        """A finite real number within +-``MAX_MAGNITUDE``, optionally bounded; ``allow_none``: ``null`` = not set."""
         value = self.raw(key, default)
         if value is None and allow_none:
             return None
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-            raise self.error(key, f"must be a finite number (got {_describe(value)})")
-        value = float(value)
+        number = _finite(value)
+        if number is None:
+            raise self.error(key, f"must be a finite number (got {shown(value)})")
         if min_value is not None:
-            bad = value < min_value if min_inclusive else value <= min_value
+            bad = number < min_value if min_inclusive else number <= min_value
             if bad:
                 op = ">=" if min_inclusive else ">"
-                raise self.error(key, f"must be {op} {min_value:g} (got {value:g})")
-        if max_value is not None and value > max_value:
-            raise self.error(key, f"must be <= {max_value:g} (got {value:g})")
-        return value
+                raise self.error(key, f"must be {op} {min_value:g} (got {number:g})")
+        if max_value is not None and number > max_value:
+            raise self.error(key, f"must be <= {max_value:g} (got {number:g})")
+        if abs(number) > MAX_MAGNITUDE:
+            raise self.error(key, f"must be within +-{MAX_MAGNITUDE:g} (got {number:g})")
+        return number
 
     def positive(self, key: str, default: Any = _MISSING) -> float:
-        return self.number(key, default, min_value=0.0, min_inclusive=False)
+        """A number > 0, at least ``MIN_POSITIVE`` (a limit's products and quotients then stay normal floats)."""
+        number = self.number(key, default, min_value=0.0, min_inclusive=False)
+        if number < MIN_POSITIVE:
+            raise self.error(key, f"must be >= {MIN_POSITIVE:g} (got {number:g})")
+        return number
 
     def vector(self, key: str, default: Any = _MISSING, *, length: int = 3, unit: bool = False) -> tuple[float, ...]:
         """A list of ``length`` finite numbers; ``unit`` requires a non-zero vector and normalizes it."""
         value = self.raw(key, default)
-        if (not isinstance(value, (list, tuple)) or len(value) != length
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v))
-                       for v in value)):
-            raise self.error(key, f"must be a list of {length} finite numbers (got {_describe(value)})")
-        vec = tuple(float(v) for v in value)
+        numbers = [_finite(v) for v in value] if isinstance(value, list) and len(value) == length else None
+        if numbers is None or any(v is None or abs(v) > MAX_MAGNITUDE for v in numbers):
+            raise self.error(key, f"must be a list of {length} finite numbers within +-{MAX_MAGNITUDE:g} "
+                                  f"(got {shown(value)})")
+        vec = tuple(numbers)
         if unit:
             norm = math.sqrt(sum(v * v for v in vec))
             if norm < 1e-9:
-                raise self.error(key, f"must be a non-zero direction (got {_describe(value)})")
+                raise self.error(key, f"must be a non-zero direction (got {shown(value)})")
             vec = tuple(v / norm for v in vec)
         return vec
 
@@ -189,20 +378,42 @@ class Section:
         value = self.raw(key, default)
         if isinstance(value, str):
             value = [value]
-        if not isinstance(value, (list, tuple)) or any(not isinstance(v, str) or not v for v in value):
-            raise self.error(key, f"must be a list of strings (got {_describe(value)})")
+        if not isinstance(value, list) or any(not _is_text(v, MAX_NAME_CHARS, False) for v in value):
+            raise self.error(key, f"must be a list of names of at most {MAX_NAME_CHARS} characters "
+                                  f"(got {shown(value)})")
         if choices is not None:
             choices = tuple(choices)
             for v in value:
                 if v not in choices:
-                    raise self.error(key, f"entries must be among {', '.join(choices)} (got {_describe(v)})")
+                    raise self.error(key, f"entries must be among {', '.join(choices)} (got {shown(v)})")
         return tuple(value)
 
     def mapping(self, key: str, default: Any = _MISSING) -> dict:
-        """A mapping passed on unvalidated (its consumer validates its own keys)."""
+        """A mapping of string keys, passed on as it is (its consumer validates its keys and values)."""
         value = self.raw(key, default)
         if value is None:
             return {}
         if not isinstance(value, dict) or any(not isinstance(k, str) for k in value):
-            raise self.error(key, f"must be a mapping of option names to values (got {_describe(value)})")
+            raise self.error(key, f"must be a mapping of option names to values (got {shown(value)})")
         return dict(value)
+
+
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None where it is not a number (bools are not numbers here)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _is_text(value: Any, max_length: int, allow_empty: bool) -> bool:
+    return (isinstance(value, str) and (allow_empty or bool(value)) and len(value) <= max_length
+            and value.isprintable())
+
+
+def _text_kind(max_length: int, allow_empty: bool) -> str:
+    empty = "" if allow_empty else "non-empty "
+    return f"{empty}printable text on one line of at most {max_length} characters"
