@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MachineError
+from ..errors import MachineError, MotionError
 from ..kinematics import load_kinematics
 from ..kinematics.base import JointSpec
 from .machine import PROGRAM_COLUMNS, Machine
@@ -187,7 +187,6 @@ def _check_interpolator_options(sec: Section, name: str, options: dict) -> None:
     their defaults) is named in the key path, else the mapping.  The interpolator's message is kept, with the
     value after its last ``got`` cut as values are (``schema.cut``).
     """
-    from ..errors import MotionError
     from ..interpolate import INTERPOLATORS
     validate = getattr(importlib.import_module(INTERPOLATORS[name].split(":")[0]), "validate_options")
 

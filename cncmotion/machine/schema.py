@@ -7,12 +7,13 @@ names the value (cut to ``SHOWN_CHARS`` characters, see ``shown``) and what is a
 for the keys that were never asked for, so a typo (``vmax_deg_sec``) is caught instead of silently falling
 back to a default (as Klipper's ``configfile``).
 
-Bounds of ``read_yaml`` (every refusal is a ``MachineError`` naming the key path):
+Bounds of ``read_yaml`` (each refusal is a ``MachineError`` naming the key path; a syntax error names its line
+and column instead):
 
 - at most ``MAX_FILE_BYTES`` are read (a larger file, or a device that never ends, is refused unread);
 - at most ``MAX_DEPTH`` levels of nesting and ``MAX_NODES`` values (scalars, lists, mappings) in all;
 - keys are plain scalars of at most ``MAX_KEY_CHARS`` characters, no value is longer than
-  ``MAX_SCALAR_CHARS``, an integer must convert to a float (no 400-digit integers reach ``float()``);
+  ``MAX_SCALAR_CHARS``, an integer must convert to a float (no 400-digit integer reaches ``float()``);
 - **no anchors, aliases or tags.**  Aliases are refused rather than counted as they are expanded: with them
   refused the values the loader builds are exactly the nodes of the file, so the node bound above bounds
   the work and memory of everything after it (``repr`` of a value in a message included) and a billion-laughs
@@ -22,12 +23,14 @@ Bounds of ``read_yaml`` (every refusal is a ``MachineError`` naming the key path
   ``!!binary``, ``!!set``, even ``!!str``) are refused for the same reason: a machine file holds text,
   numbers, true/false, null, lists and mappings, nothing else.
 - scalars resolve as YAML 1.1's plain types only: null, true/false (also yes/no/on/off), integers and floats;
-  YAML 1.2 floats without a dot or exponent sign (``1e5``, ``2.5e-3``) are floats too.  Dates, ``<<`` merge
-  keys and ``=`` stay text, so a key or value never becomes an object nobody asked for.
+  floats with an exponent but without YAML 1.1's dot or exponent sign (``1e5``, ``1.5e3``, YAML 1.2 floats) are
+  floats too.  Dates, ``<<`` merge keys and ``=`` stay text, so no value becomes an object nobody asked for.
 
-The loader is PyYAML's safe loader (over libyaml's parser where installed) with a mixin that checks these bounds as it composes the node tree (before any
-value is constructed) and also refuses duplicate keys (PyYAML keeps the last of two equal keys without a
-word).
+The loader is PyYAML's safe loader with a mixin (``_Bounds``) that checks these bounds as it composes the node
+tree, before any value is constructed, and refuses duplicate keys (PyYAML keeps the last of two equal keys
+without a word).  It runs over libyaml's parser where installed (PyYAML's wheels ship it): PyYAML's own
+scanner spends time quadratic in a run of ``[`` within its 1024-character look-ahead for a simple key (a few
+tenths of a second before the depth bound refuses such a run; libyaml milliseconds).
 """
 
 from __future__ import annotations
@@ -144,10 +147,6 @@ class _Bounds:
         self._paths.append(path)
         try:
             node = super().compose_node(parent, index)
-        except yaml.YAMLError as exc:
-            if not hasattr(exc, "key_path"):
-                exc.key_path = path     # the innermost value being read names the place
-            raise
         finally:
             self._paths.pop()
         node.key_path = path
@@ -196,11 +195,7 @@ class _BoundedPyLoader(_Bounds, yaml.SafeLoader):
 if getattr(yaml, "__with_libyaml__", False):
     class _BoundedCLoader(_Bounds, yaml.composer.Composer, yaml.cyaml.CParser, yaml.constructor.SafeConstructor,
                           yaml.resolver.Resolver):
-        """The bounds over libyaml's scanner and parser, composed in Python (so every node passes the checks).
-
-        Preferred: PyYAML's Python scanner spends quadratic time on runs of ``[`` or ``{`` (about 30 s for
-        5000 of them) before the depth bound is reached, libyaml milliseconds.
-        """
+        """The bounds over libyaml's scanner and parser, composed in Python (so every node passes the checks)."""
 
         def __init__(self, text: str, filename: str):
             self._start(filename)
@@ -248,8 +243,8 @@ def read_yaml(path: Path) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
-        raise MachineError(filename, getattr(exc, "key_path", ""),
-                           f"invalid YAML: {where}{cut(_one_line(problem), 120)}") from None
+        # no key path: a syntax error is found where the parser looks ahead, which may be past the key it is in
+        raise MachineError(filename, "", f"invalid YAML: {where}{cut(_one_line(problem), 120)}") from None
     finally:
         if loader is not None:
             loader.dispose()
