@@ -15,7 +15,6 @@ import re
 import subprocess
 import sys
 import tempfile
-import threading
 from pathlib import Path
 
 import pytest
@@ -437,22 +436,32 @@ def test_pure_python_parser_keeps_the_same_bounds(tmp_path, monkeypatch, case):
 # Through the command line, in a child process
 # --------------------------------------------------------------------------------------------------
 
-def _machines_check(*files) -> tuple[int, str, str, float]:
-    """Run ``python -m cncmotion machines check FILES`` in a child; (status, stdout, stderr, peak RSS in MB)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        proc = subprocess.Popen([sys.executable, "-m", "cncmotion", "machines", "check", *map(str, files)],
-                                stdin=subprocess.DEVNULL, stdout=out, stderr=err, env=env, cwd=ROOT)
-        timer = threading.Timer(120, proc.kill)       # a guard against a hang, not a measure of speed
-        timer.start()
-        try:
-            _, status, usage = os.wait4(proc.pid, 0)
-        finally:
-            timer.cancel()
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        return proc.returncode, out.read().decode(), err.read().decode(), usage.ru_maxrss / 1024.0
+# The child runs the console entry point (as ``python -m cncmotion`` does) and, at exit, writes its own peak
+# resident memory (VmHWM) to a file.  Not the rusage of wait4: Linux carries the parent's high-water mark
+# across a vfork and exec into the child's ru_maxrss, which in a long pytest run is pytest's.
+_CHILD = """
+import atexit, os, sys
+def _peak():
+    with open("/proc/self/status") as status, open(os.environ["PEAK_FILE"], "w") as out:
+        out.write(next((line.split()[1] for line in status if line.startswith("VmHWM:")), "0"))
+if os.path.exists("/proc/self/status"):
+    atexit.register(_peak)
+from cncmotion.cli import main
+main(sys.argv[1:])
+"""
+
+
+def _machines_check(*files) -> tuple[int, str, str, float | None]:
+    """``cncmotion machines check FILES`` in a child: (status, stdout, stderr, its peak memory in MB or None)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        peak_file = Path(tmp) / "peak_kb"
+        env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               "PEAK_FILE": str(peak_file)}
+        r = subprocess.run([sys.executable, "-c", _CHILD, "machines", "check", *map(str, files)],
+                           stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env, cwd=ROOT,
+                           timeout=120)      # a guard against a hang, not a measure of speed
+        peak_mb = int(peak_file.read_text()) / 1024.0 if peak_file.exists() else None
+    return r.returncode, r.stdout, r.stderr, peak_mb
 
 
 CLI_CASES = {
@@ -476,7 +485,7 @@ def test_machines_check_in_a_child_exits_1_with_one_line(tmp_path, case):
     assert "Traceback" not in err
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"cncmotion: {path}: "), err
-    assert peak_mb < CHILD_MAX_RSS_MB, peak_mb
+    assert peak_mb is None or peak_mb < CHILD_MAX_RSS_MB, peak_mb
 
 
 def test_every_shipped_machine_passes_machines_check():
