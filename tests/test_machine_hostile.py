@@ -230,7 +230,8 @@ BOMB_PLACES = [
     ("name: xyzac-trt", "name: *i", "name"),
     ("description: LinuxCNC xyzac-trt-kins sim (A tilt table, C rotary table), limits of its INI",
      "description: *i", "description"),
-    ("vmax_mm_s: 20, amax_mm_s2: 300, jmax_mm_s3: 3000}\n  y:", "vmax_mm_s: *i, amax_mm_s2: 300, jmax_mm_s3: 3000}\n  y:",
+    ("vmax_mm_s: 20, amax_mm_s2: 300, jmax_mm_s3: 3000}\n  y:",
+     "vmax_mm_s: *i, amax_mm_s2: 300, jmax_mm_s3: 3000}\n  y:",
      "joints.x.vmax_mm_s"),
     ("  type: trt", "  type: *i", "kinematics.type"),
     ("  period_ms: 1 ", "  period_ms: *i ", "controller.period_ms"),
@@ -263,7 +264,8 @@ HUGE_INTEGERS = {
     "binary": ("jmax_deg_s3: 3000}\n  c:", "jmax_deg_s3: 0b" + "1" * 1100 + "}\n  c:", "joints.a.jmax_deg_s3"),
     "sexagesimal": ("  corner_deg: 30", "  corner_deg: " + ":".join(["59"] * 300), "interpolation.corner_deg"),
     "underscores": ("tool_length_mm: 0 ", "tool_length_mm: " + "9_" * 320 + "9 ", "kinematics.tool_length_mm"),
-    "in_a_vector": ("point_mm: [0, 20, 10]", "point_mm: [0, " + "9" * 400 + ", 10]", "kinematics.table_axes[0].point_mm[1]"),
+    "in_a_vector": ("point_mm: [0, 20, 10]", "point_mm: [0, " + "9" * 400 + ", 10]",
+                    "kinematics.table_axes[0].point_mm[1]"),
 }
 
 # `machines check` passed these and `convert` refused them (or refused them only when that interpolator ran).
@@ -278,7 +280,8 @@ CONVERT_WOULD_REFUSE = {
     "subdivision_w": (("  subdivision: {}", "  subdivision: {w: 0.5}"), "interpolation.subdivision.w", "1/8"),
     "subdivision_level": (("  subdivision: {}", "  subdivision: {max_level: 99}"),
                           "interpolation.subdivision.max_level", "0..22"),
-    "subdivision_combination": (("  subdivision: {}", "  subdivision: {ends: double, start_velocity: [0, 0, 0, 0, 0, 0]}"),
+    "subdivision_combination": (("  subdivision: {}",
+                                 "  subdivision: {ends: double, start_velocity: [0, 0, 0, 0, 0, 0]}"),
                                 "interpolation.subdivision", "needs ends: tangent"),
     "linear_option": (("  linear: {}", "  linear: {weight: 1}"), "interpolation.linear.weight", "takes none"),
     "interpolator_unknown": (("  linear: {}", "  linear: {}\n  spline: {}"), "interpolation.spline",
@@ -298,7 +301,8 @@ OTHER_REFUSALS = {
     "complex_key": (BASE + "? [a, b]\n: 3\n", "(top level)", "plain names"),
     "duplicate_key": (_with("controller:\n", "controller:\n  period_ms: 2\n"), "controller.period_ms", "duplicate key"),
     "two_documents": (BASE + "---\nname: other\n", "", "another document"),
-    "merge_key": (_with("interpolation:\n", "interpolation:\n  <<: {corner_deg: 20}\n"), "interpolation.<<", "unknown key"),
+    "merge_key": (_with("interpolation:\n", "interpolation:\n  <<: {corner_deg: 20}\n"), "interpolation.<<",
+                  "unknown key"),
     "too_many_values": ("name: [" + ", ".join(["1"] * 5000) + "]\n", f"name[{schema.MAX_NODES - 3}]",
                         f"at most {schema.MAX_NODES} values"),   # the root, its key 'name' and the list come first
     "nan": (_with("vmax_deg_s: 30, amax_deg_s2: 300, jmax_deg_s3: 3000}\n  c:",

@@ -29,8 +29,8 @@ and column instead):
 The loader is PyYAML's safe loader with a mixin (``_Bounds``) that checks these bounds as it composes the node
 tree, before any value is constructed, and refuses duplicate keys (PyYAML keeps the last of two equal keys
 without a word).  It runs over libyaml's parser where installed (PyYAML's wheels ship it): PyYAML's own
-scanner spends time quadratic in a run of ``[`` within its 1024-character look-ahead for a simple key (a few
-tenths of a second before the depth bound refuses such a run; libyaml milliseconds).
+scanner spends time quadratic in a run of ``[`` within its 1024-character look-ahead for a simple key (under a
+second before the depth bound refuses such a run, however long; libyaml milliseconds).
 """
 
 from __future__ import annotations
