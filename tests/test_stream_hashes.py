@@ -1,0 +1,98 @@
+"""Byte-identical streams: the SHA-256 of the joint samples (and the program row of each sample) that every
+interpolator plans for the project's programs and LinuxCNC's impeller on their machines.
+
+The hashes were taken from the code at 7d1ccf3/c275670, before the structural work of issue 12; a refactor must
+keep every one of them.  A change that means to alter a motion (a new option default, a better time law)
+updates the hash here in the same commit and says why in its message.
+
+The configurations are those the README and the tests use: square-ac and the impeller on xyzac-trt (TCP on,
+the exact tool-axis IK), Table 3.1 and Table 4.1 on the thesis head with the dissertation's projected IK
+(the exact IK refuses both at the pole; see tests/test_pole_branch.py), Table 3.1 also as the README's
+``compare`` runs it (corner 90 deg, biarc tangents from the joints) and through subdivision's exact IK at
+corner 20 deg.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import pytest
+
+from cncmotion.gcode import parse_file
+from cncmotion.machine import load_machine
+from cncmotion.pipeline import plan_motion
+
+ROOT = Path(__file__).resolve().parents[1]
+PROGRAMS = ROOT / "programs"
+# ../shared/ncfiles beside a checkout, or beside the folder of worktrees that holds it; CNCMOTION_NCFILES overrides
+NCFILES = [Path(p) for p in filter(None, [os.environ.get("CNCMOTION_NCFILES")])] + [
+    ROOT.parent / "shared" / "ncfiles", ROOT.parent.parent / "shared" / "ncfiles"]
+IMPELLER = next((d / "linuxcnc_impeller-7bl-xyzac.ngc" for d in NCFILES
+                 if (d / "linuxcnc_impeller-7bl-xyzac.ngc").exists()), None)
+
+# (program, machine, interpolator, options, corner_deg or None) -> (samples, sha256 of joints + block bytes)
+CASES = [
+    ("square-ac.ngc", "xyzac-trt", "linear", {}, None,
+     103189, "bc638fe285a4607606e2b596e20a66799788d9d58b1e9fc71e91510cf5640d9d"),
+    ("square-ac.ngc", "xyzac-trt", "biarc", {}, None,
+     103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
+    ("square-ac.ngc", "xyzac-trt", "subdivision", {}, None,
+     103189, "0d41f669b6685bc80bb93a9e3af2abdd6dc3ee1e58492502ab89a1dc58deb661"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
+     13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
+     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+     13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
+     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
+     13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {}, 20.0,
+     62274, "11e92c6f734327bcdab17da2c4ebe50f440d02b53ef01090d49153510beb33a3"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}, None,
+     10604, "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
+     13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+     11542, "149e2e343a84942602f151900c7faff64ca0175b1259459499e382add72b52f1"),
+]
+
+# the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
+IMPELLER_CASES = [
+    ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
+    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
+    ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+]
+
+
+def stream_digest(traj) -> str:
+    """SHA-256 of the planned joints (float64, internal units) followed by each sample's program row."""
+    return hashlib.sha256(traj.joints.tobytes() + traj.block.tobytes()).hexdigest()
+
+
+@pytest.mark.parametrize("program,machine,interpolator,options,corner_deg,samples,digest", CASES,
+                         ids=[f"{c[0]}-{c[2]}-{'-'.join(f'{k}={v}' for k, v in c[3].items()) or 'defaults'}"
+                              f"{'' if c[4] is None else f'-corner{c[4]:g}'}" for c in CASES])
+def test_program_streams_are_byte_identical(program, machine, interpolator, options, corner_deg, samples,
+                                            digest):
+    traj = plan_motion(parse_file(PROGRAMS / program), load_machine(machine), interpolator, dict(options),
+                       corner_deg=corner_deg)
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
+
+
+@pytest.fixture(scope="module")
+def impeller():
+    if IMPELLER is None:
+        pytest.skip("../shared/ncfiles is not beside this checkout (set CNCMOTION_NCFILES)")
+    return parse_file(IMPELLER)
+
+
+@pytest.mark.parametrize("interpolator,samples,digest", IMPELLER_CASES, ids=[c[0] for c in IMPELLER_CASES])
+def test_impeller_streams_are_byte_identical(impeller, interpolator, samples, digest):
+    traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator)
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
