@@ -56,7 +56,7 @@ def main():
 
     traj = plan_motion(program, head, "biarc", opts["biarc"], corner_deg=90.0)
     keys = KeyPoses(tip_mm=traj.key_tip_mm, quat=traj.key_quat, joints=traj.key_joints, tcp=False,
-                    extra={"kinematics": head.kinematics})
+                    kinematics=head.kinematics)
     dt, path = cpu(lambda: build_biarc(keys, {**THESIS, "weight": 0.5, "ik": "projected"}), 50)
     print(f"Table 3.1 biarc build: {dt * 1e6:.0f} us")
     u = np.linspace(path.u_start, path.u_end, 1_000_000)
@@ -76,7 +76,7 @@ def main():
     joints[:, 3] = np.radians(-20 + 10 * np.sin(np.arange(n) / 300))
     joints[:, 4] = np.radians(np.arange(n) * 0.05)
     tip, quat = trt.kinematics.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": trt.kinematics})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, kinematics=trt.kinematics)
     dt, path = cpu(lambda: build_biarc(keys, {}))
     print(f"20000-key biarc build: {dt * 1e3:.1f} ms")
     u = np.linspace(path.u_start, path.u_end, 1_000_000)

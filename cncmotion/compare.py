@@ -40,8 +40,8 @@ import numpy as np
 
 from .errors import CncMotionError, OutputError
 from .jit import kernel
+from .units import DEG_PER_RAD
 
-DEG = 180.0 / np.pi
 
 # Samples either side of a block change searched for the junction jumps.
 JUNCTION_WINDOW = 2
@@ -312,7 +312,7 @@ def tool_axis_deviation_deg(axis_a: np.ndarray, axis_b: np.ndarray) -> np.ndarra
     b = np.asarray(axis_b, dtype=float)
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    return _angle(a, b) * DEG
+    return _angle(a, b) * DEG_PER_RAD
 
 
 def realized_axis_deviation_deg(path_quat: np.ndarray, joints: np.ndarray, kinematics) -> np.ndarray:
@@ -360,12 +360,12 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
     deviations are taken over (feed moves; rapids do not cut), default all.
     """
     rotary = np.asarray(rotary, dtype=bool)
-    scale = np.where(rotary, DEG, 1.0)
+    scale = np.where(rotary, DEG_PER_RAD, 1.0)
     out_values = np.asarray(joints, dtype=float) * scale
     peaks = joint_peaks(out_values, period_s, np.asarray(vmax) * scale, np.asarray(amax) * scale,
                         np.asarray(jmax) * scale)
     tip_dev, segment = nearest_path_distance(tip_mm, key_tip_mm, return_segment=True)
-    axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG
+    axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG_PER_RAD
     if feed_move is not None and np.any(feed_move):
         tip_dev, axis_dev = tip_dev[feed_move], axis_dev[feed_move]
     jump_v, jump_a = junction_jumps(out_values, period_s, segment if block is None else block)

@@ -86,7 +86,7 @@ def _check_positions(joints, block, blocks, machine, program):
 
 @dataclass
 class Trajectory:
-    """Joint samples at the period and what they came from (CONTRACTS.md)."""
+    """Joint samples at the period and what they came from (docs/architecture.md, the output of the pipeline)."""
 
     period_s: float
     t_s: np.ndarray

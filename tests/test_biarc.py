@@ -420,7 +420,7 @@ def table_keys_on(machine, tcp=False):
     joints[:, machine.joint_names.index("a")] = np.radians(TABLE_3_1_A)
     joints[:, machine.joint_names.index("c")] = np.radians(TABLE_3_1_C)
     tip, quat = kin.forward(joints)
-    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, extra={"kinematics": kin})
+    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, kinematics=kin)
 
 
 @pytest.mark.parametrize("weight, expected_deg", [(0.5, 0.507), (2.0, 0.170)])
@@ -486,7 +486,7 @@ def test_projected_ik_is_refused_on_another_machine():
     joints[:, 3] = np.radians([0, 10, 20])
     joints[:, 0] = [0, 1, 2]
     tip, quat = kin.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": kin})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, kinematics=kin)
     path = build_biarc(keys, {"ik": "projected"})
     with pytest.raises(MotionError, match="3.12"):
         path.joints(np.array([0.0, 1.0]), kin, joints[0])
@@ -514,11 +514,11 @@ def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machin
     joints[:, kin.rotary_index[0]] = np.radians(np.linspace(15, 40, 7)) * (1 if machine_name != "xyzac-trt" else -1)
     joints[:, kin.rotary_index[1]] = np.radians(np.linspace(-10, 60, 7))
     tip, quat = kin.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, extra={"kinematics": kin})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, kinematics=kin)
     path = build_biarc(keys, {"ik": ik, "weight": 0.8})
     b = path.orientation.breaks
     u = np.sort(np.concatenate([b[:-1] + f * np.diff(b) for f in (0.2, 0.5, 0.8)]))
-    j0, j1, j2 = path.joint_jets(u, kin, joints[0])
+    j0, j1, j2 = path.joint_jets(u, joints[0])
     assert np.allclose(j0, path.joints(u, kin, joints[0]), atol=0)
     h = 1e-5 * (path.u_end - path.u_start)
     jp, jm = path.joints(u + h, kin, j0[0]), path.joints(u - h, kin, j0[0])

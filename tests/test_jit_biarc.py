@@ -239,7 +239,7 @@ def tcp_path(seed=0, n=60, machine="xyzac-trt", options=None):
     joints[:, 3] = np.radians(-20 + 15 * np.sin(np.arange(n) / 7))
     joints[:, 4] = np.radians(np.arange(n) * 3.0)
     tip, quat = m.kinematics.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": m.kinematics})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, kinematics=m.kinematics)
     return B.build_biarc(keys, options or {}), m.kinematics, joints
 
 
@@ -405,7 +405,7 @@ def test_joint_jets_piece_jets_and_feed_speed_equal_the_oracle(second):
     rng = np.random.default_rng(13)
     u = np.r_[rng.uniform(path.u_start, path.u_end, 3000), path.knots[1:-1], path.orientation.breaks[1::2]]
     rng.shuffle(u)
-    got = path.joint_jets(u, kin, joints[0], second=second)
+    got = path.joint_jets(u, joints[0], second=second)
     want = oracle_joint_jets(path, u, kin, joints[0], second=second)
     for a, b in zip(got, want):
         assert_close(a, b, rtol=1e-9)
@@ -431,12 +431,12 @@ def test_joint_program_path_equals_the_oracle():
     joints[:, 3] = np.radians(np.linspace(5, 80, n))
     joints[:, 4] = np.radians(np.linspace(-5, -85, n))
     tip, quat = head.kinematics.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=False, extra={"kinematics": head.kinematics})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=False, kinematics=head.kinematics)
     path = B.build_biarc(keys, {})
     u = np.sort(rng.uniform(path.u_start, path.u_end, 1500))
     kin = head.kinematics
     want = kin.inverse(np.zeros((u.size, 3)), oracle_quat_jets(path, u, 0)[0], joints[0])
     want[:, kin.linear_index] = oracle_jets(path.position, u, 0)[0]
     assert_close(path.joints(u, kin, joints[0]), want)
-    for a, b in zip(path.joint_jets(u, kin, joints[0]), oracle_joint_jets(path, u, kin, joints[0])):
+    for a, b in zip(path.joint_jets(u, joints[0]), oracle_joint_jets(path, u, kin, joints[0])):
         assert_close(a, b, rtol=1e-9)

@@ -9,7 +9,7 @@ from cncmotion.errors import MotionError
 from cncmotion.interpolate import INTERPOLATORS, get_interpolator
 from cncmotion.interpolate.base import KeyPoses
 from cncmotion.interpolate.linear import (MEASURE_ROTARY, MEASURE_XYZ, LinearPath, PosePolyline, build_linear,
-                                          program_extra)
+                                          program_axes)
 from cncmotion.machine import load_machine
 
 
@@ -26,9 +26,8 @@ def _path(machine, pts, motion, tcp=False, center=None, plane=None, turns=None):
     turns = np.ones(nb, int) if turns is None else np.asarray(turns)
     joints = machine.program_to_joints(pts, tcp)
     tip, quat = machine.kinematics.forward(joints)
-    extra = program_extra(pts, motion, center, plane, turns, machine.program_columns, machine.rotary,
-                          machine.kinematics)
-    return build_linear(KeyPoses(tip, quat, joints, tcp, extra), {})
+    program = program_axes(pts, motion, center, plane, turns, machine.program_columns, machine.rotary)
+    return build_linear(KeyPoses(tip, quat, joints, tcp, kinematics=machine.kinematics, program=program), {})
 
 
 def test_registry_lists_the_three_and_imports_lazily():

@@ -68,7 +68,7 @@ def pole_start_path(machine):
     joints[:, machine.joint_names.index("a")] = np.radians([0.0, 10.0, 25.0])
     joints[:, machine.joint_names.index("c")] = np.radians([0.0, -8.0, -12.0])
     tip, quat = kin.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=False, extra={"kinematics": kin})
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=False, kinematics=kin)
     return build_biarc(keys, {}), keys
 
 

@@ -618,9 +618,10 @@ def test_native_time_law_hooks_agree_with_differences_through_the_inverse_kinema
         assert np.all(np.abs(a[k] - fd).max(axis=0) <= rel * scale), k
     np.testing.assert_allclose(fast.speed(piece, u), slow.speed(piece, u), rtol=1e-12)
     np.testing.assert_allclose(fast.piece_lengths(), slow.piece_lengths(), rtol=1e-9)
-    # without the machine's kinematics the path has no hooks (the time law's generic route)
+    # without the machine's kinematics the path takes the time law's generic route (base.Path contract)
     plain = build_subdivision(KeyPoses(keys.tip_mm, keys.quat, keys.joints, keys.tcp), {})
-    assert not hasattr(plain, "feed_speed") and not hasattr(plain, "piece_jets")
+    assert path.native_rates and not plain.native_rates
+    assert not PathMeasure(plain, measure, machine.kinematics, keys.joints[0], keys.tcp).native
 
 
 def test_auto_position_is_separate_for_tool_tip_keys_and_screw_otherwise():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cncmotion.interpolate.base import KeyPoses
-from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_extra
+from cncmotion.interpolate.base import KeyPoses, Path, PathPoint
+from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_axes
 from cncmotion.machine import load_machine
 from cncmotion.timelaw.measure import PathMeasure
 from cncmotion.timelaw.profile import passes, range_min, sample_filtered
@@ -93,9 +93,9 @@ def _arc_measure(machine):
     pts = np.array([[10, 0, 0, 0, 0, 0], [0, 10, 4, 0, 0, 0], [-3, 10, 4, 0, 0, 0]], float)
     joints = machine.program_to_joints(pts, False)
     tip, quat = machine.kinematics.forward(joints)
-    extra = program_extra(pts, [3, 1], [[0, 0, 0], [np.nan] * 3], [17, 17], [1, 1], machine.program_columns,
-                          machine.rotary, machine.kinematics)
-    path = build_linear(KeyPoses(tip, quat, joints, False, extra), {})
+    program = program_axes(pts, [3, 1], [[0, 0, 0], [np.nan] * 3], [17, 17], [1, 1], machine.program_columns,
+                           machine.rotary)
+    path = build_linear(KeyPoses(tip, quat, joints, False, kinematics=machine.kinematics, program=program), {})
     return PathMeasure(path, np.array([MEASURE_XYZ, MEASURE_XYZ]), machine.kinematics, joints[0], False)
 
 
@@ -118,13 +118,13 @@ def test_interpolation_equation_is_solved_to_machine_precision():
     np.testing.assert_allclose(u2, 1 + np.linspace(0, 1, 5), atol=1e-15)
 
 
-class _Cubic:
-    """A path with non-constant speed: the tip on y = x^3 / 30 over x in [0, 10] (u = x); no joints override."""
+class _Cubic(Path):
+    """A path with non-constant speed: the tip on y = x^3 / 30 over x in [0, 10] (u = x); only what the
+    ``base.Path`` contract requires (knots and ``__call__``), so the time law takes its generic route."""
 
     knots = np.array([0.0, 10.0])
 
     def __call__(self, u, order=0):
-        from cncmotion.interpolate.base import PathPoint
         u = np.asarray(u, float)
         if order == 0:
             tip = np.stack((u, u ** 3 / 30, 0 * u), axis=-1)
@@ -262,7 +262,7 @@ def _first_plan_near_breaks(program, machine, with_breaks: bool):
         plan._build_grid, plan._assemble, plan.check_stream = orig_grid, orig_assemble, orig_check
         plan._curvature_breaks = orig_breaks
     stream = seen["stream"]
-    index = next(i for i, pm in enumerate(seen["measures"]) if hasattr(pm.path, "curvature_breaks"))
+    index = next(i for i, pm in enumerate(seen["measures"]) if pm.path.curvature_breaks().size)
     breaks = seen["measures"][index].path.curvature_breaks()
     on_path = np.flatnonzero(stream.path == index)
     near = np.zeros(stream.u.shape[0], dtype=bool)
@@ -304,7 +304,7 @@ def _random_tcp_keys(machine, seed, n):
     joints[:, 3] = np.radians(-30 + rng.uniform(-3, 3, n))
     joints[:, 4] = np.radians(np.cumsum(rng.uniform(1, 4, n)))
     tip, quat = machine.kinematics.forward(joints)
-    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, extra={"kinematics": machine.kinematics})
+    return KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=True, kinematics=machine.kinematics)
 
 
 def test_arc_length_is_exact_across_a_biarc_joint():

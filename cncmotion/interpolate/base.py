@@ -1,40 +1,112 @@
-"""The one interface every interpolated motion implements, and the key poses they are built from.
+"""The contract between an interpolated path and the time law, and the key poses paths are built from.
 
-A *run* is a stretch of consecutive programmed blocks that is interpolated as one motion (the pipeline
-splits a program into runs at rapid/feed changes, dwells, stops, M-codes, TCP switches, feed-mode changes
-and sharp corners).  Its key poses are the pose before the first block and the end pose of every block.
+A *run* is a stretch of consecutive programmed blocks that is interpolated as one motion (the motion-block
+stage splits a program into runs at rapid/feed changes, dwells, stops, M-codes, TCP switches, feed-mode
+changes and sharp corners).  Its key poses (``KeyPoses``) are the pose before the first block and the end
+pose of every block.  Every interpolator turns the key poses of one run into a ``Path``; the time law
+(``cncmotion.timelaw``) then chooses u(t), samples it and turns the samples into joints.  This module is the
+whole of what the two sides may assume of each other.
 
-Every interpolator turns the key poses of one run into a ``Path``: a motion of the tool relative to the
-workpiece over the path parameter u in [knots[0], knots[-1]], with ``path(knots[i])`` equal to key pose i
-exactly.  Geometry only: the path parameter u carries no time (DESIGN.md trap 5); the time law chooses
-u(t) afterwards.  Linear, biarc and subdivision share the time law, the sampler and the tests through it.
+What a ``Path`` is
+------------------
+* **Geometry.**  A motion of the tool relative to the workpiece over the path parameter u in
+  [knots[0], knots[-1]]; ``knots`` (n_keys,) strictly increasing, ``path(knots[i])`` equal to key pose i
+  exactly.  Key interval i, [knots[i], knots[i+1]], is the path's *piece* i: programmed block i of the run.
+  u carries no time (DESIGN.md trap 5).
+* **Derivative orders.**  ``path(u, order)`` for order 0 (poses), 1 and 2 (d/du, d2/du2 of the tool tip and of
+  the unit quaternion curve), one u giving one point, an array of u arrays (leading axes = u's shape);
+  ``orientation_at(u)`` the orientation alone (the time law's pole-zone test).
+* **Breaks.**  Where the evaluation loses smoothness inside a piece: ``curvature_breaks()`` where the second
+  derivatives jump (a biarc's arc joints: the time law caps the speed there for the jerk of the jump) and
+  ``quadrature_breaks()`` where a higher derivative jumps (a subdivision path's quintic spans: the time law
+  puts grid points there and never integrates across one).  Both default to none (a path smooth inside every
+  piece); the pieces' ends (the knots) are always breaks.
+* **Joints.**  ``joints(u, kinematics, seed_joints)`` (increasing u): the machine joints that realize the path,
+  continuous from ``seed_joints`` (the joints of the previous sample).  Default: the machine's inverse
+  kinematics (exact tool axis); the linear path overrides it (a classic controller interpolates program axes,
+  not poses), the smooth ones choose by their ``ik`` option.
+
+What the time law asks of it
+----------------------------
+The feed of a block is a rate of its *feed measure* (LinuxCNC's rule, ``MEASURE_XYZ`` or ``MEASURE_ROTARY``
+below: the X Y Z length in mm, the tool tip's under TCP, or else the rotary motion in degrees).  The time law needs, per piece and local parameter w in [0, 1]
+(u = knots[p] + w (knots[p+1] - knots[p])), the measure's speed and the joints with their derivatives.  A path
+gives them in one of two ways, told by ``native_rates``:
+
+* ``native_rates`` False (the default): the time law differentiates ``joints`` numerically and takes the tip
+  speed from ``path(u, 1)``; nothing more is needed of the path.
+* ``native_rates`` True: the path computes them itself, exactly and cheaply, through
+  ``feed_speed(piece, w, measure)`` (|d measure/dw|, (m,)), ``piece_jets(piece, w)`` (J, dJ/dw, d2J/dw2, each
+  (m, nj)) and ``joint_jets(u, seed_joints, second)`` (the same per unit u at increasing u; without ``second``
+  the second derivatives are NaN).  A path whose pieces have constant speed (straight lines) may say so in
+  ``constant_speed_pieces`` and give exact lengths in ``measure_lengths``; the defaults say "none" and "use
+  quadrature".
+
+The time law's guarantees rest on these: every key pose is reached at its knot exactly, the derivatives are
+those of the evaluated curve (not of another one within a tolerance), and joints at increasing u are
+continuous (no branch jump) from the seed.
 """
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:                                   # the kinematics stage, for the annotations only
+    from ..kinematics.base import Kinematics
+
+
+@dataclass(frozen=True)
+class ProgramAxes:
+    """A run's blocks in program axis space, as the linear interpolator (and LinuxCNC) moves them.
+
+    program_pts (n, 6): x y z mm, a b c deg of the run's start and every block end.  Of the n - 1 blocks:
+    motion (G0 0, G1 1, G2 2, G3 3), arc_center (n-1, 3) mm (NaN for lines), plane (17, 18, 19), arc_turns.
+    joint_columns (nj,): the program column of each joint; rotary (nj,) bool: which joints are rotary.
+    """
+
+    program_pts: np.ndarray
+    motion: np.ndarray
+    arc_center: np.ndarray
+    plane: np.ndarray
+    arc_turns: np.ndarray
+    joint_columns: np.ndarray
+    rotary: np.ndarray
+
+    @classmethod
+    def of(cls, program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary) -> "ProgramAxes":
+        """The arrays as the linear path reads them (dtypes fixed)."""
+        return cls(np.asarray(program_pts, dtype=float), np.asarray(motion, dtype=np.int8),
+                   np.asarray(arc_center, dtype=float), np.asarray(plane, dtype=np.int16),
+                   np.asarray(arc_turns, dtype=np.int32), np.asarray(joint_columns, dtype=int),
+                   np.asarray(rotary, dtype=bool))
 
 
 @dataclass(frozen=True)
 class KeyPoses:
     """Key poses of one run, all arrays with the key index on axis 0 (n_keys >= 2).
 
-    tip_mm:    (n, 3) tool-tip position in the workpiece frame, mm.
-    quat:      (n, 4) unit tool orientation relative to the workpiece, scalar last, signs made
-               consistent (dot of neighbours >= 0).
-    joints:    (n, n_joints) machine joint values at the keys (mm for linear joints, rad for rotary),
-               rotary joints as programmed (unwrapped, may be past +-2 pi).
-    tcp:       True when program X Y Z are tool-tip coordinates (tool-centre-point control on).
+    tip_mm:     (n, 3) tool-tip position in the workpiece frame, mm.
+    quat:       (n, 4) unit tool orientation relative to the workpiece, scalar last, signs made
+                consistent (dot of neighbours >= 0).
+    joints:     (n, n_joints) machine joint values at the keys (mm for linear joints, rad for rotary),
+                rotary joints as programmed (unwrapped, may be past +-2 pi).
+    tcp:        True when program X Y Z are tool-tip coordinates (tool-centre-point control on).
+    kinematics: the machine's kinematics, or None (tests and pose-only callers): the smooth interpolators
+                then work in pose space alone (no joint tangents, no grading by joints, no native rates).
+    program:    the blocks in program axis space (``ProgramAxes``), or None: the linear interpolator then
+                builds the pose-space polyline.
     """
 
     tip_mm: np.ndarray
     quat: np.ndarray
     joints: np.ndarray
     tcp: bool = False
-    extra: dict = field(default_factory=dict)
+    kinematics: "Kinematics | None" = None
+    program: ProgramAxes | None = None
 
     @property
     def n(self) -> int:
@@ -53,12 +125,16 @@ class PathPoint:
     quat: np.ndarray
 
 
-class Path(abc.ABC):
-    """A C0 (linear) or C1 (biarc, subdivision) motion of the tool over u in [knots[0], knots[-1]].
+# Feed measures of a block (LinuxCNC's feed rule): length of the X Y Z motion, or the rotary motion in deg.
+MEASURE_XYZ = 0
+MEASURE_ROTARY = 1
 
-    Subclasses set ``knots`` ((n_keys,), strictly increasing; the u of each key pose) and implement
-    ``__call__``.  One u gives one point, an array of u gives arrays (leading axes = u's shape).
-    """
+_NO_BREAKS = np.zeros(0)
+
+
+class Path(abc.ABC):
+    """A C0 (linear) or C1 (biarc, subdivision) motion of the tool over u in [knots[0], knots[-1]]: the contract
+    of the module docstring.  Subclasses set ``knots`` and implement ``__call__``; the rest has defaults."""
 
     knots: np.ndarray
 
@@ -70,16 +146,56 @@ class Path(abc.ABC):
     def u_end(self) -> float:
         return float(self.knots[-1])
 
+    # -- geometry ------------------------------------------------------------------------------------
     @abc.abstractmethod
     def __call__(self, u, order: int = 0) -> PathPoint:
         """Pose (order 0) or its derivative d^order/du^order (order 1, 2) at u."""
 
-    def joints(self, u, kinematics, seed_joints: np.ndarray) -> np.ndarray:
+    def orientation_at(self, u) -> np.ndarray:
+        """The unit orientation (..., 4) at u alone (``path(u).quat``; a path may do it more cheaply)."""
+        return self(u).quat
+
+    def curvature_breaks(self) -> np.ndarray:
+        """Parameters strictly inside pieces where the second derivatives jump (sorted); none by default."""
+        return _NO_BREAKS
+
+    def quadrature_breaks(self) -> np.ndarray:
+        """Parameters strictly inside pieces where a higher derivative jumps (sorted); none by default."""
+        return _NO_BREAKS
+
+    # -- joints ----------------------------------------------------------------------------------------
+    def joints(self, u, kinematics: "Kinematics", seed_joints: np.ndarray) -> np.ndarray:
         """Joint values (len(u), n_joints) realizing the path at the increasing parameters u.
 
         Default: the machine's inverse kinematics, exact for the tool axis, branch nearest
-        ``seed_joints`` (the joints at the previous sample) and continuous along u.  The linear path
-        overrides this, because a classic controller interpolates program axes, not poses.
+        ``seed_joints`` (the joints at the previous sample) and continuous along u.
         """
         point = self(np.asarray(u, dtype=float))
         return kinematics.inverse(point.tip_mm, point.quat, seed_joints)
+
+    # -- the time law's native route (module docstring) ---------------------------------------------------
+    @property
+    def native_rates(self) -> bool:
+        """True when the path gives ``feed_speed``, ``piece_jets`` and ``joint_jets`` itself."""
+        return False
+
+    def feed_speed(self, piece, w, measure) -> np.ndarray:
+        """|d(feed measure)/dw| (m,) on pieces ``piece`` at local w for the measures ``measure`` (m,)."""
+        raise NotImplementedError(f"{type(self).__name__} has no native feed speed (native_rates is False)")
+
+    def piece_jets(self, piece, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joints J and dJ/dw, d2J/dw2 (each (m, nj)) on pieces ``piece`` at local w."""
+        raise NotImplementedError(f"{type(self).__name__} has no native joint jets (native_rates is False)")
+
+    def joint_jets(self, u, seed_joints: np.ndarray, second: bool = True):
+        """Joints (m, nj) at u and their first and second u-derivatives (NaN without ``second``)."""
+        raise NotImplementedError(f"{type(self).__name__} has no native joint jets (native_rates is False)")
+
+    def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
+        """(mask, speed) per piece: pieces of constant |d measure/du| and that speed; none by default."""
+        n = self.knots.shape[0] - 1
+        return np.zeros(n, dtype=bool), np.zeros(n)
+
+    def measure_lengths(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Exact (X Y Z length mm, rotary length deg) of every piece, or None: the time law integrates."""
+        return None

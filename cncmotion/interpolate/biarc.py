@@ -24,7 +24,7 @@ derivatives jump at keys and arc junctions (C1, not C2).  ``path(u, order)`` ret
 normalized curve (analytic, orders 1 and 2); ``path.homogeneous(u, order)`` those of C(u).
 
 Position.  The tool tip (TCP programs) or the linear joints (joint programs: program X Y Z are joint
-coordinates; needs the kinematics in ``keys.extra``, else the key tips are used) follow the same biarc
+coordinates; needs ``keys.kinematics``, else the key tips are used) follow the same biarc
 construction in R^3 in the same path parameter u (own weight ``position_weight``, default 1: parabolic,
 i.e. piecewise polynomial quadratic), with tangents (p_{i+1} - p_{i-1}) / (u_{i+1} - u_{i-1}) (ends:
 the end chords) limited as described below, so position and orientation reach every key at the same u
@@ -120,7 +120,7 @@ import numpy as np
 from ..errors import MotionError
 from ..geometry.quat import make_signs_consistent, qangle_between, qconj, qlog, qmul, qnormalize, qrotate
 from ..jit import inline_kernel, kernel
-from .base import KeyPoses, Path, PathPoint
+from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint
 
 DEFAULT_OPTIONS = {
     "weight": 1.0,
@@ -554,6 +554,10 @@ class BiarcPath(Path):
         """The unit orientation q(u) = C(u) / |C(u)| or its derivatives (analytic), (..., 4)."""
         return self.quat_jets(u, order)[order]
 
+    def orientation_at(self, u) -> np.ndarray:
+        """q(u) without the position curve (``Path.orientation_at``)."""
+        return self.quat(u)
+
     def quat_jets(self, u, max_order: int = 2) -> list[np.ndarray]:
         """[q, q', q''] of the normalized orientation up to ``max_order``, each u.shape + (4,)
         (``RationalQuadraticSpline.unit_jets``); |C| below ``_MIN_HOMOGENEOUS_NORM`` is a ``MotionError``."""
@@ -616,6 +620,11 @@ class BiarcPath(Path):
         return np.unique(inner)
 
     # -- native feed measure and joint jets (used by the time law instead of differences through IK) ----
+    @property
+    def native_rates(self) -> bool:
+        """Feed speed and joint jets from the arcs' derivatives (``base`` module docstring)."""
+        return True
+
     def _piece_u(self, piece, w):
         """u of local w on key interval ``piece``; the interval's end is taken one ulp inside it, so that the
         arc evaluated there is the interval's own (the curve is only C1 at a key: its second derivatives
@@ -638,8 +647,6 @@ class BiarcPath(Path):
         X Y Z measure: the position curve (tool tip with TCP, linear joints without): analytic, no
         inverse kinematics.  Rotary measure: |d(rotary joints)/dw| in deg, by ``joint_jets``.
         """
-        from .linear import MEASURE_ROTARY
-
         piece, u, k = self._piece_u(piece, w)
         measure = np.broadcast_to(np.asarray(measure).reshape(-1), u.shape)
         speed = self.position.speed(u) * k
@@ -651,7 +658,7 @@ class BiarcPath(Path):
                 q, q1 = self.quat_jets(u[rot], 1)
                 rot1 = _projected_rates(q, q1, np.zeros_like(q1), kin)[0]
             else:
-                rot1 = self.joint_jets(u[rot], kin, self.key_joints[piece[rot[0]]], second=False)[1][:, kin.rotary_index]
+                rot1 = self.joint_jets(u[rot], self.key_joints[piece[rot[0]]], second=False)[1][:, kin.rotary_index]
             speed[rot] = np.linalg.norm(rot1, axis=-1) * np.degrees(1.0) * k[rot]
         return speed
 
@@ -661,10 +668,10 @@ class BiarcPath(Path):
         if not u.size:
             nj = self.key_joints.shape[1]
             return np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, nj))
-        j0, j1, j2 = self.joint_jets(u, self.kinematics, self.key_joints[piece[0]])
+        j0, j1, j2 = self.joint_jets(u, self.key_joints[piece[0]])
         return j0, j1 * k[:, None], j2 * (k * k)[:, None]
 
-    def joint_jets(self, u, kinematics, seed_joints, second: bool = True):
+    def joint_jets(self, u, seed_joints, second: bool = True):
         """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
 
         The joints are ``joints(u)`` (one inverse-kinematics call, samples taken in increasing u and
@@ -676,7 +683,7 @@ class BiarcPath(Path):
         (joint programs), or directional differences of ``inverse_tcp`` along (tip', theta') (TCP).
         Without ``second`` the second derivatives are not computed (returned as NaN).
         """
-        kin = kinematics
+        kin = self.kinematics
         u = self._domain(_flat(u))
         order = None if np.all(u[1:] >= u[:-1]) else np.argsort(u, kind="stable")   # (nan: not increasing)
         us = u if order is None else u[order]
@@ -832,7 +839,7 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
     n = keys.n
     if n < 2:
         raise MotionError(f"a biarc needs at least 2 key poses (got {n})")
-    kinematics = keys.extra.get("kinematics") if keys.extra else None
+    kinematics = keys.kinematics
     key_joints = np.asarray(keys.joints, dtype=float)
     if keys.tcp or kinematics is None:
         # tool tip in the workpiece frame (without kinematics: the pose-space path of the keys)
@@ -859,7 +866,7 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
                                        omega_arr, wsum)
     elif opts["tangent"] == "joints":
         if kinematics is None:
-            raise MotionError("biarc option tangent: joints needs the machine kinematics (KeyPoses.extra)")
+            raise MotionError("biarc option tangent: joints needs the machine kinematics (KeyPoses.kinematics)")
         qt = joint_tangents(quat, key_joints, knots, kinematics, opts["tangent_magnitude"], opts["tangent_scale"],
                             0.5 * float(omega) if np.ndim(omega) == 0 else None, wsum)
     else:

@@ -13,8 +13,8 @@ rotary joint angles" with TCP (the rotary joints move linearly, the linear joint
 programmed line).  ``LinearPath.joints`` evaluates exactly that map; no inverse-kinematics branch is ever
 guessed.  Block i is the piece u in [i, i + 1] (knots 0, 1, ..., n_blocks); the path is only C0 at the knots.
 
-The program data comes in ``KeyPoses.extra`` (the pipeline fills it, see ``program_extra``).  Without it
-``build_linear`` builds the pose-space polyline: straight tip lines and slerp of the orientation between the
+The program data comes in ``KeyPoses.program`` (``base.ProgramAxes``, filled by the motion-block stage) and
+the joints' map in ``KeyPoses.kinematics``.  Without them ``build_linear`` builds the pose-space polyline: straight tip lines and slerp of the orientation between the
 keys (used by tests and by callers that only have poses).
 """
 
@@ -24,16 +24,11 @@ import numpy as np
 
 from ..errors import MotionError
 from ..geometry.quat import qconj, qexp, qlog, qmul
-from .base import KeyPoses, Path, PathPoint
-
-DEG = np.pi / 180.0
+from ..units import RAD_PER_DEG
+from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
-
-# Feed measures of a block (LinuxCNC's feed rule): length of the X Y Z motion, or the rotary motion in deg.
-MEASURE_XYZ = 0
-MEASURE_ROTARY = 1
 
 # Step (in u, a block is one unit) of the central differences used where the joint map is not linear
 # (TCP) and for the derivatives of ``__call__``; the truncation error is ~1e-8 relative.
@@ -42,22 +37,13 @@ FD_STEP = 1e-4
 ALLOWED_OPTIONS = ()
 
 
-def program_extra(program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary, kinematics) -> dict:
-    """The ``KeyPoses.extra`` entries ``build_linear`` reads, checked and as arrays.
+def program_axes(program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary) -> ProgramAxes:
+    """The ``KeyPoses.program`` that ``build_linear`` reads (``base.ProgramAxes``), as arrays.
 
     program_pts (n, 6) x y z mm, a b c deg: the run's start and every block end.  motion, arc_center (n-1, 3),
     plane, arc_turns: of the n-1 blocks.  joint_columns (nj,): program column of each joint; rotary (nj,) bool.
     """
-    return {
-        "program_pts": np.asarray(program_pts, dtype=float),
-        "motion": np.asarray(motion, dtype=np.int8),
-        "arc_center": np.asarray(arc_center, dtype=float),
-        "plane": np.asarray(plane, dtype=np.int16),
-        "arc_turns": np.asarray(arc_turns, dtype=np.int32),
-        "joint_columns": np.asarray(joint_columns, dtype=int),
-        "rotary": np.asarray(rotary, dtype=bool),
-        "kinematics": kinematics,
-    }
+    return ProgramAxes.of(program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary)
 
 
 def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
@@ -68,7 +54,7 @@ def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
         raise MotionError(f"linear interpolator: unknown option(s) {', '.join(unknown)}; it takes none")
     if keys.n < 2:
         raise MotionError("linear interpolator: a run needs at least two key poses")
-    if "program_pts" in keys.extra:
+    if keys.program is not None:
         return LinearPath(keys)
     return PosePolyline(keys)
 
@@ -77,20 +63,20 @@ class LinearPath(Path):
     """Blocks as straight lines and arcs in program axis space; see the module docstring."""
 
     def __init__(self, keys: KeyPoses):
-        ex = keys.extra
+        ex = keys.program
         self.keys = keys
         self.tcp = bool(keys.tcp)
-        self.points = ex["program_pts"]
+        self.points = ex.program_pts
         n = self.points.shape[0]
         self.knots = np.arange(n, dtype=float)
-        self.motion = ex["motion"]
-        self.kinematics = ex["kinematics"]
-        self.columns = ex["joint_columns"]
-        self.rotary = ex["rotary"]
-        self.scale = np.where(self.rotary, DEG, 1.0)
+        self.motion = ex.motion
+        self.kinematics = keys.kinematics
+        self.columns = ex.joint_columns
+        self.rotary = ex.rotary
+        self.scale = np.where(self.rotary, RAD_PER_DEG, 1.0)
         if self.motion.shape != (n - 1,):
             raise MotionError(f"linear interpolator: {n} key poses need {n - 1} motion codes")
-        self._setup_arcs(ex["arc_center"], ex["plane"], ex["arc_turns"])
+        self._setup_arcs(ex.arc_center, ex.plane, ex.arc_turns)
         delta = np.diff(self.points, axis=0)
         xyz_len = np.linalg.norm(delta[:, :3], axis=1)
         xyz_len = np.where(self.is_arc, self.arc_length_xyz, xyz_len)
@@ -199,7 +185,7 @@ class LinearPath(Path):
     # -- program axes -> joints ----------------------------------------------------------------------
     def _joints_from_program(self, p: np.ndarray) -> np.ndarray:
         if self.tcp:
-            return self.kinematics.inverse_tcp(p[:, :3], p[:, self.rot_columns] * DEG)
+            return self.kinematics.inverse_tcp(p[:, :3], p[:, self.rot_columns] * RAD_PER_DEG)
         return p[:, self.columns] * self.scale
 
     def piece_joints(self, piece, w) -> np.ndarray:
@@ -209,6 +195,16 @@ class LinearPath(Path):
         """Joints (m, nj) of the program-axis interpolation at u (no inverse kinematics involved)."""
         piece, w = self.piece_of(u)
         return self.piece_joints(piece, w)
+
+    @property
+    def native_rates(self) -> bool:
+        """The program-axis map gives the feed speed and the joint jets exactly (``base`` module docstring)."""
+        return True
+
+    def joint_jets(self, u, seed_joints=None, second: bool = True):
+        """``piece_jets`` at the parameters u (a block is one unit of u, so d/dw = d/du)."""
+        j0, j1, j2 = self.piece_jets(*self.piece_of(_flat(u)))
+        return j0, j1, (j2 if second else np.full_like(j2, np.nan))
 
     def piece_jets(self, piece, w) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joints J and dJ/du, d2J/du2 (each (m, nj)) on block ``piece`` at local w, one-sided at the ends.
@@ -296,6 +292,10 @@ class PosePolyline(Path):
         flat = u.reshape(-1)
         tip, quat = self._pose(flat) if order == 0 else _fd_pose(self._pose, flat, order, self.knots)
         return PathPoint(tip.reshape(shape + (3,)), quat.reshape(shape + (4,)))
+
+
+def _flat(u) -> np.ndarray:
+    return np.asarray(u, dtype=float).reshape(-1)
 
 
 def _fd_pose(pose, u, order, knots):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import MotionError
-from .linear import DEG, MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_extra
+from .linear import MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_axes
 from .base import KeyPoses
 
 STOP_M_CODES = (0, 1, 2, 30, 60)
@@ -149,8 +149,8 @@ def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
     plane[0::2] = blocks.plane
     turns = np.ones(2 * nb - 1, dtype=np.int32)
     turns[0::2] = blocks.arc_turns
-    extra = program_extra(pts, motion, center, plane, turns, np.arange(6), np.zeros(6, bool), None)
-    path = LinearPath(KeyPoses(pts[:, :3], np.tile([0.0, 0.0, 0.0, 1.0], (2 * nb, 1)), pts, False, extra))
+    program = program_axes(pts, motion, center, plane, turns, np.arange(6), np.zeros(6, bool))
+    path = LinearPath(KeyPoses(pts[:, :3], np.tile([0.0, 0.0, 0.0, 1.0], (2 * nb, 1)), pts, False, program=program))
     piece = np.arange(nb) * 2
     d0 = path.program_axes(piece, np.zeros(nb), 1)
     d1 = path.program_axes(piece, np.ones(nb), 1)
@@ -212,10 +212,9 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
     if tcp:
         tip = pts[:, :3].copy()
     from ..geometry.quat import make_signs_consistent
-    extra = program_extra(pts, blocks.motion[b], blocks.arc_center[b], blocks.plane[b], blocks.arc_turns[b],
-                          machine.program_columns, machine.rotary, machine.kinematics)
-    extra["blocks"] = (first, stop)
-    return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, extra)
+    program = program_axes(pts, blocks.motion[b], blocks.arc_center[b], blocks.plane[b], blocks.arc_turns[b],
+                           machine.program_columns, machine.rotary)
+    return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, kinematics=machine.kinematics, program=program)
 
 
-__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "DEG"]
+__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents"]

@@ -53,7 +53,7 @@ coordinate and the joints jump per sample whatever the feed).  Before refining, 
 therefore split into n_i equal parts, the least counts for which neighbouring parts differ in length
 by at most the factor ``grade`` (length: tip chord, or ``GRADE_MM_PER_RAD`` times the orientation
 angle where that is longer).  The inserted poses are the programmed straight block: tips on the
-chord and, where the keys carry the machine's kinematics (``keys.extra["kinematics"]``), the
+chord and, where the keys carry the machine's kinematics (``keys.kinematics``), the
 orientation of the linearly interpolated joints (what the program's axes mean), else the slerp of
 the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
 each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
@@ -144,9 +144,8 @@ from ..geometry.dualvel import dq_derivative_from_dual_velocity, vec_mul_conj
 from ..geometry.fourpoint import W_DEFAULT, check_w, refine
 from ..geometry.quat import make_signs_consistent, qmul, qmul1
 from ..jit import inline_kernel, kernel
-from .base import KeyPoses, Path, PathPoint
+from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint
 from .biarc import _cross, _directional_jets, _flat, inverse_by_option, rotary_rates_by_option
-from .linear import MEASURE_ROTARY, MEASURE_XYZ
 
 DEFAULT_OPTIONS = {
     "w": W_DEFAULT,
@@ -255,7 +254,7 @@ def graded_keys(keys: KeyPoses, counts: np.ndarray) -> KeyPoses:
     quat0 = make_signs_consistent(np.asarray(keys.quat, dtype=float))
     tip = tip0[blk] + t[:, None] * (tip0[blk + 1] - tip0[blk])
     joints0 = np.asarray(keys.joints, dtype=float)
-    kin = (keys.extra or {}).get("kinematics")
+    kin = keys.kinematics
     if kin is not None and joints0.shape[0] == n:
         joints = joints0[blk] + t[:, None] * (joints0[blk + 1] - joints0[blk])
         ftip, quat = kin.forward(joints)
@@ -270,7 +269,7 @@ def graded_keys(keys: KeyPoses, counts: np.ndarray) -> KeyPoses:
     joints = np.vstack((joints, joints0[-1:] if joints0.shape[0] == n else np.zeros((1,) + joints.shape[1:])))
     first = np.concatenate(([0], np.cumsum(counts)))
     tip[first], quat[first] = tip0, quat0      # the keys themselves exactly
-    return KeyPoses(tip, quat, joints, keys.tcp, {**(keys.extra or {})})
+    return KeyPoses(tip, quat, joints, keys.tcp, kinematics=keys.kinematics, program=None)
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -754,14 +753,9 @@ class SubdivisionPath(Path):
         self._key_tip = np.ascontiguousarray(keys.tip_mm, dtype=float)
         self._key_quat = np.ascontiguousarray(make_signs_consistent(np.asarray(keys.quat, dtype=float)))
         self.tcp = bool(keys.tcp)
-        self.kinematics = (keys.extra or {}).get("kinematics")
+        self.kinematics = keys.kinematics
         self.key_joints = np.asarray(keys.joints, dtype=float)[np.round(self.knots).astype(np.int64)] \
             if self.kinematics is not None else None
-        if self.kinematics is not None:
-            # the time law's fast route (timelaw.measure.PathMeasure): analytic feed speed and joint jets
-            # instead of central differences through the inverse kinematics; only with the machine's kinematics
-            self.feed_speed = self._feed_speed
-            self.piece_jets = self._piece_jets
 
     @property
     def n_points(self) -> int:
@@ -840,7 +834,13 @@ class SubdivisionPath(Path):
         keep = (u > self.knots[0]) & (u < self.knots[-1]) & ~np.isin(u, self.knots)
         return u[keep]
 
-    # -- native feed measure and joint jets (the time law's hooks; set in __init__ when keys carry kinematics) --
+    # -- native feed measure and joint jets (the time law's route when the keys carry the kinematics) --------
+    @property
+    def native_rates(self) -> bool:
+        """Analytic feed speed and joint jets instead of central differences through the inverse kinematics;
+        only with the machine's kinematics (``base`` module docstring)."""
+        return self.kinematics is not None
+
     def _piece_u(self, piece, w):
         """(piece, u, k) of local w on key intervals ``piece``: u = knot + w k clipped onto the path, k = next
         knot - knot, in one compiled pass (``_piece_kernel``); an interval the path does not have is an
@@ -857,7 +857,7 @@ class SubdivisionPath(Path):
         if bad >= 0:
             raise IndexError(f"key interval {piece[bad]} of a subdivision path with {self.knots.size - 1} intervals")
 
-    def _feed_speed(self, piece, w, measure) -> np.ndarray:
+    def feed_speed(self, piece, w, measure) -> np.ndarray:
         """|d(feed measure)/dw| on key interval ``piece`` at local w in [0, 1] (u = knot + w (next knot - knot)).
 
         X Y Z measure with TCP: |d tip/du| of the path, analytic (``separate``: the curve's first three
@@ -891,7 +891,7 @@ class SubdivisionPath(Path):
                                     np.linalg.norm(d1[:, kin.linear_index], axis=-1))
         return speed * k
 
-    def _piece_jets(self, piece, w):
+    def piece_jets(self, piece, w):
         """Joints J and dJ/dw, d2J/dw2 (each (m, nj)) on key intervals ``piece`` at local w (see joint_jets)."""
         piece, u, k = self._piece_u(piece, w)
         if not u.size:

@@ -564,7 +564,7 @@ class Kinematics(abc.ABC):
         rotary[..., self._pi] = theta_inner
         return self.inverse_tcp(tip, rotary)[..., self.linear_index]
 
-    # -- the interface of CONTRACTS.md ---------------------------------------------------------------
+    # -- the interface every kinematics type implements (docs/architecture.md) ----------------------
     def forward(self, joints) -> tuple[np.ndarray, np.ndarray]:
         """Tool tip (..., 3) mm and tool orientation (..., 4) in the workpiece frame from joints (..., nj)."""
         joints = self._joints_array(joints)

@@ -22,7 +22,7 @@ from ..kinematics.base import JointSpec
 from .machine import PROGRAM_COLUMNS, Machine
 from .schema import Section, read_yaml
 
-# Program codes that switch tool-centre-point control, as the parser reports them (CONTRACTS.md TCP_CODES).
+# Program codes that switch tool-centre-point control, as the parser reports them (docs/architecture.md, stage gcode).
 KNOWN_TCP_CODES = ("G43.4", "G43.5", "G49", "M428", "M429")
 INTERPOLATOR_SECTIONS = ("linear", "biarc", "subdivision")
 DEFAULT_CORNER_DEG = 30.0
@@ -171,7 +171,7 @@ def _read_interpolation(sec: Section) -> dict:
 
 
 def _interpolator_names() -> tuple[str, ...]:
-    """Interpolators whose option sections a machine may carry: the registry's, else the three of CONTRACTS.md."""
+    """Interpolators whose option sections a machine may carry: the registry's, else the three shipped ones."""
     try:
         from ..interpolate import INTERPOLATORS  # owned by the pipeline engineer
         names = tuple(INTERPOLATORS)

@@ -7,24 +7,24 @@ any of X Y Z moves (the tool tip under TCP, the X Y Z joints without), else the 
 * ``speed(piece, u)``: sigma = |d measure / du| and d sigma / du,
 * ``jets(piece, u)``: joints J and dJ/du, d2J/du2 (one-sided at the piece ends, where a linear path has corners),
 * ``length(piece, u_a, u_b)``: the arc length of the measure by Gauss-Legendre quadrature (exact for lines,
-  arcs and every polynomial speed up to degree 15), split at the path's ``quadrature_breaks`` or
+  arcs and every polynomial speed up to degree 15), split at the path's ``quadrature_breaks`` and
   ``curvature_breaks`` (where the speed loses smoothness, a quadrature rule spanning one loses its order),
 * ``invert(piece, u_lo, u_hi, target)``: the u with length(piece, u_lo, u) = target, by Newton's method on
   the exact arc length, safeguarded by bisection: the interpolation equation (21) of Farouki's survey solved
   to machine precision for every reference point, instead of the drifting Taylor interpolator (22).
 
-A path may supply ``feed_speed(piece, w, measure)``, ``piece_jets(piece, w)`` (LinearPath does: exact and
-cheap); otherwise speeds come from ``path(u, order=1)`` (tool tip under TCP) or from central differences of
-``path.joints`` (joint measures), and the jets from central differences of ``path.joints``.
+What a path gives is the contract of ``cncmotion.interpolate.base``: a path with ``native_rates`` supplies
+``feed_speed(piece, w, measure)`` and ``piece_jets(piece, w)`` (exact and cheap); otherwise speeds come from
+``path(u, order=1)`` (tool tip under TCP) or from central differences of ``path.joints`` (joint measures), and
+the jets from central differences of ``path.joints``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
-
-RAD_TO_DEG = 180.0 / np.pi
+from ..interpolate.base import MEASURE_ROTARY, MEASURE_XYZ, Path
+from ..units import DEG_PER_RAD
 GAUSS_NODES = 8
 _GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
 _GX3, _GW3 = np.polynomial.legendre.leggauss(3)
@@ -67,9 +67,7 @@ def in_pole_zone(path, u, kinematics) -> np.ndarray:
     near_pole = getattr(kinematics, "near_pole", None)
     if near_pole is None or not getattr(kinematics, "pole_rad", 0.0) > 0.0:
         return np.zeros(np.shape(u), dtype=bool)
-    orientation = getattr(path, "quat", None)
-    quat = orientation(u) if callable(orientation) else path(u).quat
-    return near_pole(quat)
+    return near_pole(path.orientation_at(u))
 
 
 def pole_zone_start(path, u, kinematics, f: int, first: int = 0) -> int:
@@ -105,18 +103,18 @@ def call_chunked(path, u, order: int = 0):
 class PathMeasure:
     """One path, the feed measure of each piece, and the kinematics used to turn it into joints."""
 
-    def __init__(self, path, measure: np.ndarray, kinematics, seed_joints: np.ndarray, tcp: bool):
+    def __init__(self, path: Path, measure: np.ndarray, kinematics, seed_joints: np.ndarray, tcp: bool):
         self.path = path
         self.knots = np.asarray(path.knots, dtype=float)
         self.measure = np.asarray(measure, dtype=np.int8)
         self.kinematics = kinematics
         self.seed = np.asarray(seed_joints, dtype=float)
         self.tcp = bool(tcp)
-        self.native = hasattr(path, "feed_speed") and hasattr(path, "piece_jets")
+        self.native = bool(path.native_rates)
         # parameters where the speed loses smoothness (a biarc's arc joints, a subdivision path's spans): a
         # quadrature never spans one (its error would jump the sampled u at grid points)
-        breaks = getattr(path, "quadrature_breaks", None) or getattr(path, "curvature_breaks", None)
-        self.breaks = np.sort(np.asarray(breaks(), dtype=float)) if breaks is not None else np.zeros(0)
+        self.breaks = np.sort(np.concatenate((np.asarray(path.quadrature_breaks(), dtype=float),
+                                              np.asarray(path.curvature_breaks(), dtype=float))))
         self.linear_index = np.asarray(kinematics.linear_index)
         self.rotary_index = np.asarray(kinematics.rotary_index)
         # a smooth path may nearly stall the feed measure (the tip stops while the joints still move); the
@@ -188,8 +186,8 @@ class PathMeasure:
             _, j1, j2 = self.jets(piece[joint_rows], u[joint_rows])
             rot = meas[joint_rows] == MEASURE_ROTARY
             cols = np.where(rot[:, None], 0, 1)
-            lin1, rot1 = j1[:, self.linear_index], j1[:, self.rotary_index] * RAD_TO_DEG
-            lin2, rot2 = j2[:, self.linear_index], j2[:, self.rotary_index] * RAD_TO_DEG
+            lin1, rot1 = j1[:, self.linear_index], j1[:, self.rotary_index] * DEG_PER_RAD
+            lin2, rot2 = j2[:, self.linear_index], j2[:, self.rotary_index] * DEG_PER_RAD
             s_lin, s_rot = np.linalg.norm(lin1, axis=1), np.linalg.norm(rot1, axis=1)
             sigma[joint_rows] = np.where(rot, s_rot, s_lin)
             if with_derivative:
@@ -206,7 +204,7 @@ class PathMeasure:
     def constant_speed(self, piece) -> tuple[np.ndarray, np.ndarray]:
         """Pieces whose speed is constant (straight lines of a linear path) and that speed (0 elsewhere)."""
         piece = np.asarray(piece, dtype=np.int64)
-        if self.native and hasattr(self.path, "constant_speed_pieces"):
+        if self.native:
             mask, speed = self.path.constant_speed_pieces(self.measure)
             k = self._du_dw(piece)
             return mask[piece], speed[piece] / k
@@ -257,8 +255,9 @@ class PathMeasure:
 
     def piece_lengths(self, panels: int = 4) -> np.ndarray:
         """Measure length of every piece (exact for linear paths, composite quadrature otherwise)."""
-        if self.native and hasattr(self.path, "measure_lengths"):
-            xyz, rot = self.path.measure_lengths()
+        exact = self.path.measure_lengths() if self.native else None
+        if exact is not None:
+            xyz, rot = exact
             return np.where(self.measure == MEASURE_ROTARY, rot, xyz)
         p = np.repeat(np.arange(self.n_pieces), panels)
         frac = np.tile(np.arange(panels + 1) / panels, (self.n_pieces, 1))
