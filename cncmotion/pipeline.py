@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import KinematicsError, MotionError
-from .interpolate import get_interpolator
+from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.segment import motion_blocks, run_keys, split_runs
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -34,7 +34,8 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
     """
     build = get_interpolator(interpolator)
-    opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
+    opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
+                                                        **dict(options or {})})     # once per program
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:

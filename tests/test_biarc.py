@@ -565,7 +565,7 @@ def test_joint_tangents_lie_on_the_head_manifold_eq_3_8_and_leave_the_pole_along
 def test_tool_axis_jacobian_and_curvature_in_closed_form_equal_differences(name):
     """The exact-IK rates solve J theta' = t' with J and H(theta', theta') of the forward tool-axis map in
     closed form (Eq. (1) of the kinematics); they equal central differences of forward kinematics."""
-    from cncmotion.interpolate.biarc import _axis_derivatives
+    from cncmotion.kinematics.rates import axis_derivatives as _axis_derivatives
     from cncmotion.machine import load_machine
 
     kin = load_machine(name).kinematics

@@ -15,8 +15,10 @@ from hypothesis import strategies as st
 from cncmotion.errors import MotionError
 from cncmotion.geometry.quat import qmul, qnormalize, qrotate
 from cncmotion.interpolate import biarc as B
+from cncmotion.interpolate.biarc import path as biarc_path
+from cncmotion.kinematics import rates
 from cncmotion.interpolate.base import KeyPoses
-from cncmotion.interpolate.linear import MEASURE_XYZ
+from cncmotion.interpolate.base import MEASURE_XYZ
 from cncmotion.machine import load_machine
 
 RTOL = 1e-12
@@ -88,7 +90,7 @@ def oracle_speed(spline, u):
 def oracle_domain(path, u):
     u = np.asarray(u, dtype=float)
     lo, hi = path.knots[0], path.knots[-1]
-    slack = B._DOMAIN_SLACK * (hi - lo)
+    slack = biarc_path._DOMAIN_SLACK * (hi - lo)
     if u.size and (np.min(u) < lo - slack or np.max(u) > hi + slack):
         raise MotionError(f"biarc path evaluated at u outside [{lo:g}, {hi:g}] "
                           f"(got {np.min(u):g} .. {np.max(u):g})")
@@ -100,7 +102,7 @@ def oracle_quat_jets(path, u, max_order=2):
     cs = oracle_jets(path.orientation, u, max_order)
     c = cs[0]
     r = np.linalg.norm(c, axis=-1, keepdims=True)
-    if r.size and np.min(r) < B._MIN_HOMOGENEOUS_NORM:
+    if r.size and np.min(r) < biarc_path._MIN_HOMOGENEOUS_NORM:
         raise MotionError("biarc orientation curve passes through 0 in the image space "
                           "(tangents too long for the key spacing; use tangent_magnitude: chord)")
     q = c / r
@@ -163,14 +165,14 @@ def oracle_exact_axis_rates(q, q1, q2, rot, kin, second=True):
 
 def oracle_directional_jets(fn, x, y, x1, y1, x2, y2, second=True):
     scale = np.maximum(np.linalg.norm(y1, axis=1) + np.linalg.norm(x1, axis=1) * 1e-2, 1e-12)
-    h = (B._CURV_STEP / scale)[:, None]
+    h = (rates.CURV_STEP / scale)[:, None]
     plus, minus = fn(x + h * x1, y + h * y1), fn(x - h * x1, y - h * y1)
     d1 = (plus - minus) / (2.0 * h)
     if not second:
         return d1, np.full_like(d1, np.nan)
     mid = fn(x, y)
     scale2 = np.maximum(np.linalg.norm(y2, axis=1) + np.linalg.norm(x2, axis=1) * 1e-2, 1e-12)
-    g = (B._CURV_STEP / scale2)[:, None]
+    g = (rates.CURV_STEP / scale2)[:, None]
     d2 = (plus - 2.0 * mid + minus) / (h * h) + (fn(x + g * x2, y + g * y2) - fn(x - g * x2, y - g * y2)) / (2.0 * g)
     return d1, d2
 
@@ -325,7 +327,7 @@ def test_homogeneous_norm_check_is_the_oracle_s():
 def test_domain_clip_and_error_equal_the_oracle():
     path, _, _ = tcp_path(6)
     lo, hi = path.u_start, path.u_end
-    slack = B._DOMAIN_SLACK * (hi - lo)
+    slack = biarc_path._DOMAIN_SLACK * (hi - lo)
     inside = np.array([lo - 0.5 * slack, -0.0, lo, 0.5 * (lo + hi), hi, hi + 0.5 * slack, np.nan])
     got, want = path._domain(inside), oracle_domain(path, inside)
     np.testing.assert_array_equal(got, want)
@@ -368,14 +370,14 @@ def test_exact_axis_rates_equal_the_oracle(machine):
     rot = rng.uniform(-1.5, 1.5, (m, 2))
     rot[:20, list(kin.rotary_index).index(kin.inner_joint)] = 0.0      # some at the pole (A = 0 on trt)
     for second in (True, False):
-        got = B._exact_axis_rates(q, q1, q2, rot, kin, second)
+        got = rates.exact_axis_rates(q, q1, q2, rot, kin, second)
         want = oracle_exact_axis_rates(q, q1, q2, rot, kin, second)
         for a, b in zip(got, want):
             assert_close(a, b, rtol=1e-10)
     # non-contiguous inputs (as sliced by a caller) give the same
     wide = np.concatenate((q, q1, q2), axis=1)
-    got = B._exact_axis_rates(wide[:, :4], wide[:, 4:8], wide[:, 8:], rot, kin)
-    for a, b in zip(got, B._exact_axis_rates(q, q1, q2, rot, kin)):
+    got = rates.exact_axis_rates(wide[:, :4], wide[:, 4:8], wide[:, 8:], rot, kin)
+    for a, b in zip(got, rates.exact_axis_rates(q, q1, q2, rot, kin)):
         np.testing.assert_array_equal(a, b)
 
 
@@ -393,7 +395,7 @@ def test_directional_jets_equal_the_oracle():
         return kin.inverse_tcp(a, b)[:, li]
 
     for second in (True, False):
-        got = B._directional_jets(fn, x, y, x1, y1, x2, y2, second)
+        got = rates.directional_jets(fn, x, y, x1, y1, x2, y2, second)
         want = oracle_directional_jets(fn, x, y, x1, y1, x2, y2, second)
         for a, b in zip(got, want):
             np.testing.assert_array_equal(a, b)

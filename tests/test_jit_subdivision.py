@@ -19,9 +19,10 @@ from cncmotion.errors import MotionError
 from cncmotion.geometry.dualvel import dual_velocity, dual_velocity_derivative, vec_mul_conj
 from cncmotion.geometry.quat import qfrom_axis_angle, qmul, qnormalize
 from cncmotion.interpolate import subdivision as S
+from cncmotion.interpolate.subdivision import quintic, refine
 from cncmotion.interpolate.base import KeyPoses
-from cncmotion.interpolate.biarc import _directional_jets, inverse_by_option, rotary_rates_by_option
-from cncmotion.interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
+from cncmotion.kinematics.rates import directional_jets as _directional_jets, inverse_by_option, rotary_rates_by_option
+from cncmotion.interpolate.base import MEASURE_ROTARY, MEASURE_XYZ
 from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 from cncmotion.synthetic import short_block_program
@@ -53,11 +54,11 @@ def oracle_locate(curve, u):
 def oracle_pieces(curve, u, order):
     u, span, steps, j, s = oracle_locate(curve, u)
     block = curve._pairs[curve._offset[span] + j]
-    out = [np.einsum("...k,...kc->...c", S._quintic_basis(s, 0), block)]
+    out = [np.einsum("...k,...kc->...c", quintic._quintic_basis(s, 0), block)]
     if order >= 1:
-        out.append(np.einsum("...k,...kc->...c", S._quintic_basis(s, 1) * steps[..., None], block))
+        out.append(np.einsum("...k,...kc->...c", quintic._quintic_basis(s, 1) * steps[..., None], block))
     if order >= 2:
-        out.append(np.einsum("...k,...kc->...c", S._quintic_basis(s, 2) * (steps * steps)[..., None], block))
+        out.append(np.einsum("...k,...kc->...c", quintic._quintic_basis(s, 2) * (steps * steps)[..., None], block))
     return u, span, out
 
 
@@ -133,7 +134,7 @@ def oracle_pose(path, u, order):
 def oracle_homogeneous(path, u, order):
     u, span, q = oracle_pieces(path.curve, u, order)
     if path.position == "screw":
-        return S._shift_frame(q[order], path._frame_rows[span])
+        return refine._shift_frame(q[order], path._frame_rows[span])
     return oracle_tip_dq(q, order)
 
 
@@ -210,8 +211,8 @@ def oracle_segment_distance_to_origin(a, b):
 
 
 _QUARTERS = np.array([0.0, 0.25, 0.5, 0.75])
-_B_QUARTER = [S._quintic_basis(_QUARTERS, d) for d in range(4)]
-_B_END = [S._quintic_basis(np.array(1.0), d) for d in range(4)]
+_B_QUARTER = [quintic._quintic_basis(_QUARTERS, d) for d in range(4)]
+_B_END = [quintic._quintic_basis(np.array(1.0), d) for d in range(4)]
 
 
 def oracle_candidate(win, margin, level, start, n, double, w, key_accels=None):
@@ -380,7 +381,7 @@ def test_refined_poses_equal_the_oracle():
         for i, level in enumerate(path.levels.tolist()):
             pts = path.curve.level_points(i)
             pts = pts if i == len(path.levels) - 1 else pts[:-1]
-            want.append(S._shift_frame(pts, path._frame_rows[i]) if position == "screw" else oracle_tip_dq([pts], 0))
+            want.append(refine._shift_frame(pts, path._frame_rows[i]) if position == "screw" else oracle_tip_dq([pts], 0))
         np.testing.assert_array_equal(dq, np.concatenate(want))
         assert u.shape == (dq.shape[0],)
 
@@ -536,23 +537,23 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
     derivatives, the key accelerations and the (e, rho, sigma) of every component part, as the oracle's."""
     for seed, n in ((10, 2), (11, 3), (12, 9)):
         keys = random_keys(seed, n=n)
-        w = S.W_DEFAULT
+        w = 1.0 / 16.0          # geometry.fourpoint.W_DEFAULT
         points = S.key_points(keys, position)
         ext = S.extended_polygon(points, w, ends)
         win = np.stack([ext[i:i + 8] for i in range(n - 1)])
         if position == "screw":
-            win = S._shift_frame(win, -np.asarray(keys.tip_mm)[:-1, None, :])
+            win = refine._shift_frame(win, -np.asarray(keys.tip_mm)[:-1, None, :])
             parts = (slice(0, 4), slice(4, 8))
         else:
             parts = (slice(0, 3), slice(3, 7))
         start = np.arange(n - 1)
         margin, level, key_ours, key_oracle = 3, 0, None, None
         while level < 6:
-            win, margin = S._refine_windows(win, margin, level, start, n, ends == "double", w)
+            win, margin = refine._refine_windows(win, margin, level, start, n, ends == "double", w)
             level += 1
             if level < 2:
                 continue
-            values, tangents, accels, bounds, key_ours = S._candidate(win, margin, level, start, n, ends == "double",
+            values, tangents, accels, bounds, key_ours = refine._candidate(win, margin, level, start, n, ends == "double",
                                                                       w, key_ours, parts)
             ov, ot, oa, hermite, bend, key_oracle = oracle_candidate(win, margin, level, start, n, ends == "double",
                                                                      w, key_oracle)
@@ -567,18 +568,18 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
 def test_builds_equal_the_oracle_s():
     """Whole builds through the oracle's candidate and bounds: the same levels, data and certified bounds."""
     def oracle_build(keys, options):
-        saved = S._candidate
+        saved = refine._candidate
 
         def numpy_candidate(win, margin, level, start, n, double, w, key_accels, parts):
             v, t, a, hermite, bend, key = oracle_candidate(win, margin, level, start, n, double, w, key_accels)
             b = oracle_component_bounds(win, margin, level, w, hermite, bend, parts)
             return v, t, a, np.stack([np.stack(triple, axis=-1) for triple in b], axis=1), key
 
-        S._candidate = numpy_candidate
+        refine._candidate = numpy_candidate
         try:
             return S.build_subdivision(keys, options)
         finally:
-            S._candidate = saved
+            refine._candidate = saved
 
     for options in MODES[:4] + [{"position": "screw"}, {}]:
         keys = random_keys(13, n=10)

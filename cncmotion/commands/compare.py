@@ -14,7 +14,6 @@ import json
 
 import click
 import numpy as np
-import yaml
 
 from ..compare import (
     format_table,
@@ -29,35 +28,19 @@ from ..compare import (
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output
+from ..interpolate import INTERPOLATORS
+from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
 
 def available_interpolators(names=DEFAULT_INTERPOLATORS) -> list[str]:
-    """The default interpolators whose module exists (subdivision is optional)."""
-    from ..interpolate import INTERPOLATORS
-
+    """The default interpolators that are registered and whose module exists (subdivision is optional)."""
     out = []
     for name in names:
-        module = INTERPOLATORS.get(name, "").split(":")[0]
-        if module and importlib.util.find_spec(module) is not None:
+        entry = INTERPOLATORS.get(name)
+        if entry is not None and importlib.util.find_spec(entry.module) is not None:
             out.append(name)
-    return out
-
-
-def parse_option_words(words) -> dict[str, dict]:
-    """``INTERPOLATOR.KEY=VALUE`` words (values read as YAML scalars / lists) -> {interpolator: {key: value}}."""
-    out: dict[str, dict] = {}
-    for word in words:
-        name, sep, value = word.partition("=")
-        interp, dot, key = name.partition(".")
-        if not sep or not dot or not interp or not key:
-            raise click.BadParameter(f"{word!r}: expected INTERPOLATOR.KEY=VALUE, e.g. biarc.weight=2",
-                                     param_hint="-O/--option")
-        try:
-            out.setdefault(interp, {})[key] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            raise click.BadParameter(f"{word!r}: cannot read the value ({exc})", param_hint="-O/--option") from None
     return out
 
 
@@ -201,13 +184,14 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
                            title=f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
 
 
-@click.command("compare")
+@click.command("compare", cls=InterpolatorOptionsHelp)
 @click.argument("program_path", metavar="PROGRAM", type=click.Path(dir_okay=False))
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
-@click.option("-i", "--interpolator", "interpolators", multiple=True,
+@click.option("-i", "--interpolator", "interpolators", multiple=True, type=RegistryChoice(INTERPOLATORS),
               help="Interpolator to compare (repeat; default: linear, biarc and subdivision where installed).")
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
-              help="Interpolator option, e.g. -O biarc.weight=2 -O biarc.tangent_magnitude=constant.")
+              help="Interpolator option, e.g. -O biarc.weight=2 -O biarc.tangent_magnitude=constant (every key is "
+                   "listed below).")
 @click.option("--corner-deg", type=float, default=None,
               help="Split runs at corners sharper than this (default: the machine's interpolation.corner_deg).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,

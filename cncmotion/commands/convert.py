@@ -17,9 +17,9 @@ import numpy as np
 
 from ..errors import CncMotionError
 from ..fileio import atomic_output
+from ..emit.formats import FORMATS
 from ..interpolate import INTERPOLATORS
-
-FORMATS = ("halstreamer", "csv", "npy", "npz")
+from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 
 # CLI option -> (interpolator it belongs to, key of that interpolator's option dict)
 INTERPOLATOR_OPTIONS = {
@@ -73,8 +73,6 @@ def interpolator_options(interpolator: str, given: dict) -> dict:
 def option_words_for(interpolator: str, words) -> dict:
     """The ``-O INTERP.KEY=VALUE`` words of the chosen interpolator as its option dict; a word naming another
     interpolator is refused (it would silently do nothing)."""
-    from .compare import parse_option_words
-
     parsed = parse_option_words(words)
     for name in parsed:
         if name != interpolator:
@@ -149,12 +147,12 @@ def tool_velocity_summary(traj) -> dict | None:
     }
 
 
-@click.command("convert")
+@click.command("convert", cls=InterpolatorOptionsHelp)
 @click.argument("program", type=click.Path(dir_okay=False))
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
-@click.option("-i", "--interpolator", type=click.Choice(sorted(INTERPOLATORS)), default="linear", show_default=True,
+@click.option("-i", "--interpolator", type=RegistryChoice(INTERPOLATORS), default="linear", show_default=True,
               help="How the programmed blocks are interpolated.")
-@click.option("-f", "--format", "fmt", type=click.Choice(FORMATS), default="halstreamer", show_default=True,
+@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer", show_default=True,
               help="Output format.")
 @click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
@@ -165,8 +163,8 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("--tangent", type=str, default=None, help="biarc: tangent estimation (local | angular_velocity).")
 @click.option("--w", "w", type=float, default=None, help="subdivision: shape parameter, 0 < w < 1/8.")
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
-              help="Option of the chosen interpolator, as compare's -O (e.g. -O biarc.ik=projected); applied after "
-                   "--weight, --tangent and --w.")
+              help="Option of the chosen interpolator (e.g. -O biarc.ik=projected; every key is listed below); applied "
+                   "after --weight, --tangent and --w.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
             option_words, quiet):

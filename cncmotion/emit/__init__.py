@@ -5,7 +5,8 @@
     StreamMeta(machine, program, period_s, joint_names, units, version=__version__, extra={})
     stats.joint_stats(values, period_s, vmax, amax, jmax)   # finite-difference v, a, j per joint
 
-Formats (details in each module):
+Formats (details in each module; the registry, ``FORMATS``, is ``formats.py``: one entry per format with its
+writer, reader, extension and identifying first bytes, so a new format is one module and one registry line):
 
 - ``halstreamer`` (``halstreamer.py``): LinuxCNC's streamer input: ``#`` header with machine,
   program, period, samples, joint order, units, version and a JSON metadata line; then one line per
@@ -25,18 +26,17 @@ Output is deterministic: equal inputs give byte-identical files (no timestamps a
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from ..errors import OutputError
-from ..fileio import atomic_output
-from . import csvfile, halstreamer, numpyfile
-from ._common import DEFAULT_CHUNK_LINES, FORMATS, check_inputs, read_sidecar, value_format, write_with_sidecar
+from ._common import DEFAULT_CHUNK_LINES, check_inputs, value_format
+from .formats import FORMATS, Stream, StreamFormat, format_of_content, register_format, stream_format
 from .meta import StreamFormatError, StreamMeta
 
-__all__ = ["FORMATS", "Stream", "StreamFormatError", "StreamMeta", "read_stream", "write_stream"]
+__all__ = ["FORMATS", "Stream", "StreamFormat", "StreamFormatError", "StreamMeta", "read_stream", "register_format",
+           "write_stream"]
 
 
 def write_stream(path, fmt: str, t_s, values, meta: StreamMeta, *, precision: int | None = None,
@@ -54,32 +54,7 @@ def write_stream(path, fmt: str, t_s, values, meta: StreamMeta, *, precision: in
     number_format = value_format(precision)
     if isinstance(chunk_lines, bool) or not isinstance(chunk_lines, (int, np.integer)) or chunk_lines < 1:
         raise OutputError(f"chunk_lines must be a positive integer (got {chunk_lines!r})")
-    n = values.shape[0]
-    if fmt == "halstreamer":
-        halstreamer.check_shape(meta.n_joints, number_format)
-        halstreamer.header_lines(meta, n, number_format)       # raises on a too-long line, before opening
-        with atomic_output(path, "wb") as f:
-            halstreamer.write(f, values, meta, number_format, chunk_lines, progress)
-    elif fmt == "csv":
-        write_with_sidecar(path, fmt, meta, n, lambda f: csvfile.write(f, t_s, values, meta, number_format,
-                                                                       chunk_lines, progress))
-    elif fmt == "npy":
-        write_with_sidecar(path, fmt, meta, n, lambda f: numpyfile.write_npy(f, t_s, values, chunk_lines, progress))
-    else:
-        with atomic_output(path, "wb") as f:
-            numpyfile.write_npz(f, t_s, values, meta, chunk_lines, progress)
-
-
-@dataclass(frozen=True)
-class Stream:
-    """A stream read back: ``t_s`` (m,), ``values`` (m, nj), ``meta`` (None for a csv/npy file whose
-    sidecar is absent), ``fmt`` the format found, ``joint_names`` (from the file where it has them)."""
-
-    t_s: np.ndarray
-    values: np.ndarray
-    meta: StreamMeta | None
-    fmt: str
-    joint_names: tuple[str, ...] | None = None
+    stream_format(fmt).write(path, t_s, values, meta, number_format, chunk_lines, progress)
 
 
 def detect_format(path) -> str:
@@ -89,15 +64,7 @@ def detect_format(path) -> str:
             head = f.read(16)
     except OSError as exc:
         raise StreamFormatError(f"{path}: cannot read: {exc.strerror}") from None
-    if head.startswith(b"\x93NUMPY"):
-        return "npy"
-    if head.startswith(b"PK\x03\x04"):
-        return "npz"
-    if head.startswith(b"#"):
-        return "halstreamer"
-    if head.startswith(b"t,"):
-        return "csv"
-    raise StreamFormatError(f"{path}: not a stream file cncmotion writes (starts with {head[:8]!r})")
+    return format_of_content(path, head)
 
 
 def read_stream(path, fmt: str | None = None) -> Stream:
@@ -111,27 +78,4 @@ def read_stream(path, fmt: str | None = None) -> Stream:
     found = detect_format(path)
     if fmt is not None and fmt != found:
         raise StreamFormatError(f"{path}: asked to read {fmt} but the file is {found}")
-    if found == "halstreamer":
-        t_s, values, meta = halstreamer.read(path)
-        return Stream(t_s, values, meta, found, meta.joint_names)
-    if found == "csv":
-        t_s, values, names = csvfile.read(path)
-        meta = read_sidecar(path, found)
-        _check_meta_columns(path, meta, values.shape[1])
-        if meta is not None and tuple(names) != meta.joint_names:
-            raise StreamFormatError(f"{path}: header joints {','.join(names)} differ from the sidecar's "
-                                    f"{','.join(meta.joint_names)}")
-        return Stream(t_s, values, meta, found, tuple(names))
-    if found == "npy":
-        data = numpyfile.read_npy(path)
-        meta = read_sidecar(path, found)
-        _check_meta_columns(path, meta, data.shape[1] - 1)
-        return Stream(data[:, 0].copy(), data[:, 1:].copy(), meta, found, meta.joint_names if meta else None)
-    data, meta = numpyfile.read_npz(path)
-    _check_meta_columns(path, meta, data.shape[1] - 1)
-    return Stream(data[:, 0].copy(), data[:, 1:].copy(), meta, found, meta.joint_names)
-
-
-def _check_meta_columns(path, meta: StreamMeta | None, n_columns: int) -> None:
-    if meta is not None and meta.n_joints != n_columns:
-        raise StreamFormatError(f"{path}: {n_columns} joint columns but the metadata names {meta.n_joints} joints")
+    return stream_format(found).read(path)

@@ -27,7 +27,6 @@ from ..errors import OutputError
 from ..fileio import atomic_output
 from .meta import StreamFormatError, StreamMeta, canonical_json
 
-FORMATS = ("halstreamer", "csv", "npy", "npz")
 DEFAULT_CHUNK_LINES = 65536
 SIDECAR_SUFFIX = ".json"
 SIDECAR_KIND = "cncmotion-stream-sidecar"
@@ -48,8 +47,8 @@ def check_inputs(fmt: str, t_s, values, meta: StreamMeta) -> tuple[np.ndarray, n
     ``t_s`` may be None (then t = k * period_s); otherwise it must be uniform at ``meta.period_s``
     within 1e-6 of a period, because a halstreamer consumer knows no other time than the tick.
     """
-    if fmt not in FORMATS:
-        raise OutputError(f"unknown stream format {fmt!r}; expected one of {', '.join(FORMATS)}")
+    from .formats import stream_format
+    stream_format(fmt)                                  # an unknown format first: OutputError naming the known
     if not isinstance(meta, StreamMeta):
         raise OutputError(f"meta must be a StreamMeta (got {type(meta).__name__})")
     try:

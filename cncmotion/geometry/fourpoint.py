@@ -73,15 +73,33 @@ def subdivide(points: np.ndarray, rounds: int, w: float = W_DEFAULT, closed: boo
     return p
 
 
-def limit_tangent(points: np.ndarray, k: int, w: float = W_DEFAULT, closed: bool = False) -> np.ndarray:
-    """Tangents of the limit curve at the points of round k (Eq. 4.5), per unit of the round-0 parameter.
+def limit_tangent_at(p_m2, p_m1, p_p1, p_p2, w):
+    """Eq. 4.5: the limit curve's tangent at p_i from its neighbours p_{i-2}, p_{i-1}, p_{i+1}, p_{i+2}, per unit
+    of the parameter of their own round (p_i itself has weight 0):
 
-    p'_i = 2^k / (1 - 4w) [ (1/2)(p_{i+1} - p_{i-1}) - w (p_{i+2} - p_{i-2}) ];  open ends use doubled
-    end points, as ``subdivide``.
-    """
+        p'_i = [ (1/2)(p_{i+1} - p_{i-1}) - w (p_{i+2} - p_{i-2}) ] / (1 - 4w)
+
+    Plain arithmetic, so it serves arrays and, compiled (``jit.inline_kernel``), the per-point loops of
+    ``interpolate.subdivision``; ``ghost_before`` / ``ghost_after`` solve it for a ghost point."""
+    return (0.5 * (p_p1 - p_m1) - w * (p_p2 - p_m2)) / (1.0 - 4.0 * w)
+
+
+def ghost_before(p_p1, p_p2, p_m2, tangent, w):
+    """p_{i-1} for which Eq. 4.5 at p_i gives ``tangent``, from p_{i+1}, p_{i+2} and p_{i-2}."""
+    return p_p1 - 2.0 * ((1.0 - 4.0 * w) * tangent + w * (p_p2 - p_m2))
+
+
+def ghost_after(p_m1, p_p2, p_m2, tangent, w):
+    """p_{i+1} for which Eq. 4.5 at p_i gives ``tangent``, from p_{i-1}, p_{i+2} and p_{i-2}."""
+    return p_m1 + 2.0 * ((1.0 - 4.0 * w) * tangent + w * (p_p2 - p_m2))
+
+
+def limit_tangent(points: np.ndarray, k: int, w: float = W_DEFAULT, closed: bool = False) -> np.ndarray:
+    """Tangents of the limit curve at the points of round k (Eq. 4.5, ``limit_tangent_at``), per unit of the
+    round-0 parameter (2^k times the round-k tangent); open ends use doubled end points, as ``subdivide``."""
     p = np.asarray(points, dtype=float)
     if closed:
         ext = np.concatenate((p[-2:], p, p[:2]), axis=0)
     else:
         ext = np.concatenate((p[:1], p[:1], p, p[-1:], p[-1:]), axis=0)
-    return (2.0 ** k / (1.0 - 4.0 * w)) * (0.5 * (ext[3:-1] - ext[1:-3]) - w * (ext[4:] - ext[:-4]))
+    return 2.0 ** k * limit_tangent_at(ext[:-4], ext[1:-3], ext[3:-1], ext[4:], w)

@@ -132,6 +132,61 @@ MEASURE_ROTARY = 1
 _NO_BREAKS = np.zeros(0)
 
 
+@dataclass(frozen=True)
+class Option:
+    """One key of an interpolator's option schema (its ``OPTIONS``): the default, the allowed values as text (what
+    the ``-O`` help and the errors print) and what it means."""
+
+    default: object
+    allowed: str
+    meaning: str
+
+
+class ValidatedOptions(dict):
+    """An interpolator's options as its ``validate_options`` returned them (defaults filled, values checked),
+    marked with the interpolator's name: its builder takes them as they are instead of checking them again for
+    every run (``interpolate.validate_interpolator_options``)."""
+
+    def __init__(self, interpolator: str, options: dict):
+        super().__init__(options)
+        self.interpolator = interpolator
+
+
+def checked_options(options, interpolator: str, validate) -> dict:
+    """A builder's options: a copy of ``options`` if they are this interpolator's ``ValidatedOptions``, else
+    ``validate(options)`` (a plain dict from a test or a script)."""
+    if isinstance(options, ValidatedOptions) and options.interpolator == interpolator:
+        return dict(options)
+    return validate(options)
+
+
+def in_increasing_order(u: np.ndarray, evaluate) -> tuple:
+    """``evaluate(u)`` (a tuple of arrays, rows per u) for parameters taken in increasing order, as the inverse
+    kinematics must take them (continuous from a seed), returned in the order of ``u``."""
+    order = None if np.all(u[1:] >= u[:-1]) else np.argsort(u, kind="stable")   # (nan: not increasing)
+    out = evaluate(u if order is None else u[order])
+    if order is None:
+        return out
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(order.size)
+    return tuple(a[inverse] for a in out)
+
+
+def jets_per_local_parameter(joint_jets, key_joints, piece, u, k):
+    """``piece_jets`` of a native path from its ``joint_jets``: J, dJ/dw, d2J/dw2 at u = knot + w k on key intervals
+    ``piece``, seeded from the key joints of the first piece (empty arrays for no parameter)."""
+    if not u.size:
+        nj = key_joints.shape[1]
+        return np.zeros((0, nj)), np.zeros((0, nj)), np.zeros((0, nj))
+    j0, j1, j2 = joint_jets(u, key_joints[piece[0]])
+    return j0, j1 * k[:, None], j2 * (k * k)[:, None]
+
+
+def flat_parameters(u) -> np.ndarray:
+    """Parameters as the contiguous float64 vector every path kernel takes (one compiled signature)."""
+    return np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
+
+
 class Path(abc.ABC):
     """A C0 (linear) or C1 (biarc, subdivision) motion of the tool over u in [knots[0], knots[-1]]: the contract
     of the module docstring.  Subclasses set ``knots`` and implement ``__call__``; the rest has defaults."""

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import MotionError
 from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
-from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes
+from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
@@ -34,7 +34,17 @@ PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 # (TCP) and for the derivatives of ``__call__``; the truncation error is ~1e-8 relative.
 FD_STEP = 1e-4
 
-ALLOWED_OPTIONS = ()
+OPTIONS: dict = {}                 # the classic controller has no options (interpolate.Option schema)
+ALLOWED_OPTIONS = tuple(OPTIONS)
+
+
+def validate_options(options: dict | None) -> dict:
+    """The linear interpolator takes no options: any key is a ``MotionError``."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise MotionError(f"linear interpolator: unknown option(s) {', '.join(unknown)}; it takes none")
+    return options
 
 
 def program_axes(program_pts, motion, arc_center, plane, arc_turns, joint_columns, rotary) -> ProgramAxes:
@@ -48,10 +58,7 @@ def program_axes(program_pts, motion, arc_center, plane, arc_turns, joint_column
 
 def build_linear(keys: KeyPoses, options: dict | None = None) -> Path:
     """The classic controller's path through one run's key poses (see the module docstring)."""
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(ALLOWED_OPTIONS))
-    if unknown:
-        raise MotionError(f"linear interpolator: unknown option(s) {', '.join(unknown)}; it takes none")
+    checked_options(options, "linear", validate_options)
     if keys.n < 2:
         raise MotionError("linear interpolator: a run needs at least two key poses")
     if keys.program is not None:

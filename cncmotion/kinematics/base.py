@@ -695,38 +695,13 @@ class Kinematics(abc.ABC):
 
         Rates are per unit of whatever the caller differentiates by (per second for velocities, per unit of
         the path parameter for d/du).  ``axis_rate`` is the derivative of the unit tool axis; its component
-        along the axis is ignored.  The rotary rates solve J r = axis_rate in the least-squares sense, with
-        J = [u x t, R(u, theta_outer) (v x R(v, theta_inner) e)]; the outer rate grows as 1/sin(angle to the
-        pole) near it, which is what a path through the pole zone would demand of C without the zone.
+        along the axis is ignored.  The system is the one the paths' joint jets solve (``kinematics.rates``):
+        J r = axis_rate in the least-squares sense with J = [u x t, R(u, theta_outer) (v x R(v, theta_inner) e)];
+        the outer rate grows as 1/sin(angle to the pole) near it, which is what a path through the pole zone
+        would demand of C without the zone.
         """
-        joints = np.atleast_2d(self._joints_array(joints))
-        tip_rate = np.atleast_2d(np.asarray(tip_rate, dtype=float))
-        axis_rate = np.atleast_2d(np.asarray(axis_rate, dtype=float))
-        th_o = joints[:, self.outer_joint]
-        th_i = joints[:, self.inner_joint]
-        _, _, t, col_o, col_i = self.tool_axis_jacobian(th_o, th_i)
-        jac = np.stack((col_o, col_i), axis=-1)                                         # (n, 3, 2)
-        jtj = np.einsum("nki,nkj->nij", jac, jac)
-        jtr = np.einsum("nki,nk->ni", jac, axis_rate)
-        det = jtj[:, 0, 0] * jtj[:, 1, 1] - jtj[:, 0, 1] * jtj[:, 1, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r_o = (jtj[:, 1, 1] * jtr[:, 0] - jtj[:, 0, 1] * jtr[:, 1]) / det
-            r_i = (jtj[:, 0, 0] * jtr[:, 1] - jtj[:, 1, 0] * jtr[:, 0]) / det
-        out = np.zeros(joints.shape)
-        out[:, self.outer_joint] = r_o
-        out[:, self.inner_joint] = r_i
-        # linear joints: linear_from_tip is affine in the tip; its angle derivatives by central differences
-        tip = self.tip_from_joints(joints[:, self.linear_index], th_o, th_i)
-        base = self.linear_from_tip(tip, th_o, th_i)
-        lin = self.linear_from_tip(tip + tip_rate, th_o, th_i) - base
-        h = 1e-6
-        for rate, d_o, d_i in ((r_o, h, 0.0), (r_i, 0.0, h)):
-            plus = self.linear_from_tip(tip, th_o + d_o, th_i + d_i)
-            minus = self.linear_from_tip(tip, th_o - d_o, th_i - d_i)
-            lin += (plus - minus) / (2 * h) * np.nan_to_num(rate, posinf=0.0, neginf=0.0)[:, None]
-        out[:, self.linear_index] = lin
-        out[~np.isfinite(det) | (np.abs(det) < 1e-300)] = np.nan
-        return out
+        from .rates import joint_velocity
+        return joint_velocity(self, self._joints_array(joints), tip_rate, axis_rate)
 
     # -- helpers -------------------------------------------------------------------------------------
     def near_pole(self, quat) -> np.ndarray:

@@ -42,6 +42,8 @@ import math
 import numpy as np
 
 from ..jit import kernel
+from ..scalar import max_nan as _max
+from ..scalar import min_nan as _min
 
 BETA = 0.8                  # share of the acceleration budget that path curvature may take
 X_FLOOR = 1e-10             # (measure/s)^2: interior points never plan a standstill (it would take forever)
@@ -54,18 +56,6 @@ def _f64(a) -> np.ndarray:
 
 def _i64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int64)
-
-
-@kernel
-def _min(a, b):
-    """min(a, b), NaN if either is (``np.minimum``)."""
-    return a if (a < b or a != a) else b
-
-
-@kernel
-def _max(a, b):
-    """max(a, b), NaN if either is (``np.maximum``)."""
-    return a if (a > b or a != a) else b
 
 
 @kernel

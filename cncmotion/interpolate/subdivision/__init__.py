@@ -1,0 +1,146 @@
+"""Dual-quaternion 4-point subdivision motion (dissertation ch. 4, Eqs. 4.2-4.7; Appendix A).
+
+The key poses of a run become unit dual quaternions Q_i = dq_from_pose(q_i, tip_i) (signs made
+consistent first), and the 4-point interpolatory scheme (Eqs. 4.2-4.3, ``geometry.fourpoint``) refines
+them component-wise as points of R^8: every round keeps the old points and inserts
+
+    Q_{i+1/2} = (1/2 + w)(Q_i + Q_{i+1}) - w(Q_{i-1} + Q_{i+2})
+              = S_i + 2w (S_i - T_i),  S_i = (Q_i + Q_{i+1})/2,  T_i = (Q_{i-1} + Q_{i+2})/2     (4.4, 4.7)
+
+so each new pose lies on the line of the image space through the midpoint dual quaternions S_i and T_i:
+a screw motion (Fig. 4.2).  The limit motion over the path parameter u in [0, N-1] (point i of the
+polygon at u = i, level-k point j at u = j 2^-k; the polygon is the n keys, N = n, ``knots`` = 0, 1,
+..., n-1, unless grading inserts poses into long blocks, see "Uneven blocks") is C1 for 0 < w < 1/8; w = 1/16 (default)
+reproduces cubics.  The homogeneous limit curve Q(u) is normalized only for output: tool tip
+t = 2 vec(S R*) / |R|^2 and orientation R / |R| for Q = (R, S).
+
+Options (``build_subdivision(keys, options)``; unknown keys raise ``MotionError`` naming the allowed):
+
+=================  ==========================================================================  ========
+key                meaning                                                                     default
+=================  ==========================================================================  ========
+``w``              shape parameter, 0 < w < 1/8                                                 1/16
+``ends``           ``tangent``: two ghost poses beyond each end, fixed at round 0, the inner    tangent
+                   one solving Eq. 4.5 for the end tangent, the outer one on the cubic through
+                   the end poses with that tangent; ``double``: the end pose entered twice at
+                   every round (``fourpoint.refine``'s default, the dissertation's "take the
+                   endpoints twice"; the discrete poses then equal ``fourpoint.subdivide``)
+``start_velocity`` ``tangent`` ends: [wx, wy, wz, vx, vy, vz] angular velocity (rad per unit u)    auto
+``end_velocity``   and tool-tip velocity (mm per unit u) at the first / last key, turned into a
+                   dual-quaternion tangent by Eq. 4.6, Q' = (1/2) V Q; auto (null): the tangent
+                   of the parabola through the three end poses (the chord for two keys)
+``position``       ``screw``: subdivide the dual quaternions (orientation and tip coupled, the     auto
+                   dissertation's motion); ``separate``: subdivide the tip positions (R^3) and the
+                   orientation quaternions (R^4) separately with the same scheme, so collinear
+                   programmed tips stay on their line (DESIGN.md trap 6); ``auto``: ``separate``
+                   for tool-tip (TCP) keys, whose tips are what the program says, ``screw`` else
+``tol_mm``         certified bound on the tool-tip distance to the limit motion, mm (> 0)       1e-3
+``tol_deg``        certified bound on the orientation angle to the limit motion, deg (> 0)      1e-3
+``max_level``      most refinement rounds per key interval before giving up (0..22)             18
+``grade``          largest ratio of neighbouring key-interval lengths the scheme is given       2
+                   (>= 1, or 0: off): longer blocks are split by programmed intermediate poses
+                   (see "Uneven blocks" below)
+``ik``             ``exact``: the machine's inverse kinematics, exact for the tool axis;          exact
+                   ``projected``: the dissertation's Eqs. 3.12-3.13 (thesis head only), which
+                   read C from the whole quaternion and so stay defined at the pole A = 0
+=================  ==========================================================================  ========
+
+Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
+one (the impeller: 2.57 mm, then 0.21 mm) carries the long block's speed into the short one: the tip
+overshoots the short block's end, stops and runs back (a loop of 0.035 mm there; the tip speed
+|d tip/du| nearly vanishes while the rotary axes still turn, so the feed measure stops being a
+coordinate and the joints jump per sample whatever the feed).  Before refining, each block is
+therefore split into n_i equal parts, the least counts for which neighbouring parts differ in length
+by at most the factor ``grade`` (length: tip chord, or ``GRADE_MM_PER_RAD`` times the orientation
+angle where that is longer).  The inserted poses are the programmed straight block: tips on the
+chord and, where the keys carry the machine's kinematics (``keys.kinematics``), the
+orientation of the linearly interpolated joints (what the program's axes mean), else the slerp of
+the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
+each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
+``grade: 0`` is the dissertation's scheme on the keys alone.
+
+Measured on the impeller (linuxcnc_impeller-7bl-xyzac.ngc, xyzac-trt, its six longest runs of 484
+keys; ``tip_deviation_from_polyline``, 16 samples per block): largest tip distance from the
+programmed blocks 0.083 mm ungraded (screw and separate alike), 0.0096 mm graded screw, 0.0099 mm
+graded separate (grading splits 483 blocks into about 634 parts).  There the rotation per block is small, so the
+screw coupling of trap 6 hardly shows; ``auto`` still chooses ``separate`` for TCP keys because it
+keeps collinear programmed tips on their line whatever the tool turns (30 deg within a straight
+50 mm pass: screw 0.1 mm off the line or more, separate 0).
+
+With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
+the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its
+local subdivision matrix 1, 0.410, 0.152, -0.0625), so Q(u) - Q(0) behaves like u^1.29.  The motion is
+still C1, but the time law must not divide by |d tip/du| at the ends.  ``tangent`` ends have none of this.
+
+Evaluation at arbitrary u (the time law samples at the controller period).  Each key interval i is
+refined to its own level k_i, the least for which the certified bound below is within tol_mm and
+tol_deg.  Between consecutive level-k points the motion is the quintic Hermite interpolant,
+component-wise in R^8 (R^7 for ``separate``), of the points p_j, the exact limit tangents m_j and
+second-derivative values a_j at them.  m_j is Eq. 4.5,
+m_j = 2^K/(1 - 4w) [(p_{j+1} - p_{j-1})/2 - w (p_{j+2} - p_{j-2})], applied at level K = k + 2, where
+every level-k vertex is regular (its 7-point neighbourhood refined by the interior rule; with
+``double`` ends the end vertex itself has tangent 0).  a_j is the level-K second difference times
+4^K (the limit has no second derivative in general: for w = 1/16 it is C^(2-)); at the keys it is
+taken at level 2 for both neighbouring intervals, so one value serves every level.  The curve passes
+through every level-k point (so through every key exactly), with the limit tangent there and the same
+second derivative on both sides: it is C2 everywhere, also where neighbouring key intervals use
+different levels (the time law's jerk sees no curvature jumps); it is then normalized.  Derivatives
+(orders 1 and 2) are analytic: the dual velocity (Appendix A, ``geometry.dualvel``) of the Hermite
+curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
+v0 + omega x tip; order 2 from its derivative.
+
+These evaluations run as compiled loops over the parameters (``cncmotion.jit``): per u one pass locates the
+quintic piece (key interval, then level interval: two floors), forms the six basis functions and their
+u-derivatives by Horner's rule, the curve's jets against the piece's data row and from them the pose and its
+derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2 in
+one pass), with no temporaries.  The time law's tool-tip feed speed of a ``separate`` path is one pass from
+(key interval, local w) to |d tip/dw| over the tip components only.  The joint jets then call the machine's
+inverse kinematics and ``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy
+formulas these replace are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
+
+Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
+level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the
+polygon of those points and D the largest second difference |p_{j-1} - 2p_j + p_{j+1}| of them centred
+on [i - h, i + 1 + h] (h = 2^-(k+2)).  One round moves each new point off the midpoint of its old edge
+by w |D2_j + D2_{j+1}| <= 2w D and maps second differences to (1/2 - 2w) D2_j - w (D2_{j-1} + D2_{j+1})
+(old points) and 2w (D2_j + D2_{j+1}) (new points), so for 0 < w <= 1/8 they contract by at least 1/2
+per round (the ``double`` boundary rule too, reading the ghost as a point).  Summing the moves of all
+later rounds, |Q - L| <= 2w D (1 + 1/2 + 1/4 + ...) = 4w D on the interval.  On each level-(k+2)
+interval [x_j, x_{j+1}] the Hermite curve H differs from its own chord by at most max|H''| / 8 (per
+interval length squared), bounded by the largest Bernstein coefficient B_j of H'' there (convex hull),
+and its chord from L by at most max(|H - Q|(x_j), |H - Q|(x_{j+1})), computed exactly.  So, for the
+real part R and the dual part S separately,
+
+    e = max_j [ max(|H - Q|(x_j), |H - Q|(x_{j+1})) + B_j / 8 ] + 4w D.
+
+With rho a lower bound of |R| of H on the interval (distance from 0 to its chords minus the Hermite
+term) and sigma an upper bound of its |S|:
+
+    orientation angle <= 2 arcsin(e_R / rho)
+    tool tip          <= 2 [e_S / (rho - e_R) + sigma e_R / ((rho - e_R) rho)]      (t = 2 vec(S R^-1))
+
+Because the scheme and the Hermite step are linear, they commute with a constant change of the fixed
+frame (left multiplication by a translation); each key interval is therefore refined in a frame with
+its origin at its first key's tip, which keeps sigma (and so the bound) independent of where the part
+sits on the table.  With ``separate`` the tip bound is e of the tip components directly.  The bound is
+rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller.  The rounds
+themselves are ``geometry.fourpoint.refine`` on a batch of windows; the candidate level's data, the Hermite
+curve at the level points and the bound are one compiled pass over the windows (``_candidate_kernel``).
+
+Trap 6.  The screw motion between poses moves the tip off the programmed straight line even where
+the tips are collinear; ``tip_deviation_from_polyline(path, keys)`` measures the tip's distance from
+each block's programmed segment (any ``Path``).
+"""
+
+from __future__ import annotations
+
+from .build import build_subdivision, fourpoint_curve, tip_deviation_from_polyline
+from .curve import HermiteCurve
+from .grading import grade_counts, graded_keys
+from .options import DEFAULT_OPTIONS, OPTIONS, validate_options
+from .path import SubdivisionPath
+from .polygon import extended_polygon, key_points
+
+__all__ = ["DEFAULT_OPTIONS", "OPTIONS", "HermiteCurve", "SubdivisionPath", "build_subdivision", "extended_polygon",
+           "fourpoint_curve", "grade_counts", "graded_keys", "key_points", "tip_deviation_from_polyline",
+           "validate_options"]

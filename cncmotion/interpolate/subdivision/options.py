@@ -1,0 +1,85 @@
+"""The subdivision interpolator's options: defaults, allowed values and their check (the table of
+``subdivision``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...errors import MotionError
+from ...geometry.fourpoint import W_DEFAULT, check_w
+from ..base import Option
+
+
+_CHOICES = {"ends": ("tangent", "double"), "position": ("auto", "screw", "separate"), "ik": ("exact", "projected")}
+MAX_LEVEL_LIMIT = 22
+
+OPTIONS = {
+    "w": Option(W_DEFAULT, "0 < w < 1/8", "shape parameter of the 4-point scheme (1/16 reproduces cubics)"),
+    "ends": Option("tangent", " | ".join(_CHOICES["ends"]),
+                   "tangent: ghost poses giving the end tangents (Eq. 4.5); double: end poses entered twice"),
+    "start_velocity": Option(None, "[wx, wy, wz, vx, vy, vz] (ends: tangent)",
+                             "angular (rad/u) and tip (mm/u) velocity at the first key; null: parabola estimate"),
+    "end_velocity": Option(None, "[wx, wy, wz, vx, vy, vz] (ends: tangent)", "the same at the last key"),
+    "position": Option("auto", " | ".join(_CHOICES["position"]),
+                       "screw: dual quaternions; separate: tip and orientation apart; auto: separate under TCP"),
+    "tol_mm": Option(1e-3, "> 0", "certified bound on the tool-tip distance to the limit motion, mm"),
+    "tol_deg": Option(1e-3, "> 0", "certified bound on the orientation angle to the limit motion, deg"),
+    "max_level": Option(18, f"integer 0..{MAX_LEVEL_LIMIT}", "most refinement rounds per key interval"),
+    "grade": Option(2.0, ">= 1, or 0 (off)", "largest ratio of neighbouring key-interval lengths; longer blocks split"),
+    "ik": Option("exact", " | ".join(_CHOICES["ik"]),
+                 "inverse kinematics: exact tool axis, or the dissertation's Eqs. 3.12-3.13 (thesis head only)"),
+}
+DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
+
+
+def validate_options(options: dict | None) -> dict:
+    """Options merged over ``DEFAULT_OPTIONS``; unknown keys and bad values raise ``MotionError``."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
+    if unknown:
+        raise MotionError(f"unknown subdivision option {', '.join(unknown)}; allowed: {', '.join(DEFAULT_OPTIONS)}")
+    merged = {**DEFAULT_OPTIONS, **options}
+    try:
+        merged["w"] = check_w(merged["w"])
+    except (TypeError, ValueError):
+        raise MotionError(f"subdivision option w must be a number with 0 < w < 1/8 (got {merged['w']!r})") from None
+    for key, allowed in _CHOICES.items():
+        if merged[key] not in allowed:
+            raise MotionError(f"subdivision option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    for key in ("tol_mm", "tol_deg"):
+        try:
+            value = float(merged[key])
+        except (TypeError, ValueError):
+            raise MotionError(f"subdivision option {key} must be a number > 0 (got {merged[key]!r})") from None
+        if not (math.isfinite(value) and value > 0.0):
+            raise MotionError(f"subdivision option {key} must be a number > 0 (got {merged[key]!r})")
+        merged[key] = value
+    grade = merged["grade"]
+    try:
+        grade = float(grade)
+    except (TypeError, ValueError):
+        grade = float("nan")
+    if not (grade == 0.0 or (math.isfinite(grade) and grade >= 1.0)) or isinstance(merged["grade"], bool):
+        raise MotionError(f"subdivision option grade must be 0 (off) or a number >= 1 (got {merged['grade']!r})")
+    merged["grade"] = grade
+    level = merged["max_level"]
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= MAX_LEVEL_LIMIT:
+        raise MotionError(f"subdivision option max_level must be an integer in 0..{MAX_LEVEL_LIMIT} (got {level!r})")
+    for key in ("start_velocity", "end_velocity"):
+        value = merged[key]
+        if value is None:
+            continue
+        if merged["ends"] != "tangent":
+            raise MotionError(f"subdivision option {key} needs ends: tangent (got ends: {merged['ends']})")
+        try:
+            vec = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            vec = None
+        if vec is None or vec.shape != (6,) or not np.all(np.isfinite(vec)):
+            raise MotionError(f"subdivision option {key} must be 6 numbers [wx, wy, wz, vx, vy, vz] "
+                              f"(rad and mm per unit u; got {value!r})")
+        merged[key] = vec
+    return merged

@@ -1,0 +1,93 @@
+"""The points the scheme refines: key poses as dual quaternions (or tip + quaternion) and the ghost points
+beyond each end that give the end tangents through Eq. 4.5.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...geometry.dualquat import dq_from_pose
+from ...geometry.dualvel import dq_derivative_from_dual_velocity, vec_mul_conj
+from ...geometry.fourpoint import ghost_after, ghost_before
+from ...geometry.quat import make_signs_consistent, qmul
+from ..base import KeyPoses
+
+
+def key_points(keys: KeyPoses, position: str) -> np.ndarray:
+    """The points the scheme refines: (n, 8) dual quaternions (``screw``) or (n, 7) tip + quaternion."""
+    quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+    tip = np.asarray(keys.tip_mm, dtype=float)
+    if position == "screw":
+        return dq_from_pose(quat, tip)
+    return np.concatenate((tip, quat), axis=-1)
+
+
+def _tangent_from_velocity(point: np.ndarray, velocity: np.ndarray, position: str) -> np.ndarray:
+    """Component tangent dP/du at a key from [omega, tip velocity] (Eq. 4.6 for the dual quaternion)."""
+    omega, v_tip = velocity[:3], velocity[3:]
+    if position == "screw":
+        tip = 2.0 * vec_mul_conj(point[4:], point[:4])
+        return dq_derivative_from_dual_velocity(point, omega, v_tip - np.cross(omega, tip))  # v0: body point at 0
+    return np.concatenate((v_tip, 0.5 * qmul(np.append(omega, 0.0), point[3:])))
+
+
+def _cubic_ghost(p0, p1, p2, tangent):
+    """c(-2) of the cubic with c(0) = p0, c'(0) = tangent, c(1) = p1, c(2) = p2 (u = key index)."""
+    a = p1 - p0 - tangent          # c2 + c3
+    b = p2 - p0 - 2.0 * tangent    # 4 c2 + 8 c3
+    c3 = (b - 4.0 * a) / 4.0
+    c2 = a - c3
+    return p0 - 2.0 * tangent + 4.0 * c2 - 8.0 * c3
+
+
+def _auto_tangent(p0, p1, p2):
+    """Tangent at p0 of the parabola through p0, p1, p2 at u = 0, 1, 2."""
+    return 0.5 * (-3.0 * p0 + 4.0 * p1 - p2)
+
+
+def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
+    """Ghosts (p_{-2}, p_{-1}, p_n, p_{n+1}) giving the end tangents t0, t1 (per unit u) by Eq. 4.5.
+
+    The outer ghosts lie on the cubic through the end poses with the end tangent (for two keys the
+    cubic Hermite curve of p0, p1, t0, t1); the inner ones then solve Eq. 4.5 at p_0 and p_{n-1}
+    exactly.  For w = 1/16 both lie on that cubic, so cubics are reproduced up to the ends.
+    """
+    n = p.shape[0]
+    if n >= 3:
+        g2s = _cubic_ghost(p[0], p[1], p[2], t0)
+        g2e = _cubic_ghost(p[-1], p[-2], p[-3], -t1)
+        g1s = ghost_before(p[1], p[2], g2s, t0, w)
+        g1e = ghost_after(p[-2], g2e, p[-3], t1, w)
+        return g2s, g1s, g1e, g2e
+    # two keys: Eq. 4.5 at p0 and p1 couple p_{-1} and p_2
+    p0, p1 = p[0], p[1]
+    d = p1 - p0
+    hermite = lambda t: (p0 + t0 * t + (3.0 * d - 2.0 * t0 - t1) * t * t  # noqa: E731
+                         + (t0 + t1 - 2.0 * d) * t * t * t)
+    g2s, g2e = hermite(-2.0), hermite(3.0)
+    k0 = (1.0 - 4.0 * w) * t0
+    k1 = (1.0 - 4.0 * w) * t1
+    # 1/2 (p1 - gm) - w (gp - g2s) = k0 ;  1/2 (gp - p0) - w (g2e - gm) = k1
+    gp = (k1 + 0.5 * p0 + w * g2e - w * p1 + 2.0 * w * k0 - 2.0 * w * w * g2s) / (0.5 - 2.0 * w * w)
+    gm = p1 - 2.0 * k0 - 2.0 * w * (gp - g2s)
+    return g2s, gm, gp, g2e
+
+
+def extended_polygon(points: np.ndarray, w: float, ends: str, start_tangent=None, end_tangent=None) -> np.ndarray:
+    """The points with three more beyond each end (positions -3 .. n+2), as the refinement needs.
+
+    ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_end_ghosts`` for the end tangents
+    dP/du (default: the parabola through the three end points; the chord for two points), regular
+    points of the scheme from round 0 on; -3 and n+2 are copies that never reach [0, n-1].
+    ``double``: copies of the end points, rewritten with the end point at every round.
+    """
+    p = np.asarray(points, dtype=float)
+    n = p.shape[0]
+    if ends == "double":
+        return np.concatenate((np.repeat(p[:1], 3, axis=0), p, np.repeat(p[-1:], 3, axis=0)), axis=0)
+    if start_tangent is None:
+        start_tangent = _auto_tangent(p[0], p[1], p[2]) if n >= 3 else p[1] - p[0]
+    if end_tangent is None:
+        end_tangent = -_auto_tangent(p[-1], p[-2], p[-3]) if n >= 3 else p[1] - p[0]
+    g2s, g1s, g1e, g2e = _end_ghosts(p, np.asarray(start_tangent, float), np.asarray(end_tangent, float), w)
+    return np.concatenate((g2s[None], g2s[None], g1s[None], p, g1e[None], g2e[None], g2e[None]), axis=0)
