@@ -68,36 +68,11 @@ biarc's (trap 4; ``cncmotion.compare.realized_axis_deviation_deg`` measures it).
 linear joints put the tool tip on the interpolated tip path for the realized angles; in joint programs
 they are the position curve either way.
 
-Evaluation.  The arcs' values and u-derivatives, the position curve's speed |C'(u)| (the feed measure's
-integrand, ~20 evaluations per grid point of the time law) and the normalized orientation's jets run as
-compiled loops over the parameters (``cncmotion.jit``): each u takes the arc of the u before it or the next
-one (a walk where u increases), else a binary search over the breaks, and the arc is evaluated there in one
-pass with no temporaries.  The time law's hooks (``feed_speed``, ``piece_jets``) form u = u_i + w h and take
-the end of a key interval one ulp inside it in one compiled pass too; the exact-axis rates (omega, t', t'',
-H and the two damped 2x2 solves) are one compiled pass over the samples, and the linear joints' directional
-differences call ``inverse_tcp`` once on their whole stencil.  The numpy formulas these replace are the
-oracle of ``tests/test_jit_biarc.py``; results agree to rounding.
-
-Options (``build_biarc(keys, options)``; unknown keys raise ``MotionError`` naming the allowed ones):
-
-==========================  =========================================================  ============
-key                         meaning                                                    default
-==========================  =========================================================  ============
-``weight``                  weight w1 = w3 of every orientation arc (> 0)              1.0
-``weights``                 per key interval: list of n-1 weights, or n-1 pairs        (weight)
-                            [w1, w3]; overrides ``weight``
-``position_weight``         weight of every tool-tip arc (> 0)                         1.0
-``tangent``                 ``local`` (Fig. 3.3), ``angular_velocity`` (Eq. 3.4)      local
-                            or ``joints`` (on the machine's manifold)
-``tangent_magnitude``       ``chord`` (limited, loop-free) or ``constant``             chord
-``tangent_scale``           factor on the chord magnitudes (> 0)                       1.0
-``angular_velocity_rad_s``  ``constant``: |omega| per unit u, |T| = omega / 2;         0.2
-                            ``angular_velocity``: a number, or one [wx, wy, wz]
-                            per key (workpiece frame)
-``parameterization``        ``chord`` or ``uniform`` (Delta = 1 per arc)               chord
-``angle_scale_mm``          L of the chord metric, mm per rad (> 0)                    50.0
-``ik``                      ``exact`` or ``projected`` (thesis head only)              exact
-==========================  =========================================================  ============
+Options: ``OPTIONS`` in ``options.py`` (defaults, allowed values, meaning; ``cncmotion convert --help`` lists
+them); unknown keys and bad values raise ``MotionError`` naming the allowed ones.  The modules:
+``spline.py`` (rational quadratic arcs, ``biarc_spline``) and its compiled ``spline_kernels.py``,
+``tangents.py``, ``path.py`` (``BiarcPath`` and what the time law asks of it), ``build.py``
+(``build_biarc``); the inverse kinematics' rates along the path are ``cncmotion.kinematics.rates``.
 
 Table 3.1 of the dissertation is reproduced by ``{"weight": 0.5, "parameterization": "uniform",
 "tangent_magnitude": "constant", "angular_velocity_rad_s": 0.2}`` (and ``"weight": 2``); with

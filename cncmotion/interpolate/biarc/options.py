@@ -1,4 +1,4 @@
-"""The biarc interpolator's options: defaults, allowed values and their check (the table of ``biarc``)."""
+"""The biarc interpolator's option schema (``OPTIONS``: default, allowed values, meaning per key) and its check."""
 
 from __future__ import annotations
 

@@ -14,42 +14,19 @@ polygon at u = i, level-k point j at u = j 2^-k; the polygon is the n keys, N = 
 reproduces cubics.  The homogeneous limit curve Q(u) is normalized only for output: tool tip
 t = 2 vec(S R*) / |R|^2 and orientation R / |R| for Q = (R, S).
 
-Options (``build_subdivision(keys, options)``; unknown keys raise ``MotionError`` naming the allowed):
-
-=================  ==========================================================================  ========
-key                meaning                                                                     default
-=================  ==========================================================================  ========
-``w``              shape parameter, 0 < w < 1/8                                                 1/16
-``ends``           ``tangent``: two ghost poses beyond each end, fixed at round 0, the inner    tangent
-                   one solving Eq. 4.5 for the end tangent, the outer one on the cubic through
-                   the end poses with that tangent; ``double``: the end pose entered twice at
-                   every round (``fourpoint.refine``'s default, the dissertation's "take the
-                   endpoints twice"; the discrete poses then equal ``fourpoint.subdivide``)
-``start_velocity`` ``tangent`` ends: [wx, wy, wz, vx, vy, vz] angular velocity (rad per unit u)    auto
-``end_velocity``   and tool-tip velocity (mm per unit u) at the first / last key, turned into a
-                   dual-quaternion tangent by Eq. 4.6, Q' = (1/2) V Q; auto (null): the tangent
-                   of the parabola through the three end poses (the chord for two keys)
-``position``       ``screw``: subdivide the dual quaternions (orientation and tip coupled, the     auto
-                   dissertation's motion); ``separate``: subdivide the tip positions (R^3) and the
-                   orientation quaternions (R^4) separately with the same scheme, so collinear
-                   programmed tips stay on their line (DESIGN.md trap 6); ``auto``: ``separate``
-                   for tool-tip (TCP) keys, whose tips are what the program says, ``screw`` else
-``tol_mm``         certified bound on the tool-tip distance to the limit motion, mm (> 0)       1e-3
-``tol_deg``        certified bound on the orientation angle to the limit motion, deg (> 0)      1e-3
-``max_level``      most refinement rounds per key interval before giving up (0..22)             18
-``grade``          largest ratio of neighbouring key-interval lengths the scheme is given       2
-                   (>= 1, or 0: off): longer blocks are split by programmed intermediate poses
-                   (see "Uneven blocks" below)
-``ik``             ``exact``: the machine's inverse kinematics, exact for the tool axis;          exact
-                   ``projected``: the dissertation's Eqs. 3.12-3.13 (thesis head only), which
-                   read C from the whole quaternion and so stay defined at the pole A = 0
-=================  ==========================================================================  ========
+Options: ``OPTIONS`` in ``options.py`` (``w``, ``ends``, ``start_velocity`` / ``end_velocity``, ``position``,
+``tol_mm`` / ``tol_deg``, ``max_level``, ``grade``, ``ik``: defaults, allowed values, meaning; ``cncmotion
+convert --help`` lists them); unknown keys and bad values raise ``MotionError`` naming the allowed ones.
+``position: separate`` subdivides the tip positions (R^3) and the orientation quaternions (R^4) apart with the
+same scheme, so collinear programmed tips stay on their line (DESIGN.md trap 6); ``auto`` chooses it for
+tool-tip (TCP) keys.  ``ends: tangent`` puts two ghost poses beyond each end, the inner one solving Eq. 4.5
+for the end tangent (``geometry.fourpoint.ghost_before`` / ``ghost_after``), the outer one on the cubic
+through the end poses with that tangent.
 
 Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
-one (the impeller: 2.57 mm, then 0.21 mm) carries the long block's speed into the short one: the tip
-overshoots the short block's end, stops and runs back (a loop of 0.035 mm there; the tip speed
-|d tip/du| nearly vanishes while the rotary axes still turn, so the feed measure stops being a
-coordinate and the joints jump per sample whatever the feed).  Before refining, each block is
+one carries the long block's speed into the short one: the tip overshoots the short block's end, stops
+and runs back (the tip speed |d tip/du| nearly vanishes while the rotary axes still turn, so the feed
+measure stops being a coordinate).  Before refining, each block is
 therefore split into n_i equal parts, the least counts for which neighbouring parts differ in length
 by at most the factor ``grade`` (length: tip chord, or ``GRADE_MM_PER_RAD`` times the orientation
 angle where that is longer).  The inserted poses are the programmed straight block: tips on the
@@ -58,14 +35,6 @@ orientation of the linearly interpolated joints (what the program's axes mean), 
 the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
 each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
 ``grade: 0`` is the dissertation's scheme on the keys alone.
-
-Measured on the impeller (linuxcnc_impeller-7bl-xyzac.ngc, xyzac-trt, its six longest runs of 484
-keys; ``tip_deviation_from_polyline``, 16 samples per block): largest tip distance from the
-programmed blocks 0.083 mm ungraded (screw and separate alike), 0.0096 mm graded screw, 0.0099 mm
-graded separate (grading splits 483 blocks into about 634 parts).  There the rotation per block is small, so the
-screw coupling of trap 6 hardly shows; ``auto`` still chooses ``separate`` for TCP keys because it
-keeps collinear programmed tips on their line whatever the tool turns (30 deg within a straight
-50 mm pass: screw 0.1 mm off the line or more, separate 0).
 
 With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
 the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its
@@ -89,14 +58,10 @@ different levels (the time law's jerk sees no curvature jumps); it is then norma
 curve gives the angular velocity omega, the quaternion rate (1/2) omega q and the tip velocity
 v0 + omega x tip; order 2 from its derivative.
 
-These evaluations run as compiled loops over the parameters (``cncmotion.jit``): per u one pass locates the
-quintic piece (key interval, then level interval: two floors), forms the six basis functions and their
-u-derivatives by Horner's rule, the curve's jets against the piece's data row and from them the pose and its
-derivatives up to the order asked (all orders of one u at once: the time law's joint jets take orders 0-2 in
-one pass), with no temporaries.  The time law's tool-tip feed speed of a ``separate`` path is one pass from
-(key interval, local w) to |d tip/dw| over the tip components only.  The joint jets then call the machine's
-inverse kinematics and ``biarc``'s exact-axis rates and directional differences of ``inverse_tcp``.  The numpy
-formulas these replace are the oracle of ``tests/test_jit_subdivision.py``; results agree to rounding.
+The modules: ``options.py``, ``grading.py``, ``polygon.py`` (key points, end ghosts), ``refine.py`` and its
+compiled ``refine_kernels.py`` (certified refinement), ``quintic.py``, ``curve.py`` (``HermiteCurve``),
+``path.py`` (``SubdivisionPath`` and what the time law asks of it) with the compiled ``eval_kernels.py``, and
+``build.py``; the inverse kinematics' rates along the path are ``cncmotion.kinematics.rates``.
 
 Error bound (``SubdivisionPath.bound_mm`` / ``bound_deg`` per key interval), checked against the
 level-(k+2) points, which lie exactly on the limit curve Q (the scheme interpolates).  Let L be the

@@ -1,6 +1,5 @@
-"""The subdivision interpolator's options: defaults, allowed values and their check (the table of
-``subdivision``).
-"""
+"""The subdivision interpolator's option schema (``OPTIONS``: default, allowed values, meaning per key) and its
+check."""
 
 from __future__ import annotations
 
