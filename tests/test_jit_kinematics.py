@@ -1,4 +1,4 @@
-"""The compiled inverse kinematics (``kinematics.base._rotary_kernel``, the ``_tcp_kernel`` of each machine family)
+"""The compiled inverse kinematics (``kinematics.eq1_kernels._rotary_kernel``, the ``_tcp_kernel`` of each machine family)
 against the whole-array numpy code they replaced, kept here as the ORACLE: same branch, unwrapping, pole zone,
 errors and ``InverseInfo``, values equal to rounding.  Shipped machines and random geometries (axes at any
 angle, fixed rotations, joint orders, limits), smooth paths through and around the pole, fresh and continuous
