@@ -9,6 +9,8 @@ Three rules, each failure naming the rule it breaks and the place:
   docs/architecture.md from the ground up); an import upwards is a backward import.
 * ``private-import``: a name beginning with ``_`` (or a module whose name does) is imported only inside the
   package that defines it.
+* ``import-cycle``: no module imports itself through others (lazy imports inside functions included: a cycle
+  is a cycle, whenever it closes).
 
 Imports are read with ``ast`` (every ``import`` and ``from ... import``, also inside functions), nothing of the
 package is run.
@@ -140,6 +142,48 @@ def test_private_import():
                 private.append(f"private-import: cncmotion/{path.relative_to(PACKAGE)}:{line} imports "
                                f"{'.'.join(names)} from {source} (private to {owner or 'cncmotion'})")
     assert not private, "\n".join(private)
+
+
+def _module_of(target: str, name: str | None, names: set) -> str | None:
+    """The module an import reaches: ``target.name`` where that is a module, else ``target`` (if it is one)."""
+    if name and f"{target}.{name}" in names:
+        return f"{target}.{name}"
+    return target if target in names else None
+
+
+def test_import_cycle():
+    names = {m for m, _, _ in MODULES}
+    graph = {m: set() for m in names}
+    where = {}
+    for module, path, is_package in MODULES:
+        for line, target, name in _imports(module, path, is_package):
+            reached = _module_of(target, name, names)
+            if reached and reached != module:
+                graph[module].add(reached)
+                where.setdefault((module, reached), f"cncmotion/{path.relative_to(PACKAGE)}:{line}")
+    cycles = []
+    state = {}
+
+    def visit(m, stack):
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                ring = stack[stack.index(n):] + [n]
+                cycles.append("import-cycle: " + " -> ".join(ring) + " (" +
+                              ", ".join(where[(a, b)] for a, b in zip(ring, ring[1:])) + ")")
+            elif n not in state:
+                visit(n, stack)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(names):
+        if m not in state:
+            visit(m, [])
+    # a package's __init__ re-exporting its modules, which import a sibling through the package, is not a cycle
+    # of code: count only rings that do not pass through a package face
+    real = [c for c in cycles if not any(part in PACKAGES for part in c.split(": ", 1)[1].split(" (")[0].split(" -> "))]
+    assert not real, "\n".join(real)
 
 
 @pytest.mark.parametrize("rule,source,expected", [

@@ -50,11 +50,12 @@ def write_stream(path, fmt: str, t_s, values, meta: StreamMeta, *, precision: in
     ``chunk_lines`` rows are formatted and written at a time; ``progress(samples_written)`` is called
     after each chunk.  Raises OutputError before writing anything when an input is invalid.
     """
+    write = stream_format(fmt).write                 # an unknown format first: OutputError naming the known
     t_s, values = check_inputs(fmt, t_s, values, meta)
     number_format = value_format(precision)
     if isinstance(chunk_lines, bool) or not isinstance(chunk_lines, (int, np.integer)) or chunk_lines < 1:
         raise OutputError(f"chunk_lines must be a positive integer (got {chunk_lines!r})")
-    stream_format(fmt).write(path, t_s, values, meta, number_format, chunk_lines, progress)
+    write(path, t_s, values, meta, number_format, chunk_lines, progress)
 
 
 def detect_format(path) -> str:

@@ -44,11 +44,11 @@ def value_format(precision: int | None) -> str:
 def check_inputs(fmt: str, t_s, values, meta: StreamMeta) -> tuple[np.ndarray, np.ndarray]:
     """Validate everything before a byte is written; returns (t_s, values) as float64 arrays.
 
+    ``fmt`` is the registered format being written (``write_stream`` looks it up in ``formats.FORMATS`` first).
+
     ``t_s`` may be None (then t = k * period_s); otherwise it must be uniform at ``meta.period_s``
     within 1e-6 of a period, because a halstreamer consumer knows no other time than the tick.
     """
-    from .formats import stream_format
-    stream_format(fmt)                                  # an unknown format first: OutputError naming the known
     if not isinstance(meta, StreamMeta):
         raise OutputError(f"meta must be a StreamMeta (got {type(meta).__name__})")
     try:
