@@ -32,8 +32,6 @@ LONG_MODULES = {
     "compare": "metrics, searches, table and plots: its split waits for the stream reader that replaces its own",
     "gcode.lexer": "being rewritten with the gcode stage in another branch",
     "gcode.interpret": "being rewritten with the gcode stage in another branch",
-    "sweep.cylinder": "the characteristic curve and the faces of the swept cylinder (ch. 2, 4): not yet split",
-    "sweep.tensor": "the tensor-product scheme and its surface (ch. 5): not yet split",
 }
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion

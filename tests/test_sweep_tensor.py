@@ -14,7 +14,8 @@ from cncmotion.geometry.dualquat import dq_normalize
 from cncmotion.sweep.cylinder import Cylinder, PoseFrames
 from cncmotion.sweep.mesh import build_mesh, points_csv
 from cncmotion.sweep.poses import ac_quaternion
-from cncmotion.sweep.tensor import (envelope_check_grid, grid_signs_consistent, read_grid, refine_grid,
+from cncmotion.sweep.grid_input import read_grid
+from cncmotion.sweep.tensor import (envelope_check_grid, grid_signs_consistent, refine_grid,
                                     subdivide_grid, subdivide_grid_motion, sweep_cylinder_grid)
 
 W = 1 / 16

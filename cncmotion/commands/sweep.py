@@ -93,7 +93,7 @@ def sweep(program, machine_name, direct, poses_file, grid_file, radius, height, 
     repeated poses dropped, all as one motion (no run splitting); the start position before the first
     move is not a key pose.
     """
-    from ..sweep.cylinder import FEATURES, Cylinder
+    from ..sweep.model import FEATURES, Cylinder
     from ..sweep.mesh import build_mesh, plot_png, write_mesh, write_points
 
     sources = sum(bool(x) for x in (program, poses_file, grid_file))
@@ -109,7 +109,8 @@ def sweep(program, machine_name, direct, poses_file, grid_file, radius, height, 
     t0 = time.perf_counter()
     notes = []
     if grid_file:
-        from ..sweep.tensor import read_grid, subdivide_grid_motion, sweep_cylinder_grid
+        from ..sweep.grid_input import read_grid
+        from ..sweep.tensor import subdivide_grid_motion, sweep_cylinder_grid
 
         tip, quat, src = read_grid(grid_file)
         motion = subdivide_grid_motion(tip, quat, cyl, rounds, w, line=line)

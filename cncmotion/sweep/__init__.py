@@ -9,7 +9,8 @@
 ``poses``      key poses given directly (Table 4.1, CSV)
 """
 
-from .cylinder import FEATURES, Cylinder, SweptSurface, cylinder_keys, sweep_cylinder
+from .cylinder import cylinder_keys, sweep_cylinder
+from .model import FEATURES, Cylinder, SweptSurface
 from .motion import DiscreteMotion, subdivide_motion
 
 __all__ = ["FEATURES", "Cylinder", "SweptSurface", "cylinder_keys", "sweep_cylinder", "DiscreteMotion",

@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import fourpoint
-from .cylinder import Feature, PoseFrames, SweptSurface, characteristic_at_heights
+from .cylinder import characteristic_at_heights
+from .model import Feature, PoseFrames, SweptSurface
 from .motion import DiscreteMotion
 from .planes import line_velocity
 

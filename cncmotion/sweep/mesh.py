@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..fileio import atomic_output
-from .cylinder import FEATURE_RGB, FEATURES
+from .model import FEATURE_RGB, FEATURES
 
 
 @dataclass(frozen=True)
