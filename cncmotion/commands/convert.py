@@ -109,14 +109,15 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
 def tool_velocity_summary(traj) -> dict | None:
     """Angular and tool-tip velocity of the tool at the samples, from the path's dual velocity (App. A).
 
-    Only paths that provide ``dual_velocity(u)`` (the subdivision motion) contribute; ``None`` when none does.
+    Only paths that provide ``dual_velocity(u)`` (``Path.provides_dual_velocity``: the subdivision motion)
+    contribute; ``None`` when none does.
     The path gives omega and v0 per unit u; the time law's du/dt (central differences of the samples' u
     within one path) turns them into rad/s and mm/s.  ``tip_check_mm_s`` is the largest difference between the
     tip speed so obtained and the finite-difference speed of the sampled tips: a check of both.
     """
     if traj.u is None or traj.path_index is None or not traj.paths:
         return None
-    rows = [i for i, path in enumerate(traj.paths) if hasattr(path, "dual_velocity")]
+    rows = [i for i, path in enumerate(traj.paths) if path.provides_dual_velocity]
     if not rows:
         return None
     u, index, period = traj.u, traj.path_index, traj.period_s
@@ -152,7 +153,8 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
 @click.option("-i", "--interpolator", type=RegistryChoice(INTERPOLATORS), default="linear", show_default=True,
               help="How the programmed blocks are interpolated.")
-@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer", show_default=True,
+@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer",
+              show_default=True,
               help="Output format.")
 @click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,

@@ -15,7 +15,8 @@ What a ``Path`` is
   u carries no time (DESIGN.md trap 5).
 * **Derivative orders.**  ``path(u, order)`` for order 0 (poses), 1 and 2 (d/du, d2/du2 of the tool tip and of
   the unit quaternion curve), one u giving one point, an array of u arrays (leading axes = u's shape);
-  ``orientation_at(u)`` the orientation alone (the time law's pole-zone test).
+  ``orientation_at(u)`` the orientation alone (the time law's pole-zone test); ``dual_velocity(u)`` where
+  ``provides_dual_velocity`` (the subdivision motion: ``convert --report``'s tool velocity).
 * **Breaks.**  Where the evaluation loses smoothness inside a piece: ``curvature_breaks()`` where the second
   derivatives jump (a biarc's arc joints: the time law caps the speed there for the jerk of the jump) and
   ``quadrature_breaks()`` where a higher derivative jumps (a subdivision path's quintic spans: the time law
@@ -29,8 +30,9 @@ What a ``Path`` is
 What the time law asks of it
 ----------------------------
 The feed of a block is a rate of its *feed measure* (LinuxCNC's rule, ``MEASURE_XYZ`` or ``MEASURE_ROTARY``
-below: the X Y Z length in mm, the tool tip's under TCP, or else the rotary motion in degrees).  The time law needs, per piece and local parameter w in [0, 1]
-(u = knots[p] + w (knots[p+1] - knots[p])), the measure's speed and the joints with their derivatives.  A path
+below: the X Y Z length in mm, the tool tip's under TCP, or else the rotary motion in degrees).  The time law
+needs, per piece and local parameter w in [0, 1] (u = knots[p] + w (knots[p+1] - knots[p])), the measure's
+speed and the joints with their derivatives.  A path
 gives them in one of two ways, told by ``native_rates``:
 
 * ``native_rates`` False (the default): the time law differentiates ``joints`` numerically and takes the tip
@@ -245,6 +247,16 @@ class Path(abc.ABC):
     def joint_jets(self, u, seed_joints: np.ndarray, second: bool = True):
         """Joints (m, nj) at u and their first and second u-derivatives (NaN without ``second``)."""
         raise NotImplementedError(f"{type(self).__name__} has no native joint jets (native_rates is False)")
+
+    # -- what a report may ask ------------------------------------------------------------------------
+    @property
+    def provides_dual_velocity(self) -> bool:
+        """True when ``dual_velocity(u)`` gives the motion's (omega, v0) per unit u (Appendix A)."""
+        return False
+
+    def dual_velocity(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """(omega (..., 3) rad/u, v0 (..., 3) mm/u) at u, world frame, where ``provides_dual_velocity``."""
+        raise NotImplementedError(f"{type(self).__name__} has no dual velocity")
 
     def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
         """(mask, speed) per piece: pieces of constant |d measure/du| and that speed; none by default."""

@@ -14,8 +14,9 @@ programmed line).  ``LinearPath.joints`` evaluates exactly that map; no inverse-
 guessed.  Block i is the piece u in [i, i + 1] (knots 0, 1, ..., n_blocks); the path is only C0 at the knots.
 
 The program data comes in ``KeyPoses.program`` (``base.ProgramAxes``, filled by the motion-block stage) and
-the joints' map in ``KeyPoses.kinematics``.  Without them ``build_linear`` builds the pose-space polyline: straight tip lines and slerp of the orientation between the
-keys (used by tests and by callers that only have poses).
+the joints' map in ``KeyPoses.kinematics``.  Without them ``build_linear`` builds the pose-space polyline:
+straight tip lines and slerp of the orientation between the keys (used by tests and by callers that only have
+poses).
 """
 
 from __future__ import annotations

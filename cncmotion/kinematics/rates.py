@@ -69,7 +69,7 @@ def exact_axis_rates(q, q1, q2, rot, kin, second=True):
     ``second`` theta'' is nan."""
     t, jac, v_o = axis_frame(kin, rot)
     o, i = outer_inner(kin)
-    damping = max(np.sin(float(getattr(kin, "pole_rad", 0.0))) ** 2, 1e-14)
+    damping = max(np.sin(float(kin.pole_rad)) ** 2, 1e-14)
     m = t.shape[0]
     rot1, rot2 = np.empty((m, 2)), np.empty((m, 2))
     _axis_rates(*(np.ascontiguousarray(a, dtype=float) for a in (q, q1, q2)), t, jac, kin.axis_outer, v_o, o, i,
@@ -179,4 +179,5 @@ def joint_velocity(kin, joints, tip_rate, axis_rate) -> np.ndarray:
 
 
 __all__ = ["CURV_STEP", "axis_derivatives", "axis_frame", "directional_jets", "exact_axis_rates",
-           "inverse_by_option", "joint_jets_of_pose", "joint_velocity", "outer_inner", "projected_rates", "rotary_rates_by_option"]
+           "inverse_by_option", "joint_jets_of_pose", "joint_velocity", "outer_inner", "projected_rates",
+           "rotary_rates_by_option"]

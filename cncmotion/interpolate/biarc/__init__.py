@@ -96,6 +96,6 @@ from .path import BiarcPath
 from .spline import RationalQuadraticSpline, biarc_spline
 from .tangents import angular_velocity_tangents, chord_directions, joint_tangents, limit_tangents, local_tangents
 
-__all__ = ["DEFAULT_OPTIONS", "OPTIONS", "BiarcPath", "RationalQuadraticSpline", "angular_velocity_tangents", "biarc_knots",
-           "biarc_spline", "build_biarc", "chord_directions", "joint_tangents", "limit_tangents", "local_tangents",
-           "validate_options"]
+__all__ = ["DEFAULT_OPTIONS", "OPTIONS", "BiarcPath", "RationalQuadraticSpline", "angular_velocity_tangents",
+           "biarc_knots", "biarc_spline", "build_biarc", "chord_directions", "joint_tangents", "limit_tangents",
+           "local_tangents", "validate_options"]

@@ -82,6 +82,10 @@ class SubdivisionPath(Path):
             return _shift_frame(q[order], self._frame_rows[span])
         return _tip_dq(np.stack(q), order)
 
+    @property
+    def provides_dual_velocity(self) -> bool:
+        return True
+
     def dual_velocity(self, u) -> tuple[np.ndarray, np.ndarray]:
         """(omega (..., 3) rad/u, v0 (..., 3) mm/u) at u, world frame (Appendix A; ``geometry.dualvel``).
 
@@ -189,11 +193,9 @@ class SubdivisionPath(Path):
         """Joints (m, nj) at u and their first and second u-derivatives, without differences through IK.
 
         The joints are ``joints(u)`` (the ``ik`` option's inverse kinematics, u taken in increasing order and
-        continuous from ``seed_joints``); the rotary rates are ``kinematics.rates.rotary_rates_by_option`` (exact: J theta'
-        = t', J theta'' = t'' - H(theta', theta') for the tool axis t(u) of the path's orientation, J and H in
-        closed form; projected: Eqs. 3.12-3.13 differentiated); the linear joints are directional differences
-        of ``inverse_tcp`` along (tip', theta') (``kinematics.rates.joint_jets_of_pose``).  The pose and its derivatives
-        come from one pass of ``_pose_kernel``.  Without ``second`` the second derivatives are NaN.
+        continuous from ``seed_joints``); their rates are ``kinematics.rates.joint_jets_of_pose`` of the pose and its
+        derivatives, which come from one pass of ``_pose_kernel``.  Without ``second`` the second derivatives are
+        NaN.
         """
         kin = self.kinematics
 
