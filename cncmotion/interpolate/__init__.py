@@ -12,9 +12,9 @@ and one line ``register_interpolator(Interpolator(name, module, builder, summary
 imported only when the interpolator is used or its options are read, so a slow optional interpolator never
 slows the others.  The pipeline validates the options once per program (``validate_interpolator_options``)
 and hands the builder the ``ValidatedOptions`` for every run; a builder given a plain dict validates it
-itself (tests, scripts).  ``convert`` and ``compare`` take their choices and their ``-O`` help from here, and
-the machine loader checks a machine's ``interpolation.<name>`` sections through
-``validate_interpolator_options``.
+itself (tests, scripts).  ``convert`` and ``compare`` take their choices and their ``-O`` help from here, the
+machine loader the names of the ``interpolation.<name>`` sections a machine YAML may carry; a loader that
+checks those sections' values calls ``validate_interpolator_options`` (one function for every interpolator).
 """
 
 from __future__ import annotations
