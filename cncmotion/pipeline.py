@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import KinematicsError, MotionError, PlanningError
-from .interpolate import get_interpolator
+from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.segment import motion_blocks, run_keys, split_runs
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -60,7 +60,8 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     A refusal whose line is known is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
     """
     build = get_interpolator(interpolator)
-    opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
+    opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
+                                                        **dict(options or {})})     # once per program
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
@@ -112,7 +113,7 @@ def _check_positions(joints, block, blocks, machine, program):
 
 @dataclass
 class Trajectory:
-    """Joint samples at the period and what they came from (CONTRACTS.md)."""
+    """Joint samples at the period and what they came from (docs/architecture.md, the output of the pipeline)."""
 
     period_s: float
     t_s: np.ndarray

@@ -16,10 +16,10 @@ import click
 import numpy as np
 
 from ..errors import CncMotionError
+from ..emit.formats import FORMATS
 from ..fileio import atomic_output, check_outputs, commit_outputs
 from ..interpolate import INTERPOLATORS
-
-FORMATS = ("halstreamer", "csv", "npy", "npz")
+from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 
 # CLI option -> (interpolator it belongs to, key of that interpolator's option dict)
 INTERPOLATOR_OPTIONS = {
@@ -73,8 +73,6 @@ def interpolator_options(interpolator: str, given: dict) -> dict:
 def option_words_for(interpolator: str, words) -> dict:
     """The ``-O INTERP.KEY=VALUE`` words of the chosen interpolator as its option dict; a word naming another
     interpolator is refused (it would silently do nothing)."""
-    from .compare import parse_option_words
-
     parsed = parse_option_words(words)
     for name in parsed:
         if name != interpolator:
@@ -111,14 +109,15 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
 def tool_velocity_summary(traj) -> dict | None:
     """Angular and tool-tip velocity of the tool at the samples, from the path's dual velocity (App. A).
 
-    Only paths that provide ``dual_velocity(u)`` (the subdivision motion) contribute; ``None`` when none does.
+    Only paths that provide ``dual_velocity(u)`` (``Path.provides_dual_velocity``: the subdivision motion)
+    contribute; ``None`` when none does.
     The path gives omega and v0 per unit u; the time law's du/dt (central differences of the samples' u
     within one path) turns them into rad/s and mm/s.  ``tip_check_mm_s`` is the largest difference between the
     tip speed so obtained and the finite-difference speed of the sampled tips: a check of both.
     """
     if traj.u is None or traj.path_index is None or not traj.paths:
         return None
-    rows = [i for i, path in enumerate(traj.paths) if hasattr(path, "dual_velocity")]
+    rows = [i for i, path in enumerate(traj.paths) if path.provides_dual_velocity]
     if not rows:
         return None
     u, index, period = traj.u, traj.path_index, traj.period_s
@@ -149,12 +148,13 @@ def tool_velocity_summary(traj) -> dict | None:
     }
 
 
-@click.command("convert")
+@click.command("convert", cls=InterpolatorOptionsHelp)
 @click.argument("program", type=click.Path(dir_okay=False))
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
-@click.option("-i", "--interpolator", type=click.Choice(sorted(INTERPOLATORS)), default="linear", show_default=True,
+@click.option("-i", "--interpolator", type=RegistryChoice(INTERPOLATORS), default="linear", show_default=True,
               help="How the programmed blocks are interpolated.")
-@click.option("-f", "--format", "fmt", type=click.Choice(FORMATS), default="halstreamer", show_default=True,
+@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer",
+              show_default=True,
               help="Output format.")
 @click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
@@ -165,8 +165,8 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("--tangent", type=str, default=None, help="biarc: tangent estimation (local | angular_velocity).")
 @click.option("--w", "w", type=float, default=None, help="subdivision: shape parameter, 0 < w < 1/8.")
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
-              help="Option of the chosen interpolator, as compare's -O (e.g. -O biarc.ik=projected); applied after "
-                   "--weight, --tangent and --w.")
+              help="Option of the chosen interpolator (e.g. -O biarc.ik=projected; every key is listed below); applied "
+                   "after --weight, --tangent and --w.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
             option_words, quiet):

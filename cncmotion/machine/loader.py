@@ -17,7 +17,6 @@ Every key is documented in ``machines/README.md``.
 
 from __future__ import annotations
 
-import importlib
 import math
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from ..kinematics.base import JointSpec
 from .machine import PROGRAM_COLUMNS, Machine
 from .schema import MAX_TEXT_CHARS, Section, cut, read_yaml
 
-# Program codes that switch tool-centre-point control, as the parser reports them (CONTRACTS.md TCP_CODES).
+# Program codes that switch tool-centre-point control, as the parser reports them (docs/architecture.md, stage gcode).
 KNOWN_TCP_CODES = ("G43.4", "G43.5", "G49", "M428", "M429")
 DEFAULT_CORNER_DEG = 30.0
 DEFAULT_PERIOD_MS = 1.0
@@ -181,18 +180,17 @@ def _read_interpolation(sec: Section) -> dict:
 
 
 def _check_interpolator_options(sec: Section, name: str, options: dict) -> None:
-    """Validate ``interpolation.<name>`` with the interpolator's own ``validate_options`` (called only here).
+    """Validate ``interpolation.<name>`` through the registry's ``validate_interpolator_options`` (called only here).
 
     The whole mapping is validated first; where it fails, the first key that fails on its own (the others at
     their defaults) is named in the key path, else the mapping.  The interpolator's message is kept, with the
     value after its last ``got`` cut as values are (``schema.cut``).
     """
-    from ..interpolate import INTERPOLATORS
-    validate = getattr(importlib.import_module(INTERPOLATORS[name].split(":")[0]), "validate_options")
+    from ..interpolate import validate_interpolator_options
 
     def failure(opts: dict) -> str | None:
         try:
-            validate(opts)
+            validate_interpolator_options(name, opts)
         except MotionError as exc:
             return str(exc)
         except (TypeError, ValueError, OverflowError) as exc:   # a validator's own gap (e.g. a ragged list)
