@@ -33,7 +33,7 @@ import click
 import numpy as np
 
 from ..errors import CncMotionError
-from ..fileio import atomic_output
+from ..fileio import atomic_output, check_outputs, commit_outputs
 
 EXIT_LIMIT_BROKEN = 3
 POSITION_TOL = 1e-9          # output units (mm, deg): a position this far past its limit still counts as inside
@@ -205,6 +205,7 @@ def check(stream_path, machine_name, period_ms, columns, rtol, json_path):
     """
     from ..machine import load_machine
 
+    check_outputs({"--json": json_path}, inputs=(stream_path,))
     machine = load_machine(machine_name)
     if period_ms is not None and not (math.isfinite(period_ms) and period_ms > 0):
         raise click.BadParameter(f"must be > 0 (got {period_ms})", param_hint="--period-ms")
@@ -218,6 +219,7 @@ def check(stream_path, machine_name, period_ms, columns, rtol, json_path):
         with atomic_output(json_path) as f:
             json.dump(rep, f, indent=1)
             f.write("\n")
+    commit_outputs()                    # the report of a broken limit is the command's result: it is kept
     if rep["broken"]:
         raise LimitsBroken(f"{stream_path}: {len(rep['broken'])} limit(s) of {machine.name} broken: "
                            f"{_broken_summary(rep)}")

@@ -15,14 +15,18 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 from .. import __version__
-from ..errors import OutputError
+from ..errors import EXIT_BAD_INPUT, OutputError
 
 # Joint names and units go into a space-separated header line and a comma-separated CSV header.
 _TOKEN = re.compile(r"[A-Za-z0-9_.+\-/^*%()\[\]]+\Z")
 
 
 class StreamFormatError(OutputError):
-    """A file is not a stream as cncmotion writes it (or its metadata does not belong to it)."""
+    """A file is not a stream as cncmotion writes it (or its metadata does not belong to it).
+
+    Bad input, not an I/O failure: its exit status is 1 (``errors.EXIT_BAD_INPUT``), as for a bad program."""
+
+    exit_code = EXIT_BAD_INPUT
 
 
 def canonical_json(obj: Any) -> str:
