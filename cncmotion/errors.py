@@ -66,3 +66,11 @@ class ResourceLimitError(MotionError):
 
 class OutputError(CncMotionError):
     """An output file cannot be written."""
+
+
+def located(filename: str, line: int, what: str, expected: str | None = None, col: int = 1) -> str:
+    """The message of an error at a program line, in ``SourceError``'s form ``FILE:LINE:COL: error: WHAT;
+    expected EXPECTED`` (column 1: the block as a whole), for errors of other classes (``MotionError``,
+    ``KinematicsError``) that the planner raises at a block."""
+    msg = f"{filename}:{int(line)}:{int(col)}: error: {what}"
+    return msg + f"; expected {expected}" if expected else msg

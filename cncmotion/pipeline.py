@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import KinematicsError, MotionError
+from .errors import KinematicsError, MotionError, located
 from .interpolate import get_interpolator
+from .limits import ResourceLimits, check_duration_bound
 from .interpolate.segment import motion_blocks, run_keys, split_runs
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -26,22 +27,29 @@ DEFAULT_CORNER_DEG = 30.0
 
 
 def plan_motion(program, machine, interpolator: str = "linear", options: dict | None = None, progress=None,
-                corner_deg: float | None = None) -> "Trajectory":
+                corner_deg: float | None = None, limits: ResourceLimits | None = None) -> "Trajectory":
     """Trajectory of ``program`` on ``machine`` with the named interpolator (see the module docstring).
 
     ``options``: the interpolator's option dict (merged over the machine YAML's ``interpolation.<name>``).
     ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
+    ``limits``: the resource limits (``cncmotion.limits``; default ``ResourceLimits()``).  Before anything is
+    built, every block's programmed end must lie in the joints' ranges and the motion's duration bound within
+    the limits; the grid and the samples are checked again before they are allocated.
     """
     build = get_interpolator(interpolator)
     opts = {**dict(machine.interpolation.get(interpolator) or {}), **dict(options or {})}
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
+    limits = limits or ResourceLimits()
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
-        raise MotionError(f"{program.filename}: the program has no motion")
+        raise MotionError(located(program.filename, 1, "the program has no motion",
+                                  "at least one block that moves an axis"))
+    _check_key_positions(blocks, machine, program)
+    check_duration_bound(program, blocks, machine, limits)
     runs = split_runs(blocks, corner, interpolator)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
-    law = plan_time_law(measures, spans, blocks, machine, progress)
+    law = plan_time_law(measures, spans, blocks, machine, progress, limits=limits, filename=program.filename)
     _check_positions(law.joints, law.block, blocks, machine, program)
     return _trajectory(law, measures, blocks, machine, program, interpolator)
 
@@ -75,13 +83,32 @@ def _tcp_switch(blocks, b) -> bool:
     return b > 0 and bool(blocks.tcp[b] != blocks.tcp[b - 1])
 
 
+def _check_key_positions(blocks, machine, program):
+    """Refuse the first block whose programmed end puts a joint outside its range, before it is planned (a
+    mistyped ``C599999`` or ``X1e8`` costs nothing)."""
+    bad = machine.limit_violations(blocks.end_joints)
+    if not bad.any():
+        return
+    b, j = (int(v) for v in np.argwhere(bad)[0])
+    scale, unit = machine.output_scale[j], machine.output_units[j]
+    value = blocks.end_joints[b, j] * scale
+    if not np.isfinite(value):
+        what = f"joint {machine.joint_names[j]} would be {value}"
+    else:
+        side, limit = (("below its minimum", machine.pos_min[j]) if value < machine.pos_min[j] * scale
+                       else ("above its maximum", machine.pos_max[j]))
+        what = f"joint {machine.joint_names[j]} would be {value:.6g} {unit}, {side} {limit * scale:.6g} {unit}"
+    raise KinematicsError(located(program.filename, int(blocks.line[b]), f"the block ends outside machine "
+                                  f"{machine.name}'s range: {what}", "an end point within the joints' ranges"))
+
+
 def _check_positions(joints, block, blocks, machine, program):
     try:
         machine.check_limits(joints)
     except KinematicsError as exc:
         b = int(block[exc.sample])
         line = int(blocks.line[b]) if b >= 0 else 0
-        raise KinematicsError(f"{program.filename}:{line}: {exc}", sample=exc.sample) from None
+        raise KinematicsError(located(program.filename, line, str(exc)), sample=exc.sample) from None
 
 
 @dataclass

@@ -204,12 +204,14 @@ def test_smooth_interpolators_share_the_time_law(machine, name):
 @pytest.mark.parametrize("name", ["linear", "biarc", "subdivision"])
 def test_a_program_beyond_the_tilt_range_is_refused_for_the_range(machine, name):
     """LinuxCNC's abc_tangent diagnostic turns A to 400 deg; xyzac-trt tilts A to 50 deg at most.  Every
-    interpolator refuses it for A's range at line 7 (not for the inverse kinematics' wrap far beyond it)."""
+    interpolator refuses it for A's range at line 7 (not for the inverse kinematics' wrap far beyond it), before
+    anything is planned: line 7's programmed end A100 is already outside."""
     path = NCFILES / "linuxcnc_tp-abc_tangent.ngc"
     if not path.exists():
         pytest.skip("../shared/ncfiles is not beside this checkout")
     from cncmotion.errors import KinematicsError
     from cncmotion.gcode import parse_file
 
-    with pytest.raises(KinematicsError, match=r"(line |ngc:)7: .*joint a = 50\.0\d* deg is above its maximum 50 deg"):
+    with pytest.raises(KinematicsError, match=r"ngc:7:1: error: the block ends outside machine xyzac-trt's "
+                                              r"range: joint a would be 100 deg, above its maximum 50 deg"):
         plan_motion(parse_file(path), machine, interpolator=name)

@@ -193,8 +193,8 @@ def test_table_4_1_exact_ik_refusal_says_it_is_the_pole_and_what_avoids_it(thesi
     from cncmotion.gcode import parse_file
 
     program = parse_file(PROGRAMS / "thesis-table-4-1.ngc")
-    with pytest.raises(MotionError, match=r"line 8: joint c .* from the pole of joint c .*linear interpolator, "
-                                          r"or ik: projected") as exc:
+    with pytest.raises(MotionError, match=r"thesis-table-4-1.ngc:8:1: error: joint c .* from the pole of joint c "
+                                          r".*linear interpolator, or ik: projected") as exc:
         plan_motion(program, thesis, "biarc")
     assert "jumps" not in str(exc.value)
     traj = plan_motion(program, thesis, "biarc", {"ik": "projected"})
@@ -213,7 +213,10 @@ def test_pole_note_only_near_the_pole():
         cand, _ = kin.axis_solutions(kin.axis_outer[None])
         joints = np.zeros((2, machine.n_joints))
         joints[:, kin.inner_joint] = cand[0, 0, 1] + np.radians([0.5, 2.0])
-        note = _pole_note(machine, joints)
-        assert f"0.5 deg from the pole of joint {machine.joint_names[kin.outer_joint]}" in note
+        outer = kin.outer_joint
+        note = _pole_note(machine, joints, outer)
+        assert f"0.5 deg from the pole of joint {machine.joint_names[outer]}" in note
         assert ("ik: projected" in note) == projected
-        assert _pole_note(machine, joints[1:]) == ""
+        assert _pole_note(machine, joints[1:], outer) == ""
+        # a linear joint's refusal at the pole is not the pole's doing (issue 11: 'joint x exceeds ... pole of c')
+        assert _pole_note(machine, joints, int(np.flatnonzero(~machine.rotary)[0])) == ""

@@ -29,6 +29,7 @@ from ..compare import (
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output
+from .limit_options import resource_limit_options
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
@@ -125,7 +126,8 @@ class ProgramReference:
 
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
-                    against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None):
+                    against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None,
+                    limits=None):
     """Plan every interpolator and measure it; returns (report dict, {name: trajectory or (t, joints)}).
 
     An interpolator whose motion cannot be planned (a ``CncMotionError``: the time law gave up, a joint
@@ -143,7 +145,9 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     columns, streams = {}, {}
     first_error = None
     for name in interpolators:
-        kwargs = {} if corner_deg is None else {"corner_deg": corner_deg}
+        kwargs = {"limits": limits}
+        if corner_deg is not None:
+            kwargs["corner_deg"] = corner_deg
         try:
             traj = plan_motion(program, machine, name, options.get(name), **kwargs)
         except CncMotionError as exc:
@@ -219,8 +223,9 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
               help="Sample period of --against when it has no time column (default: the machine's).")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
               help="Write PNG and SVG figures into this directory (needs matplotlib).")
+@resource_limit_options
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir):
+            against_name, against_period_ms, plot_dir, limits):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
     from ..gcode import parse_file
     from ..machine import load_machine
@@ -233,7 +238,7 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     if against_name in names:
         raise click.BadParameter(f"{against_name!r} is already an interpolator column", param_hint="--against-name")
     report, streams = compare_program(program, machine, names, options, corner_deg, against_path, against_name,
-                                      period_s)
+                                      period_s, limits)
     click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
     click.echo(format_table(report["columns"], report["joint_names"], report["units"]), nl=False)
     for name, col in report["columns"].items():

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import CncMotionError
 from ..fileio import atomic_output
 from ..interpolate import INTERPOLATORS
+from .limit_options import resource_limit_options
 
 FORMATS = ("halstreamer", "csv", "npy", "npz")
 
@@ -168,8 +169,9 @@ def tool_velocity_summary(traj) -> dict | None:
               help="Option of the chosen interpolator, as compare's -O (e.g. -O biarc.ik=projected); applied after "
                    "--weight, --tangent and --w.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
+@resource_limit_options
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
-            option_words, quiet):
+            option_words, quiet, limits):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
     from ..emit import StreamMeta, write_stream
     from ..gcode import parse_file
@@ -183,7 +185,8 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     try:
         machine = load_machine(machine_name)
         prog = parse_file(program)
-        traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg)
+        traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg,
+                           limits=limits)
         meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,
                           joint_names=machine.joint_names, units=machine.output_units,
                           extra={"interpolator": interpolator, "options": options,

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import KinematicsError, MotionError
+from ..errors import KinematicsError, MotionError, located
 from ..interpolate.linear import MEASURE_ROTARY
 from ..jit import kernel
 from .measure import PathMeasure, joints_chunked, pole_zone_start
@@ -97,7 +97,50 @@ def _block_feeds(blocks, lengths: np.ndarray, machine) -> np.ndarray:
     return np.where(blocks.motion == 0, rapid, feed)
 
 
-def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Grid:
+def _grid_intervals(measures, path_blocks, blocks, machine, min_intervals=None):
+    """Grid intervals (nb,) of every block, fixed before the grid is built, and the grid points (nb,) they make.
+
+    A block is ceil(its time at the programmed feed / DT_GRID_S) intervals (MIN_INTERVALS_CURVED where the
+    joint map is curved), at most MAX_INTERVALS: so a block shorter than the grid spacing is one interval
+    whatever its feed, and the grid is linear in the program.  ``min_intervals`` (nb,) raises the count
+    where a block must be more (``_lone_intervals``).  Points: n + 1 per block plus the path's
+    ``quadrature_breaks`` inside it (``_grid_parameters``)."""
+    n_sub_all = np.ones(blocks.n, dtype=np.int64)
+    points = np.zeros(blocks.n, dtype=np.int64)
+    for pm, (b0, b1) in zip(measures, path_blocks):
+        nb = b1 - b0
+        lengths = pm.piece_lengths()
+        feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
+        curved = np.ones(nb, dtype=bool)
+        if pm.native and not pm.tcp:
+            curved = np.isin(blocks.motion[b0:b1], (2, 3))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            n_time = np.ceil(lengths / np.where(np.isfinite(feed), feed, machine.rapid_mm_s) / DT_GRID_S)
+        n_time = np.nan_to_num(n_time, nan=1.0, posinf=MAX_INTERVALS)
+        n_sub = np.clip(np.maximum(np.where(curved, MIN_INTERVALS_CURVED, 1), n_time), 1, MAX_INTERVALS).astype(np.int64)
+        if min_intervals is not None:
+            n_sub = np.maximum(n_sub, min_intervals[b0:b1])
+        n_sub_all[b0:b1] = n_sub
+        points[b0:b1] = n_sub + 1
+        ub = _inner_breaks(pm)
+        if ub.size:
+            pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, nb - 1)
+            points[b0:b1] += np.bincount(pb, minlength=nb)
+    return n_sub_all, points
+
+
+def _inner_breaks(pm) -> np.ndarray:
+    """The path's ``quadrature_breaks`` strictly inside its parameter interval (none for most paths)."""
+    extra = getattr(pm.path, "quadrature_breaks", None)
+    if extra is None:
+        return np.zeros(0)
+    ub = np.asarray(extra(), dtype=float)
+    return ub[(ub > pm.knots[0]) & (ub < pm.knots[-1])]
+
+
+def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, feeds_out: list, reuse: dict | None = None) -> _Grid:
+    """The time-law grid of ``n_sub_all`` (nb,) intervals per block (``_grid_intervals``).  ``reuse``: a dict
+    kept between calls; a path whose intervals did not change since the last call reuses its part."""
     vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
     vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
     parts = []
@@ -105,17 +148,14 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
     offset = 0
     feeds = np.zeros(blocks.n)
     for p, (pm, (b0, b1)) in enumerate(zip(measures, path_blocks)):
-        nb = b1 - b0
-        pieces = np.arange(nb)
-        lengths = pm.piece_lengths()
-        feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
-        curved = np.ones(nb, dtype=bool)
-        if pm.native and not pm.tcp:
-            curved = np.isin(blocks.motion[b0:b1], (2, 3))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            n_time = np.ceil(lengths / np.where(np.isfinite(feed), feed, machine.rapid_mm_s) / DT_GRID_S)
-        n_time = np.nan_to_num(n_time, nan=1.0, posinf=MAX_INTERVALS)
-        n_sub = np.clip(np.maximum(np.where(curved, MIN_INTERVALS_CURVED, 1), n_time), 1, MAX_INTERVALS).astype(np.int64)
+        n_sub = n_sub_all[b0:b1]
+        if reuse is not None and p in reuse and np.array_equal(reuse[p][0], n_sub):
+            _, part, kink, kink_jss, feed = reuse[p]
+            feeds[b0:b1] = feed
+            kinks.append((kink + offset, kink_jss))
+            offset += part[0].shape[0]
+            parts.append(part)
+            continue
         piece, u, first, last = _grid_parameters(pm, n_sub)
         jets = pm.jets(piece, u)
         sigma, dsigma = pm.speed(piece, u, with_derivative=True)
@@ -145,11 +185,14 @@ def _build_grid(measures, path_blocks, blocks, machine, feeds_out: list) -> _Gri
         hermite[inner] = _hermite_certified(pm, piece[inner], u[inner], u[inner + 1], s_block[inner],
                                             s_block[inner + 1], sigma[inner], sigma[inner + 1], dsigma[inner],
                                             dsigma[inner + 1], joint_tol)
-        kink, kink_jss = _curvature_breaks(pm, u, offset)
+        kink, kink_jss = _curvature_breaks(pm, u, 0)
+        part = (np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
+                np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite)
+        if reuse is not None:
+            reuse[p] = (n_sub.copy(), part, kink, kink_jss, feed)
+        kinks.append((kink + offset, kink_jss))
         offset += piece.shape[0]
-        kinks.append((kink, kink_jss))
-        parts.append((np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
-                      np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite))
+        parts.append(part)
     cols = [np.concatenate([q[i] for q in parts]) for i in range(12)]
     block = cols[2]
     starts = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
@@ -170,19 +213,16 @@ def _grid_parameters(pm, n_sub):
     j = np.arange(piece.shape[0]) - start[piece]
     k0, k1 = pm.knots[piece], pm.knots[piece + 1]
     u = np.where(j == n_sub[piece], k1, k0 + (j / n_sub[piece]) * (k1 - k0))
-    extra = getattr(pm.path, "quadrature_breaks", None)
-    if extra is not None:
-        ub = np.asarray(extra(), dtype=float)
-        ub = ub[(ub > pm.knots[0]) & (ub < pm.knots[-1])]
-        if ub.size:
-            pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pieces.shape[0] - 1)
-            piece = np.concatenate((piece, pb))
-            u = np.concatenate((u, ub))
-            order = np.lexsort((u, piece))
-            piece, u = piece[order], u[order]
-            keep = np.ones(u.shape[0], dtype=bool)
-            keep[1:] = (piece[1:] != piece[:-1]) | (u[1:] != u[:-1])      # a break on a uniform point: once
-            piece, u = piece[keep], u[keep]
+    ub = _inner_breaks(pm)
+    if ub.size:
+        pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pieces.shape[0] - 1)
+        piece = np.concatenate((piece, pb))
+        u = np.concatenate((u, ub))
+        order = np.lexsort((u, piece))
+        piece, u = piece[order], u[order]
+        keep = np.ones(u.shape[0], dtype=bool)
+        keep[1:] = (piece[1:] != piece[:-1]) | (u[1:] != u[:-1])      # a break on a uniform point: once
+        piece, u = piece[keep], u[keep]
     first = np.flatnonzero(np.concatenate(([True], piece[1:] != piece[:-1])))
     last = np.append(first[1:] - 1, piece.shape[0] - 1)
     return piece, u, first, last
@@ -370,17 +410,51 @@ def _scatter_max(out, index, value):
             out[index[k]] = value[k]
 
 
-def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> TimeLawResult:
-    """Sample the whole program at the period within the machine's limits (module docstring)."""
+def _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename):
+    """The grid (its size checked against ``limits`` before it is built), the blocks' feeds and the chains.
+
+    A chain that is one block of one grid interval (a block shorter than the grid spacing, at rest before
+    and after: a stop, a corner) would have no point inside: both ends of its only interval are at rest, so
+    the profile (constant path acceleration per interval) could not move, and its time would be the
+    interval over the profile's standstill floor (``profile.X_FLOOR``: seconds per micrometre).  Such a
+    block is given two intervals (``_lone_blocks``), whatever its feed; no other grid changes."""
+    from ..limits import check_grid
+
+    n_sub, points = _grid_intervals(measures, path_blocks, blocks, machine)
+    reuse = {}
+    while True:
+        check_grid(points, blocks, limits, filename)
+        feeds_out = []
+        grid = _build_grid(measures, path_blocks, blocks, machine, n_sub, feeds_out, reuse)
+        rest, corner_x = _chains(grid, blocks, machine)
+        lone = _lone_blocks(grid, rest)
+        if not lone.size:
+            return grid, feeds_out[0], rest, corner_x
+        points[lone] += 2 - n_sub[lone]      # each round turns blocks of one interval into two: it ends
+        n_sub[lone] = 2
+
+
+def _lone_blocks(grid: _Grid, rest) -> np.ndarray:
+    """Blocks that are a whole chain (at rest before and after) of a single grid interval."""
+    rest_after = np.append(rest[1:], True)
+    return np.flatnonzero(rest & rest_after & (grid.last - grid.first == 1))
+
+
+def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=None,
+                  filename: str = "<program>") -> TimeLawResult:
+    """Sample the whole program at the period within the machine's limits (module docstring).
+
+    ``limits``: the ``cncmotion.limits.ResourceLimits`` of the grid and the samples (default: the defaults),
+    checked before either is allocated; ``filename`` names the program in every refusal."""
+    from ..limits import ResourceLimits
+
+    limits = limits or ResourceLimits()
     T = float(machine.period_s)
     nj = machine.n_joints
-    feeds_out = []
-    grid = _build_grid(measures, path_blocks, blocks, machine, feeds_out)
-    feeds = feeds_out[0]
+    grid, feeds, rest, corner_x = _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename)
     if progress:
         progress("grid", 1, 1)
     G = grid.u.shape[0]
-    rest, corner_x = _chains(grid, blocks, machine)
     chain_of_block = np.cumsum(rest) - 1
     n_chains = int(chain_of_block[-1]) + 1
     chain = chain_of_block[grid.block]
@@ -435,6 +509,17 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         x = passes(s, Le, ape, ame, start, end)
         return x
 
+    chain_block = np.flatnonzero(rest)
+    held = np.rint(blocks.dwell_before_s[chain_block] / T)          # float: checked before any integer count
+    held[-1] += np.rint(blocks.dwell_after_s / T)
+
+    def check_samples_of(redo, counts_before, duration, taps_redo):
+        """Refuse (``limits.check_samples``) before the chains ``redo`` are sampled at ``duration``."""
+        from ..limits import check_samples
+        per_chain = counts_before.astype(float) + held
+        per_chain[redo] = np.ceil(duration / T - 1e-9) + taps_redo + held[redo]
+        check_samples(per_chain * T, per_chain, blocks.line[chain_block], T, limits, filename)
+
     warnings = []
     rounds = 0
     previous = None
@@ -442,22 +527,23 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
     changed = np.ones(n_chains, dtype=bool)
     while True:
         x = plan(derate)
-        values, counts = _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed)
+        values, counts = _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed, check_samples_of)
         samples, joints, fresh = _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous,
                                            changed)
         values = samples.s
         stream, owner, held_block = _assemble(joints, samples, counts, blocks, rest, T)
-        ratio, pos_of_sample = _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks)
+        ratio, pos_of_sample = _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks,
+                                            filename)
         previous = _Previous(counts=counts, values=values, samples=samples, joints=joints, ratio=ratio,
                              pos_of_sample=pos_of_sample)
         if rounds == 0:
             first_length = stream.joints.shape[0]
         elif stream.joints.shape[0] > MAX_SLOWDOWN * first_length:
             k = int(np.argmax(ratio))
-            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: the limits cannot be met by slowing down "
-                              f"(the stream grew {stream.joints.shape[0] / first_length:.0f}-fold while re-planning); "
-                              f"the interpolated joint path is probably not smooth there"
-                              f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
+            raise _refusal(filename, blocks, stream, machine, k, _worst_joint(stream.joints, k, T, machine),
+                           f"the limits cannot be met by slowing down (the stream grew "
+                           f"{stream.joints.shape[0] / first_length:.0f}-fold while re-planning); the interpolated "
+                           f"joint path is probably not smooth there")
         feed_ratio = _feed_ratio(values, samples, feeds, T)
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
@@ -474,14 +560,17 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None) -> Time
         if stalled is not None:
             k = stalled
             j = _worst_joint(stream.joints, k, T, machine)
-            raise MotionError(f"line {int(blocks.line[stream.block[k]])}: joint {machine.joint_names[j]} exceeds its "
-                              f"limits by a factor {ratio[k]:.3g} at sample {k} however slowly the path is run: the "
-                              f"interpolated joint path has a step or kink there (not smooth enough to follow)"
-                              f"{_pole_note(machine, stream.joints[max(k - 3, 0):k + 1])}")
+            raise _refusal(filename, blocks, stream, machine, k, j,
+                           f"joint {machine.joint_names[j]} exceeds its limits by a factor {ratio[k]:.3g} at sample "
+                           f"{k} however slowly the path is run: the interpolated joint path has a step or kink "
+                           f"there (not smooth enough to follow)")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
-            raise MotionError(f"the time law could not meet the machine limits (worst ratio {worst:.4f} after "
-                              f"{rounds - 1} re-plans); please report this program")
+            k = int(np.argmax(ratio)) if ratio.size else 0
+            raise MotionError(located(
+                filename, int(blocks.line[stream.block[k]]) if ratio.size else 0, f"the time law could not meet "
+                f"the machine limits (worst ratio {worst:.4f} after {rounds - 1} re-plans); please report this "
+                f"program"))
         bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
         before = derate.copy()
         if rounds <= REPLAN_LOCAL:
@@ -581,10 +670,14 @@ def _chain_starts(counts):
     return np.concatenate(([0], np.cumsum(counts)[:-1]))
 
 
-def _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed):
-    """``sample_filtered`` for the chains ``changed`` since ``previous``; the other chains' values are copied."""
+def _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed, check):
+    """``sample_filtered`` for the chains ``changed`` since ``previous``; the other chains' values are copied.
+    ``check(redo, counts, duration, taps)`` is called before the chains ``redo`` are sampled (may raise)."""
     if previous is None:
-        return sample_filtered(s, x, chain_first, chain_last, taps, T)[:2]
+        everything = np.arange(chain_first.shape[0])
+        before = np.zeros(chain_first.shape[0], dtype=np.int64)
+        return sample_filtered(s, x, chain_first, chain_last, taps, T,
+                               lambda duration, m: check(everything, before, duration, m))[:2]
     redo = np.flatnonzero(changed)
     counts = previous.counts.copy()
     if not redo.size:
@@ -592,7 +685,8 @@ def _sample_changed(s, x, chain_first, chain_last, taps, T, previous, changed):
     n_pts = chain_last[redo] - chain_first[redo] + 1
     sub_first = _chain_starts(n_pts)
     idx = np.repeat(chain_first[redo] - sub_first, n_pts) + np.arange(int(n_pts.sum()))
-    v_sub, c_sub, _ = sample_filtered(s[idx], x[idx], sub_first, sub_first + n_pts - 1, taps[redo], T)
+    v_sub, c_sub, _ = sample_filtered(s[idx], x[idx], sub_first, sub_first + n_pts - 1, taps[redo], T,
+                                      lambda duration, m: check(redo, counts, duration, m))
     counts[redo] = c_sub
     nc = counts.shape[0]
     chain = np.repeat(np.arange(nc), counts)
@@ -688,7 +782,7 @@ def _path_joints(samples: _Samples, new, joints, measures) -> np.ndarray:
     return fresh
 
 
-def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks):
+def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, blocks, filename):
     """``check_stream`` ratios of the assembled stream, measured anew where a sample (or one of the three
     before it) is fresh or a chain begins, copied from the previous round elsewhere; and the stream position
     of every sample.  Joint jumps are refused where measured (``_refuse_jumps``)."""
@@ -697,7 +791,7 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, bl
     pos_of_sample[owner] = np.arange(m)
     if previous is None:
         ratio = check_stream(stream.joints, T, machine.vmax, machine.amax, machine.jmax)
-        _refuse_jumps_if(ratio, stream, blocks, machine, T)
+        _refuse_jumps_if(ratio, stream, blocks, machine, T, filename)
         return ratio, pos_of_sample
     first = _chain_starts(counts)
     measure = fresh[owner].copy()
@@ -717,7 +811,7 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, T, machine, bl
     for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist()):
         lo = max(a - 3, 0)
         ratio[a:b] = check_stream(stream.joints[lo:b], T, machine.vmax, machine.amax, machine.jmax)[a - lo:]
-    _refuse_jumps_if(ratio, stream, blocks, machine, T)
+    _refuse_jumps_if(ratio, stream, blocks, machine, T, filename)
     return ratio, pos_of_sample
 
 
@@ -731,10 +825,10 @@ def _worst_joint(joints, k, T, machine) -> int:
     return int(np.argmax(worst))
 
 
-def _refuse_jumps_if(ratio, stream, blocks, machine, T):
+def _refuse_jumps_if(ratio, stream, blocks, machine, T, filename):
     # a jump of JUMP_RATIO x vmax T is a velocity ratio beyond JUMP_RATIO: only then look for it
     if ratio.size and ratio.max() > JUMP_RATIO:
-        _refuse_jumps(stream, blocks, machine, T)
+        _refuse_jumps(stream, blocks, machine, T, filename)
 
 
 @dataclass
@@ -796,7 +890,7 @@ def _stalled_block(history: dict, ratio: np.ndarray, block: np.ndarray):
     return int(rows[np.argmax(ratio[rows])])
 
 
-def _refuse_jumps(stream, blocks, machine, T):
+def _refuse_jumps(stream, blocks, machine, T, filename):
     """MotionError naming the line where a joint jumps between two samples (no time law can fix a jump)."""
     if stream.joints.shape[0] < 2:
         return
@@ -810,21 +904,31 @@ def _refuse_jumps(stream, blocks, machine, T):
     try:
         machine.check_limits(stream.joints[:k + 2])
     except KinematicsError as exc:
-        raise KinematicsError(f"line {int(blocks.line[stream.block[exc.sample]])}: {exc}", sample=exc.sample) from None
+        raise KinematicsError(located(filename, int(blocks.line[stream.block[exc.sample]]), str(exc)),
+                              sample=exc.sample) from None
     jump = (stream.joints[k + 1, j] - stream.joints[k, j]) * machine.output_scale[j]
     unit = machine.output_units[j]
-    note = _pole_note(machine, stream.joints[k:k + 2])
-    raise MotionError(f"line {int(blocks.line[stream.block[k + 1]])}: joint {machine.joint_names[j]} jumps by "
-                      f"{jump:.6g} {unit} between samples {k} and {k + 1}: the interpolated path's joints are not "
-                      f"continuous there{note or ' (an inverse-kinematics branch change or a pass through the pole)'}")
+    note = _pole_note(machine, stream.joints[k:k + 2], j)
+    raise MotionError(located(
+        filename, int(blocks.line[stream.block[k + 1]]), f"joint {machine.joint_names[j]} jumps by {jump:.6g} "
+        f"{unit} between samples {k} and {k + 1}: the interpolated path's joints are not continuous there"
+        f"{note or ' (an inverse-kinematics branch change or a pass through the pole)'}"))
 
 
-def _pole_note(machine, joints) -> str:
-    """What a refusal at the samples ``joints`` (k, nj) adds where their tool axis comes within
+def _refusal(filename, blocks, stream, machine, k: int, joint: int, what: str) -> MotionError:
+    """The MotionError of a stream the time law gives up on at sample k, joint ``joint``: at k's line, with the
+    pole's note where it applies."""
+    return MotionError(located(filename, int(blocks.line[stream.block[k]]),
+                               what + _pole_note(machine, stream.joints[max(k - 3, 0):k + 1], joint)))
+
+
+def _pole_note(machine, joints, joint: int) -> str:
+    """What a refusal of ``joint`` at the samples ``joints`` (k, nj) adds where their tool axis comes within
     ``POLE_NOTE_DEG`` of the pole of the outer rotary axis, else '': how near, why that is hard for the exact
-    inverse kinematics, and what avoids it."""
+    inverse kinematics, and what avoids it.  Only a rotary joint's refusal can be the pole's doing: a linear
+    joint's says nothing of it (a vertical tool on a table machine is at the pole without any consequence)."""
     kin = machine.kinematics
-    if not joints.shape[0]:
+    if not joints.shape[0] or not machine.rotary[joint]:
         return ""
     angle = float(np.degrees(np.min(kin.pole_angle(kin.forward(joints)[1]))))
     if not angle < POLE_NOTE_DEG:

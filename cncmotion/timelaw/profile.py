@@ -274,35 +274,52 @@ def _interval_times_into(s, x, end, i0, i1, dt):
 
 
 def sample_filtered(s: np.ndarray, x: np.ndarray, chain_first: np.ndarray, chain_last: np.ndarray,
-                    taps: np.ndarray, period_s: float):
+                    taps: np.ndarray, period_s: float, before_allocating=None):
     """Filtered measure positions at the period for every chain.
 
     s, x: grid (chain-relative s, planned x); chain_first/last (nc,) grid index ranges; taps (nc,) FIR length M.
     Returns (values (K,), counts (nc,), duration (nc,)) with the samples of all chains back to back, chain c's
     first value its start s and its last its end s exactly, every value within [start s, end s]; the last
     sample is the first at which the chain is at rest.  duration is each chain's unfiltered time.
+
+    ``before_allocating``: optional callable ``f(duration, taps)`` called with the chains' unfiltered
+    durations (float, possibly huge or inf) before the samples are counted in integers and allocated: it may
+    raise to refuse them (``cncmotion.limits``).
     """
-    return _sample_filtered_loop(_f64(s), _f64(x), _i64(chain_first), _i64(chain_last), _i64(taps),
-                                 float(period_s))
+    s, x, chain_first, chain_last, taps = _f64(s), _f64(x), _i64(chain_first), _i64(chain_last), _i64(taps)
+    period_s = float(period_s)
+    dt, t_grid, duration = _chain_times(s, x, chain_first, chain_last)
+    if before_allocating is not None:
+        before_allocating(duration, taps)
+    return _sample_filtered_loop(s, x, chain_first, chain_last, taps, period_s, dt, t_grid, duration)
 
 
 @kernel
-def _sample_filtered_loop(s, x, chain_first, chain_last, taps, period_s):
+def _chain_times(s, x, chain_first, chain_last):
+    """Grid interval times dt, the unfiltered profile's time t_grid at every grid point from its chain's start,
+    and each chain's duration."""
     n = s.shape[0]
     nc = chain_first.shape[0]
-    # grid times: the unfiltered profile's time at every grid point, from its chain's start
     dt = np.zeros(n)
     t_grid = np.zeros(n)
     end = np.empty(n, dtype=np.int64)
     duration = np.empty(nc)
-    n_raw = np.empty(nc, dtype=np.int64)
-    counts = np.empty(nc, dtype=np.int64)
     for c in range(nc):
         f, last = chain_first[c], chain_last[c]
         end[f:last + 1] = last
         _interval_times_into(s, x, end, f, last + 1, dt)
         _cumsum_before_into(dt, f, last + 1, 0.0, 0.0, t_grid)
         duration[c] = t_grid[last]
+    return dt, t_grid, duration
+
+
+@kernel
+def _sample_filtered_loop(s, x, chain_first, chain_last, taps, period_s, dt, t_grid, duration):
+    n = s.shape[0]
+    nc = chain_first.shape[0]
+    n_raw = np.empty(nc, dtype=np.int64)
+    counts = np.empty(nc, dtype=np.int64)
+    for c in range(nc):
         n_raw[c] = np.int64(np.ceil(duration[c] / period_s - 1e-9)) + 1       # samples of unfiltered s
         counts[c] = n_raw[c] + taps[c] - 1
     values = np.empty(counts.sum())
