@@ -19,6 +19,7 @@ import numpy as np
 from .errors import KinematicsError, MotionError, located
 from .interpolate import get_interpolator
 from .limits import ResourceLimits, check_duration_bound
+from .interpolate.linear import MEASURE_XYZ
 from .interpolate.segment import motion_blocks, run_keys, split_runs
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -46,6 +47,7 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
         raise MotionError(located(program.filename, 1, "the program has no motion",
                                   "at least one block that moves an axis"))
     _check_key_positions(blocks, machine, program)
+    _check_feed_floor(blocks, program)
     check_duration_bound(program, blocks, machine, limits)
     runs = split_runs(blocks, corner, interpolator)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
@@ -100,6 +102,27 @@ def _check_key_positions(blocks, machine, program):
         what = f"joint {machine.joint_names[j]} would be {value:.6g} {unit}, {side} {limit * scale:.6g} {unit}"
     raise KinematicsError(located(program.filename, int(blocks.line[b]), f"the block ends outside machine "
                                   f"{machine.name}'s range: {what}", "an end point within the joints' ranges"))
+
+
+def _check_feed_floor(blocks, program):
+    """Refuse a feed move slower than the time law can follow: its profile never plans a speed below
+    sqrt(profile.X_FLOOR) (1e-5 mm/s or deg/s: an interior standstill would take forever), so a feed below
+    ten times that (``MIN_FEED_PER_S``, 0.006 mm/min) would be exceeded by the plan itself.  G93 moves are
+    judged by their chord (straight G1 only: an arc's chord says nothing of its length)."""
+    from .timelaw.profile import X_FLOOR
+    least = 10.0 * np.sqrt(X_FLOOR)
+    feed = blocks.feed / 60.0
+    g93 = blocks.feed_mode == 93
+    chord = np.where(blocks.measure == MEASURE_XYZ, np.linalg.norm(blocks.end[:, :3] - blocks.start[:, :3], axis=1),
+                     np.linalg.norm(blocks.end[:, 3:] - blocks.start[:, 3:], axis=1))
+    slow = (blocks.motion != 0) & np.where(g93, (blocks.motion == 1) & (chord * feed < least), feed < least)
+    if slow.any():
+        b = int(np.flatnonzero(slow)[0])
+        unit = "mm" if blocks.measure[b] == MEASURE_XYZ else "deg"
+        what = (f"G93 F{blocks.feed[b]:g} moves this block's {chord[b]:.6g} {unit} at {chord[b] * feed[b] * 60:.3g} "
+                f"{unit}/min" if g93[b] else f"feed F{blocks.feed[b]:g} {unit}/min")
+        raise MotionError(located(program.filename, int(blocks.line[b]), f"{what}, slower than the time law can "
+                                  f"follow", f"a feed of at least {60 * least:g} {unit}/min"))
 
 
 def _check_positions(joints, block, blocks, machine, program):

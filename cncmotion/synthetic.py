@@ -26,27 +26,39 @@ def short_block_program(machine, seed: int, *, tcp: bool, feed: float, n_blocks:
     return parse_text("\n".join(lines) + "\n", name)
 
 
-def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool = False,
+def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool = False, shape: str = "random",
                     step_mm: tuple[float, float] = (0.001, 0.05), rotary_step_deg: float = 0.02) -> str:
-    """Program text of ``n_blocks`` G1 blocks of random X Y Z length in ``step_mm`` and rotary steps of at
-    most ``rotary_step_deg``, in random directions (so most junctions are corners, each block a stop), from
-    a start 30 deg away from the pole, with the machine's TCP switch around them when ``tcp``.  What a CAM
-    post writes on a finishing pass at the scale that stresses a planner: every block shorter than the
-    planning grid."""
+    """Program text of ``n_blocks`` G1 blocks of random X Y Z length in ``step_mm`` (what a CAM post writes on
+    a finishing pass, at the scale that stresses a planner: every block shorter than the planning grid), from a
+    start 30 deg away from the pole, with the machine's TCP switch around them when ``tcp``.
+
+    ``shape``: ``random``: each block in a random direction with rotary steps of at most ``rotary_step_deg``,
+    so nearly every junction is a corner and every block a stop; ``line``: the blocks follow one straight line
+    of the joint space back and forth over 10 mm (the rotary joints turning 0.2 and 0.5 deg per mm with it),
+    so they are passed at speed and the machine stops only where the line turns back.  Both stay within 5 mm
+    (and 5 deg) of the start."""
     tilt_axis, turn_axis, tilt, head, tail = _frame(machine, tcp, feed, "tiny_block_text")
     rng = np.random.default_rng(seed)
-    direction = rng.normal(size=(n_blocks, 3))
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     length = rng.uniform(step_mm[0], step_mm[1], size=n_blocks)
-    # a random walk folded into +-5 mm of its start (a triangle wave of the free walk: steps keep their
-    # length except where one crosses a fold)
-    walk = np.cumsum(direction * length[:, None], axis=0)
-    xyz = np.abs(np.mod(walk - 5.0, 20.0) - 10.0) - 5.0
-    xyz[:, 2] += 20.0
-    rot = np.cumsum(rng.uniform(-rotary_step_deg, rotary_step_deg, size=(n_blocks, 2)), axis=0)
-    rot = np.clip(rot, -5.0, 5.0) + [tilt, 0.0]
-    table = np.column_stack((xyz, rot))
-    lines = [f"X{x:.4f} Y{y:.4f} Z{z:.4f} {tilt_axis}{a:.4f} {turn_axis}{c:.4f}" for x, y, z, a, c in table.tolist()]
+    fold = lambda w, half: np.abs(np.mod(w - half, 4 * half) - 2 * half) - half   # a triangle wave in +-half
+    if shape == "line":
+        w = fold(np.cumsum(length), 5.0)
+        xyz = w[:, None] * (np.array([1.0, 0.5, 0.2]) / np.linalg.norm([1.0, 0.5, 0.2]))
+        rot = w[:, None] * np.array([0.2, 0.5])
+    elif shape == "random":
+        direction = rng.normal(size=(n_blocks, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        # the free random walk folded into +-5 mm: steps keep their length except where one crosses a fold
+        xyz = fold(np.cumsum(direction * length[:, None], axis=0), 5.0)
+        rot = fold(np.cumsum(rng.uniform(-rotary_step_deg, rotary_step_deg, size=(n_blocks, 2)), axis=0), 5.0)
+    else:
+        raise ValueError(f"shape must be 'random' or 'line' (got {shape!r})")
+    table = np.column_stack((xyz + [0.0, 0.0, 20.0], rot + [tilt, 0.0]))
+    # the line's blocks with 9 decimals: rounded to 4, a 0.001 mm block's direction would be off by up to 10 %,
+    # a corner the linear interpolator must stop at
+    d = 9 if shape == "line" else 4
+    lines = [f"X{x:.{d}f} Y{y:.{d}f} Z{z:.{d}f} {tilt_axis}{a:.{d}f} {turn_axis}{c:.{d}f}"
+             for x, y, z, a, c in table.tolist()]
     return "\n".join(head + lines + tail) + "\n"
 
 

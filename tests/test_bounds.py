@@ -119,10 +119,14 @@ HOSTILE = [
     ("G1 C599999 F1000\n", "thesis-ac-head", "refused", 1, "--max-samples"),      # C is endless there
     ("G1 X10 F1000000\n", "xyzac-trt", "converted", 0, ""),
     ("G1 X10 F{1e300}\nG1 Y10\nG1 X0 A10 C30\n", "xyzac-trt", "converted", 0, ""),
-    ("G1 X10 F0.0001\n", "xyzac-trt", "refused", 1, "--max-motion-hours"),
+    ("G1 X10 F0.0001\n", "xyzac-trt", "refused", 1, "slower than the time law can follow"),
+    ("G1 X0.0005 F0.0001\n", "ac-head", "refused", 1, "slower than the time law can follow"),
+    ("G1 X100 F0.01\n", "xyzac-trt", "refused", 1, "--max-motion-hours"),
+    ("G1 X0.0005 F0.01\n", "xyzbc-trt", "converted", 0, ""),
     ("G1 X1 F100\nG4 P{1e300}\n", "xyzac-trt", "refused", 2, "--max-motion-hours"),
     ("G1 X1 F100\nG4 P100000\nG1 X2\n", "xyzbc-trt", "refused", 2, "27.8 h"),
-    ("G93 G1 X1 F0.0001\n", "ac-head", "refused", 1, "--max-motion-hours"),
+    ("G93 G1 X1 F0.0001\n", "ac-head", "refused", 1, "slower than the time law can follow"),
+    ("G93 G1 X50 F0.0005\n", "ac-head", "refused", 1, "--max-motion-hours"),
 ]
 
 
@@ -218,41 +222,56 @@ def test_resource_limits_refuse_nonsense():
             ResourceLimits(**bad)
 
 
-_coordinate = st.one_of(st.floats(-0.05, 0.05, allow_nan=False).map(lambda v: f"{v:.4f}"),
-                        st.sampled_from(["0.0005", "-0.001", BIG["1e8"], BIG["1e20"], "100000"]))
-_feed = st.sampled_from(["0.0001", "1", "600", "1500", "1000000", BIG["1e300"]])
-_dwell = st.sampled_from([None, "0.0001", "1", "100000", BIG["1e300"]])
+def _mostly(usual, rare, one_in: int):
+    """``usual``, except one draw in ``one_in`` from ``rare``."""
+    return st.integers(0, one_in - 1).flatmap(lambda k: rare if k == 0 else usual)
+
+
+_coordinate = _mostly(st.floats(-0.05, 0.05, allow_nan=False).map(lambda v: f"{v:.4f}"),
+                      st.sampled_from(["0.0005", "-0.001", BIG["1e8"], BIG["1e20"], "100000"]), 20)
+_feed = _mostly(st.sampled_from(["300", "600", "1500", "5000"]),
+                st.sampled_from(["0.0001", "1", "1000000", BIG["1e300"]]), 4)
+_dwell = _mostly(st.just(None), st.sampled_from(["0.0001", "0.5", "100000", BIG["1e300"]]), 6)
 
 
 @st.composite
 def _hostile_program(draw):
-    """Programs of 1-10 short blocks (sub-0.05 mm X Y Z steps, small rotary steps) with occasional huge or tiny
-    coordinates, feeds and dwells, on any shipped machine and interpolator."""
-    machine = draw(st.sampled_from(MACHINES))
-    rotary = [n.upper() for n, r in zip(load_machine(machine).joint_names, load_machine(machine).rotary) if r]
-    lines = [f"G21 G90 G94 G0 {rotary[0]}-20", "G91", f"G1 F{draw(_feed)}"]       # then every step incremental
+    """Program text of 1-10 short blocks (sub-0.05 mm X Y Z steps, small steps of the turning axis) with
+    occasional huge or tiny coordinates, feeds and dwells; ``{T}`` and ``{R}`` stand for the machine's tilting
+    and turning axis letters."""
+    lines = ["G21 G90 G94 G0 {T}-20", "G91", f"G1 F{draw(_feed)}"]        # then every step incremental
     for _ in range(draw(st.integers(1, 10))):
         words = [f"{axis}{draw(_coordinate)}" for axis in sorted(draw(st.sets(st.sampled_from("XYZ"), min_size=1)))]
         if draw(st.booleans()):
-            words.append(f"{rotary[1]}{draw(st.floats(-0.05, 0.05)):.4f}")
+            words.append(f"{{R}}{draw(st.floats(-0.05, 0.05)):.4f}")
         lines.append("G1 " + " ".join(words))
         dwell = draw(_dwell)
         if dwell is not None:
             lines.append(f"G4 P{dwell}")
         if draw(st.integers(0, 5)) == 0:
             lines.append(f"F{draw(_feed)}")
-    return {"text": "\n".join(lines) + "\nM2\n", "machine": machine,
-            "interpolator": draw(st.sampled_from(INTERPOLATORS))}
+    return "\n".join(lines) + "\nM2\n"
 
 
-@settings(max_examples=3, deadline=None, derandomize=True, database=None,
+def _rotary_letters(machine_name):
+    machine = load_machine(machine_name)
+    return [n.upper() for n, r in zip(machine.joint_names, machine.rotary) if r]
+
+
+@settings(max_examples=4, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(st.lists(_hostile_program(), min_size=6, max_size=6))
-def test_fuzz_short_blocks_and_huge_values_end_cleanly_in_bounded_memory(programs):
-    """Every generated program ends cleanly in a child under a 3 GiB address space: converted with every limit
-    kept, or refused in one line 'FILE:LINE:COL: error: ...'; never a traceback, MemoryError or hang (the
-    child's timeout), and the child's peak memory under 1 GiB."""
-    cases = [dict(p, filename=f"fuzz{k}.ngc") for k, p in enumerate(programs)]
+@given(st.lists(_hostile_program(), min_size=2, max_size=2))
+def test_fuzz_short_blocks_and_huge_values_end_cleanly_in_bounded_memory(texts):
+    """Every generated program, on every shipped machine with every interpolator, ends cleanly in a child
+    under a 3 GiB address space: converted with every limit kept, or refused in one line
+    'FILE:LINE:COL: error: ...'; never a traceback, MemoryError or hang (the child's timeout), and the
+    child's peak memory under 1 GiB."""
+    cases = []
+    for k, text in enumerate(texts):
+        for m in MACHINES:
+            tilt, turn = _rotary_letters(m)
+            cases += [{"text": text.format(T=tilt, R=turn), "filename": f"fuzz{k}.ngc", "machine": m,
+                       "interpolator": i} for i in INTERPOLATORS]
     for case, out in zip(cases, run_in_child(cases)):
         assert out["outcome"] in ("converted", "refused"), (case, out["message"])
         if out["outcome"] == "converted":

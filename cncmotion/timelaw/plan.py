@@ -566,11 +566,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
                            f"there (not smooth enough to follow)")
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
-            k = int(np.argmax(ratio)) if ratio.size else 0
-            raise MotionError(located(
-                filename, int(blocks.line[stream.block[k]]) if ratio.size else 0, f"the time law could not meet "
-                f"the machine limits (worst ratio {worst:.4f} after {rounds - 1} re-plans); please report this "
-                f"program"))
+            # the worst place: a joint's (stream samples) or the feed's (samples before the dwells are held)
+            if float(feed_ratio.max(initial=0.0)) > float(ratio.max(initial=0.0)):
+                line, what = int(blocks.line[samples.block[int(np.argmax(feed_ratio))]]), "the feed"
+            else:
+                line, what = int(blocks.line[stream.block[int(np.argmax(ratio))]]), "the machine limits"
+            raise MotionError(located(filename, line, f"the time law could not meet {what} (worst ratio "
+                                      f"{worst:.4f} after {rounds - 1} re-plans); please report this program"))
         bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
         before = derate.copy()
         if rounds <= REPLAN_LOCAL:
