@@ -190,3 +190,9 @@ def located_message(filename: str, line: int, col: int, what: str, expected: str
 def one_line(text: str) -> str:
     """``text`` on one line: line breaks become '; ' (a user's terminal and log get one line per error)."""
     return "; ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
+def located(filename: str, line: int, what: str, expected: str | None = None, col: int = 1) -> str:
+    """The message of an error at a program line (``located_message``; column 1: the block as a whole), for a
+    raiser that knows the file name; ``PlanningError.locate`` recognizes the form and keeps it."""
+    return located_message(filename, line, col, what, expected)

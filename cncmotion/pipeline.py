@@ -18,9 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import KinematicsError, MotionError, PlanningError
+from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
+from .interpolate.base import MEASURE_XYZ
 from .interpolate.segment import motion_blocks, run_keys, split_runs
+from .limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
 
@@ -51,24 +53,31 @@ def no_motion_error() -> MotionError:
 
 @_located
 def plan_motion(program, machine, interpolator: str = "linear", options: dict | None = None, progress=None,
-                corner_deg: float | None = None) -> "Trajectory":
+                corner_deg: float | None = None, limits: ResourceLimits | None = None) -> "Trajectory":
     """Trajectory of ``program`` on ``machine`` with the named interpolator (see the module docstring).
 
     ``options``: the interpolator's option dict (merged over the machine YAML's ``interpolation.<name>``).
     ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
     A refusal whose line is known is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
+    ``limits``: the resource limits (``cncmotion.limits``; default ``ResourceLimits()``).  Before anything is
+    built, every block's programmed end must lie in the joints' ranges and the motion's duration bound within
+    the limits; the grid and the samples are checked again before they are allocated.
     """
     build = get_interpolator(interpolator)
     opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
                                                         **dict(options or {})})     # once per program
     corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
+    limits = limits or ResourceLimits()
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
         raise no_motion_error()
+    _check_key_positions(blocks, machine, program)
+    _check_feed_floor(blocks, program)
+    check_duration_bound(program, blocks, machine, limits)
     runs = split_runs(blocks, corner, interpolator)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
-    law = plan_time_law(measures, spans, blocks, machine, progress)
+    law = plan_time_law(measures, spans, blocks, machine, progress, limits=limits, filename=program.filename)
     _check_positions(law.joints, law.block, blocks, machine, program)
     return _trajectory(law, measures, blocks, machine, program, interpolator)
 
@@ -100,6 +109,46 @@ def _build_paths(blocks, runs, machine, build, opts, progress):
 
 def _tcp_switch(blocks, b) -> bool:
     return b > 0 and bool(blocks.tcp[b] != blocks.tcp[b - 1])
+
+
+def _check_key_positions(blocks, machine, program):
+    """Refuse the first block whose programmed end puts a joint outside its range, before it is planned (a
+    mistyped ``C599999`` or ``X1e8`` costs nothing)."""
+    bad = machine.limit_violations(blocks.end_joints)
+    if not bad.any():
+        return
+    b, j = (int(v) for v in np.argwhere(bad)[0])
+    scale, unit = machine.output_scale[j], machine.output_units[j]
+    value = blocks.end_joints[b, j] * scale
+    if not np.isfinite(value):
+        what = f"joint {machine.joint_names[j]} would be {value}"
+    else:
+        side, limit = (("below its minimum", machine.pos_min[j]) if value < machine.pos_min[j] * scale
+                       else ("above its maximum", machine.pos_max[j]))
+        what = f"joint {machine.joint_names[j]} would be {value:.6g} {unit}, {side} {limit * scale:.6g} {unit}"
+    raise KinematicsError(located(program.filename, int(blocks.line[b]), f"the block ends outside machine "
+                                  f"{machine.name}'s range: {what}", "an end point within the joints' ranges"))
+
+
+def _check_feed_floor(blocks, program):
+    """Refuse a feed move slower than the time law can follow: its profile never plans a speed below
+    sqrt(profile.X_FLOOR) (1e-5 mm/s or deg/s: an interior standstill would take forever), so a feed below
+    ten times that (``MIN_FEED_PER_S``, 0.006 mm/min) would be exceeded by the plan itself.  G93 moves are
+    judged by their chord (straight G1 only: an arc's chord says nothing of its length)."""
+    from .timelaw.profile import X_FLOOR
+    least = 10.0 * np.sqrt(X_FLOOR)
+    feed = blocks.feed / 60.0
+    g93 = blocks.feed_mode == 93
+    chord = np.where(blocks.measure == MEASURE_XYZ, np.linalg.norm(blocks.end[:, :3] - blocks.start[:, :3], axis=1),
+                     np.linalg.norm(blocks.end[:, 3:] - blocks.start[:, 3:], axis=1))
+    slow = (blocks.motion != 0) & np.where(g93, (blocks.motion == 1) & (chord * feed < least), feed < least)
+    if slow.any():
+        b = int(np.flatnonzero(slow)[0])
+        unit = "mm" if blocks.measure[b] == MEASURE_XYZ else "deg"
+        what = (f"G93 F{blocks.feed[b]:g} moves this block's {chord[b]:.6g} {unit} at {chord[b] * feed[b] * 60:.3g} "
+                f"{unit}/min" if g93[b] else f"feed F{blocks.feed[b]:g} {unit}/min")
+        raise MotionError(located(program.filename, int(blocks.line[b]), f"{what}, slower than the time law can "
+                                  f"follow", f"a feed of at least {60 * least:g} {unit}/min"))
 
 
 def _check_positions(joints, block, blocks, machine, program):
