@@ -126,8 +126,10 @@ def _check_key_positions(blocks, machine, program):
         side, limit = (("below its minimum", machine.pos_min[j]) if value < machine.pos_min[j] * scale
                        else ("above its maximum", machine.pos_max[j]))
         what = f"joint {machine.joint_names[j]} would be {value:.6g} {unit}, {side} {limit * scale:.6g} {unit}"
+    name = machine.joint_names[j]
     raise KinematicsError(located(program.filename, int(blocks.line[b]), f"the block ends outside machine "
-                                  f"{machine.name}'s range: {what}", "an end point within the joints' ranges"))
+                                  f"{machine.name}'s range: {what}", f"{name} within [{machine.pos_min[j] * scale:.6g}, "
+                                  f"{machine.pos_max[j] * scale:.6g}] {unit}"))
 
 
 def _check_feed_floor(blocks, program):

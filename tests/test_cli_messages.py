@@ -73,7 +73,7 @@ def test_a_joint_range_refusal_is_located_and_exits_3(program, tmp_path, capsys)
     assert code == 3
     line = one_line(err)
     assert re.match(LOCATED.format(file=re.escape(str(path)), line=2, col=1), line)
-    assert "joint x = " in line and line.endswith("; expected x within [-200, 200] mm")
+    assert "joint x would be 2000 mm" in line and line.endswith("; expected x within [-200, 200] mm")
     assert not (tmp_path / "o.txt").exists()
 
 
