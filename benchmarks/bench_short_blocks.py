@@ -30,7 +30,7 @@ CHILD = r"""
 import json, resource, sys, time
 from cncmotion.errors import CncMotionError
 from cncmotion.gcode import parse_file
-from cncmotion.limits import ResourceLimits
+from cncmotion.timelaw.limits import ResourceLimits
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 path, machine_name, interpolator, max_samples = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])

@@ -89,6 +89,7 @@ def main(argv=None):
     global _debug
     _debug = False
     previous = {s: signal.signal(s, _on_signal) for s in HANDLED_SIGNALS}
+    previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _on_retry)
     try:
         code = run(argv)
     except Interrupted as exc:               # a signal inside the reporting of another failure
@@ -101,7 +102,7 @@ def main(argv=None):
         else:
             # the interpreter's shutdown puts the default handlers back (not SIG_IGN): a signal then would kill
             # the process, and its status would claim an interruption of a finished command
-            for s in HANDLED_SIGNALS:
+            for s in HANDLED_SIGNALS + (signal.SIGALRM,):
                 signal.signal(s, signal.SIG_IGN)
     sys.exit(code)
 
@@ -177,8 +178,36 @@ def _fail(message: str, code: int) -> int:
     return code
 
 
+# A Python function that a compiled library calls back from C (llvmlite's object cache, while numba compiles a
+# kernel) cannot pass an exception on: Python prints it as "Exception ignored ... Traceback" and the command
+# goes on.  A signal that arrives in such a frame is tried again a few milliseconds later (SIGALRM), until it
+# arrives outside one.
+FOREIGN_CALLBACK_PACKAGES = (os.sep + "llvmlite" + os.sep,)
+SIGNAL_RETRY_S = 0.005
+_retry_signum: int | None = None
+
+
+def _in_foreign_callback(frame) -> bool:
+    while frame is not None:
+        if any(part in frame.f_code.co_filename for part in FOREIGN_CALLBACK_PACKAGES):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _on_signal(signum, frame):
+    global _retry_signum
+    if _in_foreign_callback(frame):
+        _retry_signum = signum
+        signal.setitimer(signal.ITIMER_REAL, SIGNAL_RETRY_S)
+        return
+    _retry_signum = None
     fileio.on_signal(signum)
+
+
+def _on_retry(signum, frame):
+    if _retry_signum is not None:
+        _on_signal(_retry_signum, frame)
 
 
 def _silence_stdout() -> None:

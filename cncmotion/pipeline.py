@@ -22,7 +22,7 @@ from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
 from .interpolate.segment import motion_blocks, run_keys, split_runs
-from .limits import ResourceLimits, check_duration_bound
+from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
 
@@ -60,7 +60,7 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     ``corner_deg``: run-splitting corner angle (default: the YAML's ``interpolation.corner_deg``, else 30).
     ``progress``: optional callable ``progress(stage: str, done: int, total: int)``.
     A refusal whose line is known is a PlanningError located in the program (``FILE:LINE:COL: error: WHAT``).
-    ``limits``: the resource limits (``cncmotion.limits``; default ``ResourceLimits()``).  Before anything is
+    ``limits``: the resource limits (``cncmotion.timelaw.limits``; default ``ResourceLimits()``).  Before anything is
     built, every block's programmed end must lie in the joints' ranges and the motion's duration bound within
     the limits; the grid and the samples are checked again before they are allocated.
     """

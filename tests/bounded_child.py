@@ -19,7 +19,7 @@ import traceback
 def run(cases):
     from cncmotion.errors import CncMotionError, KinematicsError
     from cncmotion.gcode import parse_text
-    from cncmotion.limits import ResourceLimits
+    from cncmotion.timelaw.limits import ResourceLimits
     from cncmotion.machine import load_machine
     from cncmotion.pipeline import plan_motion
     from cncmotion.timelaw.plan import TOLERANCE, ratio_components

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from cncmotion.errors import ResourceLimitError
 from cncmotion.gcode import parse_text
-from cncmotion.limits import ResourceLimits
+from cncmotion.timelaw.limits import ResourceLimits
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 

@@ -488,7 +488,7 @@ def test_machines_check_in_a_child_exits_1_with_one_line(tmp_path, case):
     assert out == ""
     assert "Traceback" not in err
     lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"cncmotion: {path}: "), err
+    assert len(lines) == 1 and lines[0].startswith(f"{path}: "), err
     assert peak_mb is None or peak_mb < CHILD_MAX_RSS_MB, peak_mb
 
 

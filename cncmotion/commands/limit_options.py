@@ -1,5 +1,5 @@
 """``--max-samples``, ``--max-grid-points``, ``--max-motion-hours``: the resource limits of ``convert`` and
-``compare`` on the command line (``cncmotion.limits``; the README's "Limits")."""
+``compare`` on the command line (``cncmotion.timelaw.limits``; the README's "Limits")."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import functools
 
 import click
 
-from ..limits import DEFAULT_MAX_GRID_POINTS, DEFAULT_MAX_MOTION_HOURS, DEFAULT_MAX_SAMPLES, ResourceLimits
+from ..timelaw.limits import DEFAULT_MAX_GRID_POINTS, DEFAULT_MAX_MOTION_HOURS, DEFAULT_MAX_SAMPLES, ResourceLimits
 
 
 def resource_limit_options(command):

@@ -173,7 +173,8 @@ def _read_interpolation(sec: Section) -> dict:
                                     max_value=high)}
     for name in INTERPOLATORS:
         options = sec.mapping(name, {})
-        _check_interpolator_options(sec, name, options)
+        if sec.has(name):           # a section not written holds the defaults: the registry's own, valid
+            _check_interpolator_options(sec, name, options)
         out[name] = options         # as written: convert merges -O options over it and validates the whole
     sec.finish()
     return out

@@ -24,12 +24,12 @@ import numpy as np
 from ..errors import KinematicsError, LimitError, located
 from ..interpolate.base import MEASURE_ROTARY
 from ..jit import kernel
+from .limits import TOLERANCE, ResourceLimits, check_grid, check_samples
 from .measure import PathMeasure, joints_chunked, pole_zone_start
 from .profile import bounds, erode, passes, sample_filtered
 
 log = logging.getLogger("cncmotion.timelaw")
 
-TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
 PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization); the feed F
                                     # itself is planned exactly (the sampler meets it without drift)
 CORNER_FRACTION = 0.25      # a corner may change a joint's velocity by this share of min(amax T, jmax T^2)
@@ -418,7 +418,6 @@ def _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename):
     the profile (constant path acceleration per interval) could not move, and its time would be the
     interval over the profile's standstill floor (``profile.X_FLOOR``: seconds per micrometre).  Such a
     block is given two intervals (``_lone_blocks``), whatever its feed; no other grid changes."""
-    from ..limits import check_grid
 
     n_sub, points = _grid_intervals(measures, path_blocks, blocks, machine)
     reuse = {}
@@ -444,9 +443,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
                   filename: str = "<program>") -> TimeLawResult:
     """Sample the whole program at the period within the machine's limits (module docstring).
 
-    ``limits``: the ``cncmotion.limits.ResourceLimits`` of the grid and the samples (default: the defaults),
+    ``limits``: the ``cncmotion.timelaw.limits.ResourceLimits`` of the grid and the samples (default: the defaults),
     checked before either is allocated; ``filename`` names the program in every refusal."""
-    from ..limits import ResourceLimits
 
     limits = limits or ResourceLimits()
     T = float(machine.period_s)
@@ -515,7 +513,6 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
 
     def check_samples_of(redo, counts_before, duration, taps_redo):
         """Refuse (``limits.check_samples``) before the chains ``redo`` are sampled at ``duration``."""
-        from ..limits import check_samples
         per_chain = counts_before.astype(float) + held
         per_chain[redo] = np.ceil(duration / T - 1e-9) + taps_redo + held[redo]
         check_samples(per_chain * T, per_chain, blocks.line[chain_block], T, limits, filename)

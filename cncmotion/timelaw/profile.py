@@ -274,7 +274,7 @@ def sample_filtered(s: np.ndarray, x: np.ndarray, chain_first: np.ndarray, chain
 
     ``before_allocating``: optional callable ``f(duration, taps)`` called with the chains' unfiltered
     durations (float, possibly huge or inf) before the samples are counted in integers and allocated: it may
-    raise to refuse them (``cncmotion.limits``).
+    raise to refuse them (``cncmotion.timelaw.limits``).
     """
     s, x, chain_first, chain_last, taps = _f64(s), _f64(x), _i64(chain_first), _i64(chain_last), _i64(taps)
     period_s = float(period_s)

@@ -27,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ResourceLimitError, located
+from ..errors import ResourceLimitError, located
 
+TOLERANCE = 2e-3            # a stream passes when every measured ratio to its limit is <= 1 + TOLERANCE
 DEFAULT_MAX_SAMPLES = 20_000_000        # 5.6 h of motion at a 1 ms period
 DEFAULT_MAX_GRID_POINTS = 20_000_000
 DEFAULT_MAX_MOTION_HOURS = 24.0
@@ -55,8 +56,7 @@ class ResourceLimits:
 
 def motion_lower_bound_s(blocks, machine) -> np.ndarray:
     """Seconds (nb,) that each motion block takes at least (module docstring); inf where the distance is."""
-    from .interpolate.base import MEASURE_ROTARY
-    from .timelaw.plan import TOLERANCE
+    from ..interpolate.base import MEASURE_ROTARY
 
     with np.errstate(over="ignore", invalid="ignore"):
         xyz = np.linalg.norm(blocks.end[:, :3] - blocks.start[:, :3], axis=1)
