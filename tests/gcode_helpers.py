@@ -19,7 +19,7 @@ PROGRAMS = Path(__file__).resolve().parents[1] / "programs"
 RS274 = shutil.which("rs274")
 MM_PER_INCH = 25.4
 
-_CANON = re.compile(r"^\s*\d+\s+N\.+\s+([A-Z0-9_]+)\((.*)\)\s*$")
+_CANON = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z0-9_]+)\((.*)\)\s*$")
 
 
 def run_rs274(path: Path, timeout=120) -> tuple[list[tuple[str, str]], str]:
@@ -77,13 +77,14 @@ def program_motions(prog):
     XYZ length of the move, or of the rotary move when XYZ stays, at least 0.1)."""
     out = []
     start = np.zeros(6)
+    offset = prog.extra.get("work_offset")
     for i in range(prog.n_blocks):
-        end = prog.end[i]
+        end = prog.end[i] - (offset[i] if offset is not None else 0.0)  # program coordinates, as rs274 prints
         m = int(prog.motion[i])
         if m >= 0:
             if m == 2 or m == 3:
                 a1, a2, an = _PLANE[int(prog.plane[i])]
-                c = prog.arc_center[i]
+                c = prog.arc_center[i] - (offset[i][:3] if offset is not None else 0.0)
                 turns = int(prog.arc_turns[i]) * (1 if m == 3 else -1)
                 vals = (end[a1], end[a2], c[a1], c[a2], turns, end[an], *end[3:6])
                 kind = "A"
@@ -100,10 +101,11 @@ def program_motions(prog):
 
 
 def _move_length(prog, i, start, end):
-    d = end - start
+    d = end - start  # (a change of offset between the two blocks is not a move: not met under G93 here)
     if int(prog.motion[i]) >= 2:
         a1, a2, an = _PLANE[int(prog.plane[i])]
-        c = prog.arc_center[i]
+        offset = prog.extra.get("work_offset")
+        c = prog.arc_center[i] - (offset[i][:3] if offset is not None else 0.0)
         r = math.hypot(start[a1] - c[a1], start[a2] - c[a2])
         t0 = math.atan2(start[a2] - c[a2], start[a1] - c[a1])
         t1 = math.atan2(end[a2] - c[a2], end[a1] - c[a1])

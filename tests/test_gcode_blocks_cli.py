@@ -78,13 +78,13 @@ def test_error_goes_to_stderr_and_no_file_is_created(tmp_path, capsys):
 
 def test_existing_output_is_untouched_on_error(tmp_path, capsys):
     bad = tmp_path / "bad.ngc"
-    bad.write_text("#1=5\n")
+    bad.write_text("#1=[5\n")
     out = tmp_path / "out.csv"
     out.write_text("previous\n")
     with pytest.raises(SystemExit):
         main(["blocks", str(bad), "-o", str(out), "--format", "json"])
     assert out.read_text() == "previous\n"
-    assert "parameters ('#')" in capsys.readouterr().err
+    assert "'[' is not closed" in capsys.readouterr().err
 
 
 def test_missing_program_exits_non_zero(tmp_path, capsys):

@@ -3,8 +3,8 @@ sequence of STRAIGHT_TRAVERSE / STRAIGHT_FEED / ARC_FEED end points and feeds (S
 mode) that cncmotion reads, to rs274's printed precision.
 
 rs274 here has no remap configuration, so M428/M429 (LinuxCNC's kinematics-switch remaps) are replaced
-by a comment in a temporary copy; they do not move the machine.  Programs with o-words and parameters,
-which cncmotion refuses, are checked for the line and column of the refusal instead.
+by a comment in a temporary copy; they do not move the machine.  Programs that rs274 refuses (a tool
+not in its table, U V W axes, a HAL pin) are checked for the line and column of cncmotion's refusal.
 """
 
 from __future__ import annotations
@@ -23,23 +23,15 @@ pytestmark = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not i
 _REMAPS = re.compile(r"(?im)^\s*M42[89]\b.*$")
 
 LINUXCNC_READABLE = ["linuxcnc_impeller-7bl-xyzac.ngc", "linuxcnc_tp-abc_tangent.ngc",
-                     "linuxcnc_xyzac_switchkins_test_3.ngc"]
+                     "linuxcnc_xyzac_switchkins_test_1.ngc", "linuxcnc_xyzac_switchkins_test_2.ngc",
+                     "linuxcnc_xyzac_switchkins_test_3.ngc", "linuxcnc_trsrn_circular_pocket.ngc"]
 
-# program, line, column, words of the message: where cncmotion refuses what rs274 would expand
+# program, line, column, words of the message: where cncmotion refuses a program rs274 refuses too
 LINUXCNC_REFUSED = [
-    ("linuxcnc_bridgemill-5axisgui.ngc", 1, 9, "parameters ('#')"),
-    ("linuxcnc_cone-bc.ngc", 4, 1, "o-word subroutines"),
-    ("linuxcnc_helix_ac.ngc", 2, 1, "o-word subroutines"),
-    ("linuxcnc_test-xyzac.ngc", 1, 1, "o-word subroutines"),
-    ("linuxcnc_test-xyzbc.ngc", 1, 1, "o-word subroutines"),
-    ("linuxcnc_trsrn_circular_pocket.ngc", 1, 1, "o-word subroutines"),
-    ("linuxcnc_xyzac_428remap.ngc", 2, 1, "o-word subroutines"),
-    ("linuxcnc_xyzac_429remap.ngc", 2, 1, "o-word subroutines"),
-    ("linuxcnc_xyzac_switchkins_sub.ngc", 3, 1, "o-word subroutines"),
-    ("linuxcnc_xyzac_switchkins_test_1.ngc", 3, 1, "parameters ('#')"),
-    ("linuxcnc_xyzac_switchkins_test_2.ngc", 3, 1, "parameters ('#')"),
+    ("linuxcnc_bridgemill-5axisgui.ngc", 16, 13, "tool 100 is not in the tool table"),
+    ("linuxcnc_cone-bc.ngc", 34, 8, "U V W axes are not supported"),
     ("linuxcnc_motion-logger-g1.ngc", 2, 22, "U V W axes are not supported"),
-    ("linuxcnc_xyzab-tdr-demo.ngc", 6, 5, "L words"),
+    ("linuxcnc_xyzab-tdr-demo.ngc", 10, 15, "#<_hal[xyzab_tdr_kins.x-rot-point]> is not defined"),
 ]
 
 
@@ -102,7 +94,7 @@ M30
 
 
 @pytest.mark.parametrize("name, line, col, fragment", LINUXCNC_REFUSED)
-def test_programs_with_oword_and_parameters_are_refused_at_the_right_place(name, line, col, fragment):
+def test_programs_rs274_refuses_are_refused_at_the_right_place(name, line, col, fragment):
     path = NCFILES / name
     if not path.exists():
         pytest.skip("../shared/ncfiles is absent")
@@ -113,4 +105,4 @@ def test_programs_with_oword_and_parameters_are_refused_at_the_right_place(name,
     assert fragment in str(e)
     # the refused text really is at that place in the file
     text = path.read_text().splitlines()[line - 1]
-    assert text[col - 1] in "#oOuUlL", text
+    assert text[col - 1] in "#tTuUwW", text

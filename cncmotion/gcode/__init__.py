@@ -15,11 +15,13 @@ import os
 import numpy as np
 
 from ..errors import GCodeError
+from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program
 from .interpret import interpret
-from .lexer import MAX_LINE_BYTES, lex
+from .lexer import MAX_LINE_BYTES, NeedsExecution, lex
 from .program import AXES, TCP_CODES, Program
 
-__all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES"]
+__all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES", "MAX_EXECUTED_LINES",
+           "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
 """Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
@@ -28,19 +30,32 @@ MAX_FILE_BYTES = 1 << 30
 _SIEMENS_SUFFIXES = (".mpf", ".spf")
 
 
-def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: bool = False) -> Program:
+def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: bool = False,
+               tool_table: ToolTable | None = None, subroutine_path=(),
+               max_executed_lines: int = MAX_EXECUTED_LINES, work_offsets=None) -> Program:
     """Read a program from ``text`` (str, or bytes that must be UTF-8).
 
     ``block_delete=True`` drops blocks that start with ``/`` (the operator's block-delete switch on);
     by default they run, as rs274's default switch is off, and ``Program.block_delete`` marks them.
+
+    A program of plain words is read by the vectorized path (``lexer``, ``interpret``).  One that uses
+    parameters, expressions, o-words, offsets, tool lengths or canned cycles is run by the executing
+    interpreter (``execute``) with ``tool_table`` (G43 H), ``subroutine_path`` (directories searched for
+    ``name.ngc`` by ``o<name> call``), ``max_executed_lines`` (the bound on the lines executed, loops
+    included) and ``work_offsets`` ({system 1-9: (x, y, z, a, b, c)}: G54-G59.3 at the start, program units).
     """
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     if len(data) > MAX_FILE_BYTES:
         raise GCodeError(filename, 1, 1, f"program is {len(data)} bytes", f"at most {MAX_FILE_BYTES} bytes")
     try:
-        words, flags, n_lines, _ = lex(data, filename)
-        program = interpret(words, filename, n_lines, flags.block_delete, [name for _, name in flags.program_names],
-                            block_delete)
+        try:
+            words, flags, n_lines, _ = lex(data, filename)
+            program = interpret(words, filename, n_lines, flags.block_delete,
+                                [name for _, name in flags.program_names], block_delete)
+        except NeedsExecution:
+            return execute_program(data, filename, tool_table=tool_table, subroutine_path=subroutine_path,
+                                   max_executed_lines=max_executed_lines, block_delete=block_delete,
+                                   work_offsets=work_offsets)
     except GCodeError as exc:
         if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
             raise GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
@@ -53,8 +68,8 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
     return program
 
 
-def parse_file(path: str | os.PathLike, *, block_delete: bool = False) -> Program:
-    """Read a program file (see :func:`parse_text`); the error messages name ``path``."""
+def parse_file(path: str | os.PathLike, *, block_delete: bool = False, **options) -> Program:
+    """Read a program file (see :func:`parse_text` for ``options``); the error messages name ``path``."""
     name = os.fspath(path)
     try:
         size = os.path.getsize(name)
@@ -64,4 +79,4 @@ def parse_file(path: str | os.PathLike, *, block_delete: bool = False) -> Progra
             data = f.read()
     except OSError as exc:
         raise GCodeError(name, 0, 0, f"cannot read the program: {exc.strerror}", "a readable file") from None
-    return parse_text(data, name, block_delete=block_delete)
+    return parse_text(data, name, block_delete=block_delete, **options)

@@ -1,9 +1,10 @@
 """Which G and M codes cncmotion reads, their modal groups, and why the others are refused.
 
-Accepted are the codes whose geometry cncmotion reproduces exactly, and codes that do not change
-geometry under LinuxCNC's defaults (zero work offsets, no tool-length offset).  Codes whose geometry
-depends on controller state cncmotion does not know (offsets, tool tables, home positions) or that it
-does not implement (cutter compensation, canned cycles, splines) are refused with the reason, never
+Accepted by the vectorized reader (``interpret``) are the codes whose geometry it reproduces exactly
+and codes that do not change geometry under LinuxCNC's defaults.  Codes whose geometry depends on
+controller state (offsets, tool tables, stored positions) or that expand into several moves are
+``G_EXECUTED``: a program with one of them runs through the executing interpreter (``execute``).  Codes
+cncmotion does not implement (splines, probing, lathe modes, ...) are refused with the reason, never
 skipped.  G codes are keyed by ten times their number (G43.4 -> 434).
 """
 
@@ -20,8 +21,8 @@ G_GROUP_NAMES = {
     G_PLANE: "plane (G17 G18 G19)", G_DISTANCE: "distance mode (G90 G91)",
     G_ARC_DISTANCE: "arc distance mode (G90.1 G91.1)", G_FEED_MODE: "feed mode (G93 G94)",
     G_UNITS: "units (G20 G21)", G_CUTTER: "cutter compensation (G40)",
-    G_TOOL_LENGTH: "tool length / TCP (G43.4 G43.5 G49)", G_RETRACT: "retract mode (G98 G99)",
-    G_WORK: "work coordinate system (G54)", G_PATH: "path control (G61 G61.1 G64)",
+    G_TOOL_LENGTH: "tool length / TCP (G43 G43.1 G43.2 G43.4 G43.5 G49)", G_RETRACT: "retract mode (G98 G99)",
+    G_WORK: "work coordinate system (G54-G59.3)", G_PATH: "path control (G61 G61.1 G64)",
     G_SPINDLE_MODE: "spindle mode (G97)",
 }
 
@@ -39,34 +40,25 @@ G_ACCEPTED = {
     970: G_SPINDLE_MODE, 980: G_RETRACT, 990: G_RETRACT,
 }
 
-_OFFSETS = "it moves by offsets stored in the controller, which cncmotion does not know"
 G_REFUSED = {
     **{k: "splines (G5, G5.1, G5.2, G5.3) are not implemented" for k in (50, 51, 52, 53)},
     70: "lathe diameter mode G7 is not supported", 80: "lathe radius mode G8 is not supported",
-    100: f"G10 sets offsets and tool data; {_OFFSETS}",
     171: "U V W planes are not supported", 181: "U V W planes are not supported",
     191: "U V W planes are not supported",
-    280: f"G28 goes to a stored home position; {_OFFSETS}", 281: "G28.1 stores a position in the controller",
-    300: f"G30 goes to a stored position; {_OFFSETS}", 301: "G30.1 stores a position in the controller",
     330: "spindle-synchronized motion (G33) is not implemented",
     331: "rigid tapping (G33.1) is not implemented",
     **{k: "probing (G38.x) is not implemented" for k in (382, 383, 384, 385)},
-    **{k: "cutter radius compensation (G41, G42) is not implemented" for k in (410, 411, 420, 421)},
-    430: "tool length offset G43 H is not implemented (cncmotion reads tool-tip programs: use G43.4 or "
-         "M428 TCP, or post with the offset applied)",
-    431: "dynamic tool length offset G43.1 is not implemented",
-    432: "additional tool length offset G43.2 is not implemented",
-    520: f"G52 local offsets are not supported; {_OFFSETS}",
-    530: "G53 machine-coordinate moves are not supported: the program is read in the workpiece frame",
-    **{k: f"work offsets other than G54 are not supported; {_OFFSETS}"
-       for k in (550, 560, 570, 580, 590, 591, 592, 593)},
-    **{k: "canned cycles (G73, G76, G81-G89) are not implemented"
-       for k in (730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890)},
-    920: f"G92 coordinate offsets are not supported; {_OFFSETS}",
-    923: f"G92.3 restores stored offsets; {_OFFSETS}",
+    520: "G52 local offsets are not supported",
     950: "feed per revolution G95 is not supported (use G94 or G93)",
     960: "constant surface speed G96 is not supported (use G97)",
 }
+
+G_EXECUTED = frozenset({
+    100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
+    730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 920, 923})
+"""Codes whose geometry depends on controller state (offsets, tool table, stored positions) or that expand
+into several moves: a program holding one is run by the executing interpreter (``execute``), which does
+them as LinuxCNC does or refuses them with the reason (cutter compensation, G74/G76/G84/G86-G88)."""
 
 G_MAX10 = 1000
 G_GROUP_LUT = np.zeros(G_MAX10, dtype=np.int8)  # 0 unknown, -1 refused, > 0 group
@@ -74,6 +66,8 @@ for _k, _g in G_ACCEPTED.items():
     G_GROUP_LUT[_k] = _g
 for _k in G_REFUSED:
     G_GROUP_LUT[_k] = -1
+for _k in G_EXECUTED:
+    G_GROUP_LUT[_k] = -2
 
 # M codes
 M_STOP, M_TOOL, M_SPINDLE, M_COOLANT, M_KINS = range(1, 6)
@@ -86,7 +80,6 @@ M_ACCEPTED = {0: M_STOP, 1: M_STOP, 2: M_STOP, 30: M_STOP, 60: M_STOP, 6: M_TOOL
 M_REFUSED = {
     19: "spindle orientation M19 is not supported",
     **{k: "override switches (M48-M53) are not supported" for k in range(48, 54)},
-    61: "M61 (set the tool number without a change) is not supported",
     **{k: "HAL I/O and waits (M62-M68) are not supported" for k in range(62, 69)},
     **{k: "modal state save/restore (M70-M73) is not supported" for k in range(70, 74)},
     98: "subprogram calls (M98/M99) are not supported", 99: "subprogram calls (M98/M99) are not supported",
@@ -98,6 +91,10 @@ for _k, _g in M_ACCEPTED.items():
     M_GROUP_LUT[_k] = _g
 for _k in M_REFUSED:
     M_GROUP_LUT[_k] = -1
+M_EXECUTED = frozenset({61})
+"""M61 Q (set the tool in the spindle) changes the tool whose length G43 applies: executed by ``execute``."""
+for _k in M_EXECUTED:
+    M_GROUP_LUT[_k] = -2
 
 
 def g_name(code10: int) -> str:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import GCodeError
 from . import codes as C
-from .lexer import Words
+from .lexer import NeedsExecution, Words
 from .program import AXES, STOP_CODES, TCP_CODES, Program
 
 MM_PER_INCH = 25.4
@@ -240,6 +240,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
     g10 = np.where(g_bad, 0, g10).astype(np.int64)
     g_group = np.where(g_bad, 0, C.G_GROUP_LUT.take(g10))
+    executed = np.flatnonzero(g_group == -2)
+    if len(executed):
+        k = int(bl.words_of(_G)[executed[0]])
+        raise NeedsExecution(filename, int(bl.line[bl.blk[k]]), 1, C.g_name(int(g10[executed[0]])))
     bad = np.flatnonzero(g_group <= 0)
     if len(bad):
         k = bl.words_of(_G)[bad[0]]
@@ -265,6 +269,9 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                      "M followed by a whole number")
     mcode = np.where(m_bad, 0, mv).astype(np.int64)
     m_group = C.M_GROUP_LUT[mcode]
+    executed = np.flatnonzero(m_group == -2)
+    if len(executed):
+        raise NeedsExecution(filename, int(bl.line[mblk[executed[0]]]), 1, f"M{int(mcode[executed[0]])}")
     bad = np.flatnonzero(m_group <= 0)
     if len(bad):
         code = int(mcode[bad[0]])

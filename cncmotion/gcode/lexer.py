@@ -47,9 +47,7 @@ _LETTER_HELP = {
     "U": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "V": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "W": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
-    "D": "D words (cutter compensation diameter) are not supported",
     "E": "E words are not supported",
-    "L": "L words (G10, canned-cycle repeats) are not supported",
     "O": "an O word must start its line (a program name O1234 or O<name>)",
 }
 _EXPECTED_WORD = "a word letter A B C F G H I J K M N P Q R S T X Y Z, a comment or the end of the line"
@@ -60,6 +58,15 @@ _SIEMENS = re.compile(
     r"|[A-Z_][A-Z0-9_]*\s*=", re.IGNORECASE)
 _OWORD_KEYWORDS = ("sub", "endsub", "call", "do", "while", "endwhile", "if", "elseif", "else", "endif",
                    "repeat", "endrepeat", "break", "continue", "return")
+
+
+class NeedsExecution(GCodeError):
+    """The vectorized reader met what only the executing interpreter (``execute``) reads: a parameter,
+    an expression, an o-word, or a code whose geometry depends on controller state.  ``parse_text``
+    catches it and runs the program through ``execute``; it never reaches a user."""
+
+    def __init__(self, filename, line, col, what):
+        super().__init__(filename, line, col, f"{what} needs the executing interpreter")
 
 
 class LineFlags:
@@ -217,12 +224,8 @@ def _read_number(text, i, filename, lineno, letter, letter_col):
             digits += 1
         chars.append(text[i])
         i = skip(i + 1)
-    if digits == 0 and i < n and text[i] == "#":
-        raise _error(filename, lineno, i + 1, f"parameters ('#') are not supported (after {letter} at column "
-                     f"{letter_col})", "plain numbers after each word letter (expand parameters in the CAM post)")
-    if digits == 0 and i < n and text[i] == "[":
-        raise _error(filename, lineno, i + 1, f"expressions ('[ ]') are not supported (after {letter} at column "
-                     f"{letter_col})", "plain numbers after each word letter")
+    if digits == 0 and i < n and text[i] in "#[":
+        raise NeedsExecution(filename, lineno, i + 1, "a parameter or expression")
     if digits == 0:
         got = repr(text[i]) if i < n else "end of line"
         col = (i if i < n else n) + 1
@@ -292,12 +295,8 @@ def lex_line(text: str, lineno: int, filename: str, words: list, flags: LineFlag
             words.append((ord(up) - 65, value, index, col))
             first_word = False
             continue
-        if ch == "#":
-            raise _error(filename, lineno, col, "parameters ('#') are not supported",
-                         "plain numbers after each word letter (expand parameters in the CAM post)")
-        if ch == "[":
-            raise _error(filename, lineno, col, "expressions ('[ ]') are not supported",
-                         "plain numbers after each word letter")
+        if ch in "#[" or up in "LD":
+            raise NeedsExecution(filename, lineno, col, "a parameter, an expression or an L / D word")
         if ch == "%":
             raise _error(filename, lineno, col, "'%' inside a line", "'%' alone on its line", text)
         if ch == "/":
@@ -330,12 +329,8 @@ def _program_name(text, i, lineno, filename, flags, index):
     rest = text[j:]
     stripped = rest.lstrip(" \t\r")
     keyword = re.match(r"[A-Za-z]+", stripped)
-    if keyword and keyword.group(0).lower() in _OWORD_KEYWORDS:
-        col = j + (len(rest) - len(stripped)) + 1
-        raise GCodeError(filename, lineno, i + 1,
-                         f"o-word subroutines and control flow ('{m.group(0).strip()} {keyword.group(0)}') "
-                         "are not supported", "a flat program (expand subroutines and loops in the CAM post)"
-                         if col else None)
+    if keyword and keyword.group(0).lower().startswith(_OWORD_KEYWORDS):
+        raise NeedsExecution(filename, lineno, i + 1, "an o-word")
     # anything after the name must be a comment
     k = j
     while k < n:
