@@ -105,4 +105,4 @@ def test_programs_rs274_refuses_are_refused_at_the_right_place(name, line, col, 
     assert fragment in str(e)
     # the refused text really is at that place in the file
     text = path.read_text().splitlines()[line - 1]
-    assert text[col - 1] in "#tTuUwW", text
+    assert text[col - 1] in "#gGuUwW", text

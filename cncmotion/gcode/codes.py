@@ -14,7 +14,7 @@ import numpy as np
 
 # modal groups (our numbering; two codes of one group in a block is an error, as in RS274NGC)
 G_NONMODAL, G_MOTION, G_PLANE, G_DISTANCE, G_ARC_DISTANCE, G_FEED_MODE, G_UNITS, G_CUTTER, \
-    G_TOOL_LENGTH, G_RETRACT, G_WORK, G_PATH, G_SPINDLE_MODE = range(1, 14)
+    G_TOOL_LENGTH, G_RETRACT, G_WORK, G_PATH, G_SPINDLE_MODE, G_LATHE = range(1, 15)
 
 G_GROUP_NAMES = {
     G_NONMODAL: "non-modal (G4, G92.1, G92.2)", G_MOTION: "motion (G0 G1 G2 G3 G80)",
@@ -23,7 +23,7 @@ G_GROUP_NAMES = {
     G_UNITS: "units (G20 G21)", G_CUTTER: "cutter compensation (G40)",
     G_TOOL_LENGTH: "tool length / TCP (G43 G43.1 G43.2 G43.4 G43.5 G49)", G_RETRACT: "retract mode (G98 G99)",
     G_WORK: "work coordinate system (G54-G59.3)", G_PATH: "path control (G61 G61.1 G64)",
-    G_SPINDLE_MODE: "spindle mode (G97)",
+    G_SPINDLE_MODE: "spindle mode (G97)", G_LATHE: "lathe diameter / radius mode (G7 G8)",
 }
 
 G_ACCEPTED = {
@@ -37,12 +37,11 @@ G_ACCEPTED = {
     610: G_PATH, 611: G_PATH, 640: G_PATH,
     900: G_DISTANCE, 910: G_DISTANCE, 901: G_ARC_DISTANCE, 911: G_ARC_DISTANCE,
     930: G_FEED_MODE, 940: G_FEED_MODE,
-    970: G_SPINDLE_MODE, 980: G_RETRACT, 990: G_RETRACT,
+    970: G_SPINDLE_MODE, 980: G_RETRACT, 990: G_RETRACT, 80: G_LATHE,
 }
 
 G_REFUSED = {
     **{k: "splines (G5, G5.1, G5.2, G5.3) are not implemented" for k in (50, 51, 52, 53)},
-    70: "lathe diameter mode G7 is not supported", 80: "lathe radius mode G8 is not supported",
     171: "U V W planes are not supported", 181: "U V W planes are not supported",
     191: "U V W planes are not supported",
     330: "spindle-synchronized motion (G33) is not implemented",
@@ -54,7 +53,7 @@ G_REFUSED = {
 }
 
 G_EXECUTED = frozenset({
-    100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
+    70, 100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
     730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 920, 923})
 """Codes whose geometry depends on controller state (offsets, tool table, stored positions) or that expand
 into several moves: a program holding one is run by the executing interpreter (``execute``), which does

@@ -67,7 +67,7 @@ MAX_CALL_DEPTH = 10
 N_PARAMETERS = 5603  # #0 .. #5602
 
 _AXES = "xyzabc"
-_WORD_LETTERS = set("abcdfghijklmnpqrstxyz")
+_WORD_LETTERS = set("abcdfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
 _O_KEYWORDS = ("endsub", "endwhile", "endif", "endrepeat", "elseif", "else", "sub", "call", "do", "while",
                "if", "repeat", "break", "continue", "return")
 _LETTER_HELP = {
@@ -88,7 +88,7 @@ REFUSED_HERE = {
     870: "back boring G87 is not implemented", 880: "boring cycle G88 (manual retract) is not implemented",
     760: "threading cycle G76 is not implemented", 520: "G52 local offsets are not supported",
 }
-EXECUTED_G = {100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
+EXECUTED_G = {70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
               920, 921, 922, 923, 980, 990, *CYCLES}
 MM_PER_INCH = 25.4
 G83_RAPID_DELTA = {21: 0.254, 20: 0.010}  # LinuxCNC's G83/G73 clearance above the last peck
@@ -433,12 +433,6 @@ def split_lines(data: bytes, filename):
             raise GCodeError(filename, len(lines), 1, f"the program opens with '%' on line {opening + 1} but has no "
                              "closing '%' (the file may be truncated)", "a '%' line at the end of the program")
         first, last = opening + 1, close
-    else:
-        for k, s in enumerate(lines):
-            if s.strip().startswith("%"):
-                raise GCodeError(filename, k + 1, s.index("%") + 1,
-                                 f"text before the first '%' line (line {opening + 1} is not '%')",
-                                 "a program that opens with '%' on its first line, or none")
     return lines, first, last
 
 
@@ -474,6 +468,7 @@ class Executor:
         self.incremental = False
         self.arc_absolute = False
         self.motion = 800        # ten times the G number; 800 = none
+        self.diameter_mode = False  # G7: X words are diameters
         self.plane = 170
         self.retract_r = False    # G99
         self.cycle_clear = None   # Z the cycle retracts to under G98 (the Z before the first cycle)
@@ -589,6 +584,11 @@ class Executor:
             if not text or text.isspace():
                 k += 1
                 continue
+            if text.lstrip().startswith("%"):
+                opening = next(j for j, s in enumerate(src.lines) if s.strip())
+                raise src.error(k, text.index("%") + 1, f"text before the first '%' line (line {opening + 1} is "
+                                "not '%'), or a '%' in the middle of the program",
+                                "a program that opens with '%' on its first line and ends at the next, or none")
             ln = src.line(k)
             self.line_no = k + 1
             try:
@@ -865,6 +865,8 @@ class Executor:
                 system = (540, 550, 560, 570, 580, 590, 591, 592, 593).index(code) + 1
                 self.params[5220] = float(system)
                 self._apply_offsets()
+        if 70 in codes or 80 in codes:
+            self.diameter_mode = 70 in codes
         if 900 in codes:
             self.incremental = False
         if 910 in codes:
@@ -898,11 +900,20 @@ class Executor:
             self.motion = motion_codes[-1]
             if self.motion not in CYCLES:
                 self.cycle_clear = None
+        polar = "@" in w or "^" in w
+        if polar:
+            if "x" in w or "y" in w:
+                raise fail("@^", "polar words @ ^ and X / Y in one block", "either @ and ^ or X and Y")
+            if self.plane != 170:
+                raise fail("@^", "polar words @ ^ outside the XY plane", "G17 with @ and ^")
+            if self.motion not in CYCLES:
+                px, py = self._polar(w)
+                w["x"], w["y"] = (px, w.get("@", w.get("^"))[1]), (py, w.get("@", w.get("^"))[1])
         has_axes = any(ch in w for ch in _AXES)
         out = []
         consume_pr = self.motion in CYCLES or 100 in codes
         for ch, v, col in words:
-            if ch in "xyzabc" or ch in "dhlq":
+            if ch in "xyzabc@^" or ch in "dhlq":
                 continue
             if ch == "g":
                 code = int(round(v * 10))
@@ -934,11 +945,15 @@ class Executor:
             raise fail("h", "H word with no G43, G43.2, G43.4 or G43.5 to use it", "the word only in a block that uses it")
         if "q" in w and self.motion not in CYCLES and 640 not in codes and 61 not in m_codes:
             raise fail("q", "Q word with no G64, G73, G83 or M61 to use it", "the word only in a block that uses it")
-        if has_axes and not consumed_axes and self.motion in CYCLES:
+        if (has_axes or polar) and not consumed_axes and self.motion in CYCLES:
             if out:
                 self._emit(src, k, ln, out)
             self._cycle(src, k, ln, w, fail)
         elif has_axes and not consumed_axes:
+            if 40 in codes:  # the dwell comes before the motion (LinuxCNC's order of execution)
+                dwell = [(ch, v, col) for ch, v, col in out if (ch == "g" and v == 4.0) or ch == "p"]
+                self._emit(src, k, ln, dwell)
+                out = [x for x in out if x not in dwell]
             g53 = 530 in codes
             if g53 and self.motion not in (0, 10):
                 raise fail("g", "G53 with a motion other than G0 or G1", "G0 or G1 with G53")
@@ -948,7 +963,11 @@ class Executor:
             for a, ch in enumerate(_AXES):
                 if ch in w:
                     v, col = w[ch]
-                    if g53:
+                    if a == 0 and self.diameter_mode:
+                        v /= 2.0
+                    if polar and a < 2:
+                        e = v + self._offset(a)  # (the polar words give the program X Y)
+                    elif g53:
                         e = v - (self.tool_length if a == 2 else 0.0)
                     elif self.incremental:
                         e = self.end[a] + v
@@ -971,6 +990,19 @@ class Executor:
         for block in moves:
             self._emit(src, k, ln, block)
         return 2 in m_codes or 30 in m_codes
+
+    def _polar(self, w):
+        """Program X Y of polar words: @ radius and ^ angle (deg) about the origin, each defaulting to the
+        current point's; under G91 they add to the current point's radius and angle (as rs274)."""
+        x, y = self.end[0] - self._offset(0), self.end[1] - self._offset(1)
+        r, a = math.hypot(x, y), math.degrees(math.atan2(y, x))
+        if self.incremental:
+            r += w["@"][0] if "@" in w else 0.0
+            a += w["^"][0] if "^" in w else 0.0
+        else:
+            r = w["@"][0] if "@" in w else r
+            a = w["^"][0] if "^" in w else a
+        return r * math.cos(math.radians(a)), r * math.sin(math.radians(a))
 
     def _tool_z(self, tool, fail):
         if tool == 0:
@@ -1119,15 +1151,14 @@ class Executor:
         repeats = int(w["l"][0]) if "l" in w else 1
         cur_z = self.end[2]
         oz = self._offset(2)
-        if self.incremental:
-            r = cur_z + self.sticky["r"] if "r" in w else self.sticky.setdefault("r_abs", cur_z)
-            r = cur_z + self.sticky["r"]
+        if self.cycle_clear is None:  # the initial level: Z where the cycles began
+            self.cycle_clear = cur_z
+        if self.incremental:  # R from the initial level, Z from R (as rs274)
+            r = self.cycle_clear + self.sticky["r"]
             bottom = r + self.sticky["z"]
         else:
             r = self.sticky["r"] + oz
             bottom = self.sticky["z"] + oz
-        if self.cycle_clear is None:
-            self.cycle_clear = cur_z
         clear = r if self.retract_r else max(r, self.cycle_clear)
         col = next((w[ch][1] for ch in "xyzg" if ch in w), 1)
         blocks = []
@@ -1142,11 +1173,16 @@ class Executor:
         dx = w["x"][0] if "x" in w else 0.0
         dy = w["y"][0] if "y" in w else 0.0
         z_now = cur_z
-        if z_now < r:
+        if z_now <= r:  # (rs274 makes this move also when already at R)
             traverse(x, y, r)
             z_now = r
+        polar = "@" in w or "^" in w
         for rep in range(max(repeats, 0)):
-            if self.incremental:
+            if polar:
+                self.end[0], self.end[1] = x, y
+                px, py = self._polar(w)
+                x, y = px + self._offset(0), py + self._offset(1)
+            elif self.incremental:
                 x, y = x + dx, y + dy
             else:
                 x = dx + self._offset(0) if "x" in w else x

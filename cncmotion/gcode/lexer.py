@@ -295,7 +295,7 @@ def lex_line(text: str, lineno: int, filename: str, words: list, flags: LineFlag
             words.append((ord(up) - 65, value, index, col))
             first_word = False
             continue
-        if ch in "#[" or up in "LD":
+        if ch in "#[@^" or up in "LD":
             raise NeedsExecution(filename, lineno, col, "a parameter, an expression or an L / D word")
         if ch == "%":
             raise _error(filename, lineno, col, "'%' inside a line", "'%' alone on its line", text)
@@ -749,8 +749,8 @@ class _CarefulReader:
         _slow(self.data, self.starts, self.ends, k, self.filename, words, flags)
         if flags.percent and flags.percent[-1] == k and k not in self.tape_marks:
             col = self.data[self.starts[k]:self.ends[k]].index(b"%") + 1
-            raise GCodeError(self.filename, k + 1, col, "'%' tape mark in the middle of the program",
-                             "'%' only on the first line and on the line that ends the program")
+            # (a '%' after text: rs274 refuses it if it gets there, which an M2 before it prevents)
+            raise NeedsExecution(self.filename, k + 1, col, "a '%' line after the first lines")
 
     def _raise_first_error(self, lo, hi, slow_lines, fault_line):
         for k in range(lo, hi):
