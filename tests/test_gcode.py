@@ -257,7 +257,7 @@ def test_arc_errors():
     ("M3.5\n", 1, 1, "not a known M code"),
     ("M77\n", 1, 1, "unknown M code M77"),
     ("M428 G49\n", 1, 1, "two TCP switches in one block"),
-    ("G0 X1 ;ok\n%\n", 2, 1, "'%' tape mark in the middle"),
+    ("G0 X1 ;ok\n%\n", 2, 1, "text before the first '%' line"),
     ("%\nG0 X1\n", 2, 1, "no closing '%'"),
     ("G0 X1 \u00e9\n", 1, 7, "U+00E9"),
     ("G0 X1\x00\n", 1, 6, "U+0000"),

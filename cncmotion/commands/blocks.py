@@ -11,6 +11,7 @@ from ..fileio import atomic_output
 from ..gcode import TCP_CODES, parse_file
 
 _MOTION = {-1: "", 0: "G0", 1: "G1", 2: "G2", 3: "G3"}
+_PATH_MODE = {640: "G64", 610: "G61", 611: "G61.1"}
 
 
 def block_columns(program):
@@ -36,6 +37,9 @@ def block_columns(program):
         ("tool", program.tool.tolist()),
         ("tool_change", program.tool_change.astype(int).tolist()),
         ("stop", program.stop.astype(int).tolist()),
+        ("path_mode", [_PATH_MODE[int(m)] for m in program.path_mode.tolist()]),
+        ("path_tolerance_mm", program.path_tolerance_mm.tolist()),
+        ("path_naive_tolerance_mm", program.path_naive_tolerance_mm.tolist()),
         ("block_delete", program.block_delete.astype(int).tolist()),
         ("m_codes", _m_codes(program)),
     ]
@@ -67,19 +71,27 @@ def _json_cell(v):
               help="Output format.")
 @click.option("-o", "--output", default="-", show_default=True, help="Output file ('-' = standard output).")
 @click.option("--block-delete", is_flag=True, help="Block-delete switch on: drop blocks that start with '/'.")
-def blocks(program, fmt, output, block_delete):
+@click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
+              help="LinuxCNC tool.tbl (lengths in mm) for G43 H.")
+@click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
+              help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable).")
+def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     """Parse PROGRAM and list its blocks, one row per block.
 
     Columns: line, motion (G0 G1 G2 G3 or empty), the end point of each axis in use (x y z in mm,
     a b c in degrees, G20/G91 resolved), feed (mm/min; 1/min under G93; empty before any F), feed_mode
     (G94/G93), tcp (1 = tool-tip coordinates in effect: G43.4 G43.5 M428 on, G49 M429 off), tcp_code
     (the switch in the block), plane, arc_cx/cy/cz (absolute arc centre), arc_turns, dwell_s,
-    spindle_rpm, spindle_dir (1 M3, -1 M4, 0 off), tool, tool_change, stop, block_delete, m_codes.
+    spindle_rpm, spindle_dir (1 M3, -1 M4, 0 off), tool, tool_change, stop, path_mode (G64, G61,
+    G61.1), path_tolerance_mm (G64 P) and path_naive_tolerance_mm (G64 Q, P where no Q), block_delete,
+    m_codes.  End points are program coordinates plus the G5x/G92 work offsets.
 
     JSON: {"program": FILE, "axes": [...], "columns": [...], "blocks": [{column: value, ...}, ...]} with
     null for an empty value.  On an error nothing is written and the exit status is 1.
     """
-    prog = parse_file(program, block_delete=block_delete)
+    from ..gcode import ToolTable
+    tools = ToolTable.read(tool_table) if tool_table else None
+    prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
     cols = block_columns(prog)
     names = [c[0] for c in cols]
     rows = zip(*[c[1] for c in cols]) if prog.n_blocks else iter(())

@@ -80,7 +80,6 @@ M_REFUSED = {
     19: "spindle orientation M19 is not supported",
     **{k: "override switches (M48-M53) are not supported" for k in range(48, 54)},
     **{k: "HAL I/O and waits (M62-M68) are not supported" for k in range(62, 69)},
-    **{k: "modal state save/restore (M70-M73) is not supported" for k in range(70, 74)},
     98: "subprogram calls (M98/M99) are not supported", 99: "subprogram calls (M98/M99) are not supported",
     **{k: "user-defined M codes (M100-M199) run external programs; not supported" for k in range(100, 200)},
 }
@@ -90,8 +89,9 @@ for _k, _g in M_ACCEPTED.items():
     M_GROUP_LUT[_k] = _g
 for _k in M_REFUSED:
     M_GROUP_LUT[_k] = -1
-M_EXECUTED = frozenset({61})
-"""M61 Q (set the tool in the spindle) changes the tool whose length G43 applies: executed by ``execute``."""
+M_EXECUTED = frozenset({61, 70, 71, 72, 73})
+"""Executed by ``execute``: M61 Q (set the tool in the spindle, whose length G43 applies) and M70-M73 (save,
+invalidate, restore the modal state; M73 restores it at the return of the sub)."""
 for _k in M_EXECUTED:
     M_GROUP_LUT[_k] = -2
 

@@ -53,7 +53,8 @@ from array import array
 import numpy as np
 
 from ..errors import GCodeError
-from .expr import ExprError, Reader, evaluate
+from . import codes as C
+from .expr import ExprError, Reader
 
 log = logging.getLogger("cncmotion.gcode")
 
@@ -437,10 +438,12 @@ def split_lines(data: bytes, filename):
 
 
 class _Frame:
-    __slots__ = ("source", "return_to", "saved", "named", "repeat", "label")
+    __slots__ = ("source", "return_to", "saved", "named", "repeat", "label", "restore", "state")
 
-    def __init__(self, source, return_to, saved, label):
+    def __init__(self, source, return_to, saved, label, state=None):
         self.source, self.return_to, self.saved, self.label = source, return_to, saved, label
+        self.restore = False  # M73 ran in this call: the caller's state comes back at the return
+        self.state = state
         self.named = {}
         self.repeat = {}
 
@@ -475,6 +478,9 @@ class Executor:
         self.sticky = {}          # canned-cycle words that carry: r q p l
         self.feed = 0.0
         self.rpm = 0.0
+        self.feed_mode = 940
+        self.spindle_code = 5
+        self.saved_state = None   # M70 / M73
         self.spindle_on = False
         self.selected_tool = 0
         self.current_tool = 0
@@ -624,6 +630,8 @@ class Executor:
             value = self._eval(ln.ovalues[0]) if ln.ovalues else None
             done = self.frames.pop()
             self.params[1:31] = done.saved
+            if done.restore and done.state is not None:
+                self._restore(src, k, ln, done.state, ln.ocol)
             if value is not None:
                 self.globals["_value"] = value
                 self.globals["_value_returned"] = 1.0
@@ -641,7 +649,7 @@ class Executor:
                 raise src.error(k, ln.ocol, f"{oname(label)} call nests more than {MAX_CALL_DEPTH} calls deep "
                                 "(recursion without end?)", f"at most {MAX_CALL_DEPTH} nested calls")
             saved = self.params[1:31]
-            new = _Frame(target, (src, k), saved, label)
+            new = _Frame(target, (src, k), saved, label, self._modal_state())
             self.params[1:31] = [0.0] * 30
             for j, v in enumerate(args):
                 self.params[1 + j] = v
@@ -806,9 +814,14 @@ class Executor:
             col = next((c for ch, _, c in words if ch in letters), words[0][2])
             return ExprError(col, what, expected)
 
-        for code, col in g:
-            if code in REFUSED_HERE:
-                raise ExprError(col, f"G{code / 10:g} is not supported: {REFUSED_HERE[code]}", "a program without it")
+        for code, col in g:  # (refused at once: a loop waiting on a probe result would run on)
+            why = REFUSED_HERE.get(code) or C.G_REFUSED.get(code)
+            if why:
+                raise ExprError(col, f"{C.g_name(code)} is not supported: {why}", "a program without it")
+        for v, col in m:
+            why = C.M_REFUSED.get(int(v)) if v == int(v) else None
+            if why:
+                raise ExprError(col, f"M{int(v)} is not supported: {why}", "a program without it")
         # the order of execution of LinuxCNC's manual
         if "f" in w:
             self.feed = w["f"][0]
@@ -833,6 +846,26 @@ class Executor:
             self.spindle_on = True
         if 5 in m_codes:
             self.spindle_on = False
+        for c in (3, 4, 5):
+            if c in m_codes:
+                self.spindle_code = c
+        if 930 in codes or 940 in codes:
+            self.feed_mode = 930 if 930 in codes else 940
+            if "f" not in w:
+                self.feed = 0.0
+        if 70 in m_codes or 73 in m_codes:
+            self.saved_state = self._modal_state()
+            if 73 in m_codes:
+                self.frames[-1].restore = True
+        if 71 in m_codes:
+            if self.saved_state is None:
+                raise fail("m", "M71 without a state saved by M70", "M70 before M71")
+            self.saved_state = None
+        restore = None
+        if 72 in m_codes:
+            if self.saved_state is None:
+                raise fail("m", "M72 without a state saved by M70 or M73", "M70 before M72")
+            restore = self.saved_state
         if 170 in codes or 180 in codes or 190 in codes:
             self.plane = next(c for c in codes if c in (170, 180, 190))
         if 200 in codes and self.metric:
@@ -924,7 +957,7 @@ class Executor:
                 if code in (900, 910):
                     continue
                 out.append((ch, v, col))
-            elif ch == "m" and v == 61:
+            elif ch == "m" and v in (61.0, 70.0, 71.0, 72.0, 73.0):
                 continue
             elif ch in "rp" and consume_pr:
                 continue
@@ -989,7 +1022,33 @@ class Executor:
                 self._emit(src, k, ln, out)
         for block in moves:
             self._emit(src, k, ln, block)
+        if restore is not None:
+            self._restore(src, k, ln, restore, words[0][2])
         return 2 in m_codes or 30 in m_codes
+
+    def _modal_state(self):
+        return dict(metric=self.metric, incremental=self.incremental, arc_absolute=self.arc_absolute,
+                    plane=self.plane, feed_mode=self.feed_mode, feed=self.feed, rpm=self.rpm,
+                    spindle_code=self.spindle_code, system=int(self.params[5220]), retract_r=self.retract_r)
+
+    def _restore(self, src, k, ln, state, col):
+        """M72 (or the return from a sub that ran M73): the modal state saved, written as the words that set it."""
+        if state["metric"] != self.metric:
+            self._switch_units(state["metric"])
+        self.incremental, self.arc_absolute = state["incremental"], state["arc_absolute"]
+        self.plane, self.feed_mode, self.feed, self.rpm = state["plane"], state["feed_mode"], state["feed"], state["rpm"]
+        self.spindle_code, self.retract_r = state["spindle_code"], state["retract_r"]
+        self.spindle_on = self.spindle_code != 5
+        self.params[5220] = float(state["system"])
+        self._apply_offsets()
+        words = [("g", 21.0 if self.metric else 20.0, col), ("g", self.plane / 10, col),
+                 ("g", 90.1 if self.arc_absolute else 91.1, col), ("g", self.feed_mode / 10, col)]
+        if self.feed_mode == 940 and self.feed > 0:
+            words.append(("f", self.feed, col))
+        if self.rpm:
+            words.append(("s", self.rpm, col))
+        words.append(("m", float(self.spindle_code), col))
+        self._emit(src, k, ln, words)
 
     def _polar(self, w):
         """Program X Y of polar words: @ radius and ^ angle (deg) about the origin, each defaulting to the

@@ -453,12 +453,15 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
                            "G4 in a block of its own (LinuxCNC would dwell before the move)")
         dwell_s[idw] = p
 
-    # path tolerance G64 P (mm)
+    # path control: G61 / G61.1 / G64 P Q (mm); Q defaults to P, as LinuxCNC's naive-cam tolerance
     path = gc[C.G_PATH]
-    tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
     rows = np.flatnonzero(path >= 0)
+    path_mode = _carry(rows, path[rows], n, np.int16(640))
+    tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
     path_tol = _carry(rows, tol_ev[rows], n, np.nan)
-    del tol_ev
+    q_ev = np.where(path == 640, np.where(np.isnan(vals["Q"]), vals["P"], vals["Q"]) * scale, np.nan)
+    path_naive = _carry(rows, q_ev[rows], n, np.nan)
+    del tol_ev, q_ev
 
     # M codes
     stop = np.zeros(n, dtype=bool)
@@ -493,13 +496,12 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     extra = {}
     if _L["H"] in present:
         extra["tcp_h"] = vals["H"]
-    if _L["Q"] in present:
-        extra["path_q"] = vals["Q"] * scale
     return Program(
         filename=bl.filename, line=bl.line, motion=motion, end=end, feed=feed, feed_mode=feed_mode,
         plane=plane, arc_center=arc_center, arc_turns=arc_turns, dwell_s=dwell_s, stop=stop,
         tool_change=tool_change, tcp_code=tcp_code, spindle_rpm=spindle_rpm, spindle_dir=spindle_dir,
-        tool=tool, path_tolerance_mm=path_tol, block_delete=block_delete, m_block=mblk,
+        tool=tool, path_mode=path_mode, path_tolerance_mm=path_tol, path_naive_tolerance_mm=path_naive,
+        block_delete=block_delete, m_block=mblk,
         m_code=mcode.astype(np.int16), axes_used=axes_used, program_names=tuple(program_names),
         n_lines=n_lines, extra=extra)
 

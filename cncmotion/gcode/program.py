@@ -39,8 +39,12 @@ class Program:
     * ``tcp_code`` int8: index into ``TCP_CODES``.
     * ``spindle_rpm`` float64: S in effect (NaN before any S).  ``spindle_dir`` int8: +1 after M3, -1
       after M4, 0 at the start and after M5.  ``tool`` int32: T selected (-1 before any T).
+    * ``path_mode`` int16: the path-control mode in effect, ten times its G number: 640 (G64, blending;
+      LinuxCNC's mode at the start), 610 (G61, exact path), 611 (G61.1, exact stop).
     * ``path_tolerance_mm`` float64: G64 P in mm in effect (NaN under G61/G61.1, at the start and after
-      G64 without P).
+      G64 without P, which LinuxCNC reads as "blend with no tolerance bound").
+    * ``path_naive_tolerance_mm`` float64: G64 Q in mm in effect, LinuxCNC's naive-cam tolerance (P where
+      the G64 has no Q; NaN where ``path_tolerance_mm`` is).
     * ``block_delete`` bool: the block starts with ``/`` (kept: rs274's default block-delete switch is
       off; ``parse_text(..., block_delete=True)`` drops those blocks instead).
 
@@ -50,7 +54,10 @@ class Program:
     Program-level: ``filename``, ``axes_used`` (lower-case letters of the axis words present, in order
     x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
     ``extra``: per-block arrays of rarely used words, present only when the program has them:
-    ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere), ``path_q`` (G64 Q in mm).
+    ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere); from the executing interpreter (``execute``):
+    ``work_offset`` (n, 6) G5x + G92 offsets in effect (mm, deg; program coordinates are ``end`` minus
+    them), ``tool_length_mm`` (the G43 length in effect), ``source_file`` / ``source_files`` (the file
+    of each block's ``line`` where subroutine files were called).
     """
 
     filename: str
@@ -69,7 +76,9 @@ class Program:
     spindle_rpm: np.ndarray
     spindle_dir: np.ndarray
     tool: np.ndarray
+    path_mode: np.ndarray
     path_tolerance_mm: np.ndarray
+    path_naive_tolerance_mm: np.ndarray
     block_delete: np.ndarray
     m_block: np.ndarray
     m_code: np.ndarray

@@ -1,0 +1,76 @@
+"""Acceptance: every .ngc that Debian's linuxcnc-uspace ships, read by ``rs274 -g`` and by cncmotion.
+
+For each file that rs274 reads standalone (it prints PROGRAM_END), cncmotion either reads it with the
+same motion (every STRAIGHT_TRAVERSE, STRAIGHT_FEED and ARC_FEED end point, centre and feed in order,
+in mm, to rs274's printed precision) or refuses it with a file:line:col error naming the feature.  rs274
+standalone uses LinuxCNC's sample tool table (``sample-configs/common/tool.tbl``, in inches) and finds
+subroutine files beside the program; cncmotion is given the same.  The counts are printed (``-s``) and
+the README's language section states them.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from cncmotion.errors import GCodeError
+from cncmotion.gcode import ToolTable, parse_file
+
+from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+
+pytestmark = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed")
+
+RS274_TOOL_TABLE = Path("/usr/share/doc/linuxcnc/examples/sample-configs/common/tool.tbl")
+
+# what the shipped set measured on this build (the floor the test holds): readable files and moving ones
+MIN_READ_SHARE = 0.85
+MIN_MOVING_MATCHED = 24
+
+
+def shipped_programs():
+    try:
+        out = subprocess.run(["dpkg", "-L", "linuxcnc-uspace"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    return sorted(Path(p) for p in out.splitlines() if p.endswith(".ngc") and os.path.isfile(p))
+
+
+def test_shipped_programs_read_as_rs274_reads_them(capsys):
+    files = shipped_programs()
+    if not files:
+        pytest.skip("linuxcnc-uspace's file list is not available")
+    tools = ToolTable.read(RS274_TOOL_TABLE, mm_per_unit=25.4) if RS274_TOOL_TABLE.exists() else None
+    read = ours = moving = matched = 0
+    refused, differ = [], []
+    for path in files:
+        calls, _ = run_rs274(path)
+        if not any(name == "PROGRAM_END" for name, _ in calls):
+            continue
+        read += 1
+        theirs = rs274_motions(calls)
+        moving += bool(theirs)
+        try:
+            prog = parse_file(path, tool_table=tools, subroutine_path=[str(path.parent)])
+        except GCodeError as exc:
+            refused.append(str(exc))
+            assert f"{path}:" in str(exc) and exc.line > 0 and exc.col > 0, str(exc)
+            continue
+        ours += 1
+        if theirs:
+            try:
+                assert_same_motions(program_motions(prog), theirs)
+                matched += 1
+            except AssertionError as exc:
+                differ.append(f"{path}: {str(exc).splitlines()[0]}")
+    with capsys.disabled():
+        print(f"\nlinuxcnc-uspace .ngc: {len(files)} shipped, {read} read by rs274 standalone, {ours} read by "
+              f"cncmotion ({ours / max(read, 1):.0%}); {moving} of them move, {matched} with rs274's motion "
+              f"({matched / max(moving, 1):.0%})")
+        for line in refused:
+            print("  refused:", line[:200])
+    assert not differ, "cncmotion reads these with other motion than rs274's:\n" + "\n".join(differ)
+    assert ours >= MIN_READ_SHARE * read
+    assert matched >= MIN_MOVING_MATCHED
