@@ -25,6 +25,7 @@ program:
   tcp_default: false          # sparm=identityfirst: the sim starts in identity (joint) kinematics
   tcp_on_codes: [M428]        # remapped: switchkins-type 1 = xyzac-trt-kins
   tcp_off_codes: [M429]       # remapped: switchkins-type 0 = identity
+  tool_table: linuxcnc-sim.tbl   # the sims' tool.tbl: G43 H1 (the boat demos) has length 0
 controller:
   period_ms: 1                # [EMCMOT] SERVO_PERIOD = 1000000 ns
   rapid_mm_s: 35              # [TRAJ] MAX_LINEAR_VELOCITY (the joints' 20 mm/s cap it further)

@@ -23,6 +23,7 @@ program:
   tcp_default: false
   tcp_on_codes: [M428]
   tcp_off_codes: [M429]
+  tool_table: linuxcnc-sim.tbl   # the sims' tool.tbl: G43 H1 (the boat demos) has length 0
 controller:
   period_ms: 1
   rapid_mm_s: 35

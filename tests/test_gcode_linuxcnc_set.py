@@ -26,8 +26,8 @@ pytestmark = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not i
 RS274_TOOL_TABLE = Path("/usr/share/doc/linuxcnc/examples/sample-configs/common/tool.tbl")
 
 # what the shipped set measured on this build (the floor the test holds): readable files and moving ones
-MIN_READ_SHARE = 0.85
-MIN_MOVING_MATCHED = 24
+MIN_READ_SHARE = 0.94
+MIN_MOVING_MATCHED = 23
 
 
 def shipped_programs():

@@ -219,14 +219,18 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
               help="Sample period of --against when it has no time column (default: the machine's).")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
               help="Write PNG and SVG figures into this directory (needs matplotlib).")
+@click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
+              help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
+@click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
+              help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir):
+            against_name, against_period_ms, plot_dir, tool_table, subroutine_path):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
-    from ..gcode import parse_file
+    from ..gcode import parse_file, program_options
     from ..machine import load_machine
 
-    program = parse_file(program_path)
     machine = load_machine(machine_name)
+    program = parse_file(program_path, **program_options(machine, tool_table, subroutine_path))
     names = list(interpolators) or available_interpolators()
     options = parse_option_words(option_words)
     period_s = against_period_ms / 1000.0 if against_period_ms else None

@@ -167,12 +167,16 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
               help="Option of the chosen interpolator, as compare's -O (e.g. -O biarc.ik=projected); applied after "
                    "--weight, --tangent and --w.")
+@click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
+              help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
+@click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
+              help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
-            option_words, quiet):
+            option_words, tool_table, subroutine_path, quiet):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
     from ..emit import StreamMeta, write_stream
-    from ..gcode import parse_file
+    from ..gcode import parse_file, program_options
     from ..machine import load_machine
     from ..pipeline import plan_motion
 
@@ -182,7 +186,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     progress = Progress(enabled=not quiet and sys.stderr.isatty())
     try:
         machine = load_machine(machine_name)
-        prog = parse_file(program)
+        prog = parse_file(program, **program_options(machine, tool_table, subroutine_path))
         traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg)
         meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,
                           joint_names=machine.joint_names, units=machine.output_units,

@@ -20,8 +20,8 @@ from .interpret import interpret
 from .lexer import MAX_LINE_BYTES, NeedsExecution, lex
 from .program import AXES, TCP_CODES, Program
 
-__all__ = ["parse_file", "parse_text", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES", "MAX_EXECUTED_LINES",
-           "ToolTable"]
+__all__ = ["parse_file", "parse_text", "program_options", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES",
+           "MAX_EXECUTED_LINES", "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
 """Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
@@ -80,3 +80,19 @@ def parse_file(path: str | os.PathLike, *, block_delete: bool = False, **options
     except OSError as exc:
         raise GCodeError(name, 0, 0, f"cannot read the program: {exc.strerror}", "a readable file") from None
     return parse_text(data, name, block_delete=block_delete, **options)
+
+
+def program_options(machine=None, tool_table=None, subroutine_path=()) -> dict:
+    """Keyword arguments of :func:`parse_file` from a machine's ``program`` section (tool table,
+    subroutine path, work offsets, executed-line bound) and the command line, which takes precedence for
+    the tool table and comes first on the subroutine path."""
+    gcode = dict(machine.notes.get("gcode", {})) if machine is not None else {}
+    table_path = tool_table or gcode.pop("tool_table_path", None)
+    gcode.pop("tool_table_path", None)
+    options = {k: v for k, v in gcode.items()}
+    if table_path:
+        options["tool_table"] = ToolTable.read(table_path)
+    paths = tuple(subroutine_path) + tuple(options.get("subroutine_path", ()))
+    if paths:
+        options["subroutine_path"] = paths
+    return options

@@ -70,13 +70,39 @@ def _joints_to_program(machine, joints: np.ndarray, tcp: bool, like: np.ndarray)
     return pts
 
 
+def _controlled_points(program, machine, tcp_all):
+    """End points and arc centres of the point the machine's axes move: the program's (tool tip) points,
+    raised along Z by the G43 tool length in effect where TCP is off (``Program.extra['tool_length_mm']``,
+    as LinuxCNC's trivial kinematics take it).  Under TCP the kinematics' own ``tool_length_mm`` places the
+    tip, so a different G43 length there is refused."""
+    tool = program.extra.get("tool_length_mm")
+    if tool is None or not np.any(tool):
+        return program.end, program.arc_center
+    clash = np.flatnonzero(tcp_all & (np.abs(tool - machine.kinematics.tool_length_mm) > 1e-9)
+                           & (program.motion >= 0)) if hasattr(machine.kinematics, "tool_length_mm") else \
+        np.flatnonzero(tcp_all & (tool != 0) & (program.motion >= 0))
+    if clash.size:
+        b = int(clash[0])
+        raise MotionError(f"{program.filename}:{int(program.line[b])}: the G43 tool length {tool[b]:g} mm is in effect "
+                          "under TCP, where the machine's kinematics place the tool tip with their own "
+                          "tool_length_mm; expected G49 before TCP, or the machine YAML's kinematics.tool_length_mm "
+                          "set to the tool's length")
+    shift = np.where(tcp_all, 0.0, tool)
+    points = program.end.copy()
+    points[:, 2] += shift
+    centers = program.arc_center.copy()
+    centers[:, 2] += shift
+    return points, centers
+
+
 def motion_blocks(program, machine) -> MotionBlocks:
     """The moving blocks of ``program`` on ``machine`` with their rests and feed measures (module docstring)."""
     n = program.n_blocks
     tcp_all = machine.tcp_state(program)
     moving_code = program.motion >= 0
-    prev_end = np.vstack((np.zeros((1, 6)), program.end[:-1])) if n else np.zeros((0, 6))
-    moved = np.any(np.abs(program.end - prev_end) > ZERO_MOVE, axis=1)
+    points, arc_center = _controlled_points(program, machine, tcp_all)
+    prev_end = np.vstack((np.zeros((1, 6)), points[:-1])) if n else np.zeros((0, 6))
+    moved = np.any(np.abs(points - prev_end) > ZERO_MOVE, axis=1)
     is_arc = np.isin(program.motion, (2, 3))
     rows = np.flatnonzero(moving_code & (moved | is_arc))
     # events per program row: before the row's motion (dwell, M6, M-codes other than stops, TCP switch)
@@ -103,7 +129,7 @@ def motion_blocks(program, machine) -> MotionBlocks:
         rest_before[0] = True
     dwell_after = float(cum_dwell[-1] - cum_dwell[rows[-1] + 1]) if rows.size else float(cum_dwell[-1])
 
-    end = program.end[rows]
+    end = points[rows]
     start = prev_end[rows].copy()
     initial_tcp = bool(tcp[0]) if rows.size else bool(machine.tcp_default)
     initial_pts = start[:1] if rows.size else np.zeros((1, 6))
@@ -126,7 +152,7 @@ def motion_blocks(program, machine) -> MotionBlocks:
         raise MotionError(f"{program.filename}:{int(program.line[rows[b]])}: {what} for this feed move; expected {mode}")
     return MotionBlocks(
         row=rows, line=program.line[rows].astype(np.int32), motion=motion, start=start, end=end,
-        arc_center=program.arc_center[rows], plane=program.plane[rows].astype(np.int16),
+        arc_center=arc_center[rows], plane=program.plane[rows].astype(np.int16),
         arc_turns=program.arc_turns[rows].astype(np.int32), tcp=tcp, feed=feed,
         feed_mode=program.feed_mode[rows].astype(np.int8), measure=measure, rest_before=rest_before,
         dwell_before_s=dwell_before, start_joints=start_joints, end_joints=end_joints, dwell_after_s=dwell_after,

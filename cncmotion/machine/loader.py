@@ -20,7 +20,7 @@ from ..errors import MachineError
 from ..kinematics import load_kinematics
 from ..kinematics.base import JointSpec
 from .machine import PROGRAM_COLUMNS, Machine
-from .schema import Section, read_yaml
+from .schema import Section, read_gcode_options, read_yaml
 
 # Program codes that switch tool-centre-point control, as the parser reports them (CONTRACTS.md TCP_CODES).
 KNOWN_TCP_CODES = ("G43.4", "G43.5", "G49", "M428", "M429")
@@ -79,7 +79,7 @@ def load_machine(path_or_name) -> Machine:
         raise top.error("description", f"must be text (got {description!r})")
     spec, vmax, amax, jmax, rapid_vmax = _read_joints(top.section("joints"), filename)
     kinematics = load_kinematics(top.section("kinematics"), spec)
-    tcp_default, on_codes, off_codes = _read_program(top.section("program", {}))
+    tcp_default, on_codes, off_codes, gcode = _read_program(top.section("program", {}), filename)
     period_s, rapid_mm_s = _read_controller(top.section("controller"))
     interpolation = _read_interpolation(top.section("interpolation", {}))
     top.finish()
@@ -89,7 +89,7 @@ def load_machine(path_or_name) -> Machine:
                    program_axes=spec.program_axes, rotary=spec.rotary, pos_min=spec.pos_min, pos_max=spec.pos_max,
                    vmax=vmax, amax=amax, jmax=jmax, rapid_vmax=rapid_vmax, period_s=period_s, rapid_mm_s=rapid_mm_s,
                    tcp_on_codes=on_codes, tcp_off_codes=off_codes, tcp_default=tcp_default,
-                   interpolation=interpolation, kinematics=kinematics)
+                   interpolation=interpolation, kinematics=kinematics, notes={"gcode": gcode})
 
 
 def _read_joints(sec: Section, filename: str):
@@ -140,8 +140,9 @@ def _read_joints(sec: Section, filename: str):
     return spec, np.array(vmax), np.array(amax), np.array(jmax), np.array(rapid)
 
 
-def _read_program(sec: Section):
+def _read_program(sec: Section, filename: str):
     tcp_default = sec.boolean("tcp_default", False)
+    gcode = read_gcode_options(sec, filename)  # (tool_table, subroutine_path, work_offsets, max_executed_lines)
     on_codes = tuple(c.upper() for c in sec.string_list("tcp_on_codes", ["G43.4", "G43.5"]))
     off_codes = tuple(c.upper() for c in sec.string_list("tcp_off_codes", ["G49"]))
     for key, codes in (("tcp_on_codes", on_codes), ("tcp_off_codes", off_codes)):
@@ -152,7 +153,7 @@ def _read_program(sec: Section):
     if both:
         raise sec.error("tcp_off_codes", f"'{sorted(both)[0]}' is also in tcp_on_codes")
     sec.finish()
-    return tcp_default, on_codes, off_codes
+    return tcp_default, on_codes, off_codes, gcode
 
 
 def _read_controller(sec: Section):

@@ -206,3 +206,39 @@ class Section:
         if not isinstance(value, dict) or any(not isinstance(k, str) for k in value):
             raise self.error(key, f"must be a mapping of option names to values (got {_describe(value)})")
         return dict(value)
+
+
+WORK_SYSTEMS = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
+
+
+def read_gcode_options(sec: Section, yaml_path: str) -> dict:
+    """The ``program`` section's keys for the executing G-code interpreter: ``tool_table`` (a LinuxCNC
+    tool.tbl, lengths in mm, relative to the YAML), ``subroutine_path`` (directories searched for
+    ``NAME.ngc`` by ``o<NAME> call``, relative to the YAML), ``work_offsets`` ({G54..G59.3: [x, y, z, a, b,
+    c]} in mm / deg at program start) and ``max_executed_lines`` (the bound on executed lines).  Returns the
+    keyword arguments of ``cncmotion.gcode.parse_file`` that were given (paths resolved, not yet read)."""
+    base = Path(yaml_path).resolve().parent
+    out: dict = {}
+    if sec.has("tool_table"):
+        path = base / sec.string("tool_table")
+        if not path.is_file():
+            raise sec.error("tool_table", f"no such file {str(path)!r}")
+        out["tool_table_path"] = str(path)
+    if sec.has("subroutine_path"):
+        dirs = [base / d for d in sec.string_list("subroutine_path")]
+        for d in dirs:
+            if not d.is_dir():
+                raise sec.error("subroutine_path", f"no such directory {str(d)!r}")
+        out["subroutine_path"] = tuple(str(d) for d in dirs)
+    if sec.has("work_offsets"):
+        offsets = sec.section("work_offsets")
+        table = {}
+        for key in offsets.keys():
+            if key.upper() not in WORK_SYSTEMS:
+                raise offsets.error(key, f"not a work coordinate system; allowed: {', '.join(WORK_SYSTEMS)}")
+            table[WORK_SYSTEMS.index(key.upper()) + 1] = offsets.vector(key, length=6)
+        offsets.finish()
+        out["work_offsets"] = table
+    if sec.has("max_executed_lines"):
+        out["max_executed_lines"] = int(sec.number("max_executed_lines", min_value=1, max_value=1e12))
+    return out
