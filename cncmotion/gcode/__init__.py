@@ -91,7 +91,7 @@ def program_options(machine=None, tool_table=None, subroutine_path=()) -> dict:
     gcode.pop("tool_table_path", None)
     options = {k: v for k, v in gcode.items()}
     if table_path:
-        options["tool_table"] = ToolTable.read(table_path)
+        options["tool_table"] = ToolTable.on_demand(table_path)
     paths = tuple(subroutine_path) + tuple(options.get("subroutine_path", ()))
     if paths:
         options["subroutine_path"] = paths

@@ -100,8 +100,24 @@ class ToolTable:
     [I.. J.. Q..] [;comment]``, lengths in mm (the file's numbers times ``mm_per_unit``)."""
 
     def __init__(self, tools=None, filename="<tool table>"):
-        self.tools = dict(tools or {})  # tool number -> {"z": mm, "x": mm, "d": mm}
+        self._tools = dict(tools or {})  # tool number -> {"z": mm, "x": mm, "d": mm}
         self.filename = filename
+        self._path = None
+
+    @classmethod
+    def on_demand(cls, path, mm_per_unit=1.0):
+        """A table read from ``path`` when a program first asks for a tool (a missing file is an error then)."""
+        table = cls({}, os.fspath(path))
+        table._path = (os.fspath(path), mm_per_unit)
+        return table
+
+    @property
+    def tools(self):
+        if self._path is not None:
+            path, mm_per_unit = self._path
+            self._path = None
+            self._tools = ToolTable.read(path, mm_per_unit)._tools
+        return self._tools
 
     @classmethod
     def read(cls, path, mm_per_unit=1.0):

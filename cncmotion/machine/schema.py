@@ -219,17 +219,10 @@ def read_gcode_options(sec: Section, yaml_path: str) -> dict:
     keyword arguments of ``cncmotion.gcode.parse_file`` that were given (paths resolved, not yet read)."""
     base = Path(yaml_path).resolve().parent
     out: dict = {}
-    if sec.has("tool_table"):
-        path = base / sec.string("tool_table")
-        if not path.is_file():
-            raise sec.error("tool_table", f"no such file {str(path)!r}")
-        out["tool_table_path"] = str(path)
+    if sec.has("tool_table"):  # (read when a program first asks for a tool: a copied YAML still loads)
+        out["tool_table_path"] = str(base / sec.string("tool_table"))
     if sec.has("subroutine_path"):
-        dirs = [base / d for d in sec.string_list("subroutine_path")]
-        for d in dirs:
-            if not d.is_dir():
-                raise sec.error("subroutine_path", f"no such directory {str(d)!r}")
-        out["subroutine_path"] = tuple(str(d) for d in dirs)
+        out["subroutine_path"] = tuple(str(base / d) for d in sec.string_list("subroutine_path"))
     if sec.has("work_offsets"):
         offsets = sec.section("work_offsets")
         table = {}
