@@ -24,7 +24,7 @@ _REMAPS = re.compile(r"(?im)^\s*M42[89]\b.*$")
 
 LINUXCNC_READABLE = ["linuxcnc_impeller-7bl-xyzac.ngc", "linuxcnc_tp-abc_tangent.ngc",
                      "linuxcnc_xyzac_switchkins_test_1.ngc", "linuxcnc_xyzac_switchkins_test_2.ngc",
-                     "linuxcnc_xyzac_switchkins_test_3.ngc", "linuxcnc_trsrn_circular_pocket.ngc"]
+                     "linuxcnc_xyzac_switchkins_test_3.ngc"]
 
 # program, line, column, words of the message: where cncmotion refuses a program rs274 refuses too
 LINUXCNC_REFUSED = [

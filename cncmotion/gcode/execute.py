@@ -68,7 +68,7 @@ MAX_CALL_DEPTH = 10
 N_PARAMETERS = 5603  # #0 .. #5602
 
 _AXES = "xyzabc"
-_WORD_LETTERS = set("abcdfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
+_WORD_LETTERS = set("abcfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
 _O_KEYWORDS = ("endsub", "endwhile", "endif", "endrepeat", "elseif", "else", "sub", "call", "do", "while",
                "if", "repeat", "break", "continue", "return")
 _LETTER_HELP = {
@@ -76,6 +76,7 @@ _LETTER_HELP = {
     "v": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "w": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "e": "E words are not supported",
+    "d": "D words (cutter compensation diameter) are not supported",
 }
 # G codes this module executes itself (ten times the number); the rest pass to ``interpret``
 CYCLES = {730, 810, 820, 830, 850, 890}
@@ -225,7 +226,8 @@ def read_line(text, lineno, filename):
     try:
         _read_items(line, t, cols, reader, lineno, filename, text)
     except ExprError as e:
-        raise GCodeError(filename, lineno, e.col, e.what, e.expected) from None
+        from .lexer import _error
+        raise _error(filename, lineno, e.col, e.what, e.expected, text) from None
     return line
 
 
@@ -504,6 +506,7 @@ class Executor:
         self.g5x_offset = [0.0] * 6
         self.g92_offset = [0.0] * 6
         self.end = [0.0] * 6     # program + work offsets (the frame of Program.end)
+        self.emitted = [0.0] * 6  # the end point ``interpret`` carries (the last axis words written)
         self.line_no = 0
         # output columns
         self.w_letter = array("B")
@@ -786,6 +789,8 @@ class Executor:
     def _emit(self, src, k, ln, words):
         """Write one block of (letter, value, column) words."""
         for ch, v, col in words:
+            if ch in _AXES:
+                self.emitted[_AXES.index(ch)] = v
             self.w_letter.append(ord(ch) - 97)
             self.w_value.append(v)
             self.w_col.append(col)
@@ -946,6 +951,8 @@ class Executor:
                     self.params[base + a] = self.end[a] + (self.tool_length if a == 2 else 0.0)
         motion_codes = [c for c, _ in g if c in (0, 10, 20, 30, 800) or c in CYCLES]
         if motion_codes:
+            if motion_codes[-1] != self.motion:
+                self.sticky = {}  # a new cycle needs its R and Z again (as rs274)
             self.motion = motion_codes[-1]
             if self.motion not in CYCLES:
                 self.cycle_clear = None
@@ -962,7 +969,7 @@ class Executor:
         out = []
         consume_pr = self.motion in CYCLES or 100 in codes
         for ch, v, col in words:
-            if ch in "xyzabc@^" or ch in "dhlq":
+            if ch in "xyzabc@^" or ch in "hlq":
                 continue
             if ch == "g":
                 code = int(round(v * 10))
@@ -988,8 +995,6 @@ class Executor:
             out.append(("q", w["q"][0], w["q"][1]))
         if "l" in w and self.motion not in CYCLES and 100 not in codes:
             raise fail("l", "L word with no G10 or canned cycle to use it", "L only with G10 or G73, G81-G89")
-        if "d" in w:
-            raise fail("d", "D word (cutter compensation) is not supported", "a program without D words")
         if "h" in w and not codes & {430, 432, 434, 435}:
             raise fail("h", "H word with no G43, G43.2, G43.4 or G43.5 to use it", "the word only in a block that uses it")
         if "q" in w and self.motion not in CYCLES and 640 not in codes and 61 not in m_codes:
@@ -1024,6 +1029,9 @@ class Executor:
                         e = v + self._offset(a)
                     self.end[a] = e
                     axis_words.append((ch, e, col))
+            for a, ch in enumerate(_AXES):  # a G43 / G49 since the last move moved the frame: say where we are
+                if ch not in w and self.end[a] != self.emitted[a]:
+                    axis_words.append((ch, self.end[a], axis_words[0][2]))
             explicit = [(ch, v, col) for ch, v, col in out if ch == "g" and int(round(v * 10)) in (0, 10, 20, 30, 800)]
             if not explicit and self.motion != 800:
                 gcol = axis_words[0][2]
@@ -1248,8 +1256,9 @@ class Executor:
         dx = w["x"][0] if "x" in w else 0.0
         dy = w["y"][0] if "y" in w else 0.0
         z_now = cur_z
-        if z_now <= r:  # (rs274 makes this move also when already at R)
-            traverse(x, y, r)
+        if z_now <= r:  # below (or at) R: under G98 rs274 first rises to R, under G99 it goes there with XY
+            if not self.retract_r:
+                traverse(x, y, r)
             z_now = r
         polar = "@" in w or "^" in w
         for rep in range(max(repeats, 0)):

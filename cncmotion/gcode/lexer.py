@@ -47,6 +47,7 @@ _LETTER_HELP = {
     "U": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "V": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "W": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
+    "D": "D words (cutter compensation diameter) are not supported",
     "E": "E words are not supported",
     "O": "an O word must start its line (a program name O1234 or O<name>)",
 }
@@ -295,8 +296,8 @@ def lex_line(text: str, lineno: int, filename: str, words: list, flags: LineFlag
             words.append((ord(up) - 65, value, index, col))
             first_word = False
             continue
-        if ch in "#[@^" or up in "LD":
-            raise NeedsExecution(filename, lineno, col, "a parameter, an expression or an L / D word")
+        if ch in "#[@^" or up == "L":
+            raise NeedsExecution(filename, lineno, col, "a parameter, an expression or an L word")
         if ch == "%":
             raise _error(filename, lineno, col, "'%' inside a line", "'%' alone on its line", text)
         if ch == "/":

@@ -1,0 +1,261 @@
+"""The executing interpreter: parameters, expressions, o-words, offsets, tool lengths, canned cycles.
+
+Known answers by hand, and (where LinuxCNC's rs274 is installed) the same motion as ``rs274 -g``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from cncmotion.errors import GCodeError
+from cncmotion.gcode import ToolTable, parse_file, parse_text
+
+from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+
+
+def x_of(text, **kw):
+    """X end points (program coordinates) of the moving blocks."""
+    p = parse_text(text, "t.ngc", **kw)
+    off = p.extra.get("work_offset")
+    x = p.end[:, 0] - (off[:, 0] if off is not None else 0.0)
+    return x[p.motion >= 0].tolist()
+
+
+@pytest.mark.parametrize("expr, value", [
+    ("1 + 2 * 3 ** 2", 19.0),         # ** before * before +
+    ("2 ** 3 ** 2", 64.0),            # left to right, as LinuxCNC
+    ("7 MOD 3", 1.0), ("-7 MOD 3", 2.0), ("7.5 MOD 2", 1.5),
+    ("10 - 4 - 3", 3.0), ("12 / 3 / 2", 2.0),
+    ("1 EQ 1.00001", 1.0), ("1 NE 1.001", 1.0), ("2 GT 1 AND 0", 0.0), ("0 OR 3 LT 4", 1.0),
+    ("1 XOR 1", 0.0), ("1 + 1 EQ 2", 1.0),
+    ("ATAN[1]/[-1]", 135.0), ("ABS[-2.5]", 2.5), ("ACOS[0]", 90.0), ("ASIN[1]", 90.0),
+    ("COS[60]", 0.5), ("SIN[30]", 0.5), ("TAN[45]", 1.0), ("EXP[0]", 1.0), ("LN[1]", 0.0), ("SQRT[16]", 4.0),
+    ("FIX[-1.5]", -2.0), ("FUP[-1.5]", -1.0), ("ROUND[2.5]", 3.0), ("ROUND[-2.5]", -3.0),
+    ("-[2] * 3", -6.0), ("[1 + [2 * [3 + 4]]]", 15.0),
+])
+def test_expressions_follow_linuxcnc_precedence_and_functions(expr, value):
+    assert x_of(f"G0 X[{expr}]\n") == [pytest.approx(value, abs=1e-12)]
+
+
+def test_parameters_numbered_named_indirect_and_assignments_after_the_line():
+    text = """#1 = 1
+#1 = 2 G0 X#1
+G0 X#1
+#<len> = 3 #<_glob> = 4
+G0 X[#<len> + #<_glob>]
+#2 = 5
+#[#2 + 1] = 7
+G0 X##2
+G0 X#6
+G0 X[EXISTS[#<len>] + EXISTS[#<nope>] * 10]
+#<a b> = 9
+G0 X#<ab>
+"""
+    assert x_of(text) == [1.0, 2.0, 7.0, 0.0, 7.0, 1.0, 9.0]
+
+
+def test_subroutines_arguments_locals_and_return_values():
+    text = """o<add> sub
+  #<sum> = [#1 + #2]
+  G1 X#<sum> F100
+  o<add> return [#<sum> * 2]
+o<add> endsub
+#1 = 100
+o<add> call [1] [2]
+G1 X#<_value>
+G1 X#1
+o10 sub
+ G1 X#3
+o10 endsub
+o10 call [0] [0] [5]
+"""
+    assert x_of(text) == [3.0, 6.0, 100.0, 5.0]
+
+
+def test_loops_break_continue_and_branches():
+    text = """#1 = 0
+o1 while [#1 LT 5]
+  #1 = [#1 + 1]
+  o2 if [#1 EQ 2]
+    o1 continue
+  o2 elseif [#1 EQ 4]
+    o1 break
+  o2 else
+    G0 X#1
+  o2 endif
+o1 endwhile
+#2 = 0
+o3 do
+  #2 = [#2 + 10]
+  G0 X#2
+o3 while [#2 LT 30]
+o4 repeat [3]
+  G0 X-1
+o4 endrepeat
+o5 repeat [0]
+  G0 X-2
+o5 endrepeat
+"""
+    assert x_of(text) == [1.0, 3.0, 10.0, 20.0, 30.0, -1.0, -1.0, -1.0]
+
+
+def test_subroutine_file_on_the_subroutine_path(tmp_path):
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "square.ngc").write_text("o<square> sub\nG1 X#1 F100\nG1 Y#1\no<square> endsub\nM2\n")
+    prog = tmp_path / "main.ngc"
+    prog.write_text("o<square> call [4]\nM2\n")
+    p = parse_file(prog, subroutine_path=[tmp_path / "lib"])
+    moving = p.motion >= 0
+    assert p.end[moving, :2].tolist() == [[4.0, 0.0], [4.0, 4.0]]
+    assert p.line[moving].tolist() == [2, 3]  # lines of square.ngc
+    assert p.extra["source_files"][int(p.extra["source_file"][0])].endswith("square.ngc")
+    with pytest.raises(GCodeError) as info:
+        parse_file(prog)
+    assert (info.value.line, info.value.col) == (1, 1) and "o<square>" in str(info.value)
+
+
+def test_a_loop_of_many_iterations_makes_columnar_rows():
+    n = 100_000
+    p = parse_text(f"G1 F100\n#1 = 0\no1 while [#1 LT {n}]\n  G1 X[#1 MOD 7] Y#1\n  #1 = [#1 + 1]\no1 endwhile\nM2\n")
+    assert p.n_blocks == n + 2 and p.end.dtype == np.float64 and p.end.shape == (n + 2, 6)
+    assert p.end[-2, 1] == n - 1 and p.end[-2, 0] == (n - 1) % 7
+    assert np.all(p.line[1:-1] == 4)
+
+
+def test_the_executed_line_bound_refuses_an_endless_loop_at_its_line():
+    with pytest.raises(GCodeError) as info:
+        parse_text("G0 X0\no1 while [1]\n  #1 = [#1 + 1]\no1 endwhile\n", "t.ngc", max_executed_lines=1000)
+    e = info.value
+    assert e.line in (2, 3, 4) and "more than 1000 lines" in str(e)
+
+
+def test_debug_print_and_msg_go_to_the_log(caplog):
+    with caplog.at_level(logging.INFO, logger="cncmotion.gcode"):
+        parse_text("#1 = 2.5\n#<r> = 3\n(DEBUG, one=#1 r=#<r> none=#<nope>)\n(MSG, hello)\n(PRINT, p=#1)\nG0 X1\n")
+    text = caplog.text
+    assert "DEBUG, one=2.500000 r=3.000000 none=######" in text
+    assert "MSG, hello" in text and "PRINT, p=2.500000" in text
+
+
+def test_offsets_tool_length_and_stored_positions():
+    tools = ToolTable({1: {"z": 10.0}, 2: {"z": 25.0}})
+    p = parse_text("""G10 L2 P1 X100 Y50
+G0 X0 Y0 Z0
+G43 H1 G0 Z5
+G92 X10
+G0 X10
+G92.1
+G53 G0 Z0
+G49 G0 Z1
+G55 G0 X1
+M2
+""", "t.ngc", tool_table=tools)
+    prog = p.end - p.extra["work_offset"]
+    assert p.line.tolist() == [2, 3, 5, 7, 8, 9, 10]  # (G10, G92, G92.1 make no block)
+    assert prog[0, :3].tolist() == [0, 0, 0] and p.end[0, :2].tolist() == [100, 50]
+    assert prog[1, 2] == 5 and p.extra["tool_length_mm"][1] == 10
+    assert p.end[2, 0] == 100 and prog[2, 0] == 10  # G92 X10 at machine X100: program X10 is machine 100
+    assert p.end[3, 2] == -10  # G53 Z0 with a 10 mm tool: the tip is 10 below the machine zero
+    assert prog[4, 2] == 1 and p.extra["tool_length_mm"][4] == 0
+    assert p.end[5, 0] == 1  # G55 is all zero
+
+
+def test_path_control_columns():
+    p = parse_text("G0 X1\nG64 P0.1 G0 X2\nG64 G0 X3\nG64 P0.2 Q0.05 G0 X4\nG61 G0 X5\nG61.1 G0 X6\n"
+                   "G20 G64 P0.01 G0 X1\n")
+    assert p.path_mode.tolist() == [640, 640, 640, 640, 610, 611, 640]
+    tol, naive = p.path_tolerance_mm, p.path_naive_tolerance_mm
+    assert math.isnan(tol[0]) and tol[1] == 0.1 and naive[1] == 0.1 and math.isnan(tol[2])
+    assert tol[3] == 0.2 and naive[3] == 0.05 and math.isnan(tol[4]) and math.isnan(naive[5])
+    assert tol[6] == pytest.approx(0.254) and naive[6] == pytest.approx(0.254)
+
+
+def test_work_offsets_at_the_start():
+    p = parse_text("G55 G0 X1\n", "t.ngc", work_offsets={2: (10, 20, 0, 0, 0, 0)})
+    assert p.end[0, :2].tolist() == [11, 0]  # Y stays where the machine is: program Y -20
+    assert (p.end[0] - p.extra["work_offset"][0])[:2].tolist() == [1, -20]
+
+
+@pytest.mark.parametrize("text, line, col, fragment", [
+    ("G0 X1\nG1 X[1 + ]\n", 2, 10, "a value was expected"),
+    ("#1 = [2 MOD 0]\n", 1, 9, "MOD by zero"),
+    ("G0 X#6000\n", 1, 5, "parameter #6000 does not exist"),
+    ("o1 sub\no1 endsub\no1 sub\no1 endsub\no2 call\n", 5, 1, "call of o2"),
+    ("o1 while [1]\no2 endwhile\n", 2, 1, "o2 endwhile without a matching o2 while"),
+    ("o1 if [1]\no1 else\no1 else\no1 endif\n", 3, 1, "after o1 else"),
+    ("o1 break\n", 1, 1, "outside a loop"),
+    ("G0 X1\nG0 X1 Y2 @1\n", 2, 10, "polar words @ ^ and X / Y"),
+    ("G1 F10\nG38.2 Z-1\n", 2, 1, "probing"),
+])
+def test_new_errors_name_file_line_column(text, line, col, fragment):
+    with pytest.raises(GCodeError) as info:
+        parse_text(text, "t.ngc")
+    e = info.value
+    assert (e.filename, e.line, e.col) == ("t.ngc", line, col), str(e)
+    assert fragment in str(e)
+
+
+def test_an_interpreter_error_earlier_in_execution_comes_first():
+    with pytest.raises(GCodeError) as info:
+        parse_text("G0 X1\nM123\n#1 = [1/0]\n", "t.ngc")
+    assert info.value.line == 2 and "M123" in str(info.value)
+
+
+COVER = """G21 G90 G17 G94 F300
+#<depth> = -2
+G10 L2 P2 X10 Y5
+G55 G0 X0 Y0 Z10
+G43 H1 Z8
+G98 G81 X1 Y1 Z#<depth> R2
+X3
+G99 G83 X5 Y1 Z-3 R1 Q1.1
+G73 X6 Y1 Z-3 R1 Q0.7
+G82 X7 P0.5 Z-1 R1
+G85 X8 Z-1 R1
+G89 X9 P0.2 Z-1 R2
+G80
+G92 X0 Y0
+G1 X5 Y5
+G2 X10 Y0 I5 J0
+G92.1
+G28.1
+G0 X1 Y1 Z3
+G28 Z5
+G30
+G53 G0 Z0
+G49
+G54 G91 G0 X1 Y1
+G90
+o100 sub
+  G1 X[#1 * COS[#2]] Y[#1 * SIN[#2]]
+o100 endsub
+#3 = 0
+o101 while [#3 LT 360]
+  o100 call [10] [#3]
+  #3 = [#3 + 45]
+o101 endwhile
+G0 @5 ^30
+G91 G0 ^60
+G90 G7 G0 X10
+G8 G0 X10
+M2
+"""
+
+
+@pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed")
+def test_offsets_cycles_subs_and_polar_match_rs274(tmp_path):
+    path = tmp_path / "cover.ngc"
+    path.write_text(COVER)
+    table = tmp_path / "tool.tbl"
+    # rs274 standalone reads LinuxCNC's sample table, in inches (T1 Z 0.511 in)
+    table.write_text("T1 P1 D0.125000 Z+0.511000 ;1/8 end mill\n")
+    calls, messages = run_rs274(path)
+    assert any(name == "PROGRAM_END" for name, _ in calls), messages
+    prog = parse_file(path, tool_table=ToolTable.read(table, mm_per_unit=25.4))
+    ours = program_motions(prog)
+    assert_same_motions(ours, rs274_motions(calls))
+    assert len(ours) > 60
