@@ -1,6 +1,6 @@
 """Parse throughput and peak memory of cncmotion's G-code reader beside LinuxCNC's ``rs274 -g``.
 
-    python benchmarks/bench_parse.py [--lines 1000000] [--repeat 3] [--keep DIR]
+    python benchmarks/bench_parse.py [--lines 1000000] [--repeat 3] [--keep DIR] [--loop 200000]
 
 Writes a 5-axis program (X Y Z A C on every G1, spaces between letter and value, G93 inverse time and
 G94 sections, a comment every 50 lines, C unwrapped past 360: the shape of a CAM post such as
@@ -9,6 +9,10 @@ and prints lines/s (best and median of the repeats; wall and CPU time, the CPU t
 and system time, the system time being mostly page faults of fresh memory) and the child's peak
 resident memory (ru_maxrss, the largest of the repeats).  ``rs274``'s
 output goes to /dev/null.  Figures, not assertions: the machine may be shared.
+
+Then a program of parameters and an o-word loop (``--loop`` iterations of a 5-axis G1 whose words are
+expressions, with a subroutine call every iteration: the executing interpreter's path) is read the same
+way and beside rs274, in executed blocks per second.
 """
 
 from __future__ import annotations
@@ -105,11 +109,27 @@ def run_child(code, *args):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+LOOP_PROGRAM = """(cncmotion parse benchmark: parameters, expressions, a loop and a subroutine)
+G21 G90 G17 G94 F1000
+o<step> sub
+  #<a> = [#1 * 0.01]
+  G1 X[30 * COS[#<a> * 57.29578]] Y[30 * SIN[#<a> * 57.29578]] Z[40 - #1 * 0.0002] A[-45 + 30 * SIN[#1 / 7]] C[#1 * 0.25]
+o<step> endsub
+#1 = 0
+o100 while [#1 LT {n}]
+  o<step> call [#1]
+  #1 = [#1 + 1]
+o100 endwhile
+M30
+"""
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lines", type=int, default=1_000_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--keep", help="write the program here instead of a temporary directory")
+    ap.add_argument("--loop", type=int, default=200_000, help="iterations of the loop program (0: skip it)")
     ap.add_argument("--write-only", metavar="PATH", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.write_only:
@@ -149,6 +169,17 @@ def main():
         status = "" if r["rc"] == 0 else f" (exit status {r['rc']})"
         print(f"LinuxCNC rs274 -g{status}: {n_lines / r['wall'] / 1e6:.2f} M lines/s wall ({r['wall']:.2f} s), "
               f"{n_lines / r['cpu'] / 1e6:.2f} M lines/s CPU ({r['cpu']:.2f} s); peak RSS {r['rss_kb'] / 1024:.0f} MiB")
+    if args.loop:
+        loop_path = os.path.join(tmp, "bench-loop.ngc")
+        with open(loop_path, "w") as f:
+            f.write(LOOP_PROGRAM.format(n=args.loop))
+        r = run_child(CHILD, loop_path)
+        print(f"loop program ({args.loop} iterations, executing interpreter): {r['blocks']} blocks in "
+              f"{r['wall']:.2f} s wall = {r['blocks'] / r['wall'] / 1e3:.0f} k blocks/s, {r['cpu']:.2f} s CPU; "
+              f"peak RSS {r['rss_kb'] / 1024:.0f} MiB")
+        if rs274 is not None:
+            r = run_child(RS274_CHILD, rs274, loop_path)
+            print(f"LinuxCNC rs274 -g on it: {r['wall']:.2f} s wall, {r['cpu']:.2f} s CPU")
     print(f"machine: load average {os.getloadavg()[0]:.2f} at the end")
     if not args.keep:
         shutil.rmtree(tmp)

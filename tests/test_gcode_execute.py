@@ -259,3 +259,48 @@ def test_offsets_cycles_subs_and_polar_match_rs274(tmp_path):
     ours = program_motions(prog)
     assert_same_motions(ours, rs274_motions(calls))
     assert len(ours) > 60
+
+
+def test_errors_come_in_line_order_across_the_lexer_and_the_interpreter():
+    with pytest.raises(GCodeError) as info:
+        parse_text("G0 X1\nM123\nG1 X2 F1\nG1 X3\nG1 X4\nG1 X5\nG1 E7\n", "t.ngc")
+    assert info.value.line == 2 and "M123" in str(info.value)
+    with pytest.raises(GCodeError) as info:
+        parse_text("G0 X1\nG1 X2 F1\nG1 E7\n", "t.ngc")
+    assert (info.value.line, info.value.col) == (3, 4)
+
+
+def test_an_axis_the_machine_lacks_is_refused_at_its_first_word():
+    from cncmotion.machine import load_machine
+    machine = load_machine("xyzbc-trt")
+    p = parse_text("G0 X1\nG1 Y2 F100\n#1 = 5\nG1 X3 A#1\n", "t.ngc")
+    with pytest.raises(GCodeError) as info:
+        p.check_axes(machine.program_axes, machine.name)
+    e = info.value
+    assert (e.line, e.col) == (4, 7) and "A word for an axis xyzbc-trt does not have" in str(e)
+    parse_text("G0 X1 B2 C3\n").check_axes(machine.program_axes)  # its own axes pass
+
+
+BOATS = "/usr/share/doc/linuxcnc/examples/sample-configs/sim/gmoccapy/non_trivial_kinematics/table-rotary-tilting/" \
+    "examples/boat-{}.ngc"
+
+
+@pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed")
+@pytest.mark.parametrize("kins", ["xyzbc", "xyzac"])
+def test_boat_demos_read_on_the_shipped_machines_as_rs274_moves(kins):
+    from pathlib import Path
+
+    from cncmotion.gcode import program_options
+    from cncmotion.machine import load_machine
+    path = Path(BOATS.format(kins))
+    if not path.exists():
+        pytest.skip("linuxcnc-uspace's boat demos are absent")
+    machine = load_machine(f"{kins}-trt")
+    prog = parse_file(path, **program_options(machine))  # G43 H1 from the shipped sims' tool table
+    prog.check_axes(machine.program_axes, machine.name)
+    assert "tool_length_mm" not in prog.extra  # (T1 of the sims has length 0: no other length was in effect)
+    calls, messages = run_rs274(path)
+    assert any(name == "PROGRAM_END" for name, _ in calls), messages
+    ours = program_motions(prog)
+    assert_same_motions(ours, rs274_motions(calls))
+    assert len(ours) > 1800

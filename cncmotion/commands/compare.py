@@ -231,6 +231,7 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
 
     machine = load_machine(machine_name)
     program = parse_file(program_path, **program_options(machine, tool_table, subroutine_path))
+    program.check_axes(machine.program_axes, machine.name)
     names = list(interpolators) or available_interpolators()
     options = parse_option_words(option_words)
     period_s = against_period_ms / 1000.0 if against_period_ms else None

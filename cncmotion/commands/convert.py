@@ -187,6 +187,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     try:
         machine = load_machine(machine_name)
         prog = parse_file(program, **program_options(machine, tool_table, subroutine_path))
+        prog.check_axes(machine.program_axes, machine.name)
         traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg)
         meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,
                           joint_names=machine.joint_names, units=machine.output_units,

@@ -49,7 +49,12 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
         raise GCodeError(filename, 1, 1, f"program is {len(data)} bytes", f"at most {MAX_FILE_BYTES} bytes")
     try:
         try:
-            words, flags, n_lines, _ = lex(data, filename)
+            try:
+                words, flags, n_lines, _ = lex(data, filename)
+            except NeedsExecution:
+                raise
+            except GCodeError as exc:
+                raise _earlier_fault(data, filename, exc, block_delete) from None
             program = interpret(words, filename, n_lines, flags.block_delete,
                                 [name for _, name in flags.program_names], block_delete)
         except NeedsExecution:
@@ -66,6 +71,24 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
         marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
         program.block_delete[:] = marked
     return program
+
+
+def _earlier_fault(data, filename, exc, block_delete):
+    """Errors come in line order: the lexer stops at the first line it cannot read, but a block before it
+    may hold a fault only the interpreter sees (a bad M code on line 2 before a bad letter on line 7)."""
+    if exc.line <= 1:
+        return exc
+    cut = -1
+    for _ in range(exc.line - 1):
+        cut = data.find(b"\n", cut + 1)
+        if cut < 0:
+            return exc
+    try:
+        parse_text(data[:cut + 1], filename, block_delete=block_delete)
+    except GCodeError as earlier:
+        if earlier.line < exc.line and "no closing '%'" not in earlier.what:
+            return earlier
+    return exc
 
 
 def parse_file(path: str | os.PathLike, *, block_delete: bool = False, **options) -> Program:

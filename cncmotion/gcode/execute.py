@@ -1370,5 +1370,6 @@ def execute_program(data: bytes, filename: str, *, tool_table=None, subroutine_p
     delete = np.frombuffer(ex.b_delete, dtype=np.int8)[rows].astype(bool) if len(ex.b_delete) else \
         np.zeros(0, bool)
     import dataclasses
+    axis_first = {ax: (int(b_line[ln - 1]), col) for ax, (ln, col) in program.axis_first.items()}
     return dataclasses.replace(program, line=b_line[rows] if len(rows) else b_line, block_delete=delete,
-                               n_lines=len(lines), extra=extra)
+                               n_lines=len(lines), extra=extra, axis_first=axis_first)

@@ -349,6 +349,14 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     distance = gc.modal(C.G_DISTANCE, 900)
     end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
     words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
+    axis_first = {}
+    for ax, ch in zip(AXES, _AXIS_LETTERS):  # where each axis is first named (a machine without it refuses there)
+        if _L[ch] in present:
+            if bl.w.groups is not None:  # the fast path: the line only (no per-word arrays); the column when asked
+                axis_first[ax] = (int(bl.line[bl.w.groups[_L[ch]][0][0]]), 0)
+            else:
+                k = int(np.argmax(bl.w.letter == _L[ch]))
+                axis_first[ax] = (int(bl.line[bl.blk[k]]), bl.w.col(k))
     mblk = mblk.astype(np.int32)
     bl.release_words()
 
@@ -456,12 +464,11 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     # path control: G61 / G61.1 / G64 P Q (mm); Q defaults to P, as LinuxCNC's naive-cam tolerance
     path = gc[C.G_PATH]
     rows = np.flatnonzero(path >= 0)
-    path_mode = _carry(rows, path[rows], n, np.int16(640))
-    tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
-    path_tol = _carry(rows, tol_ev[rows], n, np.nan)
-    q_ev = np.where(path == 640, np.where(np.isnan(vals["Q"]), vals["P"], vals["Q"]) * scale, np.nan)
-    path_naive = _carry(rows, q_ev[rows], n, np.nan)
-    del tol_ev, q_ev
+    code, p_at, q_at, scale_at = path[rows], vals["P"][rows], vals["Q"][rows], scale[rows]
+    path_mode = _carry(rows, code, n, np.int16(640))
+    path_tol = _carry(rows, np.where(code == 640, p_at * scale_at, np.nan), n, np.nan)
+    path_naive = _carry(rows, np.where(code == 640, np.where(np.isnan(q_at), p_at, q_at) * scale_at, np.nan), n,
+                        np.nan)
 
     # M codes
     stop = np.zeros(n, dtype=bool)
@@ -502,7 +509,7 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
         tool_change=tool_change, tcp_code=tcp_code, spindle_rpm=spindle_rpm, spindle_dir=spindle_dir,
         tool=tool, path_mode=path_mode, path_tolerance_mm=path_tol, path_naive_tolerance_mm=path_naive,
         block_delete=block_delete, m_block=mblk,
-        m_code=mcode.astype(np.int16), axes_used=axes_used, program_names=tuple(program_names),
+        m_code=mcode.astype(np.int16), axes_used=axes_used, axis_first=axis_first, program_names=tuple(program_names),
         n_lines=n_lines, extra=extra)
 
 

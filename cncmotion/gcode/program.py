@@ -52,7 +52,8 @@ class Program:
     int16 the M number.
 
     Program-level: ``filename``, ``axes_used`` (lower-case letters of the axis words present, in order
-    x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
+    x y z a b c), ``axis_first`` ({axis: (line, column)} of each axis's first word, for
+    :meth:`check_axes`), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
     ``extra``: per-block arrays of rarely used words, present only when the program has them:
     ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere); from the executing interpreter (``execute``):
     ``work_offset`` (n, 6) G5x + G92 offsets in effect (mm, deg; program coordinates are ``end`` minus
@@ -83,6 +84,7 @@ class Program:
     m_block: np.ndarray
     m_code: np.ndarray
     axes_used: tuple = ()
+    axis_first: dict = field(default_factory=dict)
     program_names: tuple = ()
     n_lines: int = 0
     extra: dict = field(default_factory=dict)
@@ -110,6 +112,19 @@ class Program:
         state = np.where(where >= 0, event[np.maximum(where, 0)] == 1, bool(initial))
         return state
 
+    def check_axes(self, machine_axes, machine_name="the machine"):
+        """Refuse a program that names an axis ``machine_axes`` (letters) lacks, at the first such word."""
+        from ..errors import GCodeError
+        missing = [ax for ax in self.axes_used if ax not in machine_axes]
+        if missing:
+            ax = min(missing, key=lambda a: self.axis_first.get(a, (0, 0)))
+            line, col = self.axis_first.get(ax, (0, 0))
+            if col == 0 and line > 0:
+                col = _column_of_letter(self.filename, line, ax)
+            have = " ".join(a.upper() for a in AXES if a in machine_axes)
+            raise GCodeError(self.filename, line, col, f"{ax.upper()} word for an axis {machine_name} does not have",
+                             f"words of its axes {have}")
+
     def m_codes_of_block(self, row: int) -> np.ndarray:
         """The M numbers of one block (for reports; the arrays are the interface)."""
         lo, hi = np.searchsorted(self.m_block, [row, row + 1])
@@ -118,3 +133,28 @@ class Program:
     def __repr__(self):
         return (f"Program({self.filename!r}, {self.n_blocks} blocks, axes {''.join(self.axes_used)}, "
                 f"{self.n_lines} lines)")
+
+
+def _column_of_letter(filename, line, letter):
+    """1-based column of the first word ``letter`` on ``line`` of the file (outside comments), 1 if unknown."""
+    try:
+        with open(filename, "rb") as f:
+            for k, raw in enumerate(f, 1):
+                if k == line:
+                    text = raw.decode("utf-8", "replace")
+                    break
+            else:
+                return 1
+    except OSError:
+        return 1
+    depth = 0
+    for i, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        elif ch == ";" and depth == 0:
+            break
+        elif depth == 0 and ch.lower() == letter:
+            return i + 1
+    return 1
