@@ -304,3 +304,8 @@ def test_boat_demos_read_on_the_shipped_machines_as_rs274_moves(kins):
     ours = program_motions(prog)
     assert_same_motions(ours, rs274_motions(calls))
     assert len(ours) > 1800
+
+
+def test_start_offsets_of_g54_apply_from_the_first_block():
+    p = parse_text("#1 = 1\nG0 X#1\n", "t.ngc", work_offsets={1: (10, 0, 0, 0, 0, 0)})
+    assert p.end[0, 0] == 11 and p.extra["work_offset"][0, 0] == 10

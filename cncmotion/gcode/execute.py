@@ -165,9 +165,10 @@ class Line:
     """One source line read: block delete, o-word (label, keyword, values, column) or words
     [(letter, value, column)] and assignments [(index or name, value, column)], and comments."""
 
-    __slots__ = ("delete", "olabel", "okeyword", "ovalues", "ocol", "words", "assign", "messages", "name")
+    __slots__ = ("delete", "olabel", "okeyword", "ovalues", "ocol", "words", "assign", "messages", "name", "simple")
 
     def __init__(self):
+        self.simple = False  # words of a plain move only (see Executor._fast_move)
         self.delete = False
         self.olabel = None
         self.okeyword = None
@@ -228,7 +229,12 @@ def read_line(text, lineno, filename):
     except ExprError as e:
         from .lexer import _error
         raise _error(filename, lineno, e.col, e.what, e.expected, text) from None
+    line.simple = bool(line.words) and all(ch in _SIMPLE_LETTERS for ch, _, _ in line.words)
     return line
+
+
+_SIMPLE_LETTERS = frozenset("xyzabcfgijkrs")
+_AXIS_INDEX = {ch: a for a, ch in enumerate("xyzabc")}
 
 
 def _read_items(line, t, cols, reader, lineno, filename, text):
@@ -505,6 +511,8 @@ class Executor:
         self.tool_length = 0.0
         self.g5x_offset = [0.0] * 6
         self.g92_offset = [0.0] * 6
+        self.off = [0.0] * 6      # g5x + g92, program units (kept by _refresh_offsets)
+        self.off_version = 0
         self.end = [0.0] * 6     # program + work offsets (the frame of Program.end)
         self.emitted = [0.0] * 6  # the end point ``interpret`` carries (the last axis words written)
         self.line_no = 0
@@ -519,8 +527,10 @@ class Executor:
         self.offset_events = []   # (block, offsets tuple in mm) when they change
         self.tool_events = []     # (block, tool length in mm)
         self._offset_in_blocks = (0.0,) * 6
+        self._offset_version_seen = 0
         self._tool_in_blocks = 0.0
         self.program_names = []
+        self._apply_offsets()  # G54 and the start offsets are in effect from the first block
 
     # --- parameters -----------------------------------------------------------------------------------
     def numbered(self, k, col):
@@ -584,7 +594,11 @@ class Executor:
         return f() if f is not None else None
 
     def _offset(self, a):
-        return self.g5x_offset[a] + self.g92_offset[a]
+        return self.off[a]
+
+    def _refresh_offsets(self):
+        self.off = [g + h for g, h in zip(self.g5x_offset, self.g92_offset)]
+        self.off_version += 1
 
     def _mm(self):
         return 1.0 if self.metric else MM_PER_INCH
@@ -605,16 +619,18 @@ class Executor:
             if executed > self.max_lines:
                 raise src.error(k, 1, f"the program executed more than {self.max_lines} lines (an endless loop?)",
                                 "a program that ends (raise the bound with max_executed_lines where it is meant)")
-            text = src.lines[k]
-            if not text or text.isspace():
-                k += 1
-                continue
-            if text.lstrip().startswith("%"):
-                opening = next(j for j, s in enumerate(src.lines) if s.strip())
-                raise src.error(k, text.index("%") + 1, f"text before the first '%' line (line {opening + 1} is "
-                                "not '%'), or a '%' in the middle of the program",
-                                "a program that opens with '%' on its first line and ends at the next, or none")
-            ln = src.line(k)
+            ln = src.read[k]
+            if ln is None:
+                text = src.lines[k]
+                if not text or text.isspace():
+                    k += 1
+                    continue
+                if text.lstrip().startswith("%"):
+                    opening = next(j for j, s in enumerate(src.lines) if s.strip())
+                    raise src.error(k, text.index("%") + 1, f"text before the first '%' line (line {opening + 1} "
+                                    "is not '%'), or a '%' in the middle of the program",
+                                    "a program that opens with '%' on its first line and ends at the next, or none")
+                ln = src.line(k)
             self.line_no = k + 1
             try:
                 if ln.okeyword is not None:
@@ -759,10 +775,13 @@ class Executor:
         """Execute one block; True when it ends the program (M2, M30)."""
         for kind, text in ln.messages:
             self._message(src, k, kind, text)
-        words = [(ch, self._eval(v), col) for ch, v, col in ln.words]
+        words = [(ch, v if v.__class__ is float else v(self), col) for ch, v, col in ln.words]
         assigned = [(key if isinstance(key, str) else _index(self, key, col), self._eval(v), col)
-                    for key, v, col in ln.assign]
-        ended = self._semantics(src, k, ln, words) if words else False
+                    for key, v, col in ln.assign] if ln.assign else ()
+        ended = False
+        if words:
+            if not (ln.simple and self._fast_move(src, k, ln, words)):
+                ended = self._semantics(src, k, ln, words)
         for key, value, col in assigned:
             if isinstance(key, str):
                 (self.globals if key.startswith("_") else self.frames[-1].named)[key] = value
@@ -771,6 +790,51 @@ class Executor:
                     raise ExprError(col, f"parameter #{key} does not exist", f"a parameter #1 to #{N_PARAMETERS - 1}")
                 self.params[key] = value
         return ended
+
+    def _fast_move(self, src, k, ln, words):
+        """A block of G0-G3, axis, F, S and arc words in the simple modes (no cycle, G7, G90.1): emitted
+        without the general path; False (nothing done) when the block is not one."""
+        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES:
+            return False
+        motion = None
+        for ch, v, col in words:
+            if ch == "g":
+                code = int(round(v * 10))
+                if code not in (0, 10, 20, 30):
+                    return False
+                motion = code
+        if motion is None and self.motion == 800:
+            return False
+        if motion is not None and motion != self.motion:
+            self.sticky = {}
+            self.motion = motion
+            self.cycle_clear = None
+        end, off, inc = self.end, self.off, self.incremental
+        out = []
+        axis = []
+        for ch, v, col in words:
+            a = _AXIS_INDEX.get(ch)
+            if a is not None:
+                e = end[a] + v if inc else v + off[a]
+                end[a] = e
+                axis.append((ch, e, col))
+            else:
+                if ch == "f":
+                    self.feed = v
+                elif ch == "s":
+                    self.rpm = v
+                out.append((ch, v, col))
+        if axis:
+            emitted = self.emitted
+            named = {x[0] for x in axis}
+            for a, ch in enumerate(_AXES):
+                if end[a] != emitted[a] and ch not in named:
+                    axis.append((ch, end[a], axis[0][2]))
+            if motion is None:
+                out.insert(0, ("g", self.motion / 10, axis[0][2]))
+        if out or axis:
+            self._emit(src, k, ln, out + axis)
+        return True
 
     def _message(self, src, k, kind, text):
         if kind in ("debug", "print"):
@@ -798,10 +862,12 @@ class Executor:
 
     def _close_block(self, src, k, ln, count):
         b = len(self.b_count)
-        offsets = tuple(self._offset(a) * (self._mm() if a < 3 else 1.0) for a in range(6))
-        if offsets != self._offset_in_blocks:
-            self.offset_events.append((b, offsets))
-            self._offset_in_blocks = offsets
+        if self.off_version != self._offset_version_seen:
+            self._offset_version_seen = self.off_version
+            offsets = tuple(self.off[a] * (self._mm() if a < 3 else 1.0) for a in range(6))
+            if offsets != self._offset_in_blocks:
+                self.offset_events.append((b, offsets))
+                self._offset_in_blocks = offsets
         tool = self.tool_length * self._mm()
         if tool != self._tool_in_blocks:
             self.tool_events.append((b, tool))
@@ -1112,6 +1178,7 @@ class Executor:
                 self.params[base + a] *= f
         self.tool_length *= f
         self.metric = metric
+        self._refresh_offsets()
 
     def _apply_offsets(self):
         """The offsets from their parameters; the machine stays, so the end frame moves."""
@@ -1121,6 +1188,7 @@ class Executor:
         for a in range(6):
             self.g5x_offset[a] = self.params[base + a]
             self.g92_offset[a] = self.params[5211 + a] if on else 0.0
+        self._refresh_offsets()
 
     def _g10(self, w, fail):
         lw = w.get("l")
