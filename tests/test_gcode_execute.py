@@ -309,3 +309,33 @@ def test_boat_demos_read_on_the_shipped_machines_as_rs274_moves(kins):
 def test_start_offsets_of_g54_apply_from_the_first_block():
     p = parse_text("#1 = 1\nG0 X#1\n", "t.ngc", work_offsets={1: (10, 0, 0, 0, 0, 0)})
     assert p.end[0, 0] == 11 and p.extra["work_offset"][0, 0] == 10
+
+
+def test_machine_yaml_program_keys_reach_the_interpreter(tmp_path):
+    import yaml
+
+    from cncmotion.gcode import program_options
+    from cncmotion.machine import load_machine
+    from cncmotion.machine.loader import resolve_machine_path
+    doc = yaml.safe_load(resolve_machine_path("xyzac-trt").read_text())
+    (tmp_path / "subs").mkdir()
+    (tmp_path / "subs" / "lift.ngc").write_text("o<lift> sub\nG0 Z#1\no<lift> endsub\n")
+    (tmp_path / "tools.tbl").write_text("T7 P1 Z12.5 D6 ;a 12.5 mm tool\n")
+    doc["program"].update({"tool_table": "tools.tbl", "subroutine_path": ["subs"],
+                           "work_offsets": {"G55": [1, 2, 3, 0, 0, 0]}, "max_executed_lines": 50})
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
+    machine = load_machine(tmp_path / "m.yaml")
+    options = program_options(machine)
+    p = parse_text("G55\nT7 M6 G43\no<lift> call [4]\nM2\n", "t.ngc", **options)
+    moving = p.motion >= 0
+    assert p.end[moving][0].tolist() == [0, 0, 7, 0, 0, 0]  # program Z4 + G55's 3
+    assert p.extra["tool_length_mm"][moving][0] == 12.5
+    with pytest.raises(GCodeError) as info:
+        parse_text("o1 while [1]\no1 endwhile\n", "t.ngc", **options)
+    assert "more than 50 lines" in str(info.value)
+    doc["program"]["work_offsets"] = {"G60": [0] * 6}
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(doc))
+    from cncmotion.errors import MachineError
+    with pytest.raises(MachineError) as info:
+        load_machine(tmp_path / "bad.yaml")
+    assert "program.work_offsets.G60" in str(info.value)

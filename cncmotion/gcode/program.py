@@ -27,7 +27,9 @@ class Program:
       zero-length move (G2/G3: a full circle), exactly as LinuxCNC's interpreter runs it.
     * ``end`` float64 (n, 6): absolute end point after the block, x y z (mm) a b c (deg), G20 converted,
       G91 resolved, carried where unchanged; the program starts at all zeros (as rs274).  Rotary values
-      are kept as written (past +-360 too).
+      are kept as written (past +-360 too).  The frame is the machine's axes less the tool length:
+      program coordinates plus the G5x / G92 work offsets in effect (``extra['work_offset']``; all zero
+      in a program without offsets), so it does not jump where an offset changes.
     * ``feed`` float64: under G94 the F in effect in mm/min (NaN before any F; any G93/G94 word resets it,
       as LinuxCNC does); under G93 the block's own F in 1/min (NaN in blocks without F).
     * ``feed_mode`` int8: 94 or 93.  ``plane`` int8: 17, 18 or 19.
