@@ -339,3 +339,16 @@ def test_machine_yaml_program_keys_reach_the_interpreter(tmp_path):
     with pytest.raises(MachineError) as info:
         load_machine(tmp_path / "bad.yaml")
     assert "program.work_offsets.G60" in str(info.value)
+
+
+def test_a_linuxcnc_var_file_sets_offsets_and_stored_positions(tmp_path):
+    from cncmotion.gcode import read_var_file
+    var = tmp_path / "linuxcnc.var"
+    var.write_text("5161\t1.000000\n5162\t2.000000\n5163\t3.000000\n5220\t2.000000\n5241\t10.000000\n")
+    p = parse_text("G0 X1\nG28\n", "t.ngc", parameters=read_var_file(var))
+    assert p.end[0, 0] == 11  # G55 (#5220 = 2) with X10
+    assert p.end[-1, :3].tolist() == [1, 2, 3]  # G28's stored machine position
+    var.write_text("5221 x\n")
+    with pytest.raises(GCodeError) as info:
+        read_var_file(var)
+    assert info.value.line == 1

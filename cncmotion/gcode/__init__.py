@@ -15,13 +15,13 @@ import os
 import numpy as np
 
 from ..errors import GCodeError
-from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program
+from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program, read_var_file
 from .interpret import interpret
 from .lexer import MAX_LINE_BYTES, NeedsExecution, lex
 from .program import AXES, TCP_CODES, Program
 
-__all__ = ["parse_file", "parse_text", "program_options", "Program", "TCP_CODES", "AXES", "MAX_LINE_BYTES",
-           "MAX_EXECUTED_LINES", "ToolTable"]
+__all__ = ["parse_file", "parse_text", "program_options", "read_var_file", "Program", "TCP_CODES", "AXES",
+           "MAX_LINE_BYTES", "MAX_EXECUTED_LINES", "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
 """Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
@@ -32,7 +32,7 @@ _SIEMENS_SUFFIXES = (".mpf", ".spf")
 
 def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: bool = False,
                tool_table: ToolTable | None = None, subroutine_path=(),
-               max_executed_lines: int = MAX_EXECUTED_LINES, work_offsets=None) -> Program:
+               max_executed_lines: int = MAX_EXECUTED_LINES, work_offsets=None, parameters=None) -> Program:
     """Read a program from ``text`` (str, or bytes that must be UTF-8).
 
     ``block_delete=True`` drops blocks that start with ``/`` (the operator's block-delete switch on);
@@ -42,7 +42,9 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
     parameters, expressions, o-words, offsets, tool lengths or canned cycles is run by the executing
     interpreter (``execute``) with ``tool_table`` (G43 H), ``subroutine_path`` (directories searched for
     ``name.ngc`` by ``o<name> call``), ``max_executed_lines`` (the bound on the lines executed, loops
-    included) and ``work_offsets`` ({system 1-9: (x, y, z, a, b, c)}: G54-G59.3 at the start, program units).
+    included), ``work_offsets`` ({system 1-9: (x, y, z, a, b, c)}: G54-G59.3 at the start, program units) and
+    ``parameters`` ({number: value} at the start, e.g. ``execute.read_var_file`` of a LinuxCNC .var file;
+    ``work_offsets`` then override).
     """
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     if len(data) > MAX_FILE_BYTES:
@@ -60,7 +62,7 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
         except NeedsExecution:
             return execute_program(data, filename, tool_table=tool_table, subroutine_path=subroutine_path,
                                    max_executed_lines=max_executed_lines, block_delete=block_delete,
-                                   work_offsets=work_offsets)
+                                   work_offsets=work_offsets, parameters=parameters)
     except GCodeError as exc:
         if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
             raise GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
@@ -112,6 +114,9 @@ def program_options(machine=None, tool_table=None, subroutine_path=()) -> dict:
     gcode = dict(machine.notes.get("gcode", {})) if machine is not None else {}
     table_path = tool_table or gcode.pop("tool_table_path", None)
     gcode.pop("tool_table_path", None)
+    var_path = gcode.pop("var_file_path", None)
+    if var_path:
+        gcode["parameters"] = read_var_file(var_path)
     options = {k: v for k, v in gcode.items()}
     if table_path:
         options["tool_table"] = ToolTable.on_demand(table_path)

@@ -161,6 +161,31 @@ def oname(label):
     return f"o{label}" if label.isdigit() else f"o<{label}>"
 
 
+def read_var_file(path):
+    """{parameter: value} of a LinuxCNC parameter file (``linuxcnc.var``: ``5221 10.000000`` per line), the
+    offsets and stored positions a controller keeps between runs."""
+    name = os.fspath(path)
+    try:
+        with open(name, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GCodeError(name, 0, 0, f"cannot read the parameter file: {exc}", "a readable LinuxCNC .var file") from None
+    params = {}
+    for k, raw in enumerate(lines, 1):
+        parts = raw.split()
+        if not parts:
+            continue
+        try:
+            index, value = int(parts[0]), float(parts[1])
+        except (ValueError, IndexError):
+            raise GCodeError(name, k, 1, f"cannot read {raw.strip()!r}", "'<parameter number> <value>' lines") from None
+        if not 0 < index < N_PARAMETERS or not math.isfinite(value):
+            raise GCodeError(name, k, 1, f"parameter {index} = {value} is out of range",
+                             f"a parameter 1 to {N_PARAMETERS - 1} and a finite value")
+        params[index] = value
+    return params
+
+
 class Line:
     """One source line read: block delete, o-word (label, keyword, values, column) or words
     [(letter, value, column)] and assignments [(index or name, value, column)], and comments."""
@@ -476,7 +501,7 @@ class Executor:
     """Runs a program (see the module docstring); :meth:`run` fills the block columns."""
 
     def __init__(self, source, *, tool_table=None, subroutine_path=(), max_executed_lines=MAX_EXECUTED_LINES,
-                 block_delete=False, work_offsets=None):
+                 block_delete=False, work_offsets=None, parameters=None):
         self.main = source
         self.sources = [source]
         self.tool_table = tool_table
@@ -485,6 +510,10 @@ class Executor:
         self.block_delete = block_delete
         self.params = [0.0] * N_PARAMETERS
         self.params[5220] = 1.0
+        for index, value in (parameters or {}).items():  # (a var file: offsets, stored positions, system)
+            self.params[int(index)] = float(value)
+        if not 1 <= self.params[5220] <= 9 or self.params[5220] != int(self.params[5220]):
+            self.params[5220] = 1.0
         for system, row in (work_offsets or {}).items():
             for a, v in enumerate(row):
                 self.params[5221 + 20 * (system - 1) + a] = float(v)
@@ -1387,7 +1416,7 @@ class _BlockColumns:
 
 
 def execute_program(data: bytes, filename: str, *, tool_table=None, subroutine_path=(),
-                    max_executed_lines=MAX_EXECUTED_LINES, block_delete=False, work_offsets=None):
+                    max_executed_lines=MAX_EXECUTED_LINES, block_delete=False, work_offsets=None, parameters=None):
     """Run the program ``data`` and read the blocks it executed into a Program (see the module docstring).
 
     Errors come in the order of execution: a fault ``interpret`` finds in a block executed before the
@@ -1398,7 +1427,8 @@ def execute_program(data: bytes, filename: str, *, tool_table=None, subroutine_p
     lines, first, last = split_lines(data, filename)
     source = Source(filename, lines, first, last)
     ex = Executor(source, tool_table=tool_table, subroutine_path=subroutine_path,
-                  max_executed_lines=max_executed_lines, block_delete=block_delete, work_offsets=work_offsets)
+                  max_executed_lines=max_executed_lines, block_delete=block_delete, work_offsets=work_offsets,
+                  parameters=parameters)
     stopped = None
     try:
         ex.run()

@@ -214,13 +214,16 @@ WORK_SYSTEMS = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59
 def read_gcode_options(sec: Section, yaml_path: str) -> dict:
     """The ``program`` section's keys for the executing G-code interpreter: ``tool_table`` (a LinuxCNC
     tool.tbl, lengths in mm, relative to the YAML), ``subroutine_path`` (directories searched for
-    ``NAME.ngc`` by ``o<NAME> call``, relative to the YAML), ``work_offsets`` ({G54..G59.3: [x, y, z, a, b,
+    ``NAME.ngc`` by ``o<NAME> call``, relative to the YAML), ``var_file`` (a LinuxCNC parameter file read
+    at the start: offsets, stored positions), ``work_offsets`` ({G54..G59.3: [x, y, z, a, b,
     c]} in mm / deg at program start) and ``max_executed_lines`` (the bound on executed lines).  Returns the
     keyword arguments of ``cncmotion.gcode.parse_file`` that were given (paths resolved, not yet read)."""
     base = Path(yaml_path).resolve().parent
     out: dict = {}
     if sec.has("tool_table"):  # (read when a program first asks for a tool: a copied YAML still loads)
         out["tool_table_path"] = str(base / sec.string("tool_table"))
+    if sec.has("var_file"):
+        out["var_file_path"] = str(base / sec.string("var_file"))
     if sec.has("subroutine_path"):
         out["subroutine_path"] = tuple(str(base / d) for d in sec.string_list("subroutine_path"))
     if sec.has("work_offsets"):
