@@ -702,7 +702,7 @@ class Executor:
             else:
                 self.globals["_value"] = 0.0
                 self.globals["_value_returned"] = 0.0
-            src_back, k_back = done.return_to
+            _, k_back = done.return_to  # (the caller's file is the frame's now on top)
             return k_back + 1
         if kw == "call":
             args = [self._eval(v) for v in ln.ovalues]
@@ -916,7 +916,6 @@ class Executor:
         g = []
         m = []
         w = {}
-        passthrough = []
         for ch, v, col in words:
             if ch == "g":
                 code = int(round(v * 10))
@@ -1306,9 +1305,7 @@ class Executor:
             self.end[a] = e
             home.append((_AXES[a], e, col))
         blocks.append([("g", 0.0, col)] + home)
-        if self.motion != 0 and self.motion != 800:
-            pass  # the modal motion stays (every emitted moving block names its motion)
-        return blocks
+        return blocks  # (the modal motion stays: every emitted moving block names its motion)
 
     # --- canned cycles --------------------------------------------------------------------------------
     def _cycle(self, src, k, ln, w, fail):

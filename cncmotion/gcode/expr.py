@@ -78,17 +78,12 @@ def _asin(x):
     return math.degrees(math.asin(x))
 
 
-def _exp(x):
-    v = math.exp(x)
-    return v
-
-
 UNARY = {
     "abs": lambda x, col: abs(x),
     "acos": _checked("acos", _acos),
     "asin": _checked("asin", _asin),
     "cos": lambda x, col: math.cos(math.radians(x)),
-    "exp": _checked("exp", _exp),
+    "exp": _checked("exp", math.exp),
     "fix": lambda x, col: float(math.floor(x)),
     "fup": lambda x, col: float(math.ceil(x)),
     "ln": _checked("ln", _ln),
@@ -353,8 +348,3 @@ def _reduce(operands, operators):
         return
     fa, fb = _as_closure(a), _as_closure(b)
     operands.append(lambda env: fn(fa(env), fb(env), col))
-
-
-def evaluate(value, env):
-    """A value read by :class:`Reader` (a float constant or a closure) in ``env``."""
-    return value if isinstance(value, float) else value(env)
