@@ -352,3 +352,16 @@ def test_a_linuxcnc_var_file_sets_offsets_and_stored_positions(tmp_path):
     with pytest.raises(GCodeError) as info:
         read_var_file(var)
     assert info.value.line == 1
+
+
+def test_g43_without_z_moves_nothing_also_after_a_tool_change():
+    """LinuxCNC: a G43 without Z shifts the program Z by the change of length and moves nothing.  In a block
+    with M6, standalone rs274 instead re-synchronizes to the last Z it printed (its stub canon); cncmotion
+    follows the controller (tests/test_gcode_linuxcnc_set.py's STANDALONE_RS274_DIFFERS)."""
+    tools = ToolTable({1: {"z": 12.9794}, 2: {"z": 2.54}})
+    p = parse_text("G53 G0 Z0\nG43 H1\nG0 X1\nT1 M6 G43 H2\nG0 X2\nM2\n", "t.ngc", tool_table=tools)
+    moving = p.motion >= 0
+    z = p.end[moving, 2]
+    length = p.extra["tool_length_mm"][moving]
+    assert z.tolist() == pytest.approx([0.0, -12.9794, -2.54])
+    assert (z + length).tolist() == pytest.approx([0.0, 0.0, 0.0])  # the machine's Z never moves

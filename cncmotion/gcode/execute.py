@@ -296,7 +296,7 @@ def _read_items(line, t, cols, reader, lineno, filename, text):
             continue
         if ch in _LETTER_HELP:
             reader.fail(i, f"unsupported word letter {ch.upper()!r}: {_LETTER_HELP[ch]}",
-                        "a word letter A B C D F G H I J K L M N P Q R S T X Y Z, a comment or the end of the line")
+                        "a word letter A B C F G H I J K L M N P Q R S T X Y Z @ ^, a comment or the end of the line")
         if ch == "o":
             reader.fail(i, "an O word must start its line", "o-words (o100 if ...) alone on their line")
         if ch == "%":
