@@ -365,3 +365,11 @@ def test_g43_without_z_moves_nothing_also_after_a_tool_change():
     length = p.extra["tool_length_mm"][moving]
     assert z.tolist() == pytest.approx([0.0, -12.9794, -2.54])
     assert (z + length).tolist() == pytest.approx([0.0, 0.0, 0.0])  # the machine's Z never moves
+
+
+def test_hostile_values_are_bounded():
+    assert x_of("#1 = 1\nG0 X[" + "+".join(["#1"] * 1300) + "]\n") == [1300.0]  # no deep recursion
+    for text in ("G0 X[" + "-" * 3000 + "1]\n", "G0 X" + "[" * 2000 + "1" + "]" * 2000 + "\n", "G0 X" + "#" * 3000 + "1\n"):
+        with pytest.raises(GCodeError) as info:
+            parse_text(text, "t.ngc")
+        assert "nested more than 100 deep" in str(info.value)

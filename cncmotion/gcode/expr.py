@@ -194,7 +194,9 @@ class Reader:
         if ch in "+-":
             if i + 1 < len(t) and (t[i + 1].isdigit() or t[i + 1] == "."):
                 return self.read_number(i)
+            self._deeper(i)
             inner, j = self.read_value(i + 1)
+            self.depth -= 1
             if ch == "+":
                 return inner, j
             if isinstance(inner, float):
@@ -222,10 +224,10 @@ class Reader:
     def read_expr(self, i, open_at):
         """The expression after the '[' at ``open_at``, up to its ']'; (closure, index after ']')."""
         t = self.text
-        operands = []
+        program = []    # postfix: (None, operand) or (function, col); evaluated by a loop, not by recursion
         operators = []  # (precedence, function, col)
         value, i = self.read_value(i)
-        operands.append(value)
+        program.append((None, value))
         while True:
             if i >= len(t):
                 self.fail(open_at, "'[' is not closed", "']' to close the expression")
@@ -239,13 +241,13 @@ class Reader:
             prec, fn = BINARY[name]
             col = self.col(i)
             while operators and operators[-1][0] >= prec:
-                _reduce(operands, operators)
+                program.append(operators.pop()[1:])
             operators.append((prec, fn, col))
             value, i = self.read_value(i + len(name))
-            operands.append(value)
+            program.append((None, value))
         while operators:
-            _reduce(operands, operators)
-        return operands[0], i
+            program.append(operators.pop()[1:])
+        return _compiled(program), i
 
     def read_function(self, name, i):
         t = self.text
@@ -339,12 +341,22 @@ def _as_closure(v):
     return v
 
 
-def _reduce(operands, operators):
-    _, fn, col = operators.pop()
-    b = operands.pop()
-    a = operands.pop()
-    if isinstance(a, float) and isinstance(b, float):
-        operands.append(fn(a, b, col))
-        return
-    fa, fb = _as_closure(a), _as_closure(b)
-    operands.append(lambda env: fn(fa(env), fb(env), col))
+def _run(program, env):
+    stack = []
+    for fn, item in program:
+        if fn is None:
+            stack.append(item if item.__class__ is float else item(env))
+        else:
+            b = stack.pop()
+            stack.append(fn(stack.pop(), b, item))
+    return stack[0]
+
+
+def _compiled(program):
+    """A postfix expression as a float (all operands constant: folded now) or a closure over its loop, so a
+    long chain like ``#1+#1+...`` evaluates without deep recursion."""
+    if len(program) == 1:
+        return program[0][1]
+    if all(fn is not None or item.__class__ is float for fn, item in program):
+        return _run(program, None)
+    return lambda env: _run(program, env)
