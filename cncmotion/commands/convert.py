@@ -168,13 +168,17 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
               help="Option of the chosen interpolator (e.g. -O biarc.ik=projected; every key is listed below); applied "
                    "after --weight, --tangent and --w.")
+@click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
+              help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
+@click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
+              help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
 @resource_limit_options
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
-            option_words, quiet, limits):
+            option_words, tool_table, subroutine_path, quiet, limits):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
     from ..emit import StreamMeta, sidecar_of, write_stream
-    from ..gcode import parse_file
+    from ..gcode import parse_file, program_options
     from ..machine import load_machine
     from ..pipeline import plan_motion
 
@@ -186,7 +190,8 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     progress = Progress(enabled=not quiet and sys.stderr.isatty())
     try:
         machine = load_machine(machine_name)
-        prog = parse_file(program)
+        prog = parse_file(program, **program_options(machine, tool_table, subroutine_path))
+        prog.check_axes(machine.program_axes, machine.name)
         traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg,
                            limits=limits)
         meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,

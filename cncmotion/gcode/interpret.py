@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import GCodeError
 from . import codes as C
-from .lexer import Words
+from .lexer import NeedsExecution, Words
 from .program import AXES, STOP_CODES, TCP_CODES, Program
 
 MM_PER_INCH = 25.4
@@ -240,6 +240,10 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     g_bad = (np.abs(gv * 10.0 - g10) > 1e-6) | (g10 < 0) | (g10 >= C.G_MAX10)
     g10 = np.where(g_bad, 0, g10).astype(np.int64)
     g_group = np.where(g_bad, 0, C.G_GROUP_LUT.take(g10))
+    executed = np.flatnonzero(g_group == -2)
+    if len(executed):
+        k = int(bl.words_of(_G)[executed[0]])
+        raise NeedsExecution(filename, int(bl.line[bl.blk[k]]), 1, C.g_name(int(g10[executed[0]])))
     bad = np.flatnonzero(g_group <= 0)
     if len(bad):
         k = bl.words_of(_G)[bad[0]]
@@ -265,6 +269,9 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
                      "M followed by a whole number")
     mcode = np.where(m_bad, 0, mv).astype(np.int64)
     m_group = C.M_GROUP_LUT[mcode]
+    executed = np.flatnonzero(m_group == -2)
+    if len(executed):
+        raise NeedsExecution(filename, int(bl.line[mblk[executed[0]]]), 1, f"M{int(mcode[executed[0]])}")
     bad = np.flatnonzero(m_group <= 0)
     if len(bad):
         code = int(mcode[bad[0]])
@@ -342,6 +349,14 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     distance = gc.modal(C.G_DISTANCE, 900)
     end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
     words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
+    axis_first = {}
+    for ax, ch in zip(AXES, _AXIS_LETTERS):  # where each axis is first named (a machine without it refuses there)
+        if _L[ch] in present:
+            if bl.w.groups is not None:  # the fast path: the line only (no per-word arrays); the column when asked
+                axis_first[ax] = (int(bl.line[bl.w.groups[_L[ch]][0][0]]), 0)
+            else:
+                k = int(np.argmax(bl.w.letter == _L[ch]))
+                axis_first[ax] = (int(bl.line[bl.blk[k]]), bl.w.col(k))
     mblk = mblk.astype(np.int32)
     bl.release_words()
 
@@ -446,12 +461,14 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
                            "G4 in a block of its own (LinuxCNC would dwell before the move)")
         dwell_s[idw] = p
 
-    # path tolerance G64 P (mm)
+    # path control: G61 / G61.1 / G64 P Q (mm); Q defaults to P, as LinuxCNC's naive-cam tolerance
     path = gc[C.G_PATH]
-    tol_ev = np.where(path == 640, vals["P"] * scale, np.nan)
     rows = np.flatnonzero(path >= 0)
-    path_tol = _carry(rows, tol_ev[rows], n, np.nan)
-    del tol_ev
+    code, p_at, q_at, scale_at = path[rows], vals["P"][rows], vals["Q"][rows], scale[rows]
+    path_mode = _carry(rows, code, n, np.int16(640))
+    path_tol = _carry(rows, np.where(code == 640, p_at * scale_at, np.nan), n, np.nan)
+    path_naive = _carry(rows, np.where(code == 640, np.where(np.isnan(q_at), p_at, q_at) * scale_at, np.nan), n,
+                        np.nan)
 
     # M codes
     stop = np.zeros(n, dtype=bool)
@@ -486,14 +503,13 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     extra = {}
     if _L["H"] in present:
         extra["tcp_h"] = vals["H"]
-    if _L["Q"] in present:
-        extra["path_q"] = vals["Q"] * scale
     return Program(
         filename=bl.filename, line=bl.line, motion=motion, end=end, feed=feed, feed_mode=feed_mode,
         plane=plane, arc_center=arc_center, arc_turns=arc_turns, dwell_s=dwell_s, stop=stop,
         tool_change=tool_change, tcp_code=tcp_code, spindle_rpm=spindle_rpm, spindle_dir=spindle_dir,
-        tool=tool, path_tolerance_mm=path_tol, block_delete=block_delete, m_block=mblk,
-        m_code=mcode.astype(np.int16), axes_used=axes_used, program_names=tuple(program_names),
+        tool=tool, path_mode=path_mode, path_tolerance_mm=path_tol, path_naive_tolerance_mm=path_naive,
+        block_delete=block_delete, m_block=mblk,
+        m_code=mcode.astype(np.int16), axes_used=axes_used, axis_first=axis_first, program_names=tuple(program_names),
         n_lines=n_lines, extra=extra)
 
 

@@ -27,7 +27,9 @@ class Program:
       zero-length move (G2/G3: a full circle), exactly as LinuxCNC's interpreter runs it.
     * ``end`` float64 (n, 6): absolute end point after the block, x y z (mm) a b c (deg), G20 converted,
       G91 resolved, carried where unchanged; the program starts at all zeros (as rs274).  Rotary values
-      are kept as written (past +-360 too).
+      are kept as written (past +-360 too).  The frame is the machine's axes less the tool length:
+      program coordinates plus the G5x / G92 work offsets in effect (``extra['work_offset']``; all zero
+      in a program without offsets), so it does not jump where an offset changes.
     * ``feed`` float64: under G94 the F in effect in mm/min (NaN before any F; any G93/G94 word resets it,
       as LinuxCNC does); under G93 the block's own F in 1/min (NaN in blocks without F).
     * ``feed_mode`` int8: 94 or 93.  ``plane`` int8: 17, 18 or 19.
@@ -39,8 +41,12 @@ class Program:
     * ``tcp_code`` int8: index into ``TCP_CODES``.
     * ``spindle_rpm`` float64: S in effect (NaN before any S).  ``spindle_dir`` int8: +1 after M3, -1
       after M4, 0 at the start and after M5.  ``tool`` int32: T selected (-1 before any T).
+    * ``path_mode`` int16: the path-control mode in effect, ten times its G number: 640 (G64, blending;
+      LinuxCNC's mode at the start), 610 (G61, exact path), 611 (G61.1, exact stop).
     * ``path_tolerance_mm`` float64: G64 P in mm in effect (NaN under G61/G61.1, at the start and after
-      G64 without P).
+      G64 without P, which LinuxCNC reads as "blend with no tolerance bound").
+    * ``path_naive_tolerance_mm`` float64: G64 Q in mm in effect, LinuxCNC's naive-cam tolerance (P where
+      the G64 has no Q; NaN where ``path_tolerance_mm`` is).
     * ``block_delete`` bool: the block starts with ``/`` (kept: rs274's default block-delete switch is
       off; ``parse_text(..., block_delete=True)`` drops those blocks instead).
 
@@ -48,9 +54,13 @@ class Program:
     int16 the M number.
 
     Program-level: ``filename``, ``axes_used`` (lower-case letters of the axis words present, in order
-    x y z a b c), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
+    x y z a b c), ``axis_first`` ({axis: (line, column)} of each axis's first word, for
+    :meth:`check_axes`), ``program_names`` (the O numbers / <names> read), ``n_lines`` (lines in the file),
     ``extra``: per-block arrays of rarely used words, present only when the program has them:
-    ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere), ``path_q`` (G64 Q in mm).
+    ``tcp_h`` (H of G43.4/G43.5, NaN elsewhere); from the executing interpreter (``execute``):
+    ``work_offset`` (n, 6) G5x + G92 offsets in effect (mm, deg; program coordinates are ``end`` minus
+    them), ``tool_length_mm`` (the G43 length in effect), ``source_file`` / ``source_files`` (the file
+    of each block's ``line`` where subroutine files were called).
     """
 
     filename: str
@@ -69,11 +79,14 @@ class Program:
     spindle_rpm: np.ndarray
     spindle_dir: np.ndarray
     tool: np.ndarray
+    path_mode: np.ndarray
     path_tolerance_mm: np.ndarray
+    path_naive_tolerance_mm: np.ndarray
     block_delete: np.ndarray
     m_block: np.ndarray
     m_code: np.ndarray
     axes_used: tuple = ()
+    axis_first: dict = field(default_factory=dict)
     program_names: tuple = ()
     n_lines: int = 0
     extra: dict = field(default_factory=dict)
@@ -101,6 +114,19 @@ class Program:
         state = np.where(where >= 0, event[np.maximum(where, 0)] == 1, bool(initial))
         return state
 
+    def check_axes(self, machine_axes, machine_name="the machine"):
+        """Refuse a program that names an axis ``machine_axes`` (letters) lacks, at the first such word."""
+        from ..errors import GCodeError
+        missing = [ax for ax in self.axes_used if ax not in machine_axes]
+        if missing:
+            ax = min(missing, key=lambda a: self.axis_first.get(a, (0, 0)))
+            line, col = self.axis_first.get(ax, (0, 0))
+            if col == 0 and line > 0:
+                col = _column_of_letter(self.filename, line, ax)
+            have = " ".join(a.upper() for a in AXES if a in machine_axes)
+            raise GCodeError(self.filename, line, col, f"{ax.upper()} word for an axis {machine_name} does not have",
+                             f"words of its axes {have}")
+
     def m_codes_of_block(self, row: int) -> np.ndarray:
         """The M numbers of one block (for reports; the arrays are the interface)."""
         lo, hi = np.searchsorted(self.m_block, [row, row + 1])
@@ -109,3 +135,28 @@ class Program:
     def __repr__(self):
         return (f"Program({self.filename!r}, {self.n_blocks} blocks, axes {''.join(self.axes_used)}, "
                 f"{self.n_lines} lines)")
+
+
+def _column_of_letter(filename, line, letter):
+    """1-based column of the first word ``letter`` on ``line`` of the file (outside comments), 1 if unknown."""
+    try:
+        with open(filename, "rb") as f:
+            for k, raw in enumerate(f, 1):
+                if k == line:
+                    text = raw.decode("utf-8", "replace")
+                    break
+            else:
+                return 1
+    except OSError:
+        return 1
+    depth = 0
+    for i, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        elif ch == ";" and depth == 0:
+            break
+        elif depth == 0 and ch.lower() == letter:
+            return i + 1
+    return 1
