@@ -297,7 +297,7 @@ OTHER_REFUSALS = {
     "newline_in_name": (_with("name: xyzac-trt", "name: \"a\\nb\""), "name", "one line"),
     "long_name": (_with("name: xyzac-trt", "name: " + "n" * 500), "name", "... (502 chars)"),
     "long_key": (BASE + "k" * 500 + ": 1\n", "(top level)", "at most 64 characters"),
-    "longer_key": (BASE + "k" * 5000 + ": 1\n", "", "invalid YAML: line 36, column 5001"),   # past libyaml's 1024
+    "longer_key": (BASE + "k" * 5000 + ": 1\n", "", f"invalid YAML: line {BASE.count(chr(10)) + 1}, column 5001"),   # past libyaml's 1024
     "complex_key": (BASE + "? [a, b]\n: 3\n", "(top level)", "plain names"),
     "duplicate_key": (_with("controller:\n", "controller:\n  period_ms: 2\n"), "controller.period_ms", "duplicate key"),
     "two_documents": (BASE + "---\nname: other\n", "", "another document"),
