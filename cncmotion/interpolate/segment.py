@@ -137,12 +137,13 @@ def motion_blocks(program, machine) -> MotionBlocks:
         initial_joints=initial_joints)
 
 
-def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
-    """Unit X Y Z (or, for rotary-only blocks, A B C) tangents (nb, 3) at the start and end of every block."""
+def blocks_program_path(blocks: MotionBlocks):
+    """The blocks' program-axis motion as one ``LinearPath`` and the piece of each block (nb,).
+
+    Straight connectors join consecutive blocks (they matter only where a TCP switch re-expresses a start):
+    pieces 0, 2, 4, ... are the blocks, so ``path.program_axes(piece[b], w)`` is block b at fraction w.
+    """
     nb = blocks.n
-    if nb == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    # one LinearPath over the blocks with straight connectors between them: pieces 0, 2, 4, ... are the blocks
     pts = np.empty((2 * nb, 6))
     pts[0::2], pts[1::2] = blocks.start, blocks.end
     motion = np.ones(2 * nb - 1, dtype=np.int8)
@@ -156,6 +157,15 @@ def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
     extra = program_extra(pts, motion, center, plane, turns, np.arange(6), np.zeros(6, bool), None)
     path = LinearPath(KeyPoses(pts[:, :3], np.tile([0.0, 0.0, 0.0, 1.0], (2 * nb, 1)), pts, False, extra))
     piece = np.arange(nb) * 2
+    return path, piece
+
+
+def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
+    """Unit X Y Z (or, for rotary-only blocks, A B C) tangents (nb, 3) at the start and end of every block."""
+    nb = blocks.n
+    if nb == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    path, piece = blocks_program_path(blocks)
     d0 = path.program_axes(piece, np.zeros(nb), 1)
     d1 = path.program_axes(piece, np.ones(nb), 1)
     rot = blocks.measure == MEASURE_ROTARY
@@ -223,4 +233,5 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
     return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, extra)
 
 
-__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "DEG"]
+__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
+           "DEG"]
