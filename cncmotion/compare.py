@@ -14,10 +14,13 @@ The measures (``stream_metrics``):
   within ``JUNCTION_WINDOW`` samples of a block change.  A velocity-continuous motion has velocity jumps
   of the order a T; a corner passed without stopping, one of the order of the velocity.
 * tool-tip deviation (mm, max and RMS over the samples of feed moves): distance of the realized tool tip
-  from the programmed polyline through the key tips (nearest point of the whole polyline).
+  from the programmed path (nearest point of the whole path): straight blocks are the chords between their
+  end points, arcs (G2 / G3) the programmed arc cut into pieces within ``ARC_SAGITTA_MM`` of it
+  (``reference_path``; the deviation so carries up to that much of the reference's own error).
 * tool-axis deviation (deg, max over the samples of feed moves): angle of the realized tool axis from
-  the programmed orientations' great-circle path (the arcs between consecutive key tool axes; nearest
-  point of the whole path).  Rapids (G0) do not cut and are left out of both.
+  the programmed orientations' great-circle path (the arcs between consecutive key tool axes, along an arc
+  block those at its pieces' ends; nearest point of the whole path).  Rapids (G0) do not cut and are left
+  out of both.
 * (``cncmotion compare`` adds, for its own streams, the largest angle between the interpolated
   orientation's tool axis and the one the joints realize: ``realized_axis_deviation_deg``.)
 * feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
@@ -27,8 +30,9 @@ The measures (``stream_metrics``):
 
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
-exact distance to the segments those points belong to and their neighbours; the exact distances of every
-sample's candidates are one compiled loop (``_nearest_candidate``).
+exact distance to the segments those points belong to and their neighbours, searching more points where
+those cannot hold the nearest tip segment (``_tree_nearest``: exact but for samples far from a path dense
+with points); the exact distances of every sample's candidates are one compiled loop (``_nearest_candidate``).
 """
 
 from __future__ import annotations
@@ -50,8 +54,9 @@ JUNCTION_WINDOW = 2
 # Upper bound of the points spread along a path for the nearest-point searches.
 DENSE_POINTS = 400_000
 
-# Nearest dense points examined per sample.
+# Nearest dense points examined per sample, at first and at most (``_tree_nearest``).
 NEAREST_K = 6
+NEAREST_K_MAX = 384
 NEAREST_CHUNK = 131072   # samples searched at once (bounds the candidate arrays)
 
 # Up to this many segments every sample is measured against every segment (exact, no tree).
@@ -282,21 +287,58 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
             best_d[lo:lo + chunk], best_s[lo:lo + chunk] = _nearest_candidate(p, a, b, cand, spherical)
         return (best_d, best_s) if return_segment else best_d
     pts, seg = _dense_path(vertices, spherical)
-    k = min(NEAREST_K, pts.shape[0])
     tree = cKDTree(pts)
+    # every point of the path lies within ``gap`` (tree metric) of a dense point of its own segment or of the
+    # next one's start
+    gap = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1))) if pts.shape[0] > 1 else 0.0
     best_d = np.empty(samples.shape[0])
     best_s = np.empty(samples.shape[0], dtype=np.int64)
-    # samples in chunks: the candidates' coordinates are (chunk, k + 2, 3) arrays, a few hundred MB at once
+    # samples in chunks: the candidates' coordinates are (chunk, 2 k + 1, 3) arrays, a few hundred MB at once
     # for a million samples otherwise
     for lo in range(0, samples.shape[0], NEAREST_CHUNK):
         part = samples[lo:lo + NEAREST_CHUNK]
-        _, idx = tree.query(part, k=k)
-        cand = seg[idx.reshape(part.shape[0], k)]
-        cand = np.concatenate((cand, np.clip(cand[:, :1] - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
-                              axis=1)
-        best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _nearest_candidate(
-            part, vertices[:-1], vertices[1:], cand, spherical)
+        best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _tree_nearest(
+            tree, seg, gap, part, vertices, spherical)
     return (best_d, best_s) if return_segment else best_d
+
+
+def _tree_nearest(tree, seg: np.ndarray, gap: float, part: np.ndarray, vertices: np.ndarray, spherical: bool):
+    """Nearest segment of each sample of ``part`` by the k-d tree over the dense points ``seg`` belong to.
+
+    The candidates of a sample are the segments of its k nearest dense points and the ones before them.  The
+    nearest segment, at distance d <= the best candidate's d_best, has a point within d_best + gap of the
+    sample (tree metric), which belongs to it or to the next segment: where the k-th nearest dense point is
+    farther than that, the candidates hold the nearest segment.  Elsewhere (clusters of tiny blocks next to
+    the sample's own segment) the sample is searched again with 4 k, up to ``NEAREST_K_MAX``; beyond that
+    the result is the nearest of those candidates.  The tool-axis search (``spherical``) keeps the first k:
+    its deviations are many dense spacings, so nearly every sample would be searched again (on the boat
+    demo, 35 s more for one interpolator).
+    """
+    n_pts, n_seg = tree.n, vertices.shape[0] - 1
+    a, b = vertices[:-1], vertices[1:]
+    best_d = np.empty(part.shape[0])
+    best_s = np.empty(part.shape[0], dtype=np.int64)
+    todo = np.arange(part.shape[0])
+    k = min(NEAREST_K, n_pts)
+    while todo.size:
+        again = []
+        step = max(1, NEAREST_CHUNK * NEAREST_K // k)          # bounds the candidate arrays as k grows
+        for lo in range(0, todo.size, step):
+            rows = todo[lo:lo + step]
+            dist, idx = tree.query(part[rows], k=k)
+            dist, idx = dist.reshape(rows.size, k), idx.reshape(rows.size, k)
+            cand = seg[idx]
+            cand = np.concatenate((cand, np.clip(cand - 1, 0, n_seg - 1), np.clip(cand[:, :1] + 1, 0, n_seg - 1)),
+                                  axis=1)
+            d, s = _nearest_candidate(part[rows], a, b, cand, spherical)
+            best_d[rows], best_s[rows] = d, s
+            reach = (2.0 * np.sin(np.minimum(d, np.pi) / 2.0) if spherical else d) + gap
+            again.append(rows[dist[:, -1] <= reach])
+        if spherical or k >= min(n_pts, NEAREST_K_MAX):
+            break
+        todo = np.concatenate(again)
+        k = min(4 * k, n_pts, NEAREST_K_MAX)
+    return best_d, best_s
 
 
 def _nearest_candidate(p: np.ndarray, a: np.ndarray, b: np.ndarray, cand: np.ndarray, spherical: bool):
@@ -347,10 +389,102 @@ def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s
     return np.concatenate((speed[:1], speed)) if speed.size else np.zeros(program_xyz.shape[0])
 
 
+# ------------------------------------------------------------------------------------------------
+# The programmed path (arcs densified)
+# ------------------------------------------------------------------------------------------------
+
+def _program_pose(path, piece, blocks, machine, block, w) -> tuple[np.ndarray, np.ndarray]:
+    """Programmed tool tip (m, 3) mm and tool axis (m, 3) of motion blocks ``block`` (m,) at fractions w (m,).
+
+    The program axes of the linear interpolator (``blocks_program_path``): with TCP X Y Z are the tip, else
+    the joints, whose forward kinematics give the tip.  The rotary axes move linearly in w, so the tool axis is
+    the one the programmed (axis-linear) motion has at that fraction."""
+    p = path.program_axes(piece[block], w)
+    tcp = blocks.tcp[block]
+    tip, quat = machine.kinematics.forward(machine.program_to_joints(p, tcp))
+    return np.where(tcp[:, None], p[:, :3], tip), machine.kinematics.tool_axis(quat)
+
+
+def _segment_sagitta(path, piece, blocks, machine, which: np.ndarray, pieces: np.ndarray) -> np.ndarray:
+    """Per block of ``which`` cut into ``pieces`` (each (k,)), the largest distance of the programmed tip at a
+    piece's middle from that piece's chord."""
+    i = np.repeat(np.arange(which.size), pieces)
+    b = which[i]
+    start = np.concatenate(([0], np.cumsum(pieces)[:-1]))
+    k = np.arange(b.size) - start[i]
+    w0, w1 = k / pieces[i], (k + 1) / pieces[i]
+    p0, _ = _program_pose(path, piece, blocks, machine, b, w0)
+    p1, _ = _program_pose(path, piece, blocks, machine, b, w1)
+    pm, _ = _program_pose(path, piece, blocks, machine, b, 0.5 * (w0 + w1))
+    chord = p1 - p0
+    den = np.einsum("ij,ij->i", chord, chord)
+    t = np.clip(np.einsum("ij,ij->i", pm - p0, chord) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    dev = np.linalg.norm(pm - p0 - t[:, None] * chord, axis=1)
+    worst = np.zeros(which.size)
+    np.maximum.at(worst, i, dev)
+    return worst
+
+
+# Arc blocks are measured against a polyline within this distance of the programmed arc (mm)...
+ARC_SAGITTA_MM = 1e-6
+# ... unless that takes more than this many points, then the tolerance is raised to fit (and reported).
+ARC_POINTS_MAX = 2_000_000
+# Refinement rounds of the arcs' pieces (one is enough for circles, FK-curved arcs may take a second).
+ARC_ROUNDS = 6
+
+
+def reference_path(blocks, machine, sagitta_mm: float = ARC_SAGITTA_MM):
+    """The programmed path every stream is measured against, as vertices and the block of each segment.
+
+    Returns (tip (n, 3) mm, tool axis (n, 3) unit, segment_block (n - 1,), sagitta_mm).  A straight block
+    (G0 / G1) is one segment between its end points (its tool axis the great-circle arc between their
+    axes).  An arc block (G2 / G3, helical too) is cut into pieces of equal fraction w of the programmed
+    arc in program axes (the linear interpolator's own arc, ``blocks_program_path``), as many as keep every
+    piece's middle within ``sagitta_mm`` of its chord (the tip path is the arc with TCP, the forward
+    kinematics of the joint-space arc without); the tool axes are those at the same fractions.  When the
+    arcs would need more than ``ARC_POINTS_MAX`` points the tolerance returned is raised to fit.
+    """
+    from .interpolate.segment import blocks_program_path
+
+    nb = blocks.n
+    path, piece = blocks_program_path(blocks)
+    arcs = np.flatnonzero(np.isin(blocks.motion, (2, 3)))
+    pieces = np.ones(nb, dtype=np.int64)
+    tol = float(sagitta_mm)
+    if arcs.size:
+        p = piece[arcs]
+        radius = np.maximum(np.abs(path.arc_r0[p]), np.abs(path.arc_r0[p] + path.arc_dr[p]))
+        # a circle's sagitta r (1 - cos(dth / 2)) <= tol first, then refined where the tip path bends more
+        # (forward kinematics of a joint-space arc, rotary motion along it)
+        step = 2.0 * np.arccos(np.clip(1.0 - tol / np.maximum(radius, tol), -1.0, 1.0))
+        n = np.maximum(1, np.ceil(np.abs(path.arc_sweep[p]) / step)).astype(np.int64)
+        for _ in range(ARC_ROUNDS):
+            if n.sum() > ARC_POINTS_MAX:
+                scale = n.sum() / ARC_POINTS_MAX
+                n = np.maximum(1, np.ceil(n / scale)).astype(np.int64)
+                tol *= scale * scale                     # the sagitta goes with 1 / pieces^2
+            worst = _segment_sagitta(path, piece, blocks, machine, arcs, n)
+            over = worst > tol
+            if not over.any():
+                break
+            n[over] = np.ceil(n[over] * 1.1 * np.sqrt(worst[over] / tol)).astype(np.int64)
+        else:
+            tol = max(tol, float(np.max(_segment_sagitta(path, piece, blocks, machine, arcs, n))))
+        pieces[arcs] = n
+    b = np.repeat(np.arange(nb), pieces)
+    start = np.concatenate(([0], np.cumsum(pieces)[:-1]))
+    w = (np.arange(b.size) - start[b] + 1) / pieces[b]
+    b = np.concatenate(([0], b))
+    w = np.concatenate(([0.0], w))
+    tip, axis = _program_pose(path, piece, blocks, machine, b, w)
+    return tip, axis, b[1:].astype(np.int64), tol
+
+
 def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, jmax,
                    tip_mm: np.ndarray, tool_axis: np.ndarray, key_tip_mm: np.ndarray, key_axis: np.ndarray,
                    block: np.ndarray | None = None, feed_speed: np.ndarray | None = None,
-                   feed_ref: np.ndarray | None = None, feed_move: np.ndarray | None = None) -> dict:
+                   feed_ref: np.ndarray | None = None, feed_move: np.ndarray | None = None,
+                   segment_block: np.ndarray | None = None) -> dict:
     """All measures of one sampled stream (see the module docstring), values in output units (mm, deg).
 
     joints (m, nj) internal units; rotary (nj,) bool; vmax/amax/jmax (nj,) internal units.  tip_mm and
@@ -358,7 +492,8 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
     programmed polyline and tool axes.  block (m,): block index per sample (junction jumps; None: the
     nearest polyline segment stands in).  feed_speed, feed_ref (m,): program-axis speed and programmed F
     in the same unit (mm/s or deg/s), NaN where no feed applies.  feed_move (m,) bool: the samples the
-    deviations are taken over (feed moves; rapids do not cut), default all.
+    deviations are taken over (feed moves; rapids do not cut), default all.  segment_block (n - 1,): the
+    block of each segment of the key path (``reference_path``; default: segment i is block i).
     """
     rotary = np.asarray(rotary, dtype=bool)
     scale = np.where(rotary, DEG, 1.0)
@@ -369,7 +504,9 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
     axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG
     if feed_move is not None and np.any(feed_move):
         tip_dev, axis_dev = tip_dev[feed_move], axis_dev[feed_move]
-    jump_v, jump_a = junction_jumps(out_values, period_s, segment if block is None else block)
+    if block is None:
+        block = segment if segment_block is None else np.asarray(segment_block)[segment]
+    jump_v, jump_a = junction_jumps(out_values, period_s, block)
     metrics = {
         "samples": int(out_values.shape[0]),
         "cycle_time_s": motion_time_s(out_values, period_s),

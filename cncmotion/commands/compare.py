@@ -25,6 +25,7 @@ from ..compare import (
     nearest_path_distance,
     read_joint_stream,
     realized_axis_deviation_deg,
+    reference_path,
     resample,
     stream_metrics,
 )
@@ -73,14 +74,9 @@ class ProgramReference:
         self.blocks = blocks = motion_blocks(program, machine)
         if blocks.n == 0:
             raise no_motion_error()
-        kin = machine.kinematics
-        key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
-        key_tip, key_quat = kin.forward(key_joints)
-        tcp_keys = np.concatenate((blocks.tcp[:1], blocks.tcp))
-        key_pts = np.vstack((blocks.start[:1], blocks.end))
-        self.key_joints = key_joints
-        self.key_tip_mm = np.where(tcp_keys[:, None], key_pts[:, :3], key_tip)
-        self.key_axis = kin.tool_axis(key_quat)
+        self.key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
+        # the programmed path: block end points, arcs densified within ``sagitta_mm`` (``reference_path``)
+        self.key_tip_mm, self.key_axis, self.segment_block, self.sagitta_mm = reference_path(blocks, machine)
         self.rotary_only = blocks.measure == MEASURE_ROTARY
         # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
         # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
@@ -111,7 +107,7 @@ class ProgramReference:
         axis = kin.tool_axis(quat)
         if block is None:
             _, segment = nearest_path_distance(tip, self.key_tip_mm, return_segment=True)
-            block = segment
+            block = self.segment_block[segment]
         tcp = self.blocks.tcp[block]
         program_xyz = np.where(tcp[:, None], tip, joints[:, kin.linear_index])
         rotary_deg = np.degrees(joints[:, kin.rotary_index])
@@ -123,7 +119,8 @@ class ProgramReference:
         return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
                               jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
                               key_axis=self.key_axis, block=block, feed_speed=speed,
-                              feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0)
+                              feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0,
+                              segment_block=self.segment_block)
 
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
@@ -180,6 +177,7 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         "interpolators": list(interpolators),
         "options": options,
         "corner_deg": corner_deg,
+        "reference_sagitta_mm": ref.sagitta_mm,
         "columns": columns,
     }
     return report, streams

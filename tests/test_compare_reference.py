@@ -1,0 +1,106 @@
+"""compare's reference: arcs measured against the programmed arc, the nearest segment found exactly."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from cncmotion.commands.compare import ProgramReference, compare_program
+from cncmotion.compare import (
+    ARC_SAGITTA_MM,
+    nearest_path_distance,
+)
+from cncmotion.gcode import parse_text
+from cncmotion.interpolate.segment import motion_blocks
+from cncmotion.machine import load_machine
+
+T = 1e-3
+BOAT = ("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
+        "boat-xyzac.ngc")
+
+# ------------------------------------------------------------------------------------------------
+# arcs in the reference
+# ------------------------------------------------------------------------------------------------
+
+ARC_TCP = ("G21 G90 G94 G17\nM428\nG0 X0 Y-5 Z0 A10 C0\nG1 X5 Y-5 F600\n"
+           "G3 X10 Y0 I0 J5 A14 C20\nG2 X15 Y5 Z2 I5 J0\nG1 X20 Y5\nM429\nM2\n")
+ARC_JOINT = "G21 G90 G94 G17\nG0 X0 Y-5 Z0 A10 C0\nG1 X5 Y-5 F600\nG3 X10 Y0 I0 J5 A14 C20\nG1 X20 Y0\nM2\n"
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine("xyzac-trt")
+
+
+@pytest.mark.parametrize("text", [ARC_TCP, ARC_JOINT], ids=["tcp", "joint"])
+def test_the_linear_arc_lies_on_the_reference_and_segments_map_to_blocks(machine, text):
+    program = parse_text(text, "arc.ngc")
+    ref = ProgramReference(program, machine)
+    blocks = ref.blocks
+    arcs = np.flatnonzero(np.isin(blocks.motion, (2, 3)))
+    # every arc cut into many pieces, lines one; the segments of a block are contiguous and in order
+    counts = np.bincount(ref.segment_block, minlength=blocks.n)
+    assert np.all(counts[arcs] > 50) and np.all(np.delete(counts, arcs) == 1)
+    assert np.all(np.diff(ref.segment_block) >= 0)
+    assert ref.key_tip_mm.shape[0] == ref.segment_block.size + 1 == ref.key_axis.shape[0]
+    assert ref.sagitta_mm == ARC_SAGITTA_MM
+    report, _ = compare_program(program, machine, ["linear"])
+    col = report["columns"]["linear"]
+    # the linear interpolator runs on the programmed arc: deviation is the reference's own sagitta at most
+    assert col["tip_dev_max_mm"] <= 2 * ARC_SAGITTA_MM
+    assert col["axis_dev_max_deg"] < 1e-3
+    # the chord polyline of the block end points (the old reference) is off by the arc's sagitta (0.73 mm
+    # for the quarter circle of radius 5 in the XY plane)
+    ends = np.r_[0, np.flatnonzero(np.diff(ref.segment_block)) + 1, ref.segment_block.size]
+    chord = nearest_path_distance(ref.key_tip_mm, ref.key_tip_mm[ends])
+    assert np.max(chord) > 0.5
+
+
+def test_a_recorded_stream_takes_its_block_from_the_dense_segments(machine):
+    program = parse_text(ARC_JOINT, "arc.ngc")
+    ref = ProgramReference(program, machine)
+    report, streams = compare_program(program, machine, ["linear"])
+    traj = streams["linear"]
+    with_blocks = report["columns"]["linear"]
+    without = ref.metrics(traj.joints, traj.period_s, None)
+    assert without["tip_dev_max_mm"] == pytest.approx(with_blocks["tip_dev_max_mm"])
+    # the nearest segment's block is the block: the arc's many segments do not make junctions of their own
+    assert max(without["junction_v_jump"]) < 1.0
+
+
+@pytest.mark.skipif(not os.path.exists(BOAT), reason="LinuxCNC's boat demo is not installed")
+def test_boat_arc_reference_is_within_its_sagitta(machine):
+    from cncmotion.gcode import parse_file
+    program = parse_file(BOAT)
+    ref = ProgramReference(program, machine)
+    arcs = np.flatnonzero(np.isin(ref.blocks.motion, (2, 3)))
+    assert arcs.size and np.all(np.bincount(ref.segment_block)[arcs] > 100)
+
+
+def test_the_tree_search_finds_the_segment_past_a_cluster_of_tiny_blocks(monkeypatch):
+    # samples on a long segment whose nearest dense points all belong to a cluster of tiny segments 0.01 mm
+    # away (the boat's 0.007 mm G93 blocks next to a pass over them)
+    import cncmotion.compare as cmp
+    monkeypatch.setattr(cmp, "DENSE_POINTS", 450)
+    zig = np.stack((5.025 + 0.0005 * np.cos(np.arange(100)), 0.01 + 0.0005 * np.sin(np.arange(100)),
+                    np.zeros(100)), axis=1)
+    vertices = np.vstack(([[0, 0, 0], [10, 0, 0], [10, 1, 0], [5.025, 1, 0], [5.025, 0.0105, 0]], zig))
+    samples = np.stack((np.linspace(4.9, 5.15, 251), np.zeros(251), np.zeros(251)), axis=1)
+    d, s = cmp.nearest_path_distance(samples, vertices, return_segment=True)
+    assert np.max(d) < 1e-12 and np.all(s == 0)
+
+
+def test_the_arc_point_budget_raises_the_stated_tolerance(machine, monkeypatch):
+    import cncmotion.compare as cmp
+    blocks = motion_blocks(parse_text(ARC_TCP, "arc.ngc"), machine)
+    monkeypatch.setattr(cmp, "ARC_POINTS_MAX", 40)
+    tip, _, segment_block, sagitta = cmp.reference_path(blocks, machine)
+    assert sagitta > ARC_SAGITTA_MM and segment_block.size < 60
+    # the quarter circle G3 X10 Y0 I0 J5 from (5, -5): centre (5, 0), radius 5; its pieces' middles lie within
+    # the tolerance stated
+    ends = tip[np.r_[segment_block == 2, False] | np.r_[False, segment_block == 2]]
+    mid = 0.5 * (ends[:-1] + ends[1:])
+    assert np.allclose(np.hypot(ends[:, 0] - 5, ends[:, 1]), 5, atol=1e-9)
+    assert np.max(5 - np.hypot(mid[:, 0] - 5, mid[:, 1])) <= sagitta * (1 + 1e-9)
