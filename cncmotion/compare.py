@@ -10,9 +10,9 @@ The measures (``stream_metrics``):
 * ``cycle_time_s``: motion time, from the last sample still at the start pose to the first sample already at
   the final pose (a recorded stream's rest ticks at either end do not count).
 * per joint: max |v|, |a|, |j| and their ratios to the machine's limits.
-* junction jumps: per joint, the largest spread (max - min) of the sampled velocity (and acceleration)
-  within ``JUNCTION_WINDOW`` samples of a block change.  A velocity-continuous motion has velocity jumps
-  of the order a T; a corner passed without stopping, one of the order of the velocity.
+* junction jumps: per joint, the largest difference between the one-sided linear extrapolations of the
+  sampled velocity (and acceleration) to a block change (``junction_jumps``).  A smooth motion has
+  velocity jumps of the order jmax T^2; a corner passed without stopping, one of the order of the velocity.
 * tool-tip deviation (mm, max and RMS over the samples of feed moves): distance of the realized tool tip
   from the programmed path (nearest point of the whole path): straight blocks are the chords between their
   end points, arcs (G2 / G3) the programmed arc cut into pieces within ``ARC_SAGITTA_MM`` of it
@@ -47,9 +47,6 @@ from .fileio import atomic_output
 from .jit import kernel
 
 DEG = 180.0 / np.pi
-
-# Samples either side of a block change searched for the junction jumps.
-JUNCTION_WINDOW = 2
 
 # Upper bound of the points spread along a path for the nearest-point searches.
 DENSE_POINTS = 400_000
@@ -119,28 +116,41 @@ def junction_samples(block: np.ndarray) -> np.ndarray:
     return np.flatnonzero(block[1:] != block[:-1]) + 1
 
 
-def junction_jumps(values: np.ndarray, period_s: float, block: np.ndarray,
-                   window: int = JUNCTION_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+def junction_jumps(values: np.ndarray, period_s: float, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Largest velocity and acceleration jumps (per joint) at block changes.
 
-    The jump at a block change is the spread (max - min) of the sampled velocity (acceleration) over the
-    samples within ``window`` of the change: a discontinuity at the junction shows in full even when it
-    falls between two samples, a continuous quantity adds only about 2 ``window`` T times its slope.
+    The junction lies between samples k - 1 and k (``junction_samples``); its jump is measured at the middle
+    of that interval, t* = t_k - T/2, as the difference of two one-sided linear extrapolations to t*: from
+    the two last sampled values wholly before the junction and from the two first wholly after it (the
+    backward differences that straddle the junction are left out).  The slope of each side is so removed:
+
+    * a discontinuity shows in full wherever it falls between the samples;
+    * velocity: where the acceleration is continuous and the jerk bounded by J, the jump measured is at most
+      2 J T^2 (each side's extrapolation error is a second difference, J T^2); an acceleration step da at
+      the junction adds at most |da| T / 2;
+    * acceleration: where the jerk is bounded by J it is at most 6 J T (each side extrapolates 1.5 T from
+      values 1 T apart: 3 J T), 0 where the jerk is constant on both sides.
+
+    Junctions without both stencils inside the stream (within 3 samples of its ends, or 4 for the
+    acceleration) are left out.  Blocks shorter than the stencil put neighbouring junctions in it; the
+    measure then still says how far the motion is from smooth over those few samples.
     """
     values = np.asarray(values, dtype=float)
     nj = values.shape[1]
     v, a, _ = backward_differences(values, period_s)
     ks = junction_samples(block)
+    # v[i] is centred at t_i + T/2: before the junction v[k-3] (t* - 2T), v[k-2] (t* - T); after v[k] (t* + T),
+    # v[k+1] (t* + 2T).  a[i] is centred at t_{i+1}: a[k-4] (t* - 2.5T), a[k-3] (t* - 1.5T); a[k] (t* + 1.5T),
+    # a[k+1] (t* + 2.5T).
     out = []
-    for d, lag in ((v, 1), (a, 2)):
-        # d[i] is centred between samples i and i + lag: the change at sample k sits near d[k - lag/2]
-        if not ks.size or not d.shape[0]:
+    for d, (b2, b1, f1, f2), reach in ((v, (-3, -2, 0, 1), 1.0), (a, (-4, -3, 0, 1), 1.5)):
+        k = ks[(ks + b2 >= 0) & (ks + f2 < d.shape[0])]
+        if not k.size:
             out.append(np.zeros(nj))
             continue
-        offsets = np.arange(-window, window + 1)
-        idx = np.clip(ks[:, None] - (lag + 1) // 2 + offsets[None, :], 0, d.shape[0] - 1)
-        near = d[idx]                                    # (n_junctions, 2 window + 1, nj)
-        out.append(np.max(np.max(near, axis=1) - np.min(near, axis=1), axis=0))
+        before = d[k + b1] + reach * (d[k + b1] - d[k + b2])
+        after = d[k + f1] - reach * (d[k + f2] - d[k + f1])
+        out.append(np.max(np.abs(after - before), axis=0))
     return out[0], out[1]
 
 

@@ -67,9 +67,10 @@ def test_junction_jumps_see_a_corner_and_not_a_tangent_blend():
     smooth = np.where(t < 0.1, t, 0.1 + (t - 0.1) + 25 * (t - 0.1) ** 2)
     jv, ja = junction_jumps(np.stack((corner, smooth), axis=1), T, block)
     assert jv[0] == pytest.approx(2.0, rel=1e-9)
-    assert 0 < jv[1] <= 2 * 2 * 50 * T                   # a T per sample of the window: no jump
+    assert 0 < jv[1] <= 50 * T / 2 * (1 + 1e-9)          # an acceleration step adds at most |da| T / 2
     assert ja[1] == pytest.approx(50.0, rel=1e-6)        # the acceleration jump itself
-    assert ja[0] > 1000                                  # the corner's acceleration spike
+    # the corner's acceleration is 0 on both sides: its spike straddles the junction and is the velocity jump
+    assert ja[0] == pytest.approx(0.0, abs=1e-6)
     assert np.all(junction_jumps(np.stack((corner, smooth), 1), T, np.zeros(200))[0] == 0)
 
 

@@ -1,4 +1,5 @@
-"""compare's reference: arcs measured against the programmed arc, the nearest segment found exactly."""
+"""compare's reference: arcs measured against the programmed arc, junction jumps by one-sided
+extrapolation."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from cncmotion.commands.compare import ProgramReference, compare_program
 from cncmotion.compare import (
     ARC_SAGITTA_MM,
+    junction_jumps,
     nearest_path_distance,
 )
 from cncmotion.gcode import parse_text
@@ -19,6 +21,52 @@ from cncmotion.machine import load_machine
 T = 1e-3
 BOAT = ("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
         "boat-xyzac.ngc")
+
+# ------------------------------------------------------------------------------------------------
+# junction jumps
+# ------------------------------------------------------------------------------------------------
+
+
+def test_a_velocity_jump_between_samples_shows_in_full():
+    # x has slope 2 before t_J and slope 5 after, t_J a third of the way between two samples
+    t = np.arange(400) * T
+    t_j = 0.2 + T / 3
+    x = np.where(t < t_j, 2 * t, 2 * t_j + 5 * (t - t_j))
+    block = (t >= t_j).astype(int)
+    jv, _ = junction_jumps(x[:, None], T, block)
+    assert jv[0] == pytest.approx(3.0, rel=1e-9)
+
+
+def test_an_acceleration_step_shows_in_full_and_barely_in_the_velocity():
+    t = np.arange(400) * T
+    t_j = 0.2 + 0.4 * T
+    x = np.where(t < t_j, t, t + 20 * (t - t_j) ** 2)            # a: 0 -> 40 at t_J, v continuous
+    jv, ja = junction_jumps(x[:, None], T, (t >= t_j).astype(int))
+    assert ja[0] == pytest.approx(40.0, rel=1e-6)
+    assert jv[0] <= 40 * T / 2 * (1 + 1e-9)                      # the bound the docstring gives
+
+
+def test_a_smooth_ramp_through_a_junction_has_no_jump():
+    # the boat's lines 162/163: two collinear G1 moves, v ramping at 88 mm/s^2 through the junction.
+    # The old measure (spread over +-2 samples) gave 4 T a = 0.35 mm/s here.
+    t = np.arange(400) * T
+    x = 6.89 * t + 0.5 * 88.0 * t ** 2
+    block = (t >= 0.2 + T / 2).astype(int)
+    jv, ja = junction_jumps(x[:, None], T, block)
+    assert jv[0] < 1e-9 and ja[0] < 1e-6
+    # jerk-limited: constant jerk 3000 mm/s^3 through the junction stays within 2 jmax T^2 and 6 jmax T
+    jerk = 3000.0
+    y = 6.89 * t + 0.5 * 88.0 * t ** 2 + jerk * (t - 0.1) ** 3 / 6
+    jv, ja = junction_jumps(y[:, None], T, block)
+    assert jv[0] <= 2 * jerk * T ** 2 and ja[0] <= 6 * jerk * T
+    assert jv[0] < 0.01 * 4 * T * 88.0
+
+
+def test_junctions_too_near_the_ends_are_left_out_and_no_change_is_no_jump():
+    x = np.cumsum(np.arange(20.0))[:, None]
+    assert junction_jumps(x, T, np.r_[0, np.ones(19)])[0][0] == 0.0
+    assert junction_jumps(x, T, np.zeros(20))[0][0] == 0.0
+
 
 # ------------------------------------------------------------------------------------------------
 # arcs in the reference
