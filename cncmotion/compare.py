@@ -28,6 +28,9 @@ The measures (``stream_metrics``):
   programmed feed.  Under G93 (inverse time) the block's feed is its length times F per minute: the length
   the time law gave the block on cncmotion's own (possibly smoothed) path, the chord's for a recorded stream.
 
+Beside them, the per-block time account (``block_time_account``): each motion block's programmed time
+(length / F, 1 / F under G93) against the time its samples take, and the time lost.
+
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
 exact distance to the segments those points belong to and their neighbours, searching more points where
@@ -400,7 +403,7 @@ def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s
 
 
 # ------------------------------------------------------------------------------------------------
-# The programmed path (arcs densified)
+# The programmed path (arcs densified) and the per-block time account
 # ------------------------------------------------------------------------------------------------
 
 def _program_pose(path, piece, blocks, machine, block, w) -> tuple[np.ndarray, np.ndarray]:
@@ -488,6 +491,67 @@ def reference_path(blocks, machine, sagitta_mm: float = ARC_SAGITTA_MM):
     w = np.concatenate(([0.0], w))
     tip, axis = _program_pose(path, piece, blocks, machine, b, w)
     return tip, axis, b[1:].astype(np.int64), tol
+
+
+def programmed_block_time_s(blocks) -> np.ndarray:
+    """Programmed time (nb,) s of every motion block: its feed-measure length / F (X Y Z length, the arc's
+    for G2 / G3, or the rotary length of a rotary-only block), 1 / F minutes under G93, plus the dwell
+    programmed before it (and after the last); NaN for rapids (G0 has no programmed feed)."""
+    from .interpolate.linear import MEASURE_ROTARY
+    from .interpolate.segment import blocks_program_path
+
+    if blocks.n == 0:
+        return np.zeros(0)
+    path, piece = blocks_program_path(blocks)
+    xyz, rot = path.measure_lengths()
+    length = np.where(blocks.measure == MEASURE_ROTARY, rot[piece], xyz[piece])
+    minutes = np.where(blocks.feed_mode == 93, 1.0 / blocks.feed, length / blocks.feed)
+    seconds = np.where(blocks.motion == 0, np.nan, 60.0 * minutes) + blocks.dwell_before_s
+    seconds[-1] += blocks.dwell_after_s
+    return seconds
+
+
+def block_time_account(programmed_s: np.ndarray, block: np.ndarray, period_s: float, line: np.ndarray) -> dict:
+    """Per motion block (columns, one list each): source line, programmed time, planned time (the samples
+    that carry the block times the period) and the time lost (planned - programmed; NaN for rapids), with
+    the totals over the feed blocks.  ``block`` (m,): motion block of each sample."""
+    programmed_s = np.asarray(programmed_s, dtype=float)
+    planned = np.bincount(np.asarray(block, dtype=np.int64), minlength=programmed_s.size)[:programmed_s.size]
+    planned = planned * float(period_s)
+    lost = planned - programmed_s
+    feed = np.isfinite(programmed_s)
+    return {
+        "line": np.asarray(line, dtype=np.int64).tolist(),
+        "programmed_s": _json_list(programmed_s),
+        "planned_s": planned.tolist(),
+        "lost_s": _json_list(lost),
+        "programmed_total_s": float(np.sum(programmed_s[feed])),
+        "planned_total_s": float(np.sum(planned[feed])),
+        "lost_total_s": float(np.sum(lost[feed])),
+    }
+
+
+def trajectory_block_time(blocks, rows: np.ndarray, period_s: float, programmed_s: np.ndarray | None = None) -> dict:
+    """``block_time_account`` of a cncmotion trajectory whose samples carry program rows ``rows`` (its
+    ``block``); ``programmed_s`` defaults to ``programmed_block_time_s(blocks)``."""
+    if programmed_s is None:
+        programmed_s = programmed_block_time_s(blocks)
+    block = np.clip(np.searchsorted(blocks.row, rows), 0, max(blocks.n - 1, 0))
+    return block_time_account(programmed_s, block, period_s, blocks.line)
+
+
+def _json_list(x: np.ndarray) -> list:
+    """x as a list with None for NaN (JSON has no NaN)."""
+    return [None if not np.isfinite(v) else v for v in np.asarray(x, dtype=float).tolist()]
+
+
+def slowest_blocks(account: dict, n: int = 10) -> list[tuple[int, float, float, float]]:
+    """The n feed blocks that lose the most time: (line, programmed s, planned s, lost s), worst first."""
+    programmed, planned, lost = (np.array(account[k], dtype=float) for k in ("programmed_s", "planned_s", "lost_s"))
+    feed = np.flatnonzero(np.isfinite(lost))
+    order = feed[np.argsort(-lost[feed], kind="stable")[:n]]
+    cols = (programmed, planned)
+    return [(int(account["line"][i]), float(cols[0][i]), float(cols[1][i]), float(lost[i])) for i in order]
 
 
 def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, jmax,

@@ -1,9 +1,12 @@
 """compare's reference: arcs measured against the programmed arc, junction jumps by one-sided
-extrapolation."""
+extrapolation, and the per-block account of time lost against the programmed time."""
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,14 +14,18 @@ import pytest
 from cncmotion.commands.compare import ProgramReference, compare_program
 from cncmotion.compare import (
     ARC_SAGITTA_MM,
+    block_time_account,
     junction_jumps,
     nearest_path_distance,
+    programmed_block_time_s,
+    slowest_blocks,
 )
 from cncmotion.gcode import parse_text
 from cncmotion.interpolate.segment import motion_blocks
 from cncmotion.machine import load_machine
 
 T = 1e-3
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BOAT = ("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/table-rotary-tilting/demos/"
         "boat-xyzac.ngc")
 
@@ -116,6 +123,56 @@ def test_a_recorded_stream_takes_its_block_from_the_dense_segments(machine):
     assert without["tip_dev_max_mm"] == pytest.approx(with_blocks["tip_dev_max_mm"])
     # the nearest segment's block is the block: the arc's many segments do not make junctions of their own
     assert max(without["junction_v_jump"]) < 1.0
+
+
+# ------------------------------------------------------------------------------------------------
+# time account
+# ------------------------------------------------------------------------------------------------
+
+def test_programmed_time_per_block(machine):
+    text = ("G21 G90 G94 G17\nG0 X1 Y0\nG1 X7 F360\nG3 X17 Y0 I5 J0\nG4 P0.5\nG1 C90 F1800\n"
+            "G93 G1 X21 F30\nM2\n")
+    blocks = motion_blocks(parse_text(text, "t.ngc"), machine)
+    got = programmed_block_time_s(blocks)
+    assert np.isnan(got[0])                                   # the rapid has no programmed feed
+    assert got[1] == pytest.approx(1.0)                       # 6 mm at 6 mm/s
+    assert got[2] == pytest.approx(5 * np.pi / 6)             # the half circle's length, not its chord
+    assert got[3] == pytest.approx(90 / 30 + 0.5)             # rotary-only: 90 deg at 30 deg/s, the dwell before
+    assert got[4] == pytest.approx(2.0)                       # G93 F30: 1/30 min
+
+
+def test_time_account_and_slowest_blocks():
+    programmed = np.array([np.nan, 1.0, 0.5, 0.2])
+    block = np.repeat(np.arange(4), [3, 1000, 900, 700])
+    acc = block_time_account(programmed, block, T, np.array([10, 11, 12, 13]))
+    assert acc["planned_s"] == pytest.approx([0.003, 1.0, 0.9, 0.7])
+    assert acc["lost_s"][0] is None and acc["lost_s"][1:] == pytest.approx([0.0, 0.4, 0.5])
+    assert acc["lost_total_s"] == pytest.approx(0.9) and acc["programmed_total_s"] == pytest.approx(1.7)
+    assert [row[0] for row in slowest_blocks(acc, 2)] == [13, 12]
+    json.dumps(acc, allow_nan=False)
+
+
+def _cli(*args, cwd):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return subprocess.run([sys.executable, "-m", "cncmotion", *args], capture_output=True, text=True, env=env,
+                          cwd=cwd)
+
+
+def test_convert_report_and_compare_json_hold_the_account(tmp_path):
+    prog = tmp_path / "p.ngc"
+    prog.write_text(ARC_JOINT)
+    r = _cli("convert", str(prog), "-m", "xyzac-trt", "-f", "csv", "-o", "o.csv", "--report", "r.json", "-q",
+             cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "r.json").read_text())["block_time"]
+    assert rep["line"] == [2, 3, 4, 5]
+    assert rep["planned_total_s"] >= rep["programmed_total_s"] > 0
+    r = _cli("compare", str(prog), "-m", "xyzac-trt", "-i", "linear", "--json", "c.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "slowest blocks (linear)" in r.stdout
+    col = json.loads((tmp_path / "c.json").read_text())["columns"]["linear"]["block_time"]
+    assert col["planned_s"] == pytest.approx(rep["planned_s"])
+    assert len(col["lost_s"]) == 4
 
 
 @pytest.mark.skipif(not os.path.exists(BOAT), reason="LinuxCNC's boat demo is not installed")

@@ -5,7 +5,9 @@ law; the measures are ``cncmotion.compare.stream_metrics`` on the joints each on
 tool tip and tool axis by forward kinematics).  ``--against FILE`` adds a recorded joint stream of the
 same program (read by ``cncmotion.emit.readers``, as ``cncmotion check`` reads it: LinuxCNC's recordings,
 halsampler text, a stream of ours in any format, CSV, NPY/NPZ) as one more column; it has no block index,
-so its junctions and feeds are those of the nearest programmed segment.
+so its junctions and feeds are those of the nearest programmed segment.  After the table, each
+interpolator's slowest blocks (the most time lost against the programmed time, ``format_slowest``); the
+JSON holds every block's account (``block_time`` of each column).
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ from ..compare import (
     junction_samples,
     plot_comparison,
     program_axis_speed,
+    programmed_block_time_s,
     nearest_path_distance,
     read_joint_stream,
     realized_axis_deviation_deg,
     reference_path,
     resample,
+    slowest_blocks,
     stream_metrics,
+    trajectory_block_time,
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
@@ -77,6 +82,7 @@ class ProgramReference:
         self.key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
         # the programmed path: block end points, arcs densified within ``sagitta_mm`` (``reference_path``)
         self.key_tip_mm, self.key_axis, self.segment_block, self.sagitta_mm = reference_path(blocks, machine)
+        self.programmed_s = programmed_block_time_s(blocks)
         self.rotary_only = blocks.measure == MEASURE_ROTARY
         # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
         # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
@@ -122,6 +128,10 @@ class ProgramReference:
                               feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0,
                               segment_block=self.segment_block)
 
+    def time_account(self, rows: np.ndarray, period_s: float) -> dict:
+        """``block_time_account`` of a trajectory whose samples carry program rows ``rows`` (its ``block``)."""
+        return trajectory_block_time(self.blocks, rows, period_s, self.programmed_s)
+
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
                     against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None):
@@ -151,6 +161,7 @@ def compare_program(program, machine, interpolators, options: dict | None = None
             first_error = first_error or exc
             continue
         columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block), traj.block_feed)
+        columns[name]["block_time"] = ref.time_account(traj.block, traj.period_s)
         # the interpolated orientation against the one the joints realize (the IK's projection, trap 4)
         ik_dev = realized_axis_deviation_deg(traj.quat, traj.joints, machine.kinematics)
         columns[name]["ik_axis_dev_max_deg"] = float(np.max(ik_dev)) if ik_dev.size else 0.0
@@ -239,6 +250,7 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
                                       period_s)
     click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
     click.echo(format_table(report["columns"], report["joint_names"], report["units"]), nl=False)
+    click.echo(format_slowest(report["columns"]), nl=False)
     for name, col in report["columns"].items():
         for w in col.get("warnings", []):
             click.echo(f"warning ({name}): {w}", err=True)
@@ -251,6 +263,24 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     if plot_dir:
         written = _plot(plot_dir, report, streams, ProgramReference(program, machine), machine)
         click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+
+
+SLOWEST_BLOCKS = 10
+
+
+def format_slowest(columns: dict[str, dict], n: int = SLOWEST_BLOCKS) -> str:
+    """Per interpolator column, the n feed blocks that lose the most time against their programmed time."""
+    lines = []
+    for name, col in columns.items():
+        account = col.get("block_time")
+        if not account:
+            continue
+        lines.append(f"slowest blocks ({name}): {account['planned_total_s']:.4g} s planned for "
+                     f"{account['programmed_total_s']:.4g} s programmed (feed blocks)")
+        lines.append(f"  {'line':>7}  {'programmed [s]':>14}  {'planned [s]':>11}  {'lost [s]':>9}")
+        for line, programmed, planned, lost in slowest_blocks(account, n):
+            lines.append(f"  {line:>7}  {programmed:>14.4g}  {planned:>11.4g}  {lost:>9.4g}")
+    return "\n".join(lines) + "\n" if lines else ""
 
 
 def _json_default(obj):

@@ -108,6 +108,13 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
     }
 
 
+def _block_time(program, machine, traj) -> dict:
+    """Per motion block: programmed time against the planned one (``cncmotion.compare.block_time_account``)."""
+    from ..compare import trajectory_block_time
+    from ..interpolate.segment import motion_blocks
+    return trajectory_block_time(motion_blocks(program, machine), traj.block, traj.period_s)
+
+
 def tool_velocity_summary(traj) -> dict | None:
     """Angular and tool-tip velocity of the tool at the samples, from the path's dual velocity (App. A).
 
@@ -158,7 +165,8 @@ def tool_velocity_summary(traj) -> dict | None:
               help="Output format.")
 @click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
-              help="Write a JSON summary (samples, duration, joint v/a/j maxima and ratios, warnings).")
+              help="Write a JSON summary (samples, duration, joint v/a/j maxima and ratios, warnings, per-block "
+                   "programmed and planned time).")
 @click.option("--corner-deg", type=float, default=None,
               help="Corner angle above which runs are split (default: the machine's interpolation.corner_deg).")
 @click.option("--weight", type=float, default=None, help="biarc: weight of every orientation arc (> 0).")
@@ -200,6 +208,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
         progress.close()
     if report_path:
         rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
+        rep["block_time"] = _block_time(prog, machine, traj)
         with atomic_output(report_path, "w") as f:
             json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
             f.write("\n")
