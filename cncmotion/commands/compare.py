@@ -20,7 +20,6 @@ import yaml
 from ..compare import (
     format_table,
     junction_samples,
-    plot_comparison,
     program_axis_speed,
     nearest_path_distance,
     read_joint_stream,
@@ -30,6 +29,7 @@ from ..compare import (
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
+from ..plots import plot_comparison
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
