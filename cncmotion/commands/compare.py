@@ -19,7 +19,6 @@ import yaml
 
 from ..compare import (
     format_table,
-    junction_samples,
     program_axis_speed,
     nearest_path_distance,
     read_joint_stream,
@@ -29,7 +28,7 @@ from ..compare import (
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
-from ..plots import plot_comparison
+from ..plots import X_AXES, write_figures, write_html
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
@@ -185,24 +184,19 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     return report, streams
 
 
-def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
-    series, key_t = {}, {}
-    junction_t = None
+def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
+    """Every run placed along the program (``cncmotion.plots``) and the figures rendered."""
+    from ..plots import program_view, render_figures, run_view
+
+    view = program_view(ref, machine)
+    runs = {}
     for name, s in streams.items():
         if isinstance(s, tuple):
             t, joints = s
+            runs[name] = run_view(view, ref, machine, t, joints, machine.period_s)
         else:
-            t, joints = s.t_s, s.joints
-            ks = junction_samples(s.block)
-            key_t[name] = np.concatenate((t[:1], t[ks], t[-1:]))[: ref.key_joints.shape[0]]
-            if junction_t is None and ks.size:
-                junction_t = float(t[ks[ks.size // 2]])
-        series[name] = (t, machine.joints_to_output(joints))
-    keys_out = machine.joints_to_output(ref.key_joints)
-    key_t = {k: v for k, v in key_t.items() if v.size == keys_out.shape[0]}
-    return plot_comparison(plot_dir, series, report["joint_names"], report["units"], machine.rotary,
-                           key_t=key_t, key_joints=keys_out, junction_t=junction_t,
-                           title=f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
+            runs[name] = run_view(view, ref, machine, s.t_s, s.joints, s.period_s, ref.block_of_rows(s.block))
+    return render_figures(view, runs, x_axis, f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
 
 
 @click.command("compare")
@@ -223,13 +217,17 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
               help="Sample period of --against when it has no time column (default: the machine's).")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
               help="Write PNG and SVG figures into this directory (needs matplotlib).")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False), default=None,
+              help="Write one self-contained HTML page with the table and the figures (needs matplotlib).")
+@click.option("--x-axis", type=click.Choice(X_AXES), default="progress", show_default=True,
+              help="What the figures draw against: program progress (path length along F), source line, time.")
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir):
+            against_name, against_period_ms, plot_dir, html_path, x_axis):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
     from ..gcode import parse_file
     from ..machine import load_machine
 
-    check_outputs({"--json": json_path}, inputs=[program_path, machine_name, against_path])
+    check_outputs({"--json": json_path, "--html": html_path}, inputs=[program_path, machine_name, against_path])
     program = parse_file(program_path)
     machine = load_machine(machine_name)
     names = list(interpolators) or available_interpolators()
@@ -240,19 +238,27 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     report, streams = compare_program(program, machine, names, options, corner_deg, against_path, against_name,
                                       period_s)
     click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
-    click.echo(format_table(report["columns"], report["joint_names"], report["units"]), nl=False)
+    table = format_table(report["columns"], report["joint_names"], report["units"])
+    click.echo(table, nl=False)
+    notes = []
     for name, col in report["columns"].items():
-        for w in col.get("warnings", []):
-            click.echo(f"warning ({name}): {w}", err=True)
-        if col.get("refused"):
-            click.echo(f"refused ({name}): {col['refused']}", err=True)
+        notes += [f"warning ({name}): {w}" for w in col.get("warnings", [])]
+        notes += [f"refused ({name}): {col['refused']}"] if col.get("refused") else []
+    for note in notes:
+        click.echo(note, err=True)
     if json_path:
         with atomic_output(json_path) as f:
             json.dump(report, f, indent=1, default=_json_default)
             f.write("\n")
-    if plot_dir:
-        written = _plot(plot_dir, report, streams, ProgramReference(program, machine), machine)
-        click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+    if plot_dir or html_path:
+        figures = _figures(report, streams, ProgramReference(program, machine), machine, x_axis)
+        if plot_dir:
+            written = write_figures(plot_dir, figures)
+            click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+        if html_path:
+            write_html(html_path, f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)",
+                       table, figures, notes)
+            click.echo(f"wrote {html_path}", err=True)
 
 
 def _json_default(obj):
