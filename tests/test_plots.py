@@ -243,3 +243,22 @@ def test_a_browser_shows_the_table_and_the_figures(page, tmp_path):
     ink = np.mean(pixels < 0.8)                          # share of dark-ish pixels: text, lines
     assert 0.01 < ink < 0.5
     assert np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0] > 50    # colours drawn
+
+
+def test_a_recorded_stream_is_placed_by_its_nearest_programmed_segment(planned):
+    """A stream without block numbers (``--against``): its blocks are the tool tip's nearest segments, never
+    going back; the linear run recorded with two rest ticks at each end lands where the run itself does."""
+    from cncmotion.machine import load_machine
+
+    view, runs, trajs, ref = planned
+    machine = load_machine("thesis-ac-head")
+    tr = trajs["linear"]
+    joints = np.vstack((tr.joints[:1], tr.joints[:1], tr.joints, tr.joints[-1:], tr.joints[-1:]))
+    t = np.arange(joints.shape[0]) * tr.period_s
+    rec = run_view(view, ref, machine, t, joints, tr.period_s)
+    assert np.all(np.diff(rec.block) >= 0)
+    assert rec.progress[-1] == pytest.approx(view.key_progress[-1])
+    # away from the junctions (where the nearest segment is either neighbour) the progress is the run's
+    own = runs["linear"].progress
+    inner = np.abs(own[:, None] - view.key_progress[None, :]).min(axis=1) > 0.2
+    assert np.max(np.abs(rec.progress[2:-2][inner] - own[inner])) < 0.05
