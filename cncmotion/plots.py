@@ -202,6 +202,7 @@ _KEYS = dict(ls="none", marker="o", ms=3.5, mfc="none", mec="0.2", mew=0.8)
 _KEYS_LABEL = "programmed keys (block ends)"
 _LIMIT = dict(color="tab:red", lw=0.9, ls=(0, (6, 3)), alpha=0.8)
 CLOSEUP_GRID = 4000
+MARKED_KEYS = 300        # up to this many keys are marked in the overview figures (all in the close-up)
 LIMIT_IN_VIEW = 10.0      # a limit line is drawn when within this factor of the curves' peak
 
 
@@ -320,15 +321,17 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
     suffix = f" - {title}" if title else ""
     xlabel = _x_label(view, x_axis)
     moving = _moving_joints(runs, nj)
-    many_keys = view.key_progress.size > 400
+    too_many_keys = view.key_progress.size > MARKED_KEYS
 
     def keys(ax, col):
         """The keys of the first run (one place for every run along the program; each run's times on a
-        time axis, drawn in its colour)."""
+        time axis, drawn in its colour); past ``MARKED_KEYS`` only a legend entry (they would hide the lines)."""
+        if too_many_keys:
+            ax.plot([], [], label=f"{view.key_progress.size} keys: too many to mark here, see the close-up",
+                    **_KEYS)
+            return
         for s, name in enumerate(names if x_axis == "time" else names[:1]):
-            style = dict(_KEYS, ms=2 if many_keys else 3.5)
-            if x_axis == "time":
-                style["mec"] = f"C{s % 10}"
+            style = dict(_KEYS, mec=f"C{s % 10}") if x_axis == "time" else _KEYS
             ax.plot(_key_x(view, runs[name], x_axis), view.key_joints[:, col], label=_KEYS_LABEL if s == 0 else None,
                     **style)
 
@@ -356,7 +359,10 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
             v = runs[name].joints
             step = max(1, v.shape[0] // 20000)
             ax.plot(v[::step, j], v[::step, i], lw=1.2, label=name, **_style(s))
-        ax.plot(view.key_joints[:, j], view.key_joints[:, i], label=_KEYS_LABEL, **_KEYS)
+        if too_many_keys:
+            keys(ax, i)
+        else:
+            ax.plot(view.key_joints[:, j], view.key_joints[:, i], label=_KEYS_LABEL, **_KEYS)
         ax.set_xlabel(f"{view.joint_names[j]} [{view.units[j]}]")
         ax.set_ylabel(f"{view.joint_names[i]} [{view.units[i]}]")
         ax.set_title("C-space" + suffix)

@@ -262,3 +262,21 @@ def test_a_recorded_stream_is_placed_by_its_nearest_programmed_segment(planned):
     own = runs["linear"].progress
     inner = np.abs(own[:, None] - view.key_progress[None, :]).min(axis=1) > 0.2
     assert np.max(np.abs(rec.progress[2:-2][inner] - own[inner])) < 0.05
+
+
+def test_past_marked_keys_the_overview_names_the_keys_instead_of_covering_the_lines():
+    pytest.importorskip("matplotlib")
+    import matplotlib.pyplot as plt
+    from cncmotion.plots import MARKED_KEYS, comparison_figures
+
+    view = _view(n_keys=MARKED_KEYS + 2)
+    p = np.linspace(0.0, 40.0, 5000)
+    runs = {"a": _run(p, np.stack([p, 2 * p], 1), view), "b": _run(p, np.stack([p, 2 * p + 0.01 * np.sin(p)], 1), view)}
+    for stem, _, fig in comparison_figures(view, runs):
+        if stem == "joints":
+            ax = fig.axes[0]
+            assert f"{MARKED_KEYS + 2} keys: too many to mark here, see the close-up" in ax.get_legend_handles_labels()[1]
+            assert max(len(line.get_xdata()) for line in ax.get_lines() if line.get_marker() == "o") == 0
+        if stem == "closeup":                      # the close-up still marks the keys near its place
+            assert any(line.get_marker() == "o" and len(line.get_xdata()) > 0 for line in fig.axes[0].get_lines())
+        plt.close(fig)
