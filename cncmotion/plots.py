@@ -12,9 +12,10 @@ Every run is drawn against one x axis (``X_AXES``):
 * ``time``: seconds from the start of each run.
 
 Figures (each written as PNG and SVG): ``joints`` (displacements, keys marked), ``cspace`` (the two rotary
-joints against each other, where there are two), ``closeup`` (the moving joints around the place where the
-runs differ most: largest difference between any two runs on a common progress grid, each joint scaled by
-its range; with one run, where it is furthest from the joint-linear interpolation of the keys), ``feed``
+joints against each other, where there are two), ``closeup`` (around the place where the runs differ most: the
+largest difference between any two runs at the same progress, each joint scaled by the largest range of the
+joints of its unit; with one run, where it is furthest from the keys joined joint-linearly: that joint, and
+each run's difference from the first, against progress or line), ``feed``
 (the programmed feed and each run's program-axis speed; below it, the time each run has lost against the
 programmed feed so far, block by block) and ``derivatives_<joint>`` (velocity, acceleration and jerk as
 backward differences at the period, with the machine's limits +-vmax, amax, jmax drawn).
