@@ -483,7 +483,8 @@ def plot_comparison(out_dir: str, view: ProgramView, runs: dict[str, RunView], x
 
 _CSS = """body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1100px;color:#222;padding:0 1em}
 h1{font-size:1.4em}h2{font-size:1.1em;margin-top:1.6em}
-table{border-collapse:collapse;font-size:0.9em}th,td{padding:2px 10px;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;font-size:0.9em}th,td{padding:2px 10px;border-bottom:1px solid #ddd;text-align:left}
+nav a{margin-right:0.8em}
 td.num,th.num{text-align:right;font-variant-numeric:tabular-nums}tbody tr:nth-child(even){background:#f6f6f6}
 figure{margin:1.2em 0}figure img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{font-size:0.9em;color:#555}.note{color:#a33}"""
@@ -507,11 +508,14 @@ def table_html(table_text: str) -> str:
 
 
 def comparison_html(title: str, table_text: str, figures, notes=()) -> str:
-    """One self-contained page: the title, the table, any notes (warnings, refusals) and every figure as an
-    embedded PNG (data URI), for a browser."""
+    """One self-contained page: the title, links to the figures, the table, any notes (warnings, refusals)
+    and every figure as an embedded PNG (data URI), for a browser."""
     parts = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
              f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>", "<h2>Measures</h2>", table_html(table_text)]
+             f"<h1>{html.escape(title)}</h1>",
+             "<nav>Figures: " + " ".join(f"<a href='#{html.escape(stem)}'>{html.escape(stem)}</a>"
+                                         for stem, _, _ in figures) + "</nav>",
+             "<h2>Measures</h2>", table_html(table_text)]
     parts += [f"<p class='note'>{html.escape(n)}</p>" for n in notes]
     parts.append("<h2>Figures</h2>")
     for stem, caption, images in figures:

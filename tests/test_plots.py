@@ -190,7 +190,8 @@ def test_html_page_holds_the_table_and_every_figure(page):
     assert "<table id='measures'>" in text and "<td>cycle time [s]</td>" in text
     figures = re.findall(r"<figure id='(\w+)'><img [^>]*src='data:image/png;base64,", text)
     assert {"joints", "cspace", "closeup", "feed", "derivatives_a", "derivatives_c"} <= set(figures)
-    assert not re.search(r"(src|href)=['\"](?!data:)", text)          # self-contained: nothing fetched
+    assert not re.search(r"(src|href)=['\"](?!data:|#)", text)        # self-contained: nothing fetched
+    assert "<a href='#feed'>feed</a>" in text
     assert (path.parent / "figs" / "feed.png").exists()
     assert sorted(p.name for p in path.parent.iterdir()) == ["cmp.html", "figs"]     # no temporaries left
 
