@@ -281,3 +281,21 @@ def test_past_marked_keys_the_overview_names_the_keys_instead_of_covering_the_li
         if stem == "closeup":                      # the close-up still marks the keys near its place
             assert any(line.get_marker() == "o" and len(line.get_xdata()) > 0 for line in fig.axes[0].get_lines())
         plt.close(fig)
+
+
+def test_a_recorded_stream_is_drawn_in_the_page(program, planned, tmp_path):
+    pytest.importorskip("matplotlib")
+    from cncmotion.machine import load_machine
+
+    _, _, trajs, _ = planned
+    values = load_machine("thesis-ac-head").joints_to_output(trajs["linear"].joints)
+    rec = tmp_path / "lcnc.txt"
+    rec.write_text("# tick j0 j1 j2 j3 j4\n" + "".join(
+        f"{k} " + " ".join(f"{x:.10g}" for x in row) + "\n" for k, row in enumerate(values)))
+    r = run(["compare", str(program), "-m", "thesis-ac-head", "-i", "linear", "--against", str(rec),
+             "--against-name", "lcnc", "--html", str(tmp_path / "p.html"), "--plot", str(tmp_path / "figs")])
+    assert r.exit_code == 0, r.output
+    text = (tmp_path / "p.html").read_text()
+    assert "<th class=num>lcnc</th>" in text and text.count("<figure id=") >= 6
+    svg = (tmp_path / "figs" / "feed.svg").read_text()
+    assert "lcnc" in svg and "linear" in svg              # both runs in the legend
