@@ -390,7 +390,8 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
             r = runs[name]
             ax.plot(r.t, view.feed[r.block], color="0.55", lw=5, alpha=0.45,
                     label="programmed F (per run)" if s == 0 else None, zorder=1)
-    ax.set_ylabel(f"feed [{_feed_unit(view, '/s')}]")
+    unit = _feed_unit(view, "/s")
+    ax.set_ylabel(f"feed [{unit}]" if len(unit) < 12 else f"feed\n[{unit}]", fontsize=9 if len(unit) >= 12 else None)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Feed: programmed F and each run's program-axis speed" + suffix, fontsize=10)
