@@ -20,8 +20,6 @@ import numpy as np
 
 from ..compare import (
     format_table,
-    junction_samples,
-    plot_comparison,
     program_axis_speed,
     programmed_block_time_s,
     nearest_path_distance,
@@ -38,6 +36,7 @@ from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
+from ..plots import X_AXES, write_figures, write_html
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
@@ -181,24 +180,19 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     return report, streams
 
 
-def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
-    series, key_t = {}, {}
-    junction_t = None
+def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
+    """Every run placed along the program (``cncmotion.plots``) and the figures rendered."""
+    from ..plots import program_view, render_figures, run_view
+
+    view = program_view(ref, machine)
+    runs = {}
     for name, s in streams.items():
         if isinstance(s, tuple):
             t, joints = s
+            runs[name] = run_view(view, ref, machine, t, joints, machine.period_s)
         else:
-            t, joints = s.t_s, s.joints
-            ks = junction_samples(s.block)
-            key_t[name] = np.concatenate((t[:1], t[ks], t[-1:]))[: ref.key_joints.shape[0]]
-            if junction_t is None and ks.size:
-                junction_t = float(t[ks[ks.size // 2]])
-        series[name] = (t, machine.joints_to_output(joints))
-    keys_out = machine.joints_to_output(ref.key_joints)
-    key_t = {k: v for k, v in key_t.items() if v.size == keys_out.shape[0]}
-    return plot_comparison(plot_dir, series, report["joint_names"], report["units"], machine.rotary,
-                           key_t=key_t, key_joints=keys_out, junction_t=junction_t,
-                           title=f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
+            runs[name] = run_view(view, ref, machine, s.t_s, s.joints, s.period_s, ref.block_of_rows(s.block))
+    return render_figures(view, runs, x_axis, f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
 
 
 @click.command("compare", cls=InterpolatorOptionsHelp)
@@ -220,18 +214,22 @@ def _plot(plot_dir, report, streams, ref: ProgramReference, machine):
               help="Sample period of --against when it has no time column (default: the machine's).")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
               help="Write PNG and SVG figures into this directory (needs matplotlib).")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False), default=None,
+              help="Write one self-contained HTML page with the table and the figures (needs matplotlib).")
+@click.option("--x-axis", type=click.Choice(X_AXES), default="progress", show_default=True,
+              help="What the figures draw against: program progress (path length along F), source line, time.")
 @click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
               help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
 @click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
               help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
 @resource_limit_options
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir, tool_table, subroutine_path, limits):
+            against_name, against_period_ms, plot_dir, html_path, x_axis, tool_table, subroutine_path, limits):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
     from ..gcode import parse_file, program_options
     from ..machine import load_machine
 
-    check_outputs({"--json": json_path}, inputs=[program_path, machine_name, against_path])
+    check_outputs({"--json": json_path, "--html": html_path}, inputs=[program_path, machine_name, against_path])
     machine = load_machine(machine_name)
     program = parse_file(program_path, **program_options(machine, tool_table, subroutine_path))
     program.check_axes(machine.program_axes, machine.name)
@@ -243,20 +241,28 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
     report, streams = compare_program(program, machine, names, options, corner_deg, against_path, against_name,
                                       period_s, limits)
     click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
-    click.echo(format_table(report["columns"], report["joint_names"], report["units"]), nl=False)
+    table = format_table(report["columns"], report["joint_names"], report["units"])
+    click.echo(table, nl=False)
     click.echo(format_slowest(report["columns"]), nl=False)
+    notes = []
     for name, col in report["columns"].items():
-        for w in col.get("warnings", []):
-            click.echo(f"warning ({name}): {w}", err=True)
-        if col.get("refused"):
-            click.echo(f"refused ({name}): {col['refused']}", err=True)
+        notes += [f"warning ({name}): {w}" for w in col.get("warnings", [])]
+        notes += [f"refused ({name}): {col['refused']}"] if col.get("refused") else []
+    for note in notes:
+        click.echo(note, err=True)
     if json_path:
         with atomic_output(json_path) as f:
             json.dump(report, f, indent=1, default=_json_default)
             f.write("\n")
-    if plot_dir:
-        written = _plot(plot_dir, report, streams, ProgramReference(program, machine), machine)
-        click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+    if plot_dir or html_path:
+        figures = _figures(report, streams, ProgramReference(program, machine), machine, x_axis)
+        if plot_dir:
+            written = write_figures(plot_dir, figures)
+            click.echo(f"wrote {len(written)} figures to {plot_dir}", err=True)
+        if html_path:
+            write_html(html_path, f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)",
+                       table, figures, notes)
+            click.echo(f"wrote {html_path}", err=True)
 
 
 SLOWEST_BLOCKS = 10
