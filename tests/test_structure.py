@@ -46,7 +46,7 @@ STAGES = [
     {"timelaw"},                                                    # Path -> u(t), samples, joints
     {"pipeline"},                                                   # program + machine -> Trajectory
     {"emit"},                                                       # Trajectory -> stream files
-    {"compare", "hal", "sweep", "fourbar", "synthetic"},            # analyses and tools beside the flow
+    {"compare", "plots", "comparison_page", "hal", "sweep", "fourbar", "synthetic"},  # analyses beside the flow
     {"commands"},                                                   # the command line's verbs
     {"cli", "__main__"},
 ]

@@ -36,7 +36,8 @@ from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
-from ..plots import X_AXES, write_figures, write_html
+from ..comparison_page import write_html
+from ..plots import X_AXES, write_figures
 
 DEFAULT_INTERPOLATORS = ("linear", "biarc", "subdivision")
 
