@@ -29,6 +29,7 @@ COMMANDS = {
     "compare": ("cncmotion.commands.compare", "compare", "Compare linear, biarc and subdivision joint trajectories."),
     "check": ("cncmotion.commands.check", "check", "Check any joint stream against a machine's limits."),
     "sweep": ("cncmotion.commands.sweep", "sweep", "Swept surface of a cylindrical cutter under the subdivided motion."),
+    "warmup": ("cncmotion.commands.warmup", "warmup", "Compile and cache the kernels a conversion uses (once, after installing)."),
     "fourbar": ("cncmotion.commands.fourbar", "fourbar", "Planar four-bar coupler motion by constrained subdivision."),
 }
 
