@@ -89,7 +89,10 @@ def bounds(js: np.ndarray, jss: np.ndarray, limit_x: np.ndarray, budget: np.ndar
     js, jss (G, nj) joint derivatives in s; limit_x (G,) feed/velocity/corner limit; budget (G, nj) joint
     acceleration allowed.  Returns (L, a_plus, a_minus); a+ and a- are at most A_CAP.
     """
-    return _bounds_loop(_f64(js), _f64(jss), _f64(limit_x), _f64(np.broadcast_to(budget, np.shape(js))))
+    # writable like the other arguments: a read-only array (broadcast_to's view of a full-shape budget) is another
+    # numba type, and would compile the kernel a second time
+    budget = np.require(np.broadcast_to(budget, np.shape(js)), np.float64, ["C", "W"])
+    return _bounds_loop(_f64(js), _f64(jss), _f64(limit_x), budget)
 
 
 @kernel
