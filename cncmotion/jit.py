@@ -7,7 +7,11 @@ chains of whole-array numpy operations: one pass over the data, no temporaries, 
 
 * ``cache=True``: a kernel is compiled on its first call and the machine code kept on disk (in the package's
   ``__pycache__`` where writable, else numba's user cache directory, or ``NUMBA_CACHE_DIR``), so an
-  installation pays each compile once; ``benchmarks/bench_biarc.py`` prints the cold and warm figures.  Where
+  installation pays each compile once (``cncmotion warmup`` pays them all up front);
+  ``benchmarks/bench_first_run.py`` prints the first-run and warm figures.  A kernel has no eager signature:
+  it compiles on its first call for the argument types of that call (a read-only or non-contiguous array is
+  another type, and another compile), so a conversion compiles only the kernels its interpolator and
+  kinematics call.  Where
   no cache directory is writable (a read-only installation run by a user without a home), kernels are
   compiled in every process instead, with one warning naming ``NUMBA_CACHE_DIR``.
 * ``fastmath`` stays off and ``error_model="numpy"``: IEEE arithmetic in the order the source gives, division
