@@ -179,20 +179,20 @@ def test_the_grid_is_counted_before_it_is_built():
 def test_a_block_between_two_stops_is_two_grid_intervals_and_no_other_block_changes():
     """The short block between two corners gets two intervals (its chain needs a point inside); the long
     blocks keep their ceil(time / DT_GRID_S) intervals."""
-    from cncmotion.timelaw import plan as plan_module
+    from cncmotion.timelaw import grid as grid_module
     machine = load_machine("xyzac-trt")
     seen = {}
-    real = plan_module._build_grid
+    real = grid_module._build_grid
 
-    def spy(measures, path_blocks, blocks, machine_, n_sub, feeds_out, reuse=None):
+    def spy(measures, path_blocks, blocks, machine_, n_sub, reuse=None):
         seen["n_sub"] = n_sub.copy()
-        return real(measures, path_blocks, blocks, machine_, n_sub, feeds_out, reuse)
+        return real(measures, path_blocks, blocks, machine_, n_sub, reuse)
 
-    plan_module._build_grid = spy
+    grid_module._build_grid = spy
     try:
         plan_motion(parse_text(SHORT_PROGRAMS["corner"], "corner.ngc"), machine)
     finally:
-        plan_module._build_grid = real
+        grid_module._build_grid = real
     # 10 mm at 10 mm/s is 1 s: 250 intervals of 4 ms; 0.02 mm takes 2 ms: one interval, made two
     assert seen["n_sub"].tolist() == [250, 2, 250]
 

@@ -141,7 +141,7 @@ def test_a_path_whose_predecessor_now_ends_elsewhere_is_computed_again(thesis):
     from cncmotion.interpolate import get_interpolator
     from cncmotion.interpolate.segment import motion_blocks, split_runs
     from cncmotion.pipeline import _build_paths
-    from cncmotion.timelaw.plan import _path_joints, _Samples
+    from cncmotion.timelaw.sampling import _path_joints, _Samples
 
     blocks = motion_blocks(parse_text(SEAM_PROGRAM, "seam.ngc"), thesis)
     runs = split_runs(blocks, 30.0, "biarc")
@@ -205,7 +205,7 @@ def test_table_4_1_exact_ik_refusal_says_it_is_the_pole_and_what_avoids_it(thesi
 
 
 def test_pole_note_only_near_the_pole():
-    from cncmotion.timelaw.plan import _pole_note
+    from cncmotion.timelaw.checks import _pole_note
 
     for name, projected in (("thesis-ac-head", True), ("xyzac-trt", False)):
         machine = load_machine(name)

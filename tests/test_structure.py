@@ -28,7 +28,6 @@ MAX_LINES = 500
 
 # module (dotted, without "cncmotion.") -> why it is still longer than MAX_LINES
 LONG_MODULES = {
-    "timelaw.plan": "the planner's split waits for the short-block work of issue 11 (the same functions change)",
     "compare": "metrics, searches, table and plots: its split waits for the stream reader that replaces its own",
     "gcode.lexer": "being rewritten with the gcode stage in another branch",
     "gcode.interpret": "being rewritten with the gcode stage in another branch",

@@ -1,4 +1,4 @@
-"""The time law's stall check (``timelaw.plan._stalled_block``), changed with the subdivision work.
+"""The time law's stall check (``timelaw.checks._stalled_block``), changed with the subdivision work.
 
 Re-planning slows down where the measured stream exceeds a limit.  Where the joint path has a step no
 slower motion removes it, and the plan must stop naming that line; where the worst ratio merely moves
@@ -8,7 +8,7 @@ from block to block as each is fixed (the biarc on the full impeller: 2.62 at li
 
 import numpy as np
 
-from cncmotion.timelaw.plan import STALL_ROUNDS, _stalled_block
+from cncmotion.timelaw.checks import STALL_ROUNDS, _stalled_block
 
 
 def _round(history, per_block: dict, n_per_block=5):

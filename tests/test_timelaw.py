@@ -154,7 +154,7 @@ def test_newton_on_a_curved_path_with_quadrature_arc_length():
 
 def test_hermite_inverse_of_the_arc_length_has_sixth_order_error():
     """u(s) by the quintic Hermite of the inverse map on an interval: the known speed sigma = 1 + 0.3 cos u."""
-    from cncmotion.timelaw.plan import hermite_inverse
+    from cncmotion.timelaw.hermite import hermite_inverse
 
     def s_of(u):
         return u + 0.3 * np.sin(u)
@@ -225,17 +225,20 @@ def _gentle_tcp_program(seed=3, n=12, feed=600):
 
 def _first_plan_near_breaks(program, machine, with_breaks: bool):
     """First-plan ratios of the samples within 5 of a biarc break, the breaks, the grid and the result."""
+    import cncmotion.timelaw.checks as checks
+    import cncmotion.timelaw.grid as grid
     import cncmotion.timelaw.plan as plan
     from cncmotion.errors import MotionError
     from cncmotion.pipeline import plan_motion
 
     seen = {}
-    orig_grid, orig_assemble, orig_check = plan._build_grid, plan._assemble, plan.check_stream
-    orig_breaks = plan._curvature_breaks
+    orig_grid, orig_assemble, orig_check = grid._build_grid, plan._assemble, checks.check_stream
+    orig_breaks = grid._curvature_breaks
 
     def grid_spy(measures, *args, **kwargs):
-        seen["grid"], seen["measures"] = orig_grid(measures, *args, **kwargs), measures
-        return seen["grid"]
+        out = orig_grid(measures, *args, **kwargs)
+        seen["grid"], seen["measures"] = out[0], measures
+        return out
 
     def assemble_spy(*args, **kwargs):
         out = orig_assemble(*args, **kwargs)
@@ -251,16 +254,16 @@ def _first_plan_near_breaks(program, machine, with_breaks: bool):
         kink, jss = orig_breaks(pm, u, offset)
         return kink[:0], jss[:0]
 
-    plan._build_grid, plan._assemble, plan.check_stream = grid_spy, assemble_spy, check_spy
+    grid._build_grid, plan._assemble, checks.check_stream = grid_spy, assemble_spy, check_spy
     if not with_breaks:
-        plan._curvature_breaks = no_breaks
+        grid._curvature_breaks = no_breaks
     try:
         traj = plan_motion(program, machine, "biarc", corner_deg=90.0)
     except MotionError:
         traj = None          # re-planning gave up (only expected without the caps); the first plan was seen
     finally:
-        plan._build_grid, plan._assemble, plan.check_stream = orig_grid, orig_assemble, orig_check
-        plan._curvature_breaks = orig_breaks
+        grid._build_grid, plan._assemble, checks.check_stream = orig_grid, orig_assemble, orig_check
+        grid._curvature_breaks = orig_breaks
     stream = seen["stream"]
     index = next(i for i, pm in enumerate(seen["measures"]) if pm.path.curvature_breaks().size)
     breaks = seen["measures"][index].path.curvature_breaks()
@@ -414,21 +417,22 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
     """After re-planning (rounds that keep the unchanged part of each chain and recompute from the first
     sample that moved), every sample's joints are the inverse kinematics of the path at that sample's u, and
     every chain's samples run forward along the path: the spliced stream is one consistent motion."""
+    import cncmotion.timelaw.grid as grid
     import cncmotion.timelaw.plan as plan
     from cncmotion.pipeline import plan_motion
 
     machine = load_machine("xyzac-trt")
-    original = plan._curvature_breaks
+    original = grid._curvature_breaks
 
     def no_breaks(pm, u, offset):            # without the break caps the first plan exceeds jmax: re-plans
         kink, jss = original(pm, u, offset)
         return kink[:0], jss[:0]
 
-    plan._curvature_breaks = no_breaks
+    grid._curvature_breaks = no_breaks
     try:
         traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", corner_deg=90.0)
     finally:
-        plan._curvature_breaks = original
+        grid._curvature_breaks = original
     assert traj.stats["replans"] > 0
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE

@@ -6,20 +6,20 @@ One time law serves linear, biarc and subdivision paths (``plan.plan_time_law``)
   blocks in deg/min, G93 inverse time (the block's feed is its length * F per minute), rapids at the
   machine's rapid rate and per-joint rapid velocities; never exceeded (``measure``, ``profile``);
 * limits: |v| <= vmax, |a| <= amax, |jerk| <= jmax for every joint, measured on the emitted joints by
-  finite differences at the period and re-planned locally until they hold within ``plan.TOLERANCE``
-  (2e-3, i.e. ratios <= 1.002; planned with margins ``plan.PLAN_MARGIN``);
+  finite differences at the period and re-planned locally until they hold within ``limits.TOLERANCE``
+  (2e-3, i.e. ratios <= 1.002; planned with margins ``grid.PLAN_MARGIN``);
 * jerk-limited feed ramps: an FIR (moving-average) S-curve over Tj = M periods, with acceleration budgets
   min(amax, jmax Tj / 2) (``profile``);
 * rests at program start/end, dwells (held samples), stops, tool changes, M-codes, TCP switches and corners
-  that cannot be passed within the limits (``plan.CORNER_FRACTION``);
+  that cannot be passed within the limits (``grid.CORNER_FRACTION``);
 * sampling solves Farouki's interpolation equation (21) per reference point on the exact arc length, so the
   feed is met without a Taylor interpolator's drift: by a quintic Hermite inverse u(s) on each grid interval,
-  certified against the exact arc length when the grid is built (``plan.hermite_inverse``: its miss may move
-  no joint by more than ``plan.HERMITE_JERK_SHARE`` of jmax T^3, nor exceed ``plan.HERMITE_TOL_ABS``), else
+  certified against the exact arc length when the grid is built (``hermite.hermite_inverse``: its miss may move
+  no joint by more than ``grid.HERMITE_JERK_SHARE`` of jmax T^3, nor exceed ``grid.HERMITE_TOL_ABS``), else
   by Newton's method (``measure.PathMeasure.invert``); the quadrature splits where the path's speed loses
   smoothness (a biarc's arc joints, a subdivision path's spans);
 * curvature jumps of C1 paths (a biarc's keys and arc joints) are planned as one-period jerk spikes
-  (``plan.KINK_JERK_SHARE``).
+  (``curvature.KINK_JERK_SHARE``).
 """
 
 from .measure import PathMeasure

@@ -10,7 +10,7 @@ refuses with ``ResourceLimitError`` naming the program's line where a limit woul
   and the samples at the period that this bound already passes are refused at once (``X1e8 F1000``,
   ``G4 P1e300``, ``F0.0001``);
 * the time-law grid (``check_grid``), whose points per block are fixed before it is built (at most
-  ``timelaw.plan.MAX_INTERVALS`` intervals per block, whatever the block's length or feed);
+  ``timelaw.grid.MAX_INTERVALS`` intervals per block, whatever the block's length or feed);
 * the samples of the planned profile (``check_samples``): the chains' durations are computed from the grid
   before the samples are counted in integers and allocated, in every re-planning round, with the dwells'
   held samples.

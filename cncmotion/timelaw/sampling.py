@@ -1,0 +1,352 @@
+"""Sampling the time law: the FIR-filtered speed profile of every chain, its samples at the period, their u and joints.
+
+The profile (``planned_speed``) is the largest x = sdot^2 within the grid's limits and the acceleration budgets
+of each chain's FIR length (``fir_lengths``), eroded by the filter's reach so that the moving-average S-curve
+(``profile.sample_filtered``) stays below it.  Each sample's u solves the interpolation equation on the exact
+arc length (``_locate``); its joints follow the inverse kinematics' branch along the path (``_path_joints``).
+A re-planning round recomputes only what changed (``_sample_changed``, ``_evaluate``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..jit import kernel
+from .grid import PLAN_MARGIN, _Grid
+from .hermite import _hermite_u
+from .limits import check_samples
+from .measure import joints_chunked, pole_zone_start
+from .profile import bounds, erode, passes, sample_filtered
+
+SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
+REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
+REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
+
+
+@dataclass
+class _Samples:
+    chain: np.ndarray
+    path: np.ndarray
+    piece: np.ndarray
+    block: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+
+
+def _locate(values, chain, s, chain_first, chain_last, grid, measures) -> _Samples:
+    """Grid interval of every sample (chain ids ``chain``) and its u by the interpolation equation: the
+    interval's certified Hermite inverse u(s), or Newton's method on the exact arc length where the interval
+    is not certified (``_hermite_certified``)."""
+    i, u = _hermite_locate(values, chain.astype(np.int64), s, chain_first, chain_last, grid.block, grid.u,
+                           grid.sigma, grid.dsigma)
+    newton = np.flatnonzero(~grid.hermite[i])
+    if newton.size:
+        path, piece = grid.path[i[newton]], grid.piece[i[newton]]
+        target = np.clip(values[newton] - s[i[newton]], 0.0, None)
+        inner = (values[newton] > s[i[newton]]) & (values[newton] < s[i[newton] + 1])
+        for p in np.unique(path[inner]).tolist():
+            sel = np.flatnonzero(inner & (path == p))
+            k = i[newton[sel]]
+            u[newton[sel]] = measures[p].invert(piece[sel], grid.u[k], grid.u[k + 1], target[sel])
+    return _Samples(chain=chain, path=grid.path[i], piece=grid.piece[i], block=grid.block[i], u=u, s=values)
+
+
+@kernel
+def _hermite_locate(values, chain, s, chain_first, chain_last, block, gu, sigma, dsigma):
+    """(interval i, u) of every sample: i the last grid point of its chain at or before it (an interval in one
+    block: at a junction's duplicate point the one before), u its Hermite inverse, or the grid point's own u
+    for a sample on one (the chain's last sample is the block end itself)."""
+    n = values.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    u = np.empty(n)
+    for k in range(n):
+        c = chain[k]
+        lo, last = chain_first[c], chain_last[c]
+        hi = max(last - 1, lo)
+        v = values[k]
+        # largest i in [lo, hi] with s[i] <= v (lo when none)
+        a, b = lo, hi
+        while a < b:
+            m = (a + b + 1) // 2
+            if s[m] <= v:
+                a = m
+            else:
+                b = m - 1
+        i = a
+        if i > lo and block[min(i + 1, s.shape[0] - 1)] != block[i]:
+            i -= 1
+        idx[k] = i
+        if v >= s[i + 1]:
+            u[k] = gu[i + 1]
+        elif v <= s[i]:
+            u[k] = gu[i]
+        else:
+            h = s[i + 1] - s[i]
+            u[k] = _hermite_u((v - s[i]) / h, gu[i], gu[i + 1], h, sigma[i], sigma[i + 1], dsigma[i], dsigma[i + 1])
+    return idx, u
+
+
+@dataclass
+class _Previous:
+    """What one round of the re-planning loop leaves for the next (samples of all chains back to back)."""
+
+    counts: np.ndarray
+    values: np.ndarray
+    samples: "_Samples"
+    joints: np.ndarray
+    ratio: np.ndarray            # per stream sample
+    pos_of_sample: np.ndarray    # stream position of each sample (the last one, for held samples)
+
+
+def _chain_starts(counts):
+    return np.concatenate(([0], np.cumsum(counts)[:-1]))
+
+
+def _sample_changed(s, x, chain_first, chain_last, taps, period_s, previous, changed, check):
+    """``sample_filtered`` for the chains ``changed`` since ``previous``; the other chains' values are copied.
+    ``check(redo, counts, duration, taps)`` is called before the chains ``redo`` are sampled (may raise)."""
+    if previous is None:
+        everything = np.arange(chain_first.shape[0])
+        before = np.zeros(chain_first.shape[0], dtype=np.int64)
+        return sample_filtered(s, x, chain_first, chain_last, taps, period_s,
+                               lambda duration, m: check(everything, before, duration, m))[:2]
+    redo = np.flatnonzero(changed)
+    counts = previous.counts.copy()
+    if not redo.size:
+        return previous.values, counts
+    n_pts = chain_last[redo] - chain_first[redo] + 1
+    sub_first = _chain_starts(n_pts)
+    idx = np.repeat(chain_first[redo] - sub_first, n_pts) + np.arange(int(n_pts.sum()))
+    v_sub, c_sub, _ = sample_filtered(s[idx], x[idx], sub_first, sub_first + n_pts - 1, taps[redo], period_s,
+                                      lambda duration, m: check(redo, counts, duration, m))
+    counts[redo] = c_sub
+    nc = counts.shape[0]
+    chain = np.repeat(np.arange(nc), counts)
+    within = np.arange(chain.shape[0]) - _chain_starts(counts)[chain]
+    values = np.empty(chain.shape[0])
+    keep = ~changed[chain]
+    values[keep] = previous.values[_chain_starts(previous.counts)[chain[keep]] + within[keep]]
+    values[~keep] = v_sub
+    return values, counts
+
+
+def _evaluate(values, counts, s, chain_first, chain_last, grid, measures, nj, previous, changed):
+    """Samples and joints of every chain, and which samples' joints were computed anew (fresh).
+
+    A changed chain keeps the samples of its previous round up to the first value that differs by more than
+    REUSE_TOL (the profile before a slow-down is the same); from there its samples are located again.
+    Joints are recomputed on each path from its first located sample to its end (``_path_joints``); the
+    other joints are copied.
+    """
+    nc = counts.shape[0]
+    chain = np.repeat(np.arange(nc), counts)
+    if previous is None:
+        samples = _locate(values, chain, s, chain_first, chain_last, grid, measures)
+        joints = np.empty((values.shape[0], nj))
+        return samples, joints, _path_joints(samples, np.arange(values.shape[0]), joints, measures)
+    first = _chain_starts(counts)
+    p_first = _chain_starts(previous.counts)
+    within = np.arange(values.shape[0]) - first[chain]
+    # the first sample of each changed chain that differs from the previous round
+    common = within < previous.counts[chain]
+    same = np.zeros(values.shape[0], dtype=bool)
+    rows = np.flatnonzero(common & changed[chain])
+    before = previous.values[p_first[chain[rows]] + within[rows]]
+    # an unchanged stretch of a re-planned chain is sampled again to the same values; the tolerance only keeps
+    # one whose profile moved by rounding
+    same[rows] = np.abs(values[rows] - before) <= REUSE_TOL_ABS + REUSE_TOL_REL * np.abs(before)
+    same |= ~changed[chain]
+    differ = np.where(~same, within, np.iinfo(np.int64).max)
+    first_diff = np.minimum.reduceat(differ, first) if values.size else np.zeros(0, np.int64)
+    first_diff = np.where(counts > 0, first_diff, 0)
+    reuse = within < np.minimum(first_diff, previous.counts)[chain]
+    keep = np.flatnonzero(reuse)
+    new = np.flatnonzero(~reuse)
+    src = p_first[chain[keep]] + within[keep]
+    values = values.copy()
+    values[keep] = previous.values[src]
+    located = _locate(values[new], chain[new], s, chain_first, chain_last, grid, measures)
+    fields = {}
+    for name in ("path", "piece", "block", "u"):
+        arr = np.empty(values.shape[0], dtype=getattr(previous.samples, name).dtype)
+        arr[keep] = getattr(previous.samples, name)[src]
+        arr[new] = getattr(located, name)
+        fields[name] = arr
+    samples = _Samples(chain=chain, s=values, **fields)
+    joints = np.empty((values.shape[0], nj))
+    joints[keep] = previous.joints[src]
+    return samples, joints, _path_joints(samples, new, joints, measures)
+
+
+def _path_joints(samples: _Samples, new, joints, measures) -> np.ndarray:
+    """Fill ``joints`` on every path holding a sample of ``new`` (sorted), from its first such sample to the
+    path's end, seeded by the joints of the sample before it: the inverse kinematics follows its branch along
+    the path and on into the next.  Returns which samples were computed (bool).
+
+    A path's first sample continues the previous path's last (the same key pose): a path that passed near the
+    pole may have arrived on the other branch of the inverse kinematics than the programmed joints (C + 180
+    deg and A negated on an A/C head), and the next path must go on from there, not jump back.  So a later
+    path whose first kept sample no longer continues the sample before it (to ``SEAM_TOL``) is computed again
+    too, and the first path starts from its measure's seed (the programmed start, where the machine is).  A
+    restart inside a pole zone goes back to where the zone begins (``pole_zone_start``).
+
+    Samples lie in path order (chains in program order, each in increasing s), so each path's samples are one
+    index range."""
+    m = samples.u.shape[0]
+    fresh = np.zeros(m, dtype=bool)
+    if not new.size:
+        return fresh
+    begin = np.flatnonzero(np.concatenate(([True], samples.path[1:] != samples.path[:-1])))
+    end = np.append(begin[1:], m)
+    first_new = new[np.minimum(np.searchsorted(new, begin), new.size - 1)]
+    start = int(np.searchsorted(end, new[0], side="right"))
+    for a, b, f in zip(begin[start:].tolist(), end[start:].tolist(), first_new[start:].tolist()):
+        if not a <= f < b:
+            # no new sample: computed again only where the path before it now ends elsewhere
+            if not (a > 0 and fresh[a - 1] and np.max(np.abs(joints[a] - joints[a - 1])) > SEAM_TOL):
+                continue
+            f = a
+        pm = measures[int(samples.path[a])]
+        f = pole_zone_start(pm.path, samples.u, pm.kinematics, f, a)
+        seed = joints[f - 1] if f > 0 else pm.seed
+        joints[f:b] = joints_chunked(pm.path, samples.u[f:b], pm.kinematics, seed)
+        fresh[f:b] = True
+    return fresh
+
+
+
+
+@dataclass
+class _Stream:
+    joints: np.ndarray
+    path: np.ndarray
+    u: np.ndarray
+    block: np.ndarray
+    s: np.ndarray
+
+
+def _assemble(joints, samples, counts, blocks, rest, period_s):
+    """Chains back to back (a chain's first sample is the previous one's last), dwells as held samples."""
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    keep = np.ones(joints.shape[0], dtype=bool)
+    keep[first[1:]] = False
+    chain_block = np.flatnonzero(rest)
+    dwell = blocks.dwell_before_s[chain_block]
+    holds = np.rint(dwell / period_s).astype(np.int64)
+    holds[0] = np.rint(blocks.dwell_before_s[0] / period_s).astype(np.int64)
+    tail = int(np.rint(blocks.dwell_after_s / period_s))
+    # index map: each kept sample, preceded by its chain's holds (copies of the chain's first sample)
+    rep = keep.astype(np.int64)
+    rep[first] += holds
+    rep[-1] += tail
+    idx = np.repeat(np.arange(joints.shape[0]), rep)
+    owner = idx
+    held_block = samples.block[idx]
+    st = _Stream(joints=joints[idx], path=samples.path[idx], u=samples.u[idx], block=held_block, s=samples.s[idx])
+    return st, owner, held_block
+
+
+
+
+@dataclass
+class _Chains:
+    """The grid's points in chains (motion from rest to rest), laid out along the feed measure s."""
+
+    rest: np.ndarray          # (nb,) True where a chain starts at the block
+    of_point: np.ndarray      # (G,) chain of every grid point
+    first: np.ndarray         # (nc,) first grid point of every chain
+    last: np.ndarray          # (nc,) its last
+    start: np.ndarray         # (G,) first grid point of the point's chain
+    end: np.ndarray           # (G,) last grid point of the point's chain
+    s: np.ndarray             # (G,) measure from the chain's start
+    key_offset: np.ndarray    # (nc,) added to a chain's s, it makes ``s_key`` increase over the whole grid
+    s_key: np.ndarray         # (G,) s plus its chain's key_offset (chains one unit of s apart)
+
+    @property
+    def n(self) -> int:
+        return self.first.shape[0]
+
+
+def lay_out_chains(grid: _Grid, rest: np.ndarray) -> _Chains:
+    """The chains of the grid whose blocks ``rest`` (nb,) begin at rest (``grid._chains``)."""
+    n_points = grid.u.shape[0]
+    chain_of_block = np.cumsum(rest) - 1
+    chain = chain_of_block[grid.block]
+    block_len = grid.s_block[grid.last]
+    block_first_of_chain = np.flatnonzero(rest)
+    cum = np.concatenate(([0.0], np.cumsum(block_len)))
+    block_off = cum[:-1] - cum[block_first_of_chain][chain_of_block]
+    s = block_off[grid.block] + grid.s_block
+    chain_first = grid.first[block_first_of_chain]
+    chain_last = np.append(chain_first[1:] - 1, n_points - 1)
+    key_offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
+    return _Chains(rest=rest, of_point=chain, first=chain_first, last=chain_last, start=chain_first[chain],
+                   end=chain_last[chain], s=s, key_offset=key_offset, s_key=key_offset[chain] + s)
+
+
+@dataclass
+class _Fir:
+    """Each chain's FIR (moving-average) filter and the joint acceleration it leaves to the profile."""
+
+    taps: np.ndarray          # (nc,) filter length M in periods: the jerk ramps take M periods
+    budget: np.ndarray        # (nc, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2)
+    jerk_share: np.ndarray    # (nc,) share of jmax given to the path's curvature terms (``curvature``)
+
+
+def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.ndarray, machine) -> _Fir:
+    """Each chain's FIR length from a preliminary profile with the full acceleration budget: long enough that
+    the filter's jerk reaches the chain's peak joint speeds within jmax, at most 2 amax / jmax."""
+    period_s = float(machine.period_s)
+    n_points = grid.u.shape[0]
+    amax, jmax = machine.amax * PLAN_MARGIN[1], machine.jmax * PLAN_MARGIN[2]
+    x_cap, accel, decel = bounds(grid.js, grid.jss, limit, np.broadcast_to(amax, (n_points, machine.n_joints)))
+    x_full_budget = passes(chains.s, x_cap, accel, decel, chains.start, chains.end)
+    peak = np.maximum.reduceat(np.sqrt(x_full_budget)[:, None] * np.abs(grid.js), chains.first, axis=0)
+    ramp_s = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
+    taps = np.maximum(2, np.ceil(ramp_s / period_s - 1e-9)).astype(np.int64)
+    budget = np.minimum(amax[None], (1.0 - jerk_share)[:, None] * jmax[None] * (taps * period_s)[:, None] / 2.0)
+    return _Fir(taps=taps, budget=budget, jerk_share=jerk_share)
+
+
+def planned_speed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, machine, derate: np.ndarray):
+    """The planned x = sdot^2 (G,): the largest within ``limit`` and the chains' budgets, every limit scaled by
+    ``derate`` squared (the re-planning's slow-downs), eroded over the FIR's reach so that the filtered motion
+    does not exceed what the unfiltered profile respects."""
+    period_s = float(machine.period_s)
+    jmax = machine.jmax * PLAN_MARGIN[2]
+    chain = chains.of_point
+    x_cap, accel, decel = bounds(grid.js, grid.jss, limit, fir.budget[chain])
+    # the cross term 3 J_ss sdot sddot of the joint jerk: path acceleration where the joints curve
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.min(np.where(np.abs(grid.jss) > 0, (fir.jerk_share[chain] * 1.0)[:, None] * jmax /
+                                (3.0 * np.abs(grid.jss) * np.sqrt(np.maximum(x_cap, 1e-300))[:, None]), np.inf),
+                       axis=1)
+    accel = np.minimum(accel, cross)
+    decel = np.minimum(decel, cross)
+    x_cap = x_cap * derate ** 2
+    accel = accel * derate ** 2
+    decel = decel * derate ** 2
+    speed = np.sqrt(passes(chains.s, x_cap, accel, decel, chains.start, chains.end))
+    near = np.maximum(speed, np.maximum(np.append(speed[1:], 0.0), np.insert(speed[:-1], 0, 0.0)))
+    reach = (fir.taps * period_s)[chain] * near * 1.1 + 1e-12
+    x_cap, accel, decel = erode(chains.s_key, [x_cap, accel, decel], reach, chains.start, chains.end)
+    return passes(chains.s, x_cap, accel, decel, chains.start, chains.end)
+
+
+class _SampleBudget:
+    """The resource limit on the samples, checked (``limits.check_samples``) before chains are sampled."""
+
+    def __init__(self, blocks, rest, period_s: float, limits, filename: str):
+        chain_block = np.flatnonzero(rest)
+        self.held = np.rint(blocks.dwell_before_s[chain_block] / period_s)   # float: checked before any count
+        self.held[-1] += np.rint(blocks.dwell_after_s / period_s)
+        self.lines = blocks.line[chain_block]
+        self.period_s, self.limits, self.filename = period_s, limits, filename
+
+    def check(self, redo, counts_before, duration, taps_redo):
+        """Refuse before the chains ``redo`` are sampled at ``duration`` (the others keep ``counts_before``)."""
+        per_chain = counts_before.astype(float) + self.held
+        per_chain[redo] = np.ceil(duration / self.period_s - 1e-9) + taps_redo + self.held[redo]
+        check_samples(per_chain * self.period_s, per_chain, self.lines, self.period_s, self.limits, self.filename)
