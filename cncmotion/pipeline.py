@@ -21,12 +21,10 @@ import numpy as np
 from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
-from .interpolate.segment import motion_blocks, run_keys, split_runs
+from .interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
-
-DEFAULT_CORNER_DEG = 30.0
 
 
 @contextlib.contextmanager

@@ -24,8 +24,10 @@ from .linear import MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_axes
 from .base import KeyPoses
 
 # corner_deg (machine YAML interpolation.corner_deg, --corner-deg) must satisfy low < corner_deg <= high:
-# at 0 every junction that turns at all would be a stop.  The machine loader checks the same range.
+# at 0 every junction that turns at all would be a stop.  The machine loader checks the same range, and
+# both it and the pipeline (a machine built without the loader) take the default from here.
 CORNER_DEG_RANGE = (0.0, 180.0)
+DEFAULT_CORNER_DEG = 30.0
 
 STOP_M_CODES = (0, 1, 2, 30, 60)
 ZERO_MOVE = 1e-9          # mm / deg: a block whose end is this close to its start does not move

@@ -30,7 +30,6 @@ from .schema import MAX_TEXT_CHARS, Section, cut, read_gcode_options, read_yaml
 
 # Program codes that switch tool-centre-point control, as the parser reports them (docs/architecture.md, stage gcode).
 KNOWN_TCP_CODES = ("G43.4", "G43.5", "G49", "M428", "M429")
-DEFAULT_CORNER_DEG = 30.0
 DEFAULT_PERIOD_MS = 1.0
 
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]
@@ -168,7 +167,7 @@ def _read_controller(sec: Section):
 
 def _read_interpolation(sec: Section) -> dict:
     from ..interpolate import INTERPOLATORS
-    from ..interpolate.segment import CORNER_DEG_RANGE
+    from ..interpolate.segment import CORNER_DEG_RANGE, DEFAULT_CORNER_DEG
     low, high = CORNER_DEG_RANGE
     out = {"corner_deg": sec.number("corner_deg", DEFAULT_CORNER_DEG, min_value=low, min_inclusive=False,
                                     max_value=high)}
