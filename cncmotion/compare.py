@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 
+from .differences import backward_differences
 from .errors import CncMotionError
 from .jit import kernel
 from .units import DEG_PER_RAD
@@ -67,15 +68,6 @@ REST_TOL = 1e-9
 # ------------------------------------------------------------------------------------------------
 # Joint-stream measures
 # ------------------------------------------------------------------------------------------------
-
-def backward_differences(values: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Velocity (m-1, nj), acceleration (m-2, nj) and jerk (m-3, nj) of a sampled stream."""
-    values = np.asarray(values, dtype=float)
-    v = np.diff(values, axis=0) / period_s
-    a = np.diff(v, axis=0) / period_s
-    j = np.diff(a, axis=0) / period_s
-    return v, a, j
-
 
 def motion_time_s(values: np.ndarray, period_s: float, tol: float = REST_TOL) -> float:
     """Time from the last sample at the start pose to the first sample at the final pose."""

@@ -37,7 +37,7 @@ LONG_MODULES = {
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion
 STAGES = [
-    {"__init__", "errors", "units", "jit", "scalar", "fileio"},     # ground: used by every stage
+    {"__init__", "errors", "units", "jit", "scalar", "fileio", "differences"},  # ground: used by every stage
     {"geometry"},                                                   # quaternion / dual-quaternion kernels
     {"kinematics", "gcode"},                                        # machine kinematics; the part program
     {"interpolate"},                                                # motion blocks, runs, key poses -> Path

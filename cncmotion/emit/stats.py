@@ -8,7 +8,8 @@ the sample where a limit is broken)::
     a_k = ((x_k - x_{k-1}) - (x_{k-1} - x_{k-2})) / T^2         k >= 2   (= x_k - 2 x_{k-1} + x_{k-2})
     j_k = (d2_k - d2_{k-1}) / T^3                               k >= 3   (= x_k - 3 x_{k-1} + 3 x_{k-2} - x_{k-3})
 
-with d2 the second difference; they are evaluated as nested first differences (``np.diff``), the same
+with d2 the second difference; they are evaluated as nested first differences (``np.diff``, by
+``differences.nested_differences``, scaled here by T^order), the same
 operations in the same order whether the stream comes whole or in chunks, so chunked results are
 bit-identical.  v_k, a_k, j_k approximate the derivatives at t_k - T/2, t_k - T and t_k - 3T/2: for
 a smooth motion a_k and j_k differ from the exact derivatives by O(T) (a cubic x = c t^3 gives
@@ -25,6 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..differences import nested_differences
 from ..errors import OutputError
 
 _ORDERS = (("v", 1), ("a", 2), ("j", 3))
@@ -88,11 +90,8 @@ class JointStatsAccumulator:
         first_global = self._count - self._carry.shape[0]     # global index of ext[:, 0]
         new_from = self._carry.shape[0]                        # ext index of the first new sample
         rows = np.arange(self._nj)
-        diff = ext
-        for q, order in _ORDERS:
-            diff = np.diff(diff, axis=1)                       # diff[:, i] ends at ext index i + order
-            if diff.shape[1] == 0:
-                break
+        for (q, _), (order, diff) in zip(_ORDERS, nested_differences(ext, axis=1)):
+            # diff[:, i] ends at ext index i + order
             # Differences ending at a new sample: ext index >= new_from, i.e. i >= new_from - order.
             start = max(0, new_from - order)
             deriv = np.abs(diff[:, start:] / self.period_s ** order)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..differences import velocity
 from ..errors import KinematicsError
 from ..kinematics.base import Kinematics
 
@@ -134,7 +135,7 @@ class Machine:
         joints = np.atleast_2d(np.asarray(joints, dtype=float))
         dt = self.period_s if period_s is None else float(period_s)
         rates = np.zeros_like(joints)
-        rates[1:] = np.diff(joints, axis=0) / dt
+        rates[1:] = velocity(joints, dt)
         return rates
 
     def rate_exceeded(self, joints, period_s: float | None = None, rel_tol: float = 1e-3) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The measured check of a sampled stream, and the refusals of what no time law can follow.
 
-``check_stream`` measures every joint's |v|, |a|, |jerk| by finite differences at the period against its
-limits; ``_check_fresh`` measures only what a re-planning round changed.  A joint that jumps between samples,
+``check_stream`` (``differences.sample_limit_ratios``, the time law's name for it) measures every joint's
+|v|, |a|, |jerk| by finite differences at the period against its limits, ``ratio_components``
+(``differences.peak_limit_ratios``) their peaks; ``_check_fresh`` measures only what a re-planning round changed.  A joint that jumps between samples,
 a block whose ratio re-planning no longer improves, a stream that grew ``MAX_SLOWDOWN``-fold and a program
 still over the limits after every round are refused with the program line (and the pole's note where the
 tool axis is near the pole of the outer rotary axis).
@@ -11,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..differences import peak_limit_ratios as ratio_components
+from ..differences import sample_limit_ratios as check_stream
 from ..errors import KinematicsError, LimitError, located
 from ..jit import kernel
 from .limits import TOLERANCE
@@ -20,7 +23,6 @@ POLE_NOTE_DEG = 1.0         # a refusal where the tool axis is this near the pol
 JUMP_RATIO = 20.0           # a joint step this many times vmax * period is a discontinuity, not a speed
 STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block's worst ratio mean a step there
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
-CHECK_CHUNK = 65536         # stream samples measured at once (the differences stay in cache)
 
 
 def _check_fresh(stream, owner, fresh, samples, counts, previous, period_s, machine, blocks, filename):
@@ -183,45 +185,6 @@ def _pole_note(machine, joints, joint: int) -> str:
     return (f"; the tool axis is {angle:.2g} deg from the pole of joint {outer} there, where the exact inverse "
             f"kinematics turns {outer} by up to 180 deg (interpolates it within {np.degrees(kin.pole_rad):.2g} deg): "
             f"the linear interpolator{projected} avoids that")
-
-
-def check_stream(joints: np.ndarray, period_s: float, vmax, amax, jmax) -> np.ndarray:
-    """Per sample the worst ratio of |v|, |a|, |j| (finite differences at the period) to the limits.
-
-    Returns (m,) ratios; the entry of sample k covers the differences that end at k.
-    """
-    m = joints.shape[0]
-    out = np.zeros(m)
-    if m < 2:
-        return out
-    period_s = float(period_s)
-    scales = [1.0 / (np.asarray(lim, dtype=float) * period_s ** order) for order, lim in ((1, vmax), (2, amax), (3, jmax))]
-    nj = joints.shape[1]
-    for a in range(0, m, CHECK_CHUNK):
-        lo = max(a - 3, 0)
-        cols = np.ascontiguousarray(joints[lo:a + CHECK_CHUNK].T)        # (nj, n): differences in cache
-        d = cols
-        for order in range(3):
-            d = d[:, 1:] - d[:, :-1]
-            if not d.shape[1]:
-                break
-            worst = np.abs(d[0]) * scales[order][0]
-            for j in range(1, nj):
-                np.maximum(worst, np.abs(d[j]) * scales[order][j], out=worst)
-            first = lo + order + 1                     # stream index of worst[0]
-            skip = max(a - first, 0) if a else 0       # rows before a were written by the chunk before
-            seg = out[first + skip:first + worst.shape[0]]
-            np.maximum(seg, worst[skip:], out=seg)
-    return out
-
-
-def ratio_components(joints: np.ndarray, period_s: float, vmax, amax, jmax):
-    """Max |v|/vmax, |a|/amax, |j|/jmax over the stream, each (nj,)."""
-    d1 = np.diff(joints, axis=0) / period_s
-    d2 = np.diff(d1, axis=0) / period_s
-    d3 = np.diff(d2, axis=0) / period_s
-    mx = lambda d, lim: (np.max(np.abs(d), axis=0) / lim) if d.shape[0] else np.zeros(joints.shape[1])
-    return mx(d1, vmax), mx(d2, amax), mx(d3, jmax)
 
 
 def _feed_ratio(values, samples, feeds, period_s):
