@@ -55,8 +55,6 @@ class TimeLawResult:
                                             # path length / (1/F)); inf for rotary rapids
 
 
-
-
 def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=None,
                   filename: str = "<program>") -> TimeLawResult:
     """Sample the whole program at the period within the machine's limits (module docstring).
