@@ -95,6 +95,8 @@ def test_unknown_option_names_the_key_and_the_allowed_ones():
     {"tangent_magnitude": "huge"}, {"parameterization": "centripetal"}, {"angle_scale_mm": 0},
     {"weights": [1, 2, 3]}, {"weights": [[1, 1]] * 8 + [[1, -1]]}, {"tangent_scale": float("nan")},
     {"tangent": "angular_velocity", "angular_velocity_rad_s": [[0, 0, 1]] * 3},
+    {"angular_velocity_rad_s": [[1], [1, 2]]}, {"angular_velocity_rad_s": [1, 2, 3]},
+    {"angular_velocity_rad_s": [[1, 2, 3], [1, 2, "x"]]}, {"angular_velocity_rad_s": [[1, 2, float("inf")]]},
 ])
 def test_bad_option_values_are_refused(options):
     with pytest.raises(MotionError):

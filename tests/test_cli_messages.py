@@ -57,6 +57,15 @@ def test_arc_turns_past_the_limit_are_refused_for_the_limit(program, tmp_path, c
     assert code == 1 and "P2.5 is not a whole number >= 1" in one_line(err)
 
 
+def test_a_ragged_option_list_is_a_message_not_an_internal_error(program, tmp_path, capsys):
+    code, _, err = cli(["convert", program(GOOD), "-m", "xyzac-trt", "-i", "biarc", "-o", tmp_path / "o.txt",
+                        "-O", "biarc.angular_velocity_rad_s=[[1],[1,2]]"], capsys)
+    assert code == 1
+    assert one_line(err) == ("cncmotion: error: biarc option angular_velocity_rad_s must be a number > 0 or a list "
+                             "of [wx, wy, wz] vectors, one per key (got [[1], [1, 2]])")
+    assert not (tmp_path / "o.txt").exists()
+
+
 def test_a_machine_error_is_file_key_path_what_got(program, tmp_path, capsys):
     text = (ROOT / "machines" / "xyzac-trt.yaml").read_text()
     assert "vmax_mm_s: 20," in text

@@ -276,7 +276,7 @@ CONVERT_WOULD_REFUSE = {
     "biarc_tangent": (("  biarc: {}", "  biarc: {tangent: sideways}"), "interpolation.biarc.tangent", "'sideways'"),
     "biarc_ik": (("  biarc: {}", "  biarc: {ik: 3}"), "interpolation.biarc.ik", "exact, projected"),
     "biarc_ragged": (("  biarc: {}", "  biarc: {angular_velocity_rad_s: [[1], [1, 2]]}"),
-                     "interpolation.biarc.angular_velocity_rad_s", "not valid"),
+                     "interpolation.biarc.angular_velocity_rad_s", "a list of [wx, wy, wz] vectors"),
     "subdivision_w": (("  subdivision: {}", "  subdivision: {w: 0.5}"), "interpolation.subdivision.w", "1/8"),
     "subdivision_level": (("  subdivision: {}", "  subdivision: {max_level: 99}"),
                           "interpolation.subdivision.max_level", "0..22"),

@@ -35,6 +35,12 @@ DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
 
 
+def _shown(value, limit: int = 40) -> str:
+    """``repr(value)`` cut to ``limit`` characters, as the machine loader cuts the values it prints."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} chars)"
+
+
 def _positive(options: dict, key: str) -> float:
     value = options[key]
     try:
@@ -59,7 +65,15 @@ def validate_options(options: dict | None) -> dict:
     for key in ("weight", "position_weight", "tangent_scale", "angle_scale_mm"):
         merged[key] = _positive(merged, key)
     omega = merged["angular_velocity_rad_s"]
-    if np.ndim(omega) == 0:
+    if isinstance(omega, (list, tuple, np.ndarray)):
+        try:
+            vectors = np.asarray(omega, dtype=float)
+        except (TypeError, ValueError):     # a ragged list ([[1], [1, 2]]) or words among the numbers
+            vectors = None
+        if vectors is None or vectors.ndim != 2 or vectors.shape[1] != 3 or not np.all(np.isfinite(vectors)):
+            raise MotionError("biarc option angular_velocity_rad_s must be a number > 0 or a list of "
+                              f"[wx, wy, wz] vectors, one per key (got {_shown(omega)})")
+    else:
         merged["angular_velocity_rad_s"] = _positive(merged, "angular_velocity_rad_s")
     return merged
 
