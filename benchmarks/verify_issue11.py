@@ -36,10 +36,15 @@ SHORT_BLOCKS = {
     "1a G1 X0.1 F1500": "G21 G90 G94\nG1 X0.1 F1500\nM2\n",
     "1b G1 X0.02 F600": "G21 G90 G94\nG1 X0.02 F600\nM2\n",
     "1c X10 / Y0.02 / X20": "G21 G90 G94\nG1 X10 F600\nG1 Y0.02\nG1 X20\nM2\n",
-    "1d ten short 5-axis": "G21 G90 G94\nF600\n" + "".join(
-        f"G1 X{0.01 * k:.3f} Y{0.005 * k:.3f} Z{-0.003 * k:.3f} A{-0.01 * k:.3f} C{0.02 * k:.3f}\n"
+    "1d ten short 5-axis": "G21 G90 G94\nF600\nG0 A-30\n" + "".join(
+        f"G1 X{0.01 * k:.3f} Y{0.005 * k:.3f} Z{-0.003 * k:.3f} A{-30 - 0.01 * k:.3f} C{0.02 * k:.3f}\n"
         for k in range(1, 11)) + "M2\n",
 }
+# The same blocks at A 0..-0.1 deg: the tool axis within 0.1 deg of the C axis (xyzac-trt's pole), where the
+# exact inverse kinematics of biarc and subdivision turns C by up to 180 deg: refused (exit 3, naming the pole).
+POLE_BLOCKS = "G21 G90 G94\nF600\n" + "".join(
+    f"G1 X{0.01 * k:.3f} Y{0.005 * k:.3f} Z{-0.003 * k:.3f} A{-0.01 * k:.3f} C{0.02 * k:.3f}\n"
+    for k in range(1, 11)) + "M2\n"
 
 VALUES = {          # item 2: (program, expected exit)
     "X1e8 (written out)": ("G21 G90 G94\nG1 X100000000 F600\nM2\n", 3),
@@ -47,7 +52,7 @@ VALUES = {          # item 2: (program, expected exit)
     "X1e308": ("G21 G90 G94\nG1 X" + "1" + "0" * 308 + " F600\nM2\n", 3),
     "C599999": ("G21 G90 G94\nG1 C599999 F600\nM2\n", 3),
     "F1000000": ("G21 G90 G94\nG1 X10 F1000000\nM2\n", 0),
-    "F0.0001": ("G21 G90 G94\nG1 X10 F0.0001\nM2\n", 3),
+    "F0.0001": ("G21 G90 G94\nG1 X10 F0.0001\nM2\n", 1),     # bad input: slower than the time law follows
     "G4 P1e300": ("G21 G90 G94\nG1 X1 F600\nG4 P1" + "0" * 300 + "\nM2\n", 3),
     "X100000": ("G21 G90 G94\nG1 X100000 F600\nM2\n", 3),
     "G4 P100000": ("G21 G90 G94\nG1 X1 F600\nG4 P100000\nM2\n", 3),
@@ -120,16 +125,32 @@ def files_left(directory, inputs):
     return sorted(n for n in os.listdir(directory) if n not in inputs)
 
 
+def worst_ratio(report_path):
+    """The largest v/a/j ratio to its limit over the joints of a ``--report``, and the samples over a limit."""
+    import json
+    joints = json.loads(Path(report_path).read_text())["joints"].values()
+    worst = max(max(j["ratio_v"], j["ratio_a"], j["ratio_j"]) for j in joints)
+    return worst, sum(j["over_v"] + j["over_a"] + j["over_j"] for j in joints)
+
+
 def convert_case(table, name, text, machine, interpolator, expect, tmp_root, extra=()):
+    """Convert ``text``; a success must leave the stream and its report and keep every joint limit, a refusal
+    must read FILE:LINE:COL: error: and leave nothing."""
     with tempfile.TemporaryDirectory(dir=tmp_root) as d:
         Path(d, "p.ngc").write_text(text)
-        cmd = cli("convert", "p.ngc", "-m", machine, "-i", interpolator, "-o", "out.txt", "-q", *extra)
+        cmd = cli("convert", "p.ngc", "-m", machine, "-i", interpolator, "-o", "out.txt", "--report", "r.json",
+                  "-q", *extra)
         code, err, rss, wall = run(cmd, d)
         left = files_left(d, {"p.ngc"})
-        ok = code == expect and (left == (["out.txt"] if expect == 0 else []))      # halstreamer: no sidecar
+        ok = code == expect and (left == (["out.txt", "r.json"] if expect == 0 else []))   # halstreamer: no sidecar
         why = f"expected exit {expect}" if code != expect else ("files" if not ok else "")
         if ok and expect != 0 and not PROGRAM_ERROR.match(err.strip()):
             ok, why = False, "message form"
+        if ok and expect == 0:
+            worst, over = worst_ratio(Path(d, "r.json"))
+            left.append(f"worst v/a/j ratio {worst:.3f}")
+            if worst > 1.001 or over:
+                ok, why = False, "a joint limit broken"
         table.add(f"{name} [{machine} {interpolator}]", cmd, code, err, left, rss, wall, ok, why)
 
 
@@ -313,6 +334,9 @@ def main():
                 for machine in machines:
                     for interpolator in interps:
                         convert_case(table, name, text, machine, interpolator, 0, tmp_root)
+            for interpolator in interps:
+                convert_case(table, "1e ten short 5-axis at the pole", POLE_BLOCKS, "xyzac-trt", interpolator,
+                             0 if interpolator == "linear" else 3, tmp_root)
         if "2" in items:
             for name, (text, expect) in VALUES.items():
                 for interpolator in (INTERPOLATORS[:1] if args.quick else INTERPOLATORS):

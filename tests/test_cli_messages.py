@@ -66,6 +66,19 @@ def test_a_ragged_option_list_is_a_message_not_an_internal_error(program, tmp_pa
     assert not (tmp_path / "o.txt").exists()
 
 
+def test_a_time_law_refusal_at_the_pole_reads_file_line_col_error_expected(program, tmp_path, capsys):
+    """Ten short 5-axis blocks within 0.1 deg of xyzac-trt's pole: biarc's exact inverse kinematics cannot be
+    followed there; the refusal is in the documented form, names the pole, and says what was expected."""
+    blocks = "".join(f"G1 X{0.01 * k:.3f} Y{0.005 * k:.3f} A{-0.01 * k:.3f} C{0.02 * k:.3f}\n" for k in range(1, 11))
+    path = program("G21 G90 G94\nF600\n" + blocks + "M2\n")
+    code, _, err = cli(["convert", path, "-m", "xyzac-trt", "-i", "biarc", "-o", tmp_path / "o.txt"], capsys)
+    line = one_line(err)
+    assert code == 3
+    assert re.match(rf"^{re.escape(str(path))}:\d+:1: error: .*pole of joint c.*; expected a joint path smooth "
+                    rf"enough to follow within the machine's limits$", line), line
+    assert not (tmp_path / "o.txt").exists()
+
+
 def test_a_machine_error_is_file_key_path_what_got(program, tmp_path, capsys):
     text = (ROOT / "machines" / "xyzac-trt.yaml").read_text()
     assert "vmax_mm_s: 20," in text

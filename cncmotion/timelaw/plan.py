@@ -918,7 +918,8 @@ def _refusal(filename, blocks, stream, machine, k: int, joint: int, what: str) -
     """The LimitError of a stream the time law gives up on at sample k, joint ``joint``: at k's line, with the
     pole's note where it applies."""
     return LimitError(located(filename, int(blocks.line[stream.block[k]]),
-                               what + _pole_note(machine, stream.joints[max(k - 3, 0):k + 1], joint)))
+                               what + _pole_note(machine, stream.joints[max(k - 3, 0):k + 1], joint),
+                               "a joint path smooth enough to follow within the machine's limits"))
 
 
 def _pole_note(machine, joints, joint: int) -> str:
