@@ -123,11 +123,7 @@ class ToolTable:
     @classmethod
     def read(cls, path, mm_per_unit=1.0):
         name = os.fspath(path)
-        try:
-            with open(name, encoding="utf-8") as f:
-                lines = f.read().splitlines()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise GCodeError(name, 0, 0, f"cannot read the tool table: {exc}", "a readable LinuxCNC tool.tbl") from None
+        lines = _read_lines(name, "the tool table", "a readable LinuxCNC tool.tbl")
         tools = {}
         for k, raw in enumerate(lines, 1):
             text = raw.split(";", 1)[0]
@@ -156,6 +152,15 @@ class ToolTable:
         return cls(tools, name)
 
 
+def _read_lines(name: str, what: str, expected: str) -> list[str]:
+    """The lines of a side file a program reads (tool table, parameter file); GCodeError at line 0 if unreadable."""
+    try:
+        with open(name, encoding="utf-8") as f:
+            return f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GCodeError(name, 0, 0, f"cannot read {what}: {exc}", expected) from None
+
+
 def oname(label):
     """An o-word label as written: o100, o<name>."""
     return f"o{label}" if label.isdigit() else f"o<{label}>"
@@ -165,11 +170,7 @@ def read_var_file(path):
     """{parameter: value} of a LinuxCNC parameter file (``linuxcnc.var``: ``5221 10.000000`` per line), the
     offsets and stored positions a controller keeps between runs."""
     name = os.fspath(path)
-    try:
-        with open(name, encoding="utf-8") as f:
-            lines = f.read().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GCodeError(name, 0, 0, f"cannot read the parameter file: {exc}", "a readable LinuxCNC .var file") from None
+    lines = _read_lines(name, "the parameter file", "a readable LinuxCNC .var file")
     params = {}
     for k, raw in enumerate(lines, 1):
         parts = raw.split()
