@@ -36,6 +36,7 @@ from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
+from .tolerance_options import tolerance_options, with_tolerances
 from ..comparison_page import write_html
 from ..plots import X_AXES, write_figures
 
@@ -223,15 +224,17 @@ def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
               help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
 @click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
               help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
+@tolerance_options
 @resource_limit_options
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir, html_path, x_axis, tool_table, subroutine_path, limits):
+            against_name, against_period_ms, plot_dir, html_path, x_axis, tool_table, subroutine_path, limits,
+            tolerance):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
     from ..gcode import parse_file, program_options
     from ..machine import load_machine
 
     check_outputs({"--json": json_path, "--html": html_path}, inputs=[program_path, machine_name, against_path])
-    machine = load_machine(machine_name)
+    machine = with_tolerances(load_machine(machine_name), tolerance)
     program = parse_file(program_path, **program_options(machine, tool_table, subroutine_path))
     program.check_axes(machine.program_axes, machine.name)
     names = list(interpolators) or available_interpolators()

@@ -21,6 +21,7 @@ from ..fileio import atomic_output, check_outputs, commit_outputs
 from ..interpolate import INTERPOLATORS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
+from .tolerance_options import tolerance_options, with_tolerances
 
 # CLI option -> (interpolator it belongs to, key of that interpolator's option dict)
 INTERPOLATOR_OPTIONS = {
@@ -181,9 +182,10 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
               help="Directory searched for NAME.ngc by 'o<NAME> call' (repeatable; before the machine YAML's).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
+@tolerance_options
 @resource_limit_options
 def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
-            option_words, tool_table, subroutine_path, quiet, limits):
+            option_words, tool_table, subroutine_path, quiet, limits, tolerance):
     """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
     from ..emit import StreamMeta, sidecar_of, write_stream
     from ..gcode import parse_file, program_options
@@ -197,7 +199,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
     started = time.monotonic()
     progress = Progress(enabled=not quiet and sys.stderr.isatty())
     try:
-        machine = load_machine(machine_name)
+        machine = with_tolerances(load_machine(machine_name), tolerance)
         prog = parse_file(program, **program_options(machine, tool_table, subroutine_path))
         prog.check_axes(machine.program_axes, machine.name)
         traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg,

@@ -101,6 +101,9 @@ class KeyPoses:
                 then work in pose space alone (no joint tangents, no grading by joints, no native rates).
     program:    the blocks in program axis space (``ProgramAxes``), or None: the linear interpolator then
                 builds the pose-space polyline.
+    tolerance_mm, tolerance_deg: (n,) how far the motion may leave the programmed path near each key, tool
+                tip in mm and tool axis in deg (``segment.key_tolerances``: 0 at the run's ends and under
+                G61), or None: the exact path everywhere (the seeds' interpolating constructions).
     """
 
     tip_mm: np.ndarray
@@ -109,6 +112,8 @@ class KeyPoses:
     tcp: bool = False
     kinematics: "Kinematics | None" = None
     program: ProgramAxes | None = None
+    tolerance_mm: np.ndarray | None = None
+    tolerance_deg: np.ndarray | None = None
 
     @property
     def n(self) -> int:

@@ -29,6 +29,15 @@ from .base import KeyPoses
 CORNER_DEG_RANGE = (0.0, 180.0)
 DEFAULT_CORNER_DEG = 30.0
 
+# The path tolerance: how far the motion may leave the programmed path, tool tip in mm and tool axis in deg.
+# G64 P<mm> sets the tip's in the program; G64 without P, and the program start (LinuxCNC starts in G64), take
+# the machine YAML's interpolation.tolerance_mm; the axis's is always the YAML's interpolation.tolerance_deg
+# (G64 has no angle).  G61 and G61.1 mean the exact path: both are 0 there.
+DEFAULT_TOLERANCE_MM = 0.01
+DEFAULT_TOLERANCE_DEG = 0.1
+TOLERANCE_MM_MAX = 10.0
+TOLERANCE_DEG_MAX = 10.0
+
 STOP_M_CODES = (0, 1, 2, 30, 60)
 ZERO_MOVE = 1e-9          # mm / deg: a block whose end is this close to its start does not move
 
@@ -55,6 +64,9 @@ class MotionBlocks:
     end_joints: np.ndarray     # (nb, nj)
     dwell_after_s: float       # dwell after the last motion
     initial_joints: np.ndarray  # (nj,) joints where the program starts
+    tolerance_mm: np.ndarray   # path tolerance of the tool tip in effect for each block, mm (0: exact path)
+    tolerance_deg: np.ndarray  # of the tool axis, deg (0: exact path)
+    naive_tolerance_mm: np.ndarray  # G64 Q, LinuxCNC's naive-cam tolerance (tolerance_mm where no Q), mm
 
     @property
     def n(self) -> int:
@@ -101,8 +113,32 @@ def _controlled_points(program, machine, tcp_all):
     return points, centers
 
 
-def motion_blocks(program, machine) -> MotionBlocks:
-    """The moving blocks of ``program`` on ``machine`` with their rests and feed measures (module docstring)."""
+def path_tolerances(program, machine, rows: np.ndarray, tolerance_mm: float | None = None,
+                    tolerance_deg: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The path tolerances (tip mm, axis deg, naive-cam mm) in effect for the program rows ``rows``.
+
+    G64 P / Q where the program gives them, else ``tolerance_mm`` / ``tolerance_deg`` (default: the machine
+    YAML's ``interpolation.tolerance_mm`` / ``tolerance_deg``, else DEFAULT_TOLERANCE_MM / _DEG); 0 under G61
+    and G61.1."""
+    interp = getattr(machine, "interpolation", None) or {}
+    tol_mm = float(tolerance_mm if tolerance_mm is not None else interp.get("tolerance_mm", DEFAULT_TOLERANCE_MM))
+    tol_deg = float(tolerance_deg if tolerance_deg is not None else interp.get("tolerance_deg", DEFAULT_TOLERANCE_DEG))
+    for value, name, high in ((tol_mm, "tolerance_mm", TOLERANCE_MM_MAX), (tol_deg, "tolerance_deg", TOLERANCE_DEG_MAX)):
+        if not (0.0 <= value <= high):
+            raise MotionError(f"path {name} must be in [0, {high:g}]; got {value:g}")
+    blending = np.asarray(program.path_mode)[rows] == 640
+    p = np.asarray(program.path_tolerance_mm, dtype=float)[rows]
+    q = np.asarray(program.path_naive_tolerance_mm, dtype=float)[rows]
+    tip = np.where(blending, np.where(np.isfinite(p), p, tol_mm), 0.0)
+    naive = np.where(blending, np.where(np.isfinite(q), q, tip), 0.0)
+    axis = np.where(blending, tol_deg, 0.0)
+    return tip, axis, naive
+
+
+def motion_blocks(program, machine, tolerance_mm: float | None = None,
+                  tolerance_deg: float | None = None) -> MotionBlocks:
+    """The moving blocks of ``program`` on ``machine`` with their rests, feed measures and path tolerances
+    (module docstring; ``path_tolerances`` for the two overrides of the machine's default tolerances)."""
     n = program.n_blocks
     tcp_all = machine.tcp_state(program)
     moving_code = program.motion >= 0
@@ -156,13 +192,26 @@ def motion_blocks(program, machine) -> MotionBlocks:
         what = "no feed rate F in effect" if not np.isfinite(feed[b]) else f"feed rate F{feed[b]:g} is not positive"
         mode = "an F word in this block (G93 inverse time)" if program.feed_mode[rows[b]] == 93 else "F > 0 before it"
         raise MotionError(f"{program.filename}:{int(program.line[rows[b]])}: {what} for this feed move; expected {mode}")
+    tol_mm, tol_deg, naive_mm = path_tolerances(program, machine, rows, tolerance_mm, tolerance_deg)
     return MotionBlocks(
         row=rows, line=program.line[rows].astype(np.int32), motion=motion, start=start, end=end,
         arc_center=arc_center[rows], plane=program.plane[rows].astype(np.int16),
         arc_turns=program.arc_turns[rows].astype(np.int32), tcp=tcp, feed=feed,
         feed_mode=program.feed_mode[rows].astype(np.int8), measure=measure, rest_before=rest_before,
         dwell_before_s=dwell_before, start_joints=start_joints, end_joints=end_joints, dwell_after_s=dwell_after,
-        initial_joints=initial_joints)
+        initial_joints=initial_joints, tolerance_mm=tol_mm, tolerance_deg=tol_deg, naive_tolerance_mm=naive_mm)
+
+
+def key_tolerances(blocks: MotionBlocks, first: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tolerances (tip mm, axis deg) at the key poses of blocks [first, stop): at an inner key the smaller of
+    its two blocks', 0 at the run's ends (the motion starts and ends there exactly)."""
+    n = stop - first + 1
+    tip = np.zeros(n)
+    axis = np.zeros(n)
+    if n > 2:
+        tip[1:-1] = np.minimum(blocks.tolerance_mm[first:stop - 1], blocks.tolerance_mm[first + 1:stop])
+        axis[1:-1] = np.minimum(blocks.tolerance_deg[first:stop - 1], blocks.tolerance_deg[first + 1:stop])
+    return tip, axis
 
 
 def blocks_program_path(blocks: MotionBlocks):
@@ -257,7 +306,10 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
     from ..geometry.quat import make_signs_consistent
     program = program_axes(pts, blocks.motion[b], blocks.arc_center[b], blocks.plane[b], blocks.arc_turns[b],
                            machine.program_columns, machine.rotary)
-    return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, kinematics=machine.kinematics, program=program)
+    tol_mm, tol_deg = key_tolerances(blocks, first, stop)
+    return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, kinematics=machine.kinematics, program=program,
+                    tolerance_mm=tol_mm, tolerance_deg=tol_deg)
 
 
-__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path"]
+__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
+           "path_tolerances", "key_tolerances", "DEFAULT_TOLERANCE_MM", "DEFAULT_TOLERANCE_DEG"]

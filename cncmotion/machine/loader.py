@@ -167,10 +167,14 @@ def _read_controller(sec: Section):
 
 def _read_interpolation(sec: Section) -> dict:
     from ..interpolate import INTERPOLATORS
-    from ..interpolate.segment import CORNER_DEG_RANGE, DEFAULT_CORNER_DEG
+    from ..interpolate.segment import (CORNER_DEG_RANGE, DEFAULT_CORNER_DEG, DEFAULT_TOLERANCE_DEG,
+                                       DEFAULT_TOLERANCE_MM, TOLERANCE_DEG_MAX, TOLERANCE_MM_MAX)
     low, high = CORNER_DEG_RANGE
     out = {"corner_deg": sec.number("corner_deg", DEFAULT_CORNER_DEG, min_value=low, min_inclusive=False,
-                                    max_value=high)}
+                                    max_value=high),
+           "tolerance_mm": sec.number("tolerance_mm", DEFAULT_TOLERANCE_MM, min_value=0.0, max_value=TOLERANCE_MM_MAX),
+           "tolerance_deg": sec.number("tolerance_deg", DEFAULT_TOLERANCE_DEG, min_value=0.0,
+                                       max_value=TOLERANCE_DEG_MAX)}
     for name in INTERPOLATORS:
         options = sec.mapping(name, {})
         if sec.has(name):           # a section not written holds the defaults: the registry's own, valid
