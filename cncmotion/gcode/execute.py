@@ -38,8 +38,11 @@ Semantics (LinuxCNC 2.9):
 * tool length: G43 [H], G43.1 Z, G43.2 H, G49 with a LinuxCNC tool table; the length in effect per block
   is ``Program.extra['tool_length_mm']`` (the controlled point is ``end`` + that length along Z);
 * canned cycles G73 G81 G82 G83 G85 G89 in the XY plane with G98/G99 and L repeats, expanded into the
-  traverses, feeds and dwells rs274 makes; G80 cancels.  Cutter compensation (G41/G42), G74/G84/G86/G87/
-  G88/G76 and cycles outside G17 are refused with the line.
+  traverses, feeds and dwells rs274 makes; G80 cancels.  G74/G84/G86/G87/G88/G76, lathe cycles G70-G72 and
+  cycles outside G17 are refused with the line;
+* cutter radius compensation G40/G41/G42/G41.1/G42.1 in G17 and G18 (``cutter_comp``: rs274's offset moves,
+  corner arcs and concave cut-backs, which hold each move back until the next is known); D is a tool number
+  of the tool table (its diameter) under G41/G42, a diameter under G41.1/G42.1.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ import numpy as np
 
 from ..errors import GCodeError
 from . import codes as C
+from .cutter_comp import LEFT, RIGHT, CutterComp
 from .expr import ExprError, Reader
 
 log = logging.getLogger("cncmotion.gcode")
@@ -68,7 +72,7 @@ MAX_CALL_DEPTH = 10
 N_PARAMETERS = 5603  # #0 .. #5602
 
 _AXES = "xyzabc"
-_WORD_LETTERS = set("abcfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
+_WORD_LETTERS = set("abcdfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
 _O_KEYWORDS = ("endsub", "endwhile", "endif", "endrepeat", "elseif", "else", "sub", "call", "do", "while",
                "if", "repeat", "break", "continue", "return")
 _LETTER_HELP = {
@@ -76,21 +80,18 @@ _LETTER_HELP = {
     "v": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "w": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "e": "E words are not supported",
-    "d": "D words (cutter compensation diameter) are not supported",
 }
 # G codes this module executes itself (ten times the number); the rest pass to ``interpret``
 CYCLES = {730, 810, 820, 830, 850, 890}
 REFUSED_HERE = {
-    410: "cutter radius compensation (G41, G42) is not implemented",
-    411: "cutter radius compensation (G41.1, G42.1) is not implemented",
-    420: "cutter radius compensation (G41, G42) is not implemented",
-    421: "cutter radius compensation (G41.1, G42.1) is not implemented",
+    **{k: "lathe roughing and finishing cycles (G70, G71, G72) are not implemented" for k in (700, 710, 711, 720, 721)},
     740: "left-hand tapping G74 is not implemented", 840: "tapping G84 is not implemented",
     860: "boring cycle G86 (spindle stop in the cycle) is not implemented",
     870: "back boring G87 is not implemented", 880: "boring cycle G88 (manual retract) is not implemented",
     760: "threading cycle G76 is not implemented", 520: "G52 local offsets are not supported",
 }
-EXECUTED_G = {70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
+COMP_CODES = {400, 410, 411, 420, 421}
+EXECUTED_G = {*COMP_CODES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
               920, 921, 922, 923, 980, 990, *CYCLES}
 MM_PER_INCH = 25.4
 G83_RAPID_DELTA = {21: 0.254, 20: 0.010}  # LinuxCNC's G83/G73 clearance above the last peck
@@ -560,6 +561,7 @@ class Executor:
         self._offset_version_seen = 0
         self._tool_in_blocks = 0.0
         self.program_names = []
+        self.comp = CutterComp(self)  # G40-G42: holds moves back one move while it offsets them
         self._apply_offsets()  # G54 and the start offsets are in effect from the first block
 
     # --- parameters -----------------------------------------------------------------------------------
@@ -824,7 +826,8 @@ class Executor:
     def _fast_move(self, src, k, ln, words):
         """A block of G0-G3, axis, F, S and arc words in the simple modes (no cycle, G7, G90.1): emitted
         without the general path; False (nothing done) when the block is not one."""
-        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES:
+        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES or self.comp.side \
+                or self.comp.arc_not_allowed:
             return False
         motion = None
         for ch, v, col in words:
@@ -881,6 +884,14 @@ class Executor:
             return "######"
 
     def _emit(self, src, k, ln, words):
+        """Write one block of (letter, value, column) words, or hold it after the moves cutter
+        compensation holds back."""
+        if self.comp.queue:
+            self.comp.hold(src, k, ln, words)
+        else:
+            self._write(src, k, ln, words)
+
+    def _write(self, src, k, ln, words):
         """Write one block of (letter, value, column) words."""
         for ch, v, col in words:
             if ch in _AXES:
@@ -929,6 +940,9 @@ class Executor:
         def fail(letters, what, expected=None):
             col = next((c for ch, _, c in words if ch in letters), words[0][2])
             return ExprError(col, what, expected)
+
+        if self.comp.side:
+            self._refuse_under_comp(codes, {int(v) for v, _ in m if v == int(v)}, fail)
 
         for code, col in g:  # (refused at once: a loop waiting on a probe result would run on)
             why = REFUSED_HERE.get(code) or C.G_REFUSED.get(code)
@@ -988,6 +1002,7 @@ class Executor:
             self._switch_units(False)
         elif 210 in codes and not self.metric:
             self._switch_units(True)
+        self._cutter_comp(codes, w, fail)
         # tool length
         tl_codes = codes & {430, 431, 432, 490}
         if len(tl_codes) > 1:
@@ -1064,7 +1079,7 @@ class Executor:
         out = []
         consume_pr = self.motion in CYCLES or 100 in codes
         for ch, v, col in words:
-            if ch in "xyzabc@^" or ch in "hlq":
+            if ch in "xyzabc@^" or ch in "hlqd":
                 continue
             if ch == "g":
                 code = int(round(v * 10))
@@ -1098,7 +1113,7 @@ class Executor:
             if out:
                 self._emit(src, k, ln, out)
             self._cycle(src, k, ln, w, fail)
-        elif has_axes and not consumed_axes:
+        elif (has_axes or self._comp_full_circle(w)) and not consumed_axes:
             if 40 in codes:  # the dwell comes before the motion (LinuxCNC's order of execution)
                 dwell = [(ch, v, col) for ch, v, col in out if (ch == "g" and v == 4.0) or ch == "p"]
                 self._emit(src, k, ln, dwell)
@@ -1108,6 +1123,14 @@ class Executor:
                 raise fail("g", "G53 with a motion other than G0 or G1", "G0 or G1 with G53")
             if g53 and self.incremental:
                 raise fail("g", "G53 in incremental distance mode (G91)", "G90 with G53")
+            if g53 and self.comp.side:
+                raise fail("g", "G53 with cutter radius compensation on", "G40 before G53 (as LinuxCNC)")
+            if self.motion in (20, 30) and self.comp.arc_not_allowed:
+                raise fail("g", f"G{self.motion // 10} arc as the move just after G40",
+                           "a straight move after G40 (as LinuxCNC)")
+            if self.motion in (0, 10):
+                self.comp.arc_not_allowed = False
+            before = list(self.end)
             axis_words = []
             for a, ch in enumerate(_AXES):
                 if ch in w:
@@ -1124,14 +1147,21 @@ class Executor:
                         e = v + self._offset(a)
                     self.end[a] = e
                     axis_words.append((ch, e, col))
+            wcol = axis_words[0][2] if axis_words else words[0][2]
             for a, ch in enumerate(_AXES):  # a G43 / G49 since the last move moved the frame: say where we are
                 if ch not in w and self.end[a] != self.emitted[a]:
-                    axis_words.append((ch, self.end[a], axis_words[0][2]))
+                    axis_words.append((ch, self.end[a], wcol))
             explicit = [(ch, v, col) for ch, v, col in out if ch == "g" and int(round(v * 10)) in (0, 10, 20, 30, 800)]
-            if not explicit and self.motion != 800:
-                gcol = axis_words[0][2]
-                out.insert(0, ("g", self.motion / 10, gcol))
-            self._emit(src, k, ln, out + axis_words)
+            if self.comp.active and self.motion in (0, 10, 20, 30):
+                arc_letters = "ijkrp" if self.motion in (20, 30) and 640 not in codes else ""
+                arc_words = {ch: v for ch, v, _ in out if ch in arc_letters}
+                rest = [x for x in out if x[0] not in arc_letters and x not in explicit]
+                self.comp.move(src, k, ln, rest, self.motion, before, self.end, arc_words, wcol)
+            else:
+                if not explicit and self.motion != 800:
+                    gcol = axis_words[0][2]
+                    out.insert(0, ("g", self.motion / 10, gcol))
+                self._emit(src, k, ln, out + axis_words)
         else:
             if self.motion in CYCLES and any(c in CYCLES for c, _ in g):
                 if out:
@@ -1143,7 +1173,73 @@ class Executor:
             self._emit(src, k, ln, block)
         if restore is not None:
             self._restore(src, k, ln, restore, words[0][2])
-        return 2 in m_codes or 30 in m_codes
+        if 2 in m_codes or 30 in m_codes:
+            self.comp.finish()
+            return True
+        return False
+
+    def _comp_full_circle(self, w):
+        """A G2 / G3 block without axis words (a full circle) while compensation offsets moves."""
+        return self.comp.active and self.motion in (20, 30) and any(ch in w for ch in "ijk")
+
+    def _cutter_comp(self, codes, w, fail):
+        """G40 / G41 / G42 / G41.1 / G42.1 of this block (``cutter_comp``), and the D word's use."""
+        comp = codes & {400, 410, 411, 420, 421}
+        if len(comp) > 1:
+            raise fail("g", "two cutter compensation codes in one block", "one of G40 G41 G42 G41.1 G42.1")
+        if not comp:
+            if "d" in w:
+                raise fail("d", "D word with no G41, G42, G41.1 or G42.1 to use it", "D only with G41 / G42")
+            return
+        code = comp.pop()
+        col = fail("g", "").col
+        if code == 400:
+            self.comp.off(col)
+            return
+        name = C.g_name(code)
+        if "l" in w:
+            raise fail("l", f"{name} L (a lathe tool orientation) is not supported", f"{name} without L")
+        d = w.get("d")
+        if code in (411, 421):
+            if d is None:
+                raise fail("g", f"{name} with no D word", f"{name} D<tool diameter>")
+            radius = d[0] / 2.0
+        else:
+            tool = self.current_tool
+            if d is not None:
+                tool = int(d[0] + 0.5)
+                if abs(tool - d[0]) >= 0.0001 or d[0] < 0:
+                    raise fail("d", f"{name} D{d[0]:g}: D must be a tool number (a whole number >= 0)",
+                               f"{name} D<tool number>")
+            row = {}
+            if tool:
+                if self.tool_table is None or tool not in self.tool_table.tools:
+                    where = f"the tool table {self.tool_table.filename}" if self.tool_table else \
+                        "the tool table (none given: --tool-table or the machine YAML's gcode.tool_table)"
+                    raise fail("d" if d is not None else "g", f"tool {tool} for {name} is not in {where}",
+                               "a tool of the table")
+                row = self.tool_table.tools[tool]
+            if row.get("q", 0) not in (0, 9):
+                raise fail("g", f"{name} with a lathe tool (orientation Q{row['q']:g}) is not supported",
+                           "a mill tool (orientation 0 or 9) for cutter compensation")
+            radius = row.get("d", 0.0) / self._mm() / 2.0
+        self.comp.on(LEFT if code in (410, 411) else RIGHT, radius, self.plane, col)
+
+    def _refuse_under_comp(self, codes, m_codes, fail):
+        """What LinuxCNC refuses, or does in a way cncmotion does not reproduce, while G41 / G42 is on."""
+        if 400 in codes:
+            return
+        refused = [(codes & {170, 180, 190, 200, 210}, "a plane or units change"),
+                   (codes & {100, 920, 921, 922, 923, 540, 550, 560, 570, 580, 590, 591, 592, 593},
+                    "a change of offsets or coordinate system"),
+                   (codes & {430, 431, 432, 490}, "a tool length change"), (codes & {280, 300}, "G28 / G30"),
+                   (codes & CYCLES, "a canned cycle"), (codes & {930, 70}, "G93 inverse time or G7 diameter mode"),
+                   (m_codes & {6, 61, 72}, "a tool change or a restored modal state")]
+        for hit, what in refused:
+            if hit:
+                letters = "m" if what.startswith("a tool change") else "g"
+                raise fail(letters, f"{what} while cutter radius compensation is on",
+                           "G40 first (LinuxCNC refuses most of these under G41 / G42; cncmotion all of them)")
 
     def _modal_state(self):
         return dict(metric=self.metric, incremental=self.incremental, arc_absolute=self.arc_absolute,
@@ -1430,6 +1526,7 @@ def execute_program(data: bytes, filename: str, *, tool_table=None, subroutine_p
     stopped = None
     try:
         ex.run()
+        ex.comp.finish()  # (the moves cutter compensation still holds at the end of the file)
     except GCodeError as exc:
         stopped = exc
     count = np.frombuffer(ex.b_count, dtype=np.int32).copy() if len(ex.b_count) else np.zeros(0, np.int32)

@@ -47,7 +47,6 @@ _LETTER_HELP = {
     "U": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "V": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
     "W": "U V W axes are not supported (cncmotion reads X Y Z A B C)",
-    "D": "D words (cutter compensation diameter) are not supported",
     "E": "E words are not supported",
     "O": "an O word must start its line (a program name O1234 or O<name>)",
 }
@@ -298,6 +297,10 @@ def lex_line(text: str, lineno: int, filename: str, words: list, flags: LineFlag
             continue
         if ch in "#[@^" or up == "L":
             raise NeedsExecution(filename, lineno, col, "a parameter, an expression or an L word")
+        if up == "D":  # cutter compensation's tool or diameter: the executing interpreter's
+            if text[i + 1:i + 2] in tuple("0123456789.+-#[ \t"):
+                raise NeedsExecution(filename, lineno, col, "a D word")
+            raise _error(filename, lineno, col, "D word without a number", "D<tool> or D<diameter>", text)
         if ch == "%":
             raise _error(filename, lineno, col, "'%' inside a line", "'%' alone on its line", text)
         if ch == "/":
