@@ -39,7 +39,9 @@ def run_rs274(path: Path, timeout=120) -> tuple[list[tuple[str, str]], str]:
 
 def rs274_motions(calls):
     """From rs274's calls: a list of motions (kind, numbers in mm/deg, feed in effect in mm/min or the
-    inverse-time rate rs274 prints, inverse_time flag).  kind is 'T' (traverse), 'F' (feed), 'A' (arc)."""
+    inverse-time rate rs274 prints, inverse_time flag).  kind is 'T' (traverse), 'F' (feed), 'A' (arc) or 'N'
+    (a G5 / G5.1 spline: rs274 prints ``NURBS_FEED(order, ...)`` without its points, so only the order is
+    compared; the spline's own moves are tested against their known answers in test_gcode_splines)."""
     inch = False
     feed = math.nan
     inverse = False
@@ -53,6 +55,9 @@ def rs274_motions(calls):
             inverse = True
         elif name == "COMMENT" and "feed mode set to units per minute" in args:
             inverse = False
+        elif name == "NURBS_FEED":
+            out.append(("N", np.array([float(args.split(",")[0])]), feed * (MM_PER_INCH if inch else 1.0), inverse,
+                        inch))
         elif name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED"):
             nums = [float(x) for x in args.split(",")]
             k = 1.0 if not inch else MM_PER_INCH
@@ -78,10 +83,14 @@ def program_motions(prog):
     out = []
     start = np.zeros(6)
     offset = prog.extra.get("work_offset")
+    spline = prog.extra.get("spline")
     for i in range(prog.n_blocks):
         end = prog.end[i] - (offset[i] if offset is not None else 0.0)  # program coordinates, as rs274 prints
         m = int(prog.motion[i])
-        if m >= 0:
+        if spline is not None and spline[i]:  # one 'N' for the moves of one G5 / G5.1
+            if i == 0 or spline[i - 1] != spline[i]:
+                out.append(("N", np.array([float(prog.extra["spline_order"][i])]), float(prog.feed[i]), False))
+        elif m >= 0:
             if m == 2 or m == 3:
                 a1, a2, an = _PLANE[int(prog.plane[i])]
                 c = prog.arc_center[i] - (offset[i][:3] if offset is not None else 0.0)

@@ -190,6 +190,12 @@ def test_work_offsets_at_the_start():
     ("o1 break\n", 1, 1, "outside a loop"),
     ("G0 X1\nG0 X1 Y2 @1\n", 2, 10, "polar words @ ^ and X / Y"),
     ("G1 F10\nG38.2 Z-1\n", 2, 1, "probing"),
+    ("G17\nF100\nG5.1 X1 Y1 I1\n", 3, 1, "G5.1 without both I and J"),
+    ("G18\nF100\nG5.1 X1 Z1 I1 J1\n", 3, 1, "outside the XY plane"),
+    ("G17\nF100\nG5.1 X1 Y1 Z1 I1 J1\n", 3, 12, "splines move in X and Y only"),
+    ("G17\nG5.1 X1 Y1 I1 J1\n", 2, 1, "zero feed rate"),
+    ("G17\nF100\nG5 X1 Y1 I1 P1 Q1\n", 3, 10, "only one of I and J"),
+    ("G17\nF100\nG5.2 X1 Y1 P1\n", 3, 1, "G5.2 / G5.3 are not implemented"),
 ])
 def test_new_errors_name_file_line_column(text, line, col, fragment):
     with pytest.raises(GCodeError) as info:

@@ -28,7 +28,7 @@ RS274_TOOL_TABLE = Path("/usr/share/doc/linuxcnc/examples/sample-configs/common/
 
 # what the shipped set measured on this build (the floor the test holds): readable files and moving ones
 MIN_READ_SHARE = 0.94
-MIN_MOVING_MATCHED = 24
+MIN_MOVING_MATCHED = 26
 
 # where standalone rs274 is not the controller: after a tool change (M6) its stub canon re-synchronizes the
 # interpreter to the last position it printed, so the G43 of that block does not shift the current Z;

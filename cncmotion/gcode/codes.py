@@ -41,7 +41,7 @@ G_ACCEPTED = {
 }
 
 G_REFUSED = {
-    **{k: "splines (G5, G5.1, G5.2, G5.3) are not implemented" for k in (50, 51, 52, 53)},
+    **{k: "NURBS G5.2 / G5.3 are not implemented (G5 and G5.1 are)" for k in (52, 53)},
     171: "U V W planes are not supported", 181: "U V W planes are not supported",
     191: "U V W planes are not supported",
     330: "spindle-synchronized motion (G33) is not implemented",
@@ -53,11 +53,11 @@ G_REFUSED = {
 }
 
 G_EXECUTED = frozenset({
-    70, 100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
+    50, 51, 70, 100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
     730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 920, 923})
 """Codes whose geometry depends on controller state (offsets, tool table, stored positions) or that expand
-into several moves: a program holding one is run by the executing interpreter (``execute``), which does
-them as LinuxCNC does or refuses them with the reason (cutter compensation, G74/G76/G84/G86-G88)."""
+into several moves (splines G5 / G5.1 included): a program holding one is run by the executing interpreter
+(``execute``), which does them as LinuxCNC does or refuses them with the reason (G74/G76/G84/G86-G88)."""
 
 G_MAX10 = 1000
 G_GROUP_LUT = np.zeros(G_MAX10, dtype=np.int8)  # 0 unknown, -1 refused, > 0 group

@@ -42,7 +42,9 @@ Semantics (LinuxCNC 2.9):
   cycles outside G17 are refused with the line;
 * cutter radius compensation G40/G41/G42/G41.1/G42.1 in G17 and G18 (``cutter_comp``: rs274's offset moves,
   corner arcs and concave cut-backs, which hold each move back until the next is known); D is a tool number
-  of the tool table (its diameter) under G41/G42, a diameter under G41.1/G42.1.
+  of the tool table (its diameter) under G41/G42, a diameter under G41.1/G42.1;
+* splines G5 / G5.1 in XY (``splines``): the biarcs LinuxCNC's controller moves along, one block each, their
+  blocks marked per spline in ``Program.extra['spline']`` (1, 2, ...; 0 elsewhere) and ``['spline_order']``.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ from ..errors import GCodeError
 from . import codes as C
 from .cutter_comp import LEFT, RIGHT, CutterComp
 from .expr import ExprError, Reader
+from .splines import BiarcFailure, spline_pieces
 
 log = logging.getLogger("cncmotion.gcode")
 
@@ -91,7 +94,8 @@ REFUSED_HERE = {
     760: "threading cycle G76 is not implemented", 520: "G52 local offsets are not supported",
 }
 COMP_CODES = {400, 410, 411, 420, 421}
-EXECUTED_G = {*COMP_CODES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
+SPLINES = {50: 4, 51: 3}  # G5, G5.1 -> the order of the NURBS they make
+EXECUTED_G = {*COMP_CODES, *SPLINES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
               920, 921, 922, 923, 980, 990, *CYCLES}
 MM_PER_INCH = 25.4
 G83_RAPID_DELTA = {21: 0.254, 20: 0.010}  # LinuxCNC's G83/G73 clearance above the last peck
@@ -562,6 +566,8 @@ class Executor:
         self._tool_in_blocks = 0.0
         self.program_names = []
         self.comp = CutterComp(self)  # G40-G42: holds moves back one move while it offsets them
+        self.spline_ij = (0.0, 0.0)   # G5's I J when left out: the last G5's -P -Q
+        self.spline_blocks = []       # (first block, end block, order) of each G5 / G5.1 move
         self._apply_offsets()  # G54 and the start offsets are in effect from the first block
 
     # --- parameters -----------------------------------------------------------------------------------
@@ -826,8 +832,8 @@ class Executor:
     def _fast_move(self, src, k, ln, words):
         """A block of G0-G3, axis, F, S and arc words in the simple modes (no cycle, G7, G90.1): emitted
         without the general path; False (nothing done) when the block is not one."""
-        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES or self.comp.side \
-                or self.comp.arc_not_allowed:
+        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES or self.motion in SPLINES \
+                or self.comp.side or self.comp.arc_not_allowed:
             return False
         motion = None
         for ch, v, col in words:
@@ -1059,7 +1065,7 @@ class Executor:
                 base = 5161 if code == 281 else 5181
                 for a in range(6):
                     self.params[base + a] = self.end[a] + (self.tool_length if a == 2 else 0.0)
-        motion_codes = [c for c, _ in g if c in (0, 10, 20, 30, 800) or c in CYCLES]
+        motion_codes = [c for c, _ in g if c in (0, 10, 20, 30, 800) or c in CYCLES or c in SPLINES]
         if motion_codes:
             if motion_codes[-1] != self.motion:
                 self.sticky = {}  # a new cycle needs its R and Z again (as rs274)
@@ -1107,7 +1113,7 @@ class Executor:
             raise fail("l", "L word with no G10 or canned cycle to use it", "L only with G10 or G73, G81-G89")
         if "h" in w and not codes & {430, 432, 434, 435}:
             raise fail("h", "H word with no G43, G43.2, G43.4 or G43.5 to use it", "the word only in a block that uses it")
-        if "q" in w and self.motion not in CYCLES and 640 not in codes and 61 not in m_codes:
+        if "q" in w and self.motion not in CYCLES and self.motion != 50 and 640 not in codes and 61 not in m_codes:
             raise fail("q", "Q word with no G64, G73, G83 or M61 to use it", "the word only in a block that uses it")
         if (has_axes or polar) and not consumed_axes and self.motion in CYCLES:
             if out:
@@ -1152,7 +1158,9 @@ class Executor:
                 if ch not in w and self.end[a] != self.emitted[a]:
                     axis_words.append((ch, self.end[a], wcol))
             explicit = [(ch, v, col) for ch, v, col in out if ch == "g" and int(round(v * 10)) in (0, 10, 20, 30, 800)]
-            if self.comp.active and self.motion in (0, 10, 20, 30):
+            if self.motion in SPLINES:
+                self._spline(src, k, ln, w, [x for x in out if x[0] not in "ijpq"], before, wcol, fail)
+            elif self.comp.active and self.motion in (0, 10, 20, 30):
                 arc_letters = "ijkrp" if self.motion in (20, 30) and 640 not in codes else ""
                 arc_words = {ch: v for ch, v, _ in out if ch in arc_letters}
                 rest = [x for x in out if x[0] not in arc_letters and x not in explicit]
@@ -1177,6 +1185,57 @@ class Executor:
             self.comp.finish()
             return True
         return False
+
+    def _spline(self, src, k, ln, w, other_words, start, col, fail):
+        """G5 / G5.1 from ``start`` to ``self.end``: the biarcs LinuxCNC's canon moves along (``splines``)."""
+        name = "G5" if self.motion == 50 else "G5.1"
+        if self.plane != 170:
+            raise fail("g", f"{name} outside the XY plane", f"G17 with {name} (as LinuxCNC)")
+        if self.comp.side:
+            raise fail("g", f"{name} with cutter radius compensation on", f"G40 before {name} (as LinuxCNC)")
+        if self.feed_mode == 930:
+            raise fail("g", f"{name} under G93 inverse time is not supported", f"G94 with {name}")
+        if self.feed == 0.0:
+            raise fail("gf", f"{name} with a zero feed rate", "an F word > 0 before the spline")
+        if any(ch in w for ch in "zabc"):
+            raise fail("zabc", f"{name} with Z, A, B or C words: splines move in X and Y only", f"{name} X Y ...")
+        x0, y0, x1, y1 = start[0], start[1], self.end[0], self.end[1]
+        if self.motion == 51:
+            if "i" not in w or "j" not in w:
+                raise fail("g", "G5.1 without both I and J", "G5.1 X Y I J")
+            points = [(x0, y0), (x0 + w["i"][0], y0 + w["j"][0]), (x1, y1)]
+        else:
+            if ("i" in w) != ("j" in w):
+                raise fail("ij", "G5 with only one of I and J", "both I and J, or neither (the last G5's -P -Q)")
+            i, j = (w["i"][0], w["j"][0]) if "i" in w else self.spline_ij
+            if "p" not in w or "q" not in w:
+                raise fail("g", "G5 without both P and Q", "G5 X Y [I J] P Q")
+            p, q = w["p"][0], w["q"][0]
+            points = [(x0, y0), (x0 + i, y0 + j), (x1 + p, y1 + q), (x1, y1)]
+            self.spline_ij = (-p, -q)
+        try:
+            pieces = spline_pieces(points, SPLINES[self.motion])
+        except BiarcFailure as exc:
+            raise fail("g", f"{name}: LinuxCNC's biarc fit of this spline fails on one of its steps ({exc}), "
+                       "where it leaves the step out and goes on with arcs that do not meet: not reproduced",
+                       "a spline LinuxCNC moves along continuously") from None
+        first = len(self.b_count)
+        words = other_words
+        for piece in pieces:
+            end = piece[1]
+            if piece[0] == "arc":
+                c1, c2 = piece[2]
+                if not self.arc_absolute:
+                    c1, c2 = c1 - self.emitted[0], c2 - self.emitted[1]
+                move = [("g", 3.0 if piece[3] > 0 else 2.0, col), ("i", c1, col), ("j", c2, col)]
+            else:
+                move = [("g", 1.0, col)]
+            axes = [("x", end[0], col), ("y", end[1], col)] + [(ch, self.end[a], col) for a, ch in
+                                                                 enumerate(_AXES) if a >= 2]
+            self._emit(src, k, ln, words + move + axes)
+            words = []
+        self.end[0], self.end[1] = x1, y1
+        self.spline_blocks.append((first, len(self.b_count), SPLINES[self.motion]))
 
     def _comp_full_circle(self, w):
         """A G2 / G3 block without axis words (a full circle) while compensation offsets moves."""
@@ -1557,6 +1616,12 @@ def execute_program(data: bytes, filename: str, *, tool_table=None, subroutine_p
         at = np.array([b for b, _ in ex.tool_events], dtype=np.int64)
         table = np.concatenate(([0.0], [t for _, t in ex.tool_events]))
         extra["tool_length_mm"] = table[np.searchsorted(at, rows, side="right")]
+    if ex.spline_blocks:  # the blocks of each G5 / G5.1 (rs274 -g prints each as one NURBS_FEED)
+        spline = np.zeros(len(count), dtype=np.int32)
+        order = np.zeros(len(count), dtype=np.int8)
+        for s, (b0, b1, k) in enumerate(ex.spline_blocks, 1):
+            spline[b0:b1], order[b0:b1] = s, k
+        extra["spline"], extra["spline_order"] = spline[rows], order[rows]
     if len(ex.sources) > 1:
         extra["source_file"] = b_file[rows]
         extra["source_files"] = tuple(s.filename for s in ex.sources)
