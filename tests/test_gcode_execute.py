@@ -379,3 +379,16 @@ def test_hostile_values_are_bounded():
         with pytest.raises(GCodeError) as info:
             parse_text(text, "t.ngc")
         assert "nested more than 100 deep" in str(info.value)
+
+
+@pytest.mark.parametrize("line", ["G0 X1 (a (b) Y2", "G0 X1 (open", "G0 X1 (a (b", "O100 (a (b)", "(a)(b (c))"])
+def test_comment_faults_read_the_same_on_both_paths(line):
+    """One comment scanner (lexer.comment_end): the vectorized reader and the executing interpreter (a
+    parameter on the line before sends the program there) report a bad comment at the same place."""
+    faults = []
+    for head in ("G0 X0\n", "#1 = 1\n"):
+        with pytest.raises(GCodeError) as info:
+            parse_text(head + line + "\n", "t.ngc")
+        e = info.value
+        faults.append((e.line, e.col, e.what))
+    assert faults[0] == faults[1] and faults[0][0] == 2, faults

@@ -31,8 +31,6 @@ LONG_MODULES = {
     "compare": "metrics, searches, table and plots: its split waits for the stream reader that replaces its own",
     "gcode.lexer": "being rewritten with the gcode stage in another branch",
     "gcode.interpret": "being rewritten with the gcode stage in another branch",
-    "gcode.execute": "the executing interpreter of issue 14 (parameters, o-word flow, offsets, canned cycles in "
-                     "one class): to be split along those seams",
 }
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion

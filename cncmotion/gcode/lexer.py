@@ -195,6 +195,39 @@ def _error(filename, line, col, what, expected=None, text=None):
     return GCodeError(filename, line, col, what, expected)
 
 
+def comment_end(text, j, filename, lineno):
+    """Index just past the comment that opens with '(' at ``text[j]`` (one line, ``lineno`` 1-based): a '('
+    inside it, or no ')' on the line, is an error.  The one comment scanner of both readers (``lex_line``
+    and the executing interpreter's ``lines.compact_line``, through :func:`skip_blanks_and_comments`)."""
+    close = text.find(")", j + 1)
+    inner = text.find("(", j + 1)
+    if inner >= 0 and (close < 0 or inner < close):
+        raise _error(filename, lineno, inner + 1, f"nested comment: '(' inside a comment opened at column {j + 1}",
+                     "')' to close the comment first")
+    if close < 0:
+        raise _error(filename, lineno, j + 1, "comment opened with '(' is not closed on this line",
+                     "')' before the end of the line")
+    return close + 1
+
+
+def skip_blanks_and_comments(text, j, filename, lineno, comments=None):
+    """Index of the first character at or after ``j`` that is neither a blank nor inside a comment; each comment
+    passed is appended to ``comments`` as (1-based column, text) when a list is given."""
+    n = len(text)
+    while j < n:
+        ch = text[j]
+        if ch in " \t\r":
+            j += 1
+        elif ch == "(":
+            end = comment_end(text, j, filename, lineno)
+            if comments is not None:
+                comments.append((j + 1, text[j + 1:end - 1]))
+            j = end
+        else:
+            break
+    return j
+
+
 def _read_number(text, i, filename, lineno, letter, letter_col):
     """Read ``[+-]?(d+[.d*] | .d+)`` from ``text[i:]``, skipping blanks as rs274 does.
 
@@ -246,27 +279,7 @@ def lex_line(text: str, lineno: int, filename: str, words: list, flags: LineFlag
     i = 0
 
     def skip_blank_and_comments(j):
-        while j < n:
-            ch = text[j]
-            if ch in " \t\r":
-                j += 1
-            elif ch == "(":
-                j = comment_end(j)
-            else:
-                break
-        return j
-
-    def comment_end(j):
-        k = j + 1
-        while k < n and text[k] != ")":
-            if text[k] == "(":
-                raise _error(filename, lineno, k + 1, "nested comment: '(' inside a comment opened at column "
-                             f"{j + 1}", "')' to close the comment first")
-            k += 1
-        if k >= n:
-            raise _error(filename, lineno, j + 1, "comment opened with '(' is not closed on this line",
-                         "')' before the end of the line")
-        return k + 1
+        return skip_blanks_and_comments(text, j, filename, lineno)
 
     i = skip_blank_and_comments(0)
     if i < n and text[i] == "%":
@@ -336,25 +349,10 @@ def _program_name(text, i, lineno, filename, flags, index):
     if keyword and keyword.group(0).lower().startswith(_OWORD_KEYWORDS):
         raise NeedsExecution(filename, lineno, i + 1, "an o-word")
     # anything after the name must be a comment
-    k = j
-    while k < n:
-        ch = text[k]
-        if ch in " \t\r":
-            k += 1
-        elif ch == "(":
-            close = text.find(")", k + 1)
-            if close < 0:
-                raise _error(filename, lineno, k + 1, "comment opened with '(' is not closed on this line",
-                             "')' before the end of the line")
-            if "(" in text[k + 1:close]:
-                raise _error(filename, lineno, text.index("(", k + 1) + 1, "nested comment",
-                             "')' to close the comment first")
-            k = close + 1
-        elif ch == ";":
-            break
-        else:
-            raise _error(filename, lineno, k + 1, f"text after the program name {m.group(0).strip()!r}",
-                         "a program name alone on its line (and comments)", text)
+    k = skip_blanks_and_comments(text, j, filename, lineno)
+    if k < n and text[k] != ";":
+        raise _error(filename, lineno, k + 1, f"text after the program name {m.group(0).strip()!r}",
+                     "a program name alone on its line (and comments)", text)
     flags.program_names.append((index, m.group(1)))
 
 

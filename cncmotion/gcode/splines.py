@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 
+SPLINES = {50: 4, 51: 3}  # G5, G5.1 (ten times the number) -> the order of the NURBS they make
+_AXES = "xyzabc"
 DU = 1e-5          # the tangent's difference step (nurbs_additional_functions.cc)
 STRAIGHT_DEN = 1e-6  # arc(): below this the arc is a straight feed (emccanon.cc)
 
@@ -119,3 +121,58 @@ def spline_pieces(points, k):
         pieces += _biarc(p0, t0, p1, t1)
         p0, t0 = p1, t1
     return pieces
+
+
+class SplineMoves:
+    """The executor's G5 / G5.1 block (a part of ``execute.Executor``)."""
+
+    def _spline(self, src, k, ln, w, other_words, start, col, fail):
+        """G5 / G5.1 from ``start`` to ``self.end``: the biarcs LinuxCNC's canon moves along (``splines``)."""
+        name = "G5" if self.motion == 50 else "G5.1"
+        if self.plane != 170:
+            raise fail("g", f"{name} outside the XY plane", f"G17 with {name} (as LinuxCNC)")
+        if self.comp.side:
+            raise fail("g", f"{name} with cutter radius compensation on", f"G40 before {name} (as LinuxCNC)")
+        if self.feed_mode == 930:
+            raise fail("g", f"{name} under G93 inverse time is not supported", f"G94 with {name}")
+        if self.feed == 0.0:
+            raise fail("gf", f"{name} with a zero feed rate", "an F word > 0 before the spline")
+        if any(ch in w for ch in "zabc"):
+            raise fail("zabc", f"{name} with Z, A, B or C words: splines move in X and Y only", f"{name} X Y ...")
+        x0, y0, x1, y1 = start[0], start[1], self.end[0], self.end[1]
+        if self.motion == 51:
+            if "i" not in w or "j" not in w:
+                raise fail("g", "G5.1 without both I and J", "G5.1 X Y I J")
+            points = [(x0, y0), (x0 + w["i"][0], y0 + w["j"][0]), (x1, y1)]
+        else:
+            if ("i" in w) != ("j" in w):
+                raise fail("ij", "G5 with only one of I and J", "both I and J, or neither (the last G5's -P -Q)")
+            i, j = (w["i"][0], w["j"][0]) if "i" in w else self.spline_ij
+            if "p" not in w or "q" not in w:
+                raise fail("g", "G5 without both P and Q", "G5 X Y [I J] P Q")
+            p, q = w["p"][0], w["q"][0]
+            points = [(x0, y0), (x0 + i, y0 + j), (x1 + p, y1 + q), (x1, y1)]
+            self.spline_ij = (-p, -q)
+        try:
+            pieces = spline_pieces(points, SPLINES[self.motion])
+        except BiarcFailure as exc:
+            raise fail("g", f"{name}: LinuxCNC's biarc fit of this spline fails on one of its steps ({exc}), "
+                       "where it leaves the step out and goes on with arcs that do not meet: not reproduced",
+                       "a spline LinuxCNC moves along continuously") from None
+        first = len(self.b_count)
+        words = other_words
+        for piece in pieces:
+            end = piece[1]
+            if piece[0] == "arc":
+                c1, c2 = piece[2]
+                if not self.arc_absolute:
+                    c1, c2 = c1 - self.emitted[0], c2 - self.emitted[1]
+                move = [("g", 3.0 if piece[3] > 0 else 2.0, col), ("i", c1, col), ("j", c2, col)]
+            else:
+                move = [("g", 1.0, col)]
+            axes = [("x", end[0], col), ("y", end[1], col)] + [(ch, self.end[a], col) for a, ch in
+                                                                 enumerate(_AXES) if a >= 2]
+            self._emit(src, k, ln, words + move + axes)
+            words = []
+        self.end[0], self.end[1] = x1, y1
+        self.spline_blocks.append((first, len(self.b_count), SPLINES[self.motion]))
