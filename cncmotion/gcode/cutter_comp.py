@@ -81,11 +81,21 @@ class CutterComp:
         self.radius = 0.0         # program units, >= 0
         self.first = True         # the next move is the entry move
         self.arc_not_allowed = False
-        self.queue = []
+        self.queue = []           # (one list for the run: the executor looks at it before writing a block)
         self.endpoint = None      # plane start point of the held moves (None: not valid)
         self.current = [0.0, 0.0, 0.0]     # plane coordinates of the tool centre
         self.programmed = [0.0, 0.0, 0.0]  # plane coordinates of the programmed point
         self.axes = PLANE_AXES[170]
+
+    @property
+    def arc_not_allowed(self):
+        """The move just after G40 must be straight (as LinuxCNC)."""
+        return self._arc_not_allowed
+
+    @arc_not_allowed.setter
+    def arc_not_allowed(self, value):
+        self._arc_not_allowed = value
+        self.engaged = bool(self.side) or value
 
     @property
     def active(self):
@@ -105,6 +115,7 @@ class CutterComp:
             side = LEFT if side == RIGHT else RIGHT
         self.side, self.radius, self.axes = side, radius, PLANE_AXES[plane]
         self.first = True
+        self.engaged = True
 
     def off(self, col):
         if self.side and self.radius > 0.0 and not self.first:
@@ -112,6 +123,7 @@ class CutterComp:
             self.arc_not_allowed = True
         self.side = 0
         self.first = True
+        self.engaged = self._arc_not_allowed
 
     def finish(self):
         """The program ended: write what is held."""
@@ -132,11 +144,12 @@ class CutterComp:
 
     def _dequeue(self):
         self.endpoint = None
-        held, self.queue = self.queue, []
+        held = list(self.queue)
+        self.queue.clear()
         ex = self.ex
         for h in held:
             if h.kind is None:
-                ex._write(h.src, h.k, h.ln, h.words)
+                ex._emit(h.src, h.k, h.ln, h.words, hold=False)
                 continue
             col = h.words[0][2] if h.words else 1
             words = list(h.words)
@@ -147,7 +160,7 @@ class CutterComp:
                 for a, c in ((a1, h.centre[0]), (a2, h.centre[1])):
                     words.append((_CENTRE_LETTERS[a], c if h.arc_absolute else c - start[a], col))
             words.extend((ch, h.end[a], col) for a, ch in enumerate("xyzabc"))
-            ex._write(h.src, h.k, h.ln, words)
+            ex._emit(h.src, h.k, h.ln, words, hold=False)
 
     def _move_endpoint_and_flush(self, x, y, col):
         """Move the plane end point of every held move to (x, y) (a concave corner's cut-back), then write."""

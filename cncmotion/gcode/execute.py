@@ -88,6 +88,7 @@ REFUSED_HERE = {
     760: "threading cycle G76 is not implemented", 520: "G52 local offsets are not supported",
 }
 COMP_CODES = {400, 410, 411, 420, 421}
+_NOT_FAST = frozenset(CYCLES | set(SPLINES))  # modal motions a plain move block does not take the fast path in
 EXECUTED_G = {*COMP_CODES, *SPLINES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
               920, 921, 922, 923, 980, 990, *CYCLES}
 
@@ -143,6 +144,7 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
         self._new_columns()
         self.program_names = []
         self.comp = CutterComp(self)  # G40-G42: holds moves back one move while it offsets them
+        self._held = self.comp.queue
         self.spline_ij = (0.0, 0.0)   # G5's I J when left out: the last G5's -P -Q
         self.spline_blocks = []       # (first block, end block, order) of each G5 / G5.1 move
         self._apply_offsets()  # G54 and the start offsets are in effect from the first block
@@ -222,8 +224,7 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
     def _fast_move(self, src, k, ln, words):
         """A block of G0-G3, axis, F, S and arc words in the simple modes (no cycle, G7, G90.1): emitted
         without the general path; False (nothing done) when the block is not one."""
-        if self.diameter_mode or self.arc_absolute or self.motion in CYCLES or self.motion in SPLINES \
-                or self.comp.side or self.comp.arc_not_allowed:
+        if self.diameter_mode or self.arc_absolute or self.motion in _NOT_FAST or self.comp.engaged:
             return False
         motion = None
         for ch, v, col in words:

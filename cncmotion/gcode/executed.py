@@ -30,16 +30,12 @@ class BlockWriter:
         self._offset_version_seen = 0
         self._tool_in_blocks = 0.0
 
-    def _emit(self, src, k, ln, words):
-        """Write one block of (letter, value, column) words, or hold it after the moves cutter
-        compensation holds back."""
-        if self.comp.queue:
+    def _emit(self, src, k, ln, words, hold=True):
+        """Write one block of (letter, value, column) words; while cutter compensation holds moves back
+        (``self._held``, its queue), the block is held after them unless ``hold`` is False (their writing)."""
+        if hold and self._held:
             self.comp.hold(src, k, ln, words)
-        else:
-            self._write(src, k, ln, words)
-
-    def _write(self, src, k, ln, words):
-        """Write one block of (letter, value, column) words."""
+            return
         for ch, v, col in words:
             if ch in _AXES:
                 self.emitted[_AXES.index(ch)] = v
