@@ -383,7 +383,7 @@ def test_hostile_values_are_bounded():
 
 @pytest.mark.parametrize("line", ["G0 X1 (a (b) Y2", "G0 X1 (open", "G0 X1 (a (b", "O100 (a (b)", "(a)(b (c))"])
 def test_comment_faults_read_the_same_on_both_paths(line):
-    """One comment scanner (lexer.comment_end): the vectorized reader and the executing interpreter (a
+    """One comment scanner (strict.comment_end): the vectorized reader and the executing interpreter (a
     parameter on the line before sends the program there) report a bad comment at the same place."""
     faults = []
     for head in ("G0 X0\n", "#1 = 1\n"):

@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 
 from .expr import ExprError, Reader
-from .lexer import _error, skip_blanks_and_comments
+from .strict import _error, skip_blanks_and_comments
 
 _WORD_LETTERS = set("abcdfghijklmnpqrstxyz@^")  # @ ^: polar radius and angle in the XY plane
 _O_KEYWORDS = ("endsub", "endwhile", "endif", "endrepeat", "elseif", "else", "sub", "call", "do", "while",
