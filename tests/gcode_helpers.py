@@ -6,10 +6,13 @@
 
 from __future__ import annotations
 
+import atexit
 import math
+import os
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +25,23 @@ MM_PER_INCH = 25.4
 _CANON = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z0-9_]+)\((.*)\)\s*$")
 
 
+_HOME = []
+
+
+def _rs274_home():
+    """A HOME of this test run's own for rs274: it keeps its tool table in ``$HOME/.tool.mmap`` and truncates
+    it on every run, so rs274 runs of other processes sharing one HOME would read each other's tools."""
+    if not _HOME:
+        _HOME.append(tempfile.mkdtemp(prefix="cncmotion-rs274-home-"))
+        atexit.register(shutil.rmtree, _HOME[0], True)
+    return _HOME[0]
+
+
 def run_rs274(path: Path, timeout=120) -> tuple[list[tuple[str, str]], str]:
     """Canonical calls printed by ``rs274 -g path`` as (name, argument text), and the other output
     lines (rs274's error messages) joined."""
     proc = subprocess.run([RS274, "-g", str(path)], stdin=subprocess.DEVNULL, capture_output=True,
-                          text=True, timeout=timeout)
+                          text=True, timeout=timeout, env=dict(os.environ, HOME=_rs274_home()))
     calls, other = [], []
     for line in (proc.stdout + proc.stderr).splitlines():
         m = _CANON.match(line)
