@@ -26,12 +26,15 @@ How the TOPP-RA problem is set up (``toppra_time``):
 * Junctions.  A block's points carry that block's jets and feed; the first point of the next block is the
   same place, put ``JUNCTION_DS`` further along s, with the next block's jets and feed: both sides' limits
   hold where the motion passes a junction.
-* Rests.  Each chain (rest to rest) is its own TOPP-RA problem from rest to rest, at the places cncmotion's
-  own stream rests (``stream_rests``: the program's rests, and every junction where the stream's joints stand
-  still, which is where cncmotion stopped at a corner it could not pass).  The alternative, one problem for
-  the whole program, would have to pass C0 corners of the linear path at speed, an infinite acceleration:
-  TOPP-RA would stop there too, so the places are the same for corners; for a junction cncmotion stops at
-  though the path is tangent (a jerk-limited time law may), resting costs TOPP-RA a little time.
+* Rests.  Each chain (rest to rest) is its own TOPP-RA problem from rest to rest, between the places
+  cncmotion's own stream rests (``stream_rests``: the program's rests, and every junction where the stream's
+  joints stand still, which is where cncmotion stopped at a corner it could not pass).  On the exact path a
+  v/a-limited motion must stop at every C0 corner as well (turning the velocity in no time is an infinite
+  acceleration), so at corners these are the places the time-optimal motion rests anyway; where cncmotion
+  stops though the path is tangent, resting costs TOPP-RA time it need not spend.  ``--passed-corners``
+  solves the other extreme: rests only where the program demands them (``program_rests``), every corner
+  passed with both sides' velocity limits and nothing limiting the turn (the gridpoints' constraints do not
+  see a turn between two points): a lower bound that no motion on the exact path reaches.
 * Dwells are added to TOPP-RA's time as cncmotion holds them.
 
 Programs: the impeller (``../shared/ncfiles``), LinuxCNC's boat demo (``dpkg -L linuxcnc-uspace``) and a
@@ -42,9 +45,12 @@ whose file is absent is skipped with a note.
 Usage::
 
     python benchmarks/bench_optimality.py [--quick] [--json FILE] [--jerk-scale K] [--accel-scale K]
-        [--program impeller|boat|cam]... [-i NAME]... [--dt-grid-ms D] [--convergence]
+        [--program impeller|boat|cam]... [-i NAME]... [--dt-grid-ms D] [--convergence] [--passed-corners]
+        [--cam-points N]
 
-``--quick``: the generated program only, every interpolator, with the convergence check (about 1-2 min).
+``--quick``: the generated program only (200 points instead of 400), every interpolator, with the convergence
+check (about 1-2 min).  ``--convergence``: the first case's TOPP-RA time again on a grid of half the spacing.
+``--passed-corners``: TOPP-RA again with rests only where the program demands them (``program_rests``).
 ``--jerk-scale K`` / ``--accel-scale K``: the machine's jerk (acceleration) limits times K, written to a
 temporary machine YAML (``scaled_machine``), to show the jerk's share of the gap.
 """
@@ -78,7 +84,7 @@ IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc
 MACHINE = ROOT / "machines" / "xyzac-trt.yaml"
 INTERPOLATORS = ("linear", "biarc", "subdivision")
 
-DT_GRID_S = 0.002           # TOPP-RA grid spacing in time at the block's feed (converged: see --convergence)
+DT_GRID_S = 0.004           # TOPP-RA grid spacing in time at the block's feed (converged: see --convergence)
 MIN_INTERVALS = 4           # grid intervals per block at least
 MAX_INTERVALS = 4000        # ... and at most
 JUNCTION_DS = 1e-9          # the next block's first point this far along s (mm or deg) from the last one's end
@@ -179,6 +185,23 @@ class BlockGrid:
     def length(self) -> np.ndarray:
         return self.s_block[self.last]
 
+    def jet_mismatch(self) -> float:
+        """How far the jets are from the joints they came from: over every grid interval inside a block, the
+        largest |dJ/ds by the joints' difference - the mean of J_s at its ends| (both J_s at the interval's
+        middle to second order), relative to each joint's largest |J_s|.  Small (about ds^2 J_sss / J_s)
+        where J_s = J_u / sigma and s(u) agree with the joints; a wrong chain rule or measure shows as O(1)."""
+        inside = np.ones(self.s_block.shape[0] - 1, dtype=bool)
+        inside[self.last[:-1]] = False
+        ds = np.diff(self.s_block)
+        rows = np.flatnonzero(inside & (ds > 0))
+        if not rows.size:
+            return 0.0
+        by_difference = (self.joints[rows + 1] - self.joints[rows]) / ds[rows, None]
+        by_jets = 0.5 * (self.js[rows + 1] + self.js[rows])
+        scale = np.max(np.abs(self.js), axis=0)
+        moving = scale > 0
+        return float(np.max(np.abs(by_difference - by_jets)[:, moving] / scale[moving]))
+
 
 def path_spans(paths, n_blocks: int) -> list[tuple[int, int]]:
     """The motion blocks [first, stop) of each path: a path has one piece per block, paths in program order."""
@@ -272,6 +295,18 @@ def stream_rests(traj, blocks, machine) -> np.ndarray:
     step = np.max(np.abs(np.diff(traj.joints, axis=0)) / (machine.vmax * traj.period_s), axis=1)
     k = np.clip(np.searchsorted(motion_block, np.arange(1, blocks.n), side="left") - 1, 1, m - 2)
     rest[1:] |= np.maximum(step[k - 1], step[k]) < REST_STEP
+    return rest
+
+
+def program_rests(blocks) -> np.ndarray:
+    """(nb,) bool: the rests the program itself demands (``MotionBlocks.rest_before``, block 0) and the changes
+    between rapid and feed motion; every other junction, corners included, is passed at speed.  TOPP-RA on
+    these chains (``--passed-corners``) constrains the velocity on both sides of a corner but not the
+    acceleration of turning there (an infinite one): a lower bound, not a motion."""
+    rest = np.asarray(blocks.rest_before, dtype=bool).copy()
+    rest[0] = True
+    rapid = blocks.motion == 0
+    rest[1:] |= rapid[1:] != rapid[:-1]
     return rest
 
 
@@ -387,9 +422,12 @@ def toppra_time(grid: BlockGrid, rest: np.ndarray, blocks, machine, keep=None) -
 
 # -- one case: a program, a machine, an interpolator ----------------------------------------------------------
 
-def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID_S, convergence: bool = False):
+def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID_S, convergence: bool = False,
+                 passed_corners: bool = False):
     """cncmotion's plan and TOPP-RA's time of its paths for one program and interpolator: a dict of figures
-    (``refused`` with the message where cncmotion refuses the program)."""
+    (``refused`` with the message where cncmotion refuses the program).  ``convergence``: TOPP-RA again on a
+    grid of half the spacing; ``passed_corners``: TOPP-RA again with rests only where the program demands
+    them (``program_rests``)."""
     row = {"interpolator": interpolator}
     wall = time.perf_counter()
     try:
@@ -405,6 +443,7 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
     wall = time.perf_counter()
     grid = block_grid(traj, blocks, machine, dt_grid_s)
     rest = stream_rests(traj, blocks, machine)
+    row["jet_mismatch"] = grid.jet_mismatch()
     feed_time = _feed_time(traj, blocks, grid, machine)
     row.update(feed_time)
     del traj
@@ -413,6 +452,10 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
     row.update(toppra_s=result.time_s, ratio=row["cncmotion_s"] / result.time_s, chains=result.chains,
                gridpoints=result.points, toppra_failed_lines=result.failed[:10],
                toppra_failed=len(result.failed), blocks=int(blocks.n))
+    if passed_corners:
+        loose = toppra_time(grid, program_rests(blocks), blocks, machine)
+        row.update(toppra_passed_corners_s=loose.time_s, chains_passed_corners=loose.chains,
+                   toppra_passed_corners_failed=len(loose.failed))
     if convergence:
         finer = block_grid_of(program, machine, interpolator, dt_grid_s / 2.0)
         row["toppra_s_half_grid"] = toppra_time(finer, rest, blocks, machine).time_s
@@ -444,8 +487,9 @@ def _feed_time(traj, blocks, grid, machine) -> dict:
 
 # -- the benchmark --------------------------------------------------------------------------------------------
 
-def programs(names, directory):
-    """(name, path or None, note) of each program asked for; the generated one is written to ``directory``."""
+def programs(names, directory, cam_points: int = 400):
+    """(name, path or None, note) of each program asked for; the generated one (``cam_points`` curve points) is
+    written to ``directory``."""
     out = []
     for name in names:
         if name == "impeller":
@@ -454,7 +498,7 @@ def programs(names, directory):
             out.append((name, boat_program(), "boat-xyzac.ngc not found by dpkg -L linuxcnc-uspace"))
         elif name == "cam":
             path = Path(directory) / "cam-short-blocks.ngc"
-            path.write_text(cam_blocks_program())
+            path.write_text(cam_blocks_program(n_points=cam_points))
             out.append((name, path, ""))
     return out
 
@@ -483,9 +527,16 @@ def print_table(name, rows):
               f"{_fmt(r, 'worst_j', '.3f')} | {r['chains']} | {r['gridpoints']} | "
               f"{_fmt(r, 'cncmotion_wall_s', '.1f')} / {_fmt(r, 'toppra_wall_s', '.1f')} |")
     for r in rows:
+        if "jet_mismatch" in r:
+            print(f"  {r['interpolator']}: J_s against the joints' differences over each grid interval: "
+                  f"{r['jet_mismatch']:.2e} of the joint's largest |J_s|")
         if r.get("toppra_failed"):
             print(f"  {r['interpolator']}: TOPP-RA found no motion for {r['toppra_failed']} chain(s), first at "
                   f"line(s) {r['toppra_failed_lines']} (their time counted as inf)")
+        if "toppra_passed_corners_s" in r:
+            print(f"  corners passed at speed ({r['interpolator']}): TOPP-RA {r['toppra_passed_corners_s']:.1f} s "
+                  f"on {r['chains_passed_corners']} chains (rests only where the program demands them; the "
+                  f"turn at a corner unconstrained: a lower bound), {r['toppra_passed_corners_failed']} failed")
         if "toppra_s_half_grid" in r:
             print(f"  convergence ({r['interpolator']}): TOPP-RA {r['toppra_s']:.3f} s on {r['gridpoints']} "
                   f"gridpoints, {r['toppra_s_half_grid']:.3f} s on {r['gridpoints_half_grid']} (grid halved): "
@@ -503,6 +554,9 @@ def main(argv=None):
     ap.add_argument("--dt-grid-ms", type=float, default=DT_GRID_S * 1e3, help="TOPP-RA grid spacing in time")
     ap.add_argument("--convergence", action="store_true",
                     help="also solve the first case on a grid of half the spacing (default with --quick)")
+    ap.add_argument("--passed-corners", action="store_true",
+                    help="also TOPP-RA with rests only where the program demands them (a lower bound)")
+    ap.add_argument("--cam-points", type=int, help="points of the generated program (default 400, --quick 200)")
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = ap.parse_args(argv)
     try:
@@ -518,7 +572,8 @@ def main(argv=None):
         print(f"machine {machine.name}" + (f" (written to {scaled})" if scaled else "") +
               f"; TOPP-RA grid {args.dt_grid_ms:g} ms at the feed; joint v and a limits, feed per block, no jerk")
         convergence = args.convergence or args.quick
-        for name, path, note in programs(names, tmp):
+        cam_points = args.cam_points or (200 if args.quick else 400)
+        for name, path, note in programs(names, tmp, cam_points):
             if path is None:
                 print(f"\n{name}: skipped ({note})")
                 report["programs"][name] = {"skipped": note}
@@ -526,7 +581,8 @@ def main(argv=None):
             program = parse_file(path, **program_options(machine))
             rows = []
             for interpolator in interpolators:
-                rows.append(measure_case(program, machine, interpolator, args.dt_grid_ms / 1e3, convergence))
+                rows.append(measure_case(program, machine, interpolator, args.dt_grid_ms / 1e3, convergence,
+                                         args.passed_corners))
                 convergence = False
             report["programs"][name] = {"path": str(path), "rows": rows}
             print_table(f"{name} ({path})", rows)

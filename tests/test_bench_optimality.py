@@ -97,6 +97,7 @@ def test_two_blocks_of_different_feeds_through_the_pipeline(machine):
     grid = bo.block_grid(traj, blocks, machine)
     rest = bo.stream_rests(traj, blocks, machine)
     assert rest.tolist() == [True, False]              # cncmotion passes the tangent junction
+    assert grid.jet_mismatch() < 1e-9                  # straight: J_s is the joints' difference quotient
     np.testing.assert_allclose(grid.feed, [20.0, 5.0])
     f1, f2, a = 20.0, 5.0, 300.0
     expected = (f1 / a + (10.0 - f1 ** 2 / (2 * a) - (f1 ** 2 - f2 ** 2) / (2 * a)) / f1 + (f1 - f2) / a
@@ -118,6 +119,16 @@ def test_a_corner_cncmotion_stops_at_is_a_rest(machine):
     result = bo.toppra_time(bo.block_grid(traj, blocks, machine), rest, blocks, machine)
     assert result.chains == 2
     assert result.time_s == pytest.approx(2 * trapezoid_time(10.0, 10.0, 300.0), rel=DISCRETIZATION)
+
+
+def test_jets_agree_with_the_joints_on_a_tcp_path(machine):
+    """Under TCP the joints curve: J_s from the path's jets against the joints' differences over s (second
+    order in the grid spacing), and the mismatch falls about fourfold when the grid is halved."""
+    traj, blocks = plan(machine, "G90 G94 G0 X0 Y0 Z20 A0 C0\nM428\nG1 X20 Y5 A-30 C60 F300\nM429\nM2\n")
+    coarse = bo.block_grid(traj, blocks, machine, 0.02).jet_mismatch()
+    fine = bo.block_grid(traj, blocks, machine, 0.01).jet_mismatch()
+    assert 0 < fine < 1e-3
+    assert fine < 0.4 * coarse
 
 
 def test_jerk_scaled_machine(tmp_path):
