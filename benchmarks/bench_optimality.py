@@ -12,20 +12,27 @@ How the TOPP-RA problem is set up (``toppra_time``):
 * The path.  Each of cncmotion's paths (``Trajectory.paths``) is wrapped in a ``PathMeasure`` with the feed
   measure of its blocks (the time law's class: tool tip under TCP, X Y Z joints without, degrees of a
   rotary-only block).  A grid of parameters u per block (equal steps, ``dt_grid_s`` of time at the block's
-  feed apart, at least ``MIN_INTERVALS``, plus the path's own breaks) is turned into s (the measure, by the
+  feed apart, at least ``MIN_INTERVALS``, plus the path's own breaks; points within rounding of each other
+  merged) is turned into s (the measure, by the
   time law's exact quadrature ``PathMeasure.length``) and the joints' derivatives in s,
   J_s = J_u / sigma and J_ss = (J_uu - J_u sigma_u / sigma) / sigma^2, from the path's OWN joint jets
   (``PathMeasure.jets``: analytic where the path has them, central differences of its inverse kinematics
   otherwise).  So TOPP-RA sees the path exactly at its gridpoints (no spline in between: the only error is
-  TOPP-RA's own discretization, constant path acceleration per interval, which ``--convergence`` shows by
-  halving ``dt_grid_s``).
+  TOPP-RA's own discretization, its constraints held at the gridpoints with constant path acceleration per
+  interval, which ``--convergence`` shows by halving ``dt_grid_s``).  ``BlockGrid.jet_mismatch`` checks the
+  jets against the joints' differences over each interval: second order in the spacing, so it is largest
+  where J_s turns fastest between two gridpoints (where the discretization is coarsest), and an O(1) value
+  would be a wrong chain rule or measure.
 * The feed.  The measure s is a virtual joint of the TOPP-RA path (q = s, q' = 1, q'' = 0) whose velocity
   limit is the block's feed, through ``toppra.constraint.JointVelocityConstraintVarying``: F per second
   (G94), block length * F / 60 per second (G93, the length of cncmotion's own path; ``Trajectory.block_feed``,
   the feed the time law planned), the machine's rapid speed for G0 (and min(rapid vmax, vmax) per joint).
-* Junctions.  A block's points carry that block's jets and feed; the first point of the next block is the
-  same place, put ``JUNCTION_DS`` further along s, with the next block's jets and feed: both sides' limits
-  hold where the motion passes a junction.
+* Junctions.  A block's points carry that block's jets and feed.  A junction passed at speed is one
+  gridpoint (``chain_points``): the earlier block's jets, the lower of the two feeds and a joint velocity limit
+  that holds for both sides' J_s; the later block's jets hold from its next point on (an error of one grid
+  interval, of the order of TOPP-RA's own).  (Two gridpoints a tiny ds apart, one per side, make TOPP-RA's
+  seidel solver fail with "the controllable set can't be computed" at some junctions of the impeller and
+  the boat: the row x + 2 ds u of the tiny interval is nearly parallel to the velocity bound.)
 * Rests.  Each chain (rest to rest) is its own TOPP-RA problem from rest to rest, between the places
   cncmotion's own stream rests (``stream_rests``: the program's rests, and every junction where the stream's
   joints stand still, which is where cncmotion stopped at a corner it could not pass).  On the exact path a
@@ -87,7 +94,7 @@ INTERPOLATORS = ("linear", "biarc", "subdivision")
 DT_GRID_S = 0.004           # TOPP-RA grid spacing in time at the block's feed (converged: see --convergence)
 MIN_INTERVALS = 4           # grid intervals per block at least
 MAX_INTERVALS = 4000        # ... and at most
-JUNCTION_DS = 1e-9          # the next block's first point this far along s (mm or deg) from the last one's end
+MIN_DS_SHARE = 1e-6         # gridpoints closer than this share of their block's length are one
 REST_STEP = 1e-3            # a junction where no joint moves more than this share of vmax T per sample is a rest
 VIRTUAL_LIMIT = 1e9         # velocity / acceleration limit of the virtual joint where nothing limits it
 
@@ -185,22 +192,25 @@ class BlockGrid:
     def length(self) -> np.ndarray:
         return self.s_block[self.last]
 
-    def jet_mismatch(self) -> float:
+    def jet_mismatch(self) -> tuple[float, int]:
         """How far the jets are from the joints they came from: over every grid interval inside a block, the
         largest |dJ/ds by the joints' difference - the mean of J_s at its ends| (both J_s at the interval's
         middle to second order), relative to each joint's largest |J_s|.  Small (about ds^2 J_sss / J_s)
-        where J_s = J_u / sigma and s(u) agree with the joints; a wrong chain rule or measure shows as O(1)."""
+        where J_s = J_u / sigma and s(u) agree with the joints; a wrong chain rule or measure shows as O(1).
+        Returns (that mismatch, the motion block where it is largest)."""
         inside = np.ones(self.s_block.shape[0] - 1, dtype=bool)
         inside[self.last[:-1]] = False
         ds = np.diff(self.s_block)
         rows = np.flatnonzero(inside & (ds > 0))
         if not rows.size:
-            return 0.0
+            return 0.0, 0
         by_difference = (self.joints[rows + 1] - self.joints[rows]) / ds[rows, None]
         by_jets = 0.5 * (self.js[rows + 1] + self.js[rows])
         scale = np.max(np.abs(self.js), axis=0)
         moving = scale > 0
-        return float(np.max(np.abs(by_difference - by_jets)[:, moving] / scale[moving]))
+        worst = np.max(np.abs(by_difference - by_jets)[:, moving] / scale[moving], axis=1)
+        k = int(np.argmax(worst))
+        return float(worst[k]), int(np.searchsorted(self.last, rows[k]))
 
 
 def path_spans(paths, n_blocks: int) -> list[tuple[int, int]]:
@@ -245,12 +255,11 @@ def block_grid(traj, blocks, machine, dt_grid_s: float = DT_GRID_S) -> BlockGrid
         ds = np.zeros(piece.shape[0])
         inner = np.flatnonzero(piece[1:] == piece[:-1])
         ds[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
-        keep = np.ones(piece.shape[0], dtype=bool)
-        keep[inner + 1] = ds[inner + 1] > 0          # a point the measure does not move past adds nothing
-        piece, j0, js, jss, ds = piece[keep], j0[keep], js[keep], jss[keep], ds[keep]
+        s_path = np.cumsum(ds)
+        keep = _distinct_points(piece, ds, lengths)
+        piece, j0, js, jss, s_path = piece[keep], j0[keep], js[keep], jss[keep], s_path[keep]
         start = np.flatnonzero(np.concatenate(([True], piece[1:] != piece[:-1])))
-        s_block = np.cumsum(ds)
-        s_block -= np.repeat(s_block[start], np.diff(np.append(start, piece.shape[0])))
+        s_block = s_path - np.repeat(s_path[start], np.diff(np.append(start, piece.shape[0])))
         parts.append((piece + b0, s_block, j0, js, jss))
     block = np.concatenate([p[0] for p in parts])
     first = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
@@ -259,6 +268,22 @@ def block_grid(traj, blocks, machine, dt_grid_s: float = DT_GRID_S) -> BlockGrid
     return BlockGrid(first=first, last=last, s_block=np.concatenate([p[1] for p in parts]),
                      joints=np.concatenate([p[2] for p in parts]), js=np.concatenate([p[3] for p in parts]),
                      jss=np.concatenate([p[4] for p in parts]), feed=feed, vlim=vlim)
+
+
+def _distinct_points(piece, ds, lengths):
+    """(G,) bool: the points to keep, each piece's first and last and every other point more than
+    ``MIN_DS_SHARE`` of its piece's length past the point before (a break that falls within rounding of a
+    uniform point would make an interval of 1e-17 mm: a row of TOPP-RA's problem nearly parallel to the
+    velocity bound, and a difference quotient of nothing); of a close pair before a piece's end, the end stays."""
+    first = np.concatenate(([True], piece[1:] != piece[:-1]))
+    last = np.append(piece[1:] != piece[:-1], True)
+    close = ~first & (ds <= MIN_DS_SHARE * lengths[piece])
+    keep = ~close
+    end_close = np.flatnonzero(close & last)
+    keep[end_close] = True
+    before = end_close - 1
+    keep[before[~first[before]]] = False
+    return keep
 
 
 def _piece_parameters(pm, n_sub):
@@ -396,20 +421,43 @@ class ToppraResult:
     chain_time_s: np.ndarray | None = None
 
 
+def chain_points(grid: BlockGrid, b0: int, b1: int):
+    """The gridpoints of the chain of blocks [b0, b1) (see Junctions in the module docstring): (index into the
+    grid (n,), s from the chain's start (n,), joint velocity limit (n, nj), feed limit (n,))."""
+    sizes = grid.last[b0:b1] - grid.first[b0:b1] + 1
+    block = np.repeat(np.arange(b0, b1), sizes)
+    index = np.arange(int(grid.first[b0]), int(grid.last[b1 - 1]) + 1)
+    offset = np.concatenate(([0.0], np.cumsum(grid.length[b0:b1 - 1])))
+    s = offset[block - b0] + grid.s_block[index]
+    vlim = grid.vlim[block].copy()
+    feed = grid.feed[block].copy()
+    if b1 - b0 > 1:
+        left, right = grid.last[b0:b1 - 1], grid.first[b0 + 1:b1]          # the two sides of each junction
+        at = left - index[0]
+        feed[at] = np.minimum(grid.feed[b0:b1 - 1], grid.feed[b0 + 1:b1])
+        js_left, js_right = np.abs(grid.js[left]), np.abs(grid.js[right])
+        steeper = np.maximum(js_left, js_right)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.where(steeper > 0, js_left / steeper, 1.0)
+        # |J_s,left| sd <= vlim share  <=>  max(|J_s,left|, |J_s,right|) sd <= vlim (a zero J_s,left: 0 <= 0)
+        vlim[at] = np.minimum(grid.vlim[b0:b1 - 1], grid.vlim[b0 + 1:b1]) * share
+        keep = np.ones(index.shape[0], dtype=bool)
+        keep[right - index[0]] = False
+        index, s, vlim, feed = index[keep], s[keep], vlim[keep], feed[keep]
+    return index, s, vlim, feed
+
+
 def toppra_time(grid: BlockGrid, rest: np.ndarray, blocks, machine, keep=None) -> ToppraResult:
     """TOPP-RA's time of the whole program: every chain (blocks from one rest to the next) a rest-to-rest
-    problem on ``grid``, plus the dwells.  ``keep``: optional callable ``keep(chain, solution)`` for each."""
+    problem on ``grid`` (``chain_points``), plus the dwells.  ``keep``: optional callable
+    ``keep(chain, solution)`` for each."""
     starts = np.flatnonzero(rest)
     stops = np.append(starts[1:], blocks.n)
     times = np.empty(starts.shape[0])
     failed = []
     for c, (b0, b1) in enumerate(zip(starts.tolist(), stops.tolist())):
-        g0, g1 = int(grid.first[b0]), int(grid.last[b1 - 1]) + 1
-        block = np.repeat(np.arange(b0, b1), grid.last[b0:b1] - grid.first[b0:b1] + 1)
-        offset = np.concatenate(([0.0], np.cumsum(grid.length[b0:b1 - 1]))) + JUNCTION_DS * np.arange(b1 - b0)
-        s = offset[block - b0] + grid.s_block[g0:g1]
-        solution = toppra_chain(s, grid.joints[g0:g1], grid.js[g0:g1], grid.jss[g0:g1], grid.vlim[block],
-                                grid.feed[block], machine.amax)
+        index, s, vlim, feed = chain_points(grid, b0, b1)
+        solution = toppra_chain(s, grid.joints[index], grid.js[index], grid.jss[index], vlim, feed, machine.amax)
         times[c] = solution.time_s
         if not math.isfinite(solution.time_s):
             failed.append(int(blocks.line[b0]))
@@ -443,7 +491,8 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
     wall = time.perf_counter()
     grid = block_grid(traj, blocks, machine, dt_grid_s)
     rest = stream_rests(traj, blocks, machine)
-    row["jet_mismatch"] = grid.jet_mismatch()
+    mismatch, where = grid.jet_mismatch()
+    row.update(jet_mismatch=mismatch, jet_mismatch_line=int(blocks.line[where]))
     feed_time = _feed_time(traj, blocks, grid, machine)
     row.update(feed_time)
     del traj
@@ -529,7 +578,7 @@ def print_table(name, rows):
     for r in rows:
         if "jet_mismatch" in r:
             print(f"  {r['interpolator']}: J_s against the joints' differences over each grid interval: "
-                  f"{r['jet_mismatch']:.2e} of the joint's largest |J_s|")
+                  f"{r['jet_mismatch']:.2e} of the joint's largest |J_s| (worst at line {r['jet_mismatch_line']})")
         if r.get("toppra_failed"):
             print(f"  {r['interpolator']}: TOPP-RA found no motion for {r['toppra_failed']} chain(s), first at "
                   f"line(s) {r['toppra_failed_lines']} (their time counted as inf)")

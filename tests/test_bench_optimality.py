@@ -97,7 +97,7 @@ def test_two_blocks_of_different_feeds_through_the_pipeline(machine):
     grid = bo.block_grid(traj, blocks, machine)
     rest = bo.stream_rests(traj, blocks, machine)
     assert rest.tolist() == [True, False]              # cncmotion passes the tangent junction
-    assert grid.jet_mismatch() < 1e-9                  # straight: J_s is the joints' difference quotient
+    assert grid.jet_mismatch()[0] < 1e-9                  # straight: J_s is the joints' difference quotient
     np.testing.assert_allclose(grid.feed, [20.0, 5.0])
     f1, f2, a = 20.0, 5.0, 300.0
     expected = (f1 / a + (10.0 - f1 ** 2 / (2 * a) - (f1 ** 2 - f2 ** 2) / (2 * a)) / f1 + (f1 - f2) / a
@@ -106,7 +106,7 @@ def test_two_blocks_of_different_feeds_through_the_pipeline(machine):
     result = bo.toppra_time(grid, rest, blocks, machine, keep=lambda c, sol: kept.append(sol))
     assert result.chains == 1 and not result.failed
     assert result.time_s == pytest.approx(expected, rel=DISCRETIZATION)
-    second = kept[0].s > 10.0 + 0.5 * bo.JUNCTION_DS
+    second = kept[0].s >= 10.0                        # the junction and after: the lower feed
     assert np.all(kept[0].sd[second] <= 5.0 * (1 + 1e-9))
     assert traj.duration_s > result.time_s             # cncmotion's jerk-limited plan takes longer
 
@@ -125,10 +125,19 @@ def test_jets_agree_with_the_joints_on_a_tcp_path(machine):
     """Under TCP the joints curve: J_s from the path's jets against the joints' differences over s (second
     order in the grid spacing), and the mismatch falls about fourfold when the grid is halved."""
     traj, blocks = plan(machine, "G90 G94 G0 X0 Y0 Z20 A0 C0\nM428\nG1 X20 Y5 A-30 C60 F300\nM429\nM2\n")
-    coarse = bo.block_grid(traj, blocks, machine, 0.02).jet_mismatch()
-    fine = bo.block_grid(traj, blocks, machine, 0.01).jet_mismatch()
+    coarse = bo.block_grid(traj, blocks, machine, 0.02).jet_mismatch()[0]
+    fine = bo.block_grid(traj, blocks, machine, 0.01).jet_mismatch()[0]
     assert 0 < fine < 1e-3
     assert fine < 0.4 * coarse
+
+
+def test_points_within_rounding_of_each_other_are_one():
+    """Two pieces of length 1: a point 1e-17 past the one before goes; before a piece's end, the one before the
+    end goes instead, and each piece keeps its first and last point."""
+    piece = np.array([0, 0, 0, 0, 1, 1, 1, 1])
+    ds = np.array([0.0, 0.5, 1e-17, 0.5, 0.0, 0.5, 0.5, 1e-17])
+    keep = bo._distinct_points(piece, ds, np.array([1.0, 1.0]))
+    assert keep.tolist() == [True, True, False, True, True, True, False, True]
 
 
 def test_jerk_scaled_machine(tmp_path):
