@@ -493,8 +493,7 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
     rest = stream_rests(traj, blocks, machine)
     mismatch, where = grid.jet_mismatch()
     row.update(jet_mismatch=mismatch, jet_mismatch_line=int(blocks.line[where]))
-    feed_time = _feed_time(traj, blocks, grid, machine)
-    row.update(feed_time)
+    row.update(_feed_time(traj, blocks, grid))
     del traj
     result = toppra_time(grid, rest, blocks, machine)
     row["toppra_wall_s"] = time.perf_counter() - wall
@@ -518,12 +517,11 @@ def block_grid_of(program, machine, interpolator, dt_grid_s):
     return block_grid(traj, motion_blocks(program, machine), machine, dt_grid_s)
 
 
-def _feed_time(traj, blocks, grid, machine) -> dict:
-    """The programmed time (each block's measure length over its feed, rapids at the machine's rapid speed;
-    dwells) and cncmotion's time in the feed blocks against their programmed time (the mean feed over F where
-    F is one value)."""
-    feed = np.where(np.isfinite(grid.feed), grid.feed, np.inf)
-    per_block = grid.length / feed
+def _feed_time(traj, blocks, grid) -> dict:
+    """The programmed time (each block's measure length over its feed, rapids at the machine's rapid speed and
+    rotary-only rapids, which have no feed, at none; dwells) and cncmotion's time in the feed blocks against
+    their programmed time (the mean feed over F where F is one value)."""
+    per_block = grid.length / grid.feed
     dwell = float(np.sum(blocks.dwell_before_s)) + float(blocks.dwell_after_s)
     motion_block = np.searchsorted(blocks.row, traj.block)
     in_feed = blocks.motion[motion_block] != 0
