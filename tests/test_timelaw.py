@@ -441,3 +441,69 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
         assert np.all(np.diff(traj.u[sel]) >= 0)
         again = traj.paths[p].joints(traj.u[sel], machine.kinematics, traj.joints[sel[0]])
         np.testing.assert_allclose(traj.joints[sel], again, rtol=0, atol=1e-9)
+
+
+def test_hermite_certification_sees_a_miss_that_is_zero_at_the_midpoint():
+    """A quintic Hermite inverse whose miss is antisymmetric (zero at the interval's middle, largest near its
+    thirds) is not certified: s(u) = u + e w^3 (1 - w)^3 (1 - 2 w) on [0, 1] has unit speed and no speed
+    change at both ends, so the Hermite inverse is u = s, exact at the midpoint and e * 0.0033 off at the
+    quarter points.  With e = 0 it is certified."""
+    from cncmotion.timelaw.grid import HERMITE_TOL_ABS, _hermite_certified
+
+    class _Wobble:
+        def __init__(self, e):
+            self.e = e
+
+        def length(self, piece, u_a, u_b):
+            s = lambda w: w + self.e * w ** 3 * (1 - w) ** 3 * (1 - 2 * w)
+            return s(np.asarray(u_b)) - s(np.asarray(u_a))
+
+    one = np.ones(1)
+    args = (np.zeros(1, np.int64), 0 * one, one, 0 * one, one, one, one, 0 * one, 0 * one,
+            np.full(1, np.inf))
+    e = 1000 * HERMITE_TOL_ABS
+    assert abs(_Wobble(e).length(0, 0.0, 0.5) - 0.5) < 1e-15 < abs(_Wobble(e).length(0, 0.0, 0.25) - 0.25)
+    assert not _hermite_certified(_Wobble(e), *args)[0]
+    assert _hermite_certified(_Wobble(0.0), *args)[0]
+
+
+def test_uneven_short_blocks_on_a_line_solve_the_interpolation_equation_in_the_first_plan():
+    """21 blocks of 0.01-0.05 mm along one straight joint-space line (``tiny_block_text``'s ``line``, lines
+    5120-5140 of the program ``bench_short_blocks.py --shape line`` was refused on): the subdivision path's
+    speed dq/du changes 1.5-3 x between the uneven blocks, and a grid interval whose Hermite inverse was right
+    at its midpoint only put samples 2e-6 mm off their planned arc length, a jerk of 2.6 x jmax in x that
+    re-planning then chased for three rounds.  Now every sample lies on its planned length and the first plan
+    keeps every limit."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.gcode import parse_text
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.synthetic import tiny_block_text
+
+    machine = load_machine("xyzac-trt")
+    lines = tiny_block_text(machine, 1, n_blocks=5140, feed=1000.0, shape="line").splitlines()
+    text = "\n".join(lines[:2] + [f"G1 {lines[5118]} F1000"] + lines[5119:5140] + ["M2"]) + "\n"
+    seen = {}
+    original = plan._evaluate
+
+    def spy(values, counts, s, chain_first, chain_last, grid, measures, *args):
+        out = original(values, counts, s, chain_first, chain_last, grid, measures, *args)
+        seen.setdefault("samples", out[0])
+        seen.setdefault("measures", measures)
+        return out
+
+    plan._evaluate = spy
+    try:
+        traj = plan_motion(parse_text(text, "line.ngc"), machine, "subdivision")
+    finally:
+        plan._evaluate = original
+    smp = seen["samples"]
+    same = (smp.chain[1:] == smp.chain[:-1]) & (smp.piece[1:] == smp.piece[:-1]) & (smp.path[1:] == smp.path[:-1])
+    worst = 0.0
+    for p in np.unique(smp.path).tolist():
+        k = np.flatnonzero(same & (smp.path[:-1] == p))
+        measured = seen["measures"][p].length(smp.piece[k], smp.u[k], smp.u[k + 1])
+        worst = max(worst, float(np.abs(measured - (smp.s[k + 1] - smp.s[k])).max(initial=0.0)))
+    assert worst <= 2e-9
+    assert traj.stats["replans"] == 0
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE

@@ -3,7 +3,7 @@
 A block is ``grid_intervals`` equal parameter steps (by its time at the programmed feed), plus the path's
 ``quadrature_breaks``; at every point the grid holds the joint derivatives in the feed measure s (J_s, J_ss),
 the limit on x = sdot^2 from the feed and the joint velocities, and whether the interval after it is inverted by
-the certified quintic Hermite u(s) (``hermite``).  The chains (motion from rest to rest) start at the blocks
+the certified quintic Hermite u(s) (``hermite``, ``_hermite_certified``).  The chains (motion from rest to rest) start at the blocks
 that must begin at rest and at corners whose joint velocity change exceeds ``CORNER_FRACTION`` of one period's
 acceleration and jerk allowance.
 """
@@ -29,6 +29,7 @@ KINK_SIDE = 1e-5            # one-sided jets at a curvature break this share of 
 HERMITE_TOL_ABS = 1e-7      # mm or deg: a grid interval's Hermite inverse u(s) may miss the exact arc length
 HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
 HERMITE_JERK_SHARE = 1e-3   # ... nor move a joint by more than this share of jmax T^3 (steep joints per mm)
+HERMITE_CHECK_Z = (0.5, 0.25, 0.75)   # fractions of an interval where the Hermite inverse is checked
 
 
 @dataclass
@@ -216,21 +217,29 @@ def _curvature_breaks(pm, u, offset):
 
 def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigma1, joint_tol) -> np.ndarray:
     """Intervals whose Hermite inverse is within HERMITE_TOL_ABS of the exact arc length, and within
-    ``joint_tol`` (the miss that would move a joint by HERMITE_JERK_SHARE of a period's jerk allowance).
+    ``joint_tol`` (the miss that would move a joint by HERMITE_JERK_SHARE of a period's jerk allowance), at
+    every fraction ``HERMITE_CHECK_Z`` of the interval.
 
-    The interpolation error of a quintic Hermite goes as z^3 (1 - z)^3 times the sixth derivative, largest at
-    the middle of a short interval; the check evaluates the exact measure (Gauss-Legendre) at the
-    interpolated u of the interval's midpoint.  Where it fails (or the data are not finite, or the
-    parametric speed vanishes) samples are found by Newton's method on the exact arc length."""
+    The interpolation error of a quintic Hermite (zero at both ends with its first two derivatives) is
+    z^3 (1 - z)^3 times a polynomial in z: the sixth derivative's term is symmetric and largest at the
+    middle, the seventh's antisymmetric, zero at the middle and largest near z = 0.31 and 0.69.  Where the
+    speed changes fast within the interval (a subdivision path's spans on short uneven blocks) the second
+    dominates, so a check at the midpoint alone passes misses of 1e-6 mm (a jerk spike of twice jmax on
+    xyzac-trt at 5 mm/s); the quarter points see 89 % of it.  The check evaluates the exact measure
+    (Gauss-Legendre) at the interpolated u of each fraction.  Where it fails (or the data are not finite, or
+    the parametric speed vanishes) samples are found by Newton's method on the exact arc length."""
     h = s1 - s0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok = (h > 0) & (sigma0 > 0) & (sigma1 > 0) & np.isfinite(dsigma0) & np.isfinite(dsigma1)
         rows = np.flatnonzero(ok)
         tol = np.minimum(HERMITE_TOL_ABS + HERMITE_TOL_REL * np.abs(s1[rows]), joint_tol[rows])
-        ur = hermite_inverse(0.5, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
-                             dsigma1[rows])
-        err = pm.length(piece[rows], u0[rows], ur) - 0.5 * h[rows]
-        ok[rows[~(np.abs(err) <= tol)]] = False
+        for z in HERMITE_CHECK_Z:
+            ur = hermite_inverse(z, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
+                                 dsigma1[rows])
+            err = pm.length(piece[rows], u0[rows], ur) - z * h[rows]
+            passed = np.abs(err) <= tol
+            ok[rows[~passed]] = False
+            rows, tol = rows[passed], tol[passed]
     return ok
 
 
