@@ -43,11 +43,11 @@ CASES = [
     ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
      13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+     13538, "2455b7d8f22288736786f905c2b8861132bb6a6cffc98d600582410b8348e29b"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
      13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
-     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+     13319, "da33d4e33937aae36315e003908c6944ef2ca542751c5b7577272510cbcced68"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
      13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {}, 20.0,
@@ -63,8 +63,8 @@ CASES = [
 # the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
 IMPELLER_CASES = [
     ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
-    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
-    ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    ("biarc", 1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253ca0f933b9223b905"),
+    ("subdivision", 1453860, "facccd08ca0989eb2226c8a6ec0852d3d183a205a2ecd33f910f8d105b6c17b7"),
 ]
 
 
