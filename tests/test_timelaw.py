@@ -507,3 +507,60 @@ def test_uneven_short_blocks_on_a_line_solve_the_interpolation_equation_in_the_f
     assert traj.stats["replans"] == 0
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+
+
+def _machine_with_jerk_times(tmp_path, factor):
+    """xyzac-trt with every jmax ``factor`` times larger (its FIR filter then a few periods long)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "machines"
+    text = re.sub(r"(jmax_(?:mm|deg)_s3: )(\d+)", lambda m: f"{m.group(1)}{int(m.group(2)) * factor}",
+                  (root / "xyzac-trt.yaml").read_text())
+    (tmp_path / "linuxcnc-sim.tbl").write_text((root / "linuxcnc-sim.tbl").read_text())
+    (tmp_path / "fast.yaml").write_text(text.replace("name: xyzac-trt", "name: xyzac-trt-jerk"))
+    return load_machine(tmp_path / "fast.yaml")
+
+
+@pytest.mark.parametrize("interpolator", ["linear", "biarc"])
+def test_first_plan_keeps_a_feed_that_rises_at_a_g93_junction(tmp_path, interpolator):
+    """G93 blocks of one F and different lengths have different feeds; where the feed rises at a junction
+    passed at speed, the first plan keeps the slower block's feed for every step that touches it.  With
+    jmax 100 x (a 3-period FIR) the filter carried the speed reached inside the first grid interval of the
+    faster block back over the junction: 16 % above F in the first plan (15-25 % on the impeller), then
+    re-planned.  The samples keep it at once now."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.gcode import parse_text
+    from cncmotion.pipeline import plan_motion
+
+    machine = _machine_with_jerk_times(tmp_path, 100)
+    text = ("G21 G90 G94 G17\nG0 X0 Y0 Z20 A-30 C0\nG93\nG1 X0.3 Y0.1 F159\nG1 X1.2 Y0.4 F159\n"
+            "G1 X1.5 Y0.5 F159\nG1 X3.0 Y1.0 F159\nG94\nM2\n")
+    first = []
+    original = plan._feed_ratio
+
+    def spy(*args):
+        ratio = original(*args)
+        first.append(float(ratio.max(initial=0.0)))
+        return ratio
+
+    plan._feed_ratio = spy
+    try:
+        traj = plan_motion(parse_text(text, "g93.ngc"), machine, interpolator)
+    finally:
+        plan._feed_ratio = original
+    assert first[0] <= 1 + plan.TOLERANCE
+    assert first[0] > 0.99                     # the feed is reached: the test measures something
+    assert traj.stats["replans"] == 0
+
+
+def test_feed_check_holds_a_step_to_a_short_block_it_passes_whole():
+    """A step from block 0 to block 2 passes block 1 whole: block 1's lower feed holds for it."""
+    from types import SimpleNamespace
+
+    from cncmotion.timelaw.checks import _feed_ratio
+
+    values = np.array([0.0, 0.005, 0.010])            # 5 mm/s at 1 ms
+    samples = SimpleNamespace(chain=np.zeros(3, np.int64), block=np.array([0, 0, 2]))
+    ratio = _feed_ratio(values, samples, np.array([10.0, 1.0, 10.0]), 0.001)
+    np.testing.assert_allclose(ratio, [0.0, 0.5, 5.0])

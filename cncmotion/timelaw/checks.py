@@ -189,8 +189,9 @@ def _pole_note(machine, joints, joint: int) -> str:
 
 
 def _feed_ratio(values, samples, feeds, period_s):
-    """Per sample (before assembly) the measure rate over the block's feed (the lesser of the two blocks a
-    step joins; 0 at a chain's first sample and where the feed is not finite and positive)."""
+    """Per sample (before assembly) the measure rate of the step from the sample before over the feed that
+    holds there: the least feed of the blocks the step touches (the two it joins and any shorter one it
+    passes whole); 0 at a chain's first sample and where that feed is not finite and positive."""
     return _feed_ratio_loop(values, samples.chain.astype(np.int64), samples.block.astype(np.int64),
                             np.asarray(feeds, dtype=float), float(period_s))
 
@@ -201,7 +202,9 @@ def _feed_ratio_loop(values, chain, block, feeds, period_s):
     for k in range(1, values.shape[0]):
         if chain[k] != chain[k - 1]:
             continue
-        f = min(feeds[block[k]], feeds[block[k - 1]])
+        f = feeds[block[k]]
+        for b in range(min(block[k - 1], block[k]), max(block[k - 1], block[k])):
+            f = min(f, feeds[b])
         if np.isfinite(f) and f > 0:
             out[k] = (abs(values[k] - values[k - 1]) / period_s) / max(f, 1e-300)
     return out

@@ -313,7 +313,17 @@ def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.
 def planned_speed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, machine, derate: np.ndarray):
     """The planned x = sdot^2 (G,): the largest within ``limit`` and the chains' budgets, every limit scaled by
     ``derate`` squared (the re-planning's slow-downs), eroded over the FIR's reach so that the filtered motion
-    does not exceed what the unfiltered profile respects."""
+    does not exceed what the unfiltered profile respects.
+
+    A filtered step from sample k - 1 to k moves at the mean unfiltered speed over the M periods before k, at
+    places up to M T v from either sample (v: the largest speed at the point and its neighbours), and the
+    feed check holds it to the least feed of the blocks the step touches.  The limits are eroded over
+    1.1 M T v.  The feed (a step at every junction where F changes: G93 blocks of different lengths) needs
+    more: between grid points the unfiltered x is linear in s, so a point's eroded feed must hold over its
+    intervals too, and its reach is M T v plus the larger of 0.1 M T v and its longer grid interval.  With a
+    long filter the 10 % is the larger; with a short one (M = 3 on the impeller with jmax x 100) the feed that
+    rises at a junction was reached inside the faster block's first interval, within M T v of the slower
+    block, and the filter carried that speed back into it: 15-25 % above F in the first plan."""
     period_s = float(machine.period_s)
     jmax = machine.jmax * PLAN_MARGIN[2]
     chain = chains.of_point
@@ -330,9 +340,18 @@ def planned_speed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, ma
     decel = decel * derate ** 2
     speed = np.sqrt(passes(chains.s, x_cap, accel, decel, chains.start, chains.end))
     near = np.maximum(speed, np.maximum(np.append(speed[1:], 0.0), np.insert(speed[:-1], 0, 0.0)))
-    reach = (fir.taps * period_s)[chain] * near * 1.1 + 1e-12
-    x_cap, accel, decel = erode(chains.s_key, [x_cap, accel, decel], reach, chains.start, chains.end)
-    return passes(chains.s, x_cap, accel, decel, chains.start, chains.end)
+    window = (fir.taps * period_s)[chain] * near * 1.1
+    x_cap, accel, decel = erode(chains.s_key, [x_cap, accel, decel], window + 1e-12, chains.start, chains.end)
+    feed_reach = np.maximum(window, window / 1.1 + _longer_interval(chains))
+    feed_cap, = erode(chains.s_key, [grid.feed_x], feed_reach + 1e-12, chains.start, chains.end)
+    return passes(chains.s, np.minimum(x_cap, feed_cap), accel, decel, chains.start, chains.end)
+
+
+def _longer_interval(chains: _Chains) -> np.ndarray:
+    """(G,) the longer of each grid point's two intervals in its chain (0 beyond a chain's ends)."""
+    ds = np.diff(chains.s)
+    ds[chains.of_point[1:] != chains.of_point[:-1]] = 0.0
+    return np.maximum(np.append(ds, 0.0), np.insert(ds, 0, 0.0))
 
 
 class _SampleBudget:
