@@ -30,7 +30,7 @@ from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
 from .limits import TOLERANCE, ResourceLimits
 from .sampling import (_Previous, _SampleBudget, _assemble, _evaluate, _sample_changed, fir_lengths,
-                       lay_out_chains, planned_speed)
+                       lay_out_chains, planned_speed_changed)
 
 __all__ = ["TOLERANCE", "TimeLawResult", "check_stream", "plan_time_law", "ratio_components"]
 
@@ -106,8 +106,9 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     previous = None
     history = {}
     changed = np.ones(chains.n, dtype=bool)
+    x = None
     while True:
-        x = planned_speed(grid, chains, limit, fir, machine, derate)
+        x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed)
         values, counts = _sample_changed(chains.s, x, chains.first, chains.last, fir.taps, period_s, previous,
                                          changed, check_budget)
         samples, joints, fresh = _evaluate(values, counts, chains.s, chains.first, chains.last, grid, measures,

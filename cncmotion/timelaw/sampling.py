@@ -310,7 +310,8 @@ def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.
     return _Fir(taps=taps, budget=budget, jerk_share=jerk_share)
 
 
-def planned_speed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, machine, derate: np.ndarray):
+def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray, fir: _Fir, machine,
+                  derate: np.ndarray):
     """The planned x = sdot^2 (G,): the largest within ``limit`` and the chains' budgets, every limit scaled by
     ``derate`` squared (the re-planning's slow-downs), eroded over the FIR's reach so that the filtered motion
     does not exceed what the unfiltered profile respects.
@@ -345,6 +346,39 @@ def planned_speed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, ma
     feed_reach = np.maximum(window, window / 1.1 + _longer_interval(chains))
     feed_cap, = erode(chains.s_key, [grid.feed_x], feed_reach + 1e-12, chains.start, chains.end)
     return passes(chains.s, np.minimum(x_cap, feed_cap), accel, decel, chains.start, chains.end)
+
+
+@dataclass
+class _ProfileRows:
+    """The grid rows ``planned_speed`` reads, for a subset of the chains (``planned_speed_changed``)."""
+
+    js: np.ndarray
+    jss: np.ndarray
+    feed_x: np.ndarray
+
+
+def planned_speed_changed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: _Fir, machine, derate: np.ndarray,
+                          previous_x, changed: np.ndarray) -> np.ndarray:
+    """``planned_speed`` of the chains ``changed`` (nc,) bool, ``previous_x`` (the last round's) elsewhere;
+    all of it when ``previous_x`` is None.  A chain's profile depends on its own grid points only (the passes,
+    the erosion and the neighbours' speeds stop at its ends, where it is at rest), so a re-planning round
+    plans only the chains whose derate changed, and their x equals what the whole grid would give."""
+    if previous_x is None:
+        return planned_speed(grid, chains, limit, fir, machine, derate)
+    redo = np.flatnonzero(changed)
+    if not redo.size:
+        return previous_x
+    n_pts = chains.last[redo] - chains.first[redo] + 1
+    sub_first = _chain_starts(n_pts)
+    sub_last = sub_first + n_pts - 1
+    idx = np.repeat(chains.first[redo] - sub_first, n_pts) + np.arange(int(n_pts.sum()))
+    rows = _ProfileRows(js=grid.js[idx], jss=grid.jss[idx], feed_x=grid.feed_x[idx])
+    sub = _Chains(rest=chains.rest, of_point=chains.of_point[idx], first=sub_first, last=sub_last,
+                  start=np.repeat(sub_first, n_pts), end=np.repeat(sub_last, n_pts), s=chains.s[idx],
+                  key_offset=chains.key_offset[redo], s_key=chains.s_key[idx])
+    x = previous_x.copy()
+    x[idx] = planned_speed(rows, sub, limit[idx], fir, machine, derate[idx])
+    return x
 
 
 def _longer_interval(chains: _Chains) -> np.ndarray:
