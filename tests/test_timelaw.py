@@ -433,7 +433,7 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
         traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", corner_deg=90.0)
     finally:
         grid._curvature_breaks = original
-    assert traj.stats["replans"] > 0
+    assert traj.stats["replans"] > 0 and traj.stats["replan_added_s"] > 0
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
     for p in np.unique(traj.path_index).tolist():
@@ -551,7 +551,7 @@ def test_first_plan_keeps_a_feed_that_rises_at_a_g93_junction(tmp_path, interpol
         plan._feed_ratio = original
     assert first[0] <= 1 + plan.TOLERANCE
     assert first[0] > 0.99                     # the feed is reached: the test measures something
-    assert traj.stats["replans"] == 0
+    assert traj.stats["replans"] == 0 and traj.stats["replan_added_s"] == 0.0
 
 
 def test_feed_check_holds_a_step_to_a_short_block_it_passes_whole():
@@ -564,3 +564,39 @@ def test_feed_check_holds_a_step_to_a_short_block_it_passes_whole():
     samples = SimpleNamespace(chain=np.zeros(3, np.int64), block=np.array([0, 0, 2]))
     ratio = _feed_ratio(values, samples, np.array([10.0, 1.0, 10.0]), 0.001)
     np.testing.assert_allclose(ratio, [0.0, 0.5, 5.0])
+
+
+def test_a_round_plans_the_changed_chains_as_the_whole_grid_would():
+    """``planned_speed_changed`` plans only the chains whose derate changed and keeps the others' x: the
+    result equals ``planned_speed`` over the whole grid, bit for bit (a chain's profile is its own)."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.timelaw.sampling import planned_speed, planned_speed_changed
+
+    seen = {}
+    original = plan.planned_speed_changed
+
+    def spy(grid, chains, limit, fir, machine, derate, x, changed):
+        seen.setdefault("args", (grid, chains, limit, fir, machine))
+        return original(grid, chains, limit, fir, machine, derate, x, changed)
+
+    plan.planned_speed_changed = spy
+    try:
+        plan_motion(_gentle_tcp_program(seed=5, n=16, feed=900), load_machine("xyzac-trt"), "linear")
+    finally:
+        plan.planned_speed_changed = original
+    grid, chains, limit, fir, machine = seen["args"]
+    assert chains.n >= 4
+    derate = np.ones(grid.u.shape[0])
+    x0 = planned_speed(grid, chains, limit, fir, machine, derate)
+    rng = np.random.default_rng(2)
+    changed = np.zeros(chains.n, dtype=bool)
+    changed[rng.choice(chains.n, size=2, replace=False)] = True
+    changed[-1] = True
+    for c in np.flatnonzero(changed).tolist():
+        a, b = int(chains.first[c]), int(chains.last[c])
+        derate[a:b + 1] *= rng.uniform(0.5, 1.0, size=b - a + 1)
+    got = planned_speed_changed(grid, chains, limit, fir, machine, derate, x0, changed)
+    want = planned_speed(grid, chains, limit, fir, machine, derate)
+    assert np.array_equal(got, want)
+    assert not np.array_equal(got, x0)

@@ -20,6 +20,7 @@ shape), ``sampling`` (FIR profile, samples, u and joints), ``checks`` (the measu
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,12 +72,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     limit, jerk_share = _point_limits(grid, chains, corner_x, machine)
     fir = fir_lengths(grid, chains, limit, jerk_share, machine)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
-    stream, rounds = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine,
-                                          sample_budget.check, progress, filename)
+    stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine,
+                                                        sample_budget.check, progress, filename)
     warnings = []
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
     stats = {"chains": chains.n, "grid_points": grid.u.shape[0], "replans": rounds,
+             "replan_added_s": (stream.joints.shape[0] - first_length) * period_s,
              "fir_taps_max": int(fir.taps.max(initial=0))}
     warnings += _feed_warnings(grid, blocks, feeds, period_s, machine, stream)
     return TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
@@ -98,8 +100,9 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
                          filename):
     """Sample the planned speed, assemble and measure the stream, and while a sample exceeds the limits (or
     the feed) by more than ``TOLERANCE`` lower the speed there (``_slow_down``) and sample the changed chains
-    again.  Returns the stream within the limits and the number of re-plans; refuses (``checks``) a stream
-    that grew too long, a block re-planning no longer improves, and one still over after every round."""
+    again.  Returns the stream within the limits, the number of re-plans and the first plan's length in
+    samples; refuses (``checks``) a stream that grew too long, a block re-planning no longer improves, and one
+    still over after every round.  ``--debug`` logs every round (``_log_round``)."""
     period_s = float(machine.period_s)
     derate = np.ones(grid.u.shape[0])
     rounds = 0
@@ -108,6 +111,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     changed = np.ones(chains.n, dtype=bool)
     x = None
     while True:
+        cpu_start = time.process_time()
         x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed)
         values, counts = _sample_changed(chains.s, x, chains.first, chains.last, fir.taps, period_s, previous,
                                          changed, check_budget)
@@ -127,9 +131,9 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
         if progress:
             progress("time law", rounds + 1, REPLAN_LOCAL + REPLAN_GLOBAL + 1)
         worst = max(float(ratio.max(initial=0.0)), float(feed_ratio.max(initial=0.0)))
-        _log_round(rounds, stream, ratio, feed_ratio, blocks)
+        _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, time.process_time() - cpu_start)
         if worst <= 1.0 + TOLERANCE:
-            return stream, rounds
+            return stream, rounds, first_length
         _refuse_if_stalled(history, ratio, stream, blocks, machine, filename)
         rounds += 1
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
@@ -138,13 +142,19 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
                              period_s)
 
 
-def _log_round(rounds, stream, ratio, feed_ratio, blocks):
+def _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, cpu_s):
+    """One debug line per round: the stream's length, its worst joint and feed ratios and their lines, the
+    samples over, the chains this round planned and sampled anew, and the round's CPU seconds."""
     if log.isEnabledFor(logging.DEBUG):
         k = int(np.argmax(ratio)) if ratio.size else 0
-        log.debug("round %d: %d samples, worst joint ratio %.4f at sample %d (line %d), feed ratio %.4f, "
-                  "%d samples over", rounds, stream.joints.shape[0], float(ratio.max(initial=0.0)), k,
+        kf = int(np.argmax(feed_ratio)) if feed_ratio.size else 0
+        log.debug("round %d: %d samples, worst joint ratio %.4f at sample %d (line %d), feed ratio %.4f "
+                  "(line %d), %d samples over; %d of %d chains planned, %.2f s CPU", rounds,
+                  stream.joints.shape[0], float(ratio.max(initial=0.0)), k,
                   int(blocks.line[stream.block[k]]) if ratio.size else 0, float(feed_ratio.max(initial=0.0)),
-                  int(np.sum(ratio > 1 + TOLERANCE)))
+                  int(blocks.line[samples.block[kf]]) if feed_ratio.size else 0,
+                  int(np.sum(ratio > 1 + TOLERANCE)) + int(np.sum(feed_ratio > 1 + TOLERANCE)),
+                  int(changed.sum()), changed.size, cpu_s)
 
 
 def _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir, period_s):
