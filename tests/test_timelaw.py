@@ -600,3 +600,28 @@ def test_a_round_plans_the_changed_chains_as_the_whole_grid_would():
     want = planned_speed(grid, chains, limit, fir, machine, derate)
     assert np.array_equal(got, want)
     assert not np.array_equal(got, x0)
+
+
+def test_a_late_re_planning_round_still_slows_down_locally():
+    """After ``REPLAN_LOCAL`` rounds a violation is slowed by at least 0.7 over a window that grows 4 x per
+    round, not over its whole chain (which cost 50-200 s of the impeller's 1200 s with jmax x 100)."""
+    from types import SimpleNamespace
+
+    from cncmotion.timelaw.plan import REPLAN_LOCAL, _slow_down
+
+    n_grid, n_samples = 2001, 100_001
+    s_grid = np.linspace(0.0, 100.0, n_grid)          # one chain of 100 mm passed at 100 mm/s
+    chains = SimpleNamespace(s_key=s_grid, key_offset=np.zeros(1), of_point=np.zeros(n_grid, np.int64), n=1)
+    values = np.linspace(0.0, 100.0, n_samples)
+    ratio = np.zeros(n_samples)
+    ratio[50_000] = 1.5                                 # one sample over, at s = 50 mm
+    fir = SimpleNamespace(taps=np.array([10]))
+    owner = np.arange(n_samples)
+    for rounds, widest_mm in ((1, 2.0), (REPLAN_LOCAL + 1, 8.0)):
+        derate = np.ones(n_grid)
+        changed = _slow_down(derate, rounds, ratio, np.zeros(n_samples), None, owner, values,
+                             np.array([n_samples]), chains, fir, 1e-3)
+        lowered = s_grid[derate < 1.0]
+        assert changed.tolist() == [True]
+        assert lowered.min() > 50.0 - widest_mm and lowered.max() < 50.0 + widest_mm
+    assert derate.min() <= 0.7

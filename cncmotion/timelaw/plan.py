@@ -37,7 +37,7 @@ __all__ = ["TOLERANCE", "TimeLawResult", "check_stream", "plan_time_law", "ratio
 
 log = logging.getLogger("cncmotion.timelaw")
 
-REPLAN_LOCAL = 8            # local re-planning rounds, then whole-chain slow-downs
+REPLAN_LOCAL = 8            # rounds at each violation's own factor, then by 0.7 over wider windows
 REPLAN_GLOBAL = 12
 
 
@@ -158,17 +158,19 @@ def _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, cpu_
 
 
 def _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir, period_s):
-    """Lower ``derate`` (G,) in place where the stream exceeded: near each violation by its own factor for the
-    first ``REPLAN_LOCAL`` rounds, then by 0.7 over every chain that still exceeds.  Returns the chains whose
-    derate changed (nc,) bool."""
+    """Lower ``derate`` (G,) in place where the stream exceeded: near each violation (1.5 filter lengths and 4
+    periods of travel either side) by its own factor for the first ``REPLAN_LOCAL`` rounds, then by at least
+    0.7 over a window 4 times wider each round.  The window stays local (a slow-down that once covered every
+    chain still over cost 50-200 s of the impeller's 1200 s with jmax x 100) and reaches a whole chain only
+    after a few rounds.  Returns the chains whose derate changed (nc,) bool."""
     bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
     before = derate.copy()
-    if rounds <= REPLAN_LOCAL:
-        v_here = _local_speed(values, counts, bad_s, bad_chain, period_s)
-        window = (1.5 * (fir.taps * period_s)[bad_chain] + 4.0 * period_s) * v_here + 1e-9
-        _lower_near(derate, chains.s_key, chains.key_offset, bad_chain, bad_s, factor, window)
-    else:
-        derate[np.isin(chains.of_point, np.unique(bad_chain))] *= 0.7
+    v_here = _local_speed(values, counts, bad_s, bad_chain, period_s)
+    window = (1.5 * (fir.taps * period_s)[bad_chain] + 4.0 * period_s) * v_here + 1e-9
+    if rounds > REPLAN_LOCAL:
+        window = window * 4.0 ** (rounds - REPLAN_LOCAL)
+        factor = np.minimum(factor, 0.7)
+    _lower_near(derate, chains.s_key, chains.key_offset, bad_chain, bad_s, factor, window)
     changed = np.zeros(chains.n, dtype=bool)
     changed[np.unique(chains.of_point[derate != before])] = True
     return changed
