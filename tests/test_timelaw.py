@@ -433,7 +433,7 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
         traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", corner_deg=90.0)
     finally:
         grid._curvature_breaks = original
-    assert traj.stats["replans"] > 0
+    assert traj.stats["replans"] > 0 and traj.stats["replan_added_s"] > 0
     v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
     assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
     for p in np.unique(traj.path_index).tolist():
@@ -441,3 +441,187 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
         assert np.all(np.diff(traj.u[sel]) >= 0)
         again = traj.paths[p].joints(traj.u[sel], machine.kinematics, traj.joints[sel[0]])
         np.testing.assert_allclose(traj.joints[sel], again, rtol=0, atol=1e-9)
+
+
+def test_hermite_certification_sees_a_miss_that_is_zero_at_the_midpoint():
+    """A quintic Hermite inverse whose miss is antisymmetric (zero at the interval's middle, largest near its
+    thirds) is not certified: s(u) = u + e w^3 (1 - w)^3 (1 - 2 w) on [0, 1] has unit speed and no speed
+    change at both ends, so the Hermite inverse is u = s, exact at the midpoint and e * 0.0033 off at the
+    quarter points.  With e = 0 it is certified."""
+    from cncmotion.timelaw.grid import HERMITE_TOL_ABS, _hermite_certified
+
+    class _Wobble:
+        def __init__(self, e):
+            self.e = e
+
+        def length(self, piece, u_a, u_b):
+            s = lambda w: w + self.e * w ** 3 * (1 - w) ** 3 * (1 - 2 * w)
+            return s(np.asarray(u_b)) - s(np.asarray(u_a))
+
+    one = np.ones(1)
+    args = (np.zeros(1, np.int64), 0 * one, one, 0 * one, one, one, one, 0 * one, 0 * one,
+            np.full(1, np.inf))
+    e = 1000 * HERMITE_TOL_ABS
+    assert abs(_Wobble(e).length(0, 0.0, 0.5) - 0.5) < 1e-15 < abs(_Wobble(e).length(0, 0.0, 0.25) - 0.25)
+    assert not _hermite_certified(_Wobble(e), *args)[0]
+    assert _hermite_certified(_Wobble(0.0), *args)[0]
+
+
+def test_uneven_short_blocks_on_a_line_solve_the_interpolation_equation_in_the_first_plan():
+    """21 blocks of 0.01-0.05 mm along one straight joint-space line (``tiny_block_text``'s ``line``, lines
+    5120-5140 of the program ``bench_short_blocks.py --shape line`` was refused on): the subdivision path's
+    speed dq/du changes 1.5-3 x between the uneven blocks, and a grid interval whose Hermite inverse was right
+    at its midpoint only put samples 2e-6 mm off their planned arc length, a jerk of 2.6 x jmax in x that
+    re-planning then chased for three rounds.  Now every sample lies on its planned length and the first plan
+    keeps every limit."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.gcode import parse_text
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.synthetic import tiny_block_text
+
+    machine = load_machine("xyzac-trt")
+    lines = tiny_block_text(machine, 1, n_blocks=5140, feed=1000.0, shape="line").splitlines()
+    text = "\n".join(lines[:2] + [f"G1 {lines[5118]} F1000"] + lines[5119:5140] + ["M2"]) + "\n"
+    seen = {}
+    original = plan._evaluate
+
+    def spy(values, counts, s, chain_first, chain_last, grid, measures, *args):
+        out = original(values, counts, s, chain_first, chain_last, grid, measures, *args)
+        seen.setdefault("samples", out[0])
+        seen.setdefault("measures", measures)
+        return out
+
+    plan._evaluate = spy
+    try:
+        traj = plan_motion(parse_text(text, "line.ngc"), machine, "subdivision")
+    finally:
+        plan._evaluate = original
+    smp = seen["samples"]
+    same = (smp.chain[1:] == smp.chain[:-1]) & (smp.piece[1:] == smp.piece[:-1]) & (smp.path[1:] == smp.path[:-1])
+    worst = 0.0
+    for p in np.unique(smp.path).tolist():
+        k = np.flatnonzero(same & (smp.path[:-1] == p))
+        measured = seen["measures"][p].length(smp.piece[k], smp.u[k], smp.u[k + 1])
+        worst = max(worst, float(np.abs(measured - (smp.s[k + 1] - smp.s[k])).max(initial=0.0)))
+    assert worst <= 2e-9
+    assert traj.stats["replans"] == 0
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+
+
+def _machine_with_jerk_times(tmp_path, factor):
+    """xyzac-trt with every jmax ``factor`` times larger (its FIR filter then a few periods long)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "machines"
+    text = re.sub(r"(jmax_(?:mm|deg)_s3: )(\d+)", lambda m: f"{m.group(1)}{int(m.group(2)) * factor}",
+                  (root / "xyzac-trt.yaml").read_text())
+    (tmp_path / "linuxcnc-sim.tbl").write_text((root / "linuxcnc-sim.tbl").read_text())
+    (tmp_path / "fast.yaml").write_text(text.replace("name: xyzac-trt", "name: xyzac-trt-jerk"))
+    return load_machine(tmp_path / "fast.yaml")
+
+
+@pytest.mark.parametrize("interpolator", ["linear", "biarc"])
+def test_first_plan_keeps_a_feed_that_rises_at_a_g93_junction(tmp_path, interpolator):
+    """G93 blocks of one F and different lengths have different feeds; where the feed rises at a junction
+    passed at speed, the first plan keeps the slower block's feed for every step that touches it.  With
+    jmax 100 x (a 3-period FIR) the filter carried the speed reached inside the first grid interval of the
+    faster block back over the junction: 16 % above F in the first plan (15-25 % on the impeller), then
+    re-planned.  The samples keep it at once now."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.gcode import parse_text
+    from cncmotion.pipeline import plan_motion
+
+    machine = _machine_with_jerk_times(tmp_path, 100)
+    text = ("G21 G90 G94 G17\nG0 X0 Y0 Z20 A-30 C0\nG93\nG1 X0.3 Y0.1 F159\nG1 X1.2 Y0.4 F159\n"
+            "G1 X1.5 Y0.5 F159\nG1 X3.0 Y1.0 F159\nG94\nM2\n")
+    first = []
+    original = plan._feed_ratio
+
+    def spy(*args):
+        ratio = original(*args)
+        first.append(float(ratio.max(initial=0.0)))
+        return ratio
+
+    plan._feed_ratio = spy
+    try:
+        traj = plan_motion(parse_text(text, "g93.ngc"), machine, interpolator)
+    finally:
+        plan._feed_ratio = original
+    assert first[0] <= 1 + plan.TOLERANCE
+    assert first[0] > 0.99                     # the feed is reached: the test measures something
+    assert traj.stats["replans"] == 0 and traj.stats["replan_added_s"] == 0.0
+
+
+def test_feed_check_holds_a_step_to_a_short_block_it_passes_whole():
+    """A step from block 0 to block 2 passes block 1 whole: block 1's lower feed holds for it."""
+    from types import SimpleNamespace
+
+    from cncmotion.timelaw.checks import _feed_ratio
+
+    values = np.array([0.0, 0.005, 0.010])            # 5 mm/s at 1 ms
+    samples = SimpleNamespace(chain=np.zeros(3, np.int64), block=np.array([0, 0, 2]))
+    ratio = _feed_ratio(values, samples, np.array([10.0, 1.0, 10.0]), 0.001)
+    np.testing.assert_allclose(ratio, [0.0, 0.5, 5.0])
+
+
+def test_a_round_plans_the_changed_chains_as_the_whole_grid_would():
+    """``planned_speed_changed`` plans only the chains whose derate changed and keeps the others' x: the
+    result equals ``planned_speed`` over the whole grid, bit for bit (a chain's profile is its own)."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.pipeline import plan_motion
+    from cncmotion.timelaw.sampling import planned_speed, planned_speed_changed
+
+    seen = {}
+    original = plan.planned_speed_changed
+
+    def spy(grid, chains, limit, fir, machine, derate, x, changed):
+        seen.setdefault("args", (grid, chains, limit, fir, machine))
+        return original(grid, chains, limit, fir, machine, derate, x, changed)
+
+    plan.planned_speed_changed = spy
+    try:
+        plan_motion(_gentle_tcp_program(seed=5, n=16, feed=900), load_machine("xyzac-trt"), "linear")
+    finally:
+        plan.planned_speed_changed = original
+    grid, chains, limit, fir, machine = seen["args"]
+    assert chains.n >= 4
+    derate = np.ones(grid.u.shape[0])
+    x0 = planned_speed(grid, chains, limit, fir, machine, derate)
+    rng = np.random.default_rng(2)
+    changed = np.zeros(chains.n, dtype=bool)
+    changed[rng.choice(chains.n, size=2, replace=False)] = True
+    changed[-1] = True
+    for c in np.flatnonzero(changed).tolist():
+        a, b = int(chains.first[c]), int(chains.last[c])
+        derate[a:b + 1] *= rng.uniform(0.5, 1.0, size=b - a + 1)
+    got = planned_speed_changed(grid, chains, limit, fir, machine, derate, x0, changed)
+    want = planned_speed(grid, chains, limit, fir, machine, derate)
+    assert np.array_equal(got, want)
+    assert not np.array_equal(got, x0)
+
+
+def test_a_late_re_planning_round_still_slows_down_locally():
+    """After ``REPLAN_LOCAL`` rounds a violation is slowed by at least 0.7 over a window that grows 4 x per
+    round, not over its whole chain (which cost 50-200 s of the impeller's 1200 s with jmax x 100)."""
+    from types import SimpleNamespace
+
+    from cncmotion.timelaw.plan import REPLAN_LOCAL, _slow_down
+
+    n_grid, n_samples = 2001, 100_001
+    s_grid = np.linspace(0.0, 100.0, n_grid)          # one chain of 100 mm passed at 100 mm/s
+    chains = SimpleNamespace(s_key=s_grid, key_offset=np.zeros(1), of_point=np.zeros(n_grid, np.int64), n=1)
+    values = np.linspace(0.0, 100.0, n_samples)
+    ratio = np.zeros(n_samples)
+    ratio[50_000] = 1.5                                 # one sample over, at s = 50 mm
+    fir = SimpleNamespace(taps=np.array([10]))
+    owner = np.arange(n_samples)
+    for rounds, widest_mm in ((1, 2.0), (REPLAN_LOCAL + 1, 8.0)):
+        derate = np.ones(n_grid)
+        changed = _slow_down(derate, rounds, ratio, np.zeros(n_samples), None, owner, values,
+                             np.array([n_samples]), chains, fir, 1e-3)
+        lowered = s_grid[derate < 1.0]
+        assert changed.tolist() == [True]
+        assert lowered.min() > 50.0 - widest_mm and lowered.max() < 50.0 + widest_mm
+    assert derate.min() <= 0.7
