@@ -27,6 +27,7 @@ from ..errors import MotionError
 from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
+from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
@@ -92,6 +93,32 @@ class LinearPath(Path):
         self.rotary_length_deg = np.linalg.norm(delta[:, 3:], axis=1)
         if self.tcp:
             self.rot_columns = self.columns[self.kinematics.rotary_index]
+        self.blends = no_blends(n - 1)
+        if keys.tolerance_mm is not None and keys.tolerance_deg is not None and self.kinematics is not None:
+            self.blends = corner_blends(self.points, self.motion, np.asarray(keys.tolerance_mm, dtype=float),
+                                        np.asarray(keys.tolerance_deg, dtype=float), self._tip_and_axis, self.tcp)
+        self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
+        self._lengths = self._measure_lengths()
+
+    def _tip_and_axis(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool tips (m, 3) and unit tool axes (m, 3) of program axes p (m, 6) (the blends' deviations)."""
+        tip, quat = self.kinematics.forward(self._joints_from_program(p))
+        return (p[:, :3] if self.tcp else tip), self.kinematics.tool_axis(quat)
+
+    def _measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per block (X Y Z mm, rotary deg): the programmed line's or arc's, or, where blends cut a line, its
+        straight rest plus the blends' parts (``linear_blend.blend_lengths``)."""
+        if not self.blends.n:
+            return self.xyz_length, self.rotary_length_deg
+        bl = self.blends
+        keep = 1.0 - bl.head - bl.tail
+        xyz, rot = self.xyz_length * keep, self.rotary_length_deg * keep
+        xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
+        xyz[bl.key - 1] += xyz_before
+        rot[bl.key - 1] += rot_before
+        xyz[bl.key] += xyz_after
+        rot[bl.key] += rot_after
+        return xyz, rot
 
     # -- geometry in program axis space ----------------------------------------------------------------
     def _setup_arcs(self, center, plane, turns):
@@ -188,7 +215,7 @@ class LinearPath(Path):
         if order == 0:
             # the programmed points themselves at the block ends, not their rounded reconstructions
             out = np.where((w == 1.0)[:, None], self.points[piece + 1], np.where((w == 0.0)[:, None], start, out))
-        return out
+        return apply_blends(self.blends, out, piece, w, order)
 
     # -- program axes -> joints ----------------------------------------------------------------------
     def _joints_from_program(self, p: np.ndarray) -> np.ndarray:
@@ -245,13 +272,18 @@ class LinearPath(Path):
 
     def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
         """(nb,) mask of the blocks whose feed-measure speed is constant in u (straight lines) and that speed."""
-        line = ~self.is_arc
+        line = ~self.is_arc & ~self._blended
         speed = np.where(np.asarray(measure) == MEASURE_ROTARY, self.rotary_length_deg, self.xyz_length)
         return line, np.where(line, speed, 0.0)
 
     def measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per block: X Y Z path length (mm) and rotary motion length (deg), exact for lines and arcs."""
-        return self.xyz_length, self.rotary_length_deg
+        """Per block: X Y Z path length (mm) and rotary motion length (deg), exact for lines and arcs (and to
+        rounding for the corner blends' parts)."""
+        return self._lengths
+
+    def quadrature_breaks(self) -> np.ndarray:
+        """Where a corner blend meets its line (``linear_blend``): C2 there, the third derivative jumps."""
+        return transition_parameters(self.blends)
 
     # -- poses ---------------------------------------------------------------------------------------
     def _pose(self, u) -> tuple[np.ndarray, np.ndarray]:

@@ -204,13 +204,18 @@ def motion_blocks(program, machine, tolerance_mm: float | None = None,
 
 def key_tolerances(blocks: MotionBlocks, first: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
     """Tolerances (tip mm, axis deg) at the key poses of blocks [first, stop): at an inner key the smaller of
-    its two blocks', 0 at the run's ends (the motion starts and ends there exactly)."""
+    its two blocks', 0 at the run's ends (the motion starts and ends there exactly) and at an inner key where
+    the machine rests or the feed changes its meaning (a rest before the next block, a G93/G94 change, a feed
+    measure change, a TCP switch: what ends a run, within the consecutive runs the linear path joins)."""
     n = stop - first + 1
     tip = np.zeros(n)
     axis = np.zeros(n)
     if n > 2:
-        tip[1:-1] = np.minimum(blocks.tolerance_mm[first:stop - 1], blocks.tolerance_mm[first + 1:stop])
-        axis[1:-1] = np.minimum(blocks.tolerance_deg[first:stop - 1], blocks.tolerance_deg[first + 1:stop])
+        a, b = slice(first, stop - 1), slice(first + 1, stop)
+        exact = (blocks.rest_before[b] | (blocks.feed_mode[a] != blocks.feed_mode[b])
+                 | (blocks.measure[a] != blocks.measure[b]) | (blocks.tcp[a] != blocks.tcp[b]))
+        tip[1:-1] = np.where(exact, 0.0, np.minimum(blocks.tolerance_mm[a], blocks.tolerance_mm[b]))
+        axis[1:-1] = np.where(exact, 0.0, np.minimum(blocks.tolerance_deg[a], blocks.tolerance_deg[b]))
     return tip, axis
 
 

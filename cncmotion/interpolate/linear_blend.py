@@ -1,0 +1,317 @@
+"""Corner blends of the classic controller's linear path: a G2 quintic in all program axes within the tolerance.
+
+Under G64 a classic controller does not stop at the corner between two straight feed blocks: it leaves the
+programmed corner by at most the path tolerance and passes it at the speed the rounding allows.  LinuxCNC's
+planner (``src/emc/tp/tp.c``) puts a circular blend arc there, which is tangent to both lines (G1) but jumps in
+curvature where it meets them; under a jerk limit a curvature jump dk passed at speed v is a jerk of
+dk v^2 / T within one period (DESIGN.md, "What real programs taught").  The blends here are curvature
+continuous (G2) instead, as the corner smoothing of the literature (Beudaert, Lavernhe and Tournier, "5-axis
+local corner rounding of linear tool path discontinuities", IJMTM 2013; Sencer, Ishizaki and Shamoto's G2/C2
+corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same contour error in closed form):
+
+* The corner at key k (the end of block k - 1 and start of block k, program axes P, block deltas D1 = P - P_prev
+  and D2 = P_next - P, x y z mm and a b c deg) is replaced over u in [k - l1, k + l2] by a quintic Bezier curve
+  B(t), t = (u - k + l1) / (l1 + l2), in all six program axes at once.  Its first three control points lie on
+  the incoming line and its last three on the outgoing one, spaced so that the curve meets each line with the
+  line's own d/du and a zero second derivative: B0 = P - l1 D1, B1 = B0 + (l1 + l2) D1 / 5,
+  B2 = B0 + 2 (l1 + l2) D1 / 5, and symmetrically B5 = P + l2 D2, B4 = B5 - (l1 + l2) D2 / 5,
+  B3 = B5 - 2 (l1 + l2) D2 / 5.  The motion is so C2 in u where the blend meets the lines: the joints, their
+  first and second derivatives (and J_s, J_ss in the feed measure) are continuous, only the third derivative
+  jumps there (the path's ``quadrature_breaks``), and the time law sees no curvature jump.
+* B2 lies on the incoming segment only if l2 <= 1.5 l1 (B3 likewise): the two fractions keep that ratio
+  (``MAX_SIDE_RATIO``), and each is at most half of its block (``MAX_FRACTION``), so that the blends at the two
+  ends of a block never overlap.  Within those bounds they are chosen so that the X Y Z (for rotary-only
+  blocks: the rotary) lengths cut from the two blocks are as equal as the ratio allows.
+* Then both fractions are scaled down together until the blend keeps within the tolerance of the programmed
+  path: the tool tip within ``tolerance_mm`` (under TCP the distance of the blend's X Y Z from the two
+  programmed segments, exactly what ``compare`` measures; without TCP the distance of the tip, through the
+  kinematics, from the tip of the unblended axis-linear motion at the same u, so that a rotary deviation moves
+  the tip too), and the tool axis within ``tolerance_deg`` of the unblended motion's at the same u.  The
+  deviations are evaluated at ``BLEND_SAMPLES`` points of the blend, aimed at ``BLEND_TARGET`` of the tolerance
+  and accepted below ``BLEND_ACCEPT`` of it (room for the peak between two samples); a corner that does not
+  reach it in ``BLEND_ROUNDS`` rounds, or only with fractions below ``MIN_FRACTION`` (a blend too small to pass
+  the corner any faster), keeps its exact corner.
+* The blend is split at u = k, its middle in u: the part before belongs to block k - 1 and the part after to
+  block k, so the path keeps one piece per block; the block ends then lie on the blend (within the tolerance),
+  not on the programmed points.
+
+Which corners are blended: ``corner_blends`` blends the inner keys whose tolerance (the run's
+``KeyPoses.tolerance_mm`` / ``tolerance_deg``: 0 under G61 / G61.1, at rests, feed-mode and feed-measure
+changes) is positive, whose two blocks are straight feed moves (G1), and whose feed direction (X Y Z, or the
+rotary axes for rotary-only blocks) turns by at most ``MAX_TURN_DEG``, the smoothing interpolators' default
+sharp-corner angle.  A sharper corner within 0.01 mm would be passed at a crawl, and the time law (one FIR
+profile over the whole chain of blocks passed at speed) then slows its neighbours more than a stop costs:
+blending every corner of LinuxCNC's impeller took 1650 s, an exact stop at the sharper ones 1422 s.  Rapids stay exact: a G0 is the
+straight move its programmer checked for collisions (LinuxCNC blends rapids too; cncmotion does not).  Arcs
+stay exact too (a junction with an arc that is not tangent stays a stop of the time law).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..units import RAD_PER_DEG
+
+MAX_FRACTION = 0.5        # a blend takes at most this share of each neighbouring block
+MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (segment.DEFAULT_CORNER_DEG)
+MIN_FRACTION = 1e-6       # a blend smaller than this share of a block is left out: the corner stays exact
+MAX_SIDE_RATIO = 1.5      # l2 / l1 within [1 / ratio, ratio]: B2 and B3 stay on their segments
+BLEND_SAMPLES = 33        # points of a blend (both ends and the knot among them) at which its deviations are measured
+REFINE_POINTS = 9         # ... then at this many points around the largest so far,
+REFINE_ROUNDS = 2         # this many times (each round narrows the search by (REFINE_POINTS - 1) / 2)
+BLEND_TARGET = 0.95       # share of the tolerance the scaling aims at
+BLEND_ACCEPT = 0.99       # share of the tolerance a measured deviation may reach
+BLEND_ROUNDS = 6          # scaling rounds before a corner is left exact
+COLLINEAR_COS = 1.0 - 1e-14   # corners straighter than this (6-D directions) need no blend
+LENGTH_GAUSS_NODES = 16   # Gauss-Legendre nodes per half blend for its exact-to-rounding length
+
+_GX, _GW = np.polynomial.legendre.leggauss(LENGTH_GAUSS_NODES)
+_BINOM5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
+
+
+@dataclass(frozen=True)
+class CornerBlends:
+    """The blends of one linear path (k blends over nb blocks).
+
+    key (k,): the key pose each blend replaces (the corner between blocks key - 1 and key); before, after (k,):
+    the fractions l1 of block key - 1 and l2 of block key it takes; control (k, 6, 6): its control points B0..B5
+    in program axes.  head, tail (nb,): the fraction of each block taken by the blend at its start / end (0:
+    none); head_blend, tail_blend (nb,): that blend's index, -1 for none.
+    """
+
+    key: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    control: np.ndarray
+    head: np.ndarray
+    tail: np.ndarray
+    head_blend: np.ndarray
+    tail_blend: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.key.shape[0])
+
+
+def control_points(corner: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, before: np.ndarray,
+                   after: np.ndarray) -> np.ndarray:
+    """Control points (k, 6, 6) of the blends at corners (k, 6) between lines of deltas d_in, d_out (k, 6) per
+    unit u, taking the fractions before, after (k,) of them (module docstring)."""
+    span = (before + after)[:, None]
+    b0 = corner - before[:, None] * d_in
+    b5 = corner + after[:, None] * d_out
+    return np.stack((b0, b0 + span * d_in / 5.0, b0 + 2.0 * span * d_in / 5.0,
+                     b5 - 2.0 * span * d_out / 5.0, b5 - span * d_out / 5.0, b5), axis=1)
+
+
+def bezier(control: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
+    """d^order/dt^order (order 0, 1, 2) of the quintic Bezier curves ``control`` (m, 6, dim) at t (m,)."""
+    t = np.asarray(t, dtype=float)[:, None]
+    s = 1.0 - t
+    if order == 0:
+        pts, deg, factor = control, 5, 1.0
+    elif order == 1:
+        pts, deg, factor = np.diff(control, axis=1), 4, 5.0
+    elif order == 2:
+        pts, deg, factor = np.diff(control, n=2, axis=1), 3, 20.0
+    else:
+        raise ValueError("order must be 0, 1 or 2")
+    binom = {5: _BINOM5, 4: np.array([1.0, 4.0, 6.0, 4.0, 1.0]), 3: np.array([1.0, 3.0, 3.0, 1.0])}[deg]
+    i = np.arange(deg + 1)
+    basis = binom * t ** i * s ** (deg - i)                      # (m, deg + 1)
+    return factor * np.einsum("mi,mid->md", basis, pts)
+
+
+def blend_axes(blends: CornerBlends, which: np.ndarray, u_local: np.ndarray, order: int = 0) -> np.ndarray:
+    """Program axes (m, 6) or their d^order/du^order on blends ``which`` (m,) at u - key = u_local (m,)."""
+    before, span = blends.before[which], blends.before[which] + blends.after[which]
+    t = np.clip((u_local + before) / span, 0.0, 1.0)
+    return bezier(blends.control[which], t, order) / (span ** order)[:, None]
+
+
+def no_blends(nb: int) -> CornerBlends:
+    """No corner blended (the exact path, G61)."""
+    empty = np.zeros(0)
+    return CornerBlends(np.zeros(0, dtype=np.int64), empty, empty, np.zeros((0, 6, 6)), np.zeros(nb), np.zeros(nb),
+                        np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64))
+
+
+def initial_fractions(length_in: np.ndarray, length_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The largest fractions (l1, l2) of two blocks of feed lengths length_in, length_out that keep
+    l1, l2 <= MAX_FRACTION and l2 / l1 within MAX_SIDE_RATIO, cutting lengths as equal as that ratio allows."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.clip(length_in / length_out, 1.0 / MAX_SIDE_RATIO, MAX_SIDE_RATIO)      # l2 / l1
+    ratio = np.nan_to_num(ratio, nan=1.0)
+    before = np.minimum(MAX_FRACTION, MAX_FRACTION / ratio)
+    return before, before * ratio
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (...,) of points p from the segments [a, b] (..., 3), broadcast."""
+    ab = b - a
+    den = np.sum(ab * ab, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(den > 0, np.clip(np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0, 1.0), 0.0)
+    return np.linalg.norm(p - (a + f[..., None] * ab), axis=-1)
+
+
+def blend_deviations(control, before, after, corner, d_in, d_out, pose, tcp: bool, samples: int = BLEND_SAMPLES):
+    """Largest tool-tip (mm) and tool-axis (deg) deviations (k,) of the blends from the programmed path (module
+    docstring for what each is measured against).
+
+    Each is measured at ``samples`` points of the blend (both halves alike, so that the knot is one: the same-u
+    distance from the unblended motion has its kink there) and then again, ``REFINE_ROUNDS`` times, at
+    ``REFINE_POINTS`` points around the largest so far (a distance from two segments peaks at a kink too, where
+    the nearer segment changes).  ``pose(p)``: tool tips (m, 3) and unit tool axes (m, 3) of program axes (m, 6)."""
+    k = corner.shape[0]
+    span = before + after
+
+    def deviation(t):                       # t (k, m) -> tip, axis deviations (k, m)
+        m = t.shape[1]
+        rows = np.repeat(np.arange(k), m)
+        tt = t.reshape(-1)
+        blend = bezier(control[rows], tt, 0)
+        u_local = tt * span[rows] - before[rows]
+        line = corner[rows] + np.where((u_local < 0)[:, None], d_in[rows], d_out[rows]) * u_local[:, None]
+        tip_b, axis_b = pose(blend)
+        tip_l, axis_l = pose(line)
+        if tcp:
+            c = corner[rows, :3]
+            tip_dev = np.minimum(_segment_distance(blend[:, :3], c - d_in[rows, :3], c),
+                                 _segment_distance(blend[:, :3], c, c + d_out[rows, :3]))
+        else:
+            tip_dev = np.linalg.norm(tip_b - tip_l, axis=1)
+        axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
+                                         np.sum(axis_b * axis_l, axis=1)))
+        return tip_dev.reshape(k, m), axis_dev.reshape(k, m)
+
+    half = np.linspace(0.0, 1.0, (samples + 1) // 2)
+    knot = (before / span)[:, None]
+    t = np.concatenate((knot * half[None], knot + (1.0 - knot) * half[None, 1:]), axis=1)
+    devs = deviation(t)
+    out = []
+    rows = np.arange(k)
+    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
+    for which in range(2):
+        dev = devs[which]
+        i = np.argmax(dev, axis=1)
+        best, at = dev[rows, i], t[rows, i]
+        width = np.maximum(t[rows, np.minimum(i + 1, t.shape[1] - 1)] - at, at - t[rows, np.maximum(i - 1, 0)])
+        for _ in range(REFINE_ROUNDS):
+            tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
+            d = deviation(tr)[which]
+            j = np.argmax(d, axis=1)
+            better = d[rows, j] > best
+            best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
+            width = 2.0 * width / (REFINE_POINTS - 1)
+        out.append(best)
+    return out[0], out[1]
+
+
+def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarray, tolerance_deg: np.ndarray,
+                  pose, tcp: bool, max_turn_deg: float = MAX_TURN_DEG) -> CornerBlends:
+    """The corner blends of a linear path through program points (n, 6) with block motions (n - 1,), key
+    tolerances (n,) and the pose map ``pose`` (``blend_deviations``): module docstring."""
+    nb = motion.shape[0]
+    out = no_blends(nb)
+    if nb < 2:
+        return out
+    delta = np.diff(points, axis=0)
+    k = np.arange(1, nb)
+    d_in, d_out = delta[k - 1], delta[k]
+    scaled_in = d_in * np.where(np.arange(6) < 3, 1.0, RAD_PER_DEG)          # directions with rad, not deg
+    scaled_out = d_out * np.where(np.arange(6) < 3, 1.0, RAD_PER_DEG)
+    n_in, n_out = np.linalg.norm(scaled_in, axis=1), np.linalg.norm(scaled_out, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cos = np.sum(scaled_in * scaled_out, axis=1) / (n_in * n_out)
+    xyz_in, xyz_out = np.linalg.norm(d_in[:, :3], axis=1), np.linalg.norm(d_out[:, :3], axis=1)
+    rot_in, rot_out = np.linalg.norm(d_in[:, 3:], axis=1), np.linalg.norm(d_out[:, 3:], axis=1)
+    xyz_moves = (xyz_in > 0) & (xyz_out > 0)
+    rot_only = (xyz_in == 0) & (xyz_out == 0) & (rot_in > 0) & (rot_out > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        feed_cos = np.where(rot_only, np.sum(d_in[:, 3:] * d_out[:, 3:], axis=1) / (rot_in * rot_out),
+                            np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out))
+    candidate = ((feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12) & (motion[k - 1] == 1) & (motion[k] == 1) & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
+                 & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS) & (xyz_moves | rot_only))
+    c = np.flatnonzero(candidate)
+    if not c.size:
+        return out
+    length_in = np.where(rot_only[c], rot_in[c], xyz_in[c])
+    length_out = np.where(rot_only[c], rot_out[c], xyz_out[c])
+    before, after = initial_fractions(length_in, length_out)
+    corner, di, do = points[k[c]], d_in[c], d_out[c]
+    tol_mm, tol_deg = tolerance_mm[k[c]], tolerance_deg[k[c]]
+    scale = np.ones(c.size)
+    ok = np.zeros(c.size, dtype=bool)
+    for _ in range(BLEND_ROUNDS):
+        todo = np.flatnonzero(~ok & (scale > 0))
+        if not todo.size:
+            break
+        b1, b2 = before[todo] * scale[todo], after[todo] * scale[todo]
+        ctrl = control_points(corner[todo], di[todo], do[todo], b1, b2)
+        tip_dev, axis_dev = blend_deviations(ctrl, b1, b2, corner[todo], di[todo], do[todo], pose, tcp)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            used = np.maximum(np.where(tip_dev > 0, tip_dev / tol_mm[todo], 0.0),
+                              np.where(axis_dev > 0, axis_dev / tol_deg[todo], 0.0))
+        used = np.nan_to_num(used, nan=np.inf, posinf=np.inf)
+        within = used <= BLEND_ACCEPT
+        ok[todo[within]] = True
+        shrink = todo[~within]
+        scale[shrink] *= np.where(np.isfinite(used[~within]), BLEND_TARGET / used[~within], 0.0)
+    ok &= scale * np.minimum(before, after) >= MIN_FRACTION
+    c, before, after = c[ok], before[ok] * scale[ok], after[ok] * scale[ok]
+    if not c.size:
+        return out
+    key = k[c]
+    control = control_points(points[key], d_in[c], d_out[c], before, after)
+    head, tail = np.zeros(nb), np.zeros(nb)
+    head_blend, tail_blend = np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64)
+    head[key], tail[key - 1] = after, before
+    head_blend[key] = tail_blend[key - 1] = np.arange(key.size)
+    return CornerBlends(key.astype(np.int64), before, after, control, head, tail, head_blend, tail_blend)
+
+
+def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np.ndarray, order: int) -> np.ndarray:
+    """``out`` (m, 6), the unblended program axes (or their order-th u-derivatives) of blocks ``piece`` at w,
+    with the rows that fall on a blend replaced by the blend's."""
+    if not blends.n:
+        return out
+    at_head = np.flatnonzero(w < blends.head[piece])
+    at_tail = np.flatnonzero(w > 1.0 - blends.tail[piece])
+    if at_head.size:
+        out[at_head] = blend_axes(blends, blends.head_blend[piece[at_head]], w[at_head], order)
+    if at_tail.size:
+        out[at_tail] = blend_axes(blends, blends.tail_blend[piece[at_tail]], w[at_tail] - 1.0, order)
+    return out
+
+
+def transition_parameters(blends: CornerBlends) -> np.ndarray:
+    """Parameters u (sorted) where a blend meets its line, strictly inside the blocks: the third derivative
+    jumps there (the path's ``quadrature_breaks``)."""
+    nb = blends.head.shape[0]
+    b = np.arange(nb, dtype=float)
+    u = np.concatenate(((b + blends.head)[blends.head > 0], (b + 1.0 - blends.tail)[blends.tail > 0]))
+    return np.unique(u)
+
+
+def blend_lengths(blends: CornerBlends) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """X Y Z (mm) and rotary (deg) lengths of every blend's part before its key and after it (each (k,)):
+    Gauss-Legendre with LENGTH_GAUSS_NODES nodes on each part (the speed is smooth there; rounding-exact)."""
+    k = blends.n
+    parts = []
+    for lo, hi in ((-blends.before, np.zeros(k)), (np.zeros(k), blends.after)):
+        half = 0.5 * (hi - lo)
+        nodes = (0.5 * (lo + hi))[:, None] + half[:, None] * _GX[None]
+        which = np.repeat(np.arange(k), _GX.size)
+        d = blend_axes(blends, which, nodes.reshape(-1), 1).reshape(k, _GX.size, 6)
+        xyz = half * (np.linalg.norm(d[..., :3], axis=-1) @ _GW)
+        rot = half * (np.linalg.norm(d[..., 3:], axis=-1) @ _GW)
+        parts.append((xyz, rot))
+    (xyz_before, rot_before), (xyz_after, rot_after) = parts
+    return xyz_before, rot_before, xyz_after, rot_after
+
+
+__all__ = ["CornerBlends", "corner_blends", "apply_blends", "blend_axes", "blend_deviations", "blend_lengths",
+           "bezier", "control_points", "initial_fractions", "no_blends", "transition_parameters"]
