@@ -70,9 +70,9 @@ def test_blends_stay_within_the_tolerance(machine_name, tcp):
     kin = machine.kinematics
     rng = np.random.default_rng(13 + 2 * MACHINES.index(machine_name) + tcp)
     blended = 0
-    for trial in range(40):
+    for trial in range(60):
         pts = _random_corner(machine, rng)
-        tol_mm, tol_deg = [0.001, 0.01, 0.1, 1.0][trial % 4], [0.01, 0.1, 1.0][trial % 3]
+        tol_mm, tol_deg = [0.001, 0.01, 0.1, 1.0, 3.0][trial % 5], [0.01, 0.1, 1.0, 3.0][trial % 4]
         keys = _keys(machine, pts, tcp, tol_mm, tol_deg)
         path, exact = build_linear(keys, {}), _exact(keys)
         blends = path.blends
@@ -159,7 +159,7 @@ def test_measure_lengths_and_feed_speed_agree_on_blended_blocks():
     assert not mask.any()        # every block has a blend at one end at least
 
 
-CORNERS = """G21 G90 G94 F600
+CORNERS = """G21 G90 G94 G64 P0.1 F600
 G0 X0 Y0 Z5 A0 C0
 G1 Z0
 G1 X10 Y0
@@ -185,7 +185,7 @@ def test_g61_is_the_exact_path_and_rests_stay_exact():
     corners = set((path.blends.key + 1).tolist())          # the block after each blended corner
     # not 2 (the plunge turns 90 deg: sharper than MAX_TURN_DEG), 5 (after the dwell) nor 6 (after M8: rests)
     assert corners == {3, 4, 7, 8}
-    g61 = parse_text(CORNERS.replace("F600", "F600 G61"))
+    g61 = parse_text(CORNERS.replace("G64 P0.1", "G61"))
     exact_keys = run_keys(motion_blocks(g61, machine), machine, 1, blocks.n)
     assert build_linear(exact_keys, {}).blends.n == 0
     np.testing.assert_array_equal(build_linear(exact_keys, {}).joints(np.linspace(0, blocks.n - 1, 101)),
@@ -196,7 +196,7 @@ def test_blended_program_runs_within_the_limits_and_passes_its_corners():
     machine = load_machine("xyzac-trt")
     program = parse_text(CORNERS)
     traj = plan_motion(program, machine, "linear")
-    exact = plan_motion(parse_text(CORNERS.replace("F600", "F600 G61")), machine, "linear")
+    exact = plan_motion(parse_text(CORNERS.replace("G64 P0.1", "G61")), machine, "linear")
     for t in (traj, exact):
         v = np.diff(t.joints, axis=0) / t.period_s
         a = np.diff(v, axis=0) / t.period_s

@@ -20,8 +20,8 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   jumps there (the path's ``quadrature_breaks``), and the time law sees no curvature jump.
 * B2 lies on the incoming segment only if l2 <= 1.5 l1 (B3 likewise): the two fractions keep that ratio
   (``MAX_SIDE_RATIO``), and each is at most half of its block (``MAX_FRACTION``), so that the blends at the two
-  ends of a block never overlap.  Within those bounds they are chosen so that the X Y Z (for rotary-only
-  blocks: the rotary) lengths cut from the two blocks are as equal as the ratio allows.
+  ends of a block never overlap.  Within those bounds they are chosen so that the X Y Z lengths cut from the
+  two blocks are as equal as the ratio allows.
 * Then both fractions are scaled down together until the blend keeps within the tolerance of the programmed
   path: the tool tip within ``tolerance_mm`` (under TCP the distance of the blend's X Y Z from the two
   programmed segments, exactly what ``compare`` measures; without TCP the distance of the tip, through the
@@ -29,19 +29,26 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   the tip too), and the tool axis within ``tolerance_deg`` of the unblended motion's at the same u.  The
   deviations are evaluated at ``BLEND_SAMPLES`` points of the blend, aimed at ``BLEND_TARGET`` of the tolerance
   and accepted below ``BLEND_ACCEPT`` of it (room for the peak between two samples); a corner that does not
-  reach it in ``BLEND_ROUNDS`` rounds, or only with fractions below ``MIN_FRACTION`` (a blend too small to pass
-  the corner any faster), keeps its exact corner.
+  reach it in ``BLEND_ROUNDS`` rounds, or only below ``MIN_SCALE`` of its largest size (or with fractions below
+  ``MIN_FRACTION``), keeps its exact corner.  A blend that small is passed at a crawl, and the time law (one FIR
+  profile over the whole chain of blocks passed at speed) then slows its neighbours more than a stop costs:
+  Table 4.1 on the thesis head (TCP off, the 100 mm pivot turns the 0.01 mm tip tolerance into blends of
+  0.8-3 % of their largest size) took 17.0 s blended against 10.6 s with exact stops, while the impeller's
+  blends (33-100 %) made it 13 % faster.  The threshold is that measurement's, not a derived bound.
 * The blend is split at u = k, its middle in u: the part before belongs to block k - 1 and the part after to
   block k, so the path keeps one piece per block; the block ends then lie on the blend (within the tolerance),
   not on the programmed points.
 
 Which corners are blended: ``corner_blends`` blends the inner keys whose tolerance (the run's
 ``KeyPoses.tolerance_mm`` / ``tolerance_deg``: 0 under G61 / G61.1, at rests, feed-mode and feed-measure
-changes) is positive, whose two blocks are straight feed moves (G1), and whose feed direction (X Y Z, or the
-rotary axes for rotary-only blocks) turns by at most ``MAX_TURN_DEG``, the smoothing interpolators' default
-sharp-corner angle.  A sharper corner within 0.01 mm would be passed at a crawl, and the time law (one FIR
-profile over the whole chain of blocks passed at speed) then slows its neighbours more than a stop costs:
-blending every corner of LinuxCNC's impeller took 1650 s, an exact stop at the sharper ones 1422 s.  Rapids stay exact: a G0 is the
+changes) is positive, whose two blocks are straight feed moves (G1) that move X Y Z, and whose X Y Z direction
+turns by at most ``MAX_TURN_DEG``, the smoothing interpolators' default sharp-corner angle.  A sharper corner
+within 0.01 mm would be passed at a crawl, and the time law (one FIR profile over the whole chain of blocks
+passed at speed) then slows its neighbours more than a stop costs: blending every corner of LinuxCNC's
+impeller took 1650 s, an exact stop at the sharper ones 1422 s.  Corners of rotary-only blocks stay exact for
+the same reason: on a pivoting head the tip tolerance leaves blends of thousandths of a degree (the 100 mm
+pivot of the thesis head turns 0.01 mm into 0.006 deg), and blending them made Table 3.1's linear motion take
+14.35 s instead of 13.91 s.  Rapids stay exact: a G0 is the
 straight move its programmer checked for collisions (LinuxCNC blends rapids too; cncmotion does not).  Arcs
 stay exact too (a junction with an arc that is not tangent stays a stop of the time law).
 """
@@ -56,6 +63,7 @@ from ..units import RAD_PER_DEG
 
 MAX_FRACTION = 0.5        # a blend takes at most this share of each neighbouring block
 MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (segment.DEFAULT_CORNER_DEG)
+MIN_SCALE = 0.1           # a blend the tolerance shrinks below this share of its largest size is left out
 MIN_FRACTION = 1e-6       # a blend smaller than this share of a block is left out: the corner stays exact
 MAX_SIDE_RATIO = 1.5      # l2 / l1 within [1 / ratio, ratio]: B2 and B3 stay on their segments
 BLEND_SAMPLES = 33        # points of a blend (both ends and the knot among them) at which its deviations are measured
@@ -227,20 +235,16 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
     with np.errstate(divide="ignore", invalid="ignore"):
         cos = np.sum(scaled_in * scaled_out, axis=1) / (n_in * n_out)
     xyz_in, xyz_out = np.linalg.norm(d_in[:, :3], axis=1), np.linalg.norm(d_out[:, :3], axis=1)
-    rot_in, rot_out = np.linalg.norm(d_in[:, 3:], axis=1), np.linalg.norm(d_out[:, 3:], axis=1)
     xyz_moves = (xyz_in > 0) & (xyz_out > 0)
-    rot_only = (xyz_in == 0) & (xyz_out == 0) & (rot_in > 0) & (rot_out > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        feed_cos = np.where(rot_only, np.sum(d_in[:, 3:] * d_out[:, 3:], axis=1) / (rot_in * rot_out),
-                            np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out))
-    candidate = ((feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12) & (motion[k - 1] == 1) & (motion[k] == 1) & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
-                 & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS) & (xyz_moves | rot_only))
+        feed_cos = np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out)
+    candidate = ((motion[k - 1] == 1) & (motion[k] == 1) & xyz_moves & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
+                 & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
+                 & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
     c = np.flatnonzero(candidate)
     if not c.size:
         return out
-    length_in = np.where(rot_only[c], rot_in[c], xyz_in[c])
-    length_out = np.where(rot_only[c], rot_out[c], xyz_out[c])
-    before, after = initial_fractions(length_in, length_out)
+    before, after = initial_fractions(xyz_in[c], xyz_out[c])
     corner, di, do = points[k[c]], d_in[c], d_out[c]
     tol_mm, tol_deg = tolerance_mm[k[c]], tolerance_deg[k[c]]
     scale = np.ones(c.size)
@@ -260,7 +264,7 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
         ok[todo[within]] = True
         shrink = todo[~within]
         scale[shrink] *= np.where(np.isfinite(used[~within]), BLEND_TARGET / used[~within], 0.0)
-    ok &= scale * np.minimum(before, after) >= MIN_FRACTION
+    ok &= (scale >= MIN_SCALE) & (scale * np.minimum(before, after) >= MIN_FRACTION)
     c, before, after = c[ok], before[ok] * scale[ok], after[ok] * scale[ok]
     if not c.size:
         return out
