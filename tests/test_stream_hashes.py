@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from cncmotion.gcode import parse_file
+from cncmotion.commands.tolerance_options import with_tolerances
+from cncmotion.gcode import parse_file, parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 
@@ -62,10 +63,24 @@ CASES = [
 
 # the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
 IMPELLER_CASES = [
-    ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
+    ("linear", 1422468, "08df0fbbc04ad2d41e372cd6f4791108590a1bf1ac267257158218916cd5987f"),
     ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
     ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
 ]
+
+
+# the exact path (G61 / tolerance 0): the linear motion as it was before the G64 corner blends (issue 13 item 4).
+# The impeller (G64 by default, as LinuxCNC starts) blends its corners since; square-ac's and the thesis tables'
+# linear motions never did (their corners are line-arc, G93/G94 changes, sharper than 30 deg, rotary-only, or
+# too small to blend within 0.01 mm), so their G64 hashes above stand too.
+EXACT_LINEAR_CASES = [
+    ("square-ac.ngc", "xyzac-trt", 103189, "bc638fe285a4607606e2b596e20a66799788d9d58b1e9fc71e91510cf5640d9d"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", 13914,
+     "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", 10604,
+     "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
+]
+IMPELLER_EXACT_LINEAR = (1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e")
 
 
 def stream_digest(traj) -> str:
@@ -96,3 +111,19 @@ def test_impeller_streams_are_byte_identical(impeller, interpolator, samples, di
     traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator)
     assert traj.n_samples == samples
     assert stream_digest(traj) == digest
+
+
+@pytest.mark.parametrize("program,machine,samples,digest", EXACT_LINEAR_CASES, ids=[c[0] for c in EXACT_LINEAR_CASES])
+def test_exact_path_linear_streams_keep_their_hashes(program, machine, samples, digest):
+    """G61 in the program (square-ac sets G64 P0.01 itself) or tolerance 0: the linear motion of before the blends."""
+    text = (PROGRAMS / program).read_text()
+    if "G64 P0.01" in text:
+        text = text.replace("G64 P0.01", "G61")          # same line, same rows
+    traj = plan_motion(parse_text(text), with_tolerances(load_machine(machine), (0.0, 0.0)), "linear")
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
+
+
+def test_impeller_exact_path_linear_stream_keeps_its_hash(impeller):
+    traj = plan_motion(impeller, with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0)), "linear")
+    assert (traj.n_samples, stream_digest(traj)) == IMPELLER_EXACT_LINEAR
