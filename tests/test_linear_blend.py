@@ -143,9 +143,18 @@ def test_blends_are_g2_with_the_lines_and_across_the_knot(tcp):
         assert np.abs(jump).max() > 1e-2
 
 
+@pytest.mark.parametrize("short_mm,blended", [(3.0, True), (0.01, False)])
+def test_a_tiny_block_beside_a_long_one_keeps_its_corners(short_mm, blended):
+    """Blocks whose lengths differ more than MAX_LENGTH_RATIO would get a lopsided blend: their corners stay exact."""
+    machine = load_machine("xyzac-trt")
+    pts = [[0, 0, 0, 0, 0, 0], [10, 0, 0, 0, 0, 0], [10 + short_mm, 0.1 * short_mm, 0, 0, 0, 0]]
+    path = build_linear(_keys(machine, pts, True, 0.05, 0.5), {})
+    assert path.blends.n == int(blended)
+
+
 def test_measure_lengths_and_feed_speed_agree_on_blended_blocks():
     machine = load_machine("xyzac-trt")
-    pts = [[0, 0, 0, 0, 0, 0], [5, 1, -1, -2, 0, 10], [9, 3, -1, -3, 0, 25], [9.5, 3.2, -1, -3, 0, 26]]
+    pts = [[0, 0, 0, 0, 0, 0], [5, 1, -1, -2, 0, 10], [9, 3, -1, -3, 0, 25], [10.5, 3.6, -1, -3, 0, 26]]
     path = build_linear(_keys(machine, pts, True, 0.05, 0.5), {})
     assert path.blends.n == 2
     xyz, rot = path.measure_lengths()

@@ -21,7 +21,11 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
 * B2 lies on the incoming segment only if l2 <= 1.5 l1 (B3 likewise): the two fractions keep that ratio
   (``MAX_SIDE_RATIO``), and each is at most half of its block (``MAX_FRACTION``), so that the blends at the two
   ends of a block never overlap.  Within those bounds they are chosen so that the X Y Z lengths cut from the
-  two blocks are as equal as the ratio allows.
+  two blocks are as equal as the ratio allows.  Between blocks of very different lengths the ratio leaves the
+  blend lopsided (a 27 mm block next to a 0.013 mm one: 9 mm of the one, 0.0065 mm of the other), turning
+  within micrometres at its short end: the time law could not follow it on LinuxCNC's boat demo (line 372).
+  Such corners (lengths differing by more than ``MAX_LENGTH_RATIO``) stay exact: CAM output's tiny blocks
+  between long ones are for G64 Q's naive-CAM merging, not for a blend.
 * Then both fractions are scaled down together until the blend keeps within the tolerance of the programmed
   path: the tool tip within ``tolerance_mm`` (under TCP the distance of the blend's X Y Z from the two
   programmed segments, exactly what ``compare`` measures; without TCP the distance of the tip, through the
@@ -34,7 +38,7 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   profile over the whole chain of blocks passed at speed) then slows its neighbours more than a stop costs:
   Table 4.1 on the thesis head (TCP off, the 100 mm pivot turns the 0.01 mm tip tolerance into blends of
   0.8-3 % of their largest size) took 17.0 s blended against 10.6 s with exact stops, while the impeller's
-  blends (33-100 %) made it 13 % faster.  The threshold is that measurement's, not a derived bound.
+  blends (42-100 %) made it 19 % faster.  The threshold is that measurement's, not a derived bound.
 * The blend is split at u = k, its middle in u: the part before belongs to block k - 1 and the part after to
   block k, so the path keeps one piece per block; the block ends then lie on the blend (within the tolerance),
   not on the programmed points.
@@ -45,7 +49,7 @@ changes) is positive, whose two blocks are straight feed moves (G1) that move X 
 turns by at most ``MAX_TURN_DEG``, the smoothing interpolators' default sharp-corner angle.  A sharper corner
 within 0.01 mm would be passed at a crawl, and the time law (one FIR profile over the whole chain of blocks
 passed at speed) then slows its neighbours more than a stop costs: blending every corner of LinuxCNC's
-impeller took 1650 s, an exact stop at the sharper ones 1422 s.  Corners of rotary-only blocks stay exact for
+impeller took 1650 s, an exact stop at the sharper ones 1422 s (both before the length-ratio rule above).  Corners of rotary-only blocks stay exact for
 the same reason: on a pivoting head the tip tolerance leaves blends of thousandths of a degree (the 100 mm
 pivot of the thesis head turns 0.01 mm into 0.006 deg), and blending them made Table 3.1's linear motion take
 14.35 s instead of 13.91 s.  Rapids stay exact: a G0 is the
@@ -63,6 +67,7 @@ from ..units import RAD_PER_DEG
 
 MAX_FRACTION = 0.5        # a blend takes at most this share of each neighbouring block
 MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (segment.DEFAULT_CORNER_DEG)
+MAX_LENGTH_RATIO = 4.0    # corners between blocks whose X Y Z lengths differ more stay exact (see below)
 MIN_SCALE = 0.1           # a blend the tolerance shrinks below this share of its largest size is left out
 MIN_FRACTION = 1e-6       # a blend smaller than this share of a block is left out: the corner stays exact
 MAX_SIDE_RATIO = 1.5      # l2 / l1 within [1 / ratio, ratio]: B2 and B3 stay on their segments
@@ -240,6 +245,7 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
         feed_cos = np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out)
     candidate = ((motion[k - 1] == 1) & (motion[k] == 1) & xyz_moves & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
                  & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
+                 & (np.maximum(xyz_in, xyz_out) <= MAX_LENGTH_RATIO * np.minimum(xyz_in, xyz_out))
                  & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
     c = np.flatnonzero(candidate)
     if not c.size:
