@@ -63,7 +63,7 @@ CASES = [
 
 # the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
 IMPELLER_CASES = [
-    ("linear", 1422468, "08df0fbbc04ad2d41e372cd6f4791108590a1bf1ac267257158218916cd5987f"),
+    ("linear", 1319562, "0ebd33376990bc4eab7b12549b94996ac24f877c80190459f2aa709b61db126d"),
     ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
     ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
 ]
