@@ -20,7 +20,10 @@ The measures (``stream_metrics``):
 * tool-axis deviation (deg, max over the samples of feed moves): angle of the realized tool axis from
   the programmed orientations' great-circle path (the arcs between consecutive key tool axes, along an arc
   block those at its pieces' ends; nearest point of the whole path).  Rapids (G0) do not cut and are left
-  out of both.
+  out of both.  Axis-linear motion (the linear interpolator, LinuxCNC) departs from the great circle by
+  itself: its rotary axes move linearly, its tool axis does not follow the great-circle arc.
+* both against the path tolerance in effect (``tolerance_ratios``): the largest deviation / tolerance of
+  the sample's block (G64 P, the machine's default, 0 under G61), and the source line where it is.
 * (``cncmotion compare`` adds, for its own streams, the largest angle between the interpolated
   orientation's tool axis and the one the joints realize: ``realized_axis_deviation_deg``.)
 * feed: the program-axis speed (X Y Z path, or rotary deg/s for rotary-only blocks, LinuxCNC's feed rule)
@@ -539,6 +542,21 @@ def trajectory_block_time(blocks, rows: np.ndarray, period_s: float, programmed_
     return block_time_account(programmed_s, block, period_s, blocks.line)
 
 
+def trajectory_path_deviation(blocks, machine, joints: np.ndarray, rows: np.ndarray) -> dict:
+    """A trajectory's deviations from the programmed path (``reference_path``) over its feed samples, and against
+    the tolerance in effect (``tolerance_ratios``): what ``convert --report`` gives, the same measures as the
+    ``compare`` table's.  joints (m, nj) internal units; rows (m,): the program row of each sample."""
+    tip_ref, axis_ref, _, sagitta = reference_path(blocks, machine)
+    block = np.clip(np.searchsorted(blocks.row, rows), 0, max(blocks.n - 1, 0))
+    feed = blocks.motion[block] != 0
+    tip, quat = machine.kinematics.forward(np.asarray(joints, dtype=float)[feed])
+    tip_dev, axis_dev, _ = path_deviations(tip, machine.kinematics.tool_axis(quat), tip_ref, axis_ref)
+    return {"tip_dev_max_mm": float(np.max(tip_dev, initial=0.0)),
+            "axis_dev_max_deg": float(np.max(axis_dev, initial=0.0)),
+            **tolerance_ratios(tip_dev, axis_dev, block[feed], blocks.tolerance_mm, blocks.tolerance_deg, blocks.line),
+            "reference_sagitta_mm": sagitta}
+
+
 def _json_list(x: np.ndarray) -> list:
     """x as a list with None for NaN (JSON has no NaN)."""
     return [None if not np.isfinite(v) else v for v in np.asarray(x, dtype=float).tolist()]
@@ -557,7 +575,7 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
                    tip_mm: np.ndarray, tool_axis: np.ndarray, key_tip_mm: np.ndarray, key_axis: np.ndarray,
                    block: np.ndarray | None = None, feed_speed: np.ndarray | None = None,
                    feed_ref: np.ndarray | None = None, feed_move: np.ndarray | None = None,
-                   segment_block: np.ndarray | None = None) -> dict:
+                   segment_block: np.ndarray | None = None, tolerance: tuple | None = None) -> dict:
     """All measures of one sampled stream (see the module docstring), values in output units (mm, deg).
 
     joints (m, nj) internal units; rotary (nj,) bool; vmax/amax/jmax (nj,) internal units.  tip_mm and
@@ -566,19 +584,23 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
     nearest polyline segment stands in).  feed_speed, feed_ref (m,): program-axis speed and programmed F
     in the same unit (mm/s or deg/s), NaN where no feed applies.  feed_move (m,) bool: the samples the
     deviations are taken over (feed moves; rapids do not cut), default all.  segment_block (n - 1,): the
-    block of each segment of the key path (``reference_path``; default: segment i is block i).
+    block of each segment of the key path (``reference_path``; default: segment i is block i).  tolerance:
+    (tolerance_mm, tolerance_deg, line), each (nb,) per motion block (``block`` then indexes them): adds the
+    deviations against the tolerance in effect (``tolerance_ratios``).
     """
     rotary = np.asarray(rotary, dtype=bool)
     scale = np.where(rotary, DEG_PER_RAD, 1.0)
     out_values = np.asarray(joints, dtype=float) * scale
     peaks = joint_peaks(out_values, period_s, np.asarray(vmax) * scale, np.asarray(amax) * scale,
                         np.asarray(jmax) * scale)
-    tip_dev, segment = nearest_path_distance(tip_mm, key_tip_mm, return_segment=True)
-    axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG_PER_RAD
-    if feed_move is not None and np.any(feed_move):
-        tip_dev, axis_dev = tip_dev[feed_move], axis_dev[feed_move]
+    tip_dev, axis_dev, segment = path_deviations(tip_mm, tool_axis, key_tip_mm, key_axis)
     if block is None:
         block = segment if segment_block is None else np.asarray(segment_block)[segment]
+    block = np.asarray(block)
+    measured = np.ones(tip_dev.shape[0], dtype=bool)
+    if feed_move is not None and np.any(feed_move):
+        measured = np.asarray(feed_move, dtype=bool)
+        tip_dev, axis_dev = tip_dev[measured], axis_dev[measured]
     jump_v, jump_a = junction_jumps(out_values, period_s, block)
     metrics = {
         "samples": int(out_values.shape[0]),
@@ -590,11 +612,47 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
         "tip_dev_rms_mm": float(np.sqrt(np.mean(tip_dev ** 2))) if tip_dev.size else 0.0,
         "axis_dev_max_deg": float(np.max(axis_dev)) if axis_dev.size else 0.0,
     }
+    if tolerance is not None:
+        metrics.update(tolerance_ratios(tip_dev, axis_dev, block[measured], *tolerance))
     if feed_speed is not None and feed_ref is not None:
         fmax, fmean = feed_ratio(feed_speed, feed_ref)
         metrics["feed_max_ratio"] = fmax
         metrics["feed_mean_ratio"] = fmean
     return metrics
+
+
+def path_deviations(tip_mm, tool_axis, key_tip_mm, key_axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample: the tool tip's distance (mm) from the programmed path, the tool axis's angle (deg) from the
+    programmed orientations' great-circle path (nearest points of the whole paths, module docstring), and the
+    segment of the key path nearest the tip."""
+    tip_dev, segment = nearest_path_distance(tip_mm, key_tip_mm, return_segment=True)
+    axis_dev = nearest_path_distance(_unit(tool_axis), _unit(key_axis), spherical=True) * DEG_PER_RAD
+    return tip_dev, axis_dev, segment
+
+
+# A tolerance of 0 (G61, G61.1: the exact path) is taken as the reference path's own resolution
+# (ARC_SAGITTA_MM, and as many degrees), so that rounding shows as a small ratio, a real departure as a large one.
+EXACT_PATH_FLOOR = ARC_SAGITTA_MM
+
+
+def tolerance_ratios(tip_dev, axis_dev, block, tolerance_mm, tolerance_deg, line) -> dict:
+    """The deviations against the path tolerance in effect: for the tip and for the tool axis, the largest of
+    deviation / tolerance over the samples (``block`` (m,): each sample's motion block, indexing the per-block
+    ``tolerance_mm``, ``tolerance_deg`` and source ``line``), the source line of that sample and the tolerance
+    there (a 0 tolerance is taken as ``EXACT_PATH_FLOOR``).  A ratio above 1 is a motion that left the band."""
+    block = np.asarray(block, dtype=np.int64)
+    out = {}
+    for name, dev, tol, unit in (("tip", tip_dev, tolerance_mm, "mm"), ("axis", axis_dev, tolerance_deg, "deg")):
+        dev = np.asarray(dev, dtype=float)
+        if not dev.size:
+            out.update({f"{name}_tolerance_ratio": 0.0, f"{name}_worst_line": None, f"{name}_tolerance_{unit}": None})
+            continue
+        band = np.maximum(np.asarray(tol, dtype=float)[block], EXACT_PATH_FLOOR)
+        ratio = dev / band
+        k = int(np.argmax(ratio))
+        out.update({f"{name}_tolerance_ratio": float(ratio[k]), f"{name}_worst_line": int(np.asarray(line)[block[k]]),
+                    f"{name}_tolerance_{unit}": float(np.asarray(tol, dtype=float)[block[k]])})
+    return out
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -609,6 +667,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def _fmt(x) -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "-"
+    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+        return str(int(x))                      # a source line
     x = float(x)
     if x == 0:
         return "0"
@@ -632,6 +692,10 @@ def metric_rows(joint_names, units) -> list[tuple[str, str, int | None]]:
         ("tip deviation max [mm]", "tip_dev_max_mm", None),
         ("tip deviation RMS [mm]", "tip_dev_rms_mm", None),
         ("tool-axis deviation max [deg]", "axis_dev_max_deg", None),
+        ("tip deviation/tolerance max", "tip_tolerance_ratio", None),
+        ("  at line", "tip_worst_line", None),
+        ("tool-axis deviation/tolerance max", "axis_tolerance_ratio", None),
+        ("  at line", "axis_worst_line", None),
         ("IK tool-axis vs path max [deg]", "ik_axis_dev_max_deg", None),
         ("feed max speed/F", "feed_max_ratio", None),
         ("feed mean speed/F", "feed_mean_ratio", None),

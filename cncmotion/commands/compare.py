@@ -111,7 +111,8 @@ class ProgramReference:
                               jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
                               key_axis=self.key_axis, block=block, feed_speed=speed,
                               feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0,
-                              segment_block=self.segment_block)
+                              segment_block=self.segment_block,
+                              tolerance=(self.blocks.tolerance_mm, self.blocks.tolerance_deg, self.blocks.line))
 
     def time_account(self, rows: np.ndarray, period_s: float) -> dict:
         """``block_time_account`` of a trajectory whose samples carry program rows ``rows`` (its ``block``)."""

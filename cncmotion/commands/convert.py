@@ -108,11 +108,17 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
     }
 
 
-def _block_time(program, machine, traj) -> dict:
+def _block_time(blocks, traj) -> dict:
     """Per motion block: programmed time against the planned one (``cncmotion.compare.block_time_account``)."""
     from ..compare import trajectory_block_time
-    from ..interpolate.segment import motion_blocks
-    return trajectory_block_time(motion_blocks(program, machine), traj.block, traj.period_s)
+    return trajectory_block_time(blocks, traj.block, traj.period_s)
+
+
+def _path_deviation(blocks, machine, traj) -> dict:
+    """Tip and tool-axis deviations from the programmed path, and against the tolerance in effect
+    (``cncmotion.compare.trajectory_path_deviation``, the measures of ``compare``'s table)."""
+    from ..compare import trajectory_path_deviation
+    return trajectory_path_deviation(blocks, machine, traj.joints, traj.block)
 
 
 def tool_velocity_summary(traj) -> dict | None:
@@ -218,7 +224,10 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
         progress.close()
     if report_path:
         rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
-        rep["block_time"] = _block_time(prog, machine, traj)
+        from ..interpolate.segment import motion_blocks
+        blocks = motion_blocks(prog, machine)
+        rep["block_time"] = _block_time(blocks, traj)
+        rep["path_deviation"] = _path_deviation(blocks, machine, traj)
         with atomic_output(report_path, "w") as f:
             json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
             f.write("\n")
