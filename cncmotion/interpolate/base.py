@@ -11,7 +11,8 @@ What a ``Path`` is
 ------------------
 * **Geometry.**  A motion of the tool relative to the workpiece over the path parameter u in
   [knots[0], knots[-1]]; ``knots`` (n_keys,) strictly increasing, ``path(knots[i])`` equal to key pose i
-  exactly.  Key interval i, [knots[i], knots[i+1]], is the path's *piece* i: programmed block i of the run.
+  exactly where the key's tolerance (``KeyPoses.tolerance_mm`` / ``_deg``) is 0, within it elsewhere (the linear
+  path's G64 corner blends).  Key interval i, [knots[i], knots[i+1]], is the path's *piece* i: programmed block i of the run.
   u carries no time (DESIGN.md trap 5).
 * **Derivative orders.**  ``path(u, order)`` for order 0 (poses), 1 and 2 (d/du, d2/du2 of the tool tip and of
   the unit quaternion curve), one u giving one point, an array of u arrays (leading axes = u's shape);
@@ -44,7 +45,8 @@ gives them in one of two ways, told by ``native_rates``:
   ``constant_speed_pieces`` and give exact lengths in ``measure_lengths``; the defaults say "none" and "use
   quadrature".
 
-The time law's guarantees rest on these: every key pose is reached at its knot exactly, the derivatives are
+The time law's guarantees rest on these: every key pose of tolerance 0 (a rest, a run's ends) is reached at
+its knot exactly, the others within their tolerance, the derivatives are
 those of the evaluated curve (not of another one within a tolerance), and joints at increasing u are
 continuous (no branch jump) from the seed.
 """

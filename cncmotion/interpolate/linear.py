@@ -11,7 +11,10 @@ Each programmed block is interpolated on its own in *program axis space*, as Lin
 Program axis space means joint space without tool-centre-point control (TCP) and "tool tip X Y Z plus the
 rotary joint angles" with TCP (the rotary joints move linearly, the linear joints keep the tip on the
 programmed line).  ``LinearPath.joints`` evaluates exactly that map; no inverse-kinematics branch is ever
-guessed.  Block i is the piece u in [i, i + 1] (knots 0, 1, ..., n_blocks); the path is only C0 at the knots.
+guessed.  Block i is the piece u in [i, i + 1] (knots 0, 1, ..., n_blocks); the path is only C0 at the knots,
+except where the key poses' path tolerance (G64) lets a corner between two straight feed blocks be blended:
+there a G2 quintic in all program axes replaces the corner's neighbourhood (``linear_blend``), split at the
+knot, and the block ends lie on the blend, within the tolerance, instead of on the programmed points.
 
 The program data comes in ``KeyPoses.program`` (``base.ProgramAxes``, filled by the motion-block stage) and
 the joints' map in ``KeyPoses.kinematics``.  Without them ``build_linear`` builds the pose-space polyline:
