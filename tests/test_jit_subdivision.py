@@ -538,6 +538,7 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
     for seed, n in ((10, 2), (11, 3), (12, 9)):
         keys = random_keys(seed, n=n)
         w = 1.0 / 16.0          # geometry.fourpoint.W_DEFAULT
+        four = S.make_scheme("4point", w)
         points = S.key_points(keys, position)
         ext = S.extended_polygon(points, w, ends)
         win = np.stack([ext[i:i + 8] for i in range(n - 1)])
@@ -549,12 +550,12 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
         start = np.arange(n - 1)
         margin, level, key_ours, key_oracle = 3, 0, None, None
         while level < 6:
-            win, margin = refine._refine_windows(win, margin, level, start, n, ends == "double", w)
+            win, margin = refine._refine_windows(win, margin, level, start, n, ends == "double", four)
             level += 1
             if level < 2:
                 continue
             values, tangents, accels, bounds, key_ours = refine._candidate(win, margin, level, start, n, ends == "double",
-                                                                      w, key_ours, parts)
+                                                                      four, key_ours, parts)
             ov, ot, oa, hermite, bend, key_oracle = oracle_candidate(win, margin, level, start, n, ends == "double",
                                                                      w, key_oracle)
             for got, want in ((values, ov), (tangents, ot), (accels, oa), (key_ours, key_oracle)):
@@ -570,7 +571,9 @@ def test_builds_equal_the_oracle_s():
     def oracle_build(keys, options):
         saved = refine._candidate
 
-        def numpy_candidate(win, margin, level, start, n, double, w, key_accels, parts):
+        def numpy_candidate(win, margin, level, start, n, double, scheme, key_accels, parts):
+            assert scheme.name == "4point"       # the oracle is the 4-point scheme's
+            w = scheme.w
             v, t, a, hermite, bend, key = oracle_candidate(win, margin, level, start, n, double, w, key_accels)
             b = oracle_component_bounds(win, margin, level, w, hermite, bend, parts)
             return v, t, a, np.stack([np.stack(triple, axis=-1) for triple in b], axis=1), key

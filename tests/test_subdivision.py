@@ -12,7 +12,7 @@ from cncmotion.geometry.fourpoint import refine, subdivide
 from cncmotion.geometry.quat import qconj, qfrom_axis_angle, qmul, qnormalize
 from cncmotion.interpolate.base import KeyPoses
 from cncmotion.interpolate.subdivision import (
-    build_subdivision, extended_polygon, fourpoint_curve, key_points, tip_deviation_from_polyline,
+    build_subdivision, extended_polygon, fourpoint_curve, key_points, make_scheme, tip_deviation_from_polyline,
     validate_options,
 )
 
@@ -62,7 +62,14 @@ def reference_limit(keys, options, rounds):
     opts = validate_options(options)
     pts = key_points(keys, opts["position"])
     n = keys.n
-    if opts["ends"] == "double":
+    if opts["scheme"] == "6point":
+        six = make_scheme("6point", opts["w"])
+        ref = extended_polygon(pts, opts["w"], "tangent", scheme="6point")     # positions -4 .. n+3
+        for _ in range(rounds):
+            ref = six.refine_open(ref)
+        first = 4 << rounds
+        ref = ref[first:first + (n - 1) * (1 << rounds) + 1]
+    elif opts["ends"] == "double":
         ref = subdivide(pts, rounds, opts["w"])
     else:
         ref = extended_polygon(pts, opts["w"], "tangent")[1:-1]   # positions -2 .. n+1
@@ -207,11 +214,12 @@ def test_end_velocity_option_sets_the_end_dual_velocity():
 
 # ------------------------------------------------------------------------------- the error bound
 
-@pytest.mark.parametrize("ends,position", MODES)
+@pytest.mark.parametrize("ends,position,name", [m + ("4point",) for m in MODES]
+                         + [("tangent", "screw", "6point"), ("tangent", "separate", "6point")])
 @pytest.mark.parametrize("tol", [1e-2, 1e-4])
-def test_certified_bound_holds_against_a_much_finer_subdivision(ends, position, tol):
+def test_certified_bound_holds_against_a_much_finer_subdivision(ends, position, name, tol):
     keys = random_keys(3)
-    options = {"ends": ends, "position": position, "tol_mm": tol, "tol_deg": tol}
+    options = {"scheme": name, "ends": ends, "position": position, "tol_mm": tol, "tol_deg": tol}
     path = scheme(keys, options)
     assert np.all(path.bound_mm <= tol) and np.all(path.bound_deg <= tol)
     u, tip, quat = reference_limit(keys, options, int(path.levels.max()) + 3)
@@ -221,8 +229,9 @@ def test_certified_bound_holds_against_a_much_finer_subdivision(ends, position, 
     err_deg = angle_deg(point.quat, quat)
     assert np.all(err_mm <= path.bound_mm[span] * (1 + 1e-6) + 1e-12)
     assert np.all(err_deg <= path.bound_deg[span] * (1 + 1e-6) + 1e-12)
-    # and the bound is not vacuous: the measured error reaches a fair part of it somewhere
-    assert max(err_mm.max() / tol, err_deg.max() / tol) > 0.05
+    # and the bound is not vacuous: the measured error reaches a fair part of it somewhere (6-point: a small part,
+    # its second-difference term is of order h^2, the error of its C2 evaluation higher)
+    assert max(err_mm.max() / tol, err_deg.max() / tol) > (0.05 if name == "4point" else 1e-4)
 
 
 def test_tolerance_drives_the_refinement_level():
@@ -251,10 +260,7 @@ def _vertices(path):
 
 @pytest.mark.parametrize("ends,position", MODES)
 def test_c1_across_refined_points_and_keys(ends, position):
-    tip = np.cumsum(np.array([[0, 0, 0], [1, 0, 0], [9, 1, 0], [0.5, 0.2, 0.1], [6, -2, 1], [1, 1, 1], [2, 0, 0]],
-                             float), axis=0)
-    quat = qfrom_axis_angle(qnormalize(np.array([[0.2, 0.1, 1.0]] * 7)), np.array([0, .05, .6, .62, .1, .2, .3]))
-    keys = _keys(tip, quat)
+    keys = uneven_keys()
     path = scheme(keys, {"ends": ends, "position": position, "tol_mm": 1e-3, "tol_deg": 1e-3})
     assert len(set(path.levels.tolist())) > 1           # neighbouring intervals at different levels
     v = _vertices(path)
@@ -443,18 +449,26 @@ def test_fourpoint_curve_certifies_its_tolerance():
 NCFILES = Path(__file__).resolve().parents[2] / "shared" / "ncfiles"
 
 
-def test_real_impeller_program_runs():
-    """The longest smoothed run of a real 5-axis impeller program (TCP on the xyzac-trt table)."""
+def impeller_runs():
+    """(machine, blocks, runs) of the real 5-axis impeller program on xyzac-trt (corner 30 deg); skips the test
+    where ../shared/ncfiles is absent."""
     source = NCFILES / "linuxcnc_impeller-7bl-xyzac.ngc"
     if not source.exists():
         pytest.skip(f"{source} not present (../shared/ncfiles is beside the project only on the build host)")
     from cncmotion.gcode import parse_file
-    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.interpolate.segment import motion_blocks, split_runs
     from cncmotion.machine import load_machine
 
     machine = load_machine("xyzac-trt")
     blocks = motion_blocks(parse_file(source), machine)
-    runs = split_runs(blocks, 30.0, "subdivision")
+    return machine, blocks, split_runs(blocks, 30.0, "subdivision")
+
+
+def test_real_impeller_program_runs():
+    """The longest smoothed run of a real 5-axis impeller program (TCP on the xyzac-trt table)."""
+    from cncmotion.interpolate.segment import run_keys
+
+    machine, blocks, runs = impeller_runs()
     longest = int(np.argmax(np.where(np.asarray(runs.interpolator) == "subdivision", runs.stop - runs.first, -1)))
     keys = run_keys(blocks, machine, int(runs.first[longest]), int(runs.stop[longest]))
     assert keys.n > 100
@@ -485,13 +499,19 @@ def test_batches_keep_their_shape_and_equal_the_flat_evaluation():
     np.testing.assert_array_equal(path(u).tip_mm[0, 0], keys.tip_mm[0])
 
 
-@pytest.mark.parametrize("position", ["screw", "separate"])
-def test_second_derivative_continuous_at_refined_points_and_keys(position):
-    """C2 evaluation: the jerk-limited time law sees no curvature jumps (levels differ between keys)."""
+def uneven_keys():
+    """Seven keys with blocks of 1 to 9 mm, turning unevenly: neighbouring key intervals refine to different levels."""
     tip = np.cumsum(np.array([[0, 0, 0], [1, 0, 0], [9, 1, 0], [0.5, 0.2, 0.1], [6, -2, 1], [1, 1, 1], [2, 0, 0]],
                              float), axis=0)
     quat = qfrom_axis_angle(qnormalize(np.array([[0.2, 0.1, 1.0]] * 7)), np.array([0, .05, .6, .62, .1, .2, .3]))
-    path = scheme(_keys(tip, quat), {"position": position})
+    return _keys(tip, quat)
+
+
+@pytest.mark.parametrize("name", ["4point", "6point"])
+@pytest.mark.parametrize("position", ["screw", "separate"])
+def test_second_derivative_continuous_at_refined_points_and_keys(position, name):
+    """C2 evaluation: the jerk-limited time law sees no curvature jumps (levels differ between keys)."""
+    path = scheme(uneven_keys(), {"position": position, "scheme": name})
     assert len(set(path.levels.tolist())) > 1
     v = _vertices(path)
     left, right = path(v - 1e-10, 2), path(v + 1e-10, 2)

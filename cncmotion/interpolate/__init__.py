@@ -71,7 +71,7 @@ register_interpolator(Interpolator("linear", "cncmotion.interpolate.linear", "bu
 register_interpolator(Interpolator("biarc", "cncmotion.interpolate.biarc", "build_biarc",
                                    "quaternion biarcs through the key poses, C1 (dissertation ch. 3)"))
 register_interpolator(Interpolator("subdivision", "cncmotion.interpolate.subdivision", "build_subdivision",
-                                   "4-point dual-quaternion subdivision, C1, certified tolerance (ch. 4)"))
+                                   "4-point (C1, ch. 4) or 6-point (C2) dual-quaternion subdivision, certified"))
 
 
 def interpolator(name: str) -> Interpolator:

@@ -1,4 +1,5 @@
-"""Dual-quaternion 4-point subdivision motion (dissertation ch. 4, Eqs. 4.2-4.7; Appendix A).
+"""Dual-quaternion subdivision motion (dissertation ch. 4, Eqs. 4.2-4.7; Appendix A): the 4-point scheme, or a
+6-point C2 one (option ``scheme``, "Schemes" below).
 
 The key poses of a run become unit dual quaternions Q_i = dq_from_pose(q_i, tip_i) (signs made
 consistent first), and the 4-point interpolatory scheme (Eqs. 4.2-4.3, ``geometry.fourpoint``) refines
@@ -14,14 +15,28 @@ polygon at u = i, level-k point j at u = j 2^-k; the polygon is the n keys, N = 
 reproduces cubics.  The homogeneous limit curve Q(u) is normalized only for output: tool tip
 t = 2 vec(S R*) / |R|^2 and orientation R / |R| for Q = (R, S).
 
-Options: ``OPTIONS`` in ``options.py`` (``w``, ``ends``, ``start_velocity`` / ``end_velocity``, ``position``,
-``tol_mm`` / ``tol_deg``, ``max_level``, ``grade``, ``ik``: defaults, allowed values, meaning; ``cncmotion
+Options: ``OPTIONS`` in ``options.py`` (``scheme``, ``w``, ``ends``, ``start_velocity`` / ``end_velocity``,
+``position``, ``tol_mm`` / ``tol_deg``, ``max_level``, ``grade``, ``ik``: defaults, allowed values, meaning; ``cncmotion
 convert --help`` lists them); unknown keys and bad values raise ``MotionError`` naming the allowed ones.
 ``position: separate`` subdivides the tip positions (R^3) and the orientation quaternions (R^4) apart with the
 same scheme, so collinear programmed tips stay on their line (DESIGN.md trap 6); ``auto`` chooses it for
 tool-tip (TCP) keys.  ``ends: tangent`` puts two ghost poses beyond each end, the inner one solving Eq. 4.5
 for the end tangent (``geometry.fourpoint.ghost_before`` / ``ghost_after``), the outer one on the cubic
 through the end poses with that tangent.
+
+Schemes (``scheme``).  ``4point`` is the rule above (C1).  ``6point`` is the Dubuc-Deslauriers rule
+Q_{i+1/2} = [150 (Q_i + Q_{i+1}) - 25 (Q_{i-1} + Q_{i+2}) + 3 (Q_{i-2} + Q_{i+3})] / 256, the same construction
+(an affine combination of the midpoint dual quaternions of the symmetric pairs, (300 S_i - 50 T_i + 6 U_i) / 256)
+with one more pair: it reproduces quintics and its limit motion is C2 (``schemes.py``: spectrum, stencils, bound
+constants).  Its ends are ``tangent`` only: four ghost poses beyond each end on the cubic through the three end
+poses with the end tangent, the innermost ghost at each end then set so that the limit tangent at the end key is
+that tangent exactly (``polygon._six_point_ghosts``); every key and ghost is a point of the limit, so every key
+pose is interpolated.  Its evaluation uses the exact limit tangents and second derivatives at the refined points
+(left eigenvectors of its local subdivision matrix), so the quintic Hermite curve below is C2 and its second
+derivative converges to the limit's; with the 4-point scheme the second differences it reads instead do not
+converge (C^(2-)), and the joints' curvature in the feed measure swings between refined points (on the
+impeller's line 248 its steepest change is 16 times the 6-point one's: ``benchmarks/bench_subdivision_schemes.py``).
+``w`` and ``double`` ends are the 4-point scheme's and refused with ``6point``.
 
 Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
 one carries the long block's speed into the short one: the tip overshoots the short block's end, stops
@@ -41,7 +56,8 @@ the boundary rule contracts first differences by 0.41 per round instead of 1/2 (
 local subdivision matrix 1, 0.410, 0.152, -0.0625), so Q(u) - Q(0) behaves like u^1.29.  The motion is
 still C1, but the time law must not divide by |d tip/du| at the ends.  ``tangent`` ends have none of this.
 
-Evaluation at arbitrary u (the time law samples at the controller period).  Each key interval i is
+Evaluation at arbitrary u (the time law samples at the controller period; the 4-point scheme's figures, the
+6-point ones in ``schemes.py``).  Each key interval i is
 refined to its own level k_i, the least for which the certified bound below is within tol_mm and
 tol_deg.  Between consecutive level-k points the motion is the quintic Hermite interpolant,
 component-wise in R^8 (R^7 for ``separate``), of the points p_j, the exact limit tangents m_j and
@@ -88,7 +104,8 @@ Because the scheme and the Hermite step are linear, they commute with a constant
 frame (left multiplication by a translation); each key interval is therefore refined in a frame with
 its origin at its first key's tip, which keeps sigma (and so the bound) independent of where the part
 sits on the table.  With ``separate`` the tip bound is e of the tip components directly.  The bound is
-rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller.  The rounds
+rigorous up to rounding; measured errors against many more rounds are 1.5-3 times smaller (4-point; for the
+6-point scheme, whose bound has the same second-order D term but a smoother limit, 10^2-10^4 times smaller).  The rounds
 themselves are ``geometry.fourpoint.refine`` on a batch of windows; the candidate level's data, the Hermite
 curve at the level points and the bound are one compiled pass over the windows (``_candidate_kernel``).
 
@@ -99,13 +116,14 @@ each block's programmed segment (any ``Path``).
 
 from __future__ import annotations
 
-from .build import build_subdivision, fourpoint_curve, tip_deviation_from_polyline
+from .build import build_subdivision, fourpoint_curve, subdivision_curve, tip_deviation_from_polyline
 from .curve import HermiteCurve
 from .grading import grade_counts, graded_keys
 from .options import DEFAULT_OPTIONS, OPTIONS, validate_options
 from .path import SubdivisionPath
 from .polygon import extended_polygon, key_points
+from .schemes import SCHEMES, make_scheme
 
-__all__ = ["DEFAULT_OPTIONS", "OPTIONS", "HermiteCurve", "SubdivisionPath", "build_subdivision", "extended_polygon",
-           "fourpoint_curve", "grade_counts", "graded_keys", "key_points", "tip_deviation_from_polyline",
-           "validate_options"]
+__all__ = ["DEFAULT_OPTIONS", "OPTIONS", "SCHEMES", "HermiteCurve", "SubdivisionPath", "build_subdivision",
+           "extended_polygon", "fourpoint_curve", "grade_counts", "graded_keys", "key_points", "make_scheme",
+           "subdivision_curve", "tip_deviation_from_polyline", "validate_options"]

@@ -15,10 +15,11 @@ from .options import _CHOICES, validate_options
 from .path import SubdivisionPath
 from .polygon import _tangent_from_velocity, extended_polygon, key_points
 from .refine import _pose_bounds, _refine_spans
+from .schemes import make_scheme
 
 
 def build_subdivision(keys: KeyPoses, options: dict | None = None) -> SubdivisionPath:
-    """The 4-point subdivision motion through the key poses of one run (module docstring)."""
+    """The subdivision motion (4-point or 6-point scheme) through the key poses of one run (module docstring)."""
     opts = checked_options(options, "subdivision", validate_options)
     n = keys.n
     if n < 2:
@@ -46,7 +47,8 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         start_tangent = _tangent_from_velocity(points[0], opts["start_velocity"], position)
     if opts["end_velocity"] is not None:
         end_tangent = _tangent_from_velocity(points[-1], opts["end_velocity"], position)
-    ext = extended_polygon(points, opts["w"], opts["ends"], start_tangent, end_tangent)
+    scheme = make_scheme(opts["scheme"], opts["w"])
+    ext = extended_polygon(points, opts["w"], opts["ends"], start_tangent, end_tangent, scheme.name)
     frames = tip[:-1].copy() if position == "screw" else None
     parts = (slice(0, 4), slice(4, 8)) if position == "screw" else (slice(0, 3), slice(3, 7))
     tol_mm, tol_deg = opts["tol_mm"], opts["tol_deg"]
@@ -55,37 +57,48 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         mm, deg = _pose_bounds(bounds, position)
         return (mm <= tol_mm) & (deg <= tol_deg), (mm, deg)
 
-    spans = _refine_spans(ext, n, opts["w"], opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept,
+    spans = _refine_spans(ext, n, scheme, opts["ends"] == "double", int(opts["max_level"]), frames, parts, accept,
                           (" mm", " deg"))
     return SubdivisionPath(keys, opts, spans, frames, knots)
 
 
 def fourpoint_curve(points, w: float = W_DEFAULT, ends: str = "tangent", tol: float = 1e-9,
                     start_tangent=None, end_tangent=None, max_level: int = 18) -> HermiteCurve:
-    """The 4-point limit curve of arbitrary points (n, C), evaluable at any u in [0, n-1] within ``tol``.
+    """The 4-point limit curve of arbitrary points (n, C), evaluable at any u in [0, n-1] within ``tol``
+    (``subdivision_curve`` with ``scheme="4point"``)."""
+    return subdivision_curve(points, "4point", w, ends, tol, start_tangent, end_tangent, max_level)
+
+
+def subdivision_curve(points, scheme: str = "6point", w: float = W_DEFAULT, ends: str = "tangent", tol: float = 1e-9,
+                      start_tangent=None, end_tangent=None, max_level: int = 18) -> HermiteCurve:
+    """The limit curve of the 4-point or 6-point scheme through arbitrary points (n, C), evaluable at any u in
+    [0, n-1] within ``tol``.
 
     Component-wise, homogeneous, no normalization: the machinery of ``build_subdivision`` for any
     point set (R^3 points, quaternions, dual quaternions, planar quaternions).  ``tol`` bounds the
     Euclidean distance to the limit curve (the component bound e of the module docstring);
-    ``start_tangent`` / ``end_tangent`` are dP/du at the ends (``tangent`` ends only).
+    ``start_tangent`` / ``end_tangent`` are dP/du at the ends (``tangent`` ends only); ``w`` and ``double``
+    ends are the 4-point scheme's.
     """
-    w = check_w(w)
+    sch = make_scheme(scheme, check_w(w))
     if ends not in _CHOICES["ends"]:
         raise MotionError(f"ends must be one of {', '.join(_CHOICES['ends'])} (got {ends!r})")
     if ends == "double" and (start_tangent is not None or end_tangent is not None):
         raise MotionError("end tangents need ends='tangent'")
+    if ends == "double" and sch.six:
+        raise MotionError("double ends are the 4-point scheme's; the 6-point scheme needs ends='tangent'")
     if not (float(tol) > 0.0):
         raise MotionError(f"tol must be > 0 (got {tol!r})")
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[0] < 2 or not np.all(np.isfinite(p)):
-        raise MotionError(f"fourpoint_curve needs finite points of shape (n >= 2, C) (got {p.shape})")
-    ext = extended_polygon(p, w, ends, start_tangent, end_tangent)
+        raise MotionError(f"subdivision_curve needs finite points of shape (n >= 2, C) (got {p.shape})")
+    ext = extended_polygon(p, sch.w, ends, start_tangent, end_tangent, sch.name)
 
     def accept(bounds):
         e = bounds[0][0]
         return e <= tol, (e,)
 
-    spans = _refine_spans(ext, p.shape[0], w, ends == "double", int(max_level), None, (slice(0, p.shape[1]),),
+    spans = _refine_spans(ext, p.shape[0], sch, ends == "double", int(max_level), None, (slice(0, p.shape[1]),),
                           accept)
     return HermiteCurve(spans)
 

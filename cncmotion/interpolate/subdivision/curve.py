@@ -12,7 +12,7 @@ from .eval_kernels import _curve_kernel, _tip_dq_rows
 
 
 class HermiteCurve:
-    """C2 component curve through refined 4-point points: quintic Hermite pieces with limit tangents.
+    """C2 component curve through refined points of the scheme: quintic Hermite pieces with limit tangents.
 
     Parameter u in [0, n-1] (point i at u = i); interval i holds its 2^levels[i] + 1 level points
     ``values``, their tangents times the level step and second derivatives times its square.

@@ -10,9 +10,11 @@ import numpy as np
 from ...errors import MotionError
 from ...geometry.fourpoint import W_DEFAULT, check_w
 from ..base import Option
+from .schemes import SCHEMES
 
 
-_CHOICES = {"ends": ("tangent", "double"), "position": ("auto", "screw", "separate"), "ik": ("exact", "projected")}
+_CHOICES = {"scheme": SCHEMES, "ends": ("tangent", "double"), "position": ("auto", "screw", "separate"),
+            "ik": ("exact", "projected")}
 MAX_LEVEL_LIMIT = 22
 
 OPTIONS = {
@@ -30,6 +32,9 @@ OPTIONS = {
     "grade": Option(2.0, ">= 1, or 0 (off)", "largest ratio of neighbouring key-interval lengths; longer blocks split"),
     "ik": Option("exact", " | ".join(_CHOICES["ik"]),
                  "inverse kinematics: exact tool axis, or the dissertation's Eqs. 3.12-3.13 (thesis head only)"),
+    "scheme": Option("4point", " | ".join(SCHEMES),
+                     "4point: the dissertation's rule (Eq. 4.2), C1; 6point: Dubuc-Deslauriers, weights "
+                     "(3, -25, 150, 150, -25, 3) / 256, C2"),
 }
 DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
@@ -48,6 +53,13 @@ def validate_options(options: dict | None) -> dict:
     for key, allowed in _CHOICES.items():
         if merged[key] not in allowed:
             raise MotionError(f"subdivision option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    if merged["scheme"] == "6point":
+        if "w" in options:
+            raise MotionError(f"subdivision option w is the 4-point scheme's shape parameter (got w: {options['w']!r} "
+                              "with scheme: 6point, whose weights are fixed); add scheme: 4point to use it")
+        if merged["ends"] != "tangent":
+            raise MotionError(f"subdivision option ends must be tangent with scheme: 6point (got ends: "
+                              f"{merged['ends']}; double ends are the 4-point scheme's: add scheme: 4point)")
     for key in ("tol_mm", "tol_deg"):
         try:
             value = float(merged[key])

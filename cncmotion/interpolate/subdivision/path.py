@@ -16,7 +16,7 @@ from .refine import _shift_frame
 
 
 class SubdivisionPath(Path):
-    """The C1 limit motion of the 4-point scheme, evaluated C2 within the certified tolerance.
+    """The limit motion of the 4-point (C1) or 6-point (C2) scheme, evaluated C2 within the certified tolerance.
 
     ``levels`` (n-1,) refinement rounds of each key interval, ``bound_mm`` / ``bound_deg`` (n-1,) the
     certified distances to the limit motion (module docstring), ``options`` the validated options,

@@ -1,5 +1,5 @@
 """The points the scheme refines: key poses as dual quaternions (or tip + quaternion) and the ghost points
-beyond each end that give the end tangents through Eq. 4.5.
+beyond each end that give the end tangents (4-point: through Eq. 4.5; 6-point: through its limit stencil).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from ...geometry.dualvel import dq_derivative_from_dual_velocity, vec_mul_conj
 from ...geometry.fourpoint import ghost_after, ghost_before
 from ...geometry.quat import make_signs_consistent, qmul
 from ..base import KeyPoses
+from .schemes import SIX_TANGENT
 
 
 def key_points(keys: KeyPoses, position: str) -> np.ndarray:
@@ -33,11 +34,23 @@ def _tangent_from_velocity(point: np.ndarray, velocity: np.ndarray, position: st
 
 def _cubic_ghost(p0, p1, p2, tangent):
     """c(-2) of the cubic with c(0) = p0, c'(0) = tangent, c(1) = p1, c(2) = p2 (u = key index)."""
-    a = p1 - p0 - tangent          # c2 + c3
-    b = p2 - p0 - 2.0 * tangent    # 4 c2 + 8 c3
+    return _end_cubic((p0, p1, p2), tangent)(-2.0)
+
+
+def _end_cubic(p, tangent):
+    """The cubic c(u) with c(0) = p[0], c'(0) = tangent, c(1) = p[1], c(2) = p[2] (u = key index), as a function."""
+    a = p[1] - p[0] - tangent          # c2 + c3
+    b = p[2] - p[0] - 2.0 * tangent    # 4 c2 + 8 c3
     c3 = (b - 4.0 * a) / 4.0
     c2 = a - c3
-    return p0 - 2.0 * tangent + 4.0 * c2 - 8.0 * c3
+    return lambda u: p[0] + tangent * u + c2 * u * u + c3 * u * u * u  # noqa: E731
+
+
+def _hermite_cubic(p0, p1, t0, t1):
+    """The cubic Hermite curve of p0, p1 with tangents t0, t1 at u = 0, 1, as a function."""
+    d = p1 - p0
+    return lambda t: (p0 + t0 * t + (3.0 * d - 2.0 * t0 - t1) * t * t  # noqa: E731
+                      + (t0 + t1 - 2.0 * d) * t * t * t)
 
 
 def _auto_tangent(p0, p1, p2):
@@ -61,9 +74,7 @@ def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
         return g2s, g1s, g1e, g2e
     # two keys: Eq. 4.5 at p0 and p1 couple p_{-1} and p_2
     p0, p1 = p[0], p[1]
-    d = p1 - p0
-    hermite = lambda t: (p0 + t0 * t + (3.0 * d - 2.0 * t0 - t1) * t * t  # noqa: E731
-                         + (t0 + t1 - 2.0 * d) * t * t * t)
+    hermite = _hermite_cubic(p0, p1, t0, t1)
     g2s, g2e = hermite(-2.0), hermite(3.0)
     k0 = (1.0 - 4.0 * w) * t0
     k1 = (1.0 - 4.0 * w) * t1
@@ -73,13 +84,16 @@ def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
     return g2s, gm, gp, g2e
 
 
-def extended_polygon(points: np.ndarray, w: float, ends: str, start_tangent=None, end_tangent=None) -> np.ndarray:
-    """The points with three more beyond each end (positions -3 .. n+2), as the refinement needs.
+def extended_polygon(points: np.ndarray, w: float, ends: str, start_tangent=None, end_tangent=None,
+                     scheme: str = "4point") -> np.ndarray:
+    """The points with three (4-point) or four (6-point) more beyond each end, as the refinement needs.
 
-    ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_end_ghosts`` for the end tangents
+    4-point, ``tangent``: positions -2, -1 and n, n+1 are the ghosts of ``_end_ghosts`` for the end tangents
     dP/du (default: the parabola through the three end points; the chord for two points), regular
     points of the scheme from round 0 on; -3 and n+2 are copies that never reach [0, n-1].
     ``double``: copies of the end points, rewritten with the end point at every round.
+    6-point (``tangent`` ends only): positions -4 .. -1 and n .. n+3 are the ghosts of ``_six_point_ghosts``, all
+    of them read by the limit on [0, n-1].
     """
     p = np.asarray(points, dtype=float)
     n = p.shape[0]
@@ -89,5 +103,35 @@ def extended_polygon(points: np.ndarray, w: float, ends: str, start_tangent=None
         start_tangent = _auto_tangent(p[0], p[1], p[2]) if n >= 3 else p[1] - p[0]
     if end_tangent is None:
         end_tangent = -_auto_tangent(p[-1], p[-2], p[-3]) if n >= 3 else p[1] - p[0]
-    g2s, g1s, g1e, g2e = _end_ghosts(p, np.asarray(start_tangent, float), np.asarray(end_tangent, float), w)
+    start_tangent, end_tangent = np.asarray(start_tangent, float), np.asarray(end_tangent, float)
+    if scheme == "6point":
+        return _six_point_ghosts(p, start_tangent, end_tangent)
+    g2s, g1s, g1e, g2e = _end_ghosts(p, start_tangent, end_tangent, w)
     return np.concatenate((g2s[None], g2s[None], g1s[None], p, g1e[None], g2e[None], g2e[None]), axis=0)
+
+
+def _six_point_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    """Positions -4 .. n+3 for the 6-point scheme with limit tangents t0 at p_0 and t1 at p_{n-1} (per unit u).
+
+    The ghosts -1 .. -4 lie on the cubic through p_0, p_1, p_2 with the tangent t0 at p_0 (for two keys, on the
+    cubic Hermite curve of p_0, p_1, t0, t1), those beyond the other end likewise; p_{-1} and p_n are then moved
+    so that the limit tangents (``schemes.SIX_TANGENT`` on p_{-4} .. p_4 and on p_{n-5} .. p_{n+3}) are t0 and t1
+    exactly (a 2 x 2 linear system per component; the two couple for n <= 4).  The scheme reproduces quintics,
+    so keys on a cubic with its own end tangents come out as that cubic up to the ends, and every key (and
+    every ghost) is a point of the limit motion.
+    """
+    n = p.shape[0]
+    u = np.arange(1.0, 5.0)[:, None]
+    if n >= 3:
+        before = _end_cubic(p, t0)(-u)                      # positions -1, -2, -3, -4
+        after = _end_cubic(p[::-1], -t1)(-u)                # positions n, n+1, n+2, n+3
+    else:
+        hermite = _hermite_cubic(p[0], p[1], t0, t1)
+        before, after = hermite(-u), hermite(1.0 + u)
+    ext = np.concatenate((before[::-1], p, after), axis=0)   # ext[k] is position k - 4
+    ghosts, centres = (3, n + 4), (4, n + 3)                 # p_{-1}, p_n; p_0, p_{n-1}
+    coef = np.array([[SIX_TANGENT[g - c + 4] if abs(g - c) <= 4 else 0.0 for g in ghosts] for c in centres])
+    ext[list(ghosts)] = 0.0
+    have = np.stack([np.tensordot(SIX_TANGENT, ext[c - 4:c + 5], axes=(0, 0)) for c in centres])
+    ext[list(ghosts)] = np.linalg.solve(coef, np.stack((t0, t1)) - have)
+    return ext

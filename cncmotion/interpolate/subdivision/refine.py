@@ -7,27 +7,29 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import MotionError
-from ...geometry.fourpoint import refine
 from ...geometry.quat import qmul
 from .refine_kernels import _candidate_kernel
+from .schemes import SIX_ACCEL, SIX_TANGENT, Scheme
 
 
-_MARGIN = 3            # level points kept beyond each end of a key interval (see _refine_windows)
 _BATCH_FLOATS = 4_000_000  # window floats refined at once (about 32 MB)
 
 
-def _refine_windows(win: np.ndarray, margin: int, level: int, start: np.ndarray, n: int, double: bool, w: float):
+def _refine_windows(win: np.ndarray, margin: int, level: int, start: np.ndarray, n: int, double: bool,
+                    scheme: Scheme):
     """One round on a batch of windows (m, length, C); returns (windows, margin) at level + 1.
 
     Window r covers key interval start[r] plus ``margin`` level points beyond each end.  A round keeps
     the old points; new points computed from a window's outermost points are wrong (the window does not
-    hold their neighbours), so the correct part shrinks by one old step per side; it is cut to at most
-    ``_MARGIN`` points beyond the interval (Eq. 4.5 and the second differences of the bound need two).
-    With ``double`` ends, points beyond a true end are reset to the end point (the ghost of that round).
+    hold their neighbours), so the correct part shrinks by ``scheme.reach - 1`` old steps per side; it is cut
+    to at most ``scheme.margin`` points beyond the interval (4-point: 3, Eq. 4.5 and the second differences of
+    the bound need two; 6-point: 4, its derivative stencils and the bound's second differences need four).
+    With ``double`` ends (4-point only), points beyond a true end are reset to the end point (the ghost of that
+    round).
     """
-    new = np.swapaxes(refine(np.swapaxes(win, 0, 1), w), 0, 1)
-    valid = 2 * margin - 2
-    keep = min(valid, _MARGIN)
+    new = np.swapaxes(scheme.refine_open(np.swapaxes(win, 0, 1)), 0, 1)
+    valid = 2 * margin - 2 * (scheme.reach - 1)
+    keep = min(valid, scheme.margin)
     cut = 2 * margin - keep
     if cut:
         new = new[:, cut:new.shape[1] - cut]
@@ -52,7 +54,7 @@ def _reset_double_ghosts(win: np.ndarray, margin: int, level: int, start: np.nda
         win[r, e + 1:] = win[r, e]
 
 
-def _candidate(win, margin, level, start, n, double, w, key_accels, parts):
+def _candidate(win, margin, level, start, n, double, scheme, key_accels, parts):
     """Level (level - 2) points with limit tangents and second derivatives, and the bounds of their Hermite curve.
 
     Returns (values, tangents, accels, bounds, key_accels): values (m, 2^k + 1, C) of the level-k points of
@@ -62,7 +64,9 @@ def _candidate(win, margin, level, start, n, double, w, key_accels, parts):
     level's second differences (one-sided at a ``double`` end, where the limit's is unbounded).  At level 2 the
     second derivatives d2P/du^2 at the two keys are recorded (``key_accels``: the level-2 second differences /
     h^2), the same data for both intervals of a key, and every later level uses them, so the curve is C2 at
-    the keys.  One compiled pass over the windows (``_candidate_kernel``).
+    the keys.  The 6-point scheme's tangents and second derivatives are its exact limit derivatives
+    (``schemes.SIX_TANGENT``, ``SIX_ACCEL``) at the finer level.  One compiled pass over the windows
+    (``_candidate_kernel``).
     """
     win = np.ascontiguousarray(win, dtype=float)
     m, _, dim = win.shape
@@ -73,8 +77,9 @@ def _candidate(win, margin, level, start, n, double, w, key_accels, parts):
     bounds = np.empty((m, len(parts), 3))
     lo = np.array([sl.start for sl in parts], dtype=np.int64)
     hi = np.array([sl.stop for sl in parts], dtype=np.int64)
-    _candidate_kernel(win, margin, level, w, double, np.ascontiguousarray(start, dtype=np.int64), n, first,
-                      key_accels, lo, hi, values, tangents, accels, bounds)
+    _candidate_kernel(win, margin, level, scheme.w, double, np.ascontiguousarray(start, dtype=np.int64), n, first,
+                      key_accels, lo, hi, values, tangents, accels, bounds, scheme.six, SIX_TANGENT, SIX_ACCEL,
+                      scheme.bound_factor, scheme.d_reach)
     return values, tangents, accels, bounds, key_accels
 
 
@@ -95,25 +100,28 @@ def _pose_bounds(bounds, position):
     return mm, deg
 
 
-def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: int, frames, parts, accept,
+def _refine_spans(ext: np.ndarray, n: int, scheme: Scheme, double: bool, max_level: int, frames, parts, accept,
                   units=("",)):
     """Refine every key interval to its own level; returns per interval (level, values, tangents, bounds).
+
+    ``ext`` holds the points with ``scheme.margin`` more beyond each end (``polygon.extended_polygon``).
 
     ``parts`` are the component slices bounded separately, ``accept(bounds)`` maps their
     (e, rho, sigma) triples to (done mask, error figures tuple) for a batch of intervals; ``units``
     label the figures in the error raised when ``max_level`` is not enough.
     """
     idx = np.arange(n - 1)
-    windows = np.stack([ext[i:i + 8] for i in idx])            # positions i-3 .. i+4
+    margin = scheme.margin
+    windows = np.stack([ext[i:i + 2 * margin + 2] for i in idx])      # positions i-margin .. i+1+margin
     if frames is not None:
         windows = _shift_frame(windows, -frames[:, None, :])
     result = {}
-    stack = [(idx, windows, 3, 0, None)]
+    stack = [(idx, windows, margin, 0, None)]
     while stack:
         spans, win, margin, level, key_acc = stack.pop()
         if level >= 2:
-            values, tangents, accels, bounds, key_acc = _candidate(win, margin, level, spans, n, double, w, key_acc,
-                                                                   parts)
+            values, tangents, accels, bounds, key_acc = _candidate(win, margin, level, spans, n, double, scheme,
+                                                                   key_acc, parts)
             done, figures = accept([tuple(bounds[:, k, i] for i in range(3)) for k in range(len(parts))])
             for r in np.nonzero(done)[0]:
                 result[int(spans[r])] = (level - 2, values[r].copy(), tangents[r].copy(),
@@ -131,7 +139,7 @@ def _refine_spans(ext: np.ndarray, n: int, w: float, double: bool, max_level: in
         per_batch = max(1, _BATCH_FLOATS // (2 * win.shape[1] * win.shape[2]))
         for lo in range(0, spans.size, per_batch):
             part, part_margin = _refine_windows(win[lo:lo + per_batch], margin, level, spans[lo:lo + per_batch],
-                                                n, double, w)
+                                                n, double, scheme)
             stack.append((spans[lo:lo + per_batch], part, part_margin, level + 1,
                           None if key_acc is None else key_acc[lo:lo + per_batch]))
     return [result[i] for i in range(n - 1)]

@@ -37,14 +37,17 @@ def _length(a, i, lo, hi):
 
 @kernel
 def _candidate_kernel(win, margin, level, w, double, start, n, first, key_accels, part_lo, part_hi, values, tangents,
-                      accels, bounds):
+                      accels, bounds, six, six_tangent, six_accel, bound_factor, d_reach):
     """``_candidate`` for every window r: its level-k data, the Hermite curve H at the level points, then per
     component part [lo, hi) the bound of the module docstring: on each level interval j the Bernstein
     coefficients (f_j, f_j + g_j / 3, f_(j+1) - g_(j+1) / 3, f_(j+1)) of the second derivative of H in the level
     step (f = H'' / 16, g = H''' / 64), herm_j their largest norm / 8, and
-    e = max_j [max(|H - Q|(x_j), |H - Q|(x_(j+1))) + herm_j] + 4 w D (D the largest second difference of Q
-    about the interval), rho = min_j [dist(0, chord_j) - herm_j], sigma = max_j [max(|H|(x_j), |H|(x_(j+1)))
-    + herm_j] (maxima and minima nan-propagating, as numpy's)."""
+    e = max_j [max(|H - Q|(x_j), |H - Q|(x_(j+1))) + herm_j] + bound_factor D (D the largest second difference of
+    Q centred within d_reach level steps of the interval; 4-point: 4 w and 1), rho = min_j [dist(0, chord_j) -
+    herm_j], sigma = max_j [max(|H|(x_j), |H|(x_(j+1))) + herm_j] (maxima and minima nan-propagating, as
+    numpy's).  Tangents and second derivatives at the level-k points: 4-point, Eq. 4.5 and the second
+    difference at level k + 2; ``six``, the 6-point scheme's limit stencils ``six_tangent`` and ``six_accel``
+    (9 points) there."""
     m, _, dim = win.shape
     steps = 1 << level
     points = values.shape[1]
@@ -60,8 +63,14 @@ def _candidate_kernel(win, margin, level, w, double, start, n, first, key_accels
             j = margin + 4 * i
             for c in range(dim):
                 values[r, i, c] = win[r, j, c]
-                tan = limit_tangent1(win[r, j - 2, c], win[r, j - 1, c], win[r, j + 1, c], win[r, j + 2, c], w)
-                d2 = win[r, j - 1, c] - 2.0 * win[r, j, c] + win[r, j + 1, c]
+                if six:
+                    tan, d2 = 0.0, 0.0
+                    for o in range(9):
+                        tan += six_tangent[o] * win[r, j + o - 4, c]
+                        d2 += six_accel[o] * win[r, j + o - 4, c]
+                else:
+                    tan = limit_tangent1(win[r, j - 2, c], win[r, j - 1, c], win[r, j + 1, c], win[r, j + 2, c], w)
+                    d2 = win[r, j - 1, c] - 2.0 * win[r, j, c] + win[r, j + 1, c]
                 if i == 0 and at_start:
                     tan = 0.0
                     d2 = win[r, j, c] - 2.0 * win[r, j + 1, c] + win[r, j + 2, c]
@@ -94,7 +103,7 @@ def _candidate_kernel(win, margin, level, w, double, start, n, first, key_accels
         for k in range(part_lo.size):
             lo, hi = part_lo[k], part_hi[k]
             d_max = -np.inf
-            for j in range(margin - 1, margin + steps + 2):
+            for j in range(margin - d_reach, margin + steps + 1 + d_reach):
                 acc = 0.0
                 for c in range(lo, hi):
                     d = exact[j - 1, c] - 2.0 * exact[j, c] + exact[j + 1, c]
@@ -137,6 +146,6 @@ def _candidate_kernel(win, margin, level, w, double, start, n, first, key_accels
                     acc += x * x
                 rho = min_nan(rho, math.sqrt(acc) - herm)
                 at_prev, norm_prev = at, norm
-            bounds[r, k, 0] = e + 4.0 * w * d_max
+            bounds[r, k, 0] = e + bound_factor * d_max
             bounds[r, k, 1] = rho
             bounds[r, k, 2] = sigma

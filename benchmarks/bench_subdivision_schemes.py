@@ -1,0 +1,113 @@
+"""The subdivision interpolator's 4-point and 6-point schemes on a real program: joint-space curvature.
+
+For every run the subdivision interpolator builds, and for each scheme, the joints' second derivative in the feed
+measure s (J_ss = (J_uu - J_s sigma') / sigma^2, sigma = ds/du, what the time law's jerk terms read) is evaluated on
+both sides of every quintic span joint and key (1e-7 of a key interval away) and at the middle of every span.
+Prints per scheme: the peak of max_j |J_ss| and its median (per joint in the machine's internal units: 1/mm for
+linear, rad/mm^2 for rotary joints), the lines of the worst peaks, the worst jump of J_ss across a span joint or
+key, and the speed that jump allows under the jerk limit, v <= sqrt(0.9 jmax T / dJ_ss) (DESIGN.md, "What real
+programs taught"; the time law's KINK_JERK_SHARE).  Motion times come from ``cncmotion convert --report`` (the
+README's table gives the commands).  Figures only; nothing here gates on time.
+
+    python benchmarks/bench_subdivision_schemes.py [PROGRAM] [-m MACHINE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cncmotion.gcode import parse_file
+from cncmotion.interpolate import validate_interpolator_options
+from cncmotion.interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
+from cncmotion.interpolate.subdivision import SCHEMES, build_subdivision
+from cncmotion.machine import load_machine
+from cncmotion.timelaw.curvature import KINK_JERK_SHARE
+from cncmotion.timelaw.measure import PathMeasure
+
+IMPELLER = Path(__file__).resolve().parents[2] / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
+SIDE = 1e-7          # one-sided evaluation this share of a key interval away from a span joint or key
+
+
+def joint_curvature(pm: PathMeasure, u: np.ndarray) -> np.ndarray:
+    """J_ss (m, nj) at increasing u of one path."""
+    piece = np.clip(np.searchsorted(pm.knots, u, side="right") - 1, 0, pm.n_pieces - 1)
+    _, j1, j2 = pm.jets(piece, u)
+    sigma, dsigma = pm.speed(piece, u, with_derivative=True)
+    js = j1 / sigma[:, None]
+    return (j2 - js * dsigma[:, None]) / (sigma * sigma)[:, None]
+
+
+def scheme_figures(program, machine, scheme: str) -> dict:
+    """Peaks, jumps and the lines of the worst peaks of J_ss over every subdivision run of the program."""
+    blocks = motion_blocks(program, machine)
+    corner = float(machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
+    runs = split_runs(blocks, corner, "subdivision")
+    opts = validate_interpolator_options("subdivision", {**dict(machine.interpolation.get("subdivision") or {}),
+                                                         "scheme": scheme})
+    peaks, lines, jumps, caps = [], [], [], []
+    jlim = machine.jmax * KINK_JERK_SHARE * machine.period_s
+    t0 = time.perf_counter()
+    for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
+        if name != "subdivision":
+            continue
+        keys = run_keys(blocks, machine, f, s)
+        path = build_subdivision(keys, opts)
+        pm = PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp)
+        knots = pm.knots
+        joints_u = np.concatenate((path.quadrature_breaks(), knots[1:-1]))
+        k = np.diff(knots)[np.clip(np.searchsorted(knots, joints_u, side="right") - 1, 0, knots.size - 2)]
+        spans = np.sort(np.concatenate((knots, path.quadrature_breaks())))
+        middle = 0.5 * (spans[1:] + spans[:-1])
+        u = np.concatenate((joints_u - SIDE * k, joints_u + SIDE * k, middle))
+        order = np.argsort(u, kind="stable")
+        jss = joint_curvature(pm, u[order])[np.argsort(order)]
+        m = joints_u.size
+        jump = np.abs(jss[m:2 * m] - jss[:m])
+        peak = np.max(np.abs(jss), axis=1)
+        block = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, knots.size - 2)
+        peaks.append(peak)
+        lines.append(blocks.line[f + block])
+        if m:
+            jumps.append(np.max(jump, axis=1))
+            with np.errstate(divide="ignore"):
+                caps.append(np.min(np.sqrt(jlim / np.maximum(jump, 1e-300)), axis=1))
+    peak, line = np.concatenate(peaks), np.concatenate(lines)
+    jump = np.concatenate(jumps) if jumps else np.zeros(0)
+    cap = np.concatenate(caps) if caps else np.full(0, np.inf)
+    worst = np.argsort(-peak)
+    seen, top = set(), []
+    for i in worst:
+        if int(line[i]) not in seen:
+            seen.add(int(line[i]))
+            top.append((int(line[i]), float(peak[i])))
+        if len(top) == 6:
+            break
+    return {"runs": len(peaks), "samples": int(peak.size), "peak": float(peak.max()), "median": float(np.median(peak)),
+            "top": top, "jump": float(jump.max()) if jump.size else 0.0,
+            "jump_line": int(line[np.argmax(jump)]) if jump.size else 0,
+            "cap_mm_s": float(cap.min()) if cap.size else float("inf"), "seconds": time.perf_counter() - t0}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("program", nargs="?", default=str(IMPELLER))
+    ap.add_argument("-m", "--machine", default="xyzac-trt")
+    args = ap.parse_args()
+    program = parse_file(args.program)
+    machine = load_machine(args.machine)
+    print(f"{Path(args.program).name} on {machine.name}: J_ss = d2 joints / ds2 (1/mm, rad/mm^2)")
+    for scheme in SCHEMES:
+        r = scheme_figures(program, machine, scheme)
+        top = ", ".join(f"{line}: {value:.3g}" for line, value in r["top"])
+        print(f"  {scheme}: {r['runs']} runs, {r['samples']} points; peak |J_ss| {r['peak']:.4g}, median "
+              f"{r['median']:.3g}; worst peaks (line: value) {top}")
+        print(f"  {scheme}: worst jump of J_ss across a span joint or key {r['jump']:.3g} (line {r['jump_line']}), "
+              f"allowing v <= {r['cap_mm_s']:.3g} there ({r['seconds']:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
