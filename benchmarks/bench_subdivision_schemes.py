@@ -8,11 +8,12 @@ linear, rad/mm^2 for rotary joints) and the lines of the worst peaks; the speed 
 neighbouring samples allows, v <= (0.25 jmax / J_sss)^(1/3) (the time law's CURVATURE_JERK_SHARE), at the worst
 sample and below the 1 % steepest; the worst jump of J_ss across a span joint or key and the speed it allows,
 v <= sqrt(0.9 jmax T / dJ_ss) (DESIGN.md, "What real programs taught"; KINK_JERK_SHARE); the tool tip's largest
-distance from the programmed straight blocks (16 samples per key interval) and the refined points stored.  Motion
+distance from the programmed straight blocks (16 samples per key interval) and the refined points stored; on the
+blocks of ``--lines``, per joint, the largest |J_ss| and |dJ_ss/ds| over 2000 samples.  Motion
 times come from ``cncmotion convert --report`` (the README's table gives the commands).  Figures only; nothing
 here gates on time.
 
-    python benchmarks/bench_subdivision_schemes.py [PROGRAM] [-m MACHINE]
+    python benchmarks/bench_subdivision_schemes.py [PROGRAM] [-m MACHINE] [--lines 246-250]
 """
 
 from __future__ import annotations
@@ -44,14 +45,24 @@ def joint_curvature(pm: PathMeasure, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     return (j2 - js * dsigma[:, None]) / (sigma * sigma)[:, None], sigma
 
 
-def scheme_figures(program, machine, scheme: str) -> dict:
-    """Peaks, jumps and the lines of the worst peaks of J_ss over every subdivision run of the program."""
+def line_figures(pm: PathMeasure, piece: int, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the largest |J_ss| and |dJ_ss/ds| (differences of n samples) on one key interval of a path."""
+    u = np.linspace(pm.knots[piece], pm.knots[piece + 1], n)
+    jss, sigma = joint_curvature(pm, u)
+    ds = np.diff(u) * 0.5 * (sigma[1:] + sigma[:-1])
+    return np.abs(jss).max(axis=0), (np.abs(np.diff(jss, axis=0)) / ds[:, None]).max(axis=0)
+
+
+def scheme_figures(program, machine, scheme: str, detail_lines=()) -> dict:
+    """Peaks, jumps and the lines of the worst peaks of J_ss over every subdivision run of the program, and the
+    figures of ``line_figures`` on the blocks of the program lines ``detail_lines``."""
     blocks = motion_blocks(program, machine)
     corner = float(machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
     runs = split_runs(blocks, corner, "subdivision")
     opts = validate_interpolator_options("subdivision", {**dict(machine.interpolation.get("subdivision") or {}),
                                                          "scheme": scheme})
     peaks, lines, jumps, caps, steep, steep_lines, deviation, points = [], [], [], [], [], [], 0.0, 0
+    per_line = {}
     jlim = machine.jmax * KINK_JERK_SHARE * machine.period_s
     t0 = time.perf_counter()
     for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
@@ -62,6 +73,8 @@ def scheme_figures(program, machine, scheme: str) -> dict:
         deviation = max(deviation, tip_deviation_from_polyline(path, keys, n=16)[0])
         points += path.n_points
         pm = PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp)
+        for b in np.flatnonzero(np.isin(blocks.line[f:s], detail_lines)).tolist():
+            per_line[int(blocks.line[f + b])] = line_figures(pm, b)
         knots = pm.knots
         joints_u = np.concatenate((path.quadrature_breaks(), knots[1:-1]))
         k = np.diff(knots)[np.clip(np.searchsorted(knots, joints_u, side="right") - 1, 0, knots.size - 2)]
@@ -108,19 +121,23 @@ def scheme_figures(program, machine, scheme: str) -> dict:
             "refined_points": points, "steep_cap_mm_s": float((CURVATURE_JERK_SHARE / steep.max()) ** (1 / 3)),
             "steep_line": int(steep_lines[np.argmax(steep)]),
             "steep_cap_p99_mm_s": float((CURVATURE_JERK_SHARE / np.percentile(steep, 99.0)) ** (1 / 3)),
-            "seconds": time.perf_counter() - t0}
+            "lines": per_line, "seconds": time.perf_counter() - t0}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("program", nargs="?", default=str(IMPELLER))
     ap.add_argument("-m", "--machine", default="xyzac-trt")
+    ap.add_argument("--lines", default="246-250", help="program lines FIRST-LAST whose blocks get the figures of "
+                    "line_figures (2000 samples each)")
     args = ap.parse_args()
+    first, _, last = args.lines.partition("-")
+    lines = np.arange(int(first), int(last or first) + 1)
     program = parse_file(args.program)
     machine = load_machine(args.machine)
     print(f"{Path(args.program).name} on {machine.name}: J_ss = d2 joints / ds2 (1/mm, rad/mm^2)")
     for scheme in SCHEMES:
-        r = scheme_figures(program, machine, scheme)
+        r = scheme_figures(program, machine, scheme, lines)
         top = ", ".join(f"{line}: {value:.3g}" for line, value in r["top"])
         print(f"  {scheme}: {r['runs']} runs, {r['samples']} points; peak |J_ss| {r['peak']:.4g}, median "
               f"{r['median']:.3g}; worst peaks (line: value) {top}")
@@ -130,6 +147,10 @@ def main() -> None:
         print(f"  {scheme}: worst jump of J_ss across a span joint or key {r['jump']:.3g} (line {r['jump_line']}), "
               f"allowing v <= {r['cap_mm_s']:.3g} there; tip from the programmed blocks <= {r['deviation_mm']:.3g} mm; "
               f"{r['refined_points']} refined points ({r['seconds']:.1f} s)")
+        names = " ".join(machine.joint_names)
+        for line, (peak, rate) in sorted(r["lines"].items()):
+            print(f"    line {line}: max |J_ss| ({names}) {np.array2string(peak, precision=3)}, max |dJ_ss/ds| "
+                  f"{np.array2string(rate, precision=1)}")
 
 
 if __name__ == "__main__":

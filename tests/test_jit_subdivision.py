@@ -306,8 +306,11 @@ def random_keys(seed, n=12, step_mm=5.0, step_rad=0.3, offset=(300.0, -200.0, 10
     return KeyPoses(tip_mm=tip, quat=quat, joints=np.zeros((n, 5)), tcp=tcp)
 
 
-MODES = [{"ends": e, "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
-         for e in ("tangent", "double") for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))]
+# the 4-point scheme with both end rules, then the 6-point one (the default; tangent ends only)
+MODES = [{"scheme": "4point", "ends": e, "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
+         for e in ("tangent", "double") for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))] + [
+    {"scheme": "6point", "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
+    for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))]
 
 
 def edge_parameters(rng, path, n):
@@ -402,7 +405,7 @@ def small_path(seed, n, mode):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(0, 1), st.integers(2, 6), st.sampled_from([0, 2, 4, 6]),
+@given(st.integers(0, 2**32 - 1), st.integers(0, 1), st.integers(2, 6), st.sampled_from([0, 2, 4, 6, 8, 10]),
        st.integers(0, 2))
 def test_random_parameters_equal_the_oracle(seed, key_seed, n, mode, order):
     rng = np.random.default_rng(seed)
@@ -584,7 +587,7 @@ def test_builds_equal_the_oracle_s():
         finally:
             refine._candidate = saved
 
-    for options in MODES[:4] + [{"position": "screw"}, {}]:
+    for options in MODES[:4] + [{"scheme": "4point", "position": "screw"}, {"scheme": "4point"}]:
         keys = random_keys(13, n=10)
         ours, theirs = S.build_subdivision(keys, options), oracle_build(keys, options)
         np.testing.assert_array_equal(ours.levels, theirs.levels)

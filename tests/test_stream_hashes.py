@@ -9,7 +9,9 @@ The configurations are those the README and the tests use: square-ac and the imp
 the exact tool-axis IK), Table 3.1 and Table 4.1 on the thesis head with the dissertation's projected IK
 (the exact IK refuses both at the pole; see tests/test_pole_branch.py), Table 3.1 also as the README's
 ``compare`` runs it (corner 90 deg, biarc tangents from the joints) and through subdivision's exact IK at
-corner 20 deg.
+corner 20 deg.  Subdivision's default scheme is the 6-point one; the 4-point scheme's streams stay pinned with
+``scheme: 4point`` (the exact-IK Table 3.1 case at corner 20 deg only with it: the 6-point path is refused at
+line 9, tests/test_pole_branch.py).
 """
 
 from __future__ import annotations
@@ -38,33 +40,42 @@ CASES = [
      103189, "bc638fe285a4607606e2b596e20a66799788d9d58b1e9fc71e91510cf5640d9d"),
     ("square-ac.ngc", "xyzac-trt", "biarc", {}, None,
      103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
-    ("square-ac.ngc", "xyzac-trt", "subdivision", {}, None,
+    ("square-ac.ngc", "xyzac-trt", "subdivision", {"scheme": "4point"}, None,
      103189, "0d41f669b6685bc80bb93a9e3af2abdd6dc3ee1e58492502ab89a1dc58deb661"),
+    ("square-ac.ngc", "xyzac-trt", "subdivision", {}, None,
+     103189, "f99ef2a4618a54c7d671e5109d82936b26b700a8c87138559c24743e577ff11f"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
      13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
      13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
-    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
      13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+     13529, "96e8d09f2afb0a8813c91218e4cd91ccc8f9c531a980e794c2335232a19abacb"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
      13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
-    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, 90.0,
      13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
-    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {}, 20.0,
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
+     13200, "796accab703507bbf7b3f984198292cb6cdc2ac424624404d9d88d5f690943f6"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"scheme": "4point"}, 20.0,
      62274, "11e92c6f734327bcdab17da2c4ebe50f440d02b53ef01090d49153510beb33a3"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}, None,
      10604, "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
      13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
-    ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
      11542, "149e2e343a84942602f151900c7faff64ca0175b1259459499e382add72b52f1"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
+     10668, "7394d60bdfbcc364eab3e47925e905d97f4711e659a99619d91d23798eb4c027"),
 ]
 
-# the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
+# the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
-    ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
-    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
-    ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    ("linear", {}, 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
+    ("biarc", {}, 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
+    ("subdivision", {"scheme": "4point"}, 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    ("subdivision", {}, 1402271, "f6bbb44635ad4c7248bc808465f7a5e63196babc2a5a51c1e7f03b37d6c1bfca"),
 ]
 
 
@@ -91,8 +102,9 @@ def impeller():
     return parse_file(IMPELLER)
 
 
-@pytest.mark.parametrize("interpolator,samples,digest", IMPELLER_CASES, ids=[c[0] for c in IMPELLER_CASES])
-def test_impeller_streams_are_byte_identical(impeller, interpolator, samples, digest):
-    traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator)
+@pytest.mark.parametrize("interpolator,options,samples,digest", IMPELLER_CASES,
+                         ids=[c[0] + "".join(f"-{k}={v}" for k, v in c[1].items()) for c in IMPELLER_CASES])
+def test_impeller_streams_are_byte_identical(impeller, interpolator, options, samples, digest):
+    traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator, dict(options))
     assert traj.n_samples == samples
     assert stream_digest(traj) == digest

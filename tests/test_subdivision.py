@@ -34,8 +34,9 @@ TABLE_4_1 = np.array([
 
 
 def scheme(keys, options=None):
-    """The dissertation's scheme on the keys themselves (no grading: u = key index)."""
-    return build_subdivision(keys, {"grade": 0, **(options or {})})
+    """The dissertation's scheme on the keys themselves (no grading: u = key index): the 4-point rule, selected
+    explicitly (the default is the 6-point one)."""
+    return build_subdivision(keys, {"grade": 0, "scheme": "4point", **(options or {})})
 
 
 def _keys(tip, quat):
@@ -98,7 +99,7 @@ MODES = [(e, p) for e in ("tangent", "double") for p in ("screw", "separate")]
 @pytest.mark.parametrize("ends", ["tangent", "double"])
 def test_rounds_keep_old_points_and_follow_eq_4_2(ends):
     keys = table_keys()
-    opts = validate_options({"ends": ends})
+    opts = validate_options({"scheme": "4point", "ends": ends})
     p = extended_polygon(key_points(keys, "screw"), W, ends)
     for _ in range(3):
         q = refine(p, W)

@@ -2,6 +2,7 @@
 the certified bound and the C2 evaluation (``interpolate/subdivision/schemes.py``)."""
 
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,7 +235,7 @@ def test_joint_curvature_is_continuous_and_lower_than_the_4_point_one_on_the_imp
             assert np.abs(left - right).max() < 1e-3 * peak
         ds = np.diff(u) * 0.5 * (sigma[1:] + sigma[:-1])
         steepest[name] = (np.abs(np.diff(dense, axis=0)) / ds[:, None]).max()
-    assert steepest["6point"] < 0.2 * steepest["4point"]      # measured: 177 against 2948 (X, 1/mm^2)
+    assert steepest["6point"] < 0.2 * steepest["4point"]      # measured: about 180 against 3000 (joint Z, 1/mm^2)
 
 
 # ----------------------------------------------------------------------------------- options
@@ -244,9 +245,44 @@ def test_scheme_option_is_checked_and_reaches_the_machine_and_cli_schemas():
     assert validate_interpolator_options("subdivision", {"scheme": "4point"})["scheme"] == "4point"
     with pytest.raises(MotionError, match="scheme must be one of 4point, 6point"):
         validate_options({"scheme": "8point"})
+    assert validate_options({"scheme": "6point", "w": 1.0 / 16.0})["scheme"] == "6point"   # the default: no effect
     with pytest.raises(MotionError, match="w is the 4-point scheme's.*scheme: 4point"):
         validate_options({"scheme": "6point", "w": 0.05})
     with pytest.raises(MotionError, match="ends must be tangent with scheme: 6point"):
         validate_options({"scheme": "6point", "ends": "double"})
     with pytest.raises(MotionError, match="double ends are the 4-point scheme's"):
         subdivision_curve(np.zeros((4, 2)), "6point", ends="double")
+
+
+def test_scheme_from_the_command_line_and_the_machine_yaml_reaches_the_motion(tmp_path):
+    """-O subdivision.scheme=4point and interpolation.subdivision.scheme in a machine YAML select the scheme (the
+    streams differ from the default 6-point one's), the report names it, a bad value is refused with no output."""
+    import json
+
+    from click.testing import CliRunner
+
+    from cncmotion.cli import cli
+    from cncmotion.emit import read_stream
+
+    program = tmp_path / "part.ngc"
+    program.write_text("G21 G90 G94\nG0 X0 Y0 Z0\nG1 X5 Y1 F900\nG1 X9 Y4 C20\nG1 X12 Y9 C35\nG1 X13 Y15 C60\nM2\n")
+    machine = (Path(__file__).resolve().parents[1] / "machines" / "xyzac-trt.yaml").read_text()
+    assert "  subdivision: {}" in machine
+    yaml_4point = tmp_path / "four.yaml"
+    yaml_4point.write_text(machine.replace("  subdivision: {}", "  subdivision: {scheme: 4point}"))
+
+    def convert(out, *extra):
+        r = CliRunner().invoke(cli, ["convert", str(program), "-i", "subdivision", "-f", "csv", "-o", str(out),
+                                     "--report", str(out) + ".report", "-q", *extra])
+        return r, (read_stream(str(out), "csv").values if r.exit_code == 0 else None)
+
+    r6, six = convert(tmp_path / "six.csv", "-m", "xyzac-trt")
+    r4, four = convert(tmp_path / "four.csv", "-m", "xyzac-trt", "-O", "subdivision.scheme=4point")
+    ry, from_yaml = convert(tmp_path / "yaml.csv", "-m", str(yaml_4point))
+    assert r6.exit_code == r4.exit_code == ry.exit_code == 0, (r6.output, r4.output, ry.output)
+    assert json.loads((tmp_path / "four.csv.report").read_text())["options"] == {"scheme": "4point"}
+    np.testing.assert_array_equal(four, from_yaml)
+    assert four.shape != six.shape or np.abs(four - six).max() > 1e-6
+    np.testing.assert_allclose(six[-1], four[-1], atol=1e-9)                  # both end on the programmed pose
+    bad, _ = convert(tmp_path / "bad.csv", "-m", "xyzac-trt", "-O", "subdivision.scheme=5point")
+    assert bad.exit_code != 0 and "4point, 6point" in str(bad.exception) and not (tmp_path / "bad.csv").exists()

@@ -172,7 +172,7 @@ def tool_velocity_summary(traj) -> dict | None:
               help="Corner angle above which runs are split (default: the machine's interpolation.corner_deg).")
 @click.option("--weight", type=float, default=None, help="biarc: weight of every orientation arc (> 0).")
 @click.option("--tangent", type=str, default=None, help="biarc: tangent estimation (local | angular_velocity).")
-@click.option("--w", "w", type=float, default=None, help="subdivision: shape parameter, 0 < w < 1/8.")
+@click.option("--w", "w", type=float, default=None, help="subdivision (scheme 4point): shape parameter, 0 < w < 1/8.")
 @click.option("-O", "--option", "option_words", multiple=True, metavar="INTERP.KEY=VALUE",
               help="Option of the chosen interpolator (e.g. -O biarc.ik=projected; every key is listed below); applied "
                    "after --weight, --tangent and --w.")

@@ -184,7 +184,8 @@ def _check_interpolator_options(sec: Section, name: str, options: dict) -> None:
     """Validate ``interpolation.<name>`` through the registry's ``validate_interpolator_options`` (called only here).
 
     The whole mapping is validated first; where it fails, the first key that fails on its own (the others at
-    their defaults) is named in the key path, else the mapping.  The interpolator's message is kept, with the
+    their defaults) with the whole mapping's message is named in the key path, else the mapping (a key may be
+    wrong only beside its defaults: subdivision's ``ends: double`` beside the default ``scheme: 6point``).  The interpolator's message is kept, with the
     value after its last ``got`` cut as values are (``schema.cut``).
     """
     from ..interpolate import validate_interpolator_options
@@ -203,7 +204,7 @@ def _check_interpolator_options(sec: Section, name: str, options: dict) -> None:
         return
     for key, value in options.items():
         alone = failure({key: value})
-        if alone is not None:
+        if alone is not None and alone == message:
             raise Section(sec.filename, options, sec.key_path(name)).error(key, _cut_got(alone))
     raise sec.error(name, _cut_got(message))
 

@@ -24,7 +24,8 @@ tool-tip (TCP) keys.  ``ends: tangent`` puts two ghost poses beyond each end, th
 for the end tangent (``geometry.fourpoint.ghost_before`` / ``ghost_after``), the outer one on the cubic
 through the end poses with that tangent.
 
-Schemes (``scheme``).  ``4point`` is the rule above (C1).  ``6point`` is the Dubuc-Deslauriers rule
+Schemes (``scheme``).  ``4point`` is the rule above (C1).  ``6point`` (the default: on the impeller and LinuxCNC's
+boat demo it plans 3.5 % and 6.8 % faster, README "Subdivision schemes") is the Dubuc-Deslauriers rule
 Q_{i+1/2} = [150 (Q_i + Q_{i+1}) - 25 (Q_{i-1} + Q_{i+2}) + 3 (Q_{i-2} + Q_{i+3})] / 256, the same construction
 (an affine combination of the midpoint dual quaternions of the symmetric pairs, (300 S_i - 50 T_i + 6 U_i) / 256)
 with one more pair: it reproduces quintics and its limit motion is C2 (``schemes.py``: spectrum, stencils, bound
@@ -35,8 +36,10 @@ pose is interpolated.  Its evaluation uses the exact limit tangents and second d
 (left eigenvectors of its local subdivision matrix), so the quintic Hermite curve below is C2 and its second
 derivative converges to the limit's; with the 4-point scheme the second differences it reads instead do not
 converge (C^(2-)), and the joints' curvature in the feed measure swings between refined points (on the
-impeller's line 248 its steepest change is 16 times the 6-point one's: ``benchmarks/bench_subdivision_schemes.py``).
-``w`` and ``double`` ends are the 4-point scheme's and refused with ``6point``.
+impeller's lines 246-248 its steepest change, joint Z's, is 19 times the 6-point one's:
+``benchmarks/bench_subdivision_schemes.py``).
+``w`` and ``double`` ends are the 4-point scheme's: with ``6point`` a ``w`` other than its default 1/16 and ``double``
+ends are refused.
 
 Uneven blocks (``grade``).  The scheme is uniform in the key index, so a long block next to a short
 one carries the long block's speed into the short one: the tip overshoots the short block's end, stops

@@ -18,7 +18,8 @@ _CHOICES = {"scheme": SCHEMES, "ends": ("tangent", "double"), "position": ("auto
 MAX_LEVEL_LIMIT = 22
 
 OPTIONS = {
-    "w": Option(W_DEFAULT, "0 < w < 1/8", "shape parameter of the 4-point scheme (1/16 reproduces cubics)"),
+    "w": Option(W_DEFAULT, "0 < w < 1/8", "shape parameter of the 4-point scheme (1/16 reproduces cubics; "
+                "another value needs scheme: 4point)"),
     "ends": Option("tangent", " | ".join(_CHOICES["ends"]),
                    "tangent: ghost poses giving the end tangents (Eq. 4.5); double: end poses entered twice"),
     "start_velocity": Option(None, "[wx, wy, wz, vx, vy, vz] (ends: tangent)",
@@ -32,9 +33,9 @@ OPTIONS = {
     "grade": Option(2.0, ">= 1, or 0 (off)", "largest ratio of neighbouring key-interval lengths; longer blocks split"),
     "ik": Option("exact", " | ".join(_CHOICES["ik"]),
                  "inverse kinematics: exact tool axis, or the dissertation's Eqs. 3.12-3.13 (thesis head only)"),
-    "scheme": Option("4point", " | ".join(SCHEMES),
-                     "4point: the dissertation's rule (Eq. 4.2), C1; 6point: Dubuc-Deslauriers, weights "
-                     "(3, -25, 150, 150, -25, 3) / 256, C2"),
+    "scheme": Option("6point", " | ".join(SCHEMES),
+                     "6point: Dubuc-Deslauriers, weights (3, -25, 150, 150, -25, 3) / 256, C2; 4point: the "
+                     "dissertation's rule (Eq. 4.2), C1, with w and ends: double"),
 }
 DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
@@ -54,12 +55,12 @@ def validate_options(options: dict | None) -> dict:
         if merged[key] not in allowed:
             raise MotionError(f"subdivision option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
     if merged["scheme"] == "6point":
-        if "w" in options:
-            raise MotionError(f"subdivision option w is the 4-point scheme's shape parameter (got w: {options['w']!r} "
-                              "with scheme: 6point, whose weights are fixed); add scheme: 4point to use it")
+        if merged["w"] != W_DEFAULT:     # (the default itself may stand in a merged option dict: it has no effect)
+            raise MotionError("subdivision option w is the 4-point scheme's shape parameter: add scheme: 4point to use "
+                              f"it (scheme: 6point has fixed weights; got w: {options['w']!r})")
         if merged["ends"] != "tangent":
-            raise MotionError(f"subdivision option ends must be tangent with scheme: 6point (got ends: "
-                              f"{merged['ends']}; double ends are the 4-point scheme's: add scheme: 4point)")
+            raise MotionError("subdivision option ends must be tangent with scheme: 6point (double ends are the "
+                              f"4-point scheme's: add scheme: 4point; got ends: {merged['ends']})")
     for key in ("tol_mm", "tol_deg"):
         try:
             value = float(merged[key])
