@@ -306,8 +306,11 @@ def random_keys(seed, n=12, step_mm=5.0, step_rad=0.3, offset=(300.0, -200.0, 10
     return KeyPoses(tip_mm=tip, quat=quat, joints=np.zeros((n, 5)), tcp=tcp)
 
 
-MODES = [{"ends": e, "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
-         for e in ("tangent", "double") for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))]
+# the 4-point scheme with both end rules, then the 6-point one (the default; tangent ends only)
+MODES = [{"scheme": "4point", "ends": e, "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
+         for e in ("tangent", "double") for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))] + [
+    {"scheme": "6point", "position": p, "grade": g, "tol_mm": t, "tol_deg": t}
+    for p in ("screw", "separate") for g, t in ((2.0, 1e-3), (0.0, 1e-5))]
 
 
 def edge_parameters(rng, path, n):
@@ -402,7 +405,7 @@ def small_path(seed, n, mode):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(0, 1), st.integers(2, 6), st.sampled_from([0, 2, 4, 6]),
+@given(st.integers(0, 2**32 - 1), st.integers(0, 1), st.integers(2, 6), st.sampled_from([0, 2, 4, 6, 8, 10]),
        st.integers(0, 2))
 def test_random_parameters_equal_the_oracle(seed, key_seed, n, mode, order):
     rng = np.random.default_rng(seed)
@@ -538,6 +541,7 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
     for seed, n in ((10, 2), (11, 3), (12, 9)):
         keys = random_keys(seed, n=n)
         w = 1.0 / 16.0          # geometry.fourpoint.W_DEFAULT
+        four = S.make_scheme("4point", w)
         points = S.key_points(keys, position)
         ext = S.extended_polygon(points, w, ends)
         win = np.stack([ext[i:i + 8] for i in range(n - 1)])
@@ -549,12 +553,12 @@ def test_candidate_and_bounds_equal_the_oracle(ends, position):
         start = np.arange(n - 1)
         margin, level, key_ours, key_oracle = 3, 0, None, None
         while level < 6:
-            win, margin = refine._refine_windows(win, margin, level, start, n, ends == "double", w)
+            win, margin = refine._refine_windows(win, margin, level, start, n, ends == "double", four)
             level += 1
             if level < 2:
                 continue
             values, tangents, accels, bounds, key_ours = refine._candidate(win, margin, level, start, n, ends == "double",
-                                                                      w, key_ours, parts)
+                                                                      four, key_ours, parts)
             ov, ot, oa, hermite, bend, key_oracle = oracle_candidate(win, margin, level, start, n, ends == "double",
                                                                      w, key_oracle)
             for got, want in ((values, ov), (tangents, ot), (accels, oa), (key_ours, key_oracle)):
@@ -570,7 +574,9 @@ def test_builds_equal_the_oracle_s():
     def oracle_build(keys, options):
         saved = refine._candidate
 
-        def numpy_candidate(win, margin, level, start, n, double, w, key_accels, parts):
+        def numpy_candidate(win, margin, level, start, n, double, scheme, key_accels, parts):
+            assert scheme.name == "4point"       # the oracle is the 4-point scheme's
+            w = scheme.w
             v, t, a, hermite, bend, key = oracle_candidate(win, margin, level, start, n, double, w, key_accels)
             b = oracle_component_bounds(win, margin, level, w, hermite, bend, parts)
             return v, t, a, np.stack([np.stack(triple, axis=-1) for triple in b], axis=1), key
@@ -581,7 +587,7 @@ def test_builds_equal_the_oracle_s():
         finally:
             refine._candidate = saved
 
-    for options in MODES[:4] + [{"position": "screw"}, {}]:
+    for options in MODES[:4] + [{"scheme": "4point", "position": "screw"}, {"scheme": "4point"}]:
         keys = random_keys(13, n=10)
         ours, theirs = S.build_subdivision(keys, options), oracle_build(keys, options)
         np.testing.assert_array_equal(ours.levels, theirs.levels)
