@@ -56,7 +56,7 @@ Usage::
         [--cam-points N]
 
 ``--quick``: the generated program only (200 points instead of 400), every interpolator, with the convergence
-check (about 1-2 min).  ``--convergence``: the first case's TOPP-RA time again on a grid of half the spacing.
+check (14 s of CPU, 36 s wall on the shared machine at a load of 4-5).  ``--convergence``: the first case's TOPP-RA time again on a grid of half the spacing.
 ``--passed-corners``: TOPP-RA again with rests only where the program demands them (``program_rests``).
 ``--jerk-scale K`` / ``--accel-scale K``: the machine's jerk (acceleration) limits times K, written to a
 temporary machine YAML (``scaled_machine``), to show the jerk's share of the gap.
