@@ -21,6 +21,7 @@ import numpy as np
 from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
+from .interpolate.reduce import REDUCED_INTERPOLATORS, passable_corners, reduce_and_build
 from .interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
@@ -73,7 +74,8 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     _check_key_positions(blocks, machine, program)
     _check_feed_floor(blocks, program)
     check_duration_bound(program, blocks, machine, limits)
-    runs = split_runs(blocks, corner, interpolator)
+    runs = split_runs(blocks, corner, interpolator, passable=passable_corners(blocks, corner)
+                      if interpolator in REDUCED_INTERPOLATORS else None)
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
     law = plan_time_law(measures, spans, blocks, machine, progress, limits=limits, filename=program.filename)
     _check_positions(law.joints, law.block, blocks, machine, program)
@@ -95,7 +97,12 @@ def _build_paths(blocks, runs, machine, build, opts, progress):
     measures = []
     for i, ((f, s), name) in enumerate(zip(spans, names)):
         keys = run_keys(blocks, machine, f, s)
-        path = build_linear(keys, {}) if name == "linear" else build(keys, opts)
+        if name == "linear":
+            path = build_linear(keys, {})
+        elif name in REDUCED_INTERPOLATORS:        # CAM output within the path tolerance: interpolate/reduce.py
+            path = reduce_and_build(build, keys, opts)
+        else:
+            path = build(keys, opts)
         if len(path.knots) != s - f + 1:
             raise MotionError(f"interpolator {name!r} returned a path with {len(path.knots)} knots for "
                               f"{s - f + 1} key poses")

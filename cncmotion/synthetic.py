@@ -3,7 +3,8 @@
 ``short_block_program(machine, seed, tcp=..., feed=...)`` gives ``n_blocks`` moves of 0.3-3 mm in X with small
 Y and Z steps, tilt steps of +-2 deg and turns of -1..4 deg, starting 30 deg away from the pole (on the side
 the tilt's limits leave room for), with the machine's own TCP switch around them when ``tcp``.  The same seed
-gives the same program.
+gives the same program.  ``tiny_block_text`` gives only sub-grid blocks (issue 11); ``cam_block_text`` mm blocks
+with sub-0.01 mm ones between them along a smooth curve, as CAM finishing output (issue 13).
 """
 
 from __future__ import annotations
@@ -59,6 +60,35 @@ def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool
     d = 9 if shape == "line" else 4
     lines = [f"X{x:.{d}f} Y{y:.{d}f} Z{z:.{d}f} {tilt_axis}{a:.{d}f} {turn_axis}{c:.{d}f}"
              for x, y, z, a, c in table.tolist()]
+    return "\n".join(head + lines + tail) + "\n"
+
+
+def cam_block_text(machine, seed: int, *, n_blocks: int = 400, feed: float = 600.0, tcp: bool = True,
+                   long_mm: tuple[float, float] = (2.0, 4.0), tiny_mm: tuple[float, float] = (0.002, 0.009),
+                   decimals: int = 3) -> str:
+    """Program text of ``n_blocks`` G1 blocks as a CAM post writes a finishing pass (LinuxCNC's boat demo,
+    Hermle output): steps of ``long_mm`` along a smooth space curve, each followed by 0-3 steps of ``tiny_mm``
+    (what the post leaves where it splits a move), coordinates rounded to ``decimals`` like the post's, so the
+    tiny blocks' directions are mostly rounding.  The curve is a helix-like loop of radius 40 mm at arc length
+    s mm (x = 40 sin(s/40), y = 40 (1 - cos(s/40)), z = 20 + 3 sin(s/40)), the tilt swinging 5 deg about the
+    start and the turn 0.3 deg per mm; TCP on around the blocks when ``tcp``.  The same seed gives the same
+    program; a block whose X Y Z rounding makes those of the one before is left out (it would be a
+    rotary-only move, fed in deg/min)."""
+    tilt_axis, turn_axis, tilt, head, tail = _frame(machine, tcp, feed, "cam_block_text")
+    rng = np.random.default_rng(seed)
+    steps = []
+    while len(steps) < n_blocks:
+        steps.append(rng.uniform(*long_mm))
+        steps.extend(rng.uniform(*tiny_mm, size=int(rng.integers(0, 4))))
+    s = np.cumsum(steps[:n_blocks])
+    table = np.column_stack((40.0 * np.sin(s / 40.0), 40.0 * (1.0 - np.cos(s / 40.0)), 20.0 + 3.0 * np.sin(s / 40.0),
+                             tilt + 5.0 * np.sin(s / 80.0), 0.3 * s))
+    lines, last = [], None
+    for x, y, z, a, c in np.round(table, decimals).tolist():
+        xyz = f"X{x:.{decimals}f} Y{y:.{decimals}f} Z{z:.{decimals}f}"
+        if xyz != last:
+            lines.append(f"{xyz} {tilt_axis}{a:.{decimals}f} {turn_axis}{c:.{decimals}f}")
+        last = xyz
     return "\n".join(head + lines + tail) + "\n"
 
 

@@ -63,8 +63,10 @@ CASES = [
 # the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
 IMPELLER_CASES = [
     ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
-    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
-    ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    # biarc and subdivision pass by the keys within the default path tolerance (interpolate/reduce.py): 1694257
+    # and 1453860 samples before it; at tolerance 0 they still are (IMPELLER_EXACT_PATH_CASES)
+    ("biarc", 1677776, "dd538d0d1ea75eb197448d9b6746730a0948b3cfe8d4fee04227bf686a4f05ce"),
+    ("subdivision", 1449401, "9c8b40f1f739e273102ccabf44ec7b870e08d068a4820ea37a049d29092126dd"),
 ]
 
 
@@ -94,5 +96,22 @@ def impeller():
 @pytest.mark.parametrize("interpolator,samples,digest", IMPELLER_CASES, ids=[c[0] for c in IMPELLER_CASES])
 def test_impeller_streams_are_byte_identical(impeller, interpolator, samples, digest):
     traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator)
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
+
+
+# the impeller with path tolerance 0 (as under G61): the smooth interpolators pass every key as before the key
+# reduction of interpolate/reduce.py existed (the streams of 3327ea0, before it)
+IMPELLER_EXACT_PATH_CASES = [
+    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
+    ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+]
+
+
+@pytest.mark.parametrize("interpolator,samples,digest", IMPELLER_EXACT_PATH_CASES,
+                         ids=[c[0] for c in IMPELLER_EXACT_PATH_CASES])
+def test_impeller_at_tolerance_zero_is_the_interpolating_motion(impeller, interpolator, samples, digest):
+    from cncmotion.commands.tolerance_options import with_tolerances
+    traj = plan_motion(impeller, with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0)), interpolator)
     assert traj.n_samples == samples
     assert stream_digest(traj) == digest

@@ -267,8 +267,10 @@ class Runs:
         return int(self.first.shape[0])
 
 
-def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str) -> Runs:
-    """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user."""
+def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str, passable: np.ndarray | None = None) -> Runs:
+    """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user.
+    ``passable`` (nb,) bool: junctions before each block that are no corner whatever the blocks' own tangents
+    (``reduce.passable_corners``: the turn is one of tiny blocks within the path tolerance)."""
     low, high = CORNER_DEG_RANGE
     if not (low < corner_deg <= high):
         raise MotionError(f"corner angle must be in ({low:g}, {high:g}] degrees; got {corner_deg:g}")
@@ -280,6 +282,8 @@ def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str) -> Ru
     t0, t1 = block_tangents(blocks)
     cos_turn = np.sum(t1[:-1] * t0[1:], axis=1)
     corner = cos_turn < np.cos(np.radians(corner_deg)) - 1e-12
+    if passable is not None:
+        corner &= ~np.asarray(passable, dtype=bool)[1:]
     cut = np.zeros(nb, dtype=bool)
     cut[0] = True
     cut[1:] = (blocks.rest_before[1:] | (rapid[1:] != rapid[:-1]) | (blocks.tcp[1:] != blocks.tcp[:-1])

@@ -1,0 +1,224 @@
+"""Smooth interpolators on CAM output (interpolate/reduce.py, interpolate/block_pieces.py): keys within the path
+tolerance left out, every programmed point within it, G61 unchanged, one piece per block."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cncmotion import pipeline, synthetic
+from cncmotion.gcode import parse_file, parse_text
+from cncmotion.interpolate import get_interpolator
+from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses
+from cncmotion.interpolate.block_pieces import BlockPieces
+from cncmotion.interpolate.reduce import (arc_angle, kept_keys, orientation_points, passable_corners,
+                                          reduce_and_build, segment_distance)
+from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+from cncmotion.machine import load_machine
+
+INTERPOLATORS = ("biarc", "subdivision")
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine("xyzac-trt")
+
+
+def cam_keys(machine, seed: int, n_blocks: int = 80, tolerance_mm: float | None = None) -> KeyPoses:
+    """The key poses of the longest run of a generated CAM program (TCP on)."""
+    program = parse_text(synthetic.cam_block_text(machine, seed, n_blocks=n_blocks), f"cam-{seed}.ngc")
+    if tolerance_mm is not None:
+        from cncmotion.commands.tolerance_options import with_tolerances
+        machine = with_tolerances(machine, (tolerance_mm, None))
+    blocks = motion_blocks(program, machine)
+    runs = split_runs(blocks, 30.0, "biarc", passable_corners(blocks, 30.0))
+    f, s = max(zip(runs.first.tolist(), runs.stop.tolist()), key=lambda r: r[1] - r[0])
+    return run_keys(blocks, machine, f, s)
+
+
+def distances_from_curve(path, keys, samples_per_piece: int = 200):
+    """Per programmed key: the least tip distance (mm) and tool-axis angle (deg) of the curve, each found over
+    a dense sampling of the whole path (independent of the reduction's own nearest-point search)."""
+    inner = np.asarray(path.inner.knots)
+    s = np.linspace(0.0, 1.0, samples_per_piece + 1)
+    u = (inner[:-1, None] + s[None, :] * np.diff(inner)[:, None]).reshape(-1)
+    point = path(u)
+    axes, factor = orientation_points(keys, point.quat)
+    key_axes, _ = orientation_points(keys, keys.quat)
+    tip_mm = np.empty(keys.n)
+    axis_deg = np.empty(keys.n)
+    for b in range(keys.n):
+        d = np.linalg.norm(point.tip_mm - keys.tip_mm[b], axis=1)
+        near = d <= d.min() + 2 * keys.tolerance_mm.max() + 1e-12
+        tip_mm[b] = d.min()
+        ang = factor * np.arctan2(np.linalg.norm(np.cross(axes[near], key_axes[b]), axis=1), axes[near] @ key_axes[b])
+        axis_deg[b] = np.degrees(ang.min())
+    return tip_mm, axis_deg
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_programmed_points_lie_within_the_tolerance_of_the_curve(machine, interpolator, seed):
+    keys = cam_keys(machine, seed)
+    path = reduce_and_build(get_interpolator(interpolator), keys, {})
+    assert isinstance(path, BlockPieces)
+    assert (~path.kept).sum() >= 0.3 * keys.n            # the tiny blocks' keys are left out
+    assert path.kept[0] and path.kept[-1]
+    # the block ends on the curve: within the tolerance of their programmed key poses
+    point = path(path.knots)
+    tip_error = np.linalg.norm(point.tip_mm - keys.tip_mm, axis=1)
+    axes, _ = orientation_points(keys, point.quat)
+    key_axes, _ = orientation_points(keys, keys.quat)
+    axis_error = np.degrees(np.arctan2(np.linalg.norm(np.cross(axes, key_axes), axis=1),
+                                       np.sum(axes * key_axes, axis=1)))
+    assert np.all(tip_error <= keys.tolerance_mm * (1 + 1e-9) + 1e-12)
+    assert np.all(axis_error <= keys.tolerance_deg * (1 + 1e-6) + 1e-9)
+    assert tip_error[0] == 0.0 and tip_error[-1] == 0.0
+    # and every programmed point near the curve, measured independently
+    tip_mm, axis_deg = distances_from_curve(path, keys)
+    assert np.all(tip_mm <= keys.tolerance_mm + 1e-9)
+    assert np.all(axis_deg <= keys.tolerance_deg + 1e-6)
+    assert path.report["max_tip_ratio"] <= 1.0 and path.report["max_axis_ratio"] <= 1.0
+
+
+def test_a_tighter_tolerance_keeps_more_keys(machine):
+    loose = kept_keys(cam_keys(machine, 4, tolerance_mm=0.05)).sum()
+    tight = kept_keys(cam_keys(machine, 4, tolerance_mm=0.001)).sum()
+    assert tight > loose
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_tolerance_zero_builds_the_interpolating_path_unchanged(machine, interpolator):
+    keys = cam_keys(machine, 5, tolerance_mm=0.0)
+    from dataclasses import replace
+    exact = replace(keys, tolerance_mm=np.zeros(keys.n), tolerance_deg=np.zeros(keys.n))
+    build = get_interpolator(interpolator)
+    reduced = reduce_and_build(build, exact, {})
+    plain = build(exact, {})
+    assert not isinstance(reduced, BlockPieces)
+    u = np.linspace(plain.knots[0], plain.knots[-1], 2001)
+    assert np.array_equal(reduced(u).tip_mm, plain(u).tip_mm) and np.array_equal(reduced(u).quat, plain(u).quat)
+    no_tolerance = replace(keys, tolerance_mm=None, tolerance_deg=None)
+    assert not isinstance(reduce_and_build(build, no_tolerance, {}), BlockPieces)
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_g61_program_streams_are_those_without_the_reduction(machine, interpolator, monkeypatch):
+    text = synthetic.cam_block_text(machine, 6, n_blocks=60).replace("G1 F600", "G61\nG1 F600")
+    program = parse_text(text, "cam-g61.ngc")
+    reduced = pipeline.plan_motion(program, machine, interpolator)
+    monkeypatch.setattr(pipeline, "reduce_and_build", lambda build, keys, options: build(keys, options))
+    monkeypatch.setattr(pipeline, "passable_corners", lambda blocks, corner_deg: None)
+    plain = pipeline.plan_motion(program, machine, interpolator)
+    assert not any(isinstance(p, BlockPieces) for p in reduced.paths)
+    assert reduced.joints.tobytes() == plain.joints.tobytes() and reduced.block.tobytes() == plain.block.tobytes()
+
+
+def _wrapper(machine, interpolator):
+    keys = cam_keys(machine, 7, n_blocks=60)
+    path = reduce_and_build(get_interpolator(interpolator), keys, {})
+    assert isinstance(path, BlockPieces) and path.native_rates
+    return keys, path
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_block_pieces_rates_are_the_derivatives_of_the_curve(machine, interpolator):
+    """feed_speed and piece_jets per block piece and local w against finite differences in w of the curve."""
+    keys, path = _wrapper(machine, interpolator)
+    n_pieces = len(path.knots) - 1
+    rng = np.random.default_rng(0)
+    piece = np.sort(rng.integers(0, n_pieces, 40))
+    w = rng.uniform(0.05, 0.95, piece.size)
+    h = 1e-5
+    lo, hi = path.knots[piece], path.knots[piece + 1]
+    tip = lambda ww: path(lo + ww * (hi - lo)).tip_mm
+    speed_fd = np.linalg.norm(tip(w + h) - tip(w - h), axis=1) / (2 * h)
+    speed = path.feed_speed(piece, w, np.full(piece.size, MEASURE_XYZ))
+    assert np.allclose(speed, speed_fd, rtol=1e-5, atol=1e-9)
+    j0, j1, j2 = path.piece_jets(piece, w)
+    jp, j1p, _ = path.piece_jets(piece, w + h)
+    jm, j1m, _ = path.piece_jets(piece, w - h)
+    scale = np.abs(j1).max(axis=0) + 1e-9
+    assert np.all(np.abs((jp - jm) / (2 * h) - j1) <= 1e-4 * scale)
+    scale2 = np.abs(j2).max(axis=0) + np.abs(j1).max(axis=0) + 1e-9
+    assert np.all(np.abs((j1p - j1m) / (2 * h) - j2) <= 1e-3 * scale2)
+    # joints of the pieces are the joints of the curve at the same parameter
+    u = lo + w * (hi - lo)
+    assert np.allclose(j0, path.joints(u, keys.kinematics, keys.joints[0]), atol=1e-9)
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_block_pieces_meet_at_the_block_ends(machine, interpolator):
+    keys, path = _wrapper(machine, interpolator)
+    n_pieces = len(path.knots) - 1
+    end = path.piece_jets(np.arange(n_pieces - 1), np.ones(n_pieces - 1))
+    start = path.piece_jets(np.arange(1, n_pieces), np.zeros(n_pieces - 1))
+    assert np.allclose(end[0], start[0], atol=1e-9)
+    # dJ/du is continuous (C1): per unit u the two sides agree
+    k = np.diff(path.knots)
+    assert np.allclose(end[1] / k[:-1, None], start[1] / k[1:, None], rtol=1e-6, atol=1e-6)
+    breaks = path.curvature_breaks()
+    assert np.all(~np.isin(breaks, path.knots)) and np.all(np.diff(breaks) > 0)
+    inner_knots = path.inner.knots[1:-1]
+    assert np.all(np.isin(inner_knots[~np.isin(inner_knots, path.knots)], breaks))
+    with pytest.raises(IndexError):
+        path.feed_speed(np.array([n_pieces]), np.array([0.5]), np.array([MEASURE_XYZ]))
+
+
+def test_geometry_helpers():
+    a, b = np.array([0.0, 0, 0]), np.array([1.0, 0, 0])
+    assert np.allclose(segment_distance(np.array([[0.5, 2, 0], [-1, 0, 0], [3, 0, 4]]), a, b), [2, 1, np.hypot(2, 4)])
+    z, x = np.array([0.0, 0, 1]), np.array([1.0, 0, 0])
+    mid_up = np.array([np.sin(0.4), 0.0, np.cos(0.4)])
+    tilted = np.array([np.sin(0.4) * np.cos(0.1), np.sin(0.1), np.cos(0.4) * np.cos(0.1)])
+    tilted /= np.linalg.norm(tilted)
+    beyond = np.array([np.sin(-0.3), 0.0, np.cos(-0.3)])
+    got = arc_angle(np.array([mid_up, tilted, beyond]), z, x)
+    assert np.allclose(got, [0.0, np.arcsin(tilted[1]), 0.3])
+
+
+def test_tiny_rounded_blocks_are_no_corner_but_a_real_corner_is(machine):
+    text = "\n".join(["G21 G90 G94 G17", "G0 X0 Y0 Z20 A-30 C0", "M428", "G1 F600", "X3 Y0 Z20",
+                      "X3.003 Y0.004 Z20",       # a 0.005 mm block turning 53 deg: rounding, within the tolerance
+                      "X6 Y0.004 Z20", "X6 Y3 Z20",   # a real 90 deg corner
+                      "M429", "M2"]) + "\n"
+    blocks = motion_blocks(parse_text(text, "corners.ngc"), machine)
+    passable = passable_corners(blocks, 30.0)
+    assert passable.tolist() == [False, False, True, True, False]
+    runs = split_runs(blocks, 30.0, "biarc", passable)
+    assert (runs.stop - runs.first).tolist() == [1, 3, 1]
+    from cncmotion.commands.tolerance_options import with_tolerances
+    exact = motion_blocks(parse_text(text, "corners.ngc"), with_tolerances(machine, (0.0, None)))
+    assert not passable_corners(exact, 30.0).any()
+
+
+def _boat() -> Path | None:
+    try:
+        out = subprocess.run(["dpkg", "-L", "linuxcnc-uspace"], capture_output=True, text=True, check=False).stdout
+    except OSError:
+        return None
+    hits = sorted(line for line in out.splitlines() if line.endswith("/boat-xyzac.ngc"))
+    return Path(hits[0]) if hits else None
+
+
+def test_boat_lines_491_to_515_run_in_a_fraction_of_the_interpolated_time(machine, monkeypatch):
+    """LinuxCNC's boat demo (Hermle output, 0.007 mm blocks between 2-4 mm ones, G93): biarc through every key
+    took 108 s of motion for these 25 lines; through the kept keys about 10 (linear: 7)."""
+    boat = _boat()
+    if boat is None:
+        pytest.skip("linuxcnc-uspace's boat-xyzac.ngc is not installed")
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_reduce import program_section
+    program = program_section(boat, 491, 515)
+    reduced = pipeline.plan_motion(program, machine, "biarc")
+    paths = [p for p in reduced.paths if isinstance(p, BlockPieces)]
+    assert paths and sum((~p.kept).sum() for p in paths) >= 10
+    assert all(p.report["max_tip_ratio"] <= 1.0 and p.report["max_axis_ratio"] <= 1.0 for p in paths)
+    monkeypatch.setattr(pipeline, "reduce_and_build", lambda build, keys, options: build(keys, options))
+    monkeypatch.setattr(pipeline, "passable_corners", lambda blocks, corner_deg: None)
+    plain = pipeline.plan_motion(program, machine, "biarc")
+    assert reduced.duration_s < 0.25 * plain.duration_s
