@@ -18,7 +18,7 @@ leave the programmed path, so the smooth interpolators approximate instead of in
    curve nearest to it (tip distance and tool-axis angle, each relative to its tolerance; kept keys: their
    knot), made strictly increasing; the curve's pose at t_b must be within the key's tolerance (tip mm and
    axis deg), and the curve between t_b and t_{b+1} within the tolerance of the programmed polyline (the blocks
-   around b: straight tip chords and great-circle axis arcs, ``SAMPLES_PER_PIECE`` points a block).  In each
+   around b: straight tip chords and great-circle axis arcs, at ``SAMPLES_PER_PIECE`` - 1 inner points a block). In each
    stretch between kept keys that fails, the left-out key with the largest failure is kept again and the coarse
    path rebuilt, for at most ``MAX_ROUNDS`` rounds; a stretch that still fails then keeps all its keys.
 4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b),
@@ -43,13 +43,12 @@ from .block_pieces import BlockPieces
 REDUCED_INTERPOLATORS = ("biarc", "subdivision")   # the smooth interpolators the pipeline reduces for
 TOLERANCE_SHARE = 0.5      # share of a key's tolerance its distance from the chord between kept keys may take
 MAX_ROUNDS = 8             # check-and-keep-again rounds before a failing stretch keeps all its keys
-SAMPLES_PER_PIECE = 8      # curve points per block checked against the programmed polyline
-PROJECTION_SAMPLES = 32    # curve points per stretch between kept keys searched for a key's nearest point
-GOLDEN_STEPS = 40          # golden-section steps refining it
+SAMPLES_PER_PIECE = 4      # curve points per block checked against the programmed polyline
+PROJECTION_STEPS = 4       # Gauss-Newton steps from the chord-proportional parameter to a key's nearest point
 CHECK_SLACK = 1.0 + 1e-9   # rounding allowed on the tolerance in the check
 BAND_FACTOR = 4.0          # the band over which a junction's directions are taken: this many tip tolerances
 BULGE_MARGIN = 1.5         # on the estimated deviation of an interpolating curve from a turning chord
-POLYLINE_WINDOW = 2        # programmed blocks either side of a block that its curve piece is measured against
+POLYLINE_WINDOW = 1        # programmed blocks either side of a block that its curve piece is measured against
 
 
 def passable_corners(blocks, corner_deg: float) -> np.ndarray:
@@ -296,7 +295,6 @@ def key_parameters(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> np.ndarray
     """t_b (n,) of every programmed key on the coarse curve: kept keys their knot, the others the parameter of
     the nearest point (tip and axis, each over its tolerance) within their stretch, made strictly increasing
     with at least a quarter of the chord-proportional spacing between neighbours (module docstring, step 3)."""
-    n = keys.n
     knots = np.asarray(coarse.knots, dtype=float)
     stretch = np.cumsum(kept) - 1
     lo, hi = knots[np.minimum(stretch, knots.size - 2)], knots[np.minimum(stretch + 1, knots.size - 1)]
@@ -305,8 +303,7 @@ def key_parameters(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> np.ndarray
     # the chord-proportional parameters: each stretch's knot interval shared by the blocks' combined lengths
     step = np.hypot(np.linalg.norm(np.diff(tip, axis=0), axis=1),
                     factor * _angle(ori[1:], ori[:-1]) * 180.0 / np.pi * _mm_per_deg(keys))
-    step = np.maximum(step, 1e-12)
-    cum = np.concatenate(([0.0], np.cumsum(step)))
+    cum = np.concatenate(([0.0], np.cumsum(np.maximum(step, 1e-12))))
     first_of = np.flatnonzero(kept)
     start_cum = cum[first_of[np.minimum(stretch, first_of.size - 1)]]
     end_cum = cum[first_of[np.minimum(stretch + 1, first_of.size - 1)]]
@@ -314,22 +311,22 @@ def key_parameters(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> np.ndarray
     proportional = np.where(kept, knots[np.minimum(stretch, knots.size - 1)], lo + frac * (hi - lo))
     t = proportional.copy()
     drop = np.flatnonzero(~kept)
-    if drop.size:
-        t[drop] = _nearest(coarse, keys, tip[drop], ori[drop], factor, lo[drop], hi[drop], drop)
-    t[kept] = knots
-    # strictly increasing: at least a quarter of the proportional spacing from the previous key, and room left
-    # for the keys after it within the stretch
-    gap = 0.25 * np.diff(proportional)
-    for a, b in zip(first_of[:-1].tolist(), first_of[1:].tolist()):
-        if b - a < 2:
-            continue
-        g = gap[a:b]
-        low = t[a] + np.cumsum(g)[:-1]
-        high = t[b] - np.cumsum(g[::-1])[::-1][1:]
-        inner = np.clip(t[a + 1:b], low, high)
-        for k in range(1, inner.size):
-            inner[k] = max(inner[k], inner[k - 1] + g[k])
-        t[a + 1:b] = inner
+    if not drop.size:
+        return t
+    t[drop] = _nearest(coarse, keys, tip[drop], ori[drop], factor, lo[drop], hi[drop], drop, proportional[drop])
+    # strictly increasing: t_b >= t_{b-1} + g_b (g a quarter of the proportional spacing), with room left for the
+    # keys after it in the stretch.  With G the running sum of g and C_b = G_b - G_(stretch start), clipped t_b
+    # lies in [start + C_b, end - (G_(stretch end) - G_b)], and the pass is a running max of t - C, plus C: it
+    # cannot carry over from one stretch to the next (the values of a stretch lie at or above its start knot
+    # and those of the one before at or below it)
+    g = np.concatenate(([0.0], 0.25 * np.diff(proportional)))
+    G = np.cumsum(g)
+    start_key = first_of[np.minimum(stretch, first_of.size - 1)]
+    end_key = first_of[np.minimum(stretch + 1, first_of.size - 1)]
+    C = G - G[start_key]
+    low, high = lo + C, hi - (G[end_key] - G)
+    td = np.clip(t[drop], low[drop], high[drop])
+    t[drop] = np.maximum.accumulate(td - C[drop]) + C[drop]
     return t
 
 
@@ -341,38 +338,40 @@ def _mm_per_deg(keys: KeyPoses) -> float:
     return float(np.median(tol_mm[free] / tol_deg[free])) if free.any() else 0.1
 
 
-def _nearest(coarse, keys, tip, ori, factor, lo, hi, rows) -> np.ndarray:
-    """The parameter in [lo, hi] of the coarse curve's point nearest each target (tip, ori), distance measured
-    as (tip / tolerance mm)^2 + (angle / tolerance)^2: the best of PROJECTION_SAMPLES points, refined by golden
-    section over the two sample steps around it."""
+def orientation_point_rates(keys: KeyPoses, quat: np.ndarray, quat_rate: np.ndarray) -> np.ndarray:
+    """d/du of ``orientation_points`` along a curve of unit orientations ``quat`` with derivative ``quat_rate``:
+    the tool axis turns at omega x axis (omega = 2 vec(q' q*), world frame); without kinematics the unit
+    quaternion's own derivative."""
+    if getattr(keys.kinematics, "tool_axis", None) is None:
+        return np.asarray(quat_rate, dtype=float)
+    from ..geometry.quat import qconj, qmul
+    omega = 2.0 * qmul(quat_rate, qconj(quat))[..., :3]
+    return np.cross(omega, keys.kinematics.tool_axis(quat))
+
+
+def _nearest(coarse, keys, tip, ori, factor, lo, hi, rows, guess) -> np.ndarray:
+    """The parameter in [lo, hi] of the coarse curve's point nearest each target (tip, ori) in the metric of its
+    tolerances (tip mm / tolerance, orientation chord / tolerance): Gauss-Newton from ``guess`` on the residual,
+    ``PROJECTION_STEPS`` steps, keeping the best parameter seen."""
     tol_mm = np.asarray(keys.tolerance_mm, dtype=float)[rows]
-    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float)[rows])
-
-    def cost(u):
-        d_tip, d_rad = _pose_error(coarse, keys, u, tip[:, None] if u.ndim == 2 else tip,
-                                   ori[:, None] if u.ndim == 2 else ori, factor)
-        scale_mm = tol_mm[:, None] if u.ndim == 2 else tol_mm
-        scale_rad = tol_rad[:, None] if u.ndim == 2 else tol_rad
-        return (d_tip / scale_mm) ** 2 + (d_rad / scale_rad) ** 2
-
-    s = np.linspace(0.0, 1.0, PROJECTION_SAMPLES)
-    u = lo[:, None] + s[None, :] * (hi - lo)[:, None]
-    best = np.argmin(cost(u), axis=1)
-    h = (hi - lo) / (PROJECTION_SAMPLES - 1)
-    a = np.maximum(lo, u[np.arange(u.shape[0]), best] - h)
-    b = np.minimum(hi, u[np.arange(u.shape[0]), best] + h)
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = cost(c), cost(d)
-    for _ in range(GOLDEN_STEPS):
-        left = fc < fd                                   # the minimum lies in [a, d], else in [c, b]
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        new = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
-        f_new = cost(new)
-        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new), np.where(left, f_new, fd),
-                        np.where(left, fc, f_new))
-    return 0.5 * (a + b)
+    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float)[rows]) / factor
+    u = np.clip(guess, lo, hi)
+    best, best_cost = u.copy(), np.full(u.shape, np.inf)
+    for _ in range(PROJECTION_STEPS + 1):
+        p0, p1 = coarse(u), coarse(u, 1)
+        o0, _ = orientation_points(keys, p0.quat)
+        o1 = orientation_point_rates(keys, p0.quat, p1.quat)
+        r_tip, j_tip = (p0.tip_mm - tip) / tol_mm[:, None], p1.tip_mm / tol_mm[:, None]
+        r_ori, j_ori = (o0 - ori) / tol_rad[:, None], o1 / tol_rad[:, None]
+        cost = np.sum(r_tip * r_tip, axis=1) + np.sum(r_ori * r_ori, axis=1)
+        better = cost < best_cost
+        best, best_cost = np.where(better, u, best), np.where(better, cost, best_cost)
+        num = np.sum(j_tip * r_tip, axis=1) + np.sum(j_ori * r_ori, axis=1)
+        den = np.sum(j_tip * j_tip, axis=1) + np.sum(j_ori * j_ori, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(den > 0, -num / den, 0.0)
+        u = np.clip(u + np.nan_to_num(step), lo, hi)
+    return best
 
 
 def construction_bulge(tip: np.ndarray, tol_mm: np.ndarray) -> np.ndarray:
@@ -402,44 +401,45 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
     tip_ratio = np.where(kept, 0.0, d_tip / np.where(tol_mm > 0, tol_mm, np.inf))
     axis_ratio = np.where(kept, 0.0, d_rad / np.where(tol_rad > 0, tol_rad, np.inf))
 
-    # the curve between t_b and t_{b+1} against the programmed blocks around block b
+    # the curve between t_b and t_{b+1} against the programmed blocks around block b, for the blocks of stretches
+    # with keys left out (elsewhere the curve is the interpolator's own)
+    stretch = np.cumsum(kept) - 1
+    has_drop = np.bincount(stretch[~kept], minlength=int(stretch[-1]) + 1) > 0
+    checked = np.flatnonzero(has_drop[stretch[:-1]])
     s = np.arange(1, SAMPLES_PER_PIECE) / SAMPLES_PER_PIECE
-    u = t[:-1, None] + s[None, :] * np.diff(t)[:, None]                          # (n-1, S)
+    u = t[checked, None] + s[None, :] * (t[checked + 1] - t[checked])[:, None]           # (m, S)
     point = coarse(u)
     c_ori, _ = orientation_points(keys, point.quat)
     dist_tip = np.full(u.shape, np.inf)
     dist_rad = np.full(u.shape, np.inf)
-    blocks = np.arange(n - 1)
     for off in range(-POLYLINE_WINDOW, POLYLINE_WINDOW + 1):
-        j = np.clip(blocks + off, 0, n - 2)
+        j = np.clip(checked + off, 0, n - 2)
         dist_tip = np.minimum(dist_tip, segment_distance(point.tip_mm, tip[j][:, None], tip[j + 1][:, None]))
         dist_rad = np.minimum(dist_rad, factor * arc_angle(c_ori, ori[j][:, None], ori[j + 1][:, None]))
-    block_mm = np.maximum(tol_mm[:-1], tol_mm[1:]) + construction_bulge(tip, tol_mm)
-    block_rad = np.maximum(tol_rad[:-1], tol_rad[1:])
+    block_mm = (np.maximum(tol_mm[:-1], tol_mm[1:]) + construction_bulge(tip, tol_mm))[checked]
+    block_rad = np.maximum(tol_rad[:-1], tol_rad[1:])[checked]
+    piece_ratio = np.zeros(n - 1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        piece_ratio = np.max(np.maximum(np.where(dist_tip > 0, dist_tip / block_mm[:, None], 0.0),
-                                        np.where(dist_rad > 0, dist_rad / block_rad[:, None], 0.0)), axis=1)
+        piece_ratio[checked] = np.max(np.maximum(np.where(dist_tip > 0, dist_tip / block_mm[:, None], 0.0),
+                                                 np.where(dist_rad > 0, dist_rad / block_rad[:, None], 0.0)),
+                                      axis=1, initial=0.0)
     # a block's failure is charged to its left-out end keys (a stretch of kept keys only is the interpolator's own)
     charge = np.maximum(key_ratio, 0.0)
     charge[:-1] = np.maximum(charge[:-1], np.where(kept[:-1], 0.0, piece_ratio))
     charge[1:] = np.maximum(charge[1:], np.where(kept[1:], 0.0, piece_ratio))
     charge[kept] = 0.0
-    stretch = np.cumsum(kept) - 1
     culprit = []
     bad = np.flatnonzero(charge > CHECK_SLACK)
     for st in np.unique(stretch[bad]).tolist():
         rows = bad[stretch[bad] == st]
         culprit.append(int(rows[np.argmax(charge[rows])]))
-    stretch_piece = stretch[:-1]
-    has_drop = np.bincount(stretch[~kept], minlength=int(stretch[-1]) + 1) > 0
-    checked = has_drop[stretch_piece]
     return {"t": t, "culprit": np.asarray(culprit, dtype=np.int64),
             "tip_ratio": float(tip_ratio.max(initial=0.0)), "axis_ratio": float(axis_ratio.max(initial=0.0)),
             "tip_mm": float(np.where(kept, 0.0, d_tip).max(initial=0.0)),
             "axis_deg": float(np.degrees(np.where(kept, 0.0, d_rad)).max(initial=0.0)),
-            "polyline_ratio": float(piece_ratio[checked].max(initial=0.0)),
-            "polyline_mm": float(dist_tip.max(axis=1)[checked].max(initial=0.0)),
-            "polyline_deg": float(np.degrees(dist_rad.max(axis=1)[checked]).max(initial=0.0))}
+            "polyline_ratio": float(piece_ratio.max(initial=0.0)),
+            "polyline_mm": float(dist_tip.max(initial=0.0)),
+            "polyline_deg": float(np.degrees(dist_rad.max(initial=0.0)))}
 
 
 __all__ = ["REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "key_parameters", "kept_keys", "orientation_points", "passable_corners",
