@@ -3,13 +3,13 @@
 For each case and interpolator the program is planned on a machine (default xyzac-trt) twice where asked:
 with the key reduction of ``cncmotion.interpolate.reduce`` (the default) and without it (``--before``:
 ``pipeline.reduce_and_build`` replaced by the interpolator itself and no junction passable, as before the
-reduction existed).  Printed per run:
-the motion time, the keys left out of the smooth paths, the largest tip (mm) and tool-axis (deg) distance of a
-programmed point from the curve over its tolerance, the largest distance of the curve from the programmed
-polyline near left-out keys over its allowance (the tolerance plus the bulge any interpolating curve has where
-the polyline turns, ``reduce.construction_bulge``) and in mm, the worst joint v / a / jerk ratio to its limit (finite differences of the stream
-at the period; <= 1.002 is within the time law's tolerance), the mean feed over the programmed feed (XYZ
-blocks: the block's programmed length over its planned time, over F), and the CPU time of the plan.
+reduction existed).  Printed per run: the motion time, the keys left out of the smooth paths, the largest tip
+(mm) and tool-axis (deg) distance of a programmed point from the curve over its tolerance, the largest distance
+of the curve from the programmed polyline near left-out keys over its allowance (the tolerance plus the bulge
+any interpolating curve has where the polyline turns, ``reduce.construction_bulge``) and in mm, the worst joint
+v / a / jerk ratio to its limit (finite differences of the stream at the period; <= 1.002 is within the time
+law's tolerance), the mean feed over the programmed feed (G94 blocks: their programmed length over their
+planned time, over F; nan for a program all in G93), and the CPU time of the plan.
 
 Cases: ``boat`` (LinuxCNC's boat-xyzac.ngc demo, Hermle output; from the installed linuxcnc-uspace),
 ``boat491`` (its lines 491-515 alone, started from the pose before line 491), ``impeller``
@@ -36,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 from cncmotion import pipeline                                         # noqa: E402
 from cncmotion.differences import peak_limit_ratios                   # noqa: E402
 from cncmotion.gcode import parse_file, parse_text                    # noqa: E402
+from cncmotion.interpolate.segment import split_runs                    # noqa: E402
 from cncmotion.machine import load_machine                            # noqa: E402
 
 IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
@@ -122,16 +123,16 @@ def mean_feed_ratio(traj, program, machine) -> float:
 
 
 def run(program, machine, interpolator: str, reduce: bool) -> dict:
-    original = pipeline.reduce_and_build, pipeline.passable_corners
+    original = pipeline.reduce_and_build, pipeline.reduced_runs
     if not reduce:
         pipeline.reduce_and_build = lambda build, keys, options: build(keys, options)
-        pipeline.passable_corners = lambda blocks, corner_deg: None
+        pipeline.reduced_runs = lambda blocks, machine, corner, interpolator: split_runs(blocks, corner, interpolator)
     try:
         t0 = time.process_time()
         traj = pipeline.plan_motion(program, machine, interpolator)
         cpu = time.process_time() - t0
     finally:
-        pipeline.reduce_and_build, pipeline.passable_corners = original
+        pipeline.reduce_and_build, pipeline.reduced_runs = original
     v, a, j = peak_limit_ratios(traj.joints, traj.period_s, machine.vmax, machine.amax, machine.jmax)
     out = {"time_s": traj.duration_s, "cpu_s": cpu, "v": float(np.max(v)), "a": float(np.max(a)),
            "j": float(np.max(j)), "feed": mean_feed_ratio(traj, program, machine)}
@@ -156,7 +157,8 @@ def main(argv=None) -> int:
             for reduce in ((False, True) if args.before and interp != "linear" else (interp != "linear",)):
                 r = run(program, machine, interp, reduce)
                 print(f"{name:9} {interp:12} {'yes' if reduce else 'no':6} {r['time_s']:9.2f} "
-                      f"{r['dropped']:>5}/{r['keys']:<6} {r['tip']:7.3f} {r['axis']:8.3f} {r['polyline']:8.3f} {r['poly_mm']:7.4f} "
+                      f"{r['dropped']:>5}/{r['keys']:<6} {r['tip']:7.3f} {r['axis']:8.3f} {r['polyline']:8.3f} "
+                      f"{r['poly_mm']:7.4f} "
                       f"{r['v']:6.3f} {r['a']:6.3f} {r['j']:6.3f} {r['feed']:6.3f} {r['cpu_s']:7.1f}", flush=True)
     return 0
 

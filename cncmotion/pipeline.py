@@ -21,7 +21,7 @@ import numpy as np
 from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
-from .interpolate.reduce import REDUCED_INTERPOLATORS, passable_corners, reduce_and_build
+from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build, reduced_runs
 from .interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
@@ -74,8 +74,8 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     _check_key_positions(blocks, machine, program)
     _check_feed_floor(blocks, program)
     check_duration_bound(program, blocks, machine, limits)
-    runs = split_runs(blocks, corner, interpolator, passable=passable_corners(blocks, corner)
-                      if interpolator in REDUCED_INTERPOLATORS else None)
+    runs = (reduced_runs(blocks, machine, corner, interpolator) if interpolator in REDUCED_INTERPOLATORS
+            else split_runs(blocks, corner, interpolator))
     measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
     law = plan_time_law(measures, spans, blocks, machine, progress, limits=limits, filename=program.filename)
     _check_positions(law.joints, law.block, blocks, machine, program)

@@ -15,7 +15,7 @@ from cncmotion.interpolate import get_interpolator
 from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses
 from cncmotion.interpolate.block_pieces import BlockPieces
 from cncmotion.interpolate.reduce import (arc_angle, kept_keys, orientation_points, passable_corners,
-                                          reduce_and_build, segment_distance)
+                                          reduce_and_build, reduced_runs, segment_distance)
 from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 
@@ -34,7 +34,7 @@ def cam_keys(machine, seed: int, n_blocks: int = 80, tolerance_mm: float | None 
         from cncmotion.commands.tolerance_options import with_tolerances
         machine = with_tolerances(machine, (tolerance_mm, None))
     blocks = motion_blocks(program, machine)
-    runs = split_runs(blocks, 30.0, "biarc", passable_corners(blocks, 30.0))
+    runs = reduced_runs(blocks, machine, 30.0, "biarc")
     f, s = max(zip(runs.first.tolist(), runs.stop.tolist()), key=lambda r: r[1] - r[0])
     return run_keys(blocks, machine, f, s)
 
@@ -111,7 +111,8 @@ def test_g61_program_streams_are_those_without_the_reduction(machine, interpolat
     program = parse_text(text, "cam-g61.ngc")
     reduced = pipeline.plan_motion(program, machine, interpolator)
     monkeypatch.setattr(pipeline, "reduce_and_build", lambda build, keys, options: build(keys, options))
-    monkeypatch.setattr(pipeline, "passable_corners", lambda blocks, corner_deg: None)
+    monkeypatch.setattr(pipeline, "reduced_runs",
+                        lambda blocks, machine, corner, interpolator: split_runs(blocks, corner, interpolator))
     plain = pipeline.plan_motion(program, machine, interpolator)
     assert not any(isinstance(p, BlockPieces) for p in reduced.paths)
     assert reduced.joints.tobytes() == plain.joints.tobytes() and reduced.block.tobytes() == plain.block.tobytes()
@@ -219,6 +220,36 @@ def test_boat_lines_491_to_515_run_in_a_fraction_of_the_interpolated_time(machin
     assert paths and sum((~p.kept).sum() for p in paths) >= 10
     assert all(p.report["max_tip_ratio"] <= 1.0 and p.report["max_axis_ratio"] <= 1.0 for p in paths)
     monkeypatch.setattr(pipeline, "reduce_and_build", lambda build, keys, options: build(keys, options))
-    monkeypatch.setattr(pipeline, "passable_corners", lambda blocks, corner_deg: None)
+    monkeypatch.setattr(pipeline, "reduced_runs",
+                        lambda blocks, machine, corner, interpolator: split_runs(blocks, corner, interpolator))
     plain = pipeline.plan_motion(program, machine, "biarc")
     assert reduced.duration_s < 0.25 * plain.duration_s
+
+
+def test_a_kept_junction_key_cuts_the_run_again(machine):
+    """Two 90 deg corners 0.02 mm apart: over the band the path looks straight, but the jog is twice the
+    tolerance, so Douglas-Peucker keeps its keys and the run is cut at both as before (exact stops)."""
+    text = "G21 G90 G94 G17\nG0 X0 Y0 Z20 A-30 C0\nM428\nG1 X10 F600\nG1 Y0.02\nG1 X20\nM429\nM2\n"
+    blocks = motion_blocks(parse_text(text, "jog.ngc"), machine)
+    runs = reduced_runs(blocks, machine, 30.0, "biarc")
+    plain = split_runs(blocks, 30.0, "biarc")
+    assert runs.first.tolist() == plain.first.tolist() and runs.stop.tolist() == plain.stop.tolist()
+
+
+def test_no_run_passes_through_a_kept_corner_key(machine):
+    """Random tiny blocks (issue 11's stress program): where a run's Douglas-Peucker keeps the key of a junction
+    that only the band made passable, the run is cut there again; every other passable junction is left out of
+    the curve."""
+    program = parse_text(synthetic.tiny_block_text(machine, 2, n_blocks=400, feed=1000, tcp=True, shape="random"),
+                         "random-2.ngc")
+    blocks = motion_blocks(program, machine)
+    passable = passable_corners(blocks, 30.0)
+    first_pass = split_runs(blocks, 30.0, "biarc", passable)
+    runs = reduced_runs(blocks, machine, 30.0, "biarc")
+    corners = np.zeros(blocks.n, dtype=bool)
+    corners[np.setdiff1d(split_runs(blocks, 30.0, "biarc").first, runs.first)] = True    # corners not cut
+    assert first_pass.n < runs.n and corners.any()
+    for f, s in zip(runs.first.tolist(), runs.stop.tolist()):
+        if corners[f + 1:s].any():
+            kept = kept_keys(run_keys(blocks, machine, f, s))
+            assert not np.any(kept[1:-1] & corners[f + 1:s])

@@ -65,8 +65,8 @@ IMPELLER_CASES = [
     ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
     # biarc and subdivision pass by the keys within the default path tolerance (interpolate/reduce.py): 1694257
     # and 1453860 samples before it; at tolerance 0 they still are (IMPELLER_EXACT_PATH_CASES)
-    ("biarc", 1677776, "dd538d0d1ea75eb197448d9b6746730a0948b3cfe8d4fee04227bf686a4f05ce"),
-    ("subdivision", 1449401, "9c8b40f1f739e273102ccabf44ec7b870e08d068a4820ea37a049d29092126dd"),
+    ("biarc", 1677776, "30bb9ae313edb363ff573cd9d1061a70b6f0eae1b098ff82dd9cda8ba43fcdb2"),
+    ("subdivision", 1449401, "e031d9e8e18218d3f5b986314955d3a3507e35400eccef6bb45b7b323d82328d"),
 ]
 
 

@@ -8,21 +8,31 @@ leave the programmed path, so the smooth interpolators approximate instead of in
 
 1. **Kept keys** (``kept_keys``).  Douglas-Peucker on each stretch between keys that must be passed (the run's
    ends and every key of tolerance 0: G61, G61.1): a stretch whose inner keys all lie within ``TOLERANCE_SHARE``
-   of their tolerance from the straight chord (tool tip, mm) and from the great-circle arc (tool axis, deg)
-   between its end keys keeps only its ends, else it is split at the key farthest out (distances relative to
-   each key's tolerance).  A kept key that lies within that share of a kept neighbour is then left out where
-   the stretch around it passes the same test.  The tangents of the smooth construction are then estimated
-   from the kept keys, i.e. over the band, not from one tiny chord.
+   of their tolerance from the straight motion between its end keys keeps only its ends, else it is split at the
+   key farthest out.  The straight motion moves the tool tip along the chord and the tool axis along the
+   great-circle arc in step, and a key's distance from it is taken in the metric where its tip and its axis
+   tolerance share are 1 (``synchronized_excess``): a key whose tip lies on the chord but whose axis is far ahead
+   of or behind where the chord's tip would have it is not left out.  A kept key that lies within that share of
+   a kept neighbour is then left out where the stretch around it passes the same test.  The tangents of the
+   smooth construction are then estimated from the kept keys, i.e. over the band, not from one tiny chord.
 2. **The coarse path**: the interpolator's own construction through the kept keys.
 3. **The check** (``_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
    curve nearest to it (tip distance and tool-axis angle, each relative to its tolerance; kept keys: their
    knot), made strictly increasing; the curve's pose at t_b must be within the key's tolerance (tip mm and
    axis deg), and the curve between t_b and t_{b+1} within the tolerance of the programmed polyline (the blocks
-   around b: straight tip chords and great-circle axis arcs, at ``SAMPLES_PER_PIECE`` - 1 inner points a block). In each
-   stretch between kept keys that fails, the left-out key with the largest failure is kept again and the coarse
-   path rebuilt, for at most ``MAX_ROUNDS`` rounds; a stretch that still fails then keeps all its keys.
+   b - 1, b, b + 1: straight tip chords and great-circle axis arcs, at ``SAMPLES_PER_PIECE`` - 1 inner points a
+   block), the tip's allowance widened by the bulge any curve through every key has where the polyline turns
+   (``construction_bulge``: on a circle of 3 mm chords and radius 40 mm, 0.028 mm; keeping keys again cannot
+   remove it).  In each stretch between kept keys that fails, the left-out key with the largest failure is
+   kept again and the coarse path rebuilt, for at most ``MAX_ROUNDS`` rounds; a stretch that still fails then
+   keeps all its keys.
 4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b),
    which is what the time law needs.
+
+Corners (``passable_corners``): CAM posts round their coordinates, so a tiny block's own direction is mostly
+rounding and the run-splitting corner rule (``segment.split_runs``) would cut the run at it; a junction whose
+directions taken over the band (``BAND_FACTOR`` tolerances of path length) turn by less than the corner angle
+is not cut, so that the smooth interpolators see the whole stretch.
 
 With tolerance 0 (G61, or no tolerances at all: the seeds' examples) nothing is left out and the interpolator's
 own path is returned unchanged.  Only tool-tip programs (TCP) and pose-space keys (no kinematics) are reduced:
@@ -55,7 +65,9 @@ def passable_corners(blocks, corner_deg: float) -> np.ndarray:
     """(nb,) bool: junctions before each block that a smooth interpolator need not treat as a corner, because
     the turn is made by blocks within the path tolerance: the directions into and out of the junction taken
     over the band (from the last key at least ``BAND_FACTOR`` tolerances of polyline length before it, to the
-    first one that far after it) turn by less than ``corner_deg``.  Only between G1 blocks of the X Y Z
+    first one that far after it) turn by less than ``corner_deg``, and the junction lies within
+    ``TOLERANCE_SHARE`` of the tolerance from the chord between those two keys (a 0.02 mm jog between two
+    corners is a real one).  Only between G1 blocks of the X Y Z
     measure, both with a tip and an axis tolerance above 0; where both blocks are longer than the band these
     are the blocks' own chords, the corner rule as it was.  CAM output rounds the coordinates of its tiny
     blocks, so their own directions are mostly rounding: without this every one would cut the run (a stop)."""
@@ -66,22 +78,47 @@ def passable_corners(blocks, corner_deg: float) -> np.ndarray:
         return out
     key = np.vstack((blocks.start[:1, :3], blocks.end[:, :3]))              # key k: start of block k
     k = np.arange(1, nb)
+    tol = np.minimum(blocks.tolerance_mm[k - 1], blocks.tolerance_mm[k])
     band = np.zeros(nb + 1)
-    band[k] = BAND_FACTOR * np.minimum(blocks.tolerance_mm[k - 1], blocks.tolerance_mm[k])
-    turn = band_turns(key, band)[k]
+    band[k] = BAND_FACTOR * tol
+    turn, before, after = band_turns(key, band, with_ends=True)
+    off_chord = segment_distance(key[k], key[before[k]], key[after[k]])
     eligible = ((blocks.motion[k - 1] == 1) & (blocks.motion[k] == 1) & (blocks.measure[k - 1] == MEASURE_XYZ)
                 & (blocks.measure[k] == MEASURE_XYZ) & (blocks.tcp[k - 1] == blocks.tcp[k])
                 & (np.minimum(blocks.tolerance_mm[k - 1], blocks.tolerance_mm[k]) > 0)
                 & (np.minimum(blocks.tolerance_deg[k - 1], blocks.tolerance_deg[k]) > 0))
-    out[1:] = eligible & (turn < np.radians(corner_deg))
+    out[1:] = eligible & (turn[k] < np.radians(corner_deg)) & (off_chord <= TOLERANCE_SHARE * tol)
     return out
 
 
-def band_turns(points: np.ndarray, band: np.ndarray) -> np.ndarray:
+def reduced_runs(blocks, machine, corner_deg: float, interpolator: str):
+    """``segment.split_runs`` with the junctions of ``passable_corners`` not cut, except where a run's own
+    Douglas-Peucker (``kept_keys``) keeps the junction's key: a key the smooth curve passes through is a corner
+    again (its blocks turn by more than the corner angle; passed at speed it is a kink), and the run is cut
+    there as before.  Repeated (at most ``MAX_ROUNDS`` times) until no run keeps such a key."""
+    from .segment import run_keys, split_runs
+    passable = passable_corners(blocks, corner_deg)
+    for _ in range(MAX_ROUNDS):
+        runs = split_runs(blocks, corner_deg, interpolator, passable)
+        changed = False
+        for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
+            if name not in REDUCED_INTERPOLATORS or not passable[f + 1:s].any():
+                continue
+            kept = kept_keys(run_keys(blocks, machine, f, s))
+            junction = f + 1 + np.flatnonzero(passable[f + 1:s] & kept[1:-1])
+            if junction.size:
+                passable[junction] = False
+                changed = True
+        if not changed:
+            return runs
+    return split_runs(blocks, corner_deg, interpolator, passable)
+
+
+def band_turns(points: np.ndarray, band: np.ndarray, with_ends: bool = False):
     """(n,) the turn (rad) of the polyline ``points`` (n, 3) at each inner point, its directions taken over
     ``band`` (n,) of polyline length: from the last point at least that far before it, to the first one at
     least that far after it (the adjacent chords where they are longer); 0 at the ends, pi where a direction
-    has no length."""
+    has no length.  ``with_ends``: also those two points' indices (n,) each (the point itself at the ends)."""
     n = points.shape[0]
     s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))))
     k = np.arange(1, n - 1)
@@ -93,7 +130,11 @@ def band_turns(points: np.ndarray, band: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         cos_turn = np.sum(d_in * d_out, axis=1) / (n_in * n_out)
     turn[k] = np.where((n_in > 0) & (n_out > 0), np.arccos(np.clip(cos_turn, -1.0, 1.0)), np.pi)
-    return turn
+    if not with_ends:
+        return turn
+    first, last = np.arange(n), np.arange(n)
+    first[k], last[k] = before, after
+    return turn, first, last
 
 
 def reducible(keys: KeyPoses) -> bool:
@@ -442,5 +483,7 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
             "polyline_deg": float(np.degrees(dist_rad.max(initial=0.0)))}
 
 
-__all__ = ["REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "key_parameters", "kept_keys", "orientation_points", "passable_corners",
-           "reduce_and_build", "reducible", "segment_distance", "subset_keys"]
+__all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
+           "band_turns", "construction_bulge", "key_parameters", "kept_keys", "orientation_point_rates",
+           "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "segment_distance",
+           "subset_keys", "synchronized_excess"]
