@@ -11,8 +11,9 @@ What a ``Path`` is
 ------------------
 * **Geometry.**  A motion of the tool relative to the workpiece over the path parameter u in
   [knots[0], knots[-1]]; ``knots`` (n_keys,) strictly increasing, ``path(knots[i])`` equal to key pose i
-  exactly.  Key interval i, [knots[i], knots[i+1]], is the path's *piece* i: programmed block i of the run.
-  u carries no time (DESIGN.md trap 5).
+  exactly (a smooth path that left keys out within the path tolerance, ``block_pieces.BlockPieces``: within
+  that tolerance; the run's ends exactly).  Key interval i, [knots[i], knots[i+1]], is the path's *piece* i:
+  programmed block i of the run.  u carries no time (DESIGN.md trap 5).
 * **Derivative orders.**  ``path(u, order)`` for order 0 (poses), 1 and 2 (d/du, d2/du2 of the tool tip and of
   the unit quaternion curve), one u giving one point, an array of u arrays (leading axes = u's shape);
   ``orientation_at(u)`` the orientation alone (the time law's pole-zone test); ``dual_velocity(u)`` where
@@ -44,7 +45,8 @@ gives them in one of two ways, told by ``native_rates``:
   ``constant_speed_pieces`` and give exact lengths in ``measure_lengths``; the defaults say "none" and "use
   quadrature".
 
-The time law's guarantees rest on these: every key pose is reached at its knot exactly, the derivatives are
+The time law's guarantees rest on these: every key pose is reached at its knot (exactly, or within the path
+tolerance where keys were left out: the run's ends always exactly), the derivatives are
 those of the evaluated curve (not of another one within a tolerance), and joints at increasing u are
 continuous (no branch jump) from the seed.
 """
