@@ -139,3 +139,20 @@ def test_exact_path_linear_streams_keep_their_hashes(program, machine, samples, 
 def test_impeller_exact_path_linear_stream_keeps_its_hash(impeller):
     traj = plan_motion(impeller, with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0)), "linear")
     assert (traj.n_samples, stream_digest(traj)) == IMPELLER_EXACT_LINEAR
+
+
+# the impeller with path tolerance 0 (as under G61): the smooth interpolators pass every key as before the key
+# reduction of interpolate/reduce.py existed
+IMPELLER_EXACT_PATH_CASES = [
+    ("biarc", {}, 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
+    ("subdivision", {"scheme": "4point"}, 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    ("subdivision", {}, 1402271, "f6bbb44635ad4c7248bc808465f7a5e63196babc2a5a51c1e7f03b37d6c1bfca"),
+]
+
+
+@pytest.mark.parametrize("interpolator,options,samples,digest", IMPELLER_EXACT_PATH_CASES,
+                         ids=[c[0] + "".join(f"-{k}={v}" for k, v in c[1].items()) for c in IMPELLER_EXACT_PATH_CASES])
+def test_impeller_at_tolerance_zero_is_the_interpolating_motion(impeller, interpolator, options, samples, digest):
+    traj = plan_motion(impeller, with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0)), interpolator, dict(options))
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
