@@ -501,8 +501,10 @@ def test_projected_ik_is_refused_on_another_machine():
 @pytest.mark.parametrize("machine_name, tcp", [("thesis-ac-head", False), ("thesis-ac-head", True),
                                                ("xyzac-trt", True), ("xyzac-trt", False)])
 @pytest.mark.parametrize("ik", ["exact", "projected"])
-def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machine_name, tcp, ik):
-    """The time law's native hooks (piece_jets, feed_speed) agree with differences through the IK."""
+@pytest.mark.parametrize("c2", ["off", "blend"])
+def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machine_name, tcp, ik, c2):
+    """The time law's native hooks (piece_jets, feed_speed) agree with differences through the IK, on the C1
+    biarc and on its C2 blend (tolerance 0.01 mm, 0.1 deg at the inner keys)."""
     from cncmotion.interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
     from cncmotion.machine import load_machine
 
@@ -516,8 +518,11 @@ def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machin
     joints[:, kin.rotary_index[0]] = np.radians(np.linspace(15, 40, 7)) * (1 if machine_name != "xyzac-trt" else -1)
     joints[:, kin.rotary_index[1]] = np.radians(np.linspace(-10, 60, 7))
     tip, quat = kin.forward(joints)
-    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, kinematics=kin)
-    path = build_biarc(keys, {"ik": ik, "weight": 0.8})
+    tol = np.where(np.arange(7) % 6 == 0, 0.0, 1.0)
+    keys = KeyPoses(tip_mm=tip, quat=quat, joints=joints, tcp=tcp, kinematics=kin, tolerance_mm=0.01 * tol,
+                    tolerance_deg=0.1 * tol)
+    path = build_biarc(keys, {"ik": ik, "weight": 0.8, "c2": c2})
+    assert path.blend_lo.size == (0 if c2 == "off" else 2 * keys.n - 3)     # every inner key and junction
     b = path.orientation.breaks
     u = np.sort(np.concatenate([b[:-1] + f * np.diff(b) for f in (0.2, 0.5, 0.8)]))
     j0, j1, j2 = path.joint_jets(u, joints[0])

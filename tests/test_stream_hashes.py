@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from cncmotion.gcode import parse_file
+from cncmotion.gcode import parse_file, parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 
@@ -43,11 +43,11 @@ CASES = [
     ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
      13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+     13526, "bac7eec8dd1d29355d2efd2cfd550738ebbb12473b539641432eab037ca15182"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
      13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
-     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+     13220, "ed59597ad05e2d90ac816ce800e9ea70ad7bdab132924355129e2ab30f509700"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
      13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {}, 20.0,
@@ -55,15 +55,30 @@ CASES = [
     ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}, None,
      10604, "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
+     10057, "3f436fbe941fb9a047bfb65a71d974e5d52b5928a90f23d44d02f8bcc537f24c"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
      11542, "149e2e343a84942602f151900c7faff64ca0175b1259459499e382add72b52f1"),
 ]
 
+# The C1 biarc's streams (the digests above before the C2 blend became biarc's default, ``c2: blend``): a program
+# under G61 (the exact path, tolerance 0) gets no blend and keeps them byte for byte.  G61 is written on the
+# program's existing line of modes (so that every sample keeps its program row), in place of square-ac's G64 P0.01.
+G61_CASES = [
+    ("square-ac.ngc", "xyzac-trt", {}, None,
+     103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
+     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected", "tangent": "joints"}, 90.0,
+     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
+     13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
+]
+IMPELLER_C1_BIARC = (1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85")
+
 # the whole impeller (4510 lines, 1.5-1.7 M samples per interpolator; about 11 s of CPU for the three)
 IMPELLER_CASES = [
     ("linear", 1633165, "58557cb9b7d8eefe5669b00445bee4bb831b70c7e9a05c370b063a876a6f272e"),
-    ("biarc", 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
+    ("biarc", 1423967, "bb03f370852236d3fbbe683e130b6a740642c892062f082d36059d1550fe7cd1"),
     ("subdivision", 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
 ]
 
@@ -96,3 +111,31 @@ def test_impeller_streams_are_byte_identical(impeller, interpolator, samples, di
     traj = plan_motion(impeller, load_machine("xyzac-trt"), interpolator)
     assert traj.n_samples == samples
     assert stream_digest(traj) == digest
+
+
+def with_g61(text: str, first_modes: str) -> str:
+    """The program with G61 in place of its G64 P0.01, or added to its first line holding ``first_modes``."""
+    if "G64 P0.01" in text:
+        return text.replace("G64 P0.01", "G61", 1)
+    assert first_modes in text
+    return text.replace(first_modes, first_modes + " G61", 1)
+
+
+@pytest.mark.parametrize("program,machine,options,corner_deg,samples,digest", G61_CASES,
+                         ids=[f"{c[0]}-{'-'.join(f'{k}={v}' for k, v in c[2].items()) or 'defaults'}"
+                              f"{'' if c[3] is None else f'-corner{c[3]:g}'}" for c in G61_CASES])
+def test_g61_programs_keep_the_c1_biarc_streams(program, machine, options, corner_deg, samples, digest):
+    text = with_g61((PROGRAMS / program).read_text(), "G21 G90 G94")
+    traj = plan_motion(parse_text(text, filename=str(PROGRAMS / program)), load_machine(machine), "biarc",
+                       dict(options), corner_deg=corner_deg)
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
+
+
+@pytest.mark.parametrize("how", ["G61", "c2=off"])
+def test_impeller_c1_biarc_stream_under_g61_or_without_the_blend(impeller, how):
+    program, options = impeller, {"c2": "off"}
+    if how == "G61":
+        program, options = parse_text(with_g61(IMPELLER.read_text(), "G93"), filename=str(IMPELLER)), {}
+    traj = plan_motion(program, load_machine("xyzac-trt"), "biarc", options)
+    assert (traj.n_samples, stream_digest(traj)) == IMPELLER_C1_BIARC

@@ -69,7 +69,7 @@ def register_interpolator(entry: Interpolator) -> Interpolator:
 register_interpolator(Interpolator("linear", "cncmotion.interpolate.linear", "build_linear",
                                    "each block on its own in program axis space, as a classic controller"))
 register_interpolator(Interpolator("biarc", "cncmotion.interpolate.biarc", "build_biarc",
-                                   "quaternion biarcs through the key poses, C1 (dissertation ch. 3)"))
+                                   "quaternion biarcs (ch. 3), C2-blended within the tolerance under G64"))
 register_interpolator(Interpolator("subdivision", "cncmotion.interpolate.subdivision", "build_subdivision",
                                    "4-point dual-quaternion subdivision, C1, certified tolerance (ch. 4)"))
 

@@ -1,4 +1,5 @@
-"""Quaternion biarcs (dissertation ch. 3): a C1 piecewise line-symmetric motion through the key poses.
+"""Quaternion biarcs (dissertation ch. 3): a C1 piecewise line-symmetric motion through the key poses, made C2
+within the path tolerance by quintic Hermite blends over its curvature jumps (``c2: blend``, ``blend.py``).
 
 Orientation.  The key quaternions q_i (signs made consistent) are points of the image space.  Each key
 interval [u_i, u_{i+1}] of length h is one biarc: two rational quadratic arcs in standard form
@@ -22,6 +23,15 @@ dq/du = T_i - (q_i . T_i) q_i, so the normalized curve does not reproduce T_i it
 orthogonal to q_i (the Eq. 3.4 tangents are; the chord tangents of Fig. 3.3 are not).  Second
 derivatives jump at keys and arc junctions (C1, not C2).  ``path(u, order)`` returns derivatives of the
 normalized curve (analytic, orders 1 and 2); ``path.homogeneous(u, order)`` those of C(u).
+
+C2 blend (``c2: blend``, the default; ``blend.py`` states it in full).  Where the key poses carry a path
+tolerance (``KeyPoses.tolerance_mm`` / ``tolerance_deg``: G64), a window around every arc junction and inner key
+is replaced, in C(u) and in the position curve alike, by the quintic Hermite of the biarc's value, first and
+second derivative at the window's ends: the motion is C2, and the window is as long as half the distance to the
+next break allows and the blend's departure from the C1 biarc, verified by sampling, stays within ``c2_share``
+(default 1/2) of the tolerance (tool tip mm, rotation deg).  A key inside a window is then passed within that
+share, not exactly; where the tolerance is 0 (G61, G61.1, the run's ends) or the keys carry none, nothing is
+blended and the path is the C1 biarc described here.  ``c2: off`` keeps the C1 biarc everywhere.
 
 Position.  The tool tip (TCP programs) or the linear joints (joint programs: program X Y Z are joint
 coordinates; needs ``keys.kinematics``, else the key tips are used) follow the same biarc
@@ -71,8 +81,8 @@ they are the position curve either way.
 Options: ``OPTIONS`` in ``options.py`` (defaults, allowed values, meaning; ``cncmotion convert --help`` lists
 them); unknown keys and bad values raise ``MotionError`` naming the allowed ones.  The modules:
 ``spline.py`` (rational quadratic arcs, ``biarc_spline``) and its compiled ``spline_kernels.py``,
-``tangents.py``, ``path.py`` (``BiarcPath`` and what the time law asks of it), ``build.py``
-(``build_biarc``); the inverse kinematics' rates along the path are ``cncmotion.kinematics.rates``.
+``tangents.py``, ``path.py`` (``BiarcPath`` and what the time law asks of it), ``blend.py`` (the C2 blend),
+``build.py`` (``build_biarc``); the inverse kinematics' rates along the path are ``cncmotion.kinematics.rates``.
 
 Table 3.1 of the dissertation is reproduced by ``{"weight": 0.5, "parameterization": "uniform",
 "tangent_magnitude": "constant", "angular_velocity_rad_s": 0.2}`` (and ``"weight": 2``); with

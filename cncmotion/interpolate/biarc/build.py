@@ -7,6 +7,7 @@ import numpy as np
 from ...errors import MotionError
 from ...geometry.quat import make_signs_consistent, qangle_between, qnormalize
 from ..base import KeyPoses, checked_options
+from .blend import blend_path
 from .options import _segment_weights, validate_options
 from .path import BiarcPath
 from .spline import biarc_spline
@@ -74,5 +75,8 @@ def build_biarc(keys: KeyPoses, options: dict) -> BiarcPath:
     pw = np.full(n - 1, opts["position_weight"])
     tt = local_tangents(points, knots, "chord", 1.0, 0.0, 2.0 * pw)
     position = biarc_spline(points, tt, knots, pw, pw)
-    return BiarcPath(knots, orientation, position, quat, points, qt, tt, weights, opts, tcp=keys.tcp,
+    path = BiarcPath(knots, orientation, position, quat, points, qt, tt, weights, opts, tcp=keys.tcp,
                      kinematics=kinematics, key_joints=key_joints)
+    if opts["c2"] == "blend":
+        path = blend_path(path, keys.tolerance_mm, keys.tolerance_deg, opts["c2_share"])
+    return path

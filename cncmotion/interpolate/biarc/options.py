@@ -12,6 +12,7 @@ _CHOICES = {
     "tangent_magnitude": ("chord", "constant"),
     "parameterization": ("chord", "uniform"),
     "ik": ("exact", "projected"),
+    "c2": ("blend", "off"),
 }
 
 OPTIONS = {
@@ -30,6 +31,10 @@ OPTIONS = {
     "angle_scale_mm": Option(50.0, "> 0", "L of the chord metric, mm per rad of turned angle"),
     "ik": Option("exact", " | ".join(_CHOICES["ik"]),
                  "inverse kinematics: exact tool axis, or the dissertation's Eqs. 3.12-3.13 (thesis head only)"),
+    "c2": Option("blend", " | ".join(_CHOICES["c2"]),
+                 "blend: quintic Hermite blends over the curvature jumps within the path tolerance (C2; "
+                 "none where it is 0, G61); off: the C1 biarc"),
+    "c2_share": Option(0.5, "> 0 and <= 1", "share of the tip and axis tolerance a C2 blend may depart from the biarc"),
 }
 DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
@@ -62,8 +67,10 @@ def validate_options(options: dict | None) -> dict:
     for key, allowed in _CHOICES.items():
         if merged[key] not in allowed:
             raise MotionError(f"biarc option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
-    for key in ("weight", "position_weight", "tangent_scale", "angle_scale_mm"):
+    for key in ("weight", "position_weight", "tangent_scale", "angle_scale_mm", "c2_share"):
         merged[key] = _positive(merged, key)
+    if merged["c2_share"] > 1.0:
+        raise MotionError(f"biarc option c2_share must be a number > 0 and <= 1 (got {options['c2_share']!r})")
     omega = merged["angular_velocity_rad_s"]
     if isinstance(omega, (list, tuple, np.ndarray)):
         try:

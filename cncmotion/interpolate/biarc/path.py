@@ -28,7 +28,9 @@ _FD_STEP = 1e-4
 
 
 class BiarcPath(Path):
-    """C1 quaternion-biarc orientation and a biarc position curve over the same knots.
+    """C1 quaternion-biarc orientation and a biarc position curve over the same knots, or their C2 blend
+    (``with_blends``: ``orientation`` and ``position`` are then ``blend.BlendedSpline`` objects over the arcs, and
+    ``blend_lo``, ``blend_hi`` (m,) the windows, ``blended_breaks`` the C1 breaks they cover; empty without).
 
     Attributes: ``knots`` (n,), ``orientation`` (``RationalQuadraticSpline``: the homogeneous quaternion
     curve C(u) in R^4), ``position`` (the tool-tip curve in mm for TCP programs; the linear-joint curve in
@@ -54,6 +56,22 @@ class BiarcPath(Path):
         self.kinematics = kinematics
         self.key_joints = key_joints
         self._inside_end = np.nextafter(self.knots[1:], -np.inf)    # one ulp inside each key interval
+        self.blend_lo = self.blend_hi = self.blended_breaks = np.zeros(0)
+
+    def with_blends(self, lo, hi, covered) -> "BiarcPath":
+        """This path with the windows [lo, hi] (sorted, disjoint) of both curves replaced by quintic Hermite
+        blends (``blend.BlendedSpline``; ``covered``: the curvature breaks the windows take away), a new path."""
+        from .blend import BlendedSpline
+
+        base_o = getattr(self.orientation, "base", self.orientation)
+        base_p = getattr(self.position, "base", self.position)
+        path = BiarcPath(self.knots, BlendedSpline(base_o, lo, hi), BlendedSpline(base_p, lo, hi), self.key_quat,
+                         self.key_position, self.quat_tangents, self.position_tangents, self.weights, self.options,
+                         tcp=self.tcp, kinematics=self.kinematics, key_joints=self.key_joints)
+        path.blend_lo = np.asarray(lo, dtype=float)
+        path.blend_hi = np.asarray(hi, dtype=float)
+        path.blended_breaks = np.asarray(covered, dtype=float)
+        return path
 
     @property
     def control_quaternions(self) -> np.ndarray:
@@ -145,8 +163,19 @@ class BiarcPath(Path):
         """Parameters inside the key intervals where the path is only C1: the common end Q2 of the two arcs
         of every biarc, of the orientation and of the position curve (sorted, unique).  The time law puts
         a curvature jump there, as at a key (the second derivatives jump; the first do not)."""
-        inner = np.concatenate((self.orientation.breaks[1:-1:2], self.position.breaks[1:-1:2]))
-        return np.unique(inner)
+        inner = np.unique(np.concatenate((self.orientation.breaks[1:-1:2], self.position.breaks[1:-1:2])))
+        if self.blended_breaks.size:
+            # a C2 blend covers them (``with_blends``)
+            j = np.searchsorted(self.blend_lo, inner, side="right") - 1
+            covered = (j >= 0) & (inner < self.blend_hi[np.maximum(j, 0)])
+            inner = inner[~covered]
+        return inner
+
+    def quadrature_breaks(self) -> np.ndarray:
+        """The ends of the C2 blends (``with_blends``), where the third derivatives jump (sorted); none without."""
+        if not self.blend_lo.size:
+            return self.blend_lo
+        return np.unique(np.concatenate((self.blend_lo, self.blend_hi)))
 
     # -- native feed measure and joint jets (used by the time law instead of differences through IK) ----
     @property

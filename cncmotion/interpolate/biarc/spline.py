@@ -49,9 +49,7 @@ class RationalQuadraticSpline:
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """C(u) or its derivative d^order C / du^order (order 0, 1, 2), shape u.shape + (dim,)."""
-        if order not in (0, 1, 2):
-            raise ValueError("order must be 0, 1 or 2")
-        return self.jets(u, order)[order]
+        return derivative_of_order(self, u, order)
 
     def jets(self, u, max_order: int = 2) -> list[np.ndarray]:
         """[C(u), C'(u), ...] up to ``max_order`` (<= 2), each u.shape + (dim,), located once."""
@@ -78,6 +76,13 @@ class RationalQuadraticSpline:
         return out.reshape(u.shape)
 
 
+
+
+def derivative_of_order(curve, u, order: int) -> np.ndarray:
+    """``curve.jets(u, order)[order]`` for order 0, 1 or 2 (a ``ValueError`` for any other)."""
+    if order not in (0, 1, 2):
+        raise ValueError("order must be 0, 1 or 2")
+    return curve.jets(u, order)[order]
 
 
 def biarc_spline(points: np.ndarray, tangents: np.ndarray, knots: np.ndarray,
