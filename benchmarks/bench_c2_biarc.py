@@ -139,7 +139,8 @@ def main() -> None:
         for label in ("off", "blend"):
             print(f"  {label:5s} from the programmed keys: tip {dev_keys[label][0]:.6f} mm, "
                   f"rotation {dev_keys[label][1]:.6f} deg")
-            print(f"  {label:5s} worst |jump of J_ss|: " + ", ".join(f"{n} {v:.3g}" for n, v in zip(names, worst[label])))
+            jumps = ", ".join(f"{n} {v:.3g}" for n, v in zip(names, worst[label]))
+            print(f"  {label:5s} worst |jump of J_ss|: {jumps}")
         if not args.plan:
             continue
         for label in ("off", "blend"):

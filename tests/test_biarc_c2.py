@@ -194,3 +194,70 @@ def test_joint_curvature_is_continuous_across_keys_and_blend_ends_on_xyzac_trt(t
 def test_bad_c2_options_are_refused(options, match):
     with pytest.raises(MotionError, match=match):
         build_biarc(random_run(np.random.default_rng(0), 3), options)
+
+
+def test_a_blended_program_is_planned_within_the_joint_limits_and_keeps_its_programmed_points():
+    """Through the pipeline (G64, the machine's 0.01 mm / 0.1 deg): no curvature break is left for the time law,
+    every joint stays within v, a and jerk, and every key tip is within half the tolerance of the program."""
+    import cncmotion.timelaw.plan as plan
+    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.pipeline import plan_motion
+
+    from test_timelaw import _gentle_tcp_program
+
+    machine = load_machine("xyzac-trt")
+    program = _gentle_tcp_program(seed=4, n=14, feed=600)
+    blocks = motion_blocks(program, machine)
+    runs = split_runs(blocks, 90.0, "biarc")
+    blended = 0
+    for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
+        if name != "biarc":
+            continue
+        keys = run_keys(blocks, machine, f, s)
+        path = build_biarc(keys, {})
+        blended += path.blend_lo.size
+        assert path.curvature_breaks().size == 0
+        assert np.linalg.norm(path(path.knots).tip_mm - keys.tip_mm, axis=1).max() <= 0.5 * TOL_MM
+    assert blended >= 2 * 14 - 3
+    traj = plan_motion(program, machine, "biarc", corner_deg=90.0)
+    v, a, j = plan.ratio_components(traj.joints, machine.period_s, machine.vmax, machine.amax, machine.jmax)
+    assert max(v.max(), a.max(), j.max()) <= 1 + plan.TOLERANCE
+
+
+BOAT_LINES_1273 = """G21 G90 G93
+M428
+G0 X-39.113 Y-4.213 Z-1.17 A-17.475 C155.384
+G1 X-39.222 Y-4.098 Z-1.223 A-19.863 C153.22 F328.3129
+X-39.224 Y-4.096 Z-1.224 A-19.891 C153.198 F31769.3374
+X-39.431 Y-3.877 Z-1.339 A-24.517 C150.206 F220.2944
+X-39.598 Y-3.7 Z-1.457 A-28.286 C148.47 F345.4016
+X-39.748 Y-3.54 Z-1.58 A-31.66 C147.247 F450.9061
+M429
+M2
+"""
+
+
+def test_a_window_that_would_nearly_stop_the_tip_is_refused_by_the_speed_check():
+    """Lines 1273-1277 of LinuxCNC's boat demo: a 0.003 mm block between 0.16 and 0.3 mm ones.  An uneven window
+    (each side half its own neighbour's distance) nearly stops the tip inside it (the boat's plan was refused
+    with it); the verification's speed check catches that, and the blend it builds keeps the speed."""
+    from cncmotion.gcode import parse_text
+    from cncmotion.interpolate.biarc.blend import _MIN_SPEED_SHARE, window_deviation
+    from cncmotion.interpolate.segment import motion_blocks, run_keys
+
+    machine = load_machine("xyzac-trt")
+    blocks = motion_blocks(parse_text(BOAT_LINES_1273, "boat-1273.ngc"), machine)
+    keys = run_keys(blocks, machine, 1, blocks.n)
+    c1 = build_biarc(keys, {"c2": "off"})
+    centre = c1.knots[1]
+    before = 0.5 * (centre - c1.orientation.breaks[1])
+    after = 0.5 * (c1.orientation.breaks[3] - centre)
+    assert after < 0.05 * before
+    uneven = c1.with_blends(np.array([centre - before]), np.array([centre + after]), np.array([centre]))
+    _, _, speed_kept = window_deviation(uneven, c1, uneven.blend_lo, uneven.blend_hi)
+    assert not speed_kept[0]
+    blended = build_biarc(keys, {})
+    assert blended.blend_lo.size
+    for lo, hi in zip(blended.blend_lo, blended.blend_hi):
+        u = np.linspace(lo, hi, 401)
+        assert blended.position.speed(u).min() >= _MIN_SPEED_SHARE * c1.position.speed(u).min()

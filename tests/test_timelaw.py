@@ -258,7 +258,7 @@ def _first_plan_near_breaks(program, machine, with_breaks: bool):
     if not with_breaks:
         grid._curvature_breaks = no_breaks
     try:
-        traj = plan_motion(program, machine, "biarc", corner_deg=90.0)
+        traj = plan_motion(program, machine, "biarc", {"c2": "off"}, corner_deg=90.0)    # the C1 biarc's breaks
     except MotionError:
         traj = None          # re-planning gave up (only expected without the caps); the first plan was seen
     finally:
@@ -430,7 +430,8 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
 
     grid._curvature_breaks = no_breaks
     try:
-        traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", corner_deg=90.0)
+        traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", {"c2": "off"},
+                           corner_deg=90.0)    # the C1 biarc: its curvature breaks are what the caps are for
     finally:
         grid._curvature_breaks = original
     assert traj.stats["replans"] > 0

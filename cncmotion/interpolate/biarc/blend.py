@@ -9,8 +9,9 @@ second u-derivatives of the biarc at both window ends.  The blended curves are C
 C / |C| is then C2 too (the normalization is smooth where |C| > 0), and so are the joints the inverse kinematics
 makes of (tip, orientation) and their derivatives in the feed measure (J_s, J_ss): no jump is left for the time
 law to cap.  This is the "quintic Hermite in R^4, normalized" construction; the quintic (degree-5) Hermite
-is the least degree that interpolates second-order jets at both ends (the smoothing of a curvature jump by a
-C2 transition curve; compare the quintic corner blends of the linear-path smoothing literature).
+is the least degree that interpolates second-order jets at both ends.  It is a local smoothing of the kind
+CNC corner rounding uses (a transition curve inserted within a tolerance band), applied to a curvature jump
+rather than to a tangent corner.
 
 How long a window may be.  The blend stays within a share ``c2_share`` (default 1/2) of the path tolerance of
 the biarc it replaces: the other half is left to the CAM key-pose reduction that runs before the interpolator
@@ -21,16 +22,19 @@ tolerance is the smaller of its two blocks').  A break with budget 0 (G61 / G61.
 ``KeyPoses`` without tolerances) keeps its jump: with tolerance 0 everywhere the path is the C1 biarc itself.
 For a jump D of the second derivative the Hermite departs from the two arcs by at most
 ``_HERMITE_KINK_DEVIATION`` |D| d^2 (0.01074, the exact maximum for two parabolas), which gives a first d;
-it is also kept to half the distance to the neighbouring break (windows never overlap) and then verified:
-the blended path is sampled inside every window (``_VERIFY_SAMPLES`` points) against the C1 biarc, tool tip
-(the position curve in TCP programs, the forward kinematics of the joints in joint programs) and full rotation
-angle (which bounds the tool axis' angle), and each window that departs more than its budget is shrunk and
-tried again; one that still does after ``_VERIFY_ROUNDS`` keeps its jump.
+it is also kept to half the distance to the nearer neighbouring break (windows never overlap; a window is
+symmetric about its break: an uneven one, reaching far into a long arc beside a short one, was tried and can
+nearly stop the tip inside it) and then verified: the blended path is sampled inside every window
+(``_VERIFY_SAMPLES`` Chebyshev points, denser towards the ends) against the C1 biarc, tool tip (the position
+curve in TCP programs, the forward kinematics of the joints in joint programs) and full rotation angle (which
+bounds the tool axis' angle), and the speed of the position curve (the feed measure) must stay above
+``_MIN_SPEED_SHARE`` of the biarc's there; each window that fails is shrunk and tried again, and one that
+still fails after ``_VERIFY_ROUNDS`` keeps its jump.
 
 What the blend changes.  A key pose inside a window is no longer passed exactly, but within the budget; the
 window around a key is split at the key and each half belongs to its key interval (the knots are unchanged).
-Inside a window the third derivative is bounded (|D| / (2 d) in order), at the window ends it jumps: the ends
-are the path's ``quadrature_breaks`` (the time law's grid puts points there) and the breaks a window covers are
+Inside a window the third derivative is bounded (of the order |D| / (2 d)), at the window ends it jumps:
+the ends are the path's ``quadrature_breaks`` (the time law's grid puts points there) and the breaks a window covers are
 no longer ``curvature_breaks``.
 """
 
@@ -49,9 +53,12 @@ _HERMITE_KINK_DEVIATION = 0.010736
 _NEIGHBOUR_SHARE = 0.5
 
 # Verification: points sampled inside every window, rounds of shrinking, and the shrink factor's floor.
-_VERIFY_SAMPLES = 9
+_VERIFY_SAMPLES = 15
 _VERIFY_ROUNDS = 6
 _SHRINK_FLOOR = 0.3
+
+# Inside a window the blend's position speed |P'| stays above this share of the C1 biarc's least there.
+_MIN_SPEED_SHARE = 0.5
 
 # Two breaks of the two curves closer than this share of the domain are one break.
 _SAME_BREAK = 1e-12
@@ -226,15 +233,18 @@ def first_half_widths(path, centres, tip_budget, rot_budget):
 
 
 def window_deviation(path, c1_path, lo, hi):
-    """Largest (tip mm, rotation rad) of ``path`` from ``c1_path`` at ``_VERIFY_SAMPLES`` points inside each
-    window [lo, hi] (each (m,))."""
-    t = np.arange(1, _VERIFY_SAMPLES + 1) / (_VERIFY_SAMPLES + 1)
+    """Largest (tip mm, rotation rad) of ``path`` from ``c1_path`` at ``_VERIFY_SAMPLES`` Chebyshev points inside
+    each window [lo, hi] (each (m,)), and whether the blend's position speed stays above ``_MIN_SPEED_SHARE`` of the
+    C1 biarc's least at those points (m,) bool."""
+    t = 0.5 * (1.0 - np.cos(np.pi * np.arange(1, _VERIFY_SAMPLES + 1) / (_VERIFY_SAMPLES + 1)))  # denser at the ends
     u = (lo[:, None] + t[None, :] * (hi - lo)[:, None]).reshape(-1)
     a, b = path(u), c1_path(u)
     tip = np.linalg.norm(a.tip_mm - b.tip_mm, axis=-1).reshape(lo.size, -1).max(axis=1)
     dot = np.clip(np.abs(np.sum(a.quat * b.quat, axis=-1)), 0.0, 1.0)
     rot = (2.0 * np.arccos(dot)).reshape(lo.size, -1).max(axis=1)
-    return tip, rot
+    speed = path.position.speed(u).reshape(lo.size, -1).min(axis=1)
+    c1_speed = c1_path.position.speed(u).reshape(lo.size, -1).min(axis=1)
+    return tip, rot, speed >= _MIN_SPEED_SHARE * c1_speed
 
 
 def blend_path(c1_path, tolerance_mm, tolerance_deg, share):
@@ -258,14 +268,15 @@ def blend_path(c1_path, tolerance_mm, tolerance_deg, share):
         if not live.size:
             return c1_path
         path = c1_path.with_blends(centres[live] - d[live], centres[live] + d[live], centres[live])
-        tip, rot = window_deviation(path, c1_path, centres[live] - d[live], centres[live] + d[live])
+        tip, rot, speed_kept = window_deviation(path, c1_path, centres[live] - d[live], centres[live] + d[live])
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.maximum(tip / tip_budget[live], rot / rot_budget[live])
-        over = ~(ratio <= 1.0)                       # nan (a failed evaluation) counts as over
+        over = ~(ratio <= 1.0) | ~speed_kept         # nan (a failed evaluation) counts as over
         if not np.any(over):
             return path
-        # deviation ~ d^2: shrink to the budget with a margin
+        # deviation ~ d^2: shrink to the budget with a margin (by half where only the speed fell)
         factor = np.clip(0.9 / np.sqrt(np.where(np.isfinite(ratio), ratio, np.inf)), _SHRINK_FLOOR, 0.95)
+        factor = np.where(ratio <= 1.0, 0.5, factor)
         d[live[over]] *= factor[over]
     d[live[over]] = 0.0
     live = np.flatnonzero(d > 0)
