@@ -71,6 +71,21 @@ CASES = [
      10668, "7394d60bdfbcc364eab3e47925e905d97f4711e659a99619d91d23798eb4c027"),
 ]
 
+# The C1 biarc's streams (the digests above before the C2 blend became biarc's default, ``c2: blend``): a program
+# under G61 (the exact path, tolerance 0) gets no blend and keeps them byte for byte.  G61 is written on the
+# program's existing line of modes (so that every sample keeps its program row), in place of square-ac's G64 P0.01.
+G61_CASES = [
+    ("square-ac.ngc", "xyzac-trt", {}, None,
+     103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
+     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected", "tangent": "joints"}, 90.0,
+     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
+     13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
+]
+IMPELLER_C1_BIARC = (1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85")
+
 # the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
     ("linear", {}, 1319562, "0ebd33376990bc4eab7b12549b94996ac24f877c80190459f2aa709b61db126d"),
@@ -156,3 +171,29 @@ def test_impeller_at_tolerance_zero_is_the_interpolating_motion(impeller, interp
     traj = plan_motion(impeller, with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0)), interpolator, dict(options))
     assert traj.n_samples == samples
     assert stream_digest(traj) == digest
+
+
+def with_g61(text: str, first_modes: str) -> str:
+    """The program with G61 in place of its G64 P0.01, or added to its first line holding ``first_modes``."""
+    if "G64 P0.01" in text:
+        return text.replace("G64 P0.01", "G61", 1)
+    assert first_modes in text
+    return text.replace(first_modes, first_modes + " G61", 1)
+
+
+@pytest.mark.parametrize("program,machine,options,corner_deg,samples,digest", G61_CASES,
+                         ids=[f"{c[0]}-{'-'.join(f'{k}={v}' for k, v in c[2].items()) or 'defaults'}"
+                              f"{'' if c[3] is None else f'-corner{c[3]:g}'}" for c in G61_CASES])
+def test_g61_programs_keep_the_c1_biarc_streams(program, machine, options, corner_deg, samples, digest):
+    text = with_g61((PROGRAMS / program).read_text(), "G21 G90 G94")
+    traj = plan_motion(parse_text(text, filename=str(PROGRAMS / program)), load_machine(machine), "biarc",
+                       dict(options), corner_deg=corner_deg)
+    assert traj.n_samples == samples
+    assert stream_digest(traj) == digest
+
+
+def test_impeller_c1_biarc_stream_under_g61(impeller):
+    """G61 on the impeller's first line of modes: no key left out, no C2 blend, the C1 biarc of before."""
+    program = parse_text(with_g61(IMPELLER.read_text(), "G93"), filename=str(IMPELLER))
+    traj = plan_motion(program, load_machine("xyzac-trt"), "biarc")
+    assert (traj.n_samples, stream_digest(traj)) == IMPELLER_C1_BIARC
