@@ -48,13 +48,13 @@ CASES = [
     ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
      13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13538, "2455b7d8f22288736786f905c2b8861132bb6a6cffc98d600582410b8348e29b"),
+     13526, "54cee2c3ee733bcb01ed73b7aeedbc94b21f1ab9fe031963fc96b20d9847cc15"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
      13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
      13529, "96e8d09f2afb0a8813c91218e4cd91ccc8f9c531a980e794c2335232a19abacb"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
-     13319, "da33d4e33937aae36315e003908c6944ef2ca542751c5b7577272510cbcced68"),
+     13220, "483c70d847b12f5b2f3a07ba30a9c8907355cf2807fa11ebd269c1d2294c5b25"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, 90.0,
      13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
@@ -64,7 +64,7 @@ CASES = [
     ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}, None,
      10604, "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
+     10056, "1d36164680d8531ad9b96d22eb0d0710b64c08729f14c0f46e2c1841a9423d85"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
      11542, "149e2e343a84942602f151900c7faff64ca0175b1259459499e382add72b52f1"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
@@ -78,20 +78,20 @@ G61_CASES = [
     ("square-ac.ngc", "xyzac-trt", {}, None,
      103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
-     13538, "3898c8431e8454b6f67df7282a89633e5b19978b23534ba47822c52555da5eea"),
+     13538, "2455b7d8f22288736786f905c2b8861132bb6a6cffc98d600582410b8348e29b"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", {"ik": "projected", "tangent": "joints"}, 90.0,
-     13319, "6226642d1ffa7905b6f7953e98c8fc675b8b5b814a0d2d159bcbfdea9275ab9d"),
+     13319, "da33d4e33937aae36315e003908c6944ef2ca542751c5b7577272510cbcced68"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", {"ik": "projected"}, None,
      13009, "19ef0e09e74cb643cf9eb83dc63aa662d08bf2e9502cc301bb462767b51fe0a8"),
 ]
-IMPELLER_C1_BIARC = (1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85")
+IMPELLER_C1_BIARC = (1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253ca0f933b9223b905")
 
 # the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
-    ("linear", {}, 1319562, "0ebd33376990bc4eab7b12549b94996ac24f877c80190459f2aa709b61db126d"),
-    ("biarc", {}, 1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253ca0f933b9223b905"),
-    ("subdivision", {"scheme": "4point"}, 1453860, "facccd08ca0989eb2226c8a6ec0852d3d183a205a2ecd33f910f8d105b6c17b7"),
-    ("subdivision", {}, 1402271, "f6bbb44635ad4c7248bc808465f7a5e63196babc2a5a51c1e7f03b37d6c1bfca"),
+    ("linear", {}, 1319612, "a127976313b40f7f9319f7bf1d5054fcd840ec7d8818a21daeea0e3a251c7048"),
+    ("biarc", {}, 1422614, "c0c67a8a6e70cc0c329ecb60e585bf03221d6449961880de2dd6c0bafa8e1baf"),
+    ("subdivision", {"scheme": "4point"}, 1449401, "e031d9e8e18218d3f5b986314955d3a3507e35400eccef6bb45b7b323d82328d"),
+    ("subdivision", {}, 1401935, "516883c52a39291721825d6dfea27d8a414c58e517bfdd72d0e4ed71e9e3ec6d"),
 ]
 
 
@@ -159,8 +159,8 @@ def test_impeller_exact_path_linear_stream_keeps_its_hash(impeller):
 # the impeller with path tolerance 0 (as under G61): the smooth interpolators pass every key as before the key
 # reduction of interpolate/reduce.py existed
 IMPELLER_EXACT_PATH_CASES = [
-    ("biarc", {}, 1694257, "6377bdbbc9b4c01fa7332d0a3b079e3253a8c8f9f50b3a7c2ae5c7396636fd85"),
-    ("subdivision", {"scheme": "4point"}, 1453860, "692bb6e3f9131e5839d9c44df448326b786bba21a271e03ce9bda0ee39911686"),
+    ("biarc", {}, 1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253ca0f933b9223b905"),
+    ("subdivision", {"scheme": "4point"}, 1453860, "facccd08ca0989eb2226c8a6ec0852d3d183a205a2ecd33f910f8d105b6c17b7"),
     ("subdivision", {}, 1402271, "f6bbb44635ad4c7248bc808465f7a5e63196babc2a5a51c1e7f03b37d6c1bfca"),
 ]
 
