@@ -156,7 +156,7 @@ def main() -> None:
             order = np.argsort(-np.nan_to_num(lost, nan=-np.inf))[:args.slowest]
             print(f"  {label:5s} plan: {traj.n_samples * machine.period_s:.3f} s of motion ({cpu:.1f} s CPU); "
                   f"v/a/jerk ratios {ratios}")
-            print(f"        slowest blocks (line: programmed -> planned s): " + ", ".join(
+            print("        slowest blocks (line: programmed -> planned s): " + ", ".join(
                 f"{account['line'][b]}: {account['programmed_s'][b]:.3f} -> {account['planned_s'][b]:.3f}"
                 for b in order))
 

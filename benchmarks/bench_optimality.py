@@ -79,8 +79,7 @@ import numpy as np
 import yaml
 
 from cncmotion.errors import CncMotionError
-from cncmotion.gcode import parse_file, parse_text, program_options
-from cncmotion.interpolate.base import MEASURE_ROTARY
+from cncmotion.gcode import parse_file, program_options
 from cncmotion.interpolate.segment import motion_blocks, run_keys
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cncmotion.errors import CncMotionError, KinematicsError, MotionError
-from cncmotion.gcode import parse_file, parse_text
+from cncmotion.gcode import parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 from cncmotion.timelaw.plan import TOLERANCE, ratio_components

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from cncmotion.cli import cli
 from cncmotion.compare import block_feed_lengths as block_lengths
-from cncmotion.comparison_page import comparison_html, table_html
+from cncmotion.comparison_page import table_html
 from cncmotion.plots import ProgramView, RunView, closeup_place, envelope, plot_comparison, program_view, run_view
 
 T = 1e-3

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cncmotion import pipeline, synthetic
-from cncmotion.gcode import parse_file, parse_text
+from cncmotion.gcode import parse_text
 from cncmotion.interpolate import get_interpolator
 from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses
 from cncmotion.interpolate.block_pieces import BlockPieces

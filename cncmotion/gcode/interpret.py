@@ -198,7 +198,6 @@ def _word_text(bl, k):
 
 def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, program_names,
               block_delete: bool) -> Program:
-    letter = words.letter
     # block delete switch on: drop the '/' lines
     if block_delete and len(block_delete_lines):
         words = words.select(~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32)))

@@ -185,7 +185,6 @@ class PathMeasure:
         if joint_rows.size:
             _, j1, j2 = self.jets(piece[joint_rows], u[joint_rows])
             rot = meas[joint_rows] == MEASURE_ROTARY
-            cols = np.where(rot[:, None], 0, 1)
             lin1, rot1 = j1[:, self.linear_index], j1[:, self.rotary_index] * DEG_PER_RAD
             lin2, rot2 = j2[:, self.linear_index], j2[:, self.rotary_index] * DEG_PER_RAD
             s_lin, s_rot = np.linalg.norm(lin1, axis=1), np.linalg.norm(rot1, axis=1)
