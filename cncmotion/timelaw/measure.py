@@ -193,7 +193,6 @@ class PathMeasure:
                 ds_lin = np.sum(lin1 * lin2, axis=1) / np.maximum(s_lin, 1e-300)
                 ds_rot = np.sum(rot1 * rot2, axis=1) / np.maximum(s_rot, 1e-300)
                 dsigma[joint_rows] = np.where(rot, ds_rot, ds_lin)
-            del cols
         floor = self.floor[piece]
         low = sigma < floor
         sigma = np.where(low, floor, sigma)
