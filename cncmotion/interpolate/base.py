@@ -60,6 +60,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import MotionError
+
 if TYPE_CHECKING:                                   # the kinematics stage, for the annotations only
     from ..kinematics.base import Kinematics
 
@@ -160,6 +162,23 @@ class ValidatedOptions(dict):
     def __init__(self, interpolator: str, options: dict):
         super().__init__(options)
         self.interpolator = interpolator
+
+
+def merged_over_defaults(interpolator: str, options: dict | None, defaults: dict) -> tuple[dict, dict]:
+    """(the options as given, copied; them merged over ``defaults``), refusing a key ``defaults`` lacks
+    (``MotionError`` naming the allowed keys)."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(defaults))
+    if unknown:
+        raise MotionError(f"unknown {interpolator} option {', '.join(unknown)}; allowed: {', '.join(defaults)}")
+    return options, {**defaults, **options}
+
+
+def check_choices(interpolator: str, merged: dict, choices: dict) -> None:
+    """Refuse a value of a word-valued option that is not among its ``choices[key]`` (``MotionError``)."""
+    for key, allowed in choices.items():
+        if merged[key] not in allowed:
+            raise MotionError(f"{interpolator} option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
 
 
 def checked_options(options, interpolator: str, validate) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import MotionError
-from ..base import Option
+from ..base import Option, check_choices, merged_over_defaults
 
 _CHOICES = {
     "tangent": ("local", "angular_velocity", "joints"),
@@ -59,14 +59,8 @@ def _positive(options: dict, key: str) -> float:
 
 def validate_options(options: dict | None) -> dict:
     """Options merged over ``DEFAULT_OPTIONS``; unknown keys and bad values raise ``MotionError``."""
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
-    if unknown:
-        raise MotionError(f"unknown biarc option {', '.join(unknown)}; allowed: {', '.join(DEFAULT_OPTIONS)}")
-    merged = {**DEFAULT_OPTIONS, **options}
-    for key, allowed in _CHOICES.items():
-        if merged[key] not in allowed:
-            raise MotionError(f"biarc option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    options, merged = merged_over_defaults("biarc", options, DEFAULT_OPTIONS)
+    check_choices("biarc", merged, _CHOICES)
     for key in ("weight", "position_weight", "tangent_scale", "angle_scale_mm", "c2_share"):
         merged[key] = _positive(merged, key)
     if merged["c2_share"] > 1.0:

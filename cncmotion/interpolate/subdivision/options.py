@@ -9,7 +9,7 @@ import numpy as np
 
 from ...errors import MotionError
 from ...geometry.fourpoint import W_DEFAULT, check_w
-from ..base import Option
+from ..base import Option, check_choices, merged_over_defaults
 from .schemes import SCHEMES
 
 
@@ -42,18 +42,12 @@ DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
 def validate_options(options: dict | None) -> dict:
     """Options merged over ``DEFAULT_OPTIONS``; unknown keys and bad values raise ``MotionError``."""
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
-    if unknown:
-        raise MotionError(f"unknown subdivision option {', '.join(unknown)}; allowed: {', '.join(DEFAULT_OPTIONS)}")
-    merged = {**DEFAULT_OPTIONS, **options}
+    options, merged = merged_over_defaults("subdivision", options, DEFAULT_OPTIONS)
     try:
         merged["w"] = check_w(merged["w"])
     except (TypeError, ValueError):
         raise MotionError(f"subdivision option w must be a number with 0 < w < 1/8 (got {merged['w']!r})") from None
-    for key, allowed in _CHOICES.items():
-        if merged[key] not in allowed:
-            raise MotionError(f"subdivision option {key} must be one of {', '.join(allowed)} (got {merged[key]!r})")
+    check_choices("subdivision", merged, _CHOICES)
     if merged["scheme"] == "6point":
         if merged["w"] != W_DEFAULT:     # (the default itself may stand in a merged option dict: it has no effect)
             raise MotionError("subdivision option w is the 4-point scheme's shape parameter: add scheme: 4point to use "
