@@ -33,7 +33,7 @@ from cncmotion.emit.stats import joint_stats                             # noqa:
 from cncmotion.gcode import parse_file                                   # noqa: E402
 from cncmotion.interpolate import validate_interpolator_options          # noqa: E402
 from cncmotion.interpolate.biarc import build_biarc                      # noqa: E402
-from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs   # noqa: E402
+from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs   # noqa: E402
 from cncmotion.machine import load_machine                               # noqa: E402
 from cncmotion.pipeline import plan_motion                               # noqa: E402
 from cncmotion.timelaw.measure import PathMeasure                        # noqa: E402

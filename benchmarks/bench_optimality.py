@@ -80,7 +80,7 @@ import yaml
 
 from cncmotion.errors import CncMotionError
 from cncmotion.gcode import parse_file, program_options
-from cncmotion.interpolate.segment import motion_blocks, run_keys
+from cncmotion.blocks.segment import motion_blocks, run_keys
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 from cncmotion.timelaw import PathMeasure, ratio_components

@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from cncmotion import pipeline                                         # noqa: E402
 from cncmotion.differences import peak_limit_ratios                   # noqa: E402
 from cncmotion.gcode import parse_file, parse_text                    # noqa: E402
-from cncmotion.interpolate.segment import split_runs                    # noqa: E402
+from cncmotion.blocks.segment import split_runs                    # noqa: E402
 from cncmotion.machine import load_machine                            # noqa: E402
 
 IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"

@@ -26,7 +26,7 @@ import numpy as np
 
 from cncmotion.gcode import parse_file
 from cncmotion.interpolate import validate_interpolator_options
-from cncmotion.interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
+from cncmotion.blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from cncmotion.interpolate.subdivision import SCHEMES, build_subdivision, tip_deviation_from_polyline
 from cncmotion.machine import load_machine
 from cncmotion.timelaw.curvature import CURVATURE_JERK_SHARE, KINK_JERK_SHARE

@@ -450,7 +450,7 @@ def reference_path(blocks, machine, sagitta_mm: float = ARC_SAGITTA_MM):
     kinematics of the joint-space arc without); the tool axes are those at the same fractions.  When the
     arcs would need more than ``ARC_POINTS_MAX`` points the tolerance returned is raised to fit.
     """
-    from .interpolate.segment import blocks_program_path
+    from .blocks.segment import blocks_program_path
 
     nb = blocks.n
     path, piece = blocks_program_path(blocks)
@@ -491,7 +491,7 @@ def block_feed_lengths(blocks) -> np.ndarray:
     turns included: the linear interpolator's exact lengths), or the rotary length in deg of a rotary-only
     block."""
     from .interpolate.base import MEASURE_ROTARY
-    from .interpolate.segment import blocks_program_path
+    from .blocks.segment import blocks_program_path
 
     if blocks.n == 0:
         return np.zeros(0)

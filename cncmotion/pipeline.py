@@ -22,7 +22,7 @@ from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
 from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build, reduced_runs
-from .interpolate.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
+from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law

@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_optimality as bo  # noqa: E402
 
 from cncmotion.gcode import parse_text  # noqa: E402
-from cncmotion.interpolate.segment import motion_blocks  # noqa: E402
+from cncmotion.blocks.segment import motion_blocks  # noqa: E402
 from cncmotion.machine import load_machine  # noqa: E402
 from cncmotion.pipeline import plan_motion  # noqa: E402
 

@@ -200,7 +200,7 @@ def test_a_blended_program_is_planned_within_the_joint_limits_and_keeps_its_prog
     """Through the pipeline (G64, the machine's 0.01 mm / 0.1 deg): no curvature break is left for the time law,
     every joint stays within v, a and jerk, and every key tip is within half the tolerance of the program."""
     import cncmotion.timelaw.plan as plan
-    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
     from cncmotion.pipeline import plan_motion
 
     from test_timelaw import _gentle_tcp_program
@@ -243,7 +243,7 @@ def test_a_window_that_would_nearly_stop_the_tip_is_refused_by_the_speed_check()
     with it); the verification's speed check catches that, and the blend it builds keeps the speed."""
     from cncmotion.gcode import parse_text
     from cncmotion.interpolate.biarc.blend import _MIN_SPEED_SHARE, window_deviation
-    from cncmotion.interpolate.segment import motion_blocks, run_keys
+    from cncmotion.blocks.segment import motion_blocks, run_keys
 
     machine = load_machine("xyzac-trt")
     blocks = motion_blocks(parse_text(BOAT_LINES_1273, "boat-1273.ngc"), machine)

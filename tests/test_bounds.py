@@ -51,7 +51,7 @@ def _least_time_s(text: str, machine) -> float:
     end at rest: per block the slowest joint's max(d / vmax, 2 sqrt(d / amax), (32 d / jmax)^(1/3)) (the
     velocity, acceleration and jerk bound of a rest-to-rest move of d) and the X Y Z distance over F."""
     program = parse_text(text, "least.ngc")
-    from cncmotion.interpolate.segment import motion_blocks
+    from cncmotion.blocks.segment import motion_blocks
     blocks = motion_blocks(program, machine)
     d = np.abs(blocks.end_joints - blocks.start_joints)
     per_joint = np.maximum.reduce([d / machine.vmax, 2 * np.sqrt(d / machine.amax), np.cbrt(32 * d / machine.jmax)])

@@ -21,7 +21,7 @@ from cncmotion.compare import (
     slowest_blocks,
 )
 from cncmotion.gcode import parse_text
-from cncmotion.interpolate.segment import motion_blocks
+from cncmotion.blocks.segment import motion_blocks
 from cncmotion.machine import load_machine
 
 T = 1e-3

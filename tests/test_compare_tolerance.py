@@ -12,7 +12,7 @@ from cncmotion.cli import cli
 
 from cncmotion.compare import EXACT_PATH_FLOOR, format_table, tolerance_ratios, trajectory_path_deviation
 from cncmotion.gcode import parse_text
-from cncmotion.interpolate.segment import motion_blocks
+from cncmotion.blocks.segment import motion_blocks
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 

@@ -23,7 +23,7 @@ from cncmotion.interpolate.subdivision import quintic, refine
 from cncmotion.interpolate.base import KeyPoses
 from cncmotion.kinematics.rates import directional_jets as _directional_jets, inverse_by_option, rotary_rates_by_option
 from cncmotion.interpolate.base import MEASURE_ROTARY, MEASURE_XYZ
-from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 from cncmotion.synthetic import short_block_program
 

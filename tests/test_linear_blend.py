@@ -9,7 +9,7 @@ from cncmotion.gcode import parse_text
 from cncmotion.interpolate.base import KeyPoses
 from cncmotion.interpolate.linear import build_linear, program_axes
 from cncmotion.interpolate.linear_blend import MAX_FRACTION, MAX_SIDE_RATIO
-from cncmotion.interpolate.segment import motion_blocks, run_keys
+from cncmotion.blocks.segment import motion_blocks, run_keys
 from cncmotion.machine import load_machine, shipped_machines
 from cncmotion.pipeline import plan_motion
 

@@ -407,7 +407,7 @@ def test_long_values_in_interpolator_messages_are_cut(tmp_path):
 def test_yaml12_floats_and_the_corner_range_as_split_runs_has_it(tmp_path):
     m = load_machine(_write(tmp_path, _with("rapid_mm_s: 35", "rapid_mm_s: 3.5e1")))
     assert m.rapid_mm_s == 35.0
-    from cncmotion.interpolate.segment import CORNER_DEG_RANGE
+    from cncmotion.blocks.segment import CORNER_DEG_RANGE
     low, high = CORNER_DEG_RANGE
     assert load_machine(_write(tmp_path, _with("  corner_deg: 30", f"  corner_deg: {high}"))).interpolation[
         "corner_deg"] == high

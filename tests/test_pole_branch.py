@@ -139,7 +139,7 @@ def test_a_path_whose_predecessor_now_ends_elsewhere_is_computed_again(thesis):
     """Re-planning recomputes a path from its first new sample; the paths after it, though none of their
     samples moved, must follow if the joints it now ends on differ (here: the old seed, the programmed key)."""
     from cncmotion.interpolate import get_interpolator
-    from cncmotion.interpolate.segment import motion_blocks, split_runs
+    from cncmotion.blocks.segment import motion_blocks, split_runs
     from cncmotion.pipeline import _build_paths
     from cncmotion.timelaw.sampling import _path_joints, _Samples
 

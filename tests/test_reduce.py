@@ -16,7 +16,7 @@ from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses
 from cncmotion.interpolate.block_pieces import BlockPieces
 from cncmotion.interpolate.reduce import (arc_angle, kept_keys, orientation_points, passable_corners,
                                           reduce_and_build, reduced_runs, segment_distance)
-from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 
 INTERPOLATORS = ("biarc", "subdivision")

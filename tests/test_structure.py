@@ -37,7 +37,7 @@ STAGES = [
     {"__init__", "errors", "units", "jit", "scalar", "fileio", "differences"},  # ground: used by every stage
     {"geometry"},                                                   # quaternion / dual-quaternion kernels
     {"kinematics", "gcode"},                                        # machine kinematics; the part program
-    {"interpolate"},                                                # motion blocks, runs, key poses -> Path
+    {"interpolate", "blocks"},                                      # motion blocks, runs, key poses -> Path
     {"machine"},                                                    # the machine YAML (checks interpolator options)
     {"timelaw"},                                                    # Path -> u(t), samples, joints
     {"pipeline"},                                                   # program + machine -> Trajectory

@@ -457,7 +457,7 @@ def impeller_runs():
     if not source.exists():
         pytest.skip(f"{source} not present (../shared/ncfiles is beside the project only on the build host)")
     from cncmotion.gcode import parse_file
-    from cncmotion.interpolate.segment import motion_blocks, split_runs
+    from cncmotion.blocks.segment import motion_blocks, split_runs
     from cncmotion.machine import load_machine
 
     machine = load_machine("xyzac-trt")
@@ -467,7 +467,7 @@ def impeller_runs():
 
 def test_real_impeller_program_runs():
     """The longest smoothed run of a real 5-axis impeller program (TCP on the xyzac-trt table)."""
-    from cncmotion.interpolate.segment import run_keys
+    from cncmotion.blocks.segment import run_keys
 
     machine, blocks, runs = impeller_runs()
     longest = int(np.argmax(np.where(np.asarray(runs.interpolator) == "subdivision", runs.stop - runs.first, -1)))
@@ -586,7 +586,7 @@ def test_impeller_line_52_plans_without_a_joint_step(tmp_path):
     assert ratio.max() <= 1.0 + TOLERANCE
     assert 52 in set(traj.line.tolist()) and 53 in set(traj.line.tolist())
     assert traj.duration_s < 60.0          # the ungraded first plan took ~2000 s for 80 lines
-    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
     blocks = motion_blocks(parse_text(text, "impeller60.ngc"), machine)
     runs = split_runs(blocks, 30.0, "subdivision")
     b53 = int(np.flatnonzero(blocks.line == 53)[0])
@@ -599,7 +599,7 @@ def test_impeller_line_52_plans_without_a_joint_step(tmp_path):
 def _machine_run_keys():
     """Key poses of a small tool-tip (M428, G93) program on the xyzac-trt table, one smoothed run."""
     from cncmotion.gcode import parse_text
-    from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+    from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
     from cncmotion.machine import load_machine
 
     t = np.linspace(0.0, 1.0, 10)

@@ -204,7 +204,7 @@ def test_evaluated_second_derivative_at_the_refined_points_is_the_limit_s(positi
 def test_joint_curvature_is_continuous_and_lower_than_the_4_point_one_on_the_impeller():
     """The real program: J_ss (joints' second derivative in the feed measure) on both sides of every span joint and
     key of the run holding line 248, and its steepest change (what the jerk limit reads), 4-point against 6-point."""
-    from cncmotion.interpolate.segment import run_keys
+    from cncmotion.blocks.segment import run_keys
     from cncmotion.timelaw.measure import PathMeasure
 
     machine, blocks, runs = impeller_runs()

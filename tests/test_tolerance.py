@@ -7,7 +7,7 @@ import pytest
 from cncmotion.commands.tolerance_options import with_tolerances
 from cncmotion.errors import CncMotionError
 from cncmotion.gcode import parse_text
-from cncmotion.interpolate.segment import (DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_MM, key_tolerances,
+from cncmotion.blocks.segment import (DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_MM, key_tolerances,
                                            motion_blocks, run_keys)
 from cncmotion.machine import load_machine
 

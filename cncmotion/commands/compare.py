@@ -58,7 +58,7 @@ class ProgramReference:
 
     def __init__(self, program, machine):
         from ..interpolate.linear import MEASURE_ROTARY
-        from ..interpolate.segment import motion_blocks
+        from ..blocks.segment import motion_blocks
         from ..pipeline import no_motion_error
 
         self.blocks = blocks = motion_blocks(program, machine)

@@ -224,7 +224,7 @@ def convert(program, machine_name, interpolator, fmt, output, report_path, corne
         progress.close()
     if report_path:
         rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
-        from ..interpolate.segment import motion_blocks
+        from ..blocks.segment import motion_blocks
         blocks = motion_blocks(prog, machine)
         rep["block_time"] = _block_time(blocks, traj)
         rep["path_deviation"] = _path_deviation(blocks, machine, traj)

@@ -12,7 +12,7 @@ import functools
 
 import click
 
-from ..interpolate.segment import TOLERANCE_DEG_MAX, TOLERANCE_MM_MAX
+from ..blocks.segment import TOLERANCE_DEG_MAX, TOLERANCE_MM_MAX
 
 
 def tolerance_options(command):

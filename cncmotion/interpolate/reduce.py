@@ -96,7 +96,7 @@ def reduced_runs(blocks, machine, corner_deg: float, interpolator: str):
     Douglas-Peucker (``kept_keys``) keeps the junction's key: a key the smooth curve passes through is a corner
     again (its blocks turn by more than the corner angle; passed at speed it is a kink), and the run is cut
     there as before.  Repeated (at most ``MAX_ROUNDS`` times) until no run keeps such a key."""
-    from .segment import run_keys, split_runs
+    from ..blocks.segment import run_keys, split_runs
     passable = passable_corners(blocks, corner_deg)
     for _ in range(MAX_ROUNDS):
         runs = split_runs(blocks, corner_deg, interpolator, passable)

@@ -167,8 +167,8 @@ def _read_controller(sec: Section):
 
 def _read_interpolation(sec: Section) -> dict:
     from ..interpolate import INTERPOLATORS
-    from ..interpolate.segment import (CORNER_DEG_RANGE, DEFAULT_CORNER_DEG, DEFAULT_TOLERANCE_DEG,
-                                       DEFAULT_TOLERANCE_MM, TOLERANCE_DEG_MAX, TOLERANCE_MM_MAX)
+    from ..blocks.segment import (CORNER_DEG_RANGE, DEFAULT_CORNER_DEG, DEFAULT_TOLERANCE_DEG,
+                                  DEFAULT_TOLERANCE_MM, TOLERANCE_DEG_MAX, TOLERANCE_MM_MAX)
     low, high = CORNER_DEG_RANGE
     out = {"corner_deg": sec.number("corner_deg", DEFAULT_CORNER_DEG, min_value=low, min_inclusive=False,
                                     max_value=high),

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import MotionError
-from .linear import MEASURE_ROTARY, MEASURE_XYZ, LinearPath, program_axes
-from .base import KeyPoses
+from ..interpolate.base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses
+from ..interpolate.linear import LinearPath, program_axes
 
 # corner_deg (machine YAML interpolation.corner_deg, --corner-deg) must satisfy low < corner_deg <= high:
 # at 0 every junction that turns at all would be a stop.  The machine loader checks the same range, and
