@@ -21,7 +21,8 @@ import numpy as np
 from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
-from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build, reduced_runs
+from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build
+from .blocks.corners import reduced_runs
 from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked

@@ -14,8 +14,8 @@ from cncmotion.gcode import parse_text
 from cncmotion.interpolate import get_interpolator
 from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses
 from cncmotion.interpolate.block_pieces import BlockPieces
-from cncmotion.interpolate.reduce import (arc_angle, kept_keys, orientation_points, passable_corners,
-                                          reduce_and_build, reduced_runs, segment_distance)
+from cncmotion.interpolate.reduce import arc_angle, kept_keys, orientation_points, reduce_and_build, segment_distance
+from cncmotion.blocks.corners import passable_corners, reduced_runs
 from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 

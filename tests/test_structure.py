@@ -37,7 +37,8 @@ STAGES = [
     {"__init__", "errors", "units", "jit", "scalar", "fileio", "differences"},  # ground: used by every stage
     {"geometry"},                                                   # quaternion / dual-quaternion kernels
     {"kinematics", "gcode"},                                        # machine kinematics; the part program
-    {"interpolate", "blocks"},                                      # motion blocks, runs, key poses -> Path
+    {"interpolate"},                                                # key poses -> Path
+    {"blocks"},                                                     # program -> motion blocks, runs, key poses
     {"machine"},                                                    # the machine YAML (checks interpolator options)
     {"timelaw"},                                                    # Path -> u(t), samples, joints
     {"pipeline"},                                                   # program + machine -> Trajectory

@@ -29,10 +29,8 @@ leave the programmed path, so the smooth interpolators approximate instead of in
 4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b),
    which is what the time law needs.
 
-Corners (``passable_corners``): CAM posts round their coordinates, so a tiny block's own direction is mostly
-rounding and the run-splitting corner rule (``segment.split_runs``) would cut the run at it; a junction whose
-directions taken over the band (``BAND_FACTOR`` tolerances of path length) turn by less than the corner angle
-is not cut, so that the smooth interpolators see the whole stretch.
+Corners: ``blocks.corners`` keeps the run-splitting corner rule from cutting runs at tiny blocks' rounded
+corners (``passable_corners``, ``reduced_runs``), with this module's ``kept_keys`` and ``band_turns``.
 
 With tolerance 0 (G61, or no tolerances at all: the seeds' examples) nothing is left out and the interpolator's
 own path is returned unchanged.  Only tool-tip programs (TCP) and pose-space keys (no kinematics) are reduced:
@@ -59,59 +57,6 @@ CHECK_SLACK = 1.0 + 1e-9   # rounding allowed on the tolerance in the check
 BAND_FACTOR = 4.0          # the band over which a junction's directions are taken: this many tip tolerances
 BULGE_MARGIN = 1.5         # on the estimated deviation of an interpolating curve from a turning chord
 POLYLINE_WINDOW = 1        # programmed blocks either side of a block that its curve piece is measured against
-
-
-def passable_corners(blocks, corner_deg: float) -> np.ndarray:
-    """(nb,) bool: junctions before each block that a smooth interpolator need not treat as a corner, because
-    the turn is made by blocks within the path tolerance: the directions into and out of the junction taken
-    over the band (from the last key at least ``BAND_FACTOR`` tolerances of polyline length before it, to the
-    first one that far after it) turn by less than ``corner_deg``, and the junction lies within
-    ``TOLERANCE_SHARE`` of the tolerance from the chord between those two keys (a 0.02 mm jog between two
-    corners is a real one).  Only between G1 blocks of the X Y Z
-    measure, both with a tip and an axis tolerance above 0; where both blocks are longer than the band these
-    are the blocks' own chords, the corner rule as it was.  CAM output rounds the coordinates of its tiny
-    blocks, so their own directions are mostly rounding: without this every one would cut the run (a stop)."""
-    from .base import MEASURE_XYZ
-    nb = blocks.n
-    out = np.zeros(nb, dtype=bool)
-    if nb < 2:
-        return out
-    key = np.vstack((blocks.start[:1, :3], blocks.end[:, :3]))              # key k: start of block k
-    k = np.arange(1, nb)
-    tol = np.minimum(blocks.tolerance_mm[k - 1], blocks.tolerance_mm[k])
-    band = np.zeros(nb + 1)
-    band[k] = BAND_FACTOR * tol
-    turn, before, after = band_turns(key, band, with_ends=True)
-    off_chord = segment_distance(key[k], key[before[k]], key[after[k]])
-    eligible = ((blocks.motion[k - 1] == 1) & (blocks.motion[k] == 1) & (blocks.measure[k - 1] == MEASURE_XYZ)
-                & (blocks.measure[k] == MEASURE_XYZ) & (blocks.tcp[k - 1] == blocks.tcp[k])
-                & (np.minimum(blocks.tolerance_mm[k - 1], blocks.tolerance_mm[k]) > 0)
-                & (np.minimum(blocks.tolerance_deg[k - 1], blocks.tolerance_deg[k]) > 0))
-    out[1:] = eligible & (turn[k] < np.radians(corner_deg)) & (off_chord <= TOLERANCE_SHARE * tol)
-    return out
-
-
-def reduced_runs(blocks, machine, corner_deg: float, interpolator: str):
-    """``segment.split_runs`` with the junctions of ``passable_corners`` not cut, except where a run's own
-    Douglas-Peucker (``kept_keys``) keeps the junction's key: a key the smooth curve passes through is a corner
-    again (its blocks turn by more than the corner angle; passed at speed it is a kink), and the run is cut
-    there as before.  Repeated (at most ``MAX_ROUNDS`` times) until no run keeps such a key."""
-    from ..blocks.segment import run_keys, split_runs
-    passable = passable_corners(blocks, corner_deg)
-    for _ in range(MAX_ROUNDS):
-        runs = split_runs(blocks, corner_deg, interpolator, passable)
-        changed = False
-        for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
-            if name not in REDUCED_INTERPOLATORS or not passable[f + 1:s].any():
-                continue
-            kept = kept_keys(run_keys(blocks, machine, f, s))
-            junction = f + 1 + np.flatnonzero(passable[f + 1:s] & kept[1:-1])
-            if junction.size:
-                passable[junction] = False
-                changed = True
-        if not changed:
-            return runs
-    return split_runs(blocks, corner_deg, interpolator, passable)
 
 
 def band_turns(points: np.ndarray, band: np.ndarray, with_ends: bool = False):
@@ -485,5 +430,5 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
 
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
            "band_turns", "construction_bulge", "key_parameters", "kept_keys", "orientation_point_rates",
-           "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "segment_distance",
+           "orientation_points", "reduce_and_build", "reducible", "segment_distance",
            "subset_keys", "synchronized_excess"]
