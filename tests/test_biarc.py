@@ -505,7 +505,7 @@ def test_projected_ik_is_refused_on_another_machine():
 def test_native_joint_jets_and_feed_speed_match_differences_of_the_joints(machine_name, tcp, ik, c2):
     """The time law's native hooks (piece_jets, feed_speed) agree with differences through the IK, on the C1
     biarc and on its C2 blend (tolerance 0.01 mm, 0.1 deg at the inner keys)."""
-    from cncmotion.interpolate.linear import MEASURE_ROTARY, MEASURE_XYZ
+    from cncmotion.interpolate.base import MEASURE_ROTARY, MEASURE_XYZ
     from cncmotion.machine import load_machine
 
     machine = load_machine(machine_name)

@@ -7,9 +7,8 @@ import pytest
 
 from cncmotion.errors import MotionError
 from cncmotion.interpolate import INTERPOLATORS, get_interpolator
-from cncmotion.interpolate.base import KeyPoses
-from cncmotion.interpolate.linear import (MEASURE_ROTARY, MEASURE_XYZ, LinearPath, PosePolyline, build_linear,
-                                          program_axes)
+from cncmotion.interpolate.base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses
+from cncmotion.interpolate.linear import LinearPath, PosePolyline, build_linear, program_axes
 from cncmotion.machine import load_machine
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cncmotion.interpolate.base import KeyPoses, Path, PathPoint
-from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_axes
+from cncmotion.interpolate.base import MEASURE_XYZ, KeyPoses, Path, PathPoint
+from cncmotion.interpolate.linear import build_linear, program_axes
 from cncmotion.machine import load_machine
 from cncmotion.timelaw.measure import PathMeasure
 from cncmotion.timelaw.profile import passes, range_min, sample_filtered

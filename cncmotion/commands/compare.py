@@ -57,7 +57,7 @@ class ProgramReference:
     """What every column is measured against: the programmed segments and their feeds (motion blocks)."""
 
     def __init__(self, program, machine):
-        from ..interpolate.linear import MEASURE_ROTARY
+        from ..interpolate.base import MEASURE_ROTARY
         from ..blocks.segment import motion_blocks
         from ..pipeline import no_motion_error
 

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import MotionError
 from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
-from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
+from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2

@@ -1,18 +1,17 @@
 """The measured check of a sampled stream, and the refusals of what no time law can follow.
 
 ``check_stream`` (``differences.sample_limit_ratios``, the time law's name for it) measures every joint's
-|v|, |a|, |jerk| by finite differences at the period against its limits, ``ratio_components``
-(``differences.peak_limit_ratios``) their peaks; ``_check_fresh`` measures only what a re-planning round
-changed.  A joint that jumps between samples, a block whose ratio re-planning no longer improves, a stream
-that grew ``MAX_SLOWDOWN``-fold and a program still over the limits after every round are refused with the
-program line (and the pole's note where the tool axis is near the pole of the outer rotary axis).
+|v|, |a|, |jerk| by finite differences at the period against its limits; ``_check_fresh`` measures only what a
+re-planning round changed.  A joint that jumps between samples, a block whose ratio re-planning no longer
+improves, a stream that grew ``MAX_SLOWDOWN``-fold and a program still over the limits after every round are
+refused with the program line (and the pole's note where the tool axis is near the pole of the outer rotary
+axis).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..differences import peak_limit_ratios as ratio_components
 from ..differences import sample_limit_ratios as check_stream
 from ..errors import KinematicsError, LimitError, located
 from ..jit import kernel

@@ -2,8 +2,8 @@
 
 ``plan_time_law`` takes the paths of a program (each with the motion blocks it covers) and returns, for every
 sample at the controller period, the path, the path parameter u and the joints.  What it guarantees, checked
-by finite differences on the emitted joints at the period (``checks.check_stream``) and re-planned locally
-until it holds (see ``TOLERANCE``):
+by finite differences on the emitted joints at the period (``checks.check_stream``; their peaks:
+``ratio_components``, ``differences.peak_limit_ratios``) and re-planned locally until it holds (see ``TOLERANCE``):
 
 * every joint's |v| <= vmax, |a| <= amax, |jerk| <= jmax, and the feed measure's rate <= the block's feed;
 * rest (zero velocity) at the program start and end, before and after dwells, stops, tool changes, M-codes,
@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..differences import peak_limit_ratios as ratio_components
 from .checks import (_check_fresh, _feed_ratio, _feed_warnings, _refuse_if_grown, _refuse_if_stalled,
-                     _refuse_unmet, check_stream, ratio_components)
+                     _refuse_unmet, check_stream)
 from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
 from .limits import TOLERANCE, ResourceLimits
