@@ -22,7 +22,7 @@ TOL_MM, TOL_DEG = 0.01, 0.1
 
 
 def with_tolerance(keys, tol_mm=TOL_MM, tol_deg=TOL_DEG):
-    """``keys`` with the tolerance at every inner key and 0 at the run's ends (``segment.key_tolerances``)."""
+    """``keys`` with the tolerance at every inner key and 0 at the run's ends (``blocks.segment.key_tolerances``)."""
     tip = np.full(keys.n, float(tol_mm))
     axis = np.full(keys.n, float(tol_deg))
     tip[[0, -1]] = axis[[0, -1]] = 0.0

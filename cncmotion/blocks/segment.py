@@ -275,7 +275,7 @@ class Runs:
 def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str, passable: np.ndarray | None = None) -> Runs:
     """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user.
     ``passable`` (nb,) bool: junctions before each block that are no corner whatever the blocks' own tangents
-    (``reduce.passable_corners``: the turn is one of tiny blocks within the path tolerance)."""
+    (``corners.passable_corners``: the turn is one of tiny blocks within the path tolerance)."""
     low, high = CORNER_DEG_RANGE
     if not (low < corner_deg <= high):
         raise MotionError(f"corner angle must be in ({low:g}, {high:g}] degrees; got {corner_deg:g}")

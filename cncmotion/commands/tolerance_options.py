@@ -1,7 +1,7 @@
 """The path-tolerance options shared by ``convert`` and ``compare``: the machine's default tolerances, overridden.
 
 The program's own G64 P still holds where it gives one, and G61 / G61.1 still mean the exact path
-(``interpolate.segment.path_tolerances``); these options replace only the machine YAML's
+(``blocks.segment.path_tolerances``); these options replace only the machine YAML's
 ``interpolation.tolerance_mm`` / ``tolerance_deg``, which hold under G64 without P.
 """
 

@@ -107,7 +107,7 @@ class KeyPoses:
     program:    the blocks in program axis space (``ProgramAxes``), or None: the linear interpolator then
                 builds the pose-space polyline.
     tolerance_mm, tolerance_deg: (n,) how far the motion may leave the programmed path near each key, tool
-                tip in mm and tool axis in deg (``segment.key_tolerances``: 0 at the run's ends and under
+                tip in mm and tool axis in deg (``blocks.segment.key_tolerances``: 0 at the run's ends and under
                 G61), or None: the exact path everywhere (the seeds' interpolating constructions).
     """
 

@@ -66,7 +66,7 @@ import numpy as np
 from ..units import RAD_PER_DEG
 
 MAX_FRACTION = 0.5        # a blend takes at most this share of each neighbouring block
-MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (segment.DEFAULT_CORNER_DEG)
+MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (blocks.segment.DEFAULT_CORNER_DEG)
 MAX_LENGTH_RATIO = 4.0    # corners between blocks whose X Y Z lengths differ more stay exact (see below)
 MIN_SCALE = 0.1           # a blend the tolerance shrinks below this share of its largest size is left out
 MIN_FRACTION = 1e-6       # a blend smaller than this share of a block is left out: the corner stays exact
