@@ -9,3 +9,4 @@ import math
 
 RAD_PER_DEG = math.pi / 180.0
 DEG_PER_RAD = 180.0 / math.pi
+MM_PER_INCH = 25.4           # G20 program units

@@ -29,7 +29,6 @@ MAX_LINES = 500
 # module (dotted, without "cncmotion.") -> why it is still longer than MAX_LINES
 LONG_MODULES = {
     "compare": "metrics, searches, table and plots: its split waits for the stream reader that replaces its own",
-    "gcode.interpret": "being rewritten with the gcode stage in another branch",
 }
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion
