@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cncmotion.compare import trajectory_block_time                      # noqa: E402
+from cncmotion.block_time import trajectory_block_time                   # noqa: E402
 from cncmotion.emit.stats import joint_stats                             # noqa: E402
 from cncmotion.gcode import parse_file                                   # noqa: E402
 from cncmotion.interpolate import validate_interpolator_options          # noqa: E402

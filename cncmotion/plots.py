@@ -30,7 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compare import backward_differences, block_feed_lengths, nearest_path_distance, program_axis_speed
+from .block_time import block_feed_lengths
+from .compare import program_axis_speed
+from .differences import backward_differences
+from .nearest_path import nearest_path_distance
 from .errors import OutputError
 from .fileio import atomic_output
 

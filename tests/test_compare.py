@@ -8,21 +8,21 @@ import numpy as np
 import pytest
 
 from cncmotion.compare import (
-    backward_differences,
     feed_ratio,
     format_table,
     joint_peaks,
     junction_jumps,
     motion_time_s,
-    nearest_path_distance,
     program_axis_speed,
     read_joint_stream,
     realized_axis_deviation_deg,
     stream_metrics,
     tool_axis_deviation_deg,
 )
+from cncmotion.differences import backward_differences
 from cncmotion.errors import CncMotionError
 from cncmotion.geometry.quat import qfrom_axis_angle, qrotate
+from cncmotion.nearest_path import nearest_path_distance
 
 T = 1e-3
 
@@ -84,9 +84,9 @@ def _brute_polyline(p, v):
 @pytest.fixture(params=["all segments", "k-d tree"])
 def search(request, monkeypatch):
     """Run a nearest-point test both ways: exact over every segment, and through the k-d tree."""
-    import cncmotion.compare as cmp
+    import cncmotion.nearest_path as nearest
 
-    monkeypatch.setattr(cmp, "BRUTE_FORCE_SEGMENTS", 10_000 if request.param == "all segments" else 0)
+    monkeypatch.setattr(nearest, "BRUTE_FORCE_SEGMENTS", 10_000 if request.param == "all segments" else 0)
     return request.param
 
 

@@ -12,17 +12,13 @@ import numpy as np
 import pytest
 
 from cncmotion.commands.compare import ProgramReference, compare_program
-from cncmotion.compare import (
-    ARC_SAGITTA_MM,
-    block_time_account,
-    junction_jumps,
-    nearest_path_distance,
-    programmed_block_time_s,
-    slowest_blocks,
-)
+from cncmotion.block_time import block_time_account, programmed_block_time_s, slowest_blocks
+from cncmotion.compare import junction_jumps
 from cncmotion.gcode import parse_text
 from cncmotion.blocks.segment import motion_blocks
 from cncmotion.machine import load_machine
+from cncmotion.nearest_path import nearest_path_distance
+from cncmotion.reference_path import ARC_SAGITTA_MM
 
 T = 1e-3
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -187,21 +183,21 @@ def test_boat_arc_reference_is_within_its_sagitta(machine):
 def test_the_tree_search_finds_the_segment_past_a_cluster_of_tiny_blocks(monkeypatch):
     # samples on a long segment whose nearest dense points all belong to a cluster of tiny segments 0.01 mm
     # away (the boat's 0.007 mm G93 blocks next to a pass over them)
-    import cncmotion.compare as cmp
-    monkeypatch.setattr(cmp, "DENSE_POINTS", 450)
+    import cncmotion.nearest_path as nearest
+    monkeypatch.setattr(nearest, "DENSE_POINTS", 450)
     zig = np.stack((5.025 + 0.0005 * np.cos(np.arange(100)), 0.01 + 0.0005 * np.sin(np.arange(100)),
                     np.zeros(100)), axis=1)
     vertices = np.vstack(([[0, 0, 0], [10, 0, 0], [10, 1, 0], [5.025, 1, 0], [5.025, 0.0105, 0]], zig))
     samples = np.stack((np.linspace(4.9, 5.15, 251), np.zeros(251), np.zeros(251)), axis=1)
-    d, s = cmp.nearest_path_distance(samples, vertices, return_segment=True)
+    d, s = nearest.nearest_path_distance(samples, vertices, return_segment=True)
     assert np.max(d) < 1e-12 and np.all(s == 0)
 
 
 def test_the_arc_point_budget_raises_the_stated_tolerance(machine, monkeypatch):
-    import cncmotion.compare as cmp
+    import cncmotion.reference_path as reference
     blocks = motion_blocks(parse_text(ARC_TCP, "arc.ngc"), machine)
-    monkeypatch.setattr(cmp, "ARC_POINTS_MAX", 40)
-    tip, _, segment_block, sagitta = cmp.reference_path(blocks, machine)
+    monkeypatch.setattr(reference, "ARC_POINTS_MAX", 40)
+    tip, _, segment_block, sagitta = reference.reference_path(blocks, machine)
     assert sagitta > ARC_SAGITTA_MM and segment_block.size < 60
     # the quarter circle G3 X10 Y0 I0 J5 from (5, -5): centre (5, 0), radius 5; its pieces' middles lie within
     # the tolerance stated

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from cncmotion.compare import _nearest_candidate
+from cncmotion.nearest_path import _nearest_candidate
 
 
 def ORACLE_segment_distance(p, a, b):

@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from cncmotion.cli import cli
-from cncmotion.compare import block_feed_lengths as block_lengths
+from cncmotion.block_time import block_feed_lengths as block_lengths
 from cncmotion.comparison_page import table_html
 from cncmotion.plots import ProgramView, RunView, closeup_place, envelope, plot_comparison, program_view, run_view
 

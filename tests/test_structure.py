@@ -26,10 +26,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "cncmotion"
 MAX_LINES = 500
 
-# module (dotted, without "cncmotion.") -> why it is still longer than MAX_LINES
-LONG_MODULES = {
-    "compare": "metrics, searches, table and plots: its split waits for the stream reader that replaces its own",
-}
+# module (dotted, without "cncmotion.") -> why it is still longer than MAX_LINES (empty: every module is split)
+LONG_MODULES: dict[str, str] = {}
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion
 STAGES = [
@@ -42,7 +40,8 @@ STAGES = [
     {"timelaw"},                                                    # Path -> u(t), samples, joints
     {"pipeline"},                                                   # program + machine -> Trajectory
     {"emit"},                                                       # Trajectory -> stream files
-    {"compare", "plots", "comparison_page", "hal", "sweep", "fourbar", "synthetic"},  # analyses beside the flow
+    {"compare", "nearest_path", "reference_path", "block_time", "plots", "comparison_page", "hal", "sweep",
+     "fourbar", "synthetic"},                                       # analyses beside the flow
     {"commands"},                                                   # the command line's verbs
     {"cli", "__main__"},
 ]

@@ -18,22 +18,20 @@ import json
 import click
 import numpy as np
 
+from ..block_time import programmed_block_time_s, slowest_blocks, trajectory_block_time
 from ..compare import (
     format_table,
     program_axis_speed,
-    programmed_block_time_s,
-    nearest_path_distance,
     read_joint_stream,
     realized_axis_deviation_deg,
-    reference_path,
     resample,
-    slowest_blocks,
     stream_metrics,
-    trajectory_block_time,
 )
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
+from ..nearest_path import nearest_path_distance
+from ..reference_path import reference_path
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
 from .tolerance_options import tolerance_options, with_tolerances

@@ -109,8 +109,8 @@ def report_dict(traj, program_path: str, machine, fmt: str, output: str, options
 
 
 def _block_time(blocks, traj) -> dict:
-    """Per motion block: programmed time against the planned one (``cncmotion.compare.block_time_account``)."""
-    from ..compare import trajectory_block_time
+    """Per motion block: programmed time against the planned one (``cncmotion.block_time.block_time_account``)."""
+    from ..block_time import trajectory_block_time
     return trajectory_block_time(blocks, traj.block, traj.period_s)
 
 
