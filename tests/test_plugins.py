@@ -15,7 +15,7 @@ from click.testing import CliRunner
 from cncmotion.cli import cli
 from cncmotion.emit import StreamFormatError, read_stream
 from cncmotion.emit.formats import FORMATS, Stream, StreamFormat, register_format
-from cncmotion.errors import MotionError
+from cncmotion.errors import MotionError, OutputError
 from cncmotion.fileio import atomic_output
 from cncmotion.gcode import parse_text
 from cncmotion.interpolate import (INTERPOLATORS, Interpolator, Option, option_help, register_interpolator,
@@ -157,3 +157,25 @@ def test_without_the_registry_lines_neither_exists(tmp_path):
     path.write_bytes(MAGIC + b"0.001 x\n1.0\n")
     with pytest.raises(StreamFormatError, match="not a stream file cncmotion writes"):
         read_stream(path)
+
+
+def test_both_registries_refuse_a_name_twice_and_list_the_known_names_in_their_order(plugins):
+    """One ``registry.Registry`` behind both: a second entry of a name is refused (the interpolator's naming the
+    module that has it), a format whose first bytes clash is refused before it is stored, and an unknown name
+    lists the known ones (interpolators sorted, formats as registered: halstreamer first)."""
+    with pytest.raises(MotionError, match=f"interpolator 'keyline' is registered already \\(by {__name__}\\)"):
+        register_interpolator(Interpolator("keyline", "elsewhere", "build", "a second one"))
+    assert INTERPOLATORS["keyline"].module == __name__
+    with pytest.raises(OutputError, match="stream format 'testlines' is registered already$"):
+        register_format(StreamFormat("testlines", ".tl2", b"other", write_testlines, read_testlines, "again"))
+    with pytest.raises(OutputError, match="do not tell it from halstreamer"):
+        register_format(StreamFormat("hashed", ".h", b"#!", write_testlines, read_testlines, "clashes"))
+    assert "hashed" not in FORMATS
+    assert INTERPOLATORS.names() == ["biarc", "keyline", "linear", "subdivision"]
+    assert FORMATS.names() == ["halstreamer", "csv", "npy", "npz", "testlines"]
+    with pytest.raises(MotionError, match="unknown interpolator 'spline'; expected one of biarc, keyline, linear, "
+                                          "subdivision$"):
+        INTERPOLATORS.entry("spline")
+    with pytest.raises(OutputError, match="unknown stream format 'hal'; expected one of halstreamer, csv, npy, npz, "
+                                          "testlines$"):
+        FORMATS.entry("hal")

@@ -168,7 +168,7 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
 @click.option("-i", "--interpolator", type=RegistryChoice(INTERPOLATORS), default="linear", show_default=True,
               help="How the programmed blocks are interpolated.")
-@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer",
+@click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS), default="halstreamer",
               show_default=True,
               help="Output format.")
 @click.option("-o", "--output", required=True, help="Output file, or - for standard output.")

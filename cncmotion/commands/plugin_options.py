@@ -10,6 +10,8 @@ from __future__ import annotations
 import click
 import yaml
 
+from ..registry import Registry
+
 
 def parse_option_words(words) -> dict[str, dict]:
     """``INTERPOLATOR.KEY=VALUE`` words (values read as YAML scalars / lists) -> {interpolator: {key: value}}."""
@@ -28,17 +30,16 @@ def parse_option_words(words) -> dict[str, dict]:
 
 
 class RegistryChoice(click.Choice):
-    """``click.Choice`` over the names of a registry (a dict), read when the command line is parsed, so that an
-    entry registered after import (a plug-in module, a test) is a choice too."""
+    """``click.Choice`` over the names of a ``registry.Registry`` in its order, read when the command line is
+    parsed, so that an entry registered after import (a plug-in module, a test) is a choice too."""
 
-    def __init__(self, registry: dict, sort: bool = True):
+    def __init__(self, registry: Registry):
         self.registry = registry
-        self.sort = sort
         super().__init__(())
 
     @property
     def choices(self):
-        return tuple(sorted(self.registry) if self.sort else self.registry)
+        return tuple(self.registry.names())
 
     @choices.setter
     def choices(self, value) -> None:        # click.Choice.__init__ assigns; the registry is the truth

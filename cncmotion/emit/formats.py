@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..fileio import atomic_output
+from ..registry import Registry
 from . import csvfile, halstreamer, numpyfile
 from ._common import read_sidecar, write_with_sidecar
 from .meta import StreamFormatError, StreamMeta
@@ -51,27 +52,25 @@ class StreamFormat:
     summary: str
 
 
-FORMATS: dict[str, StreamFormat] = {}
+FORMATS = Registry("stream format", OutputError, sort=False)       # listed as registered: halstreamer first
 
 
 def register_format(entry: StreamFormat) -> StreamFormat:
     """Add ``entry`` under its name (a name or a magic registered twice is an error)."""
-    if entry.name in FORMATS:
-        raise OutputError(f"stream format {entry.name!r} is registered already")
+    return FORMATS.register(entry, check=_magic_tells_it_apart)
+
+
+def _magic_tells_it_apart(entry: StreamFormat) -> None:
+    """Refuse a format whose first bytes are empty or a prefix of another's (or another's of its)."""
     clash = [f.name for f in FORMATS.values() if f.magic.startswith(entry.magic) or entry.magic.startswith(f.magic)]
     if clash or not entry.magic:
         raise OutputError(f"stream format {entry.name!r}: its first bytes {entry.magic!r} do not tell it from "
                           f"{', '.join(clash) or 'an empty file'}")
-    FORMATS[entry.name] = entry
-    return entry
 
 
 def stream_format(name: str) -> StreamFormat:
     """The entry of format ``name``; ``OutputError`` naming the known ones otherwise."""
-    entry = FORMATS.get(name)
-    if entry is None:
-        raise OutputError(f"unknown stream format {name!r}; expected one of {', '.join(FORMATS)}")
-    return entry
+    return FORMATS.entry(name)
 
 
 def format_of_content(path, head: bytes) -> str:

@@ -25,6 +25,7 @@ from types import ModuleType
 from typing import Callable
 
 from ..errors import MotionError
+from ..registry import Registry
 from .base import Option, ValidatedOptions
 
 
@@ -55,15 +56,12 @@ class Interpolator:
         return dict(self.load().OPTIONS)
 
 
-INTERPOLATORS: dict[str, Interpolator] = {}
+INTERPOLATORS = Registry("interpolator", MotionError, origin=lambda entry: entry.module)
 
 
 def register_interpolator(entry: Interpolator) -> Interpolator:
     """Add ``entry`` under its name (a name registered twice is an error: one module per interpolator)."""
-    if entry.name in INTERPOLATORS:
-        raise MotionError(f"interpolator {entry.name!r} is registered already (by {INTERPOLATORS[entry.name].module})")
-    INTERPOLATORS[entry.name] = entry
-    return entry
+    return INTERPOLATORS.register(entry)
 
 
 register_interpolator(Interpolator("linear", "cncmotion.interpolate.linear", "build_linear",
@@ -76,10 +74,7 @@ register_interpolator(Interpolator("subdivision", "cncmotion.interpolate.subdivi
 
 def interpolator(name: str) -> Interpolator:
     """The registry entry of ``name``; ``MotionError`` naming the known ones otherwise."""
-    entry = INTERPOLATORS.get(name)
-    if entry is None:
-        raise MotionError(f"unknown interpolator {name!r}; expected one of {', '.join(sorted(INTERPOLATORS))}")
-    return entry
+    return INTERPOLATORS.entry(name)
 
 
 def get_interpolator(name: str) -> Callable:
@@ -100,7 +95,7 @@ def option_help(names=None) -> str:
     """Text of every option of the named interpolators (default: all): ``name.key  allowed (default d): meaning``,
     what ``-O`` accepts."""
     lines = []
-    for name in (names or sorted(INTERPOLATORS)):
+    for name in (names or INTERPOLATORS.names()):
         entry = interpolator(name)
         opts = entry.options()
         lines.append(f"{name}: {entry.summary}" + ("" if opts else " (no options)"))
