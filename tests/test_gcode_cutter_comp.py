@@ -11,7 +11,7 @@ from cncmotion.errors import GCodeError
 from cncmotion.gcode import ToolTable, parse_text
 from cncmotion.gcode.cutter_comp import find_turn
 
-from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+from gcode_helpers import RS274, assert_reads_as_rs274, run_rs274
 
 SQUARE_INSIDE = """G21 G17 G90
 G0 X-10 Y-10 Z5
@@ -185,13 +185,7 @@ def test_radius_zero_tool_moves_on_the_programmed_path():
 @pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed")
 @pytest.mark.parametrize("name", sorted(PROGRAMS))
 def test_same_motion_as_rs274(name, tmp_path):
-    path = tmp_path / f"{name}.ngc"
-    path.write_text(PROGRAMS[name])
-    calls, other = run_rs274(path)
-    theirs = rs274_motions(calls)
-    assert theirs, other
-    prog = parse_text(PROGRAMS[name], str(path), tool_table=_sample_tools())
-    assert_same_motions(program_motions(prog), theirs)
+    assert_reads_as_rs274(PROGRAMS[name], tmp_path / f"{name}.ngc", tool_table=_sample_tools())
 
 
 @pytest.mark.parametrize("name", sorted(REFUSED))
@@ -209,7 +203,7 @@ def test_refused_where_rs274_refuses(name, tmp_path):
 
 
 def _sample_tools():
-    from test_gcode_linuxcnc_set import RS274_TOOL_TABLE
+    from test_gcode_linuxcnc_set import RS274_MM_PER_TOOL_UNIT, RS274_TOOL_TABLE
     if RS274_TOOL_TABLE.exists():
-        return ToolTable.read(RS274_TOOL_TABLE, mm_per_unit=25.4)
+        return ToolTable.read(RS274_TOOL_TABLE, mm_per_unit=RS274_MM_PER_TOOL_UNIT)
     return TOOLS

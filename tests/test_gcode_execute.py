@@ -14,7 +14,7 @@ import pytest
 from cncmotion.errors import GCodeError
 from cncmotion.gcode import ToolTable, parse_file, parse_text
 
-from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+from gcode_helpers import RS274, assert_error_at, assert_same_motions, program_motions, rs274_motions, run_rs274
 
 
 def x_of(text, **kw):
@@ -189,7 +189,7 @@ def test_work_offsets_at_the_start():
     ("o1 if [1]\no1 else\no1 else\no1 endif\n", 3, 1, "after o1 else"),
     ("o1 break\n", 1, 1, "outside a loop"),
     ("G0 X1\nG0 X1 Y2 @1\n", 2, 10, "polar words @ ^ and X / Y"),
-    ("G1 F10\nG38.2 Z-1\n", 2, 1, "probing"),
+    ("G38.2 Z-1\n", 1, 1, "G38.2 with a zero feed rate"),
     ("G17\nF100\nG5.1 X1 Y1 I1\n", 3, 1, "G5.1 without both I and J"),
     ("G18\nF100\nG5.1 X1 Z1 I1 J1\n", 3, 1, "outside the XY plane"),
     ("G17\nF100\nG5.1 X1 Y1 Z1 I1 J1\n", 3, 12, "splines move in X and Y only"),
@@ -198,11 +198,7 @@ def test_work_offsets_at_the_start():
     ("G17\nF100\nG5.2 X1 Y1 P1\n", 3, 1, "G5.2 / G5.3 are not implemented"),
 ])
 def test_new_errors_name_file_line_column(text, line, col, fragment):
-    with pytest.raises(GCodeError) as info:
-        parse_text(text, "t.ngc")
-    e = info.value
-    assert (e.filename, e.line, e.col) == ("t.ngc", line, col), str(e)
-    assert fragment in str(e)
+    assert_error_at(text, line, col, fragment)
 
 
 def test_an_interpreter_error_earlier_in_execution_comes_first():

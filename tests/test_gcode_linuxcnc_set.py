@@ -20,15 +20,20 @@ import pytest
 from cncmotion.errors import GCodeError
 from cncmotion.gcode import ToolTable, parse_file
 
-from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+from gcode_helpers import RS274, RS274_RETRIED, assert_same_motions, program_motions, rs274_motions, run_rs274
 
 pytestmark = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed")
 
 RS274_TOOL_TABLE = Path("/usr/share/doc/linuxcnc/examples/sample-configs/common/tool.tbl")
+# standalone rs274's tool-table unit: its canon's GET_EXTERNAL_LENGTH_UNITS() is 0.03937007874016 units per
+# mm (an inch a hair shorter than 25.4 mm); a tool radius read that way is what lets useful-subroutines.ngc's
+# entry move of exactly one radius pass rs274's "longer than the radius" test
+RS274_MM_PER_TOOL_UNIT = 1 / 0.03937007874016
 
-# what the shipped set measured on this build (the floor the test holds): readable files and moving ones
-MIN_READ_SHARE = 0.94
-MIN_MOVING_MATCHED = 26
+# the floors the done-when of issue 14 asks: read 95 % of what rs274 reads, and 90 % of the moving ones with
+# rs274's motion (the set measured 179 of 185 and 30 of 33 on this build)
+MIN_READ_SHARE = 0.95
+MIN_MOVING_MATCHED_SHARE = 0.90
 
 # where standalone rs274 is not the controller: after a tool change (M6) its stub canon re-synchronizes the
 # interpreter to the last position it printed, so the G43 of that block does not shift the current Z;
@@ -49,7 +54,8 @@ def test_shipped_programs_read_as_rs274_reads_them(capsys):
     files = shipped_programs()
     if not files:
         pytest.skip("linuxcnc-uspace's file list is not available")
-    tools = ToolTable.read(RS274_TOOL_TABLE, mm_per_unit=25.4) if RS274_TOOL_TABLE.exists() else None
+    tools = ToolTable.read(RS274_TOOL_TABLE, mm_per_unit=RS274_MM_PER_TOOL_UNIT) if RS274_TOOL_TABLE.exists() \
+        else None
     read = ours = moving = matched = 0
     refused, differ = [], []
     for path in files:
@@ -79,6 +85,8 @@ def test_shipped_programs_read_as_rs274_reads_them(capsys):
               f"({matched / max(moving, 1):.0%})")
         for line in refused:
             print("  refused:", line[:200])
+        for path in RS274_RETRIED:
+            print("  rs274 printed nothing at first and was run again:", path)
     assert not differ, "cncmotion reads these with other motion than rs274's:\n" + "\n".join(differ)
     assert ours >= MIN_READ_SHARE * read
-    assert matched >= MIN_MOVING_MATCHED
+    assert matched >= MIN_MOVING_MATCHED_SHARE * moving

@@ -4,7 +4,7 @@ Accepted by the vectorized reader (``interpret``) are the codes whose geometry i
 and codes that do not change geometry under LinuxCNC's defaults.  Codes whose geometry depends on
 controller state (offsets, tool tables, stored positions) or that expand into several moves are
 ``G_EXECUTED``: a program with one of them runs through the executing interpreter (``execute``).  Codes
-cncmotion does not implement (splines, probing, lathe modes, ...) are refused with the reason, never
+cncmotion does not implement (NURBS G5.2, rigid tapping, lathe modes, ...) are refused with the reason, never
 skipped.  G codes are keyed by ten times their number (G43.4 -> 434).
 """
 
@@ -44,9 +44,7 @@ G_REFUSED = {
     **{k: "NURBS G5.2 / G5.3 are not implemented (G5 and G5.1 are)" for k in (52, 53)},
     171: "U V W planes are not supported", 181: "U V W planes are not supported",
     191: "U V W planes are not supported",
-    330: "spindle-synchronized motion (G33) is not implemented",
     331: "rigid tapping (G33.1) is not implemented",
-    **{k: "probing (G38.x) is not implemented" for k in (382, 383, 384, 385)},
     520: "G52 local offsets are not supported",
     950: "feed per revolution G95 is not supported (use G94 or G93)",
     960: "constant surface speed G96 is not supported (use G97)",
@@ -54,10 +52,10 @@ G_REFUSED = {
 
 G_EXECUTED = frozenset({
     50, 51, 70, 100, 280, 281, 300, 301, 410, 411, 420, 421, 430, 431, 432, 530, 550, 560, 570, 580, 590, 591, 592, 593,
-    730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 920, 923})
+    330, 382, 383, 384, 385, 730, 740, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890, 920, 923})
 """Codes whose geometry depends on controller state (offsets, tool table, stored positions) or that expand
-into several moves (splines G5 / G5.1 included): a program holding one is run by the executing interpreter
-(``execute``), which does them as LinuxCNC does or refuses them with the reason (G74/G76/G84/G86-G88)."""
+into several moves (splines G5 / G5.1, probing G38.x and spindle-synchronized G33 included): a program holding
+one is run by the executing interpreter (``execute``), which does them as LinuxCNC does or refuses them with the reason (G74/G76/G84/G86-G88)."""
 
 G_MAX10 = 1000
 G_GROUP_LUT = np.zeros(G_MAX10, dtype=np.int8)  # 0 unknown, -1 refused, > 0 group

@@ -15,7 +15,12 @@ G17 (X Y) or G18 (Z X) plane.  The rules are those of ``interp_convert.cc`` (``c
   corner the previous offset move is cut back to where the tool meets the next one (line-line,
   arc-line, line-arc, arc-arc intersections), which needs the previous move held back until the next
   is known: the queue of moves (and the blocks between them) written only when they are final;
-* G40 writes what is held; the next move starts from the compensated point and must be straight.
+* G40 writes what is held; the next move starts from the compensated point and must be straight; a tool
+  change (M6) before that move makes the compensated point the interpreter's current point (LinuxCNC
+  reads the position back after M6);
+* an arc whose compensated radius vanishes (the tool radius equal to the arc's, which rs274 passes because
+  it reads the radius a little smaller, ``tool.tbl`` units over 0.03937007874016 per mm) is written as the
+  straight feed along its axis, where rs274 prints an ``ARC_FEED`` of zero radius.
 
 Refused as rs274 refuses them, with the line: an entry move not longer than the radius, an arc the
 tool does not fit in, a concave corner the tool cannot reach without gouging.  What LinuxCNC allows but
@@ -36,6 +41,7 @@ from .expr import ExprError
 LEFT, RIGHT = 1, 2
 TOLERANCE_CONCAVE_CORNER = 0.05  # rad (rs274ngc_interp.hh)
 TOLERANCE_EQUAL = 0.0001
+ZERO_RADIUS_INCH = 0.00005  # below it an arc has no radius (LinuxCNC's arc tolerance, rs274ngc_interp.hh)
 PLANE_AXES = {170: (0, 1, 2), 180: (2, 0, 1)}  # (first, second, third) axis indices of the plane
 _CENTRE_LETTERS = "ijk"  # the arc-centre letter of axis 0, 1, 2
 
@@ -84,6 +90,7 @@ class CutterComp:
         self.queue = []           # (one list for the run: the executor looks at it before writing a block)
         self.endpoint = None      # plane start point of the held moves (None: not valid)
         self.current = [0.0, 0.0, 0.0]     # plane coordinates of the tool centre
+        self.left_at = None       # the (first, second) plane point where G40 left the tool
         self.programmed = [0.0, 0.0, 0.0]  # plane coordinates of the programmed point
         self.axes = PLANE_AXES[170]
 
@@ -121,9 +128,23 @@ class CutterComp:
         if self.side and self.radius > 0.0 and not self.first:
             self._move_endpoint_and_flush(self.current[0], self.current[1], col)
             self.arc_not_allowed = True
+            self.left_at = (self.current[0], self.current[1])
         self.side = 0
         self.first = True
         self.engaged = self._arc_not_allowed
+
+    def tool_changed(self):
+        """M6: LinuxCNC reads the machine's position back after a tool change.  Between G40 and the next move
+        the tool stands at the compensated point while the interpreter holds the programmed one, so there the
+        tool change moves the interpreter's plane position to the compensated point (``rs274`` standalone
+        does the same: it reads back the last point it printed)."""
+        if self.left_at is None:
+            return
+        a1, a2, _ = self.axes
+        ex = self.ex
+        if (ex.emitted[a1], ex.emitted[a2]) == self.left_at:  # (no move since G40)
+            ex.end[a1], ex.end[a2] = self.left_at
+        self.left_at = None
 
     def finish(self):
         """The program ended: write what is held."""
@@ -153,14 +174,27 @@ class CutterComp:
                 continue
             col = h.words[0][2] if h.words else 1
             words = list(h.words)
-            words.append(("g", h.kind / 10, col))
-            if h.kind in (20, 30):
+            kind = h.kind
+            if kind in (20, 30) and self._vanishing_arc(h):
+                kind = 10
+            words.append(("g", kind / 10, col))
+            if kind in (20, 30):
                 a1, a2, _ = self.axes
                 start = ex.emitted
                 for a, c in ((a1, h.centre[0]), (a2, h.centre[1])):
                     words.append((_CENTRE_LETTERS[a], c if h.arc_absolute else c - start[a], col))
             words.extend((ch, h.end[a], col) for a, ch in enumerate("xyzabc"))
             ex._emit(h.src, h.k, h.ln, words, hold=False)
+
+    def _vanishing_arc(self, h):
+        """The compensated arc has no radius (the tool's equals the programmed arc's: rs274 lets it pass, its
+        radius rounded a little smaller, and prints an ARC_FEED of zero radius): it is the straight feed along
+        its axis.  Zero is LinuxCNC's zero-radius tolerance, 0.00005 inch."""
+        a1, a2, _ = self.axes
+        c1, c2 = h.centre
+        start = self.ex.emitted
+        tol = ZERO_RADIUS_INCH * (25.4 if self.ex.metric else 1.0)
+        return max(math.hypot(start[a1] - c1, start[a2] - c2), math.hypot(h.end[a1] - c1, h.end[a2] - c2)) < tol
 
     def _move_endpoint_and_flush(self, x, y, col):
         """Move the plane end point of every held move to (x, y) (a concave corner's cut-back), then write."""

@@ -14,9 +14,10 @@ Python object per block, so a loop that runs a million times makes a million row
 
 The rooms: ``lines`` (one source line read), ``params`` (parameters and messages), ``oflow`` (program files,
 o-word control flow, calls), ``offsets`` (coordinate systems, stored positions, tool lengths, units),
-``cycles`` (canned cycles), ``cutter_comp`` (G40-G42), ``splines`` (G5, G5.1), ``sidefiles`` (tool table,
-parameter file), ``executed`` (the block columns and the Program made of them); this module holds the
-:class:`Executor` they make up, its run loop and the semantics of one block in LinuxCNC's order.
+``cycles`` (canned cycles), ``cutter_comp`` (G40-G42), ``splines`` (G5, G5.1), ``probe`` (G38.x),
+``spindle_sync`` (G33), ``sidefiles`` (tool table, parameter file), ``executed`` (the block columns and the
+Program made of them); this module holds the :class:`Executor` they make up, its run loop and the semantics
+of one block in LinuxCNC's order.
 
 Semantics (LinuxCNC 2.9):
 
@@ -50,7 +51,11 @@ Semantics (LinuxCNC 2.9):
   corner arcs and concave cut-backs, which hold each move back until the next is known); D is a tool number
   of the tool table (its diameter) under G41/G42, a diameter under G41.1/G42.1;
 * splines G5 / G5.1 in XY (``splines``): the biarcs LinuxCNC's controller moves along, one block each, their
-  blocks marked per spline in ``Program.extra['spline']`` (1, 2, ...; 0 elsewhere) and ``['spline_order']``.
+  blocks marked per spline in ``Program.extra['spline']`` (1, 2, ...; 0 elsewhere) and ``['spline_order']``;
+* probing G38.2-G38.5 (``probe``): the full straight feed to the programmed point and standalone rs274's
+  back-off after it, ``#5061``-``#5070`` as rs274 standalone sets them, the blocks marked in
+  ``Program.extra['probe']``;
+* spindle-synchronized G33 (``spindle_sync``): a straight feed at S x K, ``Program.extra['spindle_pitch_mm']``.
 """
 
 from __future__ import annotations
@@ -68,7 +73,9 @@ from .modal import ModalCodes
 from .offsets import Offsets
 from .oflow import OWordFlow, Source, _Frame, oname, split_lines
 from .params import N_PARAMETERS, Parameters, _index
+from .probe import PROBES, ProbeMoves
 from .sidefiles import ToolTable, read_var_file
+from .spindle_sync import G33, SpindleSyncMoves
 from .splines import SPLINES, SplineMoves
 
 __all__ = ["MAX_EXECUTED_LINES", "Executor", "ToolTable", "execute_program", "read_var_file"]
@@ -88,12 +95,14 @@ REFUSED_HERE = {
     760: "threading cycle G76 is not implemented", 520: "G52 local offsets are not supported",
 }
 COMP_CODES = {400, 410, 411, 420, 421}
-_NOT_FAST = frozenset(CYCLES | set(SPLINES))  # modal motions a plain move block does not take the fast path in
-EXECUTED_G = {*COMP_CODES, *SPLINES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
+_NOT_FAST = frozenset(CYCLES | set(SPLINES) | set(PROBES) | {G33})  # modal motions a plain move block does not take the fast path in
+_OWN_MOVES = frozenset(set(PROBES) | {G33})  # motions that need an axis word (rs274: "all axes missing")
+EXECUTED_G = {*COMP_CODES, *SPLINES, *_OWN_MOVES, 70, 80, 100, 280, 281, 300, 301, 430, 431, 432, 490, 530, 540, 550, 560, 570, 580, 590, 591, 592, 593,
               920, 921, 922, 923, 980, 990, *CYCLES}
 
 
-class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlocks, SplineMoves, BlockWriter):
+class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlocks, SplineMoves, ProbeMoves,
+               SpindleSyncMoves, BlockWriter):
     """Runs a program (see the module docstring); :meth:`run` fills the block columns."""
 
     def __init__(self, source, *, tool_table=None, subroutine_path=(), max_executed_lines=MAX_EXECUTED_LINES,
@@ -147,6 +156,8 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
         self._held = self.comp.queue
         self.spline_ij = (0.0, 0.0)   # G5's I J when left out: the last G5's -P -Q
         self.spline_blocks = []       # (first block, end block, order) of each G5 / G5.1 move
+        self.probe_blocks = []        # (block, probe.PROBE_MOVE or PROBE_BACKOFF) of each G38.x
+        self.sync_blocks = []         # (block, pitch in mm per revolution) of each G33
         self._apply_offsets()  # G54 and the start offsets are in effect from the first block
 
     # --- running --------------------------------------------------------------------------------------
@@ -311,7 +322,7 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
                 base = 5161 if code == 281 else 5181
                 for a in range(6):
                     self.params[base + a] = self.end[a] + (self.tool_length if a == 2 else 0.0)
-        motion_codes = [c for c, _ in g if c in (0, 10, 20, 30, 800) or c in CYCLES or c in SPLINES]
+        motion_codes = [c for c, _ in g if c in (0, 10, 20, 30, 800) or c in CYCLES or c in SPLINES or c in _OWN_MOVES]
         if motion_codes:
             if motion_codes[-1] != self.motion:
                 self.sticky = {}  # a new cycle needs its R and Z again (as rs274)
@@ -328,6 +339,8 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
                 px, py = self._polar(w)
                 w["x"], w["y"] = (px, w.get("@", w.get("^"))[1]), (py, w.get("@", w.get("^"))[1])
         has_axes = any(ch in w for ch in _AXES)
+        if not has_axes and motion_codes and motion_codes[-1] in _OWN_MOVES:
+            raise fail("g", f"{C.g_name(motion_codes[-1])} without an axis word", "X, Y, Z, A, B or C words (as LinuxCNC)")
         out = []
         consume_pr = self.motion in CYCLES or 100 in codes
         for ch, v, col in words:
@@ -404,7 +417,11 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
                 if ch not in w and self.end[a] != self.emitted[a]:
                     axis_words.append((ch, self.end[a], wcol))
             explicit = [(ch, v, col) for ch, v, col in out if ch == "g" and int(round(v * 10)) in (0, 10, 20, 30, 800)]
-            if self.motion in SPLINES:
+            if self.motion in PROBES:
+                self._probe(src, k, ln, [x for x in out if x not in explicit], before, wcol, fail)
+            elif self.motion == G33:
+                self._spindle_sync(src, k, ln, w, [x for x in out if x not in explicit], wcol, fail)
+            elif self.motion in SPLINES:
                 self._spline(src, k, ln, w, [x for x in out if x[0] not in "ijpq"], before, wcol, fail)
             elif self.comp.active and self.motion in (0, 10, 20, 30):
                 arc_letters = "ijkrp" if self.motion in (20, 30) and 640 not in codes else ""

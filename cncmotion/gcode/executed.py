@@ -1,7 +1,8 @@
 """The executor's output: the blocks it executed, written to compact ``array`` columns (letter, value, column per
 word; words, source line, file and block delete per block; offset and tool-length changes as events), and
 what turns them into a Program: ``interpret`` reading them vectorized, then the rows placed back on their
-source lines and the per-block extras (work offsets, tool lengths, splines, source files) filled in."""
+source lines and the per-block extras (work offsets, tool lengths, splines, probe moves,
+spindle-synchronized moves, source files) filled in."""
 
 from __future__ import annotations
 
@@ -120,6 +121,16 @@ def to_program(ex, filename, n_lines, stopped):
         for s, (b0, b1, k) in enumerate(ex.spline_blocks, 1):
             spline[b0:b1], order[b0:b1] = s, k
         extra["spline"], extra["spline_order"] = spline[rows], order[rows]
+    if ex.probe_blocks:  # G38.x: 1 the probe move (rs274 -g prints STRAIGHT_PROBE), 2 the back-off after it
+        probe = np.zeros(len(count), dtype=np.int8)
+        for b, kind in ex.probe_blocks:
+            probe[b] = kind
+        extra["probe"] = probe[rows]
+    if ex.sync_blocks:  # G33: the pitch K in mm per spindle revolution
+        pitch = np.zeros(len(count))
+        for b, k in ex.sync_blocks:
+            pitch[b] = k
+        extra["spindle_pitch_mm"] = pitch[rows]
     if len(ex.sources) > 1:
         extra["source_file"] = b_file[rows]
         extra["source_files"] = tuple(s.filename for s in ex.sources)

@@ -29,6 +29,7 @@ class ModalCodes:
         m_codes = [int(v) for v, _ in m if v == int(v)]
         if 6 in m_codes:
             self.current_tool = self.selected_tool
+            self.comp.tool_changed()
         if 61 in m_codes:
             q = w.get("q")
             if q is None:
