@@ -14,7 +14,7 @@ import pytest
 from cncmotion.errors import GCodeError
 from cncmotion.gcode import ToolTable, parse_file, parse_text
 
-from gcode_helpers import RS274, assert_error_at, assert_same_motions, program_motions, rs274_motions, run_rs274
+from gcode_helpers import RS274, assert_error_at, assert_reads_as_rs274, assert_same_motions, program_motions, rs274_motions, run_rs274
 
 
 def x_of(text, **kw):
@@ -162,6 +162,14 @@ M2
     assert p.end[3, 2] == -10  # G53 Z0 with a 10 mm tool: the tip is 10 below the machine zero
     assert prog[4, 2] == 1 and p.extra["tool_length_mm"][4] == 0
     assert p.end[5, 0] == 1  # G55 is all zero
+
+
+def test_g43_1_z_is_the_tool_length_not_a_move(tmp_path):
+    text = "G21 G17 F100\nG1 X0\nG43.1 Z2\nG1 X1\nM2\n"
+    p = parse_text(text, "t.ngc")
+    assert p.end[p.motion >= 0][:, 2].tolist() == [0.0, -2.0]  # nothing moves: the next block is at program Z -2
+    if RS274 is not None:
+        assert_reads_as_rs274(text, tmp_path / "g43_1.ngc")
 
 
 def test_path_control_columns():

@@ -183,3 +183,13 @@ def test_rs274_refuses_them_too(text, tmp_path):
     path.write_text(text)
     calls, other = run_rs274(path)
     assert not any(n == "PROGRAM_END" for n, _ in calls) and other.strip(), other
+
+
+@pytest.mark.parametrize("text, axes", [
+    ("G21 G17 F100\nG5.1 X1 Y1 I1 J0\nM2\n", ["x", "y"]),
+    ("G21 F100\nG0 Z5\nG38.2 Z-5\nG0 Z5\nM2\n", ["z"]),
+    ("G21 S100 M3\nG33 Z-5 K1\nM2\n", ["z"]),
+])
+def test_expanded_moves_name_only_the_axes_the_program_moves(text, axes):
+    # (a B word on a machine without B is refused by convert: the moves cncmotion writes must not add one)
+    assert sorted(parse_text(text, "t.ngc").axis_first) == axes

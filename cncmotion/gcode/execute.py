@@ -318,6 +318,8 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
             elif code in (280, 300):
                 moves += self._home(code, w)
                 consumed_axes = True
+            elif code == 431:  # its Z word is the tool length, not a move (as LinuxCNC)
+                consumed_axes = True
             elif code in (281, 301):
                 base = 5161 if code == 281 else 5181
                 for a in range(6):
@@ -418,9 +420,9 @@ class Executor(Parameters, OWordFlow, ModalCodes, Offsets, CannedCycles, CompBlo
                     axis_words.append((ch, self.end[a], wcol))
             explicit = [(ch, v, col) for ch, v, col in out if ch == "g" and int(round(v * 10)) in (0, 10, 20, 30, 800)]
             if self.motion in PROBES:
-                self._probe(src, k, ln, [x for x in out if x not in explicit], before, wcol, fail)
+                self._probe(src, k, ln, [x for x in out if x not in explicit], axis_words, before, wcol, fail)
             elif self.motion == G33:
-                self._spindle_sync(src, k, ln, w, [x for x in out if x not in explicit], wcol, fail)
+                self._spindle_sync(src, k, ln, w, [x for x in out if x not in explicit], axis_words, wcol, fail)
             elif self.motion in SPLINES:
                 self._spline(src, k, ln, w, [x for x in out if x[0] not in "ijpq"], before, wcol, fail)
             elif self.comp.active and self.motion in (0, 10, 20, 30):

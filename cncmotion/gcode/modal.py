@@ -78,6 +78,8 @@ class ModalCodes:
             z = w.get("z")
             if z is None:
                 raise fail("g", "G43.1 without a Z word", "G43.1 Z<tool length>")
+            if any(ch in w for ch in "xyabc"):
+                raise fail("xyabc", "G43.1 with an offset other than Z is not supported", "G43.1 Z<tool length>")
             self._set_tool_length(z[0])
         elif 432 in codes:
             h = w.get("h")

@@ -25,14 +25,14 @@ PROBES = {382: "G38.2", 383: "G38.3", 384: "G38.4", 385: "G38.5"}
 BACKOFF = {True: 0.254, False: 0.01}
 """Standalone rs274's back-off after a probe move, in program units (metric: mm, else inch)."""
 PROBE_MOVE, PROBE_BACKOFF = 1, 2
-_AXES = "xyzabc"
 
 
 class ProbeMoves:
     """The executor's G38.x block (a part of ``execute.Executor``)."""
 
-    def _probe(self, src, k, ln, other_words, start, col, fail):
-        """The probe move from ``start`` to ``self.end`` and standalone rs274's back-off (module docstring)."""
+    def _probe(self, src, k, ln, other_words, axis_words, start, col, fail):
+        """The probe move from ``start`` to ``self.end`` (its ``axis_words``) and standalone rs274's back-off
+        (module docstring)."""
         name = PROBES[self.motion]
         if self.feed_mode == 930:
             raise fail("g", f"{name} in inverse time feed mode (G93)", f"G94 with {name} (as LinuxCNC)")
@@ -41,9 +41,8 @@ class ProbeMoves:
         if self.feed == 0.0:
             raise fail("gf", f"{name} with a zero feed rate", f"an F word > 0 before {name} (as LinuxCNC)")
         end = list(self.end)
-        axes = [(ch, end[a], col) for a, ch in enumerate(_AXES)]
         self.probe_blocks.append((len(self.b_count), PROBE_MOVE))
-        self._emit(src, k, ln, other_words + [("g", 1.0, col)] + axes)
+        self._emit(src, k, ln, other_words + [("g", 1.0, col)] + axis_words)
         for a in range(6):  # #5061-#5066: the probed point, program coordinates
             self.params[5061 + a] = end[a] - self._offset(a)
         for p in (5067, 5068, 5069, 5070):  # U V W, and "tripped"
@@ -56,4 +55,5 @@ class ProbeMoves:
         for a in range(3):
             self.end[a] = end[a] + backoff * (d[a] / distance)
         self.probe_blocks.append((len(self.b_count), PROBE_BACKOFF))
-        self._emit(src, k, ln, [("g", 1.0, col)] + [(ch, self.end[a], col) for a, ch in enumerate(_AXES)])
+        self._emit(src, k, ln, [("g", 1.0, col)] + [(ch, self.end[a], col) for a, ch in enumerate("xyz")
+                                                     if self.end[a] != end[a]])

@@ -16,14 +16,13 @@ compensation on.
 from __future__ import annotations
 
 G33 = 330
-_AXES = "xyzabc"
 
 
 class SpindleSyncMoves:
     """The executor's G33 block (a part of ``execute.Executor``)."""
 
-    def _spindle_sync(self, src, k, ln, w, other_words, col, fail):
-        """The G33 move to ``self.end`` as a straight feed at S x K (module docstring)."""
+    def _spindle_sync(self, src, k, ln, w, other_words, axis_words, col, fail):
+        """The G33 move to ``self.end`` (its ``axis_words``) as a straight feed at S x K (module docstring)."""
         if "k" not in w:
             raise fail("g", "G33 without a K word (the distance per spindle revolution)",
                        "G33 ... K<pitch> in every G33 block (as LinuxCNC)")
@@ -42,7 +41,6 @@ class SpindleSyncMoves:
         synced = self.rpm * pitch
         words = [x for x in other_words if x[0] != "k"]
         self.sync_blocks.append((len(self.b_count), pitch * self._mm()))
-        self._emit(src, k, ln, words + [("g", 1.0, col), ("f", synced, col)]
-                   + [(ch, self.end[a], col) for a, ch in enumerate(_AXES)])
+        self._emit(src, k, ln, words + [("g", 1.0, col), ("f", synced, col)] + axis_words)
         if synced != self.feed:  # the F in effect again for the blocks after (G33 leaves it)
             self._emit(src, k, ln, [("f", self.feed, col)])

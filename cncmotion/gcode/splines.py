@@ -170,8 +170,8 @@ class SplineMoves:
                 move = [("g", 3.0 if piece[3] > 0 else 2.0, col), ("i", c1, col), ("j", c2, col)]
             else:
                 move = [("g", 1.0, col)]
-            axes = [("x", end[0], col), ("y", end[1], col)] + [(ch, self.end[a], col) for a, ch in
-                                                                 enumerate(_AXES) if a >= 2]
+            axes = [("x", end[0], col), ("y", end[1], col)] + [(ch, self.end[a], col) for a, ch in enumerate(_AXES)
+                                                                 if a >= 2 and self.end[a] != self.emitted[a]]
             self._emit(src, k, ln, words + move + axes)
             words = []
         self.end[0], self.end[1] = x1, y1
