@@ -5,8 +5,8 @@ per spindle revolution (``rs274 -g`` prints ``START_SPEED_FEED_SYNC(K, 0)``, the
 ``STOP_SPEED_FEED_SYNCH``).  cncmotion cannot see the spindle: it writes the move as a straight feed at
 feed = S x K (program units per minute, the spindle assumed at its programmed speed S), which is the path
 speed LinuxCNC's planner holds while the spindle turns at S; the controller's wait for the spindle's index
-pulse before the move is not modelled.  The F in effect is not changed: the block after the move restores
-it.  ``Program.extra['spindle_pitch_mm']`` holds K in mm per revolution on the G33 blocks, 0 elsewhere.
+pulse before the move is not modelled.  The F in effect is not changed: a block of its own after the move
+(same source line, no motion) restores it.  ``Program.extra['spindle_pitch_mm']`` holds K in mm per revolution on the G33 blocks, 0 elsewhere.
 
 Refused as rs274 refuses them, with the line: a G33 block without K, an F word in it, the spindle not
 turning (M3 / M4 with S > 0).  Refused by cncmotion with the feature: K <= 0, G93 inverse time, cutter
