@@ -14,7 +14,7 @@ import pytest
 from cncmotion.errors import GCodeError
 from cncmotion.gcode import ToolTable, parse_file, parse_text
 
-from gcode_helpers import RS274, assert_same_motions, program_motions, rs274_motions, run_rs274
+from gcode_helpers import RS274, assert_error_at, assert_reads_as_rs274, assert_same_motions, program_motions, rs274_motions, run_rs274
 
 
 def x_of(text, **kw):
@@ -164,6 +164,14 @@ M2
     assert p.end[5, 0] == 1  # G55 is all zero
 
 
+def test_g43_1_z_is_the_tool_length_not_a_move(tmp_path):
+    text = "G21 G17 F100\nG1 X0\nG43.1 Z2\nG1 X1\nM2\n"
+    p = parse_text(text, "t.ngc")
+    assert p.end[p.motion >= 0][:, 2].tolist() == [0.0, -2.0]  # nothing moves: the next block is at program Z -2
+    if RS274 is not None:
+        assert_reads_as_rs274(text, tmp_path / "g43_1.ngc")
+
+
 def test_path_control_columns():
     p = parse_text("G0 X1\nG64 P0.1 G0 X2\nG64 G0 X3\nG64 P0.2 Q0.05 G0 X4\nG61 G0 X5\nG61.1 G0 X6\n"
                    "G20 G64 P0.01 G0 X1\n")
@@ -189,7 +197,7 @@ def test_work_offsets_at_the_start():
     ("o1 if [1]\no1 else\no1 else\no1 endif\n", 3, 1, "after o1 else"),
     ("o1 break\n", 1, 1, "outside a loop"),
     ("G0 X1\nG0 X1 Y2 @1\n", 2, 10, "polar words @ ^ and X / Y"),
-    ("G1 F10\nG38.2 Z-1\n", 2, 1, "probing"),
+    ("G38.2 Z-1\n", 1, 1, "G38.2 with a zero feed rate"),
     ("G17\nF100\nG5.1 X1 Y1 I1\n", 3, 1, "G5.1 without both I and J"),
     ("G18\nF100\nG5.1 X1 Z1 I1 J1\n", 3, 1, "outside the XY plane"),
     ("G17\nF100\nG5.1 X1 Y1 Z1 I1 J1\n", 3, 12, "splines move in X and Y only"),
@@ -198,11 +206,7 @@ def test_work_offsets_at_the_start():
     ("G17\nF100\nG5.2 X1 Y1 P1\n", 3, 1, "G5.2 / G5.3 are not implemented"),
 ])
 def test_new_errors_name_file_line_column(text, line, col, fragment):
-    with pytest.raises(GCodeError) as info:
-        parse_text(text, "t.ngc")
-    e = info.value
-    assert (e.filename, e.line, e.col) == ("t.ngc", line, col), str(e)
-    assert fragment in str(e)
+    assert_error_at(text, line, col, fragment)
 
 
 def test_an_interpreter_error_earlier_in_execution_comes_first():
