@@ -1,11 +1,11 @@
 """Acceptance: every .ngc that Debian's linuxcnc-uspace ships, read by ``rs274 -g`` and by cncmotion.
 
 For each file that rs274 reads standalone (it prints PROGRAM_END), cncmotion either reads it with the
-same motion (every STRAIGHT_TRAVERSE, STRAIGHT_FEED and ARC_FEED end point, centre and feed in order,
-in mm, to rs274's printed precision) or refuses it with a file:line:col error naming the feature; the one
-exception (``STANDALONE_RS274_DIFFERS``) is where standalone rs274's stub canon is not the controller.  rs274
-standalone uses LinuxCNC's sample tool table (``sample-configs/common/tool.tbl``, in inches) and finds
-subroutine files beside the program; cncmotion is given the same.  The counts are printed (``-s``) and
+same motion (every STRAIGHT_TRAVERSE, STRAIGHT_FEED, ARC_FEED and STRAIGHT_PROBE end point, centre and feed
+in order, in mm, to rs274's printed precision) or refuses it with a file:line:col error naming the feature; the
+one exception (``STANDALONE_RS274_DIFFERS``) is where standalone rs274's stub canon is not the controller.
+rs274 standalone uses LinuxCNC's sample tool table (``sample-configs/common/tool.tbl``, in its external unit:
+inches of 1/0.03937007874016 mm) and finds subroutine files beside the program; cncmotion is given the same.  The counts are printed (``-s``) and
 the README's language section states them.
 """
 
