@@ -28,7 +28,8 @@ def short_block_program(machine, seed: int, *, tcp: bool, feed: float, n_blocks:
 
 
 def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool = False, shape: str = "random",
-                    step_mm: tuple[float, float] = (0.001, 0.05), rotary_step_deg: float = 0.02) -> str:
+                    step_mm: tuple[float, float] = (0.001, 0.05), rotary_step_deg: float = 0.02,
+                    lines: tuple[int, int] | None = None) -> str:
     """Program text of ``n_blocks`` G1 blocks of random X Y Z length in ``step_mm`` (what a CAM post writes on
     a finishing pass, at the scale that stresses a planner: every block shorter than the planning grid), from a
     start 30 deg away from the pole, with the machine's TCP switch around them when ``tcp``.
@@ -37,7 +38,11 @@ def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool
     so nearly every junction is a corner and every block a stop; ``line``: the blocks follow one straight line
     of the joint space back and forth over 10 mm (the rotary joints turning 0.2 and 0.5 deg per mm with it),
     so they are passed at speed and the machine stops only where the line turns back.  Both stay within 5 mm
-    (and 5 deg) of the start."""
+    (and 5 deg) of the start.
+
+    ``lines`` (first, last), without TCP: only the blocks at those source lines of the full program, after the
+    header with its G0 going to where the block before the first ends instead: a few blocks that move as the
+    full program does there (the blocks keep their lines' text; their own line numbers start after the header)."""
     tilt_axis, turn_axis, tilt, head, tail = _frame(machine, tcp, feed, "tiny_block_text")
     rng = np.random.default_rng(seed)
     length = rng.uniform(step_mm[0], step_mm[1], size=n_blocks)
@@ -58,9 +63,17 @@ def tiny_block_text(machine, seed: int, *, n_blocks: int, feed: float, tcp: bool
     # the line's blocks with 9 decimals: rounded to 4, a 0.001 mm block's direction would be off by up to 10 %,
     # a corner the linear interpolator must stop at
     d = 9 if shape == "line" else 4
-    lines = [f"X{x:.{d}f} Y{y:.{d}f} Z{z:.{d}f} {tilt_axis}{a:.{d}f} {turn_axis}{c:.{d}f}"
-             for x, y, z, a, c in table.tolist()]
-    return "\n".join(head + lines + tail) + "\n"
+    words = lambda row: (f"X{row[0]:.{d}f} Y{row[1]:.{d}f} Z{row[2]:.{d}f} "     # noqa: E731
+                         f"{tilt_axis}{row[3]:.{d}f} {turn_axis}{row[4]:.{d}f}")
+    if lines is not None:
+        first = int(lines[0]) - len(head) - 1             # block index of source line lines[0]
+        last = int(lines[1]) - len(head) - 1
+        if tcp or not (1 <= first <= last < n_blocks):
+            raise ValueError(f"lines must name blocks 2..{n_blocks} of a program without TCP, first <= last "
+                             f"(got {lines}, tcp={tcp})")
+        head = [head[0], "G0 " + words(table[first - 1])] + head[2:]
+        table = table[first:last + 1]
+    return "\n".join(head + [words(row) for row in table.tolist()] + tail) + "\n"
 
 
 def cam_block_text(machine, seed: int, *, n_blocks: int = 400, feed: float = 600.0, tcp: bool = True,

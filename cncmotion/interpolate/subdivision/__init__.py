@@ -53,6 +53,12 @@ orientation of the linearly interpolated joints (what the program's axes mean), 
 the key orientations.  The path's ``knots`` stay one per key pose, at the inserted-pose index of
 each key (not 0, 1, ..., n-1 once a block is split); ``levels`` and the bounds are per part.
 ``grade: 0`` is the dissertation's scheme on the keys alone.
+The end tangent (without ``start_velocity`` / ``end_velocity``) is the parabola's through the three end points at
+u = 0, 1, 2; on a straight line whose second interval is r times the end one it is (3 - r) / 2 of the end chord,
+backwards from r = 3 on (the curve runs past the end and back: a kink no feed can follow).  Grading keeps r <= 2
+unless a block is more than 512 times shorter than its neighbour (``MAX_PARTS``: a 31 nm block after a 34 um one,
+where a zigzag turns back); at an end where r > ``polygon.UNEVEN_END_RATIO`` (2.5) the tangent is then the
+parabola's at the chord-length parameters (``polygon.uneven_end_tangents``), which is the end chord on a line.
 
 With ``double`` ends the limit motion has zero velocity dQ/du at the first and last key: near an end
 the boundary rule contracts first differences by 0.41 per round instead of 1/2 (eigenvalues of its

@@ -10,10 +10,10 @@ from ...errors import MotionError
 from ...geometry.fourpoint import W_DEFAULT, check_w
 from ..base import KeyPoses, Path, checked_options
 from .curve import HermiteCurve
-from .grading import grade_counts, graded_keys
+from .grading import grade_counts, graded_keys, interval_lengths
 from .options import _CHOICES, validate_options
 from .path import SubdivisionPath
-from .polygon import _tangent_from_velocity, extended_polygon, key_points
+from .polygon import _tangent_from_velocity, extended_polygon, key_points, uneven_end_tangents
 from .refine import _pose_bounds, _refine_spans
 from .schemes import make_scheme
 
@@ -42,7 +42,10 @@ def build_subdivision(keys: KeyPoses, options: dict | None = None) -> Subdivisio
         opts["position"] = "separate" if keys.tcp else "screw"
     position = opts["position"]
     points = key_points(keys, position)
-    start_tangent = end_tangent = None
+    # where grading could not even out an end interval (a block far shorter than its neighbour's 256 parts),
+    # the chord-length end tangent; grade 0 is the dissertation's scheme on the keys, its parabola ends included
+    start_tangent, end_tangent = (uneven_end_tangents(points, interval_lengths(keys))
+                                  if opts["ends"] == "tangent" and opts["grade"] > 0 else (None, None))
     if opts["start_velocity"] is not None:
         start_tangent = _tangent_from_velocity(points[0], opts["start_velocity"], position)
     if opts["end_velocity"] is not None:

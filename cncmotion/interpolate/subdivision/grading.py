@@ -20,11 +20,7 @@ def grade_counts(keys: KeyPoses, grade: float) -> np.ndarray:
     counts = np.ones(n - 1, dtype=np.int64)
     if grade == 0.0 or n < 3:
         return counts
-    tip = np.asarray(keys.tip_mm, dtype=float)
-    quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
-    chord = np.linalg.norm(np.diff(tip, axis=0), axis=1)
-    dot = np.clip(np.abs(np.sum(quat[1:] * quat[:-1], axis=1)), 0.0, 1.0)
-    length = np.maximum(chord, GRADE_MM_PER_RAD * 2.0 * np.arccos(dot))
+    length = interval_lengths(keys)
     scale = max(float(length.max()), 1e-300)
     real = length > 1e-9 * scale          # blocks that do not move at all impose nothing on their neighbours
     for _ in range(4 * MAX_PARTS):
@@ -36,6 +32,16 @@ def grade_counts(keys: KeyPoses, grade: float) -> np.ndarray:
             break
         counts = new
     return counts
+
+
+def interval_lengths(keys: KeyPoses) -> np.ndarray:
+    """(n-1,) length of each key interval as grading measures it: the tip chord, or ``GRADE_MM_PER_RAD`` times
+    the orientation angle where that is longer (mm)."""
+    tip = np.asarray(keys.tip_mm, dtype=float)
+    quat = make_signs_consistent(np.asarray(keys.quat, dtype=float))
+    chord = np.linalg.norm(np.diff(tip, axis=0), axis=1)
+    dot = np.clip(np.abs(np.sum(quat[1:] * quat[:-1], axis=1)), 0.0, 1.0)
+    return np.maximum(chord, GRADE_MM_PER_RAD * 2.0 * np.arccos(dot))
 
 
 def graded_keys(keys: KeyPoses, counts: np.ndarray) -> KeyPoses:

@@ -58,6 +58,32 @@ def _auto_tangent(p0, p1, p2):
     return 0.5 * (-3.0 * p0 + 4.0 * p1 - p2)
 
 
+# The parabola at u = 0, 1, 2 puts the end tangent at (3 - r) / 2 of the end chord on a straight line whose
+# interval before the end one is r times as long: backwards from r = 3 on (the curve runs past the end and back,
+# a kink the time law cannot follow).  Beyond this ratio the end tangent is the chord-length parabola's.
+UNEVEN_END_RATIO = 2.5
+
+
+def uneven_end_tangents(p: np.ndarray, lengths: np.ndarray):
+    """(start tangent, end tangent) dP/du for ``extended_polygon``: at an end whose interval is more than
+    ``UNEVEN_END_RATIO`` times shorter than the one beside it (``lengths`` (n-1,), e.g. a 31 nm block after a
+    30 um one that grading could not split evenly), the tangent of the parabola through the three end points at
+    their chord-length parameters 0, h1, h1 + h2, per unit u of the end interval (``_chord_tangent``); None
+    (the parabola at u = 0, 1, 2, unchanged) elsewhere and for fewer than three points."""
+    if p.shape[0] < 3:
+        return None, None
+    h = np.asarray(lengths, dtype=float)
+    start = _chord_tangent(p[0], p[1], p[2], h[0], h[1]) if h[1] > UNEVEN_END_RATIO * h[0] > 0.0 else None
+    end = -_chord_tangent(p[-1], p[-2], p[-3], h[-1], h[-2]) if h[-2] > UNEVEN_END_RATIO * h[-1] > 0.0 else None
+    return start, end
+
+
+def _chord_tangent(p0, p1, p2, h1: float, h2: float):
+    """h1 times the derivative at p0 of the parabola through p0, p1, p2 at parameters 0, h1, h1 + h2 (the
+    tangent per unit u when the interval p0-p1 is one unit of u); ``_auto_tangent`` for h1 = h2."""
+    return (-(2.0 * h1 + h2) / (h1 + h2) * p0 + (h1 + h2) / h2 * p1 - h1 * h1 / (h2 * (h1 + h2)) * p2)
+
+
 def _end_ghosts(p: np.ndarray, t0: np.ndarray, t1: np.ndarray, w: float):
     """Ghosts (p_{-2}, p_{-1}, p_n, p_{n+1}) giving the end tangents t0, t1 (per unit u) by Eq. 4.5.
 
