@@ -46,6 +46,17 @@ POLE_BLOCKS = "G21 G90 G94\nF600\n" + "".join(
     f"G1 X{0.01 * k:.3f} Y{0.005 * k:.3f} Z{-0.003 * k:.3f} A{-0.01 * k:.3f} C{0.02 * k:.3f}\n"
     for k in range(1, 11)) + "M2\n"
 
+PRINTER_RSS_MIB = 1024      # the 2159-line printer program once reached 23 GB; it needs about 0.35 GB
+
+
+def printer_program() -> str:
+    """The issue's 2159-line 3-D printer program: XY perimeters and infill of 0.05-2 mm blocks at F1800-F3600, Z
+    layer steps, no TCP (``cncmotion.synthetic.printer_text``)."""
+    sys.path.insert(0, str(ROOT))
+    from cncmotion.synthetic import printer_text
+    return printer_text(n_lines=2159)
+
+
 VALUES = {          # item 2: (program, expected exit)
     "X1e8 (written out)": ("G21 G90 G94\nG1 X100000000 F600\nM2\n", 3),
     "X1e20": ("G21 G90 G94\nG1 X" + "1" + "0" * 20 + " F600\nM2\n", 3),
@@ -133,9 +144,10 @@ def worst_ratio(report_path):
     return worst, sum(j["over_v"] + j["over_a"] + j["over_j"] for j in joints)
 
 
-def convert_case(table, name, text, machine, interpolator, expect, tmp_root, extra=()):
-    """Convert ``text``; a success must leave the stream and its report and keep every joint limit, a refusal
-    must read FILE:LINE:COL: error: and leave nothing."""
+def convert_case(table, name, text, machine, interpolator, expect, tmp_root, extra=(), max_rss_mib=None):
+    """Convert ``text``; a success must leave the stream and its report and keep every joint limit (and stay
+    within ``max_rss_mib`` of peak memory where given), a refusal must read FILE:LINE:COL: error: and leave
+    nothing."""
     with tempfile.TemporaryDirectory(dir=tmp_root) as d:
         Path(d, "p.ngc").write_text(text)
         cmd = cli("convert", "p.ngc", "-m", machine, "-i", interpolator, "-o", "out.txt", "--report", "r.json",
@@ -151,6 +163,8 @@ def convert_case(table, name, text, machine, interpolator, expect, tmp_root, ext
             left.append(f"worst v/a/j ratio {worst:.3f}")
             if worst > 1.001 or over:
                 ok, why = False, "a joint limit broken"
+        if ok and max_rss_mib is not None and rss > max_rss_mib:
+            ok, why = False, f"peak memory over {max_rss_mib} MiB"
         table.add(f"{name} [{machine} {interpolator}]", cmd, code, err, left, rss, wall, ok, why)
 
 
@@ -337,6 +351,11 @@ def main():
             for interpolator in interps:
                 convert_case(table, "1e ten short 5-axis at the pole", POLE_BLOCKS, "xyzac-trt", interpolator,
                              0 if interpolator == "linear" else 3, tmp_root)
+            printer = printer_program()
+            for machine in MACHINES:
+                for interpolator in interps:
+                    convert_case(table, "1f 2159-line 3-D printer program", printer, machine, interpolator, 0,
+                                 tmp_root, max_rss_mib=PRINTER_RSS_MIB)
         if "2" in items:
             for name, (text, expect) in VALUES.items():
                 for interpolator in (INTERPOLATORS[:1] if args.quick else INTERPOLATORS):

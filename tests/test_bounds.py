@@ -49,14 +49,16 @@ def run_in_child(cases) -> list[dict]:
 def _least_time_s(text: str, machine) -> float:
     """The least time (s) any motion within the limits needs for a program of G1 blocks that each start and
     end at rest: per block the slowest joint's max(d / vmax, 2 sqrt(d / amax), (32 d / jmax)^(1/3)) (the
-    velocity, acceleration and jerk bound of a rest-to-rest move of d) and the X Y Z distance over F."""
+    velocity, acceleration and jerk bound of a rest-to-rest move of d) and, for a feed move, the X Y Z distance
+    over F."""
     program = parse_text(text, "least.ngc")
     from cncmotion.interpolate.segment import motion_blocks
     blocks = motion_blocks(program, machine)
     d = np.abs(blocks.end_joints - blocks.start_joints)
     per_joint = np.maximum.reduce([d / machine.vmax, 2 * np.sqrt(d / machine.amax), np.cbrt(32 * d / machine.jmax)])
     xyz = np.linalg.norm(blocks.end[:, :3] - blocks.start[:, :3], axis=1)
-    return float(np.sum(np.maximum(per_joint.max(axis=1), xyz / (blocks.feed / 60.0))))
+    by_feed = np.where(blocks.motion == 0, 0.0, xyz / np.where(blocks.motion == 0, 1.0, blocks.feed / 60.0))
+    return float(np.sum(np.maximum(per_joint.max(axis=1), by_feed)))
 
 
 SHORT_PROGRAMS = {
