@@ -88,7 +88,7 @@ IMPELLER_C1_BIARC = (1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253c
 
 # the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
-    ("linear", {}, 1319612, "a127976313b40f7f9319f7bf1d5054fcd840ec7d8818a21daeea0e3a251c7048"),
+    ("linear", {}, 1320729, "d8d23b0bc55ba35ec29393838afe659d0e1db6234209710a61f652d83d875b45"),
     ("biarc", {}, 1422614, "c0c67a8a6e70cc0c329ecb60e585bf03221d6449961880de2dd6c0bafa8e1baf"),
     ("subdivision", {"scheme": "4point"}, 1449401, "e031d9e8e18218d3f5b986314955d3a3507e35400eccef6bb45b7b323d82328d"),
     ("subdivision", {}, 1401935, "516883c52a39291721825d6dfea27d8a414c58e517bfdd72d0e4ed71e9e3ec6d"),

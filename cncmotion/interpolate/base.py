@@ -109,6 +109,9 @@ class KeyPoses:
     tolerance_mm, tolerance_deg: (n,) how far the motion may leave the programmed path near each key, tool
                 tip in mm and tool axis in deg (``segment.key_tolerances``: 0 at the run's ends and under
                 G61), or None: the exact path everywhere (the seeds' interpolating constructions).
+    block_tolerance_mm, block_tolerance_deg: (n - 1,) each block's own path tolerance (its G64 P, 0 under G61),
+                or None: how far the motion between the block's keys may leave its chord and its great-circle
+                axis arc (``linear``'s great-circle orientation, ``reduce``'s check of the smooth curve).
     """
 
     tip_mm: np.ndarray
@@ -119,6 +122,8 @@ class KeyPoses:
     program: ProgramAxes | None = None
     tolerance_mm: np.ndarray | None = None
     tolerance_deg: np.ndarray | None = None
+    block_tolerance_mm: np.ndarray | None = None
+    block_tolerance_deg: np.ndarray | None = None
 
     @property
     def n(self) -> int:

@@ -16,6 +16,18 @@ except where the key poses' path tolerance (G64) lets a corner between two strai
 there a G2 quintic in all program axes replaces the corner's neighbourhood (``linear_blend``), split at the
 knot, and the block ends lie on the blend, within the tolerance, instead of on the programmed points.
 
+The tool axis under TCP (``great_circle``): the path tolerance measures the tool axis against the great-circle
+arc between the block's end axes, and axis-linear rotary motion (LinuxCNC's, on every block that moves A/B/C)
+leaves that arc where a block turns far (1.9 deg on the impeller's 50.8 deg C turns at A = -70 deg).  A G1 block
+with a tool-axis tolerance above 0 whose axis-linear axis leaves its great circle by more than
+``GREAT_CIRCLE_SHARE`` of that tolerance moves its tool axis along the great circle instead, in step with the tip
+on its chord (the rotary joints from the inverse kinematics of the axis at the same fraction, on the branch
+nearest the axis-linear joints; the block ends are the programmed points); it is not corner-blended.  A great
+circle past the pole, which would swing the outer joint round, stays axis-linear (``_regular_great_circle``).
+Every other blend gets the axis tolerance less the axis-linear departure of its two blocks, so that it stays
+within the tolerance of the great circle too.  So the product departs from LinuxCNC's joint-linear rotaries
+only where the tolerance asks, and never under G61 or tolerance 0 (the exact path keeps LinuxCNC's motion).
+
 The program data comes in ``KeyPoses.program`` (``base.ProgramAxes``, filled by the motion-block stage) and
 the joints' map in ``KeyPoses.kinematics``.  Without them ``build_linear`` builds the pose-space polyline:
 straight tip lines and slerp of the orientation between the keys (used by tests and by callers that only have
@@ -30,6 +42,7 @@ from ..errors import MotionError
 from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, MEASURE_XYZ, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
+from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
 from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
@@ -38,6 +51,13 @@ PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 # Step (in u, a block is one unit) of the central differences used where the joint map is not linear
 # (TCP) and for the derivatives of ``__call__``; the truncation error is ~1e-8 relative.
 FD_STEP = 1e-4
+
+# A G1 block under TCP whose axis-linear tool axis leaves the great circle by more than this share of its axis
+# tolerance moves its tool axis along the great circle instead (module docstring); the corner blends next to the
+# others get the rest of the tolerance.
+GREAT_CIRCLE_SHARE = 0.5
+GC_STEP_FACTOR = 4.0     # a great-circle block's joint step between samples at most this times the axis-linear one's
+GC_LENGTH_NODES = 16     # Gauss-Legendre nodes of a great-circle block's rotary length (deg)
 
 OPTIONS: dict = {}                 # the classic controller has no options (interpolate.Option schema)
 ALLOWED_OPTIONS = tuple(OPTIONS)
@@ -96,12 +116,91 @@ class LinearPath(Path):
         self.rotary_length_deg = np.linalg.norm(delta[:, 3:], axis=1)
         if self.tcp:
             self.rot_columns = self.columns[self.kinematics.rotary_index]
+        departure = self._setup_great_circle(keys)
         self.blends = no_blends(n - 1)
         if keys.tolerance_mm is not None and keys.tolerance_deg is not None and self.kinematics is not None:
-            self.blends = corner_blends(self.points, self.motion, np.asarray(keys.tolerance_mm, dtype=float),
-                                        np.asarray(keys.tolerance_deg, dtype=float), self._tip_and_axis, self.tcp)
+            # a blend keeps the tool axis within its tolerance of the unblended motion's; where that motion is
+            # axis-linear and leaves the great circle by D, the blend gets the tolerance less D, so that its axis
+            # stays within the tolerance of the great circle.  A great-circle block is not blended (its rotary
+            # joints are not straight in program axes): its corners are passed as before the blends.
+            tol_deg = np.asarray(keys.tolerance_deg, dtype=float).copy()
+            tol_deg[1:-1] = np.maximum(0.0, tol_deg[1:-1] - np.maximum(departure[:-1], departure[1:]))
+            motion = np.where(self.great_circle, -1, self.motion)
+            self.blends = corner_blends(self.points, motion, np.asarray(keys.tolerance_mm, dtype=float),
+                                        tol_deg, self._tip_and_axis, self.tcp)
         self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
         self._lengths = self._measure_lengths()
+
+    def _setup_great_circle(self, keys: KeyPoses) -> np.ndarray:
+        """Choose the blocks whose tool axis follows the great circle (module docstring, ``great_circle``) and
+        return every block's axis-linear departure (deg) that is left (0 where the great circle is taken)."""
+        nb = self.motion.shape[0]
+        self.great_circle = np.zeros(nb, dtype=bool)
+        departure = np.zeros(nb)
+        tol = keys.block_tolerance_deg
+        if not self.tcp or tol is None or not hasattr(self.kinematics, "axis_solutions"):
+            return departure
+        tol = np.asarray(tol, dtype=float)
+        idx = np.flatnonzero((self.motion == 1) & (tol > 0) & (self.rotary_length_deg > 0))
+        if not idx.size:
+            return departure
+        rot = self.points[:, self.rot_columns] * RAD_PER_DEG
+        departure[idx] = np.degrees(axis_linear_departure(self.kinematics, rot[idx], rot[idx + 1]))
+        gc = idx[departure[idx] > GREAT_CIRCLE_SHARE * tol[idx]]
+        if not gc.size:
+            return departure
+        self._gc_axes = (self._tool_axis_of(rot[gc]), self._tool_axis_of(rot[gc + 1]))
+        self._gc_index = np.full(nb, -1, dtype=np.int64)
+        self._gc_index[gc] = np.arange(gc.size)
+        self.great_circle[gc] = True
+        regular = self._regular_great_circle(gc)
+        self.great_circle[gc[~regular]] = False
+        departure[gc[regular]] = 0.0
+        gl, gw = np.polynomial.legendre.leggauss(GC_LENGTH_NODES)
+        use = gc[regular]
+        if use.size:
+            b = np.repeat(use, gl.size)
+            w = np.tile(0.5 * (gl + 1.0), use.size)
+            speed = np.linalg.norm(self._great_circle_rotary(b, w, 1), axis=1).reshape(use.size, gl.size)
+            self.rotary_length_deg = self.rotary_length_deg.copy()
+            self.rotary_length_deg[use] = 0.5 * speed @ gw
+        return departure
+
+    def _tool_axis_of(self, rot: np.ndarray) -> np.ndarray:
+        """Unit tool axes (m, 3) of rotary joints rot (m, 2) (rad, rotary joint order)."""
+        from ..kinematics.rates import outer_inner
+        o, i = outer_inner(self.kinematics)
+        return self.kinematics.tool_axis(self.kinematics.orientation(rot[:, o], rot[:, i]))
+
+    def _regular_great_circle(self, gc: np.ndarray) -> np.ndarray:
+        """(k,) bool per great-circle block: its rotary joints move smoothly (no step between
+        ``DEPARTURE_SAMPLES`` points of the block larger than ``GC_STEP_FACTOR`` times the axis-linear one's plus
+        a degree: a great circle past the pole would swing the outer joint round).  An irregular one stays
+        axis-linear."""
+        k = gc.size
+        w = np.linspace(0.0, 1.0, DEPARTURE_SAMPLES + 1)
+        rot = self._great_circle_rotary(np.repeat(gc, w.size), np.tile(w, k)).reshape(k, w.size, 2)
+        step = np.max(np.abs(np.diff(rot, axis=1)), axis=(1, 2))
+        linear = np.max(np.abs(self.points[gc + 1][:, self.rot_columns] - self.points[gc][:, self.rot_columns]),
+                        axis=1) / DEPARTURE_SAMPLES
+        return step <= GC_STEP_FACTOR * linear + 1.0
+
+    def _great_circle_rotary(self, piece: np.ndarray, w: np.ndarray, order: int = 0) -> np.ndarray:
+        """Program rotary coordinates (m, 2) deg (columns ``rot_columns``) of great-circle blocks ``piece`` at w,
+        or their d/dw, d2/dw2 by central differences of step ``FD_STEP`` (one-sided at the block ends)."""
+        if order:
+            h = FD_STEP
+            c = np.clip(w, h, 1.0 - h)
+            f = [self._great_circle_rotary(piece, c + k * h) for k in (-1, 0, 1)]
+            d1 = (f[2] - f[0]) / (2 * h)
+            d2 = (f[2] - 2 * f[1] + f[0]) / (h * h)
+            return d1 + ((w - c))[:, None] * d2 if order == 1 else d2
+        g = self._gc_index[piece]
+        a0, a1 = self._gc_axes[0][g], self._gc_axes[1][g]
+        start, end = self.points[piece][:, self.rot_columns], self.points[piece + 1][:, self.rot_columns]
+        near = (start + w[:, None] * (end - start)) * RAD_PER_DEG
+        rot = rotary_on_great_circle(self.kinematics, slerp_axis(a0, a1, w), near) / RAD_PER_DEG
+        return np.where((w == 0.0)[:, None], start, np.where((w == 1.0)[:, None], end, rot))
 
     def _tip_and_axis(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool tips (m, 3) and unit tool axes (m, 3) of program axes p (m, 6) (the blends' deviations)."""
@@ -218,6 +317,9 @@ class LinearPath(Path):
         if order == 0:
             # the programmed points themselves at the block ends, not their rounded reconstructions
             out = np.where((w == 1.0)[:, None], self.points[piece + 1], np.where((w == 0.0)[:, None], start, out))
+        gc = np.flatnonzero(self.great_circle[piece])
+        if gc.size:
+            out[np.ix_(gc, self.rot_columns)] = self._great_circle_rotary(piece[gc], w[gc], order)
         return apply_blends(self.blends, out, piece, w, order)
 
     # -- program axes -> joints ----------------------------------------------------------------------
@@ -275,7 +377,7 @@ class LinearPath(Path):
 
     def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
         """(nb,) mask of the blocks whose feed-measure speed is constant in u (straight lines) and that speed."""
-        line = ~self.is_arc & ~self._blended
+        line = ~self.is_arc & ~self._blended & ~(self.great_circle & (np.asarray(measure) == MEASURE_ROTARY))
         speed = np.where(np.asarray(measure) == MEASURE_ROTARY, self.rotary_length_deg, self.xyz_length)
         return line, np.where(line, speed, 0.0)
 

@@ -317,7 +317,8 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
                            machine.program_columns, machine.rotary)
     tol_mm, tol_deg = key_tolerances(blocks, first, stop)
     return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, kinematics=machine.kinematics, program=program,
-                    tolerance_mm=tol_mm, tolerance_deg=tol_deg)
+                    tolerance_mm=tol_mm, tolerance_deg=tol_deg, block_tolerance_mm=blocks.tolerance_mm[b],
+                    block_tolerance_deg=blocks.tolerance_deg[b])
 
 
 __all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
