@@ -19,15 +19,25 @@ leave the programmed path, so the smooth interpolators approximate instead of in
 3. **The check** (``_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
    curve nearest to it (tip distance and tool-axis angle, each relative to its tolerance; kept keys: their
    knot), made strictly increasing; the curve's pose at t_b must be within the key's tolerance (tip mm and
-   axis deg), and the curve between t_b and t_{b+1} within the tolerance of the programmed polyline (the blocks
-   b - 1, b, b + 1: straight tip chords and great-circle axis arcs, at ``SAMPLES_PER_PIECE`` - 1 inner points a
-   block), the tip's allowance widened by the bulge any curve through every key has where the polyline turns
-   (``construction_bulge``: on a circle of 3 mm chords and radius 40 mm, 0.028 mm; keeping keys again cannot
-   remove it).  In each stretch between kept keys that fails, the left-out key with the largest failure is
-   kept again and the coarse path rebuilt, for at most ``MAX_ROUNDS`` rounds; a stretch that still fails then
-   keeps all its keys.
-4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b),
-   which is what the time law needs.
+   axis deg).  Then the curve between every two consecutive keys of every block with a tip and an axis
+   tolerance (``guarded_blocks``: every block of the run, not only those near left-out keys) must lie within
+   the block's own tolerance of the programmed path: the tip of the straight chords of the blocks b - 1, b,
+   b + 1, the tool axis of their great-circle arcs, as ``compare`` measures the motion.  The check is dense
+   enough to be a guarantee: between two checked points at parameter spacing h a C2 curve leaves their chord
+   by at most h^2 M / 8, M the largest |p''| between them, so each piece is checked at N + 1 points with
+   M / (8 N^2) <= ``BETWEEN_SHARE`` of the tolerance (M estimated from the curve's second differences at
+   ``BASE_SAMPLES`` + 1 points of the piece, times ``CURVATURE_SAFETY``; N at most ``CHECK_SAMPLES`` - 1), and
+   the points must lie within 1 - ``BETWEEN_SHARE`` of the tolerance.  A failing piece next to a left-out key
+   keeps that key again (the worst of its stretch); a failing piece between two kept keys gets a key
+   **inserted** in its middle, on the programmed path: the tip on the block's chord, the tool axis on its
+   great-circle arc at the same fraction (``augmented_keys``: the machine's rotary joints for that axis, so
+   the orientation is one the machine has), and the coarse path is rebuilt through the kept and the inserted
+   keys.  So a long block beside short ones, where an interpolating curve bulges, and a block that turns the
+   axis far get keys of their own until the curve holds the band.  At most ``MAX_ROUNDS`` rounds; a run that
+   still fails then takes the last resort (``last_resort``): its linear motion, within the tolerance by
+   construction (chords, the great-circle axis, corner blends within it).
+4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b;
+   inserted keys are coarse knots inside a block's piece), which is what the time law needs.
 
 Corners (``passable_corners``): CAM posts round their coordinates, so a tiny block's own direction is mostly
 rounding and the run-splitting corner rule (``segment.split_runs``) would cut the run at it; a junction whose
@@ -52,12 +62,14 @@ from .block_pieces import BlockPieces
 
 REDUCED_INTERPOLATORS = ("biarc", "subdivision")   # the smooth interpolators the pipeline reduces for
 TOLERANCE_SHARE = 0.5      # share of a key's tolerance its distance from the chord between kept keys may take
-MAX_ROUNDS = 8             # check-and-keep-again rounds before a failing stretch keeps all its keys
-SAMPLES_PER_PIECE = 4      # curve points per block checked against the programmed polyline
+MAX_ROUNDS = 10            # check-and-keep-again (or insert) rounds before a run takes the last resort
+BASE_SAMPLES = 8           # intervals of a piece over which the curve's second differences are estimated
+CHECK_SAMPLES = 257        # at most this many curve points per piece checked against the programmed path
+BETWEEN_SHARE = 0.1        # share of the tolerance left for the curve between two checked points
+CURVATURE_SAFETY = 4.0     # on the estimated |p''| (2 on the spacing): the estimate is from 9 points only
 PROJECTION_STEPS = 4       # Gauss-Newton steps from the chord-proportional parameter to a key's nearest point
 CHECK_SLACK = 1.0 + 1e-9   # rounding allowed on the tolerance in the check
 BAND_FACTOR = 4.0          # the band over which a junction's directions are taken: this many tip tolerances
-BULGE_MARGIN = 1.5         # on the estimated deviation of an interpolating curve from a turning chord
 POLYLINE_WINDOW = 1        # programmed blocks either side of a block that its curve piece is measured against
 
 
@@ -283,41 +295,141 @@ def subset_keys(keys: KeyPoses, kept: np.ndarray) -> KeyPoses:
     pick = lambda a: None if a is None else np.asarray(a)[sel]
     return replace(keys, tip_mm=np.asarray(keys.tip_mm)[sel], quat=np.asarray(keys.quat)[sel],
                    joints=np.asarray(keys.joints)[sel], program=None, tolerance_mm=pick(keys.tolerance_mm),
-                   tolerance_deg=pick(keys.tolerance_deg))
+                   tolerance_deg=pick(keys.tolerance_deg), block_tolerance_mm=None, block_tolerance_deg=None)
+
+
+def guarded_blocks(keys: KeyPoses) -> np.ndarray:
+    """(n - 1,) bool: the blocks whose curve piece is checked against the programmed polyline and great circle
+    (module docstring, step 3): a tip and an axis tolerance above 0 (the block's own, else the larger of its keys'),
+    in a tool-tip program or in pose space (a joint program's smooth curve is in joint space)."""
+    n = keys.n
+    if n < 2 or not (keys.tcp or keys.kinematics is None):
+        return np.zeros(max(n - 1, 0), dtype=bool)
+    tol_mm, tol_deg = block_tolerances(keys)
+    return (tol_mm > 0) & (tol_deg > 0)
+
+
+def block_tolerances(keys: KeyPoses) -> tuple[np.ndarray, np.ndarray]:
+    """(n - 1,) tip mm and axis deg tolerance of each block: ``KeyPoses.block_tolerance_*``, else the larger of its
+    two keys' (0 without tolerances)."""
+    n1 = max(keys.n - 1, 0)
+    out = []
+    for block_tol, key_tol in ((keys.block_tolerance_mm, keys.tolerance_mm),
+                               (keys.block_tolerance_deg, keys.tolerance_deg)):
+        if block_tol is not None:
+            out.append(np.asarray(block_tol, dtype=float))
+        elif key_tol is not None:
+            key_tol = np.asarray(key_tol, dtype=float)
+            out.append(np.maximum(key_tol[:-1], key_tol[1:]))
+        else:
+            out.append(np.zeros(n1))
+    return out[0], out[1]
 
 
 def reduce_and_build(build, keys: KeyPoses, options) -> Path:
-    """The smooth path of ``build`` for one run, through the kept keys only where the tolerance allows
-    (module docstring): ``build(keys, options)`` itself where nothing can be left out, else a ``BlockPieces``
-    over the coarse path."""
+    """The smooth path of ``build`` for one run, held within the path tolerance (module docstring): ``build(keys,
+    options)`` itself where nothing is left out and its curve passes the check (or nothing is checked), else a
+    ``BlockPieces`` over the coarse path through the kept and the inserted keys, or, where the rounds do not
+    bring the curve within the tolerance, the run's linear motion (``last_resort``)."""
     kept = kept_keys(keys)
-    if kept.all():
+    guarded = guarded_blocks(keys)
+    if kept.all() and not guarded.any():
         return build(keys, options)
-    free = _droppable(keys)
-    stretch_of = np.cumsum(kept) - 1                  # stretch (between kept keys) of every key
+    extra_block = np.zeros(0, dtype=np.int64)          # inserted keys: the block each lies in, its fraction there
+    extra_w = np.zeros(0)
     rounds = 0
     while True:
-        coarse = build(subset_keys(keys, kept), options)
-        check = _check(coarse, keys, kept)
-        failing = np.unique(stretch_of[check["culprit"]]) if check["culprit"].size else np.zeros(0, dtype=int)
-        if not failing.size:
+        aug, prog, piece_block, frac, (extra_block, extra_w) = augmented_keys(keys, extra_block, extra_w)
+        aug_kept = np.ones(aug.n, dtype=bool)
+        aug_kept[prog] = kept
+        coarse = build(subset_keys(aug, aug_kept), options) if not aug_kept.all() or extra_w.size else (
+            build(keys, options))
+        check = _check(coarse, aug, aug_kept, guarded[piece_block], piece_block)
+        culprit, split = check["culprit"], check["split"]
+        if not culprit.size and not split.size:
             break
         rounds += 1
         if rounds > MAX_ROUNDS:
-            # what still fails keeps every key of its stretch (the interpolator's own construction there)
-            kept |= np.isin(stretch_of, failing) & free
-            coarse = build(subset_keys(keys, kept), options)
-            if kept.all():
-                return coarse
-            check = _check(coarse, keys, kept)
-            break
-        kept[check["culprit"]] = True
-        stretch_of = np.cumsum(kept) - 1
-    report = {"keys": keys.n, "kept": int(kept.sum()), "rounds": rounds, "max_tip_ratio": check["tip_ratio"],
-              "max_axis_ratio": check["axis_ratio"], "max_tip_mm": check["tip_mm"], "max_axis_deg": check["axis_deg"],
-              "max_polyline_ratio": check["polyline_ratio"], "max_polyline_mm": check["polyline_mm"],
-              "max_polyline_deg": check["polyline_deg"]}
-    return BlockPieces(coarse, check["t"], kept, report)
+            return last_resort(build, keys, options, check)
+        keep_again = np.zeros(aug.n, dtype=bool)
+        keep_again[culprit] = True
+        kept |= keep_again[prog]
+        if split.size:
+            # the middle of each failing piece, in its block's fraction (a programmed key's is 0 or 1)
+            lo, hi = frac[split], np.where(np.isin(split + 1, prog), 1.0, frac[split + 1])
+            extra_block = np.concatenate((extra_block, piece_block[split]))
+            extra_w = np.concatenate((extra_w, 0.5 * (lo + hi)))
+    if kept.all() and not extra_w.size:
+        return coarse
+    report = {"keys": keys.n, "kept": int(kept.sum()), "inserted": int(extra_w.size), "rounds": rounds,
+              "max_tip_ratio": check["tip_ratio"], "max_axis_ratio": check["axis_ratio"], "max_tip_mm": check["tip_mm"],
+              "max_axis_deg": check["axis_deg"], "max_polyline_ratio": check["polyline_ratio"],
+              "max_polyline_mm": check["polyline_mm"], "max_polyline_deg": check["polyline_deg"]}
+    return BlockPieces(coarse, check["t"][prog], kept, report)
+
+
+def last_resort(build, keys: KeyPoses, options, check: dict) -> Path:
+    """What holds the tolerance for certain where the rounds did not: the run's linear motion (chords, the
+    great-circle axis where axis-linear leaves it, corner blends within the tolerance: ``interpolate.linear``),
+    one piece per block; without program data (pose keys) the interpolator's curve through every key."""
+    if keys.program is None:
+        return build(keys, options)
+    from .linear import build_linear
+    path = build_linear(keys, {})
+    path.report = {"keys": keys.n, "last_resort": "linear", "max_polyline_ratio": check["polyline_ratio"]}
+    return path
+
+
+def augmented_keys(keys: KeyPoses, extra_block: np.ndarray, extra_w: np.ndarray):
+    """The programmed keys with inserted keys on the programmed path (module docstring, step 3): at fraction w of
+    block b, the tool tip on the block's chord and the tool axis on its great-circle arc at the same fraction
+    (the machine's rotary joints for that axis nearest the axis-linear ones, ``great_circle``; the orientation
+    is theirs).  Returns (augmented ``KeyPoses``, the augmented index of every programmed key (n,), the block of
+    every augmented piece, each augmented key's fraction of its block (0 at programmed keys), and the inserted
+    keys sorted by block and fraction (block, w))."""
+    order = np.lexsort((extra_w, extra_block))
+    eb, ew = np.asarray(extra_block, dtype=np.int64)[order], np.asarray(extra_w, dtype=float)[order]
+    n, m = keys.n, eb.size
+    prog = np.arange(n) + np.searchsorted(eb, np.arange(n), side="left")
+    at = eb + 1 + np.arange(m)
+    key_block = np.empty(n + m, dtype=np.int64)
+    key_block[prog], key_block[at] = np.arange(n), eb
+    frac = np.zeros(n + m)
+    frac[at] = ew
+    tol_mm, tol_deg = block_tolerances(keys)
+    if not m:
+        return replace(keys, block_tolerance_mm=tol_mm, block_tolerance_deg=tol_deg), prog, key_block[:-1], frac, (eb, ew)
+    tip0, tip1 = np.asarray(keys.tip_mm, dtype=float)[eb], np.asarray(keys.tip_mm, dtype=float)[eb + 1]
+    tip = tip0 + ew[:, None] * (tip1 - tip0)
+    joints = np.asarray(keys.joints, dtype=float)
+    j_lin = joints[eb] + ew[:, None] * (joints[eb + 1] - joints[eb])
+    kin = keys.kinematics
+    if kin is not None and hasattr(kin, "axis_solutions"):
+        from .great_circle import rotary_on_great_circle, slerp_axis
+        axis = slerp_axis(kin.tool_axis(keys.quat[eb]), kin.tool_axis(keys.quat[eb + 1]), ew)
+        rot = rotary_on_great_circle(kin, axis, j_lin[:, kin.rotary_index])
+        j_new = kin.inverse_tcp(tip, rot) if keys.tcp else j_lin
+        quat = kin.forward(j_new)[1]
+    else:
+        from ..geometry.quat import qconj, qexp, qlog, qmul
+        q0, q1 = np.asarray(keys.quat, dtype=float)[eb], np.asarray(keys.quat, dtype=float)[eb + 1]
+        quat = qmul(q0, qexp(ew[:, None] * qlog(qmul(qconj(q0), q1))))
+        j_new = j_lin
+    from ..geometry.quat import make_signs_consistent
+    all_tip, all_quat = np.empty((n + m, 3)), np.empty((n + m, 4))
+    all_joints = np.empty((n + m, joints.shape[1]))
+    all_tip[prog], all_tip[at] = keys.tip_mm, tip
+    all_quat[prog], all_quat[at] = keys.quat, quat
+    all_joints[prog], all_joints[at] = joints, j_new
+    key_tol = []
+    for k_tol, b_tol in ((keys.tolerance_mm, tol_mm), (keys.tolerance_deg, tol_deg)):
+        t = np.empty(n + m)
+        t[prog], t[at] = np.asarray(k_tol, dtype=float), b_tol[eb]
+        key_tol.append(t)
+    aug = replace(keys, tip_mm=all_tip, quat=make_signs_consistent(all_quat), joints=all_joints, program=None,
+                  tolerance_mm=key_tol[0], tolerance_deg=key_tol[1], block_tolerance_mm=tol_mm[key_block[:-1]],
+                  block_tolerance_deg=tol_deg[key_block[:-1]])
+    return aug, prog, key_block[:-1], frac, (eb, ew)
 
 
 def _pose_error(coarse: Path, keys: KeyPoses, u: np.ndarray, target_tip, target_ori, factor):
@@ -415,20 +527,35 @@ def _nearest(coarse, keys, tip, ori, factor, lo, hi, rows, guess) -> np.ndarray:
     return best
 
 
-def construction_bulge(tip: np.ndarray, tol_mm: np.ndarray) -> np.ndarray:
-    """(n-1,) mm: how far a smooth curve through every programmed key already leaves a block's chord where the
-    polyline turns, BULGE_MARGIN c (phi_0 + phi_1) / 16 for a chord c turning by phi_0, phi_1 at its ends over
-    the band (a circle through the keys: its sagitta c^2 / 8R = c phi / 8).  The check allows it beside the
-    tolerance: it is the interpolating construction's own deviation, which no key kept again would remove."""
-    band = BAND_FACTOR * tol_mm
-    turn = np.minimum(band_turns(tip, band), 0.5 * np.pi)
-    chord = np.linalg.norm(np.diff(tip, axis=0), axis=1)
-    return BULGE_MARGIN * chord * (turn[:-1] + turn[1:]) / 16.0
+def check_parameters(coarse: Path, keys: KeyPoses, t: np.ndarray, pieces: np.ndarray, tol_mm: np.ndarray,
+                     tol_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The parameters (k,) at which pieces ``pieces`` (m,) of the curve (piece i: [t_i, t_{i+1}]) are checked and
+    the row of ``pieces`` each belongs to (k,): N + 1 points a piece, dense enough for the bound of module
+    docstring step 3: from the curve's second differences at ``BASE_SAMPLES`` + 1 points, an estimate M of
+    |p''| (tip mm, tool axis rad, per unit of the piece's parameter squared, times ``CURVATURE_SAFETY``), and N
+    so that M / (8 N^2) <= ``BETWEEN_SHARE`` of the tolerance (at least ``BASE_SAMPLES``, at most
+    ``CHECK_SAMPLES`` - 1)."""
+    base = np.linspace(0.0, 1.0, BASE_SAMPLES + 1)
+    lo, span = t[pieces], t[pieces + 1] - t[pieces]
+    point = coarse(lo[:, None] + base[None, :] * span[:, None])
+    ori, factor = orientation_points(keys, point.quat)
+    h2 = (1.0 / BASE_SAMPLES) ** 2
+    d2_tip = np.linalg.norm(np.diff(point.tip_mm, 2, axis=1), axis=-1).max(axis=1) / h2
+    d2_ori = factor * np.linalg.norm(np.diff(ori, 2, axis=1), axis=-1).max(axis=1) / h2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.maximum(d2_tip / (8.0 * BETWEEN_SHARE * tol_mm), d2_ori / (8.0 * BETWEEN_SHARE * tol_rad))
+    n = np.ceil(np.sqrt(CURVATURE_SAFETY * np.nan_to_num(need, nan=np.inf, posinf=1e12)))
+    n = np.clip(n, BASE_SAMPLES, CHECK_SAMPLES - 1).astype(np.int64)
+    row = np.repeat(np.arange(pieces.size), n + 1)
+    first = np.concatenate(([0], np.cumsum(n + 1)[:-1]))
+    frac = (np.arange(row.size) - first[row]) / n[row]
+    return lo[row] + frac * span[row], row
 
 
-def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
-    """The key parameters t and the check of module docstring step 3: ``culprit`` (the left-out keys to keep
-    again, at most one per failing stretch), and the largest errors measured, absolute and over the tolerance."""
+def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray, guarded: np.ndarray, piece_block: np.ndarray) -> dict:
+    """The key parameters t and the check of module docstring step 3 over the (augmented) keys: ``culprit`` (the
+    left-out keys to keep again, at most one per failing stretch), ``split`` (failing pieces between two kept
+    keys, to get a key inserted), and the largest errors measured, absolute and over the tolerance."""
     n = keys.n
     t = key_parameters(coarse, keys, kept)
     tip = np.asarray(keys.tip_mm, dtype=float)
@@ -442,39 +569,45 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
     tip_ratio = np.where(kept, 0.0, d_tip / np.where(tol_mm > 0, tol_mm, np.inf))
     axis_ratio = np.where(kept, 0.0, d_rad / np.where(tol_rad > 0, tol_rad, np.inf))
 
-    # the curve between t_b and t_{b+1} against the programmed blocks around block b, for the blocks of stretches
-    # with keys left out (elsewhere the curve is the interpolator's own)
-    stretch = np.cumsum(kept) - 1
-    has_drop = np.bincount(stretch[~kept], minlength=int(stretch[-1]) + 1) > 0
-    checked = np.flatnonzero(has_drop[stretch[:-1]])
-    s = np.arange(1, SAMPLES_PER_PIECE) / SAMPLES_PER_PIECE
-    u = t[checked, None] + s[None, :] * (t[checked + 1] - t[checked])[:, None]           # (m, S)
-    point = coarse(u)
-    c_ori, _ = orientation_points(keys, point.quat)
-    dist_tip = np.full(u.shape, np.inf)
-    dist_rad = np.full(u.shape, np.inf)
-    for off in range(-POLYLINE_WINDOW, POLYLINE_WINDOW + 1):
-        j = np.clip(checked + off, 0, n - 2)
-        dist_tip = np.minimum(dist_tip, segment_distance(point.tip_mm, tip[j][:, None], tip[j + 1][:, None]))
-        dist_rad = np.minimum(dist_rad, factor * arc_angle(c_ori, ori[j][:, None], ori[j + 1][:, None]))
-    block_mm = (np.maximum(tol_mm[:-1], tol_mm[1:]) + construction_bulge(tip, tol_mm))[checked]
-    block_rad = np.maximum(tol_rad[:-1], tol_rad[1:])[checked]
+    # the curve between t_i and t_{i+1} against the programmed blocks around piece i (straight tip chords and
+    # great-circle axis arcs), for every guarded piece, at the block's own tolerance
+    piece_mm, piece_deg = block_tolerances(keys)
+    piece_rad = np.radians(piece_deg)
+    checked = np.flatnonzero(guarded)
     piece_ratio = np.zeros(n - 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        piece_ratio[checked] = np.max(np.maximum(np.where(dist_tip > 0, dist_tip / block_mm[:, None], 0.0),
-                                                 np.where(dist_rad > 0, dist_rad / block_rad[:, None], 0.0)),
-                                      axis=1, initial=0.0)
-    # a block's failure is charged to its left-out end keys (a stretch of kept keys only is the interpolator's own)
+    dist_tip = dist_rad = np.zeros(0)
+    if checked.size:
+        u, row = check_parameters(coarse, keys, t, checked, piece_mm[checked], piece_rad[checked])
+        point = coarse(u)
+        c_ori, _ = orientation_points(keys, point.quat)
+        dist_tip = np.full(u.shape, np.inf)
+        dist_rad = np.full(u.shape, np.inf)
+        for off in range(-POLYLINE_WINDOW, POLYLINE_WINDOW + 1):
+            j = np.clip(checked[row] + off, 0, n - 2)
+            dist_tip = np.minimum(dist_tip, segment_distance(point.tip_mm, tip[j], tip[j + 1]))
+            dist_rad = np.minimum(dist_rad, factor * arc_angle(c_ori, ori[j], ori[j + 1]))
+        allowed = 1.0 - BETWEEN_SHARE
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.maximum(dist_tip / (allowed * piece_mm[checked[row]]),
+                               dist_rad / (allowed * piece_rad[checked[row]]))
+        np.maximum.at(piece_ratio, checked[row], ratio)
+    # a failing piece of a block longer than the band, or between two kept keys, gets a key inserted; that of a
+    # tiny block (within the band) is charged to its left-out end keys
+    block_chord = np.bincount(piece_block, weights=np.linalg.norm(np.diff(tip, axis=0), axis=1))[piece_block]
+    split_it = (piece_ratio > CHECK_SLACK) & ((block_chord > BAND_FACTOR * piece_mm) | (kept[:-1] & kept[1:]))
+    tiny_ratio = np.where(split_it, 0.0, piece_ratio)
     charge = np.maximum(key_ratio, 0.0)
-    charge[:-1] = np.maximum(charge[:-1], np.where(kept[:-1], 0.0, piece_ratio))
-    charge[1:] = np.maximum(charge[1:], np.where(kept[1:], 0.0, piece_ratio))
+    charge[:-1] = np.maximum(charge[:-1], np.where(kept[:-1], 0.0, tiny_ratio))
+    charge[1:] = np.maximum(charge[1:], np.where(kept[1:], 0.0, tiny_ratio))
     charge[kept] = 0.0
+    stretch = np.cumsum(kept) - 1
     culprit = []
     bad = np.flatnonzero(charge > CHECK_SLACK)
     for st in np.unique(stretch[bad]).tolist():
         rows = bad[stretch[bad] == st]
         culprit.append(int(rows[np.argmax(charge[rows])]))
-    return {"t": t, "culprit": np.asarray(culprit, dtype=np.int64),
+    split = np.flatnonzero(split_it)
+    return {"t": t, "culprit": np.asarray(culprit, dtype=np.int64), "split": split.astype(np.int64),
             "tip_ratio": float(tip_ratio.max(initial=0.0)), "axis_ratio": float(axis_ratio.max(initial=0.0)),
             "tip_mm": float(np.where(kept, 0.0, d_tip).max(initial=0.0)),
             "axis_deg": float(np.degrees(np.where(kept, 0.0, d_rad)).max(initial=0.0)),
@@ -484,6 +617,6 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
 
 
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
-           "band_turns", "construction_bulge", "key_parameters", "kept_keys", "orientation_point_rates",
+           "augmented_keys", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys", "orientation_point_rates",
            "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "segment_distance",
            "subset_keys", "synchronized_excess"]
