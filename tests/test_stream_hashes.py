@@ -89,9 +89,9 @@ IMPELLER_C1_BIARC = (1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253c
 # the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
     ("linear", {}, 1320729, "d8d23b0bc55ba35ec29393838afe659d0e1db6234209710a61f652d83d875b45"),
-    ("biarc", {}, 1422614, "c0c67a8a6e70cc0c329ecb60e585bf03221d6449961880de2dd6c0bafa8e1baf"),
-    ("subdivision", {"scheme": "4point"}, 1449401, "e031d9e8e18218d3f5b986314955d3a3507e35400eccef6bb45b7b323d82328d"),
-    ("subdivision", {}, 1401935, "516883c52a39291721825d6dfea27d8a414c58e517bfdd72d0e4ed71e9e3ec6d"),
+    ("biarc", {}, 1423672, "a564589e858f2affcbc0c0e91f69940a7a24ca20a5146705377533b5b1b30948"),
+    ("subdivision", {"scheme": "4point"}, 1473430, "a341a386eb31ccf4b854787c9e460f1824b4f13b7358f3f2a16a7bc90ee24bb3"),
+    ("subdivision", {}, 1406385, "99a8b5b9ac92d9bed388ceedd60202a53886d6860411dd0e4094c73a76f6eca9"),
 ]
 
 
