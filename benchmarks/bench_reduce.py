@@ -5,8 +5,8 @@ with the key reduction of ``cncmotion.interpolate.reduce`` (the default) and wit
 ``pipeline.reduce_and_build`` replaced by the interpolator itself and no junction passable, as before the
 reduction existed).  Printed per run: the motion time, the keys left out of the smooth paths, the largest tip
 (mm) and tool-axis (deg) distance of a programmed point from the curve over its tolerance, the largest distance
-of the curve from the programmed polyline near left-out keys over its allowance (the tolerance plus the bulge
-any interpolating curve has where the polyline turns, ``reduce.construction_bulge``) and in mm, the worst joint
+of the curve from the programmed path (tip chords, tool-axis great circles) over the block's tolerance (the
+checked points' allowance, 0.9 of it: ``reduce`` module docstring step 3) and in mm, the worst joint
 v / a / jerk ratio to its limit (finite differences of the stream at the period; <= 1.002 is within the time
 law's tolerance), the mean feed over the programmed feed (G94 blocks: their programmed length over their
 planned time, over F; nan for a program all in G93), and the CPU time of the plan.
