@@ -58,7 +58,7 @@ def rotary_on_great_circle(kinematics, axis: np.ndarray, near: np.ndarray) -> np
 def axis_linear_departure(kinematics, rotary_start: np.ndarray, rotary_end: np.ndarray) -> np.ndarray:
     """(nb,) rad: the largest angle of the axis-linear tool axis (rotary joints (nb, 2) moving linearly from
     start to end) from the great-circle arc between its end axes (module docstring)."""
-    from .reduce import arc_angle
+    from .path_distance import arc_angle
     from ..kinematics.rates import outer_inner
     nb = rotary_start.shape[0]
     if nb == 0:

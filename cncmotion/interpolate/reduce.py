@@ -16,7 +16,7 @@ leave the programmed path, so the smooth interpolators approximate instead of in
    a kept neighbour is then left out where the stretch around it passes the same test.  The tangents of the
    smooth construction are then estimated from the kept keys, i.e. over the band, not from one tiny chord.
 2. **The coarse path**: the interpolator's own construction through the kept keys.
-3. **The check** (``_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
+3. **The check** (``curve_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
    curve nearest to it (tip distance and tool-axis angle, each relative to its tolerance; kept keys: their
    knot), made strictly increasing; the curve's pose at t_b must be within the key's tolerance (tip mm and
    axis deg).  Then the curve between every two consecutive keys of every block with a tip and an axis
@@ -59,18 +59,13 @@ import numpy as np
 
 from .base import KeyPoses, Path
 from .block_pieces import BlockPieces
+from .curve_check import block_tolerances, check_curve, guarded_blocks, key_parameters
+from .path_distance import _angle, arc_angle, arc_coordinates, orientation_points, segment_distance
 
 REDUCED_INTERPOLATORS = ("biarc", "subdivision")   # the smooth interpolators the pipeline reduces for
 TOLERANCE_SHARE = 0.5      # share of a key's tolerance its distance from the chord between kept keys may take
 MAX_ROUNDS = 10            # check-and-keep-again (or insert) rounds before a run takes the last resort
-BASE_SAMPLES = 8           # intervals of a piece over which the curve's second differences are estimated
-CHECK_SAMPLES = 257        # at most this many curve points per piece checked against the programmed path
-BETWEEN_SHARE = 0.1        # share of the tolerance left for the curve between two checked points
-CURVATURE_SAFETY = 4.0     # on the estimated |p''| (2 on the spacing): the estimate is from 9 points only
-PROJECTION_STEPS = 4       # Gauss-Newton steps from the chord-proportional parameter to a key's nearest point
-CHECK_SLACK = 1.0 + 1e-9   # rounding allowed on the tolerance in the check
 BAND_FACTOR = 4.0          # the band over which a junction's directions are taken: this many tip tolerances
-POLYLINE_WINDOW = 1        # programmed blocks either side of a block that its curve piece is measured against
 
 
 def passable_corners(blocks, corner_deg: float) -> np.ndarray:
@@ -165,58 +160,6 @@ def _droppable(keys: KeyPoses) -> np.ndarray:
     return free
 
 
-def orientation_points(keys: KeyPoses, quat: np.ndarray) -> tuple[np.ndarray, float]:
-    """Unit points whose great-circle angles measure orientation distances, and the factor to the angle in rad:
-    the tool axes (factor 1) with kinematics, else the quaternions themselves (factor 2: their rotation angle)."""
-    quat = np.asarray(quat, dtype=float)
-    tool_axis = getattr(keys.kinematics, "tool_axis", None)
-    if tool_axis is not None:
-        return tool_axis(quat), 1.0
-    q = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
-    return q, 2.0
-
-
-def segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (..., ) of points x from the straight segments a-b (broadcast, last axis the coordinates)."""
-    d = b - a
-    dd = np.sum(d * d, axis=-1)
-    t = np.clip(np.sum((x - a) * d, axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.linalg.norm(x - (a + t[..., None] * d), axis=-1)
-
-
-def arc_angle(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (rad) of unit points x from the shorter great-circle arcs a-b of the unit sphere (broadcast)."""
-    x, a, b = np.broadcast_arrays(x, a, b)
-    ab = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
-    e2 = b - ab[..., None] * a
-    n2 = np.linalg.norm(e2, axis=-1)
-    e2 = e2 / np.where(n2 > 0, n2, 1.0)[..., None]
-    theta = np.arctan2(n2, ab)
-    x1, x2 = np.sum(x * a, axis=-1), np.sum(x * e2, axis=-1)
-    phi = np.arctan2(x2, x1)
-    to_a = np.arctan2(np.linalg.norm(x - np.sum(x * a, axis=-1)[..., None] * a, axis=-1), np.sum(x * a, axis=-1))
-    to_b = np.arctan2(np.linalg.norm(x - np.sum(x * b, axis=-1)[..., None] * b, axis=-1), np.sum(x * b, axis=-1))
-    onto = np.hypot(x1, x2)
-    off_plane = np.arctan2(np.sqrt(np.maximum(0.0, 1.0 - onto * onto)), onto)
-    inside = (n2 > 1e-15) & (phi >= 0.0) & (phi <= theta)
-    return np.where(inside, off_plane, np.minimum(to_a, to_b))
-
-
-def arc_coordinates(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Unit points x (k, d) in the frame of the great circle from a to b: (angle along it from a, angle off its
-    plane, both rad (k,)) and the arc's own angle theta; a degenerate arc (a = b) has every point along 0."""
-    ab = float(np.clip(a @ b, -1.0, 1.0))
-    e2 = b - ab * a
-    n2 = float(np.linalg.norm(e2))
-    x1 = x @ a
-    if n2 <= 1e-15:
-        return np.zeros(x.shape[0]), np.arctan2(np.linalg.norm(x - x1[:, None] * a, axis=1), x1), 0.0
-    e2 = e2 / n2
-    x2 = x @ e2
-    onto = np.hypot(x1, x2)
-    return np.arctan2(x2, x1), np.arctan2(np.sqrt(np.maximum(0.0, 1.0 - onto * onto)), onto), float(np.arctan2(n2, ab))
-
-
 def synchronized_excess(tip, ori, tip_a, ori_a, tip_b, ori_b, inv_mm, inv_rad) -> np.ndarray:
     """Distance (k,) of poses (tip (k, 3), ori (k, d) unit) from the straight motion between pose a and pose b
     (tip along the chord, orientation along the great-circle arc, in step), in the metric where each key's
@@ -298,34 +241,6 @@ def subset_keys(keys: KeyPoses, kept: np.ndarray) -> KeyPoses:
                    tolerance_deg=pick(keys.tolerance_deg), block_tolerance_mm=None, block_tolerance_deg=None)
 
 
-def guarded_blocks(keys: KeyPoses) -> np.ndarray:
-    """(n - 1,) bool: the blocks whose curve piece is checked against the programmed polyline and great circle
-    (module docstring, step 3): a tip and an axis tolerance above 0 (the block's own, else the larger of its keys'),
-    in a tool-tip program or in pose space (a joint program's smooth curve is in joint space)."""
-    n = keys.n
-    if n < 2 or not (keys.tcp or keys.kinematics is None):
-        return np.zeros(max(n - 1, 0), dtype=bool)
-    tol_mm, tol_deg = block_tolerances(keys)
-    return (tol_mm > 0) & (tol_deg > 0)
-
-
-def block_tolerances(keys: KeyPoses) -> tuple[np.ndarray, np.ndarray]:
-    """(n - 1,) tip mm and axis deg tolerance of each block: ``KeyPoses.block_tolerance_*``, else the larger of its
-    two keys' (0 without tolerances)."""
-    n1 = max(keys.n - 1, 0)
-    out = []
-    for block_tol, key_tol in ((keys.block_tolerance_mm, keys.tolerance_mm),
-                               (keys.block_tolerance_deg, keys.tolerance_deg)):
-        if block_tol is not None:
-            out.append(np.asarray(block_tol, dtype=float))
-        elif key_tol is not None:
-            key_tol = np.asarray(key_tol, dtype=float)
-            out.append(np.maximum(key_tol[:-1], key_tol[1:]))
-        else:
-            out.append(np.zeros(n1))
-    return out[0], out[1]
-
-
 def reduce_and_build(build, keys: KeyPoses, options) -> Path:
     """The smooth path of ``build`` for one run, held within the path tolerance (module docstring): ``build(keys,
     options)`` itself where nothing is left out and its curve passes the check (or nothing is checked), else a
@@ -344,7 +259,7 @@ def reduce_and_build(build, keys: KeyPoses, options) -> Path:
         aug_kept[prog] = kept
         coarse = build(subset_keys(aug, aug_kept), options) if not aug_kept.all() or extra_w.size else (
             build(keys, options))
-        check = _check(coarse, aug, aug_kept, guarded[piece_block], piece_block)
+        check = check_curve(coarse, aug, aug_kept, guarded[piece_block], piece_block, BAND_FACTOR)
         culprit, split = check["culprit"], check["split"]
         if not culprit.size and not split.size:
             break
@@ -432,191 +347,7 @@ def augmented_keys(keys: KeyPoses, extra_block: np.ndarray, extra_w: np.ndarray)
     return aug, prog, key_block[:-1], frac, (eb, ew)
 
 
-def _pose_error(coarse: Path, keys: KeyPoses, u: np.ndarray, target_tip, target_ori, factor):
-    """Tip distance (mm) and orientation angle (rad) of the coarse curve at u from the targets (broadcast)."""
-    point = coarse(u)
-    ori, _ = orientation_points(keys, point.quat)
-    return np.linalg.norm(point.tip_mm - target_tip, axis=-1), factor * _angle(ori, target_ori)
-
-
-def _angle(x, y) -> np.ndarray:
-    dot = np.sum(x * y, axis=-1)
-    return np.arctan2(np.linalg.norm(x - dot[..., None] * y, axis=-1), dot)
-
-
-def key_parameters(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> np.ndarray:
-    """t_b (n,) of every programmed key on the coarse curve: kept keys their knot, the others the parameter of
-    the nearest point (tip and axis, each over its tolerance) within their stretch, made strictly increasing
-    with at least a quarter of the chord-proportional spacing between neighbours (module docstring, step 3)."""
-    knots = np.asarray(coarse.knots, dtype=float)
-    stretch = np.cumsum(kept) - 1
-    lo, hi = knots[np.minimum(stretch, knots.size - 2)], knots[np.minimum(stretch + 1, knots.size - 1)]
-    tip = np.asarray(keys.tip_mm, dtype=float)
-    ori, factor = orientation_points(keys, keys.quat)
-    # the chord-proportional parameters: each stretch's knot interval shared by the blocks' combined lengths
-    step = np.hypot(np.linalg.norm(np.diff(tip, axis=0), axis=1),
-                    factor * _angle(ori[1:], ori[:-1]) * 180.0 / np.pi * _mm_per_deg(keys))
-    cum = np.concatenate(([0.0], np.cumsum(np.maximum(step, 1e-12))))
-    first_of = np.flatnonzero(kept)
-    start_cum = cum[first_of[np.minimum(stretch, first_of.size - 1)]]
-    end_cum = cum[first_of[np.minimum(stretch + 1, first_of.size - 1)]]
-    frac = np.where(kept, 0.0, (cum - start_cum) / np.where(end_cum > start_cum, end_cum - start_cum, 1.0))
-    proportional = np.where(kept, knots[np.minimum(stretch, knots.size - 1)], lo + frac * (hi - lo))
-    t = proportional.copy()
-    drop = np.flatnonzero(~kept)
-    if not drop.size:
-        return t
-    t[drop] = _nearest(coarse, keys, tip[drop], ori[drop], factor, lo[drop], hi[drop], drop, proportional[drop])
-    # strictly increasing: t_b >= t_{b-1} + g_b (g a quarter of the proportional spacing), with room left for the
-    # keys after it in the stretch.  With G the running sum of g and C_b = G_b - G_(stretch start), clipped t_b
-    # lies in [start + C_b, end - (G_(stretch end) - G_b)], and the pass is a running max of t - C, plus C: it
-    # cannot carry over from one stretch to the next (the values of a stretch lie at or above its start knot
-    # and those of the one before at or below it)
-    g = np.concatenate(([0.0], 0.25 * np.diff(proportional)))
-    G = np.cumsum(g)
-    start_key = first_of[np.minimum(stretch, first_of.size - 1)]
-    end_key = first_of[np.minimum(stretch + 1, first_of.size - 1)]
-    C = G - G[start_key]
-    low, high = lo + C, hi - (G[end_key] - G)
-    td = np.clip(t[drop], low[drop], high[drop])
-    t[drop] = np.maximum.accumulate(td - C[drop]) + C[drop]
-    return t
-
-
-def _mm_per_deg(keys: KeyPoses) -> float:
-    """How the orientation counts against the tip in the proportional spacing: tolerance ratio (mm per deg)."""
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)
-    tol_deg = np.asarray(keys.tolerance_deg, dtype=float)
-    free = (tol_mm > 0) & (tol_deg > 0)
-    return float(np.median(tol_mm[free] / tol_deg[free])) if free.any() else 0.1
-
-
-def orientation_point_rates(keys: KeyPoses, quat: np.ndarray, quat_rate: np.ndarray) -> np.ndarray:
-    """d/du of ``orientation_points`` along a curve of unit orientations ``quat`` with derivative ``quat_rate``:
-    the tool axis turns at omega x axis (omega = 2 vec(q' q*), world frame); without kinematics the unit
-    quaternion's own derivative."""
-    if getattr(keys.kinematics, "tool_axis", None) is None:
-        return np.asarray(quat_rate, dtype=float)
-    from ..geometry.quat import qconj, qmul
-    omega = 2.0 * qmul(quat_rate, qconj(quat))[..., :3]
-    return np.cross(omega, keys.kinematics.tool_axis(quat))
-
-
-def _nearest(coarse, keys, tip, ori, factor, lo, hi, rows, guess) -> np.ndarray:
-    """The parameter in [lo, hi] of the coarse curve's point nearest each target (tip, ori) in the metric of its
-    tolerances (tip mm / tolerance, orientation chord / tolerance): Gauss-Newton from ``guess`` on the residual,
-    ``PROJECTION_STEPS`` steps, keeping the best parameter seen."""
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)[rows]
-    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float)[rows]) / factor
-    u = np.clip(guess, lo, hi)
-    best, best_cost = u.copy(), np.full(u.shape, np.inf)
-    for _ in range(PROJECTION_STEPS + 1):
-        p0, p1 = coarse(u), coarse(u, 1)
-        o0, _ = orientation_points(keys, p0.quat)
-        o1 = orientation_point_rates(keys, p0.quat, p1.quat)
-        r_tip, j_tip = (p0.tip_mm - tip) / tol_mm[:, None], p1.tip_mm / tol_mm[:, None]
-        r_ori, j_ori = (o0 - ori) / tol_rad[:, None], o1 / tol_rad[:, None]
-        cost = np.sum(r_tip * r_tip, axis=1) + np.sum(r_ori * r_ori, axis=1)
-        better = cost < best_cost
-        best, best_cost = np.where(better, u, best), np.where(better, cost, best_cost)
-        num = np.sum(j_tip * r_tip, axis=1) + np.sum(j_ori * r_ori, axis=1)
-        den = np.sum(j_tip * j_tip, axis=1) + np.sum(j_ori * j_ori, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(den > 0, -num / den, 0.0)
-        u = np.clip(u + np.nan_to_num(step), lo, hi)
-    return best
-
-
-def check_parameters(coarse: Path, keys: KeyPoses, t: np.ndarray, pieces: np.ndarray, tol_mm: np.ndarray,
-                     tol_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The parameters (k,) at which pieces ``pieces`` (m,) of the curve (piece i: [t_i, t_{i+1}]) are checked and
-    the row of ``pieces`` each belongs to (k,): N + 1 points a piece, dense enough for the bound of module
-    docstring step 3: from the curve's second differences at ``BASE_SAMPLES`` + 1 points, an estimate M of
-    |p''| (tip mm, tool axis rad, per unit of the piece's parameter squared, times ``CURVATURE_SAFETY``), and N
-    so that M / (8 N^2) <= ``BETWEEN_SHARE`` of the tolerance (at least ``BASE_SAMPLES``, at most
-    ``CHECK_SAMPLES`` - 1)."""
-    base = np.linspace(0.0, 1.0, BASE_SAMPLES + 1)
-    lo, span = t[pieces], t[pieces + 1] - t[pieces]
-    point = coarse(lo[:, None] + base[None, :] * span[:, None])
-    ori, factor = orientation_points(keys, point.quat)
-    h2 = (1.0 / BASE_SAMPLES) ** 2
-    d2_tip = np.linalg.norm(np.diff(point.tip_mm, 2, axis=1), axis=-1).max(axis=1) / h2
-    d2_ori = factor * np.linalg.norm(np.diff(ori, 2, axis=1), axis=-1).max(axis=1) / h2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        need = np.maximum(d2_tip / (8.0 * BETWEEN_SHARE * tol_mm), d2_ori / (8.0 * BETWEEN_SHARE * tol_rad))
-    n = np.ceil(np.sqrt(CURVATURE_SAFETY * np.nan_to_num(need, nan=np.inf, posinf=1e12)))
-    n = np.clip(n, BASE_SAMPLES, CHECK_SAMPLES - 1).astype(np.int64)
-    row = np.repeat(np.arange(pieces.size), n + 1)
-    first = np.concatenate(([0], np.cumsum(n + 1)[:-1]))
-    frac = (np.arange(row.size) - first[row]) / n[row]
-    return lo[row] + frac * span[row], row
-
-
-def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray, guarded: np.ndarray, piece_block: np.ndarray) -> dict:
-    """The key parameters t and the check of module docstring step 3 over the (augmented) keys: ``culprit`` (the
-    left-out keys to keep again, at most one per failing stretch), ``split`` (failing pieces between two kept
-    keys, to get a key inserted), and the largest errors measured, absolute and over the tolerance."""
-    n = keys.n
-    t = key_parameters(coarse, keys, kept)
-    tip = np.asarray(keys.tip_mm, dtype=float)
-    ori, factor = orientation_points(keys, keys.quat)
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)
-    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float))
-    d_tip, d_rad = _pose_error(coarse, keys, t, tip, ori, factor)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        key_ratio = np.maximum(np.where(d_tip > 0, d_tip / tol_mm, 0.0), np.where(d_rad > 0, d_rad / tol_rad, 0.0))
-    key_ratio[kept] = 0.0
-    tip_ratio = np.where(kept, 0.0, d_tip / np.where(tol_mm > 0, tol_mm, np.inf))
-    axis_ratio = np.where(kept, 0.0, d_rad / np.where(tol_rad > 0, tol_rad, np.inf))
-
-    # the curve between t_i and t_{i+1} against the programmed blocks around piece i (straight tip chords and
-    # great-circle axis arcs), for every guarded piece, at the block's own tolerance
-    piece_mm, piece_deg = block_tolerances(keys)
-    piece_rad = np.radians(piece_deg)
-    checked = np.flatnonzero(guarded)
-    piece_ratio = np.zeros(n - 1)
-    dist_tip = dist_rad = np.zeros(0)
-    if checked.size:
-        u, row = check_parameters(coarse, keys, t, checked, piece_mm[checked], piece_rad[checked])
-        point = coarse(u)
-        c_ori, _ = orientation_points(keys, point.quat)
-        dist_tip = np.full(u.shape, np.inf)
-        dist_rad = np.full(u.shape, np.inf)
-        for off in range(-POLYLINE_WINDOW, POLYLINE_WINDOW + 1):
-            j = np.clip(checked[row] + off, 0, n - 2)
-            dist_tip = np.minimum(dist_tip, segment_distance(point.tip_mm, tip[j], tip[j + 1]))
-            dist_rad = np.minimum(dist_rad, factor * arc_angle(c_ori, ori[j], ori[j + 1]))
-        allowed = 1.0 - BETWEEN_SHARE
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.maximum(dist_tip / (allowed * piece_mm[checked[row]]),
-                               dist_rad / (allowed * piece_rad[checked[row]]))
-        np.maximum.at(piece_ratio, checked[row], ratio)
-    # a failing piece of a block longer than the band, or between two kept keys, gets a key inserted; that of a
-    # tiny block (within the band) is charged to its left-out end keys
-    block_chord = np.bincount(piece_block, weights=np.linalg.norm(np.diff(tip, axis=0), axis=1))[piece_block]
-    split_it = (piece_ratio > CHECK_SLACK) & ((block_chord > BAND_FACTOR * piece_mm) | (kept[:-1] & kept[1:]))
-    tiny_ratio = np.where(split_it, 0.0, piece_ratio)
-    charge = np.maximum(key_ratio, 0.0)
-    charge[:-1] = np.maximum(charge[:-1], np.where(kept[:-1], 0.0, tiny_ratio))
-    charge[1:] = np.maximum(charge[1:], np.where(kept[1:], 0.0, tiny_ratio))
-    charge[kept] = 0.0
-    stretch = np.cumsum(kept) - 1
-    culprit = []
-    bad = np.flatnonzero(charge > CHECK_SLACK)
-    for st in np.unique(stretch[bad]).tolist():
-        rows = bad[stretch[bad] == st]
-        culprit.append(int(rows[np.argmax(charge[rows])]))
-    split = np.flatnonzero(split_it)
-    return {"t": t, "culprit": np.asarray(culprit, dtype=np.int64), "split": split.astype(np.int64),
-            "tip_ratio": float(tip_ratio.max(initial=0.0)), "axis_ratio": float(axis_ratio.max(initial=0.0)),
-            "tip_mm": float(np.where(kept, 0.0, d_tip).max(initial=0.0)),
-            "axis_deg": float(np.degrees(np.where(kept, 0.0, d_rad)).max(initial=0.0)),
-            "polyline_ratio": float(piece_ratio.max(initial=0.0)),
-            "polyline_mm": float(dist_tip.max(initial=0.0)),
-            "polyline_deg": float(np.degrees(dist_rad.max(initial=0.0)))}
-
-
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
-           "augmented_keys", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys", "orientation_point_rates",
-           "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "segment_distance",
-           "subset_keys", "synchronized_excess"]
+           "augmented_keys", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys",
+           "last_resort", "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible",
+           "segment_distance", "subset_keys", "synchronized_excess"]
