@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from cncmotion.commands.tolerance_options import with_tolerances
 from cncmotion.interpolate.base import KeyPoses, Path, PathPoint
 from cncmotion.interpolate.linear import MEASURE_XYZ, build_linear, program_axes
 from cncmotion.machine import load_machine
@@ -180,7 +181,9 @@ def test_time_law_samples_solve_the_interpolation_equation_on_a_curved_path():
     import cncmotion.timelaw.plan as plan
     from cncmotion.pipeline import plan_motion
 
-    machine = load_machine("xyzac-trt")
+    # the exact path (tolerance 0): the biarc through the keys, which is what this tests the time law on (at the
+    # default tolerance its curve is held to the chords by keys inserted between them, reduce.py)
+    machine = with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0))
     program = _gentle_tcp_program()
     seen = {}
     original = plan._evaluate
@@ -282,7 +285,7 @@ def test_biarc_inner_arc_joints_are_curvature_breaks_the_time_law_caps():
     still be re-planned), and the final stream is within the limits."""
     import cncmotion.timelaw.plan as plan
 
-    machine = load_machine("xyzac-trt")
+    machine = with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0))     # the C1 biarc through every key
     program = _gentle_tcp_program(seed=3, n=12, feed=600)
     ratio, breaks, grid, traj = _first_plan_near_breaks(program, machine, True)
     assert 13 <= breaks.size <= 2 * 14 and grid.kink.size == breaks.size
