@@ -16,18 +16,28 @@ leave the programmed path, so the smooth interpolators approximate instead of in
    a kept neighbour is then left out where the stretch around it passes the same test.  The tangents of the
    smooth construction are then estimated from the kept keys, i.e. over the band, not from one tiny chord.
 2. **The coarse path**: the interpolator's own construction through the kept keys.
-3. **The check** (``_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
+3. **The check** (``curve_check``): every programmed key pose b gets the parameter t_b of the point of the coarse
    curve nearest to it (tip distance and tool-axis angle, each relative to its tolerance; kept keys: their
    knot), made strictly increasing; the curve's pose at t_b must be within the key's tolerance (tip mm and
-   axis deg), and the curve between t_b and t_{b+1} within the tolerance of the programmed polyline (the blocks
-   b - 1, b, b + 1: straight tip chords and great-circle axis arcs, at ``SAMPLES_PER_PIECE`` - 1 inner points a
-   block), the tip's allowance widened by the bulge any curve through every key has where the polyline turns
-   (``construction_bulge``: on a circle of 3 mm chords and radius 40 mm, 0.028 mm; keeping keys again cannot
-   remove it).  In each stretch between kept keys that fails, the left-out key with the largest failure is
-   kept again and the coarse path rebuilt, for at most ``MAX_ROUNDS`` rounds; a stretch that still fails then
-   keeps all its keys.
-4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b),
-   which is what the time law needs.
+   axis deg).  Then the curve between every two consecutive keys of every block with a tip and an axis
+   tolerance (``guarded_blocks``: every block of the run, not only those near left-out keys) must lie within
+   the block's own tolerance of the programmed path: the tip of the straight chords of the blocks b - 1, b,
+   b + 1, the tool axis of their great-circle arcs, as ``compare`` measures the motion.  The check is dense
+   enough to be a guarantee: between two checked points at parameter spacing h a C2 curve leaves their chord
+   by at most h^2 M / 8, M the largest |p''| between them, so each piece is checked at N + 1 points with
+   M / (8 N^2) <= ``BETWEEN_SHARE`` of the tolerance (M estimated from the curve's second differences at
+   ``BASE_SAMPLES`` + 1 points of the piece, times ``CURVATURE_SAFETY``; N at most ``CHECK_SAMPLES`` - 1), and
+   the points must lie within 1 - ``BETWEEN_SHARE`` of the tolerance.  A failing piece next to a left-out key
+   keeps that key again (the worst of its stretch); a failing piece between two kept keys gets a key
+   **inserted** in its middle, on the programmed path: the tip on the block's chord, the tool axis on its
+   great-circle arc at the same fraction (``augmented_keys``: the machine's rotary joints for that axis, so
+   the orientation is one the machine has), and the coarse path is rebuilt through the kept and the inserted
+   keys.  So a long block beside short ones, where an interpolating curve bulges, and a block that turns the
+   axis far get keys of their own until the curve holds the band.  At most ``MAX_ROUNDS`` rounds; a run that
+   still fails then takes the last resort (``last_resort``): its linear motion, within the tolerance by
+   construction (chords, the great-circle axis, corner blends within it).
+4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b;
+   inserted keys are coarse knots inside a block's piece), which is what the time law needs.
 
 Corners: ``blocks.corners`` keeps the run-splitting corner rule from cutting runs at tiny blocks' rounded
 corners (``passable_corners``, ``reduced_runs``), with this module's ``kept_keys`` and ``band_turns``.
@@ -47,16 +57,13 @@ import numpy as np
 
 from .base import KeyPoses, Path
 from .block_pieces import BlockPieces
+from .curve_check import block_tolerances, check_curve, guarded_blocks, key_parameters
+from .path_distance import _angle, arc_angle, arc_coordinates, orientation_points, segment_distance
 
 REDUCED_INTERPOLATORS = ("biarc", "subdivision")   # the smooth interpolators the pipeline reduces for
 TOLERANCE_SHARE = 0.5      # share of a key's tolerance its distance from the chord between kept keys may take
-MAX_ROUNDS = 8             # check-and-keep-again rounds before a failing stretch keeps all its keys
-SAMPLES_PER_PIECE = 4      # curve points per block checked against the programmed polyline
-PROJECTION_STEPS = 4       # Gauss-Newton steps from the chord-proportional parameter to a key's nearest point
-CHECK_SLACK = 1.0 + 1e-9   # rounding allowed on the tolerance in the check
+MAX_ROUNDS = 10            # check-and-keep-again (or insert) rounds before a run takes the last resort
 BAND_FACTOR = 4.0          # the band over which a junction's directions are taken: this many tip tolerances
-BULGE_MARGIN = 1.5         # on the estimated deviation of an interpolating curve from a turning chord
-POLYLINE_WINDOW = 1        # programmed blocks either side of a block that its curve piece is measured against
 
 
 def band_turns(points: np.ndarray, band: np.ndarray, with_ends: bool = False):
@@ -96,58 +103,6 @@ def _droppable(keys: KeyPoses) -> np.ndarray:
     free = (np.asarray(keys.tolerance_mm) > 0) & (np.asarray(keys.tolerance_deg) > 0)
     free[0] = free[-1] = False
     return free
-
-
-def orientation_points(keys: KeyPoses, quat: np.ndarray) -> tuple[np.ndarray, float]:
-    """Unit points whose great-circle angles measure orientation distances, and the factor to the angle in rad:
-    the tool axes (factor 1) with kinematics, else the quaternions themselves (factor 2: their rotation angle)."""
-    quat = np.asarray(quat, dtype=float)
-    tool_axis = getattr(keys.kinematics, "tool_axis", None)
-    if tool_axis is not None:
-        return tool_axis(quat), 1.0
-    q = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
-    return q, 2.0
-
-
-def segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (..., ) of points x from the straight segments a-b (broadcast, last axis the coordinates)."""
-    d = b - a
-    dd = np.sum(d * d, axis=-1)
-    t = np.clip(np.sum((x - a) * d, axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.linalg.norm(x - (a + t[..., None] * d), axis=-1)
-
-
-def arc_angle(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (rad) of unit points x from the shorter great-circle arcs a-b of the unit sphere (broadcast)."""
-    x, a, b = np.broadcast_arrays(x, a, b)
-    ab = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
-    e2 = b - ab[..., None] * a
-    n2 = np.linalg.norm(e2, axis=-1)
-    e2 = e2 / np.where(n2 > 0, n2, 1.0)[..., None]
-    theta = np.arctan2(n2, ab)
-    x1, x2 = np.sum(x * a, axis=-1), np.sum(x * e2, axis=-1)
-    phi = np.arctan2(x2, x1)
-    to_a = np.arctan2(np.linalg.norm(x - np.sum(x * a, axis=-1)[..., None] * a, axis=-1), np.sum(x * a, axis=-1))
-    to_b = np.arctan2(np.linalg.norm(x - np.sum(x * b, axis=-1)[..., None] * b, axis=-1), np.sum(x * b, axis=-1))
-    onto = np.hypot(x1, x2)
-    off_plane = np.arctan2(np.sqrt(np.maximum(0.0, 1.0 - onto * onto)), onto)
-    inside = (n2 > 1e-15) & (phi >= 0.0) & (phi <= theta)
-    return np.where(inside, off_plane, np.minimum(to_a, to_b))
-
-
-def arc_coordinates(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Unit points x (k, d) in the frame of the great circle from a to b: (angle along it from a, angle off its
-    plane, both rad (k,)) and the arc's own angle theta; a degenerate arc (a = b) has every point along 0."""
-    ab = float(np.clip(a @ b, -1.0, 1.0))
-    e2 = b - ab * a
-    n2 = float(np.linalg.norm(e2))
-    x1 = x @ a
-    if n2 <= 1e-15:
-        return np.zeros(x.shape[0]), np.arctan2(np.linalg.norm(x - x1[:, None] * a, axis=1), x1), 0.0
-    e2 = e2 / n2
-    x2 = x @ e2
-    onto = np.hypot(x1, x2)
-    return np.arctan2(x2, x1), np.arctan2(np.sqrt(np.maximum(0.0, 1.0 - onto * onto)), onto), float(np.arctan2(n2, ab))
 
 
 def synchronized_excess(tip, ori, tip_a, ori_a, tip_b, ori_b, inv_mm, inv_rad) -> np.ndarray:
@@ -228,207 +183,116 @@ def subset_keys(keys: KeyPoses, kept: np.ndarray) -> KeyPoses:
     pick = lambda a: None if a is None else np.asarray(a)[sel]
     return replace(keys, tip_mm=np.asarray(keys.tip_mm)[sel], quat=np.asarray(keys.quat)[sel],
                    joints=np.asarray(keys.joints)[sel], program=None, tolerance_mm=pick(keys.tolerance_mm),
-                   tolerance_deg=pick(keys.tolerance_deg))
+                   tolerance_deg=pick(keys.tolerance_deg), block_tolerance_mm=None, block_tolerance_deg=None)
 
 
 def reduce_and_build(build, keys: KeyPoses, options) -> Path:
-    """The smooth path of ``build`` for one run, through the kept keys only where the tolerance allows
-    (module docstring): ``build(keys, options)`` itself where nothing can be left out, else a ``BlockPieces``
-    over the coarse path."""
+    """The smooth path of ``build`` for one run, held within the path tolerance (module docstring): ``build(keys,
+    options)`` itself where nothing is left out and its curve passes the check (or nothing is checked), else a
+    ``BlockPieces`` over the coarse path through the kept and the inserted keys, or, where the rounds do not
+    bring the curve within the tolerance, the run's linear motion (``last_resort``)."""
     kept = kept_keys(keys)
-    if kept.all():
+    guarded = guarded_blocks(keys)
+    if kept.all() and not guarded.any():
         return build(keys, options)
-    free = _droppable(keys)
-    stretch_of = np.cumsum(kept) - 1                  # stretch (between kept keys) of every key
+    extra_block = np.zeros(0, dtype=np.int64)          # inserted keys: the block each lies in, its fraction there
+    extra_w = np.zeros(0)
     rounds = 0
     while True:
-        coarse = build(subset_keys(keys, kept), options)
-        check = _check(coarse, keys, kept)
-        failing = np.unique(stretch_of[check["culprit"]]) if check["culprit"].size else np.zeros(0, dtype=int)
-        if not failing.size:
+        aug, prog, piece_block, frac, (extra_block, extra_w) = augmented_keys(keys, extra_block, extra_w)
+        aug_kept = np.ones(aug.n, dtype=bool)
+        aug_kept[prog] = kept
+        coarse = build(subset_keys(aug, aug_kept), options) if not aug_kept.all() or extra_w.size else (
+            build(keys, options))
+        check = check_curve(coarse, aug, aug_kept, guarded[piece_block], piece_block, BAND_FACTOR)
+        culprit, split = check["culprit"], check["split"]
+        if not culprit.size and not split.size:
             break
         rounds += 1
         if rounds > MAX_ROUNDS:
-            # what still fails keeps every key of its stretch (the interpolator's own construction there)
-            kept |= np.isin(stretch_of, failing) & free
-            coarse = build(subset_keys(keys, kept), options)
-            if kept.all():
-                return coarse
-            check = _check(coarse, keys, kept)
-            break
-        kept[check["culprit"]] = True
-        stretch_of = np.cumsum(kept) - 1
-    report = {"keys": keys.n, "kept": int(kept.sum()), "rounds": rounds, "max_tip_ratio": check["tip_ratio"],
-              "max_axis_ratio": check["axis_ratio"], "max_tip_mm": check["tip_mm"], "max_axis_deg": check["axis_deg"],
-              "max_polyline_ratio": check["polyline_ratio"], "max_polyline_mm": check["polyline_mm"],
-              "max_polyline_deg": check["polyline_deg"]}
-    return BlockPieces(coarse, check["t"], kept, report)
+            return last_resort(build, keys, options, check)
+        keep_again = np.zeros(aug.n, dtype=bool)
+        keep_again[culprit] = True
+        kept |= keep_again[prog]
+        if split.size:
+            # the middle of each failing piece, in its block's fraction (a programmed key's is 0 or 1)
+            lo, hi = frac[split], np.where(np.isin(split + 1, prog), 1.0, frac[split + 1])
+            extra_block = np.concatenate((extra_block, piece_block[split]))
+            extra_w = np.concatenate((extra_w, 0.5 * (lo + hi)))
+    if kept.all() and not extra_w.size:
+        return coarse
+    report = {"keys": keys.n, "kept": int(kept.sum()), "inserted": int(extra_w.size), "rounds": rounds,
+              "max_tip_ratio": check["tip_ratio"], "max_axis_ratio": check["axis_ratio"], "max_tip_mm": check["tip_mm"],
+              "max_axis_deg": check["axis_deg"], "max_polyline_ratio": check["polyline_ratio"],
+              "max_polyline_mm": check["polyline_mm"], "max_polyline_deg": check["polyline_deg"]}
+    return BlockPieces(coarse, check["t"][prog], kept, report)
 
 
-def _pose_error(coarse: Path, keys: KeyPoses, u: np.ndarray, target_tip, target_ori, factor):
-    """Tip distance (mm) and orientation angle (rad) of the coarse curve at u from the targets (broadcast)."""
-    point = coarse(u)
-    ori, _ = orientation_points(keys, point.quat)
-    return np.linalg.norm(point.tip_mm - target_tip, axis=-1), factor * _angle(ori, target_ori)
+def last_resort(build, keys: KeyPoses, options, check: dict) -> Path:
+    """What holds the tolerance for certain where the rounds did not: the run's linear motion (chords, the
+    great-circle axis where axis-linear leaves it, corner blends within the tolerance: ``interpolate.linear``),
+    one piece per block; without program data (pose keys) the interpolator's curve through every key."""
+    if keys.program is None:
+        return build(keys, options)
+    from .linear import build_linear
+    path = build_linear(keys, {})
+    path.report = {"keys": keys.n, "last_resort": "linear", "max_polyline_ratio": check["polyline_ratio"]}
+    return path
 
 
-def _angle(x, y) -> np.ndarray:
-    dot = np.sum(x * y, axis=-1)
-    return np.arctan2(np.linalg.norm(x - dot[..., None] * y, axis=-1), dot)
-
-
-def key_parameters(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> np.ndarray:
-    """t_b (n,) of every programmed key on the coarse curve: kept keys their knot, the others the parameter of
-    the nearest point (tip and axis, each over its tolerance) within their stretch, made strictly increasing
-    with at least a quarter of the chord-proportional spacing between neighbours (module docstring, step 3)."""
-    knots = np.asarray(coarse.knots, dtype=float)
-    stretch = np.cumsum(kept) - 1
-    lo, hi = knots[np.minimum(stretch, knots.size - 2)], knots[np.minimum(stretch + 1, knots.size - 1)]
-    tip = np.asarray(keys.tip_mm, dtype=float)
-    ori, factor = orientation_points(keys, keys.quat)
-    # the chord-proportional parameters: each stretch's knot interval shared by the blocks' combined lengths
-    step = np.hypot(np.linalg.norm(np.diff(tip, axis=0), axis=1),
-                    factor * _angle(ori[1:], ori[:-1]) * 180.0 / np.pi * _mm_per_deg(keys))
-    cum = np.concatenate(([0.0], np.cumsum(np.maximum(step, 1e-12))))
-    first_of = np.flatnonzero(kept)
-    start_cum = cum[first_of[np.minimum(stretch, first_of.size - 1)]]
-    end_cum = cum[first_of[np.minimum(stretch + 1, first_of.size - 1)]]
-    frac = np.where(kept, 0.0, (cum - start_cum) / np.where(end_cum > start_cum, end_cum - start_cum, 1.0))
-    proportional = np.where(kept, knots[np.minimum(stretch, knots.size - 1)], lo + frac * (hi - lo))
-    t = proportional.copy()
-    drop = np.flatnonzero(~kept)
-    if not drop.size:
-        return t
-    t[drop] = _nearest(coarse, keys, tip[drop], ori[drop], factor, lo[drop], hi[drop], drop, proportional[drop])
-    # strictly increasing: t_b >= t_{b-1} + g_b (g a quarter of the proportional spacing), with room left for the
-    # keys after it in the stretch.  With G the running sum of g and C_b = G_b - G_(stretch start), clipped t_b
-    # lies in [start + C_b, end - (G_(stretch end) - G_b)], and the pass is a running max of t - C, plus C: it
-    # cannot carry over from one stretch to the next (the values of a stretch lie at or above its start knot
-    # and those of the one before at or below it)
-    g = np.concatenate(([0.0], 0.25 * np.diff(proportional)))
-    G = np.cumsum(g)
-    start_key = first_of[np.minimum(stretch, first_of.size - 1)]
-    end_key = first_of[np.minimum(stretch + 1, first_of.size - 1)]
-    C = G - G[start_key]
-    low, high = lo + C, hi - (G[end_key] - G)
-    td = np.clip(t[drop], low[drop], high[drop])
-    t[drop] = np.maximum.accumulate(td - C[drop]) + C[drop]
-    return t
-
-
-def _mm_per_deg(keys: KeyPoses) -> float:
-    """How the orientation counts against the tip in the proportional spacing: tolerance ratio (mm per deg)."""
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)
-    tol_deg = np.asarray(keys.tolerance_deg, dtype=float)
-    free = (tol_mm > 0) & (tol_deg > 0)
-    return float(np.median(tol_mm[free] / tol_deg[free])) if free.any() else 0.1
-
-
-def orientation_point_rates(keys: KeyPoses, quat: np.ndarray, quat_rate: np.ndarray) -> np.ndarray:
-    """d/du of ``orientation_points`` along a curve of unit orientations ``quat`` with derivative ``quat_rate``:
-    the tool axis turns at omega x axis (omega = 2 vec(q' q*), world frame); without kinematics the unit
-    quaternion's own derivative."""
-    if getattr(keys.kinematics, "tool_axis", None) is None:
-        return np.asarray(quat_rate, dtype=float)
-    from ..geometry.quat import qconj, qmul
-    omega = 2.0 * qmul(quat_rate, qconj(quat))[..., :3]
-    return np.cross(omega, keys.kinematics.tool_axis(quat))
-
-
-def _nearest(coarse, keys, tip, ori, factor, lo, hi, rows, guess) -> np.ndarray:
-    """The parameter in [lo, hi] of the coarse curve's point nearest each target (tip, ori) in the metric of its
-    tolerances (tip mm / tolerance, orientation chord / tolerance): Gauss-Newton from ``guess`` on the residual,
-    ``PROJECTION_STEPS`` steps, keeping the best parameter seen."""
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)[rows]
-    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float)[rows]) / factor
-    u = np.clip(guess, lo, hi)
-    best, best_cost = u.copy(), np.full(u.shape, np.inf)
-    for _ in range(PROJECTION_STEPS + 1):
-        p0, p1 = coarse(u), coarse(u, 1)
-        o0, _ = orientation_points(keys, p0.quat)
-        o1 = orientation_point_rates(keys, p0.quat, p1.quat)
-        r_tip, j_tip = (p0.tip_mm - tip) / tol_mm[:, None], p1.tip_mm / tol_mm[:, None]
-        r_ori, j_ori = (o0 - ori) / tol_rad[:, None], o1 / tol_rad[:, None]
-        cost = np.sum(r_tip * r_tip, axis=1) + np.sum(r_ori * r_ori, axis=1)
-        better = cost < best_cost
-        best, best_cost = np.where(better, u, best), np.where(better, cost, best_cost)
-        num = np.sum(j_tip * r_tip, axis=1) + np.sum(j_ori * r_ori, axis=1)
-        den = np.sum(j_tip * j_tip, axis=1) + np.sum(j_ori * j_ori, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(den > 0, -num / den, 0.0)
-        u = np.clip(u + np.nan_to_num(step), lo, hi)
-    return best
-
-
-def construction_bulge(tip: np.ndarray, tol_mm: np.ndarray) -> np.ndarray:
-    """(n-1,) mm: how far a smooth curve through every programmed key already leaves a block's chord where the
-    polyline turns, BULGE_MARGIN c (phi_0 + phi_1) / 16 for a chord c turning by phi_0, phi_1 at its ends over
-    the band (a circle through the keys: its sagitta c^2 / 8R = c phi / 8).  The check allows it beside the
-    tolerance: it is the interpolating construction's own deviation, which no key kept again would remove."""
-    band = BAND_FACTOR * tol_mm
-    turn = np.minimum(band_turns(tip, band), 0.5 * np.pi)
-    chord = np.linalg.norm(np.diff(tip, axis=0), axis=1)
-    return BULGE_MARGIN * chord * (turn[:-1] + turn[1:]) / 16.0
-
-
-def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
-    """The key parameters t and the check of module docstring step 3: ``culprit`` (the left-out keys to keep
-    again, at most one per failing stretch), and the largest errors measured, absolute and over the tolerance."""
-    n = keys.n
-    t = key_parameters(coarse, keys, kept)
-    tip = np.asarray(keys.tip_mm, dtype=float)
-    ori, factor = orientation_points(keys, keys.quat)
-    tol_mm = np.asarray(keys.tolerance_mm, dtype=float)
-    tol_rad = np.radians(np.asarray(keys.tolerance_deg, dtype=float))
-    d_tip, d_rad = _pose_error(coarse, keys, t, tip, ori, factor)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        key_ratio = np.maximum(np.where(d_tip > 0, d_tip / tol_mm, 0.0), np.where(d_rad > 0, d_rad / tol_rad, 0.0))
-    key_ratio[kept] = 0.0
-    tip_ratio = np.where(kept, 0.0, d_tip / np.where(tol_mm > 0, tol_mm, np.inf))
-    axis_ratio = np.where(kept, 0.0, d_rad / np.where(tol_rad > 0, tol_rad, np.inf))
-
-    # the curve between t_b and t_{b+1} against the programmed blocks around block b, for the blocks of stretches
-    # with keys left out (elsewhere the curve is the interpolator's own)
-    stretch = np.cumsum(kept) - 1
-    has_drop = np.bincount(stretch[~kept], minlength=int(stretch[-1]) + 1) > 0
-    checked = np.flatnonzero(has_drop[stretch[:-1]])
-    s = np.arange(1, SAMPLES_PER_PIECE) / SAMPLES_PER_PIECE
-    u = t[checked, None] + s[None, :] * (t[checked + 1] - t[checked])[:, None]           # (m, S)
-    point = coarse(u)
-    c_ori, _ = orientation_points(keys, point.quat)
-    dist_tip = np.full(u.shape, np.inf)
-    dist_rad = np.full(u.shape, np.inf)
-    for off in range(-POLYLINE_WINDOW, POLYLINE_WINDOW + 1):
-        j = np.clip(checked + off, 0, n - 2)
-        dist_tip = np.minimum(dist_tip, segment_distance(point.tip_mm, tip[j][:, None], tip[j + 1][:, None]))
-        dist_rad = np.minimum(dist_rad, factor * arc_angle(c_ori, ori[j][:, None], ori[j + 1][:, None]))
-    block_mm = (np.maximum(tol_mm[:-1], tol_mm[1:]) + construction_bulge(tip, tol_mm))[checked]
-    block_rad = np.maximum(tol_rad[:-1], tol_rad[1:])[checked]
-    piece_ratio = np.zeros(n - 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        piece_ratio[checked] = np.max(np.maximum(np.where(dist_tip > 0, dist_tip / block_mm[:, None], 0.0),
-                                                 np.where(dist_rad > 0, dist_rad / block_rad[:, None], 0.0)),
-                                      axis=1, initial=0.0)
-    # a block's failure is charged to its left-out end keys (a stretch of kept keys only is the interpolator's own)
-    charge = np.maximum(key_ratio, 0.0)
-    charge[:-1] = np.maximum(charge[:-1], np.where(kept[:-1], 0.0, piece_ratio))
-    charge[1:] = np.maximum(charge[1:], np.where(kept[1:], 0.0, piece_ratio))
-    charge[kept] = 0.0
-    culprit = []
-    bad = np.flatnonzero(charge > CHECK_SLACK)
-    for st in np.unique(stretch[bad]).tolist():
-        rows = bad[stretch[bad] == st]
-        culprit.append(int(rows[np.argmax(charge[rows])]))
-    return {"t": t, "culprit": np.asarray(culprit, dtype=np.int64),
-            "tip_ratio": float(tip_ratio.max(initial=0.0)), "axis_ratio": float(axis_ratio.max(initial=0.0)),
-            "tip_mm": float(np.where(kept, 0.0, d_tip).max(initial=0.0)),
-            "axis_deg": float(np.degrees(np.where(kept, 0.0, d_rad)).max(initial=0.0)),
-            "polyline_ratio": float(piece_ratio.max(initial=0.0)),
-            "polyline_mm": float(dist_tip.max(initial=0.0)),
-            "polyline_deg": float(np.degrees(dist_rad.max(initial=0.0)))}
+def augmented_keys(keys: KeyPoses, extra_block: np.ndarray, extra_w: np.ndarray):
+    """The programmed keys with inserted keys on the programmed path (module docstring, step 3): at fraction w of
+    block b, the tool tip on the block's chord and the tool axis on its great-circle arc at the same fraction
+    (the machine's rotary joints for that axis nearest the axis-linear ones, ``great_circle``; the orientation
+    is theirs).  Returns (augmented ``KeyPoses``, the augmented index of every programmed key (n,), the block of
+    every augmented piece, each augmented key's fraction of its block (0 at programmed keys), and the inserted
+    keys sorted by block and fraction (block, w))."""
+    order = np.lexsort((extra_w, extra_block))
+    eb, ew = np.asarray(extra_block, dtype=np.int64)[order], np.asarray(extra_w, dtype=float)[order]
+    n, m = keys.n, eb.size
+    prog = np.arange(n) + np.searchsorted(eb, np.arange(n), side="left")
+    at = eb + 1 + np.arange(m)
+    key_block = np.empty(n + m, dtype=np.int64)
+    key_block[prog], key_block[at] = np.arange(n), eb
+    frac = np.zeros(n + m)
+    frac[at] = ew
+    tol_mm, tol_deg = block_tolerances(keys)
+    if not m:
+        return replace(keys, block_tolerance_mm=tol_mm, block_tolerance_deg=tol_deg), prog, key_block[:-1], frac, (eb, ew)
+    tip0, tip1 = np.asarray(keys.tip_mm, dtype=float)[eb], np.asarray(keys.tip_mm, dtype=float)[eb + 1]
+    tip = tip0 + ew[:, None] * (tip1 - tip0)
+    joints = np.asarray(keys.joints, dtype=float)
+    j_lin = joints[eb] + ew[:, None] * (joints[eb + 1] - joints[eb])
+    kin = keys.kinematics
+    if kin is not None and hasattr(kin, "axis_solutions"):
+        from .great_circle import rotary_on_great_circle, slerp_axis
+        axis = slerp_axis(kin.tool_axis(keys.quat[eb]), kin.tool_axis(keys.quat[eb + 1]), ew)
+        rot = rotary_on_great_circle(kin, axis, j_lin[:, kin.rotary_index])
+        j_new = kin.inverse_tcp(tip, rot) if keys.tcp else j_lin
+        quat = kin.forward(j_new)[1]
+    else:
+        from ..geometry.quat import qconj, qexp, qlog, qmul
+        q0, q1 = np.asarray(keys.quat, dtype=float)[eb], np.asarray(keys.quat, dtype=float)[eb + 1]
+        quat = qmul(q0, qexp(ew[:, None] * qlog(qmul(qconj(q0), q1))))
+        j_new = j_lin
+    from ..geometry.quat import make_signs_consistent
+    all_tip, all_quat = np.empty((n + m, 3)), np.empty((n + m, 4))
+    all_joints = np.empty((n + m, joints.shape[1]))
+    all_tip[prog], all_tip[at] = keys.tip_mm, tip
+    all_quat[prog], all_quat[at] = keys.quat, quat
+    all_joints[prog], all_joints[at] = joints, j_new
+    key_tol = []
+    for k_tol, b_tol in ((keys.tolerance_mm, tol_mm), (keys.tolerance_deg, tol_deg)):
+        t = np.empty(n + m)
+        t[prog], t[at] = np.asarray(k_tol, dtype=float), b_tol[eb]
+        key_tol.append(t)
+    aug = replace(keys, tip_mm=all_tip, quat=make_signs_consistent(all_quat), joints=all_joints, program=None,
+                  tolerance_mm=key_tol[0], tolerance_deg=key_tol[1], block_tolerance_mm=tol_mm[key_block[:-1]],
+                  block_tolerance_deg=tol_deg[key_block[:-1]])
+    return aug, prog, key_block[:-1], frac, (eb, ew)
 
 
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
-           "band_turns", "construction_bulge", "key_parameters", "kept_keys", "orientation_point_rates",
-           "orientation_points", "reduce_and_build", "reducible", "segment_distance",
-           "subset_keys", "synchronized_excess"]
+           "augmented_keys", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys",
+           "last_resort", "orientation_points", "reduce_and_build", "reducible",
+           "segment_distance", "subset_keys", "synchronized_excess"]
