@@ -8,11 +8,11 @@ a 10-digit rounding of a 1000 mm axis adds up to 5e-7 mm per sample, i.e. jerk n
 4e3 mm/s^3 in third differences).  Negative zero is written as ``0``.  The time column of CSV files is
 written with ``%r`` (Python's shortest exact repr, e.g. ``0.003``).
 
-Speed.  Rows are formatted a chunk at a time by one C-level ``%`` operation of a repeated row format on
-the flattened chunk: 0.26-0.31 M lines/s of 5 joints on the project machine (2 cores under load;
-10 M lines, 950 MB, in 39 s; ``benchmarks/bench_emit.py``).  Two exact vectorized numpy formatters
-(long-double and double-double scaling to 17 digits, digits laid out in a fixed template and packed)
-were tried and were slower here than this path, so it stays the only one.
+Speed.  Rows are formatted a chunk at a time by a compiled kernel (``numtext.format_rows``) that writes the
+same bytes as ``%.17g`` (or ``%.{p}g``) and ``repr`` and hands the rare values it cannot decide (a digit
+string within 1e-7 of a tie, decimal exponents beyond +-24, ``repr`` of 17-digit or tiny values) back to
+Python's own formatting.  ``benchmarks/bench_emit.py`` prints the lines/s; the one C-level ``%`` of a
+repeated row format on the flattened chunk that it replaced wrote 0.26-0.31 M lines/s of 5 joints.
 """
 
 from __future__ import annotations
@@ -89,14 +89,19 @@ def check_inputs(fmt: str, t_s, values, meta: StreamMeta) -> tuple[np.ndarray, n
     return t_s, values
 
 
-def row_chunks(columns: np.ndarray, row_format: str, chunk_lines: int):
-    """Yield the text of ``columns`` (2-D float64) ``chunk_lines`` rows at a time, ASCII bytes."""
+def row_chunks(columns: np.ndarray, kinds, number_format: str, sep: bytes, chunk_lines: int):
+    """Yield the text of ``columns`` (2-D float64) ``chunk_lines`` rows at a time, ASCII bytes: the cells joined by
+    ``sep``, a newline after each row; a column of kind ``numtext.G`` as ``number_format`` (``%.{p}g``) gives it,
+    one of kind ``numtext.REPR`` as ``repr`` (``numtext.format_rows``: the same bytes, compiled)."""
+    from .numtext import format_rows
+
     if chunk_lines < 1:
         raise OutputError(f"chunk_lines must be >= 1 (got {chunk_lines})")
+    precision = int(number_format[2:-1])
     m = columns.shape[0]
     for start in range(0, m, chunk_lines):
         chunk = columns[start:start + chunk_lines] + 0.0     # + 0.0 turns -0.0 into 0.0
-        yield ((row_format * chunk.shape[0]) % tuple(chunk.ravel().tolist())).encode("ascii")
+        yield format_rows(chunk, kinds, precision, sep)
 
 
 class HashingWriter:

@@ -22,15 +22,16 @@ def header_row(meta: StreamMeta) -> str:
 def write(f: BinaryIO, t_s: np.ndarray, values: np.ndarray, meta: StreamMeta, number_format: str,
           chunk_lines: int, progress: Callable[[int], None] | None = None) -> None:
     from ._common import row_chunks
+    from .numtext import G, REPR
 
     n, nj = values.shape
     f.write((header_row(meta) + "\n").encode("ascii"))
-    row_format = "%r," + ",".join([number_format] * nj) + "\n"
+    kinds = [REPR] + [G] * nj
     done = 0
     # One chunk of columns at a time, so the (t, joints) copy never holds the whole stream.
     for start in range(0, n, chunk_lines):
         block = np.column_stack((t_s[start:start + chunk_lines], values[start:start + chunk_lines]))
-        for text in row_chunks(block, row_format, chunk_lines):
+        for text in row_chunks(block, kinds, number_format, b",", chunk_lines):
             f.write(text)
         done = min(n, start + chunk_lines)
         if progress is not None:

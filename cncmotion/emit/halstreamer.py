@@ -102,12 +102,12 @@ def check_shape(n_joints: int, number_format: str) -> None:
 def write(f: BinaryIO, values: np.ndarray, meta: StreamMeta, number_format: str, chunk_lines: int,
           progress: Callable[[int], None] | None = None) -> None:
     from ._common import row_chunks
+    from .numtext import G
 
     n, nj = values.shape
     f.write(("\n".join(header_lines(meta, n, number_format)) + "\n").encode("utf-8"))
-    row_format = " ".join([number_format] * nj) + "\n"
     done = 0
-    for text in row_chunks(values, row_format, chunk_lines):
+    for text in row_chunks(values, [G] * nj, number_format, b" ", chunk_lines):
         f.write(text)
         done = min(n, done + chunk_lines)
         if progress is not None:
