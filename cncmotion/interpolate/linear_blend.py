@@ -59,6 +59,7 @@ stay exact too (a junction with an arc that is not tangent stays a stop of the t
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,6 +108,13 @@ class CornerBlends:
     def n(self) -> int:
         return int(self.key.shape[0])
 
+    @functools.cached_property
+    def differenced_control(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The control points differenced 0, 1 and 2 times along the curve, (k, 6 - order, 6) each: what the
+        blend's value, first and second derivatives sum (``blend_axes``), differenced once per path instead of
+        at every evaluation (the same numbers: a difference of the gathered rows is the gathered difference)."""
+        return self.control, np.diff(self.control, axis=1), np.diff(self.control, n=2, axis=1)
+
 
 def control_points(corner: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, before: np.ndarray,
                    after: np.ndarray) -> np.ndarray:
@@ -121,27 +129,28 @@ def control_points(corner: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, befo
 
 def bezier(control: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
     """d^order/dt^order (order 0, 1, 2) of the quintic Bezier curves ``control`` (m, 6, dim) at t (m,)."""
+    if order not in (0, 1, 2):
+        raise ValueError("order must be 0, 1 or 2")
+    return _bernstein_sum(np.diff(control, n=order, axis=1) if order else control, t, order)
+
+
+def _bernstein_sum(points: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
+    """The order-th derivative of quintic Bezier curves from their control points differenced ``order`` times
+    (m, 6 - order, dim): 5!/(5 - order)! times the Bernstein sum of degree 5 - order at t (m,)."""
     t = np.asarray(t, dtype=float)[:, None]
     s = 1.0 - t
-    if order == 0:
-        pts, deg, factor = control, 5, 1.0
-    elif order == 1:
-        pts, deg, factor = np.diff(control, axis=1), 4, 5.0
-    elif order == 2:
-        pts, deg, factor = np.diff(control, n=2, axis=1), 3, 20.0
-    else:
-        raise ValueError("order must be 0, 1 or 2")
+    deg, factor = {0: (5, 1.0), 1: (4, 5.0), 2: (3, 20.0)}[order]
     binom = {5: _BINOM5, 4: np.array([1.0, 4.0, 6.0, 4.0, 1.0]), 3: np.array([1.0, 3.0, 3.0, 1.0])}[deg]
     i = np.arange(deg + 1)
     basis = binom * t ** i * s ** (deg - i)                      # (m, deg + 1)
-    return factor * np.einsum("mi,mid->md", basis, pts)
+    return factor * np.einsum("mi,mid->md", basis, points)
 
 
 def blend_axes(blends: CornerBlends, which: np.ndarray, u_local: np.ndarray, order: int = 0) -> np.ndarray:
     """Program axes (m, 6) or their d^order/du^order on blends ``which`` (m,) at u - key = u_local (m,)."""
     before, span = blends.before[which], blends.before[which] + blends.after[which]
     t = np.clip((u_local + before) / span, 0.0, 1.0)
-    return bezier(blends.control[which], t, order) / (span ** order)[:, None]
+    return _bernstein_sum(blends.differenced_control[order][which], t, order) / (span ** order)[:, None]
 
 
 def no_blends(nb: int) -> CornerBlends:
