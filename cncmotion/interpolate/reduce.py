@@ -219,62 +219,27 @@ def synchronized_excess(tip, ori, tip_a, ori_a, tip_b, ori_b, inv_mm, inv_rad) -
 
 
 def kept_keys(keys: KeyPoses, share: float = TOLERANCE_SHARE) -> np.ndarray:
-    """(n,) bool: the keys the smooth curve is built through (module docstring, step 1)."""
-    n = keys.n
-    kept = np.ones(n, dtype=bool)
+    """(n,) bool: the keys the smooth curve is built through (module docstring, step 1): Douglas-Peucker on each
+    stretch between keys that must be passed, in the ``synchronized_excess`` metric, then a kept key within its
+    share of a kept neighbour left out where the stretch around it passes (``reduce_kernels``, compiled)."""
     if not reducible(keys):
-        return kept
+        return np.ones(keys.n, dtype=bool)
+    from .reduce_kernels import kept_keys_kernel
+    return kept_keys_kernel(*reduction_metric(keys, share))
+
+
+def reduction_metric(keys: KeyPoses, share: float = TOLERANCE_SHARE):
+    """What ``kept_keys`` measures with: tips (n, 3), unit orientation points (n, d), the inverse tolerance shares
+    of tip (1/mm) and orientation (1/rad of those points; inf at keys that must be passed) and the droppable
+    keys (n,) bool."""
     free = _droppable(keys)
-    tip = np.asarray(keys.tip_mm, dtype=float)
+    tip = np.ascontiguousarray(keys.tip_mm, dtype=float)
     ori, factor = orientation_points(keys, keys.quat)
     with np.errstate(divide="ignore"):
         inv_mm = np.where(free, 1.0 / (share * np.asarray(keys.tolerance_mm, dtype=float)), np.inf)
         inv_rad = np.where(free, 1.0 / (share * np.radians(np.asarray(keys.tolerance_deg, dtype=float)) / factor),
                            np.inf)
-
-    def excess(i: int, j: int) -> np.ndarray:
-        """Distances of keys i+1 .. j-1 from the straight motion i-j (tip chord and axis arc in step), each in
-        the metric of its own share of the tolerance (``synchronized_excess``)."""
-        k = slice(i + 1, j)
-        with np.errstate(invalid="ignore"):
-            e = synchronized_excess(tip[k], ori[k], tip[i], ori[i], tip[j], ori[j], inv_mm[k], inv_rad[k])
-        return np.nan_to_num(e, nan=np.inf)
-
-    kept[:] = False
-    must = np.flatnonzero(~free)
-    for i, j in zip(must[:-1].tolist(), must[1:].tolist()):
-        kept[i] = kept[j] = True
-        stack = [(i, j)]
-        while stack:
-            a, b = stack.pop()
-            if b - a < 2:
-                continue
-            e = excess(a, b)
-            worst = int(np.argmax(e))
-            if e[worst] > 1.0:
-                m = a + 1 + worst
-                kept[m] = True
-                stack.append((m, b))
-                stack.append((a, m))
-    # a kept key within the share of a kept neighbour: left out where the stretch around it passes
-    idx = np.flatnonzero(kept)
-    pos = 1
-    while pos < idx.size - 1:
-        prev, k, nxt = idx[pos - 1], idx[pos], idx[pos + 1]
-        close = min(_pair_excess(tip, ori, inv_mm, inv_rad, k, prev), _pair_excess(tip, ori, inv_mm, inv_rad, k, nxt))
-        if free[k] and close <= 1.0 and np.all(excess(int(prev), int(nxt)) <= 1.0):
-            kept[k] = False
-            idx = np.delete(idx, pos)
-        else:
-            pos += 1
-    return kept
-
-
-def _pair_excess(tip, ori, inv_mm, inv_rad, k, other) -> float:
-    """How far key k is from key ``other``, over key k's share of the tolerance (tip and axis, the larger)."""
-    d_tip = np.linalg.norm(tip[k] - tip[other]) * inv_mm[k]
-    d_ori = float(_angle(ori[k], ori[other])) * inv_rad[k]
-    return float(np.nan_to_num(max(d_tip, d_ori), nan=np.inf))
+    return tip, np.ascontiguousarray(ori, dtype=float), inv_mm, inv_rad, np.ascontiguousarray(free)
 
 
 def subset_keys(keys: KeyPoses, kept: np.ndarray) -> KeyPoses:
@@ -485,5 +450,6 @@ def _check(coarse: Path, keys: KeyPoses, kept: np.ndarray) -> dict:
 
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
            "band_turns", "construction_bulge", "key_parameters", "kept_keys", "orientation_point_rates",
-           "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "segment_distance",
+           "orientation_points", "passable_corners", "reduce_and_build", "reduced_runs", "reducible", "reduction_metric",
+           "segment_distance",
            "subset_keys", "synchronized_excess"]
