@@ -6,6 +6,7 @@ import json
 import math
 
 import click
+import numpy as np
 
 from ..fileio import atomic_output, check_outputs
 from ..gcode import TCP_CODES, parse_file
@@ -14,43 +15,78 @@ _MOTION = {-1: "", 0: "G0", 1: "G1", 2: "G2", 3: "G3"}
 _PATH_MODE = {640: "G64", 610: "G61", 611: "G61.1"}
 
 
-def block_columns(program):
-    """(name, per-block values as Python lists) in output order; NaN stays float NaN."""
+COMPILED_FROM_BLOCKS = 20_000      # from this many blocks the CSV rows are written by the compiled kernel
+
+
+class TextColumn:
+    """A column of texts as small codes (``codes`` (n,) int) into ``texts``."""
+
+    def __init__(self, codes, texts):
+        self.codes = np.asarray(codes, dtype=np.int64)
+        self.texts = list(texts)
+
+    def tolist(self) -> list[str]:
+        return [self.texts[c] for c in self.codes.tolist()]
+
+
+def _text_column(values, name_of) -> TextColumn:
+    """The distinct ``values`` (n,) named by ``name_of(value)``."""
+    distinct, codes = np.unique(np.asarray(values), return_inverse=True)
+    return TextColumn(codes.reshape(-1), [name_of(v) for v in distinct.tolist()])
+
+
+def block_arrays(program):
+    """(name, values) in output order: values a numpy array (float: NaN is an empty cell; integer or bool) or a
+    ``TextColumn``."""
     axis_index = {ax: k for k, ax in enumerate(("x", "y", "z", "a", "b", "c"))}
-    cols = [("line", program.line.tolist()),
-            ("motion", [_MOTION[m] for m in program.motion.tolist()])]
+    cols = [("line", program.line), ("motion", _text_column(program.motion, _MOTION.__getitem__))]
     for ax in program.axes_used:
-        cols.append((ax, program.end[:, axis_index[ax]].tolist()))
+        cols.append((ax, program.end[:, axis_index[ax]]))
     cols += [
-        ("feed", program.feed.tolist()),
-        ("feed_mode", ["G93" if m == 93 else "G94" for m in program.feed_mode.tolist()]),
-        ("tcp", program.tcp_state().astype(int).tolist()),
-        ("tcp_code", [TCP_CODES[c] for c in program.tcp_code.tolist()]),
-        ("plane", [f"G{p}" for p in program.plane.tolist()]),
-        ("arc_cx", program.arc_center[:, 0].tolist()),
-        ("arc_cy", program.arc_center[:, 1].tolist()),
-        ("arc_cz", program.arc_center[:, 2].tolist()),
-        ("arc_turns", program.arc_turns.tolist()),
-        ("dwell_s", program.dwell_s.tolist()),
-        ("spindle_rpm", program.spindle_rpm.tolist()),
-        ("spindle_dir", program.spindle_dir.tolist()),
-        ("tool", program.tool.tolist()),
-        ("tool_change", program.tool_change.astype(int).tolist()),
-        ("stop", program.stop.astype(int).tolist()),
-        ("path_mode", [_PATH_MODE[int(m)] for m in program.path_mode.tolist()]),
-        ("path_tolerance_mm", program.path_tolerance_mm.tolist()),
-        ("path_naive_tolerance_mm", program.path_naive_tolerance_mm.tolist()),
-        ("block_delete", program.block_delete.astype(int).tolist()),
+        ("feed", program.feed),
+        ("feed_mode", _text_column(program.feed_mode == 93, lambda g93: "G93" if g93 else "G94")),
+        ("tcp", program.tcp_state()),
+        ("tcp_code", _text_column(program.tcp_code, TCP_CODES.__getitem__)),
+        ("plane", _text_column(program.plane, lambda p: f"G{p}")),
+        ("arc_cx", program.arc_center[:, 0]),
+        ("arc_cy", program.arc_center[:, 1]),
+        ("arc_cz", program.arc_center[:, 2]),
+        ("arc_turns", program.arc_turns),
+        ("dwell_s", program.dwell_s),
+        ("spindle_rpm", program.spindle_rpm),
+        ("spindle_dir", program.spindle_dir),
+        ("tool", program.tool),
+        ("tool_change", program.tool_change),
+        ("stop", program.stop),
+        ("path_mode", _text_column(program.path_mode, lambda m: _PATH_MODE[int(m)])),
+        ("path_tolerance_mm", program.path_tolerance_mm),
+        ("path_naive_tolerance_mm", program.path_naive_tolerance_mm),
+        ("block_delete", program.block_delete),
         ("m_codes", _m_codes(program)),
     ]
     return cols
 
 
-def _m_codes(program):
-    out = [""] * program.n_blocks
+def block_columns(program):
+    """(name, per-block values as Python lists) in output order; NaN stays float NaN; flags are 0 / 1."""
+    return _as_lists(block_arrays(program))
+
+
+def _as_lists(cols):
+    return [(name, values.tolist() if isinstance(values, TextColumn) else
+             (values.astype(int) if values.dtype == bool else values).tolist()) for name, values in cols]
+
+
+def _m_codes(program) -> TextColumn:
+    texts = {}
     for b, code in zip(program.m_block.tolist(), program.m_code.tolist()):
-        out[b] = f"{out[b]} M{code}".strip()
-    return out
+        texts[b] = f"{texts.get(b, '')} M{code}".strip()
+    distinct = [""] + sorted(set(texts.values()))
+    code_of = {t: k for k, t in enumerate(distinct)}
+    codes = np.zeros(program.n_blocks, dtype=np.int64)
+    for b, text in texts.items():
+        codes[b] = code_of[text]
+    return TextColumn(codes, distinct)
 
 
 def _csv_cell(v):
@@ -63,6 +99,31 @@ def _json_cell(v):
     if isinstance(v, float) and math.isnan(v):
         return None
     return v
+
+
+def csv_rows(cols, n_blocks: int) -> bytes:
+    """The CSV rows (no header) of ``block_arrays``' columns ``cols`` (``n_blocks`` rows): each cell as ``_csv_cell`` writes it (``repr`` of a float,
+    empty for NaN, ``str`` of an integer, 0 / 1 for a flag, the text), by the compiled writer
+    (``cncmotion.emit.numtext``) for a program of at least ``COMPILED_FROM_BLOCKS`` blocks (below that, numba's
+    import would cost more than it saves), else cell by cell."""
+    if n_blocks < COMPILED_FROM_BLOCKS:
+        rows = zip(*[c[1] for c in _as_lists(cols)])
+        return "".join(",".join(_csv_cell(v) for v in row) + "\n" for row in rows).encode("ascii")
+    from ..emit.numtext import INT, REPR, TEXT, format_rows
+    table = np.empty((n_blocks, len(cols)))
+    kinds, texts = [], []
+    for k, (_, values) in enumerate(cols):
+        if isinstance(values, TextColumn):
+            kinds.append(TEXT)
+            table[:, k] = values.codes + len(texts)
+            texts += values.texts
+        elif values.dtype.kind == "f":
+            kinds.append(REPR)
+            table[:, k] = values
+        else:
+            kinds.append(INT)           # int32 / int16 / int8 / bool: exact as doubles
+            table[:, k] = values
+    return format_rows(table, kinds, 17, b",", tuple(t.encode("ascii") for t in texts))
 
 
 @click.command("blocks")
@@ -94,19 +155,20 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     from ..gcode import ToolTable
     tools = ToolTable.read(tool_table) if tool_table else None
     prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
+    if fmt == "csv":
+        cols = block_arrays(prog)
+        text = (",".join(c[0] for c in cols) + "\n").encode("ascii") + csv_rows(cols, prog.n_blocks)
+        with atomic_output(output, "wb") as f:
+            f.write(text)
+        return
     cols = block_columns(prog)
     names = [c[0] for c in cols]
     rows = zip(*[c[1] for c in cols]) if prog.n_blocks else iter(())
     with atomic_output(output, "w") as f:
-        if fmt == "csv":
-            f.write(",".join(names) + "\n")
-            for row in rows:
-                f.write(",".join(_csv_cell(v) for v in row) + "\n")
-        else:
-            doc = {"program": prog.filename, "axes": list(prog.axes_used), "columns": names,
-                   "blocks": [dict(zip(names, map(_json_cell, row))) for row in rows]}
-            json.dump(doc, f, indent=1, allow_nan=False)
-            f.write("\n")
+        doc = {"program": prog.filename, "axes": list(prog.axes_used), "columns": names,
+               "blocks": [dict(zip(names, map(_json_cell, row))) for row in rows]}
+        json.dump(doc, f, indent=1, allow_nan=False)
+        f.write("\n")
 
 
-__all__ = ["blocks", "block_columns"]
+__all__ = ["blocks", "block_arrays", "block_columns", "csv_rows"]
