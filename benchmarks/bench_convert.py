@@ -1,6 +1,15 @@
 """End-to-end conversion throughput and peak memory: program text -> joint stream file.
 
     python benchmarks/bench_convert.py [--lines 1000000] [--interpolator linear] [--skip-impeller] [--keep DIR]
+    python benchmarks/bench_convert.py --throughput-only [--blocks-lines 200000] [--repeat 1]
+
+``--throughput`` (and ``--throughput-only``, which skips the rest): the impeller converted to halstreamer text
+by every interpolator in a child process (after one warm-up conversion of square-ac per interpolator, so the
+numba cache is warm), samples/s on the wall clock and per CPU second of the child (user + system from
+``resource.getrusage(RUSAGE_CHILDREN)``), and ``cncmotion blocks --format csv`` against ``rs274 -g`` on
+bench_parse's generated 5-axis program of ``--blocks-lines`` lines, both end to end in children; each figure is
+printed beside the previous ones (``PREVIOUS``) and with the load average, which stretches wall times on the
+shared machine.
 
 Two programs, each converted in a fresh child process (``cncmotion convert ... --report``) so that peak
 resident memory (ru_maxrss) is the conversion's own:
@@ -24,6 +33,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -31,6 +41,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+SQUARE = ROOT / "programs" / "square-ac.ngc"
+# samples/s (wall) end to end on the impeller and blocks lines/s: issue 15's figures, and what the code before
+# the throughput work measured here (user + system CPU of the child, load 6-8), for the lines printed beside
+PREVIOUS = {
+    "linear": "issue 15: 0.66 M/s wall quiet, 0.34 M/s loaded; before (ed1040d, load 7): 107 s wall, 35.2 s CPU = 0.037 M/s CPU",
+    "biarc": "issue 15: 0.54 M/s wall quiet, 0.46 M/s loaded; before (ed1040d, load 7): 89 s wall, 35.2 s CPU = 0.040 M/s CPU",
+    "subdivision": "issue 15: 0.35 M/s wall quiet, 0.18 M/s loaded; before (ed1040d, load 7): 74 s wall, 25.9 s CPU = 0.054 M/s CPU",
+    "blocks": "issue 15: 93 k lines/s wall, 1.96 x rs274 -g",
+}
 IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
 LCNC_BASELINE = ROOT.parent / "shared" / "lcnc" / "baselines" / "impeller_tcp.stats.json"
 LCNC_CYCLE_S = 1163.0
@@ -112,6 +131,69 @@ def show(title: str, n_blocks: int, child: dict, rep: dict):
     return ratios
 
 
+def timed_child(args, env=None):
+    """(wall s, CPU s of the child: user + system, exit code) of running ``args`` with stdout to /dev/null."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    with open(os.devnull, "wb") as null:
+        rc = subprocess.run(args, stdin=subprocess.DEVNULL, stdout=null, stderr=subprocess.PIPE, env=env).returncode
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, rc
+
+
+def throughput(tmp: Path, machine: str, repeat: int, blocks_lines: int, interpolators) -> None:
+    """The ``--throughput`` figures (module docstring)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cli = [sys.executable, "-m", "cncmotion"]
+    print(f"throughput: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start")
+    if IMPELLER.exists():
+        for name in interpolators:
+            out = tmp / f"impeller-{name}.txt"
+            timed_child(cli + ["convert", str(SQUARE), "-m", machine, "-i", name, "-o", str(out), "-q"], env)
+            best = None
+            for _ in range(repeat):
+                wall, cpu, rc = timed_child(cli + ["convert", str(IMPELLER), "-m", machine, "-i", name, "-o",
+                                                   str(out), "-q"], env)
+                if rc != 0:
+                    raise SystemExit(f"impeller conversion with {name} failed: exit {rc}")
+                best = (wall, cpu) if best is None or cpu < best[1] else best
+            with open(out, "rb") as f:
+                samples = sum(1 for line in f if not line.startswith(b"#"))
+            wall, cpu = best
+            print(f"impeller {name:12s} {samples} samples, halstreamer text: wall {wall:6.2f} s = "
+                  f"{samples / wall / 1e6:.3f} M samples/s; CPU {cpu:6.2f} s = {samples / cpu / 1e6:.3f} M samples/s "
+                  f"(load {os.getloadavg()[0]:.1f})")
+            print(f"  previous: {PREVIOUS[name]}")
+            out.unlink()
+    else:
+        print(f"(impeller skipped: {IMPELLER} not found)")
+    if not blocks_lines:
+        return
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_parse import write_program
+    program = tmp / "blocks_bench.ngc"
+    write_program(program, blocks_lines)
+    n_lines = sum(1 for _ in open(program))
+    wall_b, cpu_b, rc = timed_child(cli + ["blocks", str(program), "--format", "csv", "-o", str(tmp / "b.csv")], env)
+    if rc != 0:
+        raise SystemExit(f"cncmotion blocks failed: exit {rc}")
+    line = (f"blocks --format csv, {n_lines} lines (bench_parse's program): wall {wall_b:.2f} s = "
+            f"{n_lines / wall_b / 1e3:.0f} k lines/s, CPU {cpu_b:.2f} s = {n_lines / cpu_b / 1e3:.0f} k lines/s")
+    rs274 = shutil.which("rs274")
+    if rs274:
+        wall_r, cpu_r, rc = timed_child([rs274, "-g", str(program)], dict(os.environ, HOME=str(tmp)))
+        line += (f"\n  rs274 -g: wall {wall_r:.2f} s, CPU {cpu_r:.2f} s{'' if rc == 0 else f' (exit {rc})'}; "
+                 f"blocks is {wall_r / wall_b:.2f} x rs274 -g on the wall clock, {cpu_r / cpu_b:.2f} x in CPU")
+    else:
+        line += "\n  rs274: not installed (Debian package linuxcnc-uspace)"
+    print(line)
+    print(f"  previous: {PREVIOUS['blocks']} (load {os.getloadavg()[0]:.1f})")
+    (tmp / "b.csv").unlink(missing_ok=True)
+    program.unlink()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--lines", type=int, default=1_000_000)
@@ -119,10 +201,21 @@ def main():
     ap.add_argument("--interpolator", default="linear")
     ap.add_argument("--skip-impeller", action="store_true")
     ap.add_argument("--keep", default=None)
+    ap.add_argument("--throughput", action="store_true", help="also the per-interpolator and blocks figures")
+    ap.add_argument("--throughput-only", action="store_true", help="only those (module docstring)")
+    ap.add_argument("--interpolators", nargs="*", default=["linear", "biarc", "subdivision"])
+    ap.add_argument("--repeat", type=int, default=1, help="impeller conversions per interpolator (least CPU kept)")
+    ap.add_argument("--blocks-lines", type=int, default=200_000)
     args = ap.parse_args()
     machine = str(ROOT / "machines" / "xyzac-trt.yaml")
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_convert_"))
     tmp.mkdir(parents=True, exist_ok=True)
+    if args.throughput or args.throughput_only:
+        throughput(tmp, machine, args.repeat, args.blocks_lines, args.interpolators)
+        if args.throughput_only:
+            if not args.keep:
+                shutil.rmtree(tmp)
+            return
     sys.path.insert(0, str(ROOT))
     from cncmotion.gcode import parse_file
 

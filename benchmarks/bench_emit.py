@@ -5,6 +5,9 @@
 
 The joint values are smooth full-precision doubles (the worst case for the text formats: 17
 significant digits each), written to a temporary folder (``--dir``) that is removed afterwards.
+Beside the text formats' figures, the ``%``-formatting of one chunk-joined row format that wrote them before
+the compiled number text (``cncmotion.emit.numtext``) is timed on the first ``--percent-lines`` lines (CPU
+seconds, in this process), with the check that both give the same bytes.
 Figures only: printed, never asserted.
 """
 
@@ -35,6 +38,23 @@ def synthetic(lines: int, joints: int) -> tuple[np.ndarray, np.ndarray]:
     return t, values
 
 
+def percent_baseline(values: np.ndarray) -> None:
+    """CPU time of the previous writer's formatting (``(row_format * m) % flat``, 65536 lines a chunk) against
+    ``numtext.format_rows`` on the same lines, and whether their bytes agree."""
+    from cncmotion.emit.numtext import G, format_rows
+
+    m, nj = values.shape
+    row = " ".join(["%.17g"] * nj) + "\n"
+    t0 = time.process_time()
+    old = [((row * len(c)) % tuple((c + 0.0).ravel().tolist())).encode("ascii")
+           for c in (values[i:i + 65536] for i in range(0, m, 65536))]
+    t1 = time.process_time()
+    new = [format_rows(values[i:i + 65536] + 0.0, [G] * nj, 17, b" ") for i in range(0, m, 65536)]
+    t2 = time.process_time()
+    print(f"halstreamer rows, {m:,} lines: previous % formatting {t1 - t0:6.2f} s CPU = {m / (t1 - t0) / 1e6:5.2f} M "
+          f"lines/s; numtext {t2 - t1:6.2f} s CPU = {m / (t2 - t1) / 1e6:5.2f} M lines/s; same bytes: {old == new}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lines", type=int, default=10_000_000)
@@ -42,6 +62,8 @@ def main(argv=None) -> None:
     parser.add_argument("--formats", nargs="+", default=list(FORMATS), choices=FORMATS)
     parser.add_argument("--read", action="store_true", help="also time read_stream")
     parser.add_argument("--dir", default=None, help="folder for the temporary files (default: system temp)")
+    parser.add_argument("--percent-lines", type=int, default=1_000_000,
+                        help="lines formatted the previous way (% of a row format) for comparison; 0: none")
     args = parser.parse_args(argv)
 
     t, values = synthetic(args.lines, args.joints)
@@ -67,6 +89,8 @@ def main(argv=None) -> None:
             os.unlink(path)
             if os.path.exists(path + ".json"):
                 os.unlink(path + ".json")
+        if args.percent_lines:
+            percent_baseline(values[:args.percent_lines])
         acc = JointStatsAccumulator(1e-3, vmax=100.0, amax=1e3, jmax=1e5)
         t0 = time.perf_counter()
         for start in range(0, args.lines, 1 << 20):

@@ -46,7 +46,8 @@ def test_compiled_rows_are_the_cell_by_cell_rows(name, monkeypatch):
         assert rows[0].split(",")[1] == "" and ",G93," in by_cell.decode() and "M30" in rows[-1]
 
 
-def test_a_long_program_through_the_command_line(tmp_path):
+def test_a_long_program_through_the_command_line(tmp_path, monkeypatch):
+    monkeypatch.setattr(blocks_command, "COMPILED_FROM_BLOCKS", 20_000)
     program_text = synthetic.cam_block_text(load_machine("xyzac-trt"), 5, n_blocks=25_000)
     path = tmp_path / "long.ngc"
     path.write_text(program_text)

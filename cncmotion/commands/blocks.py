@@ -15,7 +15,9 @@ _MOTION = {-1: "", 0: "G0", 1: "G1", 2: "G2", 3: "G3"}
 _PATH_MODE = {640: "G64", 610: "G61", 611: "G61.1"}
 
 
-COMPILED_FROM_BLOCKS = 20_000      # from this many blocks the CSV rows are written by the compiled kernel
+# From this many blocks the CSV rows are written by the compiled kernel; below, numba's import and first call
+# (about 2.4 s of CPU) cost more than the cell-by-cell writer's 27 us a row (both measured at load 12).
+COMPILED_FROM_BLOCKS = 100_000
 
 
 class TextColumn:

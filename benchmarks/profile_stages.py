@@ -1,0 +1,116 @@
+"""CPU time per stage of one ``cncmotion convert``, from cProfile with a process-time clock.
+
+    python benchmarks/profile_stages.py [PROGRAM] [-m MACHINE] [-i linear biarc subdivision] [-f halstreamer]
+                                        [--top 25]
+
+Each interpolator is converted in a fresh child process (the numba cache warm: run a conversion once before),
+under ``cProfile.Profile(time.process_time)``; the cumulative CPU seconds of the functions that make up each
+stage are printed (the numba kernels inside a stage show as one frame, so they count towards the stage that
+calls them), then the ``--top`` functions by their own time.  cProfile adds its overhead to many small calls,
+so the figures are for where the time goes, not for throughput (``bench_convert.py`` prints that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
+
+# stage -> (module path suffix, function name): the stage's cumulative time is the sum over its functions
+STAGES = [
+    ("parse", [("cncmotion/gcode/__init__.py", "parse_file"), ("cncmotion/gcode/program.py", "parse_file")]),
+    ("blocks", [("cncmotion/interpolate/segment.py", "motion_blocks")]),
+    ("key reduction", [("cncmotion/interpolate/reduce.py", "reduced_runs")]),
+    ("paths", [("cncmotion/pipeline.py", "_build_paths")]),
+    ("time law: grid", [("cncmotion/timelaw/grid.py", "_grid_and_chains")]),
+    ("time law: profile", [("cncmotion/timelaw/sampling.py", "planned_speed_changed"),
+                           ("cncmotion/timelaw/sampling.py", "fir_lengths"),
+                           ("cncmotion/timelaw/plan.py", "_point_limits")]),
+    ("sampling", [("cncmotion/timelaw/sampling.py", "_sample_changed"),
+                  ("cncmotion/timelaw/sampling.py", "_locate")]),
+    ("IK", [("cncmotion/timelaw/sampling.py", "_path_joints")]),
+    ("assemble", [("cncmotion/timelaw/sampling.py", "_assemble")]),
+    ("measured check", [("cncmotion/timelaw/checks.py", "_check_fresh"),
+                        ("cncmotion/timelaw/checks.py", "_feed_ratio")]),
+    ("emit", [("cncmotion/emit/__init__.py", "write_stream")]),
+]
+
+CHILD = r"""
+import cProfile, json, pstats, sys, time
+prof = cProfile.Profile(time.process_time)
+from cncmotion.cli import main
+prof.enable()
+try:
+    main(sys.argv[2:])
+except SystemExit:
+    pass
+prof.disable()
+st = pstats.Stats(prof)
+rows = [[f, l, n, cc, nc, tt, ct] for (f, l, n), (cc, nc, tt, ct, _) in st.stats.items()]
+with open(sys.argv[1], "w") as fh:
+    json.dump({"total": st.total_tt, "rows": rows}, fh)
+"""
+
+
+def profile(program, machine, interpolator, fmt, out_dir):
+    dump = out_dir / f"profile-{interpolator}.json"
+    out = out_dir / f"stream-{interpolator}.{ 'txt' if fmt == 'halstreamer' else fmt}"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    subprocess.run([sys.executable, "-c", CHILD, str(dump), "convert", str(program), "-m", machine, "-i",
+                    interpolator, "-f", fmt, "-o", str(out), "-q"], check=True, env=env)
+    data = json.loads(dump.read_text())
+    out.unlink(missing_ok=True)
+    Path(str(out) + ".json").unlink(missing_ok=True)
+    dump.unlink()
+    return data
+
+
+def stage_times(data):
+    cum = {}
+    for f, _line, name, _cc, _nc, _tt, ct in data["rows"]:
+        for stage, funcs in STAGES:
+            for suffix, fname in funcs:
+                if name == fname and f.endswith(suffix):
+                    cum[stage] = cum.get(stage, 0.0) + ct
+    return cum
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("program", nargs="?", default=str(IMPELLER))
+    ap.add_argument("-m", "--machine", default="xyzac-trt")
+    ap.add_argument("-i", "--interpolators", nargs="+", default=["linear", "biarc", "subdivision"])
+    ap.add_argument("-f", "--format", default="halstreamer")
+    ap.add_argument("--top", type=int, default=25)
+    args = ap.parse_args(argv)
+    if not Path(args.program).exists():
+        raise SystemExit(f"{args.program} not found")
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="cncmotion-profile-") as tmp:
+        for name in args.interpolators:
+            data = profile(args.program, args.machine, name, args.format, Path(tmp))
+            cum = stage_times(data)
+            print(f"{name}: {data['total']:.2f} s CPU under cProfile ({Path(args.program).name}, {args.machine}, "
+                  f"{args.format}); load {os.getloadavg()[0]:.1f}")
+            for stage, _ in STAGES:
+                if stage in cum:
+                    print(f"  {stage:20s} {cum[stage]:7.2f} s  {100 * cum[stage] / data['total']:5.1f} %")
+            rest = data["total"] - sum(cum.values())
+            print(f"  {'other (imports, ...)':20s} {rest:7.2f} s  {100 * rest / data['total']:5.1f} %")
+            if args.top:
+                print(f"  top {args.top} by own time:")
+                rows = sorted(data["rows"], key=lambda r: -r[5])[:args.top]
+                for f, line, fname, _cc, nc, tt, ct in rows:
+                    short = f.split("cncmotion/", 1)[-1] if "cncmotion/" in f else os.path.basename(f)
+                    print(f"    {tt:7.2f} s own {ct:7.2f} s cum {nc:8d} calls  {short}:{line}({fname})")
+            sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
