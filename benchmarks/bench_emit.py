@@ -73,12 +73,14 @@ def main(argv=None) -> None:
     try:
         for fmt in args.formats:
             path = os.path.join(work, f"stream.{EXT[fmt]}")
-            t0 = time.perf_counter()
+            write_stream(path, fmt, t[:20], values[:20], meta)     # numba's first call (context, cache) not timed
+            t0, c0 = time.perf_counter(), time.process_time()
             write_stream(path, fmt, t, values, meta)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             size = os.path.getsize(path)
             line = (f"write {fmt:12s} {dt:8.2f} s  {args.lines / dt / 1e6:6.2f} M lines/s  "
-                    f"{size / dt / 1e6:7.1f} MB/s  {size / 1e6:9.1f} MB")
+                    f"{size / dt / 1e6:7.1f} MB/s  {size / 1e6:9.1f} MB;  CPU {cpu:6.2f} s = "
+                    f"{args.lines / cpu / 1e6:5.2f} M lines/s (load {os.getloadavg()[0]:.1f})")
             if args.read:
                 t0 = time.perf_counter()
                 back = read_stream(path)
