@@ -80,6 +80,12 @@ def test_columns_of_every_kind_in_one_row():
     assert got == b",1.5,-3,0.10000000000000001\nG93,,12,9.9999999999999995e-08\nG1,0.25,0,-2.5\n"
 
 
+def test_non_finite_values_are_pythons_text():
+    values = np.array([np.inf, -np.inf, np.nan, 1.5])
+    assert format_rows(values[:, None], [G], 17, b" ") == b"inf\n-inf\nnan\n1.5\n"
+    assert format_rows(values[:, None], [REPR], 17, b" ") == b"inf\n-inf\n\n1.5\n"
+
+
 def test_empty_and_bad_arguments():
     assert format_rows(np.zeros((0, 3)), [G, G, G], 17, b" ") == b""
     with pytest.raises(ValueError, match="column kinds"):

@@ -102,6 +102,8 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos):
     if x == 0.0:
         out[pos] = 48
         return pos + 1
+    if not np.isfinite(x):
+        return -1
     a = abs(x)
     e = int(np.floor(np.log10(a)))
     low = exact_ten[precision - 1]
@@ -263,7 +265,8 @@ def format_rows(values: np.ndarray, kinds, precision: int = 17, sep: bytes = b" 
                 strings: tuple[bytes, ...] = (b"",)) -> bytes:
     """The lines of ``values`` (m, n) as bytes (module docstring); ``kinds`` (n,) of G, REPR, INT, TEXT.
 
-    The caller guarantees what each kind needs: finite values for G, integral ones below 2**53 for INT, indices
+    The caller guarantees what each kind needs (a non-finite G or REPR value is Python's text: inf, nan; an empty
+    REPR cell for NaN): integral values below 2**53 for INT, indices
     into ``strings`` for TEXT (ASCII texts without the separator or a newline)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     kinds = np.ascontiguousarray(kinds, dtype=np.int64)
