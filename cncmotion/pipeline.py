@@ -62,7 +62,33 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     ``limits``: the resource limits (``cncmotion.timelaw.limits``; default ``ResourceLimits()``).  Before anything is
     built, every block's programmed end must lie in the joints' ranges and the motion's duration bound within
     the limits; the grid and the samples are checked again before they are allocated.
+    ``cncmotion.streaming`` plans the same motion a window at a time.
     """
+    prepared = prepare_motion(program, machine, interpolator, options, corner_deg, limits)
+    blocks = prepared.blocks
+    measures, spans = build_measures(blocks, prepared.spans, prepared.span_names, machine, prepared.build,
+                                     prepared.opts, progress)
+    law = plan_time_law(measures, spans, blocks, machine, progress, limits=prepared.limits, filename=program.filename)
+    _check_positions(law.joints, law.block, blocks, machine, program)
+    return _trajectory(law, measures, blocks, machine, program, interpolator)
+
+
+@dataclass
+class PreparedMotion:
+    """What ``plan_motion`` knows before any path is built: the interpolator and its validated options, the
+    motion blocks (refused early where their ends leave the joints' ranges, a feed is too slow to follow or
+    the duration bound passes the limits), and the paths to build as block ranges ``spans`` (``path_spans``)."""
+
+    build: object
+    opts: dict
+    limits: ResourceLimits
+    blocks: object
+    spans: list
+    span_names: list
+
+
+def prepare_motion(program, machine, interpolator: str, options: dict | None, corner_deg: float | None,
+                   limits: ResourceLimits | None) -> PreparedMotion:
     build = get_interpolator(interpolator)
     opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
                                                         **dict(options or {})})     # once per program
@@ -76,15 +102,13 @@ def plan_motion(program, machine, interpolator: str = "linear", options: dict | 
     check_duration_bound(program, blocks, machine, limits)
     runs = (reduced_runs(blocks, machine, corner, interpolator) if interpolator in REDUCED_INTERPOLATORS
             else split_runs(blocks, corner, interpolator))
-    measures, spans = _build_paths(blocks, runs, machine, build, opts, progress)
-    law = plan_time_law(measures, spans, blocks, machine, progress, limits=limits, filename=program.filename)
-    _check_positions(law.joints, law.block, blocks, machine, program)
-    return _trajectory(law, measures, blocks, machine, program, interpolator)
+    spans, names = path_spans(blocks, runs)
+    return PreparedMotion(build=build, opts=opts, limits=limits, blocks=blocks, spans=spans, span_names=names)
 
 
-def _build_paths(blocks, runs, machine, build, opts, progress):
-    """One Path per run (consecutive linear runs of one TCP state merged), with its feed measures."""
-    from .interpolate.linear import build_linear
+def path_spans(blocks, runs):
+    """The block ranges [first, stop) of the paths to build and their interpolators: one per run, consecutive
+    linear runs of one TCP state merged (the linear path is block-local, so that is the same motion)."""
     spans = []
     names = []
     for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
@@ -94,6 +118,12 @@ def _build_paths(blocks, runs, machine, build, opts, progress):
         else:
             spans.append((f, s))
             names.append(name)
+    return spans, names
+
+
+def build_measures(blocks, spans, names, machine, build, opts, progress):
+    """One Path per span (``path_spans``), with its feed measures; returns (measures, spans)."""
+    from .interpolate.linear import build_linear
     measures = []
     for i, ((f, s), name) in enumerate(zip(spans, names)):
         keys = run_keys(blocks, machine, f, s)

@@ -1,9 +1,10 @@
 """``cncmotion convert PROGRAM -m MACHINE -o OUT``: a part program -> a dense joint-reference stream.
 
-Parses the program, plans the motion (``cncmotion.pipeline.plan_motion``: run splitting, the chosen
-interpolator, the time law within the machine's limits, sampling at its period), checks the joint limits and
-writes the stream atomically (``cncmotion.emit.write_stream``); ``--report`` adds a JSON summary.  Nothing is
-written when anything fails.
+Parses the program, plans the motion a window of blocks at a time (``cncmotion.streaming``: the samples of
+``cncmotion.pipeline.plan_motion``, run splitting, the chosen interpolator, the time law within the machine's
+limits, sampling at its period), checks the joint limits, spools the samples and writes the stream atomically
+(the format's writer of ``cncmotion.emit``); ``--report`` plans the whole program at once and adds a JSON
+summary.  Nothing is written when anything fails.  Several programs (or ``-j N``): ``convert_batch``.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import dataclass
 
 import click
 import numpy as np
@@ -19,6 +21,7 @@ from ..errors import CncMotionError
 from ..emit.formats import FORMATS
 from ..fileio import atomic_output, check_outputs, commit_outputs
 from ..interpolate import INTERPOLATORS
+from ..streaming import DEFAULT_WINDOW_BLOCKS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
 from .tolerance_options import tolerance_options, with_tolerances
@@ -164,17 +167,24 @@ def tool_velocity_summary(traj) -> dict | None:
 
 
 @click.command("convert", cls=InterpolatorOptionsHelp)
-@click.argument("program", type=click.Path(dir_okay=False))
+@click.argument("programs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("-m", "--machine", "machine_name", required=True, help="Machine YAML file or shipped machine name.")
 @click.option("-i", "--interpolator", type=RegistryChoice(INTERPOLATORS), default="linear", show_default=True,
               help="How the programmed blocks are interpolated.")
 @click.option("-f", "--format", "fmt", type=RegistryChoice(FORMATS, sort=False), default="halstreamer",
               show_default=True,
               help="Output format.")
-@click.option("-o", "--output", required=True, help="Output file, or - for standard output.")
+@click.option("-o", "--output", required=True,
+              help="Output file, or - for standard output; with several programs (or -j) an existing directory, "
+                   "which gets one stream per program named after it (PROGRAM's stem and the format's extension).")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
+              help="Convert the programs in this many processes at once (one process per program).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
               help="Write a JSON summary (samples, duration, joint v/a/j maxima and ratios, warnings, per-block "
-                   "programmed and planned time).")
+                   "programmed and planned time); the whole program is then planned in memory at once.")
+@click.option("--window-blocks", type=click.IntRange(min=1), default=DEFAULT_WINDOW_BLOCKS, show_default=True,
+              help="Motion blocks planned at a time: the stream is planned and spooled a window at a time, cut "
+                   "where the machine rests (the samples are those of the whole program's plan).")
 @click.option("--corner-deg", type=float, default=None,
               help="Corner angle above which runs are split (default: the machine's interpolation.corner_deg).")
 @click.option("--weight", type=float, default=None, help="biarc: weight of every orientation arc (> 0).")
@@ -190,53 +200,124 @@ def tool_velocity_summary(traj) -> dict | None:
 @click.option("-q", "--quiet", is_flag=True, help="No progress display and no warnings on stderr.")
 @tolerance_options
 @resource_limit_options
-def convert(program, machine_name, interpolator, fmt, output, report_path, corner_deg, weight, tangent, w,
-            option_words, tool_table, subroutine_path, quiet, limits, tolerance):
-    """Convert PROGRAM into a joint stream for MACHINE, one sample per controller period."""
-    from ..emit import StreamMeta, sidecar_of, write_stream
-    from ..gcode import parse_file, program_options
-    from ..machine import load_machine
-    from ..pipeline import plan_motion
-
-    check_outputs({"-o": output, "the sidecar of -o": sidecar_of(output, fmt), "--report": report_path},
-                  inputs=[program, machine_name])
+def convert(programs, machine_name, interpolator, fmt, output, jobs, report_path, window_blocks, corner_deg, weight,
+            tangent, w, option_words, tool_table, subroutine_path, quiet, limits, tolerance):
+    """Convert PROGRAMS into joint streams for MACHINE, one sample per controller period."""
     options = interpolator_options(interpolator, {"weight": weight, "tangent": tangent, "w": w})
     options.update(option_words_for(interpolator, option_words))
+    job = ConversionJob(machine_name=machine_name, interpolator=interpolator, fmt=fmt, corner_deg=corner_deg,
+                        options=options, tool_table=tool_table, subroutine_path=subroutine_path, quiet=quiet,
+                        limits=limits, tolerance=tolerance, window_blocks=window_blocks)
+    if len(programs) > 1 or jobs is not None:
+        from .convert_batch import convert_batch
+        return convert_batch(job, programs, output, jobs or 1, report_path)
+    convert_program(job, programs[0], output, report_path)
+    return 0
+
+
+@dataclass(frozen=True)
+class ConversionJob:
+    """What ``convert`` does to each of its programs (the options of the command line)."""
+
+    machine_name: str
+    interpolator: str
+    fmt: str
+    corner_deg: float | None
+    options: dict
+    tool_table: str | None
+    subroutine_path: tuple
+    quiet: bool
+    limits: object
+    tolerance: object
+    window_blocks: int = DEFAULT_WINDOW_BLOCKS
+
+
+def convert_program(job: ConversionJob, program: str, output: str, report_path: str | None = None,
+                    label: str | None = None) -> None:
+    """Convert one program into ``output`` (atomically, with its sidecar and report, or nothing); ``label``
+    names the program in the summary line (a batch's)."""
+    from ..emit import sidecar_of
+    from ..gcode import parse_file, program_options
+    from ..machine import load_machine
+
+    check_outputs({"-o": output, "the sidecar of -o": sidecar_of(output, job.fmt), "--report": report_path},
+                  inputs=[program, job.machine_name])
     started = time.monotonic()
-    progress = Progress(enabled=not quiet and sys.stderr.isatty())
+    progress = Progress(enabled=not job.quiet and sys.stderr.isatty())
     try:
-        machine = with_tolerances(load_machine(machine_name), tolerance)
-        prog = parse_file(program, **program_options(machine, tool_table, subroutine_path))
+        machine = with_tolerances(load_machine(job.machine_name), job.tolerance)
+        prog = parse_file(program, **program_options(machine, job.tool_table, job.subroutine_path))
         prog.check_axes(machine.program_axes, machine.name)
-        traj = plan_motion(prog, machine, interpolator, options, progress=progress, corner_deg=corner_deg,
-                           limits=limits)
-        meta = StreamMeta(machine=machine.name, program=program, period_s=traj.period_s,
-                          joint_names=machine.joint_names, units=machine.output_units,
-                          extra={"interpolator": interpolator, "options": options,
-                                 "duration_s": traj.duration_s})
-        total = traj.n_samples
-
-        def written(n):
-            progress("write", n, total)
-
-        write_stream(output, fmt, traj.t_s, traj.joints_out(), meta, progress=written)
+        if report_path:
+            done = _convert_whole(job, prog, machine, program, output, report_path, progress, started)
+        else:
+            done = _convert_streamed(job, prog, machine, program, output, progress)
     finally:
         progress.close()
-    if report_path:
-        rep = report_dict(traj, program, machine, fmt, output, options, time.monotonic() - started)
-        from ..interpolate.segment import motion_blocks
-        blocks = motion_blocks(prog, machine)
-        rep["block_time"] = _block_time(blocks, traj)
-        rep["path_deviation"] = _path_deviation(blocks, machine, traj)
-        with atomic_output(report_path, "w") as f:
-            json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
-            f.write("\n")
     commit_outputs()                    # the stream, its sidecar and the report appear together, or none
-    if not quiet:
-        for warning in traj.warnings:
-            click.echo(f"cncmotion: warning: {warning}", err=True)
-        click.echo(f"cncmotion: {traj.n_samples} samples, {traj.duration_s:.3f} s of motion at "
-                   f"{1000 * traj.period_s:g} ms ({interpolator})", err=True)
+    if not job.quiet:
+        n_samples, duration_s, warnings = done
+        for warning in warnings:
+            click.echo(f"cncmotion: warning: {label + ': ' if label else ''}{warning}", err=True)
+        click.echo(f"cncmotion: {label + ': ' if label else ''}{n_samples} samples, {duration_s:.3f} s of motion at "
+                   f"{1000 * float(machine.period_s):g} ms ({job.interpolator})", err=True)
 
 
-__all__ = ["convert", "report_dict", "interpolator_options", "option_words_for", "CncMotionError"]
+def _stream_meta(job, machine, program: str, duration_s: float):
+    from ..emit import StreamMeta
+    return StreamMeta(machine=machine.name, program=program, period_s=float(machine.period_s),
+                      joint_names=machine.joint_names, units=machine.output_units,
+                      extra={"interpolator": job.interpolator, "options": job.options, "duration_s": duration_s})
+
+
+def _convert_streamed(job, prog, machine, program, output, progress):
+    """Plan and spool a window at a time (``cncmotion.streaming``), then write the stream file."""
+    from ..streaming import SpooledStream, stream_motion
+    spool = SpooledStream(machine, directory=_spool_directory(output))
+    try:
+        summary = stream_motion(prog, machine, job.interpolator, spool, job.options, progress=progress,
+                                corner_deg=job.corner_deg, limits=job.limits, window_blocks=job.window_blocks)
+        meta = _stream_meta(job, machine, program, summary.duration_s)
+
+        def written(n):
+            progress("write", n, summary.n_samples)
+
+        spool.write_to(output, job.fmt, meta, progress=written)
+    finally:
+        spool.close()
+    return summary.n_samples, summary.duration_s, summary.warnings
+
+
+def _spool_directory(output: str) -> str | None:
+    """The output's directory for a regular file (the spool then takes the space the stream will), else None."""
+    import os
+    if output == "-" or (os.path.exists(output) and not os.path.isfile(output)):
+        return None
+    return os.path.dirname(os.path.abspath(output))
+
+
+def _convert_whole(job, prog, machine, program, output, report_path, progress, started):
+    """The whole program planned at once (``pipeline.plan_motion``), for the report's per-block accounts."""
+    from ..emit import write_stream
+    from ..pipeline import plan_motion
+    traj = plan_motion(prog, machine, job.interpolator, job.options, progress=progress, corner_deg=job.corner_deg,
+                       limits=job.limits)
+    meta = _stream_meta(job, machine, program, traj.duration_s)
+    total = traj.n_samples
+
+    def written(n):
+        progress("write", n, total)
+
+    write_stream(output, job.fmt, traj.t_s, traj.joints_out(), meta, progress=written)
+    rep = report_dict(traj, program, machine, job.fmt, output, job.options, time.monotonic() - started)
+    from ..interpolate.segment import motion_blocks
+    blocks = motion_blocks(prog, machine)
+    rep["block_time"] = _block_time(blocks, traj)
+    rep["path_deviation"] = _path_deviation(blocks, machine, traj)
+    with atomic_output(report_path, "w") as f:
+        json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
+        f.write("\n")
+    return traj.n_samples, traj.duration_s, traj.warnings
+
+
+__all__ = ["ConversionJob", "convert", "convert_program", "report_dict", "interpolator_options", "option_words_for", "CncMotionError"]

@@ -297,11 +297,12 @@ def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np
     return out
 
 
-def transition_parameters(blends: CornerBlends) -> np.ndarray:
+def transition_parameters(blends: CornerBlends, first_piece: int = 0) -> np.ndarray:
     """Parameters u (sorted) where a blend meets its line, strictly inside the blocks: the third derivative
-    jumps there (the path's ``quadrature_breaks``)."""
+    jumps there (the path's ``quadrature_breaks``); the first block is the piece ``first_piece`` (its u from
+    there to the next integer)."""
     nb = blends.head.shape[0]
-    b = np.arange(nb, dtype=float)
+    b = np.arange(nb, dtype=float) + first_piece
     u = np.concatenate(((b + blends.head)[blends.head > 0], (b + 1.0 - blends.tail)[blends.tail > 0]))
     return np.unique(u)
 

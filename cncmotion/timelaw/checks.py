@@ -25,15 +25,21 @@ STALL_ROUNDS = 3            # re-planning rounds without a 1 % gain in one block
 MAX_SLOWDOWN = 20.0         # re-planning may lengthen the stream at most this many times
 
 
-def _check_fresh(stream, owner, fresh, samples, counts, previous, period_s, machine, blocks, filename):
+def _check_fresh(stream, owner, fresh, samples, counts, previous, period_s, machine, blocks, filename,
+                 lead_in=None):
     """``check_stream`` ratios of the assembled stream, measured anew where a sample (or one of the three
     before it) is fresh or a chain begins, copied from the previous round elsewhere; and the stream position
-    of every sample.  Joint jumps are refused where measured (``_refuse_jumps``)."""
+    of every sample.  Joint jumps are refused where measured (``_refuse_jumps``).
+
+    ``lead_in`` (at most 3, nj): the samples written before this stream, the last of them the pose of its
+    first sample (a window of ``cncmotion.streaming`` that starts where the one before came to rest): the
+    differences of the first samples reach into them, as they would in the whole program, and the first
+    sample itself (the one before's last, measured there) counts 0."""
     m = stream.joints.shape[0]
     pos_of_sample = np.empty(owner.max(initial=-1) + 1 if m else 0, dtype=np.int64)
     pos_of_sample[owner] = np.arange(m)
     if previous is None:
-        ratio = check_stream(stream.joints, period_s, machine.vmax, machine.amax, machine.jmax)
+        ratio = _ratios(stream.joints, 0, m, lead_in, period_s, machine)
         _refuse_jumps_if(ratio, stream, blocks, machine, period_s, filename)
         return ratio, pos_of_sample
     first = _chain_starts(counts)
@@ -52,10 +58,23 @@ def _check_fresh(stream, owner, fresh, samples, counts, previous, period_s, mach
         ratio[copy] = previous.ratio[previous.pos_of_sample[prev_o]]
     edges = np.flatnonzero(np.diff(np.concatenate(([0], measure.astype(np.int8), [0]))))
     for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist()):
-        lo = max(a - 3, 0)
-        ratio[a:b] = check_stream(stream.joints[lo:b], period_s, machine.vmax, machine.amax, machine.jmax)[a - lo:]
+        ratio[a:b] = _ratios(stream.joints, a, b, lead_in, period_s, machine)
     _refuse_jumps_if(ratio, stream, blocks, machine, period_s, filename)
     return ratio, pos_of_sample
+
+
+def _ratios(joints, a: int, b: int, lead_in, period_s, machine) -> np.ndarray:
+    """``check_stream`` ratios of samples [a, b) of ``joints``, each from the differences ending at it (the
+    three samples before a included), with ``_check_fresh``'s ``lead_in`` before sample 1 in place of sample 0."""
+    if lead_in is None or a > 3:
+        lo = max(a - 3, 0)
+        return check_stream(joints[lo:b], period_s, machine.vmax, machine.amax, machine.jmax)[a - lo:]
+    lead = len(lead_in)
+    joined = np.vstack((lead_in, joints[1:b]))
+    out = check_stream(joined, period_s, machine.vmax, machine.amax, machine.jmax)[lead - 1 + a:lead - 1 + b]
+    if a == 0 and out.size:
+        out[0] = 0.0
+    return out
 
 
 def _worst_joint(joints, k, period_s, machine) -> int:

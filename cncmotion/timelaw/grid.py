@@ -50,6 +50,7 @@ class _Grid:
     hermite: np.ndarray       # (G,) interval [i, i + 1] inverted by the quintic Hermite u(s) (certified)
     kink: np.ndarray          # (k,) grid intervals holding a curvature break of the path inside a piece
     kink_jss: np.ndarray      # (k, nj) |jump of J_ss| at each of them
+    path_s_before: np.ndarray | None = None   # (nb,) the running sum of the path's measure at each block start
 
 
 def _block_feeds(blocks, lengths: np.ndarray, machine) -> np.ndarray:
@@ -100,21 +101,25 @@ def _inner_breaks(pm) -> np.ndarray:
     return ub[(ub > pm.knots[0]) & (ub < pm.knots[-1])]
 
 
-def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict | None = None):
+def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict | None = None, s_origin: float = 0.0):
     """The time-law grid of ``n_sub_all`` (nb,) intervals per block (``_grid_intervals``) and the feed of every
     block (``_block_feeds`` of the lengths the sampler will integrate).  ``reuse``: a dict kept between calls;
-    a path whose intervals did not change since the last call reuses its part."""
+    a path whose intervals did not change since the last call reuses its part.  ``s_origin``: where the first
+    path's running sum of the measure starts (``path_s_before`` of the block it starts at, for the rest of a
+    path whose first blocks were planned in a window before: ``cncmotion.streaming``)."""
     vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
     vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
     parts = []
     kinks = []
     offset = 0
     feeds = np.zeros(blocks.n)
+    path_s_before = np.zeros(blocks.n)
     for p, (pm, (b0, b1)) in enumerate(zip(measures, path_blocks)):
         n_sub = n_sub_all[b0:b1]
         if reuse is not None and p in reuse and np.array_equal(reuse[p][0], n_sub):
-            _, part, kink, kink_jss, feed = reuse[p]
+            _, part, kink, kink_jss, feed, s_before = reuse[p]
             feeds[b0:b1] = feed
+            path_s_before[b0:b1] = s_before
             kinks.append((kink + offset, kink_jss))
             offset += part[0].shape[0]
             parts.append(part)
@@ -127,7 +132,8 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
         inner = np.flatnonzero(piece[1:] == piece[:-1])
         seg[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
         seg[first] = 0.0
-        s_block = np.cumsum(seg)
+        s_block = np.cumsum(seg) if p or not s_origin else np.cumsum(np.concatenate(([s_origin], seg)))[1:]
+        path_s_before[b0:b1] = s_block[first]
         s_block -= s_block[first][piece]
         lengths = s_block[last]                   # the lengths the sampler will integrate
         feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
@@ -152,7 +158,7 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
         part = (np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
                 np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite)
         if reuse is not None:
-            reuse[p] = (n_sub.copy(), part, kink, kink_jss, feed)
+            reuse[p] = (n_sub.copy(), part, kink, kink_jss, feed, path_s_before[b0:b1].copy())
         kinks.append((kink + offset, kink_jss))
         offset += piece.shape[0]
         parts.append(part)
@@ -161,7 +167,8 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
     starts = np.flatnonzero(np.concatenate(([True], block[1:] != block[:-1])))
     ends = np.append(starts[1:] - 1, block.shape[0] - 1)
     grid = _Grid(*cols[:11], first=starts, last=ends, hermite=cols[11],
-                 kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]))
+                 kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]),
+                 path_s_before=path_s_before)
     return grid, feeds
 
 
@@ -273,20 +280,21 @@ def _chains(grid: _Grid, blocks, machine):
     return rest, corner_x
 
 
-def _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename):
+def _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename, s_origin: float = 0.0):
     """The grid (its size checked against ``limits`` before it is built), the blocks' feeds and the chains.
 
     A chain that is one block of one grid interval (a block shorter than the grid spacing, at rest before
     and after: a stop, a corner) would have no point inside: both ends of its only interval are at rest, so
     the profile (constant path acceleration per interval) could not move, and its time would be the
     interval over the profile's standstill floor (``profile.X_FLOOR``: seconds per micrometre).  Such a
-    block is given two intervals (``_lone_blocks``), whatever its feed; no other grid changes."""
+    block is given two intervals (``_lone_blocks``), whatever its feed; no other grid changes.  ``s_origin``:
+    ``_build_grid``'s."""
 
     n_sub, points = _grid_intervals(measures, path_blocks, blocks, machine)
     reuse = {}
     while True:
         check_grid(points, blocks, limits, filename)
-        grid, feeds = _build_grid(measures, path_blocks, blocks, machine, n_sub, reuse)
+        grid, feeds = _build_grid(measures, path_blocks, blocks, machine, n_sub, reuse, s_origin)
         rest, corner_x = _chains(grid, blocks, machine)
         lone = _lone_blocks(grid, rest)
         if not lone.size:

@@ -54,26 +54,36 @@ class TimeLawResult:
     stats: dict = field(default_factory=dict)
     block_feed: np.ndarray | None = None    # (n motion blocks,) planned feed, measure units/s (G93: its own
                                             # path length / (1/F)); inf for rotary rapids
+    chain_start: np.ndarray | None = None   # (n motion blocks,) bool: a chain (motion from rest) begins here
+    chains: object = None                   # the sampling._Chains (``origin_at`` a block for the next window)
 
 
 def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=None,
-                  filename: str = "<program>") -> TimeLawResult:
+                  filename: str = "<program>", lead_in=None, spill=None, origin=None) -> TimeLawResult:
     """Sample the whole program at the period within the machine's limits (module docstring).
 
     ``limits``: the ``cncmotion.timelaw.limits.ResourceLimits`` of the grid and the samples (default: the defaults),
-    checked before either is allocated; ``filename`` names the program in every refusal."""
+    checked before either is allocated; ``filename`` names the program in every refusal.
+
+    For a window of a longer program that begins at rest (``cncmotion.streaming``): ``lead_in`` (<= 3, nj) are
+    the joints written before it (``checks._check_fresh``), ``origin`` the ``sampling.ChainOrigin`` of its
+    running sums (``TimeLawResult.chains.origin_at`` the cut of the window before), and ``spill``, a list,
+    receives one (k, 3) array a re-planning round: the first and last chain each slow-down window reached, and
+    whether it reached before the window's start (into the chain before it in the whole program,
+    ``_slow_down``)."""
 
     limits = limits or ResourceLimits()
     period_s = float(machine.period_s)
-    grid, feeds, rest, corner_x = _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename)
+    grid, feeds, rest, corner_x = _grid_and_chains(measures, path_blocks, blocks, machine, limits, filename,
+                                                   origin.path_s if origin else 0.0)
     if progress:
         progress("grid", 1, 1)
-    chains = lay_out_chains(grid, rest)
+    chains = lay_out_chains(grid, rest, origin)
     limit, jerk_share = _point_limits(grid, chains, corner_x, machine)
     fir = fir_lengths(grid, chains, limit, jerk_share, machine)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
     stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine,
-                                                        sample_budget.check, progress, filename)
+                                                        sample_budget.check, progress, filename, lead_in, spill)
     warnings = []
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
@@ -82,7 +92,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
              "fir_taps_max": int(fir.taps.max(initial=0))}
     warnings += _feed_warnings(grid, blocks, feeds, period_s, machine, stream)
     return TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
-                         warnings=warnings, stats=stats, block_feed=feeds)
+                         warnings=warnings, stats=stats, block_feed=feeds, chain_start=rest, chains=chains)
 
 
 def _point_limits(grid, chains, corner_x, machine):
@@ -97,7 +107,7 @@ def _point_limits(grid, chains, corner_x, machine):
 
 
 def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine, check_budget, progress,
-                         filename):
+                         filename, lead_in=None, spill=None):
     """Sample the planned speed, assemble and measure the stream, and while a sample exceeds the limits (or
     the feed) by more than ``TOLERANCE`` lower the speed there (``_slow_down``) and sample the changed chains
     again.  Returns the stream within the limits, the number of re-plans and the first plan's length in
@@ -120,7 +130,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
         values = samples.s
         stream, owner, _ = _assemble(joints, samples, counts, blocks, chains.rest, period_s)
         ratio, pos_of_sample = _check_fresh(stream, owner, fresh, samples, counts, previous, period_s, machine,
-                                            blocks, filename)
+                                            blocks, filename, lead_in)
         previous = _Previous(counts=counts, values=values, samples=samples, joints=joints, ratio=ratio,
                              pos_of_sample=pos_of_sample)
         if rounds == 0:
@@ -139,7 +149,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
         if rounds > REPLAN_LOCAL + REPLAN_GLOBAL:
             raise _refuse_unmet(worst, rounds, ratio, feed_ratio, samples, stream, blocks, filename)
         changed = _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir,
-                             period_s)
+                             period_s, spill)
 
 
 def _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, cpu_s):
@@ -157,12 +167,15 @@ def _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, cpu_
                   int(changed.sum()), changed.size, cpu_s)
 
 
-def _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir, period_s):
+def _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir, period_s,
+               spill=None):
     """Lower ``derate`` (G,) in place where the stream exceeded: near each violation (1.5 filter lengths and 4
     periods of travel either side) by its own factor for the first ``REPLAN_LOCAL`` rounds, then by at least
     0.7 over a window 4 times wider each round.  The window stays local (a slow-down that once covered every
     chain still over cost 50-200 s of the impeller's 1200 s with jmax x 100) and reaches a whole chain only
-    after a few rounds.  Returns the chains whose derate changed (nc,) bool."""
+    after a few rounds (and may reach past it into its neighbours: chains lie one unit of s apart in
+    ``s_key``; ``spill`` records where, see ``plan_time_law``).  Returns the chains whose derate changed (nc,)
+    bool."""
     bad_chain, bad_s, factor = _violations(ratio, feed_ratio, stream, owner, values, counts)
     before = derate.copy()
     v_here = _local_speed(values, counts, bad_s, bad_chain, period_s)
@@ -170,7 +183,11 @@ def _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts,
     if rounds > REPLAN_LOCAL:
         window = window * 4.0 ** (rounds - REPLAN_LOCAL)
         factor = np.minimum(factor, 0.7)
-    _lower_near(derate, chains.s_key, chains.key_offset, bad_chain, bad_s, factor, window)
+    lo, hi = _lower_near(derate, chains.s_key, chains.key_offset, bad_chain, bad_s, factor, window)
+    if spill is not None and lo.size:
+        before_start = chains.key_offset[bad_chain] + bad_s - window <= chains.s_key[0] - 1.0
+        spill.append(np.column_stack((chains.of_point[np.minimum(lo, chains.s_key.shape[0] - 1)],
+                                      chains.of_point[np.maximum(hi - 1, 0)], before_start)))
     changed = np.zeros(chains.n, dtype=bool)
     changed[np.unique(chains.of_point[derate != before])] = True
     return changed
@@ -201,10 +218,12 @@ def _local_speed(values, counts, bad_s, bad_chain, period_s):
 
 
 def _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, window):
-    """Multiply the derate of grid points within ``window`` of each violation by its factor (once, the smallest)."""
+    """Multiply the derate of grid points within ``window`` of each violation by its factor (once, the smallest);
+    returns the point ranges [lo, hi) it lowered."""
     key = chain_key_offset[bad_chain] + bad_s
     lo = np.searchsorted(s_key, key - window, side="left")
     hi = np.searchsorted(s_key, key + window, side="right")
+    ranges = (lo, hi)
     order = np.lexsort((factor, lo))
     lo, hi, factor = lo[order], hi[order], factor[order]
     worst = np.ones(derate.shape[0])
@@ -212,3 +231,4 @@ def _lower_near(derate, s_key, chain_key_offset, bad_chain, bad_s, factor, windo
         seg = worst[a:b]
         np.minimum(seg, f, out=seg)
     derate *= worst
+    return ranges

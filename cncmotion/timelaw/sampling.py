@@ -263,27 +263,53 @@ class _Chains:
     s: np.ndarray             # (G,) measure from the chain's start
     key_offset: np.ndarray    # (nc,) added to a chain's s, it makes ``s_key`` increase over the whole grid
     s_key: np.ndarray         # (G,) s plus its chain's key_offset (chains one unit of s apart)
+    block_cum: np.ndarray | None = None   # (nb + 1,) running sum of the block lengths before each block
+    key_after: float = 0.0    # the key_offset a chain after the last would have
+    path_s_before: np.ndarray | None = None   # (nb,) ``_Grid.path_s_before``
+
+    def origin_at(self, block: int, inside_path: bool) -> ChainOrigin:
+        """The ``ChainOrigin`` of a window that starts with the chain beginning at ``block``, there a path's
+        first block or (``inside_path``) one inside it."""
+        c = int(np.count_nonzero(self.rest[:block]))
+        key = float(self.key_offset[c]) if c < self.key_offset.shape[0] else self.key_after
+        path_s = float(self.path_s_before[block]) if inside_path else 0.0
+        return ChainOrigin(block_cum=float(self.block_cum[block]), key=key, path_s=path_s)
 
     @property
     def n(self) -> int:
         return self.first.shape[0]
 
 
-def lay_out_chains(grid: _Grid, rest: np.ndarray) -> _Chains:
-    """The chains of the grid whose blocks ``rest`` (nb,) begin at rest (``grid._chains``)."""
+@dataclass(frozen=True)
+class ChainOrigin:
+    """Where the running sums of a grid start: the blocks' lengths before the first block and the first
+    chain's ``key_offset`` (``lay_out_chains``), the first path's measure (``grid._build_grid``).  0 for a
+    whole program; a window of one (``cncmotion.streaming``) starts from the whole program's values there, so
+    that its chains' s and s_key round as the whole program's do."""
+
+    block_cum: float = 0.0
+    key: float = 0.0
+    path_s: float = 0.0       # the first path's running sum of the measure (``grid._build_grid``'s s_origin)
+
+
+def lay_out_chains(grid: _Grid, rest: np.ndarray, origin: ChainOrigin | None = None) -> _Chains:
+    """The chains of the grid whose blocks ``rest`` (nb,) begin at rest (``grid._chains``); the running sums
+    start at ``origin`` (default 0)."""
+    origin = origin or ChainOrigin()
     n_points = grid.u.shape[0]
     chain_of_block = np.cumsum(rest) - 1
     chain = chain_of_block[grid.block]
     block_len = grid.s_block[grid.last]
     block_first_of_chain = np.flatnonzero(rest)
-    cum = np.concatenate(([0.0], np.cumsum(block_len)))
+    cum = np.cumsum(np.concatenate(([origin.block_cum], block_len)))    # sequential: cum[b] = lengths before b
     block_off = cum[:-1] - cum[block_first_of_chain][chain_of_block]
     s = block_off[grid.block] + grid.s_block
     chain_first = grid.first[block_first_of_chain]
     chain_last = np.append(chain_first[1:] - 1, n_points - 1)
-    key_offset = np.concatenate(([0.0], np.cumsum(s[chain_last] + 1.0)[:-1]))
+    key_offset = np.cumsum(np.concatenate(([origin.key], s[chain_last] + 1.0)))
     return _Chains(rest=rest, of_point=chain, first=chain_first, last=chain_last, start=chain_first[chain],
-                   end=chain_last[chain], s=s, key_offset=key_offset, s_key=key_offset[chain] + s)
+                   end=chain_last[chain], s=s, key_offset=key_offset[:-1], s_key=key_offset[chain] + s,
+                   block_cum=cum, key_after=float(key_offset[-1]), path_s_before=grid.path_s_before)
 
 
 @dataclass

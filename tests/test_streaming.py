@@ -1,0 +1,161 @@
+"""Streaming conversion (cncmotion.streaming, convert's default): windows of blocks cut where the machine rests
+give the whole program's samples byte for byte (the pinned hashes of test_stream_hashes.py), written through
+the same atomic writers; ``convert A B -j N -o DIR`` converts each program in a process of its own."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cncmotion.cli import main
+from cncmotion.gcode import parse_file, parse_text
+from cncmotion.machine import load_machine
+from cncmotion.streaming import MemorySink, SpooledStream, stream_motion
+
+from test_stream_hashes import CASES, IMPELLER, IMPELLER_CASES, PROGRAMS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def streamed_digest(program, machine, interpolator, options, corner_deg, window_blocks):
+    sink = MemorySink()
+    summary = stream_motion(program, machine, interpolator, sink, dict(options), corner_deg=corner_deg,
+                            window_blocks=window_blocks)
+    joints, rows = sink.result()
+    assert joints.shape[0] == summary.n_samples
+    return summary, hashlib.sha256(joints.tobytes() + rows.tobytes()).hexdigest()
+
+
+@pytest.mark.parametrize("program,machine,interpolator,options,corner_deg,samples,digest", CASES,
+                         ids=[f"{c[0]}-{c[2]}-{'-'.join(f'{k}={v}' for k, v in c[3].items()) or 'defaults'}"
+                              f"{'' if c[4] is None else f'-corner{c[4]:g}'}" for c in CASES])
+def test_windows_of_one_block_give_the_pinned_streams(program, machine, interpolator, options, corner_deg,
+                                                       samples, digest):
+    """Windows as small as they go (one block: every window is cut at the first rest it holds) change no byte."""
+    summary, got = streamed_digest(parse_file(PROGRAMS / program), load_machine(machine), interpolator, options,
+                                   corner_deg, 1)
+    assert summary.n_samples == samples
+    assert got == digest
+
+
+def test_the_pinned_programs_are_cut_into_several_windows():
+    """The identity above is not the trivial one of a single window: square-ac (24 chains) is cut 14 times by
+    biarc (its runs end at the rests) and at its dwell and M-codes by linear (one path, cut inside)."""
+    program = parse_file(PROGRAMS / "square-ac.ngc")
+    machine = load_machine("xyzac-trt")
+    for interpolator in ("biarc", "linear"):
+        summary = stream_motion(program, machine, interpolator, MemorySink(), window_blocks=1)
+        assert summary.stats["windows"] > 1, interpolator
+        assert summary.stats["chains"] == 24
+
+
+@pytest.mark.parametrize("interpolator,options,samples,digest", IMPELLER_CASES,
+                         ids=[c[0] + "".join(f"-{k}={v}" for k, v in c[1].items()) for c in IMPELLER_CASES])
+def test_impeller_streamed_in_windows_keeps_its_hash(interpolator, options, samples, digest):
+    if IMPELLER is None:
+        pytest.skip("../shared/ncfiles is not beside this checkout (set CNCMOTION_NCFILES)")
+    summary, got = streamed_digest(parse_file(IMPELLER), load_machine("xyzac-trt"), interpolator, options, None, 400)
+    assert (summary.n_samples, got) == (samples, digest)
+
+
+def test_spool_rewinds_what_a_window_wrote(tmp_path):
+    machine = load_machine("xyzac-trt")
+    spool = SpooledStream(machine, directory=str(tmp_path))
+    first = np.arange(10.0).reshape(2, 5)
+    spool.write(first, np.zeros(2, np.int32))
+    mark = spool.mark()
+    spool.write(first + 100.0, np.zeros(2, np.int32))
+    spool.rewind(mark)
+    spool.write(first + 7.0, np.zeros(2, np.int32))
+    assert spool.rows == 4
+    from cncmotion.emit import StreamMeta, read_stream
+    meta = StreamMeta(machine=machine.name, program="p", period_s=machine.period_s, joint_names=machine.joint_names,
+                      units=machine.output_units)
+    out = tmp_path / "s.npy"
+    spool.write_to(out, "npy", meta)
+    spool.close()
+    from cncmotion.fileio import commit_outputs
+    commit_outputs()
+    back = read_stream(out)
+    assert np.array_equal(back.values, machine.joints_to_output(np.vstack((first, first + 7.0))))
+    assert np.array_equal(back.t_s, np.arange(4) * machine.period_s)
+    assert list(tmp_path.iterdir()) == [out, Path(str(out) + ".json")] or sorted(tmp_path.iterdir()) == sorted(
+        [out, Path(str(out) + ".json")])
+
+
+def cli(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in args])
+    return exc.value.code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt", ["halstreamer", "csv", "npy", "npz"])
+def test_streamed_convert_writes_the_whole_plans_file(tmp_path, capsys, fmt):
+    """The streamed file (windows of 2 blocks) is byte-identical to the one of the whole program's plan
+    (``--report`` plans it at once), sidecar included."""
+    part = PROGRAMS / "square-ac.ngc"
+    streamed, whole = tmp_path / "streamed.out", tmp_path / "whole.out"
+    base = ["convert", part, "-m", "xyzac-trt", "-i", "biarc", "-f", fmt, "-q"]
+    assert cli(base + ["-o", streamed, "--window-blocks", "2"], capsys)[0] == 0
+    assert cli(base + ["-o", whole, "--report", tmp_path / "r.json"], capsys)[0] == 0
+    assert streamed.read_bytes() == whole.read_bytes()
+    if fmt in ("csv", "npy"):
+        a = json.loads(Path(str(streamed) + ".json").read_text())
+        b = json.loads(Path(str(whole) + ".json").read_text())
+        assert a.pop("file") != b.pop("file")
+        assert a == b
+
+
+BAD = "G21 G90 G94\nG1 X10 F600\nG1 X20 Q5\nM30\n"
+
+
+def test_batch_converts_each_program_alone_and_exits_with_the_worst(tmp_path, capsys):
+    good = tmp_path / "good.ngc"
+    good.write_text((PROGRAMS / "square-ac.ngc").read_text())
+    bad = tmp_path / "bad.ngc"
+    bad.write_text(BAD)
+    out = tmp_path / "out"
+    out.mkdir()
+    code, err = cli(["convert", good, bad, "-m", "xyzac-trt", "-o", out, "-j", "2"], capsys)
+    assert code == 1                                            # the bad program's, worse than 0
+    assert f"{bad}:3:" in err                                   # its error names file and line
+    assert f"cncmotion: {good}: 103189 samples" in err         # the good one's summary names it
+    assert sorted(p.name for p in out.iterdir()) == ["good.txt"]     # nothing of the bad one
+    single = tmp_path / "single.txt"
+    assert cli(["convert", good, "-m", "xyzac-trt", "-o", single, "-q"], capsys)[0] == 0
+    assert (out / "good.txt").read_bytes() == single.read_bytes()
+
+
+def test_batch_refuses_what_it_cannot_name(tmp_path, capsys):
+    a = tmp_path / "a" / "part.ngc"
+    b = tmp_path / "b" / "part.ngc"
+    for p in (a, b):
+        p.parent.mkdir()
+        p.write_text(BAD)
+    code, err = cli(["convert", a, b, "-m", "xyzac-trt", "-o", tmp_path], capsys)
+    assert code == 2 and "part.txt" in err
+    code, err = cli(["convert", a, "-m", "xyzac-trt", "-j", "2", "-o", tmp_path / "missing"], capsys)
+    assert code == 2 and "existing directory" in err
+
+
+def test_a_long_program_is_planned_in_bounded_windows():
+    """200 rows of a raster, each row end an exact stop (G61.1): every window holds about window_blocks blocks,
+    whatever the program's length; the samples equal the whole program's."""
+    from cncmotion.pipeline import plan_motion
+    lines = ["G21 G90 G94 G61.1", "G0 X0 Y0 Z5", "G1 Z0 F600", "F3000"]
+    for r in range(200):
+        lines += [f"X{(20 if r % 2 == 0 else 0)}", f"Y{0.5 * (r + 1):.1f}"]
+    lines += ["G0 Z5", "M30"]
+    program = parse_text("\n".join(lines) + "\n", "raster.ngc")
+    machine = load_machine("xyzac-trt")
+    sink = MemorySink()
+    summary = stream_motion(program, machine, "linear", sink, window_blocks=50)
+    traj = plan_motion(program, machine, "linear")
+    joints, rows = sink.result()
+    assert np.array_equal(joints, traj.joints) and np.array_equal(rows, traj.block)
+    assert summary.stats["windows"] >= 8
+    assert summary.stats["window_blocks_max"] <= 52
