@@ -121,17 +121,21 @@ class _Streamer:
         self.prepared = p = prepare_motion(program, machine, interpolator, options, corner_deg, limits)
         self.window_blocks = window_blocks
         self.span_first = np.array([f for f, _ in p.spans] + [p.blocks.n], dtype=np.int64)
-        # where a window may begin besides a path's start: a block inside a linear path whose start key is
-        # passed exactly (path tolerance 0 there: a rest, G61, G61.1, a feed mode change..., so no corner blend
-        # reaches it; the rest of the path is then the same path, ``OffsetLinearPath``), if it begins a chain
+        # where a window may begin besides a path's start: a block inside a linear path whose start key no
+        # corner blend can reach (``linear_blend.corner_blends`` blends only a key between two G1 blocks with a
+        # path tolerance > 0 there: so a key after or before a rapid or an arc, a rest, G61, G61.1...); the rest
+        # of the path is then the same path (``OffsetLinearPath``); and only where a chain begins
         from .interpolate.segment import key_tolerances
         linear = np.zeros(p.blocks.n, dtype=bool)
         for (f, s), name in zip(p.spans, p.span_names):
             linear[f + 1:s] = name == "linear"
-        tip, axis = key_tolerances(p.blocks, 0, p.blocks.n)
+        tip, _ = key_tolerances(p.blocks, 0, p.blocks.n)
+        feed_line = p.blocks.motion == 1
+        blendable = np.zeros(p.blocks.n, dtype=bool)
+        blendable[1:] = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
         self.may_begin = np.zeros(p.blocks.n + 1, dtype=bool)
         self.may_begin[self.span_first] = True
-        self.may_begin[:-1] |= linear & (tip[:-1] == 0) & (axis[:-1] == 0)
+        self.may_begin[:-1] |= linear & ~blendable
         self.forbidden = set()          # blocks a cut may not be taken before (a later window reached back past it)
         self.warnings = {}
         self.stats = {"windows": 0, "windows_planned_again": 0, "chains": 0, "replans": 0,

@@ -142,20 +142,41 @@ def test_batch_refuses_what_it_cannot_name(tmp_path, capsys):
     assert code == 2 and "existing directory" in err
 
 
-def test_a_long_program_is_planned_in_bounded_windows():
-    """200 rows of a raster, each row end an exact stop (G61.1): every window holds about window_blocks blocks,
-    whatever the program's length; the samples equal the whole program's."""
+@pytest.mark.parametrize("mode", ["G61.1", "G64"])
+def test_a_long_program_is_planned_in_bounded_windows(mode):
+    """A raster of 120 rows of 5 collinear blocks: under G61.1 each block end an exact stop, under G64 (blended
+    corners) each row left by a retract, a rapid back and a plunge, where the machine rests.  Every window holds
+    about window_blocks blocks, whatever the program's length, and the samples equal the whole program's."""
     from cncmotion.pipeline import plan_motion
-    lines = ["G21 G90 G94 G61.1", "G0 X0 Y0 Z5", "G1 Z0 F600", "F3000"]
-    for r in range(200):
-        lines += [f"X{(20 if r % 2 == 0 else 0)}", f"Y{0.5 * (r + 1):.1f}"]
+    lines = [f"G21 G90 G94 {mode}", "G0 X0 Y0 Z5", "G1 Z0 F600", "F3000"]
+    for r in range(120):
+        if r:
+            lines += ["G0 Z0.5", f"G0 X0 Y{0.5 * r:.1f}", "G1 Z0 F600", "F3000"]
+        lines += [f"X{2 * k}" for k in range(1, 6)]
     lines += ["G0 Z5", "M30"]
     program = parse_text("\n".join(lines) + "\n", "raster.ngc")
-    machine = load_machine("xyzac-trt")
+    machine = load_machine("xyzbc-trt")
     sink = MemorySink()
     summary = stream_motion(program, machine, "linear", sink, window_blocks=50)
     traj = plan_motion(program, machine, "linear")
     joints, rows = sink.result()
     assert np.array_equal(joints, traj.joints) and np.array_equal(rows, traj.block)
-    assert summary.stats["windows"] >= 8
-    assert summary.stats["window_blocks_max"] <= 52
+    assert summary.stats["windows"] >= 15
+    assert summary.stats["window_blocks_max"] <= 50
+
+
+def test_no_cut_where_a_slow_down_window_crossed_between_chains():
+    """A re-planning slow-down that reached from one chain into the next couples them: the window is not cut
+    between them (the last other chain start is taken, or none)."""
+    from types import SimpleNamespace
+    from cncmotion.streaming import _Streamer
+    chain_start = np.array([True, False, True, False, True, True])          # chains begin at blocks 0, 2, 4, 5
+    me = SimpleNamespace(may_begin=np.ones(7, dtype=bool), forbidden=set())
+    law = SimpleNamespace(chain_start=chain_start, spill=np.zeros((0, 3), dtype=np.int64))
+    assert _Streamer._cut(me, 0, 6, law) == 5
+    law.spill = np.array([[2, 3, 0]])          # a window from chain 2 (block 4) reached chain 3 (block 5)
+    assert _Streamer._cut(me, 0, 6, law) == 4
+    me.forbidden = {4}
+    assert _Streamer._cut(me, 0, 6, law) == 2
+    law.spill = np.array([[2, 3, 0], [0, 1, 0]])
+    assert _Streamer._cut(me, 0, 6, law) is None
