@@ -376,7 +376,7 @@ class SpooledStream:
         self.rows += values.shape[0]
 
     def write_to(self, path, fmt: str, meta, progress=None) -> None:
-        from .emit._common import DEFAULT_CHUNK_LINES, value_format
+        from .emit import DEFAULT_CHUNK_LINES, value_format
         from .emit.formats import stream_format
         write = stream_format(fmt).write
         values = _SpooledRows(self.file.fileno(), self.rows, self.nj)

@@ -42,6 +42,7 @@ STAGES = [
     {"timelaw"},                                                    # Path -> u(t), samples, joints
     {"pipeline"},                                                   # program + machine -> Trajectory
     {"emit"},                                                       # Trajectory -> stream files
+    {"streaming"},                                                  # the pipeline a window at a time, spooled
     {"compare", "plots", "comparison_page", "hal", "sweep", "fourbar", "synthetic"},  # analyses beside the flow
     {"commands"},                                                   # the command line's verbs
     {"cli", "__main__"},

@@ -210,7 +210,7 @@ def convert(programs, machine_name, interpolator, fmt, output, jobs, report_path
                         limits=limits, tolerance=tolerance, window_blocks=window_blocks)
     if len(programs) > 1 or jobs is not None:
         from .convert_batch import convert_batch
-        return convert_batch(job, programs, output, jobs or 1, report_path)
+        return convert_batch(job, programs, output, jobs or 1, report_path, convert_program)
     convert_program(job, programs[0], output, report_path)
     return 0
 

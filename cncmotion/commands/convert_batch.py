@@ -39,8 +39,9 @@ def batch_outputs(programs, directory: str, fmt: str) -> list[str]:
     return outputs
 
 
-def convert_batch(job, programs, directory: str, jobs: int, report_path) -> int:
-    """Convert ``programs`` into ``directory`` in ``jobs`` processes; returns the worst exit status."""
+def convert_batch(job, programs, directory: str, jobs: int, report_path, convert_program) -> int:
+    """Convert ``programs`` into ``directory`` in ``jobs`` processes, each by ``convert_program(job, program,
+    output, label=program)`` (``convert.convert_program``); returns the worst exit status."""
     if report_path:
         raise click.UsageError("--report names one file: it is for a single program (without -j)")
     outputs = batch_outputs(programs, directory, job.fmt)
@@ -54,7 +55,8 @@ def convert_batch(job, programs, directory: str, jobs: int, report_path) -> int:
         while pending and len(running) < jobs:
             i, (program, output) = pending.pop(0)
             receive, send = context.Pipe(duplex=False)
-            process = context.Process(target=_child, args=(send, job, program, output), daemon=True)
+            process = context.Process(target=_child, args=(send, convert_program, job, program, output),
+                                      daemon=True)
             process.start()
             send.close()
             running[process.sentinel] = (i, process, receive)
@@ -76,15 +78,14 @@ def convert_batch(job, programs, directory: str, jobs: int, report_path) -> int:
     return worst
 
 
-def _child(send, job, program: str, output: str) -> None:
-    send.send(_convert_in_child(job, program, output))
+def _child(send, convert_program, job, program: str, output: str) -> None:
+    send.send(_convert_in_child(convert_program, job, program, output))
     send.close()
 
 
-def _convert_in_child(job, program: str, output: str) -> tuple[int, str]:
+def _convert_in_child(convert_program, job, program: str, output: str) -> tuple[int, str]:
     """One program in the forked child: (exit status, its stderr text), as the CLI would give them."""
     from .. import cli, fileio
-    from .convert import convert_program
 
     messages = io.StringIO()
     with contextlib.redirect_stderr(messages):
