@@ -184,9 +184,9 @@ def test_a_block_between_two_stops_is_two_grid_intervals_and_no_other_block_chan
     seen = {}
     real = grid_module._build_grid
 
-    def spy(measures, path_blocks, blocks, machine_, n_sub, reuse=None):
+    def spy(measures, path_blocks, blocks, machine_, n_sub, *more, **named):
         seen["n_sub"] = n_sub.copy()
-        return real(measures, path_blocks, blocks, machine_, n_sub, reuse)
+        return real(measures, path_blocks, blocks, machine_, n_sub, *more, **named)
 
     grid_module._build_grid = spy
     try:
