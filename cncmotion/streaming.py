@@ -196,7 +196,7 @@ class _Streamer:
         from . import pipeline
         p = self.prepared
         b0 = state.block
-        blocks = _block_window(p.blocks, b0, end)
+        blocks = p.blocks.window(b0, end)
         first = int(np.searchsorted(self.span_first, b0, side="right")) - 1
         last = int(np.searchsorted(self.span_first, end, side="left"))
         spans = [(max(f, b0) - b0, min(s, end) - b0) for f, s in p.spans[first:last]]
@@ -292,16 +292,6 @@ def _left_over(limits: ResourceLimits, written: int, period_s: float) -> Resourc
     return ResourceLimits(max_samples=max(limits.max_samples - written, 0.5),
                           max_motion_hours=max(limits.max_motion_hours - written * period_s / 3600.0, 1e-12),
                           max_grid_points=limits.max_grid_points)
-
-
-def _block_window(blocks, b0: int, b1: int):
-    """The motion blocks [b0, b1) as a MotionBlocks of their own (the dwell after the program's last motion
-    only where the window ends the program)."""
-    from dataclasses import fields, replace
-    sliced = {f.name: getattr(blocks, f.name)[b0:b1] for f in fields(blocks)
-              if isinstance(getattr(blocks, f.name), np.ndarray) and f.name != "initial_joints"}
-    return replace(blocks, **sliced, initial_joints=blocks.start_joints[b0].copy(),
-                   dwell_after_s=blocks.dwell_after_s if b1 == blocks.n else 0.0)
 
 
 def _offset_linear_path_class():

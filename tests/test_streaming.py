@@ -180,3 +180,15 @@ def test_no_cut_where_a_slow_down_window_crossed_between_chains():
     assert _Streamer._cut(me, 0, 6, law) == 2
     law.spill = np.array([[2, 3, 0], [0, 1, 0]])
     assert _Streamer._cut(me, 0, 6, law) is None
+
+
+def test_block_tangents_in_chunks_are_the_whole_programs():
+    """split_runs' tangents are found a chunk of blocks at a time (a 1 M-block program's temporary path was
+    450 MB): the same values as in one piece, arcs and rapids included."""
+    from cncmotion.interpolate.segment import block_tangents, motion_blocks
+    program = parse_file(PROGRAMS / "square-ac.ngc")
+    blocks = motion_blocks(program, load_machine("xyzac-trt"))
+    whole = block_tangents(blocks, chunk=10 ** 9)
+    for chunk in (1, 2, 7):
+        parts = block_tangents(blocks, chunk=chunk)
+        assert all(np.array_equal(a, b) for a, b in zip(parts, whole))

@@ -72,6 +72,15 @@ class MotionBlocks:
     def n(self) -> int:
         return int(self.row.shape[0])
 
+    def window(self, b0: int, b1: int) -> "MotionBlocks":
+        """Blocks [b0, b1) as MotionBlocks of their own, starting where block b0 starts (the dwell after the
+        program's last motion only where the window ends the program)."""
+        from dataclasses import fields, replace
+        sliced = {f.name: getattr(self, f.name)[b0:b1] for f in fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray) and f.name != "initial_joints"}
+        return replace(self, **sliced, initial_joints=self.start_joints[b0].copy(),
+                       dwell_after_s=self.dwell_after_s if b1 == self.n else 0.0)
+
 
 def _program_to_joints(machine, pts: np.ndarray, tcp: np.ndarray) -> np.ndarray:
     return machine.program_to_joints(pts, tcp)
@@ -242,11 +251,18 @@ def blocks_program_path(blocks: MotionBlocks):
     return path, piece
 
 
-def block_tangents(blocks: MotionBlocks) -> tuple[np.ndarray, np.ndarray]:
-    """Unit X Y Z (or, for rotary-only blocks, A B C) tangents (nb, 3) at the start and end of every block."""
+TANGENT_CHUNK_BLOCKS = 65536      # blocks whose tangents are found at a time (the program path is 2 pieces a block)
+
+
+def block_tangents(blocks: MotionBlocks, chunk: int = TANGENT_CHUNK_BLOCKS) -> tuple[np.ndarray, np.ndarray]:
+    """Unit X Y Z (or, for rotary-only blocks, A B C) tangents (nb, 3) at the start and end of every block,
+    ``chunk`` blocks at a time (each block's are its own: the temporary program path stays small)."""
     nb = blocks.n
     if nb == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
+    if nb > chunk:
+        parts = [block_tangents(blocks.window(a, min(a + chunk, nb)), chunk) for a in range(0, nb, chunk)]
+        return np.concatenate([t0 for t0, _ in parts]), np.concatenate([t1 for _, t1 in parts])
     path, piece = blocks_program_path(blocks)
     d0 = path.program_axes(piece, np.zeros(nb), 1)
     d1 = path.program_axes(piece, np.ones(nb), 1)
