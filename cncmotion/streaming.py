@@ -45,6 +45,7 @@ import numpy as np
 from .errors import KinematicsError, OutputError
 from .timelaw.limits import ResourceLimits
 
+CHUNKED_WRITERS = ("halstreamer", "csv", "npy", "npz")   # shipped writers: they read row slices (shape, [a:b])
 DEFAULT_WINDOW_BLOCKS = 20_000      # motion blocks planned at a time (a window grows where it holds no cut)
 LEAD_SAMPLES = 3                    # the measured check's differences reach this many samples back
 
@@ -338,7 +339,8 @@ _OFFSET_LINEAR = None
 class SpooledStream:
     """A sink that keeps the samples (output units, float64) in an anonymous temporary file, so that the stream
     file, whose header names the sample count, is written once every window is planned (``write_to``),
-    through the format's own writer a chunk at a time."""
+    through the format's own writer a chunk at a time (a format registered beside the shipped ones,
+    ``CHUNKED_WRITERS``, is given the samples as whole arrays)."""
 
     def __init__(self, machine, directory: str | None = None):
         self.machine = machine
@@ -369,9 +371,13 @@ class SpooledStream:
         from .emit import DEFAULT_CHUNK_LINES, value_format
         from .emit.formats import stream_format
         write = stream_format(fmt).write
-        values = _SpooledRows(self.file.fileno(), self.rows, self.nj)
-        write(path, _SampleTimes(self.rows, float(meta.period_s)), values, meta, value_format(None),
-              DEFAULT_CHUNK_LINES, progress)
+        if fmt in CHUNKED_WRITERS:
+            values = _SpooledRows(self.file.fileno(), self.rows, self.nj)
+            t_s = _SampleTimes(self.rows, float(meta.period_s))
+        else:               # a registered format's writer may take the arrays as arrays: it gets them whole
+            values = _SpooledRows(self.file.fileno(), self.rows, self.nj)[0:self.rows]
+            t_s = np.arange(self.rows) * float(meta.period_s)
+        write(path, t_s, values, meta, value_format(None), DEFAULT_CHUNK_LINES, progress)
 
     def close(self) -> None:
         self.file.close()
