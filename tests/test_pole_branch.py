@@ -140,12 +140,12 @@ def test_a_path_whose_predecessor_now_ends_elsewhere_is_computed_again(thesis):
     samples moved, must follow if the joints it now ends on differ (here: the old seed, the programmed key)."""
     from cncmotion.interpolate import get_interpolator
     from cncmotion.interpolate.segment import motion_blocks, split_runs
-    from cncmotion.pipeline import _build_paths
+    from cncmotion.pipeline import build_measures, path_spans
     from cncmotion.timelaw.sampling import _path_joints, _Samples
 
     blocks = motion_blocks(parse_text(SEAM_PROGRAM, "seam.ngc"), thesis)
     runs = split_runs(blocks, 30.0, "biarc")
-    measures, _ = _build_paths(blocks, runs, thesis, get_interpolator("biarc"), {}, None)
+    measures, _ = build_measures(blocks, *path_spans(blocks, runs), thesis, get_interpolator("biarc"), {}, None)
     us = [np.linspace(pm.knots[0], pm.knots[-1], 3001) for pm in measures]
     path = np.concatenate([np.full(u.size, p) for p, u in enumerate(us)])
     u = np.concatenate(us)
