@@ -131,7 +131,7 @@ def _stage_times(run) -> dict:
     import cncmotion.timelaw.plan as plan
 
     spent = {}
-    targets = [(pipeline, "_build_paths", "interpolate"), (plan, "_build_grid", "grid"),
+    targets = [(pipeline, "build_measures", "interpolate"), (plan, "_build_grid", "grid"),
                (plan, "_sample_changed", "profile sampling"), (plan, "_locate", "u(s)"),
                (plan, "_path_joints", "inverse kinematics"), (plan, "_check_fresh", "stream check"),
                (pipeline, "_trajectory", "tip and orientation")]
