@@ -25,7 +25,7 @@ IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc
 # stage -> (module path suffix, function name): the stage's cumulative time is the sum over its functions
 STAGES = [
     ("parse", [("cncmotion/gcode/__init__.py", "parse_file"), ("cncmotion/gcode/program.py", "parse_file")]),
-    ("blocks", [("cncmotion/interpolate/segment.py", "motion_blocks")]),
+    ("blocks", [("cncmotion/blocks/segment.py", "motion_blocks")]),
     ("key reduction", [("cncmotion/interpolate/reduce.py", "reduced_runs")]),
     ("paths", [("cncmotion/pipeline.py", "_build_paths")]),
     ("time law: grid", [("cncmotion/timelaw/grid.py", "_grid_and_chains")]),

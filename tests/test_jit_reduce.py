@@ -17,7 +17,7 @@ from cncmotion.gcode import parse_file, parse_text
 from cncmotion.interpolate.reduce import (kept_keys, orientation_points, reducible, reduction_metric,
                                           synchronized_excess)
 from cncmotion.interpolate.reduce_kernels import kept_keys_kernel
-from cncmotion.interpolate.segment import motion_blocks, run_keys, split_runs
+from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 
 ROOT = Path(__file__).resolve().parents[1]
