@@ -16,7 +16,11 @@ from cncmotion.gcode import parse_file, parse_text
 from cncmotion.machine import load_machine
 from cncmotion.streaming import MemorySink, SpooledStream, stream_motion
 
-from test_stream_hashes import CASES, IMPELLER, IMPELLER_CASES, PROGRAMS
+from test_stream_hashes import AS_WRITTEN, STREAMS, PROGRAMS, case_id, program as pinned_program
+
+# the pinned streams of the programs as written: the shipped ones and LinuxCNC's impeller
+CASES = [c for c in STREAMS if c[5] == AS_WRITTEN and c[0] != "impeller"]
+IMPELLER_CASES = [c for c in STREAMS if c[5] == AS_WRITTEN and c[0] == "impeller"]
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,13 +34,12 @@ def streamed_digest(program, machine, interpolator, options, corner_deg, window_
     return summary, hashlib.sha256(joints.tobytes() + rows.tobytes()).hexdigest()
 
 
-@pytest.mark.parametrize("program,machine,interpolator,options,corner_deg,samples,digest", CASES,
-                         ids=[f"{c[0]}-{c[2]}-{'-'.join(f'{k}={v}' for k, v in c[3].items()) or 'defaults'}"
-                              f"{'' if c[4] is None else f'-corner{c[4]:g}'}" for c in CASES])
-def test_windows_of_one_block_give_the_pinned_streams(program, machine, interpolator, options, corner_deg,
+@pytest.mark.parametrize("name,machine,interpolator,options,corner_deg,how,samples,digest", CASES,
+                         ids=[case_id(*c) for c in CASES])
+def test_windows_of_one_block_give_the_pinned_streams(name, machine, interpolator, options, corner_deg, how,
                                                        samples, digest):
     """Windows as small as they go (one block: every window is cut at the first rest it holds) change no byte."""
-    summary, got = streamed_digest(parse_file(PROGRAMS / program), load_machine(machine), interpolator, options,
+    summary, got = streamed_digest(pinned_program(name, False), load_machine(machine), interpolator, options,
                                    corner_deg, 1)
     assert summary.n_samples == samples
     assert got == digest
@@ -53,12 +56,12 @@ def test_the_pinned_programs_are_cut_into_several_windows():
         assert summary.stats["chains"] == 24
 
 
-@pytest.mark.parametrize("interpolator,options,samples,digest", IMPELLER_CASES,
-                         ids=[c[0] + "".join(f"-{k}={v}" for k, v in c[1].items()) for c in IMPELLER_CASES])
-def test_impeller_streamed_in_windows_keeps_its_hash(interpolator, options, samples, digest):
-    if IMPELLER is None:
-        pytest.skip("../shared/ncfiles is not beside this checkout (set CNCMOTION_NCFILES)")
-    summary, got = streamed_digest(parse_file(IMPELLER), load_machine("xyzac-trt"), interpolator, options, None, 400)
+@pytest.mark.parametrize("name,machine,interpolator,options,corner_deg,how,samples,digest", IMPELLER_CASES,
+                         ids=[case_id(*c) for c in IMPELLER_CASES])
+def test_impeller_streamed_in_windows_keeps_its_hash(name, machine, interpolator, options, corner_deg, how,
+                                                     samples, digest):
+    summary, got = streamed_digest(pinned_program(name, False), load_machine(machine), interpolator, options,
+                                   corner_deg, 400)
     assert (summary.n_samples, got) == (samples, digest)
 
 
