@@ -53,11 +53,13 @@ Usage::
 
     python benchmarks/bench_optimality.py [--quick] [--json FILE] [--jerk-scale K] [--accel-scale K]
         [--program impeller|boat|cam]... [-i NAME]... [--dt-grid-ms D] [--convergence] [--passed-corners]
-        [--cam-points N]
+        [--cam-points N] [--per-block]
 
 ``--quick``: the generated program only (200 points instead of 400), every interpolator, with the convergence
 check (14 s of CPU, 36 s wall on the shared machine at a load of 4-5).  ``--convergence``: the first case's TOPP-RA time again on a grid of half the spacing.
 ``--passed-corners``: TOPP-RA again with rests only where the program demands them (``program_rests``).
+``--per-block``: each block's time in cncmotion's motion and in TOPP-RA's (the JSON's ``per_block``), and the ten
+blocks where cncmotion loses most against TOPP-RA.
 ``--jerk-scale K`` / ``--accel-scale K``: the machine's jerk (acceleration) limits times K, written to a
 temporary machine YAML (``scaled_machine``), to show the jerk's share of the gap.
 """
@@ -470,11 +472,12 @@ def toppra_time(grid: BlockGrid, rest: np.ndarray, blocks, machine, keep=None) -
 # -- one case: a program, a machine, an interpolator ----------------------------------------------------------
 
 def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID_S, convergence: bool = False,
-                 passed_corners: bool = False):
+                 passed_corners: bool = False, per_block: bool = False):
     """cncmotion's plan and TOPP-RA's time of its paths for one program and interpolator: a dict of figures
     (``refused`` with the message where cncmotion refuses the program).  ``convergence``: TOPP-RA again on a
     grid of half the spacing; ``passed_corners``: TOPP-RA again with rests only where the program demands
-    them (``program_rests``)."""
+    them (``program_rests``); ``per_block``: also each block's time in both motions (``per_block``: source
+    line, cncmotion's samples times the period, TOPP-RA's time over the block's grid intervals)."""
     row = {"interpolator": interpolator}
     wall = time.perf_counter()
     try:
@@ -493,8 +496,14 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
     mismatch, where = grid.jet_mismatch()
     row.update(jet_mismatch=mismatch, jet_mismatch_line=int(blocks.line[where]))
     row.update(_feed_time(traj, blocks, grid))
+    cncmotion_block_s = np.bincount(np.searchsorted(blocks.row, traj.block), minlength=blocks.n) * traj.period_s
     del traj
-    result = toppra_time(grid, rest, blocks, machine)
+    toppra_block_s = np.zeros(blocks.n)
+    result = toppra_time(grid, rest, blocks, machine,
+                         keep=block_times_into(grid, rest, toppra_block_s) if per_block else None)
+    if per_block:
+        row["per_block"] = {"line": blocks.line.tolist(), "cncmotion_s": cncmotion_block_s.tolist(),
+                            "toppra_s": toppra_block_s.tolist()}
     row["toppra_wall_s"] = time.perf_counter() - wall
     row.update(toppra_s=result.time_s, ratio=row["cncmotion_s"] / result.time_s, chains=result.chains,
                gridpoints=result.points, toppra_failed_lines=result.failed[:10],
@@ -508,6 +517,22 @@ def measure_case(program, machine, interpolator: str, dt_grid_s: float = DT_GRID
         row["toppra_s_half_grid"] = toppra_time(finer, rest, blocks, machine).time_s
         row["gridpoints_half_grid"] = int(finer.s_block.shape[0])
     return row
+
+
+def block_times_into(grid: BlockGrid, rest: np.ndarray, out: np.ndarray):
+    """A ``toppra_time`` ``keep`` that adds each chain's interval times to ``out`` (nb,) by block: an interval
+    belongs to the block of its later gridpoint (a junction's point is the earlier block's last)."""
+    starts = np.flatnonzero(rest)
+    stops = np.append(starts[1:], out.shape[0])
+
+    def keep(chain, solution):
+        if not np.all(np.isfinite(solution.sd)):
+            return
+        index, _, _, _ = chain_points(grid, int(starts[chain]), int(stops[chain]))
+        with np.errstate(divide="ignore"):
+            dt = 2.0 * np.diff(solution.s) / (solution.sd[1:] + solution.sd[:-1])
+        np.add.at(out, np.searchsorted(grid.last, index[1:]), dt)
+    return keep
 
 
 def block_grid_of(program, machine, interpolator, dt_grid_s):
@@ -583,6 +608,12 @@ def print_table(name, rows):
             print(f"  corners passed at speed ({r['interpolator']}): TOPP-RA {r['toppra_passed_corners_s']:.1f} s "
                   f"on {r['chains_passed_corners']} chains (rests only where the program demands them; the "
                   f"turn at a corner unconstrained: a lower bound), {r['toppra_passed_corners_failed']} failed")
+        if "per_block" in r:
+            pb = r["per_block"]
+            lost = np.array(pb["cncmotion_s"]) - np.array(pb["toppra_s"])
+            worst = np.argsort(-lost, kind="stable")[:10]
+            print(f"  {r['interpolator']}: blocks losing most against TOPP-RA (line: cncmotion / TOPP-RA s): " +
+                  ", ".join(f"{pb['line'][k]}: {pb['cncmotion_s'][k]:.3f} / {pb['toppra_s'][k]:.3f}" for k in worst))
         if "toppra_s_half_grid" in r:
             print(f"  convergence ({r['interpolator']}): TOPP-RA {r['toppra_s']:.3f} s on {r['gridpoints']} "
                   f"gridpoints, {r['toppra_s_half_grid']:.3f} s on {r['gridpoints_half_grid']} (grid halved): "
@@ -604,6 +635,9 @@ def main(argv=None):
                     help="also TOPP-RA with rests only where the program demands them (a lower bound)")
     ap.add_argument("--cam-points", type=int, help="points of the generated program (default 400, --quick 200)")
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    ap.add_argument("--per-block", action="store_true",
+                    help="each block's time in cncmotion's motion and TOPP-RA's (into --json) and the blocks "
+                         "where cncmotion loses most against TOPP-RA")
     args = ap.parse_args(argv)
     try:
         _toppra()
@@ -628,7 +662,7 @@ def main(argv=None):
             rows = []
             for interpolator in interpolators:
                 rows.append(measure_case(program, machine, interpolator, args.dt_grid_ms / 1e3, convergence,
-                                         args.passed_corners))
+                                         args.passed_corners, args.per_block))
                 convergence = False
             report["programs"][name] = {"path": str(path), "rows": rows}
             print_table(f"{name} ({path})", rows)
