@@ -44,7 +44,7 @@ from cncmotion.machine import load_machine                               # noqa:
 from cncmotion.pipeline import _build_paths                              # noqa: E402
 from cncmotion.timelaw.grid import PLAN_MARGIN, _grid_and_chains         # noqa: E402
 from cncmotion.timelaw.limits import ResourceLimits                      # noqa: E402
-from cncmotion.timelaw.plan import _point_limits, _replan_until_within   # noqa: E402
+from cncmotion.timelaw.plan import _point_limits, _replan_until_within, exact_chains, fastest_fir   # noqa: E402
 from cncmotion.timelaw.profile import bounds, interval_times, passes     # noqa: E402
 from cncmotion.timelaw.sampling import _SampleBudget, fir_lengths, lay_out_chains, planned_speed   # noqa: E402
 
@@ -71,14 +71,16 @@ def stages(program, machine, interpolator):
     grid, feeds, rest, corner_x = _grid_and_chains(measures, spans, blocks, machine, limits, program.filename)
     chains = lay_out_chains(grid, rest)
     limit, jerk_share = _point_limits(grid, chains, corner_x, machine)
-    fir = fir_lengths(grid, chains, limit, jerk_share, machine)
+    fir = fastest_fir(grid, chains, limit, fir_lengths(grid, chains, limit, jerk_share, machine,
+                                                    exact_chains(blocks, rest)), machine)
     nb = blocks.n
     amax = np.broadcast_to(machine.amax * PLAN_MARGIN[1], grid.js.shape)
     out = {}
     for name, lim in (("va", grid.limit), ("shape", limit)):
         cap, up, down = bounds(grid.js, grid.jss, lim, amax)
         out[name] = block_times(grid, chains, passes(chains.s, cap, up, down, chains.start, chains.end), nb)
-    no_erosion = replace(fir, taps=np.zeros_like(fir.taps))
+    no_erosion = replace(fir, taps=np.zeros_like(fir.taps))        # no reach ...
+    no_erosion.budget = fir.budget                                  # ... but the filter's own budget
     derate = np.ones(grid.u.shape[0])
     out["budget"] = block_times(grid, chains, planned_speed(grid, chains, limit, no_erosion, machine, derate), nb)
     out["eroded"] = block_times(grid, chains, planned_speed(grid, chains, limit, fir, machine, derate), nb)

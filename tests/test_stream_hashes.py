@@ -38,37 +38,37 @@ IMPELLER = next((d / "linuxcnc_impeller-7bl-xyzac.ngc" for d in NCFILES
 # (program, machine, interpolator, options, corner_deg or None) -> (samples, sha256 of joints + block bytes)
 CASES = [
     ("square-ac.ngc", "xyzac-trt", "linear", {}, None,
-     103189, "bc638fe285a4607606e2b596e20a66799788d9d58b1e9fc71e91510cf5640d9d"),
+     100652, "6c4ad59f0bbec0dadbf5edf87b2dc6466885a5a722b84c61a22939bc2088dedd"),
     ("square-ac.ngc", "xyzac-trt", "biarc", {}, None,
-     103189, "bf3ef816e02b29e1a37e964b8783e186c6ca5dcc56b588ad4f34fac9bf39263f"),
+     100652, "917aa9be937c8e91daff9d4a996ff0eb6f7d09a280bc64b44e2d6ef00e7e2a15"),
     ("square-ac.ngc", "xyzac-trt", "subdivision", {"scheme": "4point"}, None,
-     103189, "0d41f669b6685bc80bb93a9e3af2abdd6dc3ee1e58492502ab89a1dc58deb661"),
+     100652, "ad1144c3b1671708eae11cd73df7b1cf5c96cb383137fdd8e31f043dd7b1ed7f"),
     ("square-ac.ngc", "xyzac-trt", "subdivision", {}, None,
-     103189, "f99ef2a4618a54c7d671e5109d82936b26b700a8c87138559c24743e577ff11f"),
+     100652, "ebff6cffe7f195ef45ab12e63737ca7b23e8308278f9f1de71fd96fdeb481902"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "linear", {}, None,
-     13914, "fd695d5e7b9d39df473e5dddaf57ad7b7a4ddc4df8577fc43a0fe31510472dfa"),
+     13914, "fa3d6740b5a310538266fabd856cf1793def28c79833bec952a086acfaafd8e4"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     13526, "54cee2c3ee733bcb01ed73b7aeedbc94b21f1ab9fe031963fc96b20d9847cc15"),
+     13527, "0885ecc67e1d391e875b7d1723b02d58cb28363da1bd883c6c3aae6eca6912d1"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
-     13553, "239546d1a4fd76358e177d450de063da2972a23d51c07617c7090bf6da9efa4e"),
+     13534, "63897db17360fa4c8b670e2dedff76abebb720f66635e83241447fdfe1607cbe"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
-     13529, "96e8d09f2afb0a8813c91218e4cd91ccc8f9c531a980e794c2335232a19abacb"),
+     13531, "24a5141c8d7dbd87b3d3dad4eb38af4f9c112b1c91c0c6d334b9cf82c778663a"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected", "tangent": "joints"}, 90.0,
-     13220, "483c70d847b12f5b2f3a07ba30a9c8907355cf2807fa11ebd269c1d2294c5b25"),
+     13219, "9f1067dad5b5f2dfe5fca6744b12aad72e25cd72a64d8006afc654cb16377ea6"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, 90.0,
-     13538, "a35ead72779bf309cb77917d05ef1ced75f27ad1b3a49f8cfcb6512ab699983a"),
+     13321, "e598d734c2ec955f85f45078189476c63d4bffe09985f39b1b10fda0a0b89eec"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, 90.0,
-     13200, "796accab703507bbf7b3f984198292cb6cdc2ac424624404d9d88d5f690943f6"),
+     13201, "7b14ac0fc1db69f7990b1317c006e10ac04fdb81b44a42899d8587beac6fa01c"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"scheme": "4point"}, 20.0,
-     62274, "11e92c6f734327bcdab17da2c4ebe50f440d02b53ef01090d49153510beb33a3"),
+     37820, "1e23387ebb506601ebc52a506bcc58baadbb3f916b88e3aa35b695d4d28a4488"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}, None,
      10604, "094aecb936377405cd35f6ca7879076e48bcebdc9dd622c17c9a777b226d971a"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}, None,
-     10056, "1d36164680d8531ad9b96d22eb0d0710b64c08729f14c0f46e2c1841a9423d85"),
+     9873, "a3163e36c4121fef29c20055b3a8e4c245db8a83dd0c4f996f276e1392721d2b"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}, None,
-     11542, "149e2e343a84942602f151900c7faff64ca0175b1259459499e382add72b52f1"),
+     10636, "efc80279310d43382e9794dda2d7270d78dc30f66a44a326318fa0572a349a27"),
     ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}, None,
-     10668, "7394d60bdfbcc364eab3e47925e905d97f4711e659a99619d91d23798eb4c027"),
+     10152, "bf2afbd8a3d65c97fdbaf849673bca6aa4944cfe380544c574fe20ca6e1be37f"),
 ]
 
 # The C1 biarc's streams (the digests above before the C2 blend became biarc's default, ``c2: blend``): a program
@@ -86,19 +86,21 @@ G61_CASES = [
 ]
 IMPELLER_C1_BIARC = (1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253ca0f933b9223b905")
 
-# the whole impeller (4510 lines, 1.4-1.7 M samples per interpolator; about 15 s of CPU for the four)
+# the whole impeller (4510 lines, 1.26-1.30 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
-    ("linear", {}, 1319612, "a127976313b40f7f9319f7bf1d5054fcd840ec7d8818a21daeea0e3a251c7048"),
-    ("biarc", {}, 1422614, "c0c67a8a6e70cc0c329ecb60e585bf03221d6449961880de2dd6c0bafa8e1baf"),
-    ("subdivision", {"scheme": "4point"}, 1449401, "e031d9e8e18218d3f5b986314955d3a3507e35400eccef6bb45b7b323d82328d"),
-    ("subdivision", {}, 1401935, "516883c52a39291721825d6dfea27d8a414c58e517bfdd72d0e4ed71e9e3ec6d"),
+    ("linear", {}, 1263187, "0c05858104909960f9ffa8a2de061465aedd5f05acb4c548b700baa2c6eb257e"),
+    ("biarc", {}, 1276041, "496ce07eca0d920e529c3a18e8109123caa9c1bc7589208cc23273a52abb509c"),
+    ("subdivision", {"scheme": "4point"}, 1295889, "c650fe34e0c3efcbbf476e2158fb590e22579fc46cf9d7e9bc24032d43256666"),
+    ("subdivision", {}, 1275356, "ce9c07952b02eab8eb1203106f8f9ccbe777353a73bd329c0bbd6b0e0d6f6afb"),
 ]
 
 
 # the exact path (G61 / tolerance 0): the linear motion as it was before the G64 corner blends (issue 13 item 4).
 # The impeller (G64 by default, as LinuxCNC starts) blends its corners since; square-ac's and the thesis tables'
 # linear motions never did (their corners are line-arc, G93/G94 changes, sharper than 30 deg, rotary-only, or
-# too small to blend within 0.01 mm), so their G64 hashes above stand too.
+# too small to blend within 0.01 mm), and their G64 hashes above were these until the time law planned the
+# chains under a path tolerance faster (issue 13: the filter's reach, sloped acceleration bounds, each chain's
+# fastest filter); under G61 / tolerance 0 it plans as before.
 EXACT_LINEAR_CASES = [
     ("square-ac.ngc", "xyzac-trt", 103189, "bc638fe285a4607606e2b596e20a66799788d9d58b1e9fc71e91510cf5640d9d"),
     ("thesis-table-3-1.ngc", "thesis-ac-head", 13914,

@@ -25,8 +25,9 @@ def _shape_jerk(grid: _Grid, rest):
     return pair, ds, np.abs(grid.jss[pair + 1] - grid.jss[pair])
 
 
-def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tuple[np.ndarray, np.ndarray]:
-    """Limit on x from the jerk the path's shape alone causes, and each chain's share of jmax given to it.
+def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first,
+                          exact=None) -> tuple[np.ndarray, np.ndarray]:
+    """Limit on x from the jerk the path's shape alone causes, and each grid point's share of jmax given to it.
 
     Between two grid points J_ss changes by D; passed at speed v the joint acceleration J_ss v^2 changes by
     D v^2 within max(T, ds / v), a jerk of D min(v^2 / T, v^3 / ds): a curvature jump of a C1 path (ds -> 0,
@@ -34,6 +35,12 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
     need at the feed and velocity limits, at least 2 % and at most CURVATURE_JERK_SHARE; the rest goes to the
     ramps.  A jump at one place (a passed junction, a break inside a piece) is a one-period spike: it may take
     KINK_JERK_SHARE of jmax where the speed is steady, and the measured check re-plans the rare one on a ramp.
+
+    The share is each point's own (``_point_shares``): what the smooth changes and the cross term 3 J_ss v a
+    need there and at its grid neighbours, so that one sharp blend does not take the ramps' jerk from a whole
+    chain.  A chain of ``exact`` (nc,) bool (the exact path: G61, tolerance 0) keeps one share for all its
+    points, the largest need over the chain, as before the shares were the points' own (its streams stay
+    byte-identical).
     """
     n_points = grid.u.shape[0]
     jp = machine.jmax * PLAN_MARGIN[2]
@@ -54,21 +61,42 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first) -> tup
             cap_j = np.where(rel[jump] > 0, KINK_JERK_SHARE * period_s / rel[jump], np.inf)
         _scatter_min_pairs(out, pair[jump], cap_j)
         pair, ds, rel = pair[~jump], ds[~jump], rel[~jump]
+    exact = np.zeros(chain_first.shape[0], dtype=bool) if exact is None else np.asarray(exact, dtype=bool)
     if not pair.size:
-        return out, np.full(chain_first.shape[0], 0.02)
+        return out, np.full(n_points, 0.02)
     x_limit = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
     with np.errstate(divide="ignore", invalid="ignore"):
         usage_pair = rel * np.minimum(x_limit / period_s, np.where(ds > 0, x_limit ** 1.5 / ds, np.inf))
     usage = np.zeros(n_points)
     _scatter_max(usage, pair, np.nan_to_num(usage_pair, nan=0.0))
     share_chain = np.clip(np.maximum.reduceat(usage, chain_first), 0.02, CURVATURE_JERK_SHARE)
-    share = share_chain[chain[pair]]
+    share_point = _point_shares(grid, machine, usage, pair, jp)
+    share_point = np.where(exact[chain], share_chain[chain], share_point)
+    share = np.where(exact[chain[pair]], share_chain[chain[pair]],
+                     np.maximum(share_point[pair], share_point[pair + 1]))
     with np.errstate(divide="ignore", invalid="ignore"):
         cap_jump = np.where(rel > 0, share * period_s / rel, np.inf)
         cap_smooth = np.where((rel > 0) & (ds > 0), (share * ds / np.where(rel > 0, rel, 1.0)) ** (2.0 / 3.0), 0.0)
     cap = np.maximum(cap_jump, cap_smooth)
     _scatter_min_pairs(out, pair, cap)
-    return out, share_chain
+    return out, share_point
+
+
+def _point_shares(grid: _Grid, machine, usage, pair, jp) -> np.ndarray:
+    """(G,) each grid point's share of jmax for the path's curvature terms: the larger of what its smooth shape
+    changes use at the limit speed (``usage``, of the pairs it belongs to) and what the cross term 3 J_ss v a
+    would use at the limit speed and the path acceleration the joints allow, the largest of it and its grid
+    neighbours, within [2 %, CURVATURE_JERK_SHARE]."""
+    need = usage.copy()
+    np.maximum.at(need, pair + 1, usage[pair])
+    amax = machine.amax * PLAN_MARGIN[1]
+    v = np.sqrt(np.minimum(grid.limit, 1e12))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        accel = np.min(np.where(np.abs(grid.js) > 0, amax / np.abs(grid.js), np.inf), axis=1)
+        cross = np.max(3.0 * np.abs(grid.jss) * (v * np.minimum(accel, 1e12))[:, None] / jp, axis=1)
+    need = np.maximum(need, np.nan_to_num(cross, nan=0.0, posinf=CURVATURE_JERK_SHARE))
+    need = np.maximum(need, np.maximum(np.append(need[1:], 0.0), np.insert(need[:-1], 0, 0.0)))
+    return np.clip(need, 0.02, CURVATURE_JERK_SHARE)
 
 
 @kernel

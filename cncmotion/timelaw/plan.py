@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -29,9 +29,11 @@ from .checks import (_check_fresh, _feed_ratio, _feed_warnings, _refuse_if_grown
                      _refuse_unmet, check_stream, ratio_components)
 from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
+from ..errors import LimitError
 from .limits import TOLERANCE, ResourceLimits
+from .profile import interval_times
 from .sampling import (_Previous, _SampleBudget, _assemble, _evaluate, _sample_changed, fir_lengths,
-                       lay_out_chains, planned_speed_changed)
+                       lay_out_chains, planned_speed, planned_speed_changed)
 
 __all__ = ["TOLERANCE", "TimeLawResult", "check_stream", "plan_time_law", "ratio_components"]
 
@@ -39,6 +41,7 @@ log = logging.getLogger("cncmotion.timelaw")
 
 REPLAN_LOCAL = 8            # rounds at each violation's own factor, then by 0.7 over wider windows
 REPLAN_GLOBAL = 12
+FIR_TRIAL_SHARES = (0.05, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 1.0)    # filter lengths tried per chain, shares of 2 amax / jmax (``fastest_fir``)
 
 
 @dataclass
@@ -69,26 +72,81 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     if progress:
         progress("grid", 1, 1)
     chains = lay_out_chains(grid, rest)
-    limit, jerk_share = _point_limits(grid, chains, corner_x, machine)
-    fir = fir_lengths(grid, chains, limit, jerk_share, machine)
+    exact = exact_chains(blocks, rest)
+    limit, jerk_share = _point_limits(grid, chains, corner_x, machine, exact)
+    ramp_fir = fir_lengths(grid, chains, limit, jerk_share, machine, exact)
+    fir = fastest_fir(grid, chains, limit, ramp_fir, machine)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
-    stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine,
-                                                        sample_budget.check, progress, filename)
+    fallback = False
+    try:
+        stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks,
+                                                            machine, sample_budget.check, progress, filename)
+    except LimitError as exc:
+        # a filter shorter than the ramp rule's passes a kink of the joint path (near a pole) with a larger jerk
+        # spike; where re-planning cannot bring that within the limits, the ramp rule's filters plan it
+        if np.array_equal(fir.taps, ramp_fir.taps):
+            raise
+        log.debug("the fastest filters' plan was refused (%s); planning with the ramp rule's filters", exc)
+        fir, fallback = ramp_fir, True
+        stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks,
+                                                            machine, sample_budget.check, progress, filename)
     warnings = []
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
     stats = {"chains": chains.n, "grid_points": grid.u.shape[0], "replans": rounds,
              "replan_added_s": (stream.joints.shape[0] - first_length) * period_s,
-             "fir_taps_max": int(fir.taps.max(initial=0))}
+             "fir_taps_max": int(fir.taps.max(initial=0)), "fir_fallback": fallback}
     warnings += _feed_warnings(grid, blocks, feeds, period_s, machine, stream)
     return TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
                          warnings=warnings, stats=stats, block_feed=feeds)
 
 
-def _point_limits(grid, chains, corner_x, machine):
+def fastest_fir(grid, chains, limit, fir, machine):
+    """``fir`` with each chain's filter length the one, of its own (``fir_lengths``: the rest-to-rest ramp's best)
+    and FIR_TRIAL_SHARES of 2 amax / jmax, whose plan takes the chain the least time: its planned profile's
+    time plus the M - 1 periods the filter adds.
+
+    A longer filter leaves the ramps more acceleration (the budget min(amax, (1 - share) jmax M T / 2)) but
+    erodes the limits over a longer reach and adds more to the chain's end; on a chain of many speed changes
+    (a smooth path through blocks of different feeds) the acceleration pays more than the reach costs, on a
+    short rest-to-rest move the other way round.  The exact-path chains keep their length (their streams
+    stay byte-identical).  A short filter passes a kink of the joint path (next to a pole) with a larger jerk
+    spike: where the plan with these lengths is refused, ``plan_time_law`` plans with the ramp rule's
+    (``stats['fir_fallback']``)."""
+    period_s = float(machine.period_s)
+    longest = np.max(2.0 * fir.amax / fir.jmax)
+    best_taps = fir.taps
+    best_s = None
+    ones = np.ones(grid.u.shape[0])
+    for share in (None,) + FIR_TRIAL_SHARES:
+        taps = fir.taps if share is None else np.where(
+            fir.exact, fir.taps, max(2, int(np.ceil(share * longest / period_s - 1e-9))))
+        trial = replace(fir, taps=taps)
+        dt = interval_times(chains.s, planned_speed(grid, chains, limit, trial, machine, ones), chains.end)
+        chain_s = np.add.reduceat(dt, chains.first) + (taps - 1) * period_s
+        if best_s is None:
+            best_s = chain_s
+            continue
+        better = chain_s < best_s
+        best_taps = np.where(better, taps, best_taps)
+        best_s = np.where(better, chain_s, best_s)
+    return replace(fir, taps=best_taps)
+
+
+def exact_chains(blocks, rest) -> np.ndarray:
+    """(nc,) bool: the chains whose every block runs the exact path (tool-tip and tool-axis tolerance 0: G61,
+    G61.1, ``--tolerance 0 --tolerance-deg 0``)."""
+    exact_block = (np.asarray(blocks.tolerance_mm) <= 0) & (np.asarray(blocks.tolerance_deg) <= 0)
+    chain_of_block = np.cumsum(rest) - 1
+    return np.bincount(chain_of_block, weights=~exact_block, minlength=int(rest.sum())) == 0
+
+
+def _point_limits(grid, chains, corner_x, machine, exact=None):
     """The limit on x = sdot^2 at every grid point (the grid's feed and joint velocity limit, the curvature's
-    jerk, the corner limit at both ends of a junction passed at speed) and each chain's curvature jerk share."""
-    shape_limit, jerk_share = _curvature_jerk_limit(grid, machine, chains.rest, chains.of_point, chains.first)
+    jerk, the corner limit at both ends of a junction passed at speed) and each point's curvature jerk share
+    (``exact`` (nc,) bool: the exact-path chains, one share each)."""
+    shape_limit, jerk_share = _curvature_jerk_limit(grid, machine, chains.rest, chains.of_point, chains.first,
+                                                    exact)
     limit = np.minimum(grid.limit, shape_limit)
     junction = np.flatnonzero(~chains.rest[1:]) + 1            # blocks entered at speed
     limit[grid.first[junction]] = np.minimum(limit[grid.first[junction]], corner_x[junction])

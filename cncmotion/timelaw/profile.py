@@ -122,17 +122,30 @@ def _bounds_loop(js, jss, limit_x, budget):
     return L, a_plus, a_minus
 
 
-def passes(s: np.ndarray, L: np.ndarray, a_plus: np.ndarray, a_minus: np.ndarray, start: np.ndarray,
-           end: np.ndarray) -> np.ndarray:
-    """Largest x <= L reachable from rest at each chain start and stopping at rest at each chain end.
+def accel_at_rest(js: np.ndarray, budget: np.ndarray) -> np.ndarray:
+    """(G,) the path acceleration the joint budgets allow at x = 0 (no centripetal term): min_j budget / |J_s|,
+    at most A_CAP (``bounds`` gives it at x = L)."""
+    budget = np.require(np.broadcast_to(budget, np.shape(js)), np.float64, ["C", "W"])
+    with np.errstate(divide="ignore"):
+        a = np.min(np.where(np.abs(js) > 1e-300, budget / np.maximum(np.abs(js), 1e-300), np.inf), axis=1)
+    return np.minimum(a, A_CAP)
 
-    Interval k (points k, k+1 of one chain) uses constant sddot within [-min(a-_k, a-_k+1), min(a+_k, a+_k+1)].
-    """
-    return _passes_loop(_f64(s), _f64(L), _f64(a_plus), _f64(a_minus), _i64(start), _i64(end))
+
+def passes_sloped(s: np.ndarray, L: np.ndarray, a_plus: np.ndarray, a_minus: np.ndarray, k_plus: np.ndarray,
+                  k_minus: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """``passes`` with path acceleration bounds that fall with x: a+ - k+ x and a- - k- x (k >= 0, valid for x up
+    to the point's L).  The joint acceleration J_s sddot + J_ss x leaves less to sddot the faster the path runs,
+    so a ramp from a low speed may accelerate harder than the bound at L allows.  A step solves its bound at
+    its own end, x_i = (x_i-1 + 2 ds a) / (1 + 2 ds k) with the interval's least a and largest k (the bound at
+    the larger x of the step holds for the whole step), and never below x_i-1 (a bound that has no
+    acceleration left at that speed holds it: the speed limit L, not the ramp, lowers it); with k = 0 it is
+    ``passes``."""
+    return _passes_sloped_loop(_f64(s), _f64(L), _f64(a_plus), _f64(a_minus), _f64(k_plus), _f64(k_minus),
+                               _i64(start), _i64(end))
 
 
 @kernel
-def _passes_loop(s, L, a_plus, a_minus, start, end):
+def _passes_sloped_loop(s, L, a_plus, a_minus, k_plus, k_minus, start, end):
     n = s.shape[0]
     x = L.copy()
     for i in range(n):
@@ -140,15 +153,28 @@ def _passes_loop(s, L, a_plus, a_minus, start, end):
             x[i] = 0.0
     for i in range(n - 2, -1, -1):              # backward: stop at rest at the chain's end
         if end[i] > i:
-            c_down = 2.0 * (s[i + 1] - s[i]) * _min(a_minus[i], a_minus[i + 1])
-            x[i] = _min(x[i], x[i + 1] + c_down)
+            two_ds = 2.0 * (s[i + 1] - s[i])
+            c_down = two_ds * _min(a_minus[i], a_minus[i + 1])
+            x[i] = _min(x[i], _max((x[i + 1] + c_down) / (1.0 + two_ds * _max(k_minus[i], k_minus[i + 1])),
+                                   x[i + 1]))
     for i in range(1, n):                       # forward: start from rest
         if start[i] < i:
-            c_up = 2.0 * (s[i] - s[i - 1]) * _min(a_plus[i - 1], a_plus[i])
-            x[i] = _min(x[i], x[i - 1] + c_up)
+            two_ds = 2.0 * (s[i] - s[i - 1])
+            c_up = two_ds * _min(a_plus[i - 1], a_plus[i])
+            x[i] = _min(x[i], _max((x[i - 1] + c_up) / (1.0 + two_ds * _max(k_plus[i - 1], k_plus[i])), x[i - 1]))
     for i in range(n):
         x[i] = _max(x[i], 0.0)
     return x
+
+
+def passes(s: np.ndarray, L: np.ndarray, a_plus: np.ndarray, a_minus: np.ndarray, start: np.ndarray,
+           end: np.ndarray) -> np.ndarray:
+    """Largest x <= L reachable from rest at each chain start and stopping at rest at each chain end.
+
+    Interval k (points k, k+1 of one chain) uses constant sddot within [-min(a-_k, a-_k+1), min(a+_k, a+_k+1)]:
+    ``passes_sloped`` with no slope (a step's x_i-1 + 2 ds a divided by exactly 1)."""
+    zero = np.zeros(np.shape(s))
+    return _passes_sloped_loop(_f64(s), _f64(L), _f64(a_plus), _f64(a_minus), zero, zero, _i64(start), _i64(end))
 
 
 def range_min(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -18,11 +18,16 @@ from .grid import PLAN_MARGIN, _Grid
 from .hermite import _hermite_u
 from .limits import check_samples
 from .measure import joints_chunked, pole_zone_start
-from .profile import bounds, erode, passes, sample_filtered
+from .profile import accel_at_rest, bounds, erode, passes, passes_sloped, sample_filtered
 
 SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
 REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
+REACH_SHARE = 0.55          # the filter's reach: this share of Tj times the fastest speed around (``filter_reach``)
+REACH_ROUNDS = 4            # widenings of the reach until the fastest speed within it is covered
+EXACT_REACH_SHARE = 1.1     # on an exact-path chain (G61, tolerance 0) the reach is this share of Tj times the
+                            # speed at the point and its neighbours, as before ``filter_reach``: those streams stay
+                            # byte-identical (tests/test_stream_hashes.py)
 
 
 @dataclass
@@ -291,13 +296,24 @@ class _Fir:
     """Each chain's FIR (moving-average) filter and the joint acceleration it leaves to the profile."""
 
     taps: np.ndarray          # (nc,) filter length M in periods: the jerk ramps take M periods
-    budget: np.ndarray        # (nc, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2)
-    jerk_share: np.ndarray    # (nc,) share of jmax given to the path's curvature terms (``curvature``)
+    jerk_share: np.ndarray    # (G,) share of jmax given to the path's curvature terms at each point (``curvature``)
+    exact: np.ndarray         # (nc,) the chain runs the exact path (G61, tolerance 0): the former filter reach
+    jmax: np.ndarray          # (nj,) planned jerk limits
+    amax: np.ndarray          # (nj,) planned acceleration limits
+    period_s: float
+
+    def budget(self, points, chain) -> np.ndarray:
+        """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2) at grid points ``points``
+        of chains ``chain``: the filter's ramps take the rest of jmax."""
+        return np.minimum(self.amax[None], (1.0 - self.jerk_share[points])[:, None] * self.jmax[None] *
+                          (self.taps * self.period_s)[chain][:, None] / 2.0)
 
 
-def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.ndarray, machine) -> _Fir:
+def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.ndarray, machine,
+                exact: np.ndarray | None = None) -> _Fir:
     """Each chain's FIR length from a preliminary profile with the full acceleration budget: long enough that
-    the filter's jerk reaches the chain's peak joint speeds within jmax, at most 2 amax / jmax."""
+    the filter's jerk reaches the chain's peak joint speeds within jmax, at most 2 amax / jmax.  ``exact``
+    (nc,) bool: the chains on the exact path (default none)."""
     period_s = float(machine.period_s)
     n_points = grid.u.shape[0]
     amax, jmax = machine.amax * PLAN_MARGIN[1], machine.jmax * PLAN_MARGIN[2]
@@ -306,12 +322,13 @@ def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.
     peak = np.maximum.reduceat(np.sqrt(x_full_budget)[:, None] * np.abs(grid.js), chains.first, axis=0)
     ramp_s = np.max(np.minimum(2.0 * amax / jmax, np.sqrt(2.0 * peak / jmax)), axis=1)
     taps = np.maximum(2, np.ceil(ramp_s / period_s - 1e-9)).astype(np.int64)
-    budget = np.minimum(amax[None], (1.0 - jerk_share)[:, None] * jmax[None] * (taps * period_s)[:, None] / 2.0)
-    return _Fir(taps=taps, budget=budget, jerk_share=jerk_share)
+    exact = np.zeros(chains.n, dtype=bool) if exact is None else np.asarray(exact, dtype=bool)
+    return _Fir(taps=taps, jerk_share=np.asarray(jerk_share, dtype=float), exact=exact, jmax=jmax, amax=amax,
+                period_s=period_s)
 
 
 def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray, fir: _Fir, machine,
-                  derate: np.ndarray):
+                  derate: np.ndarray, points: np.ndarray | None = None):
     """The planned x = sdot^2 (G,): the largest within ``limit`` and the chains' budgets, every limit scaled by
     ``derate`` squared (the re-planning's slow-downs), eroded over the FIR's reach so that the filtered motion
     does not exceed what the unfiltered profile respects.
@@ -324,28 +341,76 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     intervals too, and its reach is M T v plus the larger of 0.1 M T v and its longer grid interval.  With a
     long filter the 10 % is the larger; with a short one (M = 3 on the impeller with jmax x 100) the feed that
     rises at a junction was reached inside the faster block's first interval, within M T v of the slower
-    block, and the filter carried that speed back into it: 15-25 % above F in the first plan."""
+    block, and the filter carried that speed back into it: 15-25 % above F in the first plan.  ``points``: the
+    whole grid's index of each row of ``grid`` (default: the rows are the whole grid)."""
     period_s = float(machine.period_s)
     jmax = machine.jmax * PLAN_MARGIN[2]
     chain = chains.of_point
-    x_cap, accel, decel = bounds(grid.js, grid.jss, limit, fir.budget[chain])
+    points = np.arange(chain.shape[0]) if points is None else points
+    budget = fir.budget(points, chain)
+    x_cap, accel, decel = bounds(grid.js, grid.jss, limit, budget)
     # the cross term 3 J_ss sdot sddot of the joint jerk: path acceleration where the joints curve
     with np.errstate(divide="ignore", invalid="ignore"):
-        cross = np.min(np.where(np.abs(grid.jss) > 0, (fir.jerk_share[chain] * 1.0)[:, None] * jmax /
+        cross = np.min(np.where(np.abs(grid.jss) > 0, (fir.jerk_share[points] * 1.0)[:, None] * jmax /
                                 (3.0 * np.abs(grid.jss) * np.sqrt(np.maximum(x_cap, 1e-300))[:, None]), np.inf),
                        axis=1)
     accel = np.minimum(accel, cross)
     decel = np.minimum(decel, cross)
+    accel, decel, k_plus, k_minus = _sloped_bounds(x_cap, accel, decel, grid.js, budget, cross, fir.exact[chain])
     x_cap = x_cap * derate ** 2
     accel = accel * derate ** 2
     decel = decel * derate ** 2
-    speed = np.sqrt(passes(chains.s, x_cap, accel, decel, chains.start, chains.end))
-    near = np.maximum(speed, np.maximum(np.append(speed[1:], 0.0), np.insert(speed[:-1], 0, 0.0)))
-    window = (fir.taps * period_s)[chain] * near * 1.1
-    x_cap, accel, decel = erode(chains.s_key, [x_cap, accel, decel], window + 1e-12, chains.start, chains.end)
+    speed = np.sqrt(passes_sloped(chains.s, x_cap, accel, decel, k_plus, k_minus, chains.start, chains.end))
+    tj = (fir.taps * period_s)[chain]
+    window = np.where(fir.exact[chain], EXACT_REACH_SHARE * tj * _near(speed), filter_reach(chains, speed, tj))
+    x_cap, accel, decel, k_plus, k_minus = erode(chains.s_key, [x_cap, accel, decel, -k_plus, -k_minus],
+                                                 window + 1e-12, chains.start, chains.end)
     feed_reach = np.maximum(window, window / 1.1 + _longer_interval(chains))
     feed_cap, = erode(chains.s_key, [grid.feed_x], feed_reach + 1e-12, chains.start, chains.end)
-    return passes(chains.s, np.minimum(x_cap, feed_cap), accel, decel, chains.start, chains.end)
+    return passes_sloped(chains.s, np.minimum(x_cap, feed_cap), accel, decel, -k_plus, -k_minus, chains.start,
+                         chains.end)
+
+
+def _sloped_bounds(x_cap, accel, decel, js, budget, cross, exact):
+    """Path acceleration bounds a - k x (``profile.passes_sloped``) from the bounds at x = 0 and at x = x_cap: the
+    joints' bound is concave in x (a minimum of lines), so its chord between the two lies below it.  The
+    exact-path points (``exact``, (G,) bool) keep the constant bound at x_cap (k = 0: their streams stay
+    byte-identical)."""
+    at_rest = np.minimum(accel_at_rest(js, budget), cross)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        usable = ~exact & (x_cap > 0) & np.isfinite(x_cap) & (x_cap < 1e12)
+        k_plus = np.where(usable, np.maximum(at_rest - accel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
+        k_minus = np.where(usable, np.maximum(at_rest - decel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
+    k_plus, k_minus = np.nan_to_num(k_plus, nan=0.0, posinf=0.0), np.nan_to_num(k_minus, nan=0.0, posinf=0.0)
+    sloped = k_plus > 0
+    accel = np.where(sloped, np.maximum(at_rest, accel), accel)
+    sloped = k_minus > 0
+    decel = np.where(sloped, np.maximum(at_rest, decel), decel)
+    return accel, decel, k_plus, k_minus
+
+
+def _near(speed: np.ndarray) -> np.ndarray:
+    """(G,) the largest speed at each point and its two neighbours."""
+    return np.maximum(speed, np.maximum(np.append(speed[1:], 0.0), np.insert(speed[:-1], 0, 0.0)))
+
+
+def filter_reach(chains: _Chains, speed: np.ndarray, tj: np.ndarray) -> np.ndarray:
+    """(G,) how far from each point the unfiltered positions that the filter averages into a sample there may
+    lie: REACH_SHARE Tj V, V the largest planned speed within the reach (found by widening it until it holds).
+
+    The filtered position of a sample is the mean of the unfiltered s(t - tau), tau in [0, Tj]; the newest of
+    them is ahead of it by (1 / Tj) int v(sigma) (sigma - t + Tj) dsigma <= Tj max v / 2, the oldest behind it
+    by as much (the weights sigma - t + Tj and t - sigma each integrate to Tj^2 / 2).  So a reach of half the
+    filter's travel at the fastest speed around covers the averaged positions; REACH_SHARE adds a margin for
+    the speed the erosion itself lowers no further than the unfiltered ``speed``."""
+    reach = REACH_SHARE * tj * _near(speed)
+    for _ in range(REACH_ROUNDS):
+        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
+        wider = np.maximum(reach, REACH_SHARE * tj * -fastest)
+        if np.all(wider <= reach):
+            break
+        reach = wider
+    return reach
 
 
 @dataclass
@@ -377,7 +442,7 @@ def planned_speed_changed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: 
                   start=np.repeat(sub_first, n_pts), end=np.repeat(sub_last, n_pts), s=chains.s[idx],
                   key_offset=chains.key_offset[redo], s_key=chains.s_key[idx])
     x = previous_x.copy()
-    x[idx] = planned_speed(rows, sub, limit[idx], fir, machine, derate[idx])
+    x[idx] = planned_speed(rows, sub, limit[idx], fir, machine, derate[idx], idx)
     return x
 
 

@@ -1,0 +1,104 @@
+"""The time law's speed (issue 13): sloped acceleration bounds, the filter's reach, each chain's fastest filter,
+and the exact path (G61, tolerance 0) planned as before."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cncmotion.commands.tolerance_options import with_tolerances
+from cncmotion.gcode import parse_text
+from cncmotion.machine import load_machine
+from cncmotion.pipeline import plan_motion
+from cncmotion.timelaw.profile import passes, passes_sloped
+from cncmotion.timelaw.sampling import REACH_SHARE, _Chains, filter_reach
+
+
+def _chains_of(n, cuts):
+    first = np.concatenate(([0], cuts))
+    last = np.append(np.asarray(cuts) - 1, n - 1)
+    seg = np.repeat(np.arange(first.size), last - first + 1)
+    return first, last, first[seg], last[seg], seg
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(3, 150), st.integers(0, 2**31 - 1))
+def test_sloped_passes_keep_the_bound_at_each_steps_end(n, seed):
+    rng = np.random.default_rng(seed)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=min(3, n - 1), replace=False))
+    _, _, start, end, _ = _chains_of(n, cuts)
+    s = np.cumsum(rng.uniform(0, 1, n))
+    s -= s[start]
+    L = rng.uniform(0.1, 10, n)
+    a0, d0 = rng.uniform(1, 5, n), rng.uniform(1, 5, n)
+    kp, km = rng.uniform(0, 0.5, n) * a0 / L, rng.uniform(0, 0.5, n) * d0 / L   # a - k x >= a / 2 on [0, L]
+    got = passes_sloped(s, L, a0, d0, kp, km, start, end)
+    assert np.all(got >= 0) and np.all(got <= L)
+    assert np.all(got[start] == 0) and np.all(got[end] == 0)
+    same = end[:-1] >= np.arange(1, n)
+    ds = np.diff(s)[same]
+    up = np.diff(got)[same]
+    # forward: the bound at the step's larger x (its end on a rise) holds for the whole step
+    a_up = np.minimum(a0[:-1], a0[1:])[same] - np.maximum(kp[:-1], kp[1:])[same] * got[1:][same]
+    assert np.all(up <= np.maximum(2 * ds * a_up, 0.0) + 1e-9)
+    a_down = np.minimum(d0[:-1], d0[1:])[same] - np.maximum(km[:-1], km[1:])[same] * got[:-1][same]
+    assert np.all(-up <= np.maximum(2 * ds * a_down, 0.0) + 1e-9)
+    # never faster than the bound at rest allows; with no slope, the passes themselves
+    assert np.all(got <= passes(s, L, a0, d0, start, end) + 1e-9)
+    zero = np.zeros(n)
+    assert np.array_equal(passes_sloped(s, L, a0, d0, zero, zero, start, end), passes(s, L, a0, d0, start, end))
+
+
+def test_filter_reach_covers_half_the_filter_travel_at_the_fastest_speed_around():
+    """A slow stretch beside a fast one: the reach of a slow point near the fast stretch grows to the fast
+    speed's (the positions the filter averages there come from the fast stretch too), one far away keeps
+    its own."""
+    n = 1001
+    s = np.linspace(0.0, 100.0, n)
+    speed = np.where(s < 50.0, 1.0, 10.0)
+    first, last, start, end, seg = _chains_of(n, [])
+    chains = _Chains(rest=np.array([True]), of_point=seg, first=first, last=last, start=start, end=end, s=s,
+                     key_offset=np.zeros(1), s_key=s)
+    tj = np.full(n, 0.5)
+    reach = filter_reach(chains, speed, tj)
+    assert np.all(reach >= REACH_SHARE * tj * speed - 1e-12)
+    near = np.flatnonzero((s > 48.0) & (s < 50.0))
+    assert np.all(reach[near] >= REACH_SHARE * 0.5 * 10.0 - 1e-12)       # the fast speed within its reach
+    far = np.flatnonzero(s < 40.0)
+    assert np.allclose(reach[far], REACH_SHARE * 0.5 * 1.0)
+
+
+G93_FEEDS = ("G21 G90 G94 G17\nG0 X0 Y0 Z20 A-30 C0\nG93\n"
+             "G1 X0.2 Y0.05 F636\nG1 X0.4 Y0.1 F636\nG1 X0.6 Y0.15 F636\nG1 X2.4 Y0.8 C3 F159\n"
+             "G1 X2.6 Y0.85 C3.2 F159\nG1 X2.8 Y0.9 C3.4 F159\nG1 X4.6 Y1.5 C6 F159\nG94\nM2\n")
+
+
+@pytest.mark.parametrize("interpolator", ["linear", "biarc"])
+def test_each_chains_fastest_filter_is_no_slower_than_the_ramp_rules(monkeypatch, interpolator):
+    """Short slow blocks beside long fast ones (the impeller's F636 / F159 stretches): the filter lengths
+    tried per chain keep the one whose plan is fastest, so the motion takes no longer than with the ramp
+    rule's lengths alone, and keeps every limit (the measured check)."""
+    import cncmotion.timelaw.plan as plan
+
+    machine = load_machine("xyzac-trt")
+    program = parse_text(G93_FEEDS, "g93-feeds.ngc")
+    fastest = plan_motion(program, machine, interpolator)
+    monkeypatch.setattr(plan, "FIR_TRIAL_SHARES", ())
+    ramp_rule = plan_motion(program, machine, interpolator)
+    assert fastest.n_samples <= ramp_rule.n_samples
+    assert fastest.stats["fir_taps_max"] != ramp_rule.stats["fir_taps_max"] or fastest.n_samples == ramp_rule.n_samples
+    assert not fastest.stats["fir_fallback"]
+
+
+def test_the_exact_path_keeps_the_ramp_rules_filters(monkeypatch):
+    """Under tolerance 0 (G61) the chains keep the ramp rule's filter lengths and the former reach: trying
+    other lengths changes nothing there (the exact-path streams stay byte-identical)."""
+    import cncmotion.timelaw.plan as plan
+
+    machine = with_tolerances(load_machine("xyzac-trt"), (0.0, 0.0))
+    program = parse_text(G93_FEEDS, "g93-feeds.ngc")
+    tried = plan_motion(program, machine, "linear")
+    monkeypatch.setattr(plan, "FIR_TRIAL_SHARES", ())
+    ramp_rule = plan_motion(program, machine, "linear")
+    assert np.array_equal(tried.joints, ramp_rule.joints)
