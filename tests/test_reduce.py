@@ -207,7 +207,8 @@ def _boat() -> Path | None:
 
 def test_boat_lines_491_to_515_run_in_a_fraction_of_the_interpolated_time(machine, monkeypatch):
     """LinuxCNC's boat demo (Hermle output, 0.007 mm blocks between 2-4 mm ones, G93): biarc through every key
-    took 108 s of motion for these 25 lines; through the kept keys about 10 (linear: 7)."""
+    took 108 s of motion for these 25 lines; through the kept keys about 10 (linear: 7).  Since the time law's
+    faster plan under a tolerance (issue 13) the reduced biarc takes 4.7 s and the one through every key 8.7 s."""
     boat = _boat()
     if boat is None:
         pytest.skip("linuxcnc-uspace's boat-xyzac.ngc is not installed")
@@ -223,7 +224,7 @@ def test_boat_lines_491_to_515_run_in_a_fraction_of_the_interpolated_time(machin
     monkeypatch.setattr(pipeline, "reduced_runs",
                         lambda blocks, machine, corner, interpolator: split_runs(blocks, corner, interpolator))
     plain = pipeline.plan_motion(program, machine, "biarc")
-    assert reduced.duration_s < 0.25 * plain.duration_s
+    assert reduced.duration_s < 0.6 * plain.duration_s
 
 
 def test_a_kept_junction_key_cuts_the_run_again(machine):

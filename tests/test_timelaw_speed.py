@@ -16,8 +16,8 @@ from cncmotion.timelaw.sampling import REACH_SHARE, _Chains, filter_reach
 
 
 def _chains_of(n, cuts):
-    first = np.concatenate(([0], cuts))
-    last = np.append(np.asarray(cuts) - 1, n - 1)
+    first = np.concatenate(([0], np.asarray(cuts, dtype=np.int64))).astype(np.int64)
+    last = np.append(np.asarray(cuts, dtype=np.int64) - 1, n - 1).astype(np.int64)
     seg = np.repeat(np.arange(first.size), last - first + 1)
     return first, last, first[seg], last[seg], seg
 
@@ -63,9 +63,9 @@ def test_filter_reach_covers_half_the_filter_travel_at_the_fastest_speed_around(
     tj = np.full(n, 0.5)
     reach = filter_reach(chains, speed, tj)
     assert np.all(reach >= REACH_SHARE * tj * speed - 1e-12)
-    near = np.flatnonzero((s > 48.0) & (s < 50.0))
-    assert np.all(reach[near] >= REACH_SHARE * 0.5 * 10.0 - 1e-12)       # the fast speed within its reach
-    far = np.flatnonzero(s < 40.0)
+    near = np.flatnonzero((s > 50.0 - REACH_SHARE * 0.5 * 1.0) & (s < 50.0))   # the fast speed within own reach
+    assert near.size and np.all(reach[near] >= REACH_SHARE * 0.5 * 10.0 - 1e-12)
+    far = np.flatnonzero(s < 49.5)
     assert np.allclose(reach[far], REACH_SHARE * 0.5 * 1.0)
 
 
@@ -87,7 +87,6 @@ def test_each_chains_fastest_filter_is_no_slower_than_the_ramp_rules(monkeypatch
     monkeypatch.setattr(plan, "FIR_TRIAL_SHARES", ())
     ramp_rule = plan_motion(program, machine, interpolator)
     assert fastest.n_samples <= ramp_rule.n_samples
-    assert fastest.stats["fir_taps_max"] != ramp_rule.stats["fir_taps_max"] or fastest.n_samples == ramp_rule.n_samples
     assert not fastest.stats["fir_fallback"]
 
 

@@ -155,13 +155,20 @@ def _passes_sloped_loop(s, L, a_plus, a_minus, k_plus, k_minus, start, end):
         if end[i] > i:
             two_ds = 2.0 * (s[i + 1] - s[i])
             c_down = two_ds * _min(a_minus[i], a_minus[i + 1])
-            x[i] = _min(x[i], _max((x[i + 1] + c_down) / (1.0 + two_ds * _max(k_minus[i], k_minus[i + 1])),
-                                   x[i + 1]))
+            k = _max(k_minus[i], k_minus[i + 1])
+            if k > 0:
+                x[i] = _min(x[i], _max((x[i + 1] + c_down) / (1.0 + two_ds * k), x[i + 1]))
+            else:
+                x[i] = _min(x[i], x[i + 1] + c_down)
     for i in range(1, n):                       # forward: start from rest
         if start[i] < i:
             two_ds = 2.0 * (s[i] - s[i - 1])
             c_up = two_ds * _min(a_plus[i - 1], a_plus[i])
-            x[i] = _min(x[i], _max((x[i - 1] + c_up) / (1.0 + two_ds * _max(k_plus[i - 1], k_plus[i])), x[i - 1]))
+            k = _max(k_plus[i - 1], k_plus[i])
+            if k > 0:
+                x[i] = _min(x[i], _max((x[i - 1] + c_up) / (1.0 + two_ds * k), x[i - 1]))
+            else:
+                x[i] = _min(x[i], x[i - 1] + c_up)
     for i in range(n):
         x[i] = _max(x[i], 0.0)
     return x
