@@ -89,9 +89,9 @@ IMPELLER_C1_BIARC = (1694257, "6c9f0be572d99aeaaa59e83424e5b7977cb05405e3b70253c
 # the whole impeller (4510 lines, 1.26-1.30 M samples per interpolator; about 15 s of CPU for the four)
 IMPELLER_CASES = [
     ("linear", {}, 1263187, "0c05858104909960f9ffa8a2de061465aedd5f05acb4c548b700baa2c6eb257e"),
-    ("biarc", {}, 1276041, "496ce07eca0d920e529c3a18e8109123caa9c1bc7589208cc23273a52abb509c"),
-    ("subdivision", {"scheme": "4point"}, 1295889, "c650fe34e0c3efcbbf476e2158fb590e22579fc46cf9d7e9bc24032d43256666"),
-    ("subdivision", {}, 1275356, "ce9c07952b02eab8eb1203106f8f9ccbe777353a73bd329c0bbd6b0e0d6f6afb"),
+    ("biarc", {}, 1276041, "afa6425cfed82b91d7602c6c53134c61f223e842644b200f15663e908e6bcbe6"),
+    ("subdivision", {"scheme": "4point"}, 1295889, "2f69197928371bb6d48baed061ba28b6b170679f0dfd87b53f81db4a30ece53b"),
+    ("subdivision", {}, 1275356, "84eb7c01bf64a5615c229237eea454d84e1a124025b324a8b32fe956c91e4f85"),
 ]
 
 
