@@ -63,14 +63,17 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first,
         pair, ds, rel = pair[~jump], ds[~jump], rel[~jump]
     exact = np.zeros(chain_first.shape[0], dtype=bool) if exact is None else np.asarray(exact, dtype=bool)
     if not pair.size:
-        return out, np.full(n_points, 0.02)
+        # no smooth shape change to share jmax with; the cross term still needs its share at every point (a
+        # window of the stream without such pairs must give its points the shares the whole program gives them)
+        share_point = _point_shares(grid, machine, np.zeros(n_points), pair, jp, chain)
+        return out, np.where(exact[chain], 0.02, share_point)
     x_limit = np.minimum(np.minimum(grid.limit[pair], grid.limit[pair + 1]), 1e12)
     with np.errstate(divide="ignore", invalid="ignore"):
         usage_pair = rel * np.minimum(x_limit / period_s, np.where(ds > 0, x_limit ** 1.5 / ds, np.inf))
     usage = np.zeros(n_points)
     _scatter_max(usage, pair, np.nan_to_num(usage_pair, nan=0.0))
     share_chain = np.clip(np.maximum.reduceat(usage, chain_first), 0.02, CURVATURE_JERK_SHARE)
-    share_point = _point_shares(grid, machine, usage, pair, jp)
+    share_point = _point_shares(grid, machine, usage, pair, jp, chain)
     share_point = np.where(exact[chain], share_chain[chain], share_point)
     share = np.where(exact[chain[pair]], share_chain[chain[pair]],
                      np.maximum(share_point[pair], share_point[pair + 1]))
@@ -82,11 +85,11 @@ def _curvature_jerk_limit(grid: _Grid, machine, rest, chain, chain_first,
     return out, share_point
 
 
-def _point_shares(grid: _Grid, machine, usage, pair, jp) -> np.ndarray:
+def _point_shares(grid: _Grid, machine, usage, pair, jp, chain) -> np.ndarray:
     """(G,) each grid point's share of jmax for the path's curvature terms: the larger of what its smooth shape
     changes use at the limit speed (``usage``, of the pairs it belongs to) and what the cross term 3 J_ss v a
     would use at the limit speed and the path acceleration the joints allow, the largest of it and its grid
-    neighbours, within [2 %, CURVATURE_JERK_SHARE]."""
+    neighbours in its chain, within [2 %, CURVATURE_JERK_SHARE]."""
     need = usage.copy()
     np.maximum.at(need, pair + 1, usage[pair])
     amax = machine.amax * PLAN_MARGIN[1]
@@ -95,7 +98,12 @@ def _point_shares(grid: _Grid, machine, usage, pair, jp) -> np.ndarray:
         accel = np.min(np.where(np.abs(grid.js) > 0, amax / np.abs(grid.js), np.inf), axis=1)
         cross = np.max(3.0 * np.abs(grid.jss) * (v * np.minimum(accel, 1e12))[:, None] / jp, axis=1)
     need = np.maximum(need, np.nan_to_num(cross, nan=0.0, posinf=CURVATURE_JERK_SHARE))
-    need = np.maximum(need, np.maximum(np.append(need[1:], 0.0), np.insert(need[:-1], 0, 0.0)))
+    # the neighbours within the point's own chain (``chain`` (G,)): a chain's shares are its own, so that a
+    # window of the stream plans a chain as the whole program does
+    same_next = np.append(chain[1:] == chain[:-1], False)
+    after = np.where(same_next, np.append(need[1:], 0.0), 0.0)
+    before = np.where(np.insert(same_next[:-1], 0, False), np.insert(need[:-1], 0, 0.0), 0.0)
+    need = np.maximum(need, np.maximum(after, before))
     return np.clip(need, 0.02, CURVATURE_JERK_SHARE)
 
 
