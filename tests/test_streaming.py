@@ -126,7 +126,8 @@ def test_batch_converts_each_program_alone_and_exits_with_the_worst(tmp_path, ca
     code, err = cli(["convert", good, bad, "-m", "xyzac-trt", "-o", out, "-j", "2"], capsys)
     assert code == 1                                            # the bad program's, worse than 0
     assert f"{bad}:3:" in err                                   # its error names file and line
-    assert f"cncmotion: {good}: 103189 samples" in err         # the good one's summary names it
+    samples = next(c[6] for c in CASES if c[0] == "square-ac.ngc" and c[2] == "linear")   # its pinned count
+    assert f"cncmotion: {good}: {samples} samples" in err      # the good one's summary names it
     assert sorted(p.name for p in out.iterdir()) == ["good.txt"]     # nothing of the bad one
     single = tmp_path / "single.txt"
     assert cli(["convert", good, "-m", "xyzac-trt", "-o", single, "-q"], capsys)[0] == 0
