@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_convert import CHILD   # the same child process: convert's CLI, its wall time, exit code and ru_maxrss
+
 ROOT = Path(__file__).resolve().parents[1]
 ROW_BLOCKS = 1000
 SEG_MM = 0.05
@@ -45,21 +47,6 @@ def write_zig_raster(path: Path, n_blocks: int) -> int:
             count += ROW_BLOCKS + (3 if r else 1)
         f.write("G0 Z5\nM5\nM30\n")
     return count + 1
-
-
-CHILD = """
-import json, resource, sys, time
-from cncmotion.cli import main
-t0 = time.perf_counter()
-try:
-    main(sys.argv[1:])
-except SystemExit as e:
-    code = e.code
-else:
-    code = 0
-print(json.dumps({"wall": time.perf_counter() - t0, "rc": code,
-                  "rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
-"""
 
 
 def rss_kb(pid: int) -> int:
