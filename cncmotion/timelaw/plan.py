@@ -88,11 +88,13 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     ramp_fir = fir_lengths(grid, chains, limit, jerk_share, machine, exact)
     fir = fastest_fir(grid, chains, limit, ramp_fir, machine)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
+    def replan(fir):
+        return _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine, sample_budget.check,
+                                    progress, filename, lead_in, spill)
+
     fallback = False
     try:
-        stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks,
-                                                            machine, sample_budget.check, progress, filename,
-                                                            lead_in, spill)
+        stream, rounds, first_length = replan(fir)
     except LimitError as exc:
         # a filter shorter than the ramp rule's passes a kink of the joint path (near a pole) with a larger jerk
         # spike; where re-planning cannot bring that within the limits, the ramp rule's filters plan it
@@ -100,9 +102,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
             raise
         log.debug("the fastest filters' plan was refused (%s); planning with the ramp rule's filters", exc)
         fir, fallback = ramp_fir, True
-        stream, rounds, first_length = _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks,
-                                                            machine, sample_budget.check, progress, filename,
-                                                            lead_in, spill)
+        stream, rounds, first_length = replan(fir)
     warnings = []
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
