@@ -21,6 +21,9 @@ Each case is one row of ``STREAMS``; its ``how`` says what is done to the progra
   before the C2 blend became biarc's default, the linear motion of before the G64 corner blends);
 * ``tolerance 0``: the machine's path tolerances set to 0 (as ``--tolerance 0 --tolerance-deg 0``): the
   interpolating motion of before the key reduction of interpolate/reduce.py; ``G61, tolerance 0``: both.
+
+The digests are of the reference numerics that tests/conftest.py sets (numpy's AVX2 dispatch, OpenBLAS's
+Haswell kernels): on an AVX-512 machine's own kernels some samples differ in their last bits.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ import os
 from pathlib import Path
 
 import pytest
+
+import conftest
 
 from cncmotion.commands.tolerance_options import with_tolerances
 from cncmotion.gcode import parse_file, parse_text
@@ -164,6 +169,8 @@ def case_id(name, machine, interpolator, options, corner_deg, how, *_):
 @pytest.mark.parametrize("name,machine,interpolator,options,corner_deg,how,samples,digest", STREAMS,
                          ids=[case_id(*case) for case in STREAMS])
 def test_streams_are_byte_identical(name, machine, interpolator, options, corner_deg, how, samples, digest):
+    if conftest.reference_numerics_reason:
+        pytest.skip(conftest.reference_numerics_reason)
     loaded = load_machine(machine)
     if how in (TOLERANCE_0, G61_TOLERANCE_0):
         loaded = with_tolerances(loaded, (0.0, 0.0))
