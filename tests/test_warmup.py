@@ -1,7 +1,8 @@
 """``cncmotion warmup``: afterwards a conversion of a shipped program needs no kernel specialisation that
 warmup did not compile or load.
 
-One child process runs ``warmup`` and then plans ``programs/square-ac.ngc`` through the same interpolator,
+One child process runs ``warmup`` and then converts ``programs/square-ac.ngc`` through the same interpolator
+(``cncmotion convert``, halstreamer and csv streams written, so the writers' kernel counts too),
 listing every numba dispatcher of the loaded ``cncmotion`` modules and its signatures in memory (compiled or
 loaded from numba's cache) before warmup, after it and after the conversion.  The kernels load from the
 worktree's cache after the first test run, so each case costs a few seconds of CPU; ``benchmarks/
@@ -27,10 +28,8 @@ CHILD = r"""
 import json, sys
 from numba.core.dispatcher import Dispatcher
 from click.testing import CliRunner
+from cncmotion.commands.convert import convert
 from cncmotion.commands.warmup import warmup
-from cncmotion.gcode import parse_file
-from cncmotion.machine import load_machine
-from cncmotion.pipeline import plan_motion
 
 def loaded():
     out = set()
@@ -41,12 +40,15 @@ def loaded():
                     out.update(f"{name}.{attr}{sig}" for sig in value.signatures)
     return out
 
-interpolator, program = sys.argv[1], sys.argv[2]
+interpolator, program, out = sys.argv[1], sys.argv[2], sys.argv[3]
 before = loaded()
 result = CliRunner().invoke(warmup, ["-i", interpolator, "-m", "xyzac-trt"])
 assert result.exit_code == 0, result.output
 after_warmup = loaded()
-plan_motion(parse_file(program), load_machine("xyzac-trt"), interpolator, {})
+for fmt in ("halstreamer", "csv"):
+    done = CliRunner().invoke(convert, [program, "-m", "xyzac-trt", "-i", interpolator, "-f", fmt, "-o",
+                                        f"{out}.{fmt}", "-q"])
+    assert done.exit_code == 0, done.output
 after_conversion = loaded()
 print(json.dumps({"output": result.output, "warmed": sorted(after_warmup - before),
                   "new": sorted(after_conversion - after_warmup)}))
@@ -59,9 +61,10 @@ def test_warmup_program_uses_the_machines_rotary_letters():
 
 
 @pytest.mark.parametrize("interpolator", ["linear", "biarc"])
-def test_after_warmup_a_conversion_needs_no_new_kernel(interpolator):
+def test_after_warmup_a_conversion_needs_no_new_kernel(interpolator, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    done = subprocess.run([sys.executable, "-c", CHILD, interpolator, str(ROOT / "programs" / "square-ac.ngc")],
+    done = subprocess.run([sys.executable, "-c", CHILD, interpolator, str(ROOT / "programs" / "square-ac.ngc"),
+                           str(tmp_path / "square-ac")],
                           env=env, cwd=ROOT, capture_output=True, text=True, check=True)
     seen = json.loads(done.stdout.splitlines()[-1])
     assert f"1 conversions ({interpolator} on 1 machines)" in seen["output"]

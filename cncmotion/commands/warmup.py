@@ -6,7 +6,8 @@ bench_first_run.py`` prints the figures) and every later one loads the kernels. 
 front, with a progress line: for each chosen interpolator (default: every one) and each chosen machine
 (default: every shipped one) it plans, samples and formats a short program that takes every kind of motion
 a part program has (rapids, feeds, a dwell, arcs in inverse time with the rotary axes turning, TCP on and
-off), through the same ``plan_motion`` a conversion runs, and discards the motion.
+off), through the same ``plan_motion`` a conversion runs, and discards the motion; then it formats one row
+through the text stream writers' kernel (``emit.numtext.format_rows``, which halstreamer and csv output call).
 Running it again loads the cached kernels and takes a few seconds.  Kernels are compiled per argument
 type, and a few run only on some data (the pole zone's interpolation, for example); a conversion may still
 compile such a kernel, which the warmup program has not reached.
@@ -59,14 +60,24 @@ def warmup_program_text(machine) -> str:
 
 def warm(machine, interpolator: str) -> int:
     """Plan and sample the warmup program for ``machine`` through ``interpolator`` (default options), as a
-    conversion does, and return the number of samples.  The stream writers run no compiled kernels, so no
-    stream is formatted."""
+    conversion does, and return the number of samples.  The stream writers' kernel is ``warm_stream_text``'s."""
     from ..gcode import parse_text, program_options
     from ..pipeline import plan_motion
 
     program = parse_text(warmup_program_text(machine), "<warmup>", **program_options(machine))
     program.check_axes(machine.program_axes, machine.name)
     return plan_motion(program, machine, interpolator, {}).n_samples
+
+
+def warm_stream_text() -> bytes:
+    """Format one row as the halstreamer and csv writers do (``emit.numtext.format_rows``, whose wrapper gives
+    every call the same argument types), so its kernel is compiled and cached: about 2.5 s of CPU that a first
+    conversion would otherwise pay after warmup."""
+    import numpy as np
+
+    from ..emit.numtext import G, REPR, format_rows
+
+    return format_rows(np.array([[0.001, -1.5]]), [REPR, G], 17, b",")
 
 
 @click.command("warmup")
@@ -89,9 +100,10 @@ def warmup(interpolators, machine_names, quiet):
             click.echo(f"\rcncmotion warmup: [{done}/{len(jobs)}] {name} on {machine.name} "
                        f"({time.monotonic() - started:.0f} s)\033[K", err=True, nl=False)
         warm(machine, name)
+    warm_stream_text()
     if not quiet:
         click.echo(f"\rcncmotion warmup: {len(jobs)} conversions ({', '.join(names)} on "
                    f"{len(machines)} machines) compiled in {time.monotonic() - started:.1f} s\033[K", err=True)
 
 
-__all__ = ["warmup", "warm", "warmup_program_text", "WARMUP_PROGRAM"]
+__all__ = ["warmup", "warm", "warm_stream_text", "warmup_program_text", "WARMUP_PROGRAM"]

@@ -275,7 +275,8 @@ def format_rows(values: np.ndarray, kinds, precision: int = 17, sep: bytes = b" 
         raise ValueError(f"{kinds.shape[0]} column kinds for {nc} columns")
     if not 9 <= precision <= 17:
         raise ValueError(f"precision must be 9 to 17 (got {precision})")
-    table = np.frombuffer(b"".join(strings), dtype=np.uint8) if any(strings) else np.zeros(1, np.uint8)
+    # a writable copy: a read-only array (frombuffer of bytes) would be another argument type, another compile
+    table = np.frombuffer(b"".join(strings), dtype=np.uint8).copy() if any(strings) else np.zeros(1, np.uint8)
     starts = np.concatenate(([0], np.cumsum([len(s) for s in strings]))).astype(np.int64)
     longest = max(_MAX_CELL, 1 + max(len(s) for s in strings))
     out = np.empty(max(1, m * nc * longest), dtype=np.uint8)
