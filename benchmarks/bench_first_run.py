@@ -6,12 +6,14 @@ directory, which numba prefers to the package's ``__pycache__``), times in child
 * ``first``: the first ``cncmotion convert`` of ``programs/square-ac.ngc`` on xyzac-trt (compiles what it uses);
 * ``warm``: the same conversion again (loads the cached kernels);
 * with ``--warmup``, in another fresh cache: ``cncmotion warmup -i NAME`` and then the conversion, which should
-  cost what the warm one does.
+  cost what the warm one does;
+* with ``--quick-start``, in one more fresh cache: ``cncmotion warmup`` (every interpolator on every shipped
+  machine, as the README's first command runs it) once, then each interpolator's first conversion after it.
 
 CPU is the child's user + system time, wall its elapsed time; ``overhead`` is first minus warm.  The machine the
 figures come from is named in the output (CPU count, load average), since a loaded machine stretches wall time.
 
-Usage: ``python benchmarks/bench_first_run.py [-i NAME]... [--warmup]``
+Usage: ``python benchmarks/bench_first_run.py [-i NAME]... [--warmup] [--quick-start]``
 """
 
 from __future__ import annotations
@@ -52,7 +54,9 @@ def convert_args(name, output):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("-i", "--interpolator", action="append", choices=INTERPOLATORS)
-    parser.add_argument("--warmup", action="store_true", help="also time `cncmotion warmup` then a conversion")
+    parser.add_argument("--warmup", action="store_true", help="also time `cncmotion warmup -i NAME` then a conversion")
+    parser.add_argument("--quick-start", action="store_true",
+                        help="also time `cncmotion warmup` (all, as the README's first command) then each conversion")
     args = parser.parse_args()
     names = args.interpolator or list(INTERPOLATORS)
     print(f"machine: {os.cpu_count()} CPUs, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
@@ -79,6 +83,15 @@ def main():
                 then = run_child(convert_args(name, output), cache)
                 line += f"{warmup[0]:>11.2f}s{then[0]:>9.2f}s{then[1]:>7.2f}s"
             print(line, flush=True)
+        if args.quick_start:
+            cache = tmp / "cache-quick-start"
+            cache.mkdir()
+            cpu, wall = run_child(["warmup", "-q"], cache)
+            print(f"quick start: `cncmotion warmup` (every interpolator, every shipped machine) {cpu:.2f}s CPU "
+                  f"{wall:.2f}s wall; then the first conversion:", flush=True)
+            for name in names:
+                cpu, wall = run_child(convert_args(name, tmp / f"{name}.txt"), cache)
+                print(f"{name:<13}{cpu:>9.2f}s{wall:>7.2f}s", flush=True)
 
 
 if __name__ == "__main__":

@@ -7,8 +7,9 @@ chains of whole-array numpy operations: one pass over the data, no temporaries, 
 
 * ``cache=True``: a kernel is compiled on its first call and the machine code kept on disk (in the package's
   ``__pycache__`` where writable, else numba's user cache directory, or ``NUMBA_CACHE_DIR``), so an
-  installation pays each compile once (``cncmotion warmup`` pays them all up front);
-  ``benchmarks/bench_first_run.py`` prints the first-run and warm figures.  A kernel has no eager signature:
+  installation pays each compile once (``cncmotion warmup``, which the README's Quick start runs, pays them all
+  up front); ``benchmarks/bench_first_run.py`` prints the first-run and warm figures and
+  ``benchmarks/profile_compile.py`` each kernel's compile time.  A kernel has no eager signature:
   it compiles on its first call for the argument types of that call (a read-only or non-contiguous array is
   another type, and another compile), so a conversion compiles only the kernels its interpolator and
   kinematics call.  Where
