@@ -44,6 +44,7 @@ from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
 from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
+from .linear_kernels import blend_axes_kernel, blend_basis, feed_norms, line_axes_kernel
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
@@ -129,6 +130,7 @@ class LinearPath(Path):
             self.blends = corner_blends(self.points, motion, np.asarray(keys.tolerance_mm, dtype=float),
                                         tol_deg, self._tip_and_axis, self.tcp)
         self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
+        self._curved = self.is_arc | self.great_circle      # blocks that ``_program_axes_numpy`` evaluates
         self._lengths = self._measure_lengths()
 
     def _setup_great_circle(self, keys: KeyPoses) -> np.ndarray:
@@ -281,7 +283,29 @@ class LinearPath(Path):
         return piece, u - piece
 
     def program_axes(self, piece, w, order: int = 0) -> np.ndarray:
-        """Program coordinates (m, 6) (x y z mm, a b c deg) or their d^order/du^order on block ``piece``."""
+        """Program coordinates (m, 6) (x y z mm, a b c deg) or their d^order/du^order on block ``piece``.
+
+        Straight blocks and their corner blends in one compiled pass (``linear_kernels``: the numbers of the
+        numpy formulas, ``_program_axes_numpy``), arcs and great-circle blocks through those formulas."""
+        if order not in (0, 1, 2):
+            raise ValueError("order must be 0, 1 or 2")
+        piece = np.asarray(piece, dtype=np.int64).reshape(-1)
+        w = np.ascontiguousarray(np.asarray(w, dtype=float).reshape(-1))
+        bl = self.blends
+        out, which, t = line_axes_kernel(piece, w, order, self.points, bl.head, bl.tail, bl.head_blend,
+                                         bl.tail_blend, bl.before, bl.after)
+        on_blend = np.flatnonzero(which >= 0)
+        if on_blend.size:
+            out[on_blend] = blend_axes_kernel(which[on_blend], blend_basis(t[on_blend], 5 - order), order,
+                                              bl.before, bl.after, bl.differenced_control[order])
+        curved = np.flatnonzero(self._curved[piece])
+        if curved.size:
+            out[curved] = self._program_axes_numpy(piece[curved], w[curved], order)
+        return out
+
+    def _program_axes_numpy(self, piece, w, order: int = 0) -> np.ndarray:
+        """``program_axes`` by numpy formulas (the arcs' and great circles' own, and the lines' and blends' as the
+        kernels repeat them)."""
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)
         w = np.asarray(w, dtype=float).reshape(-1)
         start = self.points[piece]
@@ -370,10 +394,8 @@ class LinearPath(Path):
     def feed_speed(self, piece, w, measure) -> np.ndarray:
         """|d(feed measure)/du| on block ``piece`` at w: X Y Z mm per unit u, or rotary deg per unit u."""
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)
-        d = self.program_axes(piece, w, 1)
-        xyz = np.linalg.norm(d[:, :3], axis=1)
-        rot = np.linalg.norm(d[:, 3:], axis=1)
-        return np.where(np.asarray(measure).reshape(-1) == MEASURE_ROTARY, rot, xyz)
+        rotary = np.broadcast_to(np.asarray(measure).reshape(-1) == MEASURE_ROTARY, piece.shape)
+        return feed_norms(self.program_axes(piece, w, 1), np.ascontiguousarray(rotary))
 
     def constant_speed_pieces(self, measure) -> tuple[np.ndarray, np.ndarray]:
         """(nb,) mask of the blocks whose feed-measure speed is constant in u (straight lines) and that speed."""
