@@ -442,3 +442,39 @@ def test_joint_program_path_equals_the_oracle():
     assert_close(path.joints(u, kin, joints[0]), want)
     for a, b in zip(path.joint_jets(u, joints[0]), oracle_joint_jets(path, u, kin, joints[0])):
         assert_close(a, b, rtol=1e-9)
+
+
+def oracle_polynomial_jets(coef, t, h, max_order):
+    """The numpy Horner of ``biarc.blend`` before its kernel: [H, H', H''] of quintics coef (m, 6, dim) at t."""
+    t = t[:, None]
+    value = coef[:, 5]
+    for k in range(4, -1, -1):
+        value = value * t + coef[:, k]
+    out = [value]
+    if max_order >= 1:
+        first = 5.0 * coef[:, 5]
+        for k in range(4, 0, -1):
+            first = first * t + k * coef[:, k]
+        out.append(first / h[:, None])
+    if max_order >= 2:
+        second = 20.0 * coef[:, 5]
+        for k in range(4, 1, -1):
+            second = second * t + k * (k - 1) * coef[:, k]
+        out.append(second / (h * h)[:, None])
+    return out
+
+
+@pytest.mark.parametrize("dim", [3, 4])
+@pytest.mark.parametrize("max_order", [0, 1, 2])
+def test_window_jets_equal_the_numpy_horner_bit_for_bit(dim, max_order):
+    from cncmotion.interpolate.biarc.blend import _window_jets
+    rng = np.random.default_rng(dim + 10 * max_order)
+    coef = rng.normal(0.0, 10.0, (50, 6, dim)) * 10.0 ** rng.integers(-6, 3, (50, 1, 1))
+    j = rng.integers(0, 50, 20_000)
+    t = np.concatenate((rng.random(19_990), [0.0, 1.0, 0.5, 1e-300, 1.0 - 1e-16, 0.25, 0.75, 1e-9, 0.999, 0.3]))
+    h = rng.uniform(1e-6, 2.0, t.size)
+    got = _window_jets(coef, j, t, h, max_order)
+    want = oracle_polynomial_jets(coef[j], t, h, max_order)
+    assert len(got) == len(want) == max_order + 1
+    for g, w in zip(got, want):
+        assert g.shape == w.shape and np.array_equal(g.view(np.int64), w.view(np.int64))

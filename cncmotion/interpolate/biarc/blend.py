@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import MotionError
+from ...jit import kernel
 from .spline import RationalQuadraticSpline, derivative_of_order
 
 # max |H(u) - C(u)| / (|D| d^2) over a window [-d, d] when C is two parabolas whose second derivatives differ by
@@ -80,24 +81,43 @@ def quintic_hermite_coefficients(p0, v0, a0, p1, v1, a1, h):
     return c
 
 
-def _polynomial_jets(coef, t, h, max_order):
-    """[H, H', H''] per u (d/du = d/dt / h) of quintics ``coef`` (m, 6, dim) at t (m,), up to ``max_order``."""
-    t = t[:, None]
-    value = coef[:, 5]
-    for k in range(4, -1, -1):
-        value = value * t + coef[:, k]
-    out = [value]
-    if max_order >= 1:
-        first = 5.0 * coef[:, 5]
-        for k in range(4, 0, -1):
-            first = first * t + k * coef[:, k]
-        out.append(first / h[:, None])
-    if max_order >= 2:
-        second = 20.0 * coef[:, 5]
-        for k in range(4, 1, -1):
-            second = second * t + k * (k - 1) * coef[:, k]
-        out.append(second / (h * h)[:, None])
-    return out
+def _window_jets(coef, j, t, h, max_order):
+    """[H, H', H''] per u (d/du = d/dt / h) of the quintics ``coef[j]`` (coef (k, 6, dim), j (m,)) at t (m,), up
+    to ``max_order``, in one compiled pass (``_window_jets_kernel``)."""
+    value, first, second = _window_jets_kernel(coef, np.ascontiguousarray(j, dtype=np.int64),
+                                               np.ascontiguousarray(t, dtype=float),
+                                               np.ascontiguousarray(h, dtype=float), max_order)
+    return [value, first, second][:max_order + 1]
+
+
+@kernel
+def _window_jets_kernel(coef, j, t, h, max_order):
+    """Horner's scheme of the value, d/du and d2/du2 of quintics coef[j] (k, 6, dim) at t (m,), term for term
+    the numpy formulas this replaced (value = value * t + c_k; k c_k and k (k - 1) c_k; over h and h * h)."""
+    m = j.shape[0]
+    dim = coef.shape[2]
+    value = np.empty((m, dim))
+    first = np.empty((m if max_order >= 1 else 0, dim))
+    second = np.empty((m if max_order >= 2 else 0, dim))
+    for r in range(m):
+        c = coef[j[r]]
+        tr = t[r]
+        for d in range(dim):
+            v = c[5, d]
+            for k in range(4, -1, -1):
+                v = v * tr + c[k, d]
+            value[r, d] = v
+            if max_order >= 1:
+                f = 5.0 * c[5, d]
+                for k in range(4, 0, -1):
+                    f = f * tr + k * c[k, d]
+                first[r, d] = f / h[r]
+            if max_order >= 2:
+                g = 20.0 * c[5, d]
+                for k in range(4, 1, -1):
+                    g = g * tr + (k * (k - 1)) * c[k, d]
+                second[r, d] = g / (h[r] * h[r])
+    return value, first, second
 
 
 def unit_jets_of(jets):
@@ -148,7 +168,7 @@ class BlendedSpline:
 
     def _blend_jets(self, u: np.ndarray, max_order: int):
         rows, j, t, h = self._inside(u)
-        return rows, _polynomial_jets(self.coef[j], t, h, max_order)
+        return rows, _window_jets(self.coef, j, t, h, max_order)
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """C(u) or its derivative of ``order`` (0, 1, 2), shape u.shape + (dim,)."""
