@@ -87,3 +87,18 @@ def test_program_axes_are_the_numpy_formulas_bit_for_bit(monkeypatch, tcp):
             want = path._program_axes_numpy(piece, w, order)
             got = path.program_axes(piece, w, order)
             assert np.array_equal(got.view(np.int64), want.view(np.int64)), order
+
+
+def test_numpy_powers_of_zero_and_one_are_exact():
+    """``blend_powers`` leaves out numpy's t ** 0 and t ** 1 (1 and t, bit for bit), and numpy's powers of a
+    column are those of the same base in a wider row of exponents."""
+    rng = np.random.default_rng(17)
+    t = np.concatenate((rng.random(1_000_000), [0.0, 1.0, 5e-324, 1e-310, 0.5, np.nextafter(1.0, 0.0)]))
+    for base in (t, 1.0 - t):
+        p = base[:, None] ** np.arange(6)
+        assert np.all(p[:, 0] == 1.0) and np.array_equal(p[:, 1].view(np.int64), base.view(np.int64))
+    from cncmotion.interpolate.linear_kernels import blend_powers
+    for degree in (3, 4, 5):
+        tp, sp = blend_powers(t, degree)
+        assert np.array_equal(tp, t[:, None] ** np.arange(degree + 1))
+        assert np.array_equal(sp, (1.0 - t)[:, None] ** np.arange(degree + 1))

@@ -44,7 +44,7 @@ from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
 from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
-from .linear_kernels import blend_axes_kernel, blend_basis, feed_norms, line_axes_kernel
+from .linear_kernels import blend_axes_kernel, blend_powers, feed_norms, line_axes_kernel
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
@@ -296,7 +296,7 @@ class LinearPath(Path):
                                          bl.tail_blend, bl.before, bl.after)
         on_blend = np.flatnonzero(which >= 0)
         if on_blend.size:
-            out[on_blend] = blend_axes_kernel(which[on_blend], blend_basis(t[on_blend], 5 - order), order,
+            out[on_blend] = blend_axes_kernel(which[on_blend], *blend_powers(t[on_blend], 5 - order), order,
                                               bl.before, bl.after, bl.differenced_control[order])
         curved = np.flatnonzero(self._curved[piece])
         if curved.size:

@@ -7,10 +7,10 @@ checks at three fractions), 9 M evaluations on LinuxCNC's impeller, and the axes
 line's start and delta, the blend masks, the gathers of every blended row); here one pass per row
 (``line_axes_kernel``) gives the line's axes, P + w (P[b + 1] - P[b]) (the programmed points themselves at
 w = 0 and 1), its delta or zero, and for a row on a blend (``linear_blend.apply_blends``: the tail blend where
-w > 1 - tail, else the head blend where w < head; ``_blend_at``) its t = clip((u_local + l1) / (l1 + l2), 0, 1).
-The blended rows' Bernstein basis stays numpy's (``blend_basis``: numpy's ``**`` is not the C library's pow on
-every machine, and the digests are numpy's), and ``blend_axes_kernel`` sums it left to right over the control
-points differenced ``order`` times, times 5!/(5 - order)!, over the span ** order (``_bernstein_sum``, whose
+w > 1 - tail, else the head blend where w < head) its t = clip((u_local + l1) / (l1 + l2), 0, 1).
+The blended rows' powers of t and 1 - t stay numpy's (``blend_powers``: numpy's ``**`` is not the C library's
+pow on every machine, and the digests are numpy's); ``blend_axes_kernel`` forms the Bernstein basis
+binom_i t^i (1 - t)^(n - i) and sums it left to right over the control points differenced ``order`` times, times 5!/(5 - order)!, over the span ** order (``_bernstein_sum``, whose
 einsum sums in that order); ``feed_norms`` is numpy's norm of three terms.  Arcs and great-circle blocks are
 left to the numpy formulas (``LinearPath._program_axes_numpy``).  ``tests/test_linear_kernels.py`` holds the
 result against those formulas bit for bit.
@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import inline_kernel, kernel
+from ..jit import kernel
 
-_BINOMIAL = {3: np.array([1.0, 3.0, 3.0, 1.0]), 4: np.array([1.0, 4.0, 6.0, 4.0, 1.0]),
-             5: np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])}
+# binomial coefficients C(n, i) in row n (0 past i = n)
+_BINOMIAL = np.array([[1.0, 0, 0, 0, 0, 0], [1.0, 1, 0, 0, 0, 0], [1.0, 2, 1, 0, 0, 0], [1.0, 3, 3, 1, 0, 0],
+                      [1.0, 4, 6, 4, 1, 0], [1.0, 5, 10, 10, 5, 1]])
 
 
 @kernel
@@ -38,52 +39,49 @@ def feed_norms(d, rotary):
     return out
 
 
-@inline_kernel
-def _blend_at(b, wr, head, tail, head_blend, tail_blend, before, after):
-    """The corner blend (index, t) that block b's program axes at w lie on (``linear_blend.apply_blends``: the
-    tail blend where w > 1 - tail, else the head blend where w < head; t = clip((u_local + l1) / (l1 + l2),
-    0, 1)), or (-1, NaN) where they are on the line."""
-    k = before.shape[0]
-    if not k:
-        return -1, np.nan
-    if wr > 1.0 - tail[b]:
-        blend, u_local = tail_blend[b], wr - 1.0
-    elif wr < head[b]:
-        blend, u_local = head_blend[b], wr
-    else:
-        return -1, np.nan
-    if blend < 0:
-        blend += k          # numpy's index -1 (a w beyond a block end without a blend): as numpy reads it
-    l1 = before[blend]
-    return blend, min(max((u_local + l1) / (l1 + after[blend]), 0.0), 1.0)
-
-
 @kernel
 def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend, before, after):
     """Program axes (m, 6) of straight blocks ``piece`` (m,) at local w (m,), or their d^order/du^order (order
     0, 1, 2), where they are lines (``LinearPath.program_axes``: P + w D, the programmed points themselves at
-    w = 0 and 1; D; 0), and for the rows on a corner blend (NaN rows) the blend's index (m,) and t (m,) as
-    ``_blend_at`` gives them (-1 and NaN elsewhere)."""
+    w = 0 and 1; D; 0), and for the rows on a corner blend (NaN rows) the blend's index (m,) and t (m,) (-1 and
+    NaN elsewhere): the tail blend where w > 1 - tail, else the head blend where w < head
+    (``linear_blend.apply_blends``), t = clip((u_local + l1) / (l1 + l2), 0, 1)."""
     m = piece.shape[0]
     out = np.empty((m, 6))
-    which = np.full(m, -1, dtype=np.int64)
-    t_out = np.full(m, np.nan)
+    which = np.empty(m, dtype=np.int64)
+    t_out = np.empty(m)
+    k = before.shape[0]
     for r in range(m):
         b = piece[r]
         wr = w[r]
-        blend, t = _blend_at(b, wr, head, tail, head_blend, tail_blend, before, after)
-        if blend >= 0:
+        on_blend = False
+        blend = 0
+        u_local = wr
+        if k:
+            if wr > 1.0 - tail[b]:
+                on_blend, blend, u_local = True, tail_blend[b], wr - 1.0
+            elif wr < head[b]:
+                on_blend, blend = True, head_blend[b]
+        if on_blend:
+            if blend < 0:
+                blend += k          # numpy's index -1 (a w beyond a block end without a blend): as numpy reads it
+            l1 = before[blend]
             which[r] = blend
-            t_out[r] = t
+            t_out[r] = min(max((u_local + l1) / (l1 + after[blend]), 0.0), 1.0)
             for c in range(6):
                 out[r, c] = np.nan
-        elif order == 0:
-            for c in range(6):
-                if wr == 1.0:
+            continue
+        which[r] = -1
+        t_out[r] = np.nan
+        if order == 0:
+            if wr == 1.0:
+                for c in range(6):
                     out[r, c] = points[b + 1, c]
-                elif wr == 0.0:
+            elif wr == 0.0:
+                for c in range(6):
                     out[r, c] = points[b, c]
-                else:
+            else:
+                for c in range(6):
                     out[r, c] = points[b, c] + wr * (points[b + 1, c] - points[b, c])
         elif order == 1:
             for c in range(6):
@@ -95,33 +93,44 @@ def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend
 
 
 @kernel
-def blend_axes_kernel(which, basis, order, before, after, dcontrol):
-    """Program axes (m, 6) or their d^order/du^order on the corner blends ``which`` (m,) from the Bernstein basis
-    of degree 5 - order (m, 6 - order) at their t (``blend_basis``) and the control points differenced
-    ``order`` times (k, 6 - order, 6): summed left to right, times 5!/(5 - order)!, over the span ** order
-    (``linear_blend.blend_axes``)."""
+def blend_axes_kernel(which, t_powers, s_powers, order, before, after, dcontrol):
+    """Program axes (m, 6) or their d^order/du^order on the corner blends ``which`` (m,) from the powers of their
+    t and 1 - t (m, 6 - order) (``blend_powers``) and the control points differenced ``order`` times
+    (k, 6 - order, 6): the Bernstein basis binom_i t^i s^(n - i) summed left to right, times
+    5!/(5 - order)!, over the span ** order (``linear_blend.blend_axes``)."""
     m = which.shape[0]
-    n = basis.shape[1]
+    n = t_powers.shape[1] - 1
+    binom = _BINOMIAL[n]
     factor = 1.0 if order == 0 else (5.0 if order == 1 else 20.0)
     out = np.empty((m, 6))
+    basis = np.empty(n + 1)
     for r in range(m):
         blend = which[r]
         span = before[blend] + after[blend]
         scale = 1.0 if order == 0 else (span if order == 1 else span * span)
+        for i in range(n + 1):
+            basis[i] = binom[i] * t_powers[r, i] * s_powers[r, n - i]
         for c in range(6):
             acc = 0.0
-            for i in range(n):
-                acc += basis[r, i] * dcontrol[blend, i, c]
+            for i in range(n + 1):
+                acc += basis[i] * dcontrol[blend, i, c]
             out[r, c] = (factor * acc) / scale
     return out
 
 
-def blend_basis(t: np.ndarray, degree: int = 4) -> np.ndarray:
-    """The Bernstein basis of ``degree`` (m, degree + 1) at t (m,), as ``linear_blend._bernstein_sum`` computes
-    it (numpy's ``**`` is not the C library's pow on every machine: it stays numpy's)."""
-    t = t[:, None]
-    i = np.arange(degree + 1)
-    return _BINOMIAL[degree] * t ** i * (1.0 - t) ** (degree - i)
+def blend_powers(t: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """t^i and (1 - t)^i (m, degree + 1 each, i = 0 .. degree) as ``linear_blend._bernstein_sum`` computes them:
+    numpy's ``**`` (not the C library's pow on every machine, and the digests are numpy's), which gives 1 and
+    the base itself for the exponents 0 and 1 (tests/test_linear_kernels.py), so those are not computed."""
+    i = np.arange(2, degree + 1)
+    out = []
+    for base in (t, 1.0 - t):
+        p = np.empty((base.shape[0], degree + 1))
+        p[:, 0] = 1.0
+        p[:, 1] = base
+        p[:, 2:] = base[:, None] ** i
+        out.append(p)
+    return out[0], out[1]
 
 
-__all__ = ["blend_axes_kernel", "blend_basis", "feed_norms", "line_axes_kernel"]
+__all__ = ["blend_axes_kernel", "blend_powers", "feed_norms", "line_axes_kernel"]
