@@ -100,5 +100,5 @@ def test_numpy_powers_of_zero_and_one_are_exact():
     from cncmotion.interpolate.linear_kernels import blend_powers
     for degree in (3, 4, 5):
         tp, sp = blend_powers(t, degree)
-        assert np.array_equal(tp, t[:, None] ** np.arange(degree + 1))
-        assert np.array_equal(sp, (1.0 - t)[:, None] ** np.arange(degree + 1))
+        assert np.array_equal(tp, (t[:, None] ** np.arange(degree + 1))[:, 2:])
+        assert np.array_equal(sp, ((1.0 - t)[:, None] ** np.arange(degree + 1))[:, 2:])

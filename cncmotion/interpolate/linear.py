@@ -296,7 +296,8 @@ class LinearPath(Path):
                                          bl.tail_blend, bl.before, bl.after)
         on_blend = np.flatnonzero(which >= 0)
         if on_blend.size:
-            out[on_blend] = blend_axes_kernel(which[on_blend], *blend_powers(t[on_blend], 5 - order), order,
+            t_blend = t[on_blend]
+            out[on_blend] = blend_axes_kernel(which[on_blend], t_blend, *blend_powers(t_blend, 5 - order), order,
                                               bl.before, bl.after, bl.differenced_control[order])
         curved = np.flatnonzero(self._curved[piece])
         if curved.size:

@@ -93,23 +93,30 @@ def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend
 
 
 @kernel
-def blend_axes_kernel(which, t_powers, s_powers, order, before, after, dcontrol):
-    """Program axes (m, 6) or their d^order/du^order on the corner blends ``which`` (m,) from the powers of their
-    t and 1 - t (m, 6 - order) (``blend_powers``) and the control points differenced ``order`` times
-    (k, 6 - order, 6): the Bernstein basis binom_i t^i s^(n - i) summed left to right, times
+def blend_axes_kernel(which, t, t_powers, s_powers, order, before, after, dcontrol):
+    """Program axes (m, 6) or their d^order/du^order on the corner blends ``which`` (m,) at t (m,), from the powers
+    2 .. n of t and of 1 - t (m, n - 1 each, n = 5 - order: ``blend_powers``) and the control points differenced
+    ``order`` times (k, n + 1, 6): the Bernstein basis binom_i t^i (1 - t)^(n - i) summed left to right, times
     5!/(5 - order)!, over the span ** order (``linear_blend.blend_axes``)."""
     m = which.shape[0]
-    n = t_powers.shape[1] - 1
+    n = t_powers.shape[1] + 1
     binom = _BINOMIAL[n]
     factor = 1.0 if order == 0 else (5.0 if order == 1 else 20.0)
     out = np.empty((m, 6))
+    tp = np.empty(n + 1)
+    sp = np.empty(n + 1)
     basis = np.empty(n + 1)
     for r in range(m):
         blend = which[r]
         span = before[blend] + after[blend]
         scale = 1.0 if order == 0 else (span if order == 1 else span * span)
+        tp[0], tp[1] = 1.0, t[r]
+        sp[0], sp[1] = 1.0, 1.0 - t[r]
+        for i in range(2, n + 1):
+            tp[i] = t_powers[r, i - 2]
+            sp[i] = s_powers[r, i - 2]
         for i in range(n + 1):
-            basis[i] = binom[i] * t_powers[r, i] * s_powers[r, n - i]
+            basis[i] = binom[i] * tp[i] * sp[n - i]
         for c in range(6):
             acc = 0.0
             for i in range(n + 1):
@@ -119,18 +126,11 @@ def blend_axes_kernel(which, t_powers, s_powers, order, before, after, dcontrol)
 
 
 def blend_powers(t: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
-    """t^i and (1 - t)^i (m, degree + 1 each, i = 0 .. degree) as ``linear_blend._bernstein_sum`` computes them:
-    numpy's ``**`` (not the C library's pow on every machine, and the digests are numpy's), which gives 1 and
-    the base itself for the exponents 0 and 1 (tests/test_linear_kernels.py), so those are not computed."""
+    """t^i and (1 - t)^i (m, degree - 1 each, i = 2 .. degree) as ``linear_blend._bernstein_sum`` computes them:
+    numpy's ``**`` (not the C library's pow on every machine, and the digests are numpy's).  The exponents 0 and
+    1, for which numpy's ``**`` gives 1 and the base itself (tests/test_linear_kernels.py), are the kernel's."""
     i = np.arange(2, degree + 1)
-    out = []
-    for base in (t, 1.0 - t):
-        p = np.empty((base.shape[0], degree + 1))
-        p[:, 0] = 1.0
-        p[:, 1] = base
-        p[:, 2:] = base[:, None] ** i
-        out.append(p)
-    return out[0], out[1]
+    return t[:, None] ** i, (1.0 - t)[:, None] ** i
 
 
 __all__ = ["blend_axes_kernel", "blend_powers", "feed_norms", "line_axes_kernel"]
