@@ -478,3 +478,25 @@ def test_window_jets_equal_the_numpy_horner_bit_for_bit(dim, max_order):
     assert len(got) == len(want) == max_order + 1
     for g, w in zip(got, want):
         assert g.shape == w.shape and np.array_equal(g.view(np.int64), w.view(np.int64))
+
+
+def test_blended_speed_equals_the_numpy_norm_of_the_window_jets_bit_for_bit():
+    from cncmotion.interpolate.biarc.blend import BlendedSpline
+    rng = np.random.default_rng(18)
+    for dim in (3, 4):
+        base = random_spline(rng, 40, dim)
+        knots = base.breaks
+        centre = knots[1:-1]
+        half = 0.3 * np.minimum(np.diff(knots)[:-1], np.diff(knots)[1:])
+        spline = BlendedSpline(base, centre - half, centre + half)
+        u = np.concatenate((rng.uniform(knots[0], knots[-1], 50_000), spline.lo, spline.hi, knots,
+                            np.nextafter(spline.hi, -np.inf)))
+        want = base.speed(u)
+        j = np.searchsorted(spline.lo, u, side="right") - 1
+        rows = np.flatnonzero((j >= 0) & (u < spline.hi[np.maximum(j, 0)]))
+        j = j[rows]
+        h = spline.hi[j] - spline.lo[j]
+        first = oracle_polynomial_jets(spline.coef[j], (u[rows] - spline.lo[j]) / h, h, 1)[1]
+        want[rows] = np.linalg.norm(first, axis=-1)
+        assert rows.size > 1000
+        assert np.array_equal(spline.speed(u).view(np.int64), want.view(np.int64))

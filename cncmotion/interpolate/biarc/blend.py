@@ -120,6 +120,29 @@ def _window_jets_kernel(coef, j, t, h, max_order):
     return value, first, second
 
 
+@kernel
+def _window_speed_kernel(lo, hi, coef, j, u, out):
+    """|H'(u)| into ``out`` (m,) at the u (m,) inside a window (j (m,): the window at or before each u,
+    ``searchsorted(lo, u, "right") - 1``; inside where j >= 0 and u < hi[j]): the windows' quintics coef
+    (k, 6, dim) at t = (u - lo) / h by the Horner of ``_window_jets_kernel``, over h, and numpy's norm (the
+    squares summed left to right)."""
+    dim = coef.shape[2]
+    for r in range(u.shape[0]):
+        w = j[r]
+        if w < 0 or not u[r] < hi[w]:
+            continue
+        h = hi[w] - lo[w]
+        tr = (u[r] - lo[w]) / h
+        total = 0.0
+        for d in range(dim):
+            f = 5.0 * coef[w, 5, d]
+            for k in range(4, 0, -1):
+                f = f * tr + k * coef[w, k, d]
+            f = f / h
+            total += f * f
+        out[r] = np.sqrt(total)
+
+
 def unit_jets_of(jets):
     """[C/|C|, (C/|C|)', (C/|C|)''] from [C, C', C''] (as many orders as given; ``RationalQuadraticSpline.unit_jets``'s
     quotient rule) and |C| per row."""
@@ -198,12 +221,12 @@ class BlendedSpline:
         return out, least
 
     def speed(self, u) -> np.ndarray:
-        """|C'(u)| (u.shape)."""
+        """|C'(u)| (u.shape): the spline's, and inside the windows the blend's (``_window_speed_kernel``)."""
         u = np.asarray(u, dtype=float)
-        flat = u.reshape(-1)
+        flat = np.ascontiguousarray(u.reshape(-1))
         out = self.base.speed(flat)
-        rows, blend = self._blend_jets(flat, 1)
-        out[rows] = np.linalg.norm(blend[1], axis=-1)
+        j = np.searchsorted(self.lo, flat, side="right") - 1
+        _window_speed_kernel(self.lo, self.hi, self.coef, j, flat, out)
         return out.reshape(u.shape)
 
 
