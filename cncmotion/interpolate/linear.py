@@ -292,13 +292,11 @@ class LinearPath(Path):
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)
         w = np.ascontiguousarray(np.asarray(w, dtype=float).reshape(-1))
         bl = self.blends
-        out, which, t = line_axes_kernel(piece, w, order, self.points, bl.head, bl.tail, bl.head_blend,
-                                         bl.tail_blend, bl.before, bl.after)
-        on_blend = np.flatnonzero(which >= 0)
-        if on_blend.size:
-            t_blend = t[on_blend]
-            out[on_blend] = blend_axes_kernel(which[on_blend], t_blend, *blend_powers(t_blend, 5 - order), order,
-                                              bl.before, bl.after, bl.differenced_control[order])
+        out, rows, which, t = line_axes_kernel(piece, w, order, self.points, bl.head, bl.tail, bl.head_blend,
+                                               bl.tail_blend, bl.before, bl.after)
+        if rows.size:
+            blend_axes_kernel(out, rows, which, t, *blend_powers(t, 5 - order), order, bl.before, bl.after,
+                              bl.differenced_control[order])
         curved = np.flatnonzero(self._curved[piece])
         if curved.size:
             out[curved] = self._program_axes_numpy(piece[curved], w[curved], order)

@@ -43,13 +43,15 @@ def feed_norms(d, rotary):
 def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend, before, after):
     """Program axes (m, 6) of straight blocks ``piece`` (m,) at local w (m,), or their d^order/du^order (order
     0, 1, 2), where they are lines (``LinearPath.program_axes``: P + w D, the programmed points themselves at
-    w = 0 and 1; D; 0), and for the rows on a corner blend (NaN rows) the blend's index (m,) and t (m,) (-1 and
-    NaN elsewhere): the tail blend where w > 1 - tail, else the head blend where w < head
-    (``linear_blend.apply_blends``), t = clip((u_local + l1) / (l1 + l2), 0, 1)."""
+    w = 0 and 1; D; 0), NaN on the rows on a corner blend; and those rows (n,), their blends (n,) and t (n,):
+    the tail blend where w > 1 - tail, else the head blend where w < head (``linear_blend.apply_blends``),
+    t = clip((u_local + l1) / (l1 + l2), 0, 1)."""
     m = piece.shape[0]
     out = np.empty((m, 6))
+    rows = np.empty(m, dtype=np.int64)
     which = np.empty(m, dtype=np.int64)
     t_out = np.empty(m)
+    n = 0
     k = before.shape[0]
     for r in range(m):
         b = piece[r]
@@ -66,13 +68,13 @@ def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend
             if blend < 0:
                 blend += k          # numpy's index -1 (a w beyond a block end without a blend): as numpy reads it
             l1 = before[blend]
-            which[r] = blend
-            t_out[r] = min(max((u_local + l1) / (l1 + after[blend]), 0.0), 1.0)
+            rows[n] = r
+            which[n] = blend
+            t_out[n] = min(max((u_local + l1) / (l1 + after[blend]), 0.0), 1.0)
+            n += 1
             for c in range(6):
                 out[r, c] = np.nan
             continue
-        which[r] = -1
-        t_out[r] = np.nan
         if order == 0:
             if wr == 1.0:
                 for c in range(6):
@@ -89,20 +91,20 @@ def line_axes_kernel(piece, w, order, points, head, tail, head_blend, tail_blend
         else:
             for c in range(6):
                 out[r, c] = 0.0
-    return out, which, t_out
+    return out, rows[:n], which[:n], t_out[:n]
 
 
 @kernel
-def blend_axes_kernel(which, t, t_powers, s_powers, order, before, after, dcontrol):
-    """Program axes (m, 6) or their d^order/du^order on the corner blends ``which`` (m,) at t (m,), from the powers
-    2 .. n of t and of 1 - t (m, n - 1 each, n = 5 - order: ``blend_powers``) and the control points differenced
-    ``order`` times (k, n + 1, 6): the Bernstein basis binom_i t^i (1 - t)^(n - i) summed left to right, times
-    5!/(5 - order)!, over the span ** order (``linear_blend.blend_axes``)."""
+def blend_axes_kernel(out, rows, which, t, t_powers, s_powers, order, before, after, dcontrol):
+    """Program axes or their d^order/du^order into ``out`` (m, 6) at ``rows`` (n,), which lie on the corner blends
+    ``which`` (n,) at t (n,), from the powers 2 .. d of t and of 1 - t (n, d - 1 each, d = 5 - order:
+    ``blend_powers``) and the control points differenced ``order`` times (k, d + 1, 6): the Bernstein basis
+    binom_i t^i (1 - t)^(d - i) summed left to right, times 5!/(5 - order)!, over the span ** order
+    (``linear_blend.blend_axes``)."""
     m = which.shape[0]
     n = t_powers.shape[1] + 1
     binom = _BINOMIAL[n]
     factor = 1.0 if order == 0 else (5.0 if order == 1 else 20.0)
-    out = np.empty((m, 6))
     tp = np.empty(n + 1)
     sp = np.empty(n + 1)
     basis = np.empty(n + 1)
@@ -121,8 +123,7 @@ def blend_axes_kernel(which, t, t_powers, s_powers, order, before, after, dcontr
             acc = 0.0
             for i in range(n + 1):
                 acc += basis[i] * dcontrol[blend, i, c]
-            out[r, c] = (factor * acc) / scale
-    return out
+            out[rows[r], c] = (factor * acc) / scale
 
 
 def blend_powers(t: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
