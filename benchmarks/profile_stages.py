@@ -6,7 +6,8 @@
 Each interpolator is converted in a fresh child process (the numba cache warm: run a conversion once before),
 under ``cProfile.Profile(time.process_time)``; the cumulative CPU seconds of the functions that make up each
 stage are printed (the numba kernels inside a stage show as one frame, so they count towards the stage that
-calls them), then the ``--top`` functions by their own time.  cProfile adds its overhead to many small calls,
+calls them; the indented "of which" rows are parts of the stage above, not added to the rest), then the
+``--top`` functions by their own time.  cProfile adds its overhead to many small calls,
 so the figures are for where the time goes, not for throughput (``bench_convert.py`` prints that).
 """
 
@@ -26,19 +27,13 @@ IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc
 STAGES = [
     ("parse", [("cncmotion/gcode/__init__.py", "parse_file"), ("cncmotion/gcode/program.py", "parse_file")]),
     ("blocks", [("cncmotion/blocks/segment.py", "motion_blocks")]),
-    ("key reduction", [("cncmotion/interpolate/reduce.py", "reduced_runs")]),
-    ("paths", [("cncmotion/pipeline.py", "_build_paths")]),
-    ("time law: grid", [("cncmotion/timelaw/grid.py", "_grid_and_chains")]),
-    ("time law: profile", [("cncmotion/timelaw/sampling.py", "planned_speed_changed"),
-                           ("cncmotion/timelaw/sampling.py", "fir_lengths"),
-                           ("cncmotion/timelaw/plan.py", "_point_limits")]),
-    ("sampling", [("cncmotion/timelaw/sampling.py", "_sample_changed"),
-                  ("cncmotion/timelaw/sampling.py", "_locate")]),
-    ("IK", [("cncmotion/timelaw/sampling.py", "_path_joints")]),
-    ("assemble", [("cncmotion/timelaw/sampling.py", "_assemble")]),
-    ("measured check", [("cncmotion/timelaw/checks.py", "_check_fresh"),
-                        ("cncmotion/timelaw/checks.py", "_feed_ratio")]),
-    ("emit", [("cncmotion/emit/__init__.py", "write_stream")]),
+    ("corner runs", [("cncmotion/blocks/corners.py", "reduced_runs")]),
+    ("paths (reduction)", [("cncmotion/pipeline.py", "build_measures"), ("cncmotion/pipeline.py", "_build_paths")]),
+    ("time law", [("cncmotion/timelaw/plan.py", "plan_time_law")]),      # with the sampling, IK and checks
+    ("  of which grid", [("cncmotion/timelaw/grid.py", "_grid_and_chains")]),
+    ("  of which FIR choice", [("cncmotion/timelaw/plan.py", "fastest_fir")]),
+    ("  of which sampling+checks", [("cncmotion/timelaw/plan.py", "_replan_until_within")]),
+    ("emit", [("cncmotion/emit/__init__.py", "write_stream"), ("cncmotion/streaming.py", "write_to")]),
 ]
 
 CHILD = r"""
@@ -101,7 +96,7 @@ def main(argv=None):
             for stage, _ in STAGES:
                 if stage in cum:
                     print(f"  {stage:20s} {cum[stage]:7.2f} s  {100 * cum[stage] / data['total']:5.1f} %")
-            rest = data["total"] - sum(cum.values())
+            rest = data["total"] - sum(v for k, v in cum.items() if not k.startswith(" "))
             print(f"  {'other (imports, ...)':20s} {rest:7.2f} s  {100 * rest / data['total']:5.1f} %")
             if args.top:
                 print(f"  top {args.top} by own time:")
