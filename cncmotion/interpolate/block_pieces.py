@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..jit import kernel
 from .base import Path, PathPoint, flat_parameters
 
 
@@ -98,12 +99,8 @@ class BlockPieces(Path):
         if piece.size and (piece.min() < 0 or piece.max() >= self.knots.size - 1):
             bad = piece[(piece < 0) | (piece >= self.knots.size - 1)][0]
             raise IndexError(f"block piece {bad} of a path with {self.knots.size - 1} pieces")
-        lo, hi = self.knots[piece], self.knots[piece + 1]
-        u = lo + w * (hi - lo)
-        inner = np.searchsorted(self._inner_knots, u, side="right") - 1
-        inner = np.clip(inner, self._first_inner[piece], self._last_inner[piece])
-        k0, k1 = self._inner_knots[inner], self._inner_knots[inner + 1]
-        return inner, (u - k0) / (k1 - k0), (hi - lo) / (k1 - k0)
+        return _inner_rows_kernel(self.knots, self._inner_knots, self._first_inner, self._last_inner, piece,
+                                  np.ascontiguousarray(w, dtype=float))
 
     def feed_speed(self, piece, w, measure) -> np.ndarray:
         inner, w_inner, r = self.inner_rows(piece, w)
@@ -122,6 +119,35 @@ class BlockPieces(Path):
 
     def dual_velocity(self, u):
         return self.inner.dual_velocity(u)
+
+
+@kernel
+def _inner_rows_kernel(knots, inner_knots, first_inner, last_inner, piece, w):
+    """``BlockPieces.inner_rows`` in one pass, the numpy formulas per row: u = lo + w (hi - lo), the coarse piece
+    ``searchsorted(inner_knots, u, "right") - 1`` (a bisection; NaN sorts last, as numpy's) clipped to the block's
+    first and last coarse piece, w' = (u - K_p) / (K_p+1 - K_p) and r = (hi - lo) / (K_p+1 - K_p)."""
+    m = piece.shape[0]
+    inner = np.empty(m, dtype=np.int64)
+    w_inner = np.empty(m)
+    ratio = np.empty(m)
+    n = inner_knots.shape[0]
+    for r in range(m):
+        b = piece[r]
+        lo, hi = knots[b], knots[b + 1]
+        u = lo + w[r] * (hi - lo)
+        a, z = 0, n                       # the first index with u < inner_knots[index] (n: none)
+        while a < z:
+            mid = (a + z) >> 1
+            if u < inner_knots[mid]:
+                z = mid
+            else:
+                a = mid + 1
+        p = min(max(a - 1, first_inner[b]), last_inner[b])
+        k0, k1 = inner_knots[p], inner_knots[p + 1]
+        inner[r] = p
+        w_inner[r] = (u - k0) / (k1 - k0)
+        ratio[r] = (hi - lo) / (k1 - k0)
+    return inner, w_inner, ratio
 
 
 __all__ = ["BlockPieces"]
