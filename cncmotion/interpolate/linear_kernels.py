@@ -12,7 +12,7 @@ The blended rows' powers of t and 1 - t stay numpy's (``blend_powers``: numpy's 
 pow on every machine, and the digests are numpy's); ``blend_axes_kernel`` forms the Bernstein basis
 binom_i t^i (1 - t)^(n - i) and sums it left to right over the control points differenced ``order`` times, times 5!/(5 - order)!, over the span ** order (``_bernstein_sum``, whose
 einsum sums in that order); ``feed_norms`` is numpy's norm of three terms.  Arcs and great-circle blocks are
-left to the numpy formulas (``LinearPath._program_axes_numpy``).  ``tests/test_linear_kernels.py`` holds the
+left to the numpy formulas (``LinearPath._program_axes_numpy``).  ``tests/test_jit_linear.py`` holds the
 result against those formulas bit for bit.
 """
 
@@ -129,7 +129,7 @@ def blend_axes_kernel(out, rows, which, t, t_powers, s_powers, order, before, af
 def blend_powers(t: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
     """t^i and (1 - t)^i (m, degree - 1 each, i = 2 .. degree) as ``linear_blend._bernstein_sum`` computes them:
     numpy's ``**`` (not the C library's pow on every machine, and the digests are numpy's).  The exponents 0 and
-    1, for which numpy's ``**`` gives 1 and the base itself (tests/test_linear_kernels.py), are the kernel's."""
+    1, for which numpy's ``**`` gives 1 and the base itself (tests/test_jit_linear.py), are the kernel's."""
     i = np.arange(2, degree + 1)
     return t[:, None] ** i, (1.0 - t)[:, None] ** i
 
