@@ -90,11 +90,7 @@ class PreparedMotion:
 
 def prepare_motion(program, machine, interpolator: str, options: dict | None, corner_deg: float | None,
                    limits: ResourceLimits | None) -> PreparedMotion:
-    build = get_interpolator(interpolator)
-    opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
-                                                        **dict(options or {})})     # once per program
-    corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
-    limits = limits or ResourceLimits()
+    build, opts, limits, corner = prepare_options(machine, interpolator, options, corner_deg, limits)
     blocks = motion_blocks(program, machine)
     if blocks.n == 0:
         raise no_motion_error()
@@ -269,3 +265,176 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
                       key_joints=key_joints, machine=machine, warnings=list(law.warnings), u=law.u,
                       path_index=law.path, paths=[pm.path for pm in measures], line=blocks.line[law.block],
                       interpolator=interpolator, stats=dict(law.stats), block_feed=law.block_feed)
+
+
+# -- the program a chunk of rows at a time: motion blocks, checks and paths to build over a buffer of blocks -------
+
+DEFAULT_CHUNK_ROWS = 100_000        # program rows read at a time by ``RollingMotion``
+
+
+def program_row_chunks(program, rows: int = DEFAULT_CHUNK_ROWS):
+    """A parsed ``Program`` handed on ``rows`` rows at a time (``Program.rows``)."""
+    n = program.n_blocks
+    for a in range(0, max(n, 1), rows):
+        yield program.rows(a, min(a + rows, n))
+
+
+class RollingMotion:
+    """``prepare_motion`` over a program handed in consecutive chunks of rows (``chunks``, Programs), holding the
+    motion blocks of a buffer [base, top) only: ``extend_to(b)`` reads chunks until the paths to build
+    (``spans``, global block numbers) are final up to block b or the program ends; ``release(b)`` lets go of
+    the blocks before the last rest at or before b.  The blocks, checks and paths are ``prepare_motion``'s:
+
+    * the motion blocks of each chunk follow from the rows before it (``segment.MotionContext``);
+    * the programmed ends, feed floor and duration bound are checked a chunk at a time (the duration bound on
+      the running total), so a refusal comes when its chunk is read, and where two refusals of different kinds
+      lie in different chunks the earlier chunk's is given (``prepare_motion`` gives them by kind);
+    * runs are found over the buffer from its base, which is always a block every round of ``split_runs`` /
+      ``reduced_runs`` cuts at (a rest, a G0/feed, TCP, G93/G94, measure or, smoothing, arc change); a path is
+      final once its end lies before the junctions the next chunk could still change: the buffer's last block,
+      and for ``reduced_runs`` the junctions within ``passable_corners``' band of it.  The band's polyline
+      lengths are summed from the buffer's base, not from the program's start: a junction on the edge of its
+      band could round the other way (not seen in the tests).
+
+    Not bounded: a stretch without any such cut (see ``streaming``) is held whole."""
+
+    def __init__(self, chunks, filename, machine, interpolator, options, corner_deg, limits):
+        from .blocks.segment import MotionContext
+        p = prepare_options(machine, interpolator, options, corner_deg, limits)
+        self.build, self.opts, self.limits, self.corner = p
+        self.interpolator, self.machine, self.filename = interpolator, machine, filename
+        self.chunks = iter(chunks)
+        self.context = MotionContext.at_start(machine)
+        self.duration_s = 0.0
+        self.exhausted = False
+        self.base = 0                   # global number of the buffer's first block
+        self.blocks = None              # their concatenation
+        self.spans, self.span_names = [], []      # global; the first may begin before base (a linear path)
+        self.seed = None                # (first, name, tcp at first, tcp of block base - 1) of the path before base
+        self.final = 0                  # paths are final up to this block
+        self.stats = {"chunks": 0, "buffer_blocks_max": 0}
+
+    @property
+    def top(self) -> int:
+        return self.base + (self.blocks.n if self.blocks is not None else 0)
+
+    @property
+    def n(self) -> int | None:
+        """The program's motion blocks, once every chunk is read (else None)."""
+        return self.top if self.exhausted else None
+
+    def extend_to(self, block: int) -> None:
+        while not self.exhausted and self.final < block:
+            self._read_chunk()
+
+    def _read_chunk(self) -> None:
+        from .blocks.segment import motion_blocks_chunk
+        chunk = next(self.chunks, None)
+        if chunk is None:
+            self.exhausted = True
+            if self.top == 0:
+                raise no_motion_error()
+            self._concatenate([])
+            self._find_spans()
+            return
+        first_row = self.context.row0
+        blocks, self.context = motion_blocks_chunk(chunk, self.machine, self.context)
+        self.stats["chunks"] += 1
+        if blocks.n:
+            _check_key_positions(blocks, self.machine, chunk)
+            _check_feed_floor(blocks, chunk)
+        self.duration_s = check_duration_bound(chunk, blocks, self.machine, self.limits, first_row, self.duration_s)
+        if blocks.n:
+            self._concatenate([blocks])
+            self._find_spans()
+
+    def _concatenate(self, more) -> None:
+        from dataclasses import fields, replace
+        parts = ([self.blocks] if self.blocks is not None else []) + more
+        first = parts[0]
+        whole = {f.name: np.concatenate([getattr(b, f.name) for b in parts]) for f in fields(first)
+                 if isinstance(getattr(first, f.name), np.ndarray) and f.name != "initial_joints"}
+        self.blocks = replace(first, **whole, dwell_after_s=self.context.dwell_after_s if self.exhausted else 0.0)
+        self.stats["buffer_blocks_max"] = max(self.stats["buffer_blocks_max"], self.blocks.n)
+
+    def _find_spans(self) -> None:
+        blocks = self.blocks
+        runs = (reduced_runs(blocks, self.machine, self.corner, self.interpolator)
+                if self.interpolator in REDUCED_INTERPOLATORS else split_runs(blocks, self.corner, self.interpolator))
+        spans, names = path_spans(blocks, runs)
+        spans = [(f + self.base, s + self.base) for f, s in spans]
+        if self.seed is not None:
+            f0, name0, tcp0, tcp_before = self.seed
+            if (names[0] == "linear" and name0 == "linear" and bool(blocks.tcp[0]) == tcp0
+                    and bool(blocks.tcp[0]) == tcp_before):
+                spans[0] = (f0, spans[0][1])
+            else:
+                spans.insert(0, (f0, self.base))
+                names.insert(0, name0)
+        self.spans, self.span_names = spans, list(names)
+        if self.exhausted:
+            self.final = self.top
+            return
+        limit = self.top - 1            # junctions from here on may change with the next chunk
+        if self.interpolator in REDUCED_INTERPOLATORS:
+            limit = min(limit, self._band_limit())
+        final = [s for _, s in spans if s < limit]
+        self.final = max(final) if final else self.base
+
+    def _band_limit(self) -> int:
+        """The first junction within ``passable_corners``' widest band of the buffer's end (its keys' polyline)."""
+        from .interpolate.reduce import BAND_FACTOR
+        b = self.blocks
+        step = np.linalg.norm(b.end[:, :3] - b.start[:, :3], axis=1)
+        band = BAND_FACTOR * float(np.max(b.tolerance_mm)) if b.n else 0.0
+        from_end = np.cumsum(step[::-1])[::-1]            # polyline length from each block's start to the end
+        inside = np.flatnonzero(from_end <= 2.0 * band + 1e-9)
+        return self.base + (int(inside[0]) - 1 if inside.size else b.n - 1)
+
+    def release(self, block: int) -> None:
+        """Let go of the blocks before the last block at or before ``block`` where every round of the runs cuts."""
+        if self.blocks is None or block <= self.base:
+            return
+        b = self.blocks
+        lo, hi = 1, min(block, self.top) - self.base + 1
+        if hi <= lo:
+            return
+        rapid, arc = b.motion[lo - 1:hi] == 0, np.isin(b.motion[lo - 1:hi], (2, 3))
+        hard = (b.rest_before[lo:hi] | (rapid[1:] != rapid[:-1]) | (b.tcp[lo:hi] != b.tcp[lo - 1:hi - 1])
+                | (b.feed_mode[lo:hi] != b.feed_mode[lo - 1:hi - 1]) | (b.measure[lo:hi] != b.measure[lo - 1:hi - 1]))
+        if self.interpolator != "linear":
+            hard |= arc[1:] != arc[:-1]
+        at = np.flatnonzero(hard)
+        if not at.size:
+            return
+        cut = lo + int(at[-1])          # buffer index of the new base
+        new_base = self.base + cut
+        k = int(np.searchsorted([s for _, s in self.spans], new_base, side="left"))   # the path of block new_base - 1
+        f0, _ = self.spans[k]
+        self.seed = (f0, self.span_names[k], bool(self.tcp_at(f0)), bool(b.tcp[cut - 1]))
+        self.blocks = b.window(cut, b.n)
+        self.base = new_base
+        self._find_spans()
+
+    def tcp_at(self, block: int) -> bool:
+        if block >= self.base:
+            return bool(self.blocks.tcp[block - self.base])
+        return self.seed[2]
+
+    def window(self, b0: int, b1: int):
+        """Blocks [b0, b1) (global numbers) as MotionBlocks of their own (``MotionBlocks.window``)."""
+        return self.blocks.window(b0 - self.base, b1 - self.base)
+
+    def column(self, name: str, blocks):
+        """A MotionBlocks column at global block numbers ``blocks``."""
+        return getattr(self.blocks, name)[np.asarray(blocks) - self.base]
+
+
+def prepare_options(machine, interpolator: str, options: dict | None, corner_deg: float | None,
+                    limits: ResourceLimits | None):
+    """The interpolator's builder and validated options, the resource limits and the corner angle of a run."""
+    build = get_interpolator(interpolator)
+    opts = validate_interpolator_options(interpolator, {**dict(machine.interpolation.get(interpolator) or {}),
+                                                        **dict(options or {})})     # once per program
+    corner = float(corner_deg if corner_deg is not None else machine.interpolation.get("corner_deg", DEFAULT_CORNER_DEG))
+    return build, opts, limits or ResourceLimits(), corner

@@ -88,18 +88,26 @@ class MemorySink:
 
 def stream_motion(program, machine, interpolator: str, sink, options: dict | None = None, progress=None,
                   corner_deg: float | None = None, limits: ResourceLimits | None = None,
-                  window_blocks: int = DEFAULT_WINDOW_BLOCKS) -> StreamSummary:
+                  window_blocks: int = DEFAULT_WINDOW_BLOCKS, chunk_rows: int | None = None) -> StreamSummary:
     """Plan ``program`` as ``pipeline.plan_motion`` does and hand its samples to ``sink`` a window at a time
     (module docstring): ``sink.write(joints, rows)`` with joints (k, nj) in internal units and each sample's
     program row, ``sink.mark()`` / ``sink.rewind(mark)`` to take back what a window wrote.  The samples are
     plan_motion's, byte for byte.  ``limits``: the samples and hours are counted over the whole program (each
-    window may use what the windows before left), the grid points per window."""
+    window may use what the windows before left), the grid points per window.
+
+    ``program``: a parsed ``Program`` (handed on ``chunk_rows`` rows at a time, default
+    ``pipeline.DEFAULT_CHUNK_ROWS``), or a program read a chunk at a time (``gcode.ProgramChunks``: its
+    ``filename`` and ``chunks()``), whose rows are then never held whole (``pipeline.RollingMotion``)."""
     if isinstance(window_blocks, bool) or not isinstance(window_blocks, (int, np.integer)) or window_blocks < 1:
         raise ValueError(f"window_blocks must be a positive integer (got {window_blocks!r})")
-    from .pipeline import located_in
+    from .pipeline import DEFAULT_CHUNK_ROWS, located_in, program_row_chunks
+    if hasattr(program, "chunks"):
+        chunks = program.chunks()
+    else:
+        chunks = program_row_chunks(program, int(chunk_rows or DEFAULT_CHUNK_ROWS))
     with located_in(program.filename):
-        return _Streamer(program, machine, interpolator, sink, options, progress, corner_deg, limits,
-                         int(window_blocks)).run()
+        return _Streamer(chunks, program.filename, machine, interpolator, sink, options, progress, corner_deg,
+                         limits, int(window_blocks)).run()
 
 
 @dataclass
@@ -115,38 +123,61 @@ class _Written:
     origin: object = None
 
 
+KEEP_WINDOWS = 3        # windows kept planned-again-able: the blocks from the third last window's start are held
+
+
 class _Streamer:
-    def __init__(self, program, machine, interpolator, sink, options, progress, corner_deg, limits, window_blocks):
-        from .pipeline import prepare_motion
-        self.program, self.machine, self.sink, self.progress = program, machine, sink, progress
-        self.prepared = p = prepare_motion(program, machine, interpolator, options, corner_deg, limits)
+    def __init__(self, chunks, filename, machine, interpolator, sink, options, progress, corner_deg, limits,
+                 window_blocks):
+        from .pipeline import RollingMotion
+        self.filename, self.machine, self.sink, self.progress = filename, machine, sink, progress
+        self.src = RollingMotion(chunks, filename, machine, interpolator, options, corner_deg, limits)
         self.window_blocks = window_blocks
-        self.span_first = np.array([f for f, _ in p.spans] + [p.blocks.n], dtype=np.int64)
-        # where a window may begin besides a path's start: a block inside a linear path whose start key no
-        # corner blend can reach (``linear_blend.corner_blends`` blends only a key between two G1 blocks with a
-        # path tolerance > 0 there: so a key after or before a rapid or an arc, a rest, G61, G61.1...); the rest
-        # of the path is then the same path (``OffsetLinearPath``); and only where a chain begins
-        from .blocks.segment import key_tolerances
-        linear = np.zeros(p.blocks.n, dtype=bool)
-        for (f, s), name in zip(p.spans, p.span_names):
-            linear[f + 1:s] = name == "linear"
-        tip, _ = key_tolerances(p.blocks, 0, p.blocks.n)
-        feed_line = p.blocks.motion == 1
-        blendable = np.zeros(p.blocks.n, dtype=bool)
-        blendable[1:] = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
-        self.may_begin = np.zeros(p.blocks.n + 1, dtype=bool)
-        self.may_begin[self.span_first] = True
-        self.may_begin[:-1] |= linear & ~blendable
         self.forbidden = set()          # blocks a cut may not be taken before (a later window reached back past it)
         self.warnings = {}
         self.stats = {"windows": 0, "windows_planned_again": 0, "chains": 0, "replans": 0,
                       "window_blocks_max": 0, "blocks_planned": 0}
 
+    def _span_first(self):
+        src = self.src
+        return np.array([f for f, _ in src.spans] + [src.spans[-1][1]], dtype=np.int64)
+
+    def _may_begin(self, a: int, b: int) -> np.ndarray:
+        """Where a window may begin, blocks [a, b) (a > the buffer's base): a path's start, or a block inside a
+        linear path whose start key no corner blend can reach (``linear_blend.corner_blends`` blends only a key
+        between two G1 blocks with a path tolerance > 0 there: so a key after or before a rapid or an arc, a rest,
+        G61, G61.1...); the rest of the path is then the same path (``OffsetLinearPath``); and only where a
+        chain begins (``_cut``)."""
+        from .blocks.segment import key_tolerances
+        src = self.src
+        out = np.zeros(b - a, dtype=bool)
+        if b <= a:
+            return out
+        for (f, s), name in zip(src.spans, src.span_names):
+            if s <= a or f >= b:
+                continue
+            if a <= f:
+                out[f - a] = True
+            if name == "linear":
+                out[max(f + 1, a) - a:min(s, b) - a] = True
+        blocks = src.window(a - 1, b)
+        tip, _ = key_tolerances(blocks, 0, blocks.n)
+        feed_line = blocks.motion == 1
+        blendable = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
+        starts = np.isin(np.arange(a, b), [f for f, _ in src.spans])
+        return starts | (out & ~blendable)
+
+    def _at_end(self, block: int) -> bool:
+        self.src.extend_to(block + 1)
+        return self.src.n is not None and block >= self.src.n
+
     def run(self) -> StreamSummary:
-        nb = self.prepared.blocks.n
         done = [_Written(block=0, mark=self.sink.mark(), samples=0, lead=None, chains=0)]   # where windows began
-        while done[-1].block < nb:
+        while not self._at_end(done[-1].block):
             state = done[-1]
+            if state.block < self.src.base:
+                raise OutputError(f"a window reached back past the {KEEP_WINDOWS} windows held (block "
+                                  f"{state.block}): convert with a larger --window-blocks")
             law, cut = self._plan_window(state)
             if state.block > 0 and _reaches_back(law):
                 # the window's first chain slowed down samples of the window before: plan that one again
@@ -157,10 +188,11 @@ class _Streamer:
                 self.stats["windows_planned_again"] += 1
                 continue
             done.append(self._write(state, law, cut))
+            self.src.release(done[max(len(done) - KEEP_WINDOWS, 0)].block)
             if self.progress:
-                self.progress("windows", cut, nb)
+                self.progress("windows", cut, self.src.n or self.src.top)
         final = done[-1]
-        self.stats.update(windows=len(done) - 1, chains=final.chains)
+        self.stats.update(windows=len(done) - 1, chains=final.chains, **self.src.stats)
         replans = self.stats["replans"]
         warnings = ([f"time law re-planned {replans} time(s) where the measured stream exceeded a limit"]
                     if replans else []) + [w for w in self.warnings if not w.startswith("time law re-planned ")]
@@ -171,12 +203,11 @@ class _Streamer:
         """The time law of the window from block ``state.block`` and the block its samples are cut before (the
         program's end where the window reaches it); a window without a clean cut is planned again twice as
         long."""
-        nb = self.prepared.blocks.n
         length = self.window_blocks
         while True:
             end = self._window_end(state.block, length)
             law = self._time_law(state, end)
-            if end == nb:
+            if end == self.src.n:
                 return law, end
             cut = self._cut(state.block, end, law)
             if cut is not None:
@@ -186,35 +217,39 @@ class _Streamer:
     def _window_end(self, b0: int, length: int) -> int:
         """The block a window from ``b0`` of about ``length`` blocks ends before: at a path's end, or inside a
         linear path (whose blocks do not depend on the ones after them; the window's end is not written)."""
-        nb = self.prepared.blocks.n
+        src = self.src
+        src.extend_to(b0 + length)
+        nb = src.n if src.n is not None else src.final
         end = min(b0 + length, nb)
-        j = int(np.searchsorted(self.span_first, end, side="right")) - 1
-        if end < nb and self.span_first[j] != end and self.prepared.span_names[j] != "linear":
-            end = int(self.span_first[j + 1])
+        span_first = self._span_first()
+        j = int(np.searchsorted(span_first, end, side="right")) - 1
+        if end < nb and span_first[j] != end and src.span_names[j] != "linear":
+            end = int(span_first[j + 1])
         return end
 
     def _time_law(self, state: _Written, end: int):
         from . import pipeline
-        p = self.prepared
+        src = self.src
         b0 = state.block
-        blocks = p.blocks.window(b0, end)
-        first = int(np.searchsorted(self.span_first, b0, side="right")) - 1
-        last = int(np.searchsorted(self.span_first, end, side="left"))
-        spans = [(max(f, b0) - b0, min(s, end) - b0) for f, s in p.spans[first:last]]
-        names = p.span_names[first:last]
-        inside = b0 > p.spans[first][0]
+        blocks = src.window(b0, end)
+        span_first = self._span_first()
+        first = int(np.searchsorted(span_first, b0, side="right")) - 1
+        last = int(np.searchsorted(span_first, end, side="left"))
+        spans = [(max(f, b0) - b0, min(s, end) - b0) for f, s in src.spans[first:last]]
+        names = src.span_names[first:last]
+        inside = b0 > src.spans[first][0]
         if inside:        # the rest of a linear path whose first blocks a window before planned
-            measures, _ = pipeline.build_measures(blocks, spans[1:], names[1:], self.machine, p.build, p.opts,
+            measures, _ = pipeline.build_measures(blocks, spans[1:], names[1:], self.machine, src.build, src.opts,
                                                   None)
-            measures.insert(0, _offset_linear_measure(blocks, spans[0], self.machine, b0 - p.spans[first][0]))
+            measures.insert(0, _offset_linear_measure(blocks, spans[0], self.machine, b0 - src.spans[first][0]))
         else:
-            measures, _ = pipeline.build_measures(blocks, spans, names, self.machine, p.build, p.opts, None)
+            measures, _ = pipeline.build_measures(blocks, spans, names, self.machine, src.build, src.opts, None)
         if state.lead is not None:
             measures[0].seed = state.lead[-1].copy()
         spill = []
-        limits = _left_over(p.limits, state.samples, float(self.machine.period_s))
+        limits = _left_over(src.limits, state.samples, float(self.machine.period_s))
         law = pipeline.plan_time_law(measures, spans, blocks, self.machine, None, limits=limits,
-                                     filename=self.program.filename, lead_in=state.lead, spill=spill,
+                                     filename=self.filename, lead_in=state.lead, spill=spill,
                                      origin=state.origin)
         self.stats["blocks_planned"] += end - b0
         self.stats["window_blocks_max"] = max(self.stats["window_blocks_max"], end - b0)
@@ -223,11 +258,11 @@ class _Streamer:
         return law
 
     def _cut(self, b0: int, end: int, law):
-        """The last block in (b0, end) where a window may begin (``may_begin``), a chain begins, no cut was
+        """The last block in (b0, end) where a window may begin (``_may_begin``), a chain begins, no cut was
         forbidden and that no slow-down window crossed; else None."""
         chain_of_block = np.cumsum(law.chain_start) - 1
         spill = law.spill
-        candidates = b0 + 1 + np.flatnonzero(self.may_begin[b0 + 1:end] & law.chain_start[1:end - b0])
+        candidates = b0 + 1 + np.flatnonzero(self._may_begin(b0 + 1, end) & law.chain_start[1:end - b0])
         for b in candidates[::-1].tolist():
             if b in self.forbidden:
                 continue
@@ -239,7 +274,6 @@ class _Streamer:
     def _write(self, state: _Written, law, cut: int) -> _Written:
         """Hand the window's samples before block ``cut`` to the sink (the first, the pose the window before
         ended on, only in the first window) and return where the next window begins."""
-        p = self.prepared
         b0 = law.first_block
         end_block = cut - b0
         n = int(np.searchsorted(law.block, end_block, side="left"))
@@ -247,13 +281,13 @@ class _Streamer:
         joints = law.joints[begin:n]
         blocks_of = law.block[begin:n] + b0
         self._check_positions(joints, blocks_of, state.samples)
-        self.sink.write(joints, p.blocks.row[blocks_of].astype(np.int32))
+        self.sink.write(joints, self.src.column("row", blocks_of).astype(np.int32))
         lead = joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]
         self.stats["replans"] = max(self.stats["replans"], int(law.stats.get("replans", 0)))
         for w in law.warnings:
             self.warnings.setdefault(w, None)
-        origin = (law.chains.origin_at(end_block, inside_path=not _is_span_start(self.span_first, cut))
-                  if cut < p.blocks.n else None)
+        origin = (law.chains.origin_at(end_block, inside_path=not _is_span_start(self._span_first(), cut))
+                  if cut != self.src.n else None)
         return _Written(block=cut, mark=self.sink.mark(), samples=state.samples + joints.shape[0], lead=lead,
                         chains=state.chains + int(np.count_nonzero(law.chain_start[:end_block])), origin=origin)
 
@@ -262,7 +296,7 @@ class _Streamer:
             self.machine.check_limits(joints)
         except KinematicsError as exc:
             b = int(blocks_of[exc.sample])
-            raise KinematicsError(str(exc), sample=before + exc.sample, line=int(self.prepared.blocks.line[b]),
+            raise KinematicsError(str(exc), sample=before + exc.sample, line=int(self.src.column("line", b)),
                                   expected=exc.expected) from None
 
 

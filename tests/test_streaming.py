@@ -175,7 +175,7 @@ def test_no_cut_where_a_slow_down_window_crossed_between_chains():
     from types import SimpleNamespace
     from cncmotion.streaming import _Streamer
     chain_start = np.array([True, False, True, False, True, True])          # chains begin at blocks 0, 2, 4, 5
-    me = SimpleNamespace(may_begin=np.ones(7, dtype=bool), forbidden=set())
+    me = SimpleNamespace(_may_begin=lambda a, b: np.ones(b - a, dtype=bool), forbidden=set())
     law = SimpleNamespace(chain_start=chain_start, spill=np.zeros((0, 3), dtype=np.int64))
     assert _Streamer._cut(me, 0, 6, law) == 5
     law.spill = np.array([[2, 3, 0]])          # a window from chain 2 (block 4) reached chain 3 (block 5)

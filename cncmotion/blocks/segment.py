@@ -144,20 +144,68 @@ def path_tolerances(program, machine, rows: np.ndarray, tolerance_mm: float | No
     return tip, axis, naive
 
 
+@dataclass
+class MotionContext:
+    """What ``motion_blocks`` of a program's rows needs of the rows before them (``motion_blocks_chunk``): the
+    point the last row left, the TCP state in effect, the running totals of the events and dwells over the rows
+    before (``pre``, ``post``, ``dwell``) and their values at the last motion block (``*_mark``, as the whole
+    program's differences of running totals take them), that block's end joints and TCP state, and the rows
+    read so far (``row0``, where the next rows' numbers begin)."""
+
+    prev_point: np.ndarray
+    tcp: bool
+    row0: int = 0
+    pre: int = 0
+    post: int = 0
+    dwell: float = 0.0
+    pre_mark: int = 0
+    post_mark: int = 0
+    dwell_mark: float = 0.0
+    last_end_joints: np.ndarray | None = None
+    last_tcp: bool = False
+
+    @classmethod
+    def at_start(cls, machine) -> "MotionContext":
+        return cls(prev_point=np.zeros(6), tcp=bool(machine.tcp_default))
+
+    @property
+    def dwell_after_s(self) -> float:
+        """The dwell after the last motion block so far (the program's, once its last rows are read)."""
+        return float(self.dwell - self.dwell_mark)
+
+
 def motion_blocks(program, machine, tolerance_mm: float | None = None,
                   tolerance_deg: float | None = None) -> MotionBlocks:
     """The moving blocks of ``program`` on ``machine`` with their rests, feed measures and path tolerances
     (module docstring; ``path_tolerances`` for the two overrides of the machine's default tolerances)."""
+    context = MotionContext.at_start(machine)
+    blocks, context = motion_blocks_chunk(program, machine, context, tolerance_mm, tolerance_deg)
+    return replace_dwell_after(blocks, context.dwell_after_s)
+
+
+def replace_dwell_after(blocks: MotionBlocks, dwell_after_s: float) -> MotionBlocks:
+    from dataclasses import replace
+    return replace(blocks, dwell_after_s=float(dwell_after_s))
+
+
+def motion_blocks_chunk(program, machine, context: MotionContext, tolerance_mm: float | None = None,
+                        tolerance_deg: float | None = None) -> tuple[MotionBlocks, MotionContext]:
+    """``motion_blocks`` of the rows of ``program`` that follow the rows ``context`` describes (a program read a
+    chunk of rows at a time): the blocks, their ``row`` numbered from ``context.row0``, and the context after
+    them.  The blocks of consecutive chunks are the whole program's, value for value; ``dwell_after_s`` is 0
+    (the program's is ``context.dwell_after_s`` after its last chunk)."""
     n = program.n_blocks
-    tcp_all = machine.tcp_state(program)
+    first_ever = context.last_end_joints is None
+    tcp_all = program.tcp_state(on_codes=machine.tcp_on_codes, off_codes=machine.tcp_off_codes,
+                                initial=context.tcp)
     moving_code = program.motion >= 0
     points, arc_center = _controlled_points(program, machine, tcp_all)
-    prev_end = np.vstack((np.zeros((1, 6)), points[:-1])) if n else np.zeros((0, 6))
+    prev_end = np.vstack((np.asarray(context.prev_point, dtype=float)[None], points[:-1])) if n else np.zeros((0, 6))
     moved = np.any(np.abs(points - prev_end) > ZERO_MOVE, axis=1)
     is_arc = np.isin(program.motion, (2, 3))
     rows = np.flatnonzero(moving_code & (moved | is_arc))
     # events per program row: before the row's motion (dwell, M6, M-codes other than stops, TCP switch)
-    # and after it (stops)
+    # and after it (stops); running totals from the rows before (cum_x[i]: the total before row i)
     m_rows = np.asarray(program.m_block, dtype=np.int64)
     m_codes = np.asarray(program.m_code)
     pre = (program.dwell_s > 0) | program.tool_change | (program.tcp_code != 0)
@@ -166,26 +214,33 @@ def motion_blocks(program, machine, tolerance_mm: float | None = None,
         is_stop = np.isin(m_codes, STOP_M_CODES)
         pre[m_rows[~is_stop]] = True
         post[m_rows[is_stop]] = True
-    cum_pre = np.concatenate(([0], np.cumsum(pre)))       # cum_pre[r + 1] = events in rows 0..r
-    cum_post = np.concatenate(([0], np.cumsum(post)))
-    cum_dwell = np.concatenate(([0.0], np.cumsum(program.dwell_s)))
+    cum_pre = context.pre + np.concatenate(([0], np.cumsum(pre)))
+    cum_post = context.post + np.concatenate(([0], np.cumsum(post)))
+    cum_dwell = np.cumsum(np.concatenate(([float(context.dwell)], program.dwell_s)))
     prev = np.concatenate(([-1], rows[:-1]))
-    events_pre = cum_pre[rows + 1] - cum_pre[prev + 1]      # rows prev+1 .. r
-    events_post = cum_post[rows] - cum_post[np.maximum(prev, 0)] * (prev >= 0)   # rows prev .. r-1
-    dwell_before = cum_dwell[rows + 1] - cum_dwell[prev + 1]
+    before = prev >= 0
+    pre_mark = np.where(before, cum_pre[prev + 1], context.pre_mark)
+    post_mark = np.where(before, cum_post[np.maximum(prev, 0)], context.post_mark)
+    dwell_mark = np.where(before, cum_dwell[prev + 1], context.dwell_mark)
+    events_pre = cum_pre[rows + 1] - pre_mark            # rows prev+1 .. r
+    events_post = cum_post[rows] - post_mark             # rows prev .. r-1
+    dwell_before = cum_dwell[rows + 1] - dwell_mark
     tcp = tcp_all[rows]
-    tcp_changed = np.concatenate(([False], tcp[1:] != tcp[:-1]))
+    tcp_changed = np.concatenate(([False if first_ever else bool(context.last_tcp) != bool(tcp[0])],
+                                  tcp[1:] != tcp[:-1])) if rows.size else np.zeros(0, dtype=bool)
     rest_before = (events_pre > 0) | (events_post > 0) | tcp_changed
-    if rows.size:
+    if rows.size and first_ever:
         rest_before[0] = True
-    dwell_after = float(cum_dwell[-1] - cum_dwell[rows[-1] + 1]) if rows.size else float(cum_dwell[-1])
 
     end = points[rows]
     start = prev_end[rows].copy()
-    initial_tcp = bool(tcp[0]) if rows.size else bool(machine.tcp_default)
-    initial_pts = start[:1] if rows.size else np.zeros((1, 6))
-    initial_joints = _program_to_joints(machine, initial_pts, np.array([initial_tcp]))[0]
     end_joints = _program_to_joints(machine, end, tcp) if rows.size else np.zeros((0, machine.n_joints))
+    if first_ever:
+        initial_tcp = bool(tcp[0]) if rows.size else bool(machine.tcp_default)
+        initial_pts = start[:1] if rows.size else np.zeros((1, 6))
+        initial_joints = _program_to_joints(machine, initial_pts, np.array([initial_tcp]))[0]
+    else:
+        initial_joints = np.array(context.last_end_joints, dtype=float)
     start_joints = np.vstack((initial_joints[None], end_joints[:-1])) if rows.size else end_joints.copy()
     # a TCP switch keeps the joints where they are: re-express the start in the new coordinates
     for b in np.flatnonzero(tcp_changed):
@@ -202,13 +257,30 @@ def motion_blocks(program, machine, tolerance_mm: float | None = None,
         mode = "an F word in this block (G93 inverse time)" if program.feed_mode[rows[b]] == 93 else "F > 0 before it"
         raise MotionError(f"{program.filename}:{int(program.line[rows[b]])}: {what} for this feed move; expected {mode}")
     tol_mm, tol_deg, naive_mm = path_tolerances(program, machine, rows, tolerance_mm, tolerance_deg)
+    after = _context_after(context, program, points, tcp_all, cum_pre, cum_post, cum_dwell, rows, end_joints, tcp)
     return MotionBlocks(
-        row=rows, line=program.line[rows].astype(np.int32), motion=motion, start=start, end=end,
+        row=rows + context.row0, line=program.line[rows].astype(np.int32), motion=motion, start=start, end=end,
         arc_center=arc_center[rows], plane=program.plane[rows].astype(np.int16),
         arc_turns=program.arc_turns[rows].astype(np.int32), tcp=tcp, feed=feed,
         feed_mode=program.feed_mode[rows].astype(np.int8), measure=measure, rest_before=rest_before,
-        dwell_before_s=dwell_before, start_joints=start_joints, end_joints=end_joints, dwell_after_s=dwell_after,
-        initial_joints=initial_joints, tolerance_mm=tol_mm, tolerance_deg=tol_deg, naive_tolerance_mm=naive_mm)
+        dwell_before_s=dwell_before, start_joints=start_joints, end_joints=end_joints, dwell_after_s=0.0,
+        initial_joints=initial_joints, tolerance_mm=tol_mm, tolerance_deg=tol_deg,
+        naive_tolerance_mm=naive_mm), after
+
+
+def _context_after(context, program, points, tcp_all, cum_pre, cum_post, cum_dwell, rows, end_joints, tcp):
+    n = program.n_blocks
+    after = MotionContext(prev_point=points[-1].copy() if n else np.array(context.prev_point, dtype=float),
+                          tcp=bool(tcp_all[-1]) if n else context.tcp, row0=context.row0 + n,
+                          pre=int(cum_pre[-1]), post=int(cum_post[-1]), dwell=float(cum_dwell[-1]),
+                          pre_mark=context.pre_mark, post_mark=context.post_mark, dwell_mark=context.dwell_mark,
+                          last_end_joints=context.last_end_joints, last_tcp=context.last_tcp)
+    if rows.size:
+        r = int(rows[-1])
+        after.pre_mark, after.post_mark = int(cum_pre[r + 1]), int(cum_post[r])
+        after.dwell_mark = float(cum_dwell[r + 1])
+        after.last_end_joints, after.last_tcp = end_joints[-1].copy(), bool(tcp[-1])
+    return after
 
 
 def key_tolerances(blocks: MotionBlocks, first: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
@@ -337,5 +409,5 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
                     block_tolerance_deg=blocks.tolerance_deg[b])
 
 
-__all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
+__all__ = ["MotionBlocks", "MotionContext", "Runs", "motion_blocks", "motion_blocks_chunk", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
            "path_tolerances", "key_tolerances", "DEFAULT_TOLERANCE_MM", "DEFAULT_TOLERANCE_DEG"]

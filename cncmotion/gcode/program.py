@@ -132,6 +132,20 @@ class Program:
         lo, hi = np.searchsorted(self.m_block, [row, row + 1])
         return self.m_code[lo:hi]
 
+    def rows(self, first: int, stop: int) -> "Program":
+        """Rows [first, stop) as a Program of their own (the columns are absolute, so the rows keep their values;
+        the M-code events are renumbered, per-block ``extra`` arrays sliced): a program handed on a chunk of rows
+        at a time (``cncmotion.streaming``)."""
+        from dataclasses import fields, replace
+        n = self.n_blocks
+        per_block = {f.name: getattr(self, f.name)[first:stop] for f in fields(self)
+                     if isinstance(getattr(self, f.name), np.ndarray) and f.name not in ("m_block", "m_code")}
+        lo, hi = np.searchsorted(self.m_block, [first, stop])
+        extra = {k: (v[first:stop] if isinstance(v, np.ndarray) and v.shape[:1] == (n,) else v)
+                 for k, v in self.extra.items()}
+        return replace(self, **per_block, m_block=(self.m_block[lo:hi] - first).astype(self.m_block.dtype),
+                       m_code=self.m_code[lo:hi], extra=extra)
+
     def __repr__(self):
         return (f"Program({self.filename!r}, {self.n_blocks} blocks, axes {''.join(self.axes_used)}, "
                 f"{self.n_lines} lines)")

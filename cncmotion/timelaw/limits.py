@@ -71,18 +71,22 @@ def motion_lower_bound_s(blocks, machine) -> np.ndarray:
     return np.nan_to_num(t, nan=np.inf)
 
 
-def check_duration_bound(program, blocks, machine, limits: ResourceLimits) -> None:
+def check_duration_bound(program, blocks, machine, limits: ResourceLimits, first_row: int = 0,
+                         before_s: float = 0.0) -> float:
     """Refuse a program whose motion, by ``motion_lower_bound_s`` and its dwells, already passes the hours or the
-    samples limit, naming the line where the running total passes it."""
-    seconds = np.asarray(program.dwell_s, dtype=float).copy()
-    seconds[blocks.row] += motion_lower_bound_s(blocks, machine)
+    samples limit, naming the line where the running total passes it; returns the running total.  A program read
+    a chunk of rows at a time: ``program`` the chunk's rows (numbered from ``first_row`` in ``blocks.row``) and
+    ``before_s`` the total of the rows before (the same running sum, added in the same order)."""
+    seconds = np.concatenate(([float(before_s)], np.asarray(program.dwell_s, dtype=float)))
+    seconds[blocks.row - first_row + 1] += motion_lower_bound_s(blocks, machine)
     with np.errstate(over="ignore", invalid="ignore"):
-        total = np.nan_to_num(np.cumsum(seconds), nan=np.inf)
+        running = np.cumsum(seconds)
+        total = np.nan_to_num(running[1:], nan=np.inf)
     T = float(machine.period_s)
     over_hours = np.flatnonzero(total > limits.max_motion_s)
     over_samples = np.flatnonzero(total / T > limits.max_samples)
     if not (over_hours.size or over_samples.size):
-        return
+        return float(running[-1])
     hours_first = over_hours.size and (not over_samples.size or over_hours[0] <= over_samples[0])
     row = int(over_hours[0] if hours_first else over_samples[0])
     line = int(program.line[row])
