@@ -237,7 +237,7 @@ def convert_program(job: ConversionJob, program: str, output: str, report_path: 
     """Convert one program into ``output`` (atomically, with its sidecar and report, or nothing); ``label``
     names the program in the summary line (a batch's)."""
     from ..emit import sidecar_of
-    from ..gcode import parse_file, program_options
+    from ..gcode import ProgramChunks, parse_file, program_options
     from ..machine import load_machine
 
     check_outputs({"-o": output, "the sidecar of -o": sidecar_of(output, job.fmt), "--report": report_path},
@@ -246,11 +246,14 @@ def convert_program(job: ConversionJob, program: str, output: str, report_path: 
     progress = Progress(enabled=not job.quiet and sys.stderr.isatty())
     try:
         machine = with_tolerances(load_machine(job.machine_name), job.tolerance)
-        prog = parse_file(program, **program_options(machine, job.tool_table, job.subroutine_path))
-        prog.check_axes(machine.program_axes, machine.name)
+        options = program_options(machine, job.tool_table, job.subroutine_path)
         if report_path:
+            prog = parse_file(program, **options)
+            prog.check_axes(machine.program_axes, machine.name)
             done = _convert_whole(job, prog, machine, program, output, report_path, progress, started)
-        else:
+        else:       # read a chunk of lines at a time (every line checked once first, nothing kept)
+            prog = ProgramChunks(program, **options)
+            prog.validate(machine.program_axes, machine.name)
             done = _convert_streamed(job, prog, machine, program, output, progress)
     finally:
         progress.close()

@@ -19,8 +19,9 @@ from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program, read_var_fi
 from .interpret import interpret
 from .lexer import MAX_LINE_BYTES, NeedsExecution, lex
 from .program import AXES, TCP_CODES, Program
+from .chunks import ProgramChunks  # noqa: E402  (a program read a chunk of lines at a time)
 
-__all__ = ["parse_file", "parse_text", "program_options", "read_var_file", "Program", "TCP_CODES", "AXES",
+__all__ = ["ProgramChunks", "parse_file", "parse_text", "program_options", "read_var_file", "Program", "TCP_CODES", "AXES",
            "MAX_LINE_BYTES", "MAX_EXECUTED_LINES", "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
@@ -64,15 +65,23 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
                                    max_executed_lines=max_executed_lines, block_delete=block_delete,
                                    work_offsets=work_offsets, parameters=parameters)
     except GCodeError as exc:
-        if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
-            raise GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
-                             " file is a Siemens Sinumerik program, not RS274NGC / ISO 6983 G-code)",
-                             exc.expected) from None
+        hinted = siemens_hint(exc)
+        if hinted is not exc:
+            raise hinted from None
         raise
     if flags.block_delete and not block_delete and program.n_blocks:
         marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
         program.block_delete[:] = marked
     return program
+
+
+def siemens_hint(exc: GCodeError) -> GCodeError:
+    """``exc`` with a hint where its file is a Siemens program (.mpf, .spf) read as G-code (else ``exc``)."""
+    filename = exc.filename
+    if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
+        return GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
+                          " file is a Siemens Sinumerik program, not RS274NGC / ISO 6983 G-code)", exc.expected)
+    return exc
 
 
 def _earlier_fault(data, filename, exc, block_delete):

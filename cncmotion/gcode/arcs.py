@@ -25,9 +25,11 @@ _PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
 _OFFSET_LETTER = "IJK"
 
 
-def _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns):
-    """Centre, radius checks and turns of the G2/G3 blocks ``ia`` (LinuxCNC's arc_data_ijk / arc_data_r)."""
-    start = np.zeros((len(ia), 6))
+def _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns,
+          first_start=(0.0,) * 6):
+    """Centre, radius checks and turns of the G2/G3 blocks ``ia`` (LinuxCNC's arc_data_ijk / arc_data_r);
+    ``first_start``: where the first block starts (the program's origin, or the end the lines before left)."""
+    start = np.tile(np.asarray(first_start, dtype=float), (len(ia), 1))
     prev = ia - 1
     start[prev >= 0] = end[prev[prev >= 0]]
     stop = end[ia]

@@ -21,9 +21,9 @@ def _carry(rows, values, n, initial):
 
 
 
-def _resolve_ends(bl, present, incremental, scale=None):
+def _resolve_ends(bl, present, incremental, scale=None, start=(0.0,) * 6):
     """Absolute end points (n, 6) and has_axis (bool (n,), the block has an axis word): each axis
-    carried forward from 0 from the blocks that give it; X Y Z times ``scale`` (mm per program unit)
+    carried forward from ``start`` (0 at the program's start) from the blocks that give it; X Y Z times ``scale`` (mm per program unit)
     if given; G91 words add to the previous value.  Axes given in the same blocks (the usual 5-axis
     line) share one plan of the carry."""
     n = bl.n
@@ -33,7 +33,7 @@ def _resolve_ends(bl, present, incremental, scale=None):
     rows_before = plan = None
     for a, ch in enumerate(_AXIS_LETTERS):
         if _L[ch] not in present:
-            end[:, a] = 0.0
+            end[:, a] = start[a]
             continue
         rows, values = bl.blocks_and_values(_L[ch])
         if rows_before is None or not np.array_equal(rows, rows_before):
@@ -44,8 +44,8 @@ def _resolve_ends(bl, present, incremental, scale=None):
         if any_incremental:
             inc = incremental[rows]
             if inc.any():
-                values = _accumulate_incremental(values, inc)
-        _carry_into(end[:, a], plan, values, 0.0)
+                values = _accumulate_incremental(values, inc, start=start[a])
+        _carry_into(end[:, a], plan, values, start[a])
     return end, has_axis
 
 
@@ -85,14 +85,14 @@ def _carry_runs(runs, values, initial):
     return np.repeat(np.concatenate((np.array([initial], dtype=values.dtype), values)), runs)
 
 
-def _accumulate_incremental(values, inc, long_run=32):
-    """``cur = cur + v if inc else v`` over the words of one axis from ``cur = 0``, summed one by one
+def _accumulate_incremental(values, inc, long_run=32, start=0.0):
+    """``cur = cur + v if inc else v`` over the words of one axis from ``cur = start``, summed one by one
     as the interpreter does (so sums round the same way), vectorized: a run from an absolute word (or
     the start) to the next is either summed by np.add.accumulate (sequential) or, if short, in
     lockstep with the other short runs (one numpy step per word of the longest short run)."""
     out = values.copy()
     if inc[0]:
-        out[0] = 0.0 + out[0]  # (turns -0.0 into 0.0, as the interpreter's 0.0 + v)
+        out[0] = start + out[0]  # (from 0: turns -0.0 into 0.0, as the interpreter's 0.0 + v)
     starts = np.flatnonzero(~inc)
     if inc[0]:
         starts = np.concatenate(([0], starts))

@@ -13,6 +13,8 @@ end points carried forward), ``arcs`` (G2 / G3 centres and checks).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
+
 import numpy as np
 
 from ..units import MM_PER_INCH
@@ -24,8 +26,35 @@ from .program import AXES, STOP_CODES, TCP_CODES, Program
 from .word_blocks import _AXIS_LETTERS, _G, _L, _M, _N, _Blocks, _check_unique, _letter_name
 
 
+@dataclass
+class ModalState:
+    """The modal state a block starts in: the program's start (the defaults) or where the blocks before left it
+    (``after``: a program read a chunk of lines at a time, ``gcode.chunks``).  Codes are ten times the G
+    number; ``feed_number`` is the F number in effect as written (in the units at the move); ``ended``: an M2 /
+    M30 was read (nothing after it runs)."""
+
+    units: int = 210
+    distance: int = 900
+    arc_distance: int = 911
+    plane: int = 170
+    feed_mode: int = 940
+    motion: int = 800
+    feed_number: float = np.nan
+    path_mode: int = 640
+    path_tolerance_mm: float = np.nan
+    path_naive_tolerance_mm: float = np.nan
+    spindle_dir: int = 0
+    spindle_rpm: float = np.nan
+    tool: int = -1
+    end: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ended: bool = False
+    after: "ModalState | None" = field(default=None, repr=False)
+
+
 def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, program_names,
-              block_delete: bool) -> Program:
+              block_delete: bool, state: ModalState | None = None) -> Program:
+    """The Program of the lexer's ``words`` from the modal ``state`` (default: the program's start); the state
+    after the last block is left in ``state.after`` where a state was given."""
     # block delete switch on: drop the '/' lines
     if block_delete and len(block_delete_lines):
         words = words.select(~np.isin(words.line, np.asarray(block_delete_lines, dtype=np.int32)))
@@ -116,6 +145,7 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
     bl.check()
 
     # the program ends at the first M2 / M30 (LinuxCNC reads no further)
+    state = state if state is not None else ModalState()
     ends = np.flatnonzero(np.isin(mcode, (2, 30)))
     if len(ends):
         last_block = int(mblk[ends[0]])
@@ -128,7 +158,8 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
             sel = mblk <= last_block
             mblk, mcode, m_group = mblk[sel], mcode[sel], m_group[sel]
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        return _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names)
+        return _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names, state,
+                      ended=bool(len(ends)))
 
 
 class _GroupCodes(dict):
@@ -160,7 +191,8 @@ class _GroupCodes(dict):
         return _carry(gblk.take(sel), g10.take(sel).astype(np.int16), bl.n, initial)
 
 
-def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names) -> Program:
+def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names, state: ModalState,
+           ended: bool) -> Program:
     """The Program from the blocks, the G words' blocks ``gblk``, codes ``g10`` (ten times the
     number) and groups, and the M words' blocks ``mblk``, codes and groups (in source order)."""
     n = bl.n
@@ -171,10 +203,11 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
 
     # everything taken from the words first (the end points, the largest, first of all), then the
     # word arrays are let go (peak memory)
-    units = gc.modal(C.G_UNITS, 210) // 10
+    units10 = gc.modal(C.G_UNITS, state.units)
+    units = units10 // 10
     scale = np.where(units == 20, MM_PER_INCH, 1.0)
-    distance = gc.modal(C.G_DISTANCE, 900)
-    end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None)
+    distance = gc.modal(C.G_DISTANCE, state.distance)
+    end, has_axis = _resolve_ends(bl, present, distance == 910, scale if (units == 20).any() else None, state.end)
     words_of_block = {ch: bl.per_block(_L[ch]) if _L[ch] in present else absent for ch in "FSTIJKRPQH"}
     axis_first = {}
     for ax, ch in zip(AXES, _AXIS_LETTERS):  # where each axis is first named (a machine without it refuses there)
@@ -190,13 +223,16 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     def col(ch):
         return words_of_block[ch]
 
-    arc_absolute = gc.modal(C.G_ARC_DISTANCE, 911) == 901
-    plane = (gc.modal(C.G_PLANE, 170) // 10).astype(np.int8)
-    feed_mode = (gc.modal(C.G_FEED_MODE, 940) // 10).astype(np.int8)
+    arc_distance = gc.modal(C.G_ARC_DISTANCE, state.arc_distance)
+    arc_absolute = arc_distance == 901
+    plane10 = gc.modal(C.G_PLANE, state.plane)
+    plane = (plane10 // 10).astype(np.int8)
+    feed_mode10 = gc.modal(C.G_FEED_MODE, state.feed_mode)
+    feed_mode = (feed_mode10 // 10).astype(np.int8)
 
     # motion
     explicit = gc[C.G_MOTION]
-    modal_motion = gc.modal(C.G_MOTION, 800)
+    modal_motion = gc.modal(C.G_MOTION, state.motion)
     motion = np.where((explicit >= 0) & (explicit <= 30), explicit,
                       np.where(has_axis, modal_motion, -1))
     bad = np.flatnonzero(has_axis & (motion == 800))
@@ -245,9 +281,8 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     has_f = ~np.isnan(f)
     mode_word = gc[C.G_FEED_MODE] >= 0
     feed_rows = np.flatnonzero(has_f | mode_word)  # the F in effect is the last F; a G93/G94 word resets it
-    feed_number = _carry(feed_rows, f[feed_rows], n, np.nan)
+    feed_number = _carry(feed_rows, f[feed_rows], n, state.feed_number)
     feed = np.where(feed_mode == 93, f, feed_number * scale)
-    del feed_number
     feeding = (motion >= 1)
     bad = np.flatnonzero(feeding & (feed_mode == 93) & ~has_f)
     if len(bad):
@@ -270,7 +305,7 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     arc_turns = np.zeros(n, dtype=np.int32)
     ia = np.flatnonzero(is_arc)
     if len(ia):
-        _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns)
+        _arcs(bl, ia, motion, plane, end, scale, units, arc_absolute, vals, arc_center, arc_turns, state.end)
 
     # dwell
     dwell_s = np.zeros(n)
@@ -292,10 +327,10 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     path = gc[C.G_PATH]
     rows = np.flatnonzero(path >= 0)
     code, p_at, q_at, scale_at = path[rows], vals["P"][rows], vals["Q"][rows], scale[rows]
-    path_mode = _carry(rows, code, n, np.int16(640))
-    path_tol = _carry(rows, np.where(code == 640, p_at * scale_at, np.nan), n, np.nan)
+    path_mode = _carry(rows, code, n, np.int16(state.path_mode))
+    path_tol = _carry(rows, np.where(code == 640, p_at * scale_at, np.nan), n, state.path_tolerance_mm)
     path_naive = _carry(rows, np.where(code == 640, np.where(np.isnan(q_at), p_at, q_at) * scale_at, np.nan), n,
-                        np.nan)
+                        state.path_naive_tolerance_mm)
 
     # M codes
     stop = np.zeros(n, dtype=bool)
@@ -306,11 +341,12 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     for code, d in ((3, 1), (4, -1), (5, 0)):
         sp[mblk[mcode == code]] = d
     rows = np.flatnonzero(sp > -2)
-    spindle_dir = _carry(rows, sp[rows], n, 0).astype(np.int8)
+    spindle_dir = _carry(rows, sp[rows], n, state.spindle_dir).astype(np.int8)
     rows = np.flatnonzero(~np.isnan(s)) if _L["S"] in present else ()
-    spindle_rpm = _carry(rows, s[rows], n, np.nan) if len(rows) else np.full(n, np.nan)
+    spindle_rpm = _carry(rows, s[rows], n, state.spindle_rpm) if len(rows) else np.full(n, state.spindle_rpm)
     rows = np.flatnonzero(~np.isnan(t)) if _L["T"] in present else ()
-    tool = _carry(rows, t[rows], n, -1.0).astype(np.int32) if len(rows) else np.full(n, -1, dtype=np.int32)
+    tool = (_carry(rows, t[rows], n, float(state.tool)).astype(np.int32) if len(rows)
+            else np.full(n, state.tool, dtype=np.int32))
 
     # TCP switches
     tcp_code = np.zeros(n, dtype=np.int8)
@@ -330,6 +366,16 @@ def _build(bl: _Blocks, gblk, g10, g_group, mblk, mcode, m_group, n_lines, progr
     extra = {}
     if _L["H"] in present:
         extra["tcp_h"] = vals["H"]
+    if n:
+        state.after = replace(state, units=int(units10[-1]), distance=int(distance[-1]),
+                              arc_distance=int(arc_distance[-1]), plane=int(plane10[-1]),
+                              feed_mode=int(feed_mode10[-1]), motion=int(modal_motion[-1]),
+                              feed_number=float(feed_number[-1]), path_mode=int(path_mode[-1]),
+                              path_tolerance_mm=float(path_tol[-1]), path_naive_tolerance_mm=float(path_naive[-1]),
+                              spindle_dir=int(spindle_dir[-1]), spindle_rpm=float(spindle_rpm[-1]),
+                              tool=int(tool[-1]), end=tuple(float(v) for v in end[-1]), ended=ended, after=None)
+    else:
+        state.after = replace(state, ended=ended, after=None)
     return Program(
         filename=bl.filename, line=bl.line, motion=motion, end=end, feed=feed, feed_mode=feed_mode,
         plane=plane, arc_center=arc_center, arc_turns=arc_turns, dwell_s=dwell_s, stop=stop,
