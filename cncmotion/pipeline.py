@@ -269,7 +269,7 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
 
 # -- the program a chunk of rows at a time: motion blocks, checks and paths to build over a buffer of blocks -------
 
-DEFAULT_CHUNK_ROWS = 100_000        # program rows read at a time by ``RollingMotion``
+DEFAULT_CHUNK_ROWS = 32_768         # rows of a parsed Program handed to ``RollingMotion`` at a time
 
 
 def program_row_chunks(program, rows: int = DEFAULT_CHUNK_ROWS):
@@ -282,7 +282,8 @@ def program_row_chunks(program, rows: int = DEFAULT_CHUNK_ROWS):
 class RollingMotion:
     """``prepare_motion`` over a program handed in consecutive chunks of rows (``chunks``, Programs), holding the
     motion blocks of a buffer [base, top) only: ``extend_to(b)`` reads chunks until the paths to build
-    (``spans``, global block numbers) are final up to block b or the program ends; ``release(b)`` lets go of
+    (``spans``, global block numbers) are final up to block b (a linear path's blocks, all of any other
+    path's) or the program ends; ``release(b)`` lets go of
     the blocks before the last rest at or before b.  The blocks, checks and paths are ``prepare_motion``'s:
 
     * the motion blocks of each chunk follow from the rows before it (``segment.MotionContext``);
@@ -378,8 +379,10 @@ class RollingMotion:
         limit = self.top - 1            # junctions from here on may change with the next chunk
         if self.interpolator in REDUCED_INTERPOLATORS:
             limit = min(limit, self._band_limit())
-        final = [s for _, s in spans if s < limit]
-        self.final = max(final) if final else self.base
+        # the paths' partition of [base, limit) is final; a window may end inside a linear path (it is
+        # block-local) but must hold the whole of any other
+        k = max(int(np.searchsorted([f for f, _ in spans], limit, side="right")) - 1, 0)
+        self.final = max(limit if names[k] == "linear" else spans[k][0], self.base)
 
     def _band_limit(self) -> int:
         """The first junction within ``passable_corners``' widest band of the buffer's end (its keys' polyline)."""

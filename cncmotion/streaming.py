@@ -282,7 +282,8 @@ class _Streamer:
         blocks_of = law.block[begin:n] + b0
         self._check_positions(joints, blocks_of, state.samples)
         self.sink.write(joints, self.src.column("row", blocks_of).astype(np.int32))
-        lead = joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]
+        # (a copy: a view would keep the window's joints alive in every _Written kept)
+        lead = (joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]).copy()
         self.stats["replans"] = max(self.stats["replans"], int(law.stats.get("replans", 0)))
         for w in law.warnings:
             self.warnings.setdefault(w, None)

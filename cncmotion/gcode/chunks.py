@@ -24,7 +24,7 @@ from ..errors import GCodeError
 from .interpret import ModalState, interpret
 from .lexer import NeedsExecution, lex
 
-DEFAULT_CHUNK_BYTES = 4 << 20           # program text lexed at a time (about 500 k lines of CAM output)
+DEFAULT_CHUNK_BYTES = 256 << 10         # program text lexed at a time (about 35 k lines of CAM output)
 WHOLE_SLICE_ROWS = 100_000              # rows a time of a program held whole
 
 
