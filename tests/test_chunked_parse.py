@@ -120,3 +120,20 @@ def test_a_program_with_o_words_and_parameters_is_held_whole(tmp_path):
     assert src.stats["whole"]
     for name, v in columns(parse_file(path)).items():
         np.testing.assert_array_equal(cols[name], v, err_msg=name)
+
+
+def test_blocks_csv_written_a_chunk_at_a_time_is_the_whole_programs(tmp_path, monkeypatch):
+    from cncmotion.cli import main
+    from cncmotion.commands.blocks import block_arrays, csv_rows
+    import cncmotion.gcode.chunks as chunks
+    path = tmp_path / "plain.ngc"
+    path.write_text(PLAIN.replace("M30\n", "") * 4 + "G43.4 H1\nX1\nG49\nX2\nM30\n")
+    whole = parse_file(path)
+    cols = block_arrays(whole)
+    expected = (",".join(c[0] for c in cols) + "\n").encode("ascii") + csv_rows(cols, whole.n_blocks)
+    monkeypatch.setattr(chunks, "DEFAULT_CHUNK_BYTES", 50)
+    out = tmp_path / "blocks.csv"
+    with pytest.raises(SystemExit) as done:
+        main(["blocks", str(path), "-o", str(out)])
+    assert done.value.code in (0, None)
+    assert out.read_bytes() == expected

@@ -37,17 +37,18 @@ def _text_column(values, name_of) -> TextColumn:
     return TextColumn(codes.reshape(-1), [name_of(v) for v in distinct.tolist()])
 
 
-def block_arrays(program):
+def block_arrays(program, axes_used=None, tcp_before: bool = False):
     """(name, values) in output order: values a numpy array (float: NaN is an empty cell; integer or bool) or a
-    ``TextColumn``."""
+    ``TextColumn``.  A chunk of a program's rows (``gcode.ProgramChunks``): ``axes_used`` the whole program's,
+    ``tcp_before`` the TCP state its rows start in."""
     axis_index = {ax: k for k, ax in enumerate(("x", "y", "z", "a", "b", "c"))}
     cols = [("line", program.line), ("motion", _text_column(program.motion, _MOTION.__getitem__))]
-    for ax in program.axes_used:
+    for ax in (program.axes_used if axes_used is None else axes_used):
         cols.append((ax, program.end[:, axis_index[ax]]))
     cols += [
         ("feed", program.feed),
         ("feed_mode", _text_column(program.feed_mode == 93, lambda g93: "G93" if g93 else "G94")),
-        ("tcp", program.tcp_state()),
+        ("tcp", program.tcp_state(initial=tcp_before)),
         ("tcp_code", _text_column(program.tcp_code, TCP_CODES.__getitem__)),
         ("plane", _text_column(program.plane, lambda p: f"G{p}")),
         ("arc_cx", program.arc_center[:, 0]),
@@ -103,12 +104,12 @@ def _json_cell(v):
     return v
 
 
-def csv_rows(cols, n_blocks: int) -> bytes:
+def csv_rows(cols, n_blocks: int, compiled: bool | None = None) -> bytes:
     """The CSV rows (no header) of ``block_arrays``' columns ``cols`` (``n_blocks`` rows): each cell as ``_csv_cell`` writes it (``repr`` of a float,
     empty for NaN, ``str`` of an integer, 0 / 1 for a flag, the text), by the compiled writer
     (``cncmotion.emit.numtext``) for a program of at least ``COMPILED_FROM_BLOCKS`` blocks (below that, numba's
-    import would cost more than it saves), else cell by cell."""
-    if n_blocks < COMPILED_FROM_BLOCKS:
+    import would cost more than it saves; ``compiled`` decides for a chunk of a program), else cell by cell."""
+    if not (compiled if compiled is not None else n_blocks >= COMPILED_FROM_BLOCKS):
         rows = zip(*[c[1] for c in _as_lists(cols)])
         return "".join(",".join(_csv_cell(v) for v in row) + "\n" for row in rows).encode("ascii")
     from ..emit.numtext import INT, REPR, TEXT, format_rows
@@ -156,13 +157,24 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     check_outputs({"-o": output}, inputs=[program])
     from ..gcode import ToolTable
     tools = ToolTable.read(tool_table) if tool_table else None
-    prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
-    if fmt == "csv":
-        cols = block_arrays(prog)
-        text = (",".join(c[0] for c in cols) + "\n").encode("ascii") + csv_rows(cols, prog.n_blocks)
+    if fmt == "csv":        # a chunk of lines at a time: every line checked first, then the rows written
+        from ..gcode import ProgramChunks
+        src = ProgramChunks(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
+        src.validate()
+        compiled = src.n_blocks >= COMPILED_FROM_BLOCKS
         with atomic_output(output, "wb") as f:
-            f.write(text)
+            tcp = False
+            for k, chunk in enumerate(src.chunks()):
+                cols = block_arrays(chunk, src.axes_used, tcp)
+                if k == 0:
+                    f.write((",".join(c[0] for c in cols) + "\n").encode("ascii"))
+                f.write(csv_rows(cols, chunk.n_blocks, compiled))
+                tcp = bool(cols[[c[0] for c in cols].index("tcp")][1][-1])
+            if src.n_blocks == 0:
+                f.write((",".join(c[0] for c in block_arrays(parse_file(program, block_delete=block_delete),
+                                                                src.axes_used)) + "\n").encode("ascii"))
         return
+    prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
     cols = block_columns(prog)
     names = [c[0] for c in cols]
     rows = zip(*[c[1] for c in cols]) if prog.n_blocks else iter(())

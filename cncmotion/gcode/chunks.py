@@ -29,26 +29,34 @@ WHOLE_SLICE_ROWS = 100_000              # rows a time of a program held whole
 
 
 class ProgramChunks:
-    def __init__(self, path, chunk_bytes: int = DEFAULT_CHUNK_BYTES, block_delete: bool = False, **options):
+    def __init__(self, path, chunk_bytes: int | None = None, block_delete: bool = False, **options):
         self.filename = os.fspath(path)
-        self.chunk_bytes = int(chunk_bytes)
+        self.chunk_bytes = int(chunk_bytes or DEFAULT_CHUNK_BYTES)
         self.block_delete = block_delete
         self.options = options
         self.whole = None               # the Program, where it is held whole (module docstring)
         self.validated = False
+        self.axes_used, self.n_blocks = (), 0   # the whole program's (``validate``)
         self.stats = {"chunks": 0, "whole": False}
 
     def validate(self, machine_axes=None, machine_name: str = "the machine") -> None:
         """Read every line once (nothing kept): raise what ``parse_file`` would raise, then what
         ``Program.check_axes`` would.  Decides whether the program is held whole."""
         axes_error = None
+        used, self.n_blocks = set(), 0
         for program in self._chunks():
+            used.update(program.axes_used)
+            self.n_blocks += program.n_blocks
             if machine_axes is not None and axes_error is None:
                 try:
                     program.check_axes(machine_axes, machine_name)
                 except GCodeError as exc:
                     axes_error = exc
         self.validated = True
+        if self.whole is not None:      # (the chunks read before it needed executing were counted too)
+            self.n_blocks = self.whole.n_blocks
+        from .program import AXES
+        self.axes_used = tuple(ax for ax in AXES if ax in used)
         if axes_error is not None:
             raise axes_error
 
