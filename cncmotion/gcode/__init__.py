@@ -87,6 +87,11 @@ def siemens_hint(exc: GCodeError) -> GCodeError:
 def _earlier_fault(data, filename, exc, block_delete):
     """Errors come in line order: the lexer stops at the first line it cannot read, but a block before it
     may hold a fault only the interpreter sees (a bad M code on line 2 before a bad letter on line 7)."""
+    return earlier_fault(data, exc, lambda before: parse_text(before, filename, block_delete=block_delete))
+
+
+def earlier_fault(data: bytes, exc: GCodeError, read) -> GCodeError:
+    """The fault ``read(data's lines before exc's line)`` raises on an earlier line than ``exc``'s, else ``exc``."""
     if exc.line <= 1:
         return exc
     cut = -1
@@ -95,7 +100,10 @@ def _earlier_fault(data, filename, exc, block_delete):
         if cut < 0:
             return exc
     try:
-        parse_text(data[:cut + 1], filename, block_delete=block_delete)
+        read(data[:cut + 1])
+    except NeedsExecution:
+        if not isinstance(exc, NeedsExecution):
+            raise
     except GCodeError as earlier:
         if earlier.line < exc.line and "no closing '%'" not in earlier.what:
             return earlier

@@ -16,6 +16,7 @@ next ``%`` line).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -156,24 +157,14 @@ class ProgramChunks:
 
     def _earlier_fault(self, text, exc, state):
         """As ``parse_text``'s ``_earlier_fault``, from the chunk's modal state."""
-        if exc.line <= 1:
-            return exc
-        cut = -1
-        for _ in range(exc.line - 1):
-            cut = text.find(b"\n", cut + 1)
-            if cut < 0:
-                return exc
-        try:
-            words, flags, n_lines, _ = lex(text[:cut + 1], self.filename)
+        from . import earlier_fault
+
+        def read(before):
+            words, flags, n_lines, _ = lex(before, self.filename)
             if not state.ended:
                 interpret(words, self.filename, n_lines, flags.block_delete, [], self.block_delete,
-                          ModalState(**{k: getattr(state, k) for k in state.__dataclass_fields__}))
-        except NeedsExecution:
-            raise
-        except GCodeError as earlier:
-            if earlier.line < exc.line:
-                return earlier
-        return exc
+                          dataclasses.replace(state, after=None))
+        return earlier_fault(text, exc, read)
 
 
 def _shifted(exc: GCodeError, lines: int) -> GCodeError:
