@@ -196,3 +196,71 @@ def test_block_tangents_in_chunks_are_the_whole_programs():
     for chunk in (1, 2, 7):
         parts = block_tangents(blocks, chunk=chunk)
         assert all(np.array_equal(a, b) for a, b in zip(parts, whole))
+
+
+def mixed_raster(rows: int) -> str:
+    """Rows of short G1 blocks (some in G91, some arcs), a dwell, a tool change, a G64 P change and rapids
+    between rows: modal state and rests on both sides of every chunk boundary."""
+    lines = ["G21 G90 G94 G17", "S8000 M3", "G0 X0 Y0 Z5", "G1 Z0 F600"]
+    for r in range(rows):
+        y = 0.5 * r
+        if r:
+            lines += ["G0 Z0.5", f"G0 X0 Y{y:.1f}", "G1 Z0 F600"]
+        lines += ["F2400", "G64 P0.01" if r % 2 else "G64 P0.05"]
+        lines += [f"X{0.4 * k:.1f}" for k in range(1, 6)]
+        lines += ["G91", "X0.3", "X0.3 Y0.01", "G90"]
+        lines += [f"G2 X{2.6 + 0.4:.1f} Y{y:.2f} I0.2 J-0.005" if r % 3 == 0 else f"X3.0 Y{y:.2f}"]
+        if r % 7 == 3:
+            lines += ["G4 P0.1"]
+        if r % 11 == 5:
+            lines += ["T2 M6"]
+    lines += ["G0 Z5", "M5", "M30"]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("interpolator", ["linear", "biarc"])
+def test_a_program_read_in_chunks_streams_the_whole_programs_samples(tmp_path, interpolator):
+    """Chunks of a few hundred bytes of text (about 20 lines), windows of 30 blocks: the samples and their
+    program rows are plan_motion's of the whole parse, and the buffer never held the whole program."""
+    from cncmotion.gcode import ProgramChunks
+    from cncmotion.pipeline import plan_motion
+    path = tmp_path / "mixed.ngc"
+    path.write_text(mixed_raster(60))
+    machine = load_machine("xyzbc-trt")
+    sink = MemorySink()
+    src = ProgramChunks(path, chunk_bytes=300)
+    summary = stream_motion(src, machine, interpolator, sink, window_blocks=30)
+    traj = plan_motion(parse_file(path), machine, interpolator)
+    joints, rows = sink.result()
+    assert np.array_equal(joints, traj.joints) and np.array_equal(rows, traj.block)
+    assert summary.stats["chunks"] > 20
+    assert summary.stats["buffer_blocks_max"] < len(traj.block_feed) / 2
+
+
+def test_a_parsed_program_handed_in_row_chunks_streams_the_pinned_samples():
+    """A parsed Program handed on 2 rows at a time with windows of one block: the whole plan's samples."""
+    case = next(c for c in CASES if c[0] == "thesis-table-4-1.ngc" and c[2] == "biarc")
+    name, machine, interpolator, options, corner_deg, how, samples, _ = case
+    from cncmotion.pipeline import plan_motion
+    program, machine = pinned_program(name, False), load_machine(machine)
+    sink = MemorySink()
+    summary = stream_motion(program, machine, interpolator, sink, dict(options), corner_deg=corner_deg,
+                            window_blocks=1, chunk_rows=2)
+    traj = plan_motion(program, machine, interpolator, dict(options), corner_deg=corner_deg)
+    joints, rows = sink.result()
+    assert summary.n_samples == samples
+    assert np.array_equal(joints, traj.joints) and np.array_equal(rows, traj.block)
+    assert summary.stats["chunks"] > 4
+
+
+def test_a_bad_last_line_leaves_no_output(tmp_path, capsys):
+    """Every line is read before anything is planned: a fault on the last line of a program of many chunks
+    names its file, line and column, and nothing is written."""
+    path = tmp_path / "long.ngc"
+    text = mixed_raster(40)
+    path.write_text(text.replace("M30\n", "G1 X1 Q7\nM30\n"))
+    out = tmp_path / "out.txt"
+    code, err = cli(["convert", path, "-m", "xyzbc-trt", "-o", out], capsys)
+    line = text.count("\n") - 1 + 1
+    assert code == 1 and f"{path}:{line}:" in err
+    assert not out.exists() and not list(tmp_path.glob("*.txt*"))
