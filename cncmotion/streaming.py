@@ -30,8 +30,12 @@ from 0, as in the whole program every chain's are: a chain's slow-downs depend o
 Not bounded: a stretch without any rest (a G64 raster whose corners are all blended and passed at speed) is
 one chain, and its window grows until it holds the whole stretch (doubling, ``window_blocks`` at a time).  The
 time law cannot start a chain at a moving state (its passes and its FIR filter start from rest), so that
-stretch's memory is that of the whole-program plan of the stretch.  The program's own columns (the parsed
-``Program`` and the ``MotionBlocks``, a few hundred bytes a block) are held whole.
+stretch's memory is that of the whole-program plan of the stretch.
+
+The program itself is not held whole either: it comes in chunks of rows (``gcode.ProgramChunks``, or a parsed
+``Program`` sliced), and ``pipeline.RollingMotion`` holds the motion blocks and paths of a buffer from the last
+rest before the third last window's start (``KEEP_WINDOWS``: a window planned again reaches back at most that
+far, else the conversion is refused naming a larger ``--window-blocks``) to the blocks the next windows need.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
     parse_file(path) -> Program
     parse_text(text: str | bytes, filename="<string>") -> Program
+    ProgramChunks(path).chunks() -> Programs of consecutive rows (a long program never held whole)
 
 Everything the reader does not understand is a :class:`~cncmotion.errors.GCodeError`
 ``FILE:LINE:COL: error: WHAT; expected X``; nothing is skipped silently.  See ``program.Program`` for
@@ -25,8 +26,9 @@ __all__ = ["ProgramChunks", "parse_file", "parse_text", "program_options", "read
            "MAX_LINE_BYTES", "MAX_EXECUTED_LINES", "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
-"""Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
-(the text, per-word and per-block arrays, the Program); the Program kept is about 125 bytes a block."""
+"""Largest program read (1 GiB, about 17 M lines).  Peak memory of ``parse_text`` is about 5 bytes per byte of
+program (the text, per-word and per-block arrays, the Program); the Program kept is about 125 bytes a block.
+``ProgramChunks`` reads a plain-words program ``chunks.DEFAULT_CHUNK_BYTES`` at a time instead."""
 
 _SIEMENS_SUFFIXES = (".mpf", ".spf")
 
