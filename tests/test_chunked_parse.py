@@ -137,3 +137,20 @@ def test_blocks_csv_written_a_chunk_at_a_time_is_the_whole_programs(tmp_path, mo
         main(["blocks", str(path), "-o", str(out)])
     assert done.value.code in (0, None)
     assert out.read_bytes() == expected
+
+
+@pytest.mark.parametrize("text", ["%\nG21 G1 X1 F100\n" + "X2\nX1\n" * 30 + "%\nX9\n",      # a tape program
+                                  "G21 G1 X1 F100\n" + "X2\nX1\n" * 30 + "%\nX9\n"])      # a '%' line later
+def test_percent_lines_are_read_as_the_whole_parse_reads_them(tmp_path, text):
+    path = tmp_path / "p.ngc"
+    path.write_text(text)
+    try:
+        whole = parse_file(path)
+    except GCodeError as exc:
+        with pytest.raises(GCodeError) as chunked:
+            ProgramChunks(path, chunk_bytes=16).validate()
+        assert str(chunked.value) == str(exc)
+        return
+    cols, _ = concatenated(ProgramChunks(path, chunk_bytes=16).chunks())
+    for name, v in columns(whole).items():
+        np.testing.assert_array_equal(cols[name], v, err_msg=name)

@@ -133,6 +133,9 @@ class ProgramChunks:
         """The Program of one chunk of whole lines after ``lines_before`` lines (None after an M2 / M30: the
         lines are only lexed, as ``parse_text`` lexes the whole file first) and the state after it."""
         name = self.filename
+        if lines_before and (text.lstrip()[:1] == b"%" or text.startswith(b"\xef\xbb\xbf")):
+            # the lexer would read a chunk's first '%' (or a byte-order mark) as the file's own
+            raise NeedsExecution(name, lines_before + 1, 1, "a '%' line after the first lines")
         try:
             try:
                 words, flags, n_lines, _ = lex(text, name)
