@@ -37,9 +37,10 @@ ROOT = Path(__file__).resolve().parents[1]
 ROW_BLOCKS = 1000
 SEG_MM = 0.05
 FEED = 1200.0
-# peak RSS MiB measured before the chunked reading (bench_memory on f4ac554: windows, the Program and MotionBlocks
-# held whole); 10 M was never run
-PREVIOUS = {("windows", 1000000): 848}
+# peak RSS MiB measured before the chunked reading (the Program and the MotionBlocks held whole): windows by
+# bench_memory on f4ac554 (the README's figure); blocks by this benchmark's child on 15cb045 (11.8 s wall, the
+# same CSV byte for byte); 10 M was never run
+PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705}
 
 
 def write_zig_raster(path: Path, n_blocks: int) -> int:
