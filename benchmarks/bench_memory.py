@@ -11,7 +11,7 @@ resident memory is the child's ``ru_maxrss``, and the child is stopped when its 
 ``--limit-gb`` (other engineers share the machine).  ``--whole N`` also converts the N-block program with
 ``--report``, which plans the whole program at once (the memory of the code before the windows);
 ``--blocks-csv N`` also lists the N-block program's blocks (``cncmotion blocks --format csv``).  The machine's
-own 1 ms period: the 10 M-block raster is 59 M samples, about 12 minutes on the 2 loaded cores.
+own 1 ms period: the 10 M-block raster is 59 M samples, 755 s of wall time on the 2 loaded cores.
 
 ``convert`` reads the program a chunk of lines at a time (``gcode.ProgramChunks``) and holds a buffer of its
 motion blocks (``pipeline.RollingMotion``), so its peak should not grow with the program.
