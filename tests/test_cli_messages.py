@@ -164,6 +164,8 @@ def test_an_os_error_reaching_the_cli_is_an_io_error(program, tmp_path, capsys, 
     def unreadable(path, **kwargs):
         raise PermissionError(13, "Permission denied", str(path))
     monkeypatch.setattr(cncmotion.gcode, "parse_file", unreadable)
+    # (convert without --report reads the program a chunk at a time)
+    monkeypatch.setattr(cncmotion.gcode.ProgramChunks, "validate", lambda self, *a: unreadable(self.filename))
     path = program(GOOD)
     code, _, err = cli(["convert", path, "-m", "xyzac-trt", "-o", tmp_path / "o.txt"], capsys)
     assert code == 4 and one_line(err) == f"cncmotion: error: {path}: Permission denied"
