@@ -6,7 +6,8 @@
     law = plan_time_law(paths, blocks, machine)              # feed, limits, jerk, samples, measured check
     joints -> Machine.check_limits, Trajectory               # rotary joints unwrapped, in range
 
-``plan_motion`` is that flow; everything else here is bookkeeping.  Consecutive runs given to the linear
+``plan_motion`` is that flow; everything else here is bookkeeping, and ``RollingMotion``: the blocks, checks and
+paths of ``prepare_motion`` for a program handed in chunks of rows, a buffer at a time (``cncmotion.streaming``).  Consecutive runs given to the linear
 interpolator are built as one ``LinearPath`` (it is block-local, so that is the same motion).
 """
 
