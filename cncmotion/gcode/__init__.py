@@ -2,6 +2,7 @@
 
     parse_file(path) -> Program
     parse_text(text: str | bytes, filename="<string>") -> Program
+    ProgramChunks(path).chunks() -> Programs of consecutive rows (a long program never held whole)
 
 Everything the reader does not understand is a :class:`~cncmotion.errors.GCodeError`
 ``FILE:LINE:COL: error: WHAT; expected X``; nothing is skipped silently.  See ``program.Program`` for
@@ -19,13 +20,15 @@ from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program, read_var_fi
 from .interpret import interpret
 from .lexer import MAX_LINE_BYTES, NeedsExecution, lex
 from .program import AXES, TCP_CODES, Program
+from .chunks import ProgramChunks  # noqa: E402  (a program read a chunk of lines at a time)
 
-__all__ = ["parse_file", "parse_text", "program_options", "read_var_file", "Program", "TCP_CODES", "AXES",
+__all__ = ["ProgramChunks", "parse_file", "parse_text", "program_options", "read_var_file", "Program", "TCP_CODES", "AXES",
            "MAX_LINE_BYTES", "MAX_EXECUTED_LINES", "ToolTable"]
 
 MAX_FILE_BYTES = 1 << 30
-"""Largest program read (1 GiB, about 17 M lines).  Peak memory is about 5 bytes per byte of program
-(the text, per-word and per-block arrays, the Program); the Program kept is about 125 bytes a block."""
+"""Largest program read (1 GiB, about 17 M lines).  Peak memory of ``parse_text`` is about 5 bytes per byte of
+program (the text, per-word and per-block arrays, the Program); the Program kept is about 125 bytes a block.
+``ProgramChunks`` reads a plain-words program ``chunks.DEFAULT_CHUNK_BYTES`` at a time instead."""
 
 _SIEMENS_SUFFIXES = (".mpf", ".spf")
 
@@ -64,10 +67,9 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
                                    max_executed_lines=max_executed_lines, block_delete=block_delete,
                                    work_offsets=work_offsets, parameters=parameters)
     except GCodeError as exc:
-        if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
-            raise GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
-                             " file is a Siemens Sinumerik program, not RS274NGC / ISO 6983 G-code)",
-                             exc.expected) from None
+        hinted = siemens_hint(exc)
+        if hinted is not exc:
+            raise hinted from None
         raise
     if flags.block_delete and not block_delete and program.n_blocks:
         marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
@@ -75,9 +77,23 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
     return program
 
 
+def siemens_hint(exc: GCodeError) -> GCodeError:
+    """``exc`` with a hint where its file is a Siemens program (.mpf, .spf) read as G-code (else ``exc``)."""
+    filename = exc.filename
+    if filename.lower().endswith(_SIEMENS_SUFFIXES) and "Siemens" not in str(exc):
+        return GCodeError(exc.filename, exc.line, exc.col, exc.what + " (a ." + filename.rsplit(".", 1)[1] +
+                          " file is a Siemens Sinumerik program, not RS274NGC / ISO 6983 G-code)", exc.expected)
+    return exc
+
+
 def _earlier_fault(data, filename, exc, block_delete):
     """Errors come in line order: the lexer stops at the first line it cannot read, but a block before it
     may hold a fault only the interpreter sees (a bad M code on line 2 before a bad letter on line 7)."""
+    return earlier_fault(data, exc, lambda before: parse_text(before, filename, block_delete=block_delete))
+
+
+def earlier_fault(data: bytes, exc: GCodeError, read) -> GCodeError:
+    """The fault ``read(data's lines before exc's line)`` raises on an earlier line than ``exc``'s, else ``exc``."""
     if exc.line <= 1:
         return exc
     cut = -1
@@ -86,7 +102,10 @@ def _earlier_fault(data, filename, exc, block_delete):
         if cut < 0:
             return exc
     try:
-        parse_text(data[:cut + 1], filename, block_delete=block_delete)
+        read(data[:cut + 1])
+    except NeedsExecution:
+        if not isinstance(exc, NeedsExecution):
+            raise
     except GCodeError as earlier:
         if earlier.line < exc.line and "no closing '%'" not in earlier.what:
             return earlier
