@@ -1,4 +1,4 @@
-"""The time law's speed (issue 13): sloped acceleration bounds, the filter's reach, each chain's fastest filter,
+"""The time law's speed (issue 13): sloped acceleration bounds, the limits' reach and spread, each chain's fastest filter,
 and the exact path (G61, tolerance 0) planned as before."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from cncmotion.commands.tolerance_options import with_tolerances
 from cncmotion.gcode import parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
-from cncmotion.timelaw.profile import passes, passes_sloped
-from cncmotion.timelaw.sampling import REACH_SHARE, _Chains, filter_reach
+from cncmotion.timelaw.profile import SPREAD_TOL, passes, passes_sloped, spread_limits
+from cncmotion.timelaw.sampling import REACH_SHARE, _Chains, filter_reach, limit_reach
 
 
 def _chains_of(n, cuts):
@@ -69,6 +69,53 @@ def test_filter_reach_covers_half_the_filter_travel_at_the_fastest_speed_around(
     assert np.allclose(reach[far], REACH_SHARE * 0.5 * 1.0)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 80), st.integers(0, 2**31 - 1))
+def test_spread_limits_gives_each_point_the_least_value_of_the_points_whose_reach_covers_it(n, seed):
+    """Against the definition point by point: out[q] = min v[p] over p of q's chain with |s_q - s_p| <= reach_p,
+    and with ``beyond`` also over p whose reach ends strictly between q and the point before it (towards p)."""
+    rng = np.random.default_rng(seed)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=min(2, n - 1), replace=False))
+    _, _, start, end, seg = _chains_of(n, cuts)
+    s_key = np.cumsum(rng.uniform(0.0, 1.0, n)) + 10.0 * seg
+    v = rng.uniform(0.0, 5.0, n)
+    reach = np.where(rng.uniform(size=n) < 0.2, 0.0, rng.uniform(0.0, 3.0, n))
+    plain, beyond = spread_limits(s_key, [v, v], [False, True], reach, start, end)
+    for q in range(n):
+        want, want_beyond = v[q], v[q]
+        for p in range(start[q], end[q] + 1):
+            d = abs(s_key[q] - s_key[p])
+            if d <= reach[p] + SPREAD_TOL:
+                want = min(want, v[p])
+                want_beyond = min(want_beyond, v[p])
+            elif abs(s_key[q - np.sign(q - p)] - s_key[p]) < reach[p] - SPREAD_TOL:
+                want_beyond = min(want_beyond, v[p])     # the first point past p's reach
+        assert plain[q] == want and beyond[q] == want_beyond
+
+
+def test_a_slow_point_beside_a_fast_stretch_holds_its_limit_over_its_own_reach():
+    """A point limited to 1 (a corner, a block of low F) with the plan at 10 around it: its reach is the way its
+    own speed covers in one window, not the fast speed's; a point limited to 10 beside it reaches as far as
+    the fast speed around it covers."""
+    n = 1001
+    s = np.linspace(0.0, 100.0, n)
+    first, last, start, end, seg = _chains_of(n, [])
+    chains = _Chains(rest=np.array([True]), of_point=seg, first=first, last=last, start=start, end=end, s=s,
+                     key_offset=np.zeros(1), s_key=s)
+    limit_speed = np.where(np.abs(s - 50.0) < 1e-9, 1.0, 10.0)
+    speed = np.full(n, 10.0)
+    window = np.full(n, 0.5)
+    reach = limit_reach(chains, limit_speed, speed, window)
+    assert reach[500] == pytest.approx(REACH_SHARE * 0.5 * 1.0)
+    assert np.allclose(np.delete(reach, 500), REACH_SHARE * 0.5 * 10.0)
+    # the unfiltered plan slower than the limit around it: the plan's fastest speed within the reach sets it
+    speed = np.where(s < 50.0, 2.0, 8.0)
+    reach = limit_reach(chains, np.full(n, 10.0), speed, window)
+    assert np.all(reach >= REACH_SHARE * 0.5 * speed - 1e-12)
+    near = np.flatnonzero((s > 50.0 - REACH_SHARE * 0.5 * 2.0) & (s < 50.0))
+    assert near.size and np.all(reach[near] >= REACH_SHARE * 0.5 * 8.0 - 1e-12)
+
+
 G93_FEEDS = ("G21 G90 G94 G17\nG0 X0 Y0 Z20 A-30 C0\nG93\n"
              "G1 X0.2 Y0.05 F636\nG1 X0.4 Y0.1 F636\nG1 X0.6 Y0.15 F636\nG1 X2.4 Y0.8 C3 F159\n"
              "G1 X2.6 Y0.85 C3.2 F159\nG1 X2.8 Y0.9 C3.4 F159\nG1 X4.6 Y1.5 C6 F159\nG94\nM2\n")
@@ -88,6 +135,26 @@ def test_each_chains_fastest_filter_is_no_slower_than_the_ramp_rules(monkeypatch
     ramp_rule = plan_motion(program, machine, interpolator)
     assert fastest.n_samples <= ramp_rule.n_samples
     assert not fastest.stats["fir_fallback"]
+
+
+@pytest.mark.parametrize("interpolator", ["linear", "biarc", "subdivision"])
+def test_limits_held_over_their_own_reach_are_no_slower_than_eroded_over_the_fastest_speeds(monkeypatch,
+                                                                                          interpolator):
+    """The G93 blocks of F636 and F159: each point's limits held over the reach of its own speed
+    (``limit_reach``) plan the motion no longer than the erosion over the fastest speed around
+    (``filter_reach``, the fallback), within every limit and the feed (the measured check, no fallback)."""
+    import cncmotion.timelaw.plan as plan
+    from dataclasses import replace
+
+    machine = load_machine("xyzac-trt")
+    program = parse_text(G93_FEEDS, "g93-feeds.ngc")
+    spread = plan_motion(program, machine, interpolator)
+    assert spread.stats["limits_spread"] and not spread.stats["fir_fallback"]
+    lengths = plan.fir_lengths
+    monkeypatch.setattr(plan, "fir_lengths", lambda *a, **k: replace(f := lengths(*a, **k), spread=~f.spread))
+    eroded = plan_motion(program, machine, interpolator)
+    assert not eroded.stats["limits_spread"]
+    assert spread.n_samples <= eroded.n_samples
 
 
 def test_the_exact_path_keeps_the_ramp_rules_filters(monkeypatch):

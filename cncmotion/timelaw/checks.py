@@ -171,19 +171,28 @@ def _refuse_unmet(worst, rounds, ratio, feed_ratio, samples, stream, blocks, fil
     """The LimitError of a stream still over the limits after every re-planning round, at the worst place: a
     joint's (stream samples) or the feed's (samples before the dwells are held)."""
     if float(feed_ratio.max(initial=0.0)) > float(ratio.max(initial=0.0)):
-        line, what = int(blocks.line[samples.block[int(np.argmax(feed_ratio))]]), "the feed"
+        block, what = int(samples.block[int(np.argmax(feed_ratio))]), "the feed"
     else:
-        line, what = int(blocks.line[stream.block[int(np.argmax(ratio))]]), "the machine limits"
-    return LimitError(located(filename, line, f"the time law could not meet {what} (worst ratio "
-                               f"{worst:.4f} after {rounds - 1} re-plans); please report this program"))
+        block, what = int(stream.block[int(np.argmax(ratio))]), "the machine limits"
+    return _at_block(LimitError(located(filename, int(blocks.line[block]), f"the time law could not meet {what} "
+                                        f"(worst ratio {worst:.4f} after {rounds - 1} re-plans); please report "
+                                        f"this program")), block)
 
 
 def _refusal(filename, blocks, stream, machine, k: int, joint: int, what: str) -> LimitError:
     """The LimitError of a stream the time law gives up on at sample k, joint ``joint``: at k's line, with the
     pole's note where it applies."""
-    return LimitError(located(filename, int(blocks.line[stream.block[k]]),
-                               what + _pole_note(machine, stream.joints[max(k - 3, 0):k + 1], joint),
-                               "a joint path smooth enough to follow within the machine's limits"))
+    return _at_block(LimitError(located(filename, int(blocks.line[stream.block[k]]),
+                                        what + _pole_note(machine, stream.joints[max(k - 3, 0):k + 1], joint),
+                                        "a joint path smooth enough to follow within the machine's limits")),
+                     int(stream.block[k]))
+
+
+def _at_block(exc: LimitError, block: int) -> LimitError:
+    """``exc`` with the motion block it refuses (``exc.block``): ``plan_time_law`` plans that block's chain
+    again with the next of its plans."""
+    exc.block = block
+    return exc
 
 
 def _pole_note(machine, joints, joint: int) -> str:

@@ -92,23 +92,44 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
         return _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine, sample_budget.check,
                                     progress, filename, lead_in, spill)
 
-    fallback = False
-    try:
-        stream, rounds, first_length = replan(fir)
-    except LimitError as exc:
-        # a filter shorter than the ramp rule's passes a kink of the joint path (near a pole) with a larger jerk
-        # spike; where re-planning cannot bring that within the limits, the ramp rule's filters plan it
-        if np.array_equal(fir.taps, ramp_fir.taps):
-            raise
-        log.debug("the fastest filters' plan was refused (%s); planning with the ramp rule's filters", exc)
-        fir, fallback = ramp_fir, True
-        stream, rounds, first_length = replan(fir)
+    # the plans a chain tries in turn where one is refused: the fastest filters with each point's limits held
+    # over its own reach (``sampling.limit_reach``); then, as before it, eroded over the fastest speed's reach
+    # (``sampling.filter_reach``), with the fastest filters and with the ramp rule's.  A chain's plan depends on
+    # its own points only, so the refused chain alone moves on (a window of ``streaming`` plans it the same)
+    eroded = replace(ramp_fir, spread=np.zeros(chains.n, dtype=bool))
+    plans = [lambda: fir, lambda: fastest_fir(grid, chains, limit, eroded, machine), lambda: eroded]
+    made = {}
+    level = np.zeros(chains.n, dtype=np.int64)
+    chain_of_block = np.cumsum(rest) - 1
+    while True:
+        try:
+            stream, rounds, first_length = replan(fir)
+            break
+        except LimitError as exc:
+            # a filter shorter than the ramp rule's, or limits held over a shorter reach, pass a kink of the
+            # joint path (near a pole) with a larger jerk spike; where re-planning cannot bring that within the
+            # limits, the chain is planned with its next plan that differs
+            block = getattr(exc, "block", -1)
+            c = int(chain_of_block[block]) if block >= 0 else -1
+            while 0 <= c and level[c] + 1 < len(plans):
+                level[c] += 1
+                nxt = made.setdefault(int(level[c]), plans[int(level[c])]())
+                if nxt.taps[c] != fir.taps[c] or nxt.spread[c] != fir.spread[c]:
+                    break
+            else:
+                raise
+            log.debug("the time law's plan of chain %d was refused (%s); planning it with plan %d", c, exc,
+                      int(level[c]))
+            fir = replace(fir, taps=np.where(np.arange(chains.n) == c, nxt.taps, fir.taps),
+                          spread=np.where(np.arange(chains.n) == c, nxt.spread, fir.spread))
+    fallback = bool(np.any(level > 0))
     warnings = []
     if rounds:
         warnings.append(f"time law re-planned {rounds} time(s) where the measured stream exceeded a limit")
     stats = {"chains": chains.n, "grid_points": grid.u.shape[0], "replans": rounds,
              "replan_added_s": (stream.joints.shape[0] - first_length) * period_s,
-             "fir_taps_max": int(fir.taps.max(initial=0)), "fir_fallback": fallback}
+             "fir_taps_max": int(fir.taps.max(initial=0)), "fir_fallback": fallback,
+             "limits_spread": bool(np.all(fir.spread))}
     warnings += _feed_warnings(grid, blocks, feeds, period_s, machine, stream)
     return TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
                          warnings=warnings, stats=stats, block_feed=feeds, chain_start=rest, chains=chains)
@@ -124,8 +145,8 @@ def fastest_fir(grid, chains, limit, fir, machine):
     (a smooth path through blocks of different feeds) the acceleration pays more than the reach costs, on a
     short rest-to-rest move the other way round.  The exact-path chains keep their length (their streams
     stay byte-identical).  A short filter passes a kink of the joint path (next to a pole) with a larger jerk
-    spike: where the plan with these lengths is refused, ``plan_time_law`` plans with the ramp rule's
-    (``stats['fir_fallback']``)."""
+    spike: where the plan with these lengths is refused, ``plan_time_law`` plans with the limits eroded as
+    before ``sampling.limit_reach`` and then with the ramp rule's lengths (``stats['fir_fallback']``)."""
     period_s = float(machine.period_s)
     longest = np.max(2.0 * fir.amax / fir.jmax)
     best_taps = fir.taps

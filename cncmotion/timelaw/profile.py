@@ -48,6 +48,7 @@ from ..scalar import min_nan as _min
 
 BETA = 0.8                  # share of the acceleration budget that path curvature may take
 X_FLOOR = 1e-10             # (measure/s)^2: interior points never plan a standstill (it would take forever)
+SPREAD_TOL = 1e-12          # (s): ``spread_limits`` reaches this much further, and past a point only beyond it
 A_CAP = 1e12                # (measure/s^2): path acceleration bounds are capped here (no joint limits them)
 
 
@@ -224,6 +225,50 @@ def erode(s_key: np.ndarray, values: list[np.ndarray], reach: np.ndarray, start:
     """
     lo, hi = _erode_ranges(_f64(s_key), _f64(reach), _i64(start), _i64(end))
     return [range_min(v, lo, hi) for v in values]
+
+
+def spread_limits(s_key: np.ndarray, values: list[np.ndarray], beyond: list[bool], reach: np.ndarray,
+                  start: np.ndarray, end: np.ndarray) -> list[np.ndarray]:
+    """Each array of ``values`` lowered, at every point of a chain, to the least value of the points whose own
+    ``reach`` (s) covers it: out[q] = min v[p] over p in q's chain with |s_key[q] - s_key[p]| <= reach[p]; where
+    ``beyond`` (one flag per array) also at the first point past each end of p's reach (a quantity linear
+    in s between grid points, such as x, then keeps the value over the whole reach; not where the reach ends
+    on a point, within SPREAD_TOL).
+
+    ``erode`` is the same with the reach of the point that receives the minimum (q's) instead of the one that
+    gives it (p's); a limit that holds at the filtered samples near p needs the unfiltered profile to keep
+    it only as far as the filter's window can reach from p at p's own (held) speed."""
+    stacked = np.ascontiguousarray(np.column_stack([_f64(v) for v in values]))
+    out = _spread_loop(_f64(s_key), stacked, np.asarray(beyond, dtype=np.bool_), _f64(reach), _i64(start),
+                       _i64(end))
+    return [np.ascontiguousarray(out[:, k]) for k in range(out.shape[1])]
+
+
+@kernel
+def _spread_loop(s_key, values, beyond, reach, start, end):
+    n, nv = values.shape
+    out = values.copy()
+    for p in range(n):
+        r = reach[p]
+        q = p + 1
+        while q <= end[p] and s_key[q] - s_key[p] <= r + SPREAD_TOL:
+            for k in range(nv):
+                out[q, k] = _min(out[q, k], values[p, k])
+            q += 1
+        if q <= end[p] and s_key[q - 1] - s_key[p] < r - SPREAD_TOL:
+            for k in range(nv):
+                if beyond[k]:
+                    out[q, k] = _min(out[q, k], values[p, k])
+        q = p - 1
+        while q >= start[p] and s_key[p] - s_key[q] <= r + SPREAD_TOL:
+            for k in range(nv):
+                out[q, k] = _min(out[q, k], values[p, k])
+            q -= 1
+        if q >= start[p] and s_key[p] - s_key[q + 1] < r - SPREAD_TOL:
+            for k in range(nv):
+                if beyond[k]:
+                    out[q, k] = _min(out[q, k], values[p, k])
+    return out
 
 
 @kernel

@@ -18,13 +18,14 @@ from .grid import PLAN_MARGIN, _Grid
 from .hermite import _hermite_u
 from .limits import check_samples
 from .measure import joints_chunked, pole_zone_start
-from .profile import accel_at_rest, bounds, erode, passes, passes_sloped, sample_filtered
+from .profile import accel_at_rest, bounds, erode, passes, passes_sloped, sample_filtered, spread_limits
 
 SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
 REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
-REACH_SHARE = 0.55          # the filter's reach: this share of Tj times the fastest speed around (``filter_reach``)
+REACH_SHARE = 0.55          # a point's reach: this share of (M + FILTER_STENCIL) T times its held speed
 REACH_ROUNDS = 4            # widenings of the reach until the fastest speed within it is covered
+FILTER_STENCIL = 3          # periods beyond the filter's M that one check's differences (v, a, jerk) span
 EXACT_REACH_SHARE = 1.1     # on an exact-path chain (G61, tolerance 0) the reach is this share of Tj times the
                             # speed at the point and its neighbours, as before ``filter_reach``: those streams stay
                             # byte-identical (tests/test_stream_hashes.py)
@@ -327,6 +328,8 @@ class _Fir:
     jmax: np.ndarray          # (nj,) planned jerk limits
     amax: np.ndarray          # (nj,) planned acceleration limits
     period_s: float
+    spread: np.ndarray        # (nc,) the chain's limits held over each point's own reach (``limit_reach``); False:
+                              # eroded over the fastest speed's (``filter_reach``), ``plan_time_law``'s fallback
 
     def budget(self, points, chain) -> np.ndarray:
         """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2) at grid points ``points``
@@ -350,25 +353,26 @@ def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.
     taps = np.maximum(2, np.ceil(ramp_s / period_s - 1e-9)).astype(np.int64)
     exact = np.zeros(chains.n, dtype=bool) if exact is None else np.asarray(exact, dtype=bool)
     return _Fir(taps=taps, jerk_share=np.asarray(jerk_share, dtype=float), exact=exact, jmax=jmax, amax=amax,
-                period_s=period_s)
+                period_s=period_s, spread=np.ones(chains.n, dtype=bool))
 
 
 def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray, fir: _Fir, machine,
                   derate: np.ndarray, points: np.ndarray | None = None):
     """The planned x = sdot^2 (G,): the largest within ``limit`` and the chains' budgets, every limit scaled by
-    ``derate`` squared (the re-planning's slow-downs), eroded over the FIR's reach so that the filtered motion
-    does not exceed what the unfiltered profile respects.
+    ``derate`` squared (the re-planning's slow-downs), each point's limits held over the filter's reach so that
+    the filtered motion does not exceed what the unfiltered profile respects.
 
-    A filtered step from sample k - 1 to k moves at the mean unfiltered speed over the M periods before k, at
-    places up to M T v from either sample (v: the largest speed at the point and its neighbours), and the
-    feed check holds it to the least feed of the blocks the step touches.  The limits are eroded over
-    1.1 M T v.  The feed (a step at every junction where F changes: G93 blocks of different lengths) needs
-    more: between grid points the unfiltered x is linear in s, so a point's eroded feed must hold over its
-    intervals too, and its reach is M T v plus the larger of 0.1 M T v and its longer grid interval.  With a
-    long filter the 10 % is the larger; with a short one (M = 3 on the impeller with jmax x 100) the feed that
-    rises at a junction was reached inside the faster block's first interval, within M T v of the slower
-    block, and the filter carried that speed back into it: 15-25 % above F in the first plan.  ``points``: the
-    whole grid's index of each row of ``grid`` (default: the rows are the whole grid)."""
+    A filtered step from sample k - 1 to k moves at the mean unfiltered speed over the M periods before k, and
+    the feed check holds it to the least feed of the blocks the step touches.  Each point's limits (its speed
+    limit and feed, its acceleration bounds) are held (``profile.spread_limits``) over the points within its
+    own reach (``limit_reach``): the way the unfiltered profile can travel in one check's window at the
+    fastest speed it may have there, at most the point's own limit.  The speed limit and the feed are held
+    one grid point further (between grid points the unfiltered x is linear in s).  So a block of low feed,
+    or a corner passed slowly, slows the motion only over the short way its own speed covers in a window,
+    where the erosion it replaces (``_eroded``, still the exact path's and the fallback's) held it over the
+    way of the fastest speed around: on the impeller's long F159 blocks entered and left slowly beside F636
+    ones, 0.2-0.5 s a block.  ``points``: the whole grid's index of each row of ``grid`` (default: the rows
+    are the whole grid)."""
     period_s = float(machine.period_s)
     jmax = machine.jmax * PLAN_MARGIN[2]
     chain = chains.of_point
@@ -386,9 +390,33 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     x_cap = x_cap * derate ** 2
     accel = accel * derate ** 2
     decel = decel * derate ** 2
-    speed = np.sqrt(passes_sloped(chains.s, x_cap, accel, decel, k_plus, k_minus, chains.start, chains.end))
-    tj = (fir.taps * period_s)[chain]
-    window = np.where(fir.exact[chain], EXACT_REACH_SHARE * tj * _near(speed), filter_reach(chains, speed, tj))
+    x_full = passes_sloped(chains.s, x_cap, accel, decel, k_plus, k_minus, chains.start, chains.end)
+    eroded = fir.exact[chain] | ~fir.spread[chain]
+    x_eroded = (_eroded(grid, chains, fir, period_s, x_full, x_cap, accel, decel, k_plus, k_minus)
+                if np.any(eroded) else None)
+    if np.all(eroded):
+        return x_eroded
+    # each point's limits hold over its reach: as far as the filter's window can extend from it at the fastest
+    # speed around, and no faster than its own limit, which the spread keeps there (``limit_reach``)
+    held = np.minimum(x_cap, grid.feed_x)
+    reach = limit_reach(chains, np.sqrt(held), np.sqrt(x_full), ((fir.taps + FILTER_STENCIL) * period_s)[chain])
+    held, accel, decel, k_plus, k_minus = spread_limits(chains.s_key, [held, accel, decel, -k_plus, -k_minus],
+                                                        [True, False, False, False, False], reach,
+                                                        chains.start, chains.end)
+    x = passes_sloped(chains.s, held, accel, decel, -k_plus, -k_minus, chains.start, chains.end)
+    return x if x_eroded is None else np.where(eroded, x_eroded, x)
+
+
+def _eroded(grid, chains, fir, period_s, x_full, x_cap, accel, decel, k_plus, k_minus):
+    """The plan with every limit eroded over a reach around the point that receives it: on the exact-path
+    chains (G61, tolerance 0) EXACT_REACH_SHARE M T v, v the unfiltered speed at the point and its neighbours
+    (their streams stay byte-identical, tests/test_stream_hashes.py), on the others ``filter_reach`` (the
+    fastest speed around); the feed also over a grid interval beyond.  The plan before ``spread_limits``, and
+    the fallback where a plan with it is refused (``fir.spread`` False)."""
+    tj = (fir.taps * period_s)[chains.of_point]
+    speed = np.sqrt(x_full)
+    window = np.where(fir.exact[chains.of_point], EXACT_REACH_SHARE * tj * _near(speed),
+                      filter_reach(chains, speed, tj))
     x_cap, accel, decel, k_plus, k_minus = erode(chains.s_key, [x_cap, accel, decel, -k_plus, -k_minus],
                                                  window + 1e-12, chains.start, chains.end)
     feed_reach = np.maximum(window, window / 1.1 + _longer_interval(chains))
@@ -433,6 +461,32 @@ def filter_reach(chains: _Chains, speed: np.ndarray, tj: np.ndarray) -> np.ndarr
     for _ in range(REACH_ROUNDS):
         fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
         wider = np.maximum(reach, REACH_SHARE * tj * -fastest)
+        if np.all(wider <= reach):
+            break
+        reach = wider
+    return reach
+
+
+def limit_reach(chains: _Chains, limit_speed: np.ndarray, speed: np.ndarray, window_s: np.ndarray) -> np.ndarray:
+    """(G,) how far from each point p its limits must hold on the unfiltered profile (``profile.spread_limits``)
+    so that the filtered samples near p keep them: REACH_SHARE W V, W the span of one check's window
+    (``window_s``: (M + FILTER_STENCIL) T) and V the unfiltered profile's fastest speed within the reach:
+    the least of p's own limit (``limit_speed``, which the spread keeps over the reach) and the largest
+    ``speed`` (an upper bound on the plan: its passes before the limits are spread) within the reach, found
+    by widening it until it holds (at most REACH_ROUNDS times).
+
+    The filtered position of a sample is the mean of the M unfiltered positions before it; a step (or the
+    differences of one check) that passes p averages unfiltered positions within W V / 2 of p when the
+    unfiltered speed there is at most V: were the oldest of them further back, the mean of the others could
+    not reach p at that speed (Biagiotti & Melchiorri, Trajectory Planning for Automatic Machines and Robots,
+    2008, sec. 4.4: the moving average of a profile is bounded by the profile over the filter's window).  A
+    slow point (a block of low F, a corner passed slowly) therefore holds its limit only over the short way
+    that its own speed covers in one window, not over the way the fast motion around it would: the slow-down
+    into a block of low feed begins W V_slow / 2 before it.  REACH_SHARE adds a margin."""
+    reach = REACH_SHARE * window_s * np.minimum(limit_speed, speed)
+    for _ in range(REACH_ROUNDS):
+        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
+        wider = np.maximum(reach, REACH_SHARE * window_s * np.minimum(limit_speed, -fastest))
         if np.all(wider <= reach):
             break
         reach = wider
