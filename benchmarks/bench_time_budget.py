@@ -3,7 +3,7 @@
 The time law (``cncmotion.timelaw.plan``) plans x = sdot^2 on a grid under, in turn, the feed and the joint
 velocities, the joint accelerations, the speed caps from the path's shape (the jerk of its curvature changes,
 ``timelaw.curvature``) and of the corners it passes, the FIR filter's acceleration budget (the chain's jerk share
-and filter length), and the erosion of every limit over the filter's reach; the filter then adds its length to
+and filter length), and every limit held over the filter's reach; the filter then adds its length to
 every chain, and the re-planning rounds what the measured check slows down.  This benchmark plans the grid of one
 program and interpolator with each of those added in that order and prints the unfiltered motion time of each
 stage (the sum of its grid interval times), the filtered time the stream takes, and the blocks that each stage
@@ -15,7 +15,8 @@ Stages (each includes the ones before):
   on this grid, with the planning margins;
 * ``shape``: + the curvature-jerk caps (``curvature._curvature_jerk_limit``) and the passed corners' limits;
 * ``budget``: + each chain's FIR budget min(amax, (1 - share) jmax M T / 2) and the cross-term bound;
-* ``eroded``: + the erosion over 1.1 M T v (``sampling.planned_speed``): the time law's own unfiltered plan;
+* ``eroded``: + each point's limits held over its reach (``sampling.planned_speed``, ``sampling.limit_reach``):
+  the time law's own unfiltered plan;
 * ``stream``: the samples of the planned stream (filtered, re-planned), as ``convert`` writes it.
 
 Usage: ``python benchmarks/bench_time_budget.py PROGRAM [-m MACHINE] [-i INTERPOLATOR]... [--top N]
