@@ -15,7 +15,7 @@ Stages (each includes the ones before):
   on this grid, with the planning margins;
 * ``shape``: + the curvature-jerk caps (``curvature._curvature_jerk_limit``) and the passed corners' limits;
 * ``budget``: + each chain's FIR budget min(amax, (1 - share) jmax M T / 2) and the cross-term bound;
-* ``eroded``: + each point's limits held over its reach (``sampling.planned_speed``, ``sampling.limit_reach``):
+* ``eroded``: + each point's limits held over its reach (``sampling.planned_speed``, ``reach.limit_reach``):
   the time law's own unfiltered plan;
 * ``stream``: the samples of the planned stream (filtered, re-planned), as ``convert`` writes it.
 

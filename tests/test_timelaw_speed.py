@@ -1,5 +1,5 @@
-"""The time law's speed (issue 13): sloped acceleration bounds, the limits' reach and spread, each chain's fastest filter,
-and the exact path (G61, tolerance 0) planned as before."""
+"""The time law's speed (issue 13): sloped acceleration bounds, the limits' reach and spread, each chain's fastest
+filter, and the exact path (G61, tolerance 0) planned as before."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from cncmotion.gcode import parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
 from cncmotion.timelaw.profile import SPREAD_TOL, passes, passes_sloped, spread_limits
-from cncmotion.timelaw.sampling import REACH_SHARE, _Chains, filter_reach, limit_reach
+from cncmotion.timelaw.reach import REACH_SHARE, filter_reach, limit_reach
+from cncmotion.timelaw.sampling import _Chains
 
 
 def _chains_of(n, cuts):

@@ -93,8 +93,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
                                     progress, filename, lead_in, spill)
 
     # the plans a chain tries in turn where one is refused: the fastest filters with each point's limits held
-    # over its own reach (``sampling.limit_reach``); then, as before it, eroded over the fastest speed's reach
-    # (``sampling.filter_reach``), with the fastest filters and with the ramp rule's.  A chain's plan depends on
+    # over its own reach (``reach.limit_reach``); then, as before it, eroded over the fastest speed's reach
+    # (``reach.filter_reach``), with the fastest filters and with the ramp rule's.  A chain's plan depends on
     # its own points only, so the refused chain alone moves on (a window of ``streaming`` plans it the same)
     eroded = replace(ramp_fir, spread=np.zeros(chains.n, dtype=bool))
     plans = [lambda: fir, lambda: fastest_fir(grid, chains, limit, eroded, machine), lambda: eroded]
@@ -146,7 +146,7 @@ def fastest_fir(grid, chains, limit, fir, machine):
     short rest-to-rest move the other way round.  The exact-path chains keep their length (their streams
     stay byte-identical).  A short filter passes a kink of the joint path (next to a pole) with a larger jerk
     spike: where the plan with these lengths is refused, ``plan_time_law`` plans with the limits eroded as
-    before ``sampling.limit_reach`` and then with the ramp rule's lengths (``stats['fir_fallback']``)."""
+    before ``reach.limit_reach`` and then with the ramp rule's lengths (``stats['fir_fallback']``)."""
     period_s = float(machine.period_s)
     longest = np.max(2.0 * fir.amax / fir.jmax)
     best_taps = fir.taps

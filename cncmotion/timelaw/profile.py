@@ -14,11 +14,13 @@ A *chain* is a stretch of path between two rests; the grid holds all chains back
 3. Jerk: the profile is converted to time and filtered by a moving average of M samples (Tj = M * period,
    an FIR "S-curve" filter).  The average of accelerations within [a-, a+] changes by at most (a+ + a-)/Tj
    per second, so with budgets A' = min(A, J Tj / 2) every joint's tangential jerk stays within J.  Because
-   the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, the limits are first
-   *eroded* (minimum over +-D, D = Tj times the local speed, the feed's also over a grid interval beyond
-   it since x is linear in s between grid points: ``sampling.planned_speed``; ``range_min``, a sparse table
-   built one level at a time): the filtered profile then keeps every limit of the points it averages over,
-   and overshoot of the feed is impossible by construction.
+   the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, every point's limits
+   are first held over its reach D (about Tj times the speed there, ``reach.limit_reach``): ``spread_limits``
+   gives each point the least limit of the points whose reach covers it, the speed limit and the feed one grid
+   point further since x is linear in s between grid points (``sampling.planned_speed``); on the exact path
+   they are *eroded* as before, the minimum over each point's own +-D (``erode``; ``range_min``, a sparse
+   table built one level at a time).  The filtered profile then keeps every limit of the points it averages
+   over, and overshoot of the feed is impossible by construction.
 4. ``sample_filtered``: samples the (exact, piecewise quadratic) unfiltered s(t) at the period and
    averages; the first sample of a chain is its start and the last its end, exactly, and every sample lies
    in [start, end].  Per chain: the grid times (running sum of the interval times), the samples j T by

@@ -18,17 +18,12 @@ from .grid import PLAN_MARGIN, _Grid
 from .hermite import _hermite_u
 from .limits import check_samples
 from .measure import joints_chunked, pole_zone_start
-from .profile import accel_at_rest, bounds, erode, passes, passes_sloped, sample_filtered, spread_limits
+from .profile import accel_at_rest, bounds, passes, passes_sloped, sample_filtered, spread_limits
+from .reach import FILTER_STENCIL, eroded_plan, limit_reach
 
 SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
 REUSE_TOL_REL = 1e-13       # previous value keeps its previous u and joints
-REACH_SHARE = 0.55          # a point's reach: this share of (M + FILTER_STENCIL) T times its held speed
-REACH_ROUNDS = 4            # widenings of the reach until the fastest speed within it is covered
-FILTER_STENCIL = 3          # periods beyond the filter's M that one check's differences (v, a, jerk) span
-EXACT_REACH_SHARE = 1.1     # on an exact-path chain (G61, tolerance 0) the reach is this share of Tj times the
-                            # speed at the point and its neighbours, as before ``filter_reach``: those streams stay
-                            # byte-identical (tests/test_stream_hashes.py)
 
 
 @dataclass
@@ -328,8 +323,8 @@ class _Fir:
     jmax: np.ndarray          # (nj,) planned jerk limits
     amax: np.ndarray          # (nj,) planned acceleration limits
     period_s: float
-    spread: np.ndarray        # (nc,) the chain's limits held over each point's own reach (``limit_reach``); False:
-                              # eroded over the fastest speed's (``filter_reach``), ``plan_time_law``'s fallback
+    spread: np.ndarray        # (nc,) the chain's limits held over each point's own reach (``reach.limit_reach``);
+                              # False: eroded over the fastest speed's (``reach.filter_reach``), the fallback
 
     def budget(self, points, chain) -> np.ndarray:
         """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2) at grid points ``points``
@@ -365,11 +360,11 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     A filtered step from sample k - 1 to k moves at the mean unfiltered speed over the M periods before k, and
     the feed check holds it to the least feed of the blocks the step touches.  Each point's limits (its speed
     limit and feed, its acceleration bounds) are held (``profile.spread_limits``) over the points within its
-    own reach (``limit_reach``): the way the unfiltered profile can travel in one check's window at the
+    own reach (``reach.limit_reach``): the way the unfiltered profile can travel in one check's window at the
     fastest speed it may have there, at most the point's own limit.  The speed limit and the feed are held
     one grid point further (between grid points the unfiltered x is linear in s).  So a block of low feed,
     or a corner passed slowly, slows the motion only over the short way its own speed covers in a window,
-    where the erosion it replaces (``_eroded``, still the exact path's and the fallback's) held it over the
+    where the erosion it replaces (``reach.eroded_plan``, still the exact path's and the fallback's) held it over the
     way of the fastest speed around: on the impeller's long F159 blocks entered and left slowly beside F636
     ones, 0.2-0.5 s a block.  ``points``: the whole grid's index of each row of ``grid`` (default: the rows
     are the whole grid)."""
@@ -392,7 +387,7 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     decel = decel * derate ** 2
     x_full = passes_sloped(chains.s, x_cap, accel, decel, k_plus, k_minus, chains.start, chains.end)
     eroded = fir.exact[chain] | ~fir.spread[chain]
-    x_eroded = (_eroded(grid, chains, fir, period_s, x_full, x_cap, accel, decel, k_plus, k_minus)
+    x_eroded = (eroded_plan(grid, chains, fir, period_s, x_full, x_cap, accel, decel, k_plus, k_minus)
                 if np.any(eroded) else None)
     if np.all(eroded):
         return x_eroded
@@ -405,24 +400,6 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
                                                         chains.start, chains.end)
     x = passes_sloped(chains.s, held, accel, decel, -k_plus, -k_minus, chains.start, chains.end)
     return x if x_eroded is None else np.where(eroded, x_eroded, x)
-
-
-def _eroded(grid, chains, fir, period_s, x_full, x_cap, accel, decel, k_plus, k_minus):
-    """The plan with every limit eroded over a reach around the point that receives it: on the exact-path
-    chains (G61, tolerance 0) EXACT_REACH_SHARE M T v, v the unfiltered speed at the point and its neighbours
-    (their streams stay byte-identical, tests/test_stream_hashes.py), on the others ``filter_reach`` (the
-    fastest speed around); the feed also over a grid interval beyond.  The plan before ``spread_limits``, and
-    the fallback where a plan with it is refused (``fir.spread`` False)."""
-    tj = (fir.taps * period_s)[chains.of_point]
-    speed = np.sqrt(x_full)
-    window = np.where(fir.exact[chains.of_point], EXACT_REACH_SHARE * tj * _near(speed),
-                      filter_reach(chains, speed, tj))
-    x_cap, accel, decel, k_plus, k_minus = erode(chains.s_key, [x_cap, accel, decel, -k_plus, -k_minus],
-                                                 window + 1e-12, chains.start, chains.end)
-    feed_reach = np.maximum(window, window / 1.1 + _longer_interval(chains))
-    feed_cap, = erode(chains.s_key, [grid.feed_x], feed_reach + 1e-12, chains.start, chains.end)
-    return passes_sloped(chains.s, np.minimum(x_cap, feed_cap), accel, decel, -k_plus, -k_minus, chains.start,
-                         chains.end)
 
 
 def _sloped_bounds(x_cap, accel, decel, js, budget, cross, exact):
@@ -441,56 +418,6 @@ def _sloped_bounds(x_cap, accel, decel, js, budget, cross, exact):
     sloped = k_minus > 0
     decel = np.where(sloped, np.maximum(at_rest, decel), decel)
     return accel, decel, k_plus, k_minus
-
-
-def _near(speed: np.ndarray) -> np.ndarray:
-    """(G,) the largest speed at each point and its two neighbours."""
-    return np.maximum(speed, np.maximum(np.append(speed[1:], 0.0), np.insert(speed[:-1], 0, 0.0)))
-
-
-def filter_reach(chains: _Chains, speed: np.ndarray, tj: np.ndarray) -> np.ndarray:
-    """(G,) how far from each point the unfiltered positions that the filter averages into a sample there may
-    lie: REACH_SHARE Tj V, V the largest planned speed within the reach (found by widening it until it holds).
-
-    The filtered position of a sample is the mean of the unfiltered s(t - tau), tau in [0, Tj]; the newest of
-    them is ahead of it by (1 / Tj) int v(sigma) (sigma - t + Tj) dsigma <= Tj max v / 2, the oldest behind it
-    by as much (the weights sigma - t + Tj and t - sigma each integrate to Tj^2 / 2).  So a reach of half the
-    filter's travel at the fastest speed around covers the averaged positions; REACH_SHARE adds a margin for
-    the speed the erosion itself lowers no further than the unfiltered ``speed``."""
-    reach = REACH_SHARE * tj * _near(speed)
-    for _ in range(REACH_ROUNDS):
-        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
-        wider = np.maximum(reach, REACH_SHARE * tj * -fastest)
-        if np.all(wider <= reach):
-            break
-        reach = wider
-    return reach
-
-
-def limit_reach(chains: _Chains, limit_speed: np.ndarray, speed: np.ndarray, window_s: np.ndarray) -> np.ndarray:
-    """(G,) how far from each point p its limits must hold on the unfiltered profile (``profile.spread_limits``)
-    so that the filtered samples near p keep them: REACH_SHARE W V, W the span of one check's window
-    (``window_s``: (M + FILTER_STENCIL) T) and V the unfiltered profile's fastest speed within the reach:
-    the least of p's own limit (``limit_speed``, which the spread keeps over the reach) and the largest
-    ``speed`` (an upper bound on the plan: its passes before the limits are spread) within the reach, found
-    by widening it until it holds (at most REACH_ROUNDS times).
-
-    The filtered position of a sample is the mean of the M unfiltered positions before it; a step (or the
-    differences of one check) that passes p averages unfiltered positions within W V / 2 of p when the
-    unfiltered speed there is at most V: were the oldest of them further back, the mean of the others could
-    not reach p at that speed (Biagiotti & Melchiorri, Trajectory Planning for Automatic Machines and Robots,
-    2008, sec. 4.4: the moving average of a profile is bounded by the profile over the filter's window).  A
-    slow point (a block of low F, a corner passed slowly) therefore holds its limit only over the short way
-    that its own speed covers in one window, not over the way the fast motion around it would: the slow-down
-    into a block of low feed begins W V_slow / 2 before it.  REACH_SHARE adds a margin."""
-    reach = REACH_SHARE * window_s * np.minimum(limit_speed, speed)
-    for _ in range(REACH_ROUNDS):
-        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
-        wider = np.maximum(reach, REACH_SHARE * window_s * np.minimum(limit_speed, -fastest))
-        if np.all(wider <= reach):
-            break
-        reach = wider
-    return reach
 
 
 @dataclass
@@ -524,13 +451,6 @@ def planned_speed_changed(grid: _Grid, chains: _Chains, limit: np.ndarray, fir: 
     x = previous_x.copy()
     x[idx] = planned_speed(rows, sub, limit[idx], fir, machine, derate[idx], idx)
     return x
-
-
-def _longer_interval(chains: _Chains) -> np.ndarray:
-    """(G,) the longer of each grid point's two intervals in its chain (0 beyond a chain's ends)."""
-    ds = np.diff(chains.s)
-    ds[chains.of_point[1:] != chains.of_point[:-1]] = 0.0
-    return np.maximum(np.append(ds, 0.0), np.insert(ds, 0, 0.0))
 
 
 class _SampleBudget:
