@@ -14,11 +14,13 @@ A *chain* is a stretch of path between two rests; the grid holds all chains back
 3. Jerk: the profile is converted to time and filtered by a moving average of M samples (Tj = M * period,
    an FIR "S-curve" filter).  The average of accelerations within [a-, a+] changes by at most (a+ + a-)/Tj
    per second, so with budgets A' = min(A, J Tj / 2) every joint's tangential jerk stays within J.  Because
-   the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, the limits are first
-   *eroded* (minimum over +-D, D = Tj times the local speed, the feed's also over a grid interval beyond
-   it since x is linear in s between grid points: ``sampling.planned_speed``; ``range_min``, a sparse table
-   built one level at a time): the filtered profile then keeps every limit of the points it averages over,
-   and overshoot of the feed is impossible by construction.
+   the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, every point's limits
+   are first held over its reach D (about Tj times the speed there, ``reach.limit_reach``): ``spread_limits``
+   gives each point the least limit of the points whose reach covers it, the speed limit and the feed one grid
+   point further since x is linear in s between grid points (``sampling.planned_speed``); on the exact path
+   they are *eroded* as before, the minimum over each point's own +-D (``erode``; ``range_min``, a sparse
+   table built one level at a time).  The filtered profile then keeps every limit of the points it averages
+   over, and overshoot of the feed is impossible by construction.
 4. ``sample_filtered``: samples the (exact, piecewise quadratic) unfiltered s(t) at the period and
    averages; the first sample of a chain is its start and the last its end, exactly, and every sample lies
    in [start, end].  Per chain: the grid times (running sum of the interval times), the samples j T by
@@ -48,6 +50,7 @@ from ..scalar import min_nan as _min
 
 BETA = 0.8                  # share of the acceleration budget that path curvature may take
 X_FLOOR = 1e-10             # (measure/s)^2: interior points never plan a standstill (it would take forever)
+SPREAD_TOL = 1e-12          # (s): ``spread_limits`` reaches this much further, and past a point only beyond it
 A_CAP = 1e12                # (measure/s^2): path acceleration bounds are capped here (no joint limits them)
 
 
@@ -224,6 +227,50 @@ def erode(s_key: np.ndarray, values: list[np.ndarray], reach: np.ndarray, start:
     """
     lo, hi = _erode_ranges(_f64(s_key), _f64(reach), _i64(start), _i64(end))
     return [range_min(v, lo, hi) for v in values]
+
+
+def spread_limits(s_key: np.ndarray, values: list[np.ndarray], beyond: list[bool], reach: np.ndarray,
+                  start: np.ndarray, end: np.ndarray) -> list[np.ndarray]:
+    """Each array of ``values`` lowered, at every point of a chain, to the least value of the points whose own
+    ``reach`` (s) covers it: out[q] = min v[p] over p in q's chain with |s_key[q] - s_key[p]| <= reach[p]; where
+    ``beyond`` (one flag per array) also at the first point past each end of p's reach (a quantity linear
+    in s between grid points, such as x, then keeps the value over the whole reach; not where the reach ends
+    on a point, within SPREAD_TOL).
+
+    ``erode`` is the same with the reach of the point that receives the minimum (q's) instead of the one that
+    gives it (p's); a limit that holds at the filtered samples near p needs the unfiltered profile to keep
+    it only as far as the filter's window can reach from p at p's own (held) speed."""
+    stacked = np.ascontiguousarray(np.column_stack([_f64(v) for v in values]))
+    out = _spread_loop(_f64(s_key), stacked, np.asarray(beyond, dtype=np.bool_), _f64(reach), _i64(start),
+                       _i64(end))
+    return [np.ascontiguousarray(out[:, k]) for k in range(out.shape[1])]
+
+
+@kernel
+def _spread_loop(s_key, values, beyond, reach, start, end):
+    n, nv = values.shape
+    out = values.copy()
+    for p in range(n):
+        r = reach[p]
+        q = p + 1
+        while q <= end[p] and s_key[q] - s_key[p] <= r + SPREAD_TOL:
+            for k in range(nv):
+                out[q, k] = _min(out[q, k], values[p, k])
+            q += 1
+        if q <= end[p] and s_key[q - 1] - s_key[p] < r - SPREAD_TOL:
+            for k in range(nv):
+                if beyond[k]:
+                    out[q, k] = _min(out[q, k], values[p, k])
+        q = p - 1
+        while q >= start[p] and s_key[p] - s_key[q] <= r + SPREAD_TOL:
+            for k in range(nv):
+                out[q, k] = _min(out[q, k], values[p, k])
+            q -= 1
+        if q >= start[p] and s_key[p] - s_key[q + 1] < r - SPREAD_TOL:
+            for k in range(nv):
+                if beyond[k]:
+                    out[q, k] = _min(out[q, k], values[p, k])
+    return out
 
 
 @kernel
