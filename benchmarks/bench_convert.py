@@ -253,9 +253,7 @@ def main():
         show(f"impeller (TCP, G93), {args.interpolator}", n_blocks, child, rep)
         lc = f"LinuxCNC 2.9: cycle time {LCNC_CYCLE_S:.1f} s"
         if LCNC_BASELINE.exists():
-            base = json.loads(LCNC_BASELINE.read_text())
             lc += f" (baseline file {LCNC_BASELINE.name}; joint v up to 1.83x and a up to 1.63x its INI limits)"
-            del base
         print(f"  {lc}; cncmotion {rep['duration_s']:.1f} s = {rep['duration_s'] / LCNC_CYCLE_S:.3f} x")
     if not args.keep:
         for p in tmp.iterdir():

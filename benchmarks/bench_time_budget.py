@@ -39,10 +39,11 @@ sys.path.insert(0, str(ROOT))
 
 from cncmotion.gcode import parse_file, program_options                  # noqa: E402
 from cncmotion.interpolate import get_interpolator, validate_interpolator_options   # noqa: E402
-from cncmotion.interpolate.reduce import REDUCED_INTERPOLATORS, reduced_runs        # noqa: E402
-from cncmotion.interpolate.segment import motion_blocks, split_runs      # noqa: E402
+from cncmotion.blocks.corners import reduced_runs                                    # noqa: E402
+from cncmotion.interpolate.reduce import REDUCED_INTERPOLATORS                       # noqa: E402
+from cncmotion.blocks.segment import motion_blocks, split_runs           # noqa: E402
 from cncmotion.machine import load_machine                               # noqa: E402
-from cncmotion.pipeline import _build_paths                              # noqa: E402
+from cncmotion.pipeline import build_measures, path_spans                # noqa: E402
 from cncmotion.timelaw.grid import PLAN_MARGIN, _grid_and_chains         # noqa: E402
 from cncmotion.timelaw.limits import ResourceLimits                      # noqa: E402
 from cncmotion.timelaw.plan import _point_limits, _replan_until_within, exact_chains, fastest_fir   # noqa: E402
@@ -67,7 +68,8 @@ def stages(program, machine, interpolator):
     blocks = motion_blocks(program, machine)
     runs = (reduced_runs(blocks, machine, corner, interpolator) if interpolator in REDUCED_INTERPOLATORS
             else split_runs(blocks, corner, interpolator))
-    measures, spans = _build_paths(blocks, runs, machine, build, opts, None)
+    spans, names = path_spans(blocks, runs)
+    measures, spans = build_measures(blocks, spans, names, machine, build, opts, None)
     limits = ResourceLimits()
     grid, feeds, rest, corner_x = _grid_and_chains(measures, spans, blocks, machine, limits, program.filename)
     chains = lay_out_chains(grid, rest)
