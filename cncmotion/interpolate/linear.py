@@ -43,7 +43,8 @@ from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
-from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
+from .linear_blend import (apply_blends, blend_lengths, corner_blends, merged_lengths, no_blends,
+                           transition_parameters)
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
@@ -129,6 +130,8 @@ class LinearPath(Path):
             self.blends = corner_blends(self.points, motion, np.asarray(keys.tolerance_mm, dtype=float),
                                         tol_deg, self._tip_and_axis, self.tcp)
         self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
+        if self.blends.whole_blend is not None:
+            self._blended |= self.blends.whole_blend >= 0
         self._lengths = self._measure_lengths()
 
     def _setup_great_circle(self, keys: KeyPoses) -> np.ndarray:
@@ -209,17 +212,40 @@ class LinearPath(Path):
 
     def _measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
         """Per block (X Y Z mm, rotary deg): the programmed line's or arc's, or, where blends cut a line, its
-        straight rest plus the blends' parts (``linear_blend.blend_lengths``)."""
+        straight rest plus the blends' parts (``linear_blend.blend_lengths``; a block on a merged blend from end
+        to end, its part of it: ``linear_blend.merged_lengths``)."""
         if not self.blends.n:
             return self.xyz_length, self.rotary_length_deg
         bl = self.blends
         keep = 1.0 - bl.head - bl.tail
         xyz, rot = self.xyz_length * keep, self.rotary_length_deg * keep
-        xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
-        xyz[bl.key - 1] += xyz_before
-        rot[bl.key - 1] += rot_before
-        xyz[bl.key] += xyz_after
-        rot[bl.key] += rot_after
+        if bl.inner is None or not np.any(bl.inner):
+            xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
+            xyz[bl.key - 1] += xyz_before
+            rot[bl.key - 1] += rot_before
+            xyz[bl.key] += xyz_after
+            rot[bl.key] += rot_after
+            return xyz, rot
+        corner = np.flatnonzero(bl.inner == 0)
+        if corner.size:
+            xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
+            xyz[bl.key[corner] - 1] += xyz_before[corner]
+            rot[bl.key[corner] - 1] += rot_before[corner]
+            xyz[bl.key[corner]] += xyz_after[corner]
+            rot[bl.key[corner]] += rot_after[corner]
+        which = np.flatnonzero(bl.inner > 0)
+        share_in, share_out = bl.share_in[which], bl.share_out[which]
+        t_out = share_in + (1.0 - share_in - share_out)
+        first, count = bl.key[which], bl.inner[which]
+        for lo, hi, block in ((np.zeros(which.size), share_in, first - 1), (t_out, np.ones(which.size), first + count)):
+            x, r = merged_lengths(bl, which, lo, hi)
+            xyz[block] += x
+            rot[block] += r
+        for j in range(int(count.max())):
+            has = count > j
+            tau = (t_out - share_in)[has] / count[has]
+            lo = share_in[has] + tau * j
+            xyz[first[has] + j], rot[first[has] + j] = merged_lengths(bl, which[has], lo, lo + tau)
         return xyz, rot
 
     # -- geometry in program axis space ----------------------------------------------------------------

@@ -80,6 +80,10 @@ BLEND_ACCEPT = 0.99       # share of the tolerance a measured deviation may reac
 BLEND_ROUNDS = 6          # scaling rounds before a corner is left exact
 COLLINEAR_COS = 1.0 - 1e-14   # corners straighter than this (6-D directions) need no blend
 LENGTH_GAUSS_NODES = 16   # Gauss-Legendre nodes per half blend for its exact-to-rounding length
+MERGE_MAX_BLOCKS = 4      # at most this many tiny blocks in a row are merged into one blend of their neighbours
+MERGE_MAX_TOLERANCES = 2.0   # a tiny block: X Y Z length at most this many tip tolerances, rotary as many axis ones
+MERGE_SIDE_SHARE = 0.4375  # share of a merged blend's parameter t on each neighbour (>= 0.4: B2, B3 on the lines)
+MERGE_SAMPLES = 129       # points of a merged blend at which its deviations (and its inner points' distance) are taken
 
 _GX, _GW = np.polynomial.legendre.leggauss(LENGTH_GAUSS_NODES)
 _BINOM5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
@@ -93,6 +97,13 @@ class CornerBlends:
     the fractions l1 of block key - 1 and l2 of block key it takes; control (k, 6, 6): its control points B0..B5
     in program axes.  head, tail (nb,): the fraction of each block taken by the blend at its start / end (0:
     none); head_blend, tail_blend (nb,): that blend's index, -1 for none.
+
+    A merged blend (module docstring, "Tiny blocks") also covers ``inner`` (k,) whole blocks key .. key + inner
+    - 1 between its two neighbours: its incoming line is block key - 1 and its outgoing one block key + inner;
+    share_in, share_out (k,) are the shares of its parameter t on them (t is piecewise linear in u, the rest
+    1 - share_in - share_out spread evenly over the inner blocks).  whole_blend (nb,): the merged blend a block
+    lies on from end to end (-1: none), whole_index (nb,): which of its inner blocks it is.  A corner blend
+    has inner 0 and t linear in u across its knot.
     """
 
     key: np.ndarray
@@ -103,6 +114,11 @@ class CornerBlends:
     tail: np.ndarray
     head_blend: np.ndarray
     tail_blend: np.ndarray
+    inner: np.ndarray | None = None
+    share_in: np.ndarray | None = None
+    share_out: np.ndarray | None = None
+    whole_blend: np.ndarray | None = None
+    whole_index: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -232,6 +248,174 @@ def blend_deviations(control, before, after, corner, d_in, d_out, pose, tcp: boo
     return out[0], out[1]
 
 
+def _scaled_to_tolerance(before, after, tol_mm, tol_deg, deviations):
+    """The scales (k,) of fractions before, after (k,) at which ``deviations(todo, b1, b2)`` (the tip and axis
+    deviations (m,) of blends ``todo`` with fractions b1, b2) keeps within the tolerances (module docstring), and
+    whether it does within ``BLEND_ROUNDS`` rounds at ``MIN_SCALE`` or more (and ``MIN_FRACTION``)."""
+    scale = np.ones(before.size)
+    ok = np.zeros(before.size, dtype=bool)
+    for _ in range(BLEND_ROUNDS):
+        todo = np.flatnonzero(~ok & (scale > 0))
+        if not todo.size:
+            break
+        tip_dev, axis_dev = deviations(todo, before[todo] * scale[todo], after[todo] * scale[todo])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            used = np.maximum(np.where(tip_dev > 0, tip_dev / tol_mm[todo], 0.0),
+                              np.where(axis_dev > 0, axis_dev / tol_deg[todo], 0.0))
+        used = np.nan_to_num(used, nan=np.inf, posinf=np.inf)
+        within = used <= BLEND_ACCEPT
+        ok[todo[within]] = True
+        shrink = todo[~within]
+        scale[shrink] *= np.where(np.isfinite(used[~within]), BLEND_TARGET / used[~within], 0.0)
+    ok &= (scale >= MIN_SCALE) & (scale * np.minimum(before, after) >= MIN_FRACTION)
+    return scale, ok
+
+
+def _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance_deg, max_turn_deg):
+    """Runs of tiny blocks to merge (module docstring, "Tiny blocks"): (first inner block i, count m) arrays."""
+    nb = motion.shape[0]
+    tol_block_mm = np.minimum(tolerance_mm[:-1], tolerance_mm[1:])
+    tol_block_deg = np.minimum(tolerance_deg[:-1], tolerance_deg[1:])
+    tiny = ((motion == 1) & (tol_block_mm > 0) & (tol_block_deg >= 0)
+            & (xyz_len <= MERGE_MAX_TOLERANCES * tol_block_mm) & (rot_len <= MERGE_MAX_TOLERANCES * tol_block_deg))
+    first, count = [], []
+    b = 1
+    while b < nb - 1:
+        if not tiny[b]:
+            b += 1
+            continue
+        e = b
+        while e < nb - 1 and tiny[e] and e - b < MERGE_MAX_BLOCKS:
+            e += 1
+        a, out = b - 1, e
+        run = float(np.sum(xyz_len[b:e]))
+        if (not tiny[e] and motion[a] == 1 and motion[out] == 1 and not tiny[a]
+                and min(xyz_len[a], xyz_len[out]) > MAX_LENGTH_RATIO * run
+                and np.all(tolerance_mm[b:e + 1] > 0) and np.all(tolerance_deg[b:e + 1] >= 0)):
+            da, db = points[b] - points[a], points[out + 1] - points[out]
+            cos = float(np.dot(da[:3], db[:3]) / (xyz_len[a] * xyz_len[out]))
+            if cos >= np.cos(np.radians(max_turn_deg)) - 1e-12:
+                first.append(b)
+                count.append(e - b)
+        b = e + 1 if e > b else b + 1
+    return np.array(first, dtype=np.int64), np.array(count, dtype=np.int64)
+
+
+def merged_control_points(p_in, d_in, before, p_out, d_out, after, share_in, share_out):
+    """Control points (k, 6, 6) of merged blends from the incoming line (deltas d_in per unit u, ending at
+    p_in) to the outgoing one (d_out, starting at p_out), taking the fractions before / after of them, with
+    the shares share_in / share_out of t on them: the curve meets each line with its d/du and a zero second
+    derivative (dt/du = share / fraction there)."""
+    leg_in = d_in * (before / (5.0 * share_in))[:, None]
+    leg_out = d_out * (after / (5.0 * share_out))[:, None]
+    b0 = p_in - before[:, None] * d_in
+    b5 = p_out + after[:, None] * d_out
+    return np.stack((b0, b0 + leg_in, b0 + 2.0 * leg_in, b5 - 2.0 * leg_out, b5 - leg_out, b5), axis=1)
+
+
+def _merged_unblended(points, first, count, before, after, share_in, share_out, t):
+    """The unblended (axis-linear) program axes (k, n, 6) at the u of the merged blends' t (k, n)."""
+    k, n = t.shape
+    t_out = share_in + (1.0 - share_in - share_out)
+    a, out = first - 1, first + count
+    res = np.empty((k, n, 6))
+    on_in = t <= share_in[:, None]
+    on_out = t >= t_out[:, None]
+    w_in = 1.0 - before[:, None] + before[:, None] * (t / share_in[:, None])
+    w_out = after[:, None] * (t - t_out[:, None]) / (1.0 - t_out[:, None])
+    x = np.clip((t - share_in[:, None]) / (t_out - share_in)[:, None] * count[:, None], 0.0, None)
+    j = np.minimum(np.floor(x).astype(np.int64), count[:, None] - 1)
+    blk = first[:, None] + j
+    w_mid = x - j
+    blk = np.where(on_in, a[:, None], np.where(on_out, out[:, None], blk))
+    w = np.where(on_in, w_in, np.where(on_out, w_out, w_mid))
+    res = points[blk] + w[..., None] * (points[blk + 1] - points[blk])
+    return res
+
+
+def merged_deviations(points, first, count, control, before, after, share_in, share_out, pose, tcp):
+    """Largest tool-tip (mm) and tool-axis (deg) deviations (k,) of merged blends from the programmed path, as
+    ``blend_deviations`` measures them (TCP: distance from the programmed segments, the incoming and outgoing
+    lines whole; else the tip's distance from the unblended motion's at the same u), and, under TCP, the
+    distance of the programmed points inside the blend (first .. first + count) from the blend at
+    ``MERGE_SAMPLES`` points, so that every programmed point is within the tolerance of the curve."""
+    k = first.shape[0]
+    t = np.broadcast_to(np.linspace(0.0, 1.0, MERGE_SAMPLES), (k, MERGE_SAMPLES))
+
+    def deviation(t):
+        m = t.shape[1]
+        rows = np.repeat(np.arange(k), m)
+        blend = _bernstein_sum(control[rows], t.reshape(-1), 0)
+        line = _merged_unblended(points, first, count, before, after, share_in, share_out, t).reshape(-1, 6)
+        tip_b, axis_b = pose(blend)
+        tip_l, axis_l = pose(line)
+        if tcp:
+            seg = np.full(k * m, np.inf)
+            for j in range(MERGE_MAX_BLOCKS + 2):
+                blk = np.minimum(first - 1 + j, first + count)[rows]
+                seg = np.minimum(seg, _segment_distance(blend[:, :3], points[blk, :3], points[blk + 1, :3]))
+            tip_dev = seg
+        else:
+            tip_dev = np.linalg.norm(tip_b - tip_l, axis=1)
+        axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
+                                         np.sum(axis_b * axis_l, axis=1)))
+        return tip_dev.reshape(k, m), axis_dev.reshape(k, m), blend.reshape(k, m, 6)
+
+    tip_dev, axis_dev, blend = deviation(t)
+    out = []
+    rows = np.arange(k)
+    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
+    step = 1.0 / (MERGE_SAMPLES - 1)
+    for dev in (tip_dev, axis_dev):
+        i = np.argmax(dev, axis=1)
+        best, at, width = dev[rows, i], t[rows, i], np.full(k, step)
+        for _ in range(REFINE_ROUNDS):
+            tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
+            d = deviation(tr)[0 if dev is tip_dev else 1]
+            j = np.argmax(d, axis=1)
+            better = d[rows, j] > best
+            best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
+            width = 2.0 * width / (REFINE_POINTS - 1)
+        out.append(best)
+    if tcp:
+        for j in range(MERGE_MAX_BLOCKS + 1):
+            pt = points[np.minimum(first + j, first + count), :3]
+            near = np.min(np.linalg.norm(blend[..., :3] - pt[:, None], axis=-1), axis=1)
+            out[0] = np.maximum(out[0], near)
+    return out[0], out[1]
+
+
+def merged_blends(points, motion, tolerance_mm, tolerance_deg, pose, tcp, max_turn_deg):
+    """The merged blends of a linear path (module docstring, "Tiny blocks"): (first inner block, count, before,
+    after, control, share_in, share_out), each (k, ...)."""
+    delta = np.diff(points, axis=0)
+    xyz_len = np.linalg.norm(delta[:, :3], axis=1)
+    rot_len = np.linalg.norm(delta[:, 3:], axis=1)
+    first, count = _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance_deg, max_turn_deg)
+    empty = (np.zeros(0, dtype=np.int64),) * 2 + (np.zeros(0),) * 2 + (np.zeros((0, 6, 6)),) + (np.zeros(0),) * 2
+    if not first.size:
+        return empty
+    a, out = first - 1, first + count
+    cut = MAX_FRACTION * np.minimum(xyz_len[a], xyz_len[out])      # the same X Y Z length from either line
+    before, after = cut / xyz_len[a], cut / xyz_len[out]
+    share = np.full(first.size, MERGE_SIDE_SHARE)
+    tol_mm = np.array([tolerance_mm[f:f + c + 1].min() for f, c in zip(first, count)])
+    tol_deg = np.array([tolerance_deg[f:f + c + 1].min() for f, c in zip(first, count)])
+
+    def deviations(todo, b1, b2):
+        ctrl = merged_control_points(points[first[todo]], delta[a[todo]], b1, points[out[todo]], delta[out[todo]], b2,
+                                     share[todo], share[todo])
+        return merged_deviations(points, first[todo], count[todo], ctrl, b1, b2, share[todo], share[todo], pose, tcp)
+
+    scale, ok = _scaled_to_tolerance(before, after, tol_mm, tol_deg, deviations)
+    if not np.any(ok):
+        return empty
+    first, count, a, out = first[ok], count[ok], a[ok], out[ok]
+    before, after, share = before[ok] * scale[ok], after[ok] * scale[ok], share[ok]
+    control = merged_control_points(points[first], delta[a], before, points[out], delta[out], after, share, share)
+    return first, count, before, after, control, share, share.copy()
+
+
 def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarray, tolerance_deg: np.ndarray,
                   pose, tcp: bool, max_turn_deg: float = MAX_TURN_DEG) -> CornerBlends:
     """The corner blends of a linear path through program points (n, 6) with block motions (n - 1,), key
@@ -256,41 +440,48 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
                  & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
                  & (np.maximum(xyz_in, xyz_out) <= MAX_LENGTH_RATIO * np.minimum(xyz_in, xyz_out))
                  & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
+    m_first, m_count, m_before, m_after, m_control, m_share_in, m_share_out = merged_blends(
+        points, motion, tolerance_mm, tolerance_deg, pose, tcp, max_turn_deg)
+    for f, n in zip(m_first, m_count):           # a merged blend's corners are its own
+        candidate[f - 1:f + n] = False
     c = np.flatnonzero(candidate)
-    if not c.size:
-        return out
-    before, after = initial_fractions(xyz_in[c], xyz_out[c])
-    corner, di, do = points[k[c]], d_in[c], d_out[c]
-    tol_mm, tol_deg = tolerance_mm[k[c]], tolerance_deg[k[c]]
-    scale = np.ones(c.size)
-    ok = np.zeros(c.size, dtype=bool)
-    for _ in range(BLEND_ROUNDS):
-        todo = np.flatnonzero(~ok & (scale > 0))
-        if not todo.size:
-            break
-        b1, b2 = before[todo] * scale[todo], after[todo] * scale[todo]
-        ctrl = control_points(corner[todo], di[todo], do[todo], b1, b2)
-        tip_dev, axis_dev = blend_deviations(ctrl, b1, b2, corner[todo], di[todo], do[todo], pose, tcp)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            used = np.maximum(np.where(tip_dev > 0, tip_dev / tol_mm[todo], 0.0),
-                              np.where(axis_dev > 0, axis_dev / tol_deg[todo], 0.0))
-        used = np.nan_to_num(used, nan=np.inf, posinf=np.inf)
-        within = used <= BLEND_ACCEPT
-        ok[todo[within]] = True
-        shrink = todo[~within]
-        scale[shrink] *= np.where(np.isfinite(used[~within]), BLEND_TARGET / used[~within], 0.0)
-    ok &= (scale >= MIN_SCALE) & (scale * np.minimum(before, after) >= MIN_FRACTION)
-    c, before, after = c[ok], before[ok] * scale[ok], after[ok] * scale[ok]
-    if not c.size:
+    if c.size:
+        before, after = initial_fractions(xyz_in[c], xyz_out[c])
+        corner, di, do = points[k[c]], d_in[c], d_out[c]
+        tol_mm, tol_deg = tolerance_mm[k[c]], tolerance_deg[k[c]]
+
+        def deviations(todo, b1, b2):
+            ctrl = control_points(corner[todo], di[todo], do[todo], b1, b2)
+            return blend_deviations(ctrl, b1, b2, corner[todo], di[todo], do[todo], pose, tcp)
+
+        scale, ok = _scaled_to_tolerance(before, after, tol_mm, tol_deg, deviations)
+        c, before, after = c[ok], before[ok] * scale[ok], after[ok] * scale[ok]
+    else:
+        before = after = np.zeros(0)
+    if not c.size and not m_first.size:
         return out
     key = k[c]
     control = control_points(points[key], d_in[c], d_out[c], before, after)
+    n_corner = key.size
     head, tail = np.zeros(nb), np.zeros(nb)
     head_blend, tail_blend = np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64)
     head[key], tail[key - 1] = after, before
-    head_blend[key] = tail_blend[key - 1] = np.arange(key.size)
-    return CornerBlends(key.astype(np.int64), before, after, control, head, tail, head_blend, tail_blend)
-
+    head_blend[key] = tail_blend[key - 1] = np.arange(n_corner)
+    if not m_first.size:
+        return CornerBlends(key.astype(np.int64), before, after, control, head, tail, head_blend, tail_blend)
+    merged_index = n_corner + np.arange(m_first.size)
+    head[m_first + m_count], tail[m_first - 1] = m_after, m_before
+    head_blend[m_first + m_count] = tail_blend[m_first - 1] = merged_index
+    whole_blend, whole_index = np.full(nb, -1, dtype=np.int64), np.zeros(nb, dtype=np.int64)
+    for i, f, n in zip(merged_index, m_first, m_count):
+        whole_blend[f:f + n] = i
+        whole_index[f:f + n] = np.arange(n)
+    return CornerBlends(np.concatenate((key, m_first)).astype(np.int64), np.concatenate((before, m_before)),
+                        np.concatenate((after, m_after)), np.concatenate((control, m_control)), head, tail,
+                        head_blend, tail_blend, inner=np.concatenate((np.zeros(n_corner, dtype=np.int64), m_count)),
+                        share_in=np.concatenate((np.zeros(n_corner), m_share_in)),
+                        share_out=np.concatenate((np.zeros(n_corner), m_share_out)),
+                        whole_blend=whole_blend, whole_index=whole_index)
 
 def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np.ndarray, order: int) -> np.ndarray:
     """``out`` (m, 6), the unblended program axes (or their order-th u-derivatives) of blocks ``piece`` at w,
@@ -299,11 +490,49 @@ def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np
         return out
     at_head = np.flatnonzero(w < blends.head[piece])
     at_tail = np.flatnonzero(w > 1.0 - blends.tail[piece])
-    if at_head.size:
-        out[at_head] = blend_axes(blends, blends.head_blend[piece[at_head]], w[at_head], order)
-    if at_tail.size:
-        out[at_tail] = blend_axes(blends, blends.tail_blend[piece[at_tail]], w[at_tail] - 1.0, order)
+    merged = blends.inner is not None and bool(np.any(blends.inner))
+    for rows, which, local in ((at_head, blends.head_blend, None), (at_tail, blends.tail_blend, -1.0)):
+        if not rows.size:
+            continue
+        b = which[piece[rows]]
+        if merged:
+            m = blends.inner[b] > 0
+            if np.any(m):
+                out[rows[m]] = merged_axes(blends, b[m], 1 if local is None else 0, w[rows[m]], order)
+                rows, b = rows[~m], b[~m]
+        if rows.size:
+            out[rows] = blend_axes(blends, b, w[rows] if local is None else w[rows] - 1.0, order)
+    if merged:
+        whole = np.flatnonzero(blends.whole_blend[piece] >= 0)
+        if whole.size:
+            out[whole] = merged_axes(blends, blends.whole_blend[piece[whole]], 2, w[whole], order,
+                                     blends.whole_index[piece[whole]])
     return out
+
+
+def merged_parameter(blends: CornerBlends, which: np.ndarray, part: int, w: np.ndarray, index=None):
+    """t on merged blends ``which`` (m,) and dt/du there, at local w of their incoming line's tail (part 0),
+    their outgoing line's head (part 1) or their inner block ``index`` (part 2): t is linear in u on each
+    block, share_in of it on the incoming line, share_out on the outgoing one, the rest even on the inner."""
+    share_in = blends.share_in[which]
+    t_out = share_in + (1.0 - share_in - blends.share_out[which])   # where the outgoing line's part begins
+    if part == 0:
+        before = blends.before[which]
+        return share_in * ((w - 1.0 + before) / before), share_in / before
+    if part == 1:
+        after = blends.after[which]
+        return t_out + (1.0 - t_out) * (w / after), (1.0 - t_out) / after
+    m = blends.inner[which].astype(float)
+    tau = t_out - share_in
+    return share_in + tau * ((index + w) / m), tau / m
+
+
+def merged_axes(blends: CornerBlends, which: np.ndarray, part: int, w: np.ndarray, order: int = 0,
+                index=None) -> np.ndarray:
+    """Program axes (m, 6) or their d^order/du^order on merged blends ``which`` (``merged_parameter``)."""
+    t, rate = merged_parameter(blends, which, part, np.asarray(w, dtype=float), index)
+    t = np.clip(t, 0.0, 1.0)
+    return _bernstein_sum(blends.differenced_control[order][which], t, order) * (rate ** order)[:, None]
 
 
 def transition_parameters(blends: CornerBlends, first_piece: int = 0) -> np.ndarray:
@@ -333,5 +562,16 @@ def blend_lengths(blends: CornerBlends) -> tuple[np.ndarray, np.ndarray, np.ndar
     return xyz_before, rot_before, xyz_after, rot_after
 
 
+def merged_lengths(blends: CornerBlends, which: np.ndarray, t0: np.ndarray, t1: np.ndarray):
+    """X Y Z (mm) and rotary (deg) lengths of merged blends ``which`` (m,) over t in [t0, t1] (m,): the same
+    Gauss-Legendre rule in t (the length does not depend on how t runs with u)."""
+    half = 0.5 * (t1 - t0)
+    nodes = (0.5 * (t0 + t1))[:, None] + half[:, None] * _GX[None]
+    rows = np.repeat(which, _GX.size)
+    d = _bernstein_sum(blends.differenced_control[1][rows], nodes.reshape(-1), 1).reshape(which.size, _GX.size, 6)
+    return half * (np.linalg.norm(d[..., :3], axis=-1) @ _GW), half * (np.linalg.norm(d[..., 3:], axis=-1) @ _GW)
+
+
 __all__ = ["CornerBlends", "corner_blends", "apply_blends", "blend_axes", "blend_deviations", "blend_lengths",
-           "bezier", "control_points", "initial_fractions", "no_blends", "transition_parameters"]
+           "bezier", "control_points", "initial_fractions", "merged_axes", "merged_lengths", "merged_parameter",
+           "no_blends", "transition_parameters"]
