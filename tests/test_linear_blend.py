@@ -81,7 +81,8 @@ def test_blends_stay_within_the_tolerance(machine_name, tcp):
             continue
         blended += 1
         assert 0 < blends.before[0] <= MAX_FRACTION and 0 < blends.after[0] <= MAX_FRACTION
-        assert 1 / MAX_SIDE_RATIO - 1e-12 <= blends.after[0] / blends.before[0] <= MAX_SIDE_RATIO + 1e-12
+        if not blends.share_in[0]:      # t linear in u across the knot; a lopsided corner's is not (share 0.5)
+            assert 1 / MAX_SIDE_RATIO - 1e-12 <= blends.after[0] / blends.before[0] <= MAX_SIDE_RATIO + 1e-12
         u = np.linspace(1.0 - blends.before[0], 1.0 + blends.after[0], 2001)
         j_blend, j_exact = path.joints(u), exact.joints(u)
         if tcp:
@@ -201,18 +202,23 @@ def test_g61_is_the_exact_path_and_rests_stay_exact():
                                   _exact(keys).joints(np.linspace(0, blocks.n - 1, 101)))
 
 
+def _assert_within_limits(t, machine):
+    """Every joint's v, a and jerk of the stream (differences at the period) within the machine's limits."""
+    v = np.diff(t.joints, axis=0) / t.period_s
+    a = np.diff(v, axis=0) / t.period_s
+    jerk = np.diff(a, axis=0) / t.period_s
+    assert np.all(np.abs(v).max(axis=0) <= machine.vmax * (1 + 1e-6))
+    assert np.all(np.abs(a).max(axis=0) <= machine.amax * (1 + 1e-3))
+    assert np.all(np.abs(jerk).max(axis=0) <= machine.jmax * (1 + 1e-3))
+
+
 def test_blended_program_runs_within_the_limits_and_passes_its_corners():
     machine = load_machine("xyzac-trt")
     program = parse_text(CORNERS)
     traj = plan_motion(program, machine, "linear")
     exact = plan_motion(parse_text(CORNERS.replace("G64 P0.1", "G61")), machine, "linear")
     for t in (traj, exact):
-        v = np.diff(t.joints, axis=0) / t.period_s
-        a = np.diff(v, axis=0) / t.period_s
-        jerk = np.diff(a, axis=0) / t.period_s
-        assert np.all(np.abs(v).max(axis=0) <= machine.vmax * (1 + 1e-6))
-        assert np.all(np.abs(a).max(axis=0) <= machine.amax * (1 + 1e-3))
-        assert np.all(np.abs(jerk).max(axis=0) <= machine.jmax * (1 + 1e-3))
+        _assert_within_limits(t, machine)
 
     def stops(t):
         """Inner samples where the joints nearly rest (|v| below 0.01 mm/s or rad/s), counted once per rest."""
@@ -220,3 +226,140 @@ def test_blended_program_runs_within_the_limits_and_passes_its_corners():
         return int(np.sum(slow[1:] & ~slow[:-1]))
     # G61 stops at the six corners and the two rests; G64 only at the rests (and the rapid's end)
     assert stops(exact) >= stops(traj) + 4
+
+
+# -- tiny blocks merged into one blend of their neighbours, lopsided corners ---------------------------------
+
+def _tiny_block_points(rotary: bool):
+    """A 3 mm block, a 0.007 mm one that zigs off their line (CAM output), a 2.5 mm one turning 3 deg, and an end."""
+    c = 1.0 if rotary else 0.0
+    return [[0, 0, 0, -10, 0, 0], [3, 0, 0, -10 - 0.3 * c, 0, 2 * c], [3.005, 0.005, 0, -10 - 0.3 * c, 0, 2 * c],
+            [5.5, 0.135, 0, -10 - 0.5 * c, 0, 3 * c], [8, 0.3, 0, -10 - 0.6 * c, 0, 4 * c]]
+
+
+def _polyline_distance(p, pts):
+    pts = np.asarray(pts, float)[:, :3]
+    return np.min([_distance(p, pts[i], pts[i + 1]) for i in range(len(pts) - 1)], axis=0)
+
+
+@pytest.mark.parametrize("tcp,rotary", [(False, False), (True, False), (True, True)])
+def test_a_tiny_block_is_merged_into_one_blend_within_the_tolerance(tcp, rotary):
+    """The 0.007 mm block lies on one blend of its neighbours from end to end (no exact corner left; without TCP
+    only where the rotary axes stand still, module docstring of ``linear_blend``); every
+    programmed point is within the tolerance of the densely sampled curve, the curve within the tolerance of the
+    programmed path (the tips' polyline) and the tool axis within the tolerance of the unblended motion's."""
+    machine = load_machine("xyzac-trt")
+    kin = machine.kinematics
+    pts = _tiny_block_points(rotary)
+    tol_mm, tol_deg = 0.01, 0.1
+    keys = _keys(machine, pts, tcp, tol_mm, tol_deg)
+    path, exact = build_linear(keys, {}), _exact(keys)
+    bl = path.blends
+    merged = np.flatnonzero(bl.inner > 0)
+    assert merged.size == 1 and bl.key[merged[0]] == 1 and bl.inner[merged[0]] == 1
+    assert bl.whole_blend[1] == merged[0] and path.constant_speed_pieces(np.zeros(4, np.int8))[0][1] == np.False_
+    u = np.linspace(0.0, 4.0, 400001)
+    j_blend, j_exact = path.joints(u), exact.joints(u)
+    # the programmed tips: under TCP the program's X Y Z; without, the kinematics' tips of the programmed joints
+    # (the rotary axes stand still: the tip path is the program polyline moved rigidly)
+    programmed = np.asarray(pts, float)[:, :3] if tcp else kin.forward(machine.program_to_joints(np.asarray(pts, float), False))[0]
+    tip = path.program_axes(*path.piece_of(u))[:, :3] if tcp else kin.forward(j_blend)[0]
+    assert _polyline_distance(tip, programmed).max() <= tol_mm * (1 + 1e-9)
+    axis_dev = np.degrees(np.arccos(np.clip(np.sum(_tool_axis(kin, j_blend) * _tool_axis(kin, j_exact), axis=1), -1, 1)))
+    assert axis_dev.max() <= tol_deg * (1 + 1e-6) + 1e-9
+    for p in programmed:
+        assert np.min(np.linalg.norm(tip - p, axis=1)) <= tol_mm * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("tcp", [False, True])
+def test_a_merged_blend_is_g2_at_its_lines_and_its_knots(tcp):
+    """J, J_s and J_ss are continuous where the merged blend meets its lines and at the knots of the tiny block
+    (where dt/du changes: the curve in s is one quintic); rotary axes moving under TCP, standing still without."""
+    machine = load_machine("xyzac-trt")
+    path = build_linear(_keys(machine, _tiny_block_points(tcp), tcp, 0.01, 0.1), {})
+    bl = path.blends
+    assert np.any(bl.inner > 0)
+    for u in np.concatenate((path.quadrature_breaks(), [1.0, 2.0])):
+        lo, hi = _one_sided_jets(path, u - 1e-12, -1, 1e-4), _one_sided_jets(path, u, +1, 1e-4)   # a knot: the next block's
+        for order, (a, b) in enumerate(zip(lo, hi)):
+            scale = max(1.0, float(np.abs(a).max()), float(np.abs(b).max()))
+            assert np.abs(a - b).max() <= 1e-4 * scale, (u, order, a, b)
+
+
+def test_merged_and_lopsided_blocks_lengths_agree_with_their_feed_speed():
+    machine = load_machine("xyzac-trt")
+    pts = _tiny_block_points(True) + [[20, 0.9, 0, -11.08, 0, 8.8]]     # the last corner: 2.5 mm into 12 mm: lopsided
+    path = build_linear(_keys(machine, pts, True, 0.01, 0.1), {})
+    bl = path.blends
+    assert np.any(bl.inner > 0) and np.any((bl.inner == 0) & (bl.share_in == 0.5))
+    xyz, rot = path.measure_lengths()
+    w = np.linspace(0, 1, 200001)
+    for b in range(len(pts) - 1):
+        piece = np.full(w.shape, b)
+        for measure, want in ((0, xyz[b]), (1, rot[b])):
+            speed = path.feed_speed(piece, w, np.full(w.shape, measure))
+            np.testing.assert_allclose(np.trapezoid(speed, w), want, rtol=1e-6)
+
+
+@pytest.mark.parametrize("tcp", [False, True])
+def test_a_lopsided_corner_is_blended_within_the_tolerance_and_g2(tcp):
+    """Blocks of 1.5 and 10 mm (a length ratio above MAX_LENGTH_RATIO) turning 8 deg: one blend cutting the same
+    X Y Z length from both, within the tolerance, G2 at its lines and at its knot."""
+    machine = load_machine("xyzac-trt")
+    kin = machine.kinematics
+    pts = [[0, 0, 0, -10, 0, 5], [1.5, 0, 0, -10, 0, 5], [11.4, 1.39, 0, -10, 0, 5]]
+    keys = _keys(machine, pts, tcp, 0.01, 0.1)
+    path, exact = build_linear(keys, {}), _exact(keys)
+    bl = path.blends
+    assert bl.n == 1 and bl.share_in[0] == 0.5 and bl.inner[0] == 0
+    np.testing.assert_allclose(bl.before[0] * 1.5, bl.after[0] * np.linalg.norm(np.subtract(pts[2], pts[1])[:3]))
+    u = np.linspace(0.0, 2.0, 200001)
+    j_blend, j_exact = path.joints(u), exact.joints(u)
+    if tcp:
+        tip = path.program_axes(*path.piece_of(u))[:, :3]
+        dev = _polyline_distance(tip, pts)
+    else:
+        tip = kin.forward(j_blend)[0]
+        dev = np.linalg.norm(tip - kin.forward(j_exact)[0], axis=1)
+    assert dev.max() <= 0.01 * (1 + 1e-9)
+    for u0 in np.concatenate((path.quadrature_breaks(), [1.0])):
+        lo, hi = _one_sided_jets(path, u0 - 1e-12, -1), _one_sided_jets(path, u0, +1)
+        for order, (a, b) in enumerate(zip(lo, hi)):
+            scale = max(1.0, float(np.abs(a).max()), float(np.abs(b).max()))
+            assert np.abs(a - b).max() <= 1e-4 * scale, (u0, order, a, b)
+
+
+TINY_BLOCKS = """G21 G90 G94 G64 P0.01 F600
+M428
+G0 X0 Y0 Z5 A0 C0
+G1 Z0
+G1 X3 Y0
+G1 X3.005 Y0.005
+G1 X5.5 Y0.135
+G1 X5.506 Y0.14
+G1 X5.512 Y0.141
+G1 X8 Y0.3
+G1 X9.5 Y0.33
+G1 X19.5 Y1.5
+M2
+"""
+
+
+def test_a_program_of_tiny_blocks_runs_within_limits_and_tolerance_without_stopping_at_them():
+    """Planned on xyzac-trt (TCP on): every joint's v, a and jerk within its limits, every sample's tool tip
+    within the tolerance of the programmed polyline, and no rest between the plunge and the end (G61 rests at
+    every corner)."""
+    machine = load_machine("xyzac-trt")
+    traj = plan_motion(parse_text(TINY_BLOCKS), machine, "linear")
+    exact = plan_motion(parse_text(TINY_BLOCKS.replace("G64 P0.01", "G61")), machine, "linear")
+    _assert_within_limits(traj, machine)
+    pts = [[0, 0, 0], [3, 0, 0], [3.005, 0.005, 0], [5.5, 0.135, 0], [5.506, 0.14, 0], [5.512, 0.141, 0],
+           [8, 0.3, 0], [9.5, 0.33, 0], [19.5, 1.5, 0]]
+    feed = traj.line >= 5
+    assert _polyline_distance(traj.tip_mm[feed], pts).max() <= 0.01 * (1 + 1e-6)
+
+    def rests(t):
+        slow = np.linalg.norm(np.diff(t.joints, axis=0), axis=1) / t.period_s < 1e-2
+        return int(np.sum(slow[1:] & ~slow[:-1]))
+    assert rests(exact) >= rests(traj) + 6
+    assert traj.duration_s < exact.duration_s

@@ -334,8 +334,20 @@ def run_keys(blocks: MotionBlocks, machine, first: int, stop: int) -> KeyPoses:
     tol_mm, tol_deg = key_tolerances(blocks, first, stop)
     return KeyPoses(tip, make_signs_consistent(quat), joints, tcp, kinematics=machine.kinematics, program=program,
                     tolerance_mm=tol_mm, tolerance_deg=tol_deg, block_tolerance_mm=blocks.tolerance_mm[b],
-                    block_tolerance_deg=blocks.tolerance_deg[b])
+                    block_tolerance_deg=blocks.tolerance_deg[b], block_feed_rate=programmed_feed_rate(blocks, b))
+
+
+def programmed_feed_rate(blocks: MotionBlocks, b: np.ndarray) -> np.ndarray:
+    """The programmed feed of blocks ``b`` in their feed measure per second: F / 60, or under G93 the chord (X Y Z
+    mm, or rotary deg for a rotary-only block) times F / 60; inf for rapids (no F)."""
+    from ..interpolate.base import MEASURE_ROTARY
+    delta = blocks.end[b] - blocks.start[b]
+    chord = np.where(blocks.measure[b] == MEASURE_ROTARY, np.linalg.norm(delta[:, 3:], axis=1),
+                     np.linalg.norm(delta[:, :3], axis=1))
+    per_s = blocks.feed[b] / 60.0
+    return np.where(blocks.motion[b] == 0, np.inf, np.where(blocks.feed_mode[b] == 93, chord * per_s, per_s))
 
 
 __all__ = ["MotionBlocks", "Runs", "motion_blocks", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
+           "programmed_feed_rate",
            "path_tolerances", "key_tolerances", "DEFAULT_TOLERANCE_MM", "DEFAULT_TOLERANCE_DEG"]

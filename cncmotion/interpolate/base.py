@@ -112,6 +112,8 @@ class KeyPoses:
     block_tolerance_mm, block_tolerance_deg: (n - 1,) each block's own path tolerance (its G64 P, 0 under G61),
                 or None: how far the motion between the block's keys may leave its chord and its great-circle
                 axis arc (``linear``'s great-circle orientation, ``reduce``'s check of the smooth curve).
+    block_feed_rate: (n - 1,) each block's programmed feed in its feed measure per second (G94: F / 60; G93: its
+                chord times F / 60), or None: unknown (``linear_blend``'s lopsided corners then ignore it).
     """
 
     tip_mm: np.ndarray
@@ -124,6 +126,7 @@ class KeyPoses:
     tolerance_deg: np.ndarray | None = None
     block_tolerance_mm: np.ndarray | None = None
     block_tolerance_deg: np.ndarray | None = None
+    block_feed_rate: np.ndarray | None = None
 
     @property
     def n(self) -> int:

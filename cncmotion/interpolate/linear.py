@@ -128,10 +128,8 @@ class LinearPath(Path):
             tol_deg[1:-1] = np.maximum(0.0, tol_deg[1:-1] - np.maximum(departure[:-1], departure[1:]))
             motion = np.where(self.great_circle, -1, self.motion)
             self.blends = corner_blends(self.points, motion, np.asarray(keys.tolerance_mm, dtype=float),
-                                        tol_deg, self._tip_and_axis, self.tcp)
-        self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
-        if self.blends.whole_blend is not None:
-            self._blended |= self.blends.whole_blend >= 0
+                                        tol_deg, self._tip_and_axis, self.tcp, feed_rate=keys.block_feed_rate)
+        self._blended = (self.blends.head > 0) | (self.blends.tail > 0) | (self.blends.whole_blend >= 0)
         self._lengths = self._measure_lengths()
 
     def _setup_great_circle(self, keys: KeyPoses) -> np.ndarray:
@@ -219,21 +217,21 @@ class LinearPath(Path):
         bl = self.blends
         keep = 1.0 - bl.head - bl.tail
         xyz, rot = self.xyz_length * keep, self.rotary_length_deg * keep
-        if bl.inner is None or not np.any(bl.inner):
+        if not np.any(bl.share_in):
             xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
             xyz[bl.key - 1] += xyz_before
             rot[bl.key - 1] += rot_before
             xyz[bl.key] += xyz_after
             rot[bl.key] += rot_after
             return xyz, rot
-        corner = np.flatnonzero(bl.inner == 0)
+        corner = np.flatnonzero(bl.share_in == 0)
         if corner.size:
             xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
             xyz[bl.key[corner] - 1] += xyz_before[corner]
             rot[bl.key[corner] - 1] += rot_before[corner]
             xyz[bl.key[corner]] += xyz_after[corner]
             rot[bl.key[corner]] += rot_after[corner]
-        which = np.flatnonzero(bl.inner > 0)
+        which = np.flatnonzero(bl.share_in > 0)
         share_in, share_out = bl.share_in[which], bl.share_out[which]
         t_out = share_in + (1.0 - share_in - share_out)
         first, count = bl.key[which], bl.inner[which]
@@ -241,7 +239,7 @@ class LinearPath(Path):
             x, r = merged_lengths(bl, which, lo, hi)
             xyz[block] += x
             rot[block] += r
-        for j in range(int(count.max())):
+        for j in range(int(count.max(initial=0))):
             has = count > j
             tau = (t_out - share_in)[has] / count[has]
             lo = share_in[has] + tau * j

@@ -24,8 +24,9 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   two blocks are as equal as the ratio allows.  Between blocks of very different lengths the ratio leaves the
   blend lopsided (a 27 mm block next to a 0.013 mm one: 9 mm of the one, 0.0065 mm of the other), turning
   within micrometres at its short end: the time law could not follow it on LinuxCNC's boat demo (line 372).
-  Such corners (lengths differing by more than ``MAX_LENGTH_RATIO``) stay exact: CAM output's tiny blocks
-  between long ones are for G64 Q's naive-CAM merging, not for a blend.
+  Corners between lengths differing by more than ``MAX_LENGTH_RATIO`` get no such blend: a tiny block between
+  long ones is merged into one blend of its neighbours, and other lopsided corners get a blend with t not
+  linear in u (the two items below).
 * Then both fractions are scaled down together until the blend keeps within the tolerance of the programmed
   path: the tool tip within ``tolerance_mm`` (under TCP the distance of the blend's X Y Z from the two
   programmed segments, exactly what ``compare`` measures; without TCP the distance of the tip, through the
@@ -42,6 +43,36 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
 * The blend is split at u = k, its middle in u: the part before belongs to block k - 1 and the part after to
   block k, so the path keeps one piece per block; the block ends then lie on the blend (within the tolerance),
   not on the programmed points.
+
+* Tiny blocks (CAM output: Hermle's posts put 0.007 mm blocks between 1-4 mm ones, 342 of the boat demo's
+  1825 blocks, its two neighbours turning by 0.8 deg in the median).  A run of up to ``MERGE_MAX_BLOCKS`` G1
+  blocks each at most ``MERGE_MAX_TOLERANCES`` tip tolerances long (and as many axis tolerances in rotary
+  motion), between two G1 blocks more than ``MAX_LENGTH_RATIO`` times longer than the run whose X Y Z
+  directions turn by at most ``MAX_TURN_DEG``, is merged, as LinuxCNC's G64 Q naive-CAM merging would: one
+  quintic B(t) from the incoming line (the tail fraction l1) over the tiny blocks whole to the outgoing line
+  (the head fraction l2), cutting the same X Y Z length, at most ``MAX_FRACTION`` of the shorter neighbour,
+  from both.  t is piecewise linear in u: ``MERGE_SIDE_SHARE`` of it on each neighbour's part, the rest evenly
+  on the tiny blocks (``merged_parameter``), and the control points are B0 = P_in - l1 D_in,
+  B1 = B0 + l1 D_in / (5 share), B2 = B0 + 2 l1 D_in / (5 share), symmetrically on the outgoing line, so that the
+  curve meets each line with its d/du and a zero second derivative (C2 in u there, as above; B2 and B3 stay on
+  the lines for a share of 0.4 or more).  dt/du changes only at the knots, block ends, where the path's
+  d/du may change anyway: the curve in the feed measure s is the one quintic, so J_s and J_ss are continuous
+  there (G2).  Its deviations are measured as above at ``MERGE_SAMPLES`` points and refined, from all the
+  programmed segments it spans; and every programmed point it passes (the tiny blocks' ends) must lie within
+  the tip tolerance of the sampled curve, so that the merge keeps the program's points, not only its
+  segments, within the tolerance.  Without TCP only runs whose rotary axes stand still are merged (the tip
+  path is then the program polyline moved rigidly, measured as under TCP).  On the boat demo this took
+  linear from 689.4 s (1.193 x TOPP-RA, 979 rest-to-rest chains, 848 of them one block) to 629.4 s (1.102 x,
+  305 chains): a tiny block between two stops was a chain of 0.055 s where TOPP-RA needs 0.009 s.
+* Lopsided corners: a corner between two blocks whose lengths differ by more than ``MAX_LENGTH_RATIO``, the
+  shorter longer than ``MERGE_MAX_TOLERANCES`` tip tolerances, is blended as a merged blend over no inner
+  block: the same X Y Z length cut from both, t half on each (dt/du changes at the knot).  Only where it
+  gained on the boat demo and the impeller, measured corner by corner against an exact stop: the corner turns
+  by at most ``LOPSIDED_MAX_TURN_DEG``, the rotary motion per X Y Z mm changes by at most
+  ``LOPSIDED_MAX_ROTARY_RATE`` deg/mm (the impeller's F636-F159 corners, 0.55 to 2.5 deg/mm, were 0.13 s slower
+  each) and the programmed feeds differ by at most ``LOPSIDED_MAX_FEED_RATIO`` (``KeyPoses.block_feed_rate``;
+  where G93 feeds jump 8-19 x the blended corner was 0.06-0.09 s slower each: one FIR filter over the joined
+  chain).  Boat: 629.4 s to 625.6 s (1.097 x TOPP-RA); the impeller 1263.2 s to 1262.5 s.
 
 Which corners are blended: ``corner_blends`` blends the inner keys whose tolerance (the run's
 ``KeyPoses.tolerance_mm`` / ``tolerance_deg``: 0 under G61 / G61.1, at rests, feed-mode and feed-measure
@@ -83,6 +114,9 @@ LENGTH_GAUSS_NODES = 16   # Gauss-Legendre nodes per half blend for its exact-to
 MERGE_MAX_BLOCKS = 4      # at most this many tiny blocks in a row are merged into one blend of their neighbours
 MERGE_MAX_TOLERANCES = 2.0   # a tiny block: X Y Z length at most this many tip tolerances, rotary as many axis ones
 MERGE_SIDE_SHARE = 0.4375  # share of a merged blend's parameter t on each neighbour (>= 0.4: B2, B3 on the lines)
+LOPSIDED_MAX_TURN_DEG = 15.0     # lopsided corners (module docstring) that turn more stay exact
+LOPSIDED_MAX_ROTARY_RATE = 0.2   # ... and those where the rotary deg per X Y Z mm changes more
+LOPSIDED_MAX_FEED_RATIO = 4.0    # ... and those between blocks whose programmed feeds differ more
 MERGE_SAMPLES = 129       # points of a merged blend at which its deviations (and its inner points' distance) are taken
 
 _GX, _GW = np.polynomial.legendre.leggauss(LENGTH_GAUSS_NODES)
@@ -114,11 +148,11 @@ class CornerBlends:
     tail: np.ndarray
     head_blend: np.ndarray
     tail_blend: np.ndarray
-    inner: np.ndarray | None = None
-    share_in: np.ndarray | None = None
-    share_out: np.ndarray | None = None
-    whole_blend: np.ndarray | None = None
-    whole_index: np.ndarray | None = None
+    inner: np.ndarray
+    share_in: np.ndarray
+    share_out: np.ndarray
+    whole_blend: np.ndarray
+    whole_index: np.ndarray
 
     @property
     def n(self) -> int:
@@ -173,7 +207,9 @@ def no_blends(nb: int) -> CornerBlends:
     """No corner blended (the exact path, G61)."""
     empty = np.zeros(0)
     return CornerBlends(np.zeros(0, dtype=np.int64), empty, empty, np.zeros((0, 6, 6)), np.zeros(nb), np.zeros(nb),
-                        np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64))
+                        np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64),
+                        np.zeros(0, dtype=np.int64), empty, empty, np.full(nb, -1, dtype=np.int64),
+                        np.zeros(nb, dtype=np.int64))
 
 
 def initial_fractions(length_in: np.ndarray, length_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,7 +307,7 @@ def _scaled_to_tolerance(before, after, tol_mm, tol_deg, deviations):
     return scale, ok
 
 
-def _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance_deg, max_turn_deg):
+def _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance_deg, max_turn_deg, tcp):
     """Runs of tiny blocks to merge (module docstring, "Tiny blocks"): (first inner block i, count m) arrays."""
     nb = motion.shape[0]
     tol_block_mm = np.minimum(tolerance_mm[:-1], tolerance_mm[1:])
@@ -291,7 +327,8 @@ def _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance
         run = float(np.sum(xyz_len[b:e]))
         if (not tiny[e] and motion[a] == 1 and motion[out] == 1 and not tiny[a]
                 and min(xyz_len[a], xyz_len[out]) > MAX_LENGTH_RATIO * run
-                and np.all(tolerance_mm[b:e + 1] > 0) and np.all(tolerance_deg[b:e + 1] >= 0)):
+                and np.all(tolerance_mm[b:e + 1] > 0) and np.all(tolerance_deg[b:e + 1] >= 0)
+                and (tcp or not np.any(rot_len[a:out + 1]))):
             da, db = points[b] - points[a], points[out + 1] - points[out]
             cos = float(np.dot(da[:3], db[:3]) / (xyz_len[a] * xyz_len[out]))
             if cos >= np.cos(np.radians(max_turn_deg)) - 1e-12:
@@ -323,8 +360,9 @@ def _merged_unblended(points, first, count, before, after, share_in, share_out, 
     on_out = t >= t_out[:, None]
     w_in = 1.0 - before[:, None] + before[:, None] * (t / share_in[:, None])
     w_out = after[:, None] * (t - t_out[:, None]) / (1.0 - t_out[:, None])
-    x = np.clip((t - share_in[:, None]) / (t_out - share_in)[:, None] * count[:, None], 0.0, None)
-    j = np.minimum(np.floor(x).astype(np.int64), count[:, None] - 1)
+    tau = np.where(count > 0, t_out - share_in, 1.0)[:, None]          # no inner block: t never falls there
+    x = np.clip((t - share_in[:, None]) / tau * count[:, None], 0.0, None)
+    j = np.clip(np.floor(x).astype(np.int64), 0, np.maximum(count[:, None] - 1, 0))
     blk = first[:, None] + j
     w_mid = x - j
     blk = np.where(on_in, a[:, None], np.where(on_out, out[:, None], blk))
@@ -341,6 +379,7 @@ def merged_deviations(points, first, count, control, before, after, share_in, sh
     ``MERGE_SAMPLES`` points, so that every programmed point is within the tolerance of the curve."""
     k = first.shape[0]
     t = np.broadcast_to(np.linspace(0.0, 1.0, MERGE_SAMPLES), (k, MERGE_SAMPLES))
+    geometric = np.full(k, bool(tcp)) | (count > 0)     # without TCP a merged run's rotary axes stand still
 
     def deviation(t):
         m = t.shape[1]
@@ -349,14 +388,11 @@ def merged_deviations(points, first, count, control, before, after, share_in, sh
         line = _merged_unblended(points, first, count, before, after, share_in, share_out, t).reshape(-1, 6)
         tip_b, axis_b = pose(blend)
         tip_l, axis_l = pose(line)
-        if tcp:
-            seg = np.full(k * m, np.inf)
-            for j in range(MERGE_MAX_BLOCKS + 2):
-                blk = np.minimum(first - 1 + j, first + count)[rows]
-                seg = np.minimum(seg, _segment_distance(blend[:, :3], points[blk, :3], points[blk + 1, :3]))
-            tip_dev = seg
-        else:
-            tip_dev = np.linalg.norm(tip_b - tip_l, axis=1)
+        seg = np.full(k * m, np.inf)
+        for j in range(MERGE_MAX_BLOCKS + 2):
+            blk = np.minimum(first - 1 + j, first + count)[rows]
+            seg = np.minimum(seg, _segment_distance(blend[:, :3], points[blk, :3], points[blk + 1, :3]))
+        tip_dev = np.where(geometric[rows], seg, np.linalg.norm(tip_b - tip_l, axis=1))
         axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
                                          np.sum(axis_b * axis_l, axis=1)))
         return tip_dev.reshape(k, m), axis_dev.reshape(k, m), blend.reshape(k, m, 6)
@@ -377,28 +413,27 @@ def merged_deviations(points, first, count, control, before, after, share_in, sh
             best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
             width = 2.0 * width / (REFINE_POINTS - 1)
         out.append(best)
-    if tcp:
-        for j in range(MERGE_MAX_BLOCKS + 1):
-            pt = points[np.minimum(first + j, first + count), :3]
-            near = np.min(np.linalg.norm(blend[..., :3] - pt[:, None], axis=-1), axis=1)
-            out[0] = np.maximum(out[0], near)
+    for j in range(MERGE_MAX_BLOCKS + 1):
+        pt = points[np.minimum(first + j, first + count), :3]
+        near = np.min(np.linalg.norm(blend[..., :3] - pt[:, None], axis=-1), axis=1)
+        out[0] = np.where(geometric, np.maximum(out[0], near), out[0])
     return out[0], out[1]
 
 
-def merged_blends(points, motion, tolerance_mm, tolerance_deg, pose, tcp, max_turn_deg):
-    """The merged blends of a linear path (module docstring, "Tiny blocks"): (first inner block, count, before,
-    after, control, share_in, share_out), each (k, ...)."""
+def merged_blends(points, first, count, tolerance_mm, tolerance_deg, pose, tcp):
+    """The merged blends of a linear path (module docstring, "Tiny blocks" and "Lopsided corners") over the
+    runs of ``count`` (k,) inner blocks from block ``first`` (k,) on (count 0: the corner at key ``first``
+    between blocks of very different lengths): (first, count, before, after, control, share_in, share_out) of
+    the runs blended, each (k', ...)."""
     delta = np.diff(points, axis=0)
     xyz_len = np.linalg.norm(delta[:, :3], axis=1)
-    rot_len = np.linalg.norm(delta[:, 3:], axis=1)
-    first, count = _merged_candidates(points, motion, xyz_len, rot_len, tolerance_mm, tolerance_deg, max_turn_deg)
     empty = (np.zeros(0, dtype=np.int64),) * 2 + (np.zeros(0),) * 2 + (np.zeros((0, 6, 6)),) + (np.zeros(0),) * 2
     if not first.size:
         return empty
     a, out = first - 1, first + count
     cut = MAX_FRACTION * np.minimum(xyz_len[a], xyz_len[out])      # the same X Y Z length from either line
     before, after = cut / xyz_len[a], cut / xyz_len[out]
-    share = np.full(first.size, MERGE_SIDE_SHARE)
+    share = np.where(count > 0, MERGE_SIDE_SHARE, 0.5)
     tol_mm = np.array([tolerance_mm[f:f + c + 1].min() for f, c in zip(first, count)])
     tol_deg = np.array([tolerance_deg[f:f + c + 1].min() for f, c in zip(first, count)])
 
@@ -417,7 +452,7 @@ def merged_blends(points, motion, tolerance_mm, tolerance_deg, pose, tcp, max_tu
 
 
 def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarray, tolerance_deg: np.ndarray,
-                  pose, tcp: bool, max_turn_deg: float = MAX_TURN_DEG) -> CornerBlends:
+                  pose, tcp: bool, max_turn_deg: float = MAX_TURN_DEG, feed_rate=None) -> CornerBlends:
     """The corner blends of a linear path through program points (n, 6) with block motions (n - 1,), key
     tolerances (n,) and the pose map ``pose`` (``blend_deviations``): module docstring."""
     nb = motion.shape[0]
@@ -436,14 +471,32 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
     xyz_moves = (xyz_in > 0) & (xyz_out > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         feed_cos = np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out)
-    candidate = ((motion[k - 1] == 1) & (motion[k] == 1) & xyz_moves & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
-                 & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
-                 & (np.maximum(xyz_in, xyz_out) <= MAX_LENGTH_RATIO * np.minimum(xyz_in, xyz_out))
-                 & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
+    shape_ok = ((motion[k - 1] == 1) & (motion[k] == 1) & xyz_moves & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
+                & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
+                & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
+    ratio_ok = np.maximum(xyz_in, xyz_out) <= MAX_LENGTH_RATIO * np.minimum(xyz_in, xyz_out)
+    candidate = shape_ok & ratio_ok
+    run_first, run_count = _merged_candidates(points, motion, np.linalg.norm(delta[:, :3], axis=1),
+                                              np.linalg.norm(delta[:, 3:], axis=1), tolerance_mm, tolerance_deg,
+                                              max_turn_deg, tcp)
+    in_run = np.zeros(nb + 1, dtype=bool)
+    for f, n in zip(run_first, run_count):           # a merged blend's corners are its own
+        in_run[f:f + n + 1] = True
+    tiny = np.minimum(xyz_in, xyz_out) <= MERGE_MAX_TOLERANCES * tolerance_mm[k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate_change = np.abs(np.linalg.norm(d_out[:, 3:], axis=1) / xyz_out - np.linalg.norm(d_in[:, 3:], axis=1) / xyz_in)
+    lopsided = (shape_ok & ~ratio_ok & ~tiny & ~in_run[k] & (feed_cos >= np.cos(np.radians(LOPSIDED_MAX_TURN_DEG)))
+                & (rate_change <= LOPSIDED_MAX_ROTARY_RATE))     # "Lopsided corners"
+    if feed_rate is not None:
+        feed_rate = np.asarray(feed_rate, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lopsided &= (np.maximum(feed_rate[k - 1], feed_rate[k])
+                         <= LOPSIDED_MAX_FEED_RATIO * np.minimum(feed_rate[k - 1], feed_rate[k]))
+    lopsided = np.flatnonzero(lopsided)
     m_first, m_count, m_before, m_after, m_control, m_share_in, m_share_out = merged_blends(
-        points, motion, tolerance_mm, tolerance_deg, pose, tcp, max_turn_deg)
-    for f, n in zip(m_first, m_count):           # a merged blend's corners are its own
-        candidate[f - 1:f + n] = False
+        points, np.concatenate((run_first, k[lopsided])), np.concatenate((run_count, np.zeros(lopsided.size, np.int64))),
+        tolerance_mm, tolerance_deg, pose, tcp)
+    candidate &= ~in_run[k]
     c = np.flatnonzero(candidate)
     if c.size:
         before, after = initial_fractions(xyz_in[c], xyz_out[c])
@@ -467,8 +520,6 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
     head_blend, tail_blend = np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64)
     head[key], tail[key - 1] = after, before
     head_blend[key] = tail_blend[key - 1] = np.arange(n_corner)
-    if not m_first.size:
-        return CornerBlends(key.astype(np.int64), before, after, control, head, tail, head_blend, tail_blend)
     merged_index = n_corner + np.arange(m_first.size)
     head[m_first + m_count], tail[m_first - 1] = m_after, m_before
     head_blend[m_first + m_count] = tail_blend[m_first - 1] = merged_index
@@ -490,13 +541,13 @@ def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np
         return out
     at_head = np.flatnonzero(w < blends.head[piece])
     at_tail = np.flatnonzero(w > 1.0 - blends.tail[piece])
-    merged = blends.inner is not None and bool(np.any(blends.inner))
+    merged = bool(np.any(blends.share_in))
     for rows, which, local in ((at_head, blends.head_blend, None), (at_tail, blends.tail_blend, -1.0)):
         if not rows.size:
             continue
         b = which[piece[rows]]
         if merged:
-            m = blends.inner[b] > 0
+            m = blends.share_in[b] > 0
             if np.any(m):
                 out[rows[m]] = merged_axes(blends, b[m], 1 if local is None else 0, w[rows[m]], order)
                 rows, b = rows[~m], b[~m]
