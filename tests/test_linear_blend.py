@@ -262,10 +262,12 @@ def test_a_tiny_block_is_merged_into_one_blend_within_the_tolerance(tcp, rotary)
     j_blend, j_exact = path.joints(u), exact.joints(u)
     # the programmed tips: under TCP the program's X Y Z; without, the kinematics' tips of the programmed joints
     # (the rotary axes stand still: the tip path is the program polyline moved rigidly)
-    programmed = np.asarray(pts, float)[:, :3] if tcp else kin.forward(machine.program_to_joints(np.asarray(pts, float), False))[0]
+    pts_array = np.asarray(pts, float)
+    programmed = pts_array[:, :3] if tcp else kin.forward(machine.program_to_joints(pts_array, False))[0]
     tip = path.program_axes(*path.piece_of(u))[:, :3] if tcp else kin.forward(j_blend)[0]
     assert _polyline_distance(tip, programmed).max() <= tol_mm * (1 + 1e-9)
-    axis_dev = np.degrees(np.arccos(np.clip(np.sum(_tool_axis(kin, j_blend) * _tool_axis(kin, j_exact), axis=1), -1, 1)))
+    cos = np.sum(_tool_axis(kin, j_blend) * _tool_axis(kin, j_exact), axis=1)
+    axis_dev = np.degrees(np.arccos(np.clip(cos, -1, 1)))
     assert axis_dev.max() <= tol_deg * (1 + 1e-6) + 1e-9
     for p in programmed:
         assert np.min(np.linalg.norm(tip - p, axis=1)) <= tol_mm * (1 + 1e-9)
@@ -280,7 +282,7 @@ def test_a_merged_blend_is_g2_at_its_lines_and_its_knots(tcp):
     bl = path.blends
     assert np.any(bl.inner > 0)
     for u in np.concatenate((path.quadrature_breaks(), [1.0, 2.0])):
-        lo, hi = _one_sided_jets(path, u - 1e-12, -1, 1e-4), _one_sided_jets(path, u, +1, 1e-4)   # a knot: the next block's
+        lo, hi = _one_sided_jets(path, u - 1e-12, -1, 1e-3), _one_sided_jets(path, u, +1, 1e-3)   # a knot: next block's
         for order, (a, b) in enumerate(zip(lo, hi)):
             scale = max(1.0, float(np.abs(a).max()), float(np.abs(b).max()))
             assert np.abs(a - b).max() <= 1e-4 * scale, (u, order, a, b)

@@ -63,7 +63,10 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   segments, within the tolerance.  Without TCP only runs whose rotary axes stand still are merged (the tip
   path is then the program polyline moved rigidly, measured as under TCP).  On the boat demo this took
   linear from 689.4 s (1.193 x TOPP-RA, 979 rest-to-rest chains, 848 of them one block) to 629.4 s (1.102 x,
-  305 chains): a tiny block between two stops was a chain of 0.055 s where TOPP-RA needs 0.009 s.
+  305 chains), with tiny blocks up to 2 tolerances and a share of 0.4375: a tiny block between two stops was a
+  chain of 0.055 s where TOPP-RA needs 0.009 s.  ``MERGE_SIDE_SHARE`` and ``MERGE_MAX_TOLERANCES`` are the
+  boat's measurements too (with the lopsided corners below): shares 0.40625 / 0.4375 / 0.46875 / 0.4921875 took
+  628.6 / 625.6 / 623.0 / 633.1 s, and 5 tolerances instead of 2 then 621.9 s (1.096 x TOPP-RA's 567.6 s).
 * Lopsided corners: a corner between two blocks whose lengths differ by more than ``MAX_LENGTH_RATIO``, the
   shorter longer than ``MERGE_MAX_TOLERANCES`` tip tolerances, is blended as a merged blend over no inner
   block: the same X Y Z length cut from both, t half on each (dt/du changes at the knot).  Only where it
@@ -72,7 +75,8 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   ``LOPSIDED_MAX_ROTARY_RATE`` deg/mm (the impeller's F636-F159 corners, 0.55 to 2.5 deg/mm, were 0.13 s slower
   each) and the programmed feeds differ by at most ``LOPSIDED_MAX_FEED_RATIO`` (``KeyPoses.block_feed_rate``;
   where G93 feeds jump 8-19 x the blended corner was 0.06-0.09 s slower each: one FIR filter over the joined
-  chain).  Boat: 629.4 s to 625.6 s (1.097 x TOPP-RA); the impeller 1263.2 s to 1262.5 s.
+  chain).  Boat: 629.4 s to 625.6 s (1.097 x TOPP-RA); the impeller 1263.2 s to 1262.5 s.  Lopsided corners
+  turning up to 30 deg took the boat 0.2 s longer.
 
 Which corners are blended: ``corner_blends`` blends the inner keys whose tolerance (the run's
 ``KeyPoses.tolerance_mm`` / ``tolerance_deg``: 0 under G61 / G61.1, at rests, feed-mode and feed-measure
@@ -112,8 +116,8 @@ BLEND_ROUNDS = 6          # scaling rounds before a corner is left exact
 COLLINEAR_COS = 1.0 - 1e-14   # corners straighter than this (6-D directions) need no blend
 LENGTH_GAUSS_NODES = 16   # Gauss-Legendre nodes per half blend for its exact-to-rounding length
 MERGE_MAX_BLOCKS = 4      # at most this many tiny blocks in a row are merged into one blend of their neighbours
-MERGE_MAX_TOLERANCES = 2.0   # a tiny block: X Y Z length at most this many tip tolerances, rotary as many axis ones
-MERGE_SIDE_SHARE = 0.4375  # share of a merged blend's parameter t on each neighbour (>= 0.4: B2, B3 on the lines)
+MERGE_MAX_TOLERANCES = 5.0   # a tiny block: X Y Z length at most this many tip tolerances, rotary as many axis ones
+MERGE_SIDE_SHARE = 0.46875  # share of a merged blend's parameter t on each neighbour (>= 0.4: B2, B3 on the lines)
 LOPSIDED_MAX_TURN_DEG = 15.0     # lopsided corners (module docstring) that turn more stay exact
 LOPSIDED_MAX_ROTARY_RATE = 0.2   # ... and those where the rotary deg per X Y Z mm changes more
 LOPSIDED_MAX_FEED_RATIO = 4.0    # ... and those between blocks whose programmed feeds differ more
@@ -484,7 +488,8 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
         in_run[f:f + n + 1] = True
     tiny = np.minimum(xyz_in, xyz_out) <= MERGE_MAX_TOLERANCES * tolerance_mm[k]
     with np.errstate(divide="ignore", invalid="ignore"):
-        rate_change = np.abs(np.linalg.norm(d_out[:, 3:], axis=1) / xyz_out - np.linalg.norm(d_in[:, 3:], axis=1) / xyz_in)
+        rate_change = np.abs(np.linalg.norm(d_out[:, 3:], axis=1) / xyz_out
+                             - np.linalg.norm(d_in[:, 3:], axis=1) / xyz_in)     # rotary deg per X Y Z mm
     lopsided = (shape_ok & ~ratio_ok & ~tiny & ~in_run[k] & (feed_cos >= np.cos(np.radians(LOPSIDED_MAX_TURN_DEG)))
                 & (rate_change <= LOPSIDED_MAX_ROTARY_RATE))     # "Lopsided corners"
     if feed_rate is not None:
@@ -494,8 +499,8 @@ def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarr
                          <= LOPSIDED_MAX_FEED_RATIO * np.minimum(feed_rate[k - 1], feed_rate[k]))
     lopsided = np.flatnonzero(lopsided)
     m_first, m_count, m_before, m_after, m_control, m_share_in, m_share_out = merged_blends(
-        points, np.concatenate((run_first, k[lopsided])), np.concatenate((run_count, np.zeros(lopsided.size, np.int64))),
-        tolerance_mm, tolerance_deg, pose, tcp)
+        points, np.concatenate((run_first, k[lopsided])),
+        np.concatenate((run_count, np.zeros(lopsided.size, np.int64))), tolerance_mm, tolerance_deg, pose, tcp)
     candidate &= ~in_run[k]
     c = np.flatnonzero(candidate)
     if c.size:
