@@ -365,3 +365,16 @@ def test_a_program_of_tiny_blocks_runs_within_limits_and_tolerance_without_stopp
         return int(np.sum(slow[1:] & ~slow[:-1]))
     assert rests(exact) >= rests(traj) + 6
     assert traj.duration_s < exact.duration_s
+
+
+def test_a_program_of_tiny_blocks_streams_in_windows_as_planned_whole():
+    """A window never begins inside a merged blend: windows of one block give the whole plan's samples byte for
+    byte (``cncmotion.streaming``), on the program of tiny blocks with a rest in its middle."""
+    from test_stream_hashes import stream_digest
+    from test_streaming import streamed_digest
+    machine = load_machine("xyzac-trt")
+    text = TINY_BLOCKS.replace("G1 X8 Y0.3\n", "G1 X8 Y0.3\nG4 P0.1\n")
+    whole = plan_motion(parse_text(text), machine, "linear")
+    summary, got = streamed_digest(parse_text(text), machine, "linear", {}, None, 1)
+    assert summary.stats["windows"] > 1
+    assert (summary.n_samples, got) == (whole.n_samples, stream_digest(whole))
