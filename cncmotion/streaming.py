@@ -123,7 +123,7 @@ class _Streamer:
         self.window_blocks = window_blocks
         self.span_first = np.array([f for f, _ in p.spans] + [p.blocks.n], dtype=np.int64)
         # where a window may begin besides a path's start: a block inside a linear path whose start key no
-        # corner blend can reach (``linear_blend.corner_blends`` blends only a key between two G1 blocks with a
+        # corner blend can reach (``linear_blend_fit.corner_blends`` blends only a key between two G1 blocks with a
         # path tolerance > 0 there: so a key after or before a rapid or an arc, a rest, G61, G61.1...); the rest
         # of the path is then the same path (``OffsetLinearPath``); and only where a chain begins
         from .blocks.segment import key_tolerances

@@ -43,8 +43,8 @@ from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
-from .linear_blend import (apply_blends, blend_lengths, corner_blends, merged_lengths, no_blends,
-                           transition_parameters)
+from .linear_blend import apply_blends, blend_lengths, merged_lengths, no_blends, transition_parameters
+from .linear_blend_fit import corner_blends
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
