@@ -92,7 +92,7 @@ STREAMS = [
     (TABLE_41, THESIS, "subdivision", PROJECTED, None, AS_WRITTEN,
      10146, "d6eadaf345369517cadb42e3c296c87cdbc25fb6dc9ab405e7c32b8c404673ec"),
     ("impeller", TRT, "linear", {}, None, AS_WRITTEN,
-     1262535, "bc8d8056d50f909ed9d7b22fa7d8e1fbefb37847d4d7ab939c639588d00bb0a5"),
+     1262535, "daf0a5a04d8db8cce1d9d86f26a9951d82fcdb3fcc7a34ecbd0e5694b1fc506f"),
     ("impeller", TRT, "biarc", {}, None, AS_WRITTEN,
      1277019, "2e2d17216f822223ced868583dab540d7210c5350e23b86a7381a4c53291104e"),
     ("impeller", TRT, "subdivision", FOUR_POINT, None, AS_WRITTEN,
