@@ -148,7 +148,7 @@ class _Streamer:
 
     def _may_begin(self, a: int, b: int) -> np.ndarray:
         """Where a window may begin, blocks [a, b) (a > the buffer's base): a path's start, or a block inside a
-        linear path whose start key no corner blend can reach (``linear_blend.corner_blends`` blends only a key
+        linear path whose start key no corner blend can reach (``linear_blend_fit.corner_blends`` blends only a key
         between two G1 blocks with a path tolerance > 0 there: so a key after or before a rapid or an arc, a rest,
         G61, G61.1...); the rest of the path is then the same path (``OffsetLinearPath``); and only where a
         chain begins (``_cut``)."""

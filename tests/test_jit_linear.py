@@ -83,6 +83,7 @@ def test_program_axes_are_the_numpy_formulas_bit_for_bit(monkeypatch, tcp):
         w[:300], w[300:600] = 0.0, 1.0
         w[600:5600] = np.where(rng.random(5000) < 0.5, path.blends.head[piece[600:5600]],
                                1.0 - path.blends.tail[piece[600:5600]]) + rng.choice([0.0, 1e-12, -1e-12], 5000)
+        w = np.clip(w, 0.0, 1.0)        # a piece's w (``piece_of``): past its ends there is no block to evaluate
         for order in (0, 1, 2):
             want = path._program_axes_numpy(piece, w, order)
             got = path.program_axes(piece, w, order)

@@ -39,19 +39,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MotionError
-from ..geometry.quat import qconj, qexp, qlog, qmul
 from ..units import RAD_PER_DEG
 from .base import MEASURE_ROTARY, KeyPoses, Path, PathPoint, ProgramAxes, checked_options
 from .great_circle import DEPARTURE_SAMPLES, axis_linear_departure, rotary_on_great_circle, slerp_axis
-from .linear_blend import apply_blends, blend_lengths, corner_blends, no_blends, transition_parameters
+from .linear_blend import apply_blends, blend_lengths, merged_lengths, no_blends, transition_parameters
+from .linear_blend_fit import corner_blends
 from .linear_kernels import blend_axes_kernel, blend_powers, feed_norms, line_axes_kernel
+from .pose_polyline import FD_STEP, PosePolyline, fd_pose
 
 # plane code -> (first in-plane axis, second in-plane axis, normal axis) as program columns x=0 y=1 z=2
 PLANE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
-
-# Step (in u, a block is one unit) of the central differences used where the joint map is not linear
-# (TCP) and for the derivatives of ``__call__``; the truncation error is ~1e-8 relative.
-FD_STEP = 1e-4
 
 # A G1 block under TCP whose axis-linear tool axis leaves the great circle by more than this share of its axis
 # tolerance moves its tool axis along the great circle instead (module docstring); the corner blends next to the
@@ -128,10 +125,22 @@ class LinearPath(Path):
             tol_deg[1:-1] = np.maximum(0.0, tol_deg[1:-1] - np.maximum(departure[:-1], departure[1:]))
             motion = np.where(self.great_circle, -1, self.motion)
             self.blends = corner_blends(self.points, motion, np.asarray(keys.tolerance_mm, dtype=float),
-                                        tol_deg, self._tip_and_axis, self.tcp)
-        self._blended = (self.blends.head > 0) | (self.blends.tail > 0)
-        self._curved = self.is_arc | self.great_circle      # blocks that ``_program_axes_numpy`` evaluates
+                                        tol_deg, self._tip_and_axis, self.tcp, feed_rate=keys.block_feed_rate)
+        self._blended = (self.blends.head > 0) | (self.blends.tail > 0) | (self.blends.whole_blend >= 0)
+        # blocks that ``_program_axes_numpy`` evaluates: arcs, great circles and blocks on a merged blend (the
+        # compiled passes know the ordinary corner blends only)
+        self._curved = self.is_arc | self.great_circle | self._on_merged_blend()
         self._lengths = self._measure_lengths()
+
+    def _on_merged_blend(self) -> np.ndarray:
+        """(nb,) bool: the blocks a merged blend (over tiny inner blocks, ``linear_blend_fit``) covers in part or
+        whole."""
+        bl = self.blends
+        if not bl.n or not np.any(bl.share_in):
+            return np.zeros(self.motion.shape[0], dtype=bool)
+        merged = bl.share_in > 0
+        return ((bl.whole_blend >= 0) | ((bl.head_blend >= 0) & merged[np.maximum(bl.head_blend, 0)])
+                | ((bl.tail_blend >= 0) & merged[np.maximum(bl.tail_blend, 0)]))
 
     def _setup_great_circle(self, keys: KeyPoses) -> np.ndarray:
         """Choose the blocks whose tool axis follows the great circle (module docstring, ``great_circle``) and
@@ -211,17 +220,40 @@ class LinearPath(Path):
 
     def _measure_lengths(self) -> tuple[np.ndarray, np.ndarray]:
         """Per block (X Y Z mm, rotary deg): the programmed line's or arc's, or, where blends cut a line, its
-        straight rest plus the blends' parts (``linear_blend.blend_lengths``)."""
+        straight rest plus the blends' parts (``linear_blend.blend_lengths``; a block on a merged blend from end
+        to end, its part of it: ``linear_blend.merged_lengths``)."""
         if not self.blends.n:
             return self.xyz_length, self.rotary_length_deg
         bl = self.blends
         keep = 1.0 - bl.head - bl.tail
         xyz, rot = self.xyz_length * keep, self.rotary_length_deg * keep
-        xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
-        xyz[bl.key - 1] += xyz_before
-        rot[bl.key - 1] += rot_before
-        xyz[bl.key] += xyz_after
-        rot[bl.key] += rot_after
+        if not np.any(bl.share_in):
+            xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
+            xyz[bl.key - 1] += xyz_before
+            rot[bl.key - 1] += rot_before
+            xyz[bl.key] += xyz_after
+            rot[bl.key] += rot_after
+            return xyz, rot
+        corner = np.flatnonzero(bl.share_in == 0)
+        if corner.size:
+            xyz_before, rot_before, xyz_after, rot_after = blend_lengths(bl)
+            xyz[bl.key[corner] - 1] += xyz_before[corner]
+            rot[bl.key[corner] - 1] += rot_before[corner]
+            xyz[bl.key[corner]] += xyz_after[corner]
+            rot[bl.key[corner]] += rot_after[corner]
+        which = np.flatnonzero(bl.share_in > 0)
+        share_in, share_out = bl.share_in[which], bl.share_out[which]
+        t_out = share_in + (1.0 - share_in - share_out)
+        first, count = bl.key[which], bl.inner[which]
+        for lo, hi, block in ((np.zeros(which.size), share_in, first - 1), (t_out, np.ones(which.size), first + count)):
+            x, r = merged_lengths(bl, which, lo, hi)
+            xyz[block] += x
+            rot[block] += r
+        for j in range(int(count.max(initial=0))):
+            has = count > j
+            tau = (t_out - share_in)[has] / count[has]
+            lo = share_in[has] + tau * j
+            xyz[first[has] + j], rot[first[has] + j] = merged_lengths(bl, which[has], lo, lo + tau)
         return xyz, rot
 
     # -- geometry in program axis space ----------------------------------------------------------------
@@ -286,7 +318,8 @@ class LinearPath(Path):
         """Program coordinates (m, 6) (x y z mm, a b c deg) or their d^order/du^order on block ``piece``.
 
         Straight blocks and their corner blends in one compiled pass (``linear_kernels``: the numbers of the
-        numpy formulas, ``_program_axes_numpy``), arcs and great-circle blocks through those formulas."""
+        numpy formulas, ``_program_axes_numpy``), arcs, great-circle blocks and the blocks of merged blends
+        through those formulas."""
         if order not in (0, 1, 2):
             raise ValueError("order must be 0, 1 or 2")
         piece = np.asarray(piece, dtype=np.int64).reshape(-1)
@@ -427,54 +460,9 @@ class LinearPath(Path):
         if order == 0:
             tip, quat = self._pose(flat)
         else:
-            tip, quat = _fd_pose(self._pose, flat, order, self.knots)
-        return PathPoint(tip.reshape(shape + (3,)), quat.reshape(shape + (4,)))
-
-
-class PosePolyline(Path):
-    """Straight tool-tip lines and constant-rate rotation (slerp) between consecutive key poses."""
-
-    def __init__(self, keys: KeyPoses):
-        self.keys = keys
-        self.tip = np.asarray(keys.tip_mm, dtype=float)
-        self.quat = np.asarray(keys.quat, dtype=float)
-        self.knots = np.arange(keys.n, dtype=float)
-        self._rel = qlog(qmul(qconj(self.quat[:-1]), self.quat[1:]))     # rotation vector of each step
-
-    def piece_of(self, u):
-        u = np.asarray(u, dtype=float)
-        piece = np.clip(np.floor(u).astype(np.int64), 0, self.keys.n - 2)
-        return piece, u - piece
-
-    def _pose(self, u):
-        piece, w = self.piece_of(u)
-        tip = self.tip[piece] + w[:, None] * (self.tip[piece + 1] - self.tip[piece])
-        quat = qmul(self.quat[piece], qexp(w[:, None] * self._rel[piece]))
-        return tip, quat
-
-    def __call__(self, u, order: int = 0) -> PathPoint:
-        u = np.asarray(u, dtype=float)
-        shape = u.shape
-        flat = u.reshape(-1)
-        tip, quat = self._pose(flat) if order == 0 else _fd_pose(self._pose, flat, order, self.knots)
+            tip, quat = fd_pose(self._pose, flat, order, self.knots)
         return PathPoint(tip.reshape(shape + (3,)), quat.reshape(shape + (4,)))
 
 
 def _flat(u) -> np.ndarray:
     return np.asarray(u, dtype=float).reshape(-1)
-
-
-def _fd_pose(pose, u, order, knots):
-    """Derivative of order 1 or 2 of a piecewise-smooth pose map by differences inside each piece."""
-    if order not in (1, 2):
-        raise ValueError("order must be 0, 1 or 2")
-    h = FD_STEP
-    piece = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, len(knots) - 2)
-    lo, hi = knots[piece] + h, knots[piece + 1] - h
-    c = np.clip(u, lo, hi)
-    (t0, q0), (t1, q1), (t2, q2) = (pose(c + k * h) for k in (-1, 0, 1))
-    q0 = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -q0, q0)
-    q2 = np.where(np.sum(q2 * q1, axis=-1, keepdims=True) < 0, -q2, q2)
-    if order == 1:
-        return (t2 - t0) / (2 * h), (q2 - q0) / (2 * h)
-    return (t2 - 2 * t1 + t0) / h ** 2, (q2 - 2 * q1 + q0) / h ** 2

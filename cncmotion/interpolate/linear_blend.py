@@ -24,8 +24,9 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   two blocks are as equal as the ratio allows.  Between blocks of very different lengths the ratio leaves the
   blend lopsided (a 27 mm block next to a 0.013 mm one: 9 mm of the one, 0.0065 mm of the other), turning
   within micrometres at its short end: the time law could not follow it on LinuxCNC's boat demo (line 372).
-  Such corners (lengths differing by more than ``MAX_LENGTH_RATIO``) stay exact: CAM output's tiny blocks
-  between long ones are for G64 Q's naive-CAM merging, not for a blend.
+  Corners between lengths differing by more than ``MAX_LENGTH_RATIO`` get no such blend: a tiny block between
+  long ones is merged into one blend of its neighbours, and other lopsided corners get a blend with t not
+  linear in u (the two items below).
 * Then both fractions are scaled down together until the blend keeps within the tolerance of the programmed
   path: the tool tip within ``tolerance_mm`` (under TCP the distance of the blend's X Y Z from the two
   programmed segments, exactly what ``compare`` measures; without TCP the distance of the tip, through the
@@ -43,7 +44,42 @@ corner smoothing; Tajima and Sencer's FIR corner smoothing bounds the same conto
   block k, so the path keeps one piece per block; the block ends then lie on the blend (within the tolerance),
   not on the programmed points.
 
-Which corners are blended: ``corner_blends`` blends the inner keys whose tolerance (the run's
+* Tiny blocks (CAM output: Hermle's posts put 0.007 mm blocks between 1-4 mm ones, 342 of the boat demo's
+  1825 blocks, its two neighbours turning by 0.8 deg in the median).  A run of up to ``MERGE_MAX_BLOCKS`` G1
+  blocks each at most ``MERGE_MAX_TOLERANCES`` tip tolerances long (and as many axis tolerances in rotary
+  motion), between two G1 blocks more than ``MAX_LENGTH_RATIO`` times longer than the run whose X Y Z
+  directions turn by at most ``MAX_TURN_DEG``, is merged, as LinuxCNC's G64 Q naive-CAM merging would: one
+  quintic B(t) from the incoming line (the tail fraction l1) over the tiny blocks whole to the outgoing line
+  (the head fraction l2), cutting the same X Y Z length, at most ``MAX_FRACTION`` of the shorter neighbour,
+  from both.  t is piecewise linear in u: ``MERGE_SIDE_SHARE`` of it on each neighbour's part, the rest evenly
+  on the tiny blocks (``merged_parameter``), and the control points are B0 = P_in - l1 D_in,
+  B1 = B0 + l1 D_in / (5 share), B2 = B0 + 2 l1 D_in / (5 share), symmetrically on the outgoing line, so that the
+  curve meets each line with its d/du and a zero second derivative (C2 in u there, as above; B2 and B3 stay on
+  the lines for a share of 0.4 or more).  dt/du changes only at the knots, block ends, where the path's
+  d/du may change anyway: the curve in the feed measure s is the one quintic, so J_s and J_ss are continuous
+  there (G2).  Its deviations are measured as above at ``MERGE_SAMPLES`` points and refined, from all the
+  programmed segments it spans; and every programmed point it passes (the tiny blocks' ends) must lie within
+  the tip tolerance of the sampled curve, so that the merge keeps the program's points, not only its
+  segments, within the tolerance.  Without TCP only runs whose rotary axes stand still are merged (the tip
+  path is then the program polyline moved rigidly, measured as under TCP).  On the boat demo this took
+  linear from 689.4 s (1.193 x TOPP-RA, 979 rest-to-rest chains, 848 of them one block) to 629.4 s (1.102 x,
+  305 chains), with tiny blocks up to 2 tolerances and a share of 0.4375: a tiny block between two stops was a
+  chain of 0.055 s where TOPP-RA needs 0.009 s.  ``MERGE_SIDE_SHARE`` and ``MERGE_MAX_TOLERANCES`` are the
+  boat's measurements too (with the lopsided corners below): shares 0.40625 / 0.4375 / 0.46875 / 0.4921875 took
+  628.6 / 625.6 / 623.0 / 633.1 s, and 5 tolerances instead of 2 then 621.9 s (1.096 x TOPP-RA's 567.6 s).
+* Lopsided corners: a corner between two blocks whose lengths differ by more than ``MAX_LENGTH_RATIO``, the
+  shorter longer than ``MERGE_MAX_TOLERANCES`` tip tolerances, is blended as a merged blend over no inner
+  block: the same X Y Z length cut from both, t half on each (dt/du changes at the knot).  Only where it
+  gained on the boat demo and the impeller, measured corner by corner against an exact stop: the corner turns
+  by at most ``LOPSIDED_MAX_TURN_DEG``, the rotary motion per X Y Z mm changes by at most
+  ``LOPSIDED_MAX_ROTARY_RATE`` deg/mm (the impeller's F636-F159 corners, 0.55 to 2.5 deg/mm, were 0.13 s slower
+  each) and the programmed feeds differ by at most ``LOPSIDED_MAX_FEED_RATIO`` (``KeyPoses.block_feed_rate``;
+  where G93 feeds jump 8-19 x the blended corner was 0.06-0.09 s slower each: one FIR filter over the joined
+  chain).  Boat: 629.4 s to 625.6 s (1.097 x TOPP-RA); the impeller 1263.2 s to 1262.5 s.  Lopsided corners
+  turning up to 30 deg took the boat 0.2 s longer.
+
+Which corners are blended (``linear_blend_fit``, which measures and sizes the blends this module constructs and
+evaluates): ``corner_blends`` blends the inner keys whose tolerance (the run's
 ``KeyPoses.tolerance_mm`` / ``tolerance_deg``: 0 under G61 / G61.1, at rests, feed-mode and feed-measure
 changes) is positive, whose two blocks are straight feed moves (G1) that move X Y Z, and whose X Y Z direction
 turns by at most ``MAX_TURN_DEG``, the smoothing interpolators' default sharp-corner angle.  A sharper corner
@@ -64,8 +100,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..units import RAD_PER_DEG
-
 MAX_FRACTION = 0.5        # a blend takes at most this share of each neighbouring block
 MAX_TURN_DEG = 30.0       # corners whose feed direction turns more stay exact (blocks.segment.DEFAULT_CORNER_DEG)
 MAX_LENGTH_RATIO = 4.0    # corners between blocks whose X Y Z lengths differ more stay exact (see below)
@@ -80,6 +114,13 @@ BLEND_ACCEPT = 0.99       # share of the tolerance a measured deviation may reac
 BLEND_ROUNDS = 6          # scaling rounds before a corner is left exact
 COLLINEAR_COS = 1.0 - 1e-14   # corners straighter than this (6-D directions) need no blend
 LENGTH_GAUSS_NODES = 16   # Gauss-Legendre nodes per half blend for its exact-to-rounding length
+MERGE_MAX_BLOCKS = 4      # at most this many tiny blocks in a row are merged into one blend of their neighbours
+MERGE_MAX_TOLERANCES = 5.0   # a tiny block: X Y Z length at most this many tip tolerances, rotary as many axis ones
+MERGE_SIDE_SHARE = 0.46875  # share of a merged blend's parameter t on each neighbour (>= 0.4: B2, B3 on the lines)
+LOPSIDED_MAX_TURN_DEG = 15.0     # lopsided corners (module docstring) that turn more stay exact
+LOPSIDED_MAX_ROTARY_RATE = 0.2   # ... and those where the rotary deg per X Y Z mm changes more
+LOPSIDED_MAX_FEED_RATIO = 4.0    # ... and those between blocks whose programmed feeds differ more
+MERGE_SAMPLES = 129       # points of a merged blend at which its deviations (and its inner points' distance) are taken
 
 _GX, _GW = np.polynomial.legendre.leggauss(LENGTH_GAUSS_NODES)
 _BINOM5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
@@ -93,6 +134,13 @@ class CornerBlends:
     the fractions l1 of block key - 1 and l2 of block key it takes; control (k, 6, 6): its control points B0..B5
     in program axes.  head, tail (nb,): the fraction of each block taken by the blend at its start / end (0:
     none); head_blend, tail_blend (nb,): that blend's index, -1 for none.
+
+    A merged blend (module docstring, "Tiny blocks") also covers ``inner`` (k,) whole blocks key .. key + inner
+    - 1 between its two neighbours: its incoming line is block key - 1 and its outgoing one block key + inner;
+    share_in, share_out (k,) are the shares of its parameter t on them (t is piecewise linear in u, the rest
+    1 - share_in - share_out spread evenly over the inner blocks).  whole_blend (nb,): the merged blend a block
+    lies on from end to end (-1: none), whole_index (nb,): which of its inner blocks it is.  A corner blend
+    has inner 0 and t linear in u across its knot.
     """
 
     key: np.ndarray
@@ -103,6 +151,11 @@ class CornerBlends:
     tail: np.ndarray
     head_blend: np.ndarray
     tail_blend: np.ndarray
+    inner: np.ndarray
+    share_in: np.ndarray
+    share_out: np.ndarray
+    whole_blend: np.ndarray
+    whole_index: np.ndarray
 
     @property
     def n(self) -> int:
@@ -157,139 +210,20 @@ def no_blends(nb: int) -> CornerBlends:
     """No corner blended (the exact path, G61)."""
     empty = np.zeros(0)
     return CornerBlends(np.zeros(0, dtype=np.int64), empty, empty, np.zeros((0, 6, 6)), np.zeros(nb), np.zeros(nb),
-                        np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64))
+                        np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64),
+                        np.zeros(0, dtype=np.int64), empty, empty, np.full(nb, -1, dtype=np.int64),
+                        np.zeros(nb, dtype=np.int64))
 
-
-def initial_fractions(length_in: np.ndarray, length_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The largest fractions (l1, l2) of two blocks of feed lengths length_in, length_out that keep
-    l1, l2 <= MAX_FRACTION and l2 / l1 within MAX_SIDE_RATIO, cutting lengths as equal as that ratio allows."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.clip(length_in / length_out, 1.0 / MAX_SIDE_RATIO, MAX_SIDE_RATIO)      # l2 / l1
-    ratio = np.nan_to_num(ratio, nan=1.0)
-    before = np.minimum(MAX_FRACTION, MAX_FRACTION / ratio)
-    return before, before * ratio
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (...,) of points p from the segments [a, b] (..., 3), broadcast."""
-    ab = b - a
-    den = np.sum(ab * ab, axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(den > 0, np.clip(np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0, 1.0), 0.0)
-    return np.linalg.norm(p - (a + f[..., None] * ab), axis=-1)
-
-
-def blend_deviations(control, before, after, corner, d_in, d_out, pose, tcp: bool, samples: int = BLEND_SAMPLES):
-    """Largest tool-tip (mm) and tool-axis (deg) deviations (k,) of the blends from the programmed path (module
-    docstring for what each is measured against).
-
-    Each is measured at ``samples`` points of the blend (both halves alike, so that the knot is one: the same-u
-    distance from the unblended motion has its kink there) and then again, ``REFINE_ROUNDS`` times, at
-    ``REFINE_POINTS`` points around the largest so far (a distance from two segments peaks at a kink too, where
-    the nearer segment changes).  ``pose(p)``: tool tips (m, 3) and unit tool axes (m, 3) of program axes (m, 6)."""
-    k = corner.shape[0]
-    span = before + after
-
-    def deviation(t):                       # t (k, m) -> tip, axis deviations (k, m)
-        m = t.shape[1]
-        rows = np.repeat(np.arange(k), m)
-        tt = t.reshape(-1)
-        blend = bezier(control[rows], tt, 0)
-        u_local = tt * span[rows] - before[rows]
-        line = corner[rows] + np.where((u_local < 0)[:, None], d_in[rows], d_out[rows]) * u_local[:, None]
-        tip_b, axis_b = pose(blend)
-        tip_l, axis_l = pose(line)
-        if tcp:
-            c = corner[rows, :3]
-            tip_dev = np.minimum(_segment_distance(blend[:, :3], c - d_in[rows, :3], c),
-                                 _segment_distance(blend[:, :3], c, c + d_out[rows, :3]))
-        else:
-            tip_dev = np.linalg.norm(tip_b - tip_l, axis=1)
-        axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
-                                         np.sum(axis_b * axis_l, axis=1)))
-        return tip_dev.reshape(k, m), axis_dev.reshape(k, m)
-
-    half = np.linspace(0.0, 1.0, (samples + 1) // 2)
-    knot = (before / span)[:, None]
-    t = np.concatenate((knot * half[None], knot + (1.0 - knot) * half[None, 1:]), axis=1)
-    devs = deviation(t)
-    out = []
-    rows = np.arange(k)
-    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
-    for which in range(2):
-        dev = devs[which]
-        i = np.argmax(dev, axis=1)
-        best, at = dev[rows, i], t[rows, i]
-        width = np.maximum(t[rows, np.minimum(i + 1, t.shape[1] - 1)] - at, at - t[rows, np.maximum(i - 1, 0)])
-        for _ in range(REFINE_ROUNDS):
-            tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
-            d = deviation(tr)[which]
-            j = np.argmax(d, axis=1)
-            better = d[rows, j] > best
-            best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
-            width = 2.0 * width / (REFINE_POINTS - 1)
-        out.append(best)
-    return out[0], out[1]
-
-
-def corner_blends(points: np.ndarray, motion: np.ndarray, tolerance_mm: np.ndarray, tolerance_deg: np.ndarray,
-                  pose, tcp: bool, max_turn_deg: float = MAX_TURN_DEG) -> CornerBlends:
-    """The corner blends of a linear path through program points (n, 6) with block motions (n - 1,), key
-    tolerances (n,) and the pose map ``pose`` (``blend_deviations``): module docstring."""
-    nb = motion.shape[0]
-    out = no_blends(nb)
-    if nb < 2:
-        return out
-    delta = np.diff(points, axis=0)
-    k = np.arange(1, nb)
-    d_in, d_out = delta[k - 1], delta[k]
-    scaled_in = d_in * np.where(np.arange(6) < 3, 1.0, RAD_PER_DEG)          # directions with rad, not deg
-    scaled_out = d_out * np.where(np.arange(6) < 3, 1.0, RAD_PER_DEG)
-    n_in, n_out = np.linalg.norm(scaled_in, axis=1), np.linalg.norm(scaled_out, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cos = np.sum(scaled_in * scaled_out, axis=1) / (n_in * n_out)
-    xyz_in, xyz_out = np.linalg.norm(d_in[:, :3], axis=1), np.linalg.norm(d_out[:, :3], axis=1)
-    xyz_moves = (xyz_in > 0) & (xyz_out > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        feed_cos = np.sum(d_in[:, :3] * d_out[:, :3], axis=1) / (xyz_in * xyz_out)
-    candidate = ((motion[k - 1] == 1) & (motion[k] == 1) & xyz_moves & (tolerance_mm[k] > 0) & (tolerance_deg[k] >= 0)
-                 & (feed_cos >= np.cos(np.radians(max_turn_deg)) - 1e-12)
-                 & (np.maximum(xyz_in, xyz_out) <= MAX_LENGTH_RATIO * np.minimum(xyz_in, xyz_out))
-                 & np.isfinite(cos) & (cos < COLLINEAR_COS) & (cos > -COLLINEAR_COS))
-    c = np.flatnonzero(candidate)
-    if not c.size:
-        return out
-    before, after = initial_fractions(xyz_in[c], xyz_out[c])
-    corner, di, do = points[k[c]], d_in[c], d_out[c]
-    tol_mm, tol_deg = tolerance_mm[k[c]], tolerance_deg[k[c]]
-    scale = np.ones(c.size)
-    ok = np.zeros(c.size, dtype=bool)
-    for _ in range(BLEND_ROUNDS):
-        todo = np.flatnonzero(~ok & (scale > 0))
-        if not todo.size:
-            break
-        b1, b2 = before[todo] * scale[todo], after[todo] * scale[todo]
-        ctrl = control_points(corner[todo], di[todo], do[todo], b1, b2)
-        tip_dev, axis_dev = blend_deviations(ctrl, b1, b2, corner[todo], di[todo], do[todo], pose, tcp)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            used = np.maximum(np.where(tip_dev > 0, tip_dev / tol_mm[todo], 0.0),
-                              np.where(axis_dev > 0, axis_dev / tol_deg[todo], 0.0))
-        used = np.nan_to_num(used, nan=np.inf, posinf=np.inf)
-        within = used <= BLEND_ACCEPT
-        ok[todo[within]] = True
-        shrink = todo[~within]
-        scale[shrink] *= np.where(np.isfinite(used[~within]), BLEND_TARGET / used[~within], 0.0)
-    ok &= (scale >= MIN_SCALE) & (scale * np.minimum(before, after) >= MIN_FRACTION)
-    c, before, after = c[ok], before[ok] * scale[ok], after[ok] * scale[ok]
-    if not c.size:
-        return out
-    key = k[c]
-    control = control_points(points[key], d_in[c], d_out[c], before, after)
-    head, tail = np.zeros(nb), np.zeros(nb)
-    head_blend, tail_blend = np.full(nb, -1, dtype=np.int64), np.full(nb, -1, dtype=np.int64)
-    head[key], tail[key - 1] = after, before
-    head_blend[key] = tail_blend[key - 1] = np.arange(key.size)
-    return CornerBlends(key.astype(np.int64), before, after, control, head, tail, head_blend, tail_blend)
+def merged_control_points(p_in, d_in, before, p_out, d_out, after, share_in, share_out):
+    """Control points (k, 6, 6) of merged blends from the incoming line (deltas d_in per unit u, ending at
+    p_in) to the outgoing one (d_out, starting at p_out), taking the fractions before / after of them, with
+    the shares share_in / share_out of t on them: the curve meets each line with its d/du and a zero second
+    derivative (dt/du = share / fraction there)."""
+    leg_in = d_in * (before / (5.0 * share_in))[:, None]
+    leg_out = d_out * (after / (5.0 * share_out))[:, None]
+    b0 = p_in - before[:, None] * d_in
+    b5 = p_out + after[:, None] * d_out
+    return np.stack((b0, b0 + leg_in, b0 + 2.0 * leg_in, b5 - 2.0 * leg_out, b5 - leg_out, b5), axis=1)
 
 
 def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np.ndarray, order: int) -> np.ndarray:
@@ -299,11 +233,49 @@ def apply_blends(blends: CornerBlends, out: np.ndarray, piece: np.ndarray, w: np
         return out
     at_head = np.flatnonzero(w < blends.head[piece])
     at_tail = np.flatnonzero(w > 1.0 - blends.tail[piece])
-    if at_head.size:
-        out[at_head] = blend_axes(blends, blends.head_blend[piece[at_head]], w[at_head], order)
-    if at_tail.size:
-        out[at_tail] = blend_axes(blends, blends.tail_blend[piece[at_tail]], w[at_tail] - 1.0, order)
+    merged = bool(np.any(blends.share_in))
+    for rows, which, local in ((at_head, blends.head_blend, None), (at_tail, blends.tail_blend, -1.0)):
+        if not rows.size:
+            continue
+        b = which[piece[rows]]
+        if merged:
+            m = blends.share_in[b] > 0
+            if np.any(m):
+                out[rows[m]] = merged_axes(blends, b[m], 1 if local is None else 0, w[rows[m]], order)
+                rows, b = rows[~m], b[~m]
+        if rows.size:
+            out[rows] = blend_axes(blends, b, w[rows] if local is None else w[rows] - 1.0, order)
+    if merged:
+        whole = np.flatnonzero(blends.whole_blend[piece] >= 0)
+        if whole.size:
+            out[whole] = merged_axes(blends, blends.whole_blend[piece[whole]], 2, w[whole], order,
+                                     blends.whole_index[piece[whole]])
     return out
+
+
+def merged_parameter(blends: CornerBlends, which: np.ndarray, part: int, w: np.ndarray, index=None):
+    """t on merged blends ``which`` (m,) and dt/du there, at local w of their incoming line's tail (part 0),
+    their outgoing line's head (part 1) or their inner block ``index`` (part 2): t is linear in u on each
+    block, share_in of it on the incoming line, share_out on the outgoing one, the rest even on the inner."""
+    share_in = blends.share_in[which]
+    t_out = share_in + (1.0 - share_in - blends.share_out[which])   # where the outgoing line's part begins
+    if part == 0:
+        before = blends.before[which]
+        return share_in * ((w - 1.0 + before) / before), share_in / before
+    if part == 1:
+        after = blends.after[which]
+        return t_out + (1.0 - t_out) * (w / after), (1.0 - t_out) / after
+    m = blends.inner[which].astype(float)
+    tau = t_out - share_in
+    return share_in + tau * ((index + w) / m), tau / m
+
+
+def merged_axes(blends: CornerBlends, which: np.ndarray, part: int, w: np.ndarray, order: int = 0,
+                index=None) -> np.ndarray:
+    """Program axes (m, 6) or their d^order/du^order on merged blends ``which`` (``merged_parameter``)."""
+    t, rate = merged_parameter(blends, which, part, np.asarray(w, dtype=float), index)
+    t = np.clip(t, 0.0, 1.0)
+    return _bernstein_sum(blends.differenced_control[order][which], t, order) * (rate ** order)[:, None]
 
 
 def transition_parameters(blends: CornerBlends, first_piece: int = 0) -> np.ndarray:
@@ -333,5 +305,15 @@ def blend_lengths(blends: CornerBlends) -> tuple[np.ndarray, np.ndarray, np.ndar
     return xyz_before, rot_before, xyz_after, rot_after
 
 
-__all__ = ["CornerBlends", "corner_blends", "apply_blends", "blend_axes", "blend_deviations", "blend_lengths",
-           "bezier", "control_points", "initial_fractions", "no_blends", "transition_parameters"]
+def merged_lengths(blends: CornerBlends, which: np.ndarray, t0: np.ndarray, t1: np.ndarray):
+    """X Y Z (mm) and rotary (deg) lengths of merged blends ``which`` (m,) over t in [t0, t1] (m,): the same
+    Gauss-Legendre rule in t (the length does not depend on how t runs with u)."""
+    half = 0.5 * (t1 - t0)
+    nodes = (0.5 * (t0 + t1))[:, None] + half[:, None] * _GX[None]
+    rows = np.repeat(which, _GX.size)
+    d = _bernstein_sum(blends.differenced_control[1][rows], nodes.reshape(-1), 1).reshape(which.size, _GX.size, 6)
+    return half * (np.linalg.norm(d[..., :3], axis=-1) @ _GW), half * (np.linalg.norm(d[..., 3:], axis=-1) @ _GW)
+
+
+__all__ = ["CornerBlends", "apply_blends", "blend_axes", "blend_lengths", "bezier", "control_points", "merged_axes",
+           "merged_control_points", "merged_lengths", "merged_parameter", "no_blends", "transition_parameters"]
