@@ -92,7 +92,7 @@ STREAMS = [
     (TABLE_41, THESIS, "subdivision", PROJECTED, None, AS_WRITTEN,
      10134, "b84e97c579e783ccc4ecdc74f6b1603637cee30edd709636e700c2134d4f8738"),
     ("impeller", TRT, "linear", {}, None, AS_WRITTEN,
-     1261083, "e17b82fc43be7755f97a866b0331c5d270816158d7a459439c528a3f52fae4ff"),
+     1260353, "4f0b8b4952ddfdde2f442b37d218685a0889723c63552f3b115aa176fe697811"),
     ("impeller", TRT, "biarc", {}, None, AS_WRITTEN,
      1269821, "6e2afe75277d4bd5e30c407b225efbad6c275dbd6e8993182854535f050a7b00"),
     ("impeller", TRT, "subdivision", FOUR_POINT, None, AS_WRITTEN,
