@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
 
 from ..errors import GCodeError
 from .execute import MAX_EXECUTED_LINES, ToolTable, execute_program, read_var_file
@@ -71,9 +70,6 @@ def parse_text(text: str | bytes, filename: str = "<string>", *, block_delete: b
         if hinted is not exc:
             raise hinted from None
         raise
-    if flags.block_delete and not block_delete and program.n_blocks:
-        marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
-        program.block_delete[:] = marked
     return program
 
 

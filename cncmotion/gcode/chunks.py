@@ -19,8 +19,6 @@ from __future__ import annotations
 import dataclasses
 import os
 
-import numpy as np
-
 from ..errors import GCodeError
 from .interpret import ModalState, interpret
 from .lexer import NeedsExecution, lex
@@ -151,9 +149,6 @@ class ProgramChunks:
             raise
         except GCodeError as exc:
             raise _shifted(exc, lines_before) from None
-        if flags.block_delete and not self.block_delete and program.n_blocks:
-            marked = np.isin(program.line - 1, np.asarray(flags.block_delete, dtype=np.int32))
-            program.block_delete[:] = marked
         program.line[:] += lines_before
         program.axis_first.update({ax: (line + lines_before, col) for ax, (line, col) in program.axis_first.items()})
         return program, state.after, n_lines

@@ -158,8 +158,12 @@ def interpret(words: Words, filename: str, n_lines: int, block_delete_lines, pro
             sel = mblk <= last_block
             mblk, mcode, m_group = mblk[sel], mcode[sel], m_group[sel]
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        return _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names, state,
-                      ended=bool(len(ends)))
+        program = _build(bl, gblk, g10, g_group, mblk, mcode, m_group, n_lines, program_names, state,
+                         ended=bool(len(ends)))
+    # block delete switch off (rs274's default): the '/' blocks are kept and marked
+    if not block_delete and len(block_delete_lines) and program.n_blocks:
+        program.block_delete[:] = np.isin(program.line - 1, np.asarray(block_delete_lines, dtype=np.int32))
+    return program
 
 
 class _GroupCodes(dict):
