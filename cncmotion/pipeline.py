@@ -24,7 +24,7 @@ from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
 from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build
 from .blocks.corners import reduced_runs
-from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs
+from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs, unconditional_cuts
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -396,19 +396,15 @@ class RollingMotion:
         return self.base + (int(inside[0]) - 1 if inside.size else b.n - 1)
 
     def release(self, block: int) -> None:
-        """Let go of the blocks before the last block at or before ``block`` where every round of the runs cuts."""
+        """Let go of the blocks before the last block at or before ``block`` where every round of the runs cuts
+        (``segment.unconditional_cuts``)."""
         if self.blocks is None or block <= self.base:
             return
         b = self.blocks
         lo, hi = 1, min(block, self.top) - self.base + 1
         if hi <= lo:
             return
-        rapid, arc = b.motion[lo - 1:hi] == 0, np.isin(b.motion[lo - 1:hi], (2, 3))
-        hard = (b.rest_before[lo:hi] | (rapid[1:] != rapid[:-1]) | (b.tcp[lo:hi] != b.tcp[lo - 1:hi - 1])
-                | (b.feed_mode[lo:hi] != b.feed_mode[lo - 1:hi - 1]) | (b.measure[lo:hi] != b.measure[lo - 1:hi - 1]))
-        if self.interpolator != "linear":
-            hard |= arc[1:] != arc[:-1]
-        at = np.flatnonzero(hard)
+        at = np.flatnonzero(unconditional_cuts(b, self.interpolator, lo, hi))
         if not at.size:
             return
         cut = lo + int(at[-1])          # buffer index of the new base

@@ -360,6 +360,21 @@ class Runs:
         return int(self.first.shape[0])
 
 
+def unconditional_cuts(blocks: MotionBlocks, interpolator: str, lo: int = 1, hi: int | None = None) -> np.ndarray:
+    """(hi - lo,) bool: the junctions before blocks lo .. hi - 1 (default: every inner one) where ``split_runs``
+    cuts whatever the blocks turn: a rest, G0 against feed, a TCP switch, G93/G94, a feed-measure change and,
+    for a smoothing interpolator, an arc against a line."""
+    hi = blocks.n if hi is None else hi
+    rapid = blocks.motion[lo - 1:hi] == 0
+    cut = (blocks.rest_before[lo:hi] | (rapid[1:] != rapid[:-1]) | (blocks.tcp[lo:hi] != blocks.tcp[lo - 1:hi - 1])
+           | (blocks.feed_mode[lo:hi] != blocks.feed_mode[lo - 1:hi - 1])
+           | (blocks.measure[lo:hi] != blocks.measure[lo - 1:hi - 1]))
+    if interpolator != "linear":
+        arc = np.isin(blocks.motion[lo - 1:hi], (2, 3))
+        cut |= arc[1:] != arc[:-1]
+    return cut
+
+
 def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str, passable: np.ndarray | None = None) -> Runs:
     """Cut the motion blocks into runs (module docstring); ``interpolator`` is the one chosen by the user.
     ``passable`` (nb,) bool: junctions before each block that are no corner whatever the blocks' own tangents
@@ -379,12 +394,8 @@ def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str, passa
         corner &= ~np.asarray(passable, dtype=bool)[1:]
     cut = np.zeros(nb, dtype=bool)
     cut[0] = True
-    cut[1:] = (blocks.rest_before[1:] | (rapid[1:] != rapid[:-1]) | (blocks.tcp[1:] != blocks.tcp[:-1])
-               | (blocks.feed_mode[1:] != blocks.feed_mode[:-1]) | corner
-               | (blocks.measure[1:] != blocks.measure[:-1]))
+    cut[1:] = unconditional_cuts(blocks, interpolator) | corner
     smoothing = interpolator != "linear"
-    if smoothing:
-        cut[1:] |= arc[1:] != arc[:-1]
     first = np.flatnonzero(cut)
     stop = np.append(first[1:], nb)
     names = tuple("linear" if (not smoothing or rapid[f] or arc[f]) else interpolator for f in first)
@@ -420,6 +431,6 @@ def programmed_feed_rate(blocks: MotionBlocks, b: np.ndarray) -> np.ndarray:
     return np.where(blocks.motion[b] == 0, np.inf, np.where(blocks.feed_mode[b] == 93, chord * per_s, per_s))
 
 
-__all__ = ["MotionBlocks", "MotionContext", "Runs", "motion_blocks", "motion_blocks_chunk", "split_runs", "run_keys", "block_tangents", "blocks_program_path",
+__all__ = ["MotionBlocks", "MotionContext", "Runs", "motion_blocks", "motion_blocks_chunk", "split_runs", "unconditional_cuts", "run_keys", "block_tangents", "blocks_program_path",
            "programmed_feed_rate",
            "path_tolerances", "key_tolerances", "DEFAULT_TOLERANCE_MM", "DEFAULT_TOLERANCE_DEG"]
