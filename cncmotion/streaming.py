@@ -154,22 +154,22 @@ class _Streamer:
         chain begins (``_cut``)."""
         from .blocks.segment import key_tolerances
         src = self.src
-        out = np.zeros(b - a, dtype=bool)
+        starts = np.zeros(b - a, dtype=bool)
         if b <= a:
-            return out
+            return starts
+        inside_linear = np.zeros(b - a, dtype=bool)
         for (f, s), name in zip(src.spans, src.span_names):
             if s <= a or f >= b:
                 continue
             if a <= f:
-                out[f - a] = True
+                starts[f - a] = True
             if name == "linear":
-                out[max(f + 1, a) - a:min(s, b) - a] = True
+                inside_linear[max(f + 1, a) - a:min(s, b) - a] = True
         blocks = src.window(a - 1, b)
         tip, _ = key_tolerances(blocks, 0, blocks.n)
         feed_line = blocks.motion == 1
         blendable = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
-        starts = np.isin(np.arange(a, b), [f for f, _ in src.spans])
-        return starts | (out & ~blendable)
+        return starts | (inside_linear & ~blendable)
 
     def _at_end(self, block: int) -> bool:
         self.src.extend_to(block + 1)
