@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kinematics.base import vector_angle
 from ..units import RAD_PER_DEG
 from .linear_blend import (BLEND_ACCEPT, BLEND_ROUNDS, BLEND_SAMPLES, BLEND_TARGET, COLLINEAR_COS,
                            LOPSIDED_MAX_FEED_RATIO, LOPSIDED_MAX_ROTARY_RATE, LOPSIDED_MAX_TURN_DEG, MAX_FRACTION,
@@ -63,8 +64,7 @@ def blend_deviations(control, before, after, corner, d_in, d_out, pose, tcp: boo
                                  _segment_distance(blend[:, :3], c, c + d_out[rows, :3]))
         else:
             tip_dev = np.linalg.norm(tip_b - tip_l, axis=1)
-        axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
-                                         np.sum(axis_b * axis_l, axis=1)))
+        axis_dev = np.degrees(vector_angle(axis_b, axis_l))
         return tip_dev.reshape(k, m), axis_dev.reshape(k, m)
 
     half = np.linspace(0.0, 1.0, (samples + 1) // 2)
@@ -73,21 +73,29 @@ def blend_deviations(control, before, after, corner, d_in, d_out, pose, tcp: boo
     devs = deviation(t)
     out = []
     rows = np.arange(k)
-    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
     for which in range(2):
         dev = devs[which]
         i = np.argmax(dev, axis=1)
-        best, at = dev[rows, i], t[rows, i]
+        at = t[rows, i]
         width = np.maximum(t[rows, np.minimum(i + 1, t.shape[1] - 1)] - at, at - t[rows, np.maximum(i - 1, 0)])
-        for _ in range(REFINE_ROUNDS):
-            tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
-            d = deviation(tr)[which]
-            j = np.argmax(d, axis=1)
-            better = d[rows, j] > best
-            best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
-            width = 2.0 * width / (REFINE_POINTS - 1)
-        out.append(best)
+        out.append(_refined_maximum(lambda tr: deviation(tr)[which], dev[rows, i], at, width))
     return out[0], out[1]
+
+
+def _refined_maximum(deviation, best, at, width):
+    """The largest deviation (k,) near ``at`` (k,): ``deviation(t)`` ((k, m) -> (k, m)) taken ``REFINE_ROUNDS``
+    times at ``REFINE_POINTS`` points within ``width`` of the largest so far (``best`` at ``at`` to begin with),
+    each round narrowing the width by (REFINE_POINTS - 1) / 2."""
+    rows = np.arange(best.shape[0])
+    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
+    for _ in range(REFINE_ROUNDS):
+        tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
+        d = deviation(tr)
+        j = np.argmax(d, axis=1)
+        better = d[rows, j] > best
+        best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
+        width = 2.0 * width / (REFINE_POINTS - 1)
+    return best
 
 
 def _scaled_to_tolerance(before, after, tol_mm, tol_deg, deviations):
@@ -187,26 +195,16 @@ def merged_deviations(points, first, count, control, before, after, share_in, sh
             blk = np.minimum(first - 1 + j, first + count)[rows]
             seg = np.minimum(seg, _segment_distance(blend[:, :3], points[blk, :3], points[blk + 1, :3]))
         tip_dev = np.where(geometric[rows], seg, np.linalg.norm(tip_b - tip_l, axis=1))
-        axis_dev = np.degrees(np.arctan2(np.linalg.norm(np.cross(axis_b, axis_l), axis=1),
-                                         np.sum(axis_b * axis_l, axis=1)))
+        axis_dev = np.degrees(vector_angle(axis_b, axis_l))
         return tip_dev.reshape(k, m), axis_dev.reshape(k, m), blend.reshape(k, m, 6)
 
     tip_dev, axis_dev, blend = deviation(t)
     out = []
     rows = np.arange(k)
-    local = np.linspace(-1.0, 1.0, REFINE_POINTS)
     step = 1.0 / (MERGE_SAMPLES - 1)
-    for dev in (tip_dev, axis_dev):
+    for which, dev in enumerate((tip_dev, axis_dev)):
         i = np.argmax(dev, axis=1)
-        best, at, width = dev[rows, i], t[rows, i], np.full(k, step)
-        for _ in range(REFINE_ROUNDS):
-            tr = np.clip(at[:, None] + width[:, None] * local[None], 0.0, 1.0)
-            d = deviation(tr)[0 if dev is tip_dev else 1]
-            j = np.argmax(d, axis=1)
-            better = d[rows, j] > best
-            best, at = np.where(better, d[rows, j], best), np.where(better, tr[rows, j], at)
-            width = 2.0 * width / (REFINE_POINTS - 1)
-        out.append(best)
+        out.append(_refined_maximum(lambda tr: deviation(tr)[which], dev[rows, i], t[rows, i], np.full(k, step)))
     for j in range(MERGE_MAX_BLOCKS + 1):
         pt = points[np.minimum(first + j, first + count), :3]
         near = np.min(np.linalg.norm(blend[..., :3] - pt[:, None], axis=-1), axis=1)
