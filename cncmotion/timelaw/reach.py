@@ -56,14 +56,7 @@ def filter_reach(chains, speed: np.ndarray, tj: np.ndarray) -> np.ndarray:
     by as much (the weights sigma - t + Tj and t - sigma each integrate to Tj^2 / 2).  So a reach of half the
     filter's travel at the fastest speed around covers the averaged positions; REACH_SHARE adds a margin for
     the speed the erosion itself lowers no further than the unfiltered ``speed``."""
-    reach = REACH_SHARE * tj * _near(speed)
-    for _ in range(REACH_ROUNDS):
-        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
-        wider = np.maximum(reach, REACH_SHARE * tj * -fastest)
-        if np.all(wider <= reach):
-            break
-        reach = wider
-    return reach
+    return _widened(chains, REACH_SHARE * tj * _near(speed), speed, tj)
 
 
 def limit_reach(chains, limit_speed: np.ndarray, speed: np.ndarray,
@@ -83,10 +76,15 @@ def limit_reach(chains, limit_speed: np.ndarray, speed: np.ndarray,
     slow point (a block of low F, a corner passed slowly) therefore holds its limit only over the short way
     that its own speed covers in one window, not over the way the fast motion around it would: the slow-down
     into a block of low feed begins W V_slow / 2 before it.  REACH_SHARE adds a margin."""
-    reach = REACH_SHARE * window_s * np.minimum(limit_speed, speed)
+    return _widened(chains, REACH_SHARE * window_s * np.minimum(limit_speed, speed), speed, window_s, limit_speed)
+
+
+def _widened(chains, reach: np.ndarray, speed: np.ndarray, span: np.ndarray, cap=np.inf) -> np.ndarray:
+    """``reach`` (G,) widened to REACH_SHARE ``span`` times the fastest ``speed`` within it (at most ``cap``),
+    until it holds or REACH_ROUNDS times."""
     for _ in range(REACH_ROUNDS):
         fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
-        wider = np.maximum(reach, REACH_SHARE * window_s * np.minimum(limit_speed, -fastest))
+        wider = np.maximum(reach, REACH_SHARE * span * np.minimum(cap, -fastest))
         if np.all(wider <= reach):
             break
         reach = wider
