@@ -46,6 +46,22 @@ def test_compiled_rows_are_the_cell_by_cell_rows(name, monkeypatch):
         assert rows[0].split(",")[1] == "" and ",G93," in by_cell.decode() and "M30" in rows[-1]
 
 
+def test_a_program_of_no_blocks_that_calls_a_subroutine_on_the_path(tmp_path):
+    """The header of a program without blocks comes from a parse with the same options as the chunks' (a
+    subroutine found only on --subroutine-path, which a parse without it refuses)."""
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    (subs / "nothing.ngc").write_text("o<nothing> sub\n#1 = 2\no<nothing> endsub\nM2\n")
+    path = tmp_path / "calls.ngc"
+    path.write_text("o<nothing> call\n")
+    out = tmp_path / "calls.csv"
+    result = CliRunner().invoke(cli, ["blocks", str(path), "--subroutine-path", str(subs), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    program = parse_file(path, subroutine_path=(str(subs),))
+    assert program.n_blocks == 0
+    assert out.read_bytes() == (",".join(c[0] for c in blocks_command.block_arrays(program)) + "\n").encode()
+
+
 def test_a_long_program_through_the_command_line(tmp_path, monkeypatch):
     monkeypatch.setattr(blocks_command, "COMPILED_FROM_BLOCKS", 20_000)
     program_text = synthetic.cam_block_text(load_machine("xyzac-trt"), 5, n_blocks=25_000)

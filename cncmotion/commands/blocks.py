@@ -159,7 +159,8 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     tools = ToolTable.read(tool_table) if tool_table else None
     if fmt == "csv":        # a chunk of lines at a time: every line checked first, then the rows written
         from ..gcode import ProgramChunks
-        src = ProgramChunks(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
+        options = dict(block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
+        src = ProgramChunks(program, **options)
         src.validate()
         compiled = src.n_blocks >= COMPILED_FROM_BLOCKS
         with atomic_output(output, "wb") as f:
@@ -171,8 +172,8 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
                 f.write(csv_rows(cols, chunk.n_blocks, compiled))
                 tcp = bool(cols[[c[0] for c in cols].index("tcp")][1][-1])
             if src.n_blocks == 0:
-                f.write((",".join(c[0] for c in block_arrays(parse_file(program, block_delete=block_delete),
-                                                                src.axes_used)) + "\n").encode("ascii"))
+                f.write((",".join(c[0] for c in block_arrays(parse_file(program, **options), src.axes_used))
+                         + "\n").encode("ascii"))
         return
     prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
     cols = block_columns(prog)
