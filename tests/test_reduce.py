@@ -20,6 +20,9 @@ from cncmotion.blocks.segment import motion_blocks, run_keys, split_runs
 from cncmotion.machine import load_machine
 
 INTERPOLATORS = ("biarc", "subdivision")
+# the curve through keys inserted on the chords where the band forces it there (not the chords themselves, the
+# default): what the tests of the check and of ``BlockPieces`` below look at, on programs whose band forces it
+THROUGH_KEYS = {"band_forced": "keys"}
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +66,7 @@ def distances_from_curve(path, keys, samples_per_piece: int = 200):
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_programmed_points_lie_within_the_tolerance_of_the_curve(machine, interpolator, seed):
     keys = cam_keys(machine, seed)
-    path = reduce_and_build(get_interpolator(interpolator), keys, {})
+    path = reduce_and_build(get_interpolator(interpolator), keys, THROUGH_KEYS)
     assert isinstance(path, BlockPieces)
     assert (~path.kept).sum() >= 0.3 * keys.n            # the tiny blocks' keys are left out
     assert path.kept[0] and path.kept[-1]
@@ -82,6 +85,24 @@ def test_programmed_points_lie_within_the_tolerance_of_the_curve(machine, interp
     assert np.all(tip_mm <= keys.tolerance_mm + 1e-9)
     assert np.all(axis_deg <= keys.tolerance_deg + 1e-6)
     assert path.report["max_tip_ratio"] <= 1.0 and path.report["max_axis_ratio"] <= 1.0
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_a_run_the_band_forces_onto_the_chords_takes_the_chords(machine, interpolator):
+    """The generated CAM curve (radius 40 mm, 2-4 mm chords: sagitta up to 0.05 mm) at the default 0.01 mm: the
+    check must insert keys on the chords, so the run takes its chords with G2 corner blends (the linear path);
+    with ``band_forced: keys`` the curve through the inserted keys; at 0.1 mm the band does not force the curve
+    onto the chords and it stays the smooth curve through the kept keys."""
+    from cncmotion.interpolate.linear import LinearPath
+    build = get_interpolator(interpolator)
+    keys = cam_keys(machine, 7, n_blocks=60)
+    chords = reduce_and_build(build, keys, {})
+    assert isinstance(chords, LinearPath) and chords.report["chords"] == "linear"
+    assert chords.report["forced_pieces"] > 0 and chords.report["max_polyline_ratio"] > 1.0
+    through = reduce_and_build(build, keys, THROUGH_KEYS)
+    assert isinstance(through, BlockPieces) and through.report["inserted"] > 0
+    loose = reduce_and_build(build, cam_keys(machine, 7, n_blocks=60, tolerance_mm=0.1), {})
+    assert isinstance(loose, BlockPieces) and loose.report["inserted"] == 0
 
 
 def test_a_tighter_tolerance_keeps_more_keys(machine):
@@ -120,7 +141,7 @@ def test_g61_program_streams_are_those_without_the_reduction(machine, interpolat
 
 def _wrapper(machine, interpolator):
     keys = cam_keys(machine, 7, n_blocks=60)
-    path = reduce_and_build(get_interpolator(interpolator), keys, {})
+    path = reduce_and_build(get_interpolator(interpolator), keys, THROUGH_KEYS)
     assert isinstance(path, BlockPieces) and path.native_rates
     return keys, path
 
@@ -254,3 +275,37 @@ def test_no_run_passes_through_a_kept_corner_key(machine):
         if corners[f + 1:s].any():
             kept = kept_keys(run_keys(blocks, machine, f, s))
             assert not np.any(kept[1:-1] & corners[f + 1:s])
+
+
+def test_smooth_motion_on_short_cam_blocks_is_no_slower_than_linear(machine):
+    """Issue 13 on ``bench_optimality``'s generated CAM program (1-4 mm chords of a 5-axis curve with pairs of
+    0.005-0.01 mm blocks, xyzac-trt, 0.01 mm / 0.1 deg): the planned motion time of biarc and subdivision (a figure
+    of the planner's own output) at most linear's, every sample within the tolerance of the programmed path, and
+    the mean feed over the feed blocks at least 0.6 F.  Through the keys inserted on the chords (``band_forced:
+    keys``, the construction of before) both were slower than linear here (35.9 / 37.5 s against 34.2 s)."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_optimality import cam_blocks_program
+    from cncmotion.compare import trajectory_path_deviation
+    program = parse_text(cam_blocks_program(n_points=120), "cam-short-blocks.ngc")
+    blocks = motion_blocks(program, machine)
+    linear = pipeline.plan_motion(program, machine, "linear")
+    chord = np.linalg.norm(blocks.end[:, :3] - blocks.start[:, :3], axis=1)
+    feed = blocks.motion == 1
+    for interpolator in INTERPOLATORS:
+        traj = pipeline.plan_motion(program, machine, interpolator)
+        assert traj.duration_s <= linear.duration_s
+        dev = trajectory_path_deviation(blocks, machine, traj.joints, traj.block)
+        assert dev["tip_tolerance_ratio"] <= 1.0 and dev["axis_tolerance_ratio"] <= 1.0, dev
+        in_feed = feed[np.searchsorted(blocks.row, traj.block)]
+        mean_feed = chord[feed].sum() / (np.count_nonzero(in_feed) * traj.period_s)
+        assert mean_feed >= 0.6 * 600.0 / 60.0
+
+
+@pytest.mark.parametrize("interpolator", INTERPOLATORS)
+def test_band_forced_takes_chords_or_keys_only(interpolator):
+    from cncmotion.errors import MotionError
+    from cncmotion.interpolate import validate_interpolator_options
+    assert validate_interpolator_options(interpolator, {})["band_forced"] == "chords"
+    with pytest.raises(MotionError, match="band_forced must be one of chords, keys"):
+        validate_interpolator_options(interpolator, {"band_forced": "lines"})

@@ -162,6 +162,15 @@ class Option:
     meaning: str
 
 
+# Where the path tolerance forces a smooth interpolator's curve onto the programmed chords (``interpolate.reduce``:
+# its check had to insert keys on them), the run takes the chord geometry with G2 corner blends (``chords``) or the
+# curve through the inserted keys (``keys``).  One key of both smooth interpolators' schemas.
+BAND_FORCED_CHOICES = ("chords", "keys")
+BAND_FORCED = Option("chords", " | ".join(BAND_FORCED_CHOICES),
+                     "where the tolerance band forces the curve onto the programmed chords (keys inserted on them): "
+                     "chords: the run's chords with G2 corner blends (linear's path); keys: the curve through them")
+
+
 class ValidatedOptions(dict):
     """An interpolator's options as its ``validate_options`` returned them (defaults filled, values checked),
     marked with the interpolator's name: its builder takes them as they are instead of checking them again for

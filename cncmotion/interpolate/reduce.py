@@ -36,6 +36,27 @@ leave the programmed path, so the smooth interpolators approximate instead of in
    axis far get keys of their own until the curve holds the band.  At most ``MAX_ROUNDS`` rounds; a run that
    still fails then takes the last resort (``last_resort``): its linear motion, within the tolerance by
    construction (chords, the great-circle axis, corner blends within it).
+   **Where the band forces the chords** (the interpolators' option ``band_forced``, default ``chords``): a piece
+   that needs a key inserted says that the tolerance band holds the curve onto the programmed chords there (a
+   1-4 mm chord of a curve of radius R leaves it by its sagitta c^2 / 8R, more than 0.01 mm already for R below
+   200 mm at 4 mm).  A curve through the kept corner key and the inserted one in the chord's middle must turn
+   twice between them (an S: it leaves the corner with the tangent between the two chords and meets the middle
+   along the chord), so its curvature peaks are higher than those of the chords with corner blends cutting the
+   corner by up to the tolerance, and its motion slower under the same limits: on ``bench_optimality``'s
+   generated CAM program (keys inserted into most blocks) biarc took 105.4 s and subdivision 106.8 s against
+   linear's 100.7 s (3 % more per block in the median).  Such a run therefore takes, as soon as a round would insert a key, its chords with the G2 quintic corner
+   blends of ``interpolate.linear`` (``chord_path``): a biarc of infinite radius is a line, and the chords with
+   corner blends within the tolerance are the shape a curve held to the band by ever more inserted keys tends
+   to, with the turn at each corner spread over as much of the band as its blend can take.  The motion is C2
+   where the blends meet the lines (a corner no blend can take within the tolerance is an exact stop, as in
+   the linear interpolator), within the tolerance by construction, and the same as linear's for that run.  The
+   choice is per run: inside a run the smooth curve and the chords meet at no key with one tangent (the curve
+   crosses a key between its two chords, the chords leave it along one of them), so a switch there would be a
+   corner.  ``band_forced: keys`` builds the curve through the inserted keys as described above.  On the
+   impeller the seven runs of 483 blocks whose curves needed 10 inserted keys each then take their chords too:
+   their curves had been 1.3 s slower than linear each, though only 0.3 s of that in the blocks holding the
+   inserted keys (most at the long blocks where the feed or the rotary rate per mm changes, lines 125, 248, 288
+   of the first: the chords' corner blends pass those faster than the curve).
 4. The coarse path is presented with one piece per programmed block (``block_pieces.BlockPieces``, knots t_b;
    inserted keys are coarse knots inside a block's piece), which is what the time law needs.
 
@@ -55,7 +76,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .base import KeyPoses, Path
+from .base import BAND_FORCED, KeyPoses, Path
 from .block_pieces import BlockPieces
 from .curve_check import block_tolerances, check_curve, guarded_blocks, key_parameters
 from .path_distance import arc_angle, arc_coordinates, orientation_points, segment_distance
@@ -176,6 +197,8 @@ def reduce_and_build(build, keys: KeyPoses, options) -> Path:
         rounds += 1
         if rounds > MAX_ROUNDS:
             return last_resort(build, keys, options, check)
+        if split.size and keys.program is not None and band_forced(options) == "chords":
+            return chord_path(keys, check, split.size, rounds)
         keep_again = np.zeros(aug.n, dtype=bool)
         keep_again[culprit] = True
         kept |= keep_again[prog]
@@ -191,6 +214,23 @@ def reduce_and_build(build, keys: KeyPoses, options) -> Path:
               "max_axis_deg": check["axis_deg"], "max_polyline_ratio": check["polyline_ratio"],
               "max_polyline_mm": check["polyline_mm"], "max_polyline_deg": check["polyline_deg"]}
     return BlockPieces(coarse, check["t"][prog], kept, report)
+
+
+def band_forced(options) -> str:
+    """The ``band_forced`` option of the smooth interpolator's ``options`` (its default where they lack it: a plain
+    dict from a test or a script, which the builder validates)."""
+    return (options or {}).get("band_forced", BAND_FORCED.default)
+
+
+def chord_path(keys: KeyPoses, check: dict, forced: int, rounds: int) -> Path:
+    """The run's chords with G2 corner blends within the tolerance (``interpolate.linear``: the linear
+    interpolator's path, one piece per block), where the tolerance band forces the smooth curve onto the chords
+    (module docstring, step 3, ``band_forced: chords``); ``report`` says so and how many pieces forced it."""
+    from .linear import build_linear
+    path = build_linear(keys, {})
+    path.report = {"keys": keys.n, "chords": "linear", "forced_pieces": int(forced), "rounds": rounds,
+                   "max_polyline_ratio": check["polyline_ratio"]}
+    return path
 
 
 def last_resort(build, keys: KeyPoses, options, check: dict) -> Path:
@@ -258,6 +298,6 @@ def augmented_keys(keys: KeyPoses, extra_block: np.ndarray, extra_w: np.ndarray)
 
 
 __all__ = ["BAND_FACTOR", "REDUCED_INTERPOLATORS", "TOLERANCE_SHARE", "BlockPieces", "arc_angle", "arc_coordinates",
-           "augmented_keys", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys",
+           "augmented_keys", "band_forced", "chord_path", "band_turns", "block_tolerances", "guarded_blocks", "key_parameters", "kept_keys",
            "last_resort", "orientation_points", "reduce_and_build", "reducible", "reduction_metric",
            "segment_distance", "subset_keys", "synchronized_excess"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import MotionError
-from ..base import Option, check_choices, merged_over_defaults
+from ..base import BAND_FORCED, BAND_FORCED_CHOICES, Option, check_choices, merged_over_defaults
 
 _CHOICES = {
     "tangent": ("local", "angular_velocity", "joints"),
@@ -13,6 +13,7 @@ _CHOICES = {
     "parameterization": ("chord", "uniform"),
     "ik": ("exact", "projected"),
     "c2": ("blend", "off"),
+    "band_forced": BAND_FORCED_CHOICES,
 }
 
 OPTIONS = {
@@ -35,6 +36,7 @@ OPTIONS = {
                  "blend: quintic Hermite blends over the curvature jumps within the path tolerance (C2; "
                  "none where it is 0, G61); off: the C1 biarc"),
     "c2_share": Option(0.5, "> 0 and <= 1", "share of the tip and axis tolerance a C2 blend may depart from the biarc"),
+    "band_forced": BAND_FORCED,
 }
 DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 

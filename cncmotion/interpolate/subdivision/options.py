@@ -9,12 +9,12 @@ import numpy as np
 
 from ...errors import MotionError
 from ...geometry.fourpoint import W_DEFAULT, check_w
-from ..base import Option, check_choices, merged_over_defaults
+from ..base import BAND_FORCED, BAND_FORCED_CHOICES, Option, check_choices, merged_over_defaults
 from .schemes import SCHEMES
 
 
 _CHOICES = {"scheme": SCHEMES, "ends": ("tangent", "double"), "position": ("auto", "screw", "separate"),
-            "ik": ("exact", "projected")}
+            "ik": ("exact", "projected"), "band_forced": BAND_FORCED_CHOICES}
 MAX_LEVEL_LIMIT = 22
 
 OPTIONS = {
@@ -36,6 +36,7 @@ OPTIONS = {
     "scheme": Option("6point", " | ".join(SCHEMES),
                      "6point: Dubuc-Deslauriers, weights (3, -25, 150, 150, -25, 3) / 256, C2; 4point: the "
                      "dissertation's rule (Eq. 4.2), C1, with w and ends: double"),
+    "band_forced": BAND_FORCED,
 }
 DEFAULT_OPTIONS = {key: option.default for key, option in OPTIONS.items()}
 
