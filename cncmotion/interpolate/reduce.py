@@ -44,7 +44,11 @@ leave the programmed path, so the smooth interpolators approximate instead of in
    along the chord), so its curvature peaks are higher than those of the chords with corner blends cutting the
    corner by up to the tolerance, and its motion slower under the same limits: on ``bench_optimality``'s
    generated CAM program (keys inserted into most blocks) biarc took 105.4 s and subdivision 106.8 s against
-   linear's 100.7 s (3 % more per block in the median).  Such a run therefore takes, as soon as a round would insert a key, its chords with the G2 quintic corner
+   linear's 100.7 s (3 % more per block in the median).  Measured on the samples there, the curves turned
+   about twice as far as the blended chords (the tip's integral of |curvature| over a block: line 151
+   13.7 / 13.6 deg biarc / subdivision against linear's 6.7, line 44 25.8 / 28.2 against 13.1) with higher
+   peaks (line 155: 6.0 / 5.7 per mm against 0.96, 40.5 / 44.4 deg against 7.5; line 158: 3.1 / 4.6 per mm
+   against 1.9).  Such a run therefore takes, as soon as a round would insert a key, its chords with the G2 quintic corner
    blends of ``interpolate.linear`` (``chord_path``): a biarc of infinite radius is a line, and the chords with
    corner blends within the tolerance are the shape a curve held to the band by ever more inserted keys tends
    to, with the turn at each corner spread over as much of the band as its blend can take.  The motion is C2
