@@ -309,3 +309,17 @@ def test_band_forced_takes_chords_or_keys_only(interpolator):
     assert validate_interpolator_options(interpolator, {})["band_forced"] == "chords"
     with pytest.raises(MotionError, match="band_forced must be one of chords, keys"):
         validate_interpolator_options(interpolator, {"band_forced": "lines"})
+
+
+def test_smooth_motion_on_the_boat_demo_is_no_slower_than_linear(machine):
+    """LinuxCNC's boat demo (Hermle output, G93, xyzac-trt at its limits): the planned motion time of biarc and
+    subdivision at most linear's (620.9 s; 615.7 / 616.8 s, where the runs whose curves the band forces onto the
+    chords take them; through the inserted keys 621.2 / 621.9 s)."""
+    boat = _boat()
+    if boat is None:
+        pytest.skip("linuxcnc-uspace's boat-xyzac.ngc is not installed")
+    from cncmotion.gcode import parse_file, program_options
+    program = parse_file(boat, **program_options(machine))
+    linear = pipeline.plan_motion(program, machine, "linear").duration_s
+    for interpolator in INTERPOLATORS:
+        assert pipeline.plan_motion(program, machine, interpolator).duration_s <= linear
