@@ -9,7 +9,8 @@ One time law serves linear, biarc and subdivision paths (``plan.plan_time_law``)
   finite differences at the period and re-planned locally until they hold within ``limits.TOLERANCE``
   (2e-3, i.e. ratios <= 1.002; planned with margins ``grid.PLAN_MARGIN``);
 * jerk-limited feed ramps: an FIR (moving-average) S-curve over Tj = M periods, with acceleration budgets
-  min(amax, jmax Tj / 2) (``profile``);
+  min(amax, jmax Tj) where the path acceleration does not reverse within one filter length, min(amax, jmax Tj / 2)
+  where it does (``profile``, ``reversal``);
 * rests at program start/end, dwells (held samples), stops, tool changes, M-codes, TCP switches and corners
   that cannot be passed within the limits (``grid.CORNER_FRACTION``);
 * sampling solves Farouki's interpolation equation (21) per reference point on the exact arc length, so the

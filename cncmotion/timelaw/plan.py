@@ -33,6 +33,7 @@ from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
 from .limits import TOLERANCE, ResourceLimits
 from .profile import interval_times
+from .reversal import REVERSAL_ROUNDS, reversal_marks
 from .sampling import (_Previous, _SampleBudget, _assemble, _evaluate, _sample_changed, fir_lengths,
                        lay_out_chains, planned_speed, planned_speed_changed)
 
@@ -42,7 +43,7 @@ log = logging.getLogger("cncmotion.timelaw")
 
 REPLAN_LOCAL = 8            # rounds at each violation's own factor, then by 0.7 over wider windows
 REPLAN_GLOBAL = 12
-FIR_TRIAL_SHARES = (0.05, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.7, 1.0)    # filter lengths tried per chain, shares of 2 amax / jmax (``fastest_fir``)
+FIR_TRIAL_SHARES = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)    # filter lengths tried per chain, shares of 2 amax / jmax (``fastest_fir``)
 
 
 @dataclass
@@ -89,8 +90,12 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     fir = fastest_fir(grid, chains, limit, ramp_fir, machine)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
     def replan(fir):
-        return _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine, sample_budget.check,
-                                    progress, filename, lead_in, spill)
+        # every attempt marks the reversals afresh (``reversal``): the whole budget wherever the path acceleration
+        # does not reverse within a filter length, but on a chain planned with a fallback plan, the half throughout
+        attempt["fir"] = replace(fir, relaxed=(level[chains.of_point] == 0) & (
+            True if fir.relaxed is None else fir.relaxed))
+        return _replan_until_within(grid, chains, limit, attempt["fir"], feeds, measures, blocks, machine,
+                                    sample_budget.check, progress, filename, lead_in, spill)
 
     # the plans a chain tries in turn where one is refused: the fastest filters with each point's limits held
     # over its own reach (``reach.limit_reach``); then, as before it, eroded over the fastest speed's reach
@@ -98,7 +103,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     # its own points only, so the refused chain alone moves on (a window of ``streaming`` plans it the same)
     eroded = replace(ramp_fir, spread=np.zeros(chains.n, dtype=bool))
     plans = [lambda: fir, lambda: fastest_fir(grid, chains, limit, eroded, machine), lambda: eroded]
-    made = {}
+    made, attempt = {}, {}
     level = np.zeros(chains.n, dtype=np.int64)
     chain_of_block = np.cumsum(rest) - 1
     while True:
@@ -129,7 +134,8 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     stats = {"chains": chains.n, "grid_points": grid.u.shape[0], "replans": rounds,
              "replan_added_s": (stream.joints.shape[0] - first_length) * period_s,
              "fir_taps_max": int(fir.taps.max(initial=0)), "fir_fallback": fallback,
-             "limits_spread": bool(np.all(fir.spread))}
+             "limits_spread": bool(np.all(fir.spread)),
+             "budget_whole_share": float(np.mean(attempt["fir"].relaxed)) if grid.u.size else 0.0}
     warnings += _feed_warnings(grid, blocks, feeds, period_s, machine, stream)
     return TimeLawResult(path=stream.path, u=stream.u, joints=stream.joints, block=stream.block, s=stream.s,
                          warnings=warnings, stats=stats, block_feed=feeds, chain_start=rest, chains=chains)
@@ -138,33 +144,45 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
 def fastest_fir(grid, chains, limit, fir, machine):
     """``fir`` with each chain's filter length the one, of its own (``fir_lengths``: the rest-to-rest ramp's best)
     and FIR_TRIAL_SHARES of 2 amax / jmax, whose plan takes the chain the least time: its planned profile's
-    time plus the M - 1 periods the filter adds.
+    time plus the M - 1 periods the filter adds; and with the points that plan gave the whole budget
+    (``relaxed``).
 
-    A longer filter leaves the ramps more acceleration (the budget min(amax, (1 - share) jmax M T / 2)) but
-    erodes the limits over a longer reach and adds more to the chain's end; on a chain of many speed changes
-    (a smooth path through blocks of different feeds) the acceleration pays more than the reach costs, on a
-    short rest-to-rest move the other way round.  The exact-path chains keep their length (their streams
-    stay byte-identical).  A short filter passes a kink of the joint path (next to a pole) with a larger jerk
-    spike: where the plan with these lengths is refused, ``plan_time_law`` plans with the limits eroded as
-    before ``reach.limit_reach`` and then with the ramp rule's lengths (``stats['fir_fallback']``)."""
+    Each trial plans with the whole jerk budget min(amax, (1 - share) jmax M T) everywhere, marks the points
+    where that plan reverses its path acceleration within a filter length (``reversal.reversal_marks``) and
+    plans the chains with marks again with the half budget there: the time the chain takes with the budget
+    ``_planned_within_reversals`` will give it (which starts from these marks).  A longer filter leaves the ramps
+    more acceleration but erodes the limits over a longer reach and adds more to the chain's end; on a chain
+    of many speed changes (a smooth path through blocks of different feeds, where the budget is mostly the half)
+    the acceleration pays more than the reach costs, on a short rest-to-rest move (the whole budget but at its
+    top) the other way round.  The exact-path chains keep their length.  A short filter passes a kink of the
+    joint path (next to a pole) with a larger jerk spike: where the plan with these lengths is refused,
+    ``plan_time_law`` plans with the limits eroded as before ``reach.limit_reach`` and then with the ramp
+    rule's lengths (``stats['fir_fallback']``)."""
     period_s = float(machine.period_s)
     longest = np.max(2.0 * fir.amax / fir.jmax)
     best_taps = fir.taps
     best_s = None
+    best_relaxed = np.ones(grid.u.shape[0], dtype=bool)
     ones = np.ones(grid.u.shape[0])
+    every = np.arange(chains.n)
     for share in (None,) + FIR_TRIAL_SHARES:
         taps = fir.taps if share is None else np.where(
             fir.exact, fir.taps, max(2, int(np.ceil(share * longest / period_s - 1e-9))))
-        trial = replace(fir, taps=taps)
-        dt = interval_times(chains.s, planned_speed(grid, chains, limit, trial, machine, ones), chains.end)
+        trial = replace(fir, taps=taps, relaxed=np.ones(grid.u.shape[0], dtype=bool))
+        x = planned_speed(grid, chains, limit, trial, machine, ones)
+        marked = reversal_marks(chains, x, grid.js, trial, every)
+        if marked.any():
+            trial.relaxed[marked] = False
+            again = np.zeros(chains.n, dtype=bool)
+            again[chains.of_point[marked]] = True
+            x = planned_speed_changed(grid, chains, limit, trial, machine, ones, x, again)
+        dt = interval_times(chains.s, x, chains.end)
         chain_s = np.add.reduceat(dt, chains.first) + (taps - 1) * period_s
-        if best_s is None:
-            best_s = chain_s
-            continue
-        better = chain_s < best_s
+        better = np.ones(chains.n, dtype=bool) if best_s is None else chain_s < best_s
         best_taps = np.where(better, taps, best_taps)
-        best_s = np.where(better, chain_s, best_s)
-    return replace(fir, taps=best_taps)
+        best_s = chain_s if best_s is None else np.where(better, chain_s, best_s)
+        best_relaxed = np.where(better[chains.of_point], trial.relaxed, best_relaxed)
+    return replace(fir, taps=best_taps, relaxed=best_relaxed)
 
 
 def exact_chains(blocks, rest) -> np.ndarray:
@@ -204,7 +222,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     x = None
     while True:
         cpu_start = time.process_time()
-        x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed)
+        x = _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed)
         values, counts = _sample_changed(chains.s, x, chains.first, chains.last, fir.taps, period_s, previous,
                                          changed, check_budget)
         samples, joints, fresh = _evaluate(values, counts, chains.s, chains.first, chains.last, grid, measures,
@@ -232,6 +250,30 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
             raise _refuse_unmet(worst, rounds, ratio, feed_ratio, samples, stream, blocks, filename)
         changed = _slow_down(derate, rounds, ratio, feed_ratio, stream, owner, values, counts, chains, fir,
                              period_s, spill)
+
+
+def _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed):
+    """``planned_speed_changed`` of the chains ``changed`` with the whole jerk budget at ``fir.relaxed`` points,
+    the half budget (updated in place) at the points that the plan shows reversing their path acceleration
+    within a filter length (``reversal.reversal_marks``): marked, the chains that gained marks planned again,
+    up to REVERSAL_ROUNDS times, then a chain still marked planned with the half budget throughout.  Only the
+    marked chains are planned again, each from its own points: a chain comes out as it would alone."""
+    x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed)
+    if fir.relaxed is None:
+        return x
+    todo = np.flatnonzero(changed)
+    for rounds in range(REVERSAL_ROUNDS + 1):
+        new = reversal_marks(chains, x, grid.js, fir, todo) & fir.relaxed
+        if not new.any():
+            break
+        again = np.zeros(chains.n, dtype=bool)
+        again[chains.of_point[new]] = True
+        if rounds == REVERSAL_ROUNDS:
+            new = again[chains.of_point]
+        fir.relaxed[new] = False
+        x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, again)
+        todo = np.flatnonzero(again)
+    return x
 
 
 def _log_round(rounds, stream, ratio, feed_ratio, samples, blocks, changed, cpu_s):

@@ -13,7 +13,9 @@ A *chain* is a stretch of path between two rests; the grid holds all chains back
    (so x <= L exactly).
 3. Jerk: the profile is converted to time and filtered by a moving average of M samples (Tj = M * period,
    an FIR "S-curve" filter).  The average of accelerations within [a-, a+] changes by at most (a+ + a-)/Tj
-   per second, so with budgets A' = min(A, J Tj / 2) every joint's tangential jerk stays within J.  Because
+   per second, so with budgets A' = min(A, J Tj / 2) every joint's tangential jerk stays within J; where the
+   path acceleration does not reverse within one filter length the change is at most max(a+, a-)/Tj and the
+   budget is min(A, J Tj) (``reversal``: which points, ``sampling._Fir.budget``).  Because
    the filtered speed at a place is the mean of the unfiltered speeds up to Tj earlier, every point's limits
    are first held over its reach D (about Tj times the speed there, ``reach.limit_reach``): ``spread_limits``
    gives each point the least limit of the points whose reach covers it, the speed limit and the feed one grid

@@ -219,6 +219,17 @@ def _path_joints(samples: _Samples, new, joints, measures) -> np.ndarray:
 
 
 
+REST_HOLDS = 2              # samples every chain holds its start pose at least, a dwell or not (``_chain_holds``)
+
+
+def _chain_holds(blocks, rest, period_s) -> np.ndarray:
+    """(nc,) float: the samples each chain's start pose is held before it moves, its dwell at the period and at
+    least REST_HOLDS.  Filtered apart, a chain's last acceleration into its rest and the next one's first out of
+    it lie M - 1 samples apart in the stream, close enough for one check's differences to add the two (the
+    budget ``reversal`` gives a ramp from or to a rest is the whole jerk's); REST_HOLDS more keep them apart."""
+    return np.maximum(np.rint(blocks.dwell_before_s[np.flatnonzero(rest)] / period_s), REST_HOLDS)
+
+
 @dataclass
 class _Stream:
     joints: np.ndarray
@@ -233,10 +244,7 @@ def _assemble(joints, samples, counts, blocks, rest, period_s):
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     keep = np.ones(joints.shape[0], dtype=bool)
     keep[first[1:]] = False
-    chain_block = np.flatnonzero(rest)
-    dwell = blocks.dwell_before_s[chain_block]
-    holds = np.rint(dwell / period_s).astype(np.int64)
-    holds[0] = np.rint(blocks.dwell_before_s[0] / period_s).astype(np.int64)
+    holds = _chain_holds(blocks, rest, period_s).astype(np.int64)
     tail = int(np.rint(blocks.dwell_after_s / period_s))
     # index map: each kept sample, preceded by its chain's holds (copies of the chain's first sample)
     rep = keep.astype(np.int64)
@@ -325,12 +333,16 @@ class _Fir:
     period_s: float
     spread: np.ndarray        # (nc,) the chain's limits held over each point's own reach (``reach.limit_reach``);
                               # False: eroded over the fastest speed's (``reach.filter_reach``), the fallback
+    relaxed: np.ndarray | None = None   # (G,) the points planned with the whole jerk budget (no reversal of
+                                        # the path acceleration within a filter length, ``reversal``); None: none
 
     def budget(self, points, chain) -> np.ndarray:
-        """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T / 2) at grid points ``points``
-        of chains ``chain``: the filter's ramps take the rest of jmax."""
+        """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T) at the ``relaxed`` grid points
+        ``points`` (of chains ``chain``), half of that elsewhere: the filter's ramps take the rest of jmax, and
+        where the path acceleration reverses within one filter length the two sides share it (``reversal``)."""
+        half = np.full(np.shape(points), 0.5) if self.relaxed is None else np.where(self.relaxed[points], 1.0, 0.5)
         return np.minimum(self.amax[None], (1.0 - self.jerk_share[points])[:, None] * self.jmax[None] *
-                          (self.taps * self.period_s)[chain][:, None] / 2.0)
+                          (self.taps * self.period_s)[chain][:, None] * half[:, None])
 
 
 def fir_lengths(grid: _Grid, chains: _Chains, limit: np.ndarray, jerk_share: np.ndarray, machine,
@@ -458,7 +470,7 @@ class _SampleBudget:
 
     def __init__(self, blocks, rest, period_s: float, limits, filename: str):
         chain_block = np.flatnonzero(rest)
-        self.held = np.rint(blocks.dwell_before_s[chain_block] / period_s)   # float: checked before any count
+        self.held = _chain_holds(blocks, rest, period_s)     # float: checked before any count
         self.held[-1] += np.rint(blocks.dwell_after_s / period_s)
         self.lines = blocks.line[chain_block]
         self.period_s, self.limits, self.filename = period_s, limits, filename
