@@ -60,13 +60,13 @@ FOUR_POINT = {"scheme": "4point"}
 # "impeller" is LinuxCNC's impeller from ../shared/ncfiles (4510 lines, 1.3-1.7 M samples a stream)
 STREAMS = [
     (SQUARE, TRT, "linear", {}, None, AS_WRITTEN,
-     99137, "6efe7dd8470352d6380264c4d9125634661f98c04993468f00b96e40f6a7d2dd"),
+     99139, "59ddd61041f74d9b40591f207d65549a56eae6b7c875e20ad9530efded12eaf0"),
     (SQUARE, TRT, "biarc", {}, None, AS_WRITTEN,
-     99137, "443e1cbe3712a6e9cc9c379f3fda44bf030c3d41200c9a3e3f3215502334fb40"),
+     99139, "c910ef639bd7131cff501315215d29fe027a704700a5e3f1f5d6c4283d01d550"),
     (SQUARE, TRT, "subdivision", FOUR_POINT, None, AS_WRITTEN,
-     99137, "85a982ca69091e7ae48869096162c7319493deba3f7b66108b10af3a1139578f"),
+     99139, "94c3fc46f03ad60afaf62226cf565e728adde7bef19ac04682dfe2f6a71de239"),
     (SQUARE, TRT, "subdivision", {}, None, AS_WRITTEN,
-     99137, "6997a349282e7bd9061db92f3a83e7047ef50950c2101a455d0861005c917510"),
+     99139, "233344373005b0e71639cc1c9ca325e867ad53cc891f530955f2ed53b1d5bc7d"),
     (TABLE_31, THESIS, "linear", {}, None, AS_WRITTEN,
      13672, "d9c121422fba1e978e2ed0f496d9cc463be50e7e8cf2aa04796df45221f9e6ee"),
     (TABLE_31, THESIS, "biarc", PROJECTED, None, AS_WRITTEN,
@@ -101,7 +101,7 @@ STREAMS = [
      1257900, "ae68ed2c95210c11e8b94a5c1dc5669f2e7bd64281ba4be17ac96fd7b1d54b5a"),
     # the C1 biarc under G61 (the digests of before the C2 blend)
     (SQUARE, TRT, "biarc", {}, None, G61,
-     102676, "0f12c13ce1100b315f6e2d419f13dadba9fa2f2a25deef2c61d9e51c55d2ac3b"),
+     102678, "8d0d30c803f62430ee41fc575fd81a67f9d371d450e1de50dcc519cd83aa877a"),
     (TABLE_31, THESIS, "biarc", PROJECTED, None, G61,
      13419, "f77da0ff7c454e8651f3915362cb80a54395e28c0ac011d62a5a3d4d7f2d0ea8"),
     (TABLE_31, THESIS, "biarc", {**PROJECTED, "tangent": "joints"}, 90.0, G61,
@@ -115,7 +115,7 @@ STREAMS = [
     # did (their corners are line-arc, G93/G94 changes, sharper than 30 deg, rotary-only, or too small to blend
     # within 0.01 mm), so their "as written" digests above are these too.
     (SQUARE, TRT, "linear", {}, None, G61_TOLERANCE_0,
-     102676, "9da8c2f87a86be20326aed5185538ed6a06dcd3232021fd2a2dfb147c1d99880"),
+     102678, "47776c4a391e7f72daa56e4a4efe22f45687427f8e8ea0d9bf39b2b66ffde11d"),
     (TABLE_31, THESIS, "linear", {}, None, TOLERANCE_0,
      13703, "55ce00291738151ca944f795716c5537e01c5c9a4fc6438bfe597f0d51b4d49c"),
     (TABLE_41, THESIS, "linear", {}, None, TOLERANCE_0,

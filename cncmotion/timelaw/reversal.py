@@ -29,8 +29,8 @@ accumulate: the rounds end.  The measured check (``checks``, ``plan._replan_unti
 guarantee, and a re-planning round marks the reversals its slow-downs make in the same way.
 
 A rest between two chains is a reversal too (the one decelerates into it, the next accelerates out of it), but
-the two are filtered apart: ``sampling._chain_holds`` holds each chain's start pose long enough that one check's
-differences never span both ramps.
+the two are filtered apart: ``sampling._chain_holds`` holds each chain's start pose ``sampling.REST_HOLDS`` samples, so that
+one check's differences never span both ramps.
 
 Everything is per chain (the chain's own clock, restarted at its start), so a window of ``streaming`` marks a
 chain as the whole program does.

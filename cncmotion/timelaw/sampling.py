@@ -219,15 +219,16 @@ def _path_joints(samples: _Samples, new, joints, measures) -> np.ndarray:
 
 
 
-REST_HOLDS = 2              # samples every chain holds its start pose at least, a dwell or not (``_chain_holds``)
+REST_HOLDS = 2              # samples every chain holds its start pose besides its dwell (``_chain_holds``)
 
 
 def _chain_holds(blocks, rest, period_s) -> np.ndarray:
-    """(nc,) float: the samples each chain's start pose is held before it moves, its dwell at the period and at
-    least REST_HOLDS.  Filtered apart, a chain's last acceleration into its rest and the next one's first out of
+    """(nc,) float: the samples each chain's start pose is held before it moves: its dwell at the period, and
+    REST_HOLDS more.  Filtered apart, a chain's last acceleration into its rest and the next one's first out of
     it lie M - 1 samples apart in the stream, close enough for one check's differences to add the two (the
-    budget ``reversal`` gives a ramp from or to a rest is the whole jerk's); REST_HOLDS more keep them apart."""
-    return np.maximum(np.rint(blocks.dwell_before_s[np.flatnonzero(rest)] / period_s), REST_HOLDS)
+    budget ``reversal`` gives a ramp from or to a rest is the whole jerk's); REST_HOLDS more keep them apart.
+    Added to the dwell, so that a dwell lengthens the motion by exactly its own samples."""
+    return np.rint(blocks.dwell_before_s[np.flatnonzero(rest)] / period_s) + REST_HOLDS
 
 
 @dataclass
