@@ -150,7 +150,8 @@ def fastest_fir(grid, chains, limit, fir, machine):
     Each trial plans with the whole jerk budget min(amax, (1 - share) jmax M T) everywhere, marks the points
     where that plan reverses its path acceleration within a filter length (``reversal.reversal_marks``) and
     plans the chains with marks again with the half budget there: the time the chain takes with the budget
-    ``_planned_within_reversals`` will give it (which starts from these marks).  A longer filter leaves the ramps
+    ``_planned_within_reversals`` will give it (which starts from these marks); a chain that takes no less
+    than its best length so far even with the whole budget is not planned again (it cannot win).  A longer filter leaves the ramps
     more acceleration but erodes the limits over a longer reach and adds more to the chain's end; on a chain
     of many speed changes (a smooth path through blocks of different feeds, where the budget is mostly the half)
     the acceleration pays more than the reach costs, on a short rest-to-rest move (the whole budget but at its
@@ -170,19 +171,26 @@ def fastest_fir(grid, chains, limit, fir, machine):
             fir.exact, fir.taps, max(2, int(np.ceil(share * longest / period_s - 1e-9))))
         trial = replace(fir, taps=taps, relaxed=np.ones(grid.u.shape[0], dtype=bool))
         x = planned_speed(grid, chains, limit, trial, machine, ones)
+        chain_s = _chain_seconds(chains, x, taps, period_s)
         marked = reversal_marks(chains, x, grid.js, trial, every)
-        if marked.any():
-            trial.relaxed[marked] = False
-            again = np.zeros(chains.n, dtype=bool)
-            again[chains.of_point[marked]] = True
+        again = np.zeros(chains.n, dtype=bool)
+        again[chains.of_point[marked]] = True
+        if best_s is not None:
+            again &= chain_s < best_s           # a chain this length cannot win even with the whole budget keeps it
+        if again.any():
+            trial.relaxed[marked & again[chains.of_point]] = False
             x = planned_speed_changed(grid, chains, limit, trial, machine, ones, x, again)
-        dt = interval_times(chains.s, x, chains.end)
-        chain_s = np.add.reduceat(dt, chains.first) + (taps - 1) * period_s
+            chain_s = np.where(again, _chain_seconds(chains, x, taps, period_s), chain_s)
         better = np.ones(chains.n, dtype=bool) if best_s is None else chain_s < best_s
         best_taps = np.where(better, taps, best_taps)
         best_s = chain_s if best_s is None else np.where(better, chain_s, best_s)
         best_relaxed = np.where(better[chains.of_point], trial.relaxed, best_relaxed)
     return replace(fir, taps=best_taps, relaxed=best_relaxed)
+
+
+def _chain_seconds(chains, x, taps, period_s):
+    """(nc,) each chain's planned time at x plus the M - 1 periods its filter adds."""
+    return np.add.reduceat(interval_times(chains.s, x, chains.end), chains.first) + (taps - 1) * period_s
 
 
 def exact_chains(blocks, rest) -> np.ndarray:
