@@ -4,7 +4,6 @@ jerk within jmax in the first plan."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -144,8 +143,9 @@ def test_reversal_marks_find_a_reversal_within_a_filter_length_only():
     assert not marks(s, x).any()
 
 
-@pytest.mark.skipif(not os.environ.get("CNCMOTION_SLOW"), reason="the whole boat: set CNCMOTION_SLOW=1")
 def test_the_whole_boat_needs_no_re_planning():
+    """LinuxCNC's boat demo, linear (265 chains, most of them one-block rest-to-rest moves): planned within every
+    joint's v, a and jerk without a re-planning round (4 s of CPU)."""
     if not BOAT.is_file():
         pytest.skip(f"{BOAT} absent")
     from cncmotion.gcode import parse_file
