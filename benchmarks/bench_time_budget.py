@@ -14,7 +14,9 @@ Stages (each includes the ones before):
 * ``va``: the feed, joint v and joint a (the centripetal share ``profile.BETA`` included): what TOPP-RA solves
   on this grid, with the planning margins;
 * ``shape``: + the curvature-jerk caps (``curvature._curvature_jerk_limit``) and the passed corners' limits;
-* ``budget``: + each chain's FIR budget min(amax, (1 - share) jmax M T / 2) and the cross-term bound;
+* ``budget``: + each chain's FIR budget min(amax, (1 - share) jmax M T) away from reversals of the path
+  acceleration and half of it near them (``timelaw.reversal``: the marks of ``plan.fastest_fir``'s chosen
+  length), and the cross-term bound;
 * ``eroded``: + each point's limits held over its reach (``sampling.planned_speed``, ``reach.limit_reach``):
   the time law's own unfiltered plan;
 * ``stream``: the samples of the planned stream (filtered, re-planned), as ``convert`` writes it.
