@@ -52,6 +52,9 @@ def _powers_of_ten():
 
 _TEN_HI, _TEN_LO = _powers_of_ten()
 _EXACT_TEN = np.array([10.0 ** q for q in range(23)])     # exact doubles
+_NEAR_TEN = np.array([float(Fraction(10) ** q) for q in range(_E_MIN - 1, _E_MAX + 2)])   # 10^q, q = -25 .. 25
+_LOG10_2 = 0.30102999566398120
+_DIGIT_PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode("ascii"), dtype=np.uint8).copy()
 
 
 @inline_kernel
@@ -72,11 +75,18 @@ def _two_product(a, b):
 @inline_kernel
 def _write_digits(out, pos, n, count):
     """Write the ``count`` decimal digits of the integer n (leading zeros included); returns the new position."""
-    u = np.uint64(n)                       # unsigned: division by the constant 10 compiles to a multiply
-    ten = np.uint64(10)
-    for k in range(count - 1, -1, -1):
-        out[pos + k] = np.uint8(48) + np.uint8(u % ten)
-        u //= ten
+    u = np.uint64(n)                       # unsigned: division by a constant compiles to a multiply
+    hundred = np.uint64(100)
+    k = count
+    while k >= 2:                          # two digits at a time from the table of pairs "00" .. "99"
+        q = u // hundred
+        r = np.int64(u - q * hundred)
+        out[pos + k - 1] = _DIGIT_PAIRS[2 * r + 1]
+        out[pos + k - 2] = _DIGIT_PAIRS[2 * r]
+        u = q
+        k -= 2
+    if k:
+        out[pos] = np.uint8(48) + np.uint8(u)
     return pos + count
 
 
@@ -96,7 +106,7 @@ def _write_integer(out, pos, n):
 
 
 @inline_kernel
-def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos):
+def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, pos):
     """``'%.{precision}g' % x`` into out at pos (``digits``: 17 bytes of scratch); returns the new position, or
     -1 when Python must do it."""
     if x == 0.0:
@@ -105,7 +115,13 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos):
     if not np.isfinite(x):
         return -1
     a = abs(x)
-    e = int(np.floor(np.log10(a)))
+    # e = floor(log10 a), estimated from the binary exponent (a = m 2^k, 1 <= m < 2: log10 a lies in
+    # [k log10 2, (k + 1) log10 2), so floor(k log10 2) is e or e - 1) and one comparison with the double
+    # nearest 10^(e + 1); the loop below settles it exactly either way
+    cell[0] = a
+    e = int(np.floor(((bits[0] >> 52) - 1023) * _LOG10_2))
+    if _E_MIN - 1 <= e <= _E_MAX and a >= _NEAR_TEN[e + 1 - (_E_MIN - 1)]:
+        e += 1
     low = exact_ten[precision - 1]
     high = exact_ten[precision]
     s = 0.0
@@ -226,6 +242,8 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
     (flat index, byte position) put into ``handed_back``.  Returns (bytes written, cells handed back)."""
     m, nc = values.shape
     digits = np.empty(17, dtype=np.uint8)
+    cell = np.empty(1)
+    bits = cell.view(np.int64)
     pos = 0
     nb = 0
     for r in range(m):
@@ -233,7 +251,7 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
             x = values[r, c]
             kind = kinds[c]
             if kind == 0:
-                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos)
+                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, pos)
             elif kind == 1:
                 new = _format_repr(x, exact_ten, out, pos)
             elif kind == 2:
