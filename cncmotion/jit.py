@@ -21,7 +21,8 @@ chains of whole-array numpy operations: one pass over the data, no temporaries, 
   hold each kernel against that formula.
 * ``nogil=True``: a caller may run kernels from threads.
 
-numba is imported when the first module holding a kernel is (the time law's), not by ``cncmotion.cli``.
+numba is imported when the first module holding a kernel is (the time law's), not by ``cncmotion.cli``; with it
+numba's array-math lowering, without its import-time probe for scipy's BLAS (``_skip_blas_probe``).
 """
 
 from __future__ import annotations
@@ -31,6 +32,42 @@ import logging
 import numba
 
 log = logging.getLogger("cncmotion.jit")
+
+
+def _skip_blas_probe():
+    """Import ``numba.np.arraymath`` (which numba imports anyway when the first kernel is loaded from the cache or
+    compiled) with its import-time BLAS probe answered "absent".
+
+    The probe (``_HAVE_BLAS = _check_blas()``) imports scipy.linalg.cython_blas, and with it all of scipy.linalg:
+    about 0.25 s of CPU in every process, for an answer numba uses only to choose the inner product of
+    ``np.correlate`` / ``np.convolve`` in compiled code, which no kernel here calls.  ``np.dot`` and
+    ``np.linalg`` in a kernel still get scipy's BLAS: numba.np.linalg's own ``ensure_blas``, restored here, imports
+    it when such a kernel is compiled.  Nothing is changed when arraymath is already imported or numba's
+    layout is not the one expected."""
+    import sys
+    if "numba.np.arraymath" in sys.modules:
+        return
+    try:
+        from numba.np import linalg
+    except ImportError:
+        return
+    real = getattr(linalg, "ensure_blas", None)
+    if not callable(real):
+        return
+
+    def absent():
+        raise ImportError("numba's import-time BLAS probe skipped by cncmotion.jit")
+
+    linalg.ensure_blas = absent
+    try:
+        from numba.np import arraymath
+    finally:
+        linalg.ensure_blas = real
+    if getattr(arraymath, "ensure_blas", None) is absent:
+        arraymath.ensure_blas = real
+
+
+_skip_blas_probe()
 
 KERNEL_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 

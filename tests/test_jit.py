@@ -39,3 +39,22 @@ def test_kernels_are_cached_and_ieee():
     # numpy's error model: division by zero gives inf / nan, not ZeroDivisionError
     assert ratio(1.0, 0.0) == np.inf
     assert np.isnan(ratio(0.0, 0.0))
+
+
+def test_a_conversion_process_imports_no_scipy_linalg_and_a_kernel_still_has_blas():
+    """numba's import-time BLAS probe is skipped (``jit._skip_blas_probe``): a kernel loaded from the cache does not
+    import scipy.linalg, and one that calls np.dot is compiled against scipy's BLAS as before."""
+    import subprocess
+    import sys
+    code = (
+        "import sys, numpy as np\n"
+        "from cncmotion.timelaw.hermite import hermite_inverse\n"
+        "hermite_inverse(0.5, np.zeros(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.zeros(3), np.zeros(3))\n"
+        "print('scipy.linalg' in sys.modules)\n"
+        "import numba\n"
+        "f = numba.njit(lambda a, b: np.dot(a, b))\n"
+        "a = np.arange(6.0).reshape(2, 3)\n"
+        "print(np.array_equal(f(a, a.T.copy()), a @ a.T), 'scipy.linalg' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True", "True"]
