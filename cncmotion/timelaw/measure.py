@@ -16,7 +16,9 @@ any of X Y Z moves (the tool tip under TCP, the X Y Z joints without), else the 
 What a path gives is the contract of ``cncmotion.interpolate.base``: a path with ``native_rates`` supplies
 ``feed_speed(piece, w, measure)`` and ``piece_jets(piece, w)`` (exact and cheap); otherwise speeds come from
 ``path(u, order=1)`` (tool tip under TCP) or from central differences of ``path.joints`` (joint measures), and
-the jets from central differences of ``path.joints``.
+the jets from central differences of ``path.joints``.  A native path's rows, local w, measure and du/dw (and the
+quadrature's nodes) are laid out by one compiled pass (``_native_arguments``) with the numpy formulas'
+operations, so the speeds and lengths are those numbers bit for bit (``tests/test_jit_measure.py``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..interpolate.base import MEASURE_ROTARY, MEASURE_XYZ, Path
+from ..jit import kernel
 from ..units import DEG_PER_RAD
 GAUSS_NODES = 8
 _GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
@@ -100,6 +103,40 @@ def call_chunked(path, u, order: int = 0):
     return np.concatenate(tips), np.concatenate(quats)
 
 
+@kernel
+def _native_arguments(piece, u, nodes, knots, measure):
+    """What a path with native rates is asked at (piece, u) (m,), or, with ``nodes`` (g,) given (g > 0), at the
+    g quadrature nodes (a + b) / 2 + (b - a) / 2 nodes[j] of every interval [a, b] = [u[0, r], u[1, r]] (u (2, m)):
+    each row's piece (m g,), local w = (u - knot) / (next knot - knot), feed measure and d u / d w, in one pass
+    and with the operations of the numpy formulas (``PathMeasure.speed``, ``_quadrature``)."""
+    m = piece.shape[0]
+    g = max(nodes.shape[0], 1)
+    rows = np.empty(m * g, dtype=np.int64)
+    w = np.empty(m * g)
+    meas = np.empty(m * g, dtype=np.int8)
+    span = np.empty(m * g)
+    for r in range(m):
+        p = piece[r]
+        lo = knots[p]
+        k = knots[p + 1] - lo
+        mid = 0.0
+        half = 0.0
+        if nodes.shape[0]:
+            mid = 0.5 * (u[0, r] + u[1, r])
+            half = 0.5 * (u[1, r] - u[0, r])
+        for j in range(g):
+            i = r * g + j
+            x = mid + half * nodes[j] if nodes.shape[0] else u[0, r]
+            rows[i] = p
+            w[i] = (x - lo) / k
+            meas[i] = measure[p]
+            span[i] = k
+    return rows, w, meas, span
+
+
+_NO_NODES = np.zeros(0)
+
+
 class PathMeasure:
     """One path, the feed measure of each piece, and the kinematics used to turn it into joints."""
 
@@ -161,17 +198,11 @@ class PathMeasure:
         """sigma(u) = |d measure/du| (m,) and, if asked, d sigma/du (m,)."""
         piece = np.asarray(piece, dtype=np.int64)
         u = np.asarray(u, dtype=float)
-        meas = self.measure[piece]
         if self.native:
-            w = self._w(piece, u)
-            k = self._du_dw(piece)
-            sigma = self.path.feed_speed(piece, w, meas) / k
-            if not with_derivative:
-                return sigma
-            h = 1e-6
-            wc = np.clip(w, h, 1 - h)
-            ds = (self.path.feed_speed(piece, wc + h, meas) - self.path.feed_speed(piece, wc - h, meas)) / (2 * h)
-            return sigma, ds / (k * k)
+            piece, w, meas, k = _native_arguments(np.ascontiguousarray(piece), np.ascontiguousarray(u).reshape(1, -1),
+                                                  _NO_NODES, self.knots, self.measure)
+            return self._native_speed(piece, w, meas, k, with_derivative)
+        meas = self.measure[piece]
         sigma = np.empty(u.shape)
         dsigma = np.zeros(u.shape)
         tip_rows = np.flatnonzero((meas == MEASURE_XYZ) & self.tcp)
@@ -198,6 +229,16 @@ class PathMeasure:
         sigma = np.where(low, floor, sigma)
         dsigma = np.where(low, 0.0, dsigma)
         return (sigma, dsigma) if with_derivative else sigma
+
+    def _native_speed(self, piece, w, meas, k, with_derivative: bool):
+        """``speed`` of a path with native rates at the rows of ``_native_arguments``."""
+        sigma = self.path.feed_speed(piece, w, meas) / k
+        if not with_derivative:
+            return sigma
+        h = 1e-6
+        wc = np.clip(w, h, 1 - h)
+        ds = (self.path.feed_speed(piece, wc + h, meas) - self.path.feed_speed(piece, wc - h, meas)) / (2 * h)
+        return sigma, ds / (k * k)
 
     def constant_speed(self, piece) -> tuple[np.ndarray, np.ndarray]:
         """Pieces whose speed is constant (straight lines of a linear path) and that speed (0 elsewhere)."""
@@ -247,6 +288,12 @@ class PathMeasure:
 
     def _quadrature(self, piece, a, b, gx, gw) -> np.ndarray:
         half = 0.5 * (b - a)
+        if self.native:
+            ends = np.stack((np.asarray(a, dtype=float), np.asarray(b, dtype=float)))
+            rows, w, meas, k = _native_arguments(np.ascontiguousarray(piece, dtype=np.int64), ends, gx,
+                                                 self.knots, self.measure)
+            sig = self._native_speed(rows, w, meas, k, False).reshape(half.shape[0], gx.size)
+            return half * (sig @ gw)
         nodes = (0.5 * (a + b))[:, None] + half[:, None] * gx[None]
         sig = self.speed(np.repeat(piece, gx.size), nodes.reshape(-1)).reshape(nodes.shape)
         return half * (sig @ gw)
