@@ -91,6 +91,19 @@ def _write_digits(out, pos, n, count):
 
 
 @inline_kernel
+def _write_digits_split(out, pos, n, count):
+    """``_write_digits`` of more than 8 digits as two independent halves (n // 10^8 and n % 10^8), whose
+    divisions then overlap; returns the new position."""
+    if count <= 8:
+        return _write_digits(out, pos, n, count)
+    u = np.uint64(n)
+    e8 = np.uint64(100000000)
+    hi = u // e8
+    _write_digits(out, pos, hi, count - 8)
+    return _write_digits(out, pos + count - 8, u - hi * e8, 8)
+
+
+@inline_kernel
 def _write_integer(out, pos, n):
     """Write the integer n as ``str(n)`` does; returns the new position."""
     if n < 0:
@@ -106,9 +119,9 @@ def _write_integer(out, pos, n):
 
 
 @inline_kernel
-def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, pos):
-    """``'%.{precision}g' % x`` into out at pos (``digits``: 17 bytes of scratch); returns the new position, or
-    -1 when Python must do it."""
+def _format_g(x, precision, ten_hi, ten_lo, exact_ten, cell, bits, out, pos):
+    """``'%.{precision}g' % x`` into out at pos (``cell``: one float64 of scratch, ``bits`` its int64 view);
+    returns the new position, or -1 when Python must do it."""
     if x == 0.0:
         out[pos] = 48
         return pos + 1
@@ -127,7 +140,7 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, 
     s = 0.0
     err = 0.0
     found = False
-    for _ in range(3):                     # log10 can be one off near a power of ten
+    for _ in range(3):                     # the estimate can be one off
         if e < _E_MIN or e > _E_MAX:
             return -1
         i = precision - 1 - e - _P_MIN
@@ -158,40 +171,35 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, 
     if x < 0.0:
         out[pos] = 45
         pos += 1
-    _write_digits(digits, 0, n, precision)
-    used = precision
-    while used > 1 and digits[used - 1] == 48:
-        used -= 1
-    if -4 <= e < precision:
-        if e >= 0:
-            for k in range(e + 1):
-                out[pos] = digits[k]
-                pos += 1
-            if used > e + 1:
-                out[pos] = 46
-                pos += 1
-                for k in range(e + 1, used):
-                    out[pos] = digits[k]
-                    pos += 1
-        else:
-            out[pos] = 48
-            out[pos + 1] = 46
-            pos += 2
-            for k in range(-e - 1):
-                out[pos] = 48
-                pos += 1
-            for k in range(used):
-                out[pos] = digits[k]
-                pos += 1
-        return pos
-    out[pos] = digits[0]
-    pos += 1
-    if used > 1:
-        out[pos] = 46
-        pos += 1
-        for k in range(1, used):
-            out[pos] = digits[k]
-            pos += 1
+    # the digits are written where they end up (one byte right of the first for the point after it), trailing
+    # zeros of the fraction then dropped, and the point with them when none is left
+    if 0 <= e < precision:
+        _write_digits_split(out, pos + 1, n, precision)
+        for k in range(e + 1):
+            out[pos + k] = out[pos + 1 + k]
+        point = pos + e + 1
+        out[point] = 46
+        end = pos + 1 + precision
+        while end > point + 1 and out[end - 1] == 48:
+            end -= 1
+        return point if end == point + 1 else end
+    if -4 <= e < 0:                        # 0.000ddd
+        out[pos] = 48
+        out[pos + 1] = 46
+        first = pos + 1 - e
+        for k in range(pos + 2, first):
+            out[k] = 48
+        end = _write_digits_split(out, first, n, precision)
+        while end > first + 1 and out[end - 1] == 48:
+            end -= 1
+        return end
+    _write_digits_split(out, pos + 1, n, precision)
+    out[pos] = out[pos + 1]
+    out[pos + 1] = 46
+    end = pos + 1 + precision
+    while end > pos + 2 and out[end - 1] == 48:
+        end -= 1
+    pos = pos + 1 if end == pos + 2 else end
     out[pos] = 101
     out[pos + 1] = 45 if e < 0 else 43
     pos += 2
@@ -241,7 +249,6 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
     """Every row of ``values`` as a line into ``out``; the cells Python must write are left out and their
     (flat index, byte position) put into ``handed_back``.  Returns (bytes written, cells handed back)."""
     m, nc = values.shape
-    digits = np.empty(17, dtype=np.uint8)
     cell = np.empty(1)
     bits = cell.view(np.int64)
     pos = 0
@@ -251,7 +258,7 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
             x = values[r, c]
             kind = kinds[c]
             if kind == 0:
-                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, cell, bits, out, pos)
+                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, cell, bits, out, pos)
             elif kind == 1:
                 new = _format_repr(x, exact_ten, out, pos)
             elif kind == 2:
