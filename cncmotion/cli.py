@@ -36,6 +36,12 @@ COMMANDS = {
 HANDLED_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 MAX_INTERNAL_TEXT = 200          # characters of an internal exception's text in its message line
 
+# glibc malloc for a conversion's large temporaries (``tune_malloc``): blocks up to MMAP_THRESHOLD come from the
+# heap, which keeps up to TRIM_THRESHOLD of freed memory and grows by TOP_PAD beyond a request
+MALLOC_MMAP_THRESHOLD = 32 * 2 ** 20       # glibc's largest (its dynamic threshold's ceiling)
+MALLOC_TRIM_THRESHOLD = 2 ** 30
+MALLOC_TOP_PAD = 64 * 2 ** 20
+
 _debug = False
 _NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())
 
@@ -79,16 +85,42 @@ def cli():
     """cncmotion: 5-axis NC programs to dense joint-reference streams, with C1 quaternion motion."""
 
 
+def tune_malloc() -> bool:
+    """Keep freed memory in glibc's heap for reuse (``MALLOC_*`` above) instead of returning it to the system.
+
+    A conversion allocates and frees arrays of a few to a few hundred MB many times over (the time law's grid
+    and quadrature nodes, the samples, the text); with glibc's defaults each one above its dynamic mmap
+    threshold is a fresh mapping whose every page is faulted in and zeroed by the kernel (the impeller: 330 k
+    page faults, 1.2 s of system time; with these settings 115 k and 0.85 s, the peak resident memory the
+    same).  Only where glibc's ``mallopt`` exists, and not when the user tunes malloc already (``GLIBC_TUNABLES``
+    or a ``MALLOC_*`` variable); nothing computed changes.  Returns whether the settings were made."""
+    if not sys.platform.startswith("linux") or "GLIBC_TUNABLES" in os.environ or any(
+            k.startswith("MALLOC_") for k in os.environ):
+        return False
+    try:
+        import ctypes
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    # M_MMAP_THRESHOLD (-3), M_TRIM_THRESHOLD (-1), M_TOP_PAD (-2): each returns 1 on success
+    return all([mallopt(-3, MALLOC_MMAP_THRESHOLD), mallopt(-1, MALLOC_TRIM_THRESHOLD), mallopt(-2, MALLOC_TOP_PAD)])
+
+
 def main(argv=None):
     """Console entry point: runs the CLI, turns every failure into one message line and its exit status.
 
     SIGINT, SIGTERM and SIGHUP are handled as ``fileio.on_signal`` says (temporaries removed, exit 128 + N);
     once the command has ended, later signals are ignored (from the console: SIG_IGN until the process exits),
     so that the exit status and message stay those of what happened.  Called with ``argv`` (tests,
-    embedding), the previous handlers are restored on return.
+    embedding), the previous handlers are restored on return; from the console (no ``argv``) the process's
+    malloc is tuned first (``tune_malloc``).
     """
     global _debug
     _debug = False
+    if argv is None:
+        tune_malloc()
     previous = {s: signal.signal(s, _on_signal) for s in HANDLED_SIGNALS}
     previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _on_retry)
     try:
