@@ -7,8 +7,10 @@ Each interpolator is converted in a fresh child process (the numba cache warm: r
 under ``cProfile.Profile(time.process_time)``; the cumulative CPU seconds of the functions that make up each
 stage are printed (the numba kernels inside a stage show as one frame, so they count towards the stage that
 calls them; the indented "of which" rows are parts of the stage above, not added to the rest), then the
-``--top`` functions by their own time.  cProfile adds its overhead to many small calls,
-so the figures are for where the time goes, not for throughput (``bench_convert.py`` prints that).
+``--top`` functions by their own time; beside each stage its figure before session 9's speed work (``PREVIOUS``:
+the code at 9991e07, measured the same way) and, on the first line, session 8's breakdown.  cProfile adds its
+overhead to many small calls, so the figures are for where the time goes, not for throughput
+(``bench_convert.py`` prints that).
 """
 
 from __future__ import annotations
@@ -36,10 +38,29 @@ STAGES = [
     ("emit", [("cncmotion/emit/__init__.py", "write_stream"), ("cncmotion/streaming.py", "write_to")]),
 ]
 
+# the stage figures (CPU s under cProfile, impeller, xyzac-trt, halstreamer) printed beside this run's: issue 15's
+# session 8 breakdown (whole process 8.5-9.8 s CPU without the profiler) and the code before session 9's speed work
+# (9991e07: before the compiled measure arguments, the skipped BLAS probe, the faster %g text and the malloc
+# settings; load 4-5, so about +-10 % between runs)
+PREVIOUS_NOTE = ("session 8: time law 6.5-6.9 s (grid 2.6-3.0, FIR choice 2.5-2.7, sampling + checks 1.0-1.4), "
+                 "about 2 s fixed per process (imports 0.9, numba cache load 1.2)")
+PREVIOUS = {
+    "linear": {"total": 11.90, "paths (reduction)": 0.84, "time law": 5.95, "  of which grid": 2.96,
+               "  of which FIR choice": 1.77, "  of which sampling+checks": 1.02, "emit": 0.74,
+               "other (imports, ...)": 4.36},
+    "biarc": {"total": 13.48, "corner runs": 0.35, "paths (reduction)": 1.70, "time law": 6.41,
+              "  of which grid": 2.59, "  of which FIR choice": 2.31, "  of which sampling+checks": 1.23,
+              "emit": 0.77, "other (imports, ...)": 4.25},
+    "subdivision": {"total": 13.56, "corner runs": 0.34, "paths (reduction)": 2.20, "time law": 5.99,
+                    "  of which grid": 2.28, "  of which FIR choice": 2.32, "  of which sampling+checks": 1.13,
+                    "emit": 0.75, "other (imports, ...)": 4.28},
+}
+
 CHILD = r"""
 import cProfile, json, pstats, sys, time
 prof = cProfile.Profile(time.process_time)
-from cncmotion.cli import main
+from cncmotion.cli import main, tune_malloc
+tune_malloc()                      # as the console entry does
 prof.enable()
 try:
     main(sys.argv[2:])
@@ -87,17 +108,26 @@ def main(argv=None):
     if not Path(args.program).exists():
         raise SystemExit(f"{args.program} not found")
     import tempfile
+    print(f"previous: {PREVIOUS_NOTE}")
     with tempfile.TemporaryDirectory(prefix="cncmotion-profile-") as tmp:
         for name in args.interpolators:
             data = profile(args.program, args.machine, name, args.format, Path(tmp))
             cum = stage_times(data)
             print(f"{name}: {data['total']:.2f} s CPU under cProfile ({Path(args.program).name}, {args.machine}, "
                   f"{args.format}); load {os.getloadavg()[0]:.1f}")
+            before = PREVIOUS.get(name, {})
+            if before:
+                print(f"  {'':20s} {'now':>9s}  {'share':>7s}  {'9991e07':>9s}")
+
+            def row(label, value):
+                was = f"  {before[label]:7.2f} s" if label in before else ""
+                print(f"  {label:20s} {value:7.2f} s  {100 * value / data['total']:5.1f} %{was}")
+            row("total", data["total"])
             for stage, _ in STAGES:
                 if stage in cum:
-                    print(f"  {stage:20s} {cum[stage]:7.2f} s  {100 * cum[stage] / data['total']:5.1f} %")
+                    row(stage, cum[stage])
             rest = data["total"] - sum(v for k, v in cum.items() if not k.startswith(" "))
-            print(f"  {'other (imports, ...)':20s} {rest:7.2f} s  {100 * rest / data['total']:5.1f} %")
+            row("other (imports, ...)", rest)
             if args.top:
                 print(f"  top {args.top} by own time:")
                 rows = sorted(data["rows"], key=lambda r: -r[5])[:args.top]
