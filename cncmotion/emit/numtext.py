@@ -92,10 +92,8 @@ def _write_digits(out, pos, n, count):
 
 @inline_kernel
 def _write_digits_split(out, pos, n, count):
-    """``_write_digits`` of more than 8 digits as two independent halves (n // 10^8 and n % 10^8), whose
-    divisions then overlap; returns the new position."""
-    if count <= 8:
-        return _write_digits(out, pos, n, count)
+    """``_write_digits`` of 9 to 17 digits as two independent halves (n // 10^8 and n % 10^8), whose divisions
+    then overlap; returns the new position."""
     u = np.uint64(n)
     e8 = np.uint64(100000000)
     hi = u // e8
@@ -171,35 +169,33 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, cell, bits, out, pos):
     if x < 0.0:
         out[pos] = 45
         pos += 1
-    # the digits are written where they end up (one byte right of the first for the point after it), trailing
-    # zeros of the fraction then dropped, and the point with them when none is left
-    if 0 <= e < precision:
-        _write_digits_split(out, pos + 1, n, precision)
-        for k in range(e + 1):
-            out[pos + k] = out[pos + 1 + k]
-        point = pos + e + 1
-        out[point] = 46
-        end = pos + 1 + precision
-        while end > point + 1 and out[end - 1] == 48:
-            end -= 1
-        return point if end == point + 1 else end
-    if -4 <= e < 0:                        # 0.000ddd
+    # the digits are written once, where they end up (one byte right of the first for the point after it, or
+    # after "0.000"), the fraction's trailing zeros then dropped, and the point with them when none is left
+    fixed = -4 <= e < precision
+    first = pos + 1
+    if e < 0 and fixed:
         out[pos] = 48
         out[pos + 1] = 46
         first = pos + 1 - e
         for k in range(pos + 2, first):
             out[k] = 48
-        end = _write_digits_split(out, first, n, precision)
+    end = _write_digits_split(out, first, n, precision)
+    if e < 0 and fixed:
         while end > first + 1 and out[end - 1] == 48:
             end -= 1
         return end
-    _write_digits_split(out, pos + 1, n, precision)
-    out[pos] = out[pos + 1]
-    out[pos + 1] = 46
-    end = pos + 1 + precision
-    while end > pos + 2 and out[end - 1] == 48:
+    lead = e + 1 if fixed else 1           # digits before the point
+    for k in range(lead):
+        out[pos + k] = out[pos + 1 + k]
+    point = pos + lead
+    out[point] = 46
+    while end > point + 1 and out[end - 1] == 48:
         end -= 1
-    pos = pos + 1 if end == pos + 2 else end
+    if end == point + 1:
+        end = point
+    if fixed:
+        return end
+    pos = end
     out[pos] = 101
     out[pos + 1] = 45 if e < 0 else 43
     pos += 2
