@@ -190,14 +190,16 @@ def test_table_3_1_from_the_pole_plans_with_the_exact_ik_by_subdivision(thesis):
 
 def test_table_4_1_exact_ik_refusal_says_it_is_the_pole_and_what_avoids_it(thesis):
     """The Table 4.1 jump is gone (the run after line 14 continues the branch the near-pole pass of line 9
-    arrived on); what remains with the exact IK is the start at the pole (A = 0 before line 8), where C is
-    interpolated in the zone with a kink at its edge that no slow-down removes.  The refusal names the pole
-    and the ways round it, and the projection plans the program."""
+    arrived on); what remains with the exact IK are the passes by the pole, where C is interpolated in the zone
+    with a kink at its edge that no slow-down removes: the start at the pole (A = 0 before line 8) and line 16's
+    crossing of A = 0 (0.02 deg from the pole).  The first one refused was line 8 before the reversal-aware jerk
+    budget (timelaw.reversal) and is line 16 with it; either is the pole.
+    The refusal names the pole and the ways round it, and the projection plans the program."""
     from cncmotion.errors import MotionError
     from cncmotion.gcode import parse_file
 
     program = parse_file(PROGRAMS / "thesis-table-4-1.ngc")
-    with pytest.raises(MotionError, match=r"thesis-table-4-1.ngc:8:1: error: joint c .* from the pole of joint c "
+    with pytest.raises(MotionError, match=r"thesis-table-4-1.ngc:(8|16):1: error: joint c .* from the pole of joint c "
                                           r".*linear interpolator, or ik: projected") as exc:
         plan_motion(program, thesis, "biarc")
     assert "jumps" not in str(exc.value)

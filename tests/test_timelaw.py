@@ -433,8 +433,9 @@ def test_replanned_stream_is_the_paths_own_joints_sample_by_sample():
 
     grid._curvature_breaks = no_breaks
     try:
-        traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", {"c2": "off"},
-                           corner_deg=90.0)    # the C1 biarc: its curvature breaks are what the caps are for
+        traj = plan_motion(_gentle_tcp_program(seed=3, n=12, feed=450), machine, "biarc", {"c2": "off", "band_forced": "keys"},
+                           corner_deg=90.0)    # the C1 biarc (keys, not the blended chords, where the band forces
+                                               # the curve onto them): its curvature breaks are what the caps are for
     finally:
         grid._curvature_breaks = original
     assert traj.stats["replans"] > 0 and traj.stats["replan_added_s"] > 0
