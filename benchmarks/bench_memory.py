@@ -1,23 +1,31 @@
-"""Peak memory of ``cncmotion convert`` against program length: streamed windows against the whole-program plan.
+"""Peak memory of ``cncmotion convert``, ``compare``, ``convert --report`` and ``blocks`` against program length.
 
-    nice python benchmarks/bench_memory.py [--blocks 100000,1000000,10000000] [--whole ''] [--blocks-csv 1000000]
-                                           [--limit-gb 8] [--keep DIR]
+    nice python benchmarks/bench_memory.py [--blocks 100000,1000000,10000000] [--report 100000,1000000]
+                                           [--compare 100000,1000000] [--blocks-csv 1000000]
+                                           [--blocks-json 100000,1000000] [--limit-gb 8] [--keep DIR]
 
 The program is a generated 3-axis "zig" raster finish on the xyzbc-trt machine: rows of 1000 collinear 0.05 mm
 G1 blocks in +X at F1200 (20 mm/s, X's velocity limit), each row left by a retract, a rapid back and a plunge
 (G0 Z0.5, G0 X0 Y.., G1 Z0), so the machine rests at every row end; rows 0.1 mm apart, 1000 rows a layer, layers
-0.01 mm apart in Z.  Each conversion runs in a child process (``cncmotion convert ... -f npy``); its peak
+0.01 mm apart in Z.  Each run is a child process (``cncmotion convert ... -f npy`` and the others); its peak
 resident memory is the child's ``ru_maxrss``, and the child is stopped when its resident memory passes
-``--limit-gb`` (other engineers share the machine).  ``--whole N`` also converts the N-block program with
-``--report``, which plans the whole program at once (the memory of the code before the windows);
-``--blocks-csv N`` also lists the N-block program's blocks (``cncmotion blocks --format csv``).  The machine's
-own 1 ms period: the 10 M-block raster is 59 M samples, 755 s of wall time on the 2 loaded cores.
+``--limit-gb`` (other engineers share the machine).  The machine's own 1 ms period: the 10 M-block raster is
+59 M samples, 755 s of wall time on the 2 loaded cores.
 
-``convert`` reads the program a chunk of lines at a time (``gcode.ProgramChunks``) and holds a buffer of its
-motion blocks (``pipeline.RollingMotion``), so its peak should not grow with the program.
+Modes, each for the block counts its option lists:
 
-Prints, per program: blocks, samples, wall time, peak RSS, RSS per block, and the figure measured before
-(``PREVIOUS``); no assertions.
+* ``windows``: ``convert`` (streamed: ``gcode.ProgramChunks`` and ``pipeline.RollingMotion`` hold a buffer of
+  the program, ``streaming`` plans a window of blocks at a time);
+* ``report``: ``convert --report``, streamed the same way, its measures taken from a spool of the samples a
+  chunk at a time (``stream_measures``; before, it planned the whole program at once);
+* ``compare``: ``compare -i linear -i biarc --json`` (each run streamed into a spool and measured from it);
+* ``blocks``: ``blocks --format csv``; ``blocks-json``: ``blocks --format json`` (a chunk of rows at a time).
+
+``compare`` and ``--report`` keep per-block arrays (the programmed path, the per-block time account: about
+200 bytes a block), so their peak grows by that much with the program, not with its samples.
+
+Prints, per program and mode: blocks, samples (rows for ``blocks``), wall time, peak RSS, RSS per block, and
+the figure measured before (``PREVIOUS``); no assertions.
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ FEED = 1200.0
 # bench_memory on f4ac554 (the README's figure); blocks by this benchmark's child on 15cb045 (11.8 s wall, the
 # same CSV byte for byte); 10 M was never run
 PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705}
+LIMIT_ARGS = ["--max-samples", "1000000000", "--max-motion-hours", "1000", "--max-grid-points", "1000000000"]
 
 
 def write_zig_raster(path: Path, n_blocks: int) -> int:
@@ -72,13 +81,16 @@ def rss_kb(pid: int) -> int:
 
 
 def convert(program: Path, out: Path, limit_kb: int, mode: str):
-    if mode == "blocks":
-        args = [sys.executable, "-c", CHILD, "blocks", str(program), "--format", "csv", "-o", str(out)]
+    if mode in ("blocks", "blocks-json"):
+        fmt = "csv" if mode == "blocks" else "json"
+        args = [sys.executable, "-c", CHILD, "blocks", str(program), "--format", fmt, "-o", str(out)]
+    elif mode == "compare":
+        args = [sys.executable, "-c", CHILD, "compare", str(program), "-m", "xyzbc-trt", "-i", "linear", "-i", "biarc",
+                "--json", str(out)] + LIMIT_ARGS
     else:
         args = [sys.executable, "-c", CHILD, "convert", str(program), "-m", "xyzbc-trt", "-f", "npy", "-o",
-                str(out), "-q", "--max-samples", "1000000000", "--max-motion-hours", "1000", "--max-grid-points",
-                "1000000000"]
-    if mode == "whole":
+                str(out), "-q"] + LIMIT_ARGS
+    if mode == "report":
         args += ["--report", str(out) + ".report"]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
@@ -97,44 +109,57 @@ def convert(program: Path, out: Path, limit_kb: int, mode: str):
     child = json.loads(out_text.strip().splitlines()[-1])
     if child["rc"] not in (0, None):
         return None, f"failed: exit {child['rc']}: {err_text.strip()[-300:]}"
-    if mode == "blocks":
+    if mode in ("blocks", "blocks-json"):
         with open(out, "rb") as f:
-            child["samples"] = sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b"")) - 1
+            child["samples"] = sum(1 for _ in f) - 1 if mode == "blocks" else sum(1 for line in f if line == b"  {\n")
+        return child, ""
+    if mode == "compare":           # each column's "samples" (the file is not loaded: a million blocks' lists)
+        with open(out, "rb") as f:
+            found = [line.split(b":")[1].strip(b" ,\n").decode() for line in f if line.lstrip().startswith(b'"samples":')]
+        child["samples"] = "/".join(found)
         return child, ""
     import numpy as np
     child["samples"] = int(np.load(out, mmap_mode="r").shape[0])
     return child, ""
 
 
+MODES = ("windows", "report", "compare", "blocks", "blocks-json")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--blocks", default="100000,1000000,10000000")
-    ap.add_argument("--whole", default="", help="comma-separated block counts also planned whole ('' none)")
+    ap.add_argument("--blocks", default="100000,1000000,10000000", help="block counts converted (streamed)")
+    ap.add_argument("--report", default="100000,1000000", help="block counts also converted with --report ('' none)")
+    ap.add_argument("--compare", default="100000,1000000", help="block counts also compared, linear vs biarc")
     ap.add_argument("--blocks-csv", default="1000000", help="block counts also listed by `blocks` ('' none)")
+    ap.add_argument("--blocks-json", default="100000,1000000", help="block counts also listed as JSON ('' none)")
     ap.add_argument("--limit-gb", type=float, default=8.0)
     ap.add_argument("--keep", default=None)
     args = ap.parse_args()
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_memory_"))
     tmp.mkdir(parents=True, exist_ok=True)
     limit_kb = int(args.limit_gb * 2 ** 20)
-    whole = {int(n) for n in args.whole.split(",") if n}
-    listed = {int(n) for n in args.blocks_csv.split(",") if n}
+    counts = lambda text: [int(n) for n in text.split(",") if n]
+    wanted = {"windows": counts(args.blocks), "report": counts(args.report), "compare": counts(args.compare),
+              "blocks": counts(args.blocks_csv), "blocks-json": counts(args.blocks_json)}
     print(f"zig raster on xyzbc-trt, rows of {ROW_BLOCKS} x {SEG_MM} mm at F{FEED:.0f}, a rest at every row end")
-    print("mode: windows = convert (streamed), whole = convert --report, blocks = blocks --format csv (samples: rows)")
-    print(f"{'mode':10s} {'blocks':>10s} {'samples':>11s} {'wall s':>8s} {'peak RSS MiB':>13s} {'B/block':>8s} "
+    print("mode: windows = convert, report = convert --report, compare = compare -i linear -i biarc --json, "
+          "blocks(-json) = blocks --format csv (json); samples: rows for blocks, linear/biarc for compare")
+    print(f"{'mode':11s} {'blocks':>10s} {'samples':>15s} {'wall s':>8s} {'peak RSS MiB':>13s} {'B/block':>8s} "
           f"{'before MiB':>10s}")
-    for n in [int(v) for v in args.blocks.split(",") if v]:
+    for n in sorted(set().union(*wanted.values())):
         program = tmp / f"zig_{n}.ngc"
         n_blocks = write_zig_raster(program, n)
-        for mode in (["windows"] + (["whole"] if n in whole else []) + (["blocks"] if n in listed else [])):
-            out = tmp / f"zig_{n}_{mode}.{'csv' if mode == 'blocks' else 'npy'}"
+        for mode in (m for m in MODES if n in wanted[m]):
+            ext = {"blocks": "csv", "blocks-json": "json", "compare": "json"}.get(mode, "npy")
+            out = tmp / f"zig_{n}_{mode}.{ext}"
             child, note = convert(program, out, limit_kb, mode)
             before = PREVIOUS.get((mode, n))
             before = f"{before:10d}" if before else f"{'-':>10s}"
             if child is None:
-                print(f"{mode:10s} {n_blocks:10d} {'':>11s} {'':>8s} {'':>13s} {'':>8s} {before}  {note}")
+                print(f"{mode:11s} {n_blocks:10d} {'':>15s} {'':>8s} {'':>13s} {'':>8s} {before}  {note}")
             else:
-                print(f"{mode:10s} {n_blocks:10d} {child['samples']:11d} {child['wall']:8.1f} "
+                print(f"{mode:11s} {n_blocks:10d} {child['samples']!s:>15s} {child['wall']:8.1f} "
                       f"{child['rss_kb'] / 1024:13.0f} {child['rss_kb'] * 1024 / n_blocks:8.0f} {before}", flush=True)
             for p in (out, Path(str(out) + ".json"), Path(str(out) + ".report")):
                 if p.exists():

@@ -43,15 +43,26 @@ def block_time_account(programmed_s: np.ndarray, block: np.ndarray, period_s: fl
     that carry the block times the period) and the time lost (planned - programmed; NaN for rapids), with
     the totals over the feed blocks.  ``block`` (m,): motion block of each sample."""
     programmed_s = np.asarray(programmed_s, dtype=float)
-    planned = np.bincount(np.asarray(block, dtype=np.int64), minlength=programmed_s.size)[:programmed_s.size]
-    planned = planned * float(period_s)
+    counts = np.bincount(np.asarray(block, dtype=np.int64), minlength=programmed_s.size)[:programmed_s.size]
+    account = block_time_of_counts(programmed_s, counts, period_s, line)
+    for key in ("programmed_s", "lost_s"):
+        account[key] = _json_list(account[key])
+    account["line"], account["planned_s"] = account["line"].tolist(), account["planned_s"].tolist()
+    return account
+
+
+def block_time_of_counts(programmed_s: np.ndarray, counts: np.ndarray, period_s: float, line: np.ndarray) -> dict:
+    """``block_time_account`` from the samples of each block (nb,), its columns numpy arrays (NaN, not None,
+    for rapids; ``stream_measures.dump_json`` writes them as the lists, a slice at a time)."""
+    programmed_s = np.asarray(programmed_s, dtype=float)
+    planned = np.asarray(counts)[:programmed_s.size] * float(period_s)
     lost = planned - programmed_s
     feed = np.isfinite(programmed_s)
     return {
-        "line": np.asarray(line, dtype=np.int64).tolist(),
-        "programmed_s": _json_list(programmed_s),
-        "planned_s": planned.tolist(),
-        "lost_s": _json_list(lost),
+        "line": np.asarray(line, dtype=np.int64),
+        "programmed_s": programmed_s,
+        "planned_s": planned,
+        "lost_s": lost,
         "programmed_total_s": float(np.sum(programmed_s[feed])),
         "planned_total_s": float(np.sum(planned[feed])),
         "lost_total_s": float(np.sum(lost[feed])),

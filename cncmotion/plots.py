@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .block_time import block_feed_lengths
 from .compare import program_axis_speed
 from .differences import backward_differences
 from .nearest_path import nearest_path_distance
@@ -110,7 +109,7 @@ class RunView:
 def program_view(ref, machine) -> ProgramView:
     """The ProgramView of ``ref`` (a ``commands.compare.ProgramReference``) on ``machine``."""
     blocks = ref.blocks
-    width = block_feed_lengths(blocks)
+    width = ref.width                                   # ``block_time.block_feed_lengths`` of the blocks
     feed = np.asarray(ref.feed_per_block, dtype=float)
     nominal = np.where(np.isfinite(feed) & (feed > 0), width / np.where(feed > 0, feed, 1.0), np.nan)
     g93 = (blocks.feed_mode == 93) & (blocks.motion != 0) & (blocks.feed > 0)

@@ -96,8 +96,13 @@ def stream_motion(program, machine, interpolator: str, sink, options: dict | Non
     """Plan ``program`` as ``pipeline.plan_motion`` does and hand its samples to ``sink`` a window at a time
     (module docstring): ``sink.write(joints, rows)`` with joints (k, nj) in internal units and each sample's
     program row, ``sink.mark()`` / ``sink.rewind(mark)`` to take back what a window wrote.  The samples are
-    plan_motion's, byte for byte.  ``limits``: the samples and hours are counted over the whole program (each
-    window may use what the windows before left), the grid points per window.
+    plan_motion's, byte for byte.  A sink whose ``wants_path_poses`` is true is also given ``quat=`` (k, 4),
+    the paths' orientation at the samples (``Trajectory.quat``), and ``block_feed=(first block, feeds)``, the
+    time law's planned feed of the blocks written (``Trajectory.block_feed``).  A sink with a ``window`` method
+    is called ``window(law, begin, n)`` before each write: the window's time law (its ``u``, ``path`` and
+    ``measures``) and the range [begin, n) of its samples written.  ``limits``: the samples and hours are
+    counted over the whole program (each window may use what the windows before left), the grid points per
+    window.
 
     ``program``: a parsed ``Program`` (handed on ``chunk_rows`` rows at a time, default
     ``pipeline.DEFAULT_CHUNK_ROWS``), or a program read a chunk at a time (``gcode.ProgramChunks``: its
@@ -259,6 +264,7 @@ class _Streamer:
         self.stats["window_blocks_max"] = max(self.stats["window_blocks_max"], end - b0)
         law.spill = np.concatenate(spill) if spill else np.zeros((0, 3), dtype=np.int64)
         law.first_block = b0
+        law.measures = measures
         return law
 
     def _cut(self, b0: int, end: int, law):
@@ -285,7 +291,14 @@ class _Streamer:
         joints = law.joints[begin:n]
         blocks_of = law.block[begin:n] + b0
         self._check_positions(joints, blocks_of, state.samples)
-        self.sink.write(joints, self.src.column("row", blocks_of).astype(np.int32))
+        rows = self.src.column("row", blocks_of).astype(np.int32)
+        if hasattr(self.sink, "window"):        # convert --report: the tool velocity of the window's paths
+            self.sink.window(law, begin, n)
+        if getattr(self.sink, "wants_path_poses", False):       # compare: the interpolated orientations too
+            feed = None if law.block_feed is None else (b0, law.block_feed[:end_block])
+            self.sink.write(joints, rows, quat=_path_quat(law, begin, n), block_feed=feed)
+        else:
+            self.sink.write(joints, rows)
         # (a copy: a view would keep the window's joints alive in every _Written kept)
         lead = (joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]).copy()
         self.stats["replans"] = max(self.stats["replans"], int(law.stats.get("replans", 0)))
@@ -303,6 +316,17 @@ class _Streamer:
             b = int(blocks_of[exc.sample])
             raise KinematicsError(str(exc), sample=before + exc.sample, line=int(self.src.column("line", b)),
                                   expected=exc.expected) from None
+
+
+def _path_quat(law, a: int, b: int) -> np.ndarray:
+    """The paths' orientation (k, 4) at the window's samples [a, b) (``Trajectory.quat``'s, path by path)."""
+    from .timelaw.measure import call_chunked
+    u, index = law.u[a:b], law.path[a:b]
+    quat = np.empty((u.shape[0], 4))
+    for p in np.unique(index).tolist():
+        sel = np.flatnonzero(index == p)
+        quat[sel] = call_chunked(law.measures[p].path, u[sel])[1]
+    return quat
 
 
 def _is_span_start(span_first, block: int) -> bool:
@@ -405,6 +429,10 @@ class SpooledStream:
                               "value must be finite; nothing was written")
         os.pwrite(self.file.fileno(), values.tobytes(), self.rows * self.nj * 8)
         self.rows += values.shape[0]
+
+    def rows_view(self) -> "_SpooledRows":
+        """The samples spooled so far (output units) as row slices read from the file on demand."""
+        return _SpooledRows(self.file.fileno(), self.rows, self.nj)
 
     def write_to(self, path, fmt: str, meta, progress=None) -> None:
         from .emit import DEFAULT_CHUNK_LINES, value_format

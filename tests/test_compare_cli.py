@@ -117,17 +117,17 @@ def test_an_interpolator_that_cannot_plan_the_program_is_a_refused_column(progra
     """One interpolator refusing the program (here forced) leaves the others' comparison standing: its
     column reads 'refused', the reason follows the table, the JSON holds it, and the exit code is 0; when
     every interpolator refuses, compare fails with the first reason."""
-    import cncmotion.pipeline as pipeline
+    import cncmotion.streaming as streaming
     from cncmotion.errors import MotionError
 
-    real = pipeline.plan_motion
+    real = streaming.stream_motion
 
-    def plan_motion(program, machine, interpolator="linear", *args, **kwargs):
+    def stream_motion(program, machine, interpolator, *args, **kwargs):
         if interpolator == "biarc":
             raise MotionError("line 3: forced refusal for the test")
         return real(program, machine, interpolator, *args, **kwargs)
 
-    monkeypatch.setattr(pipeline, "plan_motion", plan_motion)
+    monkeypatch.setattr(streaming, "stream_motion", stream_motion)
     out = tmp_path / "cmp.json"
     r = CliRunner().invoke(cli, ["compare", str(program), "-m", "thesis-ac-head", "-i", "linear", "-i", "biarc",
                                  "--json", str(out)])

@@ -98,13 +98,14 @@ def cli(args, capsys):
 
 @pytest.mark.parametrize("fmt", ["halstreamer", "csv", "npy", "npz"])
 def test_streamed_convert_writes_the_whole_plans_file(tmp_path, capsys, fmt):
-    """The streamed file (windows of 2 blocks) is byte-identical to the one of the whole program's plan
-    (``--report`` plans it at once), sidecar included."""
+    """The streamed file (windows of 2 blocks) is byte-identical to the one of a single window (the default
+    window holds the whole of square-ac, so it is the whole program's plan), sidecar included, and ``--report``
+    (which measures the spooled samples a chunk at a time) writes the same file."""
     part = PROGRAMS / "square-ac.ngc"
     streamed, whole = tmp_path / "streamed.out", tmp_path / "whole.out"
     base = ["convert", part, "-m", "xyzac-trt", "-i", "biarc", "-f", fmt, "-q"]
     assert cli(base + ["-o", streamed, "--window-blocks", "2"], capsys)[0] == 0
-    assert cli(base + ["-o", whole, "--report", tmp_path / "r.json"], capsys)[0] == 0
+    assert cli(base + ["-o", whole, "--report", tmp_path / "r.json", "--window-blocks", "100000"], capsys)[0] == 0
     assert streamed.read_bytes() == whole.read_bytes()
     if fmt in ("csv", "npy"):
         a = json.loads(Path(str(streamed) + ".json").read_text())

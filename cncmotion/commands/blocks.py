@@ -155,35 +155,68 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     cannot be written).
     """
     check_outputs({"-o": output}, inputs=[program])
-    from ..gcode import ToolTable
+    from ..gcode import ProgramChunks, ToolTable
     tools = ToolTable.read(tool_table) if tool_table else None
-    if fmt == "csv":        # a chunk of lines at a time: every line checked first, then the rows written
-        from ..gcode import ProgramChunks
-        options = dict(block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
-        src = ProgramChunks(program, **options)
-        src.validate()
-        compiled = src.n_blocks >= COMPILED_FROM_BLOCKS
-        with atomic_output(output, "wb") as f:
-            tcp = False
-            for k, chunk in enumerate(src.chunks()):
-                cols = block_arrays(chunk, src.axes_used, tcp)
-                if k == 0:
-                    f.write((",".join(c[0] for c in cols) + "\n").encode("ascii"))
-                f.write(csv_rows(cols, chunk.n_blocks, compiled))
-                tcp = bool(cols[[c[0] for c in cols].index("tcp")][1][-1])
-            if src.n_blocks == 0:
-                f.write((",".join(c[0] for c in block_arrays(parse_file(program, **options), src.axes_used))
-                         + "\n").encode("ascii"))
+    # a chunk of lines at a time: every line checked first, then the rows written
+    options = dict(block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
+    src = ProgramChunks(program, **options)
+    src.validate()
+    if fmt == "json":
+        _write_json(src, output, options)
         return
-    prog = parse_file(program, block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
-    cols = block_columns(prog)
-    names = [c[0] for c in cols]
-    rows = zip(*[c[1] for c in cols]) if prog.n_blocks else iter(())
+    compiled = src.n_blocks >= COMPILED_FROM_BLOCKS
+    with atomic_output(output, "wb") as f:
+        tcp = False
+        for k, chunk in enumerate(src.chunks()):
+            cols = block_arrays(chunk, src.axes_used, tcp)
+            if k == 0:
+                f.write((",".join(c[0] for c in cols) + "\n").encode("ascii"))
+            f.write(csv_rows(cols, chunk.n_blocks, compiled))
+            tcp = _tcp_after(cols)
+        if src.n_blocks == 0:
+            f.write((",".join(_empty_columns(program, options, src)) + "\n").encode("ascii"))
+
+
+def _tcp_after(cols) -> bool:
+    """The TCP state a chunk's rows leave (the next chunk's ``tcp_before``)."""
+    return bool(cols[[c[0] for c in cols].index("tcp")][1][-1])
+
+
+def _empty_columns(program, options, src) -> list[str]:
+    """The column names of a program without blocks (its header parsed with the chunks' own options)."""
+    return [c[0] for c in block_arrays(parse_file(program, **options), src.axes_used)]
+
+
+def _write_json(src, output, options) -> None:
+    """The JSON document ``json.dump(doc, f, indent=1)`` writes, its blocks a chunk of rows at a time (no Python
+    object per block of the program is held)."""
     with atomic_output(output, "w") as f:
-        doc = {"program": prog.filename, "axes": list(prog.axes_used), "columns": names,
-               "blocks": [dict(zip(names, map(_json_cell, row))) for row in rows]}
-        json.dump(doc, f, indent=1, allow_nan=False)
+        tcp, head = False, None
+        for chunk in src.chunks():
+            if not chunk.n_blocks:
+                continue
+            cols = block_arrays(chunk, src.axes_used, tcp)
+            names = [c[0] for c in cols]
+            if head is None:
+                head = _json_head(src, names)
+                f.write(head[:-len("[]\n}")] + "[\n")
+            else:
+                f.write(",\n")
+            lists = _as_lists(cols)
+            rows = [dict(zip(names, map(_json_cell, row))) for row in zip(*[c[1] for c in lists])]
+            text = json.dumps(rows, indent=1, allow_nan=False)      # "[\n {...},\n {...}\n]", one level shallower
+            f.write("\n".join(" " + line for line in text[2:-2].split("\n")))
+            tcp = _tcp_after(cols)
+        if head is None:
+            f.write(_json_head(src, _empty_columns(src.filename, options, src)))
+        else:
+            f.write("\n ]\n}")
         f.write("\n")
+
+
+def _json_head(src, names) -> str:
+    return json.dumps({"program": src.filename, "axes": list(src.axes_used), "columns": names, "blocks": []},
+                      indent=1, allow_nan=False)
 
 
 __all__ = ["blocks", "block_arrays", "block_columns", "csv_rows"]

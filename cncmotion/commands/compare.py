@@ -1,8 +1,11 @@
 """``cncmotion compare PROGRAM -m MACHINE``: linear, biarc (and subdivision) side by side, one table.
 
-Every interpolator runs through ``cncmotion.pipeline.plan_motion`` with the same machine limits and time
-law; the measures are ``cncmotion.compare.stream_metrics`` on the joints each one emits (realized
-tool tip and tool axis by forward kinematics).  ``--against FILE`` adds a recorded joint stream of the
+Every interpolator's motion is ``cncmotion.pipeline.plan_motion``'s with the same machine limits and time
+law, planned a window of blocks at a time (``cncmotion.streaming``) and spooled to disk; the measures are
+``cncmotion.compare.stream_metrics`` on the joints each one emits (realized tool tip and tool axis by forward
+kinematics), taken a chunk of samples at a time (``cncmotion.stream_measures``), so memory does not grow with
+the run's samples (per-block arrays only: the reference path, the per-block time account).  ``--plot`` and
+``--html`` read each run whole.  ``--against FILE`` adds a recorded joint stream of the
 same program (read by ``cncmotion.emit.readers``, as ``cncmotion check`` reads it: LinuxCNC's recordings,
 halsampler text, a stream of ours in any format, CSV, NPY/NPZ) as one more column; it has no block index,
 so its junctions and feeds are those of the nearest programmed segment.  After the table, each
@@ -13,25 +16,18 @@ JSON holds every block's account (``block_time`` of each column).
 from __future__ import annotations
 
 import importlib.util
-import json
 
 import click
 import numpy as np
 
-from ..block_time import programmed_block_time_s, slowest_blocks, trajectory_block_time
-from ..compare import (
-    format_table,
-    program_axis_speed,
-    read_joint_stream,
-    realized_axis_deviation_deg,
-    resample,
-    stream_metrics,
-)
+from ..block_time import block_time_account, block_time_of_counts, programmed_block_time_s, slowest_blocks
+from ..compare import format_table, read_joint_stream, resample
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
-from ..nearest_path import nearest_path_distance
 from ..reference_path import reference_path
+from ..stream_measures import SampleSpool, array_chunks, dump_json, measure_chunks, spool_chunks
+from ..streaming import DEFAULT_WINDOW_BLOCKS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
 from .tolerance_options import tolerance_options, with_tolerances
@@ -51,34 +47,80 @@ def available_interpolators(names=DEFAULT_INTERPOLATORS) -> list[str]:
     return out
 
 
+class ReferenceBlocks:
+    """The motion blocks' columns the measures and figures read, per-block arrays (the program's rows and the
+    other columns are not kept): n, row, line, motion, tcp, tolerance_mm, tolerance_deg, feed_mode, feed,
+    dwell_before_s."""
+
+    COLUMNS = ("row", "line", "motion", "tcp", "tolerance_mm", "tolerance_deg", "feed_mode", "feed", "dwell_before_s")
+
+    def __init__(self, columns: dict):
+        for name in self.COLUMNS:
+            setattr(self, name, columns[name])
+        self.n = int(self.row.shape[0])
+
+
 class ProgramReference:
-    """What every column is measured against: the programmed segments and their feeds (motion blocks)."""
+    """What every column is measured against: the programmed segments and their feeds (motion blocks).
+
+    Built a chunk of the program's rows at a time (a parsed ``Program``, or ``gcode.ProgramChunks``): the
+    motion blocks of each chunk (``segment.motion_blocks_chunk``, the whole program's value for value) give
+    their per-block columns (``ReferenceBlocks``) and their stretch of the programmed path
+    (``reference_path``; each block's vertices are its own, so the stretches join into the whole program's),
+    and are let go."""
 
     def __init__(self, program, machine):
-        from ..interpolate.base import MEASURE_ROTARY
-        from ..blocks.segment import motion_blocks
-        from ..pipeline import no_motion_error
+        from ..blocks.segment import MotionContext, motion_blocks_chunk
+        from ..pipeline import no_motion_error, program_row_chunks
 
-        self.blocks = blocks = motion_blocks(program, machine)
-        if blocks.n == 0:
+        chunks = program.chunks() if hasattr(program, "chunks") else program_row_chunks(program)
+        context = MotionContext.at_start(machine)
+        parts = []
+        for chunk in chunks:
+            blocks, context = motion_blocks_chunk(chunk, machine, context)
+            if blocks.n:
+                parts.append(self._part(blocks, machine, first=not parts, offset=sum(p["n"] for p in parts)))
+        if not parts:
             raise no_motion_error()
-        self.key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints))
+        whole = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("n", "sagitta")}
+        self.blocks = blocks = ReferenceBlocks(whole)
+        self.key_joints = whole["key_joints"]
         # the programmed path: block end points, arcs densified within ``sagitta_mm`` (``reference_path``)
-        self.key_tip_mm, self.key_axis, self.segment_block, self.sagitta_mm = reference_path(blocks, machine)
-        self.programmed_s = programmed_block_time_s(blocks)
-        self.rotary_only = blocks.measure == MEASURE_ROTARY
+        self.key_tip_mm, self.key_axis, self.segment_block = whole["tip"], whole["axis"], whole["segment_block"]
+        self.sagitta_mm = max(p["sagitta"] for p in parts)
+        self.programmed_s = whole["programmed_s"]
+        self.programmed_s[-1] += context.dwell_after_s
+        self.width = whole["width"]                      # each block's length along F's measure (``plots``)
+        self.rotary_only = whole["rotary_only"]
         # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
         # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
         # feed is the length that path gives the block times F per minute: the chord's for a recorded stream
         # (a controller running the program's lines), the smoothed path's own for cncmotion's (``metrics``).
         # G93 arcs are left out of the chord reference (their length is not the chord's).
-        delta = blocks.end - blocks.start
-        length = np.where(self.rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
+        length = whole["chord"]
         self.inverse_time = (blocks.feed_mode == 93) & (blocks.motion != 0)
         per_min = np.where(self.inverse_time, length * blocks.feed, blocks.feed)
         feed = np.where((blocks.motion == 0) | (self.inverse_time & (blocks.motion >= 2)), np.nan, per_min / 60.0)
         self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 arcs
         self.machine = machine
+
+    @staticmethod
+    def _part(blocks, machine, first: bool, offset: int) -> dict:
+        """One chunk's per-block columns and its stretch of the programmed path (its first vertex, the end of
+        the chunk before, only in the first chunk)."""
+        from ..interpolate.base import MEASURE_ROTARY
+        from ..block_time import block_feed_lengths
+
+        tip, axis, segment_block, sagitta = reference_path(blocks, machine)
+        drop = 0 if first else 1
+        rotary_only = blocks.measure == MEASURE_ROTARY
+        delta = blocks.end - blocks.start
+        chord = np.where(rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
+        key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints)) if first else blocks.end_joints
+        return {"n": blocks.n, "sagitta": sagitta, **{name: getattr(blocks, name) for name in ReferenceBlocks.COLUMNS},
+                "tip": tip[drop:], "axis": axis[drop:], "segment_block": segment_block + offset,
+                "programmed_s": programmed_block_time_s(blocks), "width": block_feed_lengths(blocks),
+                "rotary_only": rotary_only, "chord": chord, "key_joints": key_joints}
 
     def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
         """Motion-block index of program rows (a trajectory's ``block``)."""
@@ -89,44 +131,52 @@ class ProgramReference:
                 planned_feed: np.ndarray | None = None) -> dict:
         """``stream_metrics`` of joints (m, nj) internal units; ``block``: motion block per sample or None;
         ``planned_feed``: the time law's feed per motion block (a cncmotion trajectory's ``block_feed``), the
-        reference of its G93 blocks."""
-        machine = self.machine
-        kin = machine.kinematics
-        tip, quat = kin.forward(joints)
-        axis = kin.tool_axis(quat)
-        if block is None:
-            _, segment = nearest_path_distance(tip, self.key_tip_mm, return_segment=True)
-            block = self.segment_block[segment]
-        tcp = self.blocks.tcp[block]
-        program_xyz = np.where(tcp[:, None], tip, joints[:, kin.linear_index])
-        rotary_deg = np.degrees(joints[:, kin.rotary_index])
-        speed = program_axis_speed(program_xyz, rotary_deg, period_s, self.rotary_only[block])
-        # a sample's speed spans it and the previous one: the first sample of a block belongs to both
-        feed = self.feed_per_block
-        if planned_feed is not None and self.inverse_time.any():
-            feed = np.where(self.inverse_time & np.isfinite(planned_feed), planned_feed, feed)
-        return stream_metrics(joints, period_s, rotary=machine.rotary, vmax=machine.vmax, amax=machine.amax,
-                              jmax=machine.jmax, tip_mm=tip, tool_axis=axis, key_tip_mm=self.key_tip_mm,
-                              key_axis=self.key_axis, block=block, feed_speed=speed,
-                              feed_ref=feed[block], feed_move=self.blocks.motion[block] != 0,
-                              segment_block=self.segment_block,
-                              tolerance=(self.blocks.tolerance_mm, self.blocks.tolerance_deg, self.blocks.line))
+        reference of its G93 blocks.  Measured ``MEASURE_CHUNK`` samples at a time (``measure_spool``)."""
+        joints = np.asarray(joints, dtype=float)
+        acc = measure_chunks(self, period_s, array_chunks(joints, block), joints[0], joints[-1], planned_feed)
+        return acc.result()
+
+    def measure_spool(self, spool, path_only: bool = False) -> dict:
+        """A spooled cncmotion run's ``stream_metrics``, its per-block time account (``block_time``) and its IK
+        tool-axis deviation, a chunk of samples at a time (``stream_measures``).  ``path_only``: the deviations
+        of ``compare.trajectory_path_deviation`` (``convert --report``'s) and the time account only."""
+        if not spool.n:
+            raise CncMotionError("the run has no samples")
+        first, last = spool.read("joints", 0, 1)[0], spool.read("joints", spool.n - 1, spool.n)[0]
+        planned = np.full(self.blocks.n, np.nan)           # the G93 blocks' feed reference (none: a report's)
+        planned[:spool.block_feed.size] = spool.block_feed[:self.blocks.n]
+        acc = measure_chunks(self, spool.period_s, spool_chunks(self, spool), first, last, planned, counts=True)
+        if path_only:
+            out = acc.feed_move.result(acc.tolerance)
+            del out["tip_dev_rms_mm"]
+            out["reference_sagitta_mm"] = self.sagitta_mm
+        else:
+            out = acc.result()
+        out["block_time"] = block_time_of_counts(self.programmed_s, acc.block_counts, spool.period_s, self.blocks.line)
+        if not path_only:
+            out["ik_axis_dev_max_deg"] = acc.ik_max
+        return out
 
     def time_account(self, rows: np.ndarray, period_s: float) -> dict:
         """``block_time_account`` of a trajectory whose samples carry program rows ``rows`` (its ``block``)."""
-        return trajectory_block_time(self.blocks, rows, period_s, self.programmed_s)
+        return block_time_account(self.programmed_s, self.block_of_rows(rows), period_s, self.blocks.line)
 
 
 def compare_program(program, machine, interpolators, options: dict | None = None, corner_deg: float | None = None,
                     against: str | None = None, against_name: str = "recorded", against_period_s: float | None = None,
-                    limits=None):
-    """Plan every interpolator and measure it; returns (report dict, {name: trajectory or (t, joints)}).
+                    limits=None, window_blocks: int = DEFAULT_WINDOW_BLOCKS):
+    """Plan every interpolator and measure it; returns (report dict, {name: spooled run or (t, joints)}).
 
+    Each interpolator's run is planned a window of ``window_blocks`` blocks at a time (``streaming``, the
+    samples of ``plan_motion`` byte for byte) into a ``SampleSpool`` and measured from it a chunk of samples at
+    a time; ``program`` is a parsed ``Program`` or ``gcode.ProgramChunks`` (then never held whole).  The
+    spools are returned open (the figures read them); ``close_streams`` lets go of them.
     An interpolator whose motion cannot be planned (a ``CncMotionError``: the time law gave up, a joint
     leaves its range, ...) gets a column ``{"refused": message}`` and no stream: the comparison is still
     made of the others.  If every column is refused, the first error is raised.
     """
-    from ..pipeline import located_in, plan_motion
+    from ..pipeline import located_in
+    from ..streaming import stream_motion
 
     options = options or {}
     unknown = sorted(set(options) - set(interpolators))
@@ -138,22 +188,20 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     columns, streams = {}, {}
     first_error = None
     for name in interpolators:
-        kwargs = {"limits": limits}
-        if corner_deg is not None:
-            kwargs["corner_deg"] = corner_deg
+        spool = SampleSpool(machine.n_joints, float(machine.period_s), with_poses=True)
         try:
-            traj = plan_motion(program, machine, name, options.get(name), **kwargs)
+            summary = stream_motion(program, machine, name, spool, options.get(name), corner_deg=corner_deg,
+                                    limits=limits, window_blocks=window_blocks)
         except CncMotionError as exc:
+            spool.close()
             columns[name] = {"refused": str(exc), "warnings": []}
             first_error = first_error or exc
             continue
-        columns[name] = ref.metrics(traj.joints, traj.period_s, ref.block_of_rows(traj.block), traj.block_feed)
-        columns[name]["block_time"] = ref.time_account(traj.block, traj.period_s)
-        # the interpolated orientation against the one the joints realize (the IK's projection, trap 4)
-        ik_dev = realized_axis_deviation_deg(traj.quat, traj.joints, machine.kinematics)
-        columns[name]["ik_axis_dev_max_deg"] = float(np.max(ik_dev)) if ik_dev.size else 0.0
-        columns[name]["warnings"] = list(traj.warnings)
-        streams[name] = traj
+        # the measures; the interpolated orientation against the one the joints realize (the IK's projection,
+        # trap 4): ik_axis_dev_max_deg
+        columns[name] = ref.measure_spool(spool)
+        columns[name]["warnings"] = list(summary.warnings)
+        streams[name] = spool
     if against:
         period = float(machine.period_s)
         t, values = read_joint_stream(against, machine.n_joints, against_period_s or period, machine.joint_names,
@@ -179,6 +227,13 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         "columns": columns,
     }
     return report, streams
+
+
+def close_streams(streams: dict) -> None:
+    """Let go of ``compare_program``'s spooled runs."""
+    for s in streams.values():
+        if isinstance(s, SampleSpool):
+            s.close()
 
 
 def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
@@ -219,6 +274,9 @@ def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
               help="Write one self-contained HTML page with the table and the figures (needs matplotlib).")
 @click.option("--x-axis", type=click.Choice(X_AXES), default="progress", show_default=True,
               help="What the figures draw against: program progress (path length along F), source line, time.")
+@click.option("--window-blocks", type=click.IntRange(min=1), default=DEFAULT_WINDOW_BLOCKS, show_default=True,
+              help="Motion blocks planned at a time (as convert's; the samples are those of the whole program's "
+                   "plan, measured a chunk at a time).")
 @click.option("--tool-table", type=click.Path(dir_okay=False), default=None,
               help="LinuxCNC tool.tbl (lengths in mm) for G43 H (default: the machine YAML's program.tool_table).")
 @click.option("--subroutine-path", multiple=True, type=click.Path(file_okay=False),
@@ -226,23 +284,32 @@ def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
 @tolerance_options
 @resource_limit_options
 def compare(program_path, machine_name, interpolators, option_words, corner_deg, json_path, against_path,
-            against_name, against_period_ms, plot_dir, html_path, x_axis, tool_table, subroutine_path, limits,
-            tolerance):
+            against_name, against_period_ms, plot_dir, html_path, x_axis, window_blocks, tool_table, subroutine_path,
+            limits, tolerance):
     """Compare linear, biarc and subdivision joint trajectories of PROGRAM on MACHINE in one table."""
-    from ..gcode import parse_file, program_options
+    from ..gcode import ProgramChunks, program_options
     from ..machine import load_machine
 
     check_outputs({"--json": json_path, "--html": html_path}, inputs=[program_path, machine_name, against_path])
     machine = with_tolerances(load_machine(machine_name), tolerance)
-    program = parse_file(program_path, **program_options(machine, tool_table, subroutine_path))
-    program.check_axes(machine.program_axes, machine.name)
+    # read a chunk of lines at a time (every line checked once first, nothing kept), by each run and the reference
+    program = ProgramChunks(program_path, **program_options(machine, tool_table, subroutine_path))
+    program.validate(machine.program_axes, machine.name)
     names = list(interpolators) or available_interpolators()
     options = parse_option_words(option_words)
     period_s = against_period_ms / 1000.0 if against_period_ms else None
     if against_name in names:
         raise click.BadParameter(f"{against_name!r} is already an interpolator column", param_hint="--against-name")
     report, streams = compare_program(program, machine, names, options, corner_deg, against_path, against_name,
-                                      period_s, limits)
+                                      period_s, limits, window_blocks)
+    try:
+        _write_outputs(report, streams, program, machine, json_path, plot_dir, html_path, x_axis)
+    finally:
+        close_streams(streams)
+
+
+def _write_outputs(report, streams, program, machine, json_path, plot_dir, html_path, x_axis):
+    """The table and the slowest blocks on stdout, the warnings on stderr, the JSON, the figures and the page."""
     click.echo(f"{program.filename} on {machine.name} (period {machine.period_s * 1000:g} ms)")
     table = format_table(report["columns"], report["joint_names"], report["units"])
     click.echo(table, nl=False)
@@ -255,7 +322,7 @@ def compare(program_path, machine_name, interpolators, option_words, corner_deg,
         click.echo(note, err=True)
     if json_path:
         with atomic_output(json_path) as f:
-            json.dump(report, f, indent=1, default=_json_default)
+            dump_json(report, f, indent=1, default=_json_default)
             f.write("\n")
     if plot_dir or html_path:
         figures = _figures(report, streams, ProgramReference(program, machine), machine, x_axis)
@@ -294,4 +361,4 @@ def _json_default(obj):
     raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
-__all__ = ["compare", "compare_program", "ProgramReference", "available_interpolators", "parse_option_words"]
+__all__ = ["compare", "compare_program", "close_streams", "ProgramReference", "available_interpolators", "parse_option_words"]

@@ -3,13 +3,12 @@
 Parses the program, plans the motion a window of blocks at a time (``cncmotion.streaming``: the samples of
 ``cncmotion.pipeline.plan_motion``, run splitting, the chosen interpolator, the time law within the machine's
 limits, sampling at its period), checks the joint limits, spools the samples and writes the stream atomically
-(the format's writer of ``cncmotion.emit``); ``--report`` plans the whole program at once and adds a JSON
-summary.  Nothing is written when anything fails.  Several programs (or ``-j N``): ``convert_batch``.
+(the format's writer of ``cncmotion.emit``); ``--report`` adds a JSON summary, measured from a spool of the
+samples a chunk at a time (``cncmotion.stream_measures``): its memory does not grow with the samples either.  Nothing is written when anything fails.  Several programs (or ``-j N``): ``convert_batch``.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass
@@ -86,42 +85,27 @@ def option_words_for(interpolator: str, words) -> dict:
     return parsed.get(interpolator, {})
 
 
-def report_dict(traj, program_path: str, machine, fmt: str, output: str, options: dict, elapsed_s: float) -> dict:
-    """The --report JSON: samples, duration, per-joint max |v| |a| |j| and ratios to the limits, warnings."""
-    from ..emit.stats import joint_stats
-    scale = machine.output_scale
-    stats = joint_stats(traj.joints_out(), traj.period_s, machine.vmax * scale, machine.amax * scale,
-                        machine.jmax * scale, joint_names=machine.joint_names)
+def report_dict(summary, stats: dict, tool_velocity: dict | None, program_path: str, machine, interpolator: str,
+                fmt: str, output: str, options: dict, elapsed_s: float) -> dict:
+    """The --report JSON: samples, duration, per-joint max |v| |a| |j| and ratios to the limits (``stats``, of
+    ``emit.stats.JointStatsAccumulator``), warnings, the tool velocity, the windows' time-law figures."""
     return {
         "program": program_path,
         "machine": machine.name,
-        "interpolator": traj.interpolator,
+        "interpolator": interpolator,
         "options": options,
         "format": fmt,
         "output": output,
-        "period_s": traj.period_s,
-        "samples": traj.n_samples,
-        "duration_s": traj.duration_s,
+        "period_s": summary.period_s,
+        "samples": summary.n_samples,
+        "duration_s": summary.duration_s,
         "units": dict(zip(machine.joint_names, machine.output_units)),
         "joints": stats,
-        "warnings": list(traj.warnings),
-        "tool_velocity": tool_velocity_summary(traj),
-        "time_law": traj.stats,
+        "warnings": list(summary.warnings),
+        "tool_velocity": tool_velocity,
+        "time_law": summary.stats,
         "elapsed_s": elapsed_s,
     }
-
-
-def _block_time(blocks, traj) -> dict:
-    """Per motion block: programmed time against the planned one (``cncmotion.block_time.block_time_account``)."""
-    from ..block_time import trajectory_block_time
-    return trajectory_block_time(blocks, traj.block, traj.period_s)
-
-
-def _path_deviation(blocks, machine, traj) -> dict:
-    """Tip and tool-axis deviations from the programmed path, and against the tolerance in effect
-    (``cncmotion.compare.trajectory_path_deviation``, the measures of ``compare``'s table)."""
-    from ..compare import trajectory_path_deviation
-    return trajectory_path_deviation(blocks, machine, traj.joints, traj.block)
 
 
 def tool_velocity_summary(traj) -> dict | None:
@@ -132,38 +116,86 @@ def tool_velocity_summary(traj) -> dict | None:
     The path gives omega and v0 per unit u; the time law's du/dt (central differences of the samples' u
     within one path) turns them into rad/s and mm/s.  ``tip_check_mm_s`` is the largest difference between the
     tip speed so obtained and the finite-difference speed of the sampled tips: a check of both.
+    (``ToolVelocity`` gives the same a window of a streamed conversion at a time.)
     """
     if traj.u is None or traj.path_index is None or not traj.paths:
         return None
-    rows = [i for i, path in enumerate(traj.paths) if path.provides_dual_velocity]
-    if not rows:
-        return None
-    u, index, period = traj.u, traj.path_index, traj.period_s
-    same = (index[2:] == index[1:-1]) & (index[:-2] == index[1:-1])
-    inner = np.flatnonzero(same) + 1
-    inner = inner[np.isin(index[inner], rows)]
-    if inner.size == 0:
-        return None
-    du_dt = (u[inner + 1] - u[inner - 1]) / (2.0 * period)
-    omega = np.empty((inner.size, 3))
-    v0 = np.empty((inner.size, 3))
-    for i in rows:
-        sel = index[inner] == i
-        if np.any(sel):
-            omega[sel], v0[sel] = traj.paths[i].dual_velocity(u[inner[sel]])
-    omega *= du_dt[:, None]
-    tip_velocity = v0 * du_dt[:, None] + np.cross(omega, traj.tip_mm[inner])
-    tip_speed = np.linalg.norm(tip_velocity, axis=1)
-    fd_speed = np.linalg.norm(traj.tip_mm[inner + 1] - traj.tip_mm[inner - 1], axis=1) / (2.0 * period)
-    angular = np.degrees(np.linalg.norm(omega, axis=1))
-    return {
-        "samples": int(inner.size),
-        "max_angular_deg_s": float(angular.max()),
-        "rms_angular_deg_s": float(np.sqrt(np.mean(angular ** 2))),
-        "max_tip_mm_s": float(tip_speed.max()),
-        "rms_tip_mm_s": float(np.sqrt(np.mean(tip_speed ** 2))),
-        "tip_check_mm_s": float(np.max(np.abs(tip_speed - fd_speed))),
-    }
+    acc = ToolVelocity(traj.period_s)
+    acc.add(traj.u, traj.path_index, traj.paths, 0, traj.u.shape[0], False, tips=traj.tip_mm)
+    return acc.result()
+
+
+class ToolVelocity:
+    """``tool_velocity_summary`` over a conversion streamed a window at a time: ``window(law, begin, n)`` with
+    the window's time law (``streaming``: its u, path and measures) and the samples [begin, n) it writes;
+    ``mark`` / ``rewind`` follow the stream's.  The RMS values are sums over the windows (the whole run's
+    mean to rounding)."""
+
+    def __init__(self, period_s: float):
+        self.period_s = float(period_s)
+        self.parts = []
+
+    def mark(self):
+        return len(self.parts)
+
+    def rewind(self, mark) -> None:
+        del self.parts[mark:]
+
+    def window(self, law, begin: int, n: int) -> None:
+        if law.u is None or law.path is None:
+            return
+        # a window after the first begins at a path's start (or inside a linear path, which has no dual
+        # velocity): its first sample's predecessor is on another path in the whole run
+        self.add(law.u, law.path, [m.path for m in law.measures], begin, n, begin > 0)
+
+    def add(self, u, index, paths, lo: int, hi: int, first_not_inner: bool, tips=None) -> None:
+        from ..timelaw.measure import call_chunked
+        rows = [i for i, path in enumerate(paths) if path.provides_dual_velocity]
+        if not rows:
+            return
+        period = self.period_s
+        same = (index[2:] == index[1:-1]) & (index[:-2] == index[1:-1])
+        inner = np.flatnonzero(same) + 1
+        inner = inner[np.isin(index[inner], rows) & (inner >= lo + (1 if first_not_inner else 0)) & (inner < hi)]
+        if inner.size == 0:
+            return
+        du_dt = (u[inner + 1] - u[inner - 1]) / (2.0 * period)
+        omega = np.empty((inner.size, 3))
+        v0 = np.empty((inner.size, 3))
+        for i in rows:
+            sel = index[inner] == i
+            if np.any(sel):
+                omega[sel], v0[sel] = paths[i].dual_velocity(u[inner[sel]])
+        if tips is None:                # the path's tips at the inner samples and their neighbours
+            need = np.unique(np.concatenate((inner - 1, inner, inner + 1)))
+            tip_of = np.empty((need.size, 3))
+            for p in np.unique(index[need]).tolist():
+                sel = np.flatnonzero(index[need] == p)
+                tip_of[sel] = call_chunked(paths[p], u[need[sel]])[0]
+            at = lambda k: tip_of[np.searchsorted(need, k)]
+        else:
+            at = lambda k: tips[k]
+        omega *= du_dt[:, None]
+        tip_velocity = v0 * du_dt[:, None] + np.cross(omega, at(inner))
+        tip_speed = np.linalg.norm(tip_velocity, axis=1)
+        fd_speed = np.linalg.norm(at(inner + 1) - at(inner - 1), axis=1) / (2.0 * period)
+        angular = np.degrees(np.linalg.norm(omega, axis=1))
+        self.parts.append((int(inner.size), float(angular.max()), float(np.sum(angular ** 2)), float(tip_speed.max()),
+                           float(np.sum(tip_speed ** 2)), float(np.max(np.abs(tip_speed - fd_speed)))))
+
+    def result(self) -> dict | None:
+        if not self.parts:
+            return None
+        count, ang_max, ang_sq, tip_max, tip_sq, check = zip(*self.parts)
+        n = sum(count)
+        return {
+            "samples": int(n),
+            "max_angular_deg_s": max(ang_max),
+            "rms_angular_deg_s": float(np.sqrt(sum(ang_sq) / n)),
+            "max_tip_mm_s": max(tip_max),
+            "rms_tip_mm_s": float(np.sqrt(sum(tip_sq) / n)),
+            "tip_check_mm_s": max(check),
+        }
 
 
 @click.command("convert", cls=InterpolatorOptionsHelp)
@@ -181,7 +213,7 @@ def tool_velocity_summary(traj) -> dict | None:
               help="Convert the programs in this many processes at once (one process per program).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
               help="Write a JSON summary (samples, duration, joint v/a/j maxima and ratios, warnings, per-block "
-                   "programmed and planned time); the whole program is then planned in memory at once.")
+                   "programmed and planned time, path deviations), measured a chunk of samples at a time.")
 @click.option("--window-blocks", type=click.IntRange(min=1), default=DEFAULT_WINDOW_BLOCKS, show_default=True,
               help="Motion blocks planned at a time: the stream is planned and spooled a window at a time, cut "
                    "where the machine rests (the samples are those of the whole program's plan).")
@@ -237,7 +269,7 @@ def convert_program(job: ConversionJob, program: str, output: str, report_path: 
     """Convert one program into ``output`` (atomically, with its sidecar and report, or nothing); ``label``
     names the program in the summary line (a batch's)."""
     from ..emit import sidecar_of
-    from ..gcode import ProgramChunks, parse_file, program_options
+    from ..gcode import ProgramChunks, program_options
     from ..machine import load_machine
 
     check_outputs({"-o": output, "the sidecar of -o": sidecar_of(output, job.fmt), "--report": report_path},
@@ -247,14 +279,10 @@ def convert_program(job: ConversionJob, program: str, output: str, report_path: 
     try:
         machine = with_tolerances(load_machine(job.machine_name), job.tolerance)
         options = program_options(machine, job.tool_table, job.subroutine_path)
-        if report_path:
-            prog = parse_file(program, **options)
-            prog.check_axes(machine.program_axes, machine.name)
-            done = _convert_whole(job, prog, machine, program, output, report_path, progress, started)
-        else:       # read a chunk of lines at a time (every line checked once first, nothing kept)
-            prog = ProgramChunks(program, **options)
-            prog.validate(machine.program_axes, machine.name)
-            done = _convert_streamed(job, prog, machine, program, output, progress)
+        # read a chunk of lines at a time (every line checked once first, nothing kept)
+        prog = ProgramChunks(program, **options)
+        prog.validate(machine.program_axes, machine.name)
+        done = _convert_streamed(job, prog, machine, program, output, progress, report_path, started)
     finally:
         progress.close()
     commit_outputs()                    # the stream, its sidecar and the report appear together, or none
@@ -273,12 +301,14 @@ def _stream_meta(job, machine, program: str, duration_s: float):
                       extra={"interpolator": job.interpolator, "options": job.options, "duration_s": duration_s})
 
 
-def _convert_streamed(job, prog, machine, program, output, progress):
-    """Plan and spool a window at a time (``cncmotion.streaming``), then write the stream file."""
+def _convert_streamed(job, prog, machine, program, output, progress, report_path=None, started=0.0):
+    """Plan and spool a window at a time (``cncmotion.streaming``), then write the stream file; with a report,
+    the samples are also spooled for its measures (``_ReportSink``), taken a chunk at a time."""
     from ..streaming import SpooledStream, stream_motion
     spool = SpooledStream(machine, directory=_spool_directory(output))
+    sink = _ReportSink(spool, machine) if report_path else spool
     try:
-        summary = stream_motion(prog, machine, job.interpolator, spool, job.options, progress=progress,
+        summary = stream_motion(prog, machine, job.interpolator, sink, job.options, progress=progress,
                                 corner_deg=job.corner_deg, limits=job.limits, window_blocks=job.window_blocks)
         meta = _stream_meta(job, machine, program, summary.duration_s)
 
@@ -286,9 +316,63 @@ def _convert_streamed(job, prog, machine, program, output, progress):
             progress("write", n, summary.n_samples)
 
         spool.write_to(output, job.fmt, meta, progress=written)
+        if report_path:
+            _write_report(job, prog, machine, program, output, report_path, summary, sink, started)
     finally:
+        if report_path:
+            sink.samples.close()
         spool.close()
     return summary.n_samples, summary.duration_s, summary.warnings
+
+
+class _ReportSink:
+    """The stream's spool and, for the report, the samples' joints and rows (``stream_measures.SampleSpool``)
+    and the tool velocity (``ToolVelocity``), rewound together."""
+
+    def __init__(self, spool, machine):
+        from ..stream_measures import SampleSpool
+        self.spool, self.samples = spool, SampleSpool(machine.n_joints, float(machine.period_s),
+                                                      directory=None)
+        self.velocity = ToolVelocity(float(machine.period_s))
+
+    def mark(self):
+        return self.spool.mark(), self.samples.mark(), self.velocity.mark()
+
+    def rewind(self, mark) -> None:
+        for part, m in zip((self.spool, self.samples, self.velocity), mark):
+            part.rewind(m)
+
+    def window(self, law, begin: int, n: int) -> None:
+        self.velocity.window(law, begin, n)
+
+    def write(self, joints, rows) -> None:
+        self.spool.write(joints, rows)
+        self.samples.write(joints, rows)
+
+
+REPORT_CHUNK = 65536        # samples of the stream read back at a time for the report's joint statistics
+
+
+def _write_report(job, prog, machine, program, output, report_path, summary, sink, started) -> None:
+    """The report of a streamed conversion: joint statistics of the stream as written, the per-block time account
+    and the path deviations (``ProgramReference.measure_spool``'s, a chunk of samples at a time)."""
+    from ..emit.stats import JointStatsAccumulator
+    from ..stream_measures import dump_json
+    from .compare import ProgramReference
+    scale = machine.output_scale
+    stats = JointStatsAccumulator(float(machine.period_s), machine.vmax * scale, machine.amax * scale,
+                                  machine.jmax * scale, joint_names=machine.joint_names)
+    values = sink.spool.rows_view()
+    for a in range(0, values.shape[0], REPORT_CHUNK):
+        stats.update(values[a:min(a + REPORT_CHUNK, values.shape[0])])
+    rep = report_dict(summary, stats.result(), sink.velocity.result(), program, machine, job.interpolator, job.fmt,
+                      output, job.options, time.monotonic() - started)
+    measured = ProgramReference(prog, machine).measure_spool(sink.samples, path_only=True)
+    rep["block_time"] = measured.pop("block_time")
+    rep["path_deviation"] = measured
+    with atomic_output(report_path, "w") as f:
+        dump_json(rep, f, indent=2, sort_keys=True, allow_nan=False)
+        f.write("\n")
 
 
 def _spool_directory(output: str) -> str | None:
@@ -297,30 +381,6 @@ def _spool_directory(output: str) -> str | None:
     if output == "-" or (os.path.exists(output) and not os.path.isfile(output)):
         return None
     return os.path.dirname(os.path.abspath(output))
-
-
-def _convert_whole(job, prog, machine, program, output, report_path, progress, started):
-    """The whole program planned at once (``pipeline.plan_motion``), for the report's per-block accounts."""
-    from ..emit import write_stream
-    from ..pipeline import plan_motion
-    traj = plan_motion(prog, machine, job.interpolator, job.options, progress=progress, corner_deg=job.corner_deg,
-                       limits=job.limits)
-    meta = _stream_meta(job, machine, program, traj.duration_s)
-    total = traj.n_samples
-
-    def written(n):
-        progress("write", n, total)
-
-    write_stream(output, job.fmt, traj.t_s, traj.joints_out(), meta, progress=written)
-    rep = report_dict(traj, program, machine, job.fmt, output, job.options, time.monotonic() - started)
-    from ..blocks.segment import motion_blocks
-    blocks = motion_blocks(prog, machine)
-    rep["block_time"] = _block_time(blocks, traj)
-    rep["path_deviation"] = _path_deviation(blocks, machine, traj)
-    with atomic_output(report_path, "w") as f:
-        json.dump(rep, f, indent=2, sort_keys=True, allow_nan=False)
-        f.write("\n")
-    return traj.n_samples, traj.duration_s, traj.warnings
 
 
 __all__ = ["ConversionJob", "convert", "convert_program", "report_dict", "interpolator_options", "option_words_for", "CncMotionError"]

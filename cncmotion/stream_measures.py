@@ -1,0 +1,368 @@
+"""Compare's and ``convert --report``'s measures over a stream given a chunk of samples at a time.
+
+A planned stream is spooled (``SampleSpool``: joints, program rows and, for ``compare``, the interpolated
+orientation of every sample in unlinked temporary files, rewound where ``streaming`` plans a window again) and
+then measured ``MEASURE_CHUNK`` samples at a time (``StreamMeasures``), so memory is bounded by the chunk and
+by per-block arrays of a few numbers, not by the samples of the run.  The chunks are fixed runs of sample
+indices, whatever the planning windows were, so a stream gives the same numbers however it was planned.
+
+``StreamMeasures`` gives ``compare.stream_metrics``' dict: the maxima (joint peaks, junction jumps, deviations,
+tolerance ratios and their lines, feed max, IK deviation) and the motion time are those of the whole arrays
+exactly; the RMS tip deviation and the mean feed ratio are sums over the chunks, equal to the whole array's
+``np.mean`` to rounding (the order of the additions differs, about 1e-15 relative).
+
+``dump_json`` writes a JSON document whose long per-block arrays (numpy) are written a slice at a time, as
+``json.dump`` would write the lists (NaN as null), so no Python object per block is made.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+
+import numpy as np
+
+from .compare import EXACT_PATH_FLOOR, REST_TOL, path_deviations, program_axis_speed, realized_axis_deviation_deg
+from .differences import backward_differences
+from .units import DEG_PER_RAD
+
+MEASURE_CHUNK = 65536       # samples measured at a time
+CARRY = 7                   # samples carried between chunks: a junction's stencils span x[k-4 .. k+3]
+
+
+class SampleSpool:
+    """A ``streaming.stream_motion`` sink that keeps every sample on disk: joints (nj float64, internal units),
+    program row (int32) and, ``with_poses``, the interpolated orientation (4 float64) with the time law's
+    planned feed per motion block (the G93 blocks' feed reference).  ``chunks()`` reads them back."""
+
+    def __init__(self, n_joints: int, period_s: float, with_poses: bool = False, directory: str | None = None):
+        self.period_s = float(period_s)
+        self.wants_path_poses = bool(with_poses)
+        widths = {"joints": (n_joints, "<f8"), "rows": (1, "<i4")}
+        if with_poses:
+            widths["quat"] = (4, "<f8")
+        self._files = {name: (tempfile.TemporaryFile(prefix=".cncmotion-measure-", dir=directory), w, np.dtype(t))
+                       for name, (w, t) in widths.items()}
+        self.n = 0
+        self._feed = np.full(1024, np.nan)
+        self._feed_top = 0
+        self.warnings = []
+
+    def mark(self):
+        return self.n
+
+    def rewind(self, mark) -> None:
+        self.n = int(mark)
+        for f, w, t in self._files.values():
+            f.truncate(self.n * w * t.itemsize)
+
+    def write(self, joints, rows, quat=None, block_feed=None) -> None:
+        parts = {"joints": joints, "rows": rows, "quat": quat}
+        for name, (f, w, t) in self._files.items():
+            data = np.ascontiguousarray(parts[name], dtype=t)
+            os.pwrite(f.fileno(), data.tobytes(), self.n * w * t.itemsize)
+        self.n += int(np.shape(joints)[0])
+        if block_feed is not None:
+            b0, values = block_feed
+            top = b0 + len(values)
+            if top > self._feed.size:
+                grown = np.full(max(top, 2 * self._feed.size), np.nan)
+                grown[:self._feed.size] = self._feed
+                self._feed = grown
+            self._feed[b0:top] = values
+            self._feed_top = max(self._feed_top, top)
+
+    @property
+    def block_feed(self) -> np.ndarray:
+        """The time law's planned feed per motion block (as ``Trajectory.block_feed``)."""
+        return self._feed[:self._feed_top]
+
+    def read(self, name: str, a: int, b: int) -> np.ndarray:
+        f, w, t = self._files[name]
+        n = max(min(b, self.n) - a, 0)
+        data = os.pread(f.fileno(), n * w * t.itemsize, a * w * t.itemsize)
+        out = np.frombuffer(data, dtype=t).copy()
+        return out.reshape(n, w) if name != "rows" else out
+
+    def chunks(self, size: int = MEASURE_CHUNK):
+        """(first sample, joints, rows, quat or None) of consecutive runs of ``size`` samples."""
+        for a in range(0, self.n, size):
+            b = min(a + size, self.n)
+            yield a, self.read("joints", a, b), self.read("rows", a, b), \
+                (self.read("quat", a, b) if "quat" in self._files else None)
+
+    # the run read whole, as a ``pipeline.Trajectory`` gives it (the figures; tests)
+    @property
+    def joints(self) -> np.ndarray:
+        return self.read("joints", 0, self.n)
+
+    @property
+    def block(self) -> np.ndarray:
+        return self.read("rows", 0, self.n)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return np.arange(self.n) * self.period_s
+
+    @property
+    def n_samples(self) -> int:
+        return self.n
+
+    @property
+    def duration_s(self) -> float:
+        return float(np.float64(self.n - 1) * self.period_s) if self.n else 0.0
+
+    def close(self) -> None:
+        for f, _, _ in self._files.values():
+            f.close()
+
+
+class _Deviation:
+    """Max, sum of squares and count of one subset of samples' deviations, and their worst ratios to the
+    tolerance (``compare.tolerance_ratios``: the first sample of the largest ratio)."""
+
+    def __init__(self):
+        self.tip_max = self.axis_max = 0.0
+        self.tip_sq = 0.0
+        self.count = 0
+        self.worst = {"tip": (-1.0, -1), "axis": (-1.0, -1)}
+
+    def update(self, tip_dev, axis_dev, block, tolerance) -> None:
+        if not tip_dev.size:
+            return
+        self.tip_max = max(self.tip_max, float(np.max(tip_dev)))
+        self.axis_max = max(self.axis_max, float(np.max(axis_dev)))
+        self.tip_sq += float(np.sum(tip_dev ** 2))
+        self.count += tip_dev.size
+        if tolerance is None:
+            return
+        for name, dev, tol in (("tip", tip_dev, tolerance[0]), ("axis", axis_dev, tolerance[1])):
+            ratio = dev / np.maximum(np.asarray(tol, dtype=float)[block], EXACT_PATH_FLOOR)
+            k = int(np.argmax(ratio))
+            if ratio[k] > self.worst[name][0]:
+                self.worst[name] = (float(ratio[k]), int(block[k]))
+
+    def result(self, tolerance) -> dict:
+        out = {"tip_dev_max_mm": self.tip_max if self.count else 0.0,
+               "tip_dev_rms_mm": float(np.sqrt(self.tip_sq / self.count)) if self.count else 0.0,
+               "axis_dev_max_deg": self.axis_max if self.count else 0.0}
+        if tolerance is None:
+            return out
+        for name, unit, tol in (("tip", "mm", tolerance[0]), ("axis", "deg", tolerance[1])):
+            ratio, b = self.worst[name]
+            if b < 0:
+                out.update({f"{name}_tolerance_ratio": 0.0, f"{name}_worst_line": None, f"{name}_tolerance_{unit}": None})
+            else:
+                out.update({f"{name}_tolerance_ratio": ratio, f"{name}_worst_line": int(np.asarray(tolerance[2])[b]),
+                            f"{name}_tolerance_{unit}": float(np.asarray(tol, dtype=float)[b])})
+        return out
+
+
+class StreamMeasures:
+    """``compare.stream_metrics`` (as ``commands.compare.ProgramReference.metrics`` calls it) of a stream given
+    in consecutive chunks: ``update(joints, block, quat)`` with joints (k, nj) internal units, the motion block
+    of each sample (None: the nearest programmed segment's, a recorded stream) and the interpolated
+    orientation (None: no IK deviation); ``result()`` once every sample is given.  ``first``, ``last``: the
+    stream's first and last samples (internal units), for its motion time; ``counts``: also count the samples
+    of each motion block (``block_counts``, the per-block time account)."""
+
+    def __init__(self, ref, period_s: float, first, last, planned_feed=None, counts: bool = False):
+        machine = ref.machine
+        self.ref, self.machine, self.period_s = ref, machine, float(period_s)
+        self.scale = np.where(np.asarray(machine.rotary, dtype=bool), DEG_PER_RAD, 1.0)
+        self.x0 = np.asarray(first, dtype=float) * self.scale
+        self.x1 = np.asarray(last, dtype=float) * self.scale
+        nj = self.x0.size
+        self.count = 0
+        self.carry = np.zeros((0, nj))
+        self.carry_block = np.zeros(0, dtype=np.int64)
+        self.peaks = {"v": np.zeros(nj), "a": np.zeros(nj), "j": np.zeros(nj)}
+        self.jumps = [np.zeros(nj), np.zeros(nj)]
+        self.off_start = None           # first sample off the start pose
+        self.off_end = -1               # last sample off the final pose
+        self.feed_move, self.all_samples = _Deviation(), _Deviation()
+        self.speed_prev = None          # (program xyz, rotary deg, rotary-only) of the last sample
+        self.feed_max, self.feed_sum, self.feed_count = -np.inf, 0.0, 0
+        self.ik_max = 0.0
+        feed = ref.feed_per_block
+        if planned_feed is not None and ref.inverse_time.any():
+            feed = np.where(ref.inverse_time & np.isfinite(planned_feed), planned_feed, feed)
+        self.feed = feed
+        b = ref.blocks
+        self.tolerance = (b.tolerance_mm, b.tolerance_deg, b.line)
+        self.block_counts = np.zeros(b.n, dtype=np.int64) if counts else None
+
+    def update(self, joints: np.ndarray, block: np.ndarray | None, quat: np.ndarray | None = None) -> None:
+        joints = np.asarray(joints, dtype=float)
+        if not joints.shape[0]:
+            return
+        ref, kin = self.ref, self.machine.kinematics
+        tip, q = kin.forward(joints)
+        tip_dev, axis_dev, segment = path_deviations(tip, kin.tool_axis(q), ref.key_tip_mm, ref.key_axis)
+        block = ref.segment_block[segment] if block is None else np.asarray(block, dtype=np.int64)
+        out = joints * self.scale
+        self._derivatives(out, block)
+        self._motion_time(out)
+        feed = ref.blocks.motion[block] != 0
+        self.feed_move.update(tip_dev[feed], axis_dev[feed], block[feed], self.tolerance)
+        self.all_samples.update(tip_dev, axis_dev, block, self.tolerance)
+        self._feed(tip, joints, block)
+        if quat is not None:
+            self.ik_max = max(self.ik_max, float(np.max(realized_axis_deviation_deg(quat, joints, kin))))
+        if self.block_counts is not None:
+            self.block_counts += np.bincount(block, minlength=self.block_counts.size)[:self.block_counts.size]
+        self.count += joints.shape[0]
+
+    def _derivatives(self, out, block) -> None:
+        """Joint peaks and junction jumps (``compare.joint_peaks``, ``compare.junction_jumps``) of the differences
+        that end at the new samples, and of the junctions whose stencils end there."""
+        c = self.carry.shape[0]
+        ext = np.concatenate((self.carry, out))
+        ext_block = np.concatenate((self.carry_block, block))
+        v, a, j = backward_differences(ext, self.period_s)
+        for (name, d), order in zip((("v", v), ("a", a), ("j", j)), (1, 2, 3)):
+            new = d[max(0, c - order):]
+            if new.shape[0]:
+                self.peaks[name] = np.maximum(self.peaks[name], np.max(np.abs(new), axis=0))
+        ks = np.flatnonzero(ext_block[1:] != ext_block[:-1]) + 1
+        # as compare.junction_jumps: v from x[k-3 .. k+2], a from x[k-4 .. k+3]; each junction once, in the
+        # chunk where its stencil ends
+        for i, (d, (b2, b1, f1, f2), reach, order) in enumerate(((v, (-3, -2, 0, 1), 1.0, 2),
+                                                                  (a, (-4, -3, 0, 1), 1.5, 3))):
+            k = ks[(ks + b2 >= 0) & (ks + f2 < d.shape[0]) & (ks + order >= c)]
+            if not k.size:
+                continue
+            before = d[k + b1] + reach * (d[k + b1] - d[k + b2])
+            after = d[k + f1] - reach * (d[k + f2] - d[k + f1])
+            self.jumps[i] = np.maximum(self.jumps[i], np.max(np.abs(after - before), axis=0))
+        self.carry, self.carry_block = ext[-CARRY:].copy(), ext_block[-CARRY:].copy()
+
+    def _motion_time(self, out) -> None:
+        if self.off_start is None:
+            off = np.flatnonzero(np.any(np.abs(out - self.x0) > REST_TOL, axis=1))
+            if off.size:
+                self.off_start = self.count + int(off[0])
+        off = np.flatnonzero(np.any(np.abs(out - self.x1) > REST_TOL, axis=1))
+        if off.size:
+            self.off_end = self.count + int(off[-1])
+
+    def _feed(self, tip, joints, block) -> None:
+        """Program-axis speed against the programmed F (``compare.feed_ratio``); the first difference of a chunk
+        reaches back to the last sample of the one before."""
+        kin, ref = self.machine.kinematics, self.ref
+        xyz = np.where(ref.blocks.tcp[block][:, None], tip, joints[:, kin.linear_index])
+        rot = np.degrees(joints[:, kin.rotary_index])
+        only = ref.rotary_only[block]
+        if self.speed_prev is None:
+            speed = program_axis_speed(xyz, rot, self.period_s, only)
+        else:
+            px, pr, po = self.speed_prev
+            speed = program_axis_speed(np.vstack((px, xyz)), np.vstack((pr, rot)), self.period_s,
+                                       np.concatenate((po, only)))[1:]
+        self.speed_prev = (xyz[-1:], rot[-1:], only[-1:])
+        feed_ref = self.feed[block]
+        ok = np.isfinite(feed_ref) & (feed_ref > 0)
+        if ok.any():
+            r = speed[ok] / feed_ref[ok]
+            self.feed_max = max(self.feed_max, float(np.max(r)))
+            self.feed_sum += float(np.sum(r))
+            self.feed_count += int(r.size)
+
+    def result(self) -> dict:
+        m = self.count
+        if m < 2 or self.off_start is None:
+            cycle = 0.0
+        else:
+            cycle = float(((self.off_end + 1) - (self.off_start - 1)) * self.period_s)
+        scaled = lambda limit: np.asarray(limit) * self.scale
+        out = {"samples": int(m), "cycle_time_s": cycle}
+        for name, limit in (("v", self.machine.vmax), ("a", self.machine.amax), ("j", self.machine.jmax)):
+            limit = np.broadcast_to(np.asarray(scaled(limit), dtype=float), self.peaks[name].shape)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(limit > 0, self.peaks[name] / limit, np.nan)
+            out[f"{name}_max"] = self.peaks[name].tolist()
+            out[f"{name}_ratio"] = ratio.tolist()
+        out = {"samples": out.pop("samples"), "cycle_time_s": out.pop("cycle_time_s"),
+               **{k: out[k] for k in ("v_max", "v_ratio", "a_max", "a_ratio", "j_max", "j_ratio")}}
+        out["junction_v_jump"] = self.jumps[0].tolist()
+        out["junction_a_jump"] = self.jumps[1].tolist()
+        dev = self.feed_move if self.feed_move.count else self.all_samples
+        out.update(dev.result(self.tolerance))
+        if self.feed_count:
+            out["feed_max_ratio"] = self.feed_max
+            out["feed_mean_ratio"] = self.feed_sum / self.feed_count
+        else:
+            out["feed_max_ratio"] = out["feed_mean_ratio"] = float("nan")
+        return out
+
+
+def measure_chunks(ref, period_s: float, chunks, first, last, planned_feed=None,
+                   counts: bool = False) -> StreamMeasures:
+    """``StreamMeasures`` fed with ``chunks`` of (joints, motion block of each sample or None, quat or None)."""
+    acc = StreamMeasures(ref, period_s, first, last, planned_feed, counts)
+    for joints, block, quat in chunks:
+        acc.update(joints, block, quat)
+    return acc
+
+
+def spool_chunks(ref, spool: SampleSpool):
+    """A spool's chunks as ``measure_chunks`` takes them: each sample's program row made its motion block."""
+    for _, joints, rows, quat in spool.chunks():
+        yield joints, ref.block_of_rows(rows), quat
+
+
+def array_chunks(joints, rows=None, quat=None, size: int = MEASURE_CHUNK):
+    """Whole arrays handed on as ``measure_chunks``' chunks (the same fixed runs of samples as a spool's)."""
+    m = np.shape(joints)[0]
+    for a in range(0, m, size):
+        yield (joints[a:a + size], None if rows is None else rows[a:a + size],
+               None if quat is None else quat[a:a + size])
+
+
+# -- JSON with long arrays written a slice at a time ----------------------------------------------------------
+
+JSON_SLICE = 65536
+_TOKEN = "\x00cncmotion-array-{}\x00"
+
+
+def dump_json(doc, f, indent: int, sort_keys: bool = False, default=None, allow_nan: bool = True) -> None:
+    """``json.dump(doc, f, indent=indent, ...)`` where every numpy array in ``doc`` (dict values, any depth) is
+    written as the list ``json.dump`` would write, NaN as null, a slice of ``JSON_SLICE`` values at a time."""
+    arrays = []
+
+    def swap(node):
+        if isinstance(node, dict):
+            return {k: swap(v) for k, v in node.items()}
+        if isinstance(node, (list, tuple)):
+            return [swap(v) for v in node]
+        if isinstance(node, np.ndarray) and node.ndim == 1:
+            arrays.append(node)
+            return _TOKEN.format(len(arrays) - 1)
+        return node
+
+    text = json.dumps(swap(doc), indent=indent, sort_keys=sort_keys, default=default, allow_nan=allow_nan)
+    pos = 0
+    tokens = re.compile(re.escape(json.dumps(_TOKEN)).replace(r"\{\}", "([0-9]+)"))
+    for found in tokens.finditer(text):
+        arr, at, token = arrays[int(found.group(1))], found.start(), found.group(0)
+        f.write(text[pos:at])
+        line = text[text.rfind("\n", 0, at) + 1:at]
+        outer = " " * (len(line) - len(line.lstrip(" ")))
+        inner = outer + " " * indent
+        if not arr.size:
+            f.write("[]")
+        else:
+            f.write("[\n")
+            for a in range(0, arr.size, JSON_SLICE):
+                values = arr[a:a + JSON_SLICE].tolist()
+                cells = ("null" if v != v else repr(v) if isinstance(v, float) else json.dumps(v) for v in values)
+                f.write((",\n" if a else "") + ",\n".join(inner + c for c in cells))
+            f.write("\n" + outer + "]")
+        pos = at + len(token)
+    f.write(text[pos:])
+
+
+__all__ = ["MEASURE_CHUNK", "SampleSpool", "StreamMeasures", "array_chunks", "dump_json", "measure_chunks",
+           "spool_chunks"]
