@@ -169,11 +169,7 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
                 np.arange(n_seg), (p.shape[0], n_seg))
             best_d[lo:lo + chunk], best_s[lo:lo + chunk] = _nearest_candidate(p, a, b, cand, spherical)
         return (best_d, best_s) if return_segment else best_d
-    pts, seg = _dense_path(vertices, spherical)
-    tree = cKDTree(pts)
-    # every point of the path lies within ``gap`` (tree metric) of a dense point of its own segment or of the
-    # next one's start
-    gap = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1))) if pts.shape[0] > 1 else 0.0
+    tree, seg, gap = _path_tree(vertices, spherical, cKDTree)
     best_d = np.empty(samples.shape[0])
     best_s = np.empty(samples.shape[0], dtype=np.int64)
     # samples in chunks: the candidates' coordinates are (chunk, 2 k + 1, 3) arrays, a few hundred MB at once
@@ -183,6 +179,28 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _tree_nearest(
             tree, seg, gap, part, vertices, spherical)
     return (best_d, best_s) if return_segment else best_d
+
+
+# the trees of the last paths searched (a stream measured a chunk of samples at a time searches the same paths
+# again): (spherical, shape, digest of the vertices) -> (tree, segment of each dense point, gap)
+_TREES: dict = {}
+TREES_KEPT = 2          # the tool tip's path and the tool axis's
+
+
+def _path_tree(vertices: np.ndarray, spherical: bool, tree_class):
+    """The k-d tree over the dense points of the path (``_dense_path``), the segment of each point and the
+    largest spacing of the points ``gap``: every point of the path lies within ``gap`` (tree metric) of a dense
+    point of its own segment or of the next one's start.  Kept for the ``TREES_KEPT`` paths searched last."""
+    import hashlib
+    key = (bool(spherical), vertices.shape, hashlib.blake2b(np.ascontiguousarray(vertices).data).hexdigest())
+    if key in _TREES:
+        return _TREES[key]
+    pts, seg = _dense_path(vertices, spherical)
+    gap = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1))) if pts.shape[0] > 1 else 0.0
+    while len(_TREES) >= TREES_KEPT:
+        del _TREES[next(iter(_TREES))]
+    _TREES[key] = entry = (tree_class(pts), seg, gap)
+    return entry
 
 
 def _tree_nearest(tree, seg: np.ndarray, gap: float, part: np.ndarray, vertices: np.ndarray, spherical: bool):
