@@ -1,7 +1,8 @@
 """Distance of points from a path: a polyline in space (mm) or great-circle arcs on the unit sphere (rad).
 
 ``nearest_path_distance`` gives each sample's distance from the nearest point of the whole path (and, if asked,
-the nearest segment): what ``compare`` measures tool-tip and tool-axis deviations with.
+the nearest segment): what ``compare`` measures tool-tip and tool-axis deviations with.  The trees of the last
+two paths searched are kept (a stream measured a chunk at a time searches the same paths again).
 
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
@@ -148,6 +149,8 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
 
     samples = np.asarray(samples, dtype=float)
     vertices = np.asarray(vertices, dtype=float)
+    if not return_segment and vertices.shape[0] > 2:
+        vertices = _without_repeats(vertices)
     if vertices.shape[0] == 1:
         d = _angle(samples, vertices[0]) if spherical else np.linalg.norm(samples - vertices[0], axis=1)
         return (d, np.zeros(samples.shape[0], dtype=int)) if return_segment else d
@@ -179,6 +182,18 @@ def nearest_path_distance(samples: np.ndarray, vertices: np.ndarray, spherical: 
         best_d[lo:lo + part.shape[0]], best_s[lo:lo + part.shape[0]] = _tree_nearest(
             tree, seg, gap, part, vertices, spherical)
     return (best_d, best_s) if return_segment else best_d
+
+
+def _without_repeats(vertices: np.ndarray) -> np.ndarray:
+    """The vertices without those equal to the one before (at least two kept): the same path, the same distances
+    (a zero-length segment's distance is its end's, which the segments beside it measure too), and no k-d tree
+    over thousands of coincident dense points (a 3-axis program's constant tool axis), whose every query then
+    visits all of them."""
+    keep = np.concatenate(([True], np.any(vertices[1:] != vertices[:-1], axis=1)))
+    if keep.all():
+        return vertices
+    kept = vertices[keep]
+    return kept if kept.shape[0] > 1 else vertices[:2]
 
 
 # the trees of the last paths searched (a stream measured a chunk of samples at a time searches the same paths
