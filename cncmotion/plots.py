@@ -19,7 +19,10 @@ each run's difference from the first, against progress or line), ``feed``
 (the programmed feed and each run's program-axis speed; below it, the time each run has lost against the
 programmed feed so far, block by block) and ``derivatives_<joint>`` (velocity, acceleration and jerk as
 backward differences at the period, with the machine's limits +-vmax, amax, jmax drawn).
-Streams are in output units (mm, deg).
+Streams are in output units (mm, deg).  Each curve is drawn as a min/max envelope of at most ``PLOT_POINTS``
+points (``envelope``: every peak survives), as its caption says; a spooled run (``compare``'s) is placed a
+chunk of samples at a time and kept as such an envelope (``plot_runs``), so the figures' memory does not grow
+with the run.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ from .fileio import atomic_output
 X_AXES = ("progress", "line", "time")
 
 PLOT_POINTS = 4000
+ENVELOPE_NOTE = (f"; each curve drawn as a min/max envelope of at most {PLOT_POINTS} points a run (every peak kept; "
+                 "a long run is read a chunk at a time and kept as such an envelope)")
 
 
 def _pyplot():
@@ -101,6 +106,13 @@ class RunView:
     line: np.ndarray            # (m,) source line position
     speed: np.ndarray           # (m,) program-axis speed, mm/s (deg/s in rotary-only blocks)
     lag_s: np.ndarray           # (m,) time lost so far against the programmed feeds (rapids count none)
+    # a run placed a chunk at a time (``plot_runs.spooled_run_view``): the arrays above hold only the samples of
+    # a min/max envelope; derivs[joint][order]: that joint's v, a, j envelope ({"t", "progress", "line", "d"});
+    # grid: (progress values, joints there) for ``closeup_place``; dense: every sample of the close-up's stretch
+    derivs: list | None = None
+    grid: tuple | None = None
+    dense: "RunView | None" = None
+    source: tuple | None = None
 
     def x(self, axis: str) -> np.ndarray:
         return {"progress": self.progress, "line": self.line, "time": self.t}[axis]
@@ -223,12 +235,23 @@ def _on_grid(view: ProgramView, runs: dict[str, RunView], grid: np.ndarray) -> d
     """name -> (grid, nj) joints of each run at the progress values ``grid``; with one run, the keys joined
     joint-linearly along the progress as a second curve ("keys, joint-linear")."""
     nj = view.key_joints.shape[1]
-    out = {name: np.stack([np.interp(grid, r.progress, r.joints[:, i]) for i in range(nj)], 1)
-           for name, r in runs.items()}
+
+    def at_grid(r: RunView) -> np.ndarray:
+        if r.grid is not None and r.grid[0].shape == grid.shape and np.array_equal(r.grid[0], grid):
+            return r.grid[1]                 # found a chunk at a time from every sample
+        r = r.dense if r.dense is not None else r
+        return np.stack([np.interp(grid, r.progress, r.joints[:, i]) for i in range(nj)], 1)
+    out = {name: at_grid(r) for name, r in runs.items()}
     if len(out) < 2:
         keys = np.stack([np.interp(grid, view.key_progress, view.key_joints[:, i]) for i in range(nj)], 1)
         out = {"keys, joint-linear": keys, **out}
     return out
+
+
+def closeup_grid(view: ProgramView) -> np.ndarray:
+    """The progress values ``closeup_place`` compares the runs at."""
+    end = float(view.key_progress[-1])
+    return np.linspace(0.0, end, CLOSEUP_GRID) if end > 0 else np.zeros(1)
 
 
 def closeup_place(view: ProgramView, runs: dict[str, RunView]) -> tuple[float, float, int, float]:
@@ -236,8 +259,7 @@ def closeup_place(view: ProgramView, runs: dict[str, RunView]) -> tuple[float, f
     in that joint's units).  Differences are compared across joints scaled by the largest range of the
     joints of the same unit (a joint that hardly moves does not count for more); the
     close-up spans the stretch where the difference stays above a quarter of its peak, three times over."""
-    end = float(view.key_progress[-1])
-    grid = np.linspace(0.0, end, CLOSEUP_GRID) if end > 0 else np.zeros(1)
+    grid = closeup_grid(view)
     stack = np.stack(list(_on_grid(view, runs, grid).values()))          # (curves, grid, nj)
     nj = stack.shape[2]
     span = np.ptp(np.concatenate([stack.reshape(-1, nj), view.key_joints]), axis=0)
@@ -328,7 +350,7 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
     axes[0, 0].legend(loc="best", fontsize=8)
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title("Joint displacements" + suffix)
-    yield "joints", "Joint displacements against " + xlabel.split(":")[0].split(" [")[0], fig
+    yield "joints", "Joint displacements against " + xlabel.split(":")[0].split(" [")[0] + ENVELOPE_NOTE, fig
 
     # C-space of the two rotary joints
     rot = np.flatnonzero(view.rotary)
@@ -382,7 +404,8 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
     ax.set_xlabel(xlabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, title="at the end", title_fontsize=8)
-    yield "feed", "Programmed feed against each run's feed, and the time lost block by block (rapids excluded)", fig
+    yield "feed", ("Programmed feed against each run's feed, and the time lost block by block (rapids excluded)"
+                   + ENVELOPE_NOTE), fig
 
     # velocity, acceleration, jerk per joint, with the machine's limits
     for i in moving:
@@ -390,10 +413,8 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
         peaks = np.zeros(3)
         for s, name in enumerate(names):
             r = runs[name]
-            dt = r.t[1] - r.t[0] if r.t.size > 1 else 1.0
-            for row, d in enumerate(backward_differences(r.joints[:, i:i + 1], dt)):
-                x = r.x(x_axis)[row + 1:row + 1 + d.shape[0]]
-                axes[row].plot(*envelope(x, d[:, 0]), lw=1.0, label=name, **_style(s))
+            for row, (x, d) in enumerate(_derivatives(r, i, x_axis)):
+                axes[row].plot(*envelope(x, d), lw=1.0, label=name, **_style(s))
                 if d.size:
                     peaks[row] = max(peaks[row], float(np.max(np.abs(d))))
         for row, (q, p) in enumerate((("v", "/s"), ("a", "/s^2"), ("j", "/s^3"))):
@@ -416,7 +437,18 @@ def comparison_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str 
         fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, loc="upper center", ncol=len(names) + 1,
                    bbox_to_anchor=(0.5, 0.955), frameon=False)
         axes[-1].set_xlabel(xlabel)
-        yield f"derivatives_{view.joint_names[i]}", f"{view.joint_names[i]}: velocity, acceleration and jerk", fig
+        yield (f"derivatives_{view.joint_names[i]}", f"{view.joint_names[i]}: velocity, acceleration and jerk"
+               + ENVELOPE_NOTE, fig)
+
+
+def _derivatives(r: RunView, i: int, x_axis: str):
+    """(x, value) of joint i's velocity, acceleration and jerk: backward differences of the run's samples, each
+    at the sample it ends at, or a spooled run's envelopes of them (``RunView.derivs``)."""
+    if r.derivs is not None:
+        return [(e[x_axis if x_axis != "time" else "t"], e["d"]) for e in r.derivs[i]]
+    dt = r.t[1] - r.t[0] if r.t.size > 1 else 1.0
+    return [(r.x(x_axis)[row + 1:row + 1 + d.shape[0]], d[:, 0])
+            for row, d in enumerate(backward_differences(r.joints[:, i:i + 1], dt))]
 
 
 def render_figures(view: ProgramView, runs: dict[str, RunView], x_axis: str = "progress", title: str = ""):

@@ -240,3 +240,48 @@ def _program_text(name):
     if name == "table31":
         return (PROGRAMS / TABLE_31).read_text()
     return "\n".join(IMPELLER.read_text().splitlines()[:260]) + "\nM2\n"
+
+
+def test_a_spooled_run_is_placed_as_the_whole_run_in_bounded_points(monkeypatch):
+    """``plot_runs.spooled_run_view`` (bins of 70 samples, C-space every 28th) keeps samples placed exactly as
+    ``plots.run_view`` places the whole run, every peak of every curve, the joints on the close-up grid, and the
+    close-up's stretch whole."""
+    from cncmotion import plot_runs
+    from cncmotion.differences import backward_differences
+    from cncmotion.plots import _on_grid, closeup_grid, closeup_place, program_view, run_view
+    monkeypatch.setattr(plot_runs, "ENVELOPE_BINS", 200)
+    monkeypatch.setattr(plot_runs, "CSPACE_POINTS", 500)
+    program = parse_file(PROGRAMS / TABLE_31)
+    machine = load_machine(THESIS)
+    report, streams = compare_program(program, machine, ["linear", "biarc"], {"biarc": PROJECTED}, 90.0,
+                                      window_blocks=2)
+    try:
+        ref = ProgramReference(program, machine)
+        view = program_view(ref, machine)
+        runs = {}
+        for name, s in streams.items():
+            whole = run_view(view, ref, machine, s.t_s, s.joints, s.period_s, ref.block_of_rows(s.block))
+            r = plot_runs.spooled_run_view(view, ref, machine, s, closeup_grid(view))
+            k = np.round(r.t / s.period_s).astype(int)
+            assert r.t.size < s.n / 4
+            for key in ("joints", "block", "progress", "line", "speed", "lag_s"):
+                assert np.array_equal(getattr(r, key), getattr(whole, key)[k]), key
+            for key in ("joints", "speed", "lag_s"):
+                assert np.array_equal(getattr(r, key).max(axis=0), getattr(whole, key).max(axis=0)), key
+                assert np.array_equal(getattr(r, key).min(axis=0), getattr(whole, key).min(axis=0)), key
+            for i in range(machine.n_joints):
+                for row, d in enumerate(backward_differences(whole.joints[:, i], s.period_s)):
+                    assert r.derivs[i][row]["d"].max() == d.max() and r.derivs[i][row]["d"].min() == d.min()
+            assert np.array_equal(r.grid[1], _on_grid(view, {name: whole}, closeup_grid(view))[name])
+            runs[name] = (whole, r)
+        centre, half, _, _ = closeup_place(view, {n: w for n, (w, _) in runs.items()})
+        assert (centre, half) == closeup_place(view, {n: r for n, (_, r) in runs.items()})[:2]
+        for name, (whole, r) in runs.items():
+            dense = plot_runs.closeup_run(view, ref, machine, r, centre - half, centre + half).dense
+            k = np.round(dense.t / streams[name].period_s).astype(int)
+            assert np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))
+            inside = np.flatnonzero((whole.progress >= centre - half) & (whole.progress <= centre + half))
+            assert k[0] <= inside[0] and k[-1] >= inside[-1]
+            assert np.array_equal(dense.progress, whole.progress[k]) and np.array_equal(dense.joints, whole.joints[k])
+    finally:
+        close_streams(streams)

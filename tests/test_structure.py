@@ -41,7 +41,7 @@ STAGES = [
     {"pipeline"},                                                   # program + machine -> Trajectory
     {"emit"},                                                       # Trajectory -> stream files
     {"streaming"},                                                  # the pipeline a window at a time, spooled
-    {"compare", "nearest_path", "reference_path", "block_time", "stream_measures", "plots", "comparison_page", "hal",
+    {"compare", "nearest_path", "reference_path", "block_time", "stream_measures", "plots", "plot_runs", "comparison_page", "hal",
      "sweep", "fourbar", "synthetic"},                              # analyses beside the flow
     {"commands"},                                                   # the command line's verbs
     {"cli", "__main__"},

@@ -5,7 +5,7 @@ law, planned a window of blocks at a time (``cncmotion.streaming``) and spooled 
 ``cncmotion.compare.stream_metrics`` on the joints each one emits (realized tool tip and tool axis by forward
 kinematics), taken a chunk of samples at a time (``cncmotion.stream_measures``), so memory does not grow with
 the run's samples (per-block arrays only: the reference path, the per-block time account).  ``--plot`` and
-``--html`` read each run whole.  ``--against FILE`` adds a recorded joint stream of the
+``--html`` read each run a chunk at a time too, keeping a min/max envelope of its curves (``plot_runs``).  ``--against FILE`` adds a recorded joint stream of the
 same program (read by ``cncmotion.emit.readers``, as ``cncmotion check`` reads it: LinuxCNC's recordings,
 halsampler text, a stream of ours in any format, CSV, NPY/NPZ) as one more column; it has no block index,
 so its junctions and feeds are those of the nearest programmed segment.  After the table, each
@@ -237,8 +237,11 @@ def close_streams(streams: dict) -> None:
 
 
 def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
-    """Every run placed along the program (``cncmotion.plots``) and the figures rendered."""
-    from ..plots import program_view, render_figures, run_view
+    """Every run placed along the program (``cncmotion.plots``) and the figures rendered.  A spooled run is read a
+    chunk at a time and kept as a min/max envelope of its samples (``plot_runs``): the place where the runs
+    differ most is found from every sample, and that stretch read again whole for the close-up."""
+    from ..plot_runs import closeup_run, spooled_run_view
+    from ..plots import closeup_grid, closeup_place, program_view, render_figures, run_view
 
     view = program_view(ref, machine)
     runs = {}
@@ -247,7 +250,10 @@ def _figures(report, streams, ref: ProgramReference, machine, x_axis: str):
             t, joints = s
             runs[name] = run_view(view, ref, machine, t, joints, machine.period_s)
         else:
-            runs[name] = run_view(view, ref, machine, s.t_s, s.joints, s.period_s, ref.block_of_rows(s.block))
+            runs[name] = spooled_run_view(view, ref, machine, s, closeup_grid(view))
+    centre, half, _, _ = closeup_place(view, runs)
+    lo, hi = max(centre - half, 0.0), min(centre + half, float(view.key_progress[-1]))
+    runs = {name: closeup_run(view, ref, machine, r, lo, hi) if r.source is not None else r for name, r in runs.items()}
     return render_figures(view, runs, x_axis, f"{report['program'].rsplit('/', 1)[-1]} on {report['machine']}")
 
 
