@@ -82,12 +82,15 @@ class ProgramReference:
                 parts.append(self._part(blocks, machine, first=not parts, offset=sum(p["n"] for p in parts)))
         if not parts:
             raise no_motion_error()
-        whole = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k not in ("n", "sagitta")}
+        self.sagitta_mm = max(p["sagitta"] for p in parts)
+        whole = {}
+        for k in [k for k in parts[0] if k not in ("n", "sagitta")]:     # a column at a time: the chunks' copies
+            whole[k] = np.concatenate([p.pop(k) for p in parts])        # go as the whole one is made
+        del parts
         self.blocks = blocks = ReferenceBlocks(whole)
         self.key_joints = whole["key_joints"]
         # the programmed path: block end points, arcs densified within ``sagitta_mm`` (``reference_path``)
         self.key_tip_mm, self.key_axis, self.segment_block = whole["tip"], whole["axis"], whole["segment_block"]
-        self.sagitta_mm = max(p["sagitta"] for p in parts)
         self.programmed_s = whole["programmed_s"]
         self.programmed_s[-1] += context.dwell_after_s
         self.width = whole["width"]                      # each block's length along F's measure (``plots``)
