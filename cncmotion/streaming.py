@@ -145,7 +145,9 @@ class _Streamer:
         self.forbidden = set()          # blocks a cut may not be taken before (a later window reached back past it)
         self.warnings = {}
         self.stats = {"windows": 0, "windows_planned_again": 0, "chains": 0, "replans": 0,
-                      "window_blocks_max": 0, "blocks_planned": 0}
+                      "window_blocks_max": 0, "blocks_planned": 0,
+                      # the time law's per-chain figures over every chain (``plan_time_law``'s stats)
+                      "fir_taps_max": 0, "fir_fallback": False, "limits_spread": True}
 
     def _span_first(self):
         src = self.src
@@ -302,6 +304,9 @@ class _Streamer:
         # (a copy: a view would keep the window's joints alive in every _Written kept)
         lead = (joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]).copy()
         self.stats["replans"] = max(self.stats["replans"], int(law.stats.get("replans", 0)))
+        self.stats["fir_taps_max"] = max(self.stats["fir_taps_max"], int(law.stats.get("fir_taps_max", 0)))
+        self.stats["fir_fallback"] = self.stats["fir_fallback"] or bool(law.stats.get("fir_fallback", False))
+        self.stats["limits_spread"] = self.stats["limits_spread"] and bool(law.stats.get("limits_spread", True))
         for w in law.warnings:
             self.warnings.setdefault(w, None)
         origin = (law.chains.origin_at(end_block, inside_path=not _is_span_start(self._span_first(), cut))

@@ -169,12 +169,14 @@ def test_dump_json_writes_what_json_dump_writes(monkeypatch):
                                   "(no blocks)\n"], ids=["square-ac", "tcp-switches", "empty"])
 def test_blocks_json_written_a_chunk_at_a_time_is_the_whole_document(tmp_path, monkeypatch, text):
     """``blocks --format json`` in chunks of 3 rows writes what ``json.dump`` of the whole program's rows wrote."""
+    from cncmotion.commands import blocks as blocks_command
     from cncmotion.commands.blocks import _json_cell, block_columns
     from cncmotion.gcode import chunks as gcode_chunks
     path = PROGRAMS / SQUARE if text is None else tmp_path / "p.ngc"
     if text is not None:
         path.write_text(text)
     monkeypatch.setattr(gcode_chunks, "DEFAULT_CHUNK_BYTES", 40, raising=False)
+    monkeypatch.setattr(blocks_command, "JSON_GROUP_ROWS", 2)
     out = tmp_path / "blocks.json"
     with pytest.raises(SystemExit) as exit_status:
         main(["blocks", str(path), "--format", "json", "-o", str(out)])
@@ -226,6 +228,9 @@ def test_streamed_report_equals_the_whole_program_report(tmp_path, monkeypatch, 
         traj.joints_out(), traj.period_s, machine.vmax * scale, machine.amax * scale, machine.jmax * scale,
         joint_names=machine.joint_names)))
     assert rep["samples"] == traj.n_samples and rep["duration_s"] == traj.duration_s
+    for key in ("replans", "fir_taps_max", "fir_fallback", "limits_spread"):      # per chain: over every window
+        assert rep["time_law"][key] == traj.stats[key], key
+    assert rep["time_law"]["windows"] > 1
     want = tool_velocity_summary(traj)
     got = rep["tool_velocity"]
     assert (got is None) == (want is None)

@@ -187,6 +187,9 @@ def _empty_columns(program, options, src) -> list[str]:
     return [c[0] for c in block_arrays(parse_file(program, **options), src.axes_used)]
 
 
+JSON_GROUP_ROWS = 2000      # rows of a chunk made Python objects and encoded at a time
+
+
 def _write_json(src, output, options) -> None:
     """The JSON document ``json.dump(doc, f, indent=1)`` writes, its blocks a chunk of rows at a time (no Python
     object per block of the program is held)."""
@@ -202,10 +205,12 @@ def _write_json(src, output, options) -> None:
                 f.write(head[:-len("[]\n}")] + "[\n")
             else:
                 f.write(",\n")
-            lists = _as_lists(cols)
-            rows = [dict(zip(names, map(_json_cell, row))) for row in zip(*[c[1] for c in lists])]
-            text = json.dumps(rows, indent=1, allow_nan=False)      # "[\n {...},\n {...}\n]", one level shallower
-            f.write("\n".join(" " + line for line in text[2:-2].split("\n")))
+            for a in range(0, chunk.n_blocks, JSON_GROUP_ROWS):
+                group = [(name, TextColumn(v.codes[a:a + JSON_GROUP_ROWS], v.texts) if isinstance(v, TextColumn)
+                          else v[a:a + JSON_GROUP_ROWS]) for name, v in cols]
+                rows = [dict(zip(names, map(_json_cell, row))) for row in zip(*[c[1] for c in _as_lists(group)])]
+                text = json.dumps(rows, indent=1, allow_nan=False)  # "[\n {...},\n {...}\n]", one level shallower
+                f.write((",\n" if a else "") + "\n".join(" " + line for line in text[2:-2].split("\n")))
             tcp = _tcp_after(cols)
         if head is None:
             f.write(_json_head(src, _empty_columns(src.filename, options, src)))
