@@ -48,7 +48,10 @@ FEED = 1200.0
 # peak RSS MiB measured before the chunked reading (the Program and the MotionBlocks held whole): windows by
 # bench_memory on f4ac554 (the README's figure); blocks by this benchmark's child on 15cb045 (11.8 s wall, the
 # same CSV byte for byte); 10 M was never run
-PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705}
+# report and blocks-json: the whole-program code (convert --report planned the program at once, blocks --format
+# json held every row as a dict) as main had it at f0957f2, measured by this benchmark's child
+PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705, ("report", 100000): 465,
+            ("blocks-json", 100000): 180, ("blocks-json", 1000000): 1528}
 LIMIT_ARGS = ["--max-samples", "1000000000", "--max-motion-hours", "1000", "--max-grid-points", "1000000000"]
 
 
