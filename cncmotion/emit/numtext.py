@@ -52,6 +52,9 @@ def _powers_of_ten():
 
 _TEN_HI, _TEN_LO = _powers_of_ten()
 _EXACT_TEN = np.array([10.0 ** q for q in range(23)])     # exact doubles
+_NEAR_TEN = np.array([float(Fraction(10) ** q) for q in range(_E_MIN - 1, _E_MAX + 2)])   # 10^q, q = -25 .. 25
+_LOG10_2 = 0.30102999566398120
+_DIGIT_PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode("ascii"), dtype=np.uint8).copy()
 
 
 @inline_kernel
@@ -72,12 +75,30 @@ def _two_product(a, b):
 @inline_kernel
 def _write_digits(out, pos, n, count):
     """Write the ``count`` decimal digits of the integer n (leading zeros included); returns the new position."""
-    u = np.uint64(n)                       # unsigned: division by the constant 10 compiles to a multiply
-    ten = np.uint64(10)
-    for k in range(count - 1, -1, -1):
-        out[pos + k] = np.uint8(48) + np.uint8(u % ten)
-        u //= ten
+    u = np.uint64(n)                       # unsigned: division by a constant compiles to a multiply
+    hundred = np.uint64(100)
+    k = count
+    while k >= 2:                          # two digits at a time from the table of pairs "00" .. "99"
+        q = u // hundred
+        r = np.int64(u - q * hundred)
+        out[pos + k - 1] = _DIGIT_PAIRS[2 * r + 1]
+        out[pos + k - 2] = _DIGIT_PAIRS[2 * r]
+        u = q
+        k -= 2
+    if k:
+        out[pos] = np.uint8(48) + np.uint8(u)
     return pos + count
+
+
+@inline_kernel
+def _write_digits_split(out, pos, n, count):
+    """``_write_digits`` of 9 to 17 digits as two independent halves (n // 10^8 and n % 10^8), whose divisions
+    then overlap; returns the new position."""
+    u = np.uint64(n)
+    e8 = np.uint64(100000000)
+    hi = u // e8
+    _write_digits(out, pos, hi, count - 8)
+    return _write_digits(out, pos + count - 8, u - hi * e8, 8)
 
 
 @inline_kernel
@@ -96,22 +117,28 @@ def _write_integer(out, pos, n):
 
 
 @inline_kernel
-def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos):
-    """``'%.{precision}g' % x`` into out at pos (``digits``: 17 bytes of scratch); returns the new position, or
-    -1 when Python must do it."""
+def _format_g(x, precision, ten_hi, ten_lo, exact_ten, cell, bits, out, pos):
+    """``'%.{precision}g' % x`` into out at pos (``cell``: one float64 of scratch, ``bits`` its int64 view);
+    returns the new position, or -1 when Python must do it."""
     if x == 0.0:
         out[pos] = 48
         return pos + 1
     if not np.isfinite(x):
         return -1
     a = abs(x)
-    e = int(np.floor(np.log10(a)))
+    # e = floor(log10 a), estimated from the binary exponent (a = m 2^k, 1 <= m < 2: log10 a lies in
+    # [k log10 2, (k + 1) log10 2), so floor(k log10 2) is e or e - 1) and one comparison with the double
+    # nearest 10^(e + 1); the loop below settles it exactly either way
+    cell[0] = a
+    e = int(np.floor(((bits[0] >> 52) - 1023) * _LOG10_2))
+    if _E_MIN - 1 <= e <= _E_MAX and a >= _NEAR_TEN[e + 1 - (_E_MIN - 1)]:
+        e += 1
     low = exact_ten[precision - 1]
     high = exact_ten[precision]
     s = 0.0
     err = 0.0
     found = False
-    for _ in range(3):                     # log10 can be one off near a power of ten
+    for _ in range(3):                     # the estimate can be one off
         if e < _E_MIN or e > _E_MAX:
             return -1
         i = precision - 1 - e - _P_MIN
@@ -142,40 +169,33 @@ def _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos):
     if x < 0.0:
         out[pos] = 45
         pos += 1
-    _write_digits(digits, 0, n, precision)
-    used = precision
-    while used > 1 and digits[used - 1] == 48:
-        used -= 1
-    if -4 <= e < precision:
-        if e >= 0:
-            for k in range(e + 1):
-                out[pos] = digits[k]
-                pos += 1
-            if used > e + 1:
-                out[pos] = 46
-                pos += 1
-                for k in range(e + 1, used):
-                    out[pos] = digits[k]
-                    pos += 1
-        else:
-            out[pos] = 48
-            out[pos + 1] = 46
-            pos += 2
-            for k in range(-e - 1):
-                out[pos] = 48
-                pos += 1
-            for k in range(used):
-                out[pos] = digits[k]
-                pos += 1
-        return pos
-    out[pos] = digits[0]
-    pos += 1
-    if used > 1:
-        out[pos] = 46
-        pos += 1
-        for k in range(1, used):
-            out[pos] = digits[k]
-            pos += 1
+    # the digits are written once, where they end up (one byte right of the first for the point after it, or
+    # after "0.000"), the fraction's trailing zeros then dropped, and the point with them when none is left
+    fixed = -4 <= e < precision
+    first = pos + 1
+    if e < 0 and fixed:
+        out[pos] = 48
+        out[pos + 1] = 46
+        first = pos + 1 - e
+        for k in range(pos + 2, first):
+            out[k] = 48
+    end = _write_digits_split(out, first, n, precision)
+    if e < 0 and fixed:
+        while end > first + 1 and out[end - 1] == 48:
+            end -= 1
+        return end
+    lead = e + 1 if fixed else 1           # digits before the point
+    for k in range(lead):
+        out[pos + k] = out[pos + 1 + k]
+    point = pos + lead
+    out[point] = 46
+    while end > point + 1 and out[end - 1] == 48:
+        end -= 1
+    if end == point + 1:
+        end = point
+    if fixed:
+        return end
+    pos = end
     out[pos] = 101
     out[pos + 1] = 45 if e < 0 else 43
     pos += 2
@@ -225,7 +245,8 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
     """Every row of ``values`` as a line into ``out``; the cells Python must write are left out and their
     (flat index, byte position) put into ``handed_back``.  Returns (bytes written, cells handed back)."""
     m, nc = values.shape
-    digits = np.empty(17, dtype=np.uint8)
+    cell = np.empty(1)
+    bits = cell.view(np.int64)
     pos = 0
     nb = 0
     for r in range(m):
@@ -233,7 +254,7 @@ def _format_rows(values, kinds, precision, sep, strings, string_start, ten_hi, t
             x = values[r, c]
             kind = kinds[c]
             if kind == 0:
-                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, digits, out, pos)
+                new = _format_g(x, precision, ten_hi, ten_lo, exact_ten, cell, bits, out, pos)
             elif kind == 1:
                 new = _format_repr(x, exact_ten, out, pos)
             elif kind == 2:
