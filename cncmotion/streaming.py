@@ -148,6 +148,7 @@ class _Streamer:
                       "window_blocks_max": 0, "blocks_planned": 0,
                       # the time law's per-chain figures over every chain (``plan_time_law``'s stats)
                       "fir_taps_max": 0, "fir_fallback": False, "limits_spread": True}
+        self._budget_points = [0.0, 0]  # grid points planned with the whole jerk budget, grid points planned
 
     def _span_first(self):
         src = self.src
@@ -204,6 +205,9 @@ class _Streamer:
                 self.progress("windows", cut, self.src.n or self.src.top)
         final = done[-1]
         self.stats.update(windows=len(done) - 1, chains=final.chains, **self.src.stats)
+        # over every window's whole plan (a window plans past its cut, which the next one plans again)
+        whole, planned = self._budget_points
+        self.stats["budget_whole_share"] = whole / planned if planned else 0.0
         replans = self.stats["replans"]
         warnings = ([f"time law re-planned {replans} time(s) where the measured stream exceeded a limit"]
                     if replans else []) + [w for w in self.warnings if not w.startswith("time law re-planned ")]
@@ -307,6 +311,9 @@ class _Streamer:
         self.stats["fir_taps_max"] = max(self.stats["fir_taps_max"], int(law.stats.get("fir_taps_max", 0)))
         self.stats["fir_fallback"] = self.stats["fir_fallback"] or bool(law.stats.get("fir_fallback", False))
         self.stats["limits_spread"] = self.stats["limits_spread"] and bool(law.stats.get("limits_spread", True))
+        points = int(law.stats.get("grid_points", 0))
+        self._budget_points[0] += float(law.stats.get("budget_whole_share", 0.0)) * points
+        self._budget_points[1] += points
         for w in law.warnings:
             self.warnings.setdefault(w, None)
         origin = (law.chains.origin_at(end_block, inside_path=not _is_span_start(self._span_first(), cut))

@@ -231,6 +231,7 @@ def test_streamed_report_equals_the_whole_program_report(tmp_path, monkeypatch, 
     for key in ("replans", "fir_taps_max", "fir_fallback", "limits_spread"):      # per chain: over every window
         assert rep["time_law"][key] == traj.stats[key], key
     assert rep["time_law"]["windows"] > 1
+    assert 0.0 <= rep["time_law"]["budget_whole_share"] <= 1.0      # over the windows' plans, which overlap
     want = tool_velocity_summary(traj)
     got = rep["tool_velocity"]
     assert (got is None) == (want is None)
