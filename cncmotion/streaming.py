@@ -96,8 +96,13 @@ def stream_motion(program, machine, interpolator: str, sink, options: dict | Non
     """Plan ``program`` as ``pipeline.plan_motion`` does and hand its samples to ``sink`` a window at a time
     (module docstring): ``sink.write(joints, rows)`` with joints (k, nj) in internal units and each sample's
     program row, ``sink.mark()`` / ``sink.rewind(mark)`` to take back what a window wrote.  The samples are
-    plan_motion's, byte for byte.  ``limits``: the samples and hours are counted over the whole program (each
-    window may use what the windows before left), the grid points per window.
+    plan_motion's, byte for byte.  A sink whose ``wants_path_poses`` is true is also given ``quat=`` (k, 4),
+    the paths' orientation at the samples (``Trajectory.quat``), and ``block_feed=(first block, feeds)``, the
+    time law's planned feed of the blocks written (``Trajectory.block_feed``).  A sink with a ``window`` method
+    is called ``window(law, begin, n)`` before each write: the window's time law (its ``u``, ``path`` and
+    ``measures``) and the range [begin, n) of its samples written.  ``limits``: the samples and hours are
+    counted over the whole program (each window may use what the windows before left), the grid points per
+    window.
 
     ``program``: a parsed ``Program`` (handed on ``chunk_rows`` rows at a time, default
     ``pipeline.DEFAULT_CHUNK_ROWS``), or a program read a chunk at a time (``gcode.ProgramChunks``: its
@@ -140,7 +145,10 @@ class _Streamer:
         self.forbidden = set()          # blocks a cut may not be taken before (a later window reached back past it)
         self.warnings = {}
         self.stats = {"windows": 0, "windows_planned_again": 0, "chains": 0, "replans": 0,
-                      "window_blocks_max": 0, "blocks_planned": 0}
+                      "window_blocks_max": 0, "blocks_planned": 0,
+                      # the time law's per-chain figures over every chain (``plan_time_law``'s stats)
+                      "fir_taps_max": 0, "fir_fallback": False, "limits_spread": True}
+        self._budget_points = [0.0, 0]  # grid points planned with the whole jerk budget, grid points planned
 
     def _span_first(self):
         src = self.src
@@ -197,6 +205,9 @@ class _Streamer:
                 self.progress("windows", cut, self.src.n or self.src.top)
         final = done[-1]
         self.stats.update(windows=len(done) - 1, chains=final.chains, **self.src.stats)
+        # over every window's whole plan (a window plans past its cut, which the next one plans again)
+        whole, planned = self._budget_points
+        self.stats["budget_whole_share"] = whole / planned if planned else 0.0
         replans = self.stats["replans"]
         warnings = ([f"time law re-planned {replans} time(s) where the measured stream exceeded a limit"]
                     if replans else []) + [w for w in self.warnings if not w.startswith("time law re-planned ")]
@@ -259,6 +270,7 @@ class _Streamer:
         self.stats["window_blocks_max"] = max(self.stats["window_blocks_max"], end - b0)
         law.spill = np.concatenate(spill) if spill else np.zeros((0, 3), dtype=np.int64)
         law.first_block = b0
+        law.measures = measures
         return law
 
     def _cut(self, b0: int, end: int, law):
@@ -285,10 +297,23 @@ class _Streamer:
         joints = law.joints[begin:n]
         blocks_of = law.block[begin:n] + b0
         self._check_positions(joints, blocks_of, state.samples)
-        self.sink.write(joints, self.src.column("row", blocks_of).astype(np.int32))
+        rows = self.src.column("row", blocks_of).astype(np.int32)
+        if hasattr(self.sink, "window"):        # convert --report: the tool velocity of the window's paths
+            self.sink.window(law, begin, n)
+        if getattr(self.sink, "wants_path_poses", False):       # compare: the interpolated orientations too
+            feed = None if law.block_feed is None else (b0, law.block_feed[:end_block])
+            self.sink.write(joints, rows, quat=_path_quat(law, begin, n), block_feed=feed)
+        else:
+            self.sink.write(joints, rows)
         # (a copy: a view would keep the window's joints alive in every _Written kept)
         lead = (joints[-LEAD_SAMPLES:] if state.lead is None else np.vstack((state.lead, joints))[-LEAD_SAMPLES:]).copy()
         self.stats["replans"] = max(self.stats["replans"], int(law.stats.get("replans", 0)))
+        self.stats["fir_taps_max"] = max(self.stats["fir_taps_max"], int(law.stats.get("fir_taps_max", 0)))
+        self.stats["fir_fallback"] = self.stats["fir_fallback"] or bool(law.stats.get("fir_fallback", False))
+        self.stats["limits_spread"] = self.stats["limits_spread"] and bool(law.stats.get("limits_spread", True))
+        points = int(law.stats.get("grid_points", 0))
+        self._budget_points[0] += float(law.stats.get("budget_whole_share", 0.0)) * points
+        self._budget_points[1] += points
         for w in law.warnings:
             self.warnings.setdefault(w, None)
         origin = (law.chains.origin_at(end_block, inside_path=not _is_span_start(self._span_first(), cut))
@@ -303,6 +328,17 @@ class _Streamer:
             b = int(blocks_of[exc.sample])
             raise KinematicsError(str(exc), sample=before + exc.sample, line=int(self.src.column("line", b)),
                                   expected=exc.expected) from None
+
+
+def _path_quat(law, a: int, b: int) -> np.ndarray:
+    """The paths' orientation (k, 4) at the window's samples [a, b) (``Trajectory.quat``'s, path by path)."""
+    from .timelaw.measure import call_chunked
+    u, index = law.u[a:b], law.path[a:b]
+    quat = np.empty((u.shape[0], 4))
+    for p in np.unique(index).tolist():
+        sel = np.flatnonzero(index == p)
+        quat[sel] = call_chunked(law.measures[p].path, u[sel])[1]
+    return quat
 
 
 def _is_span_start(span_first, block: int) -> bool:
@@ -405,6 +441,10 @@ class SpooledStream:
                               "value must be finite; nothing was written")
         os.pwrite(self.file.fileno(), values.tobytes(), self.rows * self.nj * 8)
         self.rows += values.shape[0]
+
+    def rows_view(self) -> "_SpooledRows":
+        """The samples spooled so far (output units) as row slices read from the file on demand."""
+        return _SpooledRows(self.file.fileno(), self.rows, self.nj)
 
     def write_to(self, path, fmt: str, meta, progress=None) -> None:
         from .emit import DEFAULT_CHUNK_LINES, value_format
