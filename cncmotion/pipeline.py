@@ -8,7 +8,8 @@
 
 ``plan_motion`` is that flow; everything else here is bookkeeping, and ``RollingMotion``: the blocks, checks and
 paths of ``prepare_motion`` for a program handed in chunks of rows, a buffer at a time (``cncmotion.streaming``).  Consecutive runs given to the linear
-interpolator are built as one ``LinearPath`` (it is block-local, so that is the same motion).
+interpolator are built as one ``LinearPath`` (it is block-local, so that is the same motion).  A smooth G93 run's
+block ends are moved to the linear path's (``interpolate.g93_split``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 from .errors import KinematicsError, MotionError, PlanningError, located
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
+from .interpolate.g93_split import linear_split_knots
 from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build
 from .blocks.corners import reduced_runs
 from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs, unconditional_cuts
@@ -129,6 +131,7 @@ def build_measures(blocks, spans, names, machine, build, opts, progress):
             path = build_linear(keys, {})
         elif name in REDUCED_INTERPOLATORS:        # CAM output within the path tolerance: interpolate/reduce.py
             path = reduce_and_build(build, keys, opts)
+            path = linear_split_knots(path, keys, bool(np.all(blocks.feed_mode[f:s] == 93)))
         else:
             path = build(keys, opts)
         if len(path.knots) != s - f + 1:

@@ -11,6 +11,15 @@ joints physically are, expressed in the new coordinates (what LinuxCNC's M428/M4
 changes, TCP switches, G93/G94 changes and corners sharper than ``corner_deg`` between the X Y Z tangents
 (program axis space).  With a smoothing interpolator, rapids and arcs stay with the linear interpolator:
 a rapid must stay the straight move its programmer checked for collisions, and an arc is already exact.
+So does a run of one tool-tip (TCP) line block that moves X Y Z, with a path tolerance (tip and axis above 0; the
+blocks the smooth interpolators reduce, ``interpolate.reduce``, and linear blends): a smooth curve through its
+two keys moves the tip along their chord as the linear path does, and as a path of its own it rests at both ends,
+where the linear path it joins (the linear runs beside it are one path, ``pipeline.path_spans``) blends the
+corners within the tolerance as the linear interpolator does. On the impeller (xyzac-trt, 0.01 mm / 0.1 deg) the
+one-block retract at line 3398 (F318 between a G1 F159 cut and the G0s) cost biarc and subdivision 16 + 11
+samples (ms) over linear's at lines 3398-3399; as linear they take linear's time. Joint programs, rotary-only
+blocks and G61 / tolerance 0 (the exact path; the seeds' examples, Tables 3.1 and 4.1) keep the smoothing
+interpolator.
 """
 
 from __future__ import annotations
@@ -398,7 +407,10 @@ def split_runs(blocks: MotionBlocks, corner_deg: float, interpolator: str, passa
     smoothing = interpolator != "linear"
     first = np.flatnonzero(cut)
     stop = np.append(first[1:], nb)
-    names = tuple("linear" if (not smoothing or rapid[f] or arc[f]) else interpolator for f in first)
+    lone = ((stop - first == 1) & blocks.tcp[first] & (blocks.measure[first] == MEASURE_XYZ)
+            & (blocks.tolerance_mm[first] > 0) & (blocks.tolerance_deg[first] > 0))
+    names = tuple("linear" if (not smoothing or rapid[f] or arc[f] or one) else interpolator
+                  for f, one in zip(first.tolist(), lone.tolist()))
     return Runs(first.astype(np.int64), stop.astype(np.int64), names)
 
 

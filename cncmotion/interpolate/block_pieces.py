@@ -20,7 +20,8 @@ the jump of the second derivatives there, none for a C2 path).
 
 What this changes of the contract: a block's end is the point of the curve nearest its programmed key pose,
 within the path tolerance of it (``reduce`` checks that), not the key pose exactly; the run's ends and every
-key of tolerance 0 are kept, so there they are exact.
+key of tolerance 0 are kept, so there they are exact.  In a G93 run ``g93_split`` moves the block ends along
+the curve to where the linear path's blocks end (its module docstring); the curve is the same.
 """
 
 from __future__ import annotations
