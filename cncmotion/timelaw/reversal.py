@@ -19,7 +19,14 @@ by ``sampling.planned_speed``).  So:
 
 ``reversal_marks`` finds, on a planned profile, the points whose acceleration has an opposite one within one
 check's window in time ((M + ``reach.FILTER_STENCIL``) T on the unfiltered profile's clock) and whose two
-usages of the whole budget sum to more than 1 (|J_s a| / ((1 - share) jmax Tj), the largest over the joints).
+usages of the whole budget sum to more than 1 (|J_s a| / ((1 - share) jmax Tj), the largest over the joints);
+a usage of at most ``NOISE_USE`` on either side is rounding, no reversal: next to a ramp at the whole budget
+(usage 1 up to rounding) any opposite usage above 0 tipped the sum over 1, and the plans of one G0 block of the
+impeller (line 3506, between rests, the same chain in linear's and the smooth motions' plans) differed by 1e-11 in
+the joints' jets (the inverse kinematics seeded at a different path start), so that biarc's got 4 marks at a
+filter of 102 periods and linear's none: biarc chose 61 periods and took 477 ms there against linear's 428.  With
+the floor both take 428 ms; every pinned stream of tests/test_stream_hashes.py but the impeller's three as-written
+smooth rows stays the same.
 ``plan.fastest_fir`` plans each trial filter length with the whole budget, marks, and plans the marked chains
 again (the time it compares is that plan's); ``plan._planned_within_reversals`` starts from the marks of the
 length chosen, plans those points with the half budget (``sampling._Fir.relaxed``) and looks again,
@@ -43,6 +50,7 @@ import numpy as np
 from .profile import _chain_times, _erode_ranges, range_min
 from .reach import FILTER_STENCIL
 
+NOISE_USE = 1e-6            # a usage this small is rounding, not an acceleration (``reversal_marks``)
 REVERSAL_ROUNDS = 3         # plans that add half-budget points; a chain still marked after them gets the half budget
 
 
@@ -87,7 +95,7 @@ def reversal_marks(chains, x: np.ndarray, js: np.ndarray, fir, redo: np.ndarray)
     lo, hi = _erode_ranges(t, window, start, end)
     up_near = -range_min(-up, lo, hi)
     down_near = -range_min(-down, lo, hi)
-    marked = (((up > 0) & (down_near > 0) & (up + down_near > 1.0)) |
-              ((down > 0) & (up_near > 0) & (down + up_near > 1.0)))
+    marked = (((up > NOISE_USE) & (down_near > NOISE_USE) & (up + down_near > 1.0)) |
+              ((down > NOISE_USE) & (up_near > NOISE_USE) & (down + up_near > 1.0)))
     out[idx[marked]] = True
     return out
