@@ -26,7 +26,8 @@ from .plugin_options import RegistryChoice
 # A 40 mm square with rounded corners cut with the tool tilted, after programs/square-ac.ngc; {r1} and {r2} are
 # the machine's two rotary axis letters.  TCP (M428) is switched on and off so both kinds of run are planned;
 # the slow first side (40 s, longer than timelaw.measure.CHUNK samples at 1 ms) takes the chunked joint
-# evaluation and its pole-zone test, which only long runs call.
+# evaluation and its pole-zone test, which only long runs call.  A lone TCP line block is the linear path's
+# (blocks.segment.split_runs): the two blocks after the last dwell are the smooth TCP run that warms those kernels.
 WARMUP_PROGRAM = """\
 G21 G90 G94 G17 G40 G49 G54 G64 P0.01
 G0 Z30 {r1}0 {r2}0
@@ -42,6 +43,9 @@ G3 X30 Y-20 I0 J10 {r2}90 F12
 G94
 G2 X20 Y-10 I-10 J0 F600
 G1 X20 Y0 {r1}-15 {r2}45 F600
+G4 P0.01
+G1 X20 Y5
+G1 X20 Y10
 G0 Z30
 M429
 G0 X0 Y0 {r1}0 {r2}0
