@@ -143,6 +143,35 @@ def test_reversal_marks_find_a_reversal_within_a_filter_length_only():
     assert not marks(s, x).any()
 
 
+def test_a_rounding_sized_opposite_acceleration_is_no_reversal():
+    """Right after a ramp at the whole budget (usage 1), an opposite acceleration of usage 1e-9 (the size of the
+    jets' rounding between two plans of one chain) is not a reversal (``NOISE_USE``), one of usage 1e-4 is: the
+    two sides then sum to more than the whole budget."""
+    from types import SimpleNamespace
+
+    from cncmotion.timelaw.reversal import NOISE_USE
+
+    T, M, jmax = 1e-3, 20, 1000.0
+    full = jmax * M * T
+    ds = 1e-4
+
+    def marks(opposite_use):
+        up = np.arange(0.0, 0.5 / (2 * full) + 1e-15, ds)              # x = 2 a s up to 0.5 (mm/s)^2
+        x_up = 2 * full * up
+        down = up[-1] + ds * np.arange(1, 40)                         # then decelerating at opposite_use x full
+        x_down = x_up[-1] - 2 * opposite_use * full * (down - up[-1])
+        s, x = np.concatenate((up, down)), np.concatenate((x_up, x_down))
+        n = s.shape[0]
+        chains = SimpleNamespace(first=np.array([0]), last=np.array([n - 1]), s=s, of_point=np.zeros(n, np.int64),
+                                 n=1)
+        fir = SimpleNamespace(taps=np.array([M]), period_s=T, jerk_share=np.zeros(n), jmax=np.array([jmax]))
+        return reversal_marks(chains, x, np.ones((n, 1)), fir, np.array([0]))
+
+    assert NOISE_USE < 1e-4
+    assert not marks(1e-9).any()
+    assert marks(1e-4).any()
+
+
 def test_the_whole_boat_needs_no_re_planning():
     """LinuxCNC's boat demo, linear (265 chains, most of them one-block rest-to-rest moves): planned within every
     joint's v, a and jerk without a re-planning round (4 s of CPU)."""
