@@ -71,7 +71,8 @@ def block_time_of_counts(programmed_s: np.ndarray, counts: np.ndarray, period_s:
 
 def trajectory_block_time(blocks, rows: np.ndarray, period_s: float, programmed_s: np.ndarray | None = None) -> dict:
     """``block_time_account`` of a cncmotion trajectory whose samples carry program rows ``rows`` (its
-    ``block``); ``programmed_s`` defaults to ``programmed_block_time_s(blocks)``."""
+    ``block``); ``programmed_s`` defaults to ``programmed_block_time_s(blocks)``.  (``compare`` and ``convert
+    --report`` count a spool's samples per block a chunk at a time, ``block_time_of_counts``.)"""
     if programmed_s is None:
         programmed_s = programmed_block_time_s(blocks)
     block = np.clip(np.searchsorted(blocks.row, rows), 0, max(blocks.n - 1, 0))

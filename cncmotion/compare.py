@@ -180,8 +180,10 @@ def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s
 
 def trajectory_path_deviation(blocks, machine, joints: np.ndarray, rows: np.ndarray) -> dict:
     """A trajectory's deviations from the programmed path (``reference_path``) over its feed samples, and against
-    the tolerance in effect (``tolerance_ratios``): what ``convert --report`` gives, the same measures as the
-    ``compare`` table's.  joints (m, nj) internal units; rows (m,): the program row of each sample."""
+    the tolerance in effect (``tolerance_ratios``): the same measures as the ``compare`` table's, of whole arrays.
+    ``convert --report`` takes them from its spool a chunk of samples at a time
+    (``commands.compare.ProgramReference.measure_spool``), equal to these (tests/test_compare_windows.py).
+    joints (m, nj) internal units; rows (m,): the program row of each sample."""
     tip_ref, axis_ref, _, sagitta = reference_path(blocks, machine)
     block = np.clip(np.searchsorted(blocks.row, rows), 0, max(blocks.n - 1, 0))
     feed = blocks.motion[block] != 0
@@ -198,7 +200,9 @@ def stream_metrics(joints: np.ndarray, period_s: float, *, rotary, vmax, amax, j
                    block: np.ndarray | None = None, feed_speed: np.ndarray | None = None,
                    feed_ref: np.ndarray | None = None, feed_move: np.ndarray | None = None,
                    segment_block: np.ndarray | None = None, tolerance: tuple | None = None) -> dict:
-    """All measures of one sampled stream (see the module docstring), values in output units (mm, deg).
+    """All measures of one sampled stream (see the module docstring), values in output units (mm, deg), of whole
+    arrays.  ``compare`` measures its runs a chunk of samples at a time (``stream_measures.StreamMeasures``),
+    which gives this dict, maxima exactly and sums to rounding (tests/test_compare_windows.py holds the two).
 
     joints (m, nj) internal units; rotary (nj,) bool; vmax/amax/jmax (nj,) internal units.  tip_mm and
     tool_axis (m, 3) as the joints realize them (forward kinematics); key_tip_mm, key_axis (n, 3): the
