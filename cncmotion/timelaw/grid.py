@@ -1,11 +1,12 @@
 """The time law's grid: points along every block where the speed limits are computed, and its chains.
 
 A block is ``grid_intervals`` equal parameter steps (by its time at the programmed feed), plus the path's
-``quadrature_breaks``; at every point the grid holds the joint derivatives in the feed measure s (J_s, J_ss),
-the limit on x = sdot^2 from the feed and the joint velocities, and whether the interval after it is inverted by
-the certified quintic Hermite u(s) (``hermite``, ``_hermite_certified``).  The chains (motion from rest to rest) start at the blocks
-that must begin at rest and at corners whose joint velocity change exceeds ``CORNER_FRACTION`` of one period's
-acceleration and jerk allowance.
+``quadrature_breaks`` and, beside a block of a lower feed, a point just beyond that feed's reach for each
+filter length the planner tries (``_feed_step_points``); at every point the grid holds the joint derivatives
+in the feed measure s (J_s, J_ss), the limit on x = sdot^2 from the feed and the joint velocities, and whether
+the interval after it is inverted by the certified quintic Hermite u(s) (``hermite``, ``_hermite_certified``).
+The chains (motion from rest to rest) start at the blocks that must begin at rest and at corners whose joint
+velocity change exceeds ``CORNER_FRACTION`` of one period's acceleration and jerk allowance.
 """
 
 from __future__ import annotations
@@ -14,9 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blocks.segment import key_tolerances
 from ..interpolate.base import MEASURE_ROTARY
 from .hermite import hermite_inverse
 from .limits import check_grid
+from .reach import FILTER_STENCIL, FIR_TRIAL_SHARES, REACH_SHARE
 
 PLAN_MARGIN = (0.995, 0.99, 0.98)   # planned fraction of vmax, amax, jmax (room for discretization); the feed F
                                     # itself is planned exactly (the sampler meets it without drift)
@@ -30,6 +33,8 @@ HERMITE_TOL_ABS = 1e-7      # mm or deg: a grid interval's Hermite inverse u(s) 
 HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
 HERMITE_JERK_SHARE = 1e-3   # ... nor move a joint by more than this share of jmax T^3 (steep joints per mm)
 HERMITE_CHECK_Z = (0.5, 0.25, 0.75)   # fractions of an interval where the Hermite inverse is checked
+FEED_STEP_RATIO = 1.25      # a block whose feed is this many times its neighbour's gets ``_feed_step_points``
+FEED_STEP_MARGIN = 1e-4     # ... this share beyond the reach of each trial filter's (``plan.fastest_fir``)
 
 
 @dataclass
@@ -67,7 +72,7 @@ def _grid_intervals(measures, path_blocks, blocks, machine, min_intervals=None):
     joint map is curved), at most MAX_INTERVALS: so a block shorter than the grid spacing is one interval
     whatever its feed, and the grid is linear in the program.  ``min_intervals`` (nb,) raises the count
     where a block must be more (``_lone_intervals``).  Points: n + 1 per block plus the path's
-    ``quadrature_breaks`` inside it (``_grid_parameters``)."""
+    ``quadrature_breaks`` inside it (``_grid_parameters``) and its ``_feed_step_points``."""
     n_sub_all = np.ones(blocks.n, dtype=np.int64)
     points = np.zeros(blocks.n, dtype=np.int64)
     for pm, (b0, b1) in zip(measures, path_blocks):
@@ -89,6 +94,8 @@ def _grid_intervals(measures, path_blocks, blocks, machine, min_intervals=None):
         if ub.size:
             pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, nb - 1)
             points[b0:b1] += np.bincount(pb, minlength=nb)
+        step_piece, _ = _feed_step_points(pm, blocks, b0, b1, machine, n_sub)
+        points[b0:b1] += np.bincount(step_piece, minlength=nb)
     return n_sub_all, points
 
 
@@ -124,7 +131,7 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
             offset += part[0].shape[0]
             parts.append(part)
             continue
-        piece, u, first, last = _grid_parameters(pm, n_sub)
+        piece, u, first, last = _grid_parameters(pm, n_sub, _feed_step_points(pm, blocks, b0, b1, machine, n_sub))
         jets = pm.jets(piece, u)
         sigma, dsigma = pm.speed(piece, u, with_derivative=True)
         sigma = np.maximum(sigma, 1e-12)
@@ -172,11 +179,12 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
     return grid, feeds
 
 
-def _grid_parameters(pm, n_sub):
+def _grid_parameters(pm, n_sub, extra=None):
     """Grid of one path: (piece, u) of n_sub[p] equal parameter steps on every piece p (both ends included,
     the end exactly its knot), with the path's ``quadrature_breaks`` added as points (a subdivision path's
     quintic spans: no grid interval then spans a break, so the Hermite inverse and the quadrature see a
-    smooth speed), and the first and last grid index of every piece."""
+    smooth speed) and the (piece, u) pairs ``extra`` (``_feed_step_points``), and the first and last grid
+    index of every piece."""
     pieces = np.arange(n_sub.shape[0])
     piece = np.repeat(pieces, n_sub + 1)
     start = np.concatenate(([0], np.cumsum(n_sub + 1)[:-1]))
@@ -184,8 +192,10 @@ def _grid_parameters(pm, n_sub):
     k0, k1 = pm.knots[piece], pm.knots[piece + 1]
     u = np.where(j == n_sub[piece], k1, k0 + (j / n_sub[piece]) * (k1 - k0))
     ub = _inner_breaks(pm)
+    pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pieces.shape[0] - 1)
+    if extra is not None and extra[0].size:
+        pb, ub = np.concatenate((pb, extra[0])), np.concatenate((ub, extra[1]))
     if ub.size:
-        pb = np.clip(np.searchsorted(pm.knots, ub, side="right") - 1, 0, pieces.shape[0] - 1)
         piece = np.concatenate((piece, pb))
         u = np.concatenate((u, ub))
         order = np.lexsort((u, piece))
@@ -196,6 +206,87 @@ def _grid_parameters(pm, n_sub):
     first = np.flatnonzero(np.concatenate(([True], piece[1:] != piece[:-1])))
     last = np.append(first[1:] - 1, piece.shape[0] - 1)
     return piece, u, first, last
+
+
+def _feed_step_points(pm, blocks, b0, b1, machine, n_sub):
+    """(piece, u) of the grid points added in a block of the path ``pm`` (blocks [b0, b1)) next to a block of a
+    lower feed F: in the faster block, FEED_STEP_MARGIN beyond REACH_SHARE (M + FILTER_STENCIL) T F from their
+    junction for each filter length M that ``plan.fastest_fir`` tries (``trial_taps``), where that is inside
+    the block's half next to the junction.  Only at a junction of two G1 blocks that a corner blend may pass
+    (``blocks.segment.key_tolerances``: no rest, no change of feed mode, measure or TCP, a tip tolerance > 0):
+    so none on the exact path (G61, tolerance 0: its streams stay byte-identical, tests/test_stream_hashes.py),
+    and none where ``streaming`` may begin a window inside a linear path (its windows' grids are the whole
+    program's).
+
+    The time law holds the slower block's feed over its reach into the faster block (``reach.limit_reach``:
+    REACH_SHARE (M + FILTER_STENCIL) T v, v the least of the feed and the point's other limits) and one grid
+    point further (``profile.spread_limits``: x = sdot^2 is linear in s between grid points, so where the
+    profile is held at the feed up to the last point within the reach, the point beyond must keep the feed
+    too).  Where that point is a long grid interval of the faster block away, the slow feed is held over
+    it as well: on the impeller (G93, 3.6-4.8 mm blocks at 9.5-12.7 mm/s beside 0.4-0.6 mm ones at 1.2-1.6
+    mm/s, lines 3404 and 4181 of each blade) subdivision's 0.03 mm intervals held it about 19 samples longer
+    than biarc's there, most of its 244-sample loss against linear.  With a point just beyond the reach the
+    feed is held no further than the reach.  The points are placed by Newton's method on the exact measure
+    (``PathMeasure.length``).  Only these few points: a geometric sequence of 40 per junction (covering any
+    filter length) sampled the joint curvature next to the junctions so finely that their acceleration
+    bounds slowed the ramps out of the slow blocks more than the shorter hold gained (measured on
+    tests/test_timelaw_speed.G93_FEEDS: subdivision 3424 -> 3457 samples; 3425 with these).  A reach of
+    another length (the ramp rule's filter, a point limited below its feed) keeps the grid as it was; the
+    guarantee does not depend on these points (the spread holds whatever the grid)."""
+    nb = n_sub.shape[0]
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0))
+    if nb < 2:
+        return none
+    lengths = pm.piece_lengths()
+    feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
+    tip, _ = key_tolerances(blocks, b0, b1)
+    feed_line = blocks.motion[b0:b1] == 1
+    passable = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)      # junction j: between pieces j and j + 1
+    period_s = float(machine.period_s)
+    shares = REACH_SHARE * period_s * (trial_taps(machine) + FILTER_STENCIL) * (1.0 + FEED_STEP_MARGIN)
+    pieces, us = [], []
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for side in (0, 1):                  # 0: the junction at the block's end, 1: at its start
+            b = np.arange(nb - 1) + side     # the faster block
+            other = b + 1 - 2 * side
+            want = (passable & np.isfinite(feed[b]) & (feed[b] > FEED_STEP_RATIO * feed[other])
+                    & (feed[other] > 0))
+            b, other = b[want], other[want]
+            d = feed[other][:, None] * shares[None, :]
+            rows, cols = np.nonzero(d < 0.5 * lengths[b][:, None])
+            if not rows.size:
+                continue
+            piece, d = b[rows], d[rows, cols]
+            u = _measure_inverse(pm, piece, d, side)
+            inside = (u > pm.knots[piece]) & (u < pm.knots[piece + 1])
+            pieces.append(piece[inside])
+            us.append(u[inside])
+    if not pieces:
+        return none
+    return np.concatenate(pieces).astype(np.int64), np.concatenate(us)
+
+
+def _measure_inverse(pm, piece, d, side, iterations=4):
+    """u on each ``piece`` whose measure from the piece's end (side 0) or start (side 1) is ``d``: Newton's
+    method on ``PathMeasure.length`` from the parametric speed at that end."""
+    k0, k1 = pm.knots[piece], pm.knots[piece + 1]
+    end = np.where(side == 0, k1, k0)
+    sign = -1.0 if side == 0 else 1.0
+    u = end + sign * d / np.maximum(pm.speed(piece, end), 1e-12)
+    for _ in range(iterations):
+        u = np.clip(u, k0, k1)
+        got = pm.length(piece, u, k1) if side == 0 else pm.length(piece, k0, u)
+        u = u - sign * (got - d) / np.maximum(pm.speed(piece, u), 1e-12)
+    return u
+
+
+def trial_taps(machine) -> np.ndarray:
+    """The filter lengths (taps) that ``plan.fastest_fir`` tries besides the ramp rule's: FIR_TRIAL_SHARES of
+    2 amax / jmax at the planned margins, in periods."""
+    longest = float(np.max(2.0 * (machine.amax * PLAN_MARGIN[1]) / (machine.jmax * PLAN_MARGIN[2])))
+    period_s = float(machine.period_s)
+    return np.array([max(2, int(np.ceil(share * longest / period_s - 1e-9))) for share in FIR_TRIAL_SHARES],
+                    dtype=float)
 
 
 def _curvature_breaks(pm, u, offset):

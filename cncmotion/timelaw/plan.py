@@ -33,6 +33,7 @@ from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
 from .limits import TOLERANCE, ResourceLimits
 from .profile import interval_times
+from .reach import FIR_TRIAL_SHARES
 from .reversal import REVERSAL_ROUNDS, reversal_marks
 from .sampling import (_Previous, _SampleBudget, _assemble, _evaluate, _sample_changed, fir_lengths,
                        lay_out_chains, planned_speed, planned_speed_changed)
@@ -43,7 +44,6 @@ log = logging.getLogger("cncmotion.timelaw")
 
 REPLAN_LOCAL = 8            # rounds at each violation's own factor, then by 0.7 over wider windows
 REPLAN_GLOBAL = 12
-FIR_TRIAL_SHARES = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)    # filter lengths tried per chain, shares of 2 amax / jmax (``fastest_fir``)
 
 
 @dataclass

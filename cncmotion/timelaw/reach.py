@@ -19,6 +19,9 @@ from .profile import erode, passes_sloped
 REACH_SHARE = 0.55          # a point's reach: this share of (M + FILTER_STENCIL) T times its held speed
 REACH_ROUNDS = 4            # widenings of the reach until the fastest speed within it is covered
 FILTER_STENCIL = 3          # periods beyond the filter's M that one check's differences (v, a, jerk) span
+FIR_TRIAL_SHARES = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)    # filter lengths tried per chain, shares of 2 amax / jmax
+                            # (``plan.fastest_fir``; here for ``grid._feed_step_points``, which places points at
+                            # their reaches)
 EXACT_REACH_SHARE = 1.1     # on an exact-path chain (G61, tolerance 0) the reach is this share of Tj times the
                             # speed at the point and its neighbours, as before ``filter_reach``: those streams stay
                             # byte-identical (tests/test_stream_hashes.py)

@@ -375,7 +375,9 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     limit and feed, its acceleration bounds) are held (``profile.spread_limits``) over the points within its
     own reach (``reach.limit_reach``): the way the unfiltered profile can travel in one check's window at the
     fastest speed it may have there, at most the point's own limit.  The speed limit and the feed are held
-    one grid point further (between grid points the unfiltered x is linear in s).  So a block of low feed,
+    one grid point further (between grid points the unfiltered x is linear in s); beside a block of a lower
+    feed the grid has a point just beyond that feed's reach for each trial filter length
+    (``grid._feed_step_points``), so the feed is held no further than its reach there.  So a block of low feed,
     or a corner passed slowly, slows the motion only over the short way its own speed covers in a window,
     where the erosion it replaces (``reach.eroded_plan``, still the exact path's and the fallback's) held it over the
     way of the fastest speed around: on the impeller's long F159 blocks entered and left slowly beside F636
