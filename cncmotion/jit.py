@@ -22,7 +22,11 @@ chains of whole-array numpy operations: one pass over the data, no temporaries, 
 * ``nogil=True``: a caller may run kernels from threads.
 
 numba is imported when the first module holding a kernel is (the time law's), not by ``cncmotion.cli``; with it
-numba's array-math lowering, without its import-time probe for scipy's BLAS (``_skip_blas_probe``).
+numba's array-math lowering, without its import-time probe for scipy's BLAS (``_skip_blas_probe``).  A kernel
+found in the cache is loaded without numba's refresh of its compiler contexts (``_LoadWithoutRefresh``: the
+refresh imports and registers the typing and lowering of everything numba can compile, about 0.1 s of CPU in
+every process, and loading machine code needs only numba's runtime); a kernel that must be compiled is
+compiled by numba's compiler, which refreshes the contexts itself.
 """
 
 from __future__ import annotations
@@ -35,8 +39,8 @@ log = logging.getLogger("cncmotion.jit")
 
 
 def _skip_blas_probe():
-    """Import ``numba.np.arraymath`` (which numba imports anyway when the first kernel is loaded from the cache or
-    compiled) with its import-time BLAS probe answered "absent".
+    """Import ``numba.np.arraymath`` (which numba imports anyway when it first compiles a kernel or loads one whose
+    cached data names it) with its import-time BLAS probe answered "absent".
 
     The probe (``_HAVE_BLAS = _check_blas()``) imports scipy.linalg.cython_blas, and with it all of scipy.linalg:
     about 0.25 s of CPU in every process, for an answer numba uses only to choose the inner product of
@@ -67,7 +71,39 @@ def _skip_blas_probe():
         arraymath.ensure_blas = real
 
 
+def _runtime_only(target_context):
+    """What loading a cached kernel needs of numba's refresh: its runtime (NRT), which the loaded machine code
+    calls to allocate arrays."""
+    from numba.core.runtime import rtsys
+    rtsys.initialize(target_context)
+
+
+def _cache_class():
+    """numba's ``FunctionCache`` with ``load_overload`` not refreshing the compiler contexts (``_runtime_only``
+    instead; on a miss numba's compiler refreshes them before it compiles).  None when numba's layout is not the
+    one expected: its own cache is then used as it is."""
+    try:
+        from numba.core.caching import FunctionCache
+        from numba.core.runtime import rtsys
+    except ImportError:
+        return None
+    if not (callable(getattr(FunctionCache, "_load_overload", None)) and callable(getattr(rtsys, "initialize", None))
+            and callable(getattr(FunctionCache, "_guard_against_spurious_io_errors", None))):
+        return None
+
+    class _LoadWithoutRefresh(FunctionCache):
+        def load_overload(self, sig, target_context):
+            _runtime_only(target_context)
+            data = None                 # (numba's guard may swallow an error: then nothing was loaded)
+            with self._guard_against_spurious_io_errors():
+                data = self._load_overload(sig, target_context)
+            return data
+
+    return _LoadWithoutRefresh
+
+
 _skip_blas_probe()
+_LoadWithoutRefresh = _cache_class()
 
 KERNEL_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
@@ -78,7 +114,7 @@ _warned_uncached = False
 def _njit(fn, **options):
     global _warned_uncached
     try:
-        return numba.njit(**options)(fn)
+        dispatcher = numba.njit(**options)(fn)
     except RuntimeError as exc:
         # numba raises this at decoration when no cache locator can write (or the source has no file)
         if "cannot cache" not in str(exc):
@@ -88,6 +124,10 @@ def _njit(fn, **options):
                         "every process: set NUMBA_CACHE_DIR to a writable directory", exc)
             _warned_uncached = True
         return numba.njit(**{**options, "cache": False})(fn)
+    cache = getattr(dispatcher, "_cache", None)
+    if _LoadWithoutRefresh is not None and type(cache) is _LoadWithoutRefresh.__base__:
+        cache.__class__ = _LoadWithoutRefresh
+    return dispatcher
 
 
 def kernel(fn):

@@ -58,3 +58,22 @@ def test_a_conversion_process_imports_no_scipy_linalg_and_a_kernel_still_has_bla
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True", "True"]
+
+
+def test_a_cached_kernel_is_loaded_without_refreshing_numbas_compiler_and_runs():
+    """``jit._LoadWithoutRefresh``: a kernel found in the cache is loaded with numba's runtime only, not numba's
+    refresh of its compiler contexts (which imports the lowering of everything numba compiles, np.random's among
+    them); the loaded kernel gives what a compiled one does.  The first child fills the cache if it is cold."""
+    import subprocess
+    import sys
+    code = (
+        "import sys, numpy as np\n"
+        "from cncmotion.timelaw.hermite import hermite_inverse\n"
+        "r = hermite_inverse(0.5, np.zeros(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.zeros(3),"
+        " np.zeros(3))\n"
+        "print(repr(np.asarray(r).tolist()), 'numba.np.random.generator_methods' in sys.modules)\n"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+            for _ in range(2)]
+    assert runs[1][-1] == "False"
+    assert runs[1][:-1] == runs[0][:-1]
