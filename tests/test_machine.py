@@ -30,6 +30,25 @@ def test_shipped_by_name_and_by_path_are_the_same():
     assert machine_dirs()[0] == MACHINES
 
 
+
+def test_loading_a_machine_imports_only_the_interpolators_whose_sections_have_keys(tmp_path):
+    """An empty ``interpolation.<name>`` mapping holds the defaults and imports nothing (a linear conversion then
+    does not import biarc or subdivision); one with keys is checked by its interpolator, which is imported."""
+    text = (MACHINES / "xyzac-trt.yaml").read_text()
+    assert "  biarc: {}" in text and "  subdivision: {}" in text
+    weighted = tmp_path / "weighted.yaml"
+    weighted.write_text(text.replace("  biarc: {}", "  biarc: {weight: 2}"))
+    code = ("import sys\nfrom cncmotion.machine import load_machine\n"
+            "for path in sys.argv[1:]:\n"
+            "    load_machine(path)\n"
+            "    print([m in sys.modules for m in ('cncmotion.interpolate.biarc', 'cncmotion.interpolate.subdivision')])\n")
+    out = subprocess.run([sys.executable, "-c", code, str(MACHINES / "xyzac-trt.yaml"), str(weighted)],
+                         capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out == ["[False, False]", "[True, False]"]
+    with pytest.raises(MachineError, match="interpolation.biarc.weight"):
+        weighted.write_text(text.replace("  biarc: {}", "  biarc: {weight: -1}"))
+        load_machine(str(weighted))
+
 def test_xyzac_trt_is_the_linuxcnc_sim():
     m = load_machine("xyzac-trt")
     assert m.joint_names == ("x", "y", "z", "a", "c") and m.program_axes == m.joint_names

@@ -3,8 +3,9 @@
 ``load_machine`` checks everything a conversion would check of the machine, so that ``machines check`` and
 ``convert`` accept and refuse the same files: the bounded YAML reading and the typed getters of ``schema``,
 every range (``interpolation.corner_deg`` in the run splitter's own range), and every
-``interpolation.<name>`` mapping through that interpolator's own ``validate_options``
-(``_check_interpolator_options``, the one place that calls them).
+``interpolation.<name>`` mapping with keys through that interpolator's own ``validate_options``
+(``_check_interpolator_options``, the one place that calls them; an empty mapping holds the defaults and
+imports nothing).
 
 Shipped machines are looked up in two places, first match wins:
 
@@ -177,7 +178,9 @@ def _read_interpolation(sec: Section) -> dict:
                                        max_value=TOLERANCE_DEG_MAX)}
     for name in INTERPOLATORS:
         options = sec.mapping(name, {})
-        if sec.has(name):           # a section not written holds the defaults: the registry's own, valid
+        # a section not written, or written empty ({}), holds the defaults: the registry's own, valid; only a
+        # section with keys imports its interpolator to check them (a conversion loads only the one it runs)
+        if options:
             _check_interpolator_options(sec, name, options)
         out[name] = options         # as written: convert merges -O options over it and validates the whole
     sec.finish()
