@@ -154,3 +154,27 @@ def test_percent_lines_are_read_as_the_whole_parse_reads_them(tmp_path, text):
     cols, _ = concatenated(ProgramChunks(path, chunk_bytes=16).chunks())
     for name, v in columns(whole).items():
         np.testing.assert_array_equal(cols[name], v, err_msg=name)
+
+
+@pytest.mark.parametrize("keep_bytes,reads", [(1 << 20, 1), (2000, 2), (0, 2)])
+def test_chunks_kept_by_validate_are_the_chunks_read_again(tmp_path, monkeypatch, keep_bytes, reads):
+    """``keep_bytes``: within the bound the chunks ``validate`` read are handed out by ``chunks()`` and the file is
+    lexed once; over it (or 0) it is lexed again; the rows are the same either way, and a second ``chunks()``
+    reads the file again."""
+    from cncmotion.gcode import chunks as chunks_module
+    path = tmp_path / "plain.ngc"
+    path.write_text(PLAIN.replace("M30\n", "") * 20 + "M30\n")
+    calls = []
+    real = chunks_module.lex
+    monkeypatch.setattr(chunks_module, "lex", lambda *a, **k: calls.append(1) or real(*a, **k))
+    src = ProgramChunks(path, chunk_bytes=64, keep_bytes=keep_bytes)
+    src.validate()
+    per_read = len(calls)
+    cols, parts = concatenated(src.chunks())
+    assert len(calls) == reads * per_read and len(parts) > 10
+    for name, v in columns(parse_file(path)).items():
+        np.testing.assert_array_equal(cols[name], v, err_msg=name)
+    again, _ = concatenated(src.chunks())
+    assert len(calls) == (reads + 1) * per_read
+    for name, v in cols.items():
+        np.testing.assert_array_equal(again[name], v, err_msg=name)

@@ -18,6 +18,10 @@ _PATH_MODE = {640: "G64", 610: "G61", 611: "G61.1"}
 # From this many blocks the CSV rows are written by the compiled kernel; below, numba's import and first call
 # (about 2.4 s of CPU) cost more than the cell-by-cell writer's 27 us a row (both measured at load 12).
 COMPILED_FROM_BLOCKS = 100_000
+# The chunks that checking the program read are kept for the rows while their arrays hold at most this many bytes
+# (``ProgramChunks``' keep_bytes: about 134 bytes a block, so some 500 k blocks), instead of reading it again:
+# a longer program is read twice, its memory still bounded.
+KEEP_PARSED_BYTES = 64 << 20
 
 
 class TextColumn:
@@ -159,7 +163,7 @@ def blocks(program, fmt, output, block_delete, tool_table, subroutine_path):
     tools = ToolTable.read(tool_table) if tool_table else None
     # a chunk of lines at a time: every line checked first, then the rows written
     options = dict(block_delete=block_delete, tool_table=tools, subroutine_path=subroutine_path)
-    src = ProgramChunks(program, **options)
+    src = ProgramChunks(program, keep_bytes=KEEP_PARSED_BYTES, **options)
     src.validate()
     if fmt == "json":
         _write_json(src, output, options)

@@ -6,6 +6,10 @@ chunk to the next, ``interpret.ModalState``), so that a long program is never he
     src.validate(machine_axes, machine_name)    # every line read once: the errors parse_file gives, in its order
     for program in src.chunks(): ...            # row numbers run on (Program.rows of the whole program)
 
+``keep_bytes``: ``validate`` keeps the chunks it read while their arrays hold at most that many bytes, and the
+first ``chunks()`` after it hands those out (releasing each) instead of reading the file again; a program over
+the bound is read twice, as with the default 0 (nothing kept), so memory stays bounded either way.
+
 The lines are the file's (errors name file, line and column as ``parse_file``'s do; a lexer fault with an
 interpreter fault on an earlier line of its chunk gives the earlier one, as ``parse_text``'s ``_earlier_fault``
 does).  Held whole instead, and handed on in slices of rows (the documented exceptions): a program that needs
@@ -28,9 +32,12 @@ WHOLE_SLICE_ROWS = 100_000              # rows a time of a program held whole
 
 
 class ProgramChunks:
-    def __init__(self, path, chunk_bytes: int | None = None, block_delete: bool = False, **options):
+    def __init__(self, path, chunk_bytes: int | None = None, block_delete: bool = False, keep_bytes: int = 0,
+                 **options):
         self.filename = os.fspath(path)
         self.chunk_bytes = int(chunk_bytes or DEFAULT_CHUNK_BYTES)
+        self.keep_bytes = int(keep_bytes)
+        self._kept = None               # the chunks ``validate`` read, when within keep_bytes
         self.block_delete = block_delete
         self.options = options
         self.whole = None               # the Program, where it is held whole (module docstring)
@@ -43,9 +50,16 @@ class ProgramChunks:
         ``Program.check_axes`` would.  Decides whether the program is held whole."""
         axes_error = None
         used, self.n_blocks = set(), 0
+        kept, kept_bytes = ([] if self.keep_bytes > 0 else None), 0
         for program in self._chunks():
             used.update(program.axes_used)
             self.n_blocks += program.n_blocks
+            if kept is not None:
+                kept_bytes += _array_bytes(program)
+                if kept_bytes <= self.keep_bytes:
+                    kept.append(program)
+                else:
+                    kept = None         # over the bound: chunks() reads the file again
             if machine_axes is not None and axes_error is None:
                 try:
                     program.check_axes(machine_axes, machine_name)
@@ -54,6 +68,8 @@ class ProgramChunks:
         self.validated = True
         if self.whole is not None:      # (the chunks read before it needed executing were counted too)
             self.n_blocks = self.whole.n_blocks
+            kept = None                 # its slices are handed out without reading the file again anyway
+        self._kept = kept[::-1] if kept is not None else None
         from .program import AXES
         self.axes_used = tuple(ax for ax in AXES if ax in used)
         if axes_error is not None:
@@ -63,6 +79,9 @@ class ProgramChunks:
         """The Programs of consecutive rows (``validate`` first, once)."""
         if not self.validated:
             self.validate()
+        if self._kept is not None:
+            kept, self._kept = self._kept, None
+            return _handed_out(kept)
         return self._chunks()
 
     def _chunks(self):
@@ -163,6 +182,17 @@ class ProgramChunks:
                 interpret(words, self.filename, n_lines, flags.block_delete, [], self.block_delete,
                           dataclasses.replace(state, after=None))
         return earlier_fault(text, exc, read)
+
+
+def _array_bytes(program) -> int:
+    """Bytes of a Program's arrays (what keeping it costs; its few other fields are small)."""
+    return sum(v.nbytes for v in vars(program).values() if hasattr(v, "nbytes"))
+
+
+def _handed_out(reversed_programs: list):
+    """The kept Programs in order, each released as it is handed out."""
+    while reversed_programs:
+        yield reversed_programs.pop()
 
 
 def _shifted(exc: GCodeError, lines: int) -> GCodeError:
