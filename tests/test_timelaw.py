@@ -463,6 +463,8 @@ def test_hermite_certification_sees_a_miss_that_is_zero_at_the_midpoint():
             s = lambda w: w + self.e * w ** 3 * (1 - w) ** 3 * (1 - 2 * w)
             return s(np.asarray(u_b)) - s(np.asarray(u_a))
 
+        short_length = length                  # exact either way
+
     one = np.ones(1)
     args = (np.zeros(1, np.int64), 0 * one, one, 0 * one, one, one, one, 0 * one, 0 * one,
             np.full(1, np.inf))
@@ -470,6 +472,39 @@ def test_hermite_certification_sees_a_miss_that_is_zero_at_the_midpoint():
     assert abs(_Wobble(e).length(0, 0.0, 0.5) - 0.5) < 1e-15 < abs(_Wobble(e).length(0, 0.0, 0.25) - 0.25)
     assert not _hermite_certified(_Wobble(e), *args)[0]
     assert _hermite_certified(_Wobble(0.0), *args)[0]
+
+
+@pytest.mark.parametrize("program,machine_name,interpolator,options", [
+    ("square-ac.ngc", "xyzac-trt", "linear", {}),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "biarc", {"ik": "projected"}),
+    ("thesis-table-3-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected"}),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "subdivision", {"ik": "projected", "scheme": "4point"}),
+    ("thesis-table-4-1.ngc", "thesis-ac-head", "linear", {}),
+])
+def test_hermite_screen_decides_as_the_eight_point_rule(monkeypatch, program, machine_name, interpolator, options):
+    """The grid's Hermite certification, screened by the 3-point quadrature (``grid.HERMITE_SCREEN``), certifies
+    exactly the intervals that the 8-point rule alone does (a negative screen sends every check to it), on
+    programs of the pinned digests (tests/test_stream_hashes.py)."""
+    from pathlib import Path as FilePath
+
+    import cncmotion.timelaw.grid as grid
+    from cncmotion.gcode import parse_file
+    from cncmotion.pipeline import build_measures, prepare_motion
+
+    machine = load_machine(machine_name)
+    prog = parse_file(FilePath(__file__).resolve().parents[1] / "programs" / program)
+    prep = prepare_motion(prog, machine, interpolator, options, None, None)
+    measures, spans = build_measures(prep.blocks, prep.spans, prep.span_names, machine, prep.build, prep.opts,
+                                     None)
+
+    def certified():
+        return grid._grid_and_chains(measures, spans, prep.blocks, machine, prep.limits, program)[0].hermite
+
+    screened = certified()
+    monkeypatch.setattr(grid, "HERMITE_SCREEN", -1.0)
+    eight_point = certified()
+    np.testing.assert_array_equal(screened, eight_point)
+    assert eight_point.sum() > 0.5 * eight_point.size
 
 
 def test_uneven_short_blocks_on_a_line_solve_the_interpolation_equation_in_the_first_plan():

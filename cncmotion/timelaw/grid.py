@@ -30,6 +30,8 @@ HERMITE_TOL_ABS = 1e-7      # mm or deg: a grid interval's Hermite inverse u(s) 
 HERMITE_TOL_REL = 1e-13     # by this much (plus this share of s) at its midpoint, else Newton is used
 HERMITE_JERK_SHARE = 1e-3   # ... nor move a joint by more than this share of jmax T^3 (steep joints per mm)
 HERMITE_CHECK_Z = (0.5, 0.25, 0.75)   # fractions of an interval where the Hermite inverse is checked
+HERMITE_SCREEN = 0.25      # a check whose 3-point quadrature misses by at most this share of the tolerance
+                            # passes without the 8-point one (``_hermite_certified``)
 
 
 @dataclass
@@ -234,7 +236,14 @@ def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigm
     dominates, so a check at the midpoint alone passes misses of 1e-6 mm (a jerk spike of twice jmax on
     xyzac-trt at 5 mm/s); the quarter points see 89 % of it.  The check evaluates the exact measure
     (Gauss-Legendre) at the interpolated u of each fraction.  Where it fails (or the data are not finite, or
-    the parametric speed vanishes) samples are found by Newton's method on the exact arc length."""
+    the parametric speed vanishes) samples are found by Newton's method on the exact arc length.
+
+    The measure is first taken with 3-point Gauss-Legendre (``PathMeasure.short_length``, 3 evaluations of the
+    speed instead of 8: the check is most of the grid's cost); a miss of at most HERMITE_SCREEN of the
+    tolerance passes, every other is measured again with the 8-point rule and decided by it as before.  So the
+    decisions are the 8-point rule's wherever the two rules differ by less than (1 - HERMITE_SCREEN) of the
+    tolerance: on LinuxCNC's impeller they differ by at most 1.3e-5 of it (linear), 1.6e-4 (biarc,
+    subdivision), and ``tests/test_timelaw.py`` holds the decisions equal on the pinned programs."""
     h = s1 - s0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok = (h > 0) & (sigma0 > 0) & (sigma1 > 0) & np.isfinite(dsigma0) & np.isfinite(dsigma1)
@@ -243,7 +252,11 @@ def _hermite_certified(pm, piece, u0, u1, s0, s1, sigma0, sigma1, dsigma0, dsigm
         for z in HERMITE_CHECK_Z:
             ur = hermite_inverse(z, u0[rows], u1[rows], h[rows], sigma0[rows], sigma1[rows], dsigma0[rows],
                                  dsigma1[rows])
-            err = pm.length(piece[rows], u0[rows], ur) - z * h[rows]
+            err = pm.short_length(piece[rows], u0[rows], ur) - z * h[rows]
+            unsure = np.flatnonzero(~(np.abs(err) <= HERMITE_SCREEN * tol))
+            if unsure.size:
+                again = rows[unsure]
+                err[unsure] = pm.length(piece[again], u0[again], ur[unsure]) - z * h[again]
             passed = np.abs(err) <= tol
             ok[rows[~passed]] = False
             rows, tol = rows[passed], tol[passed]

@@ -254,7 +254,9 @@ class PathMeasure:
         with GAUSS_NODES nodes on each stretch between the path's breaks (``self.breaks``)."""
         return self._integrate(piece, u_a, u_b, _GX, _GW)
 
-    def _short_length(self, piece, u_a, u_b) -> np.ndarray:
+    def short_length(self, piece, u_a, u_b) -> np.ndarray:
+        """``length`` with 3 Gauss-Legendre nodes a stretch: exact to rounding over a short step (Newton's,
+        ``invert``), a first measure elsewhere (``grid._hermite_certified``)."""
         return self._integrate(piece, u_a, u_b, _GX3, _GW3)
 
     def _integrate(self, piece, u_a, u_b, gx, gw) -> np.ndarray:
@@ -347,7 +349,7 @@ class PathMeasure:
                 f = self.length(pr[active], base_r[active], ua) - tr[active]
             else:
                 # the step since the last iterate is short: 3-point Gauss-Legendre is exact there to rounding
-                f = f_all[active] + self._short_length(pr[active], u_prev[active], ua)
+                f = f_all[active] + self.short_length(pr[active], u_prev[active], ua)
             f_all[active] = f
             u_prev[active] = ua
             lo_r[active] = np.where(f < 0, ua, lo_r[active])
