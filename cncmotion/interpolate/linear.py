@@ -418,8 +418,12 @@ class LinearPath(Path):
         f = [self.piece_joints(piece, centre + k * h) for k in (-1, 0, 1)]
         d1 = (f[2] - f[0]) / (2 * h)
         d2 = (f[2] - 2 * f[1] + f[0]) / (h * h)
-        # Taylor step from the stencil centre to w (|w - centre| <= h): J(w) exact, J' to O(h^2)
-        j0 = self.piece_joints(piece, w)
+        # Taylor step from the stencil centre to w (|w - centre| <= h): J(w) exact, J' to O(h^2); inside the
+        # block the centre is w itself and J(w) the stencil's middle (the joints are row by row)
+        j0 = f[1]
+        end = np.flatnonzero(centre != w)
+        if end.size:
+            j0[end] = self.piece_joints(piece[end], w[end])
         d1 = d1 + (offset * h)[:, None] * d2
         return j0, d1, d2
 
