@@ -87,15 +87,18 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
     exact = exact_chains(blocks, rest)
     limit, jerk_share = _point_limits(grid, chains, corner_x, machine, exact)
     ramp_fir = fir_lengths(grid, chains, limit, jerk_share, machine, exact)
-    fir = fastest_fir(grid, chains, limit, ramp_fir, machine)
+    chosen = {}
+    fir = fastest_fir(grid, chains, limit, ramp_fir, machine, chosen)
     sample_budget = _SampleBudget(blocks, rest, period_s, limits, filename)
     def replan(fir):
         # every attempt marks the reversals afresh (``reversal``): the whole budget wherever the path acceleration
-        # does not reverse within a filter length, but on a chain planned with a fallback plan, the half throughout
+        # does not reverse within a filter length, but on a chain planned with a fallback plan, the half throughout.
+        # The first attempt's first plan is the one ``fastest_fir`` chose (its filters and relaxed points)
         attempt["fir"] = replace(fir, relaxed=(level[chains.of_point] == 0) & (
             True if fir.relaxed is None else fir.relaxed))
         return _replan_until_within(grid, chains, limit, attempt["fir"], feeds, measures, blocks, machine,
-                                    sample_budget.check, progress, filename, lead_in, spill)
+                                    sample_budget.check, progress, filename, lead_in, spill,
+                                    chosen.pop("x", None) if fir is chosen.get("fir") else None)
 
     # the plans a chain tries in turn where one is refused: the fastest filters with each point's limits held
     # over its own reach (``reach.limit_reach``); then, as before it, eroded over the fastest speed's reach
@@ -141,7 +144,7 @@ def plan_time_law(measures, path_blocks, blocks, machine, progress=None, limits=
                          warnings=warnings, stats=stats, block_feed=feeds, chain_start=rest, chains=chains)
 
 
-def fastest_fir(grid, chains, limit, fir, machine):
+def fastest_fir(grid, chains, limit, fir, machine, chosen: dict | None = None):
     """``fir`` with each chain's filter length the one, of its own (``fir_lengths``: the rest-to-rest ramp's best)
     and FIR_TRIAL_SHARES of 2 amax / jmax, whose plan takes the chain the least time: its planned profile's
     time plus the M - 1 periods the filter adds; and with the points that plan gave the whole budget
@@ -158,12 +161,15 @@ def fastest_fir(grid, chains, limit, fir, machine):
     top) the other way round.  The exact-path chains keep their length.  A short filter passes a kink of the
     joint path (next to a pole) with a larger jerk spike: where the plan with these lengths is refused,
     ``plan_time_law`` plans with the limits eroded as before ``reach.limit_reach`` and then with the ramp
-    rule's lengths (``stats['fir_fallback']``)."""
+    rule's lengths (``stats['fir_fallback']``).  ``chosen``, a dict, receives the result as "fir" and its plan
+    (derate 1) as "x": each chain's from the trial it won, as ``planned_speed`` of the result gives it (a
+    chain's plan depends on its own points, filter and relaxed points only)."""
     period_s = float(machine.period_s)
     longest = np.max(2.0 * fir.amax / fir.jmax)
     best_taps = fir.taps
     best_s = None
     best_relaxed = np.ones(grid.u.shape[0], dtype=bool)
+    best_x = None
     ones = np.ones(grid.u.shape[0])
     every = np.arange(chains.n)
     for share in (None,) + FIR_TRIAL_SHARES:
@@ -185,7 +191,11 @@ def fastest_fir(grid, chains, limit, fir, machine):
         best_taps = np.where(better, taps, best_taps)
         best_s = chain_s if best_s is None else np.where(better, chain_s, best_s)
         best_relaxed = np.where(better[chains.of_point], trial.relaxed, best_relaxed)
-    return replace(fir, taps=best_taps, relaxed=best_relaxed)
+        best_x = x if best_x is None else np.where(better[chains.of_point], x, best_x)
+    result = replace(fir, taps=best_taps, relaxed=best_relaxed)
+    if chosen is not None:
+        chosen.update(fir=result, x=best_x)
+    return result
 
 
 def _chain_seconds(chains, x, taps, period_s):
@@ -215,12 +225,14 @@ def _point_limits(grid, chains, corner_x, machine, exact=None):
 
 
 def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, machine, check_budget, progress,
-                         filename, lead_in=None, spill=None):
+                         filename, lead_in=None, spill=None, first_x=None):
     """Sample the planned speed, assemble and measure the stream, and while a sample exceeds the limits (or
     the feed) by more than ``TOLERANCE`` lower the speed there (``_slow_down``) and sample the changed chains
     again.  Returns the stream within the limits, the number of re-plans and the first plan's length in
     samples; refuses (``checks``) a stream that grew too long, a block re-planning no longer improves, and one
-    still over after every round.  ``--debug`` logs every round (``_log_round``)."""
+    still over after every round.  ``--debug`` logs every round (``_log_round``).  ``first_x``: the first
+    round's ``planned_speed`` where it is known already (``fastest_fir``'s ``chosen``: the same filters and
+    relaxed points at derate 1)."""
     period_s = float(machine.period_s)
     derate = np.ones(grid.u.shape[0])
     rounds = 0
@@ -230,7 +242,8 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     x = None
     while True:
         cpu_start = time.process_time()
-        x = _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed)
+        x = _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, first_x)
+        first_x = None
         values, counts = _sample_changed(chains.s, x, chains.first, chains.last, fir.taps, period_s, previous,
                                          changed, check_budget)
         samples, joints, fresh = _evaluate(values, counts, chains.s, chains.first, chains.last, grid, measures,
@@ -260,13 +273,14 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
                              period_s, spill)
 
 
-def _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed):
+def _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, planned=None):
     """``planned_speed_changed`` of the chains ``changed`` with the whole jerk budget at ``fir.relaxed`` points,
     the half budget (updated in place) at the points that the plan shows reversing their path acceleration
     within a filter length (``reversal.reversal_marks``): marked, the chains that gained marks planned again,
     up to REVERSAL_ROUNDS times, then a chain still marked planned with the half budget throughout.  Only the
-    marked chains are planned again, each from its own points: a chain comes out as it would alone."""
-    x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed)
+    marked chains are planned again, each from its own points: a chain comes out as it would alone.
+    ``planned``: the first ``planned_speed_changed`` where it is known (``_replan_until_within``'s ``first_x``)."""
+    x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed) if planned is None else planned
     if fir.relaxed is None:
         return x
     todo = np.flatnonzero(changed)
