@@ -19,6 +19,8 @@ from test_timelaw import _passes_reference
 
 from cncmotion.timelaw import profile
 from cncmotion.timelaw.profile import bounds, erode, interval_times, passes, range_min, sample_filtered
+from cncmotion.timelaw.sampling import _Fir
+from cncmotion.timelaw.speed_bounds import speed_bounds
 
 EPS = np.finfo(float).eps
 
@@ -46,6 +48,26 @@ def ORACLE_seg_scan_min(v, start):
 def ORACLE_seg_cumsum_before(c, start):
     tot = np.concatenate(([0.0], np.cumsum(c, dtype=np.longdouble)))
     return (tot[np.arange(c.shape[0])] - tot[start]).astype(float)
+
+
+def ORACLE_speed_bounds(js, jss, limit, fir, jmax, points, chain):
+    """``sampling.planned_speed``'s bounds before ``timelaw.speed_bounds`` (its ``_sloped_bounds`` inlined)."""
+    budget = fir.budget(points, chain)
+    x_cap, accel, decel = bounds(js, jss, limit, budget)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.min(np.where(np.abs(jss) > 0, (fir.jerk_share[points] * 1.0)[:, None] * jmax /
+                                (3.0 * np.abs(jss) * np.sqrt(np.maximum(x_cap, 1e-300))[:, None]), np.inf), axis=1)
+    accel = np.minimum(accel, cross)
+    decel = np.minimum(decel, cross)
+    at_rest = np.minimum(profile.accel_at_rest(js, budget), cross)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        usable = ~fir.exact[chain] & (x_cap > 0) & np.isfinite(x_cap) & (x_cap < 1e12)
+        k_plus = np.where(usable, np.maximum(at_rest - accel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
+        k_minus = np.where(usable, np.maximum(at_rest - decel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
+    k_plus, k_minus = np.nan_to_num(k_plus, nan=0.0, posinf=0.0), np.nan_to_num(k_minus, nan=0.0, posinf=0.0)
+    accel = np.where(k_plus > 0, np.maximum(at_rest, accel), accel)
+    decel = np.where(k_minus > 0, np.maximum(at_rest, decel), decel)
+    return x_cap, accel, decel, k_plus, k_minus
 
 
 def ORACLE_bounds(js, jss, limit_x, budget):
@@ -291,6 +313,35 @@ def test_bounds_equal_the_oracle_bit_for_bit(n, nj, seed):
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w)
         assert not np.any(got[1] > profile.A_CAP) and not np.any(got[2] > profile.A_CAP)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 300), st.integers(1, 6), st.integers(1, 5), st.booleans(), st.integers(0, 2**31 - 1))
+def test_speed_bounds_equal_the_oracle_bit_for_bit(n, nj, n_chains, relaxed, seed):
+    rng = np.random.default_rng(seed)
+    js = rng.normal(size=(n, nj)) * 10.0 ** rng.integers(-4, 3, size=(n, nj))
+    jss = rng.normal(size=(n, nj)) * 10.0 ** rng.integers(-4, 3, size=(n, nj))
+    js[rng.random((n, nj)) < 0.15] = 0.0
+    jss[rng.random((n, nj)) < 0.15] = 0.0
+    js[rng.random((n, nj)) < 0.05] = 1e-301
+    js[rng.random((n, nj)) < 0.02] = np.nan
+    jss[rng.random((n, nj)) < 0.02] = np.nan
+    limit = rng.uniform(0, 1e4, n)
+    limit[rng.random(n) < 0.1] = np.inf
+    limit[rng.random(n) < 0.05] = 2e12
+    chain = np.sort(rng.integers(0, n_chains, n))
+    share = rng.uniform(0.0, 0.9, n)
+    share[rng.random(n) < 0.2] = 0.0
+    jmax = rng.uniform(1e3, 1e5, nj)
+    fir = _Fir(taps=rng.integers(2, 200, n_chains), jerk_share=share, exact=rng.random(n_chains) < 0.3,
+               jmax=jmax, amax=rng.uniform(10.0, 1e3, nj), period_s=1e-3, spread=np.ones(n_chains, dtype=bool),
+               relaxed=(rng.random(n) < 0.7) if relaxed else None)
+    points = np.arange(n)
+    got = speed_bounds(js, jss, limit, fir, jmax * 0.999, points, chain)
+    want = ORACLE_speed_bounds(js, jss, limit, fir, jmax * 0.999, points, chain)
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
+        np.testing.assert_array_equal(np.signbit(g), np.signbit(w))
 
 
 @settings(max_examples=40, deadline=None)

@@ -18,8 +18,9 @@ from .grid import PLAN_MARGIN, _Grid
 from .hermite import _hermite_u
 from .limits import check_samples
 from .measure import joints_chunked, pole_zone_start
-from .profile import accel_at_rest, bounds, passes, passes_sloped, sample_filtered, spread_limits
+from .profile import bounds, passes, passes_sloped, sample_filtered, spread_limits
 from .reach import FILTER_STENCIL, eroded_plan, limit_reach
+from .speed_bounds import speed_bounds
 
 SEAM_TOL = 1e-9            # joints (rad, mm) of one key pose computed at the end of a path and the start of the next
 REUSE_TOL_ABS = 1e-10       # mm or deg: a re-planned chain's sample within this (plus REUSE_TOL_REL of s) of its
@@ -340,7 +341,8 @@ class _Fir:
     def budget(self, points, chain) -> np.ndarray:
         """(k, nj) joint acceleration budget min(amax, (1 - jerk_share) jmax M T) at the ``relaxed`` grid points
         ``points`` (of chains ``chain``), half of that elsewhere: the filter's ramps take the rest of jmax, and
-        where the path acceleration reverses within one filter length the two sides share it (``reversal``)."""
+        where the path acceleration reverses within one filter length the two sides share it (``reversal``).
+        ``planned_speed`` takes it from ``speed_bounds``, which computes these numbers in its compiled pass."""
         half = np.full(np.shape(points), 0.5) if self.relaxed is None else np.where(self.relaxed[points], 1.0, 0.5)
         return np.minimum(self.amax[None], (1.0 - self.jerk_share[points])[:, None] * self.jmax[None] *
                           (self.taps * self.period_s)[chain][:, None] * half[:, None])
@@ -385,16 +387,9 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
     jmax = machine.jmax * PLAN_MARGIN[2]
     chain = chains.of_point
     points = np.arange(chain.shape[0]) if points is None else points
-    budget = fir.budget(points, chain)
-    x_cap, accel, decel = bounds(grid.js, grid.jss, limit, budget)
-    # the cross term 3 J_ss sdot sddot of the joint jerk: path acceleration where the joints curve
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cross = np.min(np.where(np.abs(grid.jss) > 0, (fir.jerk_share[points] * 1.0)[:, None] * jmax /
-                                (3.0 * np.abs(grid.jss) * np.sqrt(np.maximum(x_cap, 1e-300))[:, None]), np.inf),
-                       axis=1)
-    accel = np.minimum(accel, cross)
-    decel = np.minimum(decel, cross)
-    accel, decel, k_plus, k_minus = _sloped_bounds(x_cap, accel, decel, grid.js, budget, cross, fir.exact[chain])
+    # the budgets, their bounds, the cross term 3 J_ss sdot sddot of the joint jerk (path acceleration where the
+    # joints curve) and the sloped bounds a - k x (``speed_bounds``)
+    x_cap, accel, decel, k_plus, k_minus = speed_bounds(grid.js, grid.jss, limit, fir, jmax, points, chain)
     x_cap = x_cap * derate ** 2
     accel = accel * derate ** 2
     decel = decel * derate ** 2
@@ -413,24 +408,6 @@ def planned_speed(grid: _Grid | _ProfileRows, chains: _Chains, limit: np.ndarray
                                                         chains.start, chains.end)
     x = passes_sloped(chains.s, held, accel, decel, -k_plus, -k_minus, chains.start, chains.end)
     return x if x_eroded is None else np.where(eroded, x_eroded, x)
-
-
-def _sloped_bounds(x_cap, accel, decel, js, budget, cross, exact):
-    """Path acceleration bounds a - k x (``profile.passes_sloped``) from the bounds at x = 0 and at x = x_cap: the
-    joints' bound is concave in x (a minimum of lines), so its chord between the two lies below it.  The
-    exact-path points (``exact``, (G,) bool) keep the constant bound at x_cap (k = 0: their streams stay
-    byte-identical)."""
-    at_rest = np.minimum(accel_at_rest(js, budget), cross)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        usable = ~exact & (x_cap > 0) & np.isfinite(x_cap) & (x_cap < 1e12)
-        k_plus = np.where(usable, np.maximum(at_rest - accel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
-        k_minus = np.where(usable, np.maximum(at_rest - decel, 0.0) / np.where(usable, x_cap, 1.0), 0.0)
-    k_plus, k_minus = np.nan_to_num(k_plus, nan=0.0, posinf=0.0), np.nan_to_num(k_minus, nan=0.0, posinf=0.0)
-    sloped = k_plus > 0
-    accel = np.where(sloped, np.maximum(at_rest, accel), accel)
-    sloped = k_minus > 0
-    decel = np.where(sloped, np.maximum(at_rest, decel), decel)
-    return accel, decel, k_plus, k_minus
 
 
 @dataclass
