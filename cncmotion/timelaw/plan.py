@@ -33,7 +33,7 @@ from .curvature import _curvature_jerk_limit
 from .grid import _grid_and_chains
 from .limits import TOLERANCE, ResourceLimits
 from .profile import interval_times
-from .reversal import REVERSAL_ROUNDS, reversal_marks
+from .reversal import REVERSAL_ROUNDS, jerk_weights, reversal_marks
 from .sampling import (_Previous, _SampleBudget, _assemble, _evaluate, _sample_changed, fir_lengths,
                        lay_out_chains, planned_speed, planned_speed_changed)
 
@@ -172,13 +172,14 @@ def fastest_fir(grid, chains, limit, fir, machine, chosen: dict | None = None):
     best_x = None
     ones = np.ones(grid.u.shape[0])
     every = np.arange(chains.n)
+    weights = jerk_weights(grid.js, fir)
     for share in (None,) + FIR_TRIAL_SHARES:
         taps = fir.taps if share is None else np.where(
             fir.exact, fir.taps, max(2, int(np.ceil(share * longest / period_s - 1e-9))))
         trial = replace(fir, taps=taps, relaxed=np.ones(grid.u.shape[0], dtype=bool))
         x = planned_speed(grid, chains, limit, trial, machine, ones)
         chain_s = _chain_seconds(chains, x, taps, period_s)
-        marked = reversal_marks(chains, x, grid.js, trial, every)
+        marked = reversal_marks(chains, x, grid.js, trial, every, weights)
         again = np.zeros(chains.n, dtype=bool)
         again[chains.of_point[marked]] = True
         if best_s is not None:
@@ -235,6 +236,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     relaxed points at derate 1)."""
     period_s = float(machine.period_s)
     derate = np.ones(grid.u.shape[0])
+    weights = jerk_weights(grid.js, fir)
     rounds = 0
     previous = None
     history = {}
@@ -242,7 +244,7 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
     x = None
     while True:
         cpu_start = time.process_time()
-        x = _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, first_x)
+        x = _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, first_x, weights)
         first_x = None
         values, counts = _sample_changed(chains.s, x, chains.first, chains.last, fir.taps, period_s, previous,
                                          changed, check_budget)
@@ -273,19 +275,20 @@ def _replan_until_within(grid, chains, limit, fir, feeds, measures, blocks, mach
                              period_s, spill)
 
 
-def _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, planned=None):
+def _planned_within_reversals(grid, chains, limit, fir, machine, derate, x, changed, planned=None, weights=None):
     """``planned_speed_changed`` of the chains ``changed`` with the whole jerk budget at ``fir.relaxed`` points,
     the half budget (updated in place) at the points that the plan shows reversing their path acceleration
     within a filter length (``reversal.reversal_marks``): marked, the chains that gained marks planned again,
     up to REVERSAL_ROUNDS times, then a chain still marked planned with the half budget throughout.  Only the
     marked chains are planned again, each from its own points: a chain comes out as it would alone.
-    ``planned``: the first ``planned_speed_changed`` where it is known (``_replan_until_within``'s ``first_x``)."""
+    ``planned``: the first ``planned_speed_changed`` where it is known (``_replan_until_within``'s ``first_x``);
+    ``weights``: ``reversal.jerk_weights`` of the grid, where known."""
     x = planned_speed_changed(grid, chains, limit, fir, machine, derate, x, changed) if planned is None else planned
     if fir.relaxed is None:
         return x
     todo = np.flatnonzero(changed)
     for rounds in range(REVERSAL_ROUNDS + 1):
-        new = reversal_marks(chains, x, grid.js, fir, todo) & fir.relaxed
+        new = reversal_marks(chains, x, grid.js, fir, todo, weights) & fir.relaxed
         if not new.any():
             break
         again = np.zeros(chains.n, dtype=bool)

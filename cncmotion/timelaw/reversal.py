@@ -63,10 +63,19 @@ def _chain_points(chains, redo):
     return idx, sub_first, sub_last, n_pts
 
 
-def reversal_marks(chains, x: np.ndarray, js: np.ndarray, fir, redo: np.ndarray) -> np.ndarray:
+def jerk_weights(js: np.ndarray, fir, idx=slice(None)) -> np.ndarray:
+    """(k,) |J_s| over the jerk allowance (1 - share) jmax of every joint, the largest over the joints, at the
+    grid points ``idx`` (default all): what ``reversal_marks`` multiplies a path acceleration by (it depends on
+    the grid and the filters' jerk shares only, so ``plan.fastest_fir``'s trials take it once)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.max(np.abs(js[idx]) / ((1.0 - fir.jerk_share[idx])[:, None] * fir.jmax[None]), axis=1)
+
+
+def reversal_marks(chains, x: np.ndarray, js: np.ndarray, fir, redo: np.ndarray, weights=None) -> np.ndarray:
     """(G,) bool: the points of the chains ``redo`` (chain indices) where the planned ``x`` reverses its path
     acceleration within a check's window and the two sides use more than the whole tangential jerk budget
-    (module docstring).  ``js`` (G, nj) the grid's J_s."""
+    (module docstring).  ``js`` (G, nj) the grid's J_s; ``weights`` (G,), where given, ``jerk_weights`` of the
+    whole grid."""
     out = np.zeros(x.shape[0], dtype=bool)
     if not redo.size:
         return out
@@ -80,8 +89,8 @@ def reversal_marks(chains, x: np.ndarray, js: np.ndarray, fir, redo: np.ndarray)
     ds = np.diff(s)
     with np.errstate(divide="ignore", invalid="ignore"):
         a = np.where(inner & (ds > 0), np.diff(xs) / (2.0 * np.where(ds > 0, ds, 1.0)), 0.0)
-        # |J_s| over the jerk allowance (1 - share) jmax of every joint, per point; per interval the larger end
-        w = np.max(np.abs(js[idx]) / ((1.0 - fir.jerk_share[idx])[:, None] * fir.jmax[None]), axis=1)
+    # |J_s| over the jerk allowance (1 - share) jmax of every joint, per point; per interval the larger end
+    w = jerk_weights(js, fir, idx) if weights is None else weights[idx]
     tj = np.repeat(fir.taps[redo] * fir.period_s, n_pts)
     use = np.maximum(w[:-1], w[1:]) * np.abs(a) / tj[:-1]
     use = np.nan_to_num(use, nan=0.0, posinf=0.0)
