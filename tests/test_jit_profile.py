@@ -1,5 +1,6 @@
-"""The compiled profile kernels (``cncmotion.timelaw.profile``) against the numpy formulas they replaced (the
-ORACLE_* functions below, kept here and not in the package) and against exact integer arithmetic.
+"""The compiled profile kernels (``cncmotion.timelaw.profile``, ``cncmotion.timelaw.speed_bounds``) against the
+numpy formulas they replaced (the ORACLE_* functions below, kept here and not in the package) and against exact
+integer arithmetic.
 
 Minima (bounds, range_min, erode) and per-interval formulas (interval_times) must equal the
 oracle bit for bit, NaN included.  The sums are computed differently: the oracle took differences of

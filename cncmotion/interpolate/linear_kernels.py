@@ -1,9 +1,10 @@
 """Compiled program axes of the linear path on its straight blocks and their corner blends.
 
 ``LinearPath.program_axes`` (and its ``feed_speed``, the norm of the d/du) is what the time law evaluates most:
-the feed speed some 35 times per grid point (the Gauss-Legendre nodes of the grid intervals and of the Hermite
-checks at three fractions), 9 M evaluations on LinuxCNC's impeller, and the axes at four points per grid point
-(the TCP jets) and at every sample.  In numpy each evaluation went through a few dozen whole-array passes (the
+the feed speed some 20 times per grid point (the 8 Gauss-Legendre nodes of the grid interval, 3 for each of the
+Hermite checks at three fractions, ``timelaw.grid._hermite_certified``, and the speed and its difference quotient),
+5.5 M evaluations on LinuxCNC's impeller, and the axes at three or four points per grid point (the TCP jets) and
+at every sample.  In numpy each evaluation went through a few dozen whole-array passes (the
 line's start and delta, the blend masks, the gathers of every blended row); here one pass per row
 (``line_axes_kernel``) gives the line's axes, P + w (P[b + 1] - P[b]) (the programmed points themselves at
 w = 0 and 1), its delta or zero, and for a row on a blend (``linear_blend.apply_blends``: the tail blend where
