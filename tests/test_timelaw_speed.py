@@ -11,8 +11,8 @@ from cncmotion.commands.tolerance_options import with_tolerances
 from cncmotion.gcode import parse_text
 from cncmotion.machine import load_machine
 from cncmotion.pipeline import plan_motion
-from cncmotion.timelaw.profile import SPREAD_TOL, passes, passes_sloped, spread_limits
-from cncmotion.timelaw.reach import REACH_SHARE, filter_reach, limit_reach
+from cncmotion.timelaw.profile import SPREAD_TOL, erode, passes, passes_sloped, spread_limits
+from cncmotion.timelaw.reach import REACH_ROUNDS, REACH_SHARE, _widened, filter_reach, limit_reach
 from cncmotion.timelaw.sampling import _Chains
 
 
@@ -68,6 +68,40 @@ def test_filter_reach_covers_half_the_filter_travel_at_the_fastest_speed_around(
     assert near.size and np.all(reach[near] >= REACH_SHARE * 0.5 * 10.0 - 1e-12)
     far = np.flatnonzero(s < 49.5)
     assert np.allclose(reach[far], REACH_SHARE * 0.5 * 1.0)
+
+
+def _widened_every_point(chains, reach, speed, span, cap=np.inf):
+    """``reach._widened`` as it was: every round erodes at every point."""
+    for _ in range(REACH_ROUNDS):
+        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
+        wider = np.maximum(reach, REACH_SHARE * span * np.minimum(cap, -fastest))
+        if np.all(wider <= reach):
+            break
+        reach = wider
+    return reach
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 200), st.integers(0, 2**31 - 1), st.booleans())
+def test_widened_looking_again_only_where_a_reach_grew_equals_every_point_every_round(n, seed, capped):
+    """The reach widened with each round's erosion at the points whose reach grew only (``reach._erode_at``)
+    is bit for bit the reach of rounds that erode at every point, at rests (speed 0) and slow and fast
+    stretches of several chains."""
+    rng = np.random.default_rng(seed)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=min(int(rng.integers(0, 4)), n - 1), replace=False))
+    first, last, start, end, seg = _chains_of(n, cuts)
+    s = np.cumsum(rng.uniform(0.0, 1.0, n) * (rng.random(n) > 0.05))
+    s -= s[start]
+    chains = _Chains(rest=np.ones(first.size, dtype=bool), of_point=seg, first=first, last=last, start=start,
+                     end=end, s=s, key_offset=np.zeros(first.size), s_key=s + 1e3 * seg)
+    speed = rng.uniform(0.0, 10.0, n) * np.where(rng.random(n) < 0.2, 10.0, 1.0)
+    speed[first] = speed[last] = 0.0
+    span = rng.uniform(0.01, 0.5, n)
+    cap = rng.uniform(0.0, 20.0, n) if capped else np.inf
+    reach = REACH_SHARE * span * np.minimum(cap, speed)
+    got = _widened(chains, reach, speed, span, cap)
+    want = _widened_every_point(chains, reach, speed, span, cap)
+    np.testing.assert_array_equal(got, want)
 
 
 @settings(max_examples=40, deadline=None)

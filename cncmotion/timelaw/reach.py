@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .profile import erode, passes_sloped
+from ..jit import kernel
+from ..scalar import min_nan as _min
+from .profile import _gallop, erode, passes_sloped
 
 REACH_SHARE = 0.55          # a point's reach: this share of (M + FILTER_STENCIL) T times its held speed
 REACH_ROUNDS = 4            # widenings of the reach until the fastest speed within it is covered
@@ -81,14 +83,42 @@ def limit_reach(chains, limit_speed: np.ndarray, speed: np.ndarray,
 
 def _widened(chains, reach: np.ndarray, speed: np.ndarray, span: np.ndarray, cap=np.inf) -> np.ndarray:
     """``reach`` (G,) widened to REACH_SHARE ``span`` times the fastest ``speed`` within it (at most ``cap``),
-    until it holds or REACH_ROUNDS times."""
-    for _ in range(REACH_ROUNDS):
-        fastest, = erode(chains.s_key, [-speed], reach + 1e-12, chains.start, chains.end)
-        wider = np.maximum(reach, REACH_SHARE * span * np.minimum(cap, -fastest))
-        if np.all(wider <= reach):
-            break
+    until it holds or REACH_ROUNDS times.  After the first round only the points whose reach grew are looked at
+    again (``_erode_at``): the others' ranges, and so their fastest speeds, are the round's before."""
+    slower = -speed
+    span = np.broadcast_to(span, reach.shape)
+    cap = np.broadcast_to(cap, reach.shape)
+    fastest, = erode(chains.s_key, [slower], reach + 1e-12, chains.start, chains.end)
+    wider = np.maximum(reach, REACH_SHARE * span * np.minimum(cap, -fastest))
+    for _ in range(REACH_ROUNDS - 1):
+        grown = np.flatnonzero(~(wider <= reach))
+        if not grown.size:
+            return reach
         reach = wider
-    return reach
+        fastest = _erode_at(np.ascontiguousarray(chains.s_key, dtype=np.float64),
+                            np.ascontiguousarray(slower, dtype=np.float64), reach[grown] + 1e-12,
+                            np.ascontiguousarray(chains.start, dtype=np.int64),
+                            np.ascontiguousarray(chains.end, dtype=np.int64), grown)
+        wider = reach.copy()
+        wider[grown] = np.maximum(reach[grown], REACH_SHARE * span[grown] * np.minimum(cap[grown], -fastest))
+    return wider
+
+
+@kernel
+def _erode_at(s_key, v, reach, start, end, idx):
+    """``profile.erode`` of v at the points ``idx`` (k,) only, with their reaches (k,): the same ranges (the
+    searches of ``profile._erode_ranges``) and the same minimum (NaN as ``profile.range_min``)."""
+    out = np.empty(idx.shape[0])
+    for k in range(idx.shape[0]):
+        i = idx[k]
+        a, b = start[i], end[i]
+        lo = min(_gallop(s_key, s_key[i] - reach[k], a, b, i, False), b)
+        hi = max(_gallop(s_key, s_key[i] + reach[k], a, b, i, True) - 1, a)
+        m = _min(v[lo], v[hi])
+        for j in range(lo + 1, hi):
+            m = _min(m, v[j])
+        out[k] = m
+    return out
 
 
 def _longer_interval(chains) -> np.ndarray:
