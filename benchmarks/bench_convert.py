@@ -47,17 +47,22 @@ SQUARE = ROOT / "programs" / "square-ac.ngc"
 # the compiled linear / biarc-blend evaluation measured (15cb045, load 1.0-1.8), session 8's figures (whole process,
 # warm, medians of paired runs) and the code before session 9's work on the measure's arguments, numba's BLAS probe,
 # the %g text and the malloc settings (9991e07, medians of 4 runs paired with that session's code, load about 4),
-# for the lines printed beside
+# and the code before session 10's work on the time law's grid and FIR choice (3f9948d, whole process, medians of
+# 5 runs paired with 91a872c's, load 3-8: the same streams in 0.77 / 0.83 / 0.86 x the CPU), for the lines
+# printed beside
 PREVIOUS = {
     "linear": "issue 15: 0.66 M/s wall quiet, 0.34 M/s loaded; ed1040d (load 7): 107 s wall, 35.2 s CPU = 0.037 M/s "
               "CPU; 15cb045 (load 1.0): 12.07 s wall, 12.58 s CPU = 0.100 M/s CPU; session 8: 8.52 s CPU = 0.148 M/s "
-              "CPU; 9991e07: 12.82 s wall, 8.73 s CPU = 0.144 M/s CPU",
+              "CPU; 9991e07: 12.82 s wall, 8.73 s CPU = 0.144 M/s CPU; 3f9948d: 15.85 s wall, 10.11 s CPU = "
+              "0.123 M/s CPU",
     "biarc": "issue 15: 0.54 M/s wall quiet, 0.46 M/s loaded; ed1040d (load 7): 89 s wall, 35.2 s CPU = 0.040 M/s "
              "CPU; 15cb045 (load 1.4): 14.31 s wall, 12.81 s CPU = 0.100 M/s CPU; session 8: 9.12 s CPU = 0.139 M/s "
-             "CPU; 9991e07: 9.33 s wall, 8.59 s CPU = 0.148 M/s CPU",
+             "CPU; 9991e07: 9.33 s wall, 8.59 s CPU = 0.148 M/s CPU; 3f9948d: 10.56 s wall, 9.07 s CPU = 0.137 M/s "
+             "CPU",
     "subdivision": "issue 15: 0.35 M/s wall quiet, 0.18 M/s loaded; ed1040d (load 7): 74 s wall, 25.9 s CPU = "
                    "0.054 M/s CPU; 15cb045 (load 1.8): 15.22 s wall, 9.02 s CPU = 0.142 M/s CPU; session 8: 9.77 s "
-                   "CPU = 0.130 M/s CPU; 9991e07: 8.68 s wall, 8.14 s CPU = 0.156 M/s CPU",
+                   "CPU = 0.130 M/s CPU; 9991e07: 8.68 s wall, 8.14 s CPU = 0.156 M/s CPU; "
+                   "3f9948d: 11.28 s wall, 10.84 s CPU = 0.115 M/s CPU",
     "blocks": "issue 15: 93 k lines/s wall, 1.96 x rs274 -g",
 }
 IMPELLER = ROOT.parent / "shared" / "ncfiles" / "linuxcnc_impeller-7bl-xyzac.ngc"
