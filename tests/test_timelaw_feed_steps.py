@@ -40,8 +40,8 @@ def _plan(text, interpolator, monkeypatch, without_points=False):
     seen, feed = {}, []
     planned, feed_ratio = plan._planned_within_reversals, plan._feed_ratio
 
-    def spy_plan(grid, chains, limit, fir, machine, derate, x, changed):
-        out = planned(grid, chains, limit, fir, machine, derate, x, changed)
+    def spy_plan(grid, chains, limit, fir, machine, derate, x, changed, *rest):
+        out = planned(grid, chains, limit, fir, machine, derate, x, changed, *rest)
         seen.update(grid=grid, chains=chains, fir=fir, x=out)
         return out
 
