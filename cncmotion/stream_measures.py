@@ -24,6 +24,7 @@ import tempfile
 
 import numpy as np
 
+from .block_time import SpooledColumn
 from .compare import EXACT_PATH_FLOOR, REST_TOL, path_deviations, program_axis_speed, realized_axis_deviation_deg
 from .differences import backward_differences
 from .units import DEG_PER_RAD
@@ -46,7 +47,8 @@ class SampleSpool:
         self._files = {name: (tempfile.TemporaryFile(prefix=".cncmotion-measure-", dir=directory), w, np.dtype(t))
                        for name, (w, t) in widths.items()}
         self.n = 0
-        self._feed = np.full(1024, np.nan)
+        # the planned feed per motion block: (value, 1.0) pairs at 16 bytes a block (a block never given: NaN)
+        self._feed = tempfile.TemporaryFile(prefix=".cncmotion-measure-", dir=directory)
         self._feed_top = 0
         self.warnings = []
 
@@ -66,18 +68,25 @@ class SampleSpool:
         self.n += int(np.shape(joints)[0])
         if block_feed is not None:
             b0, values = block_feed
-            top = b0 + len(values)
-            if top > self._feed.size:
-                grown = np.full(max(top, 2 * self._feed.size), np.nan)
-                grown[:self._feed.size] = self._feed
-                self._feed = grown
-            self._feed[b0:top] = values
-            self._feed_top = max(self._feed_top, top)
+            pairs = np.ones((len(values), 2))
+            pairs[:, 0] = values
+            os.pwrite(self._feed.fileno(), pairs.astype("<f8").tobytes(), int(b0) * 16)
+            self._feed_top = max(self._feed_top, int(b0) + len(values))
+
+    def planned_feed(self, a: int, b: int) -> np.ndarray:
+        """The time law's planned feed of motion blocks [a, b) (NaN for a block it gave none)."""
+        a, b = int(a), max(int(b), int(a))
+        out = np.full(b - a, np.nan)
+        n = max(min(b, self._feed_top) - a, 0)
+        pairs = np.frombuffer(os.pread(self._feed.fileno(), n * 16, a * 16), dtype="<f8")
+        pairs = np.concatenate((pairs, np.zeros(2 * n - pairs.size))).reshape(n, 2)
+        out[:n] = np.where(pairs[:, 1] == 1.0, pairs[:, 0], np.nan)
+        return out
 
     @property
     def block_feed(self) -> np.ndarray:
         """The time law's planned feed per motion block (as ``Trajectory.block_feed``)."""
-        return self._feed[:self._feed_top]
+        return self.planned_feed(0, self._feed_top)
 
     def read(self, name: str, a: int, b: int) -> np.ndarray:
         f, w, t = self._files[name]
@@ -117,6 +126,7 @@ class SampleSpool:
     def close(self) -> None:
         for f, _, _ in self._files.values():
             f.close()
+        self._feed.close()
 
 
 class _Deviation:
@@ -127,50 +137,47 @@ class _Deviation:
         self.tip_max = self.axis_max = 0.0
         self.tip_sq = 0.0
         self.count = 0
-        self.worst = {"tip": (-1.0, -1), "axis": (-1.0, -1)}
+        self.worst = {"tip": (-1.0, None), "axis": (-1.0, None)}     # (ratio, (line, tolerance)) of the worst
 
-    def update(self, tip_dev, axis_dev, block, tolerance) -> None:
+    def update(self, tip_dev, axis_dev, block, view) -> None:
         if not tip_dev.size:
             return
         self.tip_max = max(self.tip_max, float(np.max(tip_dev)))
         self.axis_max = max(self.axis_max, float(np.max(axis_dev)))
         self.tip_sq += float(np.sum(tip_dev ** 2))
         self.count += tip_dev.size
-        if tolerance is None:
-            return
-        for name, dev, tol in (("tip", tip_dev, tolerance[0]), ("axis", axis_dev, tolerance[1])):
-            ratio = dev / np.maximum(np.asarray(tol, dtype=float)[block], EXACT_PATH_FLOOR)
+        for name, dev, tol in (("tip", tip_dev, view.tolerance_mm), ("axis", axis_dev, view.tolerance_deg)):
+            tol = np.asarray(tol, dtype=float)[block]
+            ratio = dev / np.maximum(tol, EXACT_PATH_FLOOR)
             k = int(np.argmax(ratio))
             if ratio[k] > self.worst[name][0]:
-                self.worst[name] = (float(ratio[k]), int(block[k]))
+                self.worst[name] = (float(ratio[k]), (int(view.line[block[k]]), float(tol[k])))
 
-    def result(self, tolerance) -> dict:
+    def result(self) -> dict:
         out = {"tip_dev_max_mm": self.tip_max if self.count else 0.0,
                "tip_dev_rms_mm": float(np.sqrt(self.tip_sq / self.count)) if self.count else 0.0,
                "axis_dev_max_deg": self.axis_max if self.count else 0.0}
-        if tolerance is None:
-            return out
-        for name, unit, tol in (("tip", "mm", tolerance[0]), ("axis", "deg", tolerance[1])):
-            ratio, b = self.worst[name]
-            if b < 0:
+        for name, unit in (("tip", "mm"), ("axis", "deg")):
+            ratio, worst = self.worst[name]
+            if worst is None:
                 out.update({f"{name}_tolerance_ratio": 0.0, f"{name}_worst_line": None, f"{name}_tolerance_{unit}": None})
             else:
-                out.update({f"{name}_tolerance_ratio": ratio, f"{name}_worst_line": int(np.asarray(tolerance[2])[b]),
-                            f"{name}_tolerance_{unit}": float(np.asarray(tol, dtype=float)[b])})
+                out.update({f"{name}_tolerance_ratio": ratio, f"{name}_worst_line": worst[0],
+                            f"{name}_tolerance_{unit}": worst[1]})
         return out
 
 
 class StreamMeasures:
     """``compare.stream_metrics`` (as ``commands.compare.ProgramReference.metrics`` calls it) of a stream given
-    in consecutive chunks: ``update(joints, block, quat)`` with joints (k, nj) internal units, the motion block
-    of each sample (None: the nearest programmed segment's, a recorded stream) and the interpolated
-    orientation (None: no IK deviation); ``result()`` once every sample is given.  ``first``, ``last``: the
-    stream's first and last samples (internal units), for its motion time; ``counts``: also count the samples
-    of each motion block (``block_counts``, the per-block time account)."""
+    in consecutive chunks: ``update(joints, block, quat, view)`` with joints (k, nj) internal units, the motion
+    block of each sample in ``view`` (None: the nearest programmed segment's, a recorded stream), the
+    interpolated orientation (None: no IK deviation) and the reference the chunk is measured against (a
+    ``reference_path.ReferenceView``: the whole program's, or a window of it about the chunk's blocks);
+    ``result()`` once every sample is given.  ``first``, ``last``: the stream's first and last samples
+    (internal units), for its motion time."""
 
-    def __init__(self, ref, period_s: float, first, last, planned_feed=None, counts: bool = False):
-        machine = ref.machine
-        self.ref, self.machine, self.period_s = ref, machine, float(period_s)
+    def __init__(self, machine, period_s: float, first, last):
+        self.machine, self.period_s = machine, float(period_s)
         self.scale = np.where(np.asarray(machine.rotary, dtype=bool), DEG_PER_RAD, 1.0)
         self.x0 = np.asarray(first, dtype=float) * self.scale
         self.x1 = np.asarray(last, dtype=float) * self.scale
@@ -186,34 +193,28 @@ class StreamMeasures:
         self.speed_prev = None          # (program xyz, rotary deg, rotary-only) of the last sample
         self.feed_max, self.feed_sum, self.feed_count = -np.inf, 0.0, 0
         self.ik_max = 0.0
-        feed = ref.feed_per_block
-        if planned_feed is not None and ref.inverse_time.any():
-            feed = np.where(ref.inverse_time & np.isfinite(planned_feed), planned_feed, feed)
-        self.feed = feed
-        b = ref.blocks
-        self.tolerance = (b.tolerance_mm, b.tolerance_deg, b.line)
-        self.block_counts = np.zeros(b.n, dtype=np.int64) if counts else None
 
-    def update(self, joints: np.ndarray, block: np.ndarray | None, quat: np.ndarray | None = None) -> None:
+    def update(self, joints: np.ndarray, block: np.ndarray | None, quat: np.ndarray | None, view) -> np.ndarray:
+        """Measure a chunk; returns the motion block (in ``view``) of each of its samples."""
         joints = np.asarray(joints, dtype=float)
         if not joints.shape[0]:
-            return
-        ref, kin = self.ref, self.machine.kinematics
+            return np.zeros(0, dtype=np.int64)
+        kin = self.machine.kinematics
         tip, q = kin.forward(joints)
-        tip_dev, axis_dev, segment = path_deviations(tip, kin.tool_axis(q), ref.key_tip_mm, ref.key_axis)
-        block = ref.segment_block[segment] if block is None else np.asarray(block, dtype=np.int64)
+        tip_dev, axis_dev, segment = path_deviations(tip, kin.tool_axis(q), view.key_tip_mm, view.key_axis)
+        block = view.segment_block[segment] if block is None else np.asarray(block, dtype=np.int64)
         out = joints * self.scale
-        self._derivatives(out, block)
+        # the junctions of the chunks' samples: block numbers from the program's start
+        self._derivatives(out, block + view.lo)
         self._motion_time(out)
-        feed = ref.blocks.motion[block] != 0
-        self.feed_move.update(tip_dev[feed], axis_dev[feed], block[feed], self.tolerance)
-        self.all_samples.update(tip_dev, axis_dev, block, self.tolerance)
-        self._feed(tip, joints, block)
+        feed = view.motion[block] != 0
+        self.feed_move.update(tip_dev[feed], axis_dev[feed], block[feed], view)
+        self.all_samples.update(tip_dev, axis_dev, block, view)
+        self._feed(tip, joints, block, view)
         if quat is not None:
             self.ik_max = max(self.ik_max, float(np.max(realized_axis_deviation_deg(quat, joints, kin))))
-        if self.block_counts is not None:
-            self.block_counts += np.bincount(block, minlength=self.block_counts.size)[:self.block_counts.size]
         self.count += joints.shape[0]
+        return block
 
     def _derivatives(self, out, block) -> None:
         """Joint peaks and junction jumps (``compare.joint_peaks``, ``compare.junction_jumps``) of the differences
@@ -248,13 +249,13 @@ class StreamMeasures:
         if off.size:
             self.off_end = self.count + int(off[-1])
 
-    def _feed(self, tip, joints, block) -> None:
+    def _feed(self, tip, joints, block, view) -> None:
         """Program-axis speed against the programmed F (``compare.feed_ratio``); the first difference of a chunk
         reaches back to the last sample of the one before."""
-        kin, ref = self.machine.kinematics, self.ref
-        xyz = np.where(ref.blocks.tcp[block][:, None], tip, joints[:, kin.linear_index])
+        kin = self.machine.kinematics
+        xyz = np.where(view.tcp[block][:, None], tip, joints[:, kin.linear_index])
         rot = np.degrees(joints[:, kin.rotary_index])
-        only = ref.rotary_only[block]
+        only = view.rotary_only[block]
         if self.speed_prev is None:
             speed = program_axis_speed(xyz, rot, self.period_s, only)
         else:
@@ -262,7 +263,7 @@ class StreamMeasures:
             speed = program_axis_speed(np.vstack((px, xyz)), np.vstack((pr, rot)), self.period_s,
                                        np.concatenate((po, only)))[1:]
         self.speed_prev = (xyz[-1:], rot[-1:], only[-1:])
-        feed_ref = self.feed[block]
+        feed_ref = view.feed[block]
         ok = np.isfinite(feed_ref) & (feed_ref > 0)
         if ok.any():
             r = speed[ok] / feed_ref[ok]
@@ -289,7 +290,7 @@ class StreamMeasures:
         out["junction_v_jump"] = self.jumps[0].tolist()
         out["junction_a_jump"] = self.jumps[1].tolist()
         dev = self.feed_move if self.feed_move.count else self.all_samples
-        out.update(dev.result(self.tolerance))
+        out.update(dev.result())
         if self.feed_count:
             out["feed_max_ratio"] = self.feed_max
             out["feed_mean_ratio"] = self.feed_sum / self.feed_count
@@ -298,19 +299,46 @@ class StreamMeasures:
         return out
 
 
-def measure_chunks(ref, period_s: float, chunks, first, last, planned_feed=None,
-                   counts: bool = False) -> StreamMeasures:
-    """``StreamMeasures`` fed with ``chunks`` of (joints, motion block of each sample or None, quat or None)."""
-    acc = StreamMeasures(ref, period_s, first, last, planned_feed, counts)
+def measure_chunks(view, period_s: float, chunks, first, last) -> StreamMeasures:
+    """``StreamMeasures`` against one reference ``view`` (the whole program's) fed with ``chunks`` of (joints,
+    motion block of each sample or None, quat or None)."""
+    acc = StreamMeasures(view.machine, period_s, first, last)
     for joints, block, quat in chunks:
-        acc.update(joints, block, quat)
+        acc.update(joints, block, quat, view)
     return acc
 
 
-def spool_chunks(ref, spool: SampleSpool):
-    """A spool's chunks as ``measure_chunks`` takes them: each sample's program row made its motion block."""
+def measure_spool(program, machine, spool: SampleSpool, path_only: bool = False) -> tuple[dict, float]:
+    """A spooled cncmotion run of ``program`` measured a chunk of samples at a time against a window of the
+    reference about the chunk's blocks (``reference_path.ReferenceWindow``, the program read again a chunk of
+    rows at a time): its ``stream_metrics``, its per-block time account (``block_time``, spooled to disk,
+    ``block_time.BlockAccount``) and its IK tool-axis deviation; with the reference's arc sagitta.
+    ``path_only``: the deviations of ``compare.trajectory_path_deviation`` (``convert --report``'s) and the
+    time account only."""
+    from .block_time import BlockAccount
+    from .errors import CncMotionError
+    from .reference_path import ReferenceWindow
+
+    if not spool.n:
+        raise CncMotionError("the run has no samples")
+    first, last = spool.read("joints", 0, 1)[0], spool.read("joints", spool.n - 1, spool.n)[0]
+    account = BlockAccount()
+    window = ReferenceWindow(program, machine, account, spool.planned_feed)
+    acc = StreamMeasures(machine, spool.period_s, first, last)
     for _, joints, rows, quat in spool.chunks():
-        yield joints, ref.block_of_rows(rows), quat
+        view, block = window.cover(rows)
+        window.count(view, acc.update(joints, block, quat, view))
+    window.finish()
+    if path_only:
+        out = acc.feed_move.result()
+        del out["tip_dev_rms_mm"]
+        out["reference_sagitta_mm"] = window.sagitta_mm
+    else:
+        out = acc.result()
+    out["block_time"] = account.result(spool.period_s)
+    if not path_only:
+        out["ik_axis_dev_max_deg"] = acc.ik_max
+    return out, window.sagitta_mm
 
 
 def array_chunks(joints, rows=None, quat=None, size: int = MEASURE_CHUNK):
@@ -328,8 +356,8 @@ _TOKEN = "\x00cncmotion-array-{}\x00"
 
 
 def dump_json(doc, f, indent: int, sort_keys: bool = False, default=None, allow_nan: bool = True) -> None:
-    """``json.dump(doc, f, indent=indent, ...)`` where every numpy array in ``doc`` (dict values, any depth) is
-    written as the list ``json.dump`` would write, NaN as null, a slice of ``JSON_SLICE`` values at a time."""
+    """``json.dump(doc, f, indent=indent, ...)`` where every numpy array and ``block_time.SpooledColumn`` in
+    ``doc`` (dict values, any depth) is written as the list ``json.dump`` would write, NaN as null, a slice of ``JSON_SLICE`` values at a time."""
     arrays = []
 
     def swap(node):
@@ -337,7 +365,7 @@ def dump_json(doc, f, indent: int, sort_keys: bool = False, default=None, allow_
             return {k: swap(v) for k, v in node.items()}
         if isinstance(node, (list, tuple)):
             return [swap(v) for v in node]
-        if isinstance(node, np.ndarray) and node.ndim == 1:
+        if isinstance(node, (np.ndarray, SpooledColumn)) and node.ndim == 1:
             arrays.append(node)
             return _TOKEN.format(len(arrays) - 1)
         return node
@@ -365,4 +393,4 @@ def dump_json(doc, f, indent: int, sort_keys: bool = False, default=None, allow_
 
 
 __all__ = ["MEASURE_CHUNK", "SampleSpool", "StreamMeasures", "array_chunks", "dump_json", "measure_chunks",
-           "spool_chunks"]
+           "measure_spool"]

@@ -20,13 +20,13 @@ import importlib.util
 import click
 import numpy as np
 
-from ..block_time import block_time_account, block_time_of_counts, programmed_block_time_s, slowest_blocks
+from ..block_time import block_time_account, slowest_blocks
 from ..compare import format_table, read_joint_stream, resample
 from ..errors import CncMotionError, MotionError
 from ..fileio import atomic_output, check_outputs
 from ..interpolate import INTERPOLATORS
-from ..reference_path import reference_path
-from ..stream_measures import SampleSpool, array_chunks, dump_json, measure_chunks, spool_chunks
+from ..reference_path import REFERENCE_COLUMNS, ReferenceView, feed_reference, reference_part
+from ..stream_measures import SampleSpool, array_chunks, dump_json, measure_chunks, measure_spool
 from ..streaming import DEFAULT_WINDOW_BLOCKS
 from .plugin_options import InterpolatorOptionsHelp, RegistryChoice, parse_option_words
 from .limit_options import resource_limit_options
@@ -52,7 +52,7 @@ class ReferenceBlocks:
     other columns are not kept): n, row, line, motion, tcp, tolerance_mm, tolerance_deg, feed_mode, feed,
     dwell_before_s."""
 
-    COLUMNS = ("row", "line", "motion", "tcp", "tolerance_mm", "tolerance_deg", "feed_mode", "feed", "dwell_before_s")
+    COLUMNS = REFERENCE_COLUMNS
 
     def __init__(self, columns: dict):
         for name in self.COLUMNS:
@@ -61,13 +61,15 @@ class ReferenceBlocks:
 
 
 class ProgramReference:
-    """What every column is measured against: the programmed segments and their feeds (motion blocks).
+    """What a recorded column (``--against``) and the figures are measured against: the programmed segments
+    and their feeds (motion blocks), of the whole program.  (cncmotion's own runs are measured against a
+    window of it at a time, ``stream_measures.measure_spool``.)
 
     Built a chunk of the program's rows at a time (a parsed ``Program``, or ``gcode.ProgramChunks``): the
     motion blocks of each chunk (``segment.motion_blocks_chunk``, the whole program's value for value) give
     their per-block columns (``ReferenceBlocks``) and their stretch of the programmed path
-    (``reference_path``; each block's vertices are its own, so the stretches join into the whole program's),
-    and are let go."""
+    (``reference_path.reference_part``; each block's vertices are its own, so the stretches join into the
+    whole program's), and are let go."""
 
     def __init__(self, program, machine):
         from ..blocks.segment import MotionContext, motion_blocks_chunk
@@ -79,7 +81,7 @@ class ProgramReference:
         for chunk in chunks:
             blocks, context = motion_blocks_chunk(chunk, machine, context)
             if blocks.n:
-                parts.append(self._part(blocks, machine, first=not parts, offset=sum(p["n"] for p in parts)))
+                parts.append(reference_part(blocks, machine, first=not parts, offset=sum(p["n"] for p in parts)))
         if not parts:
             raise no_motion_error()
         self.sagitta_mm = max(p["sagitta"] for p in parts)
@@ -95,35 +97,20 @@ class ProgramReference:
         self.programmed_s[-1] += context.dwell_after_s
         self.width = whole["width"]                      # each block's length along F's measure (``plots``)
         self.rotary_only = whole["rotary_only"]
-        # G94: F per minute along LinuxCNC's feed measure (X Y Z length, or the rotary length of a
-        # rotary-only block).  G93 (inverse time): the block takes 1/F minutes whatever path runs it, so its
-        # feed is the length that path gives the block times F per minute: the chord's for a recorded stream
-        # (a controller running the program's lines), the smoothed path's own for cncmotion's (``metrics``).
-        # G93 arcs are left out of the chord reference (their length is not the chord's).
-        length = whole["chord"]
-        self.inverse_time = (blocks.feed_mode == 93) & (blocks.motion != 0)
-        per_min = np.where(self.inverse_time, length * blocks.feed, blocks.feed)
-        feed = np.where((blocks.motion == 0) | (self.inverse_time & (blocks.motion >= 2)), np.nan, per_min / 60.0)
-        self.feed_per_block = feed                       # mm/s or deg/s, NaN for rapids and G93 arcs
+        self.chord = whole["chord"]
+        # mm/s or deg/s, NaN for rapids and G93 arcs; G93 blocks: the chord's length times F (``feed_reference``)
+        self.feed_per_block, self.inverse_time = feed_reference(blocks.motion, blocks.feed_mode, blocks.feed,
+                                                                self.chord)
         self.machine = machine
 
-    @staticmethod
-    def _part(blocks, machine, first: bool, offset: int) -> dict:
-        """One chunk's per-block columns and its stretch of the programmed path (its first vertex, the end of
-        the chunk before, only in the first chunk)."""
-        from ..interpolate.base import MEASURE_ROTARY
-        from ..block_time import block_feed_lengths
-
-        tip, axis, segment_block, sagitta = reference_path(blocks, machine)
-        drop = 0 if first else 1
-        rotary_only = blocks.measure == MEASURE_ROTARY
-        delta = blocks.end - blocks.start
-        chord = np.where(rotary_only, np.linalg.norm(delta[:, 3:], axis=1), np.linalg.norm(delta[:, :3], axis=1))
-        key_joints = np.vstack((blocks.start_joints[:1], blocks.end_joints)) if first else blocks.end_joints
-        return {"n": blocks.n, "sagitta": sagitta, **{name: getattr(blocks, name) for name in ReferenceBlocks.COLUMNS},
-                "tip": tip[drop:], "axis": axis[drop:], "segment_block": segment_block + offset,
-                "programmed_s": programmed_block_time_s(blocks), "width": block_feed_lengths(blocks),
-                "rotary_only": rotary_only, "chord": chord, "key_joints": key_joints}
+    def view(self, planned_feed: np.ndarray | None = None) -> ReferenceView:
+        """The whole reference as ``stream_measures.StreamMeasures`` reads it; ``planned_feed``: the G93 blocks'
+        feed reference (the time law's, a cncmotion run's ``block_feed``)."""
+        b = self.blocks
+        cols = {name: getattr(b, name) for name in REFERENCE_COLUMNS}
+        cols.update(rotary_only=self.rotary_only, chord=self.chord, key_tip_mm=self.key_tip_mm,
+                    key_axis=self.key_axis, segment_block=self.segment_block)
+        return ReferenceView(self.machine, 0, cols, planned_feed)
 
     def block_of_rows(self, rows: np.ndarray) -> np.ndarray:
         """Motion-block index of program rows (a trajectory's ``block``)."""
@@ -134,31 +121,13 @@ class ProgramReference:
                 planned_feed: np.ndarray | None = None) -> dict:
         """``stream_metrics`` of joints (m, nj) internal units; ``block``: motion block per sample or None;
         ``planned_feed``: the time law's feed per motion block (a cncmotion trajectory's ``block_feed``), the
-        reference of its G93 blocks.  Measured ``MEASURE_CHUNK`` samples at a time (``measure_spool``)."""
+        reference of its G93 blocks.  Measured ``MEASURE_CHUNK`` samples at a time against the whole path."""
         joints = np.asarray(joints, dtype=float)
-        acc = measure_chunks(self, period_s, array_chunks(joints, block), joints[0], joints[-1], planned_feed)
+        planned = None if planned_feed is None else np.asarray(planned_feed, dtype=float)[:self.blocks.n]
+        if planned is not None and planned.size < self.blocks.n:
+            planned = np.concatenate((planned, np.full(self.blocks.n - planned.size, np.nan)))
+        acc = measure_chunks(self.view(planned), period_s, array_chunks(joints, block), joints[0], joints[-1])
         return acc.result()
-
-    def measure_spool(self, spool, path_only: bool = False) -> dict:
-        """A spooled cncmotion run's ``stream_metrics``, its per-block time account (``block_time``) and its IK
-        tool-axis deviation, a chunk of samples at a time (``stream_measures``).  ``path_only``: the deviations
-        of ``compare.trajectory_path_deviation`` (``convert --report``'s) and the time account only."""
-        if not spool.n:
-            raise CncMotionError("the run has no samples")
-        first, last = spool.read("joints", 0, 1)[0], spool.read("joints", spool.n - 1, spool.n)[0]
-        planned = np.full(self.blocks.n, np.nan)           # the G93 blocks' feed reference (none: a report's)
-        planned[:spool.block_feed.size] = spool.block_feed[:self.blocks.n]
-        acc = measure_chunks(self, spool.period_s, spool_chunks(self, spool), first, last, planned, counts=True)
-        if path_only:
-            out = acc.feed_move.result(acc.tolerance)
-            del out["tip_dev_rms_mm"]
-            out["reference_sagitta_mm"] = self.sagitta_mm
-        else:
-            out = acc.result()
-        out["block_time"] = block_time_of_counts(self.programmed_s, acc.block_counts, spool.period_s, self.blocks.line)
-        if not path_only:
-            out["ik_axis_dev_max_deg"] = acc.ik_max
-        return out
 
     def time_account(self, rows: np.ndarray, period_s: float) -> dict:
         """``block_time_account`` of a trajectory whose samples carry program rows ``rows`` (its ``block``)."""
@@ -186,10 +155,8 @@ def compare_program(program, machine, interpolators, options: dict | None = None
     if unknown:
         raise MotionError(f"options given for {', '.join(unknown)}, which is not compared "
                           f"(comparing {', '.join(interpolators)})")
-    with located_in(program.filename):
-        ref = ProgramReference(program, machine)
     columns, streams = {}, {}
-    first_error = None
+    first_error, sagitta_mm = None, None
     for name in interpolators:
         spool = SampleSpool(machine.n_joints, float(machine.period_s), with_poses=True)
         try:
@@ -200,12 +167,17 @@ def compare_program(program, machine, interpolators, options: dict | None = None
             columns[name] = {"refused": str(exc), "warnings": []}
             first_error = first_error or exc
             continue
-        # the measures; the interpolated orientation against the one the joints realize (the IK's projection,
-        # trap 4): ik_axis_dev_max_deg
-        columns[name] = ref.measure_spool(spool)
+        # the measures (against a window of the reference about each chunk of samples, the program read again a
+        # chunk at a time); the interpolated orientation against the one the joints realize (the IK's
+        # projection, trap 4): ik_axis_dev_max_deg
+        with located_in(program.filename):
+            columns[name], sagitta_mm = measure_spool(program, machine, spool)
         columns[name]["warnings"] = list(summary.warnings)
         streams[name] = spool
     if against:
+        with located_in(program.filename):
+            ref = ProgramReference(program, machine)
+        sagitta_mm = ref.sagitta_mm
         period = float(machine.period_s)
         t, values = read_joint_stream(against, machine.n_joints, against_period_s or period, machine.joint_names,
                                       machine.output_units)
@@ -226,7 +198,7 @@ def compare_program(program, machine, interpolators, options: dict | None = None
         "interpolators": list(interpolators),
         "options": options,
         "corner_deg": corner_deg,
-        "reference_sagitta_mm": ref.sagitta_mm,
+        "reference_sagitta_mm": sagitta_mm,
         "columns": columns,
     }
     return report, streams

@@ -355,10 +355,10 @@ REPORT_CHUNK = 65536        # samples of the stream read back at a time for the 
 
 def _write_report(job, prog, machine, program, output, report_path, summary, sink, started) -> None:
     """The report of a streamed conversion: joint statistics of the stream as written, the per-block time account
-    and the path deviations (``ProgramReference.measure_spool``'s, a chunk of samples at a time)."""
+    and the path deviations (``stream_measures.measure_spool``'s, a chunk of samples at a time against a window
+    of the programmed path)."""
     from ..emit.stats import JointStatsAccumulator
-    from ..stream_measures import dump_json
-    from .compare import ProgramReference
+    from ..stream_measures import dump_json, measure_spool
     scale = machine.output_scale
     stats = JointStatsAccumulator(float(machine.period_s), machine.vmax * scale, machine.amax * scale,
                                   machine.jmax * scale, joint_names=machine.joint_names)
@@ -367,7 +367,7 @@ def _write_report(job, prog, machine, program, output, report_path, summary, sin
         stats.update(values[a:min(a + REPORT_CHUNK, values.shape[0])])
     rep = report_dict(summary, stats.result(), sink.velocity.result(), program, machine, job.interpolator, job.fmt,
                       output, job.options, time.monotonic() - started)
-    measured = ProgramReference(prog, machine).measure_spool(sink.samples, path_only=True)
+    measured, _ = measure_spool(prog, machine, sink.samples, path_only=True)
     rep["block_time"] = measured.pop("block_time")
     rep["path_deviation"] = measured
     with atomic_output(report_path, "w") as f:
