@@ -14,7 +14,9 @@ The measures (``stream_metrics``):
   sampled velocity (and acceleration) to a block change (``junction_jumps``).  A smooth motion has
   velocity jumps of the order jmax T^2; a corner passed without stopping, one of the order of the velocity.
 * tool-tip deviation (mm, max and RMS over the samples of feed moves): distance of the realized tool tip
-  from the programmed path (nearest point of the whole path): straight blocks are the chords between their
+  from the programmed path (nearest point of the whole path; a spooled cncmotion run, measured a chunk at a
+  time, of the path within ``reference_path.NEAR_BLOCKS`` blocks either side of the chunk's, at least: the
+  whole path of a shorter program, ``stream_measures.measure_spool``): straight blocks are the chords between their
   end points, arcs (G2 / G3) the programmed arc cut into pieces within ``ARC_SAGITTA_MM`` of it
   (``reference_path``; the deviation so carries up to that much of the reference's own error).
 * tool-axis deviation (deg, max over the samples of feed moves): angle of the realized tool axis from
@@ -181,8 +183,8 @@ def program_axis_speed(program_xyz: np.ndarray, rotary_deg: np.ndarray, period_s
 def trajectory_path_deviation(blocks, machine, joints: np.ndarray, rows: np.ndarray) -> dict:
     """A trajectory's deviations from the programmed path (``reference_path``) over its feed samples, and against
     the tolerance in effect (``tolerance_ratios``): the same measures as the ``compare`` table's, of whole arrays.
-    ``convert --report`` takes them from its spool a chunk of samples at a time
-    (``commands.compare.ProgramReference.measure_spool``), equal to these (tests/test_compare_windows.py).
+    ``convert --report`` takes them from its spool a chunk of samples at a time against a window of the path
+    (``stream_measures.measure_spool``), equal to these (tests/test_compare_windows.py).
     joints (m, nj) internal units; rows (m,): the program row of each sample."""
     tip_ref, axis_ref, _, sagitta = reference_path(blocks, machine)
     block = np.clip(np.searchsorted(blocks.row, rows), 0, max(blocks.n - 1, 0))

@@ -2,16 +2,19 @@
 
 A planned stream is spooled (``SampleSpool``: joints, program rows and, for ``compare``, the interpolated
 orientation of every sample in unlinked temporary files, rewound where ``streaming`` plans a window again) and
-then measured ``MEASURE_CHUNK`` samples at a time (``StreamMeasures``), so memory is bounded by the chunk and
-by per-block arrays of a few numbers, not by the samples of the run.  The chunks are fixed runs of sample
-indices, whatever the planning windows were, so a stream gives the same numbers however it was planned.
+then measured ``MEASURE_CHUNK`` samples at a time (``StreamMeasures``, ``measure_spool``) against a window of
+the reference about the chunk's blocks (``reference_path.ReferenceWindow``: the program read again a chunk of
+rows at a time, ``NEAR_BLOCKS`` blocks either side held), the per-block time account kept in temporary files
+(``block_time.BlockAccount``), so memory is bounded by the chunk and the window, not by the samples or the
+blocks of the run.  The chunks are fixed runs of sample indices, whatever the planning windows were, so a
+stream gives the same numbers however it was planned.
 
 ``StreamMeasures`` gives ``compare.stream_metrics``' dict: the maxima (joint peaks, junction jumps, deviations,
 tolerance ratios and their lines, feed max, IK deviation) and the motion time are those of the whole arrays
 exactly; the RMS tip deviation and the mean feed ratio are sums over the chunks, equal to the whole array's
 ``np.mean`` to rounding (the order of the additions differs, about 1e-15 relative).
 
-``dump_json`` writes a JSON document whose long per-block arrays (numpy) are written a slice at a time, as
+``dump_json`` writes a JSON document whose long per-block arrays (numpy, or spooled) are written a slice at a time, as
 ``json.dump`` would write the lists (NaN as null), so no Python object per block is made.
 """
 

@@ -291,3 +291,90 @@ def test_a_spooled_run_is_placed_as_the_whole_run_in_bounded_points(monkeypatch)
             assert np.array_equal(dense.progress, whole.progress[k]) and np.array_equal(dense.joints, whole.joints[k])
     finally:
         close_streams(streams)
+
+
+WINDOW_CASES = [c for c in CASES if c[2] != "subdivision" or c[0] == "square"]
+
+
+@pytest.mark.parametrize("name,machine_name,interpolator,options,corner_deg", WINDOW_CASES,
+                         ids=[f"{c[0]}-{c[2]}" for c in WINDOW_CASES])
+def test_a_window_of_the_reference_gives_the_whole_references_measures(monkeypatch, name, machine_name,
+                                                                       interpolator, options, corner_deg):
+    """The reference read 3 rows at a time and held 2 blocks either side of each chunk of 1000 samples (less than
+    the program: chunks are let go of as the samples go on): the measures and the per-block account are those
+    of the whole arrays against the whole path."""
+    from cncmotion import pipeline, reference_path
+    monkeypatch.setattr(stream_measures, "MEASURE_CHUNK", 1000)
+    monkeypatch.setattr(stream_measures.SampleSpool.chunks, "__defaults__", (1000,))
+    monkeypatch.setattr(pipeline, "DEFAULT_CHUNK_ROWS", 3)
+    monkeypatch.setattr(reference_path, "NEAR_BLOCKS", 2)
+    held, let_go = [], reference_path.ReferenceWindow._let_go
+
+    def counting_let_go(self):
+        held.append(sum(p["n"] for _, p, _ in self.parts))
+        let_go(self)
+    monkeypatch.setattr(reference_path.ReferenceWindow, "_let_go", counting_let_go)
+    program = load_program(name)
+    machine = load_machine(machine_name)
+    report, streams = compare_program(program, machine, [interpolator], {interpolator: options} if options else {},
+                                      corner_deg, window_blocks=3)
+    try:
+        traj = plan_motion(program, machine, interpolator, options, corner_deg=corner_deg)
+        ref = ProgramReference(program, machine)
+        assert len(held) > 3 and max(held) < ref.blocks.n                    # windows, not the whole program
+        col = report["columns"][interpolator]
+        assert_same(col, whole_metrics(ref, traj))
+        assert report["reference_sagitta_mm"] == ref.sagitta_mm
+        account = trajectory_block_time(_whole_blocks(program, machine), traj.block, traj.period_s)
+        got = col["block_time"]
+        assert got["line"].tolist() == account["line"] and got["planned_s"].tolist() == account["planned_s"]
+        assert got["planned_total_s"] == account["planned_total_s"]
+        # an arc's programmed length, measured in a chunk of 3 rows, can differ from the whole program's in the
+        # last bit (``block_feed_lengths``; the reference's default chunks hold 32768 rows)
+        want = np.array(account["programmed_s"], dtype=float)
+        assert np.asarray(got["programmed_s"]) == pytest.approx(want, rel=1e-14, nan_ok=True)
+        for key in ("programmed_total_s", "lost_total_s"):
+            assert got[key] == pytest.approx(account[key], rel=1e-14), key
+    finally:
+        close_streams(streams)
+
+
+def test_the_spooled_account_is_the_whole_arrays(monkeypatch):
+    """``BlockAccount`` given 7 blocks at a time and read 128 at a time: the columns, the totals (numpy's pairwise
+    sum replayed: equal, not to rounding) and the slowest blocks (ties in block order) are the whole arrays'."""
+    from cncmotion import block_time
+    from cncmotion.block_time import BlockAccount, block_time_of_counts, slowest_blocks
+    monkeypatch.setattr(block_time, "SLICE_BLOCKS", 128)
+    rng = np.random.default_rng(7)
+    n = 5000
+    programmed = rng.uniform(0.001, 0.1, n) * 10.0 ** rng.integers(-3, 3, n)
+    programmed[rng.random(n) < 0.2] = np.nan                               # rapids
+    counts = rng.integers(0, 60, n)
+    counts[100:140] = counts[100]                                          # equal losses
+    programmed[100:140] = programmed[100] if np.isfinite(programmed[100]) else 0.05
+    line = np.arange(n) * 2 + 11
+    acc = BlockAccount()
+    for a in range(0, n, 7):
+        acc.add(line[a:a + 7], programmed[a:a + 7], counts[a:a + 7])
+    got = acc.result(0.001)
+    want = block_time_of_counts(programmed, counts, 0.001, line)
+    for key in ("line", "programmed_s", "planned_s", "lost_s"):
+        assert np.array_equal(np.asarray(got[key]), want[key], equal_nan=True), key
+    for key in ("programmed_total_s", "planned_total_s", "lost_total_s"):
+        assert got[key] == want[key], key
+    plain = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in want.items()}
+    assert slowest_blocks(got, 50) == slowest_blocks(plain, 50)
+    monkeypatch.setattr(block_time, "SLICE_BLOCKS", 1 << 20)
+    assert slowest_blocks(got, 50) == slowest_blocks(plain, 50)
+
+
+def test_dump_json_writes_a_spooled_column_as_its_list(monkeypatch):
+    import io
+    from cncmotion.block_time import SpooledColumn
+    monkeypatch.setattr(stream_measures, "JSON_SLICE", 2)
+    col = SpooledColumn(np.float64)
+    col.append([1.5, np.nan])
+    col.append([3.0, 0.25, -1e-300])
+    f = io.StringIO()
+    stream_measures.dump_json({"c": col, "k": 1}, f, indent=1)
+    assert f.getvalue() == json.dumps({"c": [1.5, None, 3.0, 0.25, -1e-300], "k": 1}, indent=1)

@@ -3,8 +3,10 @@
 Every interpolator's motion is ``cncmotion.pipeline.plan_motion``'s with the same machine limits and time
 law, planned a window of blocks at a time (``cncmotion.streaming``) and spooled to disk; the measures are
 ``cncmotion.compare.stream_metrics`` on the joints each one emits (realized tool tip and tool axis by forward
-kinematics), taken a chunk of samples at a time (``cncmotion.stream_measures``), so memory does not grow with
-the run's samples (per-block arrays only: the reference path, the per-block time account).  ``--plot`` and
+kinematics), taken a chunk of samples at a time against a window of the programmed path about the chunk's
+blocks (``cncmotion.stream_measures.measure_spool``), the per-block time account kept in temporary files, so
+memory grows neither with the run's samples nor with the program's blocks.  (``--against`` and the figures
+measure against the whole programmed path, ``ProgramReference``.)  ``--plot`` and
 ``--html`` read each run a chunk at a time too, keeping a min/max envelope of its curves (``plot_runs``).  ``--against FILE`` adds a recorded joint stream of the
 same program (read by ``cncmotion.emit.readers``, as ``cncmotion check`` reads it: LinuxCNC's recordings,
 halsampler text, a stream of ours in any format, CSV, NPY/NPZ) as one more column; it has no block index,
