@@ -17,12 +17,17 @@ Modes, each for the block counts its option lists:
 * ``windows``: ``convert`` (streamed: ``gcode.ProgramChunks`` and ``pipeline.RollingMotion`` hold a buffer of
   the program, ``streaming`` plans a window of blocks at a time);
 * ``report``: ``convert --report``, streamed the same way, its measures taken from a spool of the samples a
-  chunk at a time (``stream_measures``; before, it planned the whole program at once);
-* ``compare``: ``compare -i linear -i biarc --json`` (each run streamed into a spool and measured from it);
+  chunk at a time (``stream_measures.measure_spool``) against a window of the programmed path about the chunk's
+  blocks (``reference_path.ReferenceWindow``), the per-block account in temporary files (``block_time``);
+* ``compare``: ``compare -i linear -i biarc --json`` (each run streamed into a spool and measured from it the
+  same way);
 * ``blocks``: ``blocks --format csv``; ``blocks-json``: ``blocks --format json`` (a chunk of rows at a time).
 
-``compare`` and ``--report`` keep per-block arrays (the programmed path, the per-block time account: about
-200 bytes a block), so their peak grows by that much with the program, not with its samples.
+``compare`` and ``--report`` hold no per-block array of the whole program any more: the reference is read again
+a chunk of rows at a time and held for ``NEAR_BLOCKS`` (32768) blocks either side of the samples measured, the
+per-block account and planned feed are in temporary files, so their peak does not grow with the program.
+Before (3f9948d) they kept about 400 bytes a block (the per-block columns, key joints and programmed path, the
+tip path's k-d tree, the account): ``PREVIOUS`` has those figures.
 
 Prints, per program and mode: blocks, samples (rows for ``blocks``), wall time, peak RSS, RSS per block, and
 the figure measured before (``PREVIOUS``); no assertions.
@@ -48,9 +53,12 @@ FEED = 1200.0
 # peak RSS MiB measured before the chunked reading (the Program and the MotionBlocks held whole): windows by
 # bench_memory on f4ac554 (the README's figure); blocks by this benchmark's child on 15cb045 (11.8 s wall, the
 # same CSV byte for byte); 10 M was never run
-# report and blocks-json: the whole-program code (convert --report planned the program at once, blocks --format
-# json held every row as a dict) as main had it at f0957f2, measured by this benchmark's child
-PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705, ("report", 100000): 465,
+# blocks-json: the whole-program code (blocks --format json held every row as a dict) as main had it at f0957f2,
+# measured by this benchmark's child (report at 100 k blocks then: 465 MiB, the program planned at once)
+# report and compare: streamed and spooled, but the reference and the per-block account held for the whole
+# program (3f9948d), by this benchmark (report at 100 k measured again on 3f9948d: 267 MiB)
+PREVIOUS = {("windows", 1000000): 848, ("blocks", 1000000): 705, ("report", 100000): 267, ("report", 1000000): 630,
+            ("compare", 100000): 384, ("compare", 1000000): 647,
             ("blocks-json", 100000): 180, ("blocks-json", 1000000): 1528}
 LIMIT_ARGS = ["--max-samples", "1000000000", "--max-motion-hours", "1000", "--max-grid-points", "1000000000"]
 

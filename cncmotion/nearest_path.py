@@ -2,7 +2,8 @@
 
 ``nearest_path_distance`` gives each sample's distance from the nearest point of the whole path (and, if asked,
 the nearest segment): what ``compare`` measures tool-tip and tool-axis deviations with.  The trees of the last
-two paths searched are kept (a stream measured a chunk at a time searches the same paths again).
+two paths searched are kept (a stream measured a chunk at a time searches the same paths again) until
+``forget_trees``.
 
 The nearest-point searches are exact against every segment for short paths (``BRUTE_FORCE_SEGMENTS``);
 longer ones use a k-d tree over points spread along the path (at most ``DENSE_POINTS``) and then the
@@ -200,6 +201,11 @@ def _without_repeats(vertices: np.ndarray) -> np.ndarray:
 # again): (spherical, shape, digest of the vertices) -> (tree, segment of each dense point, gap)
 _TREES: dict = {}
 TREES_KEPT = 2          # the tool tip's path and the tool axis's
+
+
+def forget_trees() -> None:
+    """Let go of the kept trees (``reference_path.ReferenceWindow`` moves on to another stretch of the path)."""
+    _TREES.clear()
 
 
 def _path_tree(vertices: np.ndarray, spherical: bool, tree_class):

@@ -231,6 +231,8 @@ class ReferenceWindow:
         while len(self.parts) > 1 and self.parts[1][0] <= b0 - NEAR_BLOCKS:
             self._let_go()
         if self.view is None:
+            from .nearest_path import forget_trees
+            forget_trees()              # the trees of the stretch before (a tip path's, an axis path's)
             self.view = self._make_view()
         return self.view, self.view.block_of_rows(rows)
 

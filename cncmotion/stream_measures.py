@@ -331,6 +331,7 @@ def measure_spool(program, machine, spool: SampleSpool, path_only: bool = False)
     for _, joints, rows, quat in spool.chunks():
         view, block = window.cover(rows)
         window.count(view, acc.update(joints, block, quat, view))
+        del view, block                 # the window makes its next view without this one alive
     window.finish()
     if path_only:
         out = acc.feed_move.result()
