@@ -27,7 +27,10 @@ Modes, each for the block counts its option lists:
 a chunk of rows at a time and held for ``NEAR_BLOCKS`` (32768) blocks either side of the samples measured, the
 per-block account and planned feed are in temporary files, so their peak does not grow with the program.
 Before (3f9948d) they kept about 400 bytes a block (the per-block columns, key joints and programmed path, the
-tip path's k-d tree, the account): ``PREVIOUS`` has those figures.
+tip path's k-d tree, the account): ``PREVIOUS`` has those figures.  Measured on 08b4fdc (2 cores under a load
+of 5 to 9, ``--report 100000,1000000 --compare ''``): ``convert --report`` 288 MiB (100 k blocks) and 303 MiB
+(1 M), against 267 and 630 before; the 1 M-block report equal to 3f9948d's but for ``elapsed_s`` and the stream
+byte for byte the same.
 
 Prints, per program and mode: blocks, samples (rows for ``blocks``), wall time, peak RSS, RSS per block, and
 the figure measured before (``PREVIOUS``); no assertions.
