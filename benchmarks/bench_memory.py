@@ -31,7 +31,8 @@ tip path's k-d tree, the account): ``PREVIOUS`` has those figures.  Measured on 
 of 5 to 9, ``--report 100000,1000000 --compare ''``): ``convert --report`` 288 MiB (100 k blocks) and 303 MiB
 (1 M), against 267 and 630 before; the 1 M-block report equal to 3f9948d's but for ``elapsed_s`` and the stream
 byte for byte the same.  ``compare`` of 100 k blocks (this benchmark's command, run alone under
-``/usr/bin/time``): 377 MiB against 391 MiB on 3f9948d, the JSON the same.
+``/usr/bin/time``): 377 MiB against 391 MiB on 3f9948d, the JSON the same; of 1 M blocks 379 MiB (647 before),
+1389 s of CPU, nearly all of it biarc's planning.
 
 Prints, per program and mode: blocks, samples (rows for ``blocks``), wall time, peak RSS, RSS per block, and
 the figure measured before (``PREVIOUS``); no assertions.
