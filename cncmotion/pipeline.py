@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import KinematicsError, MotionError, PlanningError, located
+from .parallel import ordered_map
 from .interpolate import get_interpolator, validate_interpolator_options
 from .interpolate.base import MEASURE_XYZ
 from .interpolate.g93_split import linear_split_knots
@@ -122,10 +123,15 @@ def path_spans(blocks, runs):
 
 
 def build_measures(blocks, spans, names, machine, build, opts, progress):
-    """One Path per span (``path_spans``), with its feed measures; returns (measures, spans)."""
+    """One Path per span (``path_spans``), with its feed measures; returns (measures, spans).
+
+    The spans are independent: after the first the interpolator builds (which may settle an option for the
+    spans after it, as subdivision's ``position: auto`` does), they are built on ``parallel.workers()`` threads,
+    the measures in the spans' order."""
     from .interpolate.linear import build_linear
-    measures = []
-    for i, ((f, s), name) in enumerate(zip(spans, names)):
+
+    def one(i):
+        (f, s), name = spans[i], names[i]
         keys = run_keys(blocks, machine, f, s)
         if name == "linear":
             path = build_linear(keys, {})
@@ -137,9 +143,15 @@ def build_measures(blocks, spans, names, machine, build, opts, progress):
         if len(path.knots) != s - f + 1:
             raise MotionError(f"interpolator {name!r} returned a path with {len(path.knots)} knots for "
                               f"{s - f + 1} key poses")
-        measures.append(PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp))
-        if progress and (i % 256 == 0 or i == len(spans) - 1):
-            progress("interpolate", i + 1, len(spans))
+        return PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp)
+
+    first = next((i for i, name in enumerate(names) if name != "linear"), len(spans) - 1)
+    measures = [one(i) for i in range(first + 1)]
+    measures += ordered_map(one, range(first + 1, len(spans)))
+    if progress:
+        for i in range(len(spans)):
+            if i % 256 == 0 or i == len(spans) - 1:
+                progress("interpolate", i + 1, len(spans))
     return measures, spans
 
 

@@ -31,7 +31,7 @@ LONG_MODULES: dict[str, str] = {}
 
 # the stages from the ground up; a module's stage is its first dotted component under cncmotion
 STAGES = [
-    {"__init__", "errors", "units", "jit", "scalar", "fileio", "differences", "registry"},  # ground: every stage
+    {"__init__", "errors", "units", "jit", "parallel", "scalar", "fileio", "differences", "registry"},  # ground: every stage
     {"geometry"},                                                   # quaternion / dual-quaternion kernels
     {"kinematics", "gcode"},                                        # machine kinematics; the part program
     {"interpolate"},                                                # key poses -> Path

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..blocks.segment import key_tolerances
 from ..interpolate.base import MEASURE_ROTARY
+from ..parallel import ordered_map
 from .hermite import hermite_inverse
 from .limits import check_grid
 from .reach import FILTER_STENCIL, FIR_TRIAL_SHARES, REACH_SHARE
@@ -115,61 +116,28 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
     block (``_block_feeds`` of the lengths the sampler will integrate).  ``reuse``: a dict kept between calls;
     a path whose intervals did not change since the last call reuses its part.  ``s_origin``: where the first
     path's running sum of the measure starts (``path_s_before`` of the block it starts at, for the rest of a
-    path whose first blocks were planned in a window before: ``cncmotion.streaming``)."""
-    vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
-    vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
+    path whose first blocks were planned in a window before: ``cncmotion.streaming``).  Each path's part
+    depends on that path alone: the parts are computed on ``parallel.workers()`` threads, assembled in order."""
+    feeds = np.zeros(blocks.n)
+    path_s_before = np.zeros(blocks.n)
+    todo = [p for p in range(len(measures)) if not (
+        reuse is not None and p in reuse and np.array_equal(reuse[p][0], n_sub_all[path_blocks[p][0]:path_blocks[p][1]]))]
+    made = dict(zip(todo, ordered_map(
+        lambda p: _path_part(p, measures[p], path_blocks[p], blocks, machine, n_sub_all, s_origin), todo)))
     parts = []
     kinks = []
     offset = 0
-    feeds = np.zeros(blocks.n)
-    path_s_before = np.zeros(blocks.n)
-    for p, (pm, (b0, b1)) in enumerate(zip(measures, path_blocks)):
-        n_sub = n_sub_all[b0:b1]
-        if reuse is not None and p in reuse and np.array_equal(reuse[p][0], n_sub):
+    for p, (b0, b1) in enumerate(path_blocks):
+        if p in made:
+            part, kink, kink_jss, feed, s_before = made[p]
+            if reuse is not None:
+                reuse[p] = (n_sub_all[b0:b1].copy(), part, kink, kink_jss, feed, s_before.copy())
+        else:
             _, part, kink, kink_jss, feed, s_before = reuse[p]
-            feeds[b0:b1] = feed
-            path_s_before[b0:b1] = s_before
-            kinks.append((kink + offset, kink_jss))
-            offset += part[0].shape[0]
-            parts.append(part)
-            continue
-        piece, u, first, last = _grid_parameters(pm, n_sub, _feed_step_points(pm, blocks, b0, b1, machine, n_sub))
-        jets = pm.jets(piece, u)
-        sigma, dsigma = pm.speed(piece, u, with_derivative=True)
-        sigma = np.maximum(sigma, 1e-12)
-        seg = np.zeros(piece.shape[0])
-        inner = np.flatnonzero(piece[1:] == piece[:-1])
-        seg[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
-        seg[first] = 0.0
-        s_block = np.cumsum(seg) if p or not s_origin else np.cumsum(np.concatenate(([s_origin], seg)))[1:]
-        path_s_before[b0:b1] = s_block[first]
-        s_block -= s_block[first][piece]
-        lengths = s_block[last]                   # the lengths the sampler will integrate
-        feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
         feeds[b0:b1] = feed
-        js = jets[1] / sigma[:, None]
-        jss = (jets[2] - jets[1] * (dsigma / sigma)[:, None]) / (sigma * sigma)[:, None]
-        rapid = blocks.motion[b0:b1][piece] == 0
-        vl = np.where(rapid[:, None], vlim_rapid, vlim_feed)
-        with np.errstate(divide="ignore"):
-            joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
-        feed_x = np.minimum(feed[piece], 1e12) ** 2
-        hermite = np.zeros(piece.shape[0], dtype=bool)
-        # a miss of ds moves joint j by |J_s| ds: keep that a small share of one period's jerk allowance
-        allowance = HERMITE_JERK_SHARE * machine.jmax * machine.period_s ** 3
-        steep = np.maximum(np.abs(js[inner]), np.abs(js[inner + 1]))
-        with np.errstate(divide="ignore"):
-            joint_tol = np.min(np.where(steep > 0, allowance / steep, np.inf), axis=1)
-        hermite[inner] = _hermite_certified(pm, piece[inner], u[inner], u[inner + 1], s_block[inner],
-                                            s_block[inner + 1], sigma[inner], sigma[inner + 1], dsigma[inner],
-                                            dsigma[inner + 1], joint_tol)
-        kink, kink_jss = _curvature_breaks(pm, u, 0)
-        part = (np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
-                np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite)
-        if reuse is not None:
-            reuse[p] = (n_sub.copy(), part, kink, kink_jss, feed, path_s_before[b0:b1].copy())
+        path_s_before[b0:b1] = s_before
         kinks.append((kink + offset, kink_jss))
-        offset += piece.shape[0]
+        offset += part[0].shape[0]
         parts.append(part)
     cols = [np.concatenate([q[i] for q in parts]) for i in range(12)]
     block = cols[2]
@@ -179,6 +147,48 @@ def _build_grid(measures, path_blocks, blocks, machine, n_sub_all, reuse: dict |
                  kink=np.concatenate([k[0] for k in kinks]), kink_jss=np.concatenate([k[1] for k in kinks]),
                  path_s_before=path_s_before)
     return grid, feeds
+
+
+def _path_part(p, pm, span, blocks, machine, n_sub_all, s_origin):
+    """Path ``p``'s columns of the grid (its own indices), its curvature breaks, its blocks' feeds and the running
+    sum of its measure at each block start (``_build_grid``)."""
+    b0, b1 = span
+    vlim_feed = np.minimum(machine.vmax, machine.vmax) * PLAN_MARGIN[0]
+    vlim_rapid = np.minimum(machine.rapid_vmax, machine.vmax) * PLAN_MARGIN[0]
+    n_sub = n_sub_all[b0:b1]
+    piece, u, first, last = _grid_parameters(pm, n_sub, _feed_step_points(pm, blocks, b0, b1, machine, n_sub))
+    jets = pm.jets(piece, u)
+    sigma, dsigma = pm.speed(piece, u, with_derivative=True)
+    sigma = np.maximum(sigma, 1e-12)
+    seg = np.zeros(piece.shape[0])
+    inner = np.flatnonzero(piece[1:] == piece[:-1])
+    seg[inner + 1] = pm.length(piece[inner], u[inner], u[inner + 1])
+    seg[first] = 0.0
+    s_block = np.cumsum(seg) if p or not s_origin else np.cumsum(np.concatenate(([s_origin], seg)))[1:]
+    s_before = s_block[first]
+    s_block -= s_block[first][piece]
+    lengths = s_block[last]                   # the lengths the sampler will integrate
+    feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
+    js = jets[1] / sigma[:, None]
+    jss = (jets[2] - jets[1] * (dsigma / sigma)[:, None]) / (sigma * sigma)[:, None]
+    rapid = blocks.motion[b0:b1][piece] == 0
+    vl = np.where(rapid[:, None], vlim_rapid, vlim_feed)
+    with np.errstate(divide="ignore"):
+        joint_x = np.min(np.where(np.abs(js) > 0, (vl / np.abs(js)) ** 2, np.inf), axis=1)
+    feed_x = np.minimum(feed[piece], 1e12) ** 2
+    hermite = np.zeros(piece.shape[0], dtype=bool)
+    # a miss of ds moves joint j by |J_s| ds: keep that a small share of one period's jerk allowance
+    allowance = HERMITE_JERK_SHARE * machine.jmax * machine.period_s ** 3
+    steep = np.maximum(np.abs(js[inner]), np.abs(js[inner + 1]))
+    with np.errstate(divide="ignore"):
+        joint_tol = np.min(np.where(steep > 0, allowance / steep, np.inf), axis=1)
+    hermite[inner] = _hermite_certified(pm, piece[inner], u[inner], u[inner + 1], s_block[inner],
+                                        s_block[inner + 1], sigma[inner], sigma[inner + 1], dsigma[inner],
+                                        dsigma[inner + 1], joint_tol)
+    kink, kink_jss = _curvature_breaks(pm, u, 0)
+    part = (np.full(piece.shape[0], p), piece, piece + b0, u, s_block, js, jss,
+            np.minimum(feed_x, joint_x), feed_x, sigma, dsigma, hermite)
+    return part, kink, kink_jss, feed, s_before
 
 
 def _grid_parameters(pm, n_sub, extra=None):

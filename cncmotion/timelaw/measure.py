@@ -27,6 +27,7 @@ import numpy as np
 
 from ..interpolate.base import MEASURE_ROTARY, MEASURE_XYZ, Path
 from ..jit import kernel
+from ..parallel import ordered_map, row_ranges
 from ..units import DEG_PER_RAD
 GAUSS_NODES = 8
 _GX, _GW = np.polynomial.legendre.leggauss(GAUSS_NODES)
@@ -34,6 +35,7 @@ _GX3, _GW3 = np.polynomial.legendre.leggauss(3)
 SPEED_FLOOR = 1e-3          # least parametric speed, relative to the piece's mean (generic paths only)
 FD_REL_STEP = 1e-5           # central-difference step, relative to the piece's parameter interval
 NEWTON_MAX_ITER = 30
+SPLIT_ROWS = 20000          # intervals a worker gets at least where a native path's quadrature is split
 CHUNK = 32768               # parameters evaluated at once on a path without its own fast methods (memory bound)
 
 
@@ -292,10 +294,15 @@ class PathMeasure:
         half = 0.5 * (b - a)
         if self.native:
             ends = np.stack((np.asarray(a, dtype=float), np.asarray(b, dtype=float)))
-            rows, w, meas, k = _native_arguments(np.ascontiguousarray(piece, dtype=np.int64), ends, gx,
-                                                 self.knots, self.measure)
-            sig = self._native_speed(rows, w, meas, k, False).reshape(half.shape[0], gx.size)
-            return half * (sig @ gw)
+            piece = np.ascontiguousarray(piece, dtype=np.int64)
+
+            def speeds(r):        # the speeds at the nodes are row by row: on the workers' row ranges
+                rows, w, meas, k = _native_arguments(piece[r[0]:r[1]], np.ascontiguousarray(ends[:, r[0]:r[1]]),
+                                                     gx, self.knots, self.measure)
+                return self._native_speed(rows, w, meas, k, False)
+            sig = np.concatenate(ordered_map(speeds, row_ranges(piece.shape[0], SPLIT_ROWS)))
+            # (the weighted sums in one call: a BLAS product's rounding may depend on where its rows begin)
+            return half * (sig.reshape(half.shape[0], gx.size) @ gw)
         nodes = (0.5 * (a + b))[:, None] + half[:, None] * gx[None]
         sig = self.speed(np.repeat(piece, gx.size), nodes.reshape(-1)).reshape(nodes.shape)
         return half * (sig @ gw)
