@@ -41,6 +41,7 @@ MAX_INTERNAL_TEXT = 200          # characters of an internal exception's text in
 MALLOC_MMAP_THRESHOLD = 32 * 2 ** 20       # glibc's largest (its dynamic threshold's ceiling)
 MALLOC_TRIM_THRESHOLD = 2 ** 30
 MALLOC_TOP_PAD = 64 * 2 ** 20
+MALLOC_ARENA_MAX = 1                        # the worker threads (``cncmotion.parallel``) allocate from the one heap
 
 _debug = False
 _NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", ())
@@ -92,7 +93,8 @@ def tune_malloc() -> bool:
     and quadrature nodes, the samples, the text); with glibc's defaults each one above its dynamic mmap
     threshold is a fresh mapping whose every page is faulted in and zeroed by the kernel (the impeller: 330 k
     page faults, 1.2 s of system time; with these settings 115 k and 0.85 s, the peak resident memory the
-    same).  Only where glibc's ``mallopt`` exists, and not when the user tunes malloc already (``GLIBC_TUNABLES``
+    same).  One arena: a worker thread's freed arrays are reused by the others instead of kept in an arena of
+its own (two threads raised the impeller's peak by a third).  Only where glibc's ``mallopt`` exists, and not when the user tunes malloc already (``GLIBC_TUNABLES``
     or a ``MALLOC_*`` variable); nothing computed changes.  Returns whether the settings were made."""
     if not sys.platform.startswith("linux") or "GLIBC_TUNABLES" in os.environ or any(
             k.startswith("MALLOC_") for k in os.environ):
@@ -104,8 +106,9 @@ def tune_malloc() -> bool:
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     mallopt.restype = ctypes.c_int
-    # M_MMAP_THRESHOLD (-3), M_TRIM_THRESHOLD (-1), M_TOP_PAD (-2): each returns 1 on success
-    return all([mallopt(-3, MALLOC_MMAP_THRESHOLD), mallopt(-1, MALLOC_TRIM_THRESHOLD), mallopt(-2, MALLOC_TOP_PAD)])
+    # M_MMAP_THRESHOLD (-3), M_TRIM_THRESHOLD (-1), M_TOP_PAD (-2), M_ARENA_MAX (-8): each returns 1 on success
+    return all([mallopt(-3, MALLOC_MMAP_THRESHOLD), mallopt(-1, MALLOC_TRIM_THRESHOLD), mallopt(-2, MALLOC_TOP_PAD),
+                mallopt(-8, MALLOC_ARENA_MAX)])
 
 
 def main(argv=None):

@@ -3,6 +3,7 @@ two workers byte for byte the same, ``CNCMOTION_WORKERS`` read and checked."""
 
 from __future__ import annotations
 
+import multiprocessing
 import threading
 from pathlib import Path
 
@@ -110,3 +111,36 @@ def test_convert_writes_the_same_bytes_with_one_and_two_workers(tmp_path, monkey
         assert r.exit_code == 0, r.output
         outputs.append(out.read_bytes())
     assert len(outputs[0]) > 0 and outputs[0] == outputs[1] == outputs[2]
+
+
+def test_ordered_iter_yields_in_order_a_few_ahead(monkeypatch):
+    monkeypatch.setenv(parallel.ENV_WORKERS, "2")
+    started = []
+
+    def part(i):
+        started.append(i)
+        threading.Event().wait(0.001 * (i % 3))
+        return -i
+    got = []
+    for value in parallel.ordered_iter(part, range(12)):
+        got.append(value)
+        assert max(started) <= len(got) + 2          # at most the workers' count ahead of the consumer
+    assert got == [-i for i in range(12)]
+    monkeypatch.setenv(parallel.ENV_WORKERS, "1")
+    assert list(parallel.ordered_iter(part, range(3))) == [0, -1, -2]
+
+
+def _child_map(send):
+    send.send(parallel.ordered_map(lambda i: i + 1, range(4)))
+
+
+def test_a_forked_child_makes_its_own_pool(monkeypatch):
+    monkeypatch.setenv(parallel.ENV_WORKERS, "2")
+    assert parallel.ordered_map(lambda i: i, range(4)) == [0, 1, 2, 3]      # the parent's pool exists
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_child_map, args=(send,), daemon=True)
+    process.start()
+    assert receive.poll(60), "the child's ordered_map did not finish"
+    assert receive.recv() == [1, 2, 3, 4]
+    process.join(10)

@@ -2,7 +2,8 @@
 
 Every program is converted as ``convert PROGRAM -o DIR/STEM.EXT`` alone would (``convert.convert_program``:
 its own output transaction, so each stream appears whole or not at all, whatever happens to the others), at
-most N at a time, each in a fresh forked process (one process per program).  Each program's messages (its
+most N at a time, each in a fresh forked process (one process per program; with N > 1, on one thread each
+unless ``CNCMOTION_WORKERS`` is set: ``cncmotion.parallel``).  Each program's messages (its
 warnings, its summary line or its error line, which names the file) are printed together when it ends; the
 exit status is the worst (largest) of the programs'.
 """
@@ -20,6 +21,7 @@ import click
 
 from ..emit.formats import stream_format
 from ..errors import EXIT_INTERNAL
+from ..parallel import ENV_WORKERS
 
 
 def batch_outputs(programs, directory: str, fmt: str) -> list[str]:
@@ -55,7 +57,7 @@ def convert_batch(job, programs, directory: str, jobs: int, report_path, convert
         while pending and len(running) < jobs:
             i, (program, output) = pending.pop(0)
             receive, send = context.Pipe(duplex=False)
-            process = context.Process(target=_child, args=(send, convert_program, job, program, output),
+            process = context.Process(target=_child, args=(send, convert_program, job, program, output, jobs),
                                       daemon=True)
             process.start()
             send.close()
@@ -78,7 +80,9 @@ def convert_batch(job, programs, directory: str, jobs: int, report_path, convert
     return worst
 
 
-def _child(send, convert_program, job, program: str, output: str) -> None:
+def _child(send, convert_program, job, program: str, output: str, jobs: int = 1) -> None:
+    if jobs > 1:            # the processes share the processors: one thread each unless CNCMOTION_WORKERS says
+        os.environ.setdefault(ENV_WORKERS, "1")
     send.send(_convert_in_child(convert_program, job, program, output))
     send.close()
 

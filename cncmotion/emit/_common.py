@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..fileio import atomic_output
+from ..parallel import ordered_iter
 from .meta import StreamFormatError, StreamMeta, canonical_json
 
 DEFAULT_CHUNK_LINES = 65536
@@ -92,16 +93,20 @@ def check_inputs(fmt: str, t_s, values, meta: StreamMeta) -> tuple[np.ndarray, n
 def row_chunks(columns: np.ndarray, kinds, number_format: str, sep: bytes, chunk_lines: int):
     """Yield the text of ``columns`` (2-D float64) ``chunk_lines`` rows at a time, ASCII bytes: the cells joined by
     ``sep``, a newline after each row; a column of kind ``numtext.G`` as ``number_format`` (``%.{p}g``) gives it,
-    one of kind ``numtext.REPR`` as ``repr`` (``numtext.format_rows``: the same bytes, compiled)."""
+    one of kind ``numtext.REPR`` as ``repr`` (``numtext.format_rows``: the same bytes, compiled).  The chunks
+    after the one yielded are made on ``parallel.workers()`` threads, yielded in order."""
     from .numtext import format_rows
 
     if chunk_lines < 1:
         raise OutputError(f"chunk_lines must be >= 1 (got {chunk_lines})")
     precision = int(number_format[2:-1])
     m = columns.shape[0]
-    for start in range(0, m, chunk_lines):
+
+    def text(start):
         chunk = columns[start:start + chunk_lines] + 0.0     # + 0.0 turns -0.0 into 0.0
-        yield format_rows(chunk, kinds, precision, sep)
+        return format_rows(chunk, kinds, precision, sep)
+    # the next chunks are read and formatted on the workers while the caller writes this one
+    yield from ordered_iter(text, range(0, m, chunk_lines))
 
 
 class HashingWriter:
