@@ -27,6 +27,7 @@ import numpy as np
 
 from ..differences import peak_limit_ratios as ratio_components
 from ..errors import LimitError
+from ..parallel import ordered_map
 from .checks import (_check_fresh, _feed_ratio, _feed_warnings, _refuse_if_grown, _refuse_if_stalled,
                      _refuse_unmet, check_stream)
 from .curvature import _curvature_jerk_limit
@@ -163,7 +164,8 @@ def fastest_fir(grid, chains, limit, fir, machine, chosen: dict | None = None):
     ``plan_time_law`` plans with the limits eroded as before ``reach.limit_reach`` and then with the ramp
     rule's lengths (``stats['fir_fallback']``).  ``chosen``, a dict, receives the result as "fir" and its plan
     (derate 1) as "x": each chain's from the trial it won, as ``planned_speed`` of the result gives it (a
-    chain's plan depends on its own points, filter and relaxed points only)."""
+    chain's plan depends on its own points, filter and relaxed points only).  The trials' plans with the whole
+    budget are made on ``parallel.workers()`` threads; the rest, which depends on the trials before, in turn."""
     period_s = float(machine.period_s)
     longest = np.max(2.0 * fir.amax / fir.jmax)
     best_taps = fir.taps
@@ -173,13 +175,16 @@ def fastest_fir(grid, chains, limit, fir, machine, chosen: dict | None = None):
     ones = np.ones(grid.u.shape[0])
     every = np.arange(chains.n)
     weights = jerk_weights(grid.js, fir)
-    for share in (None,) + FIR_TRIAL_SHARES:
+
+    def whole_budget(share):
+        # a trial's plan with the whole budget depends on its filter lengths alone: the trials' on the workers
         taps = fir.taps if share is None else np.where(
             fir.exact, fir.taps, max(2, int(np.ceil(share * longest / period_s - 1e-9))))
         trial = replace(fir, taps=taps, relaxed=np.ones(grid.u.shape[0], dtype=bool))
         x = planned_speed(grid, chains, limit, trial, machine, ones)
-        chain_s = _chain_seconds(chains, x, taps, period_s)
-        marked = reversal_marks(chains, x, grid.js, trial, every, weights)
+        return taps, trial, x, _chain_seconds(chains, x, taps, period_s), reversal_marks(
+            chains, x, grid.js, trial, every, weights)
+    for taps, trial, x, chain_s, marked in ordered_map(whole_budget, (None,) + FIR_TRIAL_SHARES):
         again = np.zeros(chains.n, dtype=bool)
         again[chains.of_point[marked]] = True
         if best_s is not None:
