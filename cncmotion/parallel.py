@@ -1,8 +1,9 @@
 """Threads within one conversion: independent parts of the work run on a small pool of threads, their results
 taken in the order of the parts.  The parts: the paths of a window's runs (``pipeline.build_measures``), each
 path's part of the time-law grid (``timelaw.grid._build_grid``), the node speeds of a linear path's quadrature
-in two row ranges (``timelaw.measure.PathMeasure``), and the text of the next chunks of a halstreamer or CSV
-stream while the one before is written (``emit._common.row_chunks``).
+in two row ranges (``timelaw.measure.PathMeasure``), the trial filter lengths' first plans
+(``timelaw.plan.fastest_fir``), and the text of the next chunks of a halstreamer stream while the one before is
+written (``emit._common.row_chunks``; the CSV writer hands it one chunk at a time, so it gains nothing there).
 
 The hot loops are numba kernels compiled with ``nogil=True`` (``cncmotion.jit``) and numpy's large array
 operations, both of which release the GIL, so two threads keep two cores busy for much of a conversion.  Each
