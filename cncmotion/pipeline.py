@@ -27,7 +27,8 @@ from .interpolate.base import MEASURE_XYZ
 from .interpolate.g93_split import linear_split_knots
 from .interpolate.reduce import REDUCED_INTERPOLATORS, reduce_and_build
 from .blocks.corners import reduced_runs
-from .blocks.segment import DEFAULT_CORNER_DEG, motion_blocks, run_keys, split_runs, unconditional_cuts
+from .blocks.segment import (DEFAULT_CORNER_DEG, linear_path_cuts, motion_blocks, run_keys, split_long_linear,
+                             split_runs, unconditional_cuts)
 from .timelaw.limits import ResourceLimits, check_duration_bound
 from .timelaw.measure import PathMeasure, call_chunked
 from .timelaw.plan import plan_time_law
@@ -107,9 +108,11 @@ def prepare_motion(program, machine, interpolator: str, options: dict | None, co
     return PreparedMotion(build=build, opts=opts, limits=limits, blocks=blocks, spans=spans, span_names=names)
 
 
-def path_spans(blocks, runs):
+def path_spans(blocks, runs, split_long: bool = True):
     """The block ranges [first, stop) of the paths to build and their interpolators: one per run, consecutive
-    linear runs of one TCP state merged (the linear path is block-local, so that is the same motion)."""
+    linear runs of one TCP state merged (the linear path is block-local, so that is the same motion), a very
+    long linear path cut where its pieces are independent (``segment.split_long_linear``; ``split_long``
+    False: not cut, as ``RollingMotion`` does it after joining the path before its buffer)."""
     spans = []
     names = []
     for f, s, name in zip(runs.first.tolist(), runs.stop.tolist(), runs.interpolator):
@@ -119,7 +122,7 @@ def path_spans(blocks, runs):
         else:
             spans.append((f, s))
             names.append(name)
-    return spans, names
+    return split_long_linear(spans, names, linear_path_cuts(blocks)) if split_long else (spans, names)
 
 
 def build_measures(blocks, spans, names, machine, build, opts, progress):
@@ -328,6 +331,7 @@ class RollingMotion:
         self.blocks = None              # their concatenation
         self.spans, self.span_names = [], []      # global; the first may begin before base (a linear path)
         self.seed = None                # (first, name, tcp at first, tcp of block base - 1) of the path before base
+        self.base_cut = False           # a linear path may be cut at the junction before block base
         self.final = 0                  # paths are final up to this block
         self.stats = {"chunks": 0, "buffer_blocks_max": 0}
 
@@ -378,7 +382,7 @@ class RollingMotion:
         blocks = self.blocks
         runs = (reduced_runs(blocks, self.machine, self.corner, self.interpolator)
                 if self.interpolator in REDUCED_INTERPOLATORS else split_runs(blocks, self.corner, self.interpolator))
-        spans, names = path_spans(blocks, runs)
+        spans, names = path_spans(blocks, runs, split_long=False)
         spans = [(f + self.base, s + self.base) for f, s in spans]
         if self.seed is not None:
             f0, name0, tcp0, tcp_before = self.seed
@@ -388,6 +392,9 @@ class RollingMotion:
             else:
                 spans.insert(0, (f0, self.base))
                 names.insert(0, name0)
+        cuts = linear_path_cuts(blocks)
+        cuts[0] = self.base_cut         # the junction at base: known while the block before it was held
+        spans, names = split_long_linear(spans, names, cuts, self.base)
         self.spans, self.span_names = spans, list(names)
         if self.exhausted:
             self.final = self.top
@@ -427,6 +434,7 @@ class RollingMotion:
         k = int(np.searchsorted([s for _, s in self.spans], new_base, side="left"))   # the path of block new_base - 1
         f0, _ = self.spans[k]
         self.seed = (f0, self.span_names[k], bool(self.tcp_at(f0)), bool(b.tcp[cut - 1]))
+        self.base_cut = bool(linear_path_cuts(b.window(cut - 1, cut + 1))[1])
         self.blocks = b.window(cut, b.n)
         self.base = new_base
         self._find_spans()

@@ -369,6 +369,53 @@ class Runs:
         return int(self.first.shape[0])
 
 
+LINEAR_PATH_BLOCKS = 65_536   # a linear path is cut at the first junction it may be cut at after this many blocks
+
+
+def linear_path_cuts(blocks: MotionBlocks) -> np.ndarray:
+    """(n,) bool: the junctions before each block where a linear path may be cut into two paths with the same
+    motion: no corner blend can reach the key there (``linear_blend_fit.corner_blends`` blends only a key between
+    two G1 blocks with a path tolerance > 0), so the pieces on either side are independent.  The first entry
+    (no junction in ``blocks``) is False."""
+    cut = np.zeros(blocks.n, dtype=bool)
+    if blocks.n > 1:
+        tip, _ = key_tolerances(blocks, 0, blocks.n)
+        feed_line = blocks.motion == 1
+        cut[1:] = ~(feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0))
+    return cut
+
+
+def split_long_linear(spans: list, names: list, cuts: np.ndarray, base: int = 0) -> tuple[list, list]:
+    """``spans`` (global block ranges) with every linear one cut at the first junction of ``cuts`` (flags of
+    blocks base, base + 1, ...) at least LINEAR_PATH_BLOCKS after the start of the path it is in.
+
+    A linear path's parameter u is its block number plus the place in the block, so on a path of millions of
+    blocks the place keeps only the bits that the block number leaves of a double: at block 2^22 (4 M) a
+    sample's position is rounded to about 1e-10 of a block, enough for the measured jerk near a rest to exceed
+    its limit (measured: a raster row planned as the rest of a path 2^22 blocks long, 3.4 % slower for the
+    re-planning round it needs, and in a streamed conversion no window cut after it).  Cut where the pieces
+    are independent anyway, the paths keep u below about LINEAR_PATH_BLOCKS plus a stretch without such a
+    junction, and the motion is the same up to rounding; programs shorter than that are unchanged.  The rule
+    runs from each path's start, so a streamed buffer (``RollingMotion``, whose first path may begin before
+    ``base``) cuts where the whole program does."""
+    out_spans, out_names = [], []
+    at = np.flatnonzero(cuts) + base
+    for (f, s), name in zip(spans, names):
+        if name == "linear" and s - f > LINEAR_PATH_BLOCKS:
+            p = f
+            while True:
+                k = int(np.searchsorted(at, max(p + LINEAR_PATH_BLOCKS, f + 1), side="left"))
+                if k >= at.size or at[k] >= s:
+                    break
+                out_spans.append((p, int(at[k])))
+                out_names.append(name)
+                p = int(at[k])
+            f = p
+        out_spans.append((f, s))
+        out_names.append(name)
+    return out_spans, out_names
+
+
 def unconditional_cuts(blocks: MotionBlocks, interpolator: str, lo: int = 1, hi: int | None = None) -> np.ndarray:
     """(hi - lo,) bool: the junctions before blocks lo .. hi - 1 (default: every inner one) where ``split_runs``
     cuts whatever the blocks turn: a rest, G0 against feed, a TCP switch, G93/G94, a feed-measure change and,

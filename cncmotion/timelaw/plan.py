@@ -367,7 +367,7 @@ def _local_speed(values, counts, bad_s, bad_chain, period_s):
     for i, (c, sv) in enumerate(zip(bad_chain.tolist(), bad_s.tolist())):
         lo, hi = int(first[c]), int(first[c] + counts[c])
         j = lo + int(np.searchsorted(values[lo:hi], sv))
-        out[i] = rate[max(lo, j - 50):min(hi, j + 50)].max(initial=0.0)
+        out[i] = rate[max(lo, j - 50):min(hi - 1, j + 50)].max(initial=0.0)   # (rate[hi - 1]: to the next chain)
     return out
 
 
