@@ -10,7 +10,8 @@ G1 blocks in +X at F1200 (20 mm/s, X's velocity limit), each row left by a retra
 0.01 mm apart in Z.  Each run is a child process (``cncmotion convert ... -f npy`` and the others); its peak
 resident memory is the child's ``ru_maxrss``, and the child is stopped when its resident memory passes
 ``--limit-gb`` (other engineers share the machine).  The machine's own 1 ms period: the 10 M-block raster is
-59 M samples, 755 s of wall time on the 2 loaded cores.
+57.9 M samples, 201 s of wall time and 286 MiB on the 2 cores (4e5e3db; before long linear paths were cut,
+segment.split_long_linear, it stalled at block 4.19 M, the window growing towards the whole program).
 
 Modes, each for the block counts its option lists:
 
