@@ -291,8 +291,10 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
 DEFAULT_CHUNK_ROWS = 32_768         # rows of a parsed Program handed to ``RollingMotion`` at a time
 
 
-def program_row_chunks(program, rows: int = DEFAULT_CHUNK_ROWS):
-    """A parsed ``Program`` handed on ``rows`` rows at a time (``Program.rows``)."""
+def program_row_chunks(program, rows: int | None = None):
+    """A parsed ``Program`` handed on ``rows`` rows at a time (``Program.rows``; default DEFAULT_CHUNK_ROWS,
+    read at the call)."""
+    rows = int(rows or DEFAULT_CHUNK_ROWS)
     n = program.n_blocks
     for a in range(0, max(n, 1), rows):
         yield program.rows(a, min(a + rows, n))

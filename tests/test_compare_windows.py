@@ -119,7 +119,9 @@ def _whole_blocks(program, machine):
 
 def test_the_reference_built_in_chunks_is_the_whole_programs(monkeypatch):
     """The per-block columns and the programmed path of ``ProgramReference``, built 7 rows at a time, are those
-    of ``reference_path`` and ``motion_blocks`` of the whole program (arcs included)."""
+    of ``reference_path`` and ``motion_blocks`` of the whole program (arcs included); the programmed block times
+    to rounding (an arc's length is its chunk's path's quadrature: the last bit differs where a chunk begins
+    with it)."""
     from cncmotion import pipeline
     from cncmotion.block_time import programmed_block_time_s
     from cncmotion.reference_path import reference_path
@@ -129,12 +131,22 @@ def test_the_reference_built_in_chunks_is_the_whole_programs(monkeypatch):
     program = parse_text(text, "chunks.ngc")
     machine = load_machine(TRT)
     monkeypatch.setattr(pipeline, "DEFAULT_CHUNK_ROWS", 7)
+    handed = []
+    row_chunks = pipeline.program_row_chunks
+
+    def counted(program, rows=None):
+        for chunk in row_chunks(program, rows):
+            handed.append(chunk)
+            yield chunk
+
+    monkeypatch.setattr(pipeline, "program_row_chunks", counted)
     ref = ProgramReference(program, machine)
     blocks = _whole_blocks(program, machine)
     tip, axis, segment_block, sagitta = reference_path(blocks, machine)
     assert np.array_equal(ref.key_tip_mm, tip) and np.array_equal(ref.key_axis, axis)
     assert np.array_equal(ref.segment_block, segment_block) and ref.sagitta_mm == sagitta
-    assert np.array_equal(ref.programmed_s, programmed_block_time_s(blocks), equal_nan=True)
+    np.testing.assert_allclose(ref.programmed_s, programmed_block_time_s(blocks), rtol=1e-14, atol=0)
+    assert len(handed) >= 5                             # 31 rows, 7 at a time
     for name in ref.blocks.COLUMNS:
         assert np.array_equal(getattr(ref.blocks, name), getattr(blocks, name), equal_nan=True), name
 
