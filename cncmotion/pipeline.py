@@ -128,9 +128,8 @@ def path_spans(blocks, runs, split_long: bool = True):
 def build_measures(blocks, spans, names, machine, build, opts, progress):
     """One Path per span (``path_spans``), with its feed measures; returns (measures, spans).
 
-    The spans are independent: after the first the interpolator builds (which may settle an option for the
-    spans after it, as subdivision's ``position: auto`` does), they are built on ``parallel.workers()`` threads,
-    the measures in the spans' order."""
+    The spans are independent (every builder works on its own copy of the options: ``base.checked_options``),
+    so they are built on ``parallel.workers()`` threads, the measures in the spans' order."""
     from .interpolate.linear import build_linear
 
     def one(i):
@@ -148,9 +147,7 @@ def build_measures(blocks, spans, names, machine, build, opts, progress):
                               f"{s - f + 1} key poses")
         return PathMeasure(path, blocks.measure[f:s], machine.kinematics, keys.joints[0], keys.tcp)
 
-    first = next((i for i, name in enumerate(names) if name != "linear"), len(spans) - 1)
-    measures = [one(i) for i in range(first + 1)]
-    measures += ordered_map(one, range(first + 1, len(spans)))
+    measures = ordered_map(one, range(len(spans)))
     if progress:
         for i in range(len(spans)):
             if i % 256 == 0 or i == len(spans) - 1:
@@ -289,6 +286,12 @@ def _trajectory(law, measures, blocks, machine, program, interpolator) -> Trajec
 # -- the program a chunk of rows at a time: motion blocks, checks and paths to build over a buffer of blocks -------
 
 DEFAULT_CHUNK_ROWS = 32_768         # rows of a parsed Program handed to ``RollingMotion`` at a time
+
+
+def program_chunks(program, rows: int | None = None):
+    """The chunks of rows of a program read a chunk at a time (``gcode.ProgramChunks``: its ``chunks()``), or of
+    a parsed ``Program`` (``program_row_chunks``)."""
+    return program.chunks() if hasattr(program, "chunks") else program_row_chunks(program, rows)
 
 
 def program_row_chunks(program, rows: int | None = None):

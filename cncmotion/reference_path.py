@@ -174,11 +174,10 @@ class ReferenceWindow:
 
     def __init__(self, program, machine, account, planned_feed=None):
         from .blocks.segment import MotionContext
-        from .pipeline import DEFAULT_CHUNK_ROWS, program_row_chunks
+        from .pipeline import program_chunks
 
         self.machine, self.account, self.planned_feed = machine, account, planned_feed
-        self._chunks = iter(program.chunks() if hasattr(program, "chunks")
-                            else program_row_chunks(program, DEFAULT_CHUNK_ROWS))
+        self._chunks = iter(program_chunks(program))
         self.context = MotionContext.at_start(machine)
         self.parts = []                 # (first block, part dict, samples per block) of the chunks held
         self.top = 0                    # blocks read

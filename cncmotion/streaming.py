@@ -109,11 +109,8 @@ def stream_motion(program, machine, interpolator: str, sink, options: dict | Non
     ``filename`` and ``chunks()``), whose rows are then never held whole (``pipeline.RollingMotion``)."""
     if isinstance(window_blocks, bool) or not isinstance(window_blocks, (int, np.integer)) or window_blocks < 1:
         raise ValueError(f"window_blocks must be a positive integer (got {window_blocks!r})")
-    from .pipeline import DEFAULT_CHUNK_ROWS, located_in, program_row_chunks
-    if hasattr(program, "chunks"):
-        chunks = program.chunks()
-    else:
-        chunks = program_row_chunks(program, int(chunk_rows or DEFAULT_CHUNK_ROWS))
+    from .pipeline import located_in, program_chunks
+    chunks = program_chunks(program, chunk_rows)
     with located_in(program.filename):
         return _Streamer(chunks, program.filename, machine, interpolator, sink, options, progress, corner_deg,
                          limits, int(window_blocks)).run()
@@ -160,7 +157,7 @@ class _Streamer:
         between two G1 blocks with a path tolerance > 0 there: so a key after or before a rapid or an arc, a rest,
         G61, G61.1...); the rest of the path is then the same path (``OffsetLinearPath``); and only where a
         chain begins (``_cut``)."""
-        from .blocks.segment import key_tolerances
+        from .blocks.segment import blendable_junctions
         src = self.src
         starts = np.zeros(b - a, dtype=bool)
         if b <= a:
@@ -174,10 +171,7 @@ class _Streamer:
             if name == "linear":
                 inside_linear[max(f + 1, a) - a:min(s, b) - a] = True
         blocks = src.window(a - 1, b)
-        tip, _ = key_tolerances(blocks, 0, blocks.n)
-        feed_line = blocks.motion == 1
-        blendable = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
-        return starts | (inside_linear & ~blendable)
+        return starts | (inside_linear & ~blendable_junctions(blocks, 0, blocks.n))
 
     def _at_end(self, block: int) -> bool:
         self.src.extend_to(block + 1)

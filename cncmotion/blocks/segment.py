@@ -372,16 +372,20 @@ class Runs:
 LINEAR_PATH_BLOCKS = 65_536   # a linear path is cut at the first junction it may be cut at after this many blocks
 
 
+def blendable_junctions(blocks: MotionBlocks, first: int, stop: int) -> np.ndarray:
+    """(stop - first - 1,) bool: the junctions between blocks [first, stop) that a corner blend may pass
+    (``linear_blend_fit.corner_blends`` blends only a key between two G1 blocks with a path tolerance > 0)."""
+    tip, _ = key_tolerances(blocks, first, stop)
+    feed_line = blocks.motion[first:stop] == 1
+    return feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)
+
+
 def linear_path_cuts(blocks: MotionBlocks) -> np.ndarray:
     """(n,) bool: the junctions before each block where a linear path may be cut into two paths with the same
-    motion: no corner blend can reach the key there (``linear_blend_fit.corner_blends`` blends only a key between
-    two G1 blocks with a path tolerance > 0), so the pieces on either side are independent.  The first entry
-    (no junction in ``blocks``) is False."""
+    motion: no corner blend passes them (``blendable_junctions``), so the pieces on either side are
+    independent.  The first entry (no junction in ``blocks``) is False."""
     cut = np.zeros(blocks.n, dtype=bool)
-    if blocks.n > 1:
-        tip, _ = key_tolerances(blocks, 0, blocks.n)
-        feed_line = blocks.motion == 1
-        cut[1:] = ~(feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0))
+    cut[1:] = ~blendable_junctions(blocks, 0, blocks.n)
     return cut
 
 

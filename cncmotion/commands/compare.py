@@ -75,9 +75,9 @@ class ProgramReference:
 
     def __init__(self, program, machine):
         from ..blocks.segment import MotionContext, motion_blocks_chunk
-        from ..pipeline import no_motion_error, program_row_chunks
+        from ..pipeline import no_motion_error, program_chunks
 
-        chunks = program.chunks() if hasattr(program, "chunks") else program_row_chunks(program)
+        chunks = program_chunks(program)
         context = MotionContext.at_start(machine)
         parts = []
         for chunk in chunks:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..blocks.segment import key_tolerances
+from ..blocks.segment import blendable_junctions
 from ..interpolate.base import MEASURE_ROTARY
 from ..parallel import ordered_map
 from .hermite import hermite_inverse
@@ -225,8 +225,8 @@ def _feed_step_points(pm, blocks, b0, b1, machine, n_sub):
     lower feed F: in the faster block, FEED_STEP_MARGIN beyond REACH_SHARE (M + FILTER_STENCIL) T F from their
     junction for each filter length M that ``plan.fastest_fir`` tries (``trial_taps``), where that is inside
     the block's half next to the junction.  Only at a junction of two G1 blocks that a corner blend may pass
-    (``blocks.segment.key_tolerances``: no rest, no change of feed mode, measure or TCP, a tip tolerance > 0):
-    so none on the exact path (G61, tolerance 0: its streams stay byte-identical, tests/test_stream_hashes.py),
+    (``blocks.segment.blendable_junctions``, with ``key_tolerances``: no rest, no change of feed mode, measure or
+    TCP, a tip tolerance > 0): so none on the exact path (G61, tolerance 0: its streams stay byte-identical, tests/test_stream_hashes.py),
     and none where ``streaming`` may begin a window inside a linear path (its windows' grids are the whole
     program's).
 
@@ -251,9 +251,7 @@ def _feed_step_points(pm, blocks, b0, b1, machine, n_sub):
         return none
     lengths = pm.piece_lengths()
     feed = _block_feeds(_Slice(blocks, b0, b1), lengths, machine)
-    tip, _ = key_tolerances(blocks, b0, b1)
-    feed_line = blocks.motion[b0:b1] == 1
-    passable = feed_line[:-1] & feed_line[1:] & (tip[1:-1] > 0)      # junction j: between pieces j and j + 1
+    passable = blendable_junctions(blocks, b0, b1)      # junction j: between pieces j and j + 1
     period_s = float(machine.period_s)
     shares = REACH_SHARE * period_s * (trial_taps(machine) + FILTER_STENCIL) * (1.0 + FEED_STEP_MARGIN)
     pieces, us = [], []
